@@ -1,4 +1,4 @@
-"""Reference trajectories, eqs. (28), (30)-(32), and their families.
+r"""Reference trajectories, eqs. (28), (30)-(32), and their families.
 
 Every reference is one harmonic family with analytic position and velocity:
 

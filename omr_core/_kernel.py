@@ -1,0 +1,282 @@
+"""The compiled closed-loop step of method.md §11, composed from the paper modules.
+
+One call advances one lane by ``n`` steps of dt with τ held over each step (ZOH) and explicit Euler.
+Lanes do not interact, so lockstep is the caller's loop over lanes at equal chunk boundaries.
+
+Layouts (index constants; numba freezes them as compile-time constants):
+
+- ``state`` (7,): X, Y, θ, ω1..ω4.
+- ``lp`` (N_LP,): lane parameters, see the ``LP_*`` names.
+- ``scen`` (N_SC,): scenario scalars, see the ``SC_*`` names.
+- ``acc`` (N_ACC,): running metric accumulators (``A_*``): cumulative integrals over all steps so far, then the
+  maxima since the last recorded sample.
+- ``samp`` rows (N_COL,): one recorded sample (``C_*``), the signals of its step followed by ``acc`` as it stood
+  before that step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .control import outer_loop, sliding_surface, smc_torque, tracking_errors
+from .dynamics import gyroscopic_torque, uncertainty, wheel_step
+from .fuzzy import adapt, sofnn_output
+from .kinematics import body_velocity, pose_step, wheel_speeds
+from .preview import reference_point
+from .trajectories import reference
+
+# Lane parameters.
+LP_K1, LP_K2, LP_K3, LP_H1, LP_H2, LP_H3, LP_H4 = 0, 1, 2, 3, 4, 5, 6
+LP_GAMMA_DT, LP_MT, LP_MT1, LP_OFFSET, LP_WIDTH, LP_SOFNN = 7, 8, 9, 10, 11, 12
+N_LP = 13
+
+# Scenario scalars.
+SC_R, SC_L, SC_READING, SC_SCALE, SC_GYRO, SC_MASS = 0, 1, 2, 3, 4, 5
+N_SC = 6
+
+# Sample columns: signals.
+C_T = 0
+C_X, C_Y, C_TH = 1, 2, 3
+C_XD, C_YD, C_THD = 4, 5, 6
+C_XREF, C_YREF, C_THREF = 7, 8, 9
+C_EX_W, C_EY_W, C_ETH_W = 10, 11, 12
+C_EX, C_EY, C_ETH = 13, 14, 15
+C_OMEGA_D, C_OMEGA, C_S, C_TAU, C_F, C_F_HAT, C_R, C_FR = 16, 20, 24, 28, 32, 36, 40, 44
+N_SIG = 48
+
+# Accumulators (also the tail of every sample row, at offset N_SIG).
+A_ISE, A_IAE, A_ITAE = 0, 4, 8  # each over (e_x, e_y, e_theta, e_p)
+A_EFFORT, A_CHATTER = 12, 13
+A_MAX_E, A_MAX_FR = 14, 18  # maxima since the last sample: |e_x|, |e_y|, |e_theta|, e_p; FR_1..FR_4
+N_ACC = 22
+N_COL = N_SIG + N_ACC
+
+# Status bits returned by the kernel.
+ST_DIVERGED, ST_RULES_FULL = 1, 2
+
+# Sane bounds: beyond these a lane has diverged even if its numbers are still finite.
+OMEGA_BOUND = 1.0e5  # [rad/s]
+POSITION_BOUND = 1.0e4  # [m]
+
+
+@njit(cache=True, nogil=True)
+def _accumulate(
+    t: float,
+    dt: float,
+    e: np.ndarray,
+    tau: np.ndarray,
+    tau_prev: np.ndarray,
+    first: bool,
+    acc_n: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """Add one step to the metric accumulators (method.md §13 metrics, full rate)."""
+    e_p = math.sqrt(e[0] * e[0] + e[1] * e[1])
+    for j in range(4):
+        a = abs(e[j]) if j < 3 else e_p
+        acc[A_ISE + j] += a * a * dt
+        acc[A_IAE + j] += a * dt
+        acc[A_ITAE + j] += t * a * dt
+        if a > acc[A_MAX_E + j]:
+            acc[A_MAX_E + j] = a
+        if acc_n[j] > acc[A_MAX_FR + j]:
+            acc[A_MAX_FR + j] = acc_n[j]
+    for i in range(4):
+        acc[A_EFFORT] += tau[i] * tau[i] * dt
+        if not first:
+            acc[A_CHATTER] += abs(tau[i] - tau_prev[i])
+        tau_prev[i] = tau[i]
+
+
+@njit(cache=True, nogil=True)
+def _record(
+    row: np.ndarray,
+    t: float,
+    state: np.ndarray,
+    traj: np.ndarray,
+    ref: np.ndarray,
+    E: np.ndarray,
+    e: np.ndarray,
+    omega_d: np.ndarray,
+    s: np.ndarray,
+    tau: np.ndarray,
+    F: np.ndarray,
+    F_hat: np.ndarray,
+    n_rules: np.ndarray,
+    acc_n: np.ndarray,
+    acc: np.ndarray,
+    pd: np.ndarray,
+) -> None:
+    """Write one decimated sample row (design.md §3 columns)."""
+    reference(t, traj, pd)
+    row[C_T] = t
+    for j in range(3):
+        row[C_X + j] = state[j]
+        row[C_XD + j] = pd[j]
+        row[C_XREF + j] = ref[j]
+        row[C_EX_W + j] = E[j]
+        row[C_EX + j] = e[j]
+    for i in range(4):
+        row[C_OMEGA_D + i] = omega_d[i]
+        row[C_OMEGA + i] = state[3 + i]
+        row[C_S + i] = s[i]
+        row[C_TAU + i] = tau[i]
+        row[C_F + i] = F[i]
+        row[C_F_HAT + i] = F_hat[i]
+        row[C_R + i] = n_rules[i]
+        row[C_FR + i] = acc_n[i]
+    for j in range(N_ACC):
+        row[N_SIG + j] = acc[j]
+    for j in range(8):
+        acc[A_MAX_E + j] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _is_sane(state: np.ndarray, tau: np.ndarray) -> bool:
+    """Whether the state and torques are finite and within the sane bounds."""
+    for j in range(2):
+        if not abs(state[j]) < POSITION_BOUND:
+            return False
+    if not math.isfinite(state[2]):
+        return False
+    for i in range(4):
+        if not (abs(state[3 + i]) < OMEGA_BOUND and math.isfinite(tau[i])):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def advance_lane(
+    k0,
+    n,
+    dt,
+    decim,
+    traj,
+    scen,
+    M,
+    M_inv,
+    D_omega,
+    J_plus,
+    lp,
+    plan,
+    state,
+    omega_d_prev,
+    tau_prev,
+    acc,
+    centres,
+    widths,
+    theta,
+    rule_id,
+    born,
+    n_rules,
+    sigma_max,
+    acc_idx,
+    acc_zeta,
+    acc_n,
+    qw_out,
+    samp_out,
+):
+    """Advance one lane ``n`` closed-loop steps from step ``k0`` (method.md §11).
+
+    Returns ``(steps_done, samples_written, status_bits)``; on divergence the state is left at its last
+    sane value and ``steps_done`` counts the steps before it.
+    """
+    ref = np.empty(6)
+    pd = np.empty(6)
+    E = np.empty(3)
+    e = np.empty(3)
+    v_c = np.empty(3)
+    v = np.empty(3)
+    omega_d = np.empty(4)
+    omega_dot_d = np.empty(4)
+    s = np.empty(4)
+    F_hat = np.zeros(4)
+    tau = np.empty(4)
+    F = np.empty(4)
+    gyro = np.empty(4)
+    saved = np.empty(7)
+    k_gain = lp[LP_K1 : LP_K3 + 1]
+    H = lp[LP_H1 : LP_H4 + 1]
+    R, L = scen[SC_R], scen[SC_L]
+    reading = int(scen[SC_READING])
+    sofnn = lp[LP_SOFNN] != 0.0
+    omega = state[3:7]
+    q = state[0:3]
+    status = 0
+    n_samp = 0
+    for j in range(n):
+        k = k0 + j
+        t = k * dt
+        reference_point(t, traj, plan, ref)  # step 2
+        tracking_errors(q, ref, E, e)  # step 3: eqs. (14)-(15)
+        outer_loop(q, ref, e, k_gain, v_c)  # eq. (16)
+        wheel_speeds(v_c, R, L, omega_d)  # eq. (1)
+        for i in range(4):
+            omega_dot_d[i] = 0.0 if k == 0 else (omega_d[i] - omega_d_prev[i]) / dt
+            omega_d_prev[i] = omega_d[i]
+        sliding_surface(omega_d, omega, s)  # step 4
+        if sofnn:  # step 5: Algorithm 1 per wheel
+            for i in range(4):
+                F_hat[i], _, full = sofnn_output(
+                    i,
+                    omega[i],
+                    lp[LP_MT],
+                    lp[LP_MT1],
+                    lp[LP_OFFSET],
+                    lp[LP_WIDTH],
+                    k,
+                    centres,
+                    widths,
+                    theta,
+                    rule_id,
+                    born,
+                    n_rules,
+                    sigma_max,
+                    acc_idx,
+                    acc_zeta,
+                    acc_n,
+                )
+                if full != 0:
+                    status |= ST_RULES_FULL
+        smc_torque(M, D_omega, omega_dot_d, omega, F_hat, H, s, tau)  # step 6: eq. (13)
+        uncertainty(omega, t, reading, scen[SC_SCALE], F)  # eq. (29)
+        body_velocity(omega, R, L, v)  # eq. (2), at ω_k
+        if scen[SC_GYRO] != 0.0:
+            gyroscopic_torque(v, scen[SC_MASS], J_plus, gyro)
+            for i in range(4):
+                F[i] += gyro[i]
+        if k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
+            _record(
+                samp_out[n_samp],
+                t,
+                state,
+                traj,
+                ref,
+                E,
+                e,
+                omega_d,
+                s,
+                tau,
+                F,
+                F_hat,
+                n_rules,
+                acc_n,
+                acc,
+                pd,
+            )
+            n_samp += 1
+        _accumulate(t, dt, e, tau, tau_prev, k == 0, acc_n, acc)
+        saved[:] = state
+        wheel_step(omega, tau, F, D_omega, M_inv, dt)  # step 7: eq. (4)
+        pose_step(q, v, dt)
+        if not _is_sane(state, tau):
+            state[:] = saved
+            return j, n_samp, status | ST_DIVERGED
+        if sofnn:  # step 8: eq. (12)
+            for i in range(4):
+                adapt(i, s[i], lp[LP_GAMMA_DT], theta, acc_idx, acc_zeta, acc_n)
+        qw_out[j, :] = state
+    return n, n_samp, status

@@ -1,0 +1,153 @@
+"""``omr-sim``: run a preset or a config file headless, print the metrics, write the run JSON; verify a run.
+
+Examples
+--------
+``omr-sim presets`` · ``omr-sim run fig8_figure_eight --out run.json --csv samples.csv`` ·
+``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from pydantic import ValidationError
+from tqdm import tqdm
+
+from .config import ConfigError, RunConfig, config_error_from
+from .engine import Simulation, warm
+from .runs import RunError, dumps, export_run, load_run, replay, samples_csv
+from .scenarios import PRESETS, get_preset
+
+PROGRESS_STEPS = 50_000
+
+
+def _load_config(args: argparse.Namespace) -> RunConfig:
+    if args.config:
+        try:
+            return RunConfig.model_validate_json(Path(args.config).read_text())
+        except ValidationError as exc:
+            raise config_error_from(exc) from None
+    if args.preset not in PRESETS:
+        raise ConfigError("preset", f"unknown preset {args.preset!r}", ", ".join(PRESETS))
+    return get_preset(args.preset)
+
+
+def _run(sim: Simulation, quiet: bool) -> None:
+    with tqdm(
+        total=sim.total_steps, unit="step", unit_scale=True, disable=quiet or None, file=sys.stderr
+    ) as bar:
+        while not sim.finished:
+            bar.update(sim.advance(PROGRESS_STEPS))
+
+
+def _metrics_table(sim: Simulation, t0: float | None, t1: float | None) -> str:
+    cols = (
+        "lane",
+        "controller",
+        "status",
+        "RMS e_p [m]",
+        "max e_p [m]",
+        "RMS e_θ [rad]",
+        "effort",
+        "rules R_i",
+        "peak FR_i",
+        "µs/step",
+    )
+    rows = [cols]
+    for j, lane in enumerate(sim.lanes):
+        m = sim.metrics(j, t0, t1)
+        rows.append(
+            (
+                lane.config.name,
+                lane.config.controller,
+                lane.status,
+                f"{m['rms_e_p']:.3e}",
+                f"{m['max_e_p']:.3e}",
+                f"{m['rms_e_theta']:.3e}",
+                f"{m['effort']:.3e}",
+                "/".join(map(str, m["rules"])),
+                "/".join(map(str, m["firing_peak"])),
+                f"{m['time_per_step_us']:.2f}",
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    window = f"window [{m['t0']:.3f}, {m['t1']:.3f}] s"
+    reasons = [f"  {lane.config.name}: {lane.reason}" for lane in sim.lanes if lane.reason]
+    return "\n".join([window, *lines, *reasons])
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run a preset or config and report."""
+    sim = Simulation(_load_config(args))
+    _run(sim, args.quiet)
+    t0, t1 = args.window if args.window else (sim.config.scenario.horizon / 2, None)
+    print(_metrics_table(sim, t0, t1))
+    if args.out:
+        Path(args.out).write_text(dumps(export_run(sim)))
+        print(f"run written to {args.out} (digest {sim.digest()[:16]}…)")
+    if args.csv:
+        Path(args.csv).write_text(samples_csv(sim))
+        print(f"samples written to {args.csv}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    """Verify that a run file reproduces."""
+    record = load_run(Path(args.run).read_bytes())
+    result = replay(record)
+    print(f"{'reproduces' if result.matches else 'DOES NOT REPRODUCE'}: {result.reason}")
+    print(f"  expected {result.expected}\n  got      {result.digest}")
+    return 0 if result.matches else 1
+
+
+def cmd_presets(_: argparse.Namespace) -> int:
+    """List the presets."""
+    for name, preset in PRESETS.items():
+        print(f"{name:28s} {preset.title}\n{'':28s} {preset.what_to_watch}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(prog="omr-sim", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a preset or a config file to its horizon")
+    run.add_argument(
+        "preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')"
+    )
+    run.add_argument("--config", help="a RunConfig JSON file instead of a preset")
+    run.add_argument("--out", help="write the run record (JSON) here")
+    run.add_argument("--csv", help="write the decimated samples (CSV) here")
+    run.add_argument(
+        "--window", nargs=2, type=float, metavar=("T0", "T1"), help="metrics window [s] (default [T/2, T])"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+    rep = sub.add_parser("replay", help="re-simulate a run file and compare its digest")
+    rep.add_argument("run", help="run JSON file")
+    rep.set_defaults(func=cmd_replay)
+    sub.add_parser("presets", help="list the presets").set_defaults(func=cmd_presets)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``omr-sim``."""
+    args = parser().parse_args(argv)
+    try:
+        if args.command != "presets":
+            warm()
+        return args.func(args)
+    except (ConfigError, RunError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except (OSError, json.JSONDecodeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,437 @@
+"""The simulation engine: a scenario and its lanes stepped in lockstep (design.md §2, method.md §11).
+
+``Simulation`` validates a :class:`~omr_core.config.RunConfig`, allocates every array once, and advances all
+lanes by chunks of the compiled kernel in ``_kernel.py``. Between chunks, live parameters change through
+:meth:`Simulation.set`, each change recorded as an :class:`Event`. Samples are recorded at a decimated rate with
+bounded memory; the digest is SHA-256 over the full-rate (q, ω) of every lane in step order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import _kernel as K
+from .config import (
+    ConfigError,
+    LaneConfig,
+    RunConfig,
+    ScenarioConfig,
+    apply_change,
+    get_value,
+    is_live,
+    stability_ratios,
+)
+from .control import CONTROLLERS
+from .dynamics import READINGS, inertia_matrix
+from .fuzzy import empty_rule_bases, rule_base_snapshot
+from .kinematics import jacobian_pinv
+from .metrics import window_metrics
+from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry
+from .recorder import Recorder
+from .scenarios import trajectory_array
+
+CHUNK = 20_000  # steps per kernel call at most (bounds the full-rate digest buffer)
+SIGNAL_NAMES = [
+    "X",
+    "Y",
+    "theta",
+    "Xd",
+    "Yd",
+    "thetad",
+    "Xref",
+    "Yref",
+    "thetaref",
+    "EX",
+    "EY",
+    "Etheta",
+    "e_x",
+    "e_y",
+    "e_theta",
+] + [f"{name}{i}" for name in ("omega_d", "omega", "s", "tau", "F", "F_hat", "R", "FR") for i in range(1, 5)]
+REPLAN_PATHS = {"preview", "kappa", "D_min", "eps_lag", "tf_floor"}
+
+
+@dataclass(frozen=True)
+class Event:
+    """One applied change: where in the run, to what, from which value to which."""
+
+    step: int
+    scope: str  # "scenario" or the lane index as a string
+    path: str
+    old: Any
+    new: Any
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-friendly form."""
+        return {"step": self.step, "scope": self.scope, "path": self.path, "old": self.old, "new": self.new}
+
+
+@dataclass
+class Lane:
+    """The state of one lane: arrays the kernel advances, plus status and plans."""
+
+    config: LaneConfig
+    state: np.ndarray
+    lp: np.ndarray
+    plan: np.ndarray
+    rules: dict[str, np.ndarray]
+    omega_d_prev: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    tau_prev: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    acc: np.ndarray = field(default_factory=lambda: np.zeros(K.N_ACC))
+    status: str = "ready"
+    reason: str = ""
+    plans: list[Plan] = field(default_factory=list)
+    last_row: np.ndarray | None = None
+    kernel_seconds: float = 0.0
+    kernel_steps: int = 0
+
+
+def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
+    """Pack a lane's live parameters into the kernel's ``lp`` array."""
+    lp = np.zeros(K.N_LP)
+    lp[K.LP_K1 : K.LP_K3 + 1] = (lane.k1, lane.k2, lane.k3)
+    lp[K.LP_H1 : K.LP_H4 + 1] = lane.H
+    lp[K.LP_GAMMA_DT] = dt / lane.Gamma_r  # eq. (12) discretised: dt·γ, γ = 1/Γr
+    lp[K.LP_MT], lp[K.LP_MT1] = lane.Mt, lane.Mt1
+    lp[K.LP_OFFSET], lp[K.LP_WIDTH] = lane.rule_offset, lane.rule_width
+    lp[K.LP_SOFNN] = CONTROLLERS[lane.controller]
+    return lp
+
+
+def scenario_scalars(scenario: ScenarioConfig) -> np.ndarray:
+    """Pack the scenario's scalars into the kernel's ``scen`` array."""
+    r = scenario.robot
+    scen = np.zeros(K.N_SC)
+    scen[K.SC_R], scen[K.SC_L] = r.R, r.lx + r.ly
+    scen[K.SC_READING] = READINGS[scenario.uncertainty.reading]
+    scen[K.SC_SCALE] = scenario.uncertainty.scale
+    scen[K.SC_GYRO] = float(r.gyroscopic)
+    scen[K.SC_MASS] = r.m
+    return scen
+
+
+class Simulation:
+    """A scenario with one or more lanes, advanced in lockstep chunks.
+
+    Parameters
+    ----------
+    config : RunConfig
+        The validated run configuration (scenario and lanes).
+    """
+
+    def __init__(self, config: RunConfig) -> None:
+        self.initial_config = config
+        self.config = config
+        sc = config.scenario
+        self.dt = sc.dt
+        self.total_steps = int(round(sc.horizon / sc.dt))
+        self.decim = max(1, int(round(1.0 / (sc.dt * sc.record_rate))))
+        self.step_index = 0
+        self.events: list[Event] = []
+        self._hash = hashlib.sha256()
+        r = sc.robot
+        self.M = inertia_matrix(r.R, r.lx, r.ly, r.m, r.Iz, r.Iw)
+        self.M_inv = np.linalg.inv(self.M)
+        self.D_omega = np.full(4, r.mu)
+        self.J_plus = jacobian_pinv(r.R, r.lx, r.ly)
+        self.scen = scenario_scalars(sc)
+        self.traj = trajectory_array(sc.trajectory)
+        self.lanes = [self._new_lane(lane) for lane in config.lanes]
+        n_cols = 1 + len(self.lanes) * (K.N_COL - 1)
+        max_cols = [
+            1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a
+            for j in range(len(self.lanes))
+            for a in range(K.A_MAX_E, K.N_ACC)
+        ]
+        self.recorder = Recorder(n_cols, sc.sample_cap, max_cols)
+        for lane in self.lanes:
+            if lane.config.preview:
+                self._replan(lane)
+
+    def _new_lane(self, cfg: LaneConfig) -> Lane:
+        p = self.config.scenario.initial_pose
+        state = np.array([p.X, p.Y, p.theta, 0.0, 0.0, 0.0, 0.0])
+        return Lane(
+            cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity)
+        )
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.step_index * self.dt
+
+    @property
+    def finished(self) -> bool:
+        """Whether the horizon is reached."""
+        return self.step_index >= self.total_steps
+
+    # --- stepping -------------------------------------------------------------------------------------
+
+    def advance(self, n_steps: int) -> int:
+        """Advance every lane by up to ``n_steps`` steps (stops at the horizon); returns the steps done."""
+        n_steps = max(0, min(int(n_steps), self.total_steps - self.step_index))
+        done = 0
+        while done < n_steps:
+            n = min(CHUNK, n_steps - done)
+            self._advance_chunk(n)
+            done += n
+        return done
+
+    def run_to_end(self) -> None:
+        """Advance to the horizon."""
+        self.advance(self.total_steps - self.step_index)
+
+    def _advance_chunk(self, n: int) -> None:
+        k0 = self.step_index
+        n_samp_max = n // self.decim + 1
+        qw = np.empty((n, len(self.lanes), 7))
+        rows = np.empty((len(self.lanes), n_samp_max, K.N_COL))
+        counts = []
+        for j, lane in enumerate(self.lanes):
+            counts.append(self._advance_lane(lane, k0, n, qw[:, j], rows[j]))
+        self._hash.update(np.ascontiguousarray(qw, dtype="<f8").tobytes())
+        m = counts[0]
+        block = np.empty((m, 1 + len(self.lanes) * (K.N_COL - 1)))
+        block[:, 0] = (k0 + self.decim * np.arange(m) + (-k0) % self.decim) * self.dt
+        for j in range(len(self.lanes)):
+            block[:, 1 + j * (K.N_COL - 1) : 1 + (j + 1) * (K.N_COL - 1)] = rows[j, :m, 1:]
+        self.recorder.append(block)
+        self.step_index += n
+        for lane in self.lanes:
+            if self.finished and lane.status in ("running", "ready", "paused"):
+                lane.status = "finished"
+
+    def _advance_lane(self, lane: Lane, k0: int, n: int, qw: np.ndarray, rows: np.ndarray) -> int:
+        expected = len(range((-k0) % self.decim, n, self.decim))
+        if lane.status == "diverged":
+            qw[:] = lane.state
+            rows[:expected] = lane.last_row
+            return expected
+        r = lane.rules
+        t0 = time.perf_counter()
+        steps, n_samp, bits = K.advance_lane(
+            k0,
+            n,
+            self.dt,
+            self.decim,
+            self.traj,
+            self.scen,
+            self.M,
+            self.M_inv,
+            self.D_omega,
+            self.J_plus,
+            lane.lp,
+            lane.plan,
+            lane.state,
+            lane.omega_d_prev,
+            lane.tau_prev,
+            lane.acc,
+            r["centres"],
+            r["widths"],
+            r["theta"],
+            r["rule_id"],
+            r["born"],
+            r["n_rules"],
+            r["sigma_max"],
+            r["acc_idx"],
+            r["acc_zeta"],
+            r["acc_n"],
+            qw,
+            rows,
+        )
+        lane.kernel_seconds += time.perf_counter() - t0
+        lane.kernel_steps += steps
+        if n_samp:
+            lane.last_row = rows[n_samp - 1].copy()
+        if lane.status == "ready":
+            lane.status = "running"
+        if bits & K.ST_RULES_FULL and lane.status == "running":
+            lane.status = "rule capacity reached"
+            lane.reason = (
+                f"rule capacity of {lane.config.rule_capacity} rules per wheel reached: growth stopped, "
+                "the lane runs on with the rules it has"
+            )
+        if bits & K.ST_DIVERGED:
+            qw[steps:] = lane.state
+            if lane.last_row is None:
+                lane.last_row = np.zeros(K.N_COL)
+            rows[n_samp:expected] = lane.last_row
+            lane.status = "diverged"
+            lane.reason = self._divergence_reason(lane, k0 + steps)
+        return expected
+
+    def _divergence_reason(self, lane: Lane, step: int) -> str:
+        ratios = stability_ratios(self.config.scenario, lane.config)
+        at = f"at t = {step * self.dt:.4f} s"
+        if ratios["inner"] >= ratios["inner_limit"]:
+            return (
+                f"diverged {at}: the inner-loop ratio dt·λmax(M⁻¹H) = {ratios['inner']:.3g} exceeds its "
+                f"explicit-Euler limit {ratios['inner_limit']}; lower H or dt"
+            )
+        if ratios["adaptation"] >= ratios["adaptation_limit"]:
+            return (
+                f"diverged {at}: the adaptation ratio dt·γ/h = {ratios['adaptation']:.3g} exceeds its limit "
+                f"{ratios['adaptation_limit']}; raise Γr or lower dt"
+            )
+        return (
+            f"diverged {at}: the state left its sane bounds (|ω| < {K.OMEGA_BOUND:g} rad/s, |X|, |Y| < "
+            f"{K.POSITION_BOUND:g} m) although both stability ratios are below their limits (inner "
+            f"{ratios['inner']:.3g} < {ratios['inner_limit']}, adaptation {ratios['adaptation']:.3g} < "
+            f"{ratios['adaptation_limit']})"
+        )
+
+    # --- live changes -----------------------------------------------------------------------------------
+
+    def set(self, scope: str | int, path: str, value: Any) -> Event:
+        """Apply a live change at the current step and record it.
+
+        Parameters
+        ----------
+        scope : "scenario" or int
+            The scenario, or the index of a lane.
+        path : str
+            Dotted parameter path, e.g. ``"k1"`` or ``"trajectory.amp_x"``.
+        value : Any
+            The new value, validated against the configuration's bounds and cross-field rules.
+
+        Returns
+        -------
+        Event
+            The recorded change.
+
+        Raises
+        ------
+        ConfigError
+            Unknown path, value out of range, or a parameter that resets the session.
+        """
+        kind, lane_index = ("scenario", None) if scope == "scenario" else ("lane", self._lane_index(scope))
+        if not is_live(kind, path):
+            raise ConfigError(path, f"'{path}' is not live: changing it resets the session", None)
+        old = get_value(self.config, kind, lane_index, path)
+        self.config = apply_change(self.config, kind, lane_index, path, value)
+        new = get_value(self.config, kind, lane_index, path)
+        self._apply(kind, lane_index, path)
+        event = Event(
+            self.step_index,
+            "scenario" if lane_index is None else str(lane_index),
+            path,
+            _plain(old),
+            _plain(new),
+        )
+        self.events.append(event)
+        return event
+
+    def _lane_index(self, scope: str | int) -> int:
+        try:
+            index = int(scope)
+        except (TypeError, ValueError):
+            raise ConfigError("lane", f"unknown scope {scope!r}", "'scenario' or a lane index") from None
+        if not 0 <= index < len(self.lanes):
+            raise ConfigError("lane", f"no lane {index}", f"0..{len(self.lanes) - 1}")
+        return index
+
+    def _apply(self, kind: str, lane_index: int | None, path: str) -> None:
+        sc = self.config.scenario
+        if kind == "scenario":
+            self.scen[:] = scenario_scalars(sc)
+            if path.startswith("trajectory"):
+                self.traj[:] = trajectory_array(sc.trajectory)
+                for lane in self.lanes:
+                    if lane.config.preview:
+                        self._replan(lane)
+                    else:
+                        lane.plan[:] = no_plan_array(0.0)
+            return
+        lane = self.lanes[lane_index]
+        lane.config = self.config.lanes[lane_index]
+        lane.lp[:] = lane_parameters(lane.config, self.dt)
+        if path in REPLAN_PATHS:
+            if lane.config.preview:
+                self._replan(lane)
+            else:
+                lane.plan[:] = no_plan_array(0.0)  # PS off: the reference jumps back to Pd(t)
+
+    def _replan(self, lane: Lane) -> None:
+        """Preview re-plan from the robot's current position (method.md §7, §7.5)."""
+        cfg, t_now = lane.config, self.time
+        phase_now = t_now + lane.plan[PL_SHIFT]
+        plan = plan_entry(
+            t_now,
+            phase_now,
+            (lane.state[0], lane.state[1]),
+            self.traj,
+            cfg.kappa,
+            cfg.D_min,
+            self.config.scenario.horizon,
+            eps_lag=cfg.eps_lag,
+            tf_floor=cfg.tf_floor,
+        )
+        if plan is None:
+            lane.plan[:] = no_plan_array(phase_now - t_now)
+        else:
+            lane.plan[:] = plan.to_array()
+            lane.plans.append(plan)
+
+    # --- read-out ---------------------------------------------------------------------------------------
+
+    def columns(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Name the columns of recorder rows: ``t`` and ``L{j}.{name}`` (signals only)."""
+        out = {"t": rows[:, 0]}
+        for j in range(len(self.lanes)):
+            base = 1 + j * (K.N_COL - 1)
+            for c, name in enumerate(SIGNAL_NAMES):
+                out[f"L{j}.{name}"] = rows[:, base + c]
+        return out
+
+    def samples(self) -> dict[str, np.ndarray]:
+        """All retained decimated samples, columnar."""
+        return self.columns(self.recorder.rows)
+
+    def rule_bases(self, lane: int) -> list[dict[str, list]]:
+        """Snapshot of each wheel's rule base (id, centre, width, θ, born), sorted by centre."""
+        return [rule_base_snapshot(i, self.lanes[lane].rules) for i in range(4)]
+
+    def last_access(self, lane: int) -> list[dict[str, Any]]:
+        """Per wheel: the input ω_i and the ids of the rules accessed at the last step."""
+        r = self.lanes[lane].rules
+        out = []
+        for i in range(4):
+            pos = r["acc_idx"][i, : r["acc_n"][i]]
+            out.append({"omega": float(self.lanes[lane].state[3 + i]), "ids": r["rule_id"][i, pos].tolist()})
+        return out
+
+    def metrics(self, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
+        """Metrics of one lane over the window [t0, t1] (default: the whole run so far); see :mod:`metrics`."""
+        return window_metrics(self, lane, t0, t1)
+
+    def digest(self) -> str:
+        """SHA-256 (hex) over the full-rate (q, ω) of every lane, float64 little-endian, step order."""
+        return self._hash.copy().hexdigest()
+
+    def stability(self, lane: int) -> dict[str, float]:
+        """Both stability ratios of method.md §10 for a lane."""
+        return stability_ratios(self.config.scenario, self.lanes[lane].config)
+
+
+def _plain(value: Any) -> Any:
+    """Turn a config value into plain JSON types."""
+    if hasattr(value, "model_dump"):
+        return value.model_dump()
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError("non-finite value")
+    return value
+
+
+def warm() -> None:
+    """Compile (or load from the cache) every kernel by running a tiny simulation of each controller."""
+    from .scenarios import get_preset
+
+    cfg = get_preset("fig15_line_preview")
+    cfg = cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})
+    Simulation(cfg).run_to_end()

@@ -1,0 +1,99 @@
+"""Tracking metrics per lane over a window, from accumulators kept at full rate.
+
+The kernel integrates every step (rectangle rule, dt): ISE = Σ e² dt, IAE = Σ |e| dt, ITAE = Σ t |e| dt for
+e ∈ {e_x, e_y, e_θ, e_p} (body-frame errors against the reference the lane tracks, e_p = √(e_x² + e_y²)), the
+control effort Σ_i Σ τ_i² dt, the chattering Σ_i Σ |τ_i[k] − τ_i[k−1]| (total variation of τ), and the maxima
+of |e| and FR_i since the previous recorded sample. Each sample row carries the accumulators as they stood
+before its step, so a window [t0, t1] is the difference of two rows: exact at full rate, with the window
+ends on sample times. RMS = √(ISE / duration).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import _kernel as K
+
+if TYPE_CHECKING:
+    from .engine import Simulation
+
+ERRORS = ("e_x", "e_y", "e_theta", "e_p")
+
+
+def _lane_block(sim: Simulation, lane: int) -> tuple[np.ndarray, np.ndarray]:
+    """Times and the per-lane columns of the retained samples."""
+    rows = sim.recorder.rows
+    base = 1 + lane * (K.N_COL - 1)
+    return rows[:, 0], rows[:, base - 1 : base - 1 + K.N_COL]
+
+
+def window_metrics(
+    sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None
+) -> dict[str, Any]:
+    """Metrics of one lane over [t0, t1].
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation.
+    lane : int
+        Lane index.
+    t0, t1 : float, optional
+        Window [s]; ``t0`` defaults to 0 and ``t1`` to the current time. Both snap to recorded sample times
+        (``t1`` at or after the current time means "now", exact to the last step).
+
+    Returns
+    -------
+    dict
+        ``rms_*``, ``iae_*``, ``ise_*``, ``itae_*``, ``max_*`` for e_x, e_y, e_theta [rad], e_p [m];
+        ``effort`` [N²·m²·s], ``chattering`` [N·m], ``rules`` (R_i at t1), ``firing_peak`` (max FR_i),
+        ``time_per_step_us`` and the window actually used (``t0``, ``t1``).
+    """
+    times, cols = _lane_block(sim, lane)
+    L = sim.lanes[lane]
+    now = sim.time
+    t0 = 0.0 if t0 is None else max(0.0, t0)
+    t1 = now if t1 is None or t1 >= now else t1
+    if len(times) == 0 or t1 <= t0:
+        return _empty(t0, t1)
+    a = min(int(np.searchsorted(times, t0 - 1e-12)), len(times) - 1)
+    at_now = t1 >= now
+    b = len(times) if at_now else max(a, int(np.searchsorted(times, t1 + 1e-12)) - 1)
+    start = cols[a, K.N_SIG :]
+    end = L.acc if at_now else cols[b, K.N_SIG :]
+    t_end = now if at_now else times[b]
+    duration = t_end - times[a]
+    if duration <= 0:
+        return _empty(times[a], t_end)
+    diff = end - start
+    inner = cols[a + 1 : b + 1, K.N_SIG :]
+    maxima = inner.max(axis=0) if len(inner) else np.zeros(K.N_ACC)
+    if at_now:
+        maxima = np.maximum(maxima, L.acc)
+    out: dict[str, Any] = {"t0": float(times[a]), "t1": float(t_end)}
+    for j, name in enumerate(ERRORS):
+        out[f"rms_{name}"] = math.sqrt(max(diff[K.A_ISE + j], 0.0) / duration)
+        out[f"iae_{name}"] = float(diff[K.A_IAE + j])
+        out[f"ise_{name}"] = float(diff[K.A_ISE + j])
+        out[f"itae_{name}"] = float(diff[K.A_ITAE + j])
+        out[f"max_{name}"] = float(maxima[K.A_MAX_E + j])
+    out["effort"] = float(diff[K.A_EFFORT])
+    out["chattering"] = float(diff[K.A_CHATTER])
+    last = cols[min(b, len(times) - 1)]
+    out["rules"] = [int(L.rules["n_rules"][i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
+    out["firing_peak"] = [int(maxima[K.A_MAX_FR + i]) for i in range(4)]
+    out["time_per_step_us"] = 1e6 * L.kernel_seconds / L.kernel_steps if L.kernel_steps else 0.0
+    return out
+
+
+def _empty(t0: float, t1: float) -> dict[str, Any]:
+    """Metrics of an empty window."""
+    out: dict[str, Any] = {"t0": float(t0), "t1": float(t1)}
+    for name in ERRORS:
+        for kind in ("rms", "iae", "ise", "itae", "max"):
+            out[f"{kind}_{name}"] = 0.0
+    out.update(effort=0.0, chattering=0.0, rules=[0, 0, 0, 0], firing_peak=[0, 0, 0, 0], time_per_step_us=0.0)
+    return out

@@ -1,0 +1,84 @@
+"""Decimated sample recording with bounded memory (design.md §2).
+
+Rows are appended in time order, each with a sequence number. When the buffer is full, the oldest half is
+thinned by two (every other row dropped), so old history grows progressively coarser while memory stays fixed.
+Columns holding "maximum since the previous row" are merged so that a window maximum stays exact at row
+granularity; cumulative columns need no merge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Recorder:
+    """A fixed-capacity, progressively decimated table of samples.
+
+    Parameters
+    ----------
+    n_cols : int
+        Columns per row.
+    capacity : int
+        Rows kept at most (even, ≥ 8).
+    max_cols : sequence of int
+        Columns that hold maxima since the previous row.
+    """
+
+    def __init__(self, n_cols: int, capacity: int, max_cols: list[int] | np.ndarray) -> None:
+        if capacity < 8 or capacity % 2:
+            raise ValueError(f"capacity must be an even number ≥ 8, got {capacity}")
+        self.data = np.zeros((capacity, n_cols))
+        self.seq = np.zeros(capacity, dtype=np.int64)
+        self.n = 0
+        self.appended = 0
+        self._max_cols = np.asarray(max_cols, dtype=np.int64)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The retained rows, oldest first (a view)."""
+        return self.data[: self.n]
+
+    def append(self, block: np.ndarray) -> None:
+        """Append rows (shape (m, n_cols)), thinning the oldest half whenever the buffer fills."""
+        start = 0
+        while start < len(block):
+            if self.n == len(self.data):
+                self._thin_oldest_half()
+            take = min(len(block) - start, len(self.data) - self.n)
+            self.data[self.n : self.n + take] = block[start : start + take]
+            self.seq[self.n : self.n + take] = np.arange(self.appended, self.appended + take)
+            self.n += take
+            self.appended += take
+            start += take
+
+    def _thin_oldest_half(self) -> None:
+        """Drop the odd rows of the oldest half, folding their maxima into the next kept row."""
+        h = self.n // 2
+        odd = np.arange(1, h, 2)
+        cols = self._max_cols
+        self.data[np.ix_(odd + 1, cols)] = np.maximum(
+            self.data[np.ix_(odd, cols)], self.data[np.ix_(odd + 1, cols)]
+        )
+        keep = np.concatenate([np.arange(0, h, 2), np.arange(h, self.n)])
+        m = len(keep)
+        self.data[:m] = self.data[keep]
+        self.seq[:m] = self.seq[keep]
+        self.n = m
+
+    def since(self, seq: int) -> tuple[np.ndarray, int]:
+        """Rows whose sequence number is ≥ ``seq`` and the next sequence number.
+
+        Parameters
+        ----------
+        seq : int
+            First sequence number wanted.
+
+        Returns
+        -------
+        rows : ndarray, shape (m, n_cols)
+            A copy of the rows.
+        next_seq : int
+            The sequence number to ask for next.
+        """
+        i = int(np.searchsorted(self.seq[: self.n], seq))
+        return self.data[i : self.n].copy(), self.appended

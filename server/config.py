@@ -1,0 +1,45 @@
+"""Server settings (environment prefix ``OMR_``, CLI flags override them)."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+class Settings(BaseSettings):
+    """Every tunable of the dashboard server; see docs/protocol.md §6."""
+
+    model_config = SettingsConfigDict(env_prefix="OMR_", extra="ignore")
+
+    host: str = Field("127.0.0.1", description="Interface to bind (loopback by default).")
+    port: int = Field(8000, ge=0, le=65535, description="TCP port.")
+    token: str | None = Field(None, description="Control token; without it everyone controls.")
+    data_dir: Path = Field(Path("data"), description="Directory of the run library.")
+    web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
+    max_sessions: int = Field(16, ge=1, le=1000)
+    max_lanes: int = Field(8, ge=1, le=8)
+    max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")
+    max_upload_mb: float = Field(256.0, gt=0, description="Largest run file accepted by import [MB].")
+    idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
+    frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
+    scene_rate: float = Field(30.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")
+    send_queue: int = Field(64, ge=4, le=10_000, description="Messages queued per websocket client.")
+    client_timeout: float = Field(60.0, gt=0, description="A client stuck this long is dropped [s].")
+    warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
+    scene: bool = Field(True, description="Start one viser server per session.")
+
+    @property
+    def max_upload_bytes(self) -> int:
+        """Upload limit in bytes."""
+        return int(self.max_upload_mb * 1024 * 1024)
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings (cached)."""
+    return Settings()

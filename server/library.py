@@ -1,0 +1,111 @@
+"""The run library: saved run records as JSON files in a data directory (atomic writes)."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import tempfile
+import threading
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from .errors import ApiError
+
+_ID = re.compile(r"^r_[A-Za-z0-9_-]{6,64}$")
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file in the same directory, fsync, rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def summarise(record: dict[str, Any], run_id: str, name: str, size: int) -> dict[str, Any]:
+    """The library's summary of a run record (tolerant of missing optional fields)."""
+    config = record.get("config") or {}
+    lanes = [lane.get("name", f"lane {j}") for j, lane in enumerate(config.get("lanes") or [])]
+    scenario = config.get("scenario") or {}
+    steps = record.get("steps")
+    if not isinstance(steps, int):
+        steps = record.get("step_index") if isinstance(record.get("step_index"), int) else None
+    dt = scenario.get("dt")
+    duration = steps * dt if isinstance(steps, int) and isinstance(dt, int | float) else None
+    return {
+        "id": run_id, "name": name, "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "preset": config.get("preset"), "lanes": lanes, "duration": duration, "steps": steps,
+        "events": len(record.get("events") or []), "digest": record.get("digest"), "bytes": size,
+    }
+
+
+class RunLibrary:
+    """Saved runs under ``root/runs``: ``{id}.json`` plus a ``{id}.summary.json`` sidecar.
+
+    Parameters
+    ----------
+    root : Path
+        The data directory; created on first save.
+    """
+
+    def __init__(self, root: Path) -> None:
+        self.dir = Path(root) / "runs"
+        self._lock = threading.Lock()
+
+    def _path(self, run_id: str, suffix: str = ".json") -> Path:
+        if not _ID.match(run_id):
+            raise ApiError("not_found", f"no saved run {run_id!r}", "run_id")
+        return self.dir / f"{run_id}{suffix}"
+
+    def save(self, record: dict[str, Any], name: str) -> dict[str, Any]:
+        """Store a run record; returns its summary."""
+        run_id = "r_" + secrets.token_urlsafe(9)
+        data = json.dumps(record, allow_nan=False, separators=(",", ":")).encode()
+        summary = summarise(record, run_id, name, len(data))
+        with self._lock:
+            atomic_write(self._path(run_id), data)
+            atomic_write(self._path(run_id, ".summary.json"), json.dumps(summary, allow_nan=False).encode())
+        return summary
+
+    def list(self) -> list[dict[str, Any]]:
+        """Summaries of every saved run, newest first."""
+        out = []
+        if not self.dir.is_dir():
+            return out
+        for p in self.dir.glob("r_*.summary.json"):
+            try:
+                summary = json.loads(p.read_text())
+            except (OSError, ValueError):
+                continue
+            if (self.dir / f"{summary.get('id')}.json").is_file():
+                out.append(summary)
+        return sorted(out, key=lambda s: (s.get("created") or "", s.get("id")), reverse=True)
+
+    def read(self, run_id: str) -> bytes:
+        """The stored JSON of a run."""
+        try:
+            return self._path(run_id).read_bytes()
+        except FileNotFoundError:
+            raise ApiError("not_found", f"no saved run {run_id!r}", "run_id") from None
+
+    def delete(self, run_id: str) -> None:
+        """Remove a saved run."""
+        with self._lock:
+            path = self._path(run_id)
+            if not path.is_file():
+                raise ApiError("not_found", f"no saved run {run_id!r}", "run_id")
+            path.unlink()
+            self._path(run_id, ".summary.json").unlink(missing_ok=True)

@@ -1,0 +1,305 @@
+"""API contracts: REST bodies and responses, and the websocket messages (docs/protocol.md).
+
+Lane and scenario fields reuse :mod:`omr_core.config` models. Websocket client messages form one
+discriminated union on ``type``; :data:`CLIENT_MESSAGE` is its module-level ``TypeAdapter``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
+
+from omr_core.config import LaneConfig, RunConfig
+
+PROTOCOL_VERSION = 1
+Cid = Annotated[str, Field(max_length=64)] | int | None
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+def check_finite(value: Any, field: str = "value") -> None:
+    """Raise ``ValueError`` if a JSON value holds NaN or ±Infinity anywhere."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{field} must be finite")
+    if isinstance(value, list | tuple):
+        for v in value:
+            check_finite(v, field)
+    elif isinstance(value, dict):
+        for v in value.values():
+            check_finite(v, field)
+
+
+# --- REST bodies ---------------------------------------------------------------------------------------
+
+
+class SessionCreate(_Strict):
+    """Create a session from a preset name or a full (possibly partial) ``RunConfig``."""
+
+    preset: str | None = Field(None, max_length=64, description="Preset name (GET /api/presets).")
+    config: RunConfig | None = Field(None, description="A run configuration; missing fields take defaults.")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> SessionCreate:
+        if self.preset is not None and self.config is not None:
+            raise ValueError("give either 'preset' or 'config', not both")
+        return self
+
+
+class ParamPatch(_Strict):
+    """One parameter change (the body of PATCH /params and the websocket ``set``)."""
+
+    scope: Literal["scenario", "lane"]
+    lane: int | None = Field(None, ge=0, le=7, description="Lane index, required when scope is 'lane'.")
+    path: str = Field(min_length=1, max_length=64, description="Dotted field path, e.g. 'k1'.")
+    value: Any = Field(description="The new value.")
+
+    @field_validator("value")
+    @classmethod
+    def _finite(cls, v: Any) -> Any:
+        check_finite(v)
+        return v
+
+
+class TransportCommand(_Strict):
+    """A transport command as a REST body."""
+
+    command: Literal["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]
+    n: int | None = Field(None, ge=1, le=10_000_000, description="Steps for 'step'.")
+    speed: float | None = Field(None, ge=0.1, le=100.0, description="Real-time factor for 'speed'.")
+    t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
+
+
+class ViewPatch(_Strict):
+    """Scene display options (not part of the run)."""
+
+    error_gain: float | None = Field(None, ge=1.0, le=10_000.0, description="Error vector magnification.")
+    trail_seconds: float | None = Field(None, ge=0.0, le=120.0, description="Trail length [s].")
+
+
+class LaneCreate(_Strict):
+    """Add a lane from a (partial) lane config, or clone an existing lane."""
+
+    config: LaneConfig | None = None
+    clone: int | None = Field(None, ge=0, le=7, description="Index of the lane to clone.")
+    name: str | None = Field(None, min_length=1, max_length=40, description="Name of the new lane.")
+
+    @model_validator(mode="after")
+    def _one_source(self) -> LaneCreate:
+        if self.config is not None and self.clone is not None:
+            raise ValueError("give either 'config' or 'clone', not both")
+        return self
+
+
+class LanePatch(_Strict):
+    """Cosmetic lane changes (no reset)."""
+
+    name: str | None = Field(None, min_length=1, max_length=40)
+    colour: str | None = Field(None, pattern=r"^#[0-9a-fA-F]{6}$")
+    hidden: bool | None = None
+
+
+class RunSave(_Strict):
+    """Save a session's current run in the library."""
+
+    session: str = Field(min_length=8, max_length=64)
+    name: str = Field("run", min_length=1, max_length=80)
+
+
+# --- REST responses ------------------------------------------------------------------------------------
+
+
+class LanePublic(BaseModel):
+    """A lane as the page sees it."""
+
+    index: int
+    name: str
+    controller: str
+    colour: str
+    hidden: bool
+    status: str
+    reason: str | None
+
+
+class ReplayPublic(BaseModel):
+    """Outcome of re-simulating an imported run."""
+
+    matches: bool
+    digest: str
+    expected: str
+    reason: str | None
+
+
+class SessionPublic(BaseModel):
+    """A session: transport state, lanes, config and the URLs of its sockets."""
+
+    id: str
+    status: str
+    step: int
+    t: float
+    total_steps: int
+    horizon: float
+    speed: float
+    run_to_end: bool
+    created: str
+    preset: str | None
+    replay: ReplayPublic | None
+    lanes: list[LanePublic]
+    config: dict[str, Any]
+    viewer: str
+    viser_ws: str
+    ws: str
+    clients: int
+
+
+class EventPublic(BaseModel):
+    """An applied change (the websocket ``event`` without ``type``, ``v`` and ``cid``)."""
+
+    model_config = ConfigDict(extra="allow")
+    id: int
+    kind: str
+    step: int
+    t: float
+
+
+class ViewPublic(BaseModel):
+    """Current scene display options."""
+
+    error_gain: float
+    trail_seconds: float
+
+
+class ImportResult(BaseModel):
+    """A session created from a run record, and whether its replay reproduced the digest."""
+
+    session: SessionPublic
+    replay: ReplayPublic
+
+
+class RunSummary(BaseModel):
+    """One saved run in the library."""
+
+    id: str
+    name: str
+    created: str
+    preset: str | None
+    lanes: list[str]
+    duration: float | None
+    steps: int | None
+    events: int
+    digest: str | None
+    bytes: int
+
+
+class PresetSummary(BaseModel):
+    """A preset reproducing a paper figure."""
+
+    name: str
+    title: str
+    figure: str
+    description: str
+    watch: str
+    lanes: list[str]
+
+
+class PresetPublic(PresetSummary):
+    """A preset with its configuration."""
+
+    config: dict[str, Any]
+
+
+# --- websocket client messages -------------------------------------------------------------------------
+
+
+class _Msg(_Strict):
+    v: Literal[1] = PROTOCOL_VERSION
+    cid: Cid = None
+
+
+class SetMsg(_Msg):
+    """Change one parameter."""
+
+    type: Literal["set"]
+    scope: Literal["scenario", "lane"]
+    lane: int | None = Field(None, ge=0, le=7)
+    path: str = Field(min_length=1, max_length=64)
+    value: Any
+
+    @field_validator("value")
+    @classmethod
+    def _finite(cls, v: Any) -> Any:
+        check_finite(v)
+        return v
+
+
+class PlayMsg(_Msg):
+    """Start or resume paced stepping."""
+
+    type: Literal["play"]
+
+
+class PauseMsg(_Msg):
+    """Pause."""
+
+    type: Literal["pause"]
+
+
+class StepMsg(_Msg):
+    """Advance by ``n`` steps (default one sample interval)."""
+
+    type: Literal["step"]
+    n: int | None = Field(None, ge=1, le=10_000_000)
+
+
+class ResetMsg(_Msg):
+    """Start a new run with the current config."""
+
+    type: Literal["reset"]
+
+
+class SpeedMsg(_Msg):
+    """Change the real-time factor."""
+
+    type: Literal["speed"]
+    speed: float = Field(ge=0.1, le=100.0)
+
+
+class RunToEndMsg(_Msg):
+    """Run to the horizon as fast as possible."""
+
+    type: Literal["run_to_end"]
+
+
+class SeekMsg(_Msg):
+    """Re-simulate to time ``t``."""
+
+    type: Literal["seek"]
+    t: float = Field(ge=0.0, le=3600.0)
+
+
+class ViewMsg(_Msg):
+    """Scene display options."""
+
+    type: Literal["view"]
+    error_gain: float | None = Field(None, ge=1.0, le=10_000.0)
+    trail_seconds: float | None = Field(None, ge=0.0, le=120.0)
+
+
+class SubscribeMsg(_Msg):
+    """Per-client stream options."""
+
+    type: Literal["subscribe"]
+    decimation: int = Field(1, ge=1, le=1000)
+    window: float = Field(30.0, gt=0.0, le=3600.0)
+    max_points: int = Field(3000, ge=10, le=100_000)
+
+
+ClientMessage = Annotated[
+    SetMsg | PlayMsg | PauseMsg | StepMsg | ResetMsg | SpeedMsg | RunToEndMsg | SeekMsg | ViewMsg | SubscribeMsg,
+    Field(discriminator="type"),
+]
+CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)
+TRANSPORT_TYPES = ("play", "pause", "step", "reset", "speed", "run_to_end", "seek")

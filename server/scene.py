@@ -1,0 +1,265 @@
+"""The 3D scene of one session: a viser server on 127.0.0.1 with an OS-chosen port (design.md §5).
+
+The scene is watch-only (no viser GUI controls); every control lives in the page. The session's worker
+thread builds a :class:`LaneView` per lane from the simulation (numbers only, no viser types) and calls
+:meth:`SessionScene.update` at most ``scene_rate`` times per second; each update is one ``server.atomic()``
+block that reuses node names, so viser's buffer stays bounded.
+
+Node names (``{j}`` the lane index):
+
+======================================  ======================================================
+``/grid``                               ground grid (xy plane, 0.5 m cells)
+``/reference``                          reference path Pd, line segments over one period
+``/lane{j}``                            lane root (hidden lanes: ``visible = False``)
+``/lane{j}/robot``                      robot frame: position (X, Y, R), yaw θ
+``/lane{j}/robot/chassis``              chassis box in the lane colour
+``/lane{j}/robot/heading``              heading marker at the front (+x body)
+``/lane{j}/robot/wheel{i}``             wheel frame i = 1..4 (FL, FR, RR, RL), spun at a display rate
+``/lane{j}/robot/wheel{i}/tyre``        tyre cylinder, coloured by speed (blue −, grey 0, red +)
+``/lane{j}/robot/wheel{i}/stripe``      roller stripe that shows the (display-rate) spin
+``/lane{j}/trail``                      trail of the last ``trail_seconds`` (fixed point count)
+``/lane{j}/error``                      error vector robot → robot + gain·(P_ref − P)
+``/lane{j}/plan/curve``                 re-planned quadratic Bezier (as a cubic), preview lanes
+``/lane{j}/plan/polygon``               its control polygon: start, virtual point, entry point
+``/lane{j}/plan/mapping``               the mapping point Pd(t_map)
+======================================  ======================================================
+
+Wheel spin is shown without aliasing: the stripe turns at ``SPIN_MAX·tanh(ω/OMEGA_REF)`` rad per wall
+second (at most half a turn per second, far below the 30 Hz update's Nyquist limit), and the tyre colour
+gives the true speed (saturating at ``OMEGA_REF`` rad/s).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import io
+import math
+import threading
+from dataclasses import dataclass, field
+
+import numpy as np
+
+TRAIL_POINTS = 300
+REF_SEGMENTS = 400
+SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
+OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
+CHASSIS_Z = 0.05
+
+
+@dataclass
+class PlanView:
+    """A lane's current preview plan in world coordinates [m]."""
+
+    p0: tuple[float, float]
+    p_vir: tuple[float, float]
+    p_ety: tuple[float, float]
+    mapping: tuple[float, float]
+
+
+@dataclass
+class LaneView:
+    """What the scene shows of one lane at one instant (plain numbers)."""
+
+    X: float
+    Y: float
+    theta: float
+    omega: tuple[float, float, float, float]
+    Xref: float
+    Yref: float
+    trail: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    plan: PlanView | None = None
+
+
+@dataclass
+class LaneStyle:
+    """Static appearance of a lane."""
+
+    name: str
+    colour: str
+    hidden: bool = False
+
+
+def _rgb(colour: str) -> tuple[int, int, int]:
+    c = colour.lstrip("#")
+    return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
+
+
+def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
+    """Quaternion (w, x, y, z) of a rotation by ``theta`` about +z."""
+    return (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
+
+
+def _spin_wxyz(phi: float) -> tuple[float, float, float, float]:
+    """Quaternion of a rotation by ``phi`` about the wheel axle (+y)."""
+    return (math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0)
+
+
+def speed_colour(omega: float) -> tuple[int, int, int]:
+    """Tyre colour of a wheel speed: blue (backwards) through grey (still) to red (forwards)."""
+    a = max(-1.0, min(1.0, omega / OMEGA_REF))
+    grey = np.array([90.0, 90.0, 90.0])
+    end = np.array([220.0, 40.0, 40.0]) if a >= 0 else np.array([40.0, 90.0, 230.0])
+    c = grey + abs(a) * (end - grey)
+    return int(c[0]), int(c[1]), int(c[2])
+
+
+def _quiet():
+    """Swallow viser's start/stop banners (they name an internal port the user never needs)."""
+    return contextlib.redirect_stdout(io.StringIO())
+
+
+class SessionScene:
+    """One viser server and the nodes of one session.
+
+    Parameters
+    ----------
+    robot : dict
+        ``R``, ``lx``, ``ly`` of the robot [m] (sizes of chassis and wheels).
+    """
+
+    def __init__(self, robot: dict[str, float] | None = None) -> None:
+        import viser
+
+        with _quiet():
+            self.server = viser.ViserServer(host="127.0.0.1", port=0, label="omr-tuner", verbose=False)
+        self.port: int = self.server.get_port()
+        self.server.gui.configure_theme(show_share_button=False, dark_mode=False)
+        self.server.initial_camera.position = (0.0, -2.5, 2.5)
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
+        self._lock = threading.Lock()
+        self.error_gain = 100.0
+        self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}
+        self._lanes: list[dict[str, object]] = []
+        self._spin: list[np.ndarray] = []
+        self._stopped = False
+        self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
+        self._ref = None
+
+    # --- structure ---------------------------------------------------------------------------------------
+
+    def set_reference(self, xy: np.ndarray) -> None:
+        """Draw the reference path through the points ``xy`` (shape (n, 2), n ≥ 2)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        idx = np.linspace(0, len(xy) - 1, REF_SEGMENTS + 1).round().astype(int)
+        pts = np.column_stack([xy[idx], np.full(len(idx), 0.002)])
+        segs = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+        with self.server.atomic():
+            if self._ref is None:
+                colours = np.tile(np.array([[60, 60, 60]], dtype=np.uint8), (len(segs), 2, 1))
+                self._ref = self.server.scene.add_line_segments("/reference", points=segs, colors=colours,
+                                                                thickness=0.006)
+            else:
+                self._ref.points = segs
+
+    def set_lanes(self, robot: dict[str, float], styles: list[LaneStyle]) -> None:
+        """(Re)build every lane's nodes; names are reused so clients keep their view."""
+        s = self.server.scene
+        with self._lock:
+            for j in range(len(styles), len(self._lanes)):
+                s.remove_by_name(f"/lane{j}")
+            self._robot = dict(robot)
+            R, lx, ly = robot["R"], robot["lx"], robot["ly"]
+            self._lanes, self._spin = [], []
+            for j, st in enumerate(styles):
+                rgb, p = _rgb(st.colour), f"/lane{j}"
+                root = s.add_frame(p, show_axes=False, visible=not st.hidden)
+                robot_node = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
+                s.add_box(f"{p}/robot/chassis", color=rgb, dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
+                          position=(0.0, 0.0, CHASSIS_Z / 2), opacity=0.9)
+                s.add_box(f"{p}/robot/heading", color=(250, 250, 250),
+                          dimensions=(0.06, 0.03, 0.012), position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006))
+                wheels, tyres = [], []
+                # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
+                for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
+                    w = s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0))
+                    tyres.append(s.add_cylinder(f"{p}/robot/wheel{i}/tyre", radius=R, height=0.6 * R,
+                                                color=speed_colour(0.0), wxyz=(0.7071068, 0.7071068, 0, 0)))
+                    s.add_box(f"{p}/robot/wheel{i}/stripe", color=(250, 250, 250),
+                              dimensions=(0.25 * R, 0.62 * R, 0.2 * R), position=(0.0, 0.0, 0.85 * R))
+                    wheels.append(w)
+                trail = s.add_point_cloud(f"{p}/trail", points=np.zeros((TRAIL_POINTS, 3), np.float32),
+                                          colors=np.tile(np.array(rgb, np.uint8), (TRAIL_POINTS, 1)),
+                                          point_size=0.012, precision="float32")
+                error = s.add_line_segments(f"{p}/error", points=np.zeros((1, 2, 3), np.float32),
+                                            colors=np.tile(np.array([230, 30, 30], np.uint8), (1, 2, 1)),
+                                            thickness=0.008)
+                plan = s.add_frame(f"{p}/plan", show_axes=False, visible=False)
+                curve = s.add_spline_cubic_bezier(f"{p}/plan/curve", points=np.zeros((2, 3)),
+                                                  control_points=np.zeros((2, 3)), color=rgb, thickness=0.01)
+                poly = s.add_line_segments(f"{p}/plan/polygon", points=np.zeros((2, 2, 3), np.float32),
+                                           colors=np.tile(np.array([120, 120, 120], np.uint8), (2, 2, 1)),
+                                           thickness=0.004)
+                mapping = s.add_icosphere(f"{p}/plan/mapping", radius=0.02, color=(240, 160, 0))
+                self._lanes.append({"root": root, "robot": robot_node, "wheels": wheels, "tyres": tyres,
+                                    "trail": trail, "error": error, "plan": plan, "curve": curve, "poly": poly,
+                                    "mapping": mapping, "has_plan": False})
+                self._spin.append(np.zeros(4))
+
+    def set_hidden(self, lane: int, hidden: bool) -> None:
+        """Hide or show one lane."""
+        with self._lock:
+            if 0 <= lane < len(self._lanes):
+                self._lanes[lane]["root"].visible = not hidden
+
+    # --- per-tick update -----------------------------------------------------------------------------------
+
+    def update(self, views: list[LaneView], wall_dt: float, trail: bool = True) -> None:
+        """Move every lane to its view; one atomic block (call at ≤ 30 Hz)."""
+        with self._lock:
+            if self._stopped:
+                return
+            z = self._robot["R"]
+            prepared = []
+            for j, v in enumerate(views[: len(self._lanes)]):
+                omega = np.nan_to_num(np.asarray(v.omega, dtype=np.float64))
+                self._spin[j] = (self._spin[j] + wall_dt * SPIN_MAX * np.tanh(omega / OMEGA_REF)) % (2 * math.pi)
+                x, y, th = (float(np.nan_to_num(a)) for a in (v.X, v.Y, v.theta))
+                ex, ey = float(np.nan_to_num(v.Xref - v.X)), float(np.nan_to_num(v.Yref - v.Y))
+                g = self.error_gain
+                err = np.array([[[x, y, z], [x + g * ex, y + g * ey, z]]], dtype=np.float32)
+                pts = None
+                if trail and len(v.trail):
+                    tr = np.nan_to_num(np.asarray(v.trail, dtype=np.float64)[-TRAIL_POINTS:])
+                    pad = np.repeat(tr[:1], TRAIL_POINTS - len(tr), axis=0)
+                    pts = np.column_stack([np.vstack([pad, tr]), np.full(TRAIL_POINTS, 0.004)]).astype(np.float32)
+                prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, omega))
+            with self.server.atomic():
+                for j, v, pos, q, err, pts, omega in prepared:
+                    nodes = self._lanes[j]
+                    nodes["robot"].position = pos
+                    nodes["robot"].wxyz = q
+                    for i in range(4):
+                        nodes["wheels"][i].wxyz = _spin_wxyz(float(self._spin[j][i]))
+                        nodes["tyres"][i].color = speed_colour(float(omega[i]))
+                    nodes["error"].points = err
+                    if pts is not None:
+                        nodes["trail"].points = pts
+                    self._show_plan(nodes, v.plan, pos[2])
+
+    @staticmethod
+    def _show_plan(nodes: dict[str, object], plan: PlanView | None, z: float) -> None:
+        if plan is None:
+            if nodes["has_plan"]:
+                nodes["plan"].visible = False
+                nodes["has_plan"] = False
+            return
+        p0, pv, pe = (np.array([*p, 0.003]) for p in (plan.p0, plan.p_vir, plan.p_ety))
+        c1, c2 = p0 + 2.0 / 3.0 * (pv - p0), pe + 2.0 / 3.0 * (pv - pe)  # quadratic → cubic control points
+        nodes["curve"].points = np.stack([p0, pe])
+        nodes["curve"].control_points = np.stack([c1, c2])
+        nodes["poly"].points = np.array([[p0, pv], [pv, pe]], dtype=np.float32)
+        nodes["mapping"].position = (plan.mapping[0], plan.mapping[1], 0.003)
+        if not nodes["has_plan"]:
+            nodes["plan"].visible = True
+            nodes["has_plan"] = True
+
+    def stop(self) -> None:
+        """Stop the viser server and free its port."""
+        with self._lock:
+            if self._stopped:
+                return
+            self._stopped = True
+        with _quiet():
+            self.server.stop()
+        atexit.unregister(self.server.stop)

@@ -1,0 +1,80 @@
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from omr_core.dynamics import (
+    READING_A,
+    READING_B,
+    READING_C,
+    READING_NONE,
+    inertia_matrix,
+    inertia_matrix_closed_form,
+    uncertainty,
+    wheel_step,
+)
+
+ROBOT = dict(R=0.05, lx=0.20, ly=0.15, m=10.0, Iz=0.30, Iw=0.005)
+pos = st.floats(0.01, 5.0)
+
+
+def test_inertia_matches_closed_form():
+    """eq. (3): M from J⁺ᵀGJ⁺ + Iw I equals the closed form with Ξ and Υ to 1e-12."""
+    assert np.allclose(inertia_matrix(**ROBOT), inertia_matrix_closed_form(**ROBOT), atol=1e-12, rtol=0)
+
+
+def test_defaults_xi_upsilon():
+    """method.md §10: Ξ = 3.125e-3 and Υ ≈ 3.83e-4 kg·m² at the defaults."""
+    M = inertia_matrix(**ROBOT)
+    assert np.isclose(M[0, 2] + M[0, 3], 3.125e-3)
+    assert np.isclose(M[0, 3], 3.827e-4, rtol=1e-3)
+
+
+@given(pos, pos, pos, pos, pos, pos)
+def test_inertia_spd_with_known_spectrum(R, lx, ly, m, Iz, Iw):
+    """method.md §3: M is symmetric with eigenvalues {Iw+2Ξ, Iw+2Ξ, Iw+4Υ, Iw}, so positive definite."""
+    M = inertia_matrix(R, lx, ly, m, Iz, Iw)
+    assert np.allclose(M, M.T)
+    Xi, Ups = m * R**2 / 8, Iz * R**2 / (16 * (lx + ly) ** 2)
+    expected = np.sort([Iw + 2 * Xi, Iw + 2 * Xi, Iw + 4 * Ups, Iw])
+    assert np.allclose(np.sort(np.linalg.eigvalsh(M)), expected, rtol=1e-9, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(M) > 0)
+    assert np.allclose(M, inertia_matrix_closed_form(R, lx, ly, m, Iz, Iw), rtol=1e-10, atol=1e-14)
+
+
+def test_uncertainty_readings():
+    """eq. (29): the three readings and 'none', with the scale factor."""
+    w, t, out = np.array([0.3, -0.7, 2.0, -3.0]), 1.5, np.empty(4)
+    uncertainty(w, t, READING_A, 1.0, out)
+    assert np.allclose(out, [10 * np.sin(0.3 + 15), 10 * np.cos(-0.7 + 7.5), 8.0, -6.0])
+    uncertainty(w, t, READING_B, 2.0, out)
+    assert np.allclose(out, 2 * np.array([10 * np.sin(0.3) + 15, 10 * np.cos(-0.7) + 7.5, 8.0, -6.0]))
+    uncertainty(w, t, READING_C, 1.0, out)
+    assert np.allclose(out, [10 * np.sin(15.3), 10 * np.cos(6.8), 16.0, -3.0])
+    uncertainty(w, t, READING_NONE, 1.0, out)
+    assert np.all(out == 0)
+
+
+def _euler(omega0, tau, dt, T, M_inv, D):
+    omega, F = omega0.copy(), np.empty(4)
+    for k in range(int(round(T / dt))):
+        uncertainty(omega, k * dt, READING_A, 1.0, F)
+        wheel_step(omega, tau, F, D, M_inv, dt)
+    return omega
+
+
+def test_wheel_ode_first_order_against_solve_ivp():
+    """eq. (4), method.md §13: explicit-Euler error against solve_ivp shrinks at first order as dt halves."""
+    M = inertia_matrix(**ROBOT)
+    M_inv, D = np.linalg.inv(M), np.full(4, 0.05)
+    tau, omega0, T = np.array([1.0, -0.5, 0.2, 0.8]), np.array([0.1, 0.0, -0.2, 0.3]), 0.05
+
+    def rhs(t, w):
+        F = np.empty(4)
+        uncertainty(w, t, READING_A, 1.0, F)
+        return M_inv @ (tau - D * w - F)
+
+    exact = solve_ivp(rhs, (0, T), omega0, method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    errors = [np.linalg.norm(_euler(omega0, tau, dt, T, M_inv, D) - exact) for dt in (2e-4, 1e-4, 5e-5)]
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(1.8 < r < 2.2 for r in ratios), (errors, ratios)

@@ -1,0 +1,19 @@
+// Tracking errors e_x, e_y, e_θ (body frame, eq. (15)) against time, all lanes overlaid.
+
+import { createTimeChart, stackCharts } from "./timechart.js";
+
+const PARTS = [
+  ["e_x", "e_x", "m"],
+  ["e_y", "e_y", "m"],
+  ["e_theta", "e_θ", "rad"],
+];
+
+export function createErrorsChart(el, lanes, ctx) {
+  const charts = PARTS.map(([col, label, unit]) =>
+    createTimeChart(el, lanes, ctx, {
+      unit: `${label} [${unit}]`,
+      lines: (lane) => [{ col: `L${lane.index}.${col}`, label: `${lane.name} ${label}` }],
+    }),
+  );
+  return stackCharts(el, charts);
+}

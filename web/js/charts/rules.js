@@ -1,0 +1,17 @@
+// Rule counts R_i (solid) and firing counts FR_i (dashed) of the chosen wheel's network (Fig. 14).
+
+import { createTimeChart } from "./timechart.js";
+import { DASH } from "./common.js";
+
+export function createRulesChart(el, lanes, ctx) {
+  const i = ctx.wheel();
+  const net = lanes.filter((l) => l.controller !== "smc");
+  return createTimeChart(el, net, ctx, {
+    unit: `rules, wheel ${i}`,
+    yRange: (u, lo, hi) => [0, Math.max(4, Math.ceil((hi || 0) * 1.15))],
+    lines: (lane) => [
+      { col: `L${lane.index}.R${i}`, label: `${lane.name} R${i}`, width: 2.5 },
+      { col: `L${lane.index}.FR${i}`, label: `${lane.name} FR${i}`, dash: DASH.dash, width: 1.5 },
+    ],
+  });
+}

@@ -1,0 +1,105 @@
+// Generic streaming time chart: one uPlot over the ring's time window, lanes overlaid in their colours,
+// a saved run overlaid in grey, event markers, shared cursor (uPlot.sync("t")).
+
+import uPlot from "uplot";
+import { sizeOf, timeOpts, alignOverlay, valueFmt } from "./common.js";
+
+/**
+ * @param {HTMLElement} el container
+ * @param {object[]} lanes lanes {index, name, colour, hidden}
+ * @param {object} ctx data accessors (see main.js)
+ * @param {{title:string, unit:string, lines:(lane:object)=>object[]}} spec
+ *   lines(lane) → [{col, label, dash, width}] with col the ring column name (e.g. "L0.e_x")
+ */
+export function createTimeChart(el, lanes, ctx, spec) {
+  const cols = [];
+  const series = [];
+  for (const lane of lanes) {
+    for (const ln of spec.lines(lane)) {
+      cols.push({ col: ln.col, overlay: false });
+      series.push({
+        label: ln.label,
+        stroke: lane.colour,
+        width: ln.width ?? 2,
+        dash: ln.dash,
+        show: !lane.hidden,
+        spanGaps: false,
+        points: { show: false },
+        value: valueFmt,
+      });
+    }
+  }
+  const ov = ctx.overlay();
+  if (ov) {
+    for (const lane of ov.lanes) {
+      for (const ln of spec.lines(lane)) {
+        if (!ov.cols[ln.col]) continue;
+        cols.push({ col: ln.col, overlay: true });
+        series.push({ label: `${ov.name}: ${ln.label}`, stroke: "#8a8f98", width: 1.5, dash: [3, 3], points: { show: false }, value: valueFmt });
+      }
+    }
+  }
+  const chartEl = document.createElement("div");
+  chartEl.className = "chart";
+  el.appendChild(chartEl);
+  const legendH = 26;
+  const { width, height } = sizeOf(chartEl, legendH);
+  const opts = timeOpts({ title: "", unit: spec.unit, width, height, series, ctx, yRange: spec.yRange });
+  const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
+  const scratch = cols.map(() => null);
+  let dirty = true;
+
+  function redraw() {
+    if (!dirty) return false;
+    dirty = false;
+    const ring = ctx.ring();
+    if (!ring) return false;
+    const w = ctx.window();
+    const i0 = w ? Math.max(0, ring.windowStart(ctx.now() - w) - 1) : 0;
+    const t = ring.view("t").subarray(i0);
+    const data = [t];
+    const o = ctx.overlay();
+    cols.forEach((c, k) => {
+      if (!c.overlay) data.push(ring.view(c.col).subarray(i0));
+      else {
+        scratch[k] = alignOverlay(t, o?.cols.t, o?.cols[c.col] || [], scratch[k]);
+        data.push(scratch[k]);
+      }
+    });
+    u.setData(data);
+    return true;
+  }
+
+  function resize() {
+    const s = sizeOf(chartEl, legendH);
+    u.setSize(s);
+    dirty = true;
+  }
+
+  return {
+    push() {
+      dirty = true;
+    },
+    redraw,
+    resize,
+    invalidate() {
+      dirty = true;
+    },
+    destroy() {
+      u.destroy();
+      chartEl.remove();
+    },
+    uplot: u,
+  };
+}
+
+/** Several time charts stacked in one element, sharing the chart interface. */
+export function stackCharts(el, charts) {
+  return {
+    push: (f) => charts.forEach((c) => c.push(f)),
+    redraw: () => charts.map((c) => c.redraw()).some(Boolean),
+    resize: () => charts.forEach((c) => c.resize()),
+    invalidate: () => charts.forEach((c) => c.invalidate()),
+    destroy: () => charts.forEach((c) => c.destroy()),
+  };
+}

@@ -1,0 +1,16 @@
+// Wheel torque τ_i and sliding variable s_i = ω_d,i − ω_i of the chosen wheel, stacked.
+
+import { createTimeChart, stackCharts } from "./timechart.js";
+
+export function createTorquesChart(el, lanes, ctx) {
+  const i = ctx.wheel();
+  const tau = createTimeChart(el, lanes, ctx, {
+    unit: `τ${i} [N·m]`,
+    lines: (lane) => [{ col: `L${lane.index}.tau${i}`, label: `${lane.name} τ${i}` }],
+  });
+  const s = createTimeChart(el, lanes, ctx, {
+    unit: `s${i} [rad/s]`,
+    lines: (lane) => [{ col: `L${lane.index}.s${i}`, label: `${lane.name} s${i}` }],
+  });
+  return stackCharts(el, [tau, s]);
+}

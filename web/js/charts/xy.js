@@ -1,0 +1,181 @@
+// XY paths (uPlot mode: 2, equal axes): the reference Pd, each lane's path and current position, each
+// lane's Bezier re-plan with its control polygon (P0, Pvir, Pety) and mapping point, a saved run overlaid.
+
+import uPlot from "uplot";
+import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { refPath, refPoint, refSpan, bezierPoints, equalRanges, extend } from "../geometry.js";
+
+/** Path builder for unsorted x: polyline with NaN gaps, points closer than 0.6 px merged. */
+function xyPath(u, seriesIdx) {
+  const d = u.data[seriesIdx];
+  const xs = d[0];
+  const ys = d[1];
+  const stroke = new Path2D();
+  let pen = false;
+  let lx = NaN;
+  let ly = NaN;
+  for (let k = 0; k < xs.length; k++) {
+    const x = xs[k];
+    const y = ys[k];
+    if (!Number.isFinite(x) || !Number.isFinite(y)) {
+      pen = false;
+      continue;
+    }
+    const px = u.valToPos(x, "x", true);
+    const py = u.valToPos(y, "y", true);
+    if (!pen) {
+      stroke.moveTo(px, py);
+      pen = true;
+    } else if (Math.abs(px - lx) + Math.abs(py - ly) > 0.6 || k === xs.length - 1) {
+      stroke.lineTo(px, py);
+    } else continue;
+    lx = px;
+    ly = py;
+  }
+  return { stroke, fill: null, clip: null, band: null, gaps: null, flags: 0 };
+}
+
+/** Marker builder: a filled disc (or ring) at each point. */
+function markerPath(radius, hollow = false) {
+  return (u, seriesIdx) => {
+    const [xs, ys] = u.data[seriesIdx];
+    const p = new Path2D();
+    const r = radius * devicePixelRatio;
+    for (let k = 0; k < xs.length; k++) {
+      if (!Number.isFinite(xs[k]) || !Number.isFinite(ys[k])) continue;
+      const px = u.valToPos(xs[k], "x", true);
+      const py = u.valToPos(ys[k], "y", true);
+      p.moveTo(px + r, py);
+      p.arc(px, py, r, 0, 2 * Math.PI);
+    }
+    return hollow ? { stroke: p, fill: null, flags: 0 } : { stroke: p, fill: p, flags: 0 };
+  };
+}
+
+const EMPTY = [new Float64Array(0), new Float64Array(0)];
+
+export function createXYChart(el, lanes, ctx) {
+  const series = [{}];
+  const slots = []; // how to fill each series' data
+  const line = (label, stroke, width, dash, fill) => series.push({ label, stroke, width, dash, fill, paths: xyPath, points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
+  const mark = (label, stroke, r, hollow) => series.push({ label, stroke, fill: hollow ? null : stroke, width: 2, paths: markerPath(r, hollow), points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
+
+  line("reference Pd", "#6b7280", 1.5, [6, 4]);
+  slots.push({ kind: "ref" });
+  for (const lane of lanes) {
+    if (lane.hidden) continue;
+    const j = lane.index;
+    line(`${lane.name} plan`, lane.colour, 2, [3, 3]);
+    slots.push({ kind: "plan", j });
+    line(`${lane.name} control polygon`, lane.colour, 1, [1, 3]);
+    slots.push({ kind: "poly", j });
+    mark(`${lane.name} P0/Pvir/Pety/map`, lane.colour, 4, true);
+    slots.push({ kind: "ctrl", j });
+    line(lane.name, lane.colour, 2.2);
+    slots.push({ kind: "path", j });
+    mark(`${lane.name} now`, lane.colour, 5, false);
+    slots.push({ kind: "now", j });
+  }
+  const ov = ctx.overlay();
+  if (ov) {
+    for (const lane of ov.lanes) {
+      line(`${ov.name}: ${lane.name}`, "#9aa0a8", 1.5, [2, 2]);
+      slots.push({ kind: "overlay", j: lane.index });
+    }
+  }
+
+  const { width, height } = sizeOf(el);
+  const opts = {
+    mode: 2,
+    width,
+    height,
+    legend: { show: false },
+    cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
+    scales: { x: { time: false, auto: false, range: (u) => ranges.x }, y: { auto: false, range: (u) => ranges.y } },
+    axes: [
+      { ...AXIS, size: 34, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
+      { ...AXIS, size: 56, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
+    ],
+    series,
+  };
+  let ranges = { x: [-1, 1], y: [-1, 1] };
+  let ref = null;
+  let refKey = "";
+  const u = new uPlot(opts, [null, ...slots.map(() => EMPTY)], el);
+  let dirty = true;
+
+  function reference() {
+    const cfg = ctx.config();
+    const traj = cfg?.scenario?.trajectory;
+    const key = JSON.stringify(traj) + cfg?.scenario?.horizon;
+    if (key !== refKey) {
+      refKey = key;
+      const span = refSpan(traj, cfg?.scenario?.horizon);
+      const p = refPath(traj, 0, span, 1500);
+      ref = [p.x, p.y];
+    }
+    return ref || EMPTY;
+  }
+
+  function planData(j, kind) {
+    const list = ctx.plans(j) || [];
+    const p = list[list.length - 1];
+    if (!p) return EMPTY;
+    if (kind === "plan") {
+      const b = bezierPoints(p.p0, p.p_vir, p.p_ety);
+      return [b.x, b.y];
+    }
+    if (kind === "poly") return [Float64Array.of(p.p0[0], p.p_vir[0], p.p_ety[0]), Float64Array.of(p.p0[1], p.p_vir[1], p.p_ety[1])];
+    const pts = [p.p0, p.p_vir, p.p_ety];
+    const traj = ctx.config()?.scenario?.trajectory;
+    if (p.p_map) pts.push(p.p_map);
+    else if (Number.isFinite(p.t_map) && traj) pts.push(refPoint(traj, p.t_map));
+    return [Float64Array.from(pts, (q) => q[0]), Float64Array.from(pts, (q) => q[1])];
+  }
+
+  function redraw() {
+    if (!dirty) return false;
+    dirty = false;
+    const ring = ctx.ring();
+    const o = ctx.overlay();
+    const data = [null];
+    const ext = { x0: Infinity, x1: -Infinity, y0: Infinity, y1: -Infinity };
+    for (const s of slots) {
+      let d = EMPTY;
+      if (s.kind === "ref") d = reference();
+      else if (s.kind === "path" && ring) d = [ring.view(`L${s.j}.X`), ring.view(`L${s.j}.Y`)];
+      else if (s.kind === "now" && ring && ring.length) d = [Float64Array.of(ring.last(`L${s.j}.X`)), Float64Array.of(ring.last(`L${s.j}.Y`))];
+      else if (s.kind === "overlay" && o) d = [o.cols[`L${s.j}.X`] || [], o.cols[`L${s.j}.Y`] || []];
+      else if (s.kind === "plan" || s.kind === "poly" || s.kind === "ctrl") d = planData(s.j, s.kind);
+      if (s.kind !== "overlay") extend(ext, d[0], d[1]);
+      data.push(d);
+    }
+    const bw = u.bbox.width || width;
+    const bh = u.bbox.height || height;
+    ranges = equalRanges(ext.x0, ext.x1, ext.y0, ext.y1, bw, bh);
+    u.setData(data, false);
+    u.batch(() => {
+      u.setScale("x", { min: ranges.x[0], max: ranges.x[1] });
+      u.setScale("y", { min: ranges.y[0], max: ranges.y[1] });
+    });
+    return true;
+  }
+
+  return {
+    push() {
+      dirty = true;
+    },
+    redraw,
+    invalidate() {
+      dirty = true;
+    },
+    resize() {
+      u.setSize(sizeOf(el));
+      dirty = true;
+    },
+    destroy() {
+      u.destroy();
+    },
+    uplot: u,
+  };
+}

@@ -1,0 +1,166 @@
+// Session state fed by the websocket messages of docs/protocol.md §5.2. Pure module: never touches
+// `document`; the UI reads it and charts read its ring.
+
+import { createRing } from "./ring.js";
+
+/** Per-lane sample names kept for the charts (internals.md §3). */
+export const LANE_COLS = ["X", "Y", "Xd", "Yd", "Xref", "Yref", "e_x", "e_y", "e_theta"];
+export const WHEEL_COLS = ["s", "tau", "F", "F_hat", "R", "FR", "omega"];
+export const RING_CAP = 16384;
+
+export function laneColumns(j) {
+  const out = LANE_COLS.map((n) => `L${j}.${n}`);
+  for (const n of WHEEL_COLS) for (let i = 1; i <= 4; i++) out.push(`L${j}.${n}${i}`);
+  return out;
+}
+
+/** Set a dotted path ("robot.m", "H.2") in a plain object, creating nothing new above the leaf. */
+export function setPath(obj, path, value) {
+  const keys = path.split(".");
+  let o = obj;
+  for (let k = 0; k < keys.length - 1; k++) {
+    if (o[keys[k]] === undefined || o[keys[k]] === null) return false;
+    o = o[keys[k]];
+  }
+  const last = keys[keys.length - 1];
+  if (Array.isArray(o) && /^\d+$/.test(last)) o[+last] = value;
+  else o[last] = value;
+  return true;
+}
+
+export function createState({ cap = RING_CAP } = {}) {
+  const s = {
+    session: null, // SessionPublic
+    role: "control",
+    columns: [],
+    ring: null,
+    t: 0,
+    step: 0,
+    status: "ready",
+    speed: 1,
+    rtf: null,
+    lanes: [], // per lane: {index, name, colour, hidden, controller, status, reason, metrics, access, n_rules, stability}
+    events: [], // set events (markers): {id, t, step, scope, lane, path, old, new}
+    log: [], // every event/error for the log
+    plans: [], // per lane: list of plans
+    rules: [], // per lane: [4 wheels {id, centre, width, theta}]
+    view: { error_gain: 100, trail_seconds: 20 },
+    seq: 0,
+    frames: 0,
+    dirty: true,
+  };
+
+  function resetRing(lanes) {
+    const names = ["t"];
+    for (let j = 0; j < lanes; j++) names.push(...laneColumns(j));
+    s.ring = createRing(names, cap);
+  }
+
+  function applySession(session) {
+    s.session = session;
+    s.status = session.status;
+    s.speed = session.speed ?? s.speed;
+    s.t = session.t ?? s.t;
+    s.step = session.step ?? s.step;
+    const old = s.lanes;
+    s.lanes = (session.lanes || []).map((l, j) => ({ ...(old[j] || {}), ...l }));
+  }
+
+  function applyHistory(history, events, plans) {
+    resetRing(s.lanes.length);
+    if (history && history.t) s.ring.push(history);
+    s.events = (events || []).filter((e) => !e.kind || e.kind === "set");
+    s.plans = plans || s.lanes.map(() => []);
+    s.dirty = true;
+  }
+
+  const handlers = {
+    hello(m) {
+      s.role = m.role || "control";
+      s.columns = m.columns || [];
+      applySession(m.session);
+      if (m.view) s.view = { ...s.view, ...m.view };
+      s.rules = s.lanes.map(() => null);
+      for (const r of m.rules || []) handlers.rules(r);
+      applyHistory(m.history, m.events, m.plans);
+      s.frames = 0;
+    },
+    frame(m) {
+      if (!s.ring) resetRing(s.lanes.length);
+      if (m.samples && m.samples.t && m.samples.t.length) s.ring.push(m.samples);
+      s.seq = m.seq;
+      s.t = m.t;
+      s.step = m.step;
+      s.status = m.status;
+      if (m.speed !== undefined) s.speed = m.speed;
+      s.rtf = m.rtf ?? s.rtf;
+      for (const l of m.lanes || []) s.lanes[l.index] = { ...(s.lanes[l.index] || {}), ...l };
+      s.frames += 1;
+      s.dirty = true;
+    },
+    rules(m) {
+      const cur = s.rules[m.lane];
+      if (m.full || !cur) {
+        s.rules[m.lane] = m.wheels.map((w) => ({ ...w }));
+      } else {
+        m.wheels.forEach((w, i) => {
+          const base = cur[i];
+          if (!base) return;
+          const pos = new Map(base.id.map((id, k) => [id, k]));
+          w.id.forEach((id, k) => {
+            const p = pos.get(id);
+            if (p !== undefined) base.theta[p] = w.theta[k];
+          });
+        });
+      }
+      s.rules.step = m.step;
+    },
+    plan(m) {
+      while (s.plans.length <= m.lane) s.plans.push([]);
+      if (m.plan) s.plans[m.lane].push(m.plan);
+      else s.plans[m.lane].push(null);
+      s.dirty = true;
+    },
+    event(m) {
+      s.log.push({ ...m, at: Date.now() });
+      if (m.kind === "set") {
+        s.events.push(m);
+        const cfg = s.session?.config;
+        if (cfg) {
+          const target = m.scope === "lane" ? cfg.lanes?.[m.lane] : cfg.scenario;
+          if (target) setPath(target, m.path, m.new);
+        }
+      } else if (m.kind === "transport") {
+        if (m.status) s.status = m.status;
+        if (m.speed !== undefined) s.speed = m.speed;
+      } else if (m.kind === "status" && m.lane !== null && m.lane !== undefined && s.lanes[m.lane]) {
+        s.lanes[m.lane] = { ...s.lanes[m.lane], status: m.status, reason: m.reason ?? null };
+      } else if (m.kind === "view") {
+        if (m.error_gain !== undefined) s.view.error_gain = m.error_gain;
+        if (m.trail_seconds !== undefined) s.view.trail_seconds = m.trail_seconds;
+      }
+      s.dirty = true;
+    },
+    resync(m) {
+      if (m.session) applySession(m.session);
+      s.t = m.t ?? s.t;
+      s.step = m.step ?? s.step;
+      s.status = m.status ?? s.status;
+      applyHistory(m.history, m.events, m.plans);
+      s.log.push({ kind: "resync", reason: m.reason, t: m.t, at: Date.now() });
+    },
+    error(m) {
+      s.log.push({ ...m, kind: "error", at: Date.now() });
+    },
+  };
+
+  /** Apply one server message; returns its type ("" when unknown). */
+  function apply(msg) {
+    const h = handlers[msg.type];
+    if (!h) return "";
+    h(msg);
+    return msg.type;
+  }
+
+  return { state: s, apply, applySession };
+}
