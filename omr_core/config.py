@@ -273,7 +273,7 @@ class ScenarioConfig(_Model):
         "Samples kept per session; older history is decimated progressively beyond it.",
         unit="samples",
         ge=256,
-        le=131072,
+        le=1048576,
     )
     speed: float = _sim(
         1.0,

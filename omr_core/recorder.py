@@ -19,14 +19,15 @@ class Recorder:
     n_cols : int
         Columns per row.
     capacity : int
-        Rows kept at most (even, ≥ 8).
+        Rows kept at most (≥ 8; an odd number is rounded up).
     max_cols : sequence of int
         Columns that hold maxima since the previous row.
     """
 
     def __init__(self, n_cols: int, capacity: int, max_cols: list[int] | np.ndarray) -> None:
-        if capacity < 8 or capacity % 2:
-            raise ValueError(f"capacity must be an even number ≥ 8, got {capacity}")
+        if capacity < 8:
+            raise ValueError(f"capacity must be at least 8 rows, got {capacity}")
+        capacity += capacity % 2
         self.data = np.zeros((capacity, n_cols))
         self.seq = np.zeros(capacity, dtype=np.int64)
         self.n = 0

@@ -125,7 +125,7 @@ def test_booleans_are_not_numbers(p):
 def test_integer_fields_refuse_fractions():
     """rule_capacity and sample_cap are integers."""
     assert _refused("lane", "rule_capacity", 10.5).field == "rule_capacity"
-    assert _refused("scenario", "sample_cap", 1000.5).allowed == "integers in [256, 131072]"
+    assert _refused("scenario", "sample_cap", 1000.5).allowed == "integers in [256, 1048576]"
 
 
 @pytest.mark.parametrize("p", [p for p in PARAMS if p["enum"]], ids=_ids)

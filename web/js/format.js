@@ -97,3 +97,20 @@ export function fmtRange(r, unit = "") {
 
 /** Sample rate label, e.g. 200 → "200 Hz". */
 export const fmtHz = (v) => `${fmtNum(v, 3)} Hz`;
+
+/** Human text for an error's `allowed` (docs/protocol.md §1 shapes, and the page's own range checks). */
+export function fmtAllowed(allowed, unit = "") {
+  if (!allowed || typeof allowed !== "object") return "";
+  if (allowed.choices) return `allowed: ${allowed.choices.join(", ")}`;
+  if (allowed.options) return `allowed: ${allowed.options.join(", ")}`;
+  if (allowed.less_than_field) return `must be less than ${allowed.less_than_field}`;
+  if (allowed.greater_than_field) return `must be greater than ${allowed.greater_than_field}`;
+  if (allowed.states) return `allowed when: ${allowed.states.join(", ")}`;
+  if (allowed.max_bytes) return `at most ${fmtNum(allowed.max_bytes / 2 ** 20, 3)} MB`;
+  if (allowed.versions) return `supported versions: ${allowed.versions.join(", ")}`;
+  if (allowed.min !== undefined || allowed.max !== undefined) {
+    const ex = allowed.exclusive === true;
+    return `allowed: ${fmtRange({ min: allowed.min ?? undefined, max: allowed.max ?? undefined, exclusiveMin: allowed.exclusiveMin ?? ex, exclusiveMax: allowed.exclusiveMax ?? ex }, unit)}`;
+  }
+  return "";
+}

@@ -44,3 +44,14 @@ test("fmtRange describes open and closed bounds", () => {
   assert.equal(fmtRange({ min: 0, max: 1, exclusiveMin: true, exclusiveMax: true }), "> 0 and < 1");
   assert.equal(fmtRange({ min: 0, max: 1000 }, "s⁻¹"), "≥ 0 and ≤ 1000 s⁻¹");
 });
+
+import { fmtAllowed } from "../js/format.js";
+test("fmtAllowed covers every shape of docs/protocol.md §1", () => {
+  assert.equal(fmtAllowed({ min: 0, max: 1000 }, "1/s"), "allowed: ≥ 0 and ≤ 1000 1/s");
+  assert.equal(fmtAllowed({ min: 0, max: 1, exclusive: true }), "allowed: > 0 and < 1");
+  assert.equal(fmtAllowed({ choices: ["A", "B"] }), "allowed: A, B");
+  assert.equal(fmtAllowed({ less_than_field: "lanes[0].Mt" }), "must be less than lanes[0].Mt");
+  assert.equal(fmtAllowed({ states: ["ready", "paused"] }), "allowed when: ready, paused");
+  assert.equal(fmtAllowed({ max_bytes: 268435456 }), "at most 256 MB");
+  assert.equal(fmtAllowed(null), "");
+});

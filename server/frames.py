@@ -1,0 +1,82 @@
+"""Turning simulation read-outs into protocol messages (docs/protocol.md §5.2): JSON-safe, columnar.
+
+Everything here is plain data handling (no numerics of the method): naming columns, dropping rows for a
+client's decimation, turning non-finite numbers into ``null``, and serialising once per message.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from .models import PROTOCOL_VERSION
+
+
+def clean(obj: Any) -> Any:
+    """Copy of a small JSON-like object with numpy scalars made plain and non-finite floats as ``None``."""
+    if isinstance(obj, dict):
+        return {str(k): clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return column(obj)
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def column(a: np.ndarray) -> list:
+    """A 1-D array as a list, non-finite entries as ``None``."""
+    if a.dtype.kind == "f" and not np.isfinite(a).all():
+        out = a.astype(object)
+        out[~np.isfinite(a)] = None
+        return out.tolist()
+    return a.tolist()
+
+
+def columns(cols: dict[str, np.ndarray], keep: np.ndarray | slice | None = None) -> dict[str, list]:
+    """Columnar samples as JSON lists, optionally keeping only some rows."""
+    if keep is None:
+        return {k: column(v) for k, v in cols.items()}
+    return {k: column(v[keep]) for k, v in cols.items()}
+
+
+def decimation_mask(first_seq: int, n: int, decimation: int) -> np.ndarray | None:
+    """Rows to keep for a client's decimation, by global sample sequence number."""
+    if decimation <= 1:
+        return None
+    return (np.arange(first_seq, first_seq + n) % decimation) == 0
+
+
+def dumps(msg: dict[str, Any]) -> str:
+    """Serialise a message (``v`` added), refusing NaN and Infinity."""
+    msg.setdefault("v", PROTOCOL_VERSION)
+    return json.dumps(msg, allow_nan=False, separators=(",", ":"))
+
+
+def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points: int) -> dict[str, list]:
+    """The retained samples of the last ``window`` seconds, uniformly strided to ``max_points`` rows."""
+    t = cols["t"]
+    start = int(np.searchsorted(t, t_now - window, side="left"))
+    n = len(t) - start
+    stride = max(1, math.ceil(n / max_points))
+    # keep the newest row so that the next frame continues without a gap
+    idx = np.arange(len(t) - 1, start - 1, -stride)[::-1]
+    return columns(cols, idx)
+
+
+def plan_dict(plan: Any) -> dict[str, Any] | None:
+    """A preview plan as JSON."""
+    return None if plan is None else clean(plan.to_dict())
+
+
+def rules_message(lane: int, step: int, bases: list[dict[str, list]], full: bool) -> dict[str, Any]:
+    """A ``rules`` message: full rule bases, or only ids and θ."""
+    keys = ("id", "centre", "width", "theta") if full else ("id", "theta")
+    return {"type": "rules", "lane": lane, "step": step, "full": full,
+            "wheels": [{k: clean(b[k]) for k in keys} for b in bases]}

@@ -1,0 +1,123 @@
+"""Feeding a session's simulation into its viser scene (≤ ``scene_rate`` Hz, from the worker thread)."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from omr_core.trajectories import period, sample
+
+from .scene import LaneStyle, LaneView, PlanView, SessionScene
+
+if TYPE_CHECKING:
+    from .session import Session
+
+REF_POINTS = 2000
+TRAIL_EVERY = 3  # trail points are re-sent every third scene update (≈ 10 Hz)
+
+
+class SceneFeed:
+    """Reads the simulation, hands plain :class:`LaneView` objects to the scene."""
+
+    def __init__(self, scene: SessionScene | None) -> None:
+        self.scene = scene
+        self.error_gain = 100.0
+        self.trail_seconds = 20.0
+        self._last = 0.0
+        self._last_wall = time.perf_counter()
+        self._count = 0
+        self.rate = 30.0
+
+    @property
+    def port(self) -> int | None:
+        """The viser server's port, if any."""
+        return None if self.scene is None else self.scene.port
+
+    def view(self) -> dict[str, float]:
+        """Current display options."""
+        return {"error_gain": self.error_gain, "trail_seconds": self.trail_seconds}
+
+    def set_view(self, error_gain: float | None, trail_seconds: float | None) -> dict[str, float]:
+        """Change display options."""
+        if error_gain is not None:
+            self.error_gain = float(error_gain)
+            if self.scene is not None:
+                self.scene.error_gain = self.error_gain
+        if trail_seconds is not None:
+            self.trail_seconds = float(trail_seconds)
+        return self.view()
+
+    def due(self, now: float) -> bool:
+        """Whether an update is due at ``now`` (perf_counter seconds)."""
+        return self.scene is not None and now - self._last >= 0.95 / self.rate
+
+    def rebuild(self, session: Session) -> None:
+        """Rebuild lanes and the reference after a reset or a lane change."""
+        if self.scene is None:
+            return
+        self.rate = session.settings.scene_rate
+        sim = session.sim
+        r = sim.config.scenario.robot
+        styles = [LaneStyle(lane.config.name, lane.config.colour, session.hidden[j])
+                  for j, lane in enumerate(sim.lanes)]
+        self.scene.set_lanes({"R": r.R, "lx": r.lx, "ly": r.ly}, styles)
+        self.scene.error_gain = self.error_gain
+        self.reference(session)
+        self.update(session, time.perf_counter(), trail=True)
+
+    def reference(self, session: Session) -> None:
+        """Redraw the reference path Pd over one period (open curves: over the horizon, ≤ 60 s)."""
+        if self.scene is None:
+            return
+        sim = session.sim
+        T = period(sim.traj) or min(sim.config.scenario.horizon, 60.0)
+        x, y, _, _ = sample(sim.traj, np.linspace(0.0, T, REF_POINTS))
+        self.scene.set_reference(np.column_stack([x, y]))
+
+    def update(self, session: Session, now: float, trail: bool | None = None) -> None:
+        """Push the current poses, wheel speeds, errors, trails and plans."""
+        if self.scene is None:
+            return
+        sim = session.sim
+        self._count += 1
+        if trail is None:
+            trail = self._count % TRAIL_EVERY == 0
+        rows = sim.recorder.rows
+        rate = sim.config.scenario.record_rate
+        k = max(2, int(self.trail_seconds * rate)) if self.trail_seconds > 0 else 1
+        recent = rows[-k:]
+        stride = max(1, len(recent) // 300)
+        cols = sim.columns(recent[::-1][::stride][::-1]) if len(recent) else None
+        views = []
+        for j, lane in enumerate(sim.lanes):
+            st = lane.state
+            if cols is not None and len(cols["t"]):
+                xref, yref = cols[f"L{j}.Xref"][-1], cols[f"L{j}.Yref"][-1]
+                tr = np.column_stack([cols[f"L{j}.X"], cols[f"L{j}.Y"]]) if trail else np.zeros((0, 2))
+            else:
+                xref, yref, tr = st[0], st[1], np.zeros((0, 2))
+            views.append(LaneView(float(st[0]), float(st[1]), float(st[2]), tuple(float(w) for w in st[3:7]),
+                                  float(xref), float(yref), tr, self._plan(sim, lane)))
+        wall_dt = min(now - self._last_wall, 0.2)
+        self._last_wall = self._last = now
+        self.scene.update(views, wall_dt, trail=trail)
+
+    @staticmethod
+    def _plan(sim: Any, lane: Any) -> PlanView | None:
+        if not lane.plan[0] or not lane.plans:
+            return None
+        p = lane.plans[-1]
+        mx, my, _, _ = sample(sim.traj, np.array([p.t_map]))
+        return PlanView(tuple(p.p0), tuple(p.p_vir), tuple(p.p_ety), (float(mx[0]), float(my[0])))
+
+    def set_hidden(self, lane: int, hidden: bool) -> None:
+        """Hide or show a lane."""
+        if self.scene is not None:
+            self.scene.set_hidden(lane, hidden)
+
+    def stop(self) -> None:
+        """Stop the viser server."""
+        if self.scene is not None:
+            self.scene.stop()

@@ -1,0 +1,385 @@
+"""One live session: a :class:`~omr_core.engine.Simulation` owned by a worker thread, paced to wall time.
+
+Every command (parameter change, transport, lane edit, export, a client joining) is queued to the worker,
+which runs it between chunks, so the simulation is only ever touched by one thread and a change lands at a
+chunk boundary. The compiled kernel releases the GIL, so sessions step in parallel and the event loop is
+never blocked. Messages go out through the session's :class:`~server.hub.Hub` on the event loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import math
+import queue
+import secrets
+import threading
+import time
+from collections import deque
+from datetime import UTC, datetime
+from typing import Any
+
+from omr_core import runs
+from omr_core.config import RunConfig
+from omr_core.engine import Simulation
+
+from . import frames
+from .changes import ChangeMixin
+from .config import Settings
+from .errors import ApiError
+from .hub import Client, Hub
+from .scene import SessionScene
+from .scene_feed import SceneFeed
+
+PL_ACTIVE = 0
+
+
+class Session(ChangeMixin):
+    """A scenario, its lanes and their transport, stepped by one worker thread.
+
+    Parameters
+    ----------
+    config : RunConfig
+        The validated configuration.
+    settings : Settings
+        Rates and limits.
+    loop : asyncio.AbstractEventLoop
+        The server's event loop (messages are posted to it).
+    scene : SessionScene or None
+        The viser scene (None: no 3D scene).
+    scheduled : list of runs.EventRecord, optional
+        Events to apply at their steps (an imported run replays them).
+    replay : dict, optional
+        The digest comparison of an imported run.
+    """
+
+    def __init__(self, config: RunConfig, settings: Settings, loop: asyncio.AbstractEventLoop,
+                 scene: SessionScene | None = None, scheduled: list[Any] | None = None,
+                 replay: dict[str, Any] | None = None) -> None:
+        self.id = secrets.token_urlsafe(16)
+        self.settings = settings
+        self.loop = loop
+        self.created = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+        self.replay = replay
+        self.hub = Hub(self._request_resync, settings.client_timeout)
+        self.feed = SceneFeed(scene)
+        self.sim = Simulation(config)
+        self.hidden = [False] * len(config.lanes)
+        self.scheduled: deque[Any] = deque(sorted(scheduled or [], key=lambda e: e.step))
+        self.mode = "ready"  # ready | running | paused | seeking
+        self.run_to_end = False
+        self.speed = float(config.scenario.speed)
+        self.last_activity = time.monotonic()
+        self._event_id = 0
+        self._cmds: queue.SimpleQueue[tuple[str, dict[str, Any], concurrent.futures.Future]] = queue.SimpleQueue()
+        self._wake = threading.Event()
+        self._stop = False
+        self._reset_stream()
+        self.feed.rebuild(self)
+        self.thread = threading.Thread(target=self._run, name=f"session-{self.id[:6]}", daemon=True)
+        self.thread.start()
+
+    # --- public, thread-safe ---------------------------------------------------------------------------
+
+    def submit(self, name: str, **args: Any) -> concurrent.futures.Future:
+        """Queue a command for the worker; the future holds its result or an :class:`ApiError`."""
+        self.last_activity = time.monotonic()
+        fut: concurrent.futures.Future = concurrent.futures.Future()
+        if self._stop:
+            fut.set_exception(ApiError("not_found", "the session was closed", "sid"))
+            return fut
+        self._cmds.put((name, args, fut))
+        self._wake.set()
+        return fut
+
+    async def call(self, name: str, **args: Any) -> Any:
+        """Run a command in the worker and await its result."""
+        return await asyncio.wrap_future(self.submit(name, **args))
+
+    @property
+    def status(self) -> str:
+        """Session status: ready, running, paused, seeking or finished."""
+        if self.mode == "seeking":
+            return "seeking"
+        if self._done():
+            return "finished"
+        return self.mode
+
+    def public(self) -> dict[str, Any]:
+        """The ``SessionPublic`` view."""
+        sim, status = self.sim, self.status
+        lanes = []
+        for j, lane in enumerate(sim.lanes):
+            st = lane.status
+            if st == "running" and status in ("paused", "seeking"):
+                st = "paused"
+            lanes.append({"index": j, "name": lane.config.name, "controller": lane.config.controller,
+                          "colour": lane.config.colour, "hidden": self.hidden[j] if j < len(self.hidden) else False,
+                          "status": st, "reason": lane.reason or None})
+        return {"id": self.id, "status": status, "step": sim.step_index, "t": sim.time,
+                "total_steps": sim.total_steps, "horizon": sim.config.scenario.horizon, "speed": self.speed,
+                "run_to_end": self.run_to_end, "created": self.created, "preset": sim.config.preset,
+                "replay": self.replay, "lanes": lanes, "config": sim.config.model_dump(mode="json"),
+                "viewer": f"/viewer/{self.id}/", "viser_ws": f"/viser-ws/{self.id}", "ws": f"/ws/{self.id}",
+                "clients": len(self.hub.clients)}
+
+    @property
+    def viser_port(self) -> int | None:
+        """Port of the session's viser server (loopback only)."""
+        return self.feed.port
+
+    def stop(self) -> None:
+        """Stop the worker and the scene (blocking; call from a thread)."""
+        self._stop = True
+        self._wake.set()
+        if threading.current_thread() is not self.thread:
+            self.thread.join(timeout=10)
+        self.feed.stop()
+        while not self._cmds.empty():
+            _, _, fut = self._cmds.get_nowait()
+            if not fut.done():
+                fut.set_exception(ApiError("not_found", "the session was closed", "sid"))
+
+    # --- worker ------------------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._stop:
+            timeout = None
+            if self.mode == "running":
+                timeout = 0.0 if self.run_to_end else max(0.0, self._next_tick - time.perf_counter())
+            self._wake.wait(timeout)
+            self._wake.clear()
+            self._drain()
+            if self._stop:
+                break
+            if self.mode == "running":
+                try:
+                    self._tick()
+                except Exception as exc:  # noqa: BLE001 - a bug must not kill the session silently
+                    self.mode, self.run_to_end = "paused", False
+                    self._broadcast({"type": "error", "cid": None, "code": "internal", "field": None,
+                                     "message": f"the simulation stopped: {exc!r}", "allowed": None})
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                name, args, fut = self._cmds.get_nowait()
+            except queue.Empty:
+                return
+            if fut.set_running_or_notify_cancel():
+                try:
+                    fut.set_result(getattr(self, f"_cmd_{name}")(**args))
+                except ApiError as exc:
+                    fut.set_exception(exc)
+                except Exception as exc:  # noqa: BLE001
+                    fut.set_exception(exc)
+
+    def _tick(self) -> None:
+        sim, now = self.sim, time.perf_counter()
+        if self.run_to_end:
+            deadline = now + 0.8 / self.settings.frame_rate
+            while time.perf_counter() < deadline and not self._done() and self._cmds.empty():
+                self._advance(self._rte_chunk)
+        else:
+            target = self._anchor_step + int((now - self._anchor_wall) * self.speed / sim.dt)
+            n, n_max = target - sim.step_index, max(1, int(0.25 * self.speed / sim.dt))
+            if n > n_max:  # fell behind by more than 0.25 s: drop the debt instead of spiralling
+                self._anchor_step += n - n_max
+                n = n_max
+            if n > 0:
+                self._advance(n)
+        self._after_advance(force_frame=bool(self._applied))
+        self._next_tick = now + 1.0 / self.settings.frame_rate
+
+    def _advance(self, n: int) -> int:
+        """Advance up to ``n`` steps, applying scheduled events exactly at their steps."""
+        sim = self.sim
+        end = min(sim.step_index + n, sim.total_steps)
+        while sim.step_index < end and not self._done():
+            while self.scheduled and self.scheduled[0].step <= sim.step_index:
+                self._apply_scheduled(self.scheduled.popleft())
+            stop = min(end, self.scheduled[0].step) if self.scheduled else end
+            t0 = time.perf_counter()
+            sim.advance(stop - sim.step_index)
+            if self.run_to_end and stop > 0:
+                spent = time.perf_counter() - t0
+                self._rte_chunk = int(min(200_000, max(1000, self._rte_chunk * (0.005 / max(spent, 1e-5)) ** 0.5)))
+        return sim.step_index
+
+    def _apply_scheduled(self, ev: Any) -> None:
+        scope = "scenario" if ev.scope == "scenario" else int(ev.scope)
+        event = self.sim.set(scope, ev.path, ev.new)
+        self._announce_set(event, None, None, silent=self.mode == "seeking")
+
+    def _done(self) -> bool:
+        sim = self.sim
+        return sim.finished or all(lane.status in ("diverged", "finished") for lane in sim.lanes)
+
+    def _after_advance(self, force_frame: bool = False) -> None:
+        """Emit status events, the frame, plans, rules and the scene update that are due."""
+        now = time.perf_counter()
+        self._emit_statuses()
+        if force_frame or now - self._last_frame >= 0.9 / self.settings.frame_rate or self._done():
+            self._emit_frame(now)
+        self._emit_plans()
+        if now - self._last_rules >= 0.25:
+            self._emit_rules()
+            self._last_rules = now
+        if self.feed.due(now):
+            self.feed.update(self, now)
+        if self._done() and self.mode == "running":
+            self.mode, self.run_to_end = "paused", False
+            self._event({"kind": "status", "lane": None, "status": "finished",
+                         "reason": "the horizon is reached" if self.sim.finished else "every lane has stopped"})
+
+    # --- stream state ------------------------------------------------------------------------------------
+
+    def _reset_stream(self) -> None:
+        sim = self.sim
+        self._sample_seq = sim.recorder.appended
+        self._frame_seq = 0
+        self._applied: list[dict[str, Any]] = []
+        self._last_frame = 0.0
+        self._last_rules = 0.0
+        self._rules_sent = [None] * len(sim.lanes)
+        self._plans_sent = [len(lane.plans) for lane in sim.lanes]
+        self._plan_active = [bool(lane.plan[PL_ACTIVE]) for lane in sim.lanes]
+        self._statuses = [lane.status for lane in sim.lanes]
+        self._stability = [sim.stability(j) for j in range(len(sim.lanes))]
+        self._anchor_wall, self._anchor_step = time.perf_counter(), sim.step_index
+        self._next_tick = 0.0
+        self._rte_chunk = 20_000
+        self._rtf_hist: deque[tuple[float, float]] = deque(maxlen=64)
+
+    def _anchor(self) -> None:
+        self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
+
+    def _post(self, fn: Any, *args: Any) -> None:
+        if not self.loop.is_closed():
+            self.loop.call_soon_threadsafe(fn, *args)
+
+    def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
+        self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
+
+    def _event(self, body: dict[str, Any], cid: Any = None, origin: int | None = None,
+               silent: bool = False) -> dict[str, Any]:
+        self._event_id += 1
+        sim = self.sim
+        msg = {"type": "event", "v": 1, "id": self._event_id, "cid": None, **body}
+        msg.setdefault("step", sim.step_index)
+        msg.setdefault("t", msg["step"] * sim.dt)
+        if not silent:
+            text_origin = frames.dumps({**msg, "cid": cid}) if cid is not None else None
+            self._post(self.hub.event, frames.dumps(msg), origin, text_origin)
+        return {k: v for k, v in msg.items() if k not in ("type", "v", "cid")}
+
+    def _emit_statuses(self) -> None:
+        for j, lane in enumerate(self.sim.lanes):
+            if lane.status != self._statuses[j] and lane.status in ("diverged", "finished", "rule capacity reached"):
+                self._event({"kind": "status", "lane": j, "status": lane.status, "reason": lane.reason or None})
+            self._statuses[j] = lane.status
+
+    def _emit_frame(self, now: float) -> None:
+        sim = self.sim
+        rows, nxt = sim.recorder.since(self._sample_seq)
+        first = nxt - len(rows)
+        self._sample_seq = nxt
+        self._frame_seq += 1
+        self._rtf_hist.append((now, sim.time))
+        t_old, s_old = self._rtf_hist[0]
+        rtf = (sim.time - s_old) / (now - t_old) if now - t_old > 0.2 else self.speed
+        lanes = []
+        for j, lane in enumerate(sim.lanes):
+            status = "paused" if lane.status == "running" and self.mode != "running" else lane.status
+            lanes.append({"index": j, "status": status, "reason": lane.reason or None,
+                          "metrics": frames.clean(sim.metrics(j)), "access": frames.clean(sim.last_access(j)),
+                          "n_rules": [int(x) for x in lane.rules["n_rules"]],
+                          "stability": frames.clean(self._stability[j])})
+        base = {"type": "frame", "seq": self._frame_seq, "step": sim.step_index, "t": sim.time,
+                "status": self.status, "speed": self.speed, "rtf": rtf if math.isfinite(rtf) else None,
+                "lanes": lanes, "applied": self._applied}
+        cols = sim.columns(rows)
+        texts = {}
+        for d in self.hub.decimations:
+            texts[d] = frames.dumps({**base, "samples": frames.columns(cols, frames.decimation_mask(first, len(rows), d))})
+        self._applied = []
+        self._last_frame = now
+        self._broadcast(texts)
+
+    def _emit_plans(self) -> None:
+        for j, lane in enumerate(self.sim.lanes):
+            active = bool(lane.plan[PL_ACTIVE])
+            if len(lane.plans) > self._plans_sent[j]:
+                for plan in lane.plans[self._plans_sent[j]:]:
+                    self._broadcast({"type": "plan", "lane": j, "step": self.sim.step_index,
+                                     "plan": frames.plan_dict(plan)})
+                self._plans_sent[j] = len(lane.plans)
+            elif self._plan_active[j] and not active:
+                self._broadcast({"type": "plan", "lane": j, "step": self.sim.step_index, "plan": None})
+            self._plan_active[j] = active
+
+    def _emit_rules(self, force: bool = False) -> None:
+        for j, lane in enumerate(self.sim.lanes):
+            n = tuple(int(x) for x in lane.rules["n_rules"])
+            if sum(n) == 0 and self._rules_sent[j] is None and not force:
+                continue
+            key = (n, self.sim.step_index)
+            if key == self._rules_sent[j] and not force:
+                continue
+            full = self._rules_sent[j] is None or self._rules_sent[j][0] != n or force
+            self._broadcast(frames.rules_message(j, self.sim.step_index, self.sim.rule_bases(j), full))
+            self._rules_sent[j] = key
+
+    # --- snapshots for hello / resync ----------------------------------------------------------------
+
+    def _snapshot(self, client: Client, kind: str, reason: str | None = None) -> str:
+        sim = self.sim
+        cols = sim.samples()
+        msg: dict[str, Any] = {
+            "type": kind, "session": self.public(), "step": sim.step_index, "t": sim.time,
+            "status": self.status, "events": [self._event_dict(e) for e in sim.events],
+            "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
+            "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True)
+                      for j in range(len(sim.lanes))],
+            "history": frames.history(cols, sim.time, client.window, client.max_points),
+            "view": self.feed.view()}
+        if kind == "hello":
+            msg.update(schema_version=1, role=client.role, columns=list(cols))
+        else:
+            msg["reason"] = reason
+        return frames.dumps(msg)
+
+    def _event_dict(self, e: Any) -> dict[str, Any]:
+        lane = None if e.scope == "scenario" else int(e.scope)
+        return {"kind": "set", "step": e.step, "t": e.step * self.sim.dt,
+                "scope": "scenario" if lane is None else "lane", "lane": lane, "path": e.path,
+                "old": frames.clean(e.old), "new": frames.clean(e.new), "resets": False}
+
+    def _request_resync(self, client: Client) -> None:
+        self.submit("resync", client=client)
+
+    def _cmd_resync(self, client: Client, reason: str = "slow_client") -> None:
+        self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+
+    def _cmd_join(self, client: Client) -> None:
+        self._post(self.hub.add, client, self._snapshot(client, "hello"))
+
+    def _hello_all(self) -> None:
+        for client in list(self.hub.clients.values()):
+            self._post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
+
+    def _resync_all(self, reason: str) -> None:
+        for client in list(self.hub.clients.values()):
+            self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+
+    # --- exports -----------------------------------------------------------------------------------------
+
+    def _cmd_export(self) -> dict[str, Any]:
+        return runs.export_run(self.sim)
+
+    def _cmd_export_csv(self) -> str:
+        return runs.samples_csv(self.sim)
+
+
+def _is_texts(msg: Any) -> bool:
+    return isinstance(msg, dict) and bool(msg) and all(isinstance(k, int) for k in msg)

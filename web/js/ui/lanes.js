@@ -1,0 +1,88 @@
+// Lane manager: add (SMC or SOFNN-SMC, preview on/off), clone, rename, recolour, hide, remove.
+// Adding, cloning and removing reset the session: the page says so and asks first.
+
+import { confirmReset } from "./toast.js";
+
+export const PALETTE = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"];
+const LABEL = { smc: "SMC", sofnn_smc: "SOFNN-SMC" };
+
+function h(tag, props = {}, ...kids) {
+  const e = Object.assign(document.createElement(tag), props);
+  e.append(...kids.filter((k) => k !== null && k !== undefined));
+  return e;
+}
+
+/**
+ * @param {HTMLElement} el
+ * @param {{lanes:()=>object[], config:()=>object, maxLanes:()=>number, canControl:()=>boolean,
+ *          patch:(j:number, body:object)=>Promise, add:(body:object)=>Promise, remove:(j:number)=>Promise}} io
+ */
+export function createLanePanel(el, io) {
+  function render() {
+    const lanes = io.lanes();
+    const cfg = io.config();
+    const ctl = io.canControl();
+    el.replaceChildren();
+    for (const l of lanes) {
+      const lc = cfg?.lanes?.[l.index] || {};
+      const row = h("div", { className: `lane-row${l.hidden ? " hidden-lane" : ""}` });
+      row.style.setProperty("--lane", l.colour);
+      row.dataset.lane = l.index;
+      const name = h("input", { type: "text", value: l.name, maxLength: 40, disabled: !ctl, title: "Rename (Enter)" });
+      name.setAttribute("aria-label", `Name of lane ${l.index + 1}`);
+      const rename = () => {
+        const v = name.value.trim();
+        if (v && v !== l.name) io.patch(l.index, { name: v });
+        else name.value = l.name;
+      };
+      name.addEventListener("keydown", (e) => {
+        e.stopPropagation();
+        if (e.key === "Enter") name.blur();
+      });
+      name.addEventListener("blur", rename);
+      const colour = h("select", { disabled: !ctl, title: "Lane colour (colour-blind-safe palette)" },
+        ...PALETTE.map((c) => h("option", { value: c, textContent: "■ " + c, selected: c.toLowerCase() === String(l.colour).toLowerCase() })));
+      colour.style.color = l.colour;
+      colour.setAttribute("aria-label", `Colour of ${l.name}`);
+      colour.onchange = () => io.patch(l.index, { colour: colour.value });
+      const hide = h("button", { className: "small", textContent: l.hidden ? "show" : "hide", disabled: !ctl, title: "Hide this lane in the scene and the charts (it keeps running)" });
+      hide.onclick = () => io.patch(l.index, { hidden: !l.hidden });
+      const clone = h("button", { className: "small", textContent: "clone", disabled: !ctl || lanes.length >= io.maxLanes() });
+      clone.onclick = async () => {
+        if (await confirmReset(`Cloning “${l.name}” adds a lane, which restarts the run at t = 0 for all lanes. Continue?`, "Clone and reset")) {
+          io.add({ clone: l.index, name: `${l.name} copy`.slice(0, 40) });
+        }
+      };
+      const rm = h("button", { className: "small", textContent: "remove", disabled: !ctl || lanes.length <= 1, title: lanes.length <= 1 ? "The last lane cannot be removed" : "Remove this lane (resets)" });
+      rm.onclick = async () => {
+        if (await confirmReset(`Removing “${l.name}” restarts the run at t = 0 for the remaining lanes. Continue?`, "Remove and reset")) io.remove(l.index);
+      };
+      const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
+      const meta = h("div", { className: "meta", textContent: `${LABEL[lc.controller || l.controller] || l.controller}${lc.preview ? " + preview" : ""}${status}${l.reason ? ` — ${l.reason}` : ""}` });
+      row.append(h("span", { className: "swatch" }), name, colour, hide, clone, rm, meta);
+      el.append(row);
+    }
+    const ctrl = h("select", {}, h("option", { value: "sofnn_smc", textContent: "SOFNN-SMC" }), h("option", { value: "smc", textContent: "SMC" }));
+    ctrl.setAttribute("aria-label", "Controller of the new lane");
+    const prev = h("input", { type: "checkbox" });
+    const nm = h("input", { type: "text", placeholder: "name", maxLength: 40 });
+    nm.setAttribute("aria-label", "Name of the new lane");
+    nm.addEventListener("keydown", (e) => e.stopPropagation());
+    const add = h("button", { className: "primary", textContent: "Add lane", disabled: !ctl || lanes.length >= io.maxLanes() });
+    add.onclick = async () => {
+      const used = new Set(lanes.map((l) => String(l.colour).toLowerCase()));
+      const colourNew = PALETTE.find((c) => !used.has(c.toLowerCase())) || PALETTE[lanes.length % PALETTE.length];
+      const names = new Set(lanes.map((l) => l.name));
+      let name = nm.value.trim() || `${LABEL[ctrl.value]}${prev.checked ? " PS" : ""}`;
+      for (let k = 2; names.has(name); k++) name = `${nm.value.trim() || LABEL[ctrl.value]} ${k}`;
+      if (await confirmReset(`Adding lane “${name}” restarts the run at t = 0 for all lanes. Continue?`, "Add and reset")) {
+        io.add({ config: { name, controller: ctrl.value, preview: prev.checked, colour: colourNew } });
+      }
+    };
+    el.append(
+      h("div", { className: "lane-add" }, ctrl, h("label", { className: "inline" }, prev, "preview"), nm, add),
+      h("p", { className: "hint", textContent: `Up to ${io.maxLanes()} lanes race in lockstep on the same scenario. Adding, cloning or removing a lane restarts the run; renaming, recolouring and hiding do not.` }),
+    );
+  }
+  return { render };
+}

@@ -1,0 +1,48 @@
+// Event log: every applied change (with old → new), transport, lane and status events, and errors.
+
+import { fmtNum, fmtTime } from "../format.js";
+
+const MAX = 300;
+
+function show(v) {
+  if (Array.isArray(v)) return `[${v.map((x) => fmtNum(+x)).join(", ")}]`;
+  return typeof v === "number" ? fmtNum(v) : String(v);
+}
+
+/** One log line for a server message (event / error / resync). Exported for the tests' sake. */
+export function describe(m, laneName) {
+  const who = m.lane !== null && m.lane !== undefined ? laneName(m.lane) : "scenario";
+  switch (m.kind) {
+    case "set": return `${who}: ${m.path} ${show(m.old)} → ${show(m.new)}${m.resets ? " (reset)" : ""}`;
+    case "transport": return `${m.command}${m.speed !== undefined && m.command === "speed" ? ` ${m.speed}×` : ""}`;
+    case "reset": return "reset: a new run starts";
+    case "lane": return `lane ${m.action}${m.lane !== null && m.lane !== undefined ? ` (${who})` : ""}${m.resets ? ", reset" : ""}`;
+    case "status": return m.lane === null || m.lane === undefined ? `session ${m.status}` : `${who}: ${m.status}${m.reason ? ` — ${m.reason}` : ""}`;
+    case "view": return `view: error ×${m.error_gain ?? "–"}`;
+    case "resync": return `resync (${m.reason})`;
+    case "error": return `error: ${m.message}${m.field ? ` [${m.field}]` : ""}`;
+    default: return m.kind || m.type || "message";
+  }
+}
+
+export function createLog(listEl, countEl, laneName) {
+  let n = 0;
+  function add(m) {
+    if (m.kind === "subscribe") return;
+    const li = document.createElement("li");
+    if (m.kind === "error" || m.status === "diverged") li.className = "err";
+    const t = document.createElement("span");
+    t.className = "t";
+    t.textContent = Number.isFinite(m.t) ? `${fmtTime(m.t)} ` : "";
+    li.append(t, describe(m, laneName));
+    listEl.prepend(li);
+    while (listEl.children.length > MAX) listEl.lastElementChild.remove();
+    countEl.textContent = String(++n);
+  }
+  function clear() {
+    listEl.replaceChildren();
+    n = 0;
+    countEl.textContent = "0";
+  }
+  return { add, clear };
+}

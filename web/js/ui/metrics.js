@@ -1,0 +1,71 @@
+// Metrics table per lane (live): RMS / IAE / max error, effort, chattering, rules, firing rules,
+// time per step. Lanes are columns in their colours.
+
+import { fmtMetric, fmtNum } from "../format.js";
+
+const ROWS = [
+  ["RMS e_p", (m) => fmtMetric(m.rms_e_p, "m")],
+  ["RMS e_x / e_y", (m) => `${fmtMetric(m.rms_e_x, "m")} / ${fmtMetric(m.rms_e_y, "m")}`],
+  ["RMS e_θ", (m) => fmtMetric(m.rms_e_theta, "rad")],
+  ["IAE e_p", (m) => fmtMetric(m.iae_e_p, "m·s")],
+  ["max e_p", (m) => fmtMetric(m.max_e_p, "m")],
+  ["effort Σ∫τ²", (m) => fmtMetric(m.effort, "N²m²s")],
+  ["chattering Σ|Δτ|", (m) => fmtMetric(m.chattering, "N·m")],
+  ["rules R1..4", (m, l) => list(l.n_rules ?? m.rules)],
+  ["firing peak FR", (m) => list(m.firing_peak)],
+  ["time / step", (m) => (Number.isFinite(m.time_per_step_us) ? `${fmtNum(m.time_per_step_us, 3)} µs` : "–")],
+];
+
+function list(v) {
+  if (Array.isArray(v)) return v.join(" ");
+  return Number.isFinite(v) ? String(v) : "–";
+}
+
+export function createMetricsTable(el, windowEl) {
+  let lanesKey = "";
+  let cells = [];
+  function build(lanes) {
+    const t = document.createElement("table");
+    const head = lanes.map((l) => `<th style="--lane:${l.colour}" scope="col"></th>`).join("");
+    t.innerHTML = `<thead><tr><th scope="col">metric</th>${head}</tr></thead><tbody></tbody>`;
+    lanes.forEach((l, k) => (t.tHead.rows[0].cells[k + 1].textContent = l.name));
+    const body = t.tBodies[0];
+    cells = ROWS.map(([label]) => {
+      const tr = body.insertRow();
+      const th = document.createElement("th");
+      th.scope = "row";
+      th.textContent = label;
+      tr.append(th);
+      return lanes.map(() => tr.insertCell());
+    });
+    const st = body.insertRow();
+    st.insertCell().textContent = "status";
+    cells.push(lanes.map(() => {
+      const c = st.insertCell();
+      c.className = "lane-status";
+      return c;
+    }));
+    el.replaceChildren(t);
+  }
+  function update(lanes) {
+    const key = lanes.map((l) => `${l.index}:${l.name}:${l.colour}`).join("|");
+    if (key !== lanesKey) {
+      lanesKey = key;
+      build(lanes);
+    }
+    lanes.forEach((l, k) => {
+      const m = l.metrics || {};
+      ROWS.forEach(([, f], r) => {
+        const text = f(m, l);
+        if (cells[r][k].textContent !== text) cells[r][k].textContent = text;
+      });
+      const sc = cells[ROWS.length][k];
+      const s = l.status || "–";
+      sc.textContent = s;
+      sc.title = l.reason || "";
+      sc.classList.toggle("bad", s === "diverged");
+      if (m.t0 !== undefined && windowEl) windowEl.textContent = `window: ${fmtNum(m.t0, 3)}–${fmtNum(m.t1, 4)} s`;
+    });
+  }
+  return { update };
+}

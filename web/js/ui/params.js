@@ -1,0 +1,174 @@
+// Parameter panel generated from the server's config schema: grouped by x-group, per lane (side by side)
+// where x-scope says lane, live changes throttled while dragging, resetting changes confirmed first,
+// both stability ratios shown live.
+
+import { groupControls, getPath } from "../controls.js";
+import { stabilityRatios } from "../stability.js";
+import { fmtNum } from "../format.js";
+import { createCell } from "./paramcell.js";
+import { confirmReset } from "./toast.js";
+
+const HIDDEN = new Set(["speed"]); // transport owns the speed
+
+/**
+ * @param {HTMLElement} el panel container
+ * @param {HTMLElement} stabEl stability box
+ * @param {{controls:object[], config:()=>object, lanes:()=>object[], baseline:()=>object,
+ *          send:(scope:string, lane:number|null, path:string, value:any)=>string, canControl:()=>boolean}} io
+ */
+export function createParamPanel(el, stabEl, io) {
+  const cells = []; // {cell, c, lane}
+  const pending = new Map(); // "scope|lane|path" → value being dragged (for the live stability ratios)
+  const cidCell = new Map();
+  let openGroups = new Set(["outer loop", "inner loop", "fuzzy network"]);
+
+  const keyOf = (scope, lane, path) => `${scope}|${lane ?? ""}|${path}`;
+
+  function valueOf(c, lane) {
+    const cfg = io.config();
+    if (!cfg) return undefined;
+    const k = keyOf(c.scope, lane, c.path);
+    if (pending.has(k)) return pending.get(k);
+    return getPath(c.scope === "lane" ? cfg.lanes?.[lane] : cfg.scenario, c.path);
+  }
+
+  function baselineOf(c, lane) {
+    const b = io.baseline();
+    const v = b ? getPath(c.scope === "lane" ? b.lanes?.[lane] : b.scenario, c.path) : undefined;
+    return v === undefined ? c.default : v;
+  }
+
+  async function commit(c, lane, v, final) {
+    if (!io.canControl()) return;
+    if (!c.live && final) {
+      const where = c.scope === "lane" ? ` of lane ${io.lanes()[lane]?.name}` : "";
+      const ok = await confirmReset(`Changing “${c.label}”${where} resets the session: the run restarts at t = 0 with the new value and the charts are cleared. Apply it?`);
+      if (!ok) {
+        pending.delete(keyOf(c.scope, lane, c.path));
+        refresh(true);
+        return;
+      }
+    }
+    const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v);
+    const entry = cells.find((x) => x.c === c && x.lane === lane);
+    if (entry) cidCell.set(cid, { entry, final });
+    if (final) pending.delete(keyOf(c.scope, lane, c.path));
+  }
+
+  function build() {
+    el.replaceChildren();
+    cells.length = 0;
+    const lanes = io.lanes();
+    const n = lanes.length;
+    const heads = document.createElement("div");
+    heads.className = "lane-heads";
+    heads.style.setProperty("--n", n);
+    for (const l of lanes) {
+      const s = document.createElement("span");
+      s.style.setProperty("--lane", l.colour);
+      s.textContent = l.name;
+      s.title = `${l.name} (${l.controller === "smc" ? "SMC" : "SOFNN-SMC"}${l.preview ? ", preview" : ""})`;
+      heads.append(s);
+    }
+    for (const { group, controls } of groupControls(io.controls.filter((c) => !HIDDEN.has(c.path)))) {
+      const det = document.createElement("details");
+      det.dataset.group = group;
+      det.open = openGroups.has(group);
+      det.addEventListener("toggle", () => (det.open ? openGroups.add(group) : openGroups.delete(group)));
+      const sum = document.createElement("summary");
+      const scope = controls[0].scope === "lane" ? "per lane" : "shared";
+      const resets = controls.every((c) => !c.live) ? " · changes reset" : "";
+      sum.innerHTML = `${group}<span class="gtag">${scope}${resets}</span>`;
+      det.append(sum);
+      if (controls.some((c) => c.scope === "lane") && n > 1) det.append(heads.cloneNode(true));
+      for (const c of controls) {
+        const row = document.createElement("div");
+        row.className = "param";
+        row.dataset.path = c.path;
+        const head = document.createElement("div");
+        head.className = "param-head";
+        head.innerHTML = `<span class="name"></span><span class="unit"></span>${c.live ? "" : '<span class="badge resets" title="Changing this restarts the run">resets</span>'}<span class="badge changed" hidden>changed</span>`;
+        head.querySelector(".name").textContent = c.label;
+        head.querySelector(".unit").textContent = c.unit ? `[${c.unit}]` : "";
+        const help = document.createElement("div");
+        help.className = "help";
+        help.textContent = c.help;
+        const wrap = document.createElement("div");
+        wrap.className = "cells";
+        const targets = c.scope === "lane" ? lanes.map((l) => l.index) : [null];
+        wrap.style.setProperty("--n", targets.length);
+        for (const lane of targets) {
+          const L = lane === null ? null : lanes.find((l) => l.index === lane);
+          const cell = createCell(c, { colour: L?.colour, laneIndex: lane, label: L?.name }, {
+            get: () => valueOf(c, lane),
+            baseline: () => baselineOf(c, lane),
+            context: () => ({ ...(c.scope === "lane" ? io.config()?.lanes?.[lane] : io.config()?.scenario), ...pendingFor(c.scope, lane) }),
+            preview: (v) => {
+              pending.set(keyOf(c.scope, lane, c.path), v);
+              renderStability();
+            },
+            commit: (v, final) => commit(c, lane, v, final),
+          });
+          wrap.append(cell.el);
+          cells.push({ cell, c, lane, row });
+        }
+        row.append(head, help, wrap);
+        det.append(row);
+      }
+      el.append(det);
+    }
+    refresh(true);
+  }
+
+  function pendingFor(scope, lane) {
+    const out = {};
+    for (const [k, v] of pending) {
+      const [s, l, p] = k.split("|");
+      if (s === scope && String(lane ?? "") === l) out[p] = v;
+    }
+    return out;
+  }
+
+  function refresh(force = false) {
+    const changedRows = new Map();
+    for (const { cell, row } of cells) {
+      const changed = cell.update(force);
+      changedRows.set(row, (changedRows.get(row) || false) || !!changed);
+    }
+    for (const [row, changed] of changedRows) row.querySelector(".badge.changed").hidden = !changed;
+    renderStability();
+  }
+
+  function renderStability() {
+    const cfg = io.config();
+    if (!cfg) return;
+    const scen = { ...cfg.scenario, robot: { ...cfg.scenario.robot } };
+    for (const [k, v] of Object.entries(pendingFor("scenario", null))) {
+      if (k.startsWith("robot.")) scen.robot[k.slice(6)] = v;
+      else scen[k] = v;
+    }
+    const rows = io.lanes().map((l) => {
+      const lane = { ...cfg.lanes[l.index], ...pendingFor("lane", l.index) };
+      const r = stabilityRatios(scen, lane);
+      const inner = `<span>inner dt·λmax(M⁻¹H) <b data-level="${r.inner.level}">${fmtNum(r.inner.value, 3)}</b> <small>(warn ≥ 1, limit 2)</small></span>`;
+      const adapt = r.adapt ? `<span>adaptation dt·γ/h <b data-level="${r.adapt.level}">${fmtNum(r.adapt.value, 3)}</b> <small>(warn ≥ 0.5, limit 1)</small></span>` : "<span class=hint>no adaptation (SMC)</span>";
+      return `<div class="ratio" style="--lane:${l.colour}" data-lane="${l.index}" title="${l.name}">${inner}${adapt}</div>`;
+    });
+    stabEl.innerHTML = rows.join("");
+  }
+
+  /** An `event` or `error` answering one of our cids. */
+  function answer(cid, error) {
+    const hit = cidCell.get(cid);
+    if (!hit) return false;
+    cidCell.delete(cid);
+    if (error) {
+      hit.entry.cell.showError(error);
+      pending.delete(keyOf(hit.entry.c.scope, hit.entry.lane, hit.entry.c.path));
+      refresh(true);
+    } else if (hit.final) hit.entry.cell.showError(null);
+    return true;
+  }
+
+  return { build, refresh, answer, renderStability };
+}
