@@ -36,9 +36,7 @@ def _load_config(args: argparse.Namespace) -> RunConfig:
 
 
 def _run(sim: Simulation, quiet: bool) -> None:
-    with tqdm(
-        total=sim.total_steps, unit="step", unit_scale=True, disable=quiet or None, file=sys.stderr
-    ) as bar:
+    with tqdm(total=sim.total_steps, unit="step", unit_scale=True, disable=quiet or None, file=sys.stderr) as bar:
         while not sim.finished:
             bar.update(sim.advance(PROGRESS_STEPS))
 
@@ -116,9 +114,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="omr-sim", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a preset or a config file to its horizon")
-    run.add_argument(
-        "preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')"
-    )
+    run.add_argument("preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')")
     run.add_argument("--config", help="a RunConfig JSON file instead of a preset")
     run.add_argument("--out", help="write the run record (JSON) here")
     run.add_argument("--csv", help="write the decimated samples (CSV) here")

@@ -168,15 +168,11 @@ class TrajectoryConfig(_Model):
         0.0, "vx drift speed x", "Constant drift of x_d (eq. 31: 1 m/s).", unit="m/s", ge=-5.0, le=5.0
     )
     amp_x: float = _traj(0.1, "ax amplitude x", "Amplitude of x_d's sine.", unit="m", ge=0.0, le=10.0)
-    freq_x: float = _traj(
-        0.5, "wx frequency x", "Angular frequency of x_d's sine.", unit="rad/s", ge=0.0, le=20.0
-    )
+    freq_x: float = _traj(0.5, "wx frequency x", "Angular frequency of x_d's sine.", unit="rad/s", ge=0.0, le=20.0)
     phase_x: float = _traj(0.0, "φx phase x", "Phase of x_d's sine.", unit="rad", ge=-2 * PI, le=2 * PI)
     centre_y: float = _traj(0.0, "cy centre y", "Offset of y_d.", unit="m", ge=-20.0, le=20.0)
     amp_y: float = _traj(0.2, "ay amplitude y", "Amplitude of y_d's sine.", unit="m", ge=0.0, le=10.0)
-    freq_y: float = _traj(
-        1.0, "wy frequency y", "Angular frequency of y_d's sine.", unit="rad/s", ge=0.0, le=20.0
-    )
+    freq_y: float = _traj(1.0, "wy frequency y", "Angular frequency of y_d's sine.", unit="rad/s", ge=0.0, le=20.0)
     phase_y: float = _traj(
         0.0,
         "φy phase y",
@@ -197,9 +193,7 @@ class UncertaintyConfig(_Model):
         "A: 10 sin(ω1+10t), 10 cos(ω2+5t), 4ω3, 2ω4 (bounded, default); "
         "B: 10 sin ω1 + 10t, ...; C: ..., 4ω3², ω4; none: F = 0 (method.md §9).",
     )
-    scale: float = _unc(
-        1.0, "F scale", "Multiplier of F (method.md §10 'physically gentle' mode).", ge=0.0, le=10.0
-    )
+    scale: float = _unc(1.0, "F scale", "Multiplier of F (method.md §10 'physically gentle' mode).", ge=0.0, le=10.0)
 
 
 class PoseConfig(_Model):
@@ -207,9 +201,7 @@ class PoseConfig(_Model):
 
     X: float = _pose(0.1, "X0 initial x", "Initial world X of the robot.", unit="m", ge=-20.0, le=20.0)
     Y: float = _pose(0.2, "Y0 initial y", "Initial world Y of the robot.", unit="m", ge=-20.0, le=20.0)
-    theta: float = _pose(
-        0.0, "θ0 initial heading", "Initial heading of the robot.", unit="rad", ge=-PI, le=PI
-    )
+    theta: float = _pose(0.0, "θ0 initial heading", "Initial heading of the robot.", unit="rad", ge=-PI, le=PI)
 
 
 def _rule_record_rate(v: Any, subject: str | None = None) -> tuple[str, str, str] | None:
@@ -243,9 +235,7 @@ class ScenarioConfig(_Model):
     uncertainty: UncertaintyConfig = _unc(
         title="Uncertainty", description="F of eq. (29).", default_factory=UncertaintyConfig
     )
-    initial_pose: PoseConfig = _pose(
-        title="Initial pose", description="q(0) = (X, Y, θ).", default_factory=PoseConfig
-    )
+    initial_pose: PoseConfig = _pose(title="Initial pose", description="q(0) = (X, Y, θ).", default_factory=PoseConfig)
     dt: float = _sim(
         1e-4,
         "dt time step",
@@ -333,8 +323,7 @@ def _rule_offset(v: Any, subject: str | None = None) -> tuple[str, str, str] | N
         hi = math.exp(-((off / width) ** 2))
         return (
             "Mt",
-            f"Mt must be below exp(-(rule_offset/rule_width)²) = {hi:.4g}: {why}; {got}; "
-            f"allowed Mt in (0, {hi:.4g})",
+            f"Mt must be below exp(-(rule_offset/rule_width)²) = {hi:.4g}: {why}; {got}; allowed Mt in (0, {hi:.4g})",
             f"(0, {hi:.4g})",
         )
     return (
@@ -362,14 +351,11 @@ _Gain = Annotated[float, Field(gt=0.0, le=1e5)]
 class LaneConfig(_Model):
     """One controller configuration racing on the shared scenario."""
 
-    name: str = _lane(
-        "SOFNN-SMC", "Lane name", "Label of the lane (unique in a run).", min_length=1, max_length=40
-    )
+    name: str = _lane("SOFNN-SMC", "Lane name", "Label of the lane (unique in a run).", min_length=1, max_length=40)
     controller: Literal["smc", "sofnn_smc"] = _lane(
         "sofnn_smc",
         "Controller",
-        "smc: baseline τ = M ω̇d + Dω ω + H s; sofnn_smc: plus F̂ of the "
-        "self-organizing fuzzy network, eq. (13).",
+        "smc: baseline τ = M ω̇d + Dω ω + H s; sofnn_smc: plus F̂ of the self-organizing fuzzy network, eq. (13).",
     )
     colour: str = _lane(
         "#0072B2",
@@ -437,9 +423,7 @@ class LaneConfig(_Model):
         "Preview strategy (PS)",
         "Re-plan a Bezier entry when the start lags behind the robot, eqs. (17)-(21).",
     )
-    kappa: float = _prev(
-        2.0, "κ entry-distance factor", "Entry distance D_e = max(κ·d_map, D_min).", ge=0.0, le=20.0
-    )
+    kappa: float = _prev(2.0, "κ entry-distance factor", "Entry distance D_e = max(κ·d_map, D_min).", ge=0.0, le=20.0)
     D_min: float = _prev(
         0.2,
         "D_min minimum entry distance",

@@ -1,6 +1,6 @@
 """Outer feed-forward P loop, eqs. (14)-(16), and the inner sliding-mode law, eqs. (5)-(8), (13).
 
-Controllers: ``smc`` (the baseline, F̂ ≡ 0) and ``sofnn_smc`` (F̂ from the SOFNN of eqs. (9)-(12)),
+Controllers: ``smc`` (the baseline, F̂ ≡ 0) and ``sofnn_smc`` (F̂ from the SOFNN of :mod:`omr_core.fuzzy`),
 both with the same gain H (method.md §4).
 
 Symbols
@@ -155,9 +155,6 @@ def smc_torque(
     """
     for i in range(4):
         inertial = (
-            M[i, 0] * omega_dot_d[0]
-            + M[i, 1] * omega_dot_d[1]
-            + M[i, 2] * omega_dot_d[2]
-            + M[i, 3] * omega_dot_d[3]
+            M[i, 0] * omega_dot_d[0] + M[i, 1] * omega_dot_d[1] + M[i, 2] * omega_dot_d[2] + M[i, 3] * omega_dot_d[3]
         )
         out[i] = inertial + D_omega[i] * omega[i] + F_hat[i] + H[i] * s[i]  # eq. (13)

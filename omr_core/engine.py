@@ -145,9 +145,7 @@ class Simulation:
         self.lanes = [self._new_lane(lane) for lane in config.lanes]
         n_cols = 1 + len(self.lanes) * (K.N_COL - 1)
         max_cols = [
-            1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a
-            for j in range(len(self.lanes))
-            for a in range(K.A_MAX_E, K.N_ACC)
+            1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
         ]
         self.recorder = Recorder(n_cols, sc.sample_cap, max_cols)
         for lane in self.lanes:
@@ -157,9 +155,7 @@ class Simulation:
     def _new_lane(self, cfg: LaneConfig) -> Lane:
         p = self.config.scenario.initial_pose
         state = np.array([p.X, p.Y, p.theta, 0.0, 0.0, 0.0, 0.0])
-        return Lane(
-            cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity)
-        )
+        return Lane(cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity))
 
     @property
     def time(self) -> float:

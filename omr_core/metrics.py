@@ -30,9 +30,7 @@ def _lane_block(sim: Simulation, lane: int) -> tuple[np.ndarray, np.ndarray]:
     return rows[:, 0], rows[:, base - 1 : base - 1 + K.N_COL]
 
 
-def window_metrics(
-    sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None
-) -> dict[str, Any]:
+def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
     """Metrics of one lane over [t0, t1].
 
     Parameters

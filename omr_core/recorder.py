@@ -57,9 +57,7 @@ class Recorder:
         h = self.n // 2
         odd = np.arange(1, h, 2)
         cols = self._max_cols
-        self.data[np.ix_(odd + 1, cols)] = np.maximum(
-            self.data[np.ix_(odd, cols)], self.data[np.ix_(odd + 1, cols)]
-        )
+        self.data[np.ix_(odd + 1, cols)] = np.maximum(self.data[np.ix_(odd, cols)], self.data[np.ix_(odd + 1, cols)])
         keep = np.concatenate([np.arange(0, h, 2), np.arange(h, self.n)])
         m = len(keep)
         self.data[:m] = self.data[keep]

@@ -195,9 +195,7 @@ def validate_run(doc: Any) -> RunRecord:
     if doc.get("format") != FORMAT:
         raise RunError("format", f"got {doc.get('format')!r}", f"'{FORMAT}'")
     if doc.get("version") != VERSION:
-        raise RunError(
-            "version", f"got {doc.get('version')!r}: this tool reads version {VERSION}", str(VERSION)
-        )
+        raise RunError("version", f"got {doc.get('version')!r}: this tool reads version {VERSION}", str(VERSION))
     try:
         return RunRecord.model_validate(doc)
     except ValidationError as exc:

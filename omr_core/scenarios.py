@@ -165,9 +165,7 @@ def _race(name: str, traj: TrajectoryConfig) -> RunConfig:
 
 
 def _preview_pair(name: str, traj: TrajectoryConfig, horizon: float, pose: tuple) -> RunConfig:
-    return _run(
-        name, traj, horizon, [_lane(0, "SOFNN-SMC + PS", preview=True), _lane(1, "SOFNN-SMC, no PS")], pose
-    )
+    return _run(name, traj, horizon, [_lane(0, "SOFNN-SMC + PS", preview=True), _lane(1, "SOFNN-SMC, no PS")], pose)
 
 
 _SWEEP = ((1.0, 0.1), (2.0, 0.2), (4.0, 0.4), (6.0, 0.6))

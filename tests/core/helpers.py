@@ -15,8 +15,9 @@ def preset(name: str, lanes: list[int] | None = None, **scenario: object) -> Run
     cfg = get_preset(name)
     sc = cfg.scenario.model_copy(update=scenario)
     chosen = cfg.lanes if lanes is None else [cfg.lanes[j] for j in lanes]
-    return RunConfig.model_validate({**cfg.model_dump(), "scenario": sc.model_dump(),
-                                     "lanes": [lane.model_dump() for lane in chosen]})
+    return RunConfig.model_validate(
+        {**cfg.model_dump(), "scenario": sc.model_dump(), "lanes": [lane.model_dump() for lane in chosen]}
+    )
 
 
 def run(cfg: RunConfig) -> Simulation:

@@ -190,8 +190,7 @@ def test_Mt1_not_below_Mt_names_both():
     err = _refused("lane", "Mt1", 0.6)
     assert err.field == "Mt1"
     assert err.message == (
-        "Mt1 (access threshold) must be below Mt (growth threshold): got Mt1=0.6, Mt=0.5; "
-        "allowed Mt1 in (0, 0.5)"
+        "Mt1 (access threshold) must be below Mt (growth threshold): got Mt1=0.6, Mt=0.5; allowed Mt1 in (0, 0.5)"
     )
     assert err.allowed == "(0, 0.5)"
     err = _refused("lane", "Mt", 0.1)

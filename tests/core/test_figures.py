@@ -168,7 +168,8 @@ def test_P4_entry_distance_on_the_circle():
 def test_P4_entry_distance_on_the_line():
     """Check P4 (line): with the same sweep, turning(κ=4) < turning(κ=1), where κ decides (d_map = 0.70 m)."""
     base = preset("fig15_line_preview", [0], horizon=3.0, record_rate=1e4, sample_cap=40_000)
-    lanes = [base.lanes[0].model_copy(update={"name": f"k{k}", "kappa": k, "D_min": d}) for k, d in
-             ((1.0, 0.1), (4.0, 0.4))]
+    lanes = [
+        base.lanes[0].model_copy(update={"name": f"k{k}", "kappa": k, "D_min": d}) for k, d in ((1.0, 0.1), (4.0, 0.4))
+    ]
     sim = run(base.model_copy(update={"lanes": lanes}))
     assert turning(sim, 1) < turning(sim, 0), (turning(sim, 0), turning(sim, 1))

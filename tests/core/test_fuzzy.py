@@ -61,10 +61,7 @@ def accessed(rb, i):
 
 def by_id(snap):
     """Snapshot as {id: (centre, width, theta, born)}."""
-    return {
-        k: v
-        for k, *v in zip(snap["id"], snap["centre"], snap["width"], snap["theta"], snap["born"], strict=True)
-    }
+    return {k: v for k, *v in zip(snap["id"], snap["centre"], snap["width"], snap["theta"], snap["born"], strict=True)}
 
 
 def build(n_target, width=1.0, offset=0.1, cap=2048, seed=0):
@@ -120,9 +117,7 @@ def test_normalised_output():
     pos = rb["acc_idx"][2, :n]
     assert zeta.sum() == pytest.approx(1.0, abs=1e-14)
     assert F_hat == pytest.approx(float(rb["theta"][2, pos] @ zeta), abs=1e-14)
-    mus = np.array(
-        [membership(1.3, c, s) for c, s in zip(rb["centres"][2, pos], rb["widths"][2, pos], strict=True)]
-    )
+    mus = np.array([membership(1.3, c, s) for c, s in zip(rb["centres"][2, pos], rb["widths"][2, pos], strict=True)])
     np.testing.assert_allclose(zeta, mus / mus.sum(), rtol=0, atol=1e-15)
 
 
@@ -147,9 +142,7 @@ def test_empty_rule_bases_layout():
     assert tuple(rb) == RULE_ARRAYS
     for name, a in rb.items():
         assert a.shape == ((4,) if name in ("n_rules", "sigma_max", "acc_n") else (4, 8))
-        assert a.dtype == (
-            np.float64 if name in ("centres", "widths", "theta", "sigma_max", "acc_zeta") else np.int64
-        )
+        assert a.dtype == (np.float64 if name in ("centres", "widths", "theta", "sigma_max", "acc_zeta") else np.int64)
         assert not a.any()
     with pytest.raises(ValueError):
         empty_rule_bases(0)

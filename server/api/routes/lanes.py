@@ -1,0 +1,32 @@
+"""Lanes of a session: add or clone (reset), rename / recolour / hide (no reset), remove (reset)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from ...models import LaneCreate, LanePatch, SessionPublic
+from ..deps import Control, SessionDep
+
+router = APIRouter(prefix="/api/sessions/{sid}/lanes", tags=["lanes"], dependencies=[Control])
+
+
+@router.post("", status_code=201)
+async def add_lane(body: LaneCreate, session: SessionDep) -> SessionPublic:
+    """Add a lane from a (partial) lane config, or clone one; resets the session."""
+    config = body.config.model_dump() if body.config is not None else None
+    if body.config is not None:
+        config = {k: v for k, v in config.items() if k in body.config.model_fields_set}
+    return SessionPublic(**await session.call("lane_add", config=config, clone=body.clone, name=body.name))
+
+
+@router.patch("/{j}")
+async def patch_lane(j: int, body: LanePatch, session: SessionDep) -> SessionPublic:
+    """Rename, recolour or hide a lane (no reset)."""
+    return SessionPublic(**await session.call("lane_patch", lane=j, name=body.name, colour=body.colour,
+                                              hidden=body.hidden))
+
+
+@router.delete("/{j}")
+async def remove_lane(j: int, session: SessionDep) -> SessionPublic:
+    """Remove a lane; resets the session."""
+    return SessionPublic(**await session.call("lane_remove", lane=j))

@@ -1,0 +1,76 @@
+"""Sessions: create, list, inspect, delete, change a parameter, transport, view, export."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Response
+
+from ...models import (EventPublic, ParamPatch, SessionCreate, SessionPublic, TransportCommand, ViewPatch,
+                       ViewPublic)
+from ..deps import Control, ManagerDep, SessionDep
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+
+
+@router.post("", status_code=201, dependencies=[Control])
+async def create_session(body: SessionCreate, manager: ManagerDep) -> SessionPublic:
+    """Start a session from a preset (default) or a full config."""
+    config = manager.config_from(body.preset, body.config)
+    session = await manager.create(config)
+    return SessionPublic(**session.public())
+
+
+@router.get("", dependencies=[Control])
+def list_sessions(manager: ManagerDep) -> list[SessionPublic]:
+    """Every live session."""
+    return [SessionPublic(**s.public()) for s in manager.sessions.values()]
+
+
+@router.get("/{sid}")
+def get_session(session: SessionDep) -> SessionPublic:
+    """One session."""
+    return SessionPublic(**session.public())
+
+
+@router.delete("/{sid}", status_code=204, dependencies=[Control])
+async def delete_session(sid: str, session: SessionDep, manager: ManagerDep) -> Response:
+    """Stop a session, its worker and its viser server."""
+    await manager.delete(sid)
+    return Response(status_code=204)
+
+
+@router.patch("/{sid}/params", dependencies=[Control])
+async def patch_param(body: ParamPatch, session: SessionDep) -> EventPublic:
+    """Change one parameter (live: at the next chunk boundary; resetting: restarts the run)."""
+    event = await session.call("set", scope=body.scope, lane=body.lane, path=body.path, value=body.value)
+    return EventPublic(**event)
+
+
+@router.post("/{sid}/transport", dependencies=[Control])
+async def transport(body: TransportCommand, session: SessionDep) -> SessionPublic:
+    """Play, pause, step, reset, speed, run to end, seek."""
+    await session.call("transport", command=body.command, n=body.n, speed=body.speed, t=body.t)
+    return SessionPublic(**session.public())
+
+
+@router.post("/{sid}/view", dependencies=[Control])
+async def view(body: ViewPatch, session: SessionDep) -> ViewPublic:
+    """Scene display options (error magnification, trail length)."""
+    return ViewPublic(**await session.call("view", error_gain=body.error_gain, trail_seconds=body.trail_seconds))
+
+
+@router.get("/{sid}/export.json")
+async def export_json(session: SessionDep) -> Response:
+    """The run record (design.md §3) as a download."""
+    from omr_core.runs import dumps
+
+    record = await session.call("export")
+    return Response(dumps(record), media_type="application/json",
+                    headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.json"'})
+
+
+@router.get("/{sid}/export.csv")
+async def export_csv(session: SessionDep) -> Response:
+    """The retained samples as CSV."""
+    text = await session.call("export_csv")
+    return Response(text, media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.csv"'})

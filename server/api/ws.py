@@ -1,0 +1,106 @@
+"""The session websocket ``/ws/{sid}`` (docs/protocol.md §5)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+from typing import Any
+
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect, WebSocketException, status
+from pydantic import ValidationError
+
+from ..errors import ApiError, from_validation_error, parse_json
+from ..frames import dumps
+from ..hub import Client
+from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
+from ..session import Session
+from .deps import ManagerDep, SettingsDep, WsOrigin, role_of
+
+router = APIRouter()
+
+
+@router.websocket("/ws/{sid}", dependencies=[WsOrigin])
+async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings: SettingsDep) -> None:
+    """Stream a session's frames and events; accept commands."""
+    session = manager.sessions.get(sid)
+    if session is None:
+        raise WebSocketException(code=status.WS_1008_POLICY_VIOLATION, reason="not_found")
+    await ws.accept()
+    client = Client(ws, role_of(ws, settings), settings.send_queue)
+    sender = asyncio.create_task(session.hub.sender(client))
+    client.task = sender
+    session.submit("join", client=client)
+    try:
+        while True:
+            message = await ws.receive()
+            if message["type"] == "websocket.disconnect":
+                break
+            session.last_activity = asyncio.get_running_loop().time()
+            text = message.get("text")
+            if text is None:
+                _error(client, ApiError("invalid_message", "binary frames are not accepted; send JSON text",
+                                        None), None)
+                continue
+            handle(session, client, text)
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        session.hub.remove(client)
+        sender.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await sender
+
+
+def _error(client: Client, err: ApiError, cid: Any) -> None:
+    client.put(dumps({"type": "error", "cid": cid, **err.to_dict()}))
+
+
+def handle(session: Session, client: Client, text: str) -> None:
+    """Parse one client message and queue it for the session's worker (errors go back at once)."""
+    cid = None
+    try:
+        data = parse_json(text, "message")
+        if not isinstance(data, dict):
+            raise ApiError("invalid_message", "a message must be a JSON object with 'type' and 'v'", None)
+        raw_cid = data.get("cid")
+        cid = raw_cid if isinstance(raw_cid, str | int) and not isinstance(raw_cid, bool) else None
+        if "v" in data and data["v"] != 1:
+            raise ApiError("unsupported_version", f"protocol version {data['v']!r} is not supported", "v",
+                           {"versions": [1]})
+        try:
+            msg = CLIENT_MESSAGE.validate_python(data)
+        except ValidationError as exc:
+            raise from_validation_error(exc) from None
+        if client.role != "control" and msg.type != "subscribe":
+            raise ApiError("forbidden", "watch-only client: only 'subscribe' is allowed (connect with the "
+                           "token to control)", "type")
+        if msg.type == "subscribe":
+            client.window, client.max_points = msg.window, msg.max_points
+            session.hub.set_decimation(client, msg.decimation)
+            client.put(dumps({"type": "event", "id": 0, "cid": cid, "kind": "subscribe", "step": session.sim.step_index,
+                              "t": session.sim.time, "decimation": msg.decimation, "window": msg.window,
+                              "max_points": msg.max_points}))
+            return
+        if msg.type == "set":
+            fut = session.submit("set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid,
+                                 origin=client.id)
+        elif msg.type in TRANSPORT_TYPES:
+            fut = session.submit("transport", command=msg.type, cid=cid, origin=client.id,
+                                 n=getattr(msg, "n", None), speed=getattr(msg, "speed", None),
+                                 t=getattr(msg, "t", None))
+        else:  # view
+            fut = session.submit("view", error_gain=msg.error_gain, trail_seconds=msg.trail_seconds, cid=cid,
+                                 origin=client.id)
+        fut.add_done_callback(lambda f: _report(session, client, f, cid))
+    except ApiError as err:
+        _error(client, err, cid)
+
+
+def _report(session: Session, client: Client, fut: Any, cid: Any) -> None:
+    exc = fut.exception()
+    if exc is None:
+        return
+    err = exc if isinstance(exc, ApiError) else ApiError("internal", f"command failed: {exc!r}", None)
+    text = dumps({"type": "error", "cid": cid, **err.to_dict()})
+    with contextlib.suppress(RuntimeError):
+        session.loop.call_soon_threadsafe(client.put, text)

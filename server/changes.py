@@ -1,0 +1,313 @@
+"""Session commands that change things: parameters, transport, lanes, view (run in the worker thread).
+
+Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command
+(docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError` for a refused input, leaving the
+session exactly as it was.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from functools import cache
+from typing import Any
+
+from pydantic import ValidationError
+
+from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, config_schema, is_live
+from omr_core.engine import Simulation
+
+from .errors import ApiError
+
+PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
+_RANGE = r"^\s*([\[(])\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*([\])])\s*$"
+
+
+@cache
+def parameters() -> dict[tuple[str, str], dict[str, Any]]:
+    """The schema's leaf parameters by (scope, path)."""
+    return {(p["scope"], p["path"]): p for p in config_schema()["x-parameters"]}
+
+
+def allowed_of(text: str | None, param: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    """Structured ``allowed`` from a ConfigError's text and the parameter's schema entry."""
+    import re
+
+    out: dict[str, Any] = {}
+    if param is not None:
+        if param.get("enum"):
+            out["choices"] = list(param["enum"])
+        elif param.get("minimum") is not None:
+            out.update(min=param["minimum"], max=param["maximum"],
+                       exclusive_min=bool(param["exclusive_minimum"]), exclusive_max=bool(param["exclusive_maximum"]))
+    if text:
+        m = re.match(_RANGE, text)
+        if m:
+            out.update(min=float(m.group(2)), max=float(m.group(3)), exclusive_min=m.group(1) == "(",
+                       exclusive_max=m.group(4) == ")")
+        out["text"] = text
+    return out or None
+
+
+def _out_of_range(param: dict[str, Any] | None, value: Any) -> bool:
+    if param is None or param.get("minimum") is None:
+        return False
+    values = value if isinstance(value, list) else [value]
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            return False
+        lo, hi = param["minimum"], param["maximum"]
+        if v < lo or v > hi or (param["exclusive_minimum"] and v == lo) or (param["exclusive_maximum"] and v == hi):
+            return True
+    return False
+
+
+def config_api_error(exc: ConfigError, scope: str, lane: int | None, path: str, value: Any) -> ApiError:
+    """Map a ConfigError of one change to the protocol's error shape."""
+    if exc.field in ("lane", "scope"):
+        return ApiError("not_found" if exc.field == "lane" else "invalid_value", exc.message, exc.field,
+                        allowed_of(exc.allowed))
+    prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
+    field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
+    param = parameters().get((scope, exc.field))
+    if (scope, path) not in parameters() and "unknown" in exc.message:
+        code = "unknown_field"
+    elif exc.field == path and _out_of_range(param, value):
+        code = "out_of_range"
+    else:
+        code = "invalid_value"
+    return ApiError(code, f"{field}: {exc.message}", field, allowed_of(exc.allowed, param if exc.field == path else None))
+
+
+def validation_api_error(exc: ValidationError) -> ApiError:
+    """Map a RunConfig validation error."""
+    err = config_error_from(exc)
+    kind = exc.errors()[0].get("type", "")
+    code = {"extra_forbidden": "unknown_field", "greater_than": "out_of_range", "less_than": "out_of_range",
+            "greater_than_equal": "out_of_range", "less_than_equal": "out_of_range",
+            "finite_number": "not_finite"}.get(kind, "invalid_value")
+    return ApiError(code, f"{err.field}: {err.message}", err.field, allowed_of(err.allowed))
+
+
+class ChangeMixin:
+    """Worker-side commands of a session (see :class:`server.session.Session`)."""
+
+    # --- parameters ----------------------------------------------------------------------------------
+
+    def _cmd_set(self, scope: str, path: str, value: Any, lane: int | None = None, cid: Any = None,
+                 origin: int | None = None) -> dict[str, Any]:
+        if scope == "lane" and lane is None:
+            raise ApiError("invalid_message", "a lane parameter needs 'lane' (the lane index)", "lane")
+        idx = lane if scope == "lane" else None
+        if idx is not None and not 0 <= idx < len(self.sim.lanes):
+            raise ApiError("not_found", f"no lane {idx}: the session has {len(self.sim.lanes)} lane(s)", "lane",
+                           {"min": 0, "max": len(self.sim.lanes) - 1})
+        try:
+            live = is_live(scope, path)
+        except ConfigError as exc:
+            raise config_api_error(exc, scope, idx, path, value) from None
+        if not live:
+            return self._resetting_set(scope, idx, path, value, cid, origin)
+        try:
+            event = self.sim.set("scenario" if idx is None else idx, path, value)
+        except ConfigError as exc:
+            raise config_api_error(exc, scope, idx, path, value) from None
+        self.scheduled.clear()  # a change made after seeking back drops the later events
+        if scope == "scenario" and path == "speed":
+            self.speed = float(event.new)
+            self._anchor()
+        return self._announce_set(event, cid, origin)
+
+    def _announce_set(self, event: Any, cid: Any, origin: int | None, silent: bool = False) -> dict[str, Any]:
+        body = self._event_dict(event)
+        msg = self._event(body, cid, origin, silent)
+        if not silent:
+            self._applied.append({"id": msg["id"], "cid": cid})
+        sim = self.sim
+        self._stability = [sim.stability(j) for j in range(len(sim.lanes))]
+        if event.path.startswith("trajectory") or event.path in ("name", "colour"):
+            if event.path in ("name", "colour"):
+                self.feed.rebuild(self)
+            else:
+                self.feed.reference(self)
+        if not silent and self.mode != "running":
+            self._emit_plans()
+            self.feed.update(self, time.perf_counter())
+        return msg
+
+    def _resetting_set(self, scope: str, idx: int | None, path: str, value: Any, cid: Any,
+                       origin: int | None) -> dict[str, Any]:
+        try:
+            config = apply_change(self.sim.config, scope, idx, path, value)
+        except ConfigError as exc:
+            raise config_api_error(exc, scope, idx, path, value) from None
+        if scope == "scenario" and path == "horizon" and config.scenario.horizon > self.settings.max_horizon:
+            raise ApiError("limit", f"scenario.horizon: at most {self.settings.max_horizon:g} s on this server",
+                           "scenario.horizon", {"min": 0, "max": self.settings.max_horizon})
+        old = self.sim.config
+        self._reset(config)
+        body = {"kind": "set", "step": 0, "t": 0.0, "scope": scope, "lane": idx, "path": path,
+                "old": _plain(old, scope, idx, path), "new": _plain(config, scope, idx, path), "resets": True}
+        msg = self._event(body, cid, origin)
+        self._hello_all()
+        return msg
+
+    def _reset(self, config: RunConfig, hidden: list[bool] | None = None) -> None:
+        self.sim = Simulation(config)
+        self.scheduled.clear()
+        self.mode, self.run_to_end = "ready", False
+        self.hidden = hidden if hidden is not None else (self.hidden + [False] * 8)[: len(config.lanes)]
+        self._reset_stream()
+        self.feed.rebuild(self)
+
+    # --- transport -----------------------------------------------------------------------------------
+
+    def _cmd_transport(self, command: str, cid: Any = None, origin: int | None = None, n: int | None = None,
+                       speed: float | None = None, t: float | None = None) -> dict[str, Any]:
+        status = self.status
+        extra: dict[str, Any] = {}
+        if command in ("play", "run_to_end"):
+            if status == "finished":
+                raise ApiError("wrong_state", f"cannot {command}: the run is finished; reset or seek first",
+                               "type", {"states": ["ready", "paused", "running"]})
+            if self.mode != "running" or self.run_to_end != (command == "run_to_end"):
+                self.mode, self.run_to_end = "running", command == "run_to_end"
+                self._anchor()
+                self._next_tick = 0.0
+        elif command == "pause":
+            if self.mode == "running":
+                self.mode, self.run_to_end = "paused", False
+                self._after_advance(force_frame=True)
+        elif command == "step":
+            if status not in ("ready", "paused"):
+                raise ApiError("wrong_state", f"cannot step while {status}: pause first", "type",
+                               {"states": ["ready", "paused"]})
+            n = n or self.sim.decim
+            self._advance(n)
+            self.mode = "paused"
+            self._after_advance(force_frame=True)
+            extra["n"] = n
+        elif command == "reset":
+            self._reset(self.sim.config, self.hidden)
+            msg = self._event({"kind": "reset", "step": 0, "t": 0.0, "status": self.status})
+            self._hello_all()
+            return msg
+        elif command == "speed":
+            if speed is None or not math.isfinite(speed) or not 0.1 <= speed <= 100.0:
+                raise ApiError("out_of_range", "speed must be between 0.1 and 100 (× real time)", "speed",
+                               {"min": 0.1, "max": 100.0})
+            self.speed = float(speed)
+            self._anchor()
+        elif command == "seek":
+            self._seek(t)
+        else:
+            raise ApiError("invalid_message", f"unknown command {command!r}", "command",
+                           {"choices": ["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]})
+        return self._event({"kind": "transport", "command": command, "status": self.status, "speed": self.speed,
+                            **extra}, cid, origin)
+
+    def _seek(self, t: float | None) -> None:
+        sim = self.sim
+        horizon = sim.total_steps * sim.dt
+        if t is None or not math.isfinite(t) or t < 0 or t > horizon + 1e-9:
+            raise ApiError("out_of_range", f"seek time must be within [0, {horizon:g}] s", "t",
+                           {"min": 0.0, "max": horizon})
+        target = min(sim.total_steps, int(round(t / sim.dt)))
+        was = self.mode
+        self.mode, self.run_to_end = "seeking", False
+        try:
+            if target < sim.step_index:
+                pending = sorted([*sim.events, *self.scheduled], key=lambda e: e.step)
+                self.sim = Simulation(sim.initial_config)
+                self.scheduled.clear()
+                self.scheduled.extend(pending)
+            while self.sim.step_index < target and not self._stop and not self._done():
+                self._advance(min(200_000, target - self.sim.step_index))
+        finally:
+            self.mode = "paused" if was != "ready" or target > 0 else "ready"
+        self._reset_stream()
+        self._resync_all("seek")
+        self.feed.update(self, time.perf_counter(), trail=True)
+
+    # --- view and lanes --------------------------------------------------------------------------------
+
+    def _cmd_view(self, error_gain: float | None = None, trail_seconds: float | None = None, cid: Any = None,
+                  origin: int | None = None) -> dict[str, Any]:
+        view = self.feed.set_view(error_gain, trail_seconds)
+        self.feed.update(self, time.perf_counter(), trail=True)
+        self._event({"kind": "view", **view}, cid, origin)
+        return view
+
+    def _cmd_lane_add(self, config: dict[str, Any] | None = None, clone: int | None = None,
+                      name: str | None = None) -> dict[str, Any]:
+        lanes = [lane.model_dump() for lane in self.sim.config.lanes]
+        if len(lanes) >= self.settings.max_lanes:
+            raise ApiError("limit", f"at most {self.settings.max_lanes} lanes per session", "lanes",
+                           {"max": self.settings.max_lanes})
+        if clone is not None:
+            if not 0 <= clone < len(lanes):
+                raise ApiError("not_found", f"no lane {clone} to clone", "clone", {"min": 0, "max": len(lanes) - 1})
+            new = dict(lanes[clone], name=name or _unique(f"{lanes[clone]['name']} copy", lanes))
+            action = "clone"
+        else:
+            new = dict(config or {})
+            new["name"] = name or new.get("name") or _unique("Lane", lanes, numbered=True)
+            action = "add"
+        if "colour" not in (config or {}) or clone is not None:
+            used = {lane["colour"].lower() for lane in lanes}
+            new["colour"] = next((c for c in PALETTE if c.lower() not in used), PALETTE[len(lanes) % 8])
+        hidden = [*self.hidden, False]
+        return self._lanes_changed([*lanes, new], hidden, action, len(lanes))
+
+    def _cmd_lane_remove(self, lane: int) -> dict[str, Any]:
+        lanes = [x.model_dump() for x in self.sim.config.lanes]
+        if not 0 <= lane < len(lanes):
+            raise ApiError("not_found", f"no lane {lane}", "lane", {"min": 0, "max": len(lanes) - 1})
+        if len(lanes) == 1:
+            raise ApiError("limit", "a session keeps at least one lane", "lane", {"min": 1})
+        hidden = [h for j, h in enumerate(self.hidden) if j != lane]
+        return self._lanes_changed([x for j, x in enumerate(lanes) if j != lane], hidden, "remove", lane)
+
+    def _lanes_changed(self, lanes: list[dict[str, Any]], hidden: list[bool], action: str, j: int) -> dict[str, Any]:
+        data = self.sim.config.model_dump()
+        data["lanes"] = lanes
+        try:
+            config = RunConfig.model_validate(data)
+        except ValidationError as exc:
+            raise validation_api_error(exc) from None
+        self._reset(config, hidden)
+        self._event({"kind": "lane", "step": 0, "t": 0.0, "action": action, "lane": j, "resets": True})
+        self._hello_all()
+        return self.public()
+
+    def _cmd_lane_patch(self, lane: int, name: str | None = None, colour: str | None = None,
+                        hidden: bool | None = None) -> dict[str, Any]:
+        if not 0 <= lane < len(self.sim.lanes):
+            raise ApiError("not_found", f"no lane {lane}", "lane", {"min": 0, "max": len(self.sim.lanes) - 1})
+        for path, value, action in (("name", name, "rename"), ("colour", colour, "colour")):
+            if value is not None:
+                old = getattr(self.sim.lanes[lane].config, path)
+                self._cmd_set("lane", path, value, lane=lane)
+                self._event({"kind": "lane", "action": action, "lane": lane, "old": old, "new": value,
+                             "resets": False})
+        if hidden is not None:
+            self.hidden[lane] = bool(hidden)
+            self.feed.set_hidden(lane, bool(hidden))
+            self._event({"kind": "lane", "action": "hide", "lane": lane, "hidden": bool(hidden), "resets": False})
+        return self.public()
+
+
+def _unique(base: str, lanes: list[dict[str, Any]], numbered: bool = False) -> str:
+    names = {lane["name"] for lane in lanes}
+    if not numbered and base not in names:
+        return base
+    k = len(lanes) + 1 if numbered else 2
+    while f"{base} {k}" in names:
+        k += 1
+    return f"{base} {k}"[:40]
+
+
+def _plain(config: RunConfig, scope: str, lane: int | None, path: str) -> Any:
+    from omr_core.config import get_value
+
+    return get_value(config, scope, lane, path)

@@ -1,0 +1,176 @@
+"""Browser-test fixtures: a live server on a free port, Debian's Chromium via Playwright, and a page.
+
+- ``live_server``: ``uvicorn --factory server.main:create_app`` in a subprocess on a free 127.0.0.1 port,
+  with its own data directory; waits for ``/api/health`` to say ``ready``.
+- ``browser``: headless ``/usr/bin/chromium`` (never a downloaded browser), software WebGL.
+- ``page``: a 1366×768 page that records console errors, page errors and every request to another origin;
+  on failure a screenshot and the HTML go to ``artifacts/``.
+- ``dashboard``: ``page`` opened on the dashboard, waiting until the session websocket is open and the
+  first ``hello`` has been drawn.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+from urllib.parse import urlparse
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+ARTIFACTS = ROOT / "artifacts"
+CHROMIUM = os.environ.get("OMR_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get_json(url: str, timeout: float = 5.0):
+    with urllib.request.urlopen(url, timeout=timeout) as r:  # noqa: S310 (local test server)
+        return json.loads(r.read())
+
+
+def start_server(data_dir: Path, log_path: Path) -> tuple[subprocess.Popen, str]:
+    """Start uvicorn with the app factory on a free port; return (process, base URL) once ready."""
+    port = free_port()
+    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1")
+    log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "--factory", "server.main:create_app", "--host", "127.0.0.1",
+         "--port", str(port), "--log-level", "warning"],
+        cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+    )
+    proc._omr_log = log  # type: ignore[attr-defined]
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            stop_server(proc)
+            raise RuntimeError(f"server exited early:\n{log_path.read_text(errors='replace')[-4000:]}")
+        try:
+            if get_json(f"{base}/api/health", 2).get("status") == "ready":
+                return proc, base
+        except Exception:  # noqa: BLE001 (not up yet)
+            pass
+        time.sleep(0.25)
+    stop_server(proc)
+    raise RuntimeError("server did not become ready in 240 s")
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+    proc._omr_log.close()  # type: ignore[attr-defined]
+
+
+@pytest.fixture(scope="session")
+def live_server(tmp_path_factory):
+    """Base URL of a live dashboard server (one per test session)."""
+    tmp = tmp_path_factory.mktemp("omr-server")
+    proc, base = start_server(tmp / "data", tmp / "server.log")
+    yield base
+    stop_server(proc)
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """Headless Debian Chromium through Playwright (no downloaded browser)."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+        yield b
+        b.close()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, f"rep_{rep.when}", rep)
+
+
+class PageLog:
+    """What a page said and asked for."""
+
+    def __init__(self, origin: str) -> None:
+        self.origin = origin
+        self.console_errors: list[str] = []
+        self.foreign: list[str] = []
+
+    def on_console(self, msg) -> None:
+        if msg.type == "error":
+            self.console_errors.append(f"{msg.text} @ {msg.location}")
+
+    def on_request(self, req) -> None:
+        u = urlparse(req.url)
+        if u.scheme in ("data", "blob", "about", "chrome-extension"):
+            return
+        if f"{u.scheme}://{u.netloc}".replace("ws://", "http://").replace("wss://", "https://") != self.origin:
+            self.foreign.append(req.url)
+
+
+@pytest.fixture
+def page(browser, live_server, request):
+    """A 1366×768 page recording console errors and foreign requests; artifacts saved on failure."""
+    ctx = browser.new_context(viewport={"width": 1366, "height": 768}, accept_downloads=True)
+    pg = ctx.new_page()
+    log = PageLog(live_server)
+    pg.on("console", log.on_console)
+    pg.on("pageerror", lambda e: log.console_errors.append(f"pageerror: {e}"))
+    pg.on("request", log.on_request)
+    pg.on("websocket", lambda ws: log.on_request(type("R", (), {"url": ws.url})()))
+    pg.omr_log = log  # type: ignore[attr-defined]
+    yield pg
+    rep = getattr(request.node, "rep_call", None)
+    if rep is not None and rep.failed:
+        ARTIFACTS.mkdir(exist_ok=True)
+        name = request.node.name.replace("/", "_")
+        try:
+            pg.screenshot(path=str(ARTIFACTS / f"{name}.png"))
+            (ARTIFACTS / f"{name}.html").write_text(pg.content())
+            (ARTIFACTS / f"{name}.console.txt").write_text("\n".join(log.console_errors + log.foreign))
+        except Exception:  # noqa: BLE001 (best effort)
+            pass
+    ctx.close()
+
+
+def wait_dashboard(pg, timeout: float = 20_000) -> None:
+    """Wait until the session socket is open and the first hello has been applied."""
+    pg.wait_for_selector("#conn[data-level='ok']", timeout=timeout)
+    pg.wait_for_selector("#metrics table", timeout=timeout)
+    pg.wait_for_selector("#params .param", timeout=timeout)
+
+
+@pytest.fixture
+def dashboard(page, live_server):
+    """The dashboard opened on a fresh session with the default preset, socket connected."""
+    page.goto(live_server + "/")
+    wait_dashboard(page)
+    return page

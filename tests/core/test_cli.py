@@ -1,0 +1,54 @@
+"""The command-line tool ``omr-sim``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from omr_core.cli import main
+
+
+def test_run_preset_writes_record_and_replays(tmp_path, capsys):
+    """omr-sim run prints the metrics table and writes a run JSON that omr-sim replay verifies."""
+    cfg = tmp_path / "cfg.json"
+    from .helpers import preset
+
+    cfg.write_text(preset("fig8_figure_eight", horizon=0.3).model_dump_json())
+    out = tmp_path / "run.json"
+    assert main(["run", "--config", str(cfg), "--out", str(out), "--csv", str(tmp_path / "s.csv"), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "SOFNN-SMC" in text and "RMS e_p" in text
+    assert json.loads(out.read_text())["format"] == "omr-run"
+    assert main(["replay", str(out)]) == 0
+    assert "reproduces" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [(["run", "no_such_preset"], "unknown preset"), (["replay", "/nonexistent.json"], "No such file")],
+)
+def test_bad_input_is_a_clear_error(argv, needle, capsys):
+    """Bad presets and missing files give exit code 2 and a clear message."""
+    assert main(argv) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_bad_config_names_the_field(tmp_path, capsys):
+    """A config file with an out-of-range value names the field and the allowed range."""
+    bad = tmp_path / "bad.json"
+    from .helpers import preset
+
+    doc = json.loads(preset("fig8_figure_eight").model_dump_json())
+    doc["lanes"][0]["Mt1"] = 0.7
+    bad.write_text(json.dumps(doc))
+    assert main(["run", "--config", str(bad)]) == 2
+    assert "Mt1" in capsys.readouterr().err
+
+
+def test_console_script_installed():
+    """The console script is installed and lists the presets."""
+    res = subprocess.run([sys.executable, "-m", "omr_core.cli", "presets"], capture_output=True, text=True, check=True)
+    assert "fig16_entry_sweep" in res.stdout

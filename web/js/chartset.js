@@ -1,0 +1,106 @@
+// All charts of the page: built for the current lanes, redrawn in one batch per animation frame (at most
+// one setData per chart), hidden tabs skipped, chart work measured as performance measures "chart-batch".
+
+import uPlot from "uplot";
+import { SYNC_KEY } from "./charts/common.js";
+import { createXYChart } from "./charts/xy.js";
+import { createErrorsChart } from "./charts/errors.js";
+import { createRulesChart } from "./charts/rules.js";
+import { createForcesChart } from "./charts/forces.js";
+import { createTorquesChart } from "./charts/torques.js";
+import { createMembershipChart } from "./charts/membership.js";
+
+const PANES = {
+  errors: ["chart-errors", createErrorsChart],
+  rules: ["chart-rules", createRulesChart],
+  forces: ["chart-forces", createForcesChart],
+  torques: ["chart-torques", createTorquesChart],
+  membership: ["chart-mf", createMembershipChart],
+};
+
+/**
+ * @param {object} ctx chart data accessors (ring, now, window, events, overlay, config, plans, rules, …)
+ * @param {{visible:(name:string)=>boolean}} view which panes are on screen
+ */
+export function createChartSet(ctx, view) {
+  let charts = {};
+  let scheduled = false;
+  let drawnOnce = false;
+  let measures = 0;
+  uPlot.sync(SYNC_KEY);
+
+  function build(lanes) {
+    destroy();
+    const shown = lanes.filter((l) => !l.hidden);
+    const xyEl = document.getElementById("chart-xy");
+    charts.xy = createXYChart(xyEl, lanes, ctx);
+    for (const [name, [id, make]] of Object.entries(PANES)) {
+      const el = document.getElementById(id);
+      el.replaceChildren();
+      charts[name] = make(el, shown, ctx);
+    }
+    schedule();
+  }
+
+  function rebuild(name, lanes) {
+    const [id, make] = PANES[name];
+    charts[name]?.destroy();
+    const el = document.getElementById(id);
+    el.replaceChildren();
+    charts[name] = make(el, lanes.filter((l) => !l.hidden), ctx);
+    schedule();
+  }
+
+  function destroy() {
+    for (const c of Object.values(charts)) c.destroy();
+    charts = {};
+  }
+
+  function frame() {
+    scheduled = false;
+    const t0 = performance.now();
+    let did = false;
+    for (const [name, c] of Object.entries(charts)) {
+      if (name !== "xy" && !view.visible(name)) continue;
+      did = c.redraw() || did;
+    }
+    const t1 = performance.now();
+    if (did) {
+      performance.measure("chart-batch", { start: t0, end: t1 });
+      if (++measures > 2000) {
+        performance.clearMeasures("chart-batch");
+        measures = 0;
+      }
+      if (!drawnOnce && ctx.ring()?.length) {
+        drawnOnce = true;
+        performance.mark("first-frame-drawn");
+        document.body.dataset.firstFrame = "1";
+      }
+    }
+  }
+
+  function schedule() {
+    if (scheduled) return;
+    scheduled = true;
+    requestAnimationFrame(frame);
+  }
+
+  /** New data arrived: mark every chart dirty and draw on the next animation frame. */
+  function push(f) {
+    for (const c of Object.values(charts)) c.push(f);
+    schedule();
+  }
+
+  function resize() {
+    for (const [name, c] of Object.entries(charts)) if (name === "xy" || view.visible(name)) c.resize();
+    schedule();
+  }
+
+  function invalidate(name) {
+    charts[name]?.invalidate();
+    charts[name]?.resize();
+    schedule();
+  }
+
+  return { build, rebuild, push, resize, invalidate, destroy, schedule, charts: () => charts };
+}

@@ -1,0 +1,198 @@
+// Wiring only: session join, socket → state → charts/panels, tabs and selectors.
+
+import { createApi } from "./api.js";
+import { createSocket } from "./socket.js";
+import { createState } from "./state.js";
+import { controlsFromSchema } from "./controls.js";
+import { createChartSet } from "./chartset.js";
+import { createParamPanel } from "./ui/params.js";
+import { createLanePanel } from "./ui/lanes.js";
+import { createMetricsTable } from "./ui/metrics.js";
+import { createRunsPanel } from "./ui/runs.js";
+import { createLog } from "./ui/log.js";
+import { createTransport } from "./ui/transport.js";
+import { notify, errorText, clearKey } from "./ui/toast.js";
+import { setupTabs, fillPresets, showWatch, waitReady, frameScene } from "./ui/page.js";
+
+const $ = (id) => document.getElementById(id);
+const token = new URLSearchParams(location.search).get("token");
+const api = createApi(token);
+const store = createState();
+const S = store.state;
+let sid = null;
+let socket = null;
+let overlay = null;
+let baseline = null;
+let baselineFor = undefined;
+let replay = null;
+let limits = { max_lanes: 8 };
+let layoutKey = "";
+let uiQueued = false;
+
+const canControl = () => S.role !== "watch";
+const lanes = () => S.lanes;
+const cfg = () => S.session?.config;
+const send = (type, fields) => (socket ? socket.send(type, fields) : null);
+const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
+
+const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
+const ctx = {
+  ring: () => S.ring, now: () => S.t, window: () => +$("window").value, events: () => S.events,
+  laneColour: (j) => S.lanes[j]?.colour || "#555", overlay: () => overlay, config: cfg,
+  plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
+  access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
+  wheel: () => +$("wheel").value, membership: () => ({ lane: +$("mf-lane").value || 0, wheel: +$("wheel").value }),
+  onInfo: (t) => ($("mf-info").textContent = t),
+};
+const charts = createChartSet(ctx, { visible: tabs.chartVisible });
+const transport = createTransport({ send, state: () => S, canControl });
+const metrics = createMetricsTable($("metrics"), $("metrics-window"));
+const log = createLog($("log"), $("log-count"), laneName);
+let params = null;
+
+const guard = (label, fn) => async (...a) => {
+  try {
+    return await fn(...a);
+  } catch (e) {
+    notify("error", `${label}: ${errorText(e)}`, { allowed: e.allowed });
+  }
+};
+const lanePanel = createLanePanel($("lanes"), {
+  lanes, config: cfg, maxLanes: () => limits.max_lanes, canControl,
+  patch: guard("Lane change refused", (j, body) => api.patchLane(sid, j, body)),
+  add: guard("Could not add the lane", (body) => api.addLane(sid, body)),
+  remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
+});
+const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
+
+function setOverlay(o) {
+  overlay = o;
+  charts.build(S.lanes);
+}
+
+function updateUi() {
+  uiQueued = false;
+  transport.update();
+  metrics.update(S.lanes);
+}
+function queueUi() {
+  if (uiQueued) return;
+  uiQueued = true;
+  requestAnimationFrame(updateUi);
+}
+
+async function onHello() {
+  const key = S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
+  if (S.session.preset !== baselineFor) {
+    baselineFor = S.session.preset;
+    baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
+    $("preset").value = baselineFor || "custom";
+    showWatch(baselineFor);
+  }
+  if (S.session.replay) replay = S.session.replay;
+  runs.showReplay();
+  if (key !== layoutKey) {
+    layoutKey = key;
+    const sel = $("mf-lane");
+    sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
+    charts.build(S.lanes);
+    params?.build();
+  } else {
+    charts.push();
+    params?.refresh(true);
+  }
+  lanePanel.render();
+  transport.setGain(S.view.error_gain);
+  updateUi();
+}
+
+function onMessage(m) {
+  const type = store.apply(m);
+  if (type === "frame") {
+    charts.push(m);
+    queueUi();
+  } else if (type === "hello") onHello();
+  else if (type === "resync") {
+    charts.push();
+    queueUi();
+  } else if (type === "rules" || type === "plan") charts.push();
+  else if (type === "event") {
+    log.add(m);
+    if (m.cid) params?.answer(m.cid, null);
+    if (m.kind === "set") params?.refresh();
+    if (m.kind === "lane") lanePanel.render();
+    if (m.kind === "status" && m.status === "diverged") notify("error", m.reason || `${laneName(m.lane)} diverged`, { key: `div-${m.lane}`, timeout: 0 });
+    if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", m.reason || `${laneName(m.lane)}: rule capacity reached`, { key: `cap-${m.lane}` });
+    if (m.kind === "status" || m.kind === "transport" || m.kind === "set") queueUi();
+  } else if (type === "error") {
+    log.add({ ...m, kind: "error" });
+    const mine = m.cid && params?.answer(m.cid, m);
+    notify("error", errorText(m), { allowed: m.allowed, key: mine ? `err-${m.field}` : undefined });
+  }
+}
+
+function onSocketState(state, info = {}) {
+  const c = $("conn");
+  if (state === "open") {
+    c.textContent = "online";
+    c.dataset.level = "ok";
+    clearKey("conn");
+    send("subscribe", { decimation: 1, window: 30, max_points: 6000 });
+  } else if (state === "lost") {
+    c.textContent = "reconnecting…";
+    c.dataset.level = "bad";
+    notify("warn", `Connection to the server lost; reconnecting automatically (attempt ${info.attempt})…`, { key: "conn", timeout: 0 });
+  } else if (state === "refused") {
+    c.textContent = "refused";
+    c.dataset.level = "bad";
+    if (info.reason === "not_found") {
+      notify("warn", "This session no longer exists on the server (expired or server restarted); starting a new one.", { key: "conn" });
+      newSession(S.session?.preset || undefined);
+    }
+  } else c.textContent = state;
+}
+
+async function join(id, r = null) {
+  socket?.close();
+  sid = id;
+  replay = r;
+  layoutKey = "";
+  history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
+  frameScene(sid);
+  socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
+  runs.refresh();
+}
+
+const newSession = guard("Could not create a session", async (preset) => {
+  const s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+  await join(s.id);
+});
+
+async function boot() {
+  const health = await waitReady(api);
+  limits = { ...limits, ...(health.limits || {}) };
+  const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
+  params = createParamPanel($("params"), $("stability"), {
+    controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
+    send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
+  });
+  fillPresets(presets, async (name) => {
+    if (name === "custom") return notify("info", "Custom: change any parameter; the preset name is kept as the starting point.");
+    await newSession(name);
+  });
+  const m = /^\/s\/([\w-]+)/.exec(location.pathname);
+  if (m) {
+    try {
+      await api.session(m[1]);
+      return join(m[1]);
+    } catch (e) {
+      notify("warn", `Session ${m[1].slice(0, 8)}… is not available (${errorText(e)}); starting a new one.`);
+    }
+  }
+  await newSession(new URLSearchParams(location.search).get("preset") || undefined);
+}
+
+for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));
+$("mf-lane").addEventListener("change", () => charts.invalidate("membership"));
+window.addEventListener("resize", () => charts.resize());
+boot().catch((e) => notify("error", `The dashboard could not start: ${errorText(e)}`, { timeout: 0 }));

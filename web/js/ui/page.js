@@ -1,0 +1,113 @@
+// Page furniture: tabs, side-panel collapse, chart grid toggle, preset picker + "what to watch" text,
+// waiting for the server to be ready, and the embedded viser scene.
+
+import { notify, clearKey } from "./toast.js";
+
+const $ = (id) => document.getElementById(id);
+const presetInfo = new Map();
+
+/** Tabs of the side panel and of the chart card. Returns {chartVisible(name)}. */
+export function setupTabs(onLayout, onShowChart) {
+  const chartsEl = $("charts");
+  let activeChart = "errors";
+  const gridDefault = () => window.innerWidth >= 1700;
+  let grid = gridDefault();
+
+  function select(group, name) {
+    const nav = document.querySelector(`[data-tabs="${group}"]`);
+    for (const b of nav.querySelectorAll("[data-tab]")) b.setAttribute("aria-selected", String(b.dataset.tab === name));
+    if (group === "side") {
+      for (const p of document.querySelectorAll("#sidebar .tabpane")) p.hidden = p.dataset.pane !== name;
+    } else {
+      activeChart = name;
+      applyCharts();
+      onShowChart(name);
+    }
+  }
+  function applyCharts() {
+    chartsEl.classList.toggle("grid", grid);
+    for (const p of chartsEl.querySelectorAll(".chart-pane")) p.classList.toggle("active", grid || p.dataset.pane === activeChart);
+    $("btn-grid").textContent = grid ? "▣" : "⊞";
+    $("btn-grid").title = grid ? "Show one chart at a time" : "Show all charts at once";
+  }
+  for (const nav of document.querySelectorAll("[data-tabs]")) {
+    nav.addEventListener("click", (e) => {
+      const b = e.target.closest("[data-tab]");
+      if (b) select(nav.dataset.tabs, b.dataset.tab);
+    });
+  }
+  $("btn-grid").onclick = () => {
+    grid = !grid;
+    applyCharts();
+    requestAnimationFrame(onLayout);
+  };
+  $("btn-collapse").onclick = () => {
+    const c = document.body.classList.toggle("side-collapsed");
+    $("btn-collapse").textContent = c ? "»" : "«";
+    $("btn-collapse").title = c ? "Expand the side panel" : "Collapse the side panel";
+    requestAnimationFrame(onLayout);
+  };
+  $("watch-close").onclick = () => {
+    $("watch").hidden = true;
+    requestAnimationFrame(onLayout);
+  };
+  applyCharts();
+  return { chartVisible: (name) => grid || name === activeChart };
+}
+
+/** Fill the preset picker (one entry per paper figure, plus "custom"). */
+export function fillPresets(presets, onPick) {
+  const sel = $("preset");
+  sel.replaceChildren();
+  for (const p of presets) {
+    presetInfo.set(p.name, p);
+    const o = new Option(p.title || p.name, p.name);
+    o.title = p.description || "";
+    sel.append(o);
+  }
+  sel.append(new Option("custom (your own settings)", "custom"));
+  sel.onchange = () => onPick(sel.value);
+}
+
+/** Show the "what to watch" text of a preset under the top bar. */
+export function showWatch(name) {
+  const p = presetInfo.get(name);
+  const box = $("watch");
+  if (!p || !(p.watch || p.description)) {
+    box.hidden = true;
+    return;
+  }
+  $("watch-text").textContent = p.watch || p.description;
+  box.title = p.description || "";
+  box.hidden = false;
+}
+
+/** Poll /api/health until the kernels are compiled. */
+export async function waitReady(api) {
+  for (let k = 0; ; k++) {
+    try {
+      const h = await api.health();
+      if (h.status === "ready") {
+        clearKey("starting");
+        return h;
+      }
+      notify("info", "The server is compiling its kernels; the dashboard starts in a moment…", { key: "starting", timeout: 0 });
+    } catch (e) {
+      if (e.code !== "starting" && k > 2) notify("warn", `Waiting for the server: ${e.message}`, { key: "starting", timeout: 0 });
+    }
+    await new Promise((r) => setTimeout(r, Math.min(2000, 250 * (k + 1))));
+  }
+}
+
+/** Point the scene iframe at this session's viser client (same origin, proxied websocket). */
+export function frameScene(sid) {
+  const f = $("scene");
+  const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
+  const src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo&initialCameraPosition=0.6,-1.4,1.4&initialCameraLookAt=0,0,0`;
+  if (f.dataset.sid === sid) return;
+  f.dataset.sid = sid;
+  $("scene-msg").hidden = false;
+  $("scene-msg").textContent = "connecting to the 3D scene…";
+  f.onload = () => ($("scene-msg").hidden = true);
+  f.src = src;
+}

@@ -1,0 +1,101 @@
+// Transport bar: play/pause, step, reset, run to end, speed, seek slider, time readout, keyboard
+// shortcuts (space: play/pause, r: reset, →: step), and the scene's error magnification.
+
+import { fmtTime, fmtNum } from "../format.js";
+
+const $ = (id) => document.getElementById(id);
+
+/** Error gain on a log slider 10^0 … 10^4. */
+export const gainFromSlider = (p) => Math.round(10 ** +p);
+export const sliderFromGain = (g) => Math.log10(Math.max(1, g));
+
+/**
+ * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean}} io
+ */
+export function createTransport(io) {
+  const play = $("btn-play");
+  const seek = $("seek");
+  const time = $("time");
+  const speed = $("speed");
+  const status = $("status");
+  const gain = $("error-gain");
+  const gainOut = $("error-gain-out");
+  let seeking = false;
+  let gainTimer = null;
+
+  const running = () => ["running"].includes(io.state().status);
+  const toggle = () => io.send(running() ? "pause" : "play");
+  const step = () => io.send("step");
+  const reset = () => io.send("reset");
+
+  play.onclick = toggle;
+  $("btn-step").onclick = step;
+  $("btn-reset").onclick = reset;
+  $("btn-end").onclick = () => io.send("run_to_end");
+  speed.onchange = () => io.send("speed", { speed: +speed.value });
+  seek.addEventListener("input", () => {
+    seeking = true;
+    const H = io.state().session?.horizon || 0;
+    time.textContent = `→ ${fmtTime((+seek.value / 1000) * H)}`;
+  });
+  seek.addEventListener("change", () => {
+    seeking = false;
+    const H = io.state().session?.horizon || 0;
+    io.send("seek", { t: +((+seek.value / 1000) * H).toFixed(4) });
+  });
+  gain.addEventListener("input", () => {
+    const g = gainFromSlider(gain.value);
+    gainOut.textContent = String(g);
+    clearTimeout(gainTimer);
+    gainTimer = setTimeout(() => io.send("view", { error_gain: g }), 80);
+  });
+
+  document.addEventListener("keydown", (e) => {
+    const tag = e.target?.tagName;
+    if (e.ctrlKey || e.metaKey || e.altKey || ["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.target?.isContentEditable) return;
+    if (!io.canControl()) return;
+    if (e.key === " " || e.code === "Space") {
+      e.preventDefault();
+      toggle();
+    } else if (e.key === "r" || e.key === "R") {
+      e.preventDefault();
+      reset();
+    } else if (e.key === "ArrowRight") {
+      e.preventDefault();
+      step();
+    }
+  });
+
+  /** Refresh the readouts from the state (called once per animation frame at most). */
+  function update() {
+    const s = io.state();
+    const H = s.session?.horizon || 0;
+    const isRun = s.status === "running";
+    play.textContent = isRun ? "⏸" : "▶";
+    play.setAttribute("aria-label", isRun ? "Pause" : "Play");
+    play.title = isRun ? "Pause (space)" : "Play (space)";
+    if (!seeking) {
+      seek.value = H ? Math.round((1000 * s.t) / H) : 0;
+      const rtf = isRun && Number.isFinite(s.rtf) ? ` · ${fmtNum(s.rtf, 2)}×` : "";
+      time.textContent = `${fmtTime(s.t)} / ${fmtTime(H)}${rtf}`;
+    }
+    if (document.activeElement !== speed && String(+speed.value) !== String(s.speed)) {
+      const opt = [...speed.options].find((o) => +o.value === +s.speed);
+      if (opt) speed.value = opt.value;
+    }
+    const diverged = s.lanes.some((l) => l.status === "diverged");
+    status.textContent = s.status + (diverged ? " · lane diverged" : "");
+    status.dataset.level = diverged ? "bad" : isRun ? "ok" : s.status === "finished" ? "warn" : "idle";
+    const ctl = io.canControl();
+    for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek"]) $(id).disabled = !ctl;
+    $("btn-step").disabled = !ctl || isRun;
+  }
+
+  function setGain(g) {
+    if (document.activeElement === gain) return;
+    gain.value = sliderFromGain(g);
+    gainOut.textContent = String(Math.round(g));
+  }
+
+  return { update, setGain };
+}

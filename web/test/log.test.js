@@ -1,0 +1,12 @@
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { describe } from "../js/ui/log.js";
+
+const name = (j) => ["SMC", "SOFNN"][j];
+
+test("log lines say what changed, old → new", () => {
+  assert.equal(describe({ kind: "set", lane: 0, path: "k1", old: 3, new: 5 }, name), "SMC: k1 3 → 5");
+  assert.equal(describe({ kind: "set", lane: null, scope: "scenario", path: "dt", old: 1e-4, new: 2e-4, resets: true }, name), "scenario: dt 1e-4 → 2e-4 (reset)");
+  assert.match(describe({ kind: "status", lane: 1, status: "diverged", reason: "ratio exceeded" }, name), /SOFNN: diverged — ratio exceeded/);
+  assert.equal(describe({ kind: "error", message: "bad", field: "k1" }, name), "error: bad [k1]");
+});

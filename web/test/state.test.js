@@ -1,0 +1,77 @@
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { createState, setPath, laneColumns } from "../js/state.js";
+
+const session = {
+  id: "abc", status: "ready", step: 0, t: 0, horizon: 25.13, speed: 1,
+  lanes: [{ index: 0, name: "SMC", controller: "smc", colour: "#0072B2", hidden: false, status: "ready" },
+    { index: 1, name: "SOFNN-SMC", controller: "sofnn_smc", colour: "#D55E00", hidden: false, status: "ready" }],
+  config: { scenario: { dt: 1e-4, robot: { m: 10 } }, lanes: [{ k1: 3, H: [20, 20, 20, 20] }, { k1: 3, H: [20, 20, 20, 20] }] },
+};
+const hello = (extra = {}) => ({ type: "hello", v: 1, role: "control", session, columns: ["t"], events: [], plans: [[], []], rules: [], history: { t: [0, 0.005], "L0.X": [0.1, 0.1001] }, ...extra });
+
+test("hello builds the ring from the history and the lanes", () => {
+  const { state, apply } = createState({ cap: 100 });
+  assert.equal(apply(hello()), "hello");
+  assert.equal(state.lanes.length, 2);
+  assert.deepEqual([...state.ring.view("t")], [0, 0.005]);
+  assert.ok(state.ring.names.includes("L1.FR4"));
+});
+
+test("frames append samples without gaps and update lane info", () => {
+  const { state, apply } = createState({ cap: 100 });
+  apply(hello());
+  apply({ type: "frame", v: 1, seq: 1, step: 150, t: 0.015, status: "running", samples: { t: [0.01, 0.015], "L0.X": [0.1002, null] },
+    lanes: [{ index: 1, status: "running", metrics: { rms_e_p: 0.001 }, access: [{ omega: 1.5, ids: [0] }], n_rules: [1, 1, 1, 1] }] });
+  assert.deepEqual([...state.ring.view("t")], [0, 0.005, 0.01, 0.015]);
+  assert.ok(Number.isNaN(state.ring.view("L0.X")[3]));
+  assert.equal(state.lanes[1].metrics.rms_e_p, 0.001);
+  assert.equal(state.lanes[1].name, "SOFNN-SMC");
+  assert.equal(state.status, "running");
+});
+
+test("set events become markers and update the config, H.2 included", () => {
+  const { state, apply } = createState();
+  apply(hello());
+  apply({ type: "event", kind: "set", id: 1, step: 10, t: 0.001, scope: "lane", lane: 0, path: "k1", old: 3, new: 5 });
+  apply({ type: "event", kind: "set", id: 2, step: 10, t: 0.001, scope: "lane", lane: 1, path: "H.2", old: 20, new: 40 });
+  apply({ type: "event", kind: "transport", id: 3, command: "play", status: "running" });
+  assert.equal(state.events.length, 2);
+  assert.equal(state.session.config.lanes[0].k1, 5);
+  assert.deepEqual(state.session.config.lanes[1].H, [20, 20, 40, 20]);
+  assert.equal(state.status, "running");
+});
+
+test("status events carry the divergence reason", () => {
+  const { state, apply } = createState();
+  apply(hello());
+  apply({ type: "event", kind: "status", lane: 1, status: "diverged", reason: "inner-loop ratio 2.4 exceeds 2" });
+  assert.equal(state.lanes[1].status, "diverged");
+  assert.match(state.lanes[1].reason, /exceeds 2/);
+});
+
+test("rules: full snapshot, then θ-only updates by stable id", () => {
+  const { state, apply } = createState();
+  apply(hello());
+  apply({ type: "rules", lane: 1, step: 5, full: true, wheels: [{ id: [0, 2, 1], centre: [-1, 0, 1], width: [5, 5, 5], theta: [0, 0, 0] }] });
+  apply({ type: "rules", lane: 1, step: 6, full: false, wheels: [{ id: [1, 0], theta: [0.5, -0.25] }] });
+  assert.deepEqual(state.rules[1][0].theta, [-0.25, 0, 0.5]);
+});
+
+test("plans are appended; resync replaces the buffers", () => {
+  const { state, apply } = createState({ cap: 50 });
+  apply(hello());
+  apply({ type: "plan", lane: 1, step: 0, plan: { p0: [0, 0], p_vir: [1, 1], p_ety: [2, 0] } });
+  assert.equal(state.plans[1].length, 1);
+  apply({ type: "resync", reason: "seek", t: 1, step: 10000, status: "paused", history: { t: [0.9, 0.95, 1] }, events: [], plans: [[], []] });
+  assert.deepEqual([...state.ring.view("t")], [0.9, 0.95, 1]);
+  assert.equal(state.status, "paused");
+});
+
+test("setPath and laneColumns", () => {
+  const o = { a: { b: 1 } };
+  assert.ok(setPath(o, "a.b", 2));
+  assert.equal(o.a.b, 2);
+  assert.ok(!setPath(o, "x.y", 1));
+  assert.ok(laneColumns(0).includes("L0.F_hat3"));
+});
