@@ -565,6 +565,11 @@ _PARAMS = {
 }
 
 
+def _num(x: float) -> str:
+    """A bound as a reader writes it: 1048576, 0.5, 1e-09."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:.6g}"
+
+
 def _allowed(e: dict[str, Any]) -> str:
     if e["enum"] is not None:
         return "one of " + ", ".join(repr(x) for x in e["enum"])
@@ -572,8 +577,8 @@ def _allowed(e: dict[str, Any]) -> str:
         return "true or false"
     if e["type"] == "string":
         return f"{e['min_length']} to {e['max_length']} characters" if e["pattern"] is None else "#rrggbb"
-    lo = f"{'(' if e['exclusive_minimum'] else '['}{e['minimum']:g}"
-    hi = f"{e['maximum']:g}{')' if e['exclusive_maximum'] else ']'}"
+    lo = f"{'(' if e['exclusive_minimum'] else '['}{_num(e['minimum'])}"
+    hi = f"{_num(e['maximum'])}{')' if e['exclusive_maximum'] else ']'}"
     if e["type"] == "array":
         return f"{e['items']} values, each in {lo}, {hi} (a single number is used for all)"
     return ("integers in " if e["type"] == "integer" else "") + f"{lo}, {hi}"

@@ -24,7 +24,7 @@ class Settings(BaseSettings):
     max_sessions: int = Field(16, ge=1, le=1000)
     max_lanes: int = Field(8, ge=1, le=8)
     max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")
-    max_upload_mb: float = Field(256.0, gt=0, description="Largest run file accepted by import [MB].")
+    max_upload_mb: float = Field(64.0, gt=0, description="Largest run file accepted by import [MB].")
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
     frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
     scene_rate: float = Field(30.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")

@@ -41,6 +41,7 @@ class Client:
         self.sent = 0
         self.dropped = 0
         self.closed = False
+        self.task: asyncio.Task | None = None
 
     def put(self, text: str) -> None:
         """Queue a message; overflow clears the queue and flags a resync."""
@@ -135,6 +136,8 @@ class Hub:
 
     def _drop(self, client: Client) -> None:
         self.remove(client)
+        if client.task is not None:
+            client.task.cancel()
         if client.ws is not None:
             asyncio.ensure_future(_close(client.ws, 1008, "client too slow"))
 

@@ -55,9 +55,23 @@ def start_server(data_dir: Path, log_path: Path) -> tuple[subprocess.Popen, str]
     env = dict(os.environ, OMR_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1")
     log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "server.main:create_app", "--host", "127.0.0.1",
-         "--port", str(port), "--log-level", "warning"],
-        cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "server.main:create_app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     proc._omr_log = log  # type: ignore[attr-defined]
     base = f"http://127.0.0.1:{port}"

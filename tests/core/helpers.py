@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
-from omr_core.kinematics import jacobian_pinv
 from omr_core.scenarios import get_preset
 
 
@@ -25,17 +22,3 @@ def run(cfg: RunConfig) -> Simulation:
     sim = Simulation(cfg)
     sim.run_to_end()
     return sim
-
-
-def wheel(cols: dict, lane: int, name: str) -> np.ndarray:
-    """Stack the four wheel columns ``name1..name4`` of a lane, shape (n, 4)."""
-    return np.column_stack([cols[f"L{lane}.{name}{i}"] for i in range(1, 5)])
-
-
-def world_velocity(sim: Simulation, cols: dict, lane: int) -> np.ndarray:
-    """The robot's world velocity from the recorded wheel speeds, eq. (2) and method.md §2, shape (n, 2)."""
-    r = sim.config.scenario.robot
-    v = wheel(cols, lane, "omega") @ jacobian_pinv(r.R, r.lx, r.ly).T
-    th = cols[f"L{lane}.theta"]
-    c, s = np.cos(th), np.sin(th)
-    return np.column_stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]])

@@ -67,7 +67,7 @@ def _refused(scope, path, value):
 
 
 def _bound_text(x):
-    return f"{x:g}"
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:.6g}"
 
 
 # --- single-field bounds -------------------------------------------------------------------------------

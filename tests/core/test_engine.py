@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from omr_core import _kernel as K
+from omr_core.checks import wheel_columns as wheel
 from omr_core.config import ConfigError
 from omr_core.engine import Simulation
 from omr_core.recorder import Recorder
 
-from .helpers import preset, run, wheel
+from .helpers import preset, run
 
 
 def short(name="fig8_figure_eight", **kw):

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 import pytest
 
-from omr_core import trajectories
-from omr_core.scenarios import trajectory_array
+from omr_core.checks import approximation_error, peak_torque, turning, v_along
+from omr_core.checks import wheel_columns as wheel
 
-from .helpers import preset, run, wheel, world_velocity
+from .helpers import preset, run
 
 pytestmark = pytest.mark.slow
 
@@ -48,11 +47,7 @@ def test_T2_every_error_component_smaller():
 @pytest.mark.parametrize(("name", "bound"), [("fig8_figure_eight", 0.3), ("fig12_large_figure_eight", 0.5)])
 def test_T4_approximation_error(name, bound):
     """Check T4 (Fig. 13): ‖F_i − F̂_i‖_RMS / ‖F_i‖_RMS over [1 s, T] ≤ 0.3 on (28), ≤ 0.5 on (30)."""
-    sim = race(name)
-    cols = sim.samples()
-    keep = cols["t"] >= 1.0
-    F, F_hat = wheel(cols, 1, "F")[keep], wheel(cols, 1, "F_hat")[keep]
-    ratio = np.sqrt(np.mean((F - F_hat) ** 2, axis=0)) / np.sqrt(np.mean(F**2, axis=0))
+    ratio = approximation_error(race(name), 1, t0=1.0)
     assert np.all(ratio <= bound), ratio
 
 
@@ -111,31 +106,6 @@ def preview_run(name: str):
     return run(cfg)
 
 
-def v_along(sim, lane):
-    """Velocity along the unit tangent of Pd at the robot's closest point of Pd, over [0.05 s, 3 s]."""
-    cols = sim.samples()
-    traj = trajectory_array(sim.config.scenario.trajectory)
-    period = trajectories.period(traj) or 20.0
-    tc = np.arange(0.0, period, 1e-3)
-    x, y, dx, dy = trajectories.sample(traj, tc)
-    keep = cols["t"] >= 0.05
-    P = np.column_stack([cols[f"L{lane}.X"], cols[f"L{lane}.Y"]])[keep]
-    V = world_velocity(sim, cols, lane)[keep]
-    nearest = np.argmin((P[:, :1] - x) ** 2 + (P[:, 1:] - y) ** 2, axis=1)
-    T = np.column_stack([dx[nearest], dy[nearest]])
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
-    return float(np.min(np.sum(V * T, axis=1)))
-
-
-def turning(sim, lane):
-    """Total absolute change of the world velocity direction over [0, 3 s] at 1 kHz, |v| < 1 cm/s skipped."""
-    cols = sim.samples()
-    V = world_velocity(sim, cols, lane)[::10]
-    V = V[np.linalg.norm(V, axis=1) >= 0.01]
-    heading = np.unwrap(np.arctan2(V[:, 1], V[:, 0]))
-    return math.degrees(float(np.sum(np.abs(np.diff(heading)))))
-
-
 @pytest.mark.parametrize("name", ["fig15_line_preview", "fig16_circle_preview"])
 def test_P1_no_reversal_with_preview(name):
     """Check P1: min v_along < −0.1 m/s without PS, ≥ −0.01 m/s with PS (lane 0 has PS, lane 1 not)."""
@@ -154,8 +124,8 @@ def test_P2_less_turning_with_preview(name):
 
 def test_P3_lower_peak_torque_with_preview():
     """Check P3: peak |τ| over [0, 3 s] (t = 0 included) is lower with PS on the line (31)."""
-    cols = preview_run("fig15_line_preview").samples()
-    peak = [np.max(np.abs(wheel(cols, lane, "tau"))) for lane in (0, 1)]
+    sim = preview_run("fig15_line_preview")
+    peak = [peak_torque(sim, lane) for lane in (0, 1)]
     assert peak[0] < peak[1], peak
 
 

@@ -74,6 +74,8 @@ function updateUi() {
   uiQueued = false;
   transport.update();
   metrics.update(S.lanes);
+  document.body.dataset.t = String(S.t);
+  document.body.dataset.samples = String(S.ring?.total ?? 0);
 }
 function queueUi() {
   if (uiQueued) return;

@@ -1,0 +1,91 @@
+"""The dashboard server: ``create_app(settings)`` and the ``omr-dashboard`` command."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from . import viser_proxy
+from .api import ws
+from .api.routes import health, lanes, pages, presets, runs, schema, sessions
+from .config import Settings, get_settings
+from .errors import install_handlers
+from .sessions import SessionManager
+
+
+class NoCacheFiles(StaticFiles):
+    """Static files served with ``Cache-Control: no-cache`` (development: edits show on reload)."""
+
+    def file_response(self, *args, **kwargs):  # noqa: D102
+        response = super().file_response(*args, **kwargs)
+        response.headers["Cache-Control"] = "no-cache"
+        return response
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the FastAPI app: REST, websockets, the viewer proxy and the page.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        Defaults to :func:`server.config.get_settings`.
+
+    Returns
+    -------
+    FastAPI
+        The application; its lifespan owns the session manager.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        manager = SessionManager(settings)
+        app.state.manager = manager
+        await manager.start()
+        try:
+            yield
+        finally:
+            await manager.shutdown()
+
+    app = FastAPI(title="omr-tuner dashboard", version="0.1.0", lifespan=lifespan,
+                  description="Live sessions of the SOFNN-SMC + preview tracker; see docs/protocol.md.")
+    app.state.settings = settings
+    install_handlers(app)
+    for module in (health, presets, schema, sessions, lanes, runs):
+        app.include_router(module.router)
+    app.include_router(ws.router)
+    app.include_router(viser_proxy.router)
+    app.include_router(pages.router)
+    web = Path(settings.web_dir)
+    app.mount("/vendor/uplot", NoCacheFiles(directory=web / "node_modules" / "uplot" / "dist", check_dir=False),
+              name="uplot")
+    app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
+    return app
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D]``)."""
+    import uvicorn
+
+    parser = argparse.ArgumentParser(prog="omr-dashboard", description="Mecanum SOFNN-SMC tuning dashboard.")
+    parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, default=None, help="port (default 8000)")
+    parser.add_argument("--token", default=None, help="control token; others may only watch")
+    parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
+    args = parser.parse_args(argv)
+    overrides = {k: v for k, v in {"host": args.host, "port": args.port, "token": args.token,
+                                   "data_dir": args.data_dir}.items() if v is not None}
+    settings = Settings(**overrides)
+    app = create_app(settings)
+    print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
+    uvicorn.run(app, host=settings.host, port=settings.port, ws="websockets-sansio", log_level="warning",
+                timeout_graceful_shutdown=5)
+
+
+if __name__ == "__main__":
+    main()

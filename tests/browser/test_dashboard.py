@@ -1,0 +1,194 @@
+"""The dashboard in Debian's Chromium against a live server (Playwright)."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+
+import pytest
+
+from .conftest import get_json, wait_dashboard
+
+pytestmark = pytest.mark.browser
+
+
+def sid_of(page) -> str:
+    m = re.search(r"/s/([\w-]+)", page.url)
+    assert m, page.url
+    return m.group(1)
+
+
+def sim_time(page) -> float:
+    return float(page.evaluate("Number(document.body.dataset.t || 0)"))
+
+
+def samples(page) -> int:
+    return int(page.evaluate("Number(document.body.dataset.samples || 0)"))
+
+
+def lane_cell(page, path: str, lane: int | None = 0):
+    sel = f".cell[data-path='{path}']" + (f"[data-lane='{lane}']" if lane is not None else "[data-lane='']")
+    return page.locator(sel)
+
+
+def open_group(page, group: str) -> None:
+    page.evaluate(f"document.querySelector(\"details[data-group='{group}']\").open = true")
+
+
+def test_page_loads_clean(dashboard):
+    """The page loads with no console error and no request to another origin."""
+    dashboard.wait_for_timeout(1500)
+    log = dashboard.omr_log
+    assert log.console_errors == []
+    assert log.foreign == []
+    assert "/s/" in dashboard.url, "the session id goes into the URL"
+    assert dashboard.locator("#preset option").count() >= 8
+
+
+def test_scene_connects(dashboard):
+    """The embedded viser scene connects and builds its scene tree."""
+    frame = dashboard.frame_locator("#scene")
+    dashboard.wait_for_function(
+        """() => { const w = document.getElementById('scene').contentWindow;
+                   return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }""",
+        timeout=30_000,
+    )
+    assert frame.locator("body").count() == 1
+    assert dashboard.locator("#scene-msg").is_hidden()
+
+
+def test_play_advances_time_and_charts(dashboard):
+    """Play makes the time readout and the charts advance; pause stops them."""
+    n0 = samples(dashboard)
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
+    assert samples(dashboard) > n0 + 100
+    assert "s /" in dashboard.inner_text("#time")
+    dashboard.keyboard.press("Space")  # pause
+    dashboard.wait_for_selector("#status:text('paused')", timeout=5000)
+    t1 = sim_time(dashboard)
+    dashboard.wait_for_timeout(500)
+    assert sim_time(dashboard) == pytest.approx(t1, abs=0.05)
+    dashboard.keyboard.press("ArrowRight")  # step
+    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=5000)
+
+
+def test_slider_changes_parameter_live(dashboard, live_server):
+    """A slider moved while running changes the parameter on the server; frames go on with it."""
+    sid = sid_of(dashboard)
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
+    slider = lane_cell(dashboard, "k1", 0).locator("input[type=range]")
+    slider.focus()
+    for _ in range(20):
+        dashboard.keyboard.press("ArrowRight")
+    box = lane_cell(dashboard, "k1", 0).locator("input[type=text]")
+    want = float(box.input_value())
+    assert want != 3.0
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        k1 = get_json(f"{live_server}/api/sessions/{sid}")["config"]["lanes"][0]["k1"]
+        if abs(k1 - want) < 1e-9:
+            break
+        time.sleep(0.1)
+    assert k1 == pytest.approx(want)
+    t_change = sim_time(dashboard)
+    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
+    dashboard.click("[data-tab='log']")
+    assert "k1" in dashboard.inner_text("#log")
+    assert lane_cell(dashboard, "k1", 0).locator(".reset").is_visible(), "changed: per-parameter reset shown"
+    # typed entry, then the per-parameter reset back to the preset value
+    box.fill("4.5")
+    box.press("Enter")
+    dashboard.wait_for_function(
+        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)", timeout=10_000
+    )
+    lane_cell(dashboard, "k1", 0).locator(".reset").click()
+    dashboard.wait_for_function(
+        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
+    )
+    assert dashboard.omr_log.console_errors == []
+
+
+def test_out_of_range_entry_is_refused(dashboard, live_server):
+    """An out-of-range or cross-field-invalid entry shows the error and the allowed range; nothing is sent."""
+    sid = sid_of(dashboard)
+    cell = lane_cell(dashboard, "k1", 0)
+    box = cell.locator("input[type=text]")
+    box.fill("5000")
+    box.press("Enter")
+    err = cell.locator(".err")
+    err.wait_for(state="visible")
+    assert "1000" in err.inner_text() and "allowed" in err.inner_text()
+    box.fill("abc")
+    box.press("Enter")
+    assert "number" in err.inner_text()
+    open_group(dashboard, "fuzzy network")
+    mt1 = lane_cell(dashboard, "Mt1", 1)
+    mt1.locator("input[type=text]").fill("0.7")
+    mt1.locator("input[type=text]").press("Enter")
+    assert "Mt" in mt1.locator(".err").inner_text()
+    cfg = get_json(f"{live_server}/api/sessions/{sid}")["config"]
+    assert cfg["lanes"][0]["k1"] == 3.0 and cfg["lanes"][1]["Mt1"] == 0.1
+
+
+def test_diverging_lane_is_reported(dashboard):
+    """An unstable gain is allowed: the ratio turns red and the lane's divergence reason is shown."""
+    cell = lane_cell(dashboard, "H", 0)
+    box = cell.locator("input[type=text]").first
+    box.fill("300")
+    box.press("Enter")
+    dashboard.wait_for_selector("#stability [data-level='unstable']", timeout=5000)
+    dashboard.click("#btn-play")
+    toast = dashboard.locator(".toast.error").filter(has_text=re.compile("diverg", re.I))
+    toast.first.wait_for(timeout=20_000)
+    assert dashboard.locator("#metrics .lane-status.bad").count() >= 1
+
+
+def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
+    """Export downloads a valid run file; importing it replays it and the digest matches."""
+    dashboard.select_option("#speed", "10")
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 2", timeout=20_000)
+    dashboard.click("#btn-play")
+    dashboard.wait_for_selector("#status:text('paused')", timeout=5000)
+    dashboard.click("[data-tab='runs']")
+    with dashboard.expect_download() as dl:
+        dashboard.click("#btn-export-json")
+    path = tmp_path / "run.json"
+    dl.value.save_as(path)
+    rec = json.loads(path.read_text())
+    assert rec["format"] == "omr-run" and rec["version"] == 1 and rec["digest"]
+    with dashboard.expect_download() as dl2:
+        dashboard.click("#btn-export-csv")
+    csv_path = tmp_path / "run.csv"
+    dl2.value.save_as(csv_path)
+    assert csv_path.read_text().splitlines()[0].startswith("t,")
+    old = sid_of(dashboard)
+    dashboard.set_input_files("#import-file", str(path))
+    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    wait_dashboard(dashboard)
+    res = dashboard.locator("#replay-result")
+    res.wait_for(timeout=10_000)
+    assert "matches" in res.inner_text()
+    assert dashboard.omr_log.console_errors == []
+
+
+def test_preset_picker_loads_each_preset(dashboard, live_server):
+    """Each preset opens a session with its lanes and shows what to watch."""
+    presets = get_json(f"{live_server}/api/presets")
+    assert len(presets) >= 7
+    for p in presets:
+        old = sid_of(dashboard)
+        dashboard.select_option("#preset", p["name"])
+        dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=20_000)
+        wait_dashboard(dashboard)
+        dashboard.wait_for_function(
+            f"document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
+        )
+        s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
+        assert s["preset"] == p["name"]
+        assert dashboard.locator("#watch").is_visible()
+        assert dashboard.inner_text("#watch-text").strip()
+    assert dashboard.omr_log.console_errors == []
