@@ -95,13 +95,13 @@ export function alignOverlay(t, ot, ov, out) {
 }
 
 /** Base options of a time chart. */
-export function timeOpts({ title, unit, width, height, series, ctx, yRange = padRange }) {
+export function timeOpts({ title, unit, width, height, series, ctx, yRange = padRange, legend = true }) {
   return {
     title,
     width,
     height,
     pxAlign: 0,
-    legend: { show: true, live: true },
+    legend: { show: legend, live: true },
     cursor: { sync: { key: SYNC_KEY, setSeries: false }, drag: { x: false, y: false }, points: { size: 6 } },
     scales: { x: { time: false, range: windowRange(ctx) }, y: { range: yRange } },
     axes: [

@@ -9,8 +9,9 @@ const PARTS = [
 ];
 
 export function createErrorsChart(el, lanes, ctx) {
-  const charts = PARTS.map(([col, label, unit]) =>
+  const charts = PARTS.map(([col, label, unit], k) =>
     createTimeChart(el, lanes, ctx, {
+      legend: k === PARTS.length - 1,
       unit: `${label} [${unit}]`,
       lines: (lane) => [{ col: `L${lane.index}.${col}`, label: `${lane.name} ${label}` }],
     }),

@@ -42,11 +42,13 @@ export function createTimeChart(el, lanes, ctx, spec) {
   const chartEl = document.createElement("div");
   chartEl.className = "chart";
   el.appendChild(chartEl);
-  const legendH = 26;
-  const { width, height } = sizeOf(chartEl, legendH);
-  const opts = timeOpts({ title: "", unit: spec.unit, width, height, series, ctx, yRange: spec.yRange });
+  const legend = spec.legend !== false;
+  const { width, height } = sizeOf(chartEl, legend ? 26 : 0);
+  const opts = timeOpts({ title: "", unit: spec.unit, width, height, series, ctx, yRange: spec.yRange, legend });
   const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
+  const legendH = () => (legend ? u.root.querySelector(".u-legend")?.offsetHeight || 26 : 0);
   const scratch = cols.map(() => null);
+  if (legend && legendH() > 30) u.setSize(sizeOf(chartEl, legendH()));
   let dirty = true;
 
   function redraw() {
@@ -71,7 +73,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
   }
 
   function resize() {
-    const s = sizeOf(chartEl, legendH);
+    const s = sizeOf(chartEl, legendH());
     u.setSize(s);
     dirty = true;
   }

@@ -5,6 +5,7 @@ import { createTimeChart, stackCharts } from "./timechart.js";
 export function createTorquesChart(el, lanes, ctx) {
   const i = ctx.wheel();
   const tau = createTimeChart(el, lanes, ctx, {
+    legend: false,
     unit: `τ${i} [N·m]`,
     lines: (lane) => [{ col: `L${lane.index}.tau${i}`, label: `${lane.name} τ${i}` }],
   });

@@ -108,6 +108,26 @@ export function frameScene(sid) {
   f.dataset.sid = sid;
   $("scene-msg").hidden = false;
   $("scene-msg").textContent = "connecting to the 3D scene…";
-  f.onload = () => ($("scene-msg").hidden = true);
+  f.onload = () => {
+    $("scene-msg").hidden = true;
+    quietScene(f);
+  };
   f.src = src;
+}
+
+/**
+ * The scene is watch-only and its controls live in the page: hide viser's own floating panel and its
+ * notifications (same-origin iframe, so a style element can be added; viser is pinned to 1.1.x).
+ */
+function quietScene(f) {
+  try {
+    const d = f.contentDocument;
+    if (!d || d.getElementById("omr-quiet")) return;
+    const st = d.createElement("style");
+    st.id = "omr-quiet";
+    st.textContent = ".mantine-Notifications-root{display:none!important} canvas ~ .mantine-Paper-root, .mantine-Paper-root:has(.mantine-ScrollArea-root){display:none!important}";
+    d.head.append(st);
+  } catch {
+    /* not same-origin: leave viser's panel visible */
+  }
 }

@@ -1,0 +1,94 @@
+"""The viser scene wrapper with fake poses (no engine): nodes, poses, wheel spin, plan, port freed."""
+
+from __future__ import annotations
+
+import math
+import socket
+
+import numpy as np
+import pytest
+from websockets.sync.client import connect
+
+from server.scene import TRAIL_POINTS, LaneStyle, LaneView, PlanView, SessionScene, speed_colour, yaw_wxyz
+from tests.server.viser_wire import PROTOCOL, camera_message, collect
+
+ROBOT = {"R": 0.05, "lx": 0.20, "ly": 0.15}
+
+
+@pytest.fixture
+def scene():
+    s = SessionScene(ROBOT)
+    s.set_reference(np.column_stack([np.cos(np.linspace(0, 6.3, 50)), np.sin(np.linspace(0, 6.3, 50))]))
+    s.set_lanes(ROBOT, [LaneStyle("A", "#ff0000"), LaneStyle("B", "#00ff00", hidden=True)])
+    yield s
+    s.stop()
+
+
+def view(x: float, y: float, th: float, omega=(10.0, -10.0, 0.0, 50.0), plan=None) -> LaneView:
+    trail = np.column_stack([np.linspace(0, x, 20), np.linspace(0, y, 20)])
+    return LaneView(x, y, th, omega, x + 0.001, y - 0.002, trail, plan)
+
+
+def test_nodes_and_poses(scene):
+    """Robot, wheels, trail, error vector and plan nodes exist and follow the given poses."""
+    plan = PlanView((0.0, 0.0), (0.5, 0.5), (1.0, 0.0), (1.2, 0.1))
+    scene.update([view(1.0, 2.0, 0.5, plan=plan), view(-1.0, 0.5, -1.0)], wall_dt=1 / 30)
+    get = scene.server.scene.get_handle_by_name
+    for name in ("/grid", "/reference", "/lane0/robot", "/lane0/robot/chassis", "/lane0/robot/heading",
+                 "/lane0/trail", "/lane0/error", "/lane0/plan/curve", "/lane0/plan/polygon", "/lane0/plan/mapping",
+                 *(f"/lane0/robot/wheel{i}/{part}" for i in range(1, 5) for part in ("tyre", "stripe"))):
+        assert get(name) is not None, name
+    robot = get("/lane0/robot")
+    assert np.allclose(robot.position, (1.0, 2.0, ROBOT["R"]))
+    assert np.allclose(robot.wxyz, yaw_wxyz(0.5), atol=1e-6)
+    assert np.allclose(get("/lane1/robot").position[:2], (-1.0, 0.5))
+    assert get("/lane1").visible is False and get("/lane0").visible is True
+    err = get("/lane0/error").points
+    assert np.allclose(err[0, 1, :2] - err[0, 0, :2], (100 * 0.001, 100 * -0.002), atol=1e-5)
+    assert get("/lane0/trail").points.shape == (TRAIL_POINTS, 3)
+    assert get("/lane0/plan").visible is True
+    assert np.allclose(get("/lane0/plan/mapping").position[:2], (1.2, 0.1))
+    assert np.allclose(get("/lane0/plan/polygon").points[0, 1, :2], (0.5, 0.5))
+
+
+def test_wheel_spin_is_rate_limited_and_coloured(scene):
+    """Display spin per update stays far below aliasing; colour encodes the true speed."""
+    before = np.array(scene.server.scene.get_handle_by_name("/lane0/robot/wheel4").wxyz)
+    scene.update([view(0, 0, 0, omega=(0, 0, 0, 500.0)), view(0, 0, 0)], wall_dt=1 / 30)
+    after = np.array(scene.server.scene.get_handle_by_name("/lane0/robot/wheel4").wxyz)
+    angle = 2 * math.acos(min(1.0, abs(float(np.dot(before, after)))))
+    assert 0 < angle <= math.pi / 30 + 1e-9  # ≤ 6° per 30 Hz frame
+    assert speed_colour(500.0)[0] > 200 and speed_colour(-500.0)[2] > 200
+    assert scene.server.scene.get_handle_by_name("/lane0/robot/wheel4/tyre").color == speed_colour(500.0)
+
+
+def test_error_gain_and_hide(scene):
+    """The error magnification scales the vector; hiding a lane hides its root."""
+    scene.error_gain = 1000.0
+    scene.update([view(0, 0, 0), view(0, 0, 0)], wall_dt=0.03)
+    err = scene.server.scene.get_handle_by_name("/lane0/error").points
+    assert np.allclose(err[0, 1, :2], (1.0, -2.0), atol=1e-4)
+    scene.set_hidden(0, True)
+    assert scene.server.scene.get_handle_by_name("/lane0").visible is False
+
+
+def test_wire_messages_reach_a_client(scene):
+    """A fake viser browser receives the scene nodes and pose updates."""
+    with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:
+        ws.send(camera_message())
+        msgs = collect(ws, 0.5)
+        scene.update([view(0.3, 0.4, 0.1), view(0, 0, 0)], wall_dt=0.03)
+        msgs += collect(ws, 0.5)
+    names = {m.get("name") for m in msgs}
+    assert {"/lane0/robot", "/lane0/robot/wheel1/tyre", "/reference", "/lane0/trail"} <= names
+    assert any(m["type"] == "SetPositionMessage" and m.get("name") == "/lane0/robot"
+               and abs(m["position"][0] - 0.3) < 1e-6 for m in msgs)
+
+
+def test_stop_frees_the_port():
+    """Stopping the scene stops viser and frees its port."""
+    s = SessionScene(ROBOT)
+    port = s.port
+    s.stop()
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", port))

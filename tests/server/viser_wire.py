@@ -1,0 +1,42 @@
+"""A fake viser browser: connect, register with a camera message, decode message batches (viser 1.1)."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import msgspec
+import viser
+import viser._messages as vm
+import zstandard
+
+PROTOCOL = f"viser-v{viser.__version__}"
+
+
+def camera_message() -> bytes:
+    msg = vm.ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(3.0, 3.0, 3.0), fov=1.0, near=0.01,
+                                 far=100.0, image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0),
+                                 up_direction=(0.0, 0.0, 1.0))
+    return msgspec.msgpack.encode(msg.as_serializable_dict())
+
+
+def decode(frame: bytes) -> list[dict[str, Any]]:
+    """Messages of one viser websocket frame."""
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16:16 + n_c],
+                                                                          max_output_size=n_in))
+    return list(batch["messages"])
+
+
+def collect(ws: Any, seconds: float) -> list[dict[str, Any]]:
+    """Decode everything a (sync) websocket receives for ``seconds``."""
+    out: list[dict[str, Any]] = []
+    deadline = time.monotonic() + seconds
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            frame = ws.recv(timeout=left)
+        except TimeoutError:
+            break
+        if isinstance(frame, bytes):
+            out.extend(decode(frame))
+    return out
