@@ -23,7 +23,7 @@ from numba import njit
 
 from .control import outer_loop, sliding_surface, smc_torque, tracking_errors
 from .dynamics import gyroscopic_torque, uncertainty, wheel_step
-from .fuzzy import adapt, sofnn_output
+from .fuzzy import RULES_FULL, adapt, sofnn_output
 from .kinematics import body_velocity, pose_step, wheel_speeds
 from .preview import reference_point
 from .trajectories import reference
@@ -239,7 +239,7 @@ def advance_lane(
                     acc_zeta,
                     acc_n,
                 )
-                if full != 0:
+                if full == RULES_FULL:
                     status |= ST_RULES_FULL
         smc_torque(M, D_omega, omega_dot_d, omega, F_hat, H, s, tau)  # step 6: eq. (13)
         uncertainty(omega, t, reading, scen[SC_SCALE], F)  # eq. (29)

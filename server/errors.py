@@ -15,7 +15,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 STATUS = {
     "invalid_json": 400, "invalid_message": 422, "unknown_field": 422, "out_of_range": 422,
     "not_finite": 422, "invalid_value": 422, "not_found": 404, "wrong_state": 409, "limit": 409,
-    "too_large": 413, "unsupported_version": 422, "invalid_run": 422, "forbidden": 403, "starting": 503,
+    "too_large": 413, "unsupported_version": 422, "invalid_run": 422, "forbidden": 403, "starting": 503, "internal": 500,
 }
 
 
@@ -86,7 +86,7 @@ def from_pydantic_errors(errors: list[dict[str, Any]], prefix: str | None = None
         return ApiError("unknown_field", f"unknown field {field!r}", field)
     if kind in ("json_invalid",):
         return ApiError("invalid_json", f"malformed JSON: {first.get('msg')}", field)
-    if kind in ("finite_number",):
+    if kind in ("finite_number",) or (kind == "value_error" and "finite" in str(first.get("msg"))):
         return ApiError("not_finite", f"{field}: the value must be a finite number", field)
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
         return ApiError("out_of_range", text, field, _bounds(ctx))
@@ -103,17 +103,29 @@ def from_validation_error(exc: ValidationError, prefix: str | None = None) -> Ap
 
 
 def parse_json(raw: bytes | str, field: str = "body") -> Any:
-    """Parse JSON strictly: malformed text, NaN and Infinity are rejected."""
-
-    def _reject(token: str) -> float:
-        raise ApiError("not_finite", f"{token} is not allowed: every number must be finite", field)
-
+    """Parse JSON; malformed text raises ``invalid_json`` (NaN/Infinity parse: see :func:`non_finite`)."""
     try:
-        return json.loads(raw, parse_constant=_reject)
-    except ApiError:
-        raise
+        return json.loads(raw)
     except (ValueError, UnicodeDecodeError) as exc:
         raise ApiError("invalid_json", f"malformed JSON: {exc}", field) from None
+
+
+def non_finite(value: Any, path: str = "") -> str | None:
+    """The path of the first NaN or ±Infinity in a parsed JSON value, or None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return path or "value"
+    if isinstance(value, dict):
+        items = value.items()
+    elif isinstance(value, list):
+        items = ((f"[{i}]", v) for i, v in enumerate(value))
+    else:
+        return None
+    for k, v in items:
+        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
+        hit = non_finite(v, sub)
+        if hit:
+            return hit
+    return None
 
 
 def install_handlers(app: FastAPI) -> None:
@@ -127,6 +139,11 @@ def install_handlers(app: FastAPI) -> None:
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         err = from_pydantic_errors(list(exc.errors()))
         return JSONResponse(err.to_dict(), status_code=err.status)
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception) -> JSONResponse:
+        err = ApiError("internal", f"the server failed: {exc!r}", None)
+        return JSONResponse(err.to_dict(), status_code=500)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:

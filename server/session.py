@@ -81,20 +81,20 @@ class Session(ChangeMixin):
 
     # --- public, thread-safe ---------------------------------------------------------------------------
 
-    def submit(self, name: str, **args: Any) -> concurrent.futures.Future:
+    def submit(self, _cmd: str, /, **args: Any) -> concurrent.futures.Future:
         """Queue a command for the worker; the future holds its result or an :class:`ApiError`."""
         self.last_activity = time.monotonic()
         fut: concurrent.futures.Future = concurrent.futures.Future()
         if self._stop:
             fut.set_exception(ApiError("not_found", "the session was closed", "sid"))
             return fut
-        self._cmds.put((name, args, fut))
+        self._cmds.put((_cmd, args, fut))
         self._wake.set()
         return fut
 
-    async def call(self, name: str, **args: Any) -> Any:
+    async def call(self, _cmd: str, /, **args: Any) -> Any:
         """Run a command in the worker and await its result."""
-        return await asyncio.wrap_future(self.submit(name, **args))
+        return await asyncio.wrap_future(self.submit(_cmd, **args))
 
     @property
     def status(self) -> str:

@@ -9,7 +9,7 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, WebSocketException, status
 from pydantic import ValidationError
 
-from ..errors import ApiError, from_validation_error, parse_json
+from ..errors import ApiError, from_validation_error, non_finite, parse_json
 from ..frames import dumps
 from ..hub import Client
 from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
@@ -64,6 +64,9 @@ def handle(session: Session, client: Client, text: str) -> None:
             raise ApiError("invalid_message", "a message must be a JSON object with 'type' and 'v'", None)
         raw_cid = data.get("cid")
         cid = raw_cid if isinstance(raw_cid, str | int) and not isinstance(raw_cid, bool) else None
+        bad = non_finite(data)
+        if bad:
+            raise ApiError("not_finite", f"{bad}: NaN and Infinity are not allowed; send a finite number", bad)
         if "v" in data and data["v"] != 1:
             raise ApiError("unsupported_version", f"protocol version {data['v']!r} is not supported", "v",
                            {"versions": [1]})

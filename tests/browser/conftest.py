@@ -179,7 +179,7 @@ def wait_dashboard(pg, timeout: float = 20_000) -> None:
     """Wait until the session socket is open and the first hello has been applied."""
     pg.wait_for_selector("#conn[data-level='ok']", timeout=timeout)
     pg.wait_for_selector("#metrics table", timeout=timeout)
-    pg.wait_for_selector("#params .param", timeout=timeout)
+    pg.wait_for_selector("#params .param", state="attached", timeout=timeout)
 
 
 @pytest.fixture

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from naive_fuzzy import NaiveNetwork
 
 from omr_core.fuzzy import (
     BAD_INPUT,
@@ -24,6 +23,8 @@ from omr_core.fuzzy import (
     rule_base_snapshot,
     sofnn_output,
 )
+
+from .naive_fuzzy import NaiveNetwork
 
 MT, MT1, OFFSET, WIDTH = 0.5, 0.1, 0.5, 5.0  # paper / config defaults
 HYP = settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])

@@ -50,8 +50,10 @@ def test_create_play_set_export_import(live, http):
         ts = [t for f in frames for t in f["samples"]["t"]]
         dts = [b - a for a, b in zip(ts, ts[1:], strict=False)]
         assert dts and max(dts) < 0.0051 and min(dts) > 0.0049
-        fin = ws.until(of_type("event", kind="status", status="finished"), timeout=15)
-        assert fin["lane"] is None
+        fin = ws.until(of_type("event", kind="status", status="finished", lane=None), timeout=15)
+        assert fin["reason"] == "the horizon is reached"
+        lane_ends = [m for m in ws.log if m["type"] == "event" and m["kind"] == "status" and m["lane"] is not None]
+        assert {m["lane"] for m in lane_ends} == {0, 1}
     info = http.get(f"/api/sessions/{sid}").json()
     assert info["status"] == "finished" and info["step"] == info["total_steps"]
     record = http.get(f"/api/sessions/{sid}/export.json")

@@ -28,16 +28,33 @@ export function createChartSet(ctx, view) {
   let drawnOnce = false;
   let measures = 0;
   uPlot.sync(SYNC_KEY);
+  const owner = new Map(); // observed element → chart name
+  const toResize = new Set();
+  const ro = new ResizeObserver((entries) => {
+    for (const e of entries) if (e.contentRect.height > 0 && owner.has(e.target)) toResize.add(owner.get(e.target));
+    if (toResize.size) requestAnimationFrame(flushResize);
+  });
+  function flushResize() {
+    for (const name of toResize) charts[name]?.resize();
+    toResize.clear();
+    schedule();
+  }
+  function observe(el, name) {
+    if (!owner.has(el)) ro.observe(el);
+    owner.set(el, name);
+  }
 
   function build(lanes) {
     destroy();
     const shown = lanes.filter((l) => !l.hidden);
     const xyEl = document.getElementById("chart-xy");
     charts.xy = createXYChart(xyEl, lanes, ctx);
+    observe(xyEl, "xy");
     for (const [name, [id, make]] of Object.entries(PANES)) {
       const el = document.getElementById(id);
       el.replaceChildren();
       charts[name] = make(el, shown, ctx);
+      observe(el, name);
     }
     schedule();
   }

@@ -55,13 +55,12 @@ export function fmtTime(t) {
 }
 
 /** Metric value with its unit, scaled for readability (m → mm, rad → mrad for small errors). */
-export function fmtMetric(v, unit) {
+export function fmtMetric(v, unit, digits = 3) {
   if (!Number.isFinite(v)) return "–";
-  if ((unit === "m" || unit === "rad") && Math.abs(v) < 0.1 && v !== 0) {
-    return `${fmtNum(v * 1e3, 3)} m${unit}`;
+  if ((unit === "m" || unit === "rad" || unit === "m·s") && Math.abs(v) < 0.1 && v !== 0) {
+    return `${fmtNum(v * 1e3, digits)} m${unit}`;
   }
-  if (unit === "s" && Math.abs(v) < 1e-3 && v !== 0) return `${fmtNum(v * 1e9, 3)} ns`;
-  return unit ? `${fmtNum(v, 4)} ${unit}` : fmtNum(v, 4);
+  return unit ? `${fmtNum(v, digits)} ${unit}` : fmtNum(v, digits);
 }
 
 /** Columnar samples {name: number[]} → CSV text (header row, one row per sample, "" for missing). */

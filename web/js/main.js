@@ -104,6 +104,7 @@ async function onHello() {
     params?.refresh(true);
   }
   lanePanel.render();
+  $("xy-legend").innerHTML = S.lanes.filter((l) => !l.hidden).map((l) => `<span style="color:${l.colour}">━ ${l.name.replace(/[<&]/g, "")}</span>`).join(" ") + ' <span style="color:#6b7280">╌ Pd</span>';
   transport.setGain(S.view.error_gain);
   updateUi();
 }

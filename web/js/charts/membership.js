@@ -21,6 +21,7 @@ export function createMembershipChart(el, lanes, ctx) {
     const c = u.ctx;
     const { left, top, width: w, height: h } = u.bbox;
     c.save();
+    c.setLineDash([]);
     c.beginPath();
     c.rect(left, top, w, h);
     c.clip();

@@ -8,12 +8,12 @@ const ROWS = [
   ["RMS e_x", (m) => fmtMetric(m.rms_e_x, "m")],
   ["RMS e_y", (m) => fmtMetric(m.rms_e_y, "m")],
   ["RMS e_θ", (m) => fmtMetric(m.rms_e_theta, "rad")],
-  ["IAE e_p", (m) => fmtMetric(m.iae_e_p, "m·s")],
+  ["IAE e_p", (m) => fmtMetric(m.iae_e_p, "m·s", 3)],
   ["max e_p", (m) => fmtMetric(m.max_e_p, "m")],
   ["effort ∫Στ²", (m) => fmtMetric(m.effort, "N²m²s")],
   ["chattering Σ|Δτ|", (m) => fmtMetric(m.chattering, "N·m")],
-  ["rules R₁…R₄", (m, l) => list(l.n_rules ?? m.rules)],
-  ["firing peak FR", (m) => list(m.firing_peak)],
+  ["rules R₁…R₄", (m, l) => (l.controller === "smc" ? "–" : list(l.n_rules ?? m.rules))],
+  ["firing peak FR", (m, l) => (l.controller === "smc" ? "–" : list(m.firing_peak))],
   ["time / step", (m) => (Number.isFinite(m.time_per_step_us) ? `${fmtNum(m.time_per_step_us, 3)} µs` : "–")],
 ];
 

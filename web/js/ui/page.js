@@ -103,7 +103,7 @@ export async function waitReady(api) {
 export function frameScene(sid) {
   const f = $("scene");
   const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
-  const src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo&initialCameraPosition=0.6,-1.4,1.4&initialCameraLookAt=0,0,0`;
+  const src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo&initialCameraPosition=0.35,-0.9,0.75&initialCameraLookAt=0,0,0`;
   if (f.dataset.sid === sid) return;
   f.dataset.sid = sid;
   $("scene-msg").hidden = false;

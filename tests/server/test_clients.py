@@ -1,0 +1,183 @@
+"""Several clients, a client that stops reading, a diverging lane, Origin, token roles, limits, reaping."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect
+
+from tests.server.conftest import make_server
+from tests.server.helpers import WsClient, of_type
+from tests.server.util import new_session, preset_config
+
+
+def test_two_clients_see_the_same_events(live, http):
+    """Both clients get frames; a change from one is echoed to both (cid only to the sender)."""
+    sid = new_session(http, horizon=10.0)["id"]
+    with WsClient(f"{live.ws_base}/ws/{sid}") as a, WsClient(f"{live.ws_base}/ws/{sid}") as b:
+        a.recv(), b.recv()
+        a.send(type="play")
+        a.send(type="set", cid="mine", scope="scenario", path="uncertainty.scale", value=2.0)
+        ea = a.until(of_type("event", kind="set"))
+        eb = b.until(of_type("event", kind="set"))
+        assert ea["id"] == eb["id"] and ea["cid"] == "mine" and eb["cid"] is None
+        fa = a.until(lambda m: m["type"] == "frame" and m["applied"])
+        fb = b.until(lambda m: m["type"] == "frame" and m["applied"])
+        assert fa["seq"] == fb["seq"] and fa["samples"] == fb["samples"]
+        assert http.get(f"/api/sessions/{sid}").json()["clients"] == 2
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_subscribe_decimation(live, http):
+    """A client subscribing with decimation 4 gets every fourth sample."""
+    sid = new_session(http, horizon=10.0)["id"]
+    with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
+        ws.recv()
+        ws.send(type="subscribe", decimation=4, cid="sub")
+        assert ws.until(of_type("event", kind="subscribe"))["cid"] == "sub"
+        ws.send(type="speed", speed=5)
+        ws.send(type="play")
+        ts = []
+        while len(ts) < 40:
+            ts += ws.until(of_type("frame"))["samples"]["t"]
+        dts = [round(b - a, 6) for a, b in zip(ts, ts[1:], strict=False)]
+        assert set(dts) == {0.02}
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
+    """A client that stops reading never grows the server's queue; it gets one resync when it resumes."""
+    srv = make_server(tmp_path_factory, send_queue=8)
+    try:
+        with srv.client() as http:
+            sid = new_session(http, config=preset_config(http, horizon=200.0))["id"]
+            slow = connect(f"{srv.ws_base}/ws/{sid}", max_size=None, max_queue=1)
+            with WsClient(f"{srv.ws_base}/ws/{sid}") as fast:
+                fast.recv()
+                fast.send(type="speed", speed=10)
+                fast.send(type="play")
+                hub = srv.manager.sessions[sid].hub
+                deadline = time.monotonic() + 15
+                while time.monotonic() < deadline:
+                    fast.recv()
+                    if any(c.needs_resync for c in hub.clients.values()):
+                        break
+                stats = [(len(c.queue), c.dropped, c.needs_resync) for c in hub.clients.values()]
+                assert any(flag for _, _, flag in stats), stats
+                assert all(q <= 8 for q, _, _ in stats)
+                # the fast client was not slowed: frames keep coming, ~30 per second
+                t0, n = time.monotonic(), 0
+                while time.monotonic() - t0 < 1.0:
+                    n += fast.recv()["type"] == "frame"
+                assert n >= 20
+                # the slow client resumes: it drains, then gets exactly one resync, then frames
+                got, deadline = [], time.monotonic() + 15
+                import json
+                while time.monotonic() < deadline:
+                    m = json.loads(slow.recv(timeout=5))
+                    got.append(m["type"])
+                    if m["type"] == "resync":
+                        assert m["reason"] == "slow_client" and m["history"]["t"]
+                        nxt = json.loads(slow.recv(timeout=5))
+                        while nxt["type"] != "frame":
+                            nxt = json.loads(slow.recv(timeout=5))
+                        assert nxt["samples"]["t"][0] > m["history"]["t"][-1] - 1e-9
+                        break
+                assert got.count("resync") == 1, got[-10:]
+            slow.close()
+    finally:
+        srv.stop()
+
+
+def test_diverging_lane_stops_others_go_on(live, http):
+    """An unstable H makes one lane diverge with a reason naming the ratio; the other runs on."""
+    sid = new_session(http, horizon=3.0)["id"]
+    with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
+        ws.recv()
+        ws.send(type="speed", speed=10)
+        ws.send(type="play")
+        ws.until(lambda m: m["type"] == "frame" and m["t"] > 0.2)
+        ws.send(type="set", cid="boom", scope="lane", lane=1, path="H", value=150)
+        ev = ws.until(of_type("event", kind="status", lane=1), timeout=10)
+        assert ev["status"] == "diverged" and "inner-loop ratio" in ev["reason"]
+        fr = ws.until(lambda m: m["type"] == "frame" and m["t"] > ev["t"] + 0.3)
+        assert fr["lanes"][1]["status"] == "diverged" and fr["lanes"][0]["status"] == "running"
+        assert fr["lanes"][1]["stability"]["inner"] > 2
+    s = http.get(f"/api/sessions/{sid}").json()
+    assert s["lanes"][1]["status"] == "diverged" and "ratio" in s["lanes"][1]["reason"]
+    assert http.get(f"/api/sessions/{sid}/export.json").status_code == 200  # no NaN in the file
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_origin_checked(live, http):
+    """A foreign Origin is refused; the served origin is accepted."""
+    sid = new_session(http, horizon=1.0)["id"]
+    with pytest.raises(InvalidStatus):
+        connect(f"{live.ws_base}/ws/{sid}", origin="http://evil.example")
+    with pytest.raises(InvalidStatus):
+        connect(f"{live.ws_base}/viser-ws/{sid}", origin="http://evil.example", subprotocols=["viser-v1.1.1"])
+    with connect(f"{live.ws_base}/ws/{sid}", origin=f"http://127.0.0.1:{live.port}") as ws:
+        assert '"hello"' in ws.recv(timeout=5)
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_token_roles(tmp_path_factory):
+    """With --token: watchers may look but not touch; the token holder controls."""
+    srv = make_server(tmp_path_factory, token="s3cret")
+    try:
+        with srv.client() as anon, srv.client(headers={"Authorization": "Bearer s3cret"}) as teacher:
+            assert anon.post("/api/sessions", json={}).json()["code"] == "forbidden"
+            assert anon.get("/api/sessions").status_code == 403
+            sid = teacher.post("/api/sessions", json={}).json()["id"]
+            assert anon.get(f"/api/sessions/{sid}").status_code == 200
+            r = anon.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": 1})
+            assert r.status_code == 403
+            with WsClient(f"{srv.ws_base}/ws/{sid}") as watcher:
+                assert watcher.recv()["role"] == "watch"
+                watcher.send(type="play", cid="x")
+                assert watcher.until(of_type("error"))["code"] == "forbidden"
+                watcher.send(type="subscribe", decimation=2)
+                watcher.until(of_type("event", kind="subscribe"))
+            with WsClient(f"{srv.ws_base}/ws/{sid}?token=s3cret") as ctl:
+                assert ctl.recv()["role"] == "control"
+                ctl.send(type="play", cid="y")
+                assert ctl.until(of_type("event", kind="transport"))["cid"] == "y"
+            assert teacher.delete(f"/api/sessions/{sid}").status_code == 204
+    finally:
+        srv.stop()
+
+
+def test_limits_and_reaping(tmp_path_factory):
+    """Session, lane and horizon limits; idle sessions are reaped and their viser port freed."""
+    import asyncio
+    import socket
+
+    srv = make_server(tmp_path_factory, max_sessions=2, max_lanes=2, max_horizon=100.0, idle_timeout=1.0)
+    try:
+        with srv.client() as http:
+            a = new_session(http, horizon=1.0)["id"]
+            r = http.post("/api/sessions", json={"config": preset_config(http, horizon=500.0)})
+            assert r.status_code == 409 and r.json()["code"] == "limit" and "horizon" in r.json()["field"]
+            r = http.patch(f"/api/sessions/{a}/params", json={"scope": "scenario", "path": "horizon", "value": 500})
+            assert r.status_code == 409 and r.json()["code"] == "limit"
+            r = http.post(f"/api/sessions/{a}/lanes", json={})
+            assert r.status_code == 409 and r.json()["code"] == "limit"
+            new_session(http, horizon=1.0)
+            r = http.post("/api/sessions", json={})
+            assert r.status_code == 409 and r.json()["field"] == "sessions"
+            port = srv.manager.sessions[a].viser_port
+            time.sleep(1.2)
+            loop = srv.server.servers[0] if False else None  # noqa: F841
+            fut = asyncio.run_coroutine_threadsafe(srv.manager.reap(), _loop_of(srv))
+            assert len(fut.result(10)) == 2
+            assert http.get(f"/api/sessions/{a}").status_code == 404
+            with socket.socket() as s:
+                s.bind(("127.0.0.1", port))
+    finally:
+        srv.stop()
+
+
+def _loop_of(srv):
+    return next(iter(srv.manager.sessions.values())).loop
