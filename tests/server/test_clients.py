@@ -67,11 +67,13 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                 stats = [(len(c.queue), c.dropped, c.needs_resync) for c in hub.clients.values()]
                 assert any(flag for _, _, flag in stats), stats
                 assert all(q <= 8 for q, _, _ in stats)
-                # the fast client was not slowed: frames keep coming, ~30 per second
-                t0, n = time.monotonic(), 0
-                while time.monotonic() - t0 < 1.0:
+                # the fast client and the session are not slowed: frames keep coming, in real time (10x)
+                t0, n, sim0 = time.monotonic(), 0, srv.manager.sessions[sid].sim.time
+                while time.monotonic() - t0 < 2.0:
                     n += fast.recv()["type"] == "frame"
-                assert n >= 20
+                rtf = (srv.manager.sessions[sid].sim.time - sim0) / (time.monotonic() - t0)
+                assert n >= 30 and rtf > 9.0, (n, rtf)
+                print("overflow after", time.monotonic() - deadline + 15)
                 # the slow client resumes: it drains, then gets exactly one resync, then frames
                 got, deadline = [], time.monotonic() + 15
                 import json

@@ -78,6 +78,11 @@ export function createCell(c, who, io) {
     const scalarOf = (v) => (Array.isArray(v) ? +v[0] : +v);
     const wrap = (x) => (c.kind === "vector" ? [x, x, x, x] : x);
     slider.addEventListener("pointerdown", () => (editing = true));
+    slider.addEventListener("focus", () => (editing = true));
+    slider.addEventListener("blur", () => {
+      editing = false;
+      update();
+    });
     slider.addEventListener("input", () => {
       editing = true;
       const v = fromSlider(c, +slider.value);
@@ -86,7 +91,7 @@ export function createCell(c, who, io) {
       else io.preview(wrap(v));
     });
     slider.addEventListener("change", () => {
-      editing = false;
+      editing = document.activeElement === slider;
       submit(wrap(fromSlider(c, +slider.value)), true);
     });
     const box = el("input", { type: "text", inputmode: "decimal", "aria-label": aria, spellcheck: "false", autocomplete: "off" });
