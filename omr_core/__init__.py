@@ -1,5 +1,6 @@
 """omr_core: the SOFNN-SMC + preview tracking method of Qin, Zhao & Zhang (Entropy 2023) as a library."""
 
+from . import _cache  # noqa: F401  (first: keys numba's cache on the source)
 from .config import ConfigError as ConfigError
 from .config import LaneConfig as LaneConfig
 from .config import RunConfig as RunConfig

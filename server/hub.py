@@ -142,11 +142,15 @@ class Hub:
             asyncio.ensure_future(_close(client.ws, 1008, "client too slow"))
 
     async def close_all(self, code: int = 1001, reason: str = "session closed") -> None:
-        """Close every client (session deleted or server shutting down)."""
-        for client in list(self.clients.values()):
+        """Close every client (session deleted or server shutting down); a stuck client is not awaited."""
+        clients = list(self.clients.values())
+        for client in clients:
             self.remove(client)
-            if client.ws is not None:
-                await _close(client.ws, code, reason)
+            if client.task is not None:
+                client.task.cancel()
+        closes = [asyncio.wait_for(_close(c.ws, code, reason), 1.0) for c in clients if c.ws is not None]
+        if closes:
+            await asyncio.gather(*closes, return_exceptions=True)
 
     # --- the per-client sender task ------------------------------------------------------------------
 

@@ -358,17 +358,26 @@ class Session(ChangeMixin):
     def _request_resync(self, client: Client) -> None:
         self.submit("resync", client=client)
 
+    def _flush_frame(self) -> None:
+        """Send pending samples to everyone else, so that a snapshot's history meets the next frame."""
+        if self.sim.recorder.appended > self._sample_seq or self._applied:
+            self._emit_frame(time.perf_counter())
+
     def _cmd_resync(self, client: Client, reason: str = "slow_client") -> None:
+        self._flush_frame()
         self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 
     def _cmd_join(self, client: Client) -> None:
+        self._flush_frame()
         self._post(self.hub.add, client, self._snapshot(client, "hello"))
 
     def _hello_all(self) -> None:
+        self._flush_frame()
         for client in list(self.hub.clients.values()):
             self._post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
 
     def _resync_all(self, reason: str) -> None:
+        self._flush_frame()
         for client in list(self.hub.clients.values()):
             self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 

@@ -83,6 +83,7 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     slider.focus()
     for _ in range(20):
         dashboard.keyboard.press("ArrowRight")
+    dashboard.locator("#time").click()  # release the slider (blur)
     box = lane_cell(dashboard, "k1", 0).locator("input[type=text]")
     want = float(box.input_value())
     assert want != 3.0
@@ -95,8 +96,9 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     assert k1 == pytest.approx(want)
     t_change = sim_time(dashboard)
     dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
-    dashboard.click("[data-tab='log']")
+    dashboard.click("#sidebar [data-tab='log']")
     assert "k1" in dashboard.inner_text("#log")
+    dashboard.click("#sidebar [data-tab='params']")
     assert lane_cell(dashboard, "k1", 0).locator(".reset").is_visible(), "changed: per-parameter reset shown"
     # typed entry, then the per-parameter reset back to the preset value
     box.fill("4.5")

@@ -172,3 +172,15 @@ def test_samples_are_named_and_consistent():
     assert np.allclose(c["L0.Xd"], c["L0.Xref"])  # no preview: P_ref = Pd
     assert np.all(wheel(c, 0, "R") == 0) and np.all(wheel(c, 0, "F_hat") == 0)
     assert np.all(wheel(c, 1, "R") >= 1)
+
+
+def test_kernel_cache_is_keyed_on_the_source():
+    """Editing any module compiles afresh: numba's cache folder carries a hash of the package's source."""
+    import os
+
+    import numba
+
+    from omr_core import _cache
+
+    expected = os.environ.get("NUMBA_CACHE_DIR") or f"numba-{_cache.source_hash()}"
+    assert numba.config.CACHE_DIR.endswith(expected)

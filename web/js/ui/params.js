@@ -20,6 +20,7 @@ export function createParamPanel(el, stabEl, io) {
   const cells = []; // {cell, c, lane}
   const pending = new Map(); // "scope|lane|path" → value being dragged (for the live stability ratios)
   const cidCell = new Map();
+  const lastSent = new Map();
   let openGroups = new Set(["outer loop", "inner loop", "fuzzy network"]);
 
   const keyOf = (scope, lane, path) => `${scope}|${lane ?? ""}|${path}`;
@@ -49,6 +50,14 @@ export function createParamPanel(el, stabEl, io) {
         return;
       }
     }
+    const k = keyOf(c.scope, lane, c.path);
+    const text = JSON.stringify(v);
+    const prev = lastSent.get(k);
+    if (final && prev && prev.text === text && performance.now() - prev.at < 1000) {
+      pending.delete(k); // the drag already sent this exact value (input + change of one key press)
+      return;
+    }
+    lastSent.set(k, { text, at: performance.now() });
     const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v);
     const entry = cells.find((x) => x.c === c && x.lane === lane);
     if (entry) cidCell.set(cid, { entry, final });
@@ -56,6 +65,7 @@ export function createParamPanel(el, stabEl, io) {
   }
 
   function build() {
+    lastSent.clear();
     el.replaceChildren();
     cells.length = 0;
     const lanes = io.lanes();
