@@ -17,6 +17,7 @@ from pydantic import ValidationError
 from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, config_schema, is_live
 from omr_core.engine import Simulation
 
+from . import frames
 from .errors import ApiError
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
@@ -124,7 +125,7 @@ class ChangeMixin:
         if not silent:
             self._applied.append({"id": msg["id"], "cid": cid})
         sim = self.sim
-        self._stability = [sim.stability(j) for j in range(len(sim.lanes))]
+        self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
         if event.path.startswith("trajectory") or event.path in ("name", "colour"):
             if event.path in ("name", "colour"):
                 self.feed.rebuild(self)
@@ -177,7 +178,7 @@ class ChangeMixin:
         elif command == "pause":
             if self.mode == "running":
                 self.mode, self.run_to_end = "paused", False
-                self._after_advance(force_frame=True)
+                self._after_advance(force_frame=True, force_scene=True)
         elif command == "step":
             if status not in ("ready", "paused"):
                 raise ApiError("wrong_state", f"cannot step while {status}: pause first", "type",
@@ -185,7 +186,7 @@ class ChangeMixin:
             n = n or self.sim.decim
             self._advance(n)
             self.mode = "paused"
-            self._after_advance(force_frame=True)
+            self._after_advance(force_frame=True, force_scene=True)
             extra["n"] = n
         elif command == "reset":
             self._reset(self.sim.config, self.hidden)

@@ -46,6 +46,30 @@ def columns(cols: dict[str, np.ndarray], keep: np.ndarray | slice | None = None)
     return {k: column(v[keep]) for k, v in cols.items()}
 
 
+class Layout:
+    """Where each named signal column sits in the recorder's rows (found once per simulation)."""
+
+    def __init__(self, sim: Any) -> None:
+        probe = np.arange(sim.recorder.data.shape[1], dtype=np.float64)[None, :]
+        cols = sim.columns(probe)
+        self.names = list(cols)
+        self.index = np.array([int(v[0]) for v in cols.values()], dtype=np.int64)
+        self.head = json.dumps(self.names)
+
+
+def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
+    """Serialise a frame: ``base`` plus the rows' signal columns, with ``null`` for non-finite values."""
+    block = rows[:, layout.index] if keep is None else rows[keep][:, layout.index]
+    if block.size and not np.isfinite(block).all():
+        obj = block.astype(object)
+        obj[~np.isfinite(block)] = None
+        cols = obj.T.tolist()
+    else:
+        cols = block.T.tolist()
+    msg = {**base, "samples": dict(zip(layout.names, cols, strict=True))}
+    return dumps(msg)
+
+
 def decimation_mask(first_seq: int, n: int, decimation: int) -> np.ndarray | None:
     """Rows to keep for a client's decimation, by global sample sequence number."""
     if decimation <= 1:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -81,9 +82,13 @@ def main(argv: list[str] | None = None) -> None:
     overrides = {k: v for k, v in {"host": args.host, "port": args.port, "token": args.token,
                                    "data_dir": args.data_dir}.items() if v is not None}
     settings = Settings(**overrides)
+    # Session workers and the event loop share the GIL; a short switch interval keeps the loop's socket
+    # writes from queueing 5 ms behind each worker (the "convoy effect"), which sets the frame latency.
+    sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
     uvicorn.run(app, host=settings.host, port=settings.port, ws="websockets-sansio", log_level="warning",
+                ws_per_message_deflate=False,
                 timeout_graceful_shutdown=5)
 
 

@@ -32,6 +32,7 @@ from .scene import SessionScene
 from .scene_feed import SceneFeed
 
 PL_ACTIVE = 0
+METRICS_PERIOD = 0.2  # live metrics are recomputed at most 5 times per second [s]
 
 
 class Session(ChangeMixin):
@@ -215,7 +216,7 @@ class Session(ChangeMixin):
         sim = self.sim
         return sim.finished or all(lane.status in ("diverged", "finished") for lane in sim.lanes)
 
-    def _after_advance(self, force_frame: bool = False) -> None:
+    def _after_advance(self, force_frame: bool = False, force_scene: bool = False) -> None:
         """Emit status events, the frame, plans, rules and the scene update that are due."""
         now = time.perf_counter()
         self._emit_statuses()
@@ -225,8 +226,8 @@ class Session(ChangeMixin):
         if now - self._last_rules >= 0.25:
             self._emit_rules()
             self._last_rules = now
-        if self.feed.due(now):
-            self.feed.update(self, now)
+        if force_scene or self.feed.due(now):
+            self.feed.update(self, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
             self._event({"kind": "status", "lane": None, "status": "finished",
@@ -245,7 +246,10 @@ class Session(ChangeMixin):
         self._plans_sent = [len(lane.plans) for lane in sim.lanes]
         self._plan_active = [bool(lane.plan[PL_ACTIVE]) for lane in sim.lanes]
         self._statuses = [lane.status for lane in sim.lanes]
-        self._stability = [sim.stability(j) for j in range(len(sim.lanes))]
+        self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
+        self._layout = frames.Layout(sim)
+        self._metrics: list[dict[str, Any]] = []
+        self._last_metrics = 0.0
         self._anchor_wall, self._anchor_step = time.perf_counter(), sim.step_index
         self._next_tick = 0.0
         self._rte_chunk = 20_000
@@ -288,20 +292,21 @@ class Session(ChangeMixin):
         self._rtf_hist.append((now, sim.time))
         t_old, s_old = self._rtf_hist[0]
         rtf = (sim.time - s_old) / (now - t_old) if now - t_old > 0.2 else self.speed
+        if now - self._last_metrics >= METRICS_PERIOD or not self._metrics:
+            self._metrics = [frames.clean(sim.metrics(j)) for j in range(len(sim.lanes))]
+            self._last_metrics = now
         lanes = []
         for j, lane in enumerate(sim.lanes):
             status = "paused" if lane.status == "running" and self.mode != "running" else lane.status
             lanes.append({"index": j, "status": status, "reason": lane.reason or None,
-                          "metrics": frames.clean(sim.metrics(j)), "access": frames.clean(sim.last_access(j)),
-                          "n_rules": [int(x) for x in lane.rules["n_rules"]],
-                          "stability": frames.clean(self._stability[j])})
-        base = {"type": "frame", "seq": self._frame_seq, "step": sim.step_index, "t": sim.time,
+                          "metrics": self._metrics[j], "access": frames.clean(sim.last_access(j)),
+                          "n_rules": lane.rules["n_rules"].tolist(), "stability": self._stability[j]})
+        base = {"type": "frame", "seq": self._frame_seq, "wall": time.time(), "step": sim.step_index, "t": sim.time,
                 "status": self.status, "speed": self.speed, "rtf": rtf if math.isfinite(rtf) else None,
                 "lanes": lanes, "applied": self._applied}
-        cols = sim.columns(rows)
         texts = {}
         for d in self.hub.decimations:
-            texts[d] = frames.dumps({**base, "samples": frames.columns(cols, frames.decimation_mask(first, len(rows), d))})
+            texts[d] = frames.frame_text(base, self._layout, rows, frames.decimation_mask(first, len(rows), d))
         self._applied = []
         self._last_frame = now
         self._broadcast(texts)

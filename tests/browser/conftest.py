@@ -49,10 +49,10 @@ def get_json(url: str, timeout: float = 5.0):
         return json.loads(r.read())
 
 
-def start_server(data_dir: Path, log_path: Path) -> tuple[subprocess.Popen, str]:
-    """Start uvicorn with the app factory on a free port; return (process, base URL) once ready."""
-    port = free_port()
-    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), PYTHONUNBUFFERED="1")
+def start_server(data_dir: Path, log_path: Path, port: int | None = None) -> tuple[subprocess.Popen, str]:
+    """Start uvicorn with the app factory (on a free port by default); return (process, base URL) when ready."""
+    port = port or free_port()
+    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="64", PYTHONUNBUFFERED="1")
     log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
     proc = subprocess.Popen(
         [

@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import re
 import time
+from pathlib import Path
 
 import pytest
 
-from .conftest import get_json, wait_dashboard
+from .conftest import ARTIFACTS, free_port, get_json, start_server, stop_server, wait_dashboard
 
 pytestmark = pytest.mark.browser
 
@@ -194,3 +195,48 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
         assert dashboard.locator("#watch").is_visible()
         assert dashboard.inner_text("#watch-text").strip()
     assert dashboard.omr_log.console_errors == []
+
+
+def test_screenshot_for_readme(browser, live_server):
+    """A screenshot of the running dashboard is written for the README (docs/screenshot.png)."""
+    docs = Path(__file__).resolve().parents[2] / "docs"
+    for (w, h), path in (((1366, 768), docs / "screenshot.png"), ((1920, 1080), ARTIFACTS / "dashboard-1920.png")):
+        ctx = browser.new_context(viewport={"width": w, "height": h})
+        pg = ctx.new_page()
+        errors: list[str] = []
+        pg.on("console", lambda m: m.type == "error" and errors.append(m.text))
+        pg.goto(f"{live_server}/?preset=fig8_figure_eight")
+        wait_dashboard(pg)
+        pg.select_option("#speed", "4")
+        pg.click("#btn-play")
+        pg.wait_for_function("Number(document.body.dataset.t || 0) > 12", timeout=30_000)
+        pg.click("#btn-play")
+        pg.wait_for_timeout(800)
+        path.parent.mkdir(exist_ok=True)
+        pg.screenshot(path=str(path))
+        ctx.close()
+        assert path.stat().st_size > 50_000
+        assert errors == []
+
+
+def test_lost_connection_reconnects(browser, tmp_path):
+    """When the server goes away the page says so and reconnects by itself when it is back."""
+    port = free_port()
+    proc, base = start_server(tmp_path / "data", tmp_path / "a.log", port)
+    ctx = browser.new_context(viewport={"width": 1366, "height": 768})
+    pg = ctx.new_page()
+    try:
+        pg.goto(base + "/")
+        wait_dashboard(pg)
+        old = sid_of(pg)
+        stop_server(proc)
+        pg.wait_for_selector("#conn:text('reconnecting')", timeout=15_000)
+        toast = pg.locator(".toast").filter(has_text="Connection to the server lost")
+        toast.first.wait_for(timeout=5000)
+        proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
+        pg.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
+        pg.wait_for_function(f"!location.pathname.includes('{old}')", timeout=30_000)
+        wait_dashboard(pg)
+    finally:
+        ctx.close()
+        stop_server(proc)

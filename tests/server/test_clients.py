@@ -53,7 +53,7 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
     try:
         with srv.client() as http:
             sid = new_session(http, config=preset_config(http, horizon=200.0))["id"]
-            slow = connect(f"{srv.ws_base}/ws/{sid}", max_size=None, max_queue=1)
+            slow = connect(f"{srv.ws_base}/ws/{sid}", max_size=None, max_queue=1, close_timeout=0.5)
             with WsClient(f"{srv.ws_base}/ws/{sid}") as fast:
                 fast.recv()
                 fast.send(type="speed", speed=10)
@@ -65,7 +65,6 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                     fast.recv()
                     if any(c.needs_resync for c in hub.clients.values()):
                         break
-                print("overflow after", time.monotonic() - t_start)
                 stats = [(len(c.queue), c.dropped, c.needs_resync) for c in hub.clients.values()]
                 assert any(flag for _, _, flag in stats), stats
                 assert all(q <= 8 for q, _, _ in stats)
@@ -89,7 +88,6 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                         assert nxt["samples"]["t"][0] > m["history"]["t"][-1] - 1e-9
                         break
                 assert got.count("resync") == 1, got[-10:]
-                print("resync after", time.monotonic() - t_start, len(got))
             slow.close()
     finally:
         srv.stop()
@@ -172,7 +170,7 @@ def test_limits_and_reaping(tmp_path_factory):
             assert r.status_code == 409 and r.json()["field"] == "sessions"
             port = srv.manager.sessions[a].viser_port
             deadline = time.monotonic() + 10
-            while http.get(f"/api/sessions/{a}").status_code != 404:  # the reaper runs every idle_timeout/4
+            while a in srv.manager.sessions:  # the reaper runs every idle_timeout/4 (polling REST would keep it)
                 assert time.monotonic() < deadline
                 time.sleep(0.1)
             assert srv.manager.sessions == {}

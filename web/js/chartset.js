@@ -10,6 +10,7 @@ import { createForcesChart } from "./charts/forces.js";
 import { createTorquesChart } from "./charts/torques.js";
 import { createMembershipChart } from "./charts/membership.js";
 
+const MIN_INTERVAL_MS = 60;
 const PANES = {
   errors: ["chart-errors", createErrorsChart],
   rules: ["chart-rules", createRulesChart],
@@ -27,6 +28,8 @@ export function createChartSet(ctx, view) {
   let scheduled = false;
   let drawnOnce = false;
   let measures = 0;
+  let lastDraw = -Infinity;
+  const firstDraw = [];
   uPlot.sync(SYNC_KEY);
   const owner = new Map(); // observed element → chart name
   const toResize = new Set();
@@ -76,6 +79,13 @@ export function createChartSet(ctx, view) {
   function frame() {
     scheduled = false;
     const t0 = performance.now();
+    if (t0 - lastDraw < MIN_INTERVAL_MS) {
+      // Leave the main thread to the 3D scene in between: charts refresh at ≤ 1000/MIN_INTERVAL_MS Hz.
+      scheduled = true;
+      setTimeout(() => requestAnimationFrame(frame), MIN_INTERVAL_MS - (t0 - lastDraw));
+      return;
+    }
+    lastDraw = t0;
     let did = false;
     for (const [name, c] of Object.entries(charts)) {
       if (name !== "xy" && !view.visible(name)) continue;
@@ -92,6 +102,7 @@ export function createChartSet(ctx, view) {
         drawnOnce = true;
         performance.mark("first-frame-drawn");
         document.body.dataset.firstFrame = "1";
+        for (const cb of firstDraw.splice(0)) setTimeout(cb, 0);
       }
     }
   }
@@ -119,5 +130,11 @@ export function createChartSet(ctx, view) {
     schedule();
   }
 
-  return { build, rebuild, push, resize, invalidate, destroy, schedule, charts: () => charts };
+  /** Run cb once the first chart frame with data is drawn (at once if it already was). */
+  function afterFirstDraw(cb) {
+    if (drawnOnce) cb();
+    else firstDraw.push(cb);
+  }
+
+  return { build, rebuild, push, resize, invalidate, destroy, schedule, afterFirstDraw, charts: () => charts };
 }

@@ -4,6 +4,7 @@ import { createApi } from "./api.js";
 import { createSocket } from "./socket.js";
 import { createState } from "./state.js";
 import { controlsFromSchema } from "./controls.js";
+import { cameraFor } from "./geometry.js";
 import { createChartSet } from "./chartset.js";
 import { createParamPanel } from "./ui/params.js";
 import { createLanePanel } from "./ui/lanes.js";
@@ -12,7 +13,8 @@ import { createRunsPanel } from "./ui/runs.js";
 import { createLog } from "./ui/log.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, clearKey } from "./ui/toast.js";
-import { setupTabs, fillPresets, showWatch, waitReady, frameScene } from "./ui/page.js";
+import { setupTabs, fillPresets, showWatch, waitReady } from "./ui/page.js";
+import { createSceneView } from "./ui/scene.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -37,7 +39,7 @@ const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
 const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
 const ctx = {
-  ring: () => S.ring, now: () => S.t, window: () => +$("window").value, events: () => S.events,
+  ring: () => S.ring, now: () => S.t, window: () => +$("window").value, events: () => S.events, horizon: () => S.session?.horizon,
   laneColour: (j) => S.lanes[j]?.colour || "#555", overlay: () => overlay, config: cfg,
   plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
   access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
@@ -47,6 +49,7 @@ const ctx = {
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
 const transport = createTransport({ send, state: () => S, canControl });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
+const scene = createSceneView();
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
 
@@ -84,6 +87,7 @@ function queueUi() {
 }
 
 async function onHello() {
+  performance.mark("omr-hello");
   const key = S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
@@ -91,6 +95,18 @@ async function onHello() {
     $("preset").value = baselineFor || "custom";
     showWatch(baselineFor);
   }
+  const sc = S.session.config.scenario;
+  const cam = cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]);
+  // The viser client is heavy to start and shares this page's main thread: load it after the charts'
+  // first frame (or after 1 s when the run has no samples yet), so opening the page stays quick.
+  const forSid = sid;
+  let framed = false;
+  const frame = () => {
+    if (!framed && forSid === sid) scene.show(sid, cam);
+    framed = true;
+  };
+  charts.afterFirstDraw(frame);
+  setTimeout(frame, 1000);
   if (S.session.replay) replay = S.session.replay;
   runs.showReplay();
   if (key !== layoutKey) {
@@ -145,6 +161,15 @@ function onSocketState(state, info = {}) {
     c.textContent = "reconnecting…";
     c.dataset.level = "bad";
     notify("warn", `Connection to the server lost; reconnecting automatically (attempt ${info.attempt})…`, { key: "conn", timeout: 0 });
+    if (info.attempt >= 2) {
+      const lost = sid;
+      api.session(lost).catch((e) => {
+        if (e.status === 404 && lost === sid) {
+          notify("warn", "The server no longer knows this session (it restarted or the session expired); starting a new one.", { key: "conn" });
+          newSession(S.session?.preset || undefined);
+        }
+      });
+    }
   } else if (state === "refused") {
     c.textContent = "refused";
     c.dataset.level = "bad";
@@ -155,26 +180,35 @@ function onSocketState(state, info = {}) {
   } else c.textContent = state;
 }
 
+/** Leave the current session for another one; drop it on the server when nobody else watches it. */
+function leave(old) {
+  if (!old) return;
+  api.session(old).then((s) => (s.clients <= 1 ? api.deleteSession(old) : null)).catch(() => {});
+}
+
 async function join(id, r = null) {
   socket?.close();
+  if (sid && sid !== id) leave(sid);
   sid = id;
   replay = r;
   layoutKey = "";
   history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
-  frameScene(sid);
   socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
   runs.refresh();
 }
 
 const newSession = guard("Could not create a session", async (preset) => {
   const s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+  performance.mark("omr-session-created");
   await join(s.id);
 });
 
 async function boot() {
   const health = await waitReady(api);
+  performance.mark("omr-health");
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
+  performance.mark("omr-schema");
   params = createParamPanel($("params"), $("stability"), {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),

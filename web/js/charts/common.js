@@ -53,10 +53,11 @@ export function markersPlugin(ctx) {
 /** x scale pinned to the time window [t − W, t] (W = 0: everything retained). */
 export function windowRange(ctx) {
   return (u, dmin, dmax) => {
-    const w = ctx.window();
+    const H = ctx.horizon?.() || Infinity;
+    const w = Math.min(ctx.window() || Infinity, H);
     const tNow = ctx.now();
-    if (!(tNow > 0)) return [0, Math.max(1, w || 1)];
-    if (!w) return [Math.min(dmin ?? 0, tNow), Math.max(tNow, (dmin ?? 0) + 1e-3)];
+    if (!ctx.window() || !Number.isFinite(w)) return [Math.min(dmin ?? 0, tNow), Math.max(tNow, (dmin ?? 0) + 1e-3)];
+    if (!(tNow > 0)) return [0, w];
     return [Math.max(0, tNow - w), Math.max(tNow, w)];
   };
 }

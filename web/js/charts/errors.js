@@ -13,7 +13,7 @@ export function createErrorsChart(el, lanes, ctx) {
     createTimeChart(el, lanes, ctx, {
       legend: k === PARTS.length - 1,
       unit: `${label} [${unit}]`,
-      lines: (lane) => [{ col: `L${lane.index}.${col}`, label: `${lane.name} ${label}` }],
+      lines: (lane) => [{ col: `L${lane.index}.${col}`, label: lane.name }],
     }),
   );
   return stackCharts(el, charts);

@@ -8,8 +8,8 @@ export function createForcesChart(el, lanes, ctx) {
   return createTimeChart(el, lanes, ctx, {
     unit: `F${i}, F̂${i} [N·m]`,
     lines: (lane) => [
-      { col: `L${lane.index}.F${i}`, label: `${lane.name} F${i}`, width: 1.5 },
-      ...(lane.controller === "smc" ? [] : [{ col: `L${lane.index}.F_hat${i}`, label: `${lane.name} F̂${i}`, dash: DASH.dash, width: 2.5 }]),
+      { col: `L${lane.index}.F${i}`, label: `${lane.name} F`, width: 1.5 },
+      ...(lane.controller === "smc" ? [] : [{ col: `L${lane.index}.F_hat${i}`, label: `${lane.name} F̂`, dash: DASH.dash, width: 2.5 }]),
     ],
   });
 }

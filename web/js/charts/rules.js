@@ -10,8 +10,8 @@ export function createRulesChart(el, lanes, ctx) {
     unit: `rules, wheel ${i}`,
     yRange: (u, lo, hi) => [0, Math.max(4, Math.ceil((hi || 0) * 1.15))],
     lines: (lane) => [
-      { col: `L${lane.index}.R${i}`, label: `${lane.name} R${i}`, width: 2.5 },
-      { col: `L${lane.index}.FR${i}`, label: `${lane.name} FR${i}`, dash: DASH.dash, width: 1.5 },
+      { col: `L${lane.index}.R${i}`, label: `${lane.name} R`, width: 2.5 },
+      { col: `L${lane.index}.FR${i}`, label: `${lane.name} FR`, dash: DASH.dash, width: 1.5 },
     ],
   });
 }

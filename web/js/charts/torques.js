@@ -7,11 +7,11 @@ export function createTorquesChart(el, lanes, ctx) {
   const tau = createTimeChart(el, lanes, ctx, {
     legend: false,
     unit: `τ${i} [N·m]`,
-    lines: (lane) => [{ col: `L${lane.index}.tau${i}`, label: `${lane.name} τ${i}` }],
+    lines: (lane) => [{ col: `L${lane.index}.tau${i}`, label: lane.name }],
   });
   const s = createTimeChart(el, lanes, ctx, {
     unit: `s${i} [rad/s]`,
-    lines: (lane) => [{ col: `L${lane.index}.s${i}`, label: `${lane.name} s${i}` }],
+    lines: (lane) => [{ col: `L${lane.index}.s${i}`, label: lane.name }],
   });
   return stackCharts(el, [tau, s]);
 }

@@ -4,6 +4,7 @@
 import { confirmReset } from "./toast.js";
 
 export const PALETTE = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"];
+const NAMES = ["blue", "vermillion", "green", "purple", "orange", "sky blue", "yellow", "black"];
 const LABEL = { smc: "SMC", sofnn_smc: "SOFNN-SMC" };
 
 function h(tag, props = {}, ...kids) {
@@ -41,7 +42,8 @@ export function createLanePanel(el, io) {
       });
       name.addEventListener("blur", rename);
       const colour = h("select", { disabled: !ctl, title: "Lane colour (colour-blind-safe palette)" },
-        ...PALETTE.map((c) => h("option", { value: c, textContent: "■ " + c, selected: c.toLowerCase() === String(l.colour).toLowerCase() })));
+        ...PALETTE.map((c, k) => h("option", { value: c, textContent: `■ ${NAMES[k]}`, selected: c.toLowerCase() === String(l.colour).toLowerCase() })));
+      if (!PALETTE.some((c) => c.toLowerCase() === String(l.colour).toLowerCase())) colour.prepend(h("option", { value: l.colour, textContent: `■ ${l.colour}`, selected: true }));
       colour.style.color = l.colour;
       colour.setAttribute("aria-label", `Colour of ${l.name}`);
       colour.onchange = () => io.patch(l.index, { colour: colour.value });

@@ -98,36 +98,3 @@ export async function waitReady(api) {
     await new Promise((r) => setTimeout(r, Math.min(2000, 250 * (k + 1))));
   }
 }
-
-/** Point the scene iframe at this session's viser client (same origin, proxied websocket). */
-export function frameScene(sid) {
-  const f = $("scene");
-  const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
-  const src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo&initialCameraPosition=0.35,-0.9,0.75&initialCameraLookAt=0,0,0`;
-  if (f.dataset.sid === sid) return;
-  f.dataset.sid = sid;
-  $("scene-msg").hidden = false;
-  $("scene-msg").textContent = "connecting to the 3D scene…";
-  f.onload = () => {
-    $("scene-msg").hidden = true;
-    quietScene(f);
-  };
-  f.src = src;
-}
-
-/**
- * The scene is watch-only and its controls live in the page: hide viser's own floating panel and its
- * notifications (same-origin iframe, so a style element can be added; viser is pinned to 1.1.x).
- */
-function quietScene(f) {
-  try {
-    const d = f.contentDocument;
-    if (!d || d.getElementById("omr-quiet")) return;
-    const st = d.createElement("style");
-    st.id = "omr-quiet";
-    st.textContent = ".mantine-Notifications-root{display:none!important} canvas ~ .mantine-Paper-root, .mantine-Paper-root:has(.mantine-ScrollArea-root){display:none!important}";
-    d.head.append(st);
-  } catch {
-    /* not same-origin: leave viser's panel visible */
-  }
-}

@@ -1,0 +1,108 @@
+"""Load: N sessions × 2 lanes at 1x, each with a dashboard websocket client and a viser client.
+
+Starts ``omr-dashboard`` in a subprocess on a free loopback port, creates the sessions (preset
+``fig8_figure_eight``), connects one protocol client (decoding every frame, sending a live ``set`` every
+second) and one fake viser browser (through the proxied ``/viser-ws/{sid}``, decoding viser's batches) per
+session, plays them all, measures for ``--seconds``, and prints per session: real-time ratio, p50/p99
+frame gap, p95 set→frame latency, plus the server's CPU and memory.
+
+Bars (design.md §6): real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
+
+    python benchmarks/load_server.py [--sessions 10] [--seconds 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import time
+
+import httpx
+
+from _harness import ServerProcess, SessionStats, dashboard_client, percentile, viser_client
+
+
+async def run(n_sessions: int, seconds: float, warmup: float) -> int:
+    server = ServerProcess()
+    try:
+        server.wait_ready()
+        rss0 = server.rss_mb()
+        async with httpx.AsyncClient(base_url=server.base, timeout=30) as http:
+            config = (await http.get("/api/presets/fig8_figure_eight")).json()["config"]
+            config["scenario"]["horizon"] = seconds + warmup + 30
+            stats = []
+            for _ in range(n_sessions):
+                r = await http.post("/api/sessions", json={"config": config})
+                r.raise_for_status()
+                stats.append(SessionStats(r.json()["id"]))
+            stop = asyncio.Event()
+            tasks = [asyncio.create_task(dashboard_client(server.ws_base, st, stop, set_every=1.0)) for st in stats]
+            if not os.environ.get("BENCH_NO_SCENE"):
+                tasks += [asyncio.create_task(viser_client(server.ws_base, st, stop)) for st in stats]
+            await asyncio.sleep(1.0)
+            for st in stats:
+                await http.post(f"/api/sessions/{st.sid}/transport", json={"command": "play"})
+            await asyncio.sleep(warmup)
+            for st in stats:  # measure from here
+                st.frame_times.clear(), st.frame_t.clear(), st.latencies.clear(), st.transit.clear(), st.emit.clear()
+                st.viser_messages = st.viser_poses = 0
+            cpu0, wall0, own0 = server.cpu_seconds(), time.perf_counter(), time.process_time()
+            sim0 = {st.sid: (await http.get(f"/api/sessions/{st.sid}")).json()["t"] for st in stats}
+            lag: list[float] = []
+            t_end = time.perf_counter() + seconds
+            while time.perf_counter() < t_end:
+                t0 = time.perf_counter()
+                await http.get("/api/health")
+                lag.append(time.perf_counter() - t0)
+                await asyncio.sleep(0.25)
+            sim1 = {st.sid: (await http.get(f"/api/sessions/{st.sid}")).json()["t"] for st in stats}
+            wall = time.perf_counter() - wall0
+            cpu = server.cpu_seconds() - cpu0
+            own = time.process_time() - own0
+            rss1 = server.rss_mb()
+            stop.set()
+            await asyncio.gather(*tasks, return_exceptions=True)
+    finally:
+        server.stop()
+
+    print(f"\n{n_sessions} sessions × 2 lanes at 1x, {seconds:.0f} s measured after {warmup:.0f} s warm-up")
+    print(f"{'session':10} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
+          f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}")
+    all_lat, worst_rt, worst_gap = [], 9.9, 0.0
+    for st in stats:
+        gaps = [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
+        rt = (sim1[st.sid] - sim0[st.sid]) / wall
+        p50, p99 = percentile(gaps, 50) * 1e3, percentile(gaps, 99) * 1e3
+        p95 = percentile(st.latencies, 95) * 1e3
+        all_lat += st.latencies
+        worst_rt, worst_gap = min(worst_rt, rt), max(worst_gap, p99)
+        print(f"{st.sid[:8]:10} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m {len(st.frame_times) / wall:9.1f} "
+              f"{st.viser_messages / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}")
+    p95_all = percentile(all_lat, 95) * 1e3
+    tr = [x for st in stats for x in st.transit]
+    eg = [b - a for st in stats for a, b in zip(st.emit, st.emit[1:], strict=False)]
+    print(f"transit p50 {percentile(tr, 50)*1e3:.1f} p99 {percentile(tr, 99)*1e3:.1f} ms; emit gap p50 "
+          f"{percentile(eg, 50)*1e3:.1f} p99 {percentile(eg, 99)*1e3:.1f} ms")
+    print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
+    print(f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
+          f"({(rss1 - rss0) / n_sessions:.1f} MB per session); set→frame p95 over all sessions {p95_all:.1f} ms "
+          f"({len(all_lat)} sets); benchmark clients used {100 * own / wall:.0f} % of one core")
+    ok = worst_rt >= 0.98 and worst_gap <= 100.0 and p95_all <= 50.0
+    print(f"bars: real time ≥ 0.98 [{worst_rt:.3f}] {'ok' if worst_rt >= 0.98 else 'FAIL'}; "
+          f"p99 gap ≤ 100 ms [{worst_gap:.1f}] {'ok' if worst_gap <= 100 else 'FAIL'}; "
+          f"p95 set→frame ≤ 50 ms [{p95_all:.1f}] {'ok' if p95_all <= 50 else 'FAIL'}")
+    return 0 if ok else 1
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sessions", type=int, default=10)
+    parser.add_argument("--seconds", type=float, default=30.0)
+    parser.add_argument("--warmup", type=float, default=3.0)
+    args = parser.parse_args()
+    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""Page figures of design.md §6, measured in headless Debian Chromium (software WebGL) at 1366×768.
+
+Prints:
+
+- time from opening the page to the first chart frame drawn (server warm), bar ≤ 2 s, for a session that
+  is already running (``/s/{sid}``) and for a fresh page (``/``, which creates a session and draws its
+  first samples when they arrive);
+- while 2 lanes stream at 1x: long tasks (PerformanceObserver ``longtask`` in the page and in the viser
+  iframe), bar: none > 50 ms; chart work per animation frame (``performance.now`` around the batch of
+  ``setData`` calls, the ``chart-batch`` measures of ``web/js/chartset.js``), bar ≤ 8 ms; the scene's
+  frame rate (``requestAnimationFrame`` inside the viser iframe), bar ≥ 15 fps.
+
+Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15]``. Without ``--url``
+a server is started on a free port (``uvicorn --factory server.main:create_app``) and stopped at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+# Runs in every frame (page and viser iframe) before its scripts.
+INIT = """
+(() => {
+  window.__perf = { longtasks: [], rafs: [] };
+  try {
+    new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__perf.longtasks.push(e.duration); })
+      .observe({ type: 'longtask', buffered: true });
+  } catch (e) {}
+  if (location.pathname.startsWith('/viewer/')) {
+    const tick = (t) => { window.__perf.rafs.push(t); requestAnimationFrame(tick); };
+    requestAnimationFrame(tick);
+  } else {
+    window.__perf.batches = [];
+    try {
+      new PerformanceObserver((l) => { for (const e of l.getEntries()) if (e.name === 'chart-batch') window.__perf.batches.push(e.duration); })
+        .observe({ type: 'measure', buffered: true });
+    } catch (e) {}
+  }
+})();
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def request(url: str, body: dict | None = None, method: str | None = None):
+    data = json.dumps(body).encode() if body is not None else None
+    req = urllib.request.Request(url, data=data, method=method or ("POST" if data else "GET"),
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as r:  # noqa: S310 (local server)
+        return json.loads(r.read() or b"null")
+
+
+def start_server() -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    data = tempfile.mkdtemp(prefix="omr-perf-")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "--factory", "server.main:create_app", "--host", "127.0.0.1",
+         "--port", str(port), "--log-level", "warning"],
+        cwd=ROOT, env=dict(os.environ, OMR_DATA_DIR=data), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = f"http://127.0.0.1:{port}"
+    for _ in range(960):
+        try:
+            if request(base + "/api/health").get("status") == "ready":
+                return proc, base
+        except Exception:  # noqa: BLE001 (not up yet)
+            time.sleep(0.25)
+    proc.terminate()
+    raise SystemExit("server did not become ready")
+
+
+def first_frame_ms(page, url: str) -> float:
+    page.goto(url)
+    page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
+    return page.evaluate(
+        "performance.getEntriesByName('first-frame-drawn')[0].startTime"
+    )
+
+
+def pct(xs: list[float], q: float) -> float:
+    if not xs:
+        return float("nan")
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--url", default=None, help="use a running server instead of starting one")
+    ap.add_argument("--seconds", type=float, default=15.0, help="measurement window while streaming")
+    ap.add_argument("--preset", default="fig8_figure_eight", help="a preset with 2 lanes")
+    args = ap.parse_args()
+    proc = None
+    base = args.url
+    if base is None:
+        proc, base = start_server()
+    from playwright.sync_api import sync_playwright
+
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
+            ctx = browser.new_context(viewport={"width": 1366, "height": 768})
+            ctx.add_init_script(INIT)
+            page = ctx.new_page()
+            # Warm-up: one full page load so the server and the browser caches are warm.
+            page.goto(base + "/")
+            page.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
+            # 1) Opening a running session: first frame drawn.
+            s = request(base + "/api/sessions", {"preset": args.preset})
+            request(f"{base}/api/sessions/{s['id']}/transport", {"command": "play"})
+            time.sleep(1.0)
+            t_running = first_frame_ms(page, f"{base}/s/{s['id']}")
+            # 2) Opening a fresh page: it creates a session; the first frame is drawn when samples exist.
+            page.goto("about:blank")
+            page.goto(base + f"/?preset={args.preset}")
+            page.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
+            page.click("#btn-play")
+            page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
+            t_fresh = page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
+            # 3) Streaming at 1x with 2 lanes: long tasks, chart work per frame, scene fps.
+            page.goto(f"{base}/s/{s['id']}")
+            page.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
+            page.wait_for_function(
+                "() => { const f = document.getElementById('scene').contentWindow;"
+                " return f && f.__viserMutable && Object.keys(f.__viserMutable.nodeRefFromName || {}).length > 3; }",
+                timeout=30_000)
+            request(f"{base}/api/sessions/{s['id']}/transport", {"command": "reset"})
+            time.sleep(0.3)
+            request(f"{base}/api/sessions/{s['id']}/transport", {"command": "speed", "speed": 1.0})
+            request(f"{base}/api/sessions/{s['id']}/transport", {"command": "play"})
+            page.wait_for_timeout(2000)  # settle (reset rebuilds charts)
+            reset = "window.__perf.longtasks = []; window.__perf.batches = [];"
+            page.evaluate(reset)
+            scene = next(f for f in page.frames if "/viewer/" in f.url)
+            scene.evaluate("window.__perf.longtasks = []; window.__perf.rafs = [];")
+            t0 = request(f"{base}/api/sessions/{s['id']}")["t"]
+            page.wait_for_timeout(args.seconds * 1000)
+            t1 = request(f"{base}/api/sessions/{s['id']}")["t"]
+            scale = page.evaluate("document.body.dataset.sceneScale")
+            page_perf = page.evaluate("window.__perf")
+            scene_perf = scene.evaluate("({longtasks: window.__perf.longtasks, rafs: window.__perf.rafs})")
+            browser.close()
+    finally:
+        if proc is not None:
+            proc.terminate()
+            proc.wait(timeout=15)
+
+    batches = page_perf["batches"]
+    rafs = scene_perf["rafs"]
+    fps = (len(rafs) - 1) / ((rafs[-1] - rafs[0]) / 1000) if len(rafs) > 1 else 0.0
+    long_page = page_perf["longtasks"]
+    long_scene = scene_perf["longtasks"]
+    long_all = long_page + long_scene
+    rtf = (t1 - t0) / args.seconds
+    print("page figures (headless Chromium, software WebGL, 1366x768, 2 lanes at 1x)")
+    print(f"  open running session -> first frame drawn : {t_running:8.0f} ms   (bar <= 2000 ms)")
+    print(f"  open fresh page -> first frame drawn      : {t_fresh:8.0f} ms   (includes creating the session and play)")
+    print(f"  streaming window                          : {args.seconds:.0f} s wall, {t1 - t0:.2f} s simulated (rtf {rtf:.2f})")
+    print(f"  long tasks > 50 ms                        : {len(long_all)} (page {len(long_page)}, scene {len(long_scene)});"
+          f" longest {max(long_all, default=0):.0f} ms   (bar: none)")
+    print(f"  chart work per animation frame            : mean {statistics.fmean(batches) if batches else float('nan'):.2f} ms,"
+          f" p95 {pct(batches, 0.95):.2f} ms, max {max(batches, default=float('nan')):.2f} ms over {len(batches)} frames"
+          "   (bar <= 8 ms)")
+    print(f"  scene frame rate (rAF in viser iframe)    : {fps:.1f} fps   (bar >= 15 fps;"
+          f" adaptive render scale 1/{scale} per axis)")
+
+
+if __name__ == "__main__":
+    main()
