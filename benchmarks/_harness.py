@@ -43,8 +43,19 @@ class ServerProcess:
         if os.environ.get("BENCH_NO_SCENE"):
             full_env["OMR_SCENE"] = "false"
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", "from server.main import main; main()", "--port", str(self.port),
-             "--data-dir", self.data], cwd=ROOT, env=full_env, stdout=subprocess.DEVNULL)
+            [
+                sys.executable,
+                "-c",
+                "from server.main import main; main()",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                self.data,
+            ],
+            cwd=ROOT,
+            env=full_env,
+            stdout=subprocess.DEVNULL,
+        )
 
     def wait_ready(self, timeout: float = 120.0) -> None:
         deadline = time.monotonic() + timeout
@@ -85,15 +96,22 @@ def percentile(values: list[float], q: float) -> float:
 
 def decode_viser(frame: bytes) -> list[dict]:
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16:16 + n_c],
-                                                                          max_output_size=n_in))
+    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
     return batch["messages"]
 
 
 def camera_message() -> bytes:
-    msg = vm.ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(3.0, 3.0, 3.0), fov=1.0, near=0.01,
-                                 far=100.0, image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0),
-                                 up_direction=(0.0, 0.0, 1.0))
+    msg = vm.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0),
+        position=(3.0, 3.0, 3.0),
+        fov=1.0,
+        near=0.01,
+        far=100.0,
+        image_height=480,
+        image_width=640,
+        look_at=(0.0, 0.0, 0.0),
+        up_direction=(0.0, 0.0, 1.0),
+    )
     return msgspec.msgpack.encode(msg.as_serializable_dict())
 
 
@@ -115,8 +133,9 @@ class SessionStats:
     emit: list[float] = field(default_factory=list)
 
 
-async def dashboard_client(base: str, st: SessionStats, stop: asyncio.Event, set_every: float | None,
-                           decimation: int = 1) -> None:
+async def dashboard_client(
+    base: str, st: SessionStats, stop: asyncio.Event, set_every: float | None, decimation: int = 1
+) -> None:
     """Read frames; every ``set_every`` s send a live ``set`` and time it to the frame that applies it."""
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
         hello = json.loads(await ws.recv())
@@ -132,8 +151,19 @@ async def dashboard_client(base: str, st: SessionStats, stop: asyncio.Event, set
                 k += 1
                 cid = f"{st.sid[:6]}-{k}"
                 st.sent[cid] = time.perf_counter()
-                await ws.send(json.dumps({"v": 1, "type": "set", "cid": cid, "scope": "lane", "lane": k % 2,
-                                          "path": "k1", "value": 3.0 + (k % 5) * 0.1}))
+                await ws.send(
+                    json.dumps(
+                        {
+                            "v": 1,
+                            "type": "set",
+                            "cid": cid,
+                            "scope": "lane",
+                            "lane": k % 2,
+                            "path": "k1",
+                            "value": 3.0 + (k % 5) * 0.1,
+                        }
+                    )
+                )
                 next_set += set_every
 
         task = asyncio.create_task(setter())
@@ -166,8 +196,9 @@ async def dashboard_client(base: str, st: SessionStats, stop: asyncio.Event, set
 
 async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None:
     """A fake browser on the proxied viser socket, decoding every message batch."""
-    async with connect(f"{base}/viser-ws/{st.sid}", subprotocols=[VISER_PROTOCOL], max_size=None,
-                       compression=None) as ws:
+    async with connect(
+        f"{base}/viser-ws/{st.sid}", subprotocols=[VISER_PROTOCOL], max_size=None, compression=None
+    ) as ws:
         await ws.send(camera_message())
         while not stop.is_set():
             try:

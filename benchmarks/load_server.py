@@ -19,12 +19,11 @@ import os
 import time
 
 import httpx
-
 from _harness import ServerProcess, SessionStats, dashboard_client, percentile, viser_client
 
 
-async def run(n_sessions: int, seconds: float, warmup: float) -> int:
-    server = ServerProcess()
+async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str]) -> int:
+    server = ServerProcess(**env)
     try:
         server.wait_ready()
         rss0 = server.rss_mb()
@@ -48,7 +47,6 @@ async def run(n_sessions: int, seconds: float, warmup: float) -> int:
                 st.frame_times.clear(), st.frame_t.clear(), st.latencies.clear(), st.transit.clear(), st.emit.clear()
                 st.viser_messages = st.viser_poses = 0
             cpu0, wall0, own0 = server.cpu_seconds(), time.perf_counter(), time.process_time()
-            sim0 = {st.sid: (await http.get(f"/api/sessions/{st.sid}")).json()["t"] for st in stats}
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -56,7 +54,6 @@ async def run(n_sessions: int, seconds: float, warmup: float) -> int:
                 await http.get("/api/health")
                 lag.append(time.perf_counter() - t0)
                 await asyncio.sleep(0.25)
-            sim1 = {st.sid: (await http.get(f"/api/sessions/{st.sid}")).json()["t"] for st in stats}
             wall = time.perf_counter() - wall0
             cpu = server.cpu_seconds() - cpu0
             own = time.process_time() - own0
@@ -67,31 +64,42 @@ async def run(n_sessions: int, seconds: float, warmup: float) -> int:
         server.stop()
 
     print(f"\n{n_sessions} sessions × 2 lanes at 1x, {seconds:.0f} s measured after {warmup:.0f} s warm-up")
-    print(f"{'session':10} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
-          f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}")
+    print(
+        f"{'session':10} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
+        f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}"
+    )
     all_lat, worst_rt, worst_gap = [], 9.9, 0.0
     for st in stats:
         gaps = [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
-        rt = (sim1[st.sid] - sim0[st.sid]) / wall
+        # real-time ratio from the server's own clock on each frame (immune to transport delays)
+        rt = (st.frame_t[-1] - st.frame_t[0]) / (st.emit[-1] - st.emit[0]) if len(st.emit) > 1 else 0.0
         p50, p99 = percentile(gaps, 50) * 1e3, percentile(gaps, 99) * 1e3
         p95 = percentile(st.latencies, 95) * 1e3
         all_lat += st.latencies
         worst_rt, worst_gap = min(worst_rt, rt), max(worst_gap, p99)
-        print(f"{st.sid[:8]:10} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m {len(st.frame_times) / wall:9.1f} "
-              f"{st.viser_messages / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}")
+        print(
+            f"{st.sid[:8]:10} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m {len(st.frame_times) / wall:9.1f} "
+            f"{st.viser_messages / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}"
+        )
     p95_all = percentile(all_lat, 95) * 1e3
     tr = [x for st in stats for x in st.transit]
     eg = [b - a for st in stats for a, b in zip(st.emit, st.emit[1:], strict=False)]
-    print(f"transit p50 {percentile(tr, 50)*1e3:.1f} p99 {percentile(tr, 99)*1e3:.1f} ms; emit gap p50 "
-          f"{percentile(eg, 50)*1e3:.1f} p99 {percentile(eg, 99)*1e3:.1f} ms")
+    print(
+        f"transit p50 {percentile(tr, 50) * 1e3:.1f} p99 {percentile(tr, 99) * 1e3:.1f} ms; emit gap p50 "
+        f"{percentile(eg, 50) * 1e3:.1f} p99 {percentile(eg, 99) * 1e3:.1f} ms"
+    )
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
-    print(f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
-          f"({(rss1 - rss0) / n_sessions:.1f} MB per session); set→frame p95 over all sessions {p95_all:.1f} ms "
-          f"({len(all_lat)} sets); benchmark clients used {100 * own / wall:.0f} % of one core")
+    print(
+        f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
+        f"({(rss1 - rss0) / n_sessions:.1f} MB per session); set→frame p95 over all sessions {p95_all:.1f} ms "
+        f"({len(all_lat)} sets); benchmark clients used {100 * own / wall:.0f} % of one core"
+    )
     ok = worst_rt >= 0.98 and worst_gap <= 100.0 and p95_all <= 50.0
-    print(f"bars: real time ≥ 0.98 [{worst_rt:.3f}] {'ok' if worst_rt >= 0.98 else 'FAIL'}; "
-          f"p99 gap ≤ 100 ms [{worst_gap:.1f}] {'ok' if worst_gap <= 100 else 'FAIL'}; "
-          f"p95 set→frame ≤ 50 ms [{p95_all:.1f}] {'ok' if p95_all <= 50 else 'FAIL'}")
+    print(
+        f"bars: real time ≥ 0.98 [{worst_rt:.3f}] {'ok' if worst_rt >= 0.98 else 'FAIL'}; "
+        f"p99 gap ≤ 100 ms [{worst_gap:.1f}] {'ok' if worst_gap <= 100 else 'FAIL'}; "
+        f"p95 set→frame ≤ 50 ms [{p95_all:.1f}] {'ok' if p95_all <= 50 else 'FAIL'}"
+    )
     return 0 if ok else 1
 
 
@@ -100,8 +108,11 @@ def main() -> None:
     parser.add_argument("--sessions", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--warmup", type=float, default=3.0)
+    parser.add_argument("--frame-rate", type=float, default=None, help="server OMR_FRAME_RATE [Hz]")
+    parser.add_argument("--scene-rate", type=float, default=None, help="server OMR_SCENE_RATE [Hz]")
     args = parser.parse_args()
-    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup)))
+    env = {k: str(v) for k, v in (("OMR_FRAME_RATE", args.frame_rate), ("OMR_SCENE_RATE", args.scene_rate)) if v}
+    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env)))
 
 
 if __name__ == "__main__":

@@ -29,8 +29,16 @@ import urllib.request
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
 
 # Runs in every frame (page and viser iframe) before its scripts.
 INIT = """
@@ -46,8 +54,9 @@ INIT = """
   } else {
     window.__perf.batches = [];
     try {
-      new PerformanceObserver((l) => { for (const e of l.getEntries()) if (e.name === 'chart-batch') window.__perf.batches.push(e.duration); })
-        .observe({ type: 'measure', buffered: true });
+      new PerformanceObserver((l) => {
+        for (const e of l.getEntries()) if (e.name === 'chart-batch') window.__perf.batches.push(e.duration);
+      }).observe({ type: 'measure', buffered: true });
     } catch (e) {}
   }
 })();
@@ -62,8 +71,9 @@ def free_port() -> int:
 
 def request(url: str, body: dict | None = None, method: str | None = None):
     data = json.dumps(body).encode() if body is not None else None
-    req = urllib.request.Request(url, data=data, method=method or ("POST" if data else "GET"),
-                                 headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(
+        url, data=data, method=method or ("POST" if data else "GET"), headers={"Content-Type": "application/json"}
+    )
     with urllib.request.urlopen(req, timeout=10) as r:  # noqa: S310 (local server)
         return json.loads(r.read() or b"null")
 
@@ -72,9 +82,24 @@ def start_server() -> tuple[subprocess.Popen, str]:
     port = free_port()
     data = tempfile.mkdtemp(prefix="omr-perf-")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "--factory", "server.main:create_app", "--host", "127.0.0.1",
-         "--port", str(port), "--log-level", "warning"],
-        cwd=ROOT, env=dict(os.environ, OMR_DATA_DIR=data), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "server.main:create_app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=ROOT,
+        env=dict(os.environ, OMR_DATA_DIR=data),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     base = f"http://127.0.0.1:{port}"
     for _ in range(960):
         try:
@@ -89,9 +114,7 @@ def start_server() -> tuple[subprocess.Popen, str]:
 def first_frame_ms(page, url: str) -> float:
     page.goto(url)
     page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
-    return page.evaluate(
-        "performance.getEntriesByName('first-frame-drawn')[0].startTime"
-    )
+    return page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -140,7 +163,8 @@ def main() -> None:
             page.wait_for_function(
                 "() => { const f = document.getElementById('scene').contentWindow;"
                 " return f && f.__viserMutable && Object.keys(f.__viserMutable.nodeRefFromName || {}).length > 3; }",
-                timeout=30_000)
+                timeout=30_000,
+            )
             request(f"{base}/api/sessions/{s['id']}/transport", {"command": "reset"})
             time.sleep(0.3)
             request(f"{base}/api/sessions/{s['id']}/transport", {"command": "speed", "speed": 1.0})
@@ -172,14 +196,23 @@ def main() -> None:
     print("page figures (headless Chromium, software WebGL, 1366x768, 2 lanes at 1x)")
     print(f"  open running session -> first frame drawn : {t_running:8.0f} ms   (bar <= 2000 ms)")
     print(f"  open fresh page -> first frame drawn      : {t_fresh:8.0f} ms   (includes creating the session and play)")
-    print(f"  streaming window                          : {args.seconds:.0f} s wall, {t1 - t0:.2f} s simulated (rtf {rtf:.2f})")
-    print(f"  long tasks > 50 ms                        : {len(long_all)} (page {len(long_page)}, scene {len(long_scene)});"
-          f" longest {max(long_all, default=0):.0f} ms   (bar: none)")
-    print(f"  chart work per animation frame            : mean {statistics.fmean(batches) if batches else float('nan'):.2f} ms,"
-          f" p95 {pct(batches, 0.95):.2f} ms, max {max(batches, default=float('nan')):.2f} ms over {len(batches)} frames"
-          "   (bar <= 8 ms)")
-    print(f"  scene frame rate (rAF in viser iframe)    : {fps:.1f} fps   (bar >= 15 fps;"
-          f" adaptive render scale 1/{scale} per axis)")
+    print(
+        f"  streaming window                          : {args.seconds:.0f} s wall,"
+        f" {t1 - t0:.2f} s simulated (rtf {rtf:.2f})"
+    )
+    print(
+        f"  long tasks > 50 ms                        : {len(long_all)}"
+        f" (page {len(long_page)}, scene {len(long_scene)}); longest {max(long_all, default=0):.0f} ms   (bar: none)"
+    )
+    mean = statistics.fmean(batches) if batches else float("nan")
+    print(
+        f"  chart work per animation frame            : mean {mean:.2f} ms, p95 {pct(batches, 0.95):.2f} ms,"
+        f" max {max(batches, default=float('nan')):.2f} ms over {len(batches)} frames   (bar <= 8 ms)"
+    )
+    print(
+        f"  scene frame rate (rAF in viser iframe)    : {fps:.1f} fps   (bar >= 15 fps;"
+        f" adaptive render scale 1/{scale} per axis)"
+    )
 
 
 if __name__ == "__main__":

@@ -39,13 +39,21 @@ def allowed_of(text: str | None, param: dict[str, Any] | None = None) -> dict[st
         if param.get("enum"):
             out["choices"] = list(param["enum"])
         elif param.get("minimum") is not None:
-            out.update(min=param["minimum"], max=param["maximum"],
-                       exclusive_min=bool(param["exclusive_minimum"]), exclusive_max=bool(param["exclusive_maximum"]))
+            out.update(
+                min=param["minimum"],
+                max=param["maximum"],
+                exclusive_min=bool(param["exclusive_minimum"]),
+                exclusive_max=bool(param["exclusive_maximum"]),
+            )
     if text:
         m = re.match(_RANGE, text)
         if m:
-            out.update(min=float(m.group(2)), max=float(m.group(3)), exclusive_min=m.group(1) == "(",
-                       exclusive_max=m.group(4) == ")")
+            out.update(
+                min=float(m.group(2)),
+                max=float(m.group(3)),
+                exclusive_min=m.group(1) == "(",
+                exclusive_max=m.group(4) == ")",
+            )
         out["text"] = text
     return out or None
 
@@ -66,8 +74,9 @@ def _out_of_range(param: dict[str, Any] | None, value: Any) -> bool:
 def config_api_error(exc: ConfigError, scope: str, lane: int | None, path: str, value: Any) -> ApiError:
     """Map a ConfigError of one change to the protocol's error shape."""
     if exc.field in ("lane", "scope"):
-        return ApiError("not_found" if exc.field == "lane" else "invalid_value", exc.message, exc.field,
-                        allowed_of(exc.allowed))
+        return ApiError(
+            "not_found" if exc.field == "lane" else "invalid_value", exc.message, exc.field, allowed_of(exc.allowed)
+        )
     prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
     field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
     param = parameters().get((scope, exc.field))
@@ -77,16 +86,22 @@ def config_api_error(exc: ConfigError, scope: str, lane: int | None, path: str, 
         code = "out_of_range"
     else:
         code = "invalid_value"
-    return ApiError(code, f"{field}: {exc.message}", field, allowed_of(exc.allowed, param if exc.field == path else None))
+    allowed = allowed_of(exc.allowed, param if exc.field == path else None)
+    return ApiError(code, f"{field}: {exc.message}", field, allowed)
 
 
 def validation_api_error(exc: ValidationError) -> ApiError:
     """Map a RunConfig validation error."""
     err = config_error_from(exc)
     kind = exc.errors()[0].get("type", "")
-    code = {"extra_forbidden": "unknown_field", "greater_than": "out_of_range", "less_than": "out_of_range",
-            "greater_than_equal": "out_of_range", "less_than_equal": "out_of_range",
-            "finite_number": "not_finite"}.get(kind, "invalid_value")
+    code = {
+        "extra_forbidden": "unknown_field",
+        "greater_than": "out_of_range",
+        "less_than": "out_of_range",
+        "greater_than_equal": "out_of_range",
+        "less_than_equal": "out_of_range",
+        "finite_number": "not_finite",
+    }.get(kind, "invalid_value")
     return ApiError(code, f"{err.field}: {err.message}", err.field, allowed_of(err.allowed))
 
 
@@ -95,14 +110,19 @@ class ChangeMixin:
 
     # --- parameters ----------------------------------------------------------------------------------
 
-    def _cmd_set(self, scope: str, path: str, value: Any, lane: int | None = None, cid: Any = None,
-                 origin: int | None = None) -> dict[str, Any]:
+    def _cmd_set(
+        self, scope: str, path: str, value: Any, lane: int | None = None, cid: Any = None, origin: int | None = None
+    ) -> dict[str, Any]:
         if scope == "lane" and lane is None:
             raise ApiError("invalid_message", "a lane parameter needs 'lane' (the lane index)", "lane")
         idx = lane if scope == "lane" else None
         if idx is not None and not 0 <= idx < len(self.sim.lanes):
-            raise ApiError("not_found", f"no lane {idx}: the session has {len(self.sim.lanes)} lane(s)", "lane",
-                           {"min": 0, "max": len(self.sim.lanes) - 1})
+            raise ApiError(
+                "not_found",
+                f"no lane {idx}: the session has {len(self.sim.lanes)} lane(s)",
+                "lane",
+                {"min": 0, "max": len(self.sim.lanes) - 1},
+            )
         try:
             live = is_live(scope, path)
         except ConfigError as exc:
@@ -136,19 +156,33 @@ class ChangeMixin:
             self.feed.update(self, time.perf_counter())
         return msg
 
-    def _resetting_set(self, scope: str, idx: int | None, path: str, value: Any, cid: Any,
-                       origin: int | None) -> dict[str, Any]:
+    def _resetting_set(
+        self, scope: str, idx: int | None, path: str, value: Any, cid: Any, origin: int | None
+    ) -> dict[str, Any]:
         try:
             config = apply_change(self.sim.config, scope, idx, path, value)
         except ConfigError as exc:
             raise config_api_error(exc, scope, idx, path, value) from None
         if scope == "scenario" and path == "horizon" and config.scenario.horizon > self.settings.max_horizon:
-            raise ApiError("limit", f"scenario.horizon: at most {self.settings.max_horizon:g} s on this server",
-                           "scenario.horizon", {"min": 0, "max": self.settings.max_horizon})
+            raise ApiError(
+                "limit",
+                f"scenario.horizon: at most {self.settings.max_horizon:g} s on this server",
+                "scenario.horizon",
+                {"min": 0, "max": self.settings.max_horizon},
+            )
         old = self.sim.config
         self._reset(config)
-        body = {"kind": "set", "step": 0, "t": 0.0, "scope": scope, "lane": idx, "path": path,
-                "old": _plain(old, scope, idx, path), "new": _plain(config, scope, idx, path), "resets": True}
+        body = {
+            "kind": "set",
+            "step": 0,
+            "t": 0.0,
+            "scope": scope,
+            "lane": idx,
+            "path": path,
+            "old": _plain(old, scope, idx, path),
+            "new": _plain(config, scope, idx, path),
+            "resets": True,
+        }
         msg = self._event(body, cid, origin)
         self._hello_all()
         return msg
@@ -163,14 +197,25 @@ class ChangeMixin:
 
     # --- transport -----------------------------------------------------------------------------------
 
-    def _cmd_transport(self, command: str, cid: Any = None, origin: int | None = None, n: int | None = None,
-                       speed: float | None = None, t: float | None = None) -> dict[str, Any]:
+    def _cmd_transport(
+        self,
+        command: str,
+        cid: Any = None,
+        origin: int | None = None,
+        n: int | None = None,
+        speed: float | None = None,
+        t: float | None = None,
+    ) -> dict[str, Any]:
         status = self.status
         extra: dict[str, Any] = {}
         if command in ("play", "run_to_end"):
             if status == "finished":
-                raise ApiError("wrong_state", f"cannot {command}: the run is finished; reset or seek first",
-                               "type", {"states": ["ready", "paused", "running"]})
+                raise ApiError(
+                    "wrong_state",
+                    f"cannot {command}: the run is finished; reset or seek first",
+                    "type",
+                    {"states": ["ready", "paused", "running"]},
+                )
             if self.mode != "running" or self.run_to_end != (command == "run_to_end"):
                 self.mode, self.run_to_end = "running", command == "run_to_end"
                 self._anchor()
@@ -181,8 +226,9 @@ class ChangeMixin:
                 self._after_advance(force_frame=True, force_scene=True)
         elif command == "step":
             if status not in ("ready", "paused"):
-                raise ApiError("wrong_state", f"cannot step while {status}: pause first", "type",
-                               {"states": ["ready", "paused"]})
+                raise ApiError(
+                    "wrong_state", f"cannot step while {status}: pause first", "type", {"states": ["ready", "paused"]}
+                )
             n = n or self.sim.decim
             self._advance(n)
             self.mode = "paused"
@@ -190,29 +236,39 @@ class ChangeMixin:
             extra["n"] = n
         elif command == "reset":
             self._reset(self.sim.config, self.hidden)
-            msg = self._event({"kind": "reset", "step": 0, "t": 0.0, "status": self.status})
+            msg = self._event({"kind": "reset", "step": 0, "t": 0.0, "status": self.status}, cid, origin)
             self._hello_all()
             return msg
         elif command == "speed":
             if speed is None or not math.isfinite(speed) or not 0.1 <= speed <= 100.0:
-                raise ApiError("out_of_range", "speed must be between 0.1 and 100 (× real time)", "speed",
-                               {"min": 0.1, "max": 100.0})
+                raise ApiError(
+                    "out_of_range",
+                    "speed must be between 0.1 and 100 (× real time)",
+                    "speed",
+                    {"min": 0.1, "max": 100.0},
+                )
             self.speed = float(speed)
             self._anchor()
         elif command == "seek":
             self._seek(t)
         else:
-            raise ApiError("invalid_message", f"unknown command {command!r}", "command",
-                           {"choices": ["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]})
-        return self._event({"kind": "transport", "command": command, "status": self.status, "speed": self.speed,
-                            **extra}, cid, origin)
+            raise ApiError(
+                "invalid_message",
+                f"unknown command {command!r}",
+                "command",
+                {"choices": ["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]},
+            )
+        return self._event(
+            {"kind": "transport", "command": command, "status": self.status, "speed": self.speed, **extra}, cid, origin
+        )
 
     def _seek(self, t: float | None) -> None:
         sim = self.sim
         horizon = sim.total_steps * sim.dt
         if t is None or not math.isfinite(t) or t < 0 or t > horizon + 1e-9:
-            raise ApiError("out_of_range", f"seek time must be within [0, {horizon:g}] s", "t",
-                           {"min": 0.0, "max": horizon})
+            raise ApiError(
+                "out_of_range", f"seek time must be within [0, {horizon:g}] s", "t", {"min": 0.0, "max": horizon}
+            )
         target = min(sim.total_steps, int(round(t / sim.dt)))
         was = self.mode
         self.mode, self.run_to_end = "seeking", False
@@ -232,19 +288,29 @@ class ChangeMixin:
 
     # --- view and lanes --------------------------------------------------------------------------------
 
-    def _cmd_view(self, error_gain: float | None = None, trail_seconds: float | None = None, cid: Any = None,
-                  origin: int | None = None) -> dict[str, Any]:
+    def _cmd_view(
+        self,
+        error_gain: float | None = None,
+        trail_seconds: float | None = None,
+        cid: Any = None,
+        origin: int | None = None,
+    ) -> dict[str, Any]:
         view = self.feed.set_view(error_gain, trail_seconds)
         self.feed.update(self, time.perf_counter(), trail=True)
         self._event({"kind": "view", **view}, cid, origin)
         return view
 
-    def _cmd_lane_add(self, config: dict[str, Any] | None = None, clone: int | None = None,
-                      name: str | None = None) -> dict[str, Any]:
+    def _cmd_lane_add(
+        self, config: dict[str, Any] | None = None, clone: int | None = None, name: str | None = None
+    ) -> dict[str, Any]:
         lanes = [lane.model_dump() for lane in self.sim.config.lanes]
         if len(lanes) >= self.settings.max_lanes:
-            raise ApiError("limit", f"at most {self.settings.max_lanes} lanes per session", "lanes",
-                           {"max": self.settings.max_lanes})
+            raise ApiError(
+                "limit",
+                f"at most {self.settings.max_lanes} lanes per session",
+                "lanes",
+                {"max": self.settings.max_lanes},
+            )
         if clone is not None:
             if not 0 <= clone < len(lanes):
                 raise ApiError("not_found", f"no lane {clone} to clone", "clone", {"min": 0, "max": len(lanes) - 1})
@@ -281,16 +347,16 @@ class ChangeMixin:
         self._hello_all()
         return self.public()
 
-    def _cmd_lane_patch(self, lane: int, name: str | None = None, colour: str | None = None,
-                        hidden: bool | None = None) -> dict[str, Any]:
+    def _cmd_lane_patch(
+        self, lane: int, name: str | None = None, colour: str | None = None, hidden: bool | None = None
+    ) -> dict[str, Any]:
         if not 0 <= lane < len(self.sim.lanes):
             raise ApiError("not_found", f"no lane {lane}", "lane", {"min": 0, "max": len(self.sim.lanes) - 1})
         for path, value, action in (("name", name, "rename"), ("colour", colour, "colour")):
             if value is not None:
                 old = getattr(self.sim.lanes[lane].config, path)
                 self._cmd_set("lane", path, value, lane=lane)
-                self._event({"kind": "lane", "action": action, "lane": lane, "old": old, "new": value,
-                             "resets": False})
+                self._event({"kind": "lane", "action": action, "lane": lane, "old": old, "new": value, "resets": False})
         if hidden is not None:
             self.hidden[lane] = bool(hidden)
             self.feed.set_hidden(lane, bool(hidden))

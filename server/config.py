@@ -24,10 +24,15 @@ class Settings(BaseSettings):
     max_sessions: int = Field(16, ge=1, le=1000)
     max_lanes: int = Field(8, ge=1, le=8)
     max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")
-    max_upload_mb: float = Field(64.0, gt=0, description="Largest run file accepted by import [MB].")
+    max_upload_mb: float = Field(
+        256.0,
+        gt=0,
+        description="Largest run file accepted by import [MB] "
+        "(an 8-lane export at the default sample cap is about 180 MB).",
+    )
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
     frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
-    scene_rate: float = Field(30.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")
+    scene_rate: float = Field(20.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")
     send_queue: int = Field(64, ge=4, le=10_000, description="Messages queued per websocket client.")
     client_timeout: float = Field(60.0, gt=0, description="A client stuck this long is dropped [s].")
     switch_interval: float = Field(0.0005, gt=0, le=0.1, description="GIL switch interval of the server [s].")

@@ -13,9 +13,21 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 STATUS = {
-    "invalid_json": 400, "invalid_message": 422, "unknown_field": 422, "out_of_range": 422,
-    "not_finite": 422, "invalid_value": 422, "not_found": 404, "wrong_state": 409, "limit": 409,
-    "too_large": 413, "unsupported_version": 422, "invalid_run": 422, "forbidden": 403, "starting": 503, "internal": 500,
+    "invalid_json": 400,
+    "invalid_message": 422,
+    "unknown_field": 422,
+    "out_of_range": 422,
+    "not_finite": 422,
+    "invalid_value": 422,
+    "not_found": 404,
+    "wrong_state": 409,
+    "limit": 409,
+    "too_large": 413,
+    "unsupported_version": 422,
+    "invalid_run": 422,
+    "forbidden": 403,
+    "starting": 503,
+    "internal": 500,
 }
 
 
@@ -148,6 +160,7 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = {404: "not_found", 405: "invalid_message", 403: "forbidden", 413: "too_large"}.get(
-            exc.status_code, "invalid_message")
+            exc.status_code, "invalid_message"
+        )
         err = ApiError(code, str(exc.detail), None)
         return JSONResponse(err.to_dict(), status_code=exc.status_code, headers=getattr(exc, "headers", None))

@@ -58,16 +58,27 @@ class Layout:
 
 
 def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
-    """Serialise a frame: ``base`` plus the rows' signal columns, with ``null`` for non-finite values."""
+    """Serialise a frame: ``base`` plus the rows' signal columns.
+
+    Samples are written with 7 significant digits (``t`` with 10), which is what a chart can show and
+    halves both the encoding time and the size; exports keep every bit. A block holding a non-finite value
+    goes through :func:`column` instead, which writes ``null`` for it.
+    """
     block = rows[:, layout.index] if keep is None else rows[keep][:, layout.index]
-    if block.size and not np.isfinite(block).all():
-        obj = block.astype(object)
-        obj[~np.isfinite(block)] = None
-        cols = obj.T.tolist()
+    head = dumps(base)
+    if not block.size:
+        samples = ",".join(f'"{n}":[]' for n in layout.names)
+    elif not np.isfinite(block).all():
+        samples = json.dumps(dict(zip(layout.names, (column(c) for c in block.T), strict=True)),
+                             allow_nan=False, separators=(",", ":"))[1:-1]
     else:
+        m = len(block)
+        fmt, fmt_t = ",".join(["%.7g"] * m), ",".join(["%.10g"] * m)
         cols = block.T.tolist()
-    msg = {**base, "samples": dict(zip(layout.names, cols, strict=True))}
-    return dumps(msg)
+        parts = [f'"{layout.names[0]}":[{fmt_t % tuple(cols[0])}]']
+        parts += [f'"{name}":[{fmt % tuple(col)}]' for name, col in zip(layout.names[1:], cols[1:], strict=True)]
+        samples = ",".join(parts)
+    return f'{head[:-1]},"samples":{{{samples}}}}}'
 
 
 def decimation_mask(first_seq: int, n: int, decimation: int) -> np.ndarray | None:
@@ -102,5 +113,10 @@ def plan_dict(plan: Any) -> dict[str, Any] | None:
 def rules_message(lane: int, step: int, bases: list[dict[str, list]], full: bool) -> dict[str, Any]:
     """A ``rules`` message: full rule bases, or only ids and θ."""
     keys = ("id", "centre", "width", "theta") if full else ("id", "theta")
-    return {"type": "rules", "lane": lane, "step": step, "full": full,
-            "wheels": [{k: clean(b[k]) for k in keys} for b in bases]}
+    return {
+        "type": "rules",
+        "lane": lane,
+        "step": step,
+        "full": full,
+        "wheels": [{k: clean(b[k]) for k in keys} for b in bases],
+    }

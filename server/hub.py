@@ -176,5 +176,7 @@ async def _close(ws: WebSocket, code: int, reason: str) -> None:
 
 def stats(hub: Hub) -> dict[str, Any]:
     """Per-client counters (for tests and benchmarks)."""
-    return {c.id: {"sent": c.sent, "dropped": c.dropped, "queued": len(c.queue), "resync": c.needs_resync}
-            for c in hub.clients.values()}
+    return {
+        c.id: {"sent": c.sent, "dropped": c.dropped, "queued": len(c.queue), "resync": c.needs_resync}
+        for c in hub.clients.values()
+    }

@@ -46,9 +46,16 @@ def summarise(record: dict[str, Any], run_id: str, name: str, size: int) -> dict
     dt = scenario.get("dt")
     duration = steps * dt if isinstance(steps, int) and isinstance(dt, int | float) else None
     return {
-        "id": run_id, "name": name, "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "preset": config.get("preset"), "lanes": lanes, "duration": duration, "steps": steps,
-        "events": len(record.get("events") or []), "digest": record.get("digest"), "bytes": size,
+        "id": run_id,
+        "name": name,
+        "created": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "preset": config.get("preset"),
+        "lanes": lanes,
+        "duration": duration,
+        "steps": steps,
+        "events": len(record.get("events") or []),
+        "digest": record.get("digest"),
+        "bytes": size,
     }
 
 

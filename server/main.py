@@ -53,8 +53,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         finally:
             await manager.shutdown()
 
-    app = FastAPI(title="omr-tuner dashboard", version="0.1.0", lifespan=lifespan,
-                  description="Live sessions of the SOFNN-SMC + preview tracker; see docs/protocol.md.")
+    app = FastAPI(
+        title="omr-tuner dashboard",
+        version="0.1.0",
+        lifespan=lifespan,
+        description="Live sessions of the SOFNN-SMC + preview tracker; see docs/protocol.md.",
+    )
     app.state.settings = settings
     install_handlers(app)
     for module in (health, presets, schema, sessions, lanes, runs):
@@ -63,8 +67,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(viser_proxy.router)
     app.include_router(pages.router)
     web = Path(settings.web_dir)
-    app.mount("/vendor/uplot", NoCacheFiles(directory=web / "node_modules" / "uplot" / "dist", check_dir=False),
-              name="uplot")
+    app.mount(
+        "/vendor/uplot", NoCacheFiles(directory=web / "node_modules" / "uplot" / "dist", check_dir=False), name="uplot"
+    )
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
     return app
 
@@ -79,17 +84,26 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--token", default=None, help="control token; others may only watch")
     parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
     args = parser.parse_args(argv)
-    overrides = {k: v for k, v in {"host": args.host, "port": args.port, "token": args.token,
-                                   "data_dir": args.data_dir}.items() if v is not None}
+    overrides = {
+        k: v
+        for k, v in {"host": args.host, "port": args.port, "token": args.token, "data_dir": args.data_dir}.items()
+        if v is not None
+    }
     settings = Settings(**overrides)
     # Session workers and the event loop share the GIL; a short switch interval keeps the loop's socket
     # writes from queueing 5 ms behind each worker (the "convoy effect"), which sets the frame latency.
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
-    uvicorn.run(app, host=settings.host, port=settings.port, ws="websockets-sansio", log_level="warning",
-                ws_per_message_deflate=False,
-                timeout_graceful_shutdown=5)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        ws="websockets-sansio",
+        log_level="warning",
+        ws_per_message_deflate=False,
+        timeout_graceful_shutdown=5,
+    )
 
 
 if __name__ == "__main__":

@@ -45,6 +45,7 @@ REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
 OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
 CHASSIS_Z = 0.05
+COLOUR_LEVELS = 8  # tyre colour steps per direction (a colour message only when the step changes)
 
 
 @dataclass
@@ -97,7 +98,7 @@ def _spin_wxyz(phi: float) -> tuple[float, float, float, float]:
 
 def speed_colour(omega: float) -> tuple[int, int, int]:
     """Tyre colour of a wheel speed: blue (backwards) through grey (still) to red (forwards)."""
-    a = max(-1.0, min(1.0, omega / OMEGA_REF))
+    a = round(max(-1.0, min(1.0, omega / OMEGA_REF)) * COLOUR_LEVELS) / COLOUR_LEVELS
     grey = np.array([90.0, 90.0, 90.0])
     end = np.array([220.0, 40.0, 40.0]) if a >= 0 else np.array([40.0, 90.0, 230.0])
     c = grey + abs(a) * (end - grey)
@@ -133,6 +134,7 @@ class SessionScene:
         self._lanes: list[dict[str, object]] = []
         self._spin: list[np.ndarray] = []
         self._stopped = False
+        self._first = True
         self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
         self._ref = None
 
@@ -147,8 +149,9 @@ class SessionScene:
         with self.server.atomic():
             if self._ref is None:
                 colours = np.tile(np.array([[60, 60, 60]], dtype=np.uint8), (len(segs), 2, 1))
-                self._ref = self.server.scene.add_line_segments("/reference", points=segs, colors=colours,
-                                                                thickness=0.006)
+                self._ref = self.server.scene.add_line_segments(
+                    "/reference", points=segs, colors=colours, thickness=0.006
+                )
             else:
                 self._ref.points = segs
 
@@ -165,36 +168,86 @@ class SessionScene:
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
                 robot_node = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
-                s.add_box(f"{p}/robot/chassis", color=rgb, dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
-                          position=(0.0, 0.0, CHASSIS_Z / 2), opacity=0.9)
-                s.add_box(f"{p}/robot/heading", color=(250, 250, 250),
-                          dimensions=(0.06, 0.03, 0.012), position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006))
+                s.add_box(
+                    f"{p}/robot/chassis",
+                    color=rgb,
+                    dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
+                    position=(0.0, 0.0, CHASSIS_Z / 2),
+                    opacity=0.9,
+                )
+                s.add_box(
+                    f"{p}/robot/heading",
+                    color=(250, 250, 250),
+                    dimensions=(0.06, 0.03, 0.012),
+                    position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006),
+                )
                 wheels, tyres = [], []
                 # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
                 for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
                     w = s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0))
-                    tyres.append(s.add_cylinder(f"{p}/robot/wheel{i}/tyre", radius=R, height=0.6 * R,
-                                                color=speed_colour(0.0), wxyz=(0.7071068, 0.7071068, 0, 0)))
-                    s.add_box(f"{p}/robot/wheel{i}/stripe", color=(250, 250, 250),
-                              dimensions=(0.25 * R, 0.62 * R, 0.2 * R), position=(0.0, 0.0, 0.85 * R))
+                    tyres.append(
+                        s.add_cylinder(
+                            f"{p}/robot/wheel{i}/tyre",
+                            radius=R,
+                            height=0.6 * R,
+                            color=speed_colour(0.0),
+                            wxyz=(0.7071068, 0.7071068, 0, 0),
+                        )
+                    )
+                    s.add_box(
+                        f"{p}/robot/wheel{i}/stripe",
+                        color=(250, 250, 250),
+                        dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
+                        position=(0.0, 0.0, 0.85 * R),
+                    )
                     wheels.append(w)
-                trail = s.add_point_cloud(f"{p}/trail", points=np.zeros((TRAIL_POINTS, 3), np.float32),
-                                          colors=np.tile(np.array(rgb, np.uint8), (TRAIL_POINTS, 1)),
-                                          point_size=0.012, precision="float32")
-                error = s.add_line_segments(f"{p}/error", points=np.zeros((1, 2, 3), np.float32),
-                                            colors=np.tile(np.array([230, 30, 30], np.uint8), (1, 2, 1)),
-                                            thickness=0.008)
+                trail = s.add_point_cloud(
+                    f"{p}/trail",
+                    points=np.zeros((TRAIL_POINTS, 3), np.float32),
+                    colors=np.tile(np.array(rgb, np.uint8), (TRAIL_POINTS, 1)),
+                    point_size=0.012,
+                    precision="float32",
+                )
+                error = s.add_line_segments(
+                    f"{p}/error",
+                    points=np.zeros((1, 2, 3), np.float32),
+                    colors=np.tile(np.array([230, 30, 30], np.uint8), (1, 2, 1)),
+                    thickness=0.008,
+                )
                 plan = s.add_frame(f"{p}/plan", show_axes=False, visible=False)
-                curve = s.add_spline_cubic_bezier(f"{p}/plan/curve", points=np.zeros((2, 3)),
-                                                  control_points=np.zeros((2, 3)), color=rgb, thickness=0.01)
-                poly = s.add_line_segments(f"{p}/plan/polygon", points=np.zeros((2, 2, 3), np.float32),
-                                           colors=np.tile(np.array([120, 120, 120], np.uint8), (2, 2, 1)),
-                                           thickness=0.004)
+                curve = s.add_spline_cubic_bezier(
+                    f"{p}/plan/curve",
+                    points=np.zeros((2, 3)),
+                    control_points=np.zeros((2, 3)),
+                    color=rgb,
+                    thickness=0.01,
+                )
+                poly = s.add_line_segments(
+                    f"{p}/plan/polygon",
+                    points=np.zeros((2, 2, 3), np.float32),
+                    colors=np.tile(np.array([120, 120, 120], np.uint8), (2, 2, 1)),
+                    thickness=0.004,
+                )
                 mapping = s.add_icosphere(f"{p}/plan/mapping", radius=0.02, color=(240, 160, 0))
-                self._lanes.append({"root": root, "robot": robot_node, "wheels": wheels, "tyres": tyres,
-                                    "trail": trail, "error": error, "plan": plan, "curve": curve, "poly": poly,
-                                    "mapping": mapping, "has_plan": False})
-                self._spin.append(np.zeros(4))
+                self._lanes.append(
+                    {
+                        "root": root,
+                        "robot": robot_node,
+                        "wheels": wheels,
+                        "tyres": tyres,
+                        "trail": trail,
+                        "error": error,
+                        "plan": plan,
+                        "curve": curve,
+                        "poly": poly,
+                        "mapping": mapping,
+                        "has_plan": False,
+                        "colours": [speed_colour(0.0)] * 4,
+                        "plan_key": None,
+                    }
+                )
+                self._spin.append([0.0, 0.0, 0.0, 0.0])
+            self._first = True
 
     def set_hidden(self, lane: int, hidden: bool) -> None:
         """Hide or show one lane."""
@@ -204,18 +257,33 @@ class SessionScene:
 
     # --- per-tick update -----------------------------------------------------------------------------------
 
+    @property
+    def has_clients(self) -> bool:
+        """Whether any viewer is connected (without one, updates are skipped)."""
+        return bool(self.server.get_clients())
+
     def update(self, views: list[LaneView], wall_dt: float, trail: bool = True) -> None:
-        """Move every lane to its view; one atomic block (call at ≤ 30 Hz)."""
+        """Move every lane to its view; one atomic block (call at ≤ 30 Hz).
+
+        Only what changed is sent: tyre colours are quantised (``COLOUR_LEVELS``), and a wheel's stripe
+        only turns when it moved by more than a degree.
+        """
         with self._lock:
             if self._stopped:
                 return
             z = self._robot["R"]
             prepared = []
             for j, v in enumerate(views[: len(self._lanes)]):
-                omega = np.nan_to_num(np.asarray(v.omega, dtype=np.float64))
-                self._spin[j] = (self._spin[j] + wall_dt * SPIN_MAX * np.tanh(omega / OMEGA_REF)) % (2 * math.pi)
-                x, y, th = (float(np.nan_to_num(a)) for a in (v.X, v.Y, v.theta))
-                ex, ey = float(np.nan_to_num(v.Xref - v.X)), float(np.nan_to_num(v.Yref - v.Y))
+                omega = [w if math.isfinite(w) else 0.0 for w in v.omega]
+                spin = self._spin[j]
+                turns = []
+                for i in range(4):
+                    step = wall_dt * SPIN_MAX * math.tanh(omega[i] / OMEGA_REF)
+                    spin[i] = (spin[i] + step) % (2 * math.pi)
+                    turns.append(abs(step) > 0.017 or self._first)
+                x, y, th = (a if math.isfinite(a) else 0.0 for a in (v.X, v.Y, v.theta))
+                ex, ey = v.Xref - v.X, v.Yref - v.Y
+                ex, ey = (ex if math.isfinite(ex) else 0.0), (ey if math.isfinite(ey) else 0.0)
                 g = self.error_gain
                 err = np.array([[[x, y, z], [x + g * ex, y + g * ey, z]]], dtype=np.float32)
                 pts = None
@@ -223,15 +291,21 @@ class SessionScene:
                     tr = np.nan_to_num(np.asarray(v.trail, dtype=np.float64)[-TRAIL_POINTS:])
                     pad = np.repeat(tr[:1], TRAIL_POINTS - len(tr), axis=0)
                     pts = np.column_stack([np.vstack([pad, tr]), np.full(TRAIL_POINTS, 0.004)]).astype(np.float32)
-                prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, omega))
+                colours = [speed_colour(w) for w in omega]
+                prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, colours, turns))
+            self._first = False
             with self.server.atomic():
-                for j, v, pos, q, err, pts, omega in prepared:
+                for j, v, pos, q, err, pts, colours, turns in prepared:
                     nodes = self._lanes[j]
                     nodes["robot"].position = pos
                     nodes["robot"].wxyz = q
+                    last = nodes["colours"]
                     for i in range(4):
-                        nodes["wheels"][i].wxyz = _spin_wxyz(float(self._spin[j][i]))
-                        nodes["tyres"][i].color = speed_colour(float(omega[i]))
+                        if turns[i]:
+                            nodes["wheels"][i].wxyz = _spin_wxyz(float(self._spin[j][i]))
+                        if colours[i] != last[i]:
+                            nodes["tyres"][i].color = colours[i]
+                            last[i] = colours[i]
                     nodes["error"].points = err
                     if pts is not None:
                         nodes["trail"].points = pts
@@ -244,6 +318,10 @@ class SessionScene:
                 nodes["plan"].visible = False
                 nodes["has_plan"] = False
             return
+        key = (plan.p0, plan.p_vir, plan.p_ety, plan.mapping)
+        if key == nodes["plan_key"] and nodes["has_plan"]:
+            return
+        nodes["plan_key"] = key
         p0, pv, pe = (np.array([*p, 0.003]) for p in (plan.p0, plan.p_vir, plan.p_ety))
         c1, c2 = p0 + 2.0 / 3.0 * (pv - p0), pe + 2.0 / 3.0 * (pv - pe)  # quadratic → cubic control points
         nodes["curve"].points = np.stack([p0, pe])

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from .session import Session
 
 REF_POINTS = 2000
-TRAIL_EVERY = 3  # trail points are re-sent every third scene update (≈ 10 Hz)
+TRAIL_EVERY = 4  # trail points are re-sent every fourth scene update (5 Hz at the default 20 Hz)
 
 
 class SceneFeed:
@@ -51,7 +51,7 @@ class SceneFeed:
 
     def due(self, now: float) -> bool:
         """Whether an update is due at ``now`` (perf_counter seconds)."""
-        return self.scene is not None and now - self._last >= 0.95 / self.rate
+        return self.scene is not None and now - self._last >= 0.95 / self.rate and self.scene.has_clients
 
     def rebuild(self, session: Session) -> None:
         """Rebuild lanes and the reference after a reset or a lane change."""
@@ -60,8 +60,9 @@ class SceneFeed:
         self.rate = session.settings.scene_rate
         sim = session.sim
         r = sim.config.scenario.robot
-        styles = [LaneStyle(lane.config.name, lane.config.colour, session.hidden[j])
-                  for j, lane in enumerate(sim.lanes)]
+        styles = [
+            LaneStyle(lane.config.name, lane.config.colour, session.hidden[j]) for j, lane in enumerate(sim.lanes)
+        ]
         self.scene.set_lanes({"R": r.R, "lx": r.lx, "ly": r.ly}, styles)
         self.scene.error_gain = self.error_gain
         self.reference(session)
@@ -98,8 +99,18 @@ class SceneFeed:
                 tr = np.column_stack([cols[f"L{j}.X"], cols[f"L{j}.Y"]]) if trail else np.zeros((0, 2))
             else:
                 xref, yref, tr = st[0], st[1], np.zeros((0, 2))
-            views.append(LaneView(float(st[0]), float(st[1]), float(st[2]), tuple(float(w) for w in st[3:7]),
-                                  float(xref), float(yref), tr, self._plan(sim, lane)))
+            views.append(
+                LaneView(
+                    float(st[0]),
+                    float(st[1]),
+                    float(st[2]),
+                    tuple(float(w) for w in st[3:7]),
+                    float(xref),
+                    float(yref),
+                    tr,
+                    self._plan(sim, lane),
+                )
+            )
         wall_dt = min(now - self._last_wall, 0.2)
         self._last_wall = self._last = now
         self.scene.update(views, wall_dt, trail=trail)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
-import math
 import queue
 import secrets
 import threading
@@ -23,19 +22,16 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
-from . import frames
 from .changes import ChangeMixin
 from .config import Settings
 from .errors import ApiError
-from .hub import Client, Hub
+from .hub import Hub
 from .scene import SessionScene
 from .scene_feed import SceneFeed
-
-PL_ACTIVE = 0
-METRICS_PERIOD = 0.2  # live metrics are recomputed at most 5 times per second [s]
+from .stream import StreamMixin
 
 
-class Session(ChangeMixin):
+class Session(ChangeMixin, StreamMixin):
     """A scenario, its lanes and their transport, stepped by one worker thread.
 
     Parameters
@@ -54,9 +50,15 @@ class Session(ChangeMixin):
         The digest comparison of an imported run.
     """
 
-    def __init__(self, config: RunConfig, settings: Settings, loop: asyncio.AbstractEventLoop,
-                 scene: SessionScene | None = None, scheduled: list[Any] | None = None,
-                 replay: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        config: RunConfig,
+        settings: Settings,
+        loop: asyncio.AbstractEventLoop,
+        scene: SessionScene | None = None,
+        scheduled: list[Any] | None = None,
+        replay: dict[str, Any] | None = None,
+    ) -> None:
         self.id = secrets.token_urlsafe(16)
         self.settings = settings
         self.loop = loop
@@ -114,15 +116,36 @@ class Session(ChangeMixin):
             st = lane.status
             if st == "running" and status in ("paused", "seeking"):
                 st = "paused"
-            lanes.append({"index": j, "name": lane.config.name, "controller": lane.config.controller,
-                          "colour": lane.config.colour, "hidden": self.hidden[j] if j < len(self.hidden) else False,
-                          "status": st, "reason": lane.reason or None})
-        return {"id": self.id, "status": status, "step": sim.step_index, "t": sim.time,
-                "total_steps": sim.total_steps, "horizon": sim.config.scenario.horizon, "speed": self.speed,
-                "run_to_end": self.run_to_end, "created": self.created, "preset": sim.config.preset,
-                "replay": self.replay, "lanes": lanes, "config": sim.config.model_dump(mode="json"),
-                "viewer": f"/viewer/{self.id}/", "viser_ws": f"/viser-ws/{self.id}", "ws": f"/ws/{self.id}",
-                "clients": len(self.hub.clients)}
+            lanes.append(
+                {
+                    "index": j,
+                    "name": lane.config.name,
+                    "controller": lane.config.controller,
+                    "colour": lane.config.colour,
+                    "hidden": self.hidden[j] if j < len(self.hidden) else False,
+                    "status": st,
+                    "reason": lane.reason or None,
+                }
+            )
+        return {
+            "id": self.id,
+            "status": status,
+            "step": sim.step_index,
+            "t": sim.time,
+            "total_steps": sim.total_steps,
+            "horizon": sim.config.scenario.horizon,
+            "speed": self.speed,
+            "run_to_end": self.run_to_end,
+            "created": self.created,
+            "preset": sim.config.preset,
+            "replay": self.replay,
+            "lanes": lanes,
+            "config": sim.config.model_dump(mode="json"),
+            "viewer": f"/viewer/{self.id}/",
+            "viser_ws": f"/viser-ws/{self.id}",
+            "ws": f"/ws/{self.id}",
+            "clients": len(self.hub.clients),
+        }
 
     @property
     def viser_port(self) -> int | None:
@@ -158,8 +181,16 @@ class Session(ChangeMixin):
                     self._tick()
                 except Exception as exc:  # noqa: BLE001 - a bug must not kill the session silently
                     self.mode, self.run_to_end = "paused", False
-                    self._broadcast({"type": "error", "cid": None, "code": "internal", "field": None,
-                                     "message": f"the simulation stopped: {exc!r}", "allowed": None})
+                    self._broadcast(
+                        {
+                            "type": "error",
+                            "cid": None,
+                            "code": "internal",
+                            "field": None,
+                            "message": f"the simulation stopped: {exc!r}",
+                            "allowed": None,
+                        }
+                    )
 
     def _drain(self) -> None:
         while True:
@@ -230,161 +261,14 @@ class Session(ChangeMixin):
             self.feed.update(self, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
-            self._event({"kind": "status", "lane": None, "status": "finished",
-                         "reason": "the horizon is reached" if self.sim.finished else "every lane has stopped"})
-
-    # --- stream state ------------------------------------------------------------------------------------
-
-    def _reset_stream(self) -> None:
-        sim = self.sim
-        self._sample_seq = sim.recorder.appended
-        self._frame_seq = 0
-        self._applied: list[dict[str, Any]] = []
-        self._last_frame = 0.0
-        self._last_rules = 0.0
-        self._rules_sent = [None] * len(sim.lanes)
-        self._plans_sent = [len(lane.plans) for lane in sim.lanes]
-        self._plan_active = [bool(lane.plan[PL_ACTIVE]) for lane in sim.lanes]
-        self._statuses = [lane.status for lane in sim.lanes]
-        self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
-        self._layout = frames.Layout(sim)
-        self._metrics: list[dict[str, Any]] = []
-        self._last_metrics = 0.0
-        self._anchor_wall, self._anchor_step = time.perf_counter(), sim.step_index
-        self._next_tick = 0.0
-        self._rte_chunk = 20_000
-        self._rtf_hist: deque[tuple[float, float]] = deque(maxlen=64)
-
-    def _anchor(self) -> None:
-        self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
-
-    def _post(self, fn: Any, *args: Any) -> None:
-        if not self.loop.is_closed():
-            self.loop.call_soon_threadsafe(fn, *args)
-
-    def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
-        self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
-
-    def _event(self, body: dict[str, Any], cid: Any = None, origin: int | None = None,
-               silent: bool = False) -> dict[str, Any]:
-        self._event_id += 1
-        sim = self.sim
-        msg = {"type": "event", "v": 1, "id": self._event_id, "cid": None, **body}
-        msg.setdefault("step", sim.step_index)
-        msg.setdefault("t", msg["step"] * sim.dt)
-        if not silent:
-            text_origin = frames.dumps({**msg, "cid": cid}) if cid is not None else None
-            self._post(self.hub.event, frames.dumps(msg), origin, text_origin)
-        return {k: v for k, v in msg.items() if k not in ("type", "v", "cid")}
-
-    def _emit_statuses(self) -> None:
-        for j, lane in enumerate(self.sim.lanes):
-            if lane.status != self._statuses[j] and lane.status in ("diverged", "finished", "rule capacity reached"):
-                self._event({"kind": "status", "lane": j, "status": lane.status, "reason": lane.reason or None})
-            self._statuses[j] = lane.status
-
-    def _emit_frame(self, now: float) -> None:
-        sim = self.sim
-        rows, nxt = sim.recorder.since(self._sample_seq)
-        first = nxt - len(rows)
-        self._sample_seq = nxt
-        self._frame_seq += 1
-        self._rtf_hist.append((now, sim.time))
-        t_old, s_old = self._rtf_hist[0]
-        rtf = (sim.time - s_old) / (now - t_old) if now - t_old > 0.2 else self.speed
-        if now - self._last_metrics >= METRICS_PERIOD or not self._metrics:
-            self._metrics = [frames.clean(sim.metrics(j)) for j in range(len(sim.lanes))]
-            self._last_metrics = now
-        lanes = []
-        for j, lane in enumerate(sim.lanes):
-            status = "paused" if lane.status == "running" and self.mode != "running" else lane.status
-            lanes.append({"index": j, "status": status, "reason": lane.reason or None,
-                          "metrics": self._metrics[j], "access": frames.clean(sim.last_access(j)),
-                          "n_rules": lane.rules["n_rules"].tolist(), "stability": self._stability[j]})
-        base = {"type": "frame", "seq": self._frame_seq, "wall": time.time(), "step": sim.step_index, "t": sim.time,
-                "status": self.status, "speed": self.speed, "rtf": rtf if math.isfinite(rtf) else None,
-                "lanes": lanes, "applied": self._applied}
-        texts = {}
-        for d in self.hub.decimations:
-            texts[d] = frames.frame_text(base, self._layout, rows, frames.decimation_mask(first, len(rows), d))
-        self._applied = []
-        self._last_frame = now
-        self._broadcast(texts)
-
-    def _emit_plans(self) -> None:
-        for j, lane in enumerate(self.sim.lanes):
-            active = bool(lane.plan[PL_ACTIVE])
-            if len(lane.plans) > self._plans_sent[j]:
-                for plan in lane.plans[self._plans_sent[j]:]:
-                    self._broadcast({"type": "plan", "lane": j, "step": self.sim.step_index,
-                                     "plan": frames.plan_dict(plan)})
-                self._plans_sent[j] = len(lane.plans)
-            elif self._plan_active[j] and not active:
-                self._broadcast({"type": "plan", "lane": j, "step": self.sim.step_index, "plan": None})
-            self._plan_active[j] = active
-
-    def _emit_rules(self, force: bool = False) -> None:
-        for j, lane in enumerate(self.sim.lanes):
-            n = tuple(int(x) for x in lane.rules["n_rules"])
-            if sum(n) == 0 and self._rules_sent[j] is None and not force:
-                continue
-            key = (n, self.sim.step_index)
-            if key == self._rules_sent[j] and not force:
-                continue
-            full = self._rules_sent[j] is None or self._rules_sent[j][0] != n or force
-            self._broadcast(frames.rules_message(j, self.sim.step_index, self.sim.rule_bases(j), full))
-            self._rules_sent[j] = key
-
-    # --- snapshots for hello / resync ----------------------------------------------------------------
-
-    def _snapshot(self, client: Client, kind: str, reason: str | None = None) -> str:
-        sim = self.sim
-        cols = sim.samples()
-        msg: dict[str, Any] = {
-            "type": kind, "session": self.public(), "step": sim.step_index, "t": sim.time,
-            "status": self.status, "events": [self._event_dict(e) for e in sim.events],
-            "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
-            "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True)
-                      for j in range(len(sim.lanes))],
-            "history": frames.history(cols, sim.time, client.window, client.max_points),
-            "view": self.feed.view()}
-        if kind == "hello":
-            msg.update(schema_version=1, role=client.role, columns=list(cols))
-        else:
-            msg["reason"] = reason
-        return frames.dumps(msg)
-
-    def _event_dict(self, e: Any) -> dict[str, Any]:
-        lane = None if e.scope == "scenario" else int(e.scope)
-        return {"kind": "set", "step": e.step, "t": e.step * self.sim.dt,
-                "scope": "scenario" if lane is None else "lane", "lane": lane, "path": e.path,
-                "old": frames.clean(e.old), "new": frames.clean(e.new), "resets": False}
-
-    def _request_resync(self, client: Client) -> None:
-        self.submit("resync", client=client)
-
-    def _flush_frame(self) -> None:
-        """Send pending samples to everyone else, so that a snapshot's history meets the next frame."""
-        if self.sim.recorder.appended > self._sample_seq or self._applied:
-            self._emit_frame(time.perf_counter())
-
-    def _cmd_resync(self, client: Client, reason: str = "slow_client") -> None:
-        self._flush_frame()
-        self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
-
-    def _cmd_join(self, client: Client) -> None:
-        self._flush_frame()
-        self._post(self.hub.add, client, self._snapshot(client, "hello"))
-
-    def _hello_all(self) -> None:
-        self._flush_frame()
-        for client in list(self.hub.clients.values()):
-            self._post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
-
-    def _resync_all(self, reason: str) -> None:
-        self._flush_frame()
-        for client in list(self.hub.clients.values()):
-            self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+            self._event(
+                {
+                    "kind": "status",
+                    "lane": None,
+                    "status": "finished",
+                    "reason": "the horizon is reached" if self.sim.finished else "every lane has stopped",
+                }
+            )
 
     # --- exports -----------------------------------------------------------------------------------------
 
@@ -393,7 +277,3 @@ class Session(ChangeMixin):
 
     def _cmd_export_csv(self) -> str:
         return runs.samples_csv(self.sim)
-
-
-def _is_texts(msg: Any) -> bool:
-    return isinstance(msg, dict) and bool(msg) and all(isinstance(k, int) for k in msg)

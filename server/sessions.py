@@ -82,8 +82,11 @@ class SessionManager:
     async def reap(self, now: float | None = None) -> list[str]:
         """Remove sessions with no client and no request for ``idle_timeout`` seconds."""
         now = time.monotonic() if now is None else now
-        idle = [sid for sid, s in self.sessions.items()
-                if not s.hub.clients and now - s.last_activity > self.settings.idle_timeout]
+        idle = [
+            sid
+            for sid, s in self.sessions.items()
+            if not s.hub.clients and now - s.last_activity > self.settings.idle_timeout
+        ]
         for sid in idle:
             await self.delete(sid)
         return idle
@@ -116,17 +119,25 @@ class SessionManager:
         """Refuse what exceeds this server's limits."""
         s = self.settings
         if len(self.sessions) >= s.max_sessions:
-            raise ApiError("limit", f"at most {s.max_sessions} sessions on this server; close one first",
-                           "sessions", {"max": s.max_sessions})
+            raise ApiError(
+                "limit",
+                f"at most {s.max_sessions} sessions on this server; close one first",
+                "sessions",
+                {"max": s.max_sessions},
+            )
         if len(config.lanes) > s.max_lanes:
-            raise ApiError("limit", f"at most {s.max_lanes} lanes per session", "config.lanes",
-                           {"max": s.max_lanes})
+            raise ApiError("limit", f"at most {s.max_lanes} lanes per session", "config.lanes", {"max": s.max_lanes})
         if config.scenario.horizon > s.max_horizon:
-            raise ApiError("limit", f"config.scenario.horizon: at most {s.max_horizon:g} s on this server",
-                           "config.scenario.horizon", {"min": 0, "max": s.max_horizon})
+            raise ApiError(
+                "limit",
+                f"config.scenario.horizon: at most {s.max_horizon:g} s on this server",
+                "config.scenario.horizon",
+                {"min": 0, "max": s.max_horizon},
+            )
 
-    async def create(self, config: RunConfig, scheduled: list[Any] | None = None,
-                     replay: dict[str, Any] | None = None) -> Session:
+    async def create(
+        self, config: RunConfig, scheduled: list[Any] | None = None, replay: dict[str, Any] | None = None
+    ) -> Session:
         """Start a session (its worker thread and viser server)."""
         await self.wait_ready()
         async with self._lock:
@@ -136,8 +147,13 @@ class SessionManager:
             self.sessions[session.id] = session
         return session
 
-    def _build(self, config: RunConfig, loop: asyncio.AbstractEventLoop, scheduled: list[Any] | None,
-               replay: dict[str, Any] | None) -> Session:
+    def _build(
+        self,
+        config: RunConfig,
+        loop: asyncio.AbstractEventLoop,
+        scheduled: list[Any] | None,
+        replay: dict[str, Any] | None,
+    ) -> Session:
         scene = SessionScene() if self.settings.scene else None
         try:
             return Session(config, self.settings, loop, scene, scheduled, replay)
@@ -158,13 +174,18 @@ class SessionManager:
     async def import_run(self, raw: bytes) -> tuple[Session, dict[str, Any]]:
         """Validate a run file, replay it, and create a session that replays it step by step."""
         if len(raw) > self.settings.max_upload_bytes:
-            raise ApiError("too_large", f"the run file has {len(raw)} bytes", "body",
-                           {"max_bytes": self.settings.max_upload_bytes})
+            raise ApiError(
+                "too_large", f"the run file has {len(raw)} bytes", "body", {"max_bytes": self.settings.max_upload_bytes}
+            )
         await self.wait_ready()
         loop = asyncio.get_running_loop()
         record, result = await loop.run_in_executor(None, self._replay, raw)
-        replay = {"matches": result.matches, "digest": result.digest, "expected": result.expected,
-                  "reason": None if result.matches else result.reason}
+        replay = {
+            "matches": result.matches,
+            "digest": result.digest,
+            "expected": result.expected,
+            "reason": None if result.matches else result.reason,
+        }
         session = await self.create(record.config, scheduled=list(record.events), replay=replay)
         return session, replay
 
@@ -173,7 +194,8 @@ class SessionManager:
             record = runs.load_run(raw, max_bytes=self.settings.max_upload_bytes)
         except runs.RunError as exc:
             raise _run_error(exc, self.settings.max_upload_bytes) from None
-        if record.config.scenario.horizon > self.settings.max_horizon or len(record.config.lanes) > self.settings.max_lanes:
+        s = self.settings
+        if record.config.scenario.horizon > s.max_horizon or len(record.config.lanes) > s.max_lanes:
             self.check_limits(record.config)
         return record, runs.replay(record)
 
@@ -185,8 +207,7 @@ def _run_error(exc: Any, max_bytes: int) -> ApiError:
     if field == "file" and message.startswith("not valid JSON"):
         return ApiError("invalid_json", message, "body")
     if field in ("format", "version"):
-        return ApiError("unsupported_version", f"{field}: {message}", field,
-                        {"text": allowed} if allowed else None)
+        return ApiError("unsupported_version", f"{field}: {message}", field, {"text": allowed} if allowed else None)
     if "non-finite" in message or "finite" in message.lower():
         return ApiError("not_finite", f"{field}: {message}", field)
     return ApiError("invalid_run", f"{field}: {message}", field, {"text": allowed} if allowed else None)

@@ -2,7 +2,9 @@
 
 ``GET /viewer/{sid}/`` serves the ``index.html`` shipped in the installed viser wheel (self-contained,
 works offline). ``WS /viser-ws/{sid}`` forwards binary frames both ways to the session's viser server on
-127.0.0.1 (its port is never exposed), echoing the ``viser-v…`` subprotocol.
+127.0.0.1 (its port is never exposed), echoing the ``viser-v…`` subprotocol. Viewer messages that would
+open a public share tunnel (``ShareUrlRequest``) are dropped; the scene has no GUI controls, so a viewer can
+only move its own camera.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import contextlib
 import pathlib
 from functools import cache
 
+import msgspec
 import websockets
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
@@ -19,11 +22,24 @@ from fastapi.responses import RedirectResponse
 from .api.deps import ManagerDep, SessionDep, WsOrigin
 
 router = APIRouter(tags=["viewer"])
+# Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
+BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
+
+
+def allowed_upstream(data: bytes | str) -> bool:
+    """Whether a message from the viewer may reach viser (malformed ones are dropped too)."""
+    if not isinstance(data, bytes):
+        return False
+    try:
+        msg = msgspec.msgpack.decode(data)
+    except msgspec.DecodeError:
+        return False
+    return isinstance(msg, dict) and msg.get("type") not in BLOCKED
 
 
 @cache
 def viewer_html() -> bytes:
-    """viser's bundled client page."""
+    """Viser's bundled client page."""
     import viser
 
     return (pathlib.Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
@@ -37,7 +53,7 @@ def viewer_redirect(sid: str, session: SessionDep) -> RedirectResponse:
 
 @router.get("/viewer/{sid}/", summary="viser client page of a session")
 def viewer(sid: str, session: SessionDep) -> Response:
-    """viser's page; open it with ``?websocket=ws://HOST/viser-ws/{sid}``."""
+    """Viser's page; open it with ``?websocket=ws://HOST/viser-ws/{sid}``."""
     return Response(viewer_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
 
 
@@ -52,8 +68,9 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     if not protos:
         raise WebSocketException(code=status.WS_1002_PROTOCOL_ERROR, reason="viser subprotocol required")
     try:
-        up = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[protos[0]], max_size=None,
-                                      compression=None, open_timeout=5)
+        up = await websockets.connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[protos[0]], max_size=None, compression=None, open_timeout=5
+        )
     except (OSError, websockets.InvalidHandshake, TimeoutError):
         raise WebSocketException(code=status.WS_1011_INTERNAL_ERROR, reason="viewer unavailable") from None
     await ws.accept(subprotocol=protos[0])
@@ -70,7 +87,7 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
                 if msg["type"] == "websocket.disconnect":
                     return
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
-                if data is not None:
+                if data is not None and allowed_upstream(data):
                     await up.send(data)
 
     tasks = [asyncio.create_task(downstream()), asyncio.create_task(upstream())]

@@ -51,8 +51,12 @@ def role_of(conn: HTTPConnection, settings: Settings) -> str:
 def require_control(conn: HTTPConnection, settings: SettingsDep) -> None:
     """Refuse watch-only clients (403 ``forbidden``)."""
     if role_of(conn, settings) != "control":
-        raise ApiError("forbidden", "this server runs with a token: watch-only clients cannot change "
-                       "anything (send 'Authorization: Bearer <token>')", "token")
+        raise ApiError(
+            "forbidden",
+            "this server runs with a token: watch-only clients cannot change "
+            "anything (send 'Authorization: Bearer <token>')",
+            "token",
+        )
 
 
 Control = Depends(require_control)

@@ -38,8 +38,9 @@ async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings:
             session.last_activity = asyncio.get_running_loop().time()
             text = message.get("text")
             if text is None:
-                _error(client, ApiError("invalid_message", "binary frames are not accepted; send JSON text",
-                                        None), None)
+                _error(
+                    client, ApiError("invalid_message", "binary frames are not accepted; send JSON text", None), None
+                )
                 continue
             handle(session, client, text)
     except (WebSocketDisconnect, RuntimeError):
@@ -68,32 +69,56 @@ def handle(session: Session, client: Client, text: str) -> None:
         if bad:
             raise ApiError("not_finite", f"{bad}: NaN and Infinity are not allowed; send a finite number", bad)
         if "v" in data and data["v"] != 1:
-            raise ApiError("unsupported_version", f"protocol version {data['v']!r} is not supported", "v",
-                           {"versions": [1]})
+            raise ApiError(
+                "unsupported_version", f"protocol version {data['v']!r} is not supported", "v", {"versions": [1]}
+            )
         try:
             msg = CLIENT_MESSAGE.validate_python(data)
         except ValidationError as exc:
             raise from_validation_error(exc) from None
         if client.role != "control" and msg.type != "subscribe":
-            raise ApiError("forbidden", "watch-only client: only 'subscribe' is allowed (connect with the "
-                           "token to control)", "type")
+            raise ApiError(
+                "forbidden",
+                "watch-only client: only 'subscribe' is allowed (connect with the token to control)",
+                "type",
+            )
         if msg.type == "subscribe":
             client.window, client.max_points = msg.window, msg.max_points
             session.hub.set_decimation(client, msg.decimation)
-            client.put(dumps({"type": "event", "id": 0, "cid": cid, "kind": "subscribe", "step": session.sim.step_index,
-                              "t": session.sim.time, "decimation": msg.decimation, "window": msg.window,
-                              "max_points": msg.max_points}))
+            client.put(
+                dumps(
+                    {
+                        "type": "event",
+                        "id": 0,
+                        "cid": cid,
+                        "kind": "subscribe",
+                        "step": session.sim.step_index,
+                        "t": session.sim.time,
+                        "decimation": msg.decimation,
+                        "window": msg.window,
+                        "max_points": msg.max_points,
+                    }
+                )
+            )
             return
         if msg.type == "set":
-            fut = session.submit("set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid,
-                                 origin=client.id)
+            fut = session.submit(
+                "set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid, origin=client.id
+            )
         elif msg.type in TRANSPORT_TYPES:
-            fut = session.submit("transport", command=msg.type, cid=cid, origin=client.id,
-                                 n=getattr(msg, "n", None), speed=getattr(msg, "speed", None),
-                                 t=getattr(msg, "t", None))
+            fut = session.submit(
+                "transport",
+                command=msg.type,
+                cid=cid,
+                origin=client.id,
+                n=getattr(msg, "n", None),
+                speed=getattr(msg, "speed", None),
+                t=getattr(msg, "t", None),
+            )
         else:  # view
-            fut = session.submit("view", error_gain=msg.error_gain, trail_seconds=msg.trail_seconds, cid=cid,
-                                 origin=client.id)
+            fut = session.submit(
+                "view", error_gain=msg.error_gain, trail_seconds=msg.trail_seconds, cid=cid, origin=client.id
+            )
         fut.add_done_callback(lambda f: _report(session, client, f, cid))
     except ApiError as err:
         _error(client, err, cid)

@@ -101,9 +101,21 @@ def stop_server(proc: subprocess.Popen) -> None:
     proc._omr_log.close()  # type: ignore[attr-defined]
 
 
+def ensure_uplot() -> None:
+    """The page loads uPlot from web/node_modules (npm); install it from the lockfile when missing."""
+    dist = ROOT / "web" / "node_modules" / "uplot" / "dist" / "uPlot.esm.js"
+    if dist.exists():
+        return
+    try:
+        subprocess.run(["npm", "ci", "--no-audit", "--no-fund"], cwd=ROOT / "web", check=True, timeout=300)
+    except (OSError, subprocess.SubprocessError) as e:
+        pytest.fail(f"uPlot is missing ({dist}); run `npm ci` in web/ ({e})")
+
+
 @pytest.fixture(scope="session")
 def live_server(tmp_path_factory):
     """Base URL of a live dashboard server (one per test session)."""
+    ensure_uplot()
     tmp = tmp_path_factory.mktemp("omr-server")
     proc, base = start_server(tmp / "data", tmp / "server.log")
     yield base

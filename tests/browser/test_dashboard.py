@@ -48,15 +48,19 @@ def test_page_loads_clean(dashboard):
 
 
 def test_scene_connects(dashboard):
-    """The embedded viser scene connects and builds its scene tree."""
-    frame = dashboard.frame_locator("#scene")
+    """The embedded viser scene connects and builds its scene tree; the error magnification reaches it."""
     dashboard.wait_for_function(
         """() => { const w = document.getElementById('scene').contentWindow;
                    return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }""",
         timeout=30_000,
     )
-    assert frame.locator("body").count() == 1
     assert dashboard.locator("#scene-msg").is_hidden()
+    dashboard.evaluate(
+        "() => { const s = document.getElementById('error-gain'); s.value = 3; s.dispatchEvent(new Event('input')); }"
+    )
+    assert dashboard.inner_text("#error-gain-out") == "1000"
+    dashboard.click("#sidebar [data-tab='log']")
+    dashboard.wait_for_function("document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000)
 
 
 def test_play_advances_time_and_charts(dashboard):
@@ -67,7 +71,7 @@ def test_play_advances_time_and_charts(dashboard):
     assert samples(dashboard) > n0 + 100
     assert "s /" in dashboard.inner_text("#time")
     dashboard.keyboard.press("Space")  # pause
-    dashboard.wait_for_selector("#status:text('paused')", timeout=5000)
+    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=5000)
     t1 = sim_time(dashboard)
     dashboard.wait_for_timeout(500)
     assert sim_time(dashboard) == pytest.approx(t1, abs=0.05)
@@ -151,11 +155,11 @@ def test_diverging_lane_is_reported(dashboard):
 
 def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     """Export downloads a valid run file; importing it replays it and the digest matches."""
-    dashboard.select_option("#speed", "10")
+    dashboard.select_option("#speed", "4")
     dashboard.click("#btn-play")
     dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 2", timeout=20_000)
     dashboard.click("#btn-play")
-    dashboard.wait_for_selector("#status:text('paused')", timeout=5000)
+    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=5000)
     dashboard.click("[data-tab='runs']")
     with dashboard.expect_download() as dl:
         dashboard.click("#btn-export-json")
@@ -204,14 +208,13 @@ def test_screenshot_for_readme(browser, live_server):
         ctx = browser.new_context(viewport={"width": w, "height": h})
         pg = ctx.new_page()
         errors: list[str] = []
-        pg.on("console", lambda m: m.type == "error" and errors.append(m.text))
+        pg.on("console", lambda m, errors=errors: m.type == "error" and errors.append(m.text))
         pg.goto(f"{live_server}/?preset=fig8_figure_eight")
         wait_dashboard(pg)
-        pg.select_option("#speed", "4")
+        pg.select_option("#speed", "2")
         pg.click("#btn-play")
-        pg.wait_for_function("Number(document.body.dataset.t || 0) > 12", timeout=30_000)
-        pg.click("#btn-play")
-        pg.wait_for_timeout(800)
+        pg.wait_for_function("Number(document.body.dataset.t || 0) > 14", timeout=30_000)
+        pg.wait_for_timeout(300)
         path.parent.mkdir(exist_ok=True)
         pg.screenshot(path=str(path))
         ctx.close()
@@ -240,3 +243,107 @@ def test_lost_connection_reconnects(browser, tmp_path):
     finally:
         ctx.close()
         stop_server(proc)
+
+
+def session_json(live_server, page):
+    return get_json(f"{live_server}/api/sessions/{sid_of(page)}")
+
+
+def test_lanes_add_clone_rename_hide_remove(dashboard, live_server):
+    """Lanes: add (with the reset announced first), clone, rename, hide, remove; colours follow."""
+    dashboard.click("#sidebar [data-tab='lanes']")
+    dashboard.select_option(".lane-add select", "smc")
+    dashboard.check(".lane-add input[type=checkbox]")
+    dashboard.fill(".lane-add input[type=text]", "SMC PS")
+    dashboard.click(".lane-add button.primary")
+    dashboard.wait_for_selector("dialog[open]")
+    assert "restarts the run" in dashboard.inner_text("#confirm-text")
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    s = session_json(live_server, dashboard)
+    assert [lane["name"] for lane in s["lanes"]][-1] == "SMC PS"
+    assert s["config"]["lanes"][2]["controller"] == "smc" and s["config"]["lanes"][2]["preview"] is True
+    colours = [lane["colour"].lower() for lane in s["lanes"]]
+    assert len(set(colours)) == 3
+    # rename
+    name = dashboard.locator(".lane-row[data-lane='2'] input[type=text]")
+    name.fill("Baseline PS")
+    name.press("Enter")
+    dashboard.wait_for_function(
+        "[...document.querySelectorAll('#metrics thead th')].some(th => th.textContent === 'Baseline PS')",
+        timeout=10_000,
+    )
+    # hide: the lane leaves the charts' legend but keeps running
+    dashboard.locator(".lane-row[data-lane='2'] button", has_text="hide").click()
+    dashboard.wait_for_function(
+        "!document.getElementById('xy-legend').textContent.includes('Baseline PS')", timeout=10_000
+    )
+    assert session_json(live_server, dashboard)["lanes"][2]["hidden"] is True
+    # clone lane 0, then remove it again
+    dashboard.locator(".lane-row[data-lane='0'] button", has_text="clone").click()
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 5", timeout=10_000)
+    dashboard.locator(".lane-row[data-lane='3'] button", has_text="remove").click()
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    assert dashboard.omr_log.console_errors == []
+
+
+def test_resetting_change_is_announced(dashboard, live_server):
+    """A parameter that resets the session asks first; cancel keeps everything, OK applies and resets."""
+    open_group(dashboard, "simulation")
+    dt = lane_cell(dashboard, "dt", None).locator("input[type=text]")
+    dt.fill("0.0002")
+    dt.press("Enter")
+    dashboard.wait_for_selector("dialog[open]")
+    assert "resets the session" in dashboard.inner_text("#confirm-text")
+    dashboard.click("dialog button[value=cancel]")
+    assert session_json(live_server, dashboard)["config"]["scenario"]["dt"] == 1e-4
+    assert dt.input_value() == "0.0001"
+    dt.fill("0.0002")
+    dt.press("Enter")
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function(
+        f"fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json()).then(s => s.config.scenario.dt === 0.0002)",
+        timeout=10_000,
+    )
+    assert session_json(live_server, dashboard)["t"] == 0
+
+
+def test_library_save_overlay_load(dashboard, live_server):
+    """Save a run to the library, overlay it on the charts, load it back (replayed, digest compared)."""
+    dashboard.click("#btn-end")
+    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=30_000)
+    dashboard.click("#sidebar [data-tab='runs']")
+    dashboard.fill("#runs input[type=text]", "baseline run")
+    dashboard.click("#runs button.primary")
+    item = dashboard.locator(".run-item").filter(has_text="baseline run")
+    item.wait_for(timeout=10_000)
+    item.locator("button", has_text="overlay").click()
+    dashboard.wait_for_function(
+        "document.querySelector('#chart-errors .u-legend')?.textContent.includes('baseline run')", timeout=10_000
+    )
+    old = sid_of(dashboard)
+    dashboard.locator(".run-item").filter(has_text="baseline run").locator("button", has_text="load").click()
+    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    wait_dashboard(dashboard)
+    res = dashboard.locator("#replay-result")
+    res.wait_for(timeout=10_000)
+    assert "matches" in res.inner_text()
+    assert dashboard.omr_log.console_errors == []
+
+
+def test_seek_goes_back_in_time(dashboard):
+    """The time slider seeks (re-simulation) and the readout follows."""
+    dashboard.select_option("#speed", "4")
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 6", timeout=20_000)
+    dashboard.evaluate(
+        "() => { const s = document.getElementById('seek'); s.value = 100;"
+        " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }"
+    )
+    dashboard.wait_for_function(
+        "document.getElementById('status').textContent.startsWith('paused') && Number(document.body.dataset.t) < 3",
+        timeout=20_000,
+    )
+    assert "2.5" in dashboard.inner_text("#time")

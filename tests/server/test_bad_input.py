@@ -29,30 +29,40 @@ def sid(live):
 def test_unknown_session(http):
     """Unknown session ids: 404 with the error shape."""
     _err(http.get("/api/sessions/doesnotexist"), 404, "not_found")
-    _err(http.patch("/api/sessions/nope/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": 1}),
-         404, "not_found")
+    _err(
+        http.patch("/api/sessions/nope/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": 1}),
+        404,
+        "not_found",
+    )
     _err(http.delete("/api/sessions/nope"), 404, "not_found")
     _err(http.get("/api/presets/nope"), 404, "not_found")
     _err(http.get("/api/runs/r_doesnotexist"), 404, "not_found")
     _err(http.get("/api/runs/..%2Fetc"), 404, "not_found")
 
 
-@pytest.mark.parametrize(("patch", "status", "code", "field"), [
-    ({"scope": "lane", "lane": 0, "path": "k1", "value": 5000}, 422, "out_of_range", "lanes[0].k1"),
-    ({"scope": "lane", "lane": 0, "path": "k1", "value": -1}, 422, "out_of_range", "lanes[0].k1"),
-    ({"scope": "lane", "lane": 0, "path": "Mt1", "value": 0.6}, 422, "invalid_value", "lanes[0].Mt1"),
-    ({"scope": "lane", "lane": 0, "path": "Mt", "value": 0.05}, 422, "invalid_value", "lanes[0].Mt"),
-    ({"scope": "lane", "lane": 0, "path": "nope", "value": 1}, 422, "unknown_field", "lanes[0].nope"),
-    ({"scope": "lane", "lane": 7, "path": "k1", "value": 1}, 404, "not_found", "lane"),
-    ({"scope": "lane", "path": "k1", "value": 1}, 422, "invalid_message", "lane"),
-    ({"scope": "scenario", "path": "dt", "value": 1.0}, 422, "out_of_range", "scenario.dt"),
-    ({"scope": "scenario", "path": "trajectory.shape", "value": "square"}, 422, "invalid_value",
-     "scenario.trajectory.shape"),
-    ({"scope": "lane", "lane": 0, "path": "H", "value": [1, 2]}, 422, "invalid_value", "lanes[0].H"),
-    ({"scope": "lane", "lane": 0, "path": "k1", "value": "fast"}, 422, "invalid_value", "lanes[0].k1"),
-    ({"scope": "lane", "lane": 0, "path": "k1", "value": 1, "extra": 2}, 422, "unknown_field", "extra"),
-    ({"scope": "galaxy", "path": "k1", "value": 1}, 422, "invalid_value", "scope"),
-])
+@pytest.mark.parametrize(
+    ("patch", "status", "code", "field"),
+    [
+        ({"scope": "lane", "lane": 0, "path": "k1", "value": 5000}, 422, "out_of_range", "lanes[0].k1"),
+        ({"scope": "lane", "lane": 0, "path": "k1", "value": -1}, 422, "out_of_range", "lanes[0].k1"),
+        ({"scope": "lane", "lane": 0, "path": "Mt1", "value": 0.6}, 422, "invalid_value", "lanes[0].Mt1"),
+        ({"scope": "lane", "lane": 0, "path": "Mt", "value": 0.05}, 422, "invalid_value", "lanes[0].Mt"),
+        ({"scope": "lane", "lane": 0, "path": "nope", "value": 1}, 422, "unknown_field", "lanes[0].nope"),
+        ({"scope": "lane", "lane": 7, "path": "k1", "value": 1}, 404, "not_found", "lane"),
+        ({"scope": "lane", "path": "k1", "value": 1}, 422, "invalid_message", "lane"),
+        ({"scope": "scenario", "path": "dt", "value": 1.0}, 422, "out_of_range", "scenario.dt"),
+        (
+            {"scope": "scenario", "path": "trajectory.shape", "value": "square"},
+            422,
+            "invalid_value",
+            "scenario.trajectory.shape",
+        ),
+        ({"scope": "lane", "lane": 0, "path": "H", "value": [1, 2]}, 422, "invalid_value", "lanes[0].H"),
+        ({"scope": "lane", "lane": 0, "path": "k1", "value": "fast"}, 422, "invalid_value", "lanes[0].k1"),
+        ({"scope": "lane", "lane": 0, "path": "k1", "value": 1, "extra": 2}, 422, "unknown_field", "extra"),
+        ({"scope": "galaxy", "path": "k1", "value": 1}, 422, "invalid_value", "scope"),
+    ],
+)
 def test_bad_patches(http, sid, patch, status, code, field):
     """Out-of-range, cross-field, unknown and ill-typed changes are refused with their field."""
     body = _err(http.patch(f"/api/sessions/{sid}/params", json=patch), status, code)
@@ -62,15 +72,23 @@ def test_bad_patches(http, sid, patch, status, code, field):
 
 def test_cross_field_message_names_both(http, sid):
     """Mt1 ≥ Mt names both thresholds and the allowed range."""
-    body = _err(http.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 1, "path": "Mt1",
-                                                                "value": 0.5}), 422, "invalid_value")
+    body = _err(
+        http.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 1, "path": "Mt1", "value": 0.5}),
+        422,
+        "invalid_value",
+    )
     assert "Mt1" in body["message"] and "Mt " in body["message"] or "Mt=" in body["message"]
     assert body["allowed"]["max"] == 0.5 and body["allowed"]["exclusive_max"] is True
 
 
-@pytest.mark.parametrize("raw", ['{"scope": "lane", "lane": 0, "path": "k1", "value": NaN}',
-                                 '{"scope": "lane", "lane": 0, "path": "k1", "value": Infinity}',
-                                 '{"scope": "lane", "lane": 0, "path": "k1", "value": 1e999}'])
+@pytest.mark.parametrize(
+    "raw",
+    [
+        '{"scope": "lane", "lane": 0, "path": "k1", "value": NaN}',
+        '{"scope": "lane", "lane": 0, "path": "k1", "value": Infinity}',
+        '{"scope": "lane", "lane": 0, "path": "k1", "value": 1e999}',
+    ],
+)
 def test_non_finite_rest(http, sid, raw):
     """NaN, Infinity and overflowing numbers are refused."""
     r = http.patch(f"/api/sessions/{sid}/params", content=raw, headers={"content-type": "application/json"})
@@ -128,14 +146,39 @@ def test_websocket_errors(live, sid):
             ("[1, 2]", None, "invalid_message"),
             (json.dumps({"v": 1, "type": "warp", "cid": "a"}), "a", "invalid_message"),
             (json.dumps({"v": 2, "type": "play", "cid": "b"}), "b", "unsupported_version"),
-            (json.dumps({"v": 1, "type": "set", "cid": "c", "scope": "lane", "lane": 0, "path": "k1",
-                         "value": 1, "colour": "red"}), "c", "unknown_field"),
-            ('{"v": 1, "type": "set", "cid": "d", "scope": "lane", "lane": 0, "path": "k1", "value": NaN}', "d",
-             "not_finite"),
-            (json.dumps({"v": 1, "type": "set", "cid": "e", "scope": "lane", "lane": 0, "path": "Mt1",
-                         "value": 0.9}), "e", "invalid_value"),
-            (json.dumps({"v": 1, "type": "set", "cid": "f", "scope": "lane", "lane": 0, "path": "k1",
-                         "value": 1e9}), "f", "out_of_range"),
+            (
+                json.dumps(
+                    {
+                        "v": 1,
+                        "type": "set",
+                        "cid": "c",
+                        "scope": "lane",
+                        "lane": 0,
+                        "path": "k1",
+                        "value": 1,
+                        "colour": "red",
+                    }
+                ),
+                "c",
+                "unknown_field",
+            ),
+            (
+                '{"v": 1, "type": "set", "cid": "d", "scope": "lane", "lane": 0, "path": "k1", "value": NaN}',
+                "d",
+                "not_finite",
+            ),
+            (
+                json.dumps(
+                    {"v": 1, "type": "set", "cid": "e", "scope": "lane", "lane": 0, "path": "Mt1", "value": 0.9}
+                ),
+                "e",
+                "invalid_value",
+            ),
+            (
+                json.dumps({"v": 1, "type": "set", "cid": "f", "scope": "lane", "lane": 0, "path": "k1", "value": 1e9}),
+                "f",
+                "out_of_range",
+            ),
             (json.dumps({"v": 1, "type": "step", "cid": "g"}), "g", "wrong_state"),
             (json.dumps({"v": 1, "type": "speed", "cid": "h", "speed": 0}), "h", "out_of_range"),
         ]

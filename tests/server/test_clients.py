@@ -60,7 +60,6 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                 fast.send(type="play")
                 hub = srv.manager.sessions[sid].hub
                 deadline = time.monotonic() + 15
-                t_start = time.monotonic()
                 while time.monotonic() < deadline:
                     fast.recv()
                     if any(c.needs_resync for c in hub.clients.values()):
@@ -77,6 +76,7 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                 # the slow client resumes: it drains, then gets exactly one resync, then frames
                 got, deadline = [], time.monotonic() + 15
                 import json
+
                 while time.monotonic() < deadline:
                     m = json.loads(slow.recv(timeout=5))
                     got.append(m["type"])
@@ -178,4 +178,3 @@ def test_limits_and_reaping(tmp_path_factory):
                 s.bind(("127.0.0.1", port))
     finally:
         srv.stop()
-

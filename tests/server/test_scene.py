@@ -34,9 +34,19 @@ def test_nodes_and_poses(scene):
     plan = PlanView((0.0, 0.0), (0.5, 0.5), (1.0, 0.0), (1.2, 0.1))
     scene.update([view(1.0, 2.0, 0.5, plan=plan), view(-1.0, 0.5, -1.0)], wall_dt=1 / 30)
     get = scene.server.scene.get_handle_by_name
-    for name in ("/grid", "/reference", "/lane0/robot", "/lane0/robot/chassis", "/lane0/robot/heading",
-                 "/lane0/trail", "/lane0/error", "/lane0/plan/curve", "/lane0/plan/polygon", "/lane0/plan/mapping",
-                 *(f"/lane0/robot/wheel{i}/{part}" for i in range(1, 5) for part in ("tyre", "stripe"))):
+    for name in (
+        "/grid",
+        "/reference",
+        "/lane0/robot",
+        "/lane0/robot/chassis",
+        "/lane0/robot/heading",
+        "/lane0/trail",
+        "/lane0/error",
+        "/lane0/plan/curve",
+        "/lane0/plan/polygon",
+        "/lane0/plan/mapping",
+        *(f"/lane0/robot/wheel{i}/{part}" for i in range(1, 5) for part in ("tyre", "stripe")),
+    ):
         assert get(name) is not None, name
     robot = get("/lane0/robot")
     assert np.allclose(robot.position, (1.0, 2.0, ROBOT["R"]))
@@ -81,8 +91,10 @@ def test_wire_messages_reach_a_client(scene):
         msgs += collect(ws, 0.5)
     names = {m.get("name") for m in msgs}
     assert {"/lane0/robot", "/lane0/robot/wheel1/tyre", "/reference", "/lane0/trail"} <= names
-    assert any(m["type"] == "SetPositionMessage" and m.get("name") == "/lane0/robot"
-               and abs(m["position"][0] - 0.3) < 1e-6 for m in msgs)
+    assert any(
+        m["type"] == "SetPositionMessage" and m.get("name") == "/lane0/robot" and abs(m["position"][0] - 0.3) < 1e-6
+        for m in msgs
+    )
 
 
 def test_stop_frees_the_port():

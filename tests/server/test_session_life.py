@@ -85,8 +85,9 @@ def test_rest_patch_and_transport(http):
     sid = new_session(http, horizon=2.0)["id"]
     r = http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 500})
     assert r.status_code == 200 and r.json()["step"] == 500 and r.json()["status"] == "paused"
-    ev = http.patch(f"/api/sessions/{sid}/params", json={"scope": "scenario", "path": "trajectory.amp_y",
-                                                         "value": 0.3}).json()
+    ev = http.patch(
+        f"/api/sessions/{sid}/params", json={"scope": "scenario", "path": "trajectory.amp_y", "value": 0.3}
+    ).json()
     assert ev["step"] == 500 and ev["new"] == 0.3 and ev["resets"] is False
     http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 1500})
     digest_a = http.get(f"/api/sessions/{sid}/export.json").json()["digest"]

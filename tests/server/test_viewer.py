@@ -19,9 +19,19 @@ def test_scene_matches_simulation_after_run(live, http):
     session = live.manager.sessions[sid]
     scene = session.feed.scene.server.scene
     get = scene.get_handle_by_name
-    for name in ("/grid", "/reference", "/lane0/robot", "/lane0/robot/wheel1/tyre", "/lane0/robot/wheel4/stripe",
-                 "/lane0/trail", "/lane0/error", "/lane0/plan/curve", "/lane0/plan/polygon", "/lane0/plan/mapping",
-                 "/lane1/robot"):
+    for name in (
+        "/grid",
+        "/reference",
+        "/lane0/robot",
+        "/lane0/robot/wheel1/tyre",
+        "/lane0/robot/wheel4/stripe",
+        "/lane0/trail",
+        "/lane0/error",
+        "/lane0/plan/curve",
+        "/lane0/plan/polygon",
+        "/lane0/plan/mapping",
+        "/lane1/robot",
+    ):
         assert get(name) is not None, name
     for j, lane in enumerate(session.sim.lanes):
         X, Y, th = lane.state[:3]
@@ -59,3 +69,15 @@ def test_proxied_viser_socket(live, http):
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # the proxied connection left a TIME_WAIT
         s.bind(("127.0.0.1", port))
         s.listen()
+
+
+def test_share_requests_are_dropped():
+    """The proxy never forwards a share-URL request (it would publish the scene to the internet)."""
+    import msgspec
+
+    from server.viser_proxy import allowed_upstream
+    from tests.server.viser_wire import camera_message
+
+    assert allowed_upstream(camera_message())
+    assert not allowed_upstream(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
+    assert not allowed_upstream(b"\xc1garbage") and not allowed_upstream("text")

@@ -14,17 +14,24 @@ PROTOCOL = f"viser-v{viser.__version__}"
 
 
 def camera_message() -> bytes:
-    msg = vm.ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(3.0, 3.0, 3.0), fov=1.0, near=0.01,
-                                 far=100.0, image_height=480, image_width=640, look_at=(0.0, 0.0, 0.0),
-                                 up_direction=(0.0, 0.0, 1.0))
+    msg = vm.ViewerCameraMessage(
+        wxyz=(1.0, 0.0, 0.0, 0.0),
+        position=(3.0, 3.0, 3.0),
+        fov=1.0,
+        near=0.01,
+        far=100.0,
+        image_height=480,
+        image_width=640,
+        look_at=(0.0, 0.0, 0.0),
+        up_direction=(0.0, 0.0, 1.0),
+    )
     return msgspec.msgpack.encode(msg.as_serializable_dict())
 
 
 def decode(frame: bytes) -> list[dict[str, Any]]:
     """Messages of one viser websocket frame."""
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16:16 + n_c],
-                                                                          max_output_size=n_in))
+    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
     return list(batch["messages"])
 
 

@@ -59,6 +59,7 @@ export function createChartSet(ctx, view) {
       charts[name] = make(el, shown, ctx);
       observe(el, name);
     }
+    requestAnimationFrame(() => resize()); // the layout may have moved while the charts were built
     schedule();
   }
 
@@ -130,11 +131,26 @@ export function createChartSet(ctx, view) {
     schedule();
   }
 
+  /** Lane legend of the XY chart (colour + name, hidden lanes left out). */
+  function legend(el, lanes) {
+    el.replaceChildren();
+    for (const l of lanes.filter((x) => !x.hidden)) {
+      const s = document.createElement("span");
+      s.style.color = l.colour;
+      s.textContent = `━ ${l.name} `;
+      el.append(s);
+    }
+    const pd = document.createElement("span");
+    pd.style.color = "#6b7280";
+    pd.textContent = "╌ Pd";
+    el.append(pd);
+  }
+
   /** Run cb once the first chart frame with data is drawn (at once if it already was). */
   function afterFirstDraw(cb) {
     if (drawnOnce) cb();
     else firstDraw.push(cb);
   }
 
-  return { build, rebuild, push, resize, invalidate, destroy, schedule, afterFirstDraw, charts: () => charts };
+  return { build, rebuild, push, resize, invalidate, destroy, schedule, afterFirstDraw, legend, charts: () => charts };
 }

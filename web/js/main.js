@@ -76,7 +76,7 @@ function setOverlay(o) {
 function updateUi() {
   uiQueued = false;
   transport.update();
-  metrics.update(S.lanes);
+  metrics.update(S.lanes, { ring: S.ring, t: S.t, status: S.status, window: +$("window").value, mode: $("metrics-mode").value });
   document.body.dataset.t = String(S.t);
   document.body.dataset.samples = String(S.ring?.total ?? 0);
 }
@@ -86,9 +86,31 @@ function queueUi() {
   requestAnimationFrame(updateUi);
 }
 
+/** Re-read the session after a cosmetic lane change (rename, colour, hide) and redraw what shows lanes. */
+const refreshSession = guard("Could not refresh the session", async () => {
+  store.applySession(await api.session(sid));
+  onLayout();
+});
+
+const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
+
+function onLayout() {
+  document.body.classList.toggle("watch-only", !canControl());
+  const key = laneKey();
+  if (key !== layoutKey) {
+    layoutKey = key;
+    const sel = $("mf-lane");
+    sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
+    charts.build(S.lanes);
+    params?.build();
+  }
+  lanePanel.render();
+  charts.legend($("xy-legend"), S.lanes);
+  updateUi();
+}
+
 async function onHello() {
   performance.mark("omr-hello");
-  const key = S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -96,33 +118,16 @@ async function onHello() {
     showWatch(baselineFor);
   }
   const sc = S.session.config.scenario;
-  const cam = cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]);
-  // The viser client is heavy to start and shares this page's main thread: load it after the charts'
-  // first frame (or after 1 s when the run has no samples yet), so opening the page stays quick.
-  const forSid = sid;
-  let framed = false;
-  const frame = () => {
-    if (!framed && forSid === sid) scene.show(sid, cam);
-    framed = true;
-  };
-  charts.afterFirstDraw(frame);
-  setTimeout(frame, 1000);
+  scene.showSoon(sid, cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]), charts.afterFirstDraw);
   if (S.session.replay) replay = S.session.replay;
   runs.showReplay();
-  if (key !== layoutKey) {
-    layoutKey = key;
-    const sel = $("mf-lane");
-    sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
-    charts.build(S.lanes);
-    params?.build();
-  } else {
+  const same = layoutKey === laneKey();
+  onLayout();
+  if (same) {
     charts.push();
     params?.refresh(true);
   }
-  lanePanel.render();
-  $("xy-legend").innerHTML = S.lanes.filter((l) => !l.hidden).map((l) => `<span style="color:${l.colour}">━ ${l.name.replace(/[<&]/g, "")}</span>`).join(" ") + ' <span style="color:#6b7280">╌ Pd</span>';
   transport.setGain(S.view.error_gain);
-  updateUi();
 }
 
 function onMessage(m) {
@@ -139,7 +144,7 @@ function onMessage(m) {
     log.add(m);
     if (m.cid) params?.answer(m.cid, null);
     if (m.kind === "set") params?.refresh();
-    if (m.kind === "lane") lanePanel.render();
+    if (m.kind === "lane" && !m.resets) refreshSession();
     if (m.kind === "status" && m.status === "diverged") notify("error", m.reason || `${laneName(m.lane)} diverged`, { key: `div-${m.lane}`, timeout: 0 });
     if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", m.reason || `${laneName(m.lane)}: rule capacity reached`, { key: `cap-${m.lane}` });
     if (m.kind === "status" || m.kind === "transport" || m.kind === "set") queueUi();
@@ -231,5 +236,6 @@ async function boot() {
 
 for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));
 $("mf-lane").addEventListener("change", () => charts.invalidate("membership"));
+$("metrics-mode").addEventListener("change", () => updateUi());
 window.addEventListener("resize", () => charts.resize());
 boot().catch((e) => notify("error", `The dashboard could not start: ${errorText(e)}`, { timeout: 0 }));

@@ -56,13 +56,14 @@ export function createState({ cap = RING_CAP } = {}) {
     s.ring = createRing(names, cap);
   }
 
-  function applySession(session) {
+  /** Take a SessionPublic; `keep` merges the live lane info (metrics, access) of the same lanes. */
+  function applySession(session, keep = true) {
     s.session = session;
     s.status = session.status;
     s.speed = session.speed ?? s.speed;
     s.t = session.t ?? s.t;
     s.step = session.step ?? s.step;
-    const old = s.lanes;
+    const old = keep ? s.lanes : [];
     s.lanes = (session.lanes || []).map((l, j) => ({ ...(old[j] || {}), ...l }));
   }
 
@@ -78,7 +79,7 @@ export function createState({ cap = RING_CAP } = {}) {
     hello(m) {
       s.role = m.role || "control";
       s.columns = m.columns || [];
-      applySession(m.session);
+      applySession(m.session, false);
       if (m.view) s.view = { ...s.view, ...m.view };
       s.rules = s.lanes.map(() => null);
       for (const r of m.rules || []) handlers.rules(r);

@@ -21,7 +21,15 @@ def health(manager: ManagerDep, settings: SettingsDep) -> dict[str, Any]:
     except metadata.PackageNotFoundError:
         version = "unknown"
     ready = manager.ready.is_set()
-    return {"status": "ready" if ready else "starting", "version": version, "kernels_warm": ready,
-            "sessions": len(manager.sessions),
-            "limits": {"max_sessions": settings.max_sessions, "max_lanes": settings.max_lanes,
-                       "max_horizon": settings.max_horizon, "max_upload_bytes": settings.max_upload_bytes}}
+    return {
+        "status": "ready" if ready else "starting",
+        "version": version,
+        "kernels_warm": ready,
+        "sessions": len(manager.sessions),
+        "limits": {
+            "max_sessions": settings.max_sessions,
+            "max_lanes": settings.max_lanes,
+            "max_horizon": settings.max_horizon,
+            "max_upload_bytes": settings.max_upload_bytes,
+        },
+    }

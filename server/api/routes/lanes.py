@@ -22,8 +22,9 @@ async def add_lane(body: LaneCreate, session: SessionDep) -> SessionPublic:
 @router.patch("/{j}")
 async def patch_lane(j: int, body: LanePatch, session: SessionDep) -> SessionPublic:
     """Rename, recolour or hide a lane (no reset)."""
-    return SessionPublic(**await session.call("lane_patch", lane=j, name=body.name, colour=body.colour,
-                                              hidden=body.hidden))
+    return SessionPublic(
+        **await session.call("lane_patch", lane=j, name=body.name, colour=body.colour, hidden=body.hidden)
+    )
 
 
 @router.delete("/{j}")

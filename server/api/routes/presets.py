@@ -13,8 +13,14 @@ router = APIRouter(prefix="/api/presets", tags=["presets"])
 
 
 def _summary(p) -> dict:
-    return {"name": p.name, "title": p.title, "figure": p.figure, "description": p.title,
-            "watch": p.what_to_watch, "lanes": [lane.name for lane in p.config.lanes]}
+    return {
+        "name": p.name,
+        "title": p.title,
+        "figure": p.figure,
+        "description": p.title,
+        "watch": p.what_to_watch,
+        "lanes": [lane.name for lane in p.config.lanes],
+    }
 
 
 @router.get("")

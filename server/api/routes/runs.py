@@ -29,8 +29,12 @@ def _result(session, replay) -> ImportResult:
     return ImportResult(session=SessionPublic(**session.public()), replay=replay)
 
 
-@router.post("/import", status_code=201, dependencies=[Control], openapi_extra={
-    "requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}})
+@router.post(
+    "/import",
+    status_code=201,
+    dependencies=[Control],
+    openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
+)
 async def import_run(request: Request, manager: ManagerDep, settings: SettingsDep) -> ImportResult:
     """Import a run record: validate, replay, compare digests, open a session that replays it."""
     raw = await read_limited(request, settings.max_upload_bytes)

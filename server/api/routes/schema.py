@@ -16,11 +16,17 @@ router = APIRouter(prefix="/api", tags=["schema"])
 def _payload() -> dict[str, Any]:
     schema = config_schema()
     params = schema.get("x-parameters", [])
-    by = {(s, live): [p["path"] for p in params if p["scope"] == s and p["live"] == live]
-          for s in ("scenario", "lane") for live in (True, False)}
-    return {"version": SCHEMA_VERSION, "schema": schema,
-            "live": {"scenario": by["scenario", True], "lane": by["lane", True]},
-            "resetting": {"scenario": by["scenario", False], "lane": by["lane", False]}}
+    by = {
+        (s, live): [p["path"] for p in params if p["scope"] == s and p["live"] == live]
+        for s in ("scenario", "lane")
+        for live in (True, False)
+    }
+    return {
+        "version": SCHEMA_VERSION,
+        "schema": schema,
+        "live": {"scenario": by["scenario", True], "lane": by["lane", True]},
+        "resetting": {"scenario": by["scenario", False], "lane": by["lane", False]},
+    }
 
 
 @router.get("/schema")

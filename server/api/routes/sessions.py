@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
-from ...models import (EventPublic, ParamPatch, SessionCreate, SessionPublic, TransportCommand, ViewPatch,
-                       ViewPublic)
+from ...models import EventPublic, ParamPatch, SessionCreate, SessionPublic, TransportCommand, ViewPatch, ViewPublic
 from ..deps import Control, ManagerDep, SessionDep
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -64,13 +63,17 @@ async def export_json(session: SessionDep) -> Response:
     from omr_core.runs import dumps
 
     record = await session.call("export")
-    return Response(dumps(record), media_type="application/json",
-                    headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.json"'})
+    return Response(
+        dumps(record),
+        media_type="application/json",
+        headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.json"'},
+    )
 
 
 @router.get("/{sid}/export.csv")
 async def export_csv(session: SessionDep) -> Response:
     """The retained samples as CSV."""
     text = await session.call("export_csv")
-    return Response(text, media_type="text/csv",
-                    headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.csv"'})
+    return Response(
+        text, media_type="text/csv", headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.csv"'}
+    )

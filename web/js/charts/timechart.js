@@ -35,7 +35,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
       for (const ln of spec.lines(lane)) {
         if (!ov.cols[ln.col]) continue;
         cols.push({ col: ln.col, overlay: true });
-        series.push({ label: `${ov.name}: ${ln.label}`, stroke: "#8a8f98", width: 1.5, dash: [3, 3], points: { show: false }, value: valueFmt });
+        series.push({ label: `${ov.name} (${ln.label})`, stroke: "#8a8f98", width: 1.5, dash: [3, 3], points: { show: false }, value: valueFmt });
       }
     }
   }
@@ -97,6 +97,8 @@ export function createTimeChart(el, lanes, ctx, spec) {
 
 /** Several time charts stacked in one element, sharing the chart interface. */
 export function stackCharts(el, charts) {
+  // Each chart was sized when it was alone in the stack: size them again now that all share it.
+  charts.forEach((c) => c.resize());
   return {
     push: (f) => charts.forEach((c) => c.push(f)),
     redraw: () => charts.map((c) => c.redraw()).some(Boolean),

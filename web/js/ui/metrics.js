@@ -2,6 +2,7 @@
 // time per step. Lanes are columns in their colours.
 
 import { fmtMetric, fmtNum } from "../format.js";
+import { windowMetrics } from "../winmetrics.js";
 
 const ROWS = [
   ["RMS e_p", (m) => fmtMetric(m.rms_e_p, "m")],
@@ -25,6 +26,22 @@ function list(v) {
 export function createMetricsTable(el, windowEl) {
   let lanesKey = "";
   let cells = [];
+  let winAt = 0;
+  let win = null; // window metrics per lane, recomputed at most 4 times a second while running
+
+  /** Lanes with their metrics for the chosen mode: the chart window (from the ring) or the run so far. */
+  function withMetrics(lanes, v) {
+    const paused = (l) => (l.status === "running" && v.status !== "running" ? { ...l, status: v.status } : l);
+    if (v.mode === "run" || !v.ring) return lanes.map(paused);
+    const now = performance.now();
+    if (!win || now - winAt > 250 || v.status !== "running" || win.length !== lanes.length) {
+      winAt = now;
+      const tMin = v.mode === "half" ? v.t / 2 : v.t - (v.window || Infinity);
+      win = lanes.map((l) => windowMetrics(v.ring, l.index, tMin));
+    }
+    return lanes.map((l, j) => paused({ ...l, metrics: { ...(l.metrics || {}), ...win[j] } }));
+  }
+
   function build(lanes) {
     const t = document.createElement("table");
     const head = lanes.map((l) => `<th style="--lane:${l.colour}" scope="col"></th>`).join("");
@@ -48,7 +65,8 @@ export function createMetricsTable(el, windowEl) {
     }));
     el.replaceChildren(t);
   }
-  function update(lanes) {
+  function update(allLanes, view) {
+    const lanes = view ? withMetrics(allLanes, view) : allLanes;
     const key = lanes.map((l) => `${l.index}:${l.name}:${l.colour}`).join("|");
     if (key !== lanesKey) {
       lanesKey = key;
@@ -65,7 +83,7 @@ export function createMetricsTable(el, windowEl) {
       sc.textContent = s;
       sc.title = l.reason || "";
       sc.classList.toggle("bad", s === "diverged");
-      if (m.t0 !== undefined && windowEl) windowEl.textContent = `window: ${fmtNum(m.t0, 3)}–${fmtNum(m.t1, 4)} s`;
+      if (windowEl && k === 0) windowEl.textContent = Number.isFinite(m.t0) ? `${fmtNum(m.t0, 3)}–${fmtNum(m.t1, 4)} s` : "";
     });
   }
   return { update };

@@ -6,7 +6,7 @@ import { groupControls, getPath } from "../controls.js";
 import { stabilityRatios } from "../stability.js";
 import { fmtNum } from "../format.js";
 import { createCell } from "./paramcell.js";
-import { confirmReset } from "./toast.js";
+import { confirmReset, notify } from "./toast.js";
 
 const HIDDEN = new Set(["speed"]); // transport owns the speed
 
@@ -40,7 +40,11 @@ export function createParamPanel(el, stabEl, io) {
   }
 
   async function commit(c, lane, v, final) {
-    if (!io.canControl()) return;
+    if (!io.canControl()) {
+      notify("warn", "This page is watch-only (no control token): parameters cannot be changed from here.", { key: "watch" });
+      refresh(true);
+      return;
+    }
     if (!c.live && final) {
       const where = c.scope === "lane" ? ` of lane ${io.lanes()[lane]?.name}` : "";
       const ok = await confirmReset(`Changing “${c.label}”${where} resets the session: the run restarts at t = 0 with the new value and the charts are cleared. Apply it?`);
@@ -54,14 +58,17 @@ export function createParamPanel(el, stabEl, io) {
     const text = JSON.stringify(v);
     const prev = lastSent.get(k);
     if (final && prev && prev.text === text && performance.now() - prev.at < 1000) {
-      pending.delete(k); // the drag already sent this exact value (input + change of one key press)
+      // The drag already sent this exact value (input + change of one key press): wait for its echo.
+      const hit = cidCell.get(prev.cid);
+      if (hit) hit.final = true;
+      else pending.delete(k);
       return;
     }
-    lastSent.set(k, { text, at: performance.now() });
     const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v);
+    lastSent.set(k, { text, at: performance.now(), cid });
     const entry = cells.find((x) => x.c === c && x.lane === lane);
-    if (entry) cidCell.set(cid, { entry, final });
-    if (final) pending.delete(keyOf(c.scope, lane, c.path));
+    if (entry) cidCell.set(cid, { entry, final, key: k });
+    else if (final) pending.delete(k);
   }
 
   function build() {
@@ -176,7 +183,12 @@ export function createParamPanel(el, stabEl, io) {
       hit.entry.cell.showError(error);
       pending.delete(keyOf(hit.entry.c.scope, hit.entry.lane, hit.entry.c.path));
       refresh(true);
-    } else if (hit.final) hit.entry.cell.showError(null);
+    } else if (hit.final) {
+      hit.entry.cell.showError(null);
+      // The value shown stays the user's until the server confirms it, then follows the config.
+      if (lastSent.get(hit.key)?.cid === cid) pending.delete(hit.key);
+      refresh();
+    }
     return true;
   }
 

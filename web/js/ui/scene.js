@@ -86,6 +86,22 @@ export function createSceneView() {
     f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo${cam}`;
   }
 
+  /**
+   * The viser client is heavy to start and shares this page's main thread: load it once the charts have
+   * drawn their first frame (or after 1 s when the run has no samples yet), so opening the page stays quick.
+   */
+  let latest = null;
+  function showSoon(sid, camera, afterFirstDraw) {
+    latest = sid;
+    let done = false;
+    const go = () => {
+      if (!done && latest === sid) show(sid, camera);
+      done = true;
+    };
+    afterFirstDraw(go);
+    setTimeout(go, 1000);
+  }
+
   apply(1);
-  return { show, get scale() { return scale; } };
+  return { show, showSoon, get scale() { return scale; } };
 }

@@ -55,7 +55,7 @@ export function clearKey(key) {
 
 /** Text for a server or page error object {code, field, message}. */
 export function errorText(e) {
-  const field = e.field ? ` (${e.field})` : "";
+  const field = e.field && !["type", "body"].includes(e.field) ? ` (${e.field})` : "";
   return `${e.message || e.code || "error"}${field && !String(e.message || "").includes(e.field) ? field : ""}`;
 }
 
@@ -67,6 +67,7 @@ export function confirmReset(text, okLabel = "Reset and apply") {
   return new Promise((resolve) => {
     dlg.onclose = () => resolve(dlg.returnValue === "ok");
     dlg.returnValue = "";
-    dlg.showModal();
+    // Open after the current key event: an Enter that committed a value must not also press "Cancel".
+    setTimeout(() => dlg.showModal(), 0);
   });
 }

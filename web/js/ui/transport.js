@@ -30,10 +30,15 @@ export function createTransport(io) {
   const step = () => io.send("step");
   const reset = () => io.send("reset");
 
-  play.onclick = toggle;
-  $("btn-step").onclick = step;
-  $("btn-reset").onclick = reset;
-  $("btn-end").onclick = () => io.send("run_to_end");
+  // Transport buttons give the focus back so that space always means play/pause.
+  const press = (fn) => (e) => {
+    fn();
+    e.currentTarget.blur();
+  };
+  play.onclick = press(toggle);
+  $("btn-step").onclick = press(step);
+  $("btn-reset").onclick = press(reset);
+  $("btn-end").onclick = press(() => io.send("run_to_end"));
   speed.onchange = () => io.send("speed", { speed: +speed.value });
   seek.addEventListener("input", () => {
     seeking = true;
@@ -55,6 +60,7 @@ export function createTransport(io) {
   document.addEventListener("keydown", (e) => {
     const tag = e.target?.tagName;
     if (e.ctrlKey || e.metaKey || e.altKey || ["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.target?.isContentEditable) return;
+    if (tag === "BUTTON" && (e.key === " " || e.key === "Enter")) return; // the focused button's own click
     if (!io.canControl()) return;
     if (e.key === " " || e.code === "Space") {
       e.preventDefault();
@@ -93,7 +99,11 @@ export function createTransport(io) {
     status.dataset.level = diverged ? "bad" : isRun ? "ok" : s.status === "finished" ? "warn" : "idle";
     const ctl = io.canControl();
     for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek"]) $(id).disabled = !ctl;
-    $("btn-step").disabled = !ctl || isRun;
+    const done = s.status === "finished";
+    $("btn-step").disabled = !ctl || isRun || done;
+    play.disabled = !ctl || done;
+    $("btn-end").disabled = !ctl || done;
+    if (done) play.title = "The run is finished: reset (r) or seek back to play again";
   }
 
   function setGain(g) {

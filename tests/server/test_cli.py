@@ -1,0 +1,74 @@
+"""``omr-dashboard`` starts on the given port, serves health, and shuts down cleanly on Ctrl-C."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+from tests.server.conftest import free_port
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_cli_serves_and_stops_on_ctrl_c(tmp_path):
+    """The command binds 127.0.0.1:PORT, reports ready, and exits 0 on SIGINT with sessions open."""
+    port = free_port()
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from server.main import main; main()",
+            "--port",
+            str(port),
+            "--data-dir",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{base}/api/health", timeout=1).json()["status"] == "ready":
+                    break
+            except httpx.HTTPError:
+                pass
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.1)
+        sid = httpx.post(f"{base}/api/sessions", json={}, timeout=10).json()["id"]
+        httpx.post(f"{base}/api/sessions/{sid}/transport", json={"command": "play"}, timeout=10)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=15)
+        assert proc.returncode == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert f"http://127.0.0.1:{port}/" in out.decode() and "viser" not in out.decode().lower()
+    assert "Traceback" not in err.decode()
+
+
+def test_main_parses_options(monkeypatch):
+    """--host/--port/--token/--data-dir reach the settings given to uvicorn."""
+    import uvicorn
+
+    import server.main as m
+
+    seen = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, app=app))
+    m.main(["--host", "127.0.0.1", "--port", "8123", "--token", "t", "--data-dir", "/tmp/x"])
+    assert seen["host"] == "127.0.0.1" and seen["port"] == 8123
+    settings = seen["app"].state.settings
+    assert settings.token == "t" and str(settings.data_dir) == "/tmp/x"

@@ -1,0 +1,52 @@
+// Tracking metrics of one lane over the chart's time window, from the decimated samples in the ring
+// (rectangle rule at the sample interval). Pure module: never touches `document`. The server's metrics
+// are exact at full rate but cover the run so far; these follow the window the charts show.
+
+/**
+ * @param {object} ring columnar ring (ring.js) with t and L{j}.* columns
+ * @param {number} j lane index
+ * @param {number} tMin window start [s] (samples with t >= tMin)
+ * @returns {object} rms_e_x, rms_e_y, rms_e_theta, rms_e_p, iae_e_p, max_e_p, effort, firing_peak, rules, t0, t1
+ */
+export function windowMetrics(ring, j, tMin) {
+  const i0 = ring.windowStart(tMin);
+  const t = ring.view("t");
+  const n = t.length - i0;
+  const out = { t0: NaN, t1: NaN };
+  if (n < 2) return out;
+  const col = (name) => ring.view(`L${j}.${name}`);
+  const ex = col("e_x");
+  const ey = col("e_y");
+  const eth = col("e_theta");
+  const tau = [1, 2, 3, 4].map((i) => col(`tau${i}`));
+  const FR = [1, 2, 3, 4].map((i) => col(`FR${i}`));
+  const R = [1, 2, 3, 4].map((i) => col(`R${i}`));
+  let sx = 0, sy = 0, sth = 0, iae = 0, mx = 0, eff = 0, dur = 0;
+  const peak = [0, 0, 0, 0];
+  for (let k = i0 + 1; k < t.length; k++) {
+    const dt = t[k] - t[k - 1];
+    if (!(dt > 0)) continue;
+    const a = ex[k], b = ey[k], c = eth[k];
+    if (!Number.isFinite(a) || !Number.isFinite(b) || !Number.isFinite(c)) continue;
+    const p = Math.hypot(a, b);
+    sx += a * a * dt;
+    sy += b * b * dt;
+    sth += c * c * dt;
+    iae += p * dt;
+    if (p > mx) mx = p;
+    for (let i = 0; i < 4; i++) {
+      const ti = tau[i][k];
+      if (Number.isFinite(ti)) eff += ti * ti * dt;
+      if (FR[i][k] > peak[i]) peak[i] = FR[i][k];
+    }
+    dur += dt;
+  }
+  if (!(dur > 0)) return out;
+  const last = t.length - 1;
+  return {
+    t0: t[i0], t1: t[last],
+    rms_e_x: Math.sqrt(sx / dur), rms_e_y: Math.sqrt(sy / dur), rms_e_theta: Math.sqrt(sth / dur),
+    rms_e_p: Math.sqrt((sx + sy) / dur), iae_e_p: iae, max_e_p: mx, effort: eff,
+    firing_peak: peak, rules: R.map((r) => r[last]),
+  };
+}
