@@ -135,15 +135,24 @@ def _record(
 
 
 @njit(cache=True, nogil=True)
-def _is_sane(state: np.ndarray, tau: np.ndarray) -> bool:
-    """Whether the state and torques are finite and within the sane bounds."""
+def _is_sane(state: np.ndarray) -> bool:
+    """Whether the pose and wheel speeds are finite and within the sane bounds."""
     for j in range(2):
         if not abs(state[j]) < POSITION_BOUND:
             return False
     if not math.isfinite(state[2]):
         return False
     for i in range(4):
-        if not (abs(state[3 + i]) < OMEGA_BOUND and math.isfinite(tau[i])):
+        if not abs(state[3 + i]) < OMEGA_BOUND:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _finite(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every entry of two 4-vectors (τ and F) is finite."""
+    for i in range(4):
+        if not (math.isfinite(a[i]) and math.isfinite(b[i])):
             return False
     return True
 
@@ -248,6 +257,8 @@ def advance_lane(
             gyroscopic_torque(v, scen[SC_MASS], J_plus, gyro)
             for i in range(4):
                 F[i] += gyro[i]
+        if not _finite(tau, F):  # diverged before step k: record nothing of it
+            return j, n_samp, status | ST_DIVERGED
         if k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
             _record(
                 samp_out[n_samp],
@@ -272,7 +283,7 @@ def advance_lane(
         saved[:] = state
         wheel_step(omega, tau, F, D_omega, M_inv, dt)  # step 7: eq. (4)
         pose_step(q, v, dt)
-        if not _is_sane(state, tau):
+        if not _is_sane(state):
             state[:] = saved
             return j, n_samp, status | ST_DIVERGED
         if sofnn:  # step 8: eq. (12)

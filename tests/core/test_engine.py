@@ -184,3 +184,19 @@ def test_kernel_cache_is_keyed_on_the_source():
 
     expected = os.environ.get("NUMBA_CACHE_DIR") or f"numba-{_cache.source_hash()}"
     assert numba.config.CACHE_DIR.endswith(expected)
+
+
+def test_wildly_unstable_settings_stay_finite_and_exportable():
+    """The most unstable settings the bounds allow still give finite samples, metrics and a valid run file."""
+    import json
+
+    from omr_core.runs import dumps, export_run
+
+    sim = Simulation(short(horizon=1.0, dt=1e-2, record_rate=100.0))
+    sim.set(1, "H", 1e5)
+    sim.set(1, "Gamma_r", 1e-9)
+    sim.set(0, "k1", 1000.0)
+    sim.run_to_end()
+    assert sim.lanes[1].status == "diverged"
+    doc = json.loads(dumps(export_run(sim)))  # allow_nan=False: raises on any NaN or inf
+    assert doc["lanes"][1]["status"] == "diverged"
