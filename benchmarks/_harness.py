@@ -127,9 +127,11 @@ class SessionStats:
     viser_poses: int = 0
     errors: list[str] = field(default_factory=list)
     sent: dict[str, float] = field(default_factory=dict)
+    sent_wall: dict[str, float] = field(default_factory=dict)
     samples: int = 0
     resyncs: int = 0
     transit: list[float] = field(default_factory=list)
+    to_frame: list[float] = field(default_factory=list)
     emit: list[float] = field(default_factory=list)
 
 
@@ -151,6 +153,7 @@ async def dashboard_client(
                 k += 1
                 cid = f"{st.sid[:6]}-{k}"
                 st.sent[cid] = time.perf_counter()
+                st.sent_wall[cid] = time.time()
                 await ws.send(
                     json.dumps(
                         {
@@ -186,6 +189,8 @@ async def dashboard_client(
                         sent = st.sent.pop(a.get("cid"), None) if a.get("cid") else None
                         if sent is not None:
                             st.latencies.append(now - sent)
+                            if "wall" in msg:
+                                st.to_frame.append(msg["wall"] - st.sent_wall.pop(a.get("cid")))
                 elif msg["type"] == "resync":
                     st.resyncs += 1
                 elif msg["type"] == "error":

@@ -44,7 +44,7 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
                 await http.post(f"/api/sessions/{st.sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             for st in stats:  # measure from here
-                st.frame_times.clear(), st.frame_t.clear(), st.latencies.clear(), st.transit.clear(), st.emit.clear()
+                st.frame_times.clear(), st.frame_t.clear(), st.latencies.clear(), st.transit.clear(), st.emit.clear(), st.to_frame.clear()
                 st.viser_messages = st.viser_poses = 0
             cpu0, wall0, own0 = server.cpu_seconds(), time.perf_counter(), time.process_time()
             lag: list[float] = []
@@ -88,6 +88,8 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
         f"transit p50 {percentile(tr, 50) * 1e3:.1f} p99 {percentile(tr, 99) * 1e3:.1f} ms; emit gap p50 "
         f"{percentile(eg, 50) * 1e3:.1f} p99 {percentile(eg, 99) * 1e3:.1f} ms"
     )
+    tf = [x for st in stats for x in st.to_frame]
+    print(f"set sent → frame built (server clock) p50 {percentile(tf, 50)*1e3:.1f} p95 {percentile(tf, 95)*1e3:.1f} ms")
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
     print(
         f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "

@@ -30,6 +30,7 @@ class Settings(BaseSettings):
         description="Largest run file accepted by import [MB] "
         "(an 8-lane export at the default sample cap is about 180 MB).",
     )
+    max_message_bytes: int = Field(1_048_576, ge=1024, description="Largest websocket message accepted [bytes].")
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
     frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
     scene_rate: float = Field(20.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")

@@ -69,8 +69,9 @@ def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.
     if not block.size:
         samples = ",".join(f'"{n}":[]' for n in layout.names)
     elif not np.isfinite(block).all():
-        samples = json.dumps(dict(zip(layout.names, (column(c) for c in block.T), strict=True)),
-                             allow_nan=False, separators=(",", ":"))[1:-1]
+        samples = json.dumps(
+            dict(zip(layout.names, (column(c) for c in block.T), strict=True)), allow_nan=False, separators=(",", ":")
+        )[1:-1]
     else:
         m = len(block)
         fmt, fmt_t = ",".join(["%.7g"] * m), ",".join(["%.10g"] * m)

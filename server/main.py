@@ -102,6 +102,7 @@ def main(argv: list[str] | None = None) -> None:
         ws="websockets-sansio",
         log_level="warning",
         ws_per_message_deflate=False,
+        ws_max_size=settings.max_message_bytes,
         timeout_graceful_shutdown=5,
     )
 

@@ -25,8 +25,8 @@ Node names (``{j}`` the lane index):
 ======================================  ======================================================
 
 Wheel spin is shown without aliasing: the stripe turns at ``SPIN_MAX·tanh(ω/OMEGA_REF)`` rad per wall
-second (at most half a turn per second, far below the 30 Hz update's Nyquist limit), and the tyre colour
-gives the true speed (saturating at ``OMEGA_REF`` rad/s).
+second (at most half a turn per second, in steps of ``SPIN_SEND`` = 0.3 rad, far below the Nyquist limit
+of π rad per message), and the tyre colour gives the true speed (saturating at ``OMEGA_REF`` rad/s).
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
 OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
 CHASSIS_Z = 0.05
+SPIN_SEND = 0.3  # a stripe's new angle is sent once it moved this far [rad] (≤ 10 Hz at full spin)
 COLOUR_LEVELS = 8  # tyre colour steps per direction (a colour message only when the step changes)
 
 
@@ -132,7 +133,8 @@ class SessionScene:
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}
         self._lanes: list[dict[str, object]] = []
-        self._spin: list[np.ndarray] = []
+        self._spin: list[list[float]] = []
+        self._shown: list[list[float]] = []
         self._stopped = False
         self._first = True
         self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
@@ -163,7 +165,7 @@ class SessionScene:
                 s.remove_by_name(f"/lane{j}")
             self._robot = dict(robot)
             R, lx, ly = robot["R"], robot["lx"], robot["ly"]
-            self._lanes, self._spin = [], []
+            self._lanes, self._spin, self._shown = [], [], []
             for j, st in enumerate(styles):
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
@@ -247,6 +249,7 @@ class SessionScene:
                     }
                 )
                 self._spin.append([0.0, 0.0, 0.0, 0.0])
+                self._shown.append([0.0, 0.0, 0.0, 0.0])
             self._first = True
 
     def set_hidden(self, lane: int, hidden: bool) -> None:
@@ -275,12 +278,13 @@ class SessionScene:
             prepared = []
             for j, v in enumerate(views[: len(self._lanes)]):
                 omega = [w if math.isfinite(w) else 0.0 for w in v.omega]
-                spin = self._spin[j]
+                spin, shown = self._spin[j], self._shown[j]
                 turns = []
                 for i in range(4):
                     step = wall_dt * SPIN_MAX * math.tanh(omega[i] / OMEGA_REF)
                     spin[i] = (spin[i] + step) % (2 * math.pi)
-                    turns.append(abs(step) > 0.017 or self._first)
+                    moved = abs((spin[i] - shown[i] + math.pi) % (2 * math.pi) - math.pi)
+                    turns.append(moved >= SPIN_SEND or self._first)
                 x, y, th = (a if math.isfinite(a) else 0.0 for a in (v.X, v.Y, v.theta))
                 ex, ey = v.Xref - v.X, v.Yref - v.Y
                 ex, ey = (ex if math.isfinite(ex) else 0.0), (ey if math.isfinite(ey) else 0.0)
@@ -302,7 +306,8 @@ class SessionScene:
                     last = nodes["colours"]
                     for i in range(4):
                         if turns[i]:
-                            nodes["wheels"][i].wxyz = _spin_wxyz(float(self._spin[j][i]))
+                            nodes["wheels"][i].wxyz = _spin_wxyz(self._spin[j][i])
+                            self._shown[j][i] = self._spin[j][i]
                         if colours[i] != last[i]:
                             nodes["tyres"][i].color = colours[i]
                             last[i] = colours[i]

@@ -216,7 +216,7 @@ class Session(ChangeMixin, StreamMixin):
             target = self._anchor_step + int((now - self._anchor_wall) * self.speed / sim.dt)
             n, n_max = target - sim.step_index, max(1, int(0.25 * self.speed / sim.dt))
             if n > n_max:  # fell behind by more than 0.25 s: drop the debt instead of spiralling
-                self._anchor_step += n - n_max
+                self._anchor_step -= n - n_max
                 n = n_max
             if n > 0:
                 self._advance(n)
@@ -227,10 +227,11 @@ class Session(ChangeMixin, StreamMixin):
         """Advance up to ``n`` steps, applying scheduled events exactly at their steps."""
         sim = self.sim
         end = min(sim.step_index + n, sim.total_steps)
-        while sim.step_index < end and not self._done():
+        while sim.step_index < end and not self._done() and not self._stop:
             while self.scheduled and self.scheduled[0].step <= sim.step_index:
                 self._apply_scheduled(self.scheduled.popleft())
             stop = min(end, self.scheduled[0].step) if self.scheduled else end
+            stop = min(stop, sim.step_index + 200_000)  # stays responsive to stop() on long steps
             t0 = time.perf_counter()
             sim.advance(stop - sim.step_index)
             if self.run_to_end and stop > 0:

@@ -46,8 +46,10 @@ class StreamMixin:
         self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
 
     def _post(self, fn: Any, *args: Any) -> None:
-        if not self.loop.is_closed():
+        try:
             self.loop.call_soon_threadsafe(fn, *args)
+        except RuntimeError:  # the loop is closed: the server is shutting down
+            pass
 
     def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
         self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))

@@ -74,7 +74,6 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     except (OSError, websockets.InvalidHandshake, TimeoutError):
         raise WebSocketException(code=status.WS_1011_INTERNAL_ERROR, reason="viewer unavailable") from None
     await ws.accept(subprotocol=protos[0])
-    session.hub_viewers = getattr(session, "hub_viewers", 0) + 1
 
     async def downstream() -> None:
         async for m in up:
@@ -99,7 +98,6 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
         for t in tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
-        session.hub_viewers -= 1
         await up.close()
         with contextlib.suppress(Exception):
             await ws.close()

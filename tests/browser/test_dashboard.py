@@ -82,6 +82,13 @@ def test_play_advances_time_and_charts(dashboard):
 def test_slider_changes_parameter_live(dashboard, live_server):
     """A slider moved while running changes the parameter on the server; frames go on with it."""
     sid = sid_of(dashboard)
+    received: list[dict] = []
+    dashboard.reload()  # the socket opened by the fixture was not being recorded
+    dashboard.on(
+        "websocket",
+        lambda ws: "/ws/" in ws.url and ws.on("framereceived", lambda f: received.append(json.loads(f))),
+    )
+    wait_dashboard(dashboard)
     dashboard.click("#btn-play")
     dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
     slider = lane_cell(dashboard, "k1", 0).locator("input[type=range]")
@@ -99,6 +106,12 @@ def test_slider_changes_parameter_live(dashboard, live_server):
             break
         time.sleep(0.1)
     assert k1 == pytest.approx(want)
+    # the server answered each set with an event, and the frames that follow say they were computed with it
+    ids = {m["id"] for m in received if m.get("type") == "event" and m.get("kind") == "set" and m.get("path") == "k1"}
+    assert ids
+    dashboard.wait_for_timeout(300)
+    applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
+    assert ids & applied
     t_change = sim_time(dashboard)
     dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
     dashboard.click("#sidebar [data-tab='log']")

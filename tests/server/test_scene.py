@@ -62,12 +62,17 @@ def test_nodes_and_poses(scene):
 
 
 def test_wheel_spin_is_rate_limited_and_coloured(scene):
-    """Display spin per update stays far below aliasing; colour encodes the true speed."""
-    before = np.array(scene.server.scene.get_handle_by_name("/lane0/robot/wheel4").wxyz)
-    scene.update([view(0, 0, 0, omega=(0, 0, 0, 500.0)), view(0, 0, 0)], wall_dt=1 / 30)
-    after = np.array(scene.server.scene.get_handle_by_name("/lane0/robot/wheel4").wxyz)
-    angle = 2 * math.acos(min(1.0, abs(float(np.dot(before, after)))))
-    assert 0 < angle <= math.pi / 30 + 1e-9  # ≤ 6° per 30 Hz frame
+    """Displayed spin steps stay far below aliasing (≤ 0.3 rad + one update); colour encodes the true speed."""
+    handle = scene.server.scene.get_handle_by_name("/lane0/robot/wheel4")
+    angles, before = [], np.array(handle.wxyz)
+    for _ in range(30):  # one wall second at 30 Hz, wheel 4 at 500 rad/s
+        scene.update([view(0, 0, 0, omega=(0, 0, 0, 500.0)), view(0, 0, 0)], wall_dt=1 / 30)
+        after = np.array(handle.wxyz)
+        angles.append(2 * math.acos(min(1.0, abs(float(np.dot(before, after))))))
+        before = after
+    steps = [a for a in angles if a > 1e-9]
+    assert steps and max(steps) <= 0.3 + math.pi / 30 + 1e-6
+    assert math.pi * 0.9 < sum(angles) <= math.pi + 1e-6  # about half a turn per second at full speed
     assert speed_colour(500.0)[0] > 200 and speed_colour(-500.0)[2] > 200
     assert scene.server.scene.get_handle_by_name("/lane0/robot/wheel4/tyre").color == speed_colour(500.0)
 

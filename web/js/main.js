@@ -12,8 +12,9 @@ import { createMetricsTable } from "./ui/metrics.js";
 import { createRunsPanel } from "./ui/runs.js";
 import { createLog } from "./ui/log.js";
 import { createTransport } from "./ui/transport.js";
-import { notify, errorText, clearKey } from "./ui/toast.js";
-import { setupTabs, fillPresets, showWatch, waitReady } from "./ui/page.js";
+import { notify, errorText } from "./ui/toast.js";
+import { createConnectionStatus } from "./ui/connection.js";
+import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
 
 const $ = (id) => document.getElementById(id);
@@ -65,6 +66,7 @@ const lanePanel = createLanePanel($("lanes"), {
   patch: guard("Lane change refused", (j, body) => api.patchLane(sid, j, body)),
   add: guard("Could not add the lane", (body) => api.addLane(sid, body)),
   remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
+  set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
 });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
 
@@ -116,10 +118,16 @@ async function onHello() {
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
     $("preset").value = baselineFor || "custom";
     showWatch(baselineFor);
+    if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
   const sc = S.session.config.scenario;
   scene.showSoon(sid, cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]), charts.afterFirstDraw);
   if (S.session.replay) replay = S.session.replay;
+  if (canControl()) runs.refresh(); // the run library is for controllers only
+  if (autoRun && S.status === "ready") {
+    autoRun = false;
+    send("run_to_end");
+  }
   runs.showReplay();
   const same = layoutKey === laneKey();
   onLayout();
@@ -144,6 +152,7 @@ function onMessage(m) {
     log.add(m);
     if (m.cid) params?.answer(m.cid, null);
     if (m.kind === "set") params?.refresh();
+    if (m.kind === "set" && ["controller", "preview", "name", "colour"].includes(m.path)) refreshSession();
     if (m.kind === "lane" && !m.resets) refreshSession();
     if (m.kind === "status" && m.status === "diverged") notify("error", m.reason || `${laneName(m.lane)} diverged`, { key: `div-${m.lane}`, timeout: 0 });
     if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", m.reason || `${laneName(m.lane)}: rule capacity reached`, { key: `cap-${m.lane}` });
@@ -155,35 +164,26 @@ function onMessage(m) {
   }
 }
 
-function onSocketState(state, info = {}) {
-  const c = $("conn");
-  if (state === "open") {
-    c.textContent = "online";
-    c.dataset.level = "ok";
-    clearKey("conn");
-    send("subscribe", { decimation: 1, window: 30, max_points: 6000 });
-  } else if (state === "lost") {
-    c.textContent = "reconnecting…";
-    c.dataset.level = "bad";
-    notify("warn", `Connection to the server lost; reconnecting automatically (attempt ${info.attempt})…`, { key: "conn", timeout: 0 });
-    if (info.attempt >= 2) {
-      const lost = sid;
-      api.session(lost).catch((e) => {
-        if (e.status === 404 && lost === sid) {
-          notify("warn", "The server no longer knows this session (it restarted or the session expired); starting a new one.", { key: "conn" });
-          newSession(S.session?.preset || undefined);
-        }
-      });
+let recovering = false;
+const onSocketState = createConnectionStatus($("conn"), {
+  opened: () => send("subscribe", { decimation: 1, window: 30, max_points: 6000 }),
+  // After two failed reconnects ask whether the session still exists; a restarted server forgot it.
+  stillThere: async () => {
+    const lost = sid;
+    try {
+      await api.session(lost);
+      return true;
+    } catch (e) {
+      return e.status !== 404 || lost !== sid;
     }
-  } else if (state === "refused") {
-    c.textContent = "refused";
-    c.dataset.level = "bad";
-    if (info.reason === "not_found") {
-      notify("warn", "This session no longer exists on the server (expired or server restarted); starting a new one.", { key: "conn" });
-      newSession(S.session?.preset || undefined);
-    }
-  } else c.textContent = state;
-}
+  },
+  gone: async () => {
+    if (recovering) return;
+    recovering = true;
+    await newSession(S.session?.preset || undefined);
+    recovering = false;
+  },
+});
 
 /** Leave the current session for another one; drop it on the server when nobody else watches it. */
 function leave(old) {
@@ -191,7 +191,9 @@ function leave(old) {
   api.session(old).then((s) => (s.clients <= 1 ? api.deleteSession(old) : null)).catch(() => {});
 }
 
+let autoRun = false;
 async function join(id, r = null) {
+  autoRun = !!r; // an imported or loaded run: show it at once by running it to the end
   socket?.close();
   if (sid && sid !== id) leave(sid);
   sid = id;
@@ -199,11 +201,17 @@ async function join(id, r = null) {
   layoutKey = "";
   history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
   socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
-  runs.refresh();
 }
 
 const newSession = guard("Could not create a session", async (preset) => {
-  const s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+  let s;
+  try {
+    s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+  } catch (e) {
+    if (e.code !== "forbidden") throw e;
+    notify("warn", "This server lets only its teacher start sessions: open the session link you were given (/s/…) to watch, or add ?token=… to this address to control.", { timeout: 0 });
+    return;
+  }
   performance.mark("omr-session-created");
   await join(s.id);
 });

@@ -19,7 +19,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
       cols.push({ col: ln.col, overlay: false });
       series.push({
         label: ln.label,
-        stroke: lane.colour,
+        stroke: ln.alpha ? withAlpha(lane.colour, ln.alpha) : lane.colour,
         width: ln.width ?? 2,
         dash: ln.dash,
         show: !lane.hidden,
@@ -93,6 +93,13 @@ export function createTimeChart(el, lanes, ctx, spec) {
     },
     uplot: u,
   };
+}
+
+/** "#rrggbb" + alpha → "rgba(r, g, b, a)". */
+export function withAlpha(hex, a) {
+  const m = /^#?([0-9a-f]{2})([0-9a-f]{2})([0-9a-f]{2})$/i.exec(String(hex));
+  if (!m) return hex;
+  return `rgba(${parseInt(m[1], 16)}, ${parseInt(m[2], 16)}, ${parseInt(m[3], 16)}, ${a})`;
 }
 
 /** Several time charts stacked in one element, sharing the chart interface. */

@@ -16,7 +16,8 @@ function h(tag, props = {}, ...kids) {
 /**
  * @param {HTMLElement} el
  * @param {{lanes:()=>object[], config:()=>object, maxLanes:()=>number, canControl:()=>boolean,
- *          patch:(j:number, body:object)=>Promise, add:(body:object)=>Promise, remove:(j:number)=>Promise}} io
+ *          patch:(j:number, body:object)=>Promise, add:(body:object)=>Promise, remove:(j:number)=>Promise,
+ *          set:(j:number, path:string, value:any)=>void}} io
  */
 export function createLanePanel(el, io) {
   function render() {
@@ -47,6 +48,10 @@ export function createLanePanel(el, io) {
       colour.style.color = l.colour;
       colour.setAttribute("aria-label", `Colour of ${l.name}`);
       colour.onchange = () => io.patch(l.index, { colour: colour.value });
+      const kind = h("select", { disabled: !ctl, title: "Controller of this lane (changes live)" },
+        ...Object.entries(LABEL).map(([v, t]) => h("option", { value: v, textContent: t, selected: (lc.controller || l.controller) === v })));
+      kind.setAttribute("aria-label", `Controller of ${l.name}`);
+      kind.onchange = () => io.set(l.index, "controller", kind.value);
       const hide = h("button", { className: "small", textContent: l.hidden ? "show" : "hide", disabled: !ctl, title: "Hide this lane in the scene and the charts (it keeps running)" });
       hide.onclick = () => io.patch(l.index, { hidden: !l.hidden });
       const clone = h("button", { className: "small", textContent: "clone", disabled: !ctl || lanes.length >= io.maxLanes() });
@@ -60,8 +65,8 @@ export function createLanePanel(el, io) {
         if (await confirmReset(`Removing “${l.name}” restarts the run at t = 0 for the remaining lanes. Continue?`, "Remove and reset")) io.remove(l.index);
       };
       const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
-      const meta = h("div", { className: "meta", textContent: `${LABEL[lc.controller || l.controller] || l.controller}${lc.preview ? " + preview" : ""}${status}${l.reason ? ` — ${l.reason}` : ""}` });
-      row.append(h("span", { className: "swatch" }), name, colour, hide, clone, rm, meta);
+      const meta = h("div", { className: "meta", textContent: `${lc.preview ? "preview on" : "preview off"}${status}${l.reason ? ` — ${l.reason}` : ""}` });
+      row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, meta);
       el.append(row);
     }
     const ctrl = h("select", {}, h("option", { value: "sofnn_smc", textContent: "SOFNN-SMC" }), h("option", { value: "smc", textContent: "SMC" }));

@@ -52,7 +52,7 @@ export function setupTabs(onLayout, onShowChart) {
     requestAnimationFrame(onLayout);
   };
   applyCharts();
-  return { chartVisible: (name) => grid || name === activeChart };
+  return { chartVisible: (name) => grid || name === activeChart, showChart: (name) => select("charts", name) };
 }
 
 /** Fill the preset picker (one entry per paper figure, plus "custom"). */
@@ -61,12 +61,19 @@ export function fillPresets(presets, onPick) {
   sel.replaceChildren();
   for (const p of presets) {
     presetInfo.set(p.name, p);
-    const o = new Option(p.title || p.name, p.name);
+    const o = new Option(p.figure ? `${p.figure} — ${p.title || p.name}` : p.title || p.name, p.name);
     o.title = p.description || "";
     sel.append(o);
   }
   sel.append(new Option("custom (your own settings)", "custom"));
   sel.onchange = () => onPick(sel.value);
+}
+
+/** The chart a preset is about (Fig. 13: F against F̂, Fig. 14: rule counts), if any. */
+export function presetChart(name) {
+  if (/^fig13/.test(name || "")) return "forces";
+  if (/^fig14/.test(name || "")) return "rules";
+  return null;
 }
 
 /** Show the "what to watch" text of a preset under the top bar. */

@@ -2,7 +2,8 @@
 // entry (log slider for x-scale: log), checkbox or select; "changed" badge, per-parameter reset,
 // refusal of out-of-range entries with the allowed range shown.
 
-import { toSlider, fromSlider, checkValue, crossCheck, sameValue } from "../controls.js";
+import { toSlider, fromSlider, sameValue } from "../controls.js";
+import { checkValue, crossCheck } from "../checks.js";
 import { fmtInput, parseNum, fmtAllowed } from "../format.js";
 
 const THROTTLE_MS = 120;

@@ -3,7 +3,7 @@
 // when the scene's frame rate drops the iframe renders fewer pixels and is scaled up by CSS.
 
 const $ = (id) => document.getElementById(id);
-export const SCALES = [1, 1.25, 1.5, 2];
+export const SCALES = [1, 1.25, 1.5, 2, 2.5];
 const LOW_FPS = 18;
 const HIGH_FPS = 40;
 

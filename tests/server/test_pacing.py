@@ -1,0 +1,69 @@
+"""Pacing: a session keeps real time at its speed, and a stall is dropped, never caught up later."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+
+import pytest
+
+from omr_core.scenarios import get_preset
+from server.config import Settings
+from server.session import Session
+
+
+@pytest.fixture
+def session():
+    loop = asyncio.new_event_loop()
+    thread = threading.Thread(target=loop.run_forever, daemon=True)
+    thread.start()
+    cfg = get_preset("fig8_figure_eight")
+    s = Session(cfg, Settings(scene=False), loop)
+    yield s
+    s.stop()
+    loop.call_soon_threadsafe(loop.stop)
+    thread.join(5)
+    loop.close()
+
+
+def test_real_time_at_speed(session):
+    """At 2x, simulated time advances twice as fast as the wall clock."""
+    session.submit("transport", command="speed", speed=2.0).result(5)
+    session.submit("transport", command="play").result(5)
+    time.sleep(0.2)
+    t0, w0 = session.sim.time, time.perf_counter()
+    time.sleep(1.0)
+    rate = (session.sim.time - t0) / (time.perf_counter() - w0)
+    assert 1.85 < rate < 2.15
+
+
+def test_stall_debt_is_dropped(session):
+    """After a 1 s stall the session resumes at 1x from where it was (at most 0.25 s is caught up)."""
+    session.submit("transport", command="play").result(5)
+    time.sleep(0.2)
+    block = threading.Event()
+    session._cmds.put(("_stall", {}, _Stall(block)))  # the worker sits in a command for 1 s
+    session._wake.set()
+    time.sleep(1.0)
+    t_stalled = session.sim.time
+    block.set()
+    time.sleep(0.5)
+    assert session.sim.time - t_stalled < 0.25 + 0.5 + 0.1
+    t1, w1 = session.sim.time, time.perf_counter()
+    time.sleep(0.5)
+    assert (session.sim.time - t1) / (time.perf_counter() - w1) < 1.15
+
+
+class _Stall:
+    """A fake future whose command blocks the worker until released."""
+
+    def __init__(self, event: threading.Event) -> None:
+        self.event = event
+
+    def set_running_or_notify_cancel(self) -> bool:
+        self.event.wait(5)
+        return False
+
+    def done(self) -> bool:
+        return True
