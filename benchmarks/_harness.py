@@ -40,8 +40,6 @@ class ServerProcess:
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.data = tempfile.mkdtemp(prefix="omr-bench-")
         full_env = {**os.environ, "PYTHONPATH": str(ROOT), **env}
-        if os.environ.get("BENCH_NO_SCENE"):
-            full_env["OMR_SCENE"] = "false"
         self.proc = subprocess.Popen(
             [
                 sys.executable,
@@ -126,6 +124,13 @@ class SessionStats:
     viser_messages: int = 0
     viser_poses: int = 0
     errors: list[str] = field(default_factory=list)
+
+    def reset(self) -> None:
+        """Start the measurement window (warm-up samples are forgotten)."""
+        for name in ("frame_times", "frame_t", "latencies", "transit", "emit", "to_frame"):
+            getattr(self, name).clear()
+        self.viser_messages = self.viser_poses = 0
+
     sent: dict[str, float] = field(default_factory=dict)
     sent_wall: dict[str, float] = field(default_factory=dict)
     samples: int = 0

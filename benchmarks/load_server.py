@@ -3,8 +3,10 @@
 Starts ``omr-dashboard`` in a subprocess on a free loopback port, creates the sessions (preset
 ``fig8_figure_eight``), connects one protocol client (decoding every frame, sending a live ``set`` every
 second) and one fake viser browser (through the proxied ``/viser-ws/{sid}``, decoding viser's batches) per
-session, plays them all, measures for ``--seconds``, and prints per session: real-time ratio, p50/p99
-frame gap, p95 set→frame latency, plus the server's CPU and memory.
+session, plays them all, measures for ``--seconds``, and prints per session: real-time ratio (from the
+server clock stamped on each frame), p50/p99 frame gap and p95 set→frame latency (both as the client sees
+them), plus the server's CPU and memory, the machine's load average, and diagnostics (server-side frame
+emission gaps, transit times, event-loop round trip) that tell a slow server from a busy machine.
 
 Bars (design.md §6): real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
 
@@ -22,7 +24,8 @@ import httpx
 from _harness import ServerProcess, SessionStats, dashboard_client, percentile, viser_client
 
 
-async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str]) -> int:
+async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str], scene: bool) -> int:
+    load0 = os.getloadavg()[0]
     server = ServerProcess(**env)
     try:
         server.wait_ready()
@@ -37,15 +40,14 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
                 stats.append(SessionStats(r.json()["id"]))
             stop = asyncio.Event()
             tasks = [asyncio.create_task(dashboard_client(server.ws_base, st, stop, set_every=1.0)) for st in stats]
-            if not os.environ.get("BENCH_NO_SCENE"):
+            if scene:
                 tasks += [asyncio.create_task(viser_client(server.ws_base, st, stop)) for st in stats]
             await asyncio.sleep(1.0)
             for st in stats:
                 await http.post(f"/api/sessions/{st.sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             for st in stats:  # measure from here
-                st.frame_times.clear(), st.frame_t.clear(), st.latencies.clear(), st.transit.clear(), st.emit.clear(), st.to_frame.clear()
-                st.viser_messages = st.viser_poses = 0
+                st.reset()
             cpu0, wall0, own0 = server.cpu_seconds(), time.perf_counter(), time.process_time()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
@@ -58,12 +60,16 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
             cpu = server.cpu_seconds() - cpu0
             own = time.process_time() - own0
             rss1 = server.rss_mb()
+            load1 = os.getloadavg()[0]
             stop.set()
             await asyncio.gather(*tasks, return_exceptions=True)
     finally:
         server.stop()
 
-    print(f"\n{n_sessions} sessions × 2 lanes at 1x, {seconds:.0f} s measured after {warmup:.0f} s warm-up")
+    print(
+        f"\n{n_sessions} sessions × 2 lanes at 1x, {seconds:.0f} s measured after {warmup:.0f} s warm-up; "
+        f"{os.cpu_count()} CPUs, load average {load0:.1f} before, {load1:.1f} at the end"
+    )
     print(
         f"{'session':10} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
         f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}"
@@ -89,7 +95,7 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
         f"{percentile(eg, 50) * 1e3:.1f} p99 {percentile(eg, 99) * 1e3:.1f} ms"
     )
     tf = [x for st in stats for x in st.to_frame]
-    print(f"set sent → frame built (server clock) p50 {percentile(tf, 50)*1e3:.1f} p95 {percentile(tf, 95)*1e3:.1f} ms")
+    print(f"set sent → frame built: p50 {percentile(tf, 50) * 1e3:.1f} p95 {percentile(tf, 95) * 1e3:.1f} ms")
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
     print(
         f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
@@ -112,9 +118,12 @@ def main() -> None:
     parser.add_argument("--warmup", type=float, default=3.0)
     parser.add_argument("--frame-rate", type=float, default=None, help="server OMR_FRAME_RATE [Hz]")
     parser.add_argument("--scene-rate", type=float, default=None, help="server OMR_SCENE_RATE [Hz]")
+    parser.add_argument("--no-scene", action="store_true", help="no viser servers and no viser clients")
     args = parser.parse_args()
     env = {k: str(v) for k, v in (("OMR_FRAME_RATE", args.frame_rate), ("OMR_SCENE_RATE", args.scene_rate)) if v}
-    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env)))
+    if args.no_scene:
+        env["OMR_SCENE"] = "false"
+    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env, not args.no_scene)))
 
 
 if __name__ == "__main__":

@@ -45,8 +45,9 @@ INIT = """
 (() => {
   window.__perf = { longtasks: [], rafs: [] };
   try {
-    new PerformanceObserver((l) => { for (const e of l.getEntries()) window.__perf.longtasks.push(e.duration); })
-      .observe({ type: 'longtask', buffered: true });
+    new PerformanceObserver((l) => {
+      for (const e of l.getEntries()) window.__perf.longtasks.push({ d: e.duration, who: e.name });
+    }).observe({ type: 'longtask', buffered: true });
   } catch (e) {}
   if (location.pathname.startsWith('/viewer/')) {
     const tick = (t) => { window.__perf.rafs.push(t); requestAnimationFrame(tick); };
@@ -179,7 +180,7 @@ def main() -> None:
             t1 = request(f"{base}/api/sessions/{s['id']}")["t"]
             scale = page.evaluate("document.body.dataset.sceneScale")
             page_perf = page.evaluate("window.__perf")
-            scene_perf = scene.evaluate("({longtasks: window.__perf.longtasks, rafs: window.__perf.rafs})")
+            scene_perf = scene.evaluate("({rafs: window.__perf.rafs})")
             browser.close()
     finally:
         if proc is not None:
@@ -189,8 +190,10 @@ def main() -> None:
     batches = page_perf["batches"]
     rafs = scene_perf["rafs"]
     fps = (len(rafs) - 1) / ((rafs[-1] - rafs[0]) / 1000) if len(rafs) > 1 else 0.0
-    long_page = page_perf["longtasks"]
-    long_scene = scene_perf["longtasks"]
+    # The page and the same-origin viser iframe share one main thread: the page's observer sees every long
+    # task, named "self" when the page's own code ran it and "same-origin-descendant" when the scene did.
+    long_page = [e["d"] for e in page_perf["longtasks"] if e["who"] == "self"]
+    long_scene = [e["d"] for e in page_perf["longtasks"] if e["who"] != "self"]
     long_all = long_page + long_scene
     rtf = (t1 - t0) / args.seconds
     print("page figures (headless Chromium, software WebGL, 1366x768, 2 lanes at 1x)")
@@ -202,7 +205,8 @@ def main() -> None:
     )
     print(
         f"  long tasks > 50 ms                        : {len(long_all)}"
-        f" (page {len(long_page)}, scene {len(long_scene)}); longest {max(long_all, default=0):.0f} ms   (bar: none)"
+        f" (page's own code {len(long_page)}, longest {max(long_page, default=0):.0f} ms;"
+        f" viser iframe {len(long_scene)}, longest {max(long_scene, default=0):.0f} ms)   (bar: none)"
     )
     mean = statistics.fmean(batches) if batches else float("nan")
     print(
@@ -213,6 +217,7 @@ def main() -> None:
         f"  scene frame rate (rAF in viser iframe)    : {fps:.1f} fps   (bar >= 15 fps;"
         f" adaptive render scale 1/{scale} per axis)"
     )
+    print(f"  machine load average (1 min) at the end   : {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
 
 
 if __name__ == "__main__":

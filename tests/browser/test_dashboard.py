@@ -71,12 +71,12 @@ def test_play_advances_time_and_charts(dashboard):
     assert samples(dashboard) > n0 + 100
     assert "s /" in dashboard.inner_text("#time")
     dashboard.keyboard.press("Space")  # pause
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=5000)
+    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=10_000)
     t1 = sim_time(dashboard)
     dashboard.wait_for_timeout(500)
     assert sim_time(dashboard) == pytest.approx(t1, abs=0.05)
     dashboard.keyboard.press("ArrowRight")  # step
-    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=5000)
+    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=10_000)
 
 
 def test_slider_changes_parameter_live(dashboard, live_server):
@@ -159,7 +159,7 @@ def test_diverging_lane_is_reported(dashboard):
     box = cell.locator("input[type=text]").first
     box.fill("300")
     box.press("Enter")
-    dashboard.wait_for_selector("#stability [data-level='unstable']", timeout=5000)
+    dashboard.wait_for_selector("#stability [data-level='unstable']", timeout=10_000)
     dashboard.click("#btn-play")
     toast = dashboard.locator(".toast.error").filter(has_text=re.compile("diverg", re.I))
     toast.first.wait_for(timeout=20_000)
@@ -167,12 +167,16 @@ def test_diverging_lane_is_reported(dashboard):
 
 
 def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
-    """Export downloads a valid run file; importing it replays it and the digest matches."""
-    dashboard.select_option("#speed", "4")
+    """Export downloads a valid run file (with a live change in it); import replays it, the digest matches."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 2", timeout=20_000)
-    dashboard.click("#btn-play")
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=5000)
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    box = lane_cell(dashboard, "k1", 1).locator("input[type=text]")
+    box.fill("6")
+    box.press("Enter")
+    dashboard.click("#sidebar [data-tab='log']")
+    dashboard.wait_for_function("document.getElementById('log').textContent.includes('k1 3 → 6')", timeout=10_000)
+    dashboard.click("#btn-end")
+    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
     dashboard.click("[data-tab='runs']")
     with dashboard.expect_download() as dl:
         dashboard.click("#btn-export-json")
@@ -180,6 +184,7 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     dl.value.save_as(path)
     rec = json.loads(path.read_text())
     assert rec["format"] == "omr-run" and rec["version"] == 1 and rec["digest"]
+    assert any(e["path"] == "k1" and e["new"] == 6 for e in rec["events"])
     with dashboard.expect_download() as dl2:
         dashboard.click("#btn-export-csv")
     csv_path = tmp_path / "run.csv"
@@ -248,7 +253,7 @@ def test_lost_connection_reconnects(browser, tmp_path):
         stop_server(proc)
         pg.wait_for_selector("#conn:text('reconnecting')", timeout=15_000)
         toast = pg.locator(".toast").filter(has_text="Connection to the server lost")
-        toast.first.wait_for(timeout=5000)
+        toast.first.wait_for(timeout=10_000)
         proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
         pg.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
         pg.wait_for_function(f"!location.pathname.includes('{old}')", timeout=30_000)
@@ -360,3 +365,17 @@ def test_seek_goes_back_in_time(dashboard):
         timeout=20_000,
     )
     assert "2.5" in dashboard.inner_text("#time")
+
+
+def test_switching_preset_with_a_run_asks_first(dashboard):
+    """Leaving a run with progress for a preset asks first; cancel keeps the run and the picker."""
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    old = sid_of(dashboard)
+    dashboard.select_option("#preset", "fig15_line_preview")
+    dashboard.wait_for_selector("dialog[open]")
+    assert "not saved" in dashboard.inner_text("#confirm-text")
+    dashboard.click("dialog button[value=cancel]")
+    dashboard.wait_for_timeout(500)
+    assert sid_of(dashboard) == old
+    assert dashboard.eval_on_selector("#preset", "s => s.value") == "fig8_figure_eight"

@@ -18,7 +18,22 @@ def test_health_presets_schema(http):
     params = {(p["scope"], p["path"]): p for p in s["schema"]["x-parameters"]}
     assert params[("lane", "k1")]["live"] is True and params[("scenario", "dt")]["live"] is False
     assert "k1" in s["live"]["lane"] and "dt" in s["resetting"]["scenario"]
-    assert http.get("/openapi.json").status_code == 200
+    paths = http.get("/openapi.json").json()["paths"]
+    for path in (
+        "/api/sessions",
+        "/api/sessions/{sid}/params",
+        "/api/sessions/{sid}/transport",
+        "/api/sessions/{sid}/lanes",
+        "/api/sessions/{sid}/export.json",
+        "/api/runs/import",
+        "/api/runs",
+        "/api/runs/{run_id}/load",
+        "/api/presets",
+        "/api/schema",
+        "/api/health",
+        "/viewer/{sid}/",
+    ):
+        assert path in paths, path
 
 
 def test_create_play_set_export_import(live, http):

@@ -20,6 +20,23 @@ const PANES = {
 };
 
 /**
+ * The accessors the charts read: the session state `S` (state.js), the overlay, and the chart toolbar
+ * (wheel, time window, membership lane).
+ */
+export function chartContext(S, overlay) {
+  const $ = (id) => document.getElementById(id);
+  const cfg = () => S.session?.config;
+  return {
+    ring: () => S.ring, now: () => S.t, horizon: () => S.session?.horizon, window: () => +$("window").value,
+    events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
+    plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
+    access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
+    wheel: () => +$("wheel").value, membership: () => ({ lane: +$("mf-lane").value || 0, wheel: +$("wheel").value }),
+    onInfo: (t) => ($("mf-info").textContent = t),
+  };
+}
+
+/**
  * @param {object} ctx chart data accessors (ring, now, window, events, overlay, config, plans, rules, …)
  * @param {{visible:(name:string)=>boolean}} view which panes are on screen
  */

@@ -5,14 +5,14 @@ import { createSocket } from "./socket.js";
 import { createState } from "./state.js";
 import { controlsFromSchema } from "./controls.js";
 import { cameraFor } from "./geometry.js";
-import { createChartSet } from "./chartset.js";
+import { createChartSet, chartContext } from "./chartset.js";
 import { createParamPanel } from "./ui/params.js";
 import { createLanePanel } from "./ui/lanes.js";
 import { createMetricsTable } from "./ui/metrics.js";
 import { createRunsPanel } from "./ui/runs.js";
 import { createLog } from "./ui/log.js";
 import { createTransport } from "./ui/transport.js";
-import { notify, errorText } from "./ui/toast.js";
+import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
@@ -39,14 +39,7 @@ const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
 const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
-const ctx = {
-  ring: () => S.ring, now: () => S.t, window: () => +$("window").value, events: () => S.events, horizon: () => S.session?.horizon,
-  laneColour: (j) => S.lanes[j]?.colour || "#555", overlay: () => overlay, config: cfg,
-  plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
-  access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
-  wheel: () => +$("wheel").value, membership: () => ({ lane: +$("mf-lane").value || 0, wheel: +$("wheel").value }),
-  onInfo: (t) => ($("mf-info").textContent = t),
-};
+const ctx = chartContext(S, () => overlay);
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
 const transport = createTransport({ send, state: () => S, canControl });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
@@ -54,13 +47,6 @@ const scene = createSceneView();
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
 
-const guard = (label, fn) => async (...a) => {
-  try {
-    return await fn(...a);
-  } catch (e) {
-    notify("error", `${label}: ${errorText(e)}`, { allowed: e.allowed });
-  }
-};
 const lanePanel = createLanePanel($("lanes"), {
   lanes, config: cfg, maxLanes: () => limits.max_lanes, canControl,
   patch: guard("Lane change refused", (j, body) => api.patchLane(sid, j, body)),
@@ -185,10 +171,10 @@ const onSocketState = createConnectionStatus($("conn"), {
   },
 });
 
-/** Leave the current session for another one; drop it on the server when nobody else watches it. */
+/** Leave the current session for another one; drop it on the server if it is untouched and unwatched. */
 function leave(old) {
   if (!old) return;
-  api.session(old).then((s) => (s.clients <= 1 ? api.deleteSession(old) : null)).catch(() => {});
+  api.session(old).then((s) => (s.clients <= 1 && s.step === 0 ? api.deleteSession(old) : null)).catch(() => {});
 }
 
 let autoRun = false;
@@ -226,8 +212,12 @@ async function boot() {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
-  fillPresets(presets, async (name) => {
+  fillPresets(presets, async (name, label) => {
     if (name === "custom") return notify("info", "Custom: change any parameter; the preset name is kept as the starting point.");
+    if ((S.t > 0 || S.events.length) && !(await confirmReset(`Load “${label}”? This starts a new run; the current one (t = ${S.t.toFixed(2)} s, ${S.events.length} changes) is not saved: use Runs → Save or Export first to keep it.`, "Load preset"))) {
+      $("preset").value = S.session?.preset || "custom";
+      return;
+    }
     await newSession(name);
   });
   const m = /^\/s\/([\w-]+)/.exec(location.pathname);

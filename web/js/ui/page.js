@@ -66,7 +66,9 @@ export function fillPresets(presets, onPick) {
     sel.append(o);
   }
   sel.append(new Option("custom (your own settings)", "custom"));
-  sel.onchange = () => onPick(sel.value);
+  sel.onchange = () => {
+    onPick(sel.value, sel.selectedOptions[0]?.text || sel.value);
+  };
 }
 
 /** The chart a preset is about (Fig. 13: F against F̂, Fig. 14: rule counts), if any. */
@@ -79,6 +81,7 @@ export function presetChart(name) {
 /** Show the "what to watch" text of a preset under the top bar. */
 export function showWatch(name) {
   const p = presetInfo.get(name);
+  $("preset").title = p ? `${p.figure || ""} ${p.title || ""}`.trim() : "";
   const box = $("watch");
   if (!p || !(p.watch || p.description)) {
     box.hidden = true;

@@ -64,6 +64,9 @@ export function createParamPanel(el, stabEl, io) {
       else pending.delete(k);
       return;
     }
+    if (c.path === "preview" && v === false && final) {
+      notify("info", "Preview off: any Bezier plan in progress is dropped and the reference jumps back to Pd(t).", { key: "preview-off" });
+    }
     const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v);
     lastSent.set(k, { text, at: performance.now(), cid });
     const entry = cells.find((x) => x.c === c && x.lane === lane);

@@ -71,3 +71,15 @@ export function confirmReset(text, okLabel = "Reset and apply") {
     setTimeout(() => dlg.showModal(), 0);
   });
 }
+
+/** Wrap an async action so that any failure is shown (never a silent failure). */
+export function guard(label, fn) {
+  return async (...a) => {
+    try {
+      return await fn(...a);
+    } catch (e) {
+      notify("error", `${label}: ${errorText(e)}`, { allowed: e.allowed });
+      return undefined;
+    }
+  };
+}
