@@ -79,7 +79,7 @@ def request(url: str, body: dict | None = None, method: str | None = None):
         return json.loads(r.read() or b"null")
 
 
-def start_server() -> tuple[subprocess.Popen, str]:
+def start_server(extra_env: dict[str, str]) -> tuple[subprocess.Popen, str]:
     port = free_port()
     data = tempfile.mkdtemp(prefix="omr-perf-")
     proc = subprocess.Popen(
@@ -97,7 +97,7 @@ def start_server() -> tuple[subprocess.Popen, str]:
             "warning",
         ],
         cwd=ROOT,
-        env=dict(os.environ, OMR_DATA_DIR=data),
+        env=dict(os.environ, OMR_DATA_DIR=data, **extra_env),
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -130,11 +130,12 @@ def main() -> None:
     ap.add_argument("--url", default=None, help="use a running server instead of starting one")
     ap.add_argument("--seconds", type=float, default=15.0, help="measurement window while streaming")
     ap.add_argument("--preset", default="fig8_figure_eight", help="a preset with 2 lanes")
+    ap.add_argument("--scene-rate", type=float, default=None, help="OMR_SCENE_RATE of the started server [Hz]")
     args = ap.parse_args()
     proc = None
     base = args.url
     if base is None:
-        proc, base = start_server()
+        proc, base = start_server({"OMR_SCENE_RATE": str(args.scene_rate)} if args.scene_rate else {})
     from playwright.sync_api import sync_playwright
 
     try:
@@ -170,7 +171,7 @@ def main() -> None:
             time.sleep(0.3)
             request(f"{base}/api/sessions/{s['id']}/transport", {"command": "speed", "speed": 1.0})
             request(f"{base}/api/sessions/{s['id']}/transport", {"command": "play"})
-            page.wait_for_timeout(2000)  # settle (reset rebuilds charts)
+            page.wait_for_timeout(6000)  # settle: the reset rebuilds the charts, the scene adapts its render scale
             reset = "window.__perf.longtasks = []; window.__perf.batches = [];"
             page.evaluate(reset)
             scene = next(f for f in page.frames if "/viewer/" in f.url)

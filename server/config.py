@@ -36,7 +36,7 @@ class Settings(BaseSettings):
     scene_rate: float = Field(20.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")
     send_queue: int = Field(64, ge=4, le=10_000, description="Messages queued per websocket client.")
     client_timeout: float = Field(60.0, gt=0, description="A client stuck this long is dropped [s].")
-    switch_interval: float = Field(0.0005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
+    switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
     scene: bool = Field(True, description="Start one viser server per session.")
 

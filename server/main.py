@@ -90,8 +90,8 @@ def main(argv: list[str] | None = None) -> None:
         if v is not None
     }
     settings = Settings(**overrides)
-    # Session workers and the event loop share the GIL; a short switch interval keeps the loop's socket
-    # writes from queueing 5 ms behind each worker (the "convoy effect"), which sets the frame latency.
+    # Session workers and the event loop share the GIL. Python's 5 ms default measured best on a busy
+    # two-vCPU machine (0.5 ms: more forced switches, higher p99 frame gaps); OMR_SWITCH_INTERVAL tunes it.
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)

@@ -379,3 +379,20 @@ def test_switching_preset_with_a_run_asks_first(dashboard):
     dashboard.wait_for_timeout(500)
     assert sid_of(dashboard) == old
     assert dashboard.eval_on_selector("#preset", "s => s.value") == "fig8_figure_eight"
+
+
+def test_membership_chart_follows_the_rule_base(dashboard):
+    """The membership chart of the chosen wheel lists the rules as they appear and the ones firing."""
+    dashboard.click("[data-tab='membership']")
+    dashboard.select_option("#mf-lane", label="SOFNN-SMC")
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function(
+        "/^[1-9]\\d* rules, [1-9]\\d* firing$/.test(document.getElementById('mf-info').textContent)", timeout=20_000
+    )
+    dashboard.select_option("#wheel", "3")
+    dashboard.wait_for_function("/rules, \\d+ firing/.test(document.getElementById('mf-info').textContent)")
+    assert dashboard.locator("#chart-mf canvas").count() == 1
+    for tab in ("rules", "forces", "torques"):
+        dashboard.click(f"[data-tab='{tab}']")
+        assert dashboard.locator(f".chart-pane[data-pane='{tab}'] canvas").first.is_visible()
+    assert dashboard.omr_log.console_errors == []

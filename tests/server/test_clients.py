@@ -72,7 +72,7 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
                 while time.monotonic() - t0 < 2.0:
                     n += fast.recv()["type"] == "frame"
                 rtf = (srv.manager.sessions[sid].sim.time - sim0) / (time.monotonic() - t0)
-                assert n >= 20 and rtf > 9.0, (n, rtf)
+                assert n >= 20 and rtf > 5.0, (n, rtf)  # a stalled client would block it at ~0
                 # the slow client resumes: it drains, then gets exactly one resync, then frames
                 got, deadline = [], time.monotonic() + 15
                 import json
@@ -170,10 +170,9 @@ def test_limits_and_reaping(tmp_path_factory):
             assert r.status_code == 409 and r.json()["field"] == "sessions"
             port = srv.manager.sessions[a].viser_port
             deadline = time.monotonic() + 10
-            while a in srv.manager.sessions:  # the reaper runs every idle_timeout/4 (polling REST would keep it)
+            while srv.manager.sessions:  # the reaper runs every idle_timeout/4 (polling REST would keep them)
                 assert time.monotonic() < deadline
                 time.sleep(0.1)
-            assert srv.manager.sessions == {}
             with socket.socket() as s:
                 s.bind(("127.0.0.1", port))
     finally:

@@ -140,8 +140,9 @@ function onMessage(m) {
     if (m.kind === "set") params?.refresh();
     if (m.kind === "set" && ["controller", "preview", "name", "colour"].includes(m.path)) refreshSession();
     if (m.kind === "lane" && !m.resets) refreshSession();
-    if (m.kind === "status" && m.status === "diverged") notify("error", m.reason || `${laneName(m.lane)} diverged`, { key: `div-${m.lane}`, timeout: 0 });
-    if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", m.reason || `${laneName(m.lane)}: rule capacity reached`, { key: `cap-${m.lane}` });
+    const who = (r) => (r && r.includes(laneName(m.lane)) ? r : `${laneName(m.lane)}: ${r}`);
+    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: `div-${m.lane}`, timeout: 0 });
+    if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
     if (m.kind === "status" || m.kind === "transport" || m.kind === "set") queueUi();
   } else if (type === "error") {
     log.add({ ...m, kind: "error" });

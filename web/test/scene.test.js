@@ -3,7 +3,9 @@ import assert from "node:assert/strict";
 import { nextScale, SCALES } from "../js/ui/scene.js";
 
 test("render scale steps down when the scene is slow and back up when it is fast", () => {
-  assert.equal(nextScale(1, 10), 1.25);
+  assert.equal(nextScale(1, 16), 1.25);
+  assert.equal(nextScale(1, 8), 1.5);
+  assert.equal(nextScale(1, 2), 2.5);
   assert.equal(nextScale(1.25, 30), 1.25);
   assert.equal(nextScale(1.5, 55), 1.25);
   assert.equal(nextScale(SCALES[SCALES.length - 1], 5), SCALES[SCALES.length - 1]);

@@ -7,10 +7,16 @@ export const SCALES = [1, 1.25, 1.5, 2, 2.5];
 const LOW_FPS = 18;
 const HIGH_FPS = 40;
 
-/** Next render scale for a measured frame rate (pure; exported for the tests). */
+/**
+ * Next render scale for a measured frame rate (pure; exported for the tests). Rendering cost goes with the
+ * pixel count, i.e. 1/scale², so a slow scene jumps straight to the scale that should reach LOW_FPS.
+ */
 export function nextScale(scale, fps) {
   const k = SCALES.indexOf(scale);
-  if (fps < LOW_FPS && k < SCALES.length - 1) return SCALES[k + 1];
+  if (fps < LOW_FPS && k < SCALES.length - 1) {
+    const want = scale * Math.sqrt(LOW_FPS / Math.max(fps, 1));
+    return SCALES.find((s) => s >= want - 1e-9) ?? SCALES[SCALES.length - 1];
+  }
   if (fps > HIGH_FPS && k > 0) return SCALES[k - 1];
   return scale;
 }

@@ -94,8 +94,10 @@ export function createTransport(io) {
       const opt = [...speed.options].find((o) => +o.value === +s.speed);
       if (opt) speed.value = opt.value;
     }
-    const diverged = s.lanes.some((l) => l.status === "diverged");
-    status.textContent = s.status + (diverged ? " · lane diverged" : "");
+    const nDiv = s.lanes.filter((l) => l.status === "diverged").length;
+    const diverged = nDiv > 0;
+    status.textContent = s.status + (diverged ? ` · ${nDiv} diverged` : "");
+    status.title = s.lanes.filter((l) => l.reason).map((l) => `${l.name}: ${l.reason}`).join("\n");
     status.dataset.level = diverged ? "bad" : isRun ? "ok" : s.status === "finished" ? "warn" : "idle";
     const ctl = io.canControl();
     for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek"]) $(id).disabled = !ctl;
