@@ -258,7 +258,7 @@ class ScenarioConfig(_Model):
         le=1e5,
     )
     sample_cap: int = _sim(
-        32768,
+        16384,
         "Sample buffer cap",
         "Samples kept per session; older history is decimated progressively beyond it.",
         unit="samples",
@@ -416,7 +416,7 @@ class LaneConfig(_Model):
         unit="rules",
         live=False,
         ge=1,
-        le=65536,
+        le=4096,
     )
     preview: bool = _prev(
         False,

@@ -143,6 +143,8 @@ class Simulation:
         self.scen = scenario_scalars(sc)
         self.traj = trajectory_array(sc.trajectory)
         self.lanes = [self._new_lane(lane) for lane in config.lanes]
+        self._qw = np.empty((0, len(self.lanes), 7))
+        self._rows = np.empty((len(self.lanes), 1, K.N_COL))
         n_cols = 1 + len(self.lanes) * (K.N_COL - 1)
         max_cols = [
             1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
@@ -183,15 +185,20 @@ class Simulation:
         """Advance to the horizon."""
         self.advance(self.total_steps - self.step_index)
 
+    def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Full-rate (q, ω) and sample-row buffers for a chunk of n steps, reused across chunks."""
+        if self._qw.shape[0] < n:
+            self._qw = np.empty((n, len(self.lanes), 7))
+            self._rows = np.empty((len(self.lanes), n // self.decim + 1, K.N_COL))
+        return self._qw[:n], self._rows
+
     def _advance_chunk(self, n: int) -> None:
         k0 = self.step_index
-        n_samp_max = n // self.decim + 1
-        qw = np.empty((n, len(self.lanes), 7))
-        rows = np.empty((len(self.lanes), n_samp_max, K.N_COL))
+        qw, rows = self._buffers(n)
         counts = []
         for j, lane in enumerate(self.lanes):
             counts.append(self._advance_lane(lane, k0, n, qw[:, j], rows[j]))
-        self._hash.update(np.ascontiguousarray(qw, dtype="<f8").tobytes())
+        self._hash.update(np.ascontiguousarray(qw, dtype="<f8"))
         m = counts[0]
         block = np.empty((m, 1 + len(self.lanes) * (K.N_COL - 1)))
         block[:, 0] = (k0 + self.decim * np.arange(m) + (-k0) % self.decim) * self.dt
@@ -376,14 +383,17 @@ class Simulation:
 
     # --- read-out ---------------------------------------------------------------------------------------
 
-    def columns(self, rows: np.ndarray) -> dict[str, np.ndarray]:
-        """Name the columns of recorder rows: ``t`` and ``L{j}.{name}`` (signals only)."""
-        out = {"t": rows[:, 0]}
+    def signal_columns(self) -> dict[str, int]:
+        """Where each named signal sits in the recorder's rows: ``t`` and ``L{j}.{name}`` → column index."""
+        out = {"t": 0}
         for j in range(len(self.lanes)):
             base = 1 + j * (K.N_COL - 1)
-            for c, name in enumerate(SIGNAL_NAMES):
-                out[f"L{j}.{name}"] = rows[:, base + c]
+            out.update({f"L{j}.{name}": base + c for c, name in enumerate(SIGNAL_NAMES)})
         return out
+
+    def columns(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Name the columns of recorder rows: ``t`` and ``L{j}.{name}`` (signals only)."""
+        return {name: rows[:, c] for name, c in self.signal_columns().items()}
 
     def samples(self) -> dict[str, np.ndarray]:
         """All retained decimated samples, columnar."""

@@ -23,11 +23,13 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .config import RunConfig
-from .engine import Simulation
+from .engine import SIGNAL_NAMES, Simulation
 
 FORMAT = "omr-run"
 VERSION = 1
-MAX_BYTES = 64 * 1024 * 1024  # larger than anything the tool exports (sample_cap bounds the samples)
+EXPORT_MAX_ROWS = 16384  # samples in a file at most; longer records are thinned uniformly (the digest is full rate)
+MAX_BYTES = 256 * 1024 * 1024  # the import limit: above export_size_bound() for any valid configuration
+_BYTES_PER_NUMBER = 25  # the longest float64 repr (24 characters) and its separator
 
 
 class RunError(ValueError):
@@ -110,6 +112,38 @@ def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) -> int:
+    """An upper bound of an exported file's size [bytes]: samples, rule bases, events and a margin.
+
+    Parameters
+    ----------
+    n_lanes : int
+        Lanes in the session.
+    rule_capacity : int
+        Rules per wheel at most.
+    n_events : int
+        Applied changes (each under 1 kB).
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
+    samples = EXPORT_MAX_ROWS * (1 + len(SIGNAL_NAMES) * n_lanes) * _BYTES_PER_NUMBER
+    rules = n_lanes * 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
+    return samples + rules + 1000 * n_events + 1_000_000
+
+
+def _export_samples(sim: Simulation) -> dict[str, list[float]]:
+    """The retained samples, thinned uniformly to at most EXPORT_MAX_ROWS rows (the last row kept)."""
+    cols = sim.samples()
+    n = len(cols["t"])
+    if n <= EXPORT_MAX_ROWS:
+        return {k: v.tolist() for k, v in cols.items()}
+    keep = np.unique(np.linspace(0, n - 1, EXPORT_MAX_ROWS).round().astype(int))
+    return {k: v[keep].tolist() for k, v in cols.items()}
+
+
 def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
@@ -134,7 +168,7 @@ def export_run(sim: Simulation) -> dict[str, Any]:
         "steps": sim.step_index,
         "inputs_digest": inputs_digest(sim.initial_config, events, sim.step_index),
         "lanes": lanes,
-        "samples": {k: v.tolist() for k, v in sim.samples().items()},
+        "samples": _export_samples(sim),
         "digest": sim.digest(),
     }
 

@@ -8,6 +8,8 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from omr_core import runs
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -25,10 +27,9 @@ class Settings(BaseSettings):
     max_lanes: int = Field(8, ge=1, le=8)
     max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")
     max_upload_mb: float = Field(
-        256.0,
+        runs.MAX_BYTES / 2**20,
         gt=0,
-        description="Largest run file accepted by import [MB] "
-        "(an 8-lane export at the default sample cap is about 180 MB).",
+        description="Largest run file accepted by import [MiB]; the default exceeds any file the tool exports.",
     )
     max_message_bytes: int = Field(1_048_576, ge=1024, description="Largest websocket message accepted [bytes].")
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")

@@ -50,10 +50,9 @@ class Layout:
     """Where each named signal column sits in the recorder's rows (found once per simulation)."""
 
     def __init__(self, sim: Any) -> None:
-        probe = np.arange(sim.recorder.data.shape[1], dtype=np.float64)[None, :]
-        cols = sim.columns(probe)
+        cols = sim.signal_columns()
         self.names = list(cols)
-        self.index = np.array([int(v[0]) for v in cols.values()], dtype=np.int64)
+        self.index = np.array(list(cols.values()), dtype=np.int64)
         self.head = json.dumps(self.names)
 
 

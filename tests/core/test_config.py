@@ -433,7 +433,7 @@ def test_defaults_are_method_section_10():
     assert (lane.Mt, lane.Mt1, lane.rule_offset, lane.rule_width) == (0.5, 0.1, 0.5, 5)
     assert lane.rule_capacity == 1024
     assert (lane.preview, lane.kappa, lane.D_min, lane.eps_lag, lane.tf_floor) == (False, 2, 0.2, 0, 0.2)
-    assert (s.dt, s.horizon, s.record_rate, s.sample_cap, s.speed) == (1e-4, 8 * math.pi, 200, 32768, 1.0)
+    assert (s.dt, s.horizon, s.record_rate, s.sample_cap, s.speed) == (1e-4, 8 * math.pi, 200, 16384, 1.0)
     assert (s.initial_pose.X, s.initial_pose.Y, s.initial_pose.theta) == (0.1, 0.2, 0.0)
     assert (s.uncertainty.reading, s.uncertainty.scale) == ("A", 1.0)
     t = s.trajectory

@@ -102,3 +102,26 @@ def test_csv_has_header_and_rows(recorded):
     lines = samples_csv(sim).splitlines()
     assert lines[0].split(",")[:3] == ["t", "L0.X", "L0.Y"]
     assert len(lines) == 1 + len(sim.samples()["t"])
+
+
+def test_import_limit_covers_every_export():
+    """design.md §3: the upload limit is larger than the largest file the tool can export."""
+    from omr_core.config import MAX_LANES, LaneConfig
+    from omr_core.runs import MAX_BYTES, export_size_bound
+
+    cap = LaneConfig.model_fields["rule_capacity"].metadata
+    largest = max(m.le for m in cap if hasattr(m, "le"))
+    assert export_size_bound(MAX_LANES, largest) < MAX_BYTES
+
+
+def test_export_is_thinned_and_within_its_bound():
+    """A record longer than EXPORT_MAX_ROWS is thinned uniformly (ends kept) and stays under its size bound."""
+    from omr_core import runs
+
+    sim = Simulation(preset("fig8_figure_eight", horizon=2.0, record_rate=1e4, sample_cap=30_000))
+    sim.run_to_end()
+    doc = export_run(sim)
+    t = doc["samples"]["t"]
+    assert len(t) == runs.EXPORT_MAX_ROWS and t[0] == 0.0 and t[-1] == sim.samples()["t"][-1]
+    assert len(dumps(doc)) < runs.export_size_bound(2, 1024)
+    assert replay(load_run(dumps(doc))).matches
