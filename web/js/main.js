@@ -13,7 +13,7 @@ import { createRunsPanel } from "./ui/runs.js";
 import { createLog } from "./ui/log.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
-import { createConnectionStatus } from "./ui/connection.js";
+import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
 
@@ -134,22 +134,13 @@ function onMessage(m) {
     charts.push();
     queueUi();
   } else if (type === "rules" || type === "plan") charts.push();
-  else if (type === "event") {
-    log.add(m);
-    if (m.cid) params?.answer(m.cid, null);
-    if (m.kind === "set") params?.refresh();
-    if (m.kind === "set" && ["controller", "preview", "name", "colour"].includes(m.path)) refreshSession();
-    if (m.kind === "lane" && !m.resets) refreshSession();
-    const who = (r) => (r && r.includes(laneName(m.lane)) ? r : `${laneName(m.lane)}: ${r}`);
-    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: `div-${m.lane}`, timeout: 0 });
-    if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
-    if (m.kind === "status" || m.kind === "transport" || m.kind === "set") queueUi();
-  } else if (type === "error") {
-    log.add({ ...m, kind: "error" });
-    const mine = m.cid && params?.answer(m.cid, m);
-    notify("error", errorText(m), { allowed: m.allowed, key: mine ? `err-${m.field}` : undefined });
-  }
+  else if (type === "event") onEvent(m);
+  else if (type === "error") onError(m);
 }
+
+const { onEvent, onError } = createMessageFeedback({
+  log, laneName, queueUi, refreshSession, params: () => params,
+});
 
 let recovering = false;
 const onSocketState = createConnectionStatus($("conn"), {

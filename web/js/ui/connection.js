@@ -1,7 +1,34 @@
-// Connection status: the pill in the top bar, a message while the socket is lost (it reconnects by
-// itself, see socket.js), and a new session when the server no longer knows ours.
+// What the user is told about the server: the connection pill, a message while the socket is lost (it
+// reconnects by itself, see socket.js), a new session when the server no longer knows ours, and the
+// feedback for every event and error message (log, parameter cell, toast; never a silent failure).
 
-import { notify, clearKey } from "./toast.js";
+import { notify, clearKey, errorText } from "./toast.js";
+
+const LANE_LOOK = ["controller", "preview", "name", "colour"];
+
+/**
+ * @param {{log:object, laneName:(j:number)=>string, queueUi:()=>void, refreshSession:()=>void, params:()=>object}} io
+ */
+export function createMessageFeedback(io) {
+  function onEvent(m) {
+    io.log.add(m);
+    const params = io.params();
+    if (m.cid) params?.answer(m.cid, null);
+    if (m.kind === "set") params?.refresh();
+    if ((m.kind === "set" && LANE_LOOK.includes(m.path)) || (m.kind === "lane" && !m.resets)) io.refreshSession();
+    const name = io.laneName(m.lane);
+    const who = (r) => (r && r.includes(name) ? r : `${name}: ${r}`);
+    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: `div-${m.lane}`, timeout: 0 });
+    if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
+    if (m.kind === "status" || m.kind === "transport" || m.kind === "set") io.queueUi();
+  }
+  function onError(m) {
+    io.log.add({ ...m, kind: "error" });
+    const mine = m.cid && io.params()?.answer(m.cid, m);
+    notify("error", errorText(m), { allowed: m.allowed, key: mine ? `err-${m.field}` : undefined });
+  }
+  return { onEvent, onError };
+}
 
 /**
  * @param {HTMLElement} pill
