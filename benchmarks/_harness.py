@@ -84,6 +84,21 @@ class ServerProcess:
             self.proc.kill()
 
 
+def machine_stalls(seconds: float = 10.0, period: float = 1 / 30) -> tuple[float, float]:
+    """Baseline of the machine itself: p99 and max gap [ms] of a bare loop sleeping one frame period.
+
+    On a shared VM this loop alone sees stalls of 60-90 ms every few seconds; a server's frame gaps cannot be
+    better than that.
+    """
+    gaps, prev, end = [], time.perf_counter(), time.perf_counter() + seconds
+    while prev < end:
+        time.sleep(period)
+        now = time.perf_counter()
+        gaps.append(now - prev)
+        prev = now
+    return percentile(gaps, 99) * 1e3, max(gaps) * 1e3
+
+
 def percentile(values: list[float], q: float) -> float:
     if not values:
         return float("nan")

@@ -21,7 +21,7 @@ import os
 import time
 
 import httpx
-from _harness import ServerProcess, SessionStats, dashboard_client, percentile, viser_client
+from _harness import ServerProcess, SessionStats, dashboard_client, machine_stalls, percentile, viser_client
 
 
 async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str], scene: bool) -> int:
@@ -123,6 +123,8 @@ def main() -> None:
     env = {k: str(v) for k, v in (("OMR_FRAME_RATE", args.frame_rate), ("OMR_SCENE_RATE", args.scene_rate)) if v}
     if args.no_scene:
         env["OMR_SCENE"] = "false"
+    p99, worst = machine_stalls()
+    print(f"machine baseline (bare 30 Hz sleep loop, 10 s, no server): gap p99 {p99:.1f} ms, max {worst:.1f} ms")
     raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env, not args.no_scene)))
 
 
