@@ -107,7 +107,7 @@ export function timeOpts({ title, unit, width, height, series, ctx, yRange = pad
     scales: { x: { time: false, range: windowRange(ctx) }, y: { range: yRange } },
     axes: [
       { ...AXIS, size: 34, values: (u, v) => v.map((x) => `${+x.toFixed(2)}`) },
-      { ...AXIS, size: 64, space: 18, label: unit, labelSize: 16, values: (u, v) => v.map(fmtTick) },
+      { ...AXIS, size: 64, space: 12, label: unit, labelSize: 16, values: (u, v) => v.map(fmtTick) },
     ],
     series: [{ label: "t [s]", value: (u, v) => (v === null || v === undefined ? "–" : v.toFixed(3)) }, ...series],
     plugins: [markersPlugin(ctx)],
