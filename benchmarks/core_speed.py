@@ -18,7 +18,7 @@ from numba import njit
 
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation, warm
-from omr_core.fuzzy import empty_rule_bases, grow_rule, sofnn_output
+from omr_core.fuzzy import empty_rule_bases, grow_rule, rule_arrays, sofnn_output
 from omr_core.scenarios import get_preset
 
 
@@ -76,36 +76,9 @@ def lookup_figures(n_rules: int, n_lookups: int = 200_000) -> tuple[float, float
     rb = empty_rule_bases(max(n_rules, 16))
     spacing = 5.0 * math.sqrt(math.log(2.0)) * 0.95  # adjacent rules overlap above Mt: no growth on lookups
     for j in range(n_rules):
-        grow_rule(
-            0,
-            j * spacing - 0.5,
-            0.5,
-            5.0,
-            0,
-            rb["centres"],
-            rb["widths"],
-            rb["theta"],
-            rb["rule_id"],
-            rb["born"],
-            rb["n_rules"],
-            rb["sigma_max"],
-        )
+        grow_rule(0, j * spacing - 0.5, 0.5, 5.0, 0, *rule_arrays(rb, 7))
     xs = np.random.default_rng(1).uniform(0.0, (n_rules - 1) * spacing, n_lookups)
-    args = [
-        rb[k]
-        for k in (
-            "centres",
-            "widths",
-            "theta",
-            "rule_id",
-            "born",
-            "n_rules",
-            "sigma_max",
-            "acc_idx",
-            "acc_zeta",
-            "acc_n",
-        )
-    ]
+    args = rule_arrays(rb)
     _lookups(xs[:10], *args)
     t0 = time.perf_counter()
     evals, fired = _lookups(xs, *args)

@@ -29,7 +29,7 @@ from .config import (
 )
 from .control import CONTROLLERS
 from .dynamics import READINGS, inertia_matrix
-from .fuzzy import empty_rule_bases, rule_base_snapshot
+from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv
 from .metrics import window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry
@@ -216,7 +216,6 @@ class Simulation:
             qw[:] = lane.state
             rows[:expected] = lane.last_row
             return expected
-        r = lane.rules
         t0 = time.perf_counter()
         steps, n_samp, bits = K.advance_lane(
             k0,
@@ -235,16 +234,7 @@ class Simulation:
             lane.omega_d_prev,
             lane.tau_prev,
             lane.acc,
-            r["centres"],
-            r["widths"],
-            r["theta"],
-            r["rule_id"],
-            r["born"],
-            r["n_rules"],
-            r["sigma_max"],
-            r["acc_idx"],
-            r["acc_zeta"],
-            r["acc_n"],
+            *rule_arrays(lane.rules),
             qw,
             rows,
         )

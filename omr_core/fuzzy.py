@@ -376,6 +376,23 @@ def empty_rule_bases(cap: int = 1024) -> dict[str, np.ndarray]:
     return out
 
 
+def rule_arrays(arrays: dict[str, np.ndarray], n: int = len(RULE_ARRAYS)) -> tuple[np.ndarray, ...]:
+    """The rule-base arrays in kernel argument order (``RULE_ARRAYS``), for ``f(..., *rule_arrays(rb))``.
+
+    Parameters
+    ----------
+    arrays : dict of str to ndarray
+        A rule base from :func:`empty_rule_bases`.
+    n : int
+        How many leading arrays: all 10 for ``sofnn_output``, 7 for ``grow_rule``.
+
+    Returns
+    -------
+    tuple of ndarray
+    """
+    return tuple(arrays[name] for name in RULE_ARRAYS[:n])
+
+
 def rule_base_snapshot(i: int, arrays: dict[str, np.ndarray]) -> dict[str, list]:
     """Plain-list copy of wheel i's rule base (9)-(10), sorted by centre.
 

@@ -20,6 +20,7 @@ from omr_core.fuzzy import (
     grow_rule,
     membership,
     offset_is_sane,
+    rule_arrays,
     rule_base_snapshot,
     sofnn_output,
 )
@@ -40,16 +41,7 @@ def call(rb, i, x, Mt=MT, Mt1=MT1, offset=OFFSET, width=WIDTH, step=0):
         offset,
         width,
         step,
-        rb["centres"],
-        rb["widths"],
-        rb["theta"],
-        rb["rule_id"],
-        rb["born"],
-        rb["n_rules"],
-        rb["sigma_max"],
-        rb["acc_idx"],
-        rb["acc_zeta"],
-        rb["acc_n"],
+        *rule_arrays(rb),
     )
 
 
@@ -174,7 +166,7 @@ def test_ids_stable_centres_sorted():
 def test_grow_rule_direct():
     """Alg. 1, step 3: grow_rule inserts sorted, returns its position, -1 at capacity."""
     rb = empty_rule_bases(2)
-    args = [rb[k] for k in RULE_ARRAYS[:7]]
+    args = rule_arrays(rb, 7)
     assert grow_rule(0, 1.0, 0.5, 2.0, 3, *args) == 0
     assert grow_rule(0, -1.0, 0.5, 7.0, 4, *args) == 0
     assert rb["rule_id"][0, :2].tolist() == [1, 0] and rb["centres"][0, :2].tolist() == [-0.5, 1.5]
@@ -296,7 +288,7 @@ def test_adapt_only_accessed():
     """eq. (12): adapt changes only the accessed rules, by gamma_dt * s * zeta."""
     rb = empty_rule_bases(8)
     for k, c in enumerate([0.0, 3.0, 6.0, 9.0, 30.0]):
-        grow_rule(0, c, 0.0, 5.0, k, *[rb[name] for name in RULE_ARRAYS[:7]])
+        grow_rule(0, c, 0.0, 5.0, k, *rule_arrays(rb, 7))
     theta0 = np.array([0.3, -1.0, 2.0, 0.7, 5.0])
     rb["theta"][0, :5] = theta0
     call(rb, 0, 4.0)

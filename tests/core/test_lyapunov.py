@@ -6,7 +6,7 @@ import numpy as np
 
 from omr_core.control import smc_torque
 from omr_core.dynamics import inertia_matrix, wheel_step
-from omr_core.fuzzy import adapt, empty_rule_bases, sofnn_output
+from omr_core.fuzzy import adapt, empty_rule_bases, rule_arrays, sofnn_output
 
 
 def test_lyapunov_function_does_not_increase():
@@ -29,16 +29,7 @@ def test_lyapunov_function_does_not_increase():
                 0.5,
                 5.0,
                 k,
-                rb["centres"],
-                rb["widths"],
-                rb["theta"],
-                rb["rule_id"],
-                rb["born"],
-                rb["n_rules"],
-                rb["sigma_max"],
-                rb["acc_idx"],
-                rb["acc_zeta"],
-                rb["acc_n"],
+                *rule_arrays(rb),
             )
         theta_tilde = F - rb["theta"][:, 0]  # θ* = F for a single rule (ζ = 1)
         V.append(0.5 * s @ M @ s + 0.5 * Gamma_r * theta_tilde @ theta_tilde)  # eq. (22)
