@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import multiprocessing
 import os
 import socket
 import subprocess
@@ -12,6 +13,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import httpx
 import msgspec
@@ -99,6 +101,57 @@ def machine_stalls(seconds: float = 10.0, period: float = 1 / 30) -> tuple[float
     return percentile(gaps, 99) * 1e3, max(gaps) * 1e3
 
 
+def _busy_jumps(cpu: int, seconds: float, out: Any) -> None:
+    """Spin on one CPU; report every jump of the clock ≥ 5 ms as (start, end) in time.time() seconds."""
+    os.sched_setaffinity(0, {cpu})
+    jumps, prev = [], time.time()
+    end = prev + seconds
+    while prev < end:
+        now = time.time()
+        if now - prev >= 0.005:
+            jumps.append((prev, now))
+        prev = now
+    out.put(jumps)
+
+
+def machine_freezes(seconds: float = 10.0, period: float = 1 / 30) -> dict[str, float]:
+    """Moments when every CPU stops at once (the VM itself is paused), and what they cost an ideal server.
+
+    One spinning process per CPU records its clock jumps; their intersection is a machine-wide freeze, which
+    no program on the machine can hide. ``ideal_p99``/``ideal_max`` [ms] are the frame gaps a server with
+    zero work per frame, ticking at ``period``, would have seen during these freezes: a floor for the real
+    server's gaps measured right after.
+    """
+    ctx = multiprocessing.get_context("fork")
+    out = ctx.Queue()
+    cpus = sorted(os.sched_getaffinity(0))
+    procs = [ctx.Process(target=_busy_jumps, args=(c, seconds, out)) for c in cpus]
+    for p in procs:
+        p.start()
+    per_cpu = [out.get() for _ in procs]
+    for p in procs:
+        p.join()
+    freezes = per_cpu[0]
+    for jumps in per_cpu[1:]:
+        freezes = [(max(a, c), min(b, d)) for a, b in freezes for c, d in jumps if max(a, c) < min(b, d)]
+    t0 = min(a for jumps in per_cpu for a, _ in jumps) if any(per_cpu) else time.time()
+    emitted, k, i = [], 0, 0
+    while k * period < seconds:  # an ideal emitter: on time, or at the end of the freeze it fell into
+        due = t0 + k * period
+        while i < len(freezes) and freezes[i][1] <= due:
+            i += 1
+        emitted.append(freezes[i][1] if i < len(freezes) and freezes[i][0] <= due else due)
+        k += 1
+    gaps = [b - a for a, b in zip(emitted, emitted[1:], strict=False) if b > a]
+    return {
+        "count": len(freezes),
+        "longest_ms": max((b - a for a, b in freezes), default=0.0) * 1e3,
+        "frozen_pct": 100 * sum(b - a for a, b in freezes) / seconds,
+        "ideal_p99": percentile(gaps, 99) * 1e3,
+        "ideal_max": max(gaps, default=0.0) * 1e3,
+    }
+
+
 def percentile(values: list[float], q: float) -> float:
     if not values:
         return float("nan")
@@ -138,6 +191,7 @@ class SessionStats:
     latencies: list[float] = field(default_factory=list)
     viser_messages: int = 0
     viser_poses: int = 0
+    viser_arrivals: list[float] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
 
     def reset(self) -> None:
@@ -231,6 +285,52 @@ async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None
             except TimeoutError:
                 continue
             if isinstance(frame, bytes):
+                now = time.time()
                 for m in decode_viser(frame):
                     st.viser_messages += 1
+                    st.viser_arrivals.append(now)
                     st.viser_poses += m.get("type") == "SetPositionMessage"
+
+
+class ViserClients:
+    """The sessions' fake viser browsers in a process of their own (as browsers are not the server's peers).
+
+    Decoding viser's batches costs the client more than reading frames; sharing one event loop with the
+    dashboard clients would delay their frame timestamps and count the harness's own delay as frame gaps.
+    ``messages(sid, t0, t1)`` counts what a session's viewer received between two ``time.time()`` instants.
+    """
+
+    def __init__(self, base: str, sids: list[str]) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._stop, self._out = ctx.Event(), ctx.Queue()
+        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out))
+        self.proc.start()
+        self.arrivals: dict[str, list[float]] = {}
+
+    def wait_connected(self, timeout: float = 60.0) -> None:
+        assert self._out.get(timeout=timeout) == "connected"
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.arrivals = self._out.get(timeout=30)
+        self.proc.join(timeout=10)
+
+    def messages(self, sid: str, t0: float, t1: float) -> int:
+        return sum(1 for t in self.arrivals.get(sid, []) if t0 <= t <= t1)
+
+
+def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> None:
+    async def main() -> None:
+        stats = {sid: SessionStats(sid) for sid in sids}
+        stop = asyncio.Event()
+        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats.values()]
+        while sum(st.viser_messages > 0 for st in stats.values()) < len(sids):
+            await asyncio.sleep(0.05)
+        out.put("connected")
+        while not stop_evt.is_set():
+            await asyncio.sleep(0.1)
+        stop.set()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        out.put({sid: st.viser_arrivals for sid, st in stats.items()})
+
+    asyncio.run(main())

@@ -21,7 +21,15 @@ import os
 import time
 
 import httpx
-from _harness import ServerProcess, SessionStats, dashboard_client, machine_stalls, percentile, viser_client
+from _harness import (
+    ServerProcess,
+    SessionStats,
+    ViserClients,
+    dashboard_client,
+    machine_freezes,
+    machine_stalls,
+    percentile,
+)
 
 
 async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str], scene: bool) -> int:
@@ -40,15 +48,16 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
                 stats.append(SessionStats(r.json()["id"]))
             stop = asyncio.Event()
             tasks = [asyncio.create_task(dashboard_client(server.ws_base, st, stop, set_every=1.0)) for st in stats]
-            if scene:
-                tasks += [asyncio.create_task(viser_client(server.ws_base, st, stop)) for st in stats]
+            viewers = ViserClients(server.ws_base, [st.sid for st in stats]) if scene else None
             await asyncio.sleep(1.0)
+            if viewers is not None:
+                await asyncio.to_thread(viewers.wait_connected)
             for st in stats:
                 await http.post(f"/api/sessions/{st.sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             for st in stats:  # measure from here
                 st.reset()
-            cpu0, wall0, own0 = server.cpu_seconds(), time.perf_counter(), time.process_time()
+            cpu0, wall0, own0, epoch0 = server.cpu_seconds(), time.perf_counter(), time.process_time(), time.time()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -61,8 +70,11 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
             own = time.process_time() - own0
             rss1 = server.rss_mb()
             load1 = os.getloadavg()[0]
+            epoch1 = time.time()
             stop.set()
             await asyncio.gather(*tasks, return_exceptions=True)
+            if viewers is not None:
+                await asyncio.to_thread(viewers.stop)
     finally:
         server.stop()
 
@@ -75,6 +87,10 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
         f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}"
     )
     all_lat, worst_rt, worst_gap = [], 9.9, 0.0
+
+    def viewed(sid: str) -> int:
+        return viewers.messages(sid, epoch0, epoch1) if viewers is not None else 0
+
     for st in stats:
         gaps = [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
         # real-time ratio from the server's own clock on each frame (immune to transport delays)
@@ -85,7 +101,7 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
         worst_rt, worst_gap = min(worst_rt, rt), max(worst_gap, p99)
         print(
             f"{st.sid[:8]:10} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m {len(st.frame_times) / wall:9.1f} "
-            f"{st.viser_messages / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}"
+            f"{viewed(st.sid) / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}"
         )
     p95_all = percentile(all_lat, 95) * 1e3
     tr = [x for st in stats for x in st.transit]
@@ -100,7 +116,7 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
     print(
         f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
         f"({(rss1 - rss0) / n_sessions:.1f} MB per session); set→frame p95 over all sessions {p95_all:.1f} ms "
-        f"({len(all_lat)} sets); benchmark clients used {100 * own / wall:.0f} % of one core"
+        f"({len(all_lat)} sets); dashboard clients used {100 * own / wall:.0f} % of one core"
     )
     ok = worst_rt >= 0.98 and worst_gap <= 100.0 and p95_all <= 50.0
     print(
@@ -125,6 +141,12 @@ def main() -> None:
         env["OMR_SCENE"] = "false"
     p99, worst = machine_stalls()
     print(f"machine baseline (bare 30 Hz sleep loop, 10 s, no server): gap p99 {p99:.1f} ms, max {worst:.1f} ms")
+    fz = machine_freezes()
+    print(
+        f"machine-wide freezes (every CPU stopped at once, 10 s, no server): {fz['count']}, longest "
+        f"{fz['longest_ms']:.0f} ms, {fz['frozen_pct']:.1f} % of the time; an ideal 30 Hz server would have seen "
+        f"gap p99 {fz['ideal_p99']:.1f} ms, max {fz['ideal_max']:.1f} ms"
+    )
     raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env, not args.no_scene)))
 
 

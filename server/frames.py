@@ -6,10 +6,10 @@ client's decimation, turning non-finite numbers into ``null``, and serialising o
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from .models import PROTOCOL_VERSION
@@ -53,32 +53,31 @@ class Layout:
         cols = sim.signal_columns()
         self.names = list(cols)
         self.index = np.array(list(cols.values()), dtype=np.int64)
-        self.head = json.dumps(self.names)
+
+
+def significant(x: np.ndarray, digits: int) -> np.ndarray:
+    """``x`` rounded to ``digits`` significant digits, so that its shortest decimal form has at most that many.
+
+    Non-finite entries stay non-finite (the encoder writes them as ``null``); magnitudes below about 1e-290
+    become 0.
+    """
+    with np.errstate(all="ignore"):
+        mag = np.floor(np.log10(np.abs(x)))
+        k = (digits - 1) - np.clip(np.nan_to_num(mag, nan=0.0, posinf=0.0, neginf=0.0), -290.0, 290.0)
+        s = 10.0 ** np.abs(k)  # an exact power of ten up to 1e22, so x·s or x/s rounds once
+        return np.where(k >= 0, np.round(x * s) / s, np.round(x / s) * s)
 
 
 def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
     """Serialise a frame: ``base`` plus the rows' signal columns.
 
     Samples are written with 7 significant digits (``t`` with 10), which is what a chart can show and
-    halves both the encoding time and the size; exports keep every bit. A block holding a non-finite value
-    goes through :func:`column` instead, which writes ``null`` for it.
+    halves the message; exports keep every bit. A non-finite sample is written as ``null``.
     """
     block = rows[:, layout.index] if keep is None else rows[keep][:, layout.index]
-    head = dumps(base)
-    if not block.size:
-        samples = ",".join(f'"{n}":[]' for n in layout.names)
-    elif not np.isfinite(block).all():
-        samples = json.dumps(
-            dict(zip(layout.names, (column(c) for c in block.T), strict=True)), allow_nan=False, separators=(",", ":")
-        )[1:-1]
-    else:
-        m = len(block)
-        fmt, fmt_t = ",".join(["%.7g"] * m), ",".join(["%.10g"] * m)
-        cols = block.T.tolist()
-        parts = [f'"{layout.names[0]}":[{fmt_t % tuple(cols[0])}]']
-        parts += [f'"{name}":[{fmt % tuple(col)}]' for name, col in zip(layout.names[1:], cols[1:], strict=True)]
-        samples = ",".join(parts)
-    return f'{head[:-1]},"samples":{{{samples}}}}}'
+    samples = {layout.names[0]: significant(block[:, 0], 10).tolist()}
+    samples.update(zip(layout.names[1:], significant(block[:, 1:], 7).T.tolist(), strict=True))
+    return dumps({**base, "samples": samples})
 
 
 def decimation_mask(first_seq: int, n: int, decimation: int) -> np.ndarray | None:
@@ -88,10 +87,20 @@ def decimation_mask(first_seq: int, n: int, decimation: int) -> np.ndarray | Non
     return (np.arange(first_seq, first_seq + n) % decimation) == 0
 
 
+def _plain(obj: Any) -> Any:
+    """Plain Python values of numpy scalars and arrays (the encoder's hook for types it does not know)."""
+    if isinstance(obj, np.generic | np.ndarray):
+        return obj.tolist()
+    raise NotImplementedError(f"cannot serialise a {type(obj).__name__}")
+
+
+_ENCODER = msgspec.json.Encoder(enc_hook=_plain)
+
+
 def dumps(msg: dict[str, Any]) -> str:
-    """Serialise a message (``v`` added), refusing NaN and Infinity."""
+    """Serialise a message (``v`` added); NaN and ±Infinity are written as ``null``."""
     msg.setdefault("v", PROTOCOL_VERSION)
-    return json.dumps(msg, allow_nan=False, separators=(",", ":"))
+    return _ENCODER.encode(msg).decode()
 
 
 def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points: int) -> dict[str, list]:

@@ -29,6 +29,7 @@ class SceneFeed:
         self._last_wall = time.perf_counter()
         self._count = 0
         self.rate = 30.0
+        self._columns: list[list[int]] = []  # per lane: recorder columns of X, Y, Xref, Yref
 
     @property
     def port(self) -> int | None:
@@ -59,6 +60,8 @@ class SceneFeed:
             return
         self.rate = session.settings.scene_rate
         sim = session.sim
+        at = sim.signal_columns()
+        self._columns = [[at[f"L{j}.{name}"] for name in ("X", "Y", "Xref", "Yref")] for j in range(len(sim.lanes))]
         r = sim.config.scenario.robot
         styles = [
             LaneStyle(lane.config.name, lane.config.colour, session.hidden[j]) for j, lane in enumerate(sim.lanes)
@@ -89,14 +92,14 @@ class SceneFeed:
         rate = sim.config.scenario.record_rate
         k = max(2, int(self.trail_seconds * rate)) if self.trail_seconds > 0 else 1
         recent = rows[-k:]
-        stride = max(1, len(recent) // 300)
-        cols = sim.columns(recent[::-1][::stride][::-1]) if len(recent) else None
+        recent = recent[::-1][:: max(1, len(recent) // 300)][::-1]  # ≤ ~300 trail points, newest kept
         views = []
         for j, lane in enumerate(sim.lanes):
             st = lane.state
-            if cols is not None and len(cols["t"]):
-                xref, yref = cols[f"L{j}.Xref"][-1], cols[f"L{j}.Yref"][-1]
-                tr = np.column_stack([cols[f"L{j}.X"], cols[f"L{j}.Y"]]) if trail else np.zeros((0, 2))
+            ix, iy, ixr, iyr = self._columns[j]
+            if len(recent):
+                xref, yref = recent[-1, ixr], recent[-1, iyr]
+                tr = recent[:, [ix, iy]] if trail else np.zeros((0, 2))
             else:
                 xref, yref, tr = st[0], st[1], np.zeros((0, 2))
             views.append(

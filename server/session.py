@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import math
 import queue
 import secrets
 import threading
@@ -209,7 +210,7 @@ class Session(ChangeMixin, StreamMixin):
     def _tick(self) -> None:
         sim, now = self.sim, time.perf_counter()
         if self.run_to_end:
-            deadline = now + 0.8 / self.settings.frame_rate
+            deadline = now + 1.0 / self.settings.frame_rate
             while time.perf_counter() < deadline and not self._done() and self._cmds.empty():
                 self._advance(self._rte_chunk)
         else:
@@ -221,7 +222,16 @@ class Session(ChangeMixin, StreamMixin):
             if n > 0:
                 self._advance(n)
         self._after_advance(force_frame=bool(self._applied))
-        self._next_tick = now + 1.0 / self.settings.frame_rate
+        self._next_tick = self._tick_slot(now)
+
+    def _tick_slot(self, now: float) -> float:
+        """The next tick on this session's own grid of frame periods, at least half a period after ``now``.
+
+        The grid gives a steady frame rate whatever a tick costs, and its random phase spreads the sessions'
+        ticks over the period, so they do not all wake together and queue for the GIL (nor after a stall).
+        """
+        period = 1.0 / self.settings.frame_rate
+        return (math.ceil((now + 0.5 * period) / period - self._phase) + self._phase) * period
 
     def _advance(self, n: int) -> int:
         """Advance up to ``n`` steps, applying scheduled events exactly at their steps."""
@@ -252,7 +262,7 @@ class Session(ChangeMixin, StreamMixin):
         """Emit status events, the frame, plans, rules and the scene update that are due."""
         now = time.perf_counter()
         self._emit_statuses()
-        if force_frame or now - self._last_frame >= 0.9 / self.settings.frame_rate or self._done():
+        if force_frame or now - self._last_frame >= 0.5 / self.settings.frame_rate or self._done():
             self._emit_frame(now)
         self._emit_plans()
         if now - self._last_rules >= 0.25:

@@ -8,6 +8,7 @@ reach clients in the order the worker produced them (a snapshot's history meets 
 from __future__ import annotations
 
 import math
+import random
 import time
 from collections import deque
 from typing import Any
@@ -39,6 +40,7 @@ class StreamMixin:
         self._last_metrics = 0.0
         self._anchor_wall, self._anchor_step = time.perf_counter(), sim.step_index
         self._next_tick = 0.0
+        self._phase = random.random()  # where in each frame period this session ticks (see Session._tick_slot)
         self._rte_chunk = 20_000
         self._rtf_hist: deque[tuple[float, float]] = deque(maxlen=64)
 

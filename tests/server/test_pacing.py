@@ -5,8 +5,11 @@ from __future__ import annotations
 import asyncio
 import threading
 import time
+from types import SimpleNamespace
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from omr_core.scenarios import get_preset
 from server.config import Settings
@@ -51,8 +54,9 @@ def test_stall_debt_is_dropped(session):
     time.sleep(0.5)
     assert session.sim.time - t_stalled < 0.25 + 0.5 + 0.1
     t1, w1 = session.sim.time, time.perf_counter()
-    time.sleep(0.5)
-    assert (session.sim.time - t1) / (time.perf_counter() - w1) < 1.15
+    time.sleep(1.0)
+    # 1x plus at most the 0.25 s a machine stall may leave owing (a kept 1 s debt would give about 2)
+    assert (session.sim.time - t1) / (time.perf_counter() - w1) < 1.3
 
 
 class _Stall:
@@ -67,3 +71,18 @@ class _Stall:
 
     def done(self) -> bool:
         return True
+
+
+@given(
+    now=st.floats(min_value=0.0, max_value=1e6),
+    phase=st.floats(min_value=0.0, max_value=1.0, exclude_max=True),
+    rate=st.sampled_from([1.0, 20.0, 30.0, 60.0]),
+)
+def test_tick_slot_is_on_the_session_grid(now: float, phase: float, rate: float) -> None:
+    """The next tick is on the session's own grid (period 1/rate, its phase) and ½ to 1½ periods ahead."""
+    fake = SimpleNamespace(settings=SimpleNamespace(frame_rate=rate), _phase=phase)
+    slot = Session._tick_slot(fake, now)
+    period = 1.0 / rate
+    k = slot / period - phase
+    assert abs(k - round(k)) < 1e-6 * max(1.0, abs(k))
+    assert 0.5 * period - 1e-9 * max(1.0, now) <= slot - now < 1.5 * period + 1e-9 * max(1.0, now)
