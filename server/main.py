@@ -57,6 +57,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="omr-tuner dashboard",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url=None,  # served by pages.api_docs from the local swagger-ui-dist package
+        redoc_url=None,
         description="Live sessions of the SOFNN-SMC + preview tracker; see docs/protocol.md.",
     )
     app.state.settings = settings
@@ -67,9 +69,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(viser_proxy.router)
     app.include_router(pages.router)
     web = Path(settings.web_dir)
-    app.mount(
-        "/vendor/uplot", NoCacheFiles(directory=web / "node_modules" / "uplot" / "dist", check_dir=False), name="uplot"
-    )
+    for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
+        app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
     return app
 

@@ -47,6 +47,17 @@ def test_page_loads_clean(dashboard):
     assert dashboard.locator("#preset option").count() >= 8
 
 
+def test_api_docs_work_offline(page, live_server):
+    """/docs renders Swagger UI from the local swagger-ui-dist package: every route listed, nothing fetched
+    from another origin."""
+    page.goto(live_server + "/docs")
+    page.wait_for_selector(".opblock-summary-path", timeout=20_000)
+    paths = page.locator(".opblock-summary-path").all_inner_texts()
+    assert any("/api/sessions" in p for p in paths) and any("/api/runs" in p for p in paths)
+    assert page.omr_log.foreign == []
+    assert page.omr_log.console_errors == []
+
+
 def test_scene_connects(dashboard):
     """The embedded viser scene connects and builds its scene tree; the error magnification reaches it."""
     dashboard.wait_for_function(

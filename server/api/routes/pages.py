@@ -1,9 +1,14 @@
-"""The page: ``/`` and ``/s/{sid}`` serve ``web/index.html`` (no-cache); the rest is mounted statically."""
+"""The page: ``/`` and ``/s/{sid}`` serve ``web/index.html`` (no-cache); the rest is mounted statically.
+
+``/docs`` is Swagger UI for the REST API, served from the npm package ``swagger-ui-dist`` next to uPlot,
+so the API reference works offline like the rest of the dashboard.
+"""
 
 from __future__ import annotations
 
 from fastapi import APIRouter
-from fastapi.responses import FileResponse, RedirectResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
 from ...errors import ApiError
 from ..deps import SettingsDep
@@ -35,3 +40,16 @@ def session_page(sid: str, settings: SettingsDep) -> FileResponse:
 def session_page_slash(sid: str) -> RedirectResponse:
     """Normalise a trailing slash."""
     return RedirectResponse(f"/s/{sid}")
+
+
+@router.get("/docs")
+def api_docs() -> HTMLResponse:
+    """Swagger UI on this origin (no request leaves the machine: no CDN, no validator badge)."""
+    return get_swagger_ui_html(
+        openapi_url="/openapi.json",
+        title="omr-tuner dashboard: REST API",
+        swagger_js_url="/vendor/swagger-ui/swagger-ui-bundle.js",
+        swagger_css_url="/vendor/swagger-ui/swagger-ui.css",
+        swagger_favicon_url="data:,",
+        swagger_ui_parameters={"validatorUrl": None},
+    )
