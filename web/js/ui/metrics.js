@@ -13,7 +13,7 @@ const ROWS = [
   ["max e_p", (m) => fmtMetric(m.max_e_p, "m")],
   ["effort ∫Στ²", (m) => fmtMetric(m.effort, "N²m²s")],
   ["chattering Σ|Δτ|", (m) => fmtMetric(m.chattering, "N·m")],
-  ["rules R₁…R₄", (m, l) => (l.controller === "smc" ? "–" : list(l.n_rules ?? m.rules))],
+  ["rules\u00a0R₁…R₄", (m, l) => (l.controller === "smc" ? "–" : list(l.n_rules ?? m.rules))],
   ["firing peak FR", (m, l) => (l.controller === "smc" ? "–" : list(m.firing_peak))],
   ["time / step", (m) => (Number.isFinite(m.time_per_step_us) ? `${fmtNum(m.time_per_step_us, 3)} µs` : "–")],
 ];
@@ -44,6 +44,7 @@ export function createMetricsTable(el, windowEl) {
 
   function build(lanes) {
     const t = document.createElement("table");
+    t.classList.toggle("many", lanes.length >= 3); // narrower: names and units wrap instead of scrolling sideways
     const head = lanes.map((l) => `<th style="--lane:${l.colour}" scope="col"></th>`).join("");
     t.innerHTML = `<thead><tr><th scope="col">metric</th>${head}</tr></thead><tbody></tbody>`;
     lanes.forEach((l, k) => (t.tHead.rows[0].cells[k + 1].textContent = l.name));
