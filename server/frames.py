@@ -39,13 +39,6 @@ def column(a: np.ndarray) -> list:
     return a.tolist()
 
 
-def columns(cols: dict[str, np.ndarray], keep: np.ndarray | slice | None = None) -> dict[str, list]:
-    """Columnar samples as JSON lists, optionally keeping only some rows."""
-    if keep is None:
-        return {k: column(v) for k, v in cols.items()}
-    return {k: column(v[keep]) for k, v in cols.items()}
-
-
 class Layout:
     """Where each named signal column sits in the recorder's rows (found once per simulation)."""
 
@@ -111,7 +104,7 @@ def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points
     stride = max(1, math.ceil(n / max_points))
     # keep the newest row so that the next frame continues without a gap
     idx = np.arange(len(t) - 1, start - 1, -stride)[::-1]
-    return columns(cols, idx)
+    return {k: v[idx].tolist() for k, v in cols.items()}  # dumps writes a non-finite sample as null
 
 
 def plan_dict(plan: Any) -> dict[str, Any] | None:

@@ -52,3 +52,10 @@ def test_frame_text_columns_digits_and_decimation() -> None:
     assert kept["t"] == [0.3, 0.31]
     empty = json.loads(frames.frame_text({"type": "frame"}, layout, rows[:0], None))["samples"]
     assert empty == {"t": [], "L0.X": [], "L0.Y": []}
+
+
+def test_history_strides_to_max_points_keeps_newest_and_nulls_non_finite() -> None:
+    cols = {"t": np.arange(10) * 0.1, "L0.X": np.where(np.arange(10) == 9, np.nan, np.arange(10.0))}
+    hist = json.loads(frames.dumps({"history": frames.history(cols, t_now=0.9, window=0.55, max_points=3)}))["history"]
+    assert hist["t"] == cols["t"][[5, 7, 9]].tolist()  # rows 4..9 in the window, stride 2 from the newest
+    assert hist["L0.X"] == [5.0, 7.0, None]
