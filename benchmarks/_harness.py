@@ -16,14 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import msgspec
-import viser
-import viser._messages as vm
-import zstandard
 from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
-VISER_PROTOCOL = f"viser-v{viser.__version__}"
+sys.path.insert(0, str(ROOT))  # the tests' fake viser browser serves the benchmarks too
+from tests.server.viser_wire import PROTOCOL as VISER_PROTOCOL  # noqa: E402
+from tests.server.viser_wire import camera_message  # noqa: E402
+from tests.server.viser_wire import decode as decode_viser  # noqa: E402
+
 CLK = os.sysconf("SC_CLK_TCK")
 
 
@@ -160,27 +160,6 @@ def percentile(values: list[float], q: float) -> float:
     return s[k]
 
 
-def decode_viser(frame: bytes) -> list[dict]:
-    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
-    return batch["messages"]
-
-
-def camera_message() -> bytes:
-    msg = vm.ViewerCameraMessage(
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(3.0, 3.0, 3.0),
-        fov=1.0,
-        near=0.01,
-        far=100.0,
-        image_height=480,
-        image_width=640,
-        look_at=(0.0, 0.0, 0.0),
-        up_direction=(0.0, 0.0, 1.0),
-    )
-    return msgspec.msgpack.encode(msg.as_serializable_dict())
-
-
 @dataclass
 class SessionStats:
     """What one session's clients measured."""
@@ -189,16 +168,13 @@ class SessionStats:
     frame_times: list[float] = field(default_factory=list)
     frame_t: list[float] = field(default_factory=list)
     latencies: list[float] = field(default_factory=list)
-    viser_messages: int = 0
-    viser_poses: int = 0
-    viser_arrivals: list[float] = field(default_factory=list)
+    viser_arrivals: list[float] = field(default_factory=list)  # time.time() of every viser message received
     errors: list[str] = field(default_factory=list)
 
     def reset(self) -> None:
         """Start the measurement window (warm-up samples are forgotten)."""
-        for name in ("frame_times", "frame_t", "latencies", "transit", "emit", "to_frame"):
+        for name in ("frame_times", "frame_t", "latencies", "transit", "emit", "to_frame", "viser_arrivals"):
             getattr(self, name).clear()
-        self.viser_messages = self.viser_poses = 0
 
     sent: dict[str, float] = field(default_factory=dict)
     sent_wall: dict[str, float] = field(default_factory=dict)
@@ -285,11 +261,7 @@ async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None
             except TimeoutError:
                 continue
             if isinstance(frame, bytes):
-                now = time.time()
-                for m in decode_viser(frame):
-                    st.viser_messages += 1
-                    st.viser_arrivals.append(now)
-                    st.viser_poses += m.get("type") == "SetPositionMessage"
+                st.viser_arrivals += [time.time()] * len(decode_viser(frame))
 
 
 class ViserClients:
@@ -324,7 +296,7 @@ def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> 
         stats = {sid: SessionStats(sid) for sid in sids}
         stop = asyncio.Event()
         tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats.values()]
-        while sum(st.viser_messages > 0 for st in stats.values()) < len(sids):
+        while not all(st.viser_arrivals for st in stats.values()):
             await asyncio.sleep(0.05)
         out.put("connected")
         while not stop_evt.is_set():

@@ -11,7 +11,7 @@ Prints:
   frame rate (``requestAnimationFrame`` inside the viser iframe), bar ≥ 15 fps.
 
 Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15]``. Without ``--url``
-a server is started on a free port (``uvicorn --factory server.main:create_app``) and stopped at the end.
+a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
 """
 
 from __future__ import annotations
@@ -19,16 +19,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 import urllib.request
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _harness import ServerProcess, percentile
+
 ARGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -64,12 +60,6 @@ INIT = """
 """
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def request(url: str, body: dict | None = None, method: str | None = None):
     data = json.dumps(body).encode() if body is not None else None
     req = urllib.request.Request(
@@ -79,50 +69,10 @@ def request(url: str, body: dict | None = None, method: str | None = None):
         return json.loads(r.read() or b"null")
 
 
-def start_server(extra_env: dict[str, str]) -> tuple[subprocess.Popen, str]:
-    port = free_port()
-    data = tempfile.mkdtemp(prefix="omr-perf-")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "--factory",
-            "server.main:create_app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=ROOT,
-        env=dict(os.environ, OMR_DATA_DIR=data, **extra_env),
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    base = f"http://127.0.0.1:{port}"
-    for _ in range(960):
-        try:
-            if request(base + "/api/health").get("status") == "ready":
-                return proc, base
-        except Exception:  # noqa: BLE001 (not up yet)
-            time.sleep(0.25)
-    proc.terminate()
-    raise SystemExit("server did not become ready")
-
-
 def first_frame_ms(page, url: str) -> float:
     page.goto(url)
     page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
     return page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
-
-
-def pct(xs: list[float], q: float) -> float:
-    if not xs:
-        return float("nan")
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]
 
 
 def main() -> None:
@@ -132,10 +82,12 @@ def main() -> None:
     ap.add_argument("--preset", default="fig8_figure_eight", help="a preset with 2 lanes")
     ap.add_argument("--scene-rate", type=float, default=None, help="OMR_SCENE_RATE of the started server [Hz]")
     args = ap.parse_args()
-    proc = None
+    server = None
     base = args.url
     if base is None:
-        proc, base = start_server({"OMR_SCENE_RATE": str(args.scene_rate)} if args.scene_rate else {})
+        server = ServerProcess(**({"OMR_SCENE_RATE": str(args.scene_rate)} if args.scene_rate else {}))
+        server.wait_ready()
+        base = server.base
     from playwright.sync_api import sync_playwright
 
     try:
@@ -184,9 +136,8 @@ def main() -> None:
             scene_perf = scene.evaluate("({rafs: window.__perf.rafs})")
             browser.close()
     finally:
-        if proc is not None:
-            proc.terminate()
-            proc.wait(timeout=15)
+        if server is not None:
+            server.stop()
 
     batches = page_perf["batches"]
     rafs = scene_perf["rafs"]
@@ -211,7 +162,7 @@ def main() -> None:
     )
     mean = statistics.fmean(batches) if batches else float("nan")
     print(
-        f"  chart work per animation frame            : mean {mean:.2f} ms, p95 {pct(batches, 0.95):.2f} ms,"
+        f"  chart work per animation frame            : mean {mean:.2f} ms, p95 {percentile(batches, 95):.2f} ms,"
         f" max {max(batches, default=float('nan')):.2f} ms over {len(batches)} frames   (bar <= 8 ms)"
     )
     print(
