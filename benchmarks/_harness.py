@@ -19,7 +19,8 @@ import httpx
 from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))  # the tests' fake viser browser serves the benchmarks too
+sys.path.insert(0, str(ROOT))  # the tests' Chromium settings and fake viser browser serve the benchmarks too
+from tests.browser.chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402, F401 (re-exported for page_perf)
 from tests.server.viser_wire import PROTOCOL as VISER_PROTOCOL  # noqa: E402
 from tests.server.viser_wire import camera_message  # noqa: E402
 from tests.server.viser_wire import decode as decode_viser  # noqa: E402

@@ -23,18 +23,7 @@ import statistics
 import time
 import urllib.request
 
-from _harness import ServerProcess, percentile
-
-ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-]
+from _harness import CHROMIUM, CHROMIUM_ARGS, ServerProcess, percentile
 
 # Runs in every frame (page and viser iframe) before its scripts.
 INIT = """
@@ -92,7 +81,7 @@ def main() -> None:
 
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
             ctx = browser.new_context(viewport={"width": 1366, "height": 768})
             ctx.add_init_script(INIT)
             page = ctx.new_page()
