@@ -1,4 +1,5 @@
-// The real config schema (snapshot of omr_core.config.schema(), web/test/fixtures/schema.json) maps to
+// The real config schema (omr_core.config.config_schema(), written to fixtures/schema.json by `npm test`'s pretest
+// step, so it cannot drift from the code) maps to
 // the panel the issue asks for.
 import { test } from "node:test";
 import assert from "node:assert/strict";
