@@ -90,14 +90,27 @@ _fuzzy = functools.partial(_p, group="fuzzy network", scope="lane", live=True)
 _prev = functools.partial(_p, group="preview", scope="lane", live=True)
 
 
+def _json_name(v: Any) -> str:
+    """The JSON type name of a Python value (for error messages)."""
+    if isinstance(v, bool | np.bool_):
+        return "boolean"
+    return {str: "string", list: "array", dict: "object", type(None): "null"}.get(type(v), "number")
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     @field_validator("*", mode="before")
     @classmethod
-    def _no_bool_numbers(cls, v: Any, info: Any) -> Any:
-        if isinstance(v, bool) and cls.model_fields[info.field_name].annotation in (float, int):
-            raise PydanticCustomError("number_type", "Input should be a number, not a boolean")
+    def _json_types(cls, v: Any, info: Any) -> Any:
+        """Refuse what lax mode would coerce: ``true`` or ``"4.7"`` for a number, ``"yes"`` or 1 for a flag."""
+        kind = cls.model_fields[info.field_name].annotation
+        if kind in (float, int) and isinstance(v, bool | str):
+            raise PydanticCustomError("number_type", "Input should be a number, not a {got}", {"got": _json_name(v)})
+        if kind is bool and not isinstance(v, bool | np.bool_):
+            raise PydanticCustomError(
+                "boolean_type", "Input should be true or false, not a {got}", {"got": _json_name(v)}
+            )
         return v
 
 
@@ -447,8 +460,8 @@ class LaneConfig(_Model):
     def _broadcast_H(cls, v: Any) -> Any:
         if isinstance(v, np.ndarray):
             v = v.tolist()
-        if isinstance(v, bool) or (isinstance(v, (list, tuple)) and any(isinstance(x, bool) for x in v)):
-            raise PydanticCustomError("number_type", "H takes numbers, not booleans")
+        if isinstance(v, bool | str) or (isinstance(v, (list, tuple)) and any(isinstance(x, bool | str) for x in v)):
+            raise PydanticCustomError("number_type", "H takes numbers, not booleans or strings")
         return [float(v)] * 4 if isinstance(v, numbers.Real) else v
 
     @model_validator(mode="after")

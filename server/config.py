@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
+from typing import Annotated, Any
 
-from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from omr_core import runs
+
+from .boundary import host_name
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -20,6 +23,11 @@ class Settings(BaseSettings):
 
     host: str = Field("127.0.0.1", description="Interface to bind (loopback by default).")
     port: int = Field(8000, ge=0, le=65535, description="TCP port.")
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=list,
+        description="Host names served besides localhost, 127.0.0.1, [::1] and the bound address "
+        "(comma-separated in OMR_ALLOWED_HOSTS; '*' allows any, turning the DNS-rebinding check off).",
+    )
     token: str | None = Field(None, description="Control token; without it everyone controls.")
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
@@ -31,7 +39,9 @@ class Settings(BaseSettings):
         gt=0,
         description="Largest run file accepted by import [MiB]; the default exceeds any file the tool exports.",
     )
-    max_message_bytes: int = Field(1_048_576, ge=1024, description="Largest websocket message accepted [bytes].")
+    max_message_bytes: int = Field(
+        1_048_576, ge=1024, description="Largest websocket message or JSON request body (not an import) [bytes]."
+    )
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
     frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
     scene_rate: float = Field(20.0, gt=0, le=30.0, description="Most viser updates per second [Hz].")
@@ -40,6 +50,18 @@ class Settings(BaseSettings):
     switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
     scene: bool = Field(True, description="Start one viser server per session.")
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _host_list(cls, v: Any) -> Any:
+        """Split ``OMR_ALLOWED_HOSTS=a,b``; every entry must be a bare host name or address."""
+        names = [h.strip() for h in v.split(",")] if isinstance(v, str) else v
+        if isinstance(names, list):
+            bad = [h for h in names if not isinstance(h, str) or (h != "*" and host_name(h) is None)]
+            if bad:
+                raise ValueError(f"not host names: {bad!r} (give names like 'lab.local' or '192.168.1.5')")
+            return [h for h in names if h]
+        return v
 
     @property
     def max_upload_bytes(self) -> int:

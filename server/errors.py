@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from typing import Any
 
+import numpy as np
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from fastapi.routing import iter_route_contexts
 from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
+from .models import ErrorBody
+
+MAX_DEPTH = 32  # deepest JSON nesting accepted in a body or websocket message (a RunConfig needs 5)
 STATUS = {
     "invalid_json": 400,
+    "too_deep": 400,
     "invalid_message": 422,
     "unknown_field": 422,
     "out_of_range": 422,
@@ -26,6 +34,9 @@ STATUS = {
     "unsupported_version": 422,
     "invalid_run": 422,
     "forbidden": 403,
+    "method_not_allowed": 405,
+    "unsupported_media_type": 415,
+    "host_not_allowed": 421,
     "starting": 503,
     "internal": 500,
 }
@@ -114,8 +125,41 @@ def from_validation_error(exc: ValidationError, prefix: str | None = None) -> Ap
     return from_pydantic_errors(exc.errors(include_url=False), prefix)
 
 
+_STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+"', re.DOTALL)
+_NOT_BRACKET = bytes(sorted(set(range(256)) - set(b"[]{}")))
+_OPEN = np.zeros(256, np.int8)
+_OPEN[list(b"[{")], _OPEN[list(b"]}")] = 1, -1
+
+
+def nesting_depth(raw: bytes | str) -> int:
+    """Deepest ``[``/``{`` nesting of a JSON text, in linear time and without recursion.
+
+    Strings are removed first (brackets inside them do not count); what remains is reduced to its brackets,
+    whose running sum of +1 (open) and -1 (close) peaks at the depth. Malformed text gets a number too; the
+    parser reports it afterwards.
+    """
+    data = raw.encode("utf-8", "surrogatepass") if isinstance(raw, str) else raw
+    brackets = _STRING.sub(b"", data).translate(None, _NOT_BRACKET)
+    if not brackets:
+        return 0
+    return int(np.cumsum(_OPEN[np.frombuffer(brackets, np.uint8)], dtype=np.int64).max())
+
+
+def check_depth(raw: bytes | str, field: str = "body", limit: int = MAX_DEPTH) -> None:
+    """Raise ``too_deep`` (400) if the JSON text nests deeper than ``limit`` (checked before parsing)."""
+    depth = nesting_depth(raw)
+    if depth > limit:
+        raise ApiError(
+            "too_deep", f"the JSON nests {depth} levels deep; at most {limit} are accepted", field, {"max_depth": limit}
+        )
+
+
 def parse_json(raw: bytes | str, field: str = "body") -> Any:
-    """Parse JSON; malformed text raises ``invalid_json`` (NaN/Infinity parse: see :func:`non_finite`)."""
+    """Parse JSON nested at most :data:`MAX_DEPTH` deep; malformed text raises ``invalid_json``.
+
+    NaN and Infinity parse; :func:`non_finite` finds them.
+    """
+    check_depth(raw, field)
     try:
         return json.loads(raw)
     except (ValueError, UnicodeDecodeError) as exc:
@@ -159,8 +203,84 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        code = {404: "not_found", 405: "invalid_message", 403: "forbidden", 413: "too_large"}.get(
-            exc.status_code, "invalid_message"
-        )
+        if exc.status_code == 405:
+            return _method_not_allowed(request)
+        code = {404: "not_found", 403: "forbidden", 413: "too_large"}.get(exc.status_code, "invalid_message")
         err = ApiError(code, str(exc.detail), None)
         return JSONResponse(err.to_dict(), status_code=exc.status_code, headers=getattr(exc, "headers", None))
+
+
+def allowed_methods(app: FastAPI, path: str) -> list[str]:
+    """Methods of every route whose path template matches ``path`` (static files: GET, HEAD)."""
+    methods = {
+        m
+        for rc in iter_route_contexts(app.routes)
+        if rc.methods and rc.path and compile_path(rc.path)[0].match(path)
+        for m in rc.methods
+    }
+    return sorted(methods or {"GET", "HEAD"})
+
+
+def _method_not_allowed(request: Request) -> JSONResponse:
+    """405 with ``Allow`` listing the methods of every route on the path (Starlette lists only the first's)."""
+    methods = allowed_methods(request.app, request.url.path)
+    err = ApiError(
+        "method_not_allowed",
+        f"{request.method} is not allowed on {request.url.path}",
+        "method",
+        {"choices": methods},
+    )
+    return JSONResponse(err.to_dict(), status_code=405, headers={"Allow": ", ".join(methods)})
+
+
+MEANING = {
+    400: "Malformed JSON, or JSON nested deeper than allowed (invalid_json, too_deep).",
+    403: "A foreign Origin, or a watch-only client trying to control (forbidden).",
+    404: "Unknown session, lane, preset or saved run (not_found).",
+    409: "Not allowed in the session's state, or a limit reached (wrong_state, limit).",
+    413: "Body larger than the limit (too_large).",
+    415: "A body not sent as 'Content-Type: application/json' (unsupported_media_type).",
+    421: "A Host header that is not in the allowlist: DNS rebinding guard (host_not_allowed).",
+    422: "JSON of the wrong shape, type or range; a path parameter of the wrong type (docs/protocol.md §1).",
+    503: "The simulation kernels are still compiling (starting).",
+}
+_ERROR_REF = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
+
+
+def declared(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """A route's ``responses=``: the error statuses of its own (:func:`declare_errors` adds the common ones)."""
+    return {s: {"model": ErrorBody, "description": MEANING[s]} for s in statuses}
+
+
+def _common_statuses(operation: dict[str, Any]) -> set[int]:
+    """Statuses any operation of this shape can answer: the boundary's, and its input validation's."""
+    statuses = {403, 421}
+    if "requestBody" in operation:
+        statuses |= {400, 413, 415, 422}
+    if operation.get("parameters"):
+        statuses.add(422)
+    return statuses
+
+
+def declare_errors(app: FastAPI) -> None:
+    """Make ``app.openapi()`` list, for every operation, each error status it can answer, with ErrorBody.
+
+    403 and 421 (Host, Origin) on every operation; 400, 413, 415 and 422 on those with a body; 422 on those
+    with parameters (replacing FastAPI's ``HTTPValidationError``, a shape this server never sends); the
+    route's own (:func:`declared`).
+    """
+    base = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        schema = base()
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        components.setdefault("ErrorBody", ErrorBody.model_json_schema(ref_template="#/components/schemas/{model}"))
+        components.pop("HTTPValidationError", None)
+        components.pop("ValidationError", None)
+        for operations in schema.get("paths", {}).values():
+            for op in operations.values():
+                for status in sorted(_common_statuses(op)):
+                    op["responses"][str(status)] = {"description": MEANING[status], "content": _ERROR_REF}
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

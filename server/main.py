@@ -14,8 +14,9 @@ from fastapi.staticfiles import StaticFiles
 from . import viser_proxy
 from .api import ws
 from .api.routes import health, lanes, pages, presets, runs, schema, sessions
+from .boundary import Boundary
 from .config import Settings, get_settings
-from .errors import install_handlers
+from .errors import declare_errors, install_handlers
 from .sessions import SessionManager
 
 
@@ -72,11 +73,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
         app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
+    app.add_middleware(Boundary, settings=settings, streamed=[app.url_path_for("import_run")])
+    declare_errors(app)
     return app
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D]``)."""
+    """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D] [--allowed-host N]``)."""
     import uvicorn
 
     parser = argparse.ArgumentParser(prog="omr-dashboard", description="Mecanum SOFNN-SMC tuning dashboard.")
@@ -84,12 +87,23 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--port", type=int, default=None, help="port (default 8000)")
     parser.add_argument("--token", default=None, help="control token; others may only watch")
     parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
+    parser.add_argument(
+        "--allowed-host",
+        action="append",
+        default=None,
+        metavar="NAME",
+        help="a host name clients use besides localhost, 127.0.0.1, [::1] and --host (repeatable; e.g. the "
+        "machine's LAN address when serving a classroom with --host 0.0.0.0)",
+    )
     args = parser.parse_args(argv)
-    overrides = {
-        k: v
-        for k, v in {"host": args.host, "port": args.port, "token": args.token, "data_dir": args.data_dir}.items()
-        if v is not None
+    given = {
+        "host": args.host,
+        "port": args.port,
+        "token": args.token,
+        "data_dir": args.data_dir,
+        "allowed_hosts": args.allowed_host,
     }
+    overrides = {k: v for k, v in given.items() if v is not None}
     settings = Settings(**overrides)
     # Session workers and the event loop share the GIL. Python's 5 ms default measured best on a busy
     # two-vCPU machine (0.5 ms: more forced switches, higher p99 frame gaps); OMR_SWITCH_INTERVAL tunes it.

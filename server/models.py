@@ -18,7 +18,9 @@ Cid = Annotated[str, Field(max_length=64)] | int | None
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    """Strict JSON types: lane ``"0"`` or ``true``, ``n: true``, speed ``"4"`` are refused, not coerced."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 def check_finite(value: Any, field: str = "value") -> None:
@@ -110,6 +112,15 @@ class RunSave(_Strict):
 
 
 # --- REST responses ------------------------------------------------------------------------------------
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx body and websocket ``error`` (without ``type``, ``v``, ``cid``): docs/protocol.md §1."""
+
+    code: str = Field(description="Machine-readable kind, e.g. 'out_of_range' (protocol.md §1 table).")
+    field: str | None = Field(description="The offending field, e.g. 'lanes[0].k1', 'host', 'body'.")
+    message: str = Field(description="A sentence saying what was wrong.")
+    allowed: Any = Field(description="What would have been accepted (min/max, choices, max_bytes, …) or null.")
 
 
 class LanePublic(BaseModel):

@@ -19,7 +19,7 @@ import websockets
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
 
-from .api.deps import ManagerDep, SessionDep, WsOrigin
+from .api.deps import ManagerDep, SessionDep
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
@@ -57,7 +57,7 @@ def viewer(sid: str, session: SessionDep) -> Response:
     return Response(viewer_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
 
 
-@router.websocket("/viser-ws/{sid}", dependencies=[WsOrigin])
+@router.websocket("/viser-ws/{sid}")
 async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     """Proxy the viewer's websocket to the session's viser server."""
     session = manager.sessions.get(sid)

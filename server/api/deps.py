@@ -1,12 +1,14 @@
-"""Dependencies: settings, the session manager, ``SessionDep`` (owns the 404), roles and Origin checks."""
+"""Dependencies: settings, the session manager, ``SessionDep`` (owns the 404) and roles.
+
+Host and Origin are checked for every request by :class:`server.boundary.Boundary`.
+"""
 
 from __future__ import annotations
 
 import secrets
 from typing import Annotated
-from urllib.parse import urlsplit
 
-from fastapi import Depends, WebSocketException, status
+from fastapi import Depends
 from starlette.requests import HTTPConnection
 
 from ..config import Settings
@@ -60,22 +62,3 @@ def require_control(conn: HTTPConnection, settings: SettingsDep) -> None:
 
 
 Control = Depends(require_control)
-
-
-def origin_ok(conn: HTTPConnection) -> bool:
-    """A browser's Origin must be the origin the page was served from; no Origin (scripts) is allowed."""
-    origin = conn.headers.get("origin")
-    if origin is None:
-        return True
-    parts = urlsplit(origin)
-    host = conn.headers.get("host", "")
-    return parts.scheme in ("http", "https") and parts.netloc.lower() == host.lower()
-
-
-def check_ws_origin(conn: HTTPConnection) -> None:
-    """Websocket dependency: refuse a foreign Origin with close code 1008 (policy violation)."""
-    if not origin_ok(conn):
-        raise WebSocketException(code=status.WS_1008_POLICY_VIOLATION, reason="origin not allowed")
-
-
-WsOrigin = Depends(check_ws_origin)

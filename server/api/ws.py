@@ -9,17 +9,17 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, WebSocketException, status
 from pydantic import ValidationError
 
-from ..errors import ApiError, from_validation_error, non_finite, parse_json
+from ..errors import ApiError, from_pydantic_errors, non_finite, parse_json
 from ..frames import dumps
 from ..hub import Client
 from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
 from ..session import Session
-from .deps import ManagerDep, SettingsDep, WsOrigin, role_of
+from .deps import ManagerDep, SettingsDep, role_of
 
 router = APIRouter()
 
 
-@router.websocket("/ws/{sid}", dependencies=[WsOrigin])
+@router.websocket("/ws/{sid}")
 async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings: SettingsDep) -> None:
     """Stream a session's frames and events; accept commands."""
     session = manager.sessions.get(sid)
@@ -42,7 +42,10 @@ async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings:
                     client, ApiError("invalid_message", "binary frames are not accepted; send JSON text", None), None
                 )
                 continue
-            handle(session, client, text)
+            try:
+                handle(session, client, text)
+            except Exception as exc:  # a bug, not the client's fault: say so and keep the socket open
+                _error(client, ApiError("internal", f"the server failed on this message: {exc!r}", None), None)
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
@@ -74,8 +77,11 @@ def handle(session: Session, client: Client, text: str) -> None:
             )
         try:
             msg = CLIENT_MESSAGE.validate_python(data)
-        except ValidationError as exc:
-            raise from_validation_error(exc) from None
+        except ValidationError as exc:  # locations start with the union tag ("step", "n"): name the field only
+            errors = exc.errors(include_url=False)
+            raise from_pydantic_errors(
+                [{**e, "loc": e["loc"][1:]} if e["loc"][:1] == (data.get("type"),) else e for e in errors]
+            ) from None
         if client.role != "control" and msg.type != "subscribe":
             raise ApiError(
                 "forbidden",

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from ...errors import declared
 from ...models import LaneCreate, LanePatch, SessionPublic
 from ..deps import Control, SessionDep
 
 router = APIRouter(prefix="/api/sessions/{sid}/lanes", tags=["lanes"], dependencies=[Control])
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, responses=declared(404, 409))
 async def add_lane(body: LaneCreate, session: SessionDep) -> SessionPublic:
     """Add a lane from a (partial) lane config, or clone one; resets the session."""
     config = body.config.model_dump() if body.config is not None else None
@@ -19,7 +20,7 @@ async def add_lane(body: LaneCreate, session: SessionDep) -> SessionPublic:
     return SessionPublic(**await session.call("lane_add", config=config, clone=body.clone, name=body.name))
 
 
-@router.patch("/{j}")
+@router.patch("/{j}", responses=declared(404, 409))
 async def patch_lane(j: int, body: LanePatch, session: SessionDep) -> SessionPublic:
     """Rename, recolour or hide a lane (no reset)."""
     return SessionPublic(
@@ -27,7 +28,7 @@ async def patch_lane(j: int, body: LanePatch, session: SessionDep) -> SessionPub
     )
 
 
-@router.delete("/{j}")
+@router.delete("/{j}", responses=declared(404, 409))
 async def remove_lane(j: int, session: SessionDep) -> SessionPublic:
     """Remove a lane; resets the session."""
     return SessionPublic(**await session.call("lane_remove", lane=j))

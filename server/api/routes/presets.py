@@ -6,7 +6,7 @@ from fastapi import APIRouter
 
 from omr_core.scenarios import PRESETS
 
-from ...errors import ApiError
+from ...errors import ApiError, declared
 from ...models import PresetPublic, PresetSummary
 
 router = APIRouter(prefix="/api/presets", tags=["presets"])
@@ -29,7 +29,7 @@ def list_presets() -> list[PresetSummary]:
     return [PresetSummary(**_summary(p)) for p in PRESETS.values()]
 
 
-@router.get("/{name}")
+@router.get("/{name}", responses=declared(404))
 def get_preset(name: str) -> PresetPublic:
     """One preset with its full configuration."""
     p = PRESETS.get(name)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
-from ...errors import ApiError
+from ...errors import ApiError, declared
 from ...models import ImportResult, RunSave, RunSummary, SessionPublic
 from ..deps import Control, ManagerDep, SettingsDep
 
@@ -33,6 +33,7 @@ def _result(session, replay) -> ImportResult:
     "/import",
     status_code=201,
     dependencies=[Control],
+    responses=declared(409, 503),
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
 )
 async def import_run(request: Request, manager: ManagerDep, settings: SettingsDep) -> ImportResult:
@@ -47,26 +48,26 @@ def list_runs(manager: ManagerDep) -> list[RunSummary]:
     return [RunSummary(**s) for s in manager.library.list()]
 
 
-@router.post("", status_code=201, dependencies=[Control])
+@router.post("", status_code=201, dependencies=[Control], responses=declared(404))
 async def save_run(body: RunSave, manager: ManagerDep) -> RunSummary:
     """Save a session's current run in the library."""
     record = await manager.get(body.session).call("export")
     return RunSummary(**manager.library.save(record, body.name))
 
 
-@router.get("/{run_id}", dependencies=[Control])
+@router.get("/{run_id}", dependencies=[Control], responses=declared(404))
 def get_run(run_id: str, manager: ManagerDep) -> Response:
     """A saved run record."""
     return Response(manager.library.read(run_id), media_type="application/json")
 
 
-@router.post("/{run_id}/load", status_code=201, dependencies=[Control])
+@router.post("/{run_id}/load", status_code=201, dependencies=[Control], responses=declared(404, 409, 503))
 async def load_run(run_id: str, manager: ManagerDep) -> ImportResult:
     """Open a saved run as a session (replayed, digest compared)."""
     return _result(*await manager.import_run(manager.library.read(run_id)))
 
 
-@router.delete("/{run_id}", status_code=204, dependencies=[Control])
+@router.delete("/{run_id}", status_code=204, dependencies=[Control], responses=declared(404))
 def delete_run(run_id: str, manager: ManagerDep) -> Response:
     """Delete a saved run."""
     manager.library.delete(run_id)

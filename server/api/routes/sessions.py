@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response
 
+from ...errors import declared
 from ...models import EventPublic, ParamPatch, SessionCreate, SessionPublic, TransportCommand, ViewPatch, ViewPublic
 from ..deps import Control, ManagerDep, SessionDep
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
 
-@router.post("", status_code=201, dependencies=[Control])
+@router.post("", status_code=201, dependencies=[Control], responses=declared(404, 409, 503))
 async def create_session(body: SessionCreate, manager: ManagerDep) -> SessionPublic:
     """Start a session from a preset (default) or a full config."""
     config = manager.config_from(body.preset, body.config)
@@ -24,40 +25,40 @@ def list_sessions(manager: ManagerDep) -> list[SessionPublic]:
     return [SessionPublic(**s.public()) for s in manager.sessions.values()]
 
 
-@router.get("/{sid}")
+@router.get("/{sid}", responses=declared(404))
 def get_session(session: SessionDep) -> SessionPublic:
     """One session."""
     return SessionPublic(**session.public())
 
 
-@router.delete("/{sid}", status_code=204, dependencies=[Control])
+@router.delete("/{sid}", status_code=204, dependencies=[Control], responses=declared(404))
 async def delete_session(sid: str, session: SessionDep, manager: ManagerDep) -> Response:
     """Stop a session, its worker and its viser server."""
     await manager.delete(sid)
     return Response(status_code=204)
 
 
-@router.patch("/{sid}/params", dependencies=[Control])
+@router.patch("/{sid}/params", dependencies=[Control], responses=declared(404, 409))
 async def patch_param(body: ParamPatch, session: SessionDep) -> EventPublic:
     """Change one parameter (live: at the next chunk boundary; resetting: restarts the run)."""
     event = await session.call("set", scope=body.scope, lane=body.lane, path=body.path, value=body.value)
     return EventPublic(**event)
 
 
-@router.post("/{sid}/transport", dependencies=[Control])
+@router.post("/{sid}/transport", dependencies=[Control], responses=declared(404, 409))
 async def transport(body: TransportCommand, session: SessionDep) -> SessionPublic:
     """Play, pause, step, reset, speed, run to end, seek."""
     await session.call("transport", command=body.command, n=body.n, speed=body.speed, t=body.t)
     return SessionPublic(**session.public())
 
 
-@router.post("/{sid}/view", dependencies=[Control])
+@router.post("/{sid}/view", dependencies=[Control], responses=declared(404))
 async def view(body: ViewPatch, session: SessionDep) -> ViewPublic:
     """Scene display options (error magnification, trail length)."""
     return ViewPublic(**await session.call("view", error_gain=body.error_gain, trail_seconds=body.trail_seconds))
 
 
-@router.get("/{sid}/export.json")
+@router.get("/{sid}/export.json", responses=declared(404))
 async def export_json(session: SessionDep) -> Response:
     """The run record (design.md §3) as a download."""
     from omr_core.runs import dumps
@@ -70,7 +71,7 @@ async def export_json(session: SessionDep) -> Response:
     )
 
 
-@router.get("/{sid}/export.csv")
+@router.get("/{sid}/export.csv", responses=declared(404))
 async def export_csv(session: SessionDep) -> Response:
     """The retained samples as CSV."""
     text = await session.call("export_csv")
