@@ -219,6 +219,8 @@ def load_run(text: str | bytes, max_bytes: int = MAX_BYTES) -> RunRecord:
         doc = json.loads(text, parse_constant=_refuse_constant)
     except json.JSONDecodeError as exc:
         raise RunError("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
+    except UnicodeDecodeError as exc:
+        raise RunError("file", f"not valid JSON: not UTF-8 text ({exc.reason} at position {exc.start})") from None
     return validate_run(doc)
 
 

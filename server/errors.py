@@ -211,14 +211,15 @@ def install_handlers(app: FastAPI) -> None:
 
 
 def allowed_methods(app: FastAPI, path: str) -> list[str]:
-    """Methods of every route whose path template matches ``path`` (static files: GET, HEAD)."""
-    methods = {
-        m
-        for rc in iter_route_contexts(app.routes)
-        if rc.methods and rc.path and compile_path(rc.path)[0].match(path)
-        for m in rc.methods
-    }
-    return sorted(methods or {"GET", "HEAD"})
+    """Methods of the routes on ``path``: those spelled exactly so, else those whose template matches it.
+
+    ``/api/runs/import`` is POST only, although ``GET /api/runs/{run_id}`` would take it as a run id (404);
+    a path no route serves is a static file (GET, HEAD).
+    """
+    routes = [rc for rc in iter_route_contexts(app.routes) if rc.methods and rc.path]
+    literal = [rc for rc in routes if rc.path == path]
+    matching = literal or [rc for rc in routes if compile_path(rc.path)[0].match(path)]
+    return sorted({m for rc in matching for m in rc.methods} or {"GET", "HEAD"})
 
 
 def _method_not_allowed(request: Request) -> JSONResponse:

@@ -17,6 +17,12 @@ PROTOCOL_VERSION = 1
 Cid = Annotated[str, Field(max_length=64)] | int | None
 
 
+def _not_both(a: str, b: str) -> dict[str, Any]:
+    """JSON schema of "``a`` and ``b`` are not both given" (null counts as not given)."""
+    both = {"required": [a, b], "properties": {a: {"not": {"type": "null"}}, b: {"not": {"type": "null"}}}}
+    return {"not": both}
+
+
 class _Strict(BaseModel):
     """Strict JSON types: lane ``"0"`` or ``true``, ``n: true``, speed ``"4"`` are refused, not coerced."""
 
@@ -40,6 +46,8 @@ def check_finite(value: Any, field: str = "value") -> None:
 
 class SessionCreate(_Strict):
     """Create a session from a preset name or a full (possibly partial) ``RunConfig``."""
+
+    model_config = ConfigDict(json_schema_extra=_not_both("preset", "config"))
 
     preset: str | None = Field(None, max_length=64, description="Preset name (GET /api/presets).")
     config: RunConfig | None = Field(None, description="A run configuration; missing fields take defaults.")
@@ -84,6 +92,8 @@ class ViewPatch(_Strict):
 
 class LaneCreate(_Strict):
     """Add a lane from a (partial) lane config, or clone an existing lane."""
+
+    model_config = ConfigDict(json_schema_extra=_not_both("config", "clone"))
 
     config: LaneConfig | None = None
     clone: int | None = Field(None, ge=0, le=7, description="Index of the lane to clone.")

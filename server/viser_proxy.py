@@ -20,6 +20,7 @@ from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSock
 from fastapi.responses import RedirectResponse
 
 from .api.deps import ManagerDep, SessionDep
+from .errors import declared
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
@@ -51,7 +52,7 @@ def viewer_redirect(sid: str, session: SessionDep) -> RedirectResponse:
     return RedirectResponse(f"/viewer/{sid}/")
 
 
-@router.get("/viewer/{sid}/", summary="viser client page of a session")
+@router.get("/viewer/{sid}/", summary="viser client page of a session", responses=declared(404))
 def viewer(sid: str, session: SessionDep) -> Response:
     """Viser's page; open it with ``?websocket=ws://HOST/viser-ws/{sid}``."""
     return Response(viewer_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
