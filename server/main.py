@@ -14,7 +14,7 @@ from fastapi.staticfiles import StaticFiles
 from . import viser_proxy
 from .api import ws
 from .api.routes import health, lanes, pages, presets, runs, schema, sessions
-from .boundary import Boundary
+from .boundary import Boundary, allowed_hosts
 from .config import Settings, get_settings
 from .errors import declare_errors, install_handlers
 from .sessions import SessionManager
@@ -110,6 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
+    print(f"  answers to Host: {', '.join(sorted(allowed_hosts(settings)))} (more with --allowed-host)", flush=True)
     uvicorn.run(
         app,
         host=settings.host,

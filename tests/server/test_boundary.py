@@ -313,3 +313,26 @@ def test_method_not_allowed_lists_allow(http, method, path, allow):
     r = http.request(method, path)
     body = _err(r, 405, "method_not_allowed", "method")
     assert r.headers["allow"] == allow and body["allowed"]["choices"] == allow.split(", ")
+
+
+# --- OpenAPI -------------------------------------------------------------------------------------------
+
+
+def test_openapi_declares_every_error(http):
+    """Every operation lists the statuses it can answer, each with the ErrorBody schema."""
+    spec = http.get("/openapi.json").json()
+    assert "HTTPValidationError" not in spec["components"]["schemas"]
+    assert set(spec["components"]["schemas"]["ErrorBody"]["required"]) == {"code", "field", "message", "allowed"}
+    for path, operations in spec["paths"].items():
+        for method, op in operations.items():
+            errors = {c for c in op["responses"] if c[0] in "45"}
+            assert {"403", "421"} <= errors, (method, path)
+            if "requestBody" in op:
+                assert {"400", "413", "415", "422"} <= errors, (method, path)
+            if any(p in path for p in ("{sid}", "{run_id}", "{name}")):
+                assert "404" in errors, (method, path)
+            for code in errors:
+                schema = op["responses"][code]["content"]["application/json"]["schema"]
+                assert schema == {"$ref": "#/components/schemas/ErrorBody"}, (method, path, code)
+    assert {"404", "409", "503"} <= set(spec["paths"]["/api/sessions"]["post"]["responses"])
+    assert {"404", "409"} <= set(spec["paths"]["/api/sessions/{sid}/transport"]["post"]["responses"])
