@@ -120,9 +120,12 @@ def from_pydantic_errors(errors: list[dict[str, Any]], prefix: str | None = None
     return ApiError("invalid_value", text, field)
 
 
-def from_validation_error(exc: ValidationError, prefix: str | None = None) -> ApiError:
-    """Map a pydantic ``ValidationError``."""
-    return from_pydantic_errors(exc.errors(include_url=False), prefix)
+def from_validation_error(exc: ValidationError, prefix: str | None = None, tag: Any = None) -> ApiError:
+    """Map a pydantic ``ValidationError``; ``tag`` (a union member's tag) is dropped from the locations."""
+    errors = exc.errors(include_url=False)
+    if tag is not None:
+        errors = [{**e, "loc": e["loc"][1:]} if e["loc"][:1] == (tag,) else e for e in errors]
+    return from_pydantic_errors(errors, prefix)
 
 
 _STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+"', re.DOTALL)

@@ -9,7 +9,7 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, WebSocketException, status
 from pydantic import ValidationError
 
-from ..errors import ApiError, from_pydantic_errors, non_finite, parse_json
+from ..errors import ApiError, from_validation_error, non_finite, parse_json
 from ..frames import dumps
 from ..hub import Client
 from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
@@ -78,10 +78,7 @@ def handle(session: Session, client: Client, text: str) -> None:
         try:
             msg = CLIENT_MESSAGE.validate_python(data)
         except ValidationError as exc:  # locations start with the union tag ("step", "n"): name the field only
-            errors = exc.errors(include_url=False)
-            raise from_pydantic_errors(
-                [{**e, "loc": e["loc"][1:]} if e["loc"][:1] == (data.get("type"),) else e for e in errors]
-            ) from None
+            raise from_validation_error(exc, tag=data.get("type")) from None
         if client.role != "control" and msg.type != "subscribe":
             raise ApiError(
                 "forbidden",
