@@ -43,7 +43,7 @@ class RunError(ValueError):
 class EventRecord(BaseModel):
     """One applied change (step index, scope, parameter path, old and new value)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     step: int = Field(ge=0)
     scope: str
     path: str
@@ -54,7 +54,7 @@ class EventRecord(BaseModel):
 class LaneRecord(BaseModel):
     """What one lane showed: status, plans, final rule bases and metrics."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     name: str
     controller: str
     status: str
@@ -67,7 +67,7 @@ class LaneRecord(BaseModel):
 class RunRecord(BaseModel):
     """The run file, format ``omr-run`` version 1."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     format: Literal["omr-run"]
     version: Literal[1]
     software: dict[str, str]

@@ -295,6 +295,14 @@ def test_strict_types_in_config(http):
     assert _err(r, 422, "invalid_value")["field"].endswith("preview")
 
 
+def test_strict_types_in_run_file(http):
+    """An imported run with ``steps: true`` or a string event step is refused, naming the field."""
+    record = _record(http)
+    _err(http.post("/api/runs/import", json={**record, "steps": True}), 422, "invalid_run", "steps")
+    event = {"step": "0", "scope": "0", "path": "k1", "old": 3.0, "new": 4.0}
+    _err(http.post("/api/runs/import", json={**record, "events": [event]}), 422, "invalid_run", "events.0.step")
+
+
 # --- 405 -----------------------------------------------------------------------------------------------
 
 
