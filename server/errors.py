@@ -149,7 +149,14 @@ def nesting_depth(raw: bytes | str) -> int:
 
 
 def check_depth(raw: bytes | str, field: str = "body", limit: int = MAX_DEPTH) -> None:
-    """Raise ``too_deep`` (400) if the JSON text nests deeper than ``limit`` (checked before parsing)."""
+    """Raise ``too_deep`` (400) if the JSON text nests deeper than ``limit`` (checked before parsing).
+
+    Text with at most ``limit`` opening brackets cannot nest deeper, which settles typical messages at the
+    cost of two ``count`` calls.
+    """
+    opening = ("[", "{") if isinstance(raw, str) else (b"[", b"{")
+    if raw.count(opening[0]) + raw.count(opening[1]) <= limit:
+        return
     depth = nesting_depth(raw)
     if depth > limit:
         raise ApiError(

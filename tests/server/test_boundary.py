@@ -219,6 +219,18 @@ def test_deep_websocket_message_keeps_socket(live, sid):
         assert ws.until(of_type("event", cid="after"))["new"] == 4.0
 
 
+def test_depth_limit_is_exact():
+    """32 levels pass, 33 do not; many shallow brackets are not depth (str and bytes alike)."""
+    from server.errors import ApiError, check_depth
+
+    for kind in (str, bytes):
+        as_kind = (lambda t: t.encode()) if kind is bytes else (lambda t: t)
+        check_depth(as_kind("[" * MAX_DEPTH + "]" * MAX_DEPTH))
+        check_depth(as_kind(json.dumps([[{"a": []}]] * 100)))
+        with pytest.raises(ApiError, match="33 levels"):
+            check_depth(as_kind("[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1)))
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.recursive(
