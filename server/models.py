@@ -17,8 +17,16 @@ PROTOCOL_VERSION = 1
 Cid = Annotated[str, Field(max_length=64)] | int | None
 
 
+def _not_both(a: str, b: str) -> dict[str, Any]:
+    """JSON schema of "``a`` and ``b`` are not both given" (null counts as not given)."""
+    both = {"required": [a, b], "properties": {a: {"not": {"type": "null"}}, b: {"not": {"type": "null"}}}}
+    return {"not": both}
+
+
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    """Strict JSON types: lane ``"0"`` or ``true``, ``n: true``, speed ``"4"`` are refused, not coerced."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
 
 
 def check_finite(value: Any, field: str = "value") -> None:
@@ -38,6 +46,8 @@ def check_finite(value: Any, field: str = "value") -> None:
 
 class SessionCreate(_Strict):
     """Create a session from a preset name or a full (possibly partial) ``RunConfig``."""
+
+    model_config = ConfigDict(json_schema_extra=_not_both("preset", "config"))
 
     preset: str | None = Field(None, max_length=64, description="Preset name (GET /api/presets).")
     config: RunConfig | None = Field(None, description="A run configuration; missing fields take defaults.")
@@ -83,6 +93,8 @@ class ViewPatch(_Strict):
 class LaneCreate(_Strict):
     """Add a lane from a (partial) lane config, or clone an existing lane."""
 
+    model_config = ConfigDict(json_schema_extra=_not_both("config", "clone"))
+
     config: LaneConfig | None = None
     clone: int | None = Field(None, ge=0, le=7, description="Index of the lane to clone.")
     name: str | None = Field(None, min_length=1, max_length=40, description="Name of the new lane.")
@@ -110,6 +122,15 @@ class RunSave(_Strict):
 
 
 # --- REST responses ------------------------------------------------------------------------------------
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx body and websocket ``error`` (without ``type``, ``v``, ``cid``): docs/protocol.md §1."""
+
+    code: str = Field(description="Machine-readable kind, e.g. 'out_of_range' (protocol.md §1 table).")
+    field: str | None = Field(description="The offending field, e.g. 'lanes[0].k1', 'host', 'body'.")
+    message: str = Field(description="A sentence saying what was wrong.")
+    allowed: Any = Field(description="What would have been accepted (min/max, choices, max_bytes, …) or null.")
 
 
 class LanePublic(BaseModel):
