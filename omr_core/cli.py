@@ -3,7 +3,7 @@
 Examples
 --------
 ``omr-sim presets`` · ``omr-sim run fig8_figure_eight --out run.json --csv samples.csv`` ·
-``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json``
+``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json`` (re-simulate, compare every section)
 """
 
 from __future__ import annotations
@@ -94,11 +94,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    """Verify that a run file reproduces."""
+    """Verify that a run file reproduces: every recorded section is compared with a re-simulation."""
     record = load_run(Path(args.run).read_bytes())
     result = replay(record)
-    print(f"{'reproduces' if result.matches else 'DOES NOT REPRODUCE'}: {result.reason}")
-    print(f"  expected {result.expected}\n  got      {result.digest}")
+    print(result.reason)
+    for name, same in result.sections.items():
+        print(f"  {name:12s} {'matches' if same else 'DIFFERS'}")
+    print(f"  digest expected {result.expected}\n         got      {result.digest}")
     return 0 if result.matches else 1
 
 
@@ -123,7 +125,7 @@ def parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
-    rep = sub.add_parser("replay", help="re-simulate a run file and compare its digest")
+    rep = sub.add_parser("replay", help="re-simulate a run file and compare every recorded section")
     rep.add_argument("run", help="run JSON file")
     rep.set_defaults(func=cmd_replay)
     sub.add_parser("presets", help="list the presets").set_defaults(func=cmd_presets)

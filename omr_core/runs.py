@@ -2,8 +2,11 @@
 
 A record holds everything needed to re-simulate a run bit for bit (the initial configuration, the timed
 events, the number of steps) and what it showed (decimated samples, plans, final rule bases, metrics), plus
-the SHA-256 digest of the full-rate (q, ω) of every lane. Replay re-simulates and compares digests; a mismatch
-is a result ("does not reproduce") with its likely cause, not an import error.
+the SHA-256 digest of the full-rate (q, ω) of every lane. Replay re-simulates and compares the digest and every
+recorded section with the re-simulation; a mismatch is a result ("does not reproduce", naming the sections that
+differ and the likely cause), not an import error. Import bounds its cost before doing the work: the file's
+and each section's size, the nesting depth, the number of events, and (in :func:`replay`) a budget of
+lane-steps.
 """
 
 from __future__ import annotations
@@ -14,36 +17,49 @@ import io
 import json
 import platform
 import sys
+import threading
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Literal
 
+import msgspec
 import numba
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .config import RunConfig
+from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
 from .engine import SIGNAL_NAMES, Simulation
 
 FORMAT = "omr-run"
 VERSION = 1
 EXPORT_MAX_ROWS = 16384  # samples in a file at most; longer records are thinned uniformly (the digest is full rate)
 MAX_BYTES = 256 * 1024 * 1024  # the import limit: above export_size_bound() for any valid configuration
+MAX_EVENTS = 10_000  # events in a run at most (a session refuses more changes; see server.changes)
+MAX_DEPTH = 32  # nesting levels of a run file at most (an export has 5)
+REPLAY_CHUNK = 100_000  # steps between two checks of a replay's cancel flag
+TIMING_METRICS = ("time_per_step_us",)  # metrics that measure the machine, not the run (not compared)
 _BYTES_PER_NUMBER = 25  # the longest float64 repr (24 characters) and its separator
+_PLAN_BYTES = 512  # one preview plan: 13 numbers and their keys
+_EVENT_BYTES = 1000  # one event, at most
+_RULE_CAPACITY = max(m.le for m in LaneConfig.model_fields["rule_capacity"].metadata if hasattr(m, "le"))
 
 
 class RunError(ValueError):
     """A run file that cannot be imported, with what is wrong and what is allowed."""
 
-    def __init__(self, field: str, message: str, allowed: str | None = None) -> None:
+    def __init__(self, field: str, message: str, allowed: str | None = None, kind: str = "invalid_run") -> None:
         super().__init__(f"{field}: {message}" + (f" (allowed: {allowed})" if allowed else ""))
-        self.field, self.message, self.allowed = field, message, allowed
+        self.field, self.message, self.allowed, self.kind = field, message, allowed, kind
+
+
+class ReplayCancelled(Exception):
+    """A replay stopped by its cancel flag (its client went away)."""
 
 
 class EventRecord(BaseModel):
     """One applied change (step index, scope, parameter path, old and new value)."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
     step: int = Field(ge=0)
     scope: str
     path: str
@@ -54,7 +70,7 @@ class EventRecord(BaseModel):
 class LaneRecord(BaseModel):
     """What one lane showed: status, plans, final rule bases and metrics."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
     name: str
     controller: str
     status: str
@@ -67,27 +83,28 @@ class LaneRecord(BaseModel):
 class RunRecord(BaseModel):
     """The run file, format ``omr-run`` version 1."""
 
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
     format: Literal["omr-run"]
     version: Literal[1]
     software: dict[str, str]
     config: RunConfig
-    events: list[EventRecord]
+    events: list[EventRecord] = Field(max_length=MAX_EVENTS)
     steps: int = Field(ge=0)
     inputs_digest: str
     lanes: list[LaneRecord]
-    samples: dict[str, list[float]]
+    samples: dict[str, Any]  # float64 arrays, one per column (load_run decodes them column by column)
     digest: str = Field(pattern="^[0-9a-f]{64}$")
 
 
 @dataclass(frozen=True)
 class ReplayResult:
-    """The outcome of a replay: whether the digest matched and, if not, the likely cause."""
+    """The outcome of a replay: whether every section matched, the verdict, and the match of each section."""
 
     matches: bool
     digest: str
     expected: str
     reason: str
+    sections: dict[str, bool]
     simulation: Simulation
 
 
@@ -112,8 +129,8 @@ def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) -> int:
-    """An upper bound of an exported file's size [bytes]: samples, rule bases, events and a margin.
+def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVENTS) -> int:
+    """An upper bound of an exported file's size [bytes]: samples, rule bases, plans, events and a margin.
 
     Parameters
     ----------
@@ -130,8 +147,21 @@ def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) 
         Bytes.
     """
     samples = EXPORT_MAX_ROWS * (1 + len(SIGNAL_NAMES) * n_lanes) * _BYTES_PER_NUMBER
-    rules = n_lanes * 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
-    return samples + rules + 1000 * n_events + 1_000_000
+    return samples + _lanes_bound(n_lanes, rule_capacity, n_events) + _EVENT_BYTES * n_events + 1_000_000
+
+
+def _lanes_bound(n_lanes: int, rule_capacity: int, n_events: int) -> int:
+    """Bytes of the ``lanes`` section at most: rule bases, one plan per event and the first, metrics."""
+    rules = 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
+    return n_lanes * (rules + (n_events + 1) * _PLAN_BYTES + 10_000)
+
+
+SECTION_BYTES = {  # the largest raw section load_run decodes (the samples are decoded column by column)
+    "events": _EVENT_BYTES * MAX_EVENTS,
+    "lanes": _lanes_bound(MAX_LANES, _RULE_CAPACITY, MAX_EVENTS),
+    "samples": MAX_BYTES,
+    "default": 1_000_000,
+}
 
 
 def _export_samples(sim: Simulation) -> dict[str, list[float]]:
@@ -188,16 +218,17 @@ def samples_csv(sim: Simulation) -> str:
     return buf.getvalue()
 
 
-def _refuse_constant(name: str) -> float:
-    raise RunError("file", f"non-finite number {name} in the JSON", "finite numbers only")
+def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BYTES) -> RunRecord:
+    """Parse and validate a run file, bounding the cost of each part before building it.
 
-
-def load_run(text: str | bytes, max_bytes: int = MAX_BYTES) -> RunRecord:
-    """Parse and validate a run file.
+    The top level is split into raw sections without decoding them; each section's size is checked
+    against its limit (:data:`SECTION_BYTES`) before it is decoded; the samples are decoded one column at
+    a time straight into float64 arrays, so peak memory stays near the file's size plus its samples as
+    arrays (8 bytes per number).
 
     Parameters
     ----------
-    text : str or bytes
+    text : str or bytes-like
         The file's content.
     max_bytes : int
         Size limit [bytes].
@@ -205,59 +236,325 @@ def load_run(text: str | bytes, max_bytes: int = MAX_BYTES) -> RunRecord:
     Returns
     -------
     RunRecord
-        The validated record.
+        The validated record (``samples`` as float64 arrays).
 
     Raises
     ------
     RunError
-        Oversized, not JSON, non-finite numbers, wrong format or version, missing or malformed fields.
+        Oversized file or section, not JSON, nested too deep, non-finite numbers, wrong format or version,
+        missing or malformed fields, events that are not live changes of this configuration.
     """
-    size = len(text.encode() if isinstance(text, str) else text)
+    data = text.encode() if isinstance(text, str) else text
+    size = len(data)
     if size > max_bytes:
-        raise RunError("file", f"the file has {size} bytes", f"at most {max_bytes} bytes")
+        raise RunError("file", f"the file has {size} bytes", f"at most {max_bytes} bytes", kind="too_large")
+    parts = _decode(data, dict[str, msgspec.Raw], "file")
+    unknown = sorted(set(parts) - set(RunRecord.model_fields))
+    if unknown:
+        raise RunError(unknown[0], "unknown field", ", ".join(RunRecord.model_fields))
+    for name, raw in parts.items():
+        limit = SECTION_BYTES.get(name, SECTION_BYTES["default"])
+        if len(raw) > limit:
+            raise RunError(name, f"the section has {len(raw)} bytes", f"at most {limit} bytes", kind="too_large")
+    head = {name: _decode(raw, Any, name) for name, raw in parts.items() if name != "samples"}
+    _check_depth(head)
+    record = validate_run(head)
+    if "samples" not in parts:
+        raise RunError("samples", "Field required")
+    return record.model_copy(update={"samples": _load_samples(parts["samples"], record)})
+
+
+def _decode(raw: Any, kind: Any, field: str) -> Any:
+    """Decode JSON with msgspec, turning its errors into :class:`RunError` for ``field``."""
     try:
-        doc = json.loads(text, parse_constant=_refuse_constant)
-    except json.JSONDecodeError as exc:
-        raise RunError("file", f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}") from None
-    return validate_run(doc)
+        return msgspec.json.decode(raw, type=kind)
+    except RecursionError:
+        raise RunError(field, "JSON nested too deep to parse", f"at most {MAX_DEPTH} levels") from None
+    except msgspec.ValidationError as exc:
+        text = str(exc)
+        if "out of range" in text:
+            raise RunError(field, f"non-finite number ({text})", "finite numbers only", kind="not_finite") from None
+        if field == "file":
+            raise RunError("file", "the top level must be a JSON object") from None
+        where = text.rsplit("- at `$", 1)
+        sub = field + (where[1].rstrip("`").replace("']", "").replace("['", ".") if len(where) == 2 else "")
+        raise RunError(sub, where[0].strip(" -")) from None
+    except msgspec.DecodeError as exc:
+        text = str(exc)
+        if "invalid character" in text and _has_constant(raw):
+            message = "non-finite number (NaN or Infinity) in the JSON"
+            raise RunError(field, message, "finite numbers only", kind="not_finite") from None
+        raise RunError(field, f"not valid JSON: {text}", kind="invalid_json") from None
+
+
+def _has_constant(raw: Any) -> bool:
+    return any(c in bytes(raw) for c in (b"NaN", b"Infinity"))
+
+
+def _check_depth(doc: Any) -> None:
+    """Refuse a document nested deeper than :data:`MAX_DEPTH` (checked without recursion)."""
+    stack = [(doc, 0, "file")]
+    while stack:
+        value, depth, where = stack.pop()
+        if depth > MAX_DEPTH:
+            raise RunError(where, f"nested more than {MAX_DEPTH} levels deep", f"at most {MAX_DEPTH} levels")
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1, k if where == "file" else f"{where}.{k}") for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(value))
 
 
 def validate_run(doc: Any) -> RunRecord:
-    """Validate an already parsed run document (see :func:`load_run`)."""
+    """Validate an already parsed run document without its samples (see :func:`load_run`)."""
     if not isinstance(doc, dict):
         raise RunError("file", "the top level must be a JSON object")
     if doc.get("format") != FORMAT:
-        raise RunError("format", f"got {doc.get('format')!r}", f"'{FORMAT}'")
+        raise RunError("format", f"got {doc.get('format')!r}", f"'{FORMAT}'", kind="unsupported_version")
     if doc.get("version") != VERSION:
-        raise RunError("version", f"got {doc.get('version')!r}: this tool reads version {VERSION}", str(VERSION))
+        raise RunError(
+            "version",
+            f"got {doc.get('version')!r}: this tool reads version {VERSION}",
+            str(VERSION),
+            kind="unsupported_version",
+        )
     try:
-        return RunRecord.model_validate(doc)
+        record = RunRecord.model_validate({**doc, "samples": {}})
     except ValidationError as exc:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "file"
-        raise RunError(where, err["msg"]) from None
+        kind = "not_finite" if err["type"] == "finite_number" else "invalid_run"
+        raise RunError(where, err["msg"], kind=kind) from None
+    _check_structure(record)
+    return record
 
 
-def replay(record: RunRecord) -> ReplayResult:
-    """Re-simulate a record from its configuration and events, and compare digests."""
+def _check_structure(record: RunRecord) -> None:
+    """Lanes match the configuration; events are ordered live changes of it, within the recorded steps."""
+    n_lanes = len(record.config.lanes)
+    if len(record.lanes) != n_lanes:
+        raise RunError("lanes", f"{len(record.lanes)} lane records for {n_lanes} configured lanes", str(n_lanes))
+    total = round(record.config.scenario.horizon / record.config.scenario.dt)
+    if record.steps > total:
+        raise RunError("steps", f"{record.steps} steps exceed the horizon's {total} steps", f"0 to {total}")
+    previous = 0
+    for i, event in enumerate(record.events):
+        if not previous <= event.step <= record.steps:
+            raise RunError(
+                f"events[{i}].step", f"step {event.step} is out of order", f"{previous} to {record.steps}, in order"
+            )
+        previous = event.step
+        if event.scope != "scenario" and not (event.scope.isdigit() and int(event.scope) < n_lanes):
+            allowed = f"'scenario' or a lane index 0 to {n_lanes - 1}"
+            raise RunError(f"events[{i}].scope", f"no lane {event.scope!r}", allowed)
+        kind = "scenario" if event.scope == "scenario" else "lane"
+        try:
+            live = is_live(kind, event.path)
+        except ConfigError:
+            message = f"{event.path!r} is not a {kind} parameter"
+            raise RunError(f"events[{i}].path", message, "the live paths of the config schema") from None
+        if not live:
+            raise RunError(
+                f"events[{i}].path",
+                f"{event.path!r} resets the session, so it cannot be an event of a run",
+                "the live paths of the config schema",
+            )
+
+
+def _load_samples(raw: msgspec.Raw, record: RunRecord) -> dict[str, np.ndarray]:
+    """Decode the samples one column at a time into float64 arrays (known columns, equal lengths)."""
+    columns = _decode(raw, dict[str, msgspec.Raw], "samples")
+    known = ["t", *(f"L{j}.{name}" for j in range(len(record.config.lanes)) for name in SIGNAL_NAMES)]
+    unknown = sorted(set(columns) - set(known))
+    if unknown:
+        raise RunError(f"samples.{unknown[0]}", "not a signal column of this configuration", "t and L{j}.{signal}")
+    out: dict[str, np.ndarray] = {}
+    for name in [k for k in known if k in columns]:
+        values = np.array(_decode(columns.pop(name), list[float], f"samples.{name}"), dtype=np.float64)
+        if len(values) > EXPORT_MAX_ROWS:
+            raise RunError(f"samples.{name}", f"{len(values)} rows", f"at most {EXPORT_MAX_ROWS}")
+        if out and len(values) != len(next(iter(out.values()))):
+            raise RunError(f"samples.{name}", f"{len(values)} rows, unlike the columns before it", "equal lengths")
+        out[name] = values
+    return out
+
+
+def replay_cost(record: RunRecord) -> int:
+    """What a replay costs: steps × lanes (lane-steps)."""
+    return record.steps * len(record.config.lanes)
+
+
+def replay(record: RunRecord, budget: int | None = None, cancel: threading.Event | None = None) -> ReplayResult:
+    """Re-simulate a record from its configuration and events, and compare every recorded section.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A validated record (:func:`load_run`).
+    budget : int, optional
+        Most lane-steps (steps × lanes) to spend; a costlier record is refused before any step.
+    cancel : threading.Event, optional
+        Checked between chunks of :data:`REPLAY_CHUNK` steps; once set the replay stops.
+
+    Returns
+    -------
+    ReplayResult
+        Per-section comparison and the verdict.
+
+    Raises
+    ------
+    RunError
+        Over budget (kind ``limit``), or an event whose value the configuration refuses.
+    ReplayCancelled
+        ``cancel`` was set.
+    """
+    cost = replay_cost(record)
+    if budget is not None and cost > budget:
+        raise RunError(
+            "steps",
+            f"replaying this run costs {cost} lane-steps ({record.steps} steps × {len(record.config.lanes)} lanes)",
+            f"at most {budget} lane-steps on this server",
+            kind="limit",
+        )
     sim = Simulation(record.config)
-    for event in record.events:
-        sim.advance(event.step - sim.step_index)
-        sim.set("scenario" if event.scope == "scenario" else int(event.scope), event.path, event.new)
-    sim.advance(record.steps - sim.step_index)
+    for i, event in enumerate(record.events):
+        _advance_to(sim, event.step, cancel)
+        try:
+            sim.set("scenario" if event.scope == "scenario" else int(event.scope), event.path, event.new)
+        except ConfigError as exc:
+            raise RunError(f"events[{i}].new", f"{event.path}: {exc.message}", exc.allowed) from None
+    _advance_to(sim, record.steps, cancel)
+    differences = compare(record, sim)
+    matches = not any(differences.values())
+    return ReplayResult(
+        matches,
+        sim.digest(),
+        record.digest,
+        verdict(record, differences),
+        {name: diff is None for name, diff in differences.items()},
+        sim,
+    )
+
+
+def _advance_to(sim: Simulation, step: int, cancel: threading.Event | None) -> None:
+    while sim.step_index < step and not sim.finished:
+        if cancel is not None and cancel.is_set():
+            raise ReplayCancelled(f"replay cancelled at step {sim.step_index} of {step}")
+        sim.advance(min(REPLAY_CHUNK, step - sim.step_index))
+
+
+def _plain_json(value: Any) -> Any:
+    """What ``value`` becomes in a file (a JSON round trip: floats keep every bit, tuples become lists)."""
+    return json.loads(json.dumps(value, allow_nan=False))
+
+
+def _first_difference(name: str, got: Any, want: Any) -> str | None:
+    """Where two JSON values first differ, as ``name.key[i]: file X, re-simulation Y`` (None if equal)."""
+    stack = [(name, got, want)]
+    while stack:
+        where, a, b = stack.pop()
+        if isinstance(a, dict) and isinstance(b, dict):
+            if a.keys() != b.keys():
+                return f"{where}: keys {sorted(a)} in the file, {sorted(b)} in the re-simulation"
+            stack.extend((f"{where}.{k}", a[k], b[k]) for k in reversed(list(a)))
+        elif isinstance(a, list) and isinstance(b, list):
+            if len(a) != len(b):
+                return f"{where}: {len(a)} entries in the file, {len(b)} in the re-simulation"
+            stack.extend((f"{where}[{i}]", x, y) for i, x, y in reversed(list(zip(range(len(a)), a, b, strict=True))))
+        elif a != b or isinstance(a, bool) != isinstance(b, bool):
+            return f"{where}: file {a!r}, re-simulation {b!r}"
+    return None
+
+
+def _samples_difference(got: dict[str, np.ndarray], want: dict[str, list[float]]) -> str | None:
+    """The first sample that differs, compared exactly (the file holds every float64 bit)."""
+    if list(got) != list(want):
+        missing = [k for k in want if k not in got]
+        return f"columns {missing[:3]} are missing" if missing else "the columns differ"
+    for name, values in want.items():
+        expected = np.asarray(values, dtype=np.float64)
+        if len(got[name]) != len(expected):
+            return f"{name}: {len(got[name])} rows in the file, {len(expected)} in the re-simulation"
+        bad = np.flatnonzero(got[name] != expected)
+        if len(bad):
+            i = int(bad[0])
+            return f"{name} at row {i}: file {got[name][i]!r}, re-simulation {expected[i]!r} ({len(bad)} rows differ)"
+    return None
+
+
+def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
+    """Compare every recorded section with a re-simulation: section → None if equal, else the first difference.
+
+    Sections: ``digest``, ``samples`` (exactly, as thinned for export), ``metrics`` (all but the machine's
+    ``time_per_step_us``), ``rule bases``, ``plans``, ``lane status`` (name, controller, status, reason)
+    and ``events`` (step, scope, path, old and new value).
+    """
+    export = _plain_json(
+        {
+            "lanes": [
+                {
+                    "name": lane.config.name,
+                    "controller": lane.config.controller,
+                    "status": lane.status,
+                    "reason": lane.reason,
+                    "plans": [p.to_dict() for p in lane.plans],
+                    "rule_bases": sim.rule_bases(j),
+                    "metrics": sim.metrics(j),
+                }
+                for j, lane in enumerate(sim.lanes)
+            ],
+            "events": [e.to_dict() for e in sim.events],
+        }
+    )
+    lanes = [lane.model_dump() for lane in record.lanes]
+
+    def per_lane(keys: tuple[str, ...]) -> str | None:
+        for j, (got, want) in enumerate(zip(lanes, export["lanes"], strict=True)):
+            diff = _first_difference(f"lane {j}", {k: got[k] for k in keys}, {k: want[k] for k in keys})
+            if diff:
+                return diff
+        return None
+
+    for lane in [*lanes, *export["lanes"]]:
+        lane["metrics"] = {k: v for k, v in lane["metrics"].items() if k not in TIMING_METRICS}
     digest = sim.digest()
-    if digest == record.digest:
-        return ReplayResult(True, digest, record.digest, "reproduces bit for bit", sim)
-    return ReplayResult(False, digest, record.digest, _likely_cause(record), sim)
+    return {
+        "digest": None if digest == record.digest else f"file {record.digest[:16]}…, re-simulation {digest[:16]}…",
+        "samples": _samples_difference(record.samples, _export_samples(sim)),
+        "metrics": per_lane(("metrics",)),
+        "rule bases": per_lane(("rule_bases",)),
+        "plans": per_lane(("plans",)),
+        "lane status": per_lane(("name", "controller", "status", "reason")),
+        "events": _first_difference("events", [e.model_dump() for e in record.events], export["events"]),
+    }
 
 
-def _likely_cause(record: RunRecord) -> str:
-    """Why a replay's digest differs."""
+def _listing(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def verdict(record: RunRecord, differences: dict[str, str | None]) -> str:
+    """The replay verdict: which sections were compared, which match, the first difference and its likely cause."""
+    same = [name for name, diff in differences.items() if diff is None]
+    differ = [name for name, diff in differences.items() if diff is not None]
+    note = " (metrics without the machine's time per step)"
+    if not differ:
+        return f"reproduces: {_listing(same)} all match the re-simulation{note}"
+    details = "; ".join(f"{name}: {differences[name]}" for name in differ)
+    text = f"does not reproduce: {_listing(differ)} differ from the re-simulation ({details})"
+    if same:
+        text += f"; {_listing(same)} match{note if 'metrics' in same else ''}"
+    return f"{text}. Likely cause: {_likely_cause(record, differences['digest'] is None)}"
+
+
+def _likely_cause(record: RunRecord, digest_matches: bool) -> str:
+    """Why a replay differs."""
     events = [e.model_dump() for e in record.events]
     if inputs_digest(record.config, events, record.steps) != record.inputs_digest:
-        return "does not reproduce: the configuration or events were edited after export"
+        return "the configuration or events were edited after export"
+    if digest_matches:
+        return "the same inputs give the recorded digest, so the differing sections were edited after export"
     here = software_versions()
     changed = [f"{k} {record.software.get(k)} → {v}" for k, v in here.items() if record.software.get(k) != v]
     if changed:
-        return "does not reproduce: recorded with other versions or platform (" + "; ".join(changed) + ")"
-    return "does not reproduce: same inputs and versions, so the digest or samples were edited after export"
+        return "recorded with other versions or platform (" + "; ".join(changed) + ")"
+    return "same inputs and versions, yet the re-simulation differs: the digest was edited after export"

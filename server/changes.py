@@ -16,6 +16,7 @@ from pydantic import ValidationError
 
 from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, config_schema, is_live
 from omr_core.engine import Simulation
+from omr_core.runs import MAX_EVENTS
 
 from . import frames
 from .errors import ApiError
@@ -129,6 +130,13 @@ class ChangeMixin:
             raise config_api_error(exc, scope, idx, path, value) from None
         if not live:
             return self._resetting_set(scope, idx, path, value, cid, origin)
+        if len(self.sim.events) >= MAX_EVENTS:
+            raise ApiError(
+                "limit",
+                f"at most {MAX_EVENTS} changes in one run (its file holds them all); reset to start a new run",
+                "path",
+                {"max": MAX_EVENTS},
+            )
         try:
             event = self.sim.set("scenario" if idx is None else idx, path, value)
         except ConfigError as exc:
@@ -230,6 +238,13 @@ class ChangeMixin:
                     "wrong_state", f"cannot step while {status}: pause first", "type", {"states": ["ready", "paused"]}
                 )
             n = n or self.sim.decim
+            if n > self.settings.max_step:
+                raise ApiError(
+                    "out_of_range",
+                    f"n: at most {self.settings.max_step} steps per 'step' (asked {n}); run_to_end or seek go further",
+                    "n",
+                    {"min": 1, "max": self.settings.max_step},
+                )
             self._advance(n)
             self.mode = "paused"
             self._after_advance(force_frame=True, force_scene=True)

@@ -31,6 +31,20 @@ class Settings(BaseSettings):
         gt=0,
         description="Largest run file accepted by import [MiB]; the default exceeds any file the tool exports.",
     )
+    max_replay_steps: int = Field(
+        10_000_000,
+        ge=1,
+        description="Most lane-steps (steps × lanes) an import may replay; the default admits every preset "
+        "20 times over (about 7 s of one CPU for SOFNN-SMC lanes).",
+    )
+    max_step: int = Field(100_000, ge=1, le=10_000_000, description="Most steps one 'step' command may ask.")
+    max_history_values: int = Field(
+        1_500_000,
+        ge=10_000,
+        description="Most values (rows × columns) in the history of one hello or resync.",
+    )
+    max_clients: int = Field(64, ge=1, le=10_000, description="Websocket connections per session, of each kind.")
+    max_library_mb: float = Field(2048.0, gt=0, description="Total size of the run library [MiB].")
     max_message_bytes: int = Field(1_048_576, ge=1024, description="Largest websocket message accepted [bytes].")
     idle_timeout: float = Field(900.0, gt=0, description="Idle sessions are removed after this [s].")
     frame_rate: float = Field(30.0, gt=0, le=60.0, description="Most frames per second per session [Hz].")
@@ -45,6 +59,11 @@ class Settings(BaseSettings):
     def max_upload_bytes(self) -> int:
         """Upload limit in bytes."""
         return int(self.max_upload_mb * 1024 * 1024)
+
+    @property
+    def max_library_bytes(self) -> int:
+        """Run library limit in bytes."""
+        return int(self.max_library_mb * 1024 * 1024)
 
 
 @lru_cache

@@ -26,6 +26,9 @@ STATUS = {
     "unsupported_version": 422,
     "invalid_run": 422,
     "forbidden": 403,
+    "unsupported_media_type": 415,
+    "library_full": 507,
+    "cancelled": 499,
     "starting": 503,
     "internal": 500,
 }

@@ -66,11 +66,26 @@ class RunLibrary:
     ----------
     root : Path
         The data directory; created on first save.
+    max_bytes : int
+        Total size of the saved files at most [bytes]; a save beyond it is refused (507 ``library_full``).
+
+    Notes
+    -----
+    Temporary files left by a crash during :func:`atomic_write` (``.*.tmp``) are removed when the library
+    opens, so one data directory serves one server.
     """
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, max_bytes: int = 2**31) -> None:
         self.dir = Path(root) / "runs"
+        self.max_bytes = max_bytes
         self._lock = threading.Lock()
+        if self.dir.is_dir():
+            for stale in self.dir.glob(".*.tmp"):
+                stale.unlink(missing_ok=True)
+
+    def used_bytes(self) -> int:
+        """Bytes of every saved file (runs and their summaries)."""
+        return sum(p.stat().st_size for p in self.dir.glob("r_*.json")) if self.dir.is_dir() else 0
 
     def _path(self, run_id: str, suffix: str = ".json") -> Path:
         if not _ID.match(run_id):
@@ -83,6 +98,15 @@ class RunLibrary:
         data = json.dumps(record, allow_nan=False, separators=(",", ":")).encode()
         summary = summarise(record, run_id, name, len(data))
         with self._lock:
+            used = self.used_bytes()
+            if used + len(data) > self.max_bytes:
+                raise ApiError(
+                    "library_full",
+                    f"the run library is full: it holds {used} bytes and this run has {len(data)}, above the "
+                    f"limit of {self.max_bytes} bytes; delete saved runs first",
+                    "library",
+                    {"max_bytes": self.max_bytes},
+                )
             atomic_write(self._path(run_id), data)
             atomic_write(self._path(run_id, ".summary.json"), json.dumps(summary, allow_nan=False).encode())
         return summary

@@ -6,6 +6,9 @@ import asyncio
 import contextlib
 import threading
 import time
+from collections import Counter
+from collections.abc import Awaitable, Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 from pydantic import ValidationError
@@ -36,10 +39,14 @@ class SessionManager:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.sessions: dict[str, Session] = {}
-        self.library = RunLibrary(settings.data_dir)
+        self.library = RunLibrary(settings.data_dir, settings.max_library_bytes)
         self.ready = threading.Event()
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
+        self._importing = False
+        self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
+        self.replays_cancelled = 0
+        self.connections: Counter[tuple[str, str]] = Counter()
 
     # --- life cycle ------------------------------------------------------------------------------------
 
@@ -72,6 +79,7 @@ class SessionManager:
                 await self._reaper
         for sid in list(self.sessions):
             await self.delete(sid)
+        self._replayer.shutdown(wait=False, cancel_futures=True)
 
     async def _reap_forever(self) -> None:
         period = min(30.0, self.settings.idle_timeout / 4)
@@ -169,45 +177,123 @@ class SessionManager:
         await session.hub.close_all()
         await asyncio.get_running_loop().run_in_executor(None, session.stop)
 
+    # --- websocket connections -------------------------------------------------------------------------
+
+    def admit(self, sid: str, kind: str) -> str | None:
+        """Count a new websocket connection of ``kind`` ("ws" or "viser") to a session.
+
+        Returns
+        -------
+        str or None
+            None if admitted (call :meth:`release` when it closes), else the close reason.
+        """
+        key = (sid, kind)
+        if self.connections[key] >= self.settings.max_clients:
+            return f"too many connections to this session: at most {self.settings.max_clients}"
+        self.connections[key] += 1
+        return None
+
+    def release(self, sid: str, kind: str) -> None:
+        """Forget a connection counted by :meth:`admit`."""
+        key = (sid, kind)
+        self.connections[key] -= 1
+        if self.connections[key] <= 0:
+            del self.connections[key]
+
     # --- runs --------------------------------------------------------------------------------------------
 
-    async def import_run(self, raw: bytes) -> tuple[Session, dict[str, Any]]:
-        """Validate a run file, replay it, and create a session that replays it step by step."""
-        if len(raw) > self.settings.max_upload_bytes:
+    @contextlib.contextmanager
+    def import_slot(self) -> Iterator[None]:
+        """Hold the server's one import slot (reading, parsing and replaying a run file), or refuse (409)."""
+        if self._importing:
             raise ApiError(
-                "too_large", f"the run file has {len(raw)} bytes", "body", {"max_bytes": self.settings.max_upload_bytes}
+                "limit",
+                "another run file is being imported (one at a time on this server); retry when it is done",
+                "body",
+                {"max": 1},
             )
+        self._importing = True
+        try:
+            yield
+        finally:
+            self._importing = False
+
+    async def import_run(
+        self, raw: bytes | bytearray, disconnected: Callable[[], Awaitable[bool]] | None = None
+    ) -> tuple[Session, dict[str, Any]]:
+        """Validate a run file, check every limit, replay it within the budget, open a session that replays it.
+
+        Parameters
+        ----------
+        raw : bytes-like
+            The run file.
+        disconnected : async callable, optional
+            Polled while the replay runs; once it returns True the replay is cancelled.
+
+        Returns
+        -------
+        tuple
+            The new session and the replay verdict (``ReplayPublic`` fields).
+        """
         await self.wait_ready()
         loop = asyncio.get_running_loop()
-        record, result = await loop.run_in_executor(None, self._replay, raw)
+        record = await loop.run_in_executor(self._replayer, self._load, raw)
+        self.check_limits(record.config)
+        cancel = threading.Event()
+        job = loop.run_in_executor(self._replayer, self._replay, record, cancel)
+        try:
+            result = await _until_done(job, disconnected)
+        except _Disconnected:
+            cancel.set()
+            with contextlib.suppress(runs.ReplayCancelled):
+                await job
+            self.replays_cancelled += 1
+            raise ApiError("cancelled", "the client disconnected, so the replay was stopped", "body") from None
+        finally:
+            cancel.set()  # no-op once the replay is done; stops it if this request is cancelled
         replay = {
             "matches": result.matches,
             "digest": result.digest,
             "expected": result.expected,
-            "reason": None if result.matches else result.reason,
+            "reason": result.reason,
+            "sections": result.sections,
         }
         session = await self.create(record.config, scheduled=list(record.events), replay=replay)
         return session, replay
 
-    def _replay(self, raw: bytes) -> tuple[Any, Any]:
+    def _load(self, raw: bytes | bytearray) -> runs.RunRecord:
         try:
-            record = runs.load_run(raw, max_bytes=self.settings.max_upload_bytes)
+            return runs.load_run(raw, max_bytes=self.settings.max_upload_bytes)
         except runs.RunError as exc:
-            raise _run_error(exc, self.settings.max_upload_bytes) from None
-        s = self.settings
-        if record.config.scenario.horizon > s.max_horizon or len(record.config.lanes) > s.max_lanes:
-            self.check_limits(record.config)
-        return record, runs.replay(record)
+            raise _run_error(exc, self.settings) from None
+
+    def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> runs.ReplayResult:
+        try:
+            return runs.replay(record, budget=self.settings.max_replay_steps, cancel=cancel)
+        except runs.RunError as exc:
+            raise _run_error(exc, self.settings) from None
 
 
-def _run_error(exc: Any, max_bytes: int) -> ApiError:
-    field, message, allowed = exc.field, exc.message, exc.allowed
-    if field == "file" and "bytes" in message:
-        return ApiError("too_large", f"the run file is too large: {message}", "body", {"max_bytes": max_bytes})
-    if field == "file" and message.startswith("not valid JSON"):
-        return ApiError("invalid_json", message, "body")
-    if field in ("format", "version"):
-        return ApiError("unsupported_version", f"{field}: {message}", field, {"text": allowed} if allowed else None)
-    if "non-finite" in message or "finite" in message.lower():
-        return ApiError("not_finite", f"{field}: {message}", field)
-    return ApiError("invalid_run", f"{field}: {message}", field, {"text": allowed} if allowed else None)
+class _Disconnected(Exception):
+    """The client of a request went away."""
+
+
+async def _until_done(job: asyncio.Future, disconnected: Callable[[], Awaitable[bool]] | None) -> Any:
+    """Await ``job``, polling ``disconnected`` every 0.1 s (raise :class:`_Disconnected` when it says so)."""
+    while True:
+        done, _ = await asyncio.wait({job}, timeout=0.1)
+        if done:
+            return job.result()
+        if disconnected is not None and await disconnected():
+            raise _Disconnected
+
+
+def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
+    """The protocol error of a refused run file (``exc.kind`` is the code)."""
+    field = "body" if exc.field == "file" else exc.field
+    allowed: dict[str, Any] = {"text": exc.allowed} if exc.allowed else {}
+    if exc.kind == "too_large" and exc.field == "file":
+        allowed["max_bytes"] = settings.max_upload_bytes
+    elif exc.kind == "limit":
+        allowed["max"] = settings.max_replay_steps
+    return ApiError(exc.kind, f"{exc.field}: {exc.message}", field, allowed or None)

@@ -164,7 +164,7 @@ class StreamMixin:
             "events": [self._event_dict(e) for e in sim.events],
             "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
-            "history": frames.history(cols, sim.time, client.window, client.max_points),
+            "history": frames.history(cols, sim.time, client.window, self._history_rows(client, len(cols))),
             "view": self.feed.view(),
         }
         if kind == "hello":
@@ -172,6 +172,10 @@ class StreamMixin:
         else:
             msg["reason"] = reason
         return frames.dumps(msg)
+
+    def _history_rows(self, client: Client, columns: int) -> int:
+        """The client's history rows, within ``max_history_values`` (lanes added since it subscribed count)."""
+        return max(10, min(client.max_points, self.settings.max_history_values // columns))
 
     def _event_dict(self, e: Any) -> dict[str, Any]:
         lane = None if e.scope == "scenario" else int(e.scope)

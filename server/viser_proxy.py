@@ -67,13 +67,26 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     protos = [p for p in ws.scope.get("subprotocols", []) if p.startswith("viser-v")]
     if not protos:
         raise WebSocketException(code=status.WS_1002_PROTOCOL_ERROR, reason="viser subprotocol required")
+    refused = manager.admit(sid, "viser")
+    if refused:
+        await ws.accept(subprotocol=protos[0])
+        await ws.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused)
+        return
+    try:
+        await _proxy(ws, port, protos[0])
+    finally:
+        manager.release(sid, "viser")
+
+
+async def _proxy(ws: WebSocket, port: int, proto: str) -> None:
+    """Forward frames between the viewer and the viser server on ``port``."""
     try:
         up = await websockets.connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[protos[0]], max_size=None, compression=None, open_timeout=5
+            f"ws://127.0.0.1:{port}", subprotocols=[proto], max_size=None, compression=None, open_timeout=5
         )
     except (OSError, websockets.InvalidHandshake, TimeoutError):
         raise WebSocketException(code=status.WS_1011_INTERNAL_ERROR, reason="viewer unavailable") from None
-    await ws.accept(subprotocol=protos[0])
+    await ws.accept(subprotocol=proto)
 
     async def downstream() -> None:
         async for m in up:

@@ -25,7 +25,11 @@ async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings:
     session = manager.sessions.get(sid)
     if session is None:
         raise WebSocketException(code=status.WS_1008_POLICY_VIOLATION, reason="not_found")
+    refused = manager.admit(sid, "ws")
     await ws.accept()
+    if refused:
+        await ws.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused)
+        return
     client = Client(ws, role_of(ws, settings), settings.send_queue)
     sender = asyncio.create_task(session.hub.sender(client))
     client.task = sender
@@ -46,6 +50,7 @@ async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings:
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
+        manager.release(sid, "ws")
         session.hub.remove(client)
         sender.cancel()
         with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -83,6 +88,16 @@ def handle(session: Session, client: Client, text: str) -> None:
                 "type",
             )
         if msg.type == "subscribe":
+            columns = len(session.sim.signal_columns())
+            most = session.settings.max_history_values // columns
+            if msg.max_points > most:
+                raise ApiError(
+                    "out_of_range",
+                    f"max_points: {msg.max_points} rows × {columns} columns exceed the "
+                    f"{session.settings.max_history_values} values a history may hold; at most {most} rows here",
+                    "max_points",
+                    {"min": 10, "max": most},
+                )
             client.window, client.max_points = msg.window, msg.max_points
             session.hub.set_decimation(client, msg.decimation)
             client.put(

@@ -9,6 +9,8 @@ import pytest
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 
+JSON = {"content-type": "application/json"}
+
 
 def _err(r, status: int, code: str):
     assert r.status_code == status, r.text
@@ -99,7 +101,7 @@ def test_malformed_json_rest(http, sid):
     """Malformed JSON bodies: 4xx invalid_json."""
     r = http.patch(f"/api/sessions/{sid}/params", content="{oops", headers={"content-type": "application/json"})
     _err(r, 422 if r.status_code == 422 else 400, "invalid_json")
-    _err(http.post("/api/runs/import", content=b"{not json"), 400, "invalid_json")
+    _err(http.post("/api/runs/import", content=b"{not json", headers=JSON), 400, "invalid_json")
     _err(http.post("/api/sessions", json={"preset": "x", "config": {}}), 422, "invalid_value")
     _err(http.post("/api/sessions", json={"preset": "nope"}), 404, "not_found")
     _err(http.post("/api/sessions", json={"config": {"scenario": {"dt": -1}}}), 422, "out_of_range")
@@ -126,10 +128,10 @@ def test_run_file_errors(live, http):
     bad = {**record, "steps": "many"}
     _err(http.post("/api/runs/import", json=bad), 422, "invalid_run")
     text = json.dumps(record).replace('"steps": 100', '"steps": NaN')
-    r = http.post("/api/runs/import", content=text)
+    r = http.post("/api/runs/import", content=text, headers=JSON)
     assert r.status_code == 422 and r.json()["code"] in ("not_finite", "invalid_run")
     big = b"{" + b" " * (live.settings.max_upload_bytes + 10) + b"}"
-    _err(http.post("/api/runs/import", content=big), 413, "too_large")
+    _err(http.post("/api/runs/import", content=big, headers=JSON), 413, "too_large")
     # a tampered digest is not an error: a flagged replay
     tampered = http.post("/api/runs/import", json={**record, "digest": "0" * 64})
     assert tampered.status_code == 201 and tampered.json()["replay"]["matches"] is False

@@ -1,4 +1,4 @@
-"""Runs: import a run record (replayed, digest compared) and the run library (save, list, load, delete)."""
+"""Runs: import a run record (replayed, every section compared) and the run library (save, list, load, delete)."""
 
 from __future__ import annotations
 
@@ -11,18 +11,32 @@ from ..deps import Control, ManagerDep, SettingsDep
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
-async def read_limited(request: Request, limit: int) -> bytes:
-    """The request body, refusing more than ``limit`` bytes (413) before reading it all."""
+def require_json(request: Request) -> None:
+    """Refuse a body that is not declared ``application/json`` (415): a cross-site form cannot send one."""
+    declared = request.headers.get("content-type", "")
+    if declared.split(";", 1)[0].strip().lower() != "application/json":
+        raise ApiError(
+            "unsupported_media_type",
+            f"a run file is sent as 'Content-Type: application/json' (got {declared or 'none'!r})",
+            "content-type",
+            {"choices": ["application/json"]},
+        )
+
+
+async def read_limited(request: Request, limit: int) -> bytearray:
+    """The request body, refusing more than ``limit`` bytes (413): the declared length first, then as it streams."""
     declared = request.headers.get("content-length")
-    if declared is not None and declared.isdigit() and int(declared) > limit:
-        raise ApiError("too_large", f"the upload has {declared} bytes", "body", {"max_bytes": limit})
-    chunks, size = [], 0
+    if declared is not None:
+        if not declared.isdigit():
+            raise ApiError("invalid_message", f"Content-Length {declared!r} is not a number", "content-length")
+        if int(declared) > limit:
+            raise ApiError("too_large", f"the upload has {declared} bytes", "body", {"max_bytes": limit})
+    body = bytearray()
     async for chunk in request.stream():
-        size += len(chunk)
-        if size > limit:
+        if len(body) + len(chunk) > limit:
             raise ApiError("too_large", f"the upload exceeds {limit} bytes", "body", {"max_bytes": limit})
-        chunks.append(chunk)
-    return b"".join(chunks)
+        body += chunk
+    return body
 
 
 def _result(session, replay) -> ImportResult:
@@ -36,9 +50,11 @@ def _result(session, replay) -> ImportResult:
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
 )
 async def import_run(request: Request, manager: ManagerDep, settings: SettingsDep) -> ImportResult:
-    """Import a run record: validate, replay, compare digests, open a session that replays it."""
-    raw = await read_limited(request, settings.max_upload_bytes)
-    return _result(*await manager.import_run(raw))
+    """Import a run record: check it and every limit, replay it, compare every section, open a session."""
+    require_json(request)
+    with manager.import_slot():
+        raw = await read_limited(request, settings.max_upload_bytes)
+        return _result(*await manager.import_run(raw, request.is_disconnected))
 
 
 @router.get("", dependencies=[Control])
@@ -61,9 +77,10 @@ def get_run(run_id: str, manager: ManagerDep) -> Response:
 
 
 @router.post("/{run_id}/load", status_code=201, dependencies=[Control])
-async def load_run(run_id: str, manager: ManagerDep) -> ImportResult:
-    """Open a saved run as a session (replayed, digest compared)."""
-    return _result(*await manager.import_run(manager.library.read(run_id)))
+async def load_run(run_id: str, request: Request, manager: ManagerDep) -> ImportResult:
+    """Open a saved run as a session (replayed, every section compared)."""
+    with manager.import_slot():
+        return _result(*await manager.import_run(manager.library.read(run_id), request.is_disconnected))
 
 
 @router.delete("/{run_id}", status_code=204, dependencies=[Control])
