@@ -164,14 +164,14 @@ SECTION_BYTES = {  # the largest raw section load_run decodes (the samples are d
 }
 
 
-def _export_samples(sim: Simulation) -> dict[str, list[float]]:
+def _thinned_samples(sim: Simulation) -> dict[str, np.ndarray]:
     """The retained samples, thinned uniformly to at most EXPORT_MAX_ROWS rows (the last row kept)."""
     cols = sim.samples()
     n = len(cols["t"])
     if n <= EXPORT_MAX_ROWS:
-        return {k: v.tolist() for k, v in cols.items()}
+        return cols
     keep = np.unique(np.linspace(0, n - 1, EXPORT_MAX_ROWS).round().astype(int))
-    return {k: v[keep].tolist() for k, v in cols.items()}
+    return {k: v[keep] for k, v in cols.items()}
 
 
 def export_run(sim: Simulation) -> dict[str, Any]:
@@ -198,7 +198,7 @@ def export_run(sim: Simulation) -> dict[str, Any]:
         "steps": sim.step_index,
         "inputs_digest": inputs_digest(sim.initial_config, events, sim.step_index),
         "lanes": lanes,
-        "samples": _export_samples(sim),
+        "samples": {k: v.tolist() for k, v in _thinned_samples(sim).items()},
         "digest": sim.digest(),
     }
 
@@ -465,13 +465,12 @@ def _first_difference(name: str, got: Any, want: Any) -> str | None:
     return None
 
 
-def _samples_difference(got: dict[str, np.ndarray], want: dict[str, list[float]]) -> str | None:
+def _samples_difference(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> str | None:
     """The first sample that differs, compared exactly (the file holds every float64 bit)."""
     if list(got) != list(want):
         missing = [k for k in want if k not in got]
         return f"columns {missing[:3]} are missing" if missing else "the columns differ"
-    for name, values in want.items():
-        expected = np.asarray(values, dtype=np.float64)
+    for name, expected in want.items():
         if len(got[name]) != len(expected):
             return f"{name}: {len(got[name])} rows in the file, {len(expected)} in the re-simulation"
         bad = np.flatnonzero(got[name] != expected)
@@ -519,7 +518,7 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
     digest = sim.digest()
     return {
         "digest": None if digest == record.digest else f"file {record.digest[:16]}…, re-simulation {digest[:16]}…",
-        "samples": _samples_difference(record.samples, _export_samples(sim)),
+        "samples": _samples_difference(record.samples, _thinned_samples(sim)),
         "metrics": per_lane(("metrics",)),
         "rule bases": per_lane(("rule_bases",)),
         "plans": per_lane(("plans",)),

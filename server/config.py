@@ -32,10 +32,10 @@ class Settings(BaseSettings):
         description="Largest run file accepted by import [MiB]; the default exceeds any file the tool exports.",
     )
     max_replay_steps: int = Field(
-        10_000_000,
+        5_000_000,
         ge=1,
-        description="Most lane-steps (steps × lanes) an import may replay; the default admits every preset "
-        "20 times over (about 7 s of one CPU for SOFNN-SMC lanes).",
+        description="Most lane-steps (steps × lanes) an import may replay; the default admits any preset's "
+        "horizon with 8 lanes (2.0 M) with a margin of 2.5, a few seconds of one CPU.",
     )
     max_step: int = Field(100_000, ge=1, le=10_000_000, description="Most steps one 'step' command may ask.")
     max_history_values: int = Field(

@@ -125,12 +125,16 @@ class LanePublic(BaseModel):
 
 
 class ReplayPublic(BaseModel):
-    """Outcome of re-simulating an imported run."""
+    """Outcome of re-simulating an imported run: the verdict, and whether each recorded section matched."""
 
     matches: bool
     digest: str
     expected: str
     reason: str | None
+    sections: dict[str, bool] = Field(
+        default_factory=dict,
+        description="digest, samples, metrics, rule bases, plans, lane status, events → matches the re-simulation",
+    )
 
 
 class SessionPublic(BaseModel):

@@ -238,11 +238,14 @@ class SessionManager:
         await self.wait_ready()
         loop = asyncio.get_running_loop()
         record = await loop.run_in_executor(self._replayer, self._load, raw)
+        del raw  # the caller passes the only reference: the file's bytes are freed before the replay
         self.check_limits(record.config)
+        config, events = record.config, list(record.events)
         cancel = threading.Event()
         job = loop.run_in_executor(self._replayer, self._replay, record, cancel)
+        del record
         try:
-            result = await _until_done(job, disconnected)
+            replay = await _until_done(job, disconnected)
         except _Disconnected:
             cancel.set()
             with contextlib.suppress(runs.ReplayCancelled):
@@ -251,14 +254,7 @@ class SessionManager:
             raise ApiError("cancelled", "the client disconnected, so the replay was stopped", "body") from None
         finally:
             cancel.set()  # no-op once the replay is done; stops it if this request is cancelled
-        replay = {
-            "matches": result.matches,
-            "digest": result.digest,
-            "expected": result.expected,
-            "reason": result.reason,
-            "sections": result.sections,
-        }
-        session = await self.create(record.config, scheduled=list(record.events), replay=replay)
+        session = await self.create(config, scheduled=events, replay=replay)
         return session, replay
 
     def _load(self, raw: bytes | bytearray) -> runs.RunRecord:
@@ -267,11 +263,19 @@ class SessionManager:
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None
 
-    def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> runs.ReplayResult:
+    def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> dict[str, Any]:
+        """The replay verdict (``ReplayPublic`` fields; the re-simulation itself is not kept)."""
         try:
-            return runs.replay(record, budget=self.settings.max_replay_steps, cancel=cancel)
+            result = runs.replay(record, budget=self.settings.max_replay_steps, cancel=cancel)
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None
+        return {
+            "matches": result.matches,
+            "digest": result.digest,
+            "expected": result.expected,
+            "reason": result.reason,
+            "sections": result.sections,
+        }
 
 
 class _Disconnected(Exception):

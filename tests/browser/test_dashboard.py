@@ -207,7 +207,7 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
     res.wait_for(timeout=10_000)
-    assert "matches" in res.inner_text()
+    assert "all match the re-simulation" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
 
@@ -358,7 +358,7 @@ def test_library_save_overlay_load(dashboard, live_server):
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
     res.wait_for(timeout=10_000)
-    assert "matches" in res.inner_text()
+    assert "all match the re-simulation" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
 

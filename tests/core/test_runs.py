@@ -125,3 +125,147 @@ def test_export_is_thinned_and_within_its_bound():
     assert len(t) == runs.EXPORT_MAX_ROWS and t[0] == 0.0 and t[-1] == sim.samples()["t"][-1]
     assert len(dumps(doc)) < runs.export_size_bound(2, 1024)
     assert replay(load_run(dumps(doc))).matches
+
+
+# --- replay compares every recorded section -----------------------------------------------------------
+
+
+def _lane0(d):
+    return d["lanes"][0]
+
+
+@pytest.mark.parametrize(
+    ("section", "edit"),
+    [
+        ("samples", lambda d: d["samples"]["L0.X"].__setitem__(7, d["samples"]["L0.X"][7] + 1.0)),
+        ("samples", lambda d: d["samples"]["L1.tau3"].__setitem__(-1, d["samples"]["L1.tau3"][-1] * (1 + 2**-52))),
+        ("metrics", lambda d: _lane0(d)["metrics"].update(rms_e_p=_lane0(d)["metrics"]["rms_e_p"] * 0.5)),
+        ("rule bases", lambda d: d["lanes"][1]["rule_bases"][2]["width"].__setitem__(0, 0.123)),
+        ("plans", lambda d: _lane0(d)["plans"].append({"t_start": 0.1})),
+        ("lane status", lambda d: _lane0(d).update(status="diverged")),
+        ("events", lambda d: d["events"][0].update(old=1.25)),
+    ],
+)
+def test_replay_compares_every_section(recorded, section, edit):
+    """An edit of one recorded section (even one bit of one sample) is named; the others still match."""
+    doc = json.loads(recorded[1])
+    edit(doc)
+    result = replay(load_run(json.dumps(doc)))
+    assert not result.matches
+    assert {name for name, same in result.sections.items() if not same} == {section}
+    assert result.reason.startswith(f"does not reproduce: {section} differ")
+    assert "digest" in result.reason and "edited after export" in result.reason
+    assert "digest or samples were edited" not in result.reason
+
+
+def test_replay_verdict_names_what_was_checked(recorded):
+    """A faithful file: the verdict lists every compared section, all matching."""
+    result = replay(load_run(recorded[1]))
+    assert result.matches and all(result.sections.values())
+    assert result.reason == (
+        "reproduces: digest, samples, metrics, rule bases, plans, lane status and events all match the "
+        "re-simulation (metrics without the machine's time per step)"
+    )
+
+
+def test_samples_are_exact_in_the_file(recorded):
+    """The file holds every float64 bit of the samples (shortest round-trip repr), so the comparison is exact."""
+    sim, text = recorded
+    record = load_run(text)
+    for name, values in sim.samples().items():
+        assert record.samples[name].tobytes() == values.tobytes()
+
+
+# --- client faults in a run file: refused with the field named --------------------------------------------
+
+
+def _deep(n: int) -> str:
+    return "[" * n + "]" * n
+
+
+@pytest.mark.parametrize(
+    ("edit", "field", "kind"),
+    [
+        (lambda t: t.replace('"events":[', '"events":[' + _deep(100_000) + ",", 1), "file", "invalid_run"),
+        (lambda t: t.replace('"software":{', '"software":{"x":' + _deep(40) + ",", 1), "software", "invalid_run"),
+        (lambda t: t.replace('"path":"k2"', '"path":"__class__"', 1), "events[0].path", "invalid_run"),
+        (lambda t: t.replace('"path":"k2"', '"path":"k2.real"', 1), "events[0].path", "invalid_run"),
+        (lambda t: t.replace('"path":"k2"', '"path":"rule_capacity"', 1), "events[0].path", "invalid_run"),
+        (lambda t: t.replace('"scope":"1"', '"scope":"7"', 1), "events[0].scope", "invalid_run"),
+        (lambda t: t.replace('"scope":"1"', '"scope":"-1"', 1), "events[0].scope", "invalid_run"),
+        (lambda t: t.replace('"scope":"1"', '"scope":1', 1), "events.0.scope", "invalid_run"),
+        (lambda t: t.replace('"step":1500', '"step":true', 1), "events.0.step", "invalid_run"),
+        (lambda t: t.replace('"step":1500', '"step":99999', 1), "events[0].step", "invalid_run"),
+        (lambda t: t.replace('"new":5.0', '"new":1e999', 1), "events", "not_finite"),
+        (lambda t: t.replace('"new":5.0', '"new":NaN', 1), "file", "not_finite"),
+        (lambda t: t.replace('"steps":6000', '"steps":"6000"', 1), "steps", "invalid_run"),
+        (lambda t: t.replace('"steps":6000', '"steps":9000', 1), "steps", "invalid_run"),
+        (lambda t: t.replace('"samples":{"t":[', '"samples":{"t":[true,', 1), "samples.t", "invalid_run"),
+        (lambda t: t.replace('"samples":{"t":[', '"samples":{"t":["0",', 1), "samples.t", "invalid_run"),
+        (lambda t: t.replace('"samples":{"t":[', '"samples":{"t":[1e400,', 1), "samples.t", "not_finite"),
+        (lambda t: t.replace('"samples":{"t":[', '"samples":{"t":[0.5,', 1), "samples.L0.X", "invalid_run"),
+        (lambda t: t.replace('"samples":{', '"samples":{"L5.X":[],', 1), "samples.L5.X", "invalid_run"),
+        (lambda t: t.replace('"reason":""', '"reason":"","extra":1', 1), "lanes.0.extra", "invalid_run"),
+        (lambda t: t.replace('"format":"omr-run"', '"bogus":1,"format":"omr-run"', 1), "bogus", "invalid_run"),
+        (lambda t: "[" + t + "]", "file", "invalid_run"),
+    ],
+)
+def test_client_faults_are_named(recorded, edit, field, kind):
+    """Deep nesting, non-parameter or resetting event paths, lanes out of range, wrong types, non-finite numbers."""
+    text = edit(recorded[1])
+    assert text != recorded[1]
+    with pytest.raises(RunError) as exc:
+        load_run(text)
+    assert exc.value.field.startswith(field) and exc.value.kind == kind, exc.value
+
+
+def test_event_value_refused_by_the_config_is_named(recorded):
+    """An event value out of its range is found when the replay applies it, and named."""
+    record = load_run(recorded[1].replace('"new":5.0', '"new":-3.0', 1))
+    with pytest.raises(RunError) as exc:
+        replay(record)
+    assert exc.value.field == "events[0].new" and "k2" in exc.value.message
+
+
+# --- cost bounded before the work ---------------------------------------------------------------------------
+
+
+def test_replay_budget_refuses_before_stepping(recorded, monkeypatch):
+    """A record costlier than the budget is refused with its cost and the limit, before any simulation."""
+    from omr_core import runs
+
+    record = load_run(recorded[1])
+    monkeypatch.setattr(runs, "Simulation", None)  # building one would fail: the refusal comes first
+    with pytest.raises(RunError) as exc:
+        replay(record, budget=11_999)
+    assert exc.value.kind == "limit" and exc.value.field == "steps"
+    assert "12000 lane-steps (6000 steps × 2 lanes)" in exc.value.message and "11999" in exc.value.allowed
+
+
+def test_replay_stops_when_cancelled(recorded):
+    """A set cancel flag stops the replay at the next chunk."""
+    import threading
+
+    from omr_core.runs import ReplayCancelled
+
+    cancel = threading.Event()
+    cancel.set()
+    with pytest.raises(ReplayCancelled, match="at step 0 of 1500"):
+        replay(load_run(recorded[1]), cancel=cancel)
+
+
+def test_large_file_peak_memory_is_a_small_multiple(tmp_path):
+    """load_run's peak Python allocation stays under twice the file's size (a 2-lane, full sample-cap export)."""
+    import tracemalloc
+
+    sim = Simulation(preset("fig8_figure_eight", horizon=4.0, record_rate=4096.0, sample_cap=16_384))
+    sim.run_to_end()
+    data = dumps(export_run(sim)).encode()
+    assert len(data) > 20_000_000
+    tracemalloc.start()
+    try:
+        load_run(data)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1.0 * len(data), (peak, len(data))

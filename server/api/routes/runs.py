@@ -52,9 +52,10 @@ def _result(session, replay) -> ImportResult:
 async def import_run(request: Request, manager: ManagerDep, settings: SettingsDep) -> ImportResult:
     """Import a run record: check it and every limit, replay it, compare every section, open a session."""
     require_json(request)
-    with manager.import_slot():
-        raw = await read_limited(request, settings.max_upload_bytes)
-        return _result(*await manager.import_run(raw, request.is_disconnected))
+    with manager.import_slot():  # the body goes straight to import_run, which frees it once parsed
+        return _result(
+            *await manager.import_run(await read_limited(request, settings.max_upload_bytes), request.is_disconnected)
+        )
 
 
 @router.get("", dependencies=[Control])

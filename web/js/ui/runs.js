@@ -1,4 +1,4 @@
-// Runs: export JSON / CSV (download), import a run file (replayed by the server, digest compared),
+// Runs: export JSON / CSV (download), import a run file (replayed by the server, every section compared),
 // save to and load from the run library, overlay a saved run on the charts.
 
 import { notify, errorText } from "./toast.js";
@@ -58,7 +58,7 @@ export function createRunsPanel(el, io) {
     const text = await f.text();
     file.value = "";
     const res = await io.api.importRun(text);
-    notify(res.replay?.matches ? "ok" : "warn", res.replay?.matches ? "Imported: the replay reproduces the recorded digest." : `Imported, but it does not reproduce: ${res.replay?.reason || "digest differs"}`);
+    notify(res.replay?.matches ? "ok" : "warn", `Imported: the run ${res.replay?.reason || "was not compared"}`);
     io.join(res.session.id, res.replay);
   });
   const name = h("input", { type: "text", placeholder: "name for the library", maxLength: 80 });
@@ -88,7 +88,7 @@ export function createRunsPanel(el, io) {
       row.dataset.run = r.id;
       row.append(
         h("span", { className: "rname", title: `${r.name} — ${r.lanes.join(", ")}, ${fmtNum(r.duration, 4)} s, ${r.events} events`, textContent: r.name }),
-        h("button", { className: "small", textContent: "load", title: "Open it as a new session (replayed, digest compared)", onclick: guard("Load failed", async () => {
+        h("button", { className: "small", textContent: "load", title: "Open it as a new session (replayed, every section compared)", onclick: guard("Load failed", async () => {
           const res = await io.api.loadRun(r.id);
           io.join(res.session.id, res.replay);
         }) }),
@@ -122,13 +122,13 @@ export function createRunsPanel(el, io) {
       return;
     }
     replayBox.replaceChildren(h("div", { className: `replay ${r.matches ? "ok" : "bad"}`, id: "replay-result",
-      textContent: r.matches ? `Replay: digest matches ✓ (${String(r.digest).slice(0, 12)}…)` : `Replay does not reproduce ✗: ${r.reason || "digest differs"} (got ${String(r.digest).slice(0, 10)}…, expected ${String(r.expected).slice(0, 10)}…)` }));
+      textContent: r.matches ? `Replay ✓ ${r.reason} (digest ${String(r.digest).slice(0, 12)}…)` : `Replay ✗ ${r.reason || "does not reproduce"} (digest got ${String(r.digest).slice(0, 10)}…, expected ${String(r.expected).slice(0, 10)}…)` }));
   }
 
   el.append(
     h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "lane-add" }, exportJson, exportCsv), replayBox),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Import a run file" }), file,
-      h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and checks that the digest matches." })),
+      h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and compares the digest and every recorded section." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),
   );
   return { refresh, showReplay };
