@@ -16,6 +16,7 @@ import hashlib
 import io
 import json
 import platform
+import re
 import sys
 import threading
 from dataclasses import dataclass
@@ -27,6 +28,7 @@ import numba
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
 from .engine import SIGNAL_NAMES, Simulation
 
@@ -41,6 +43,7 @@ TIMING_METRICS = ("time_per_step_us",)  # metrics that measure the machine, not 
 _BYTES_PER_NUMBER = 25  # the longest float64 repr (24 characters) and its separator
 _PLAN_BYTES = 512  # one preview plan: 13 numbers and their keys
 _EVENT_BYTES = 1000  # one event, at most
+_LANE_INDEX = re.compile(r"^(0|[1-9][0-9]?)$")  # an event's lane scope: "0" to "99", no sign, no leading 0
 _RULE_CAPACITY = max(m.le for m in LaneConfig.model_fields["rule_capacity"].metadata if hasattr(m, "le"))
 
 
@@ -343,7 +346,7 @@ def _check_structure(record: RunRecord) -> None:
                 f"events[{i}].step", f"step {event.step} is out of order", f"{previous} to {record.steps}, in order"
             )
         previous = event.step
-        if event.scope != "scenario" and not (event.scope.isdigit() and int(event.scope) < n_lanes):
+        if event.scope != "scenario" and not (_LANE_INDEX.match(event.scope) and int(event.scope) < n_lanes):
             allowed = f"'scenario' or a lane index 0 to {n_lanes - 1}"
             raise RunError(f"events[{i}].scope", f"no lane {event.scope!r}", allowed)
         kind = "scenario" if event.scope == "scenario" else "lane"
@@ -383,7 +386,31 @@ def replay_cost(record: RunRecord) -> int:
     return record.steps * len(record.config.lanes)
 
 
-def replay(record: RunRecord, budget: int | None = None, cancel: threading.Event | None = None) -> ReplayResult:
+def replay_memory(record: RunRecord) -> int:
+    """Bytes of sample buffer a replay fills: rows kept (at most ``sample_cap``) × columns × 8.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A validated record.
+
+    Returns
+    -------
+    int
+        Bytes.
+    """
+    sc = record.config.scenario
+    decim = max(1, round(1.0 / (sc.dt * sc.record_rate)))  # as Simulation records
+    rows = min(sc.sample_cap + sc.sample_cap % 2, record.steps // decim + 1)
+    return rows * (1 + len(record.config.lanes) * (N_COL - 1)) * 8
+
+
+def replay(
+    record: RunRecord,
+    budget: int | None = None,
+    cancel: threading.Event | None = None,
+    max_memory: int | None = None,
+) -> ReplayResult:
     """Re-simulate a record from its configuration and events, and compare every recorded section.
 
     Parameters
@@ -394,6 +421,8 @@ def replay(record: RunRecord, budget: int | None = None, cancel: threading.Event
         Most lane-steps (steps × lanes) to spend; a costlier record is refused before any step.
     cancel : threading.Event, optional
         Checked between chunks of :data:`REPLAY_CHUNK` steps; once set the replay stops.
+    max_memory : int, optional
+        Most bytes of sample buffer (:func:`replay_memory`); a larger record is refused before any step.
 
     Returns
     -------
@@ -403,11 +432,19 @@ def replay(record: RunRecord, budget: int | None = None, cancel: threading.Event
     Raises
     ------
     RunError
-        Over budget (kind ``limit``), or an event whose value the configuration refuses.
+        Over budget or memory (kind ``limit``), or an event whose value the configuration refuses.
     ReplayCancelled
         ``cancel`` was set.
     """
-    cost = replay_cost(record)
+    sc, cost, memory = record.config.scenario, replay_cost(record), replay_memory(record)
+    if max_memory is not None and memory > max_memory:
+        raise RunError(
+            "config.scenario.sample_cap",
+            f"replaying this run fills {memory} bytes of samples ({sc.sample_cap} rows at most, "
+            f"{sc.record_rate:g} Hz, {len(record.config.lanes)} lanes)",
+            f"at most {max_memory} bytes on this server",
+            kind="limit",
+        )
     if budget is not None and cost > budget:
         raise RunError(
             "steps",

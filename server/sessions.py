@@ -266,7 +266,12 @@ class SessionManager:
     def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> dict[str, Any]:
         """The replay verdict (``ReplayPublic`` fields; the re-simulation itself is not kept)."""
         try:
-            result = runs.replay(record, budget=self.settings.max_replay_steps, cancel=cancel)
+            result = runs.replay(
+                record,
+                budget=self.settings.max_replay_steps,
+                cancel=cancel,
+                max_memory=self.settings.max_upload_bytes,  # a replay may hold as much as the largest file
+            )
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None
         return {
@@ -298,6 +303,8 @@ def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
     allowed: dict[str, Any] = {"text": exc.allowed} if exc.allowed else {}
     if exc.kind == "too_large" and exc.field == "file":
         allowed["max_bytes"] = settings.max_upload_bytes
-    elif exc.kind == "limit":
+    elif exc.kind == "limit" and exc.field == "steps":
         allowed["max"] = settings.max_replay_steps
+    elif exc.kind == "limit":
+        allowed["max_bytes"] = settings.max_upload_bytes
     return ApiError(exc.kind, f"{exc.field}: {exc.message}", field, allowed or None)

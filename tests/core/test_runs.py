@@ -193,6 +193,7 @@ def _deep(n: int) -> str:
         (lambda t: t.replace('"path":"k2"', '"path":"rule_capacity"', 1), "events[0].path", "invalid_run"),
         (lambda t: t.replace('"scope":"1"', '"scope":"7"', 1), "events[0].scope", "invalid_run"),
         (lambda t: t.replace('"scope":"1"', '"scope":"-1"', 1), "events[0].scope", "invalid_run"),
+        (lambda t: t.replace('"scope":"1"', '"scope":"\\u0661"', 1), "events[0].scope", "invalid_run"),
         (lambda t: t.replace('"scope":"1"', '"scope":1', 1), "events.0.scope", "invalid_run"),
         (lambda t: t.replace('"step":1500', '"step":true', 1), "events.0.step", "invalid_run"),
         (lambda t: t.replace('"step":1500', '"step":99999', 1), "events[0].step", "invalid_run"),
@@ -240,6 +241,20 @@ def test_replay_budget_refuses_before_stepping(recorded, monkeypatch):
         replay(record, budget=11_999)
     assert exc.value.kind == "limit" and exc.value.field == "steps"
     assert "12000 lane-steps (6000 steps × 2 lanes)" in exc.value.message and "11999" in exc.value.allowed
+
+
+def test_replay_memory_refused_before_stepping(recorded, monkeypatch):
+    """A record whose replay would fill more sample buffer than allowed is refused with the figures."""
+    from omr_core import runs
+
+    record = load_run(recorded[1])
+    need = runs.replay_memory(record)
+    assert need >= 8 * len(recorded[0].samples()["t"]) * 95  # rows × (1 + 2 lanes × 47 signals) at least
+    monkeypatch.setattr(runs, "Simulation", None)
+    with pytest.raises(RunError) as exc:
+        replay(record, max_memory=need - 1)
+    assert exc.value.kind == "limit" and exc.value.field == "config.scenario.sample_cap"
+    assert f"fills {need} bytes" in exc.value.message and str(need - 1) in exc.value.allowed
 
 
 def test_replay_stops_when_cancelled(recorded):

@@ -121,6 +121,16 @@ def test_over_budget_is_refused_before_replaying(live, http, replays):
     assert replays == [1]  # entered, refused before the first step (see tests/core/test_runs.py)
 
 
+def test_replay_memory_is_refused_before_replaying(live, http, replays):
+    """Within the step budget, a replay that would fill gigabytes of samples (8 lanes at 10 kHz) is refused."""
+    doc = forged(http, 60.0, n_lanes=8)
+    doc["config"]["scenario"].update(record_rate=10_000.0, sample_cap=1_048_576)
+    r = http.post("/api/runs/import", json=doc)
+    assert r.status_code == 409 and r.json()["field"] == "config.scenario.sample_cap", r.text
+    assert r.json()["allowed"]["max_bytes"] == live.settings.max_upload_bytes
+    assert "fills 2654" in r.json()["message"]  # 600 001 rows × 553 columns × 8 bytes
+
+
 def test_limits_are_checked_before_replaying(tmp_path_factory):
     """With the server full, an import is refused before its replay; so is a horizon above the limit."""
     server = make_server(tmp_path_factory, scene=False, max_sessions=1, max_horizon=10.0)
