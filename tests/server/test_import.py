@@ -280,6 +280,57 @@ def test_connections_per_session_are_capped(tmp_path_factory):
         server.stop()
 
 
+def test_viewer_connections_per_session_are_capped(live, http):
+    """The 3D viewer's socket has the same cap: one beyond it is closed with the reason."""
+    from websockets.sync.client import connect
+
+    from tests.server.viser_wire import PROTOCOL
+
+    sid = new_session(http, config=preset_config(http, horizon=5.0))["id"]
+    url, limit = f"{live.ws_base}/viser-ws/{sid}", live.settings.max_clients
+    live.manager.connections[(sid, "viser")] = limit  # as if the session had that many viewers
+    try:
+        with connect(url, subprotocols=[PROTOCOL]) as ws, pytest.raises(ConnectionClosed) as closed:
+            ws.recv(timeout=10)
+        assert closed.value.rcvd.code == 1008 and f"at most {limit}" in closed.value.rcvd.reason
+        assert live.manager.connections[(sid, "viser")] == limit
+    finally:
+        del live.manager.connections[(sid, "viser")]
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_events_per_run_are_capped(live, http, monkeypatch):
+    """A change beyond the events a run file may hold is refused with the limit (so every export imports)."""
+    from server import changes
+
+    monkeypatch.setattr(changes, "MAX_EVENTS", 2)
+    sid = new_session(http, config=preset_config(http, horizon=5.0))["id"]
+    patch = {"scope": "lane", "lane": 0, "path": "k1", "value": 4.0}
+    for value in (4.0, 5.0):
+        assert http.patch(f"/api/sessions/{sid}/params", json={**patch, "value": value}).status_code == 200
+    r = http.patch(f"/api/sessions/{sid}/params", json={**patch, "value": 6.0})
+    assert r.status_code == 409 and r.json()["code"] == "limit" and r.json()["allowed"]["max"] == 2, r.text
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_streamed_body_is_counted(tmp_path_factory):
+    """Without a Content-Length (chunked upload) the body is counted as it arrives and refused past the limit."""
+    server = make_server(tmp_path_factory, scene=False, max_upload_mb=0.01)
+    try:
+
+        def chunks():
+            yield b'{"format":"omr-run",'
+            for _ in range(100):
+                yield b" " * 1000
+
+        with server.client() as http:
+            r = http.post("/api/runs/import", content=chunks(), headers=JSON)
+        assert r.status_code == 413 and r.json()["allowed"]["max_bytes"] == server.settings.max_upload_bytes
+        assert "exceeds" in r.json()["message"]
+    finally:
+        server.stop()
+
+
 def test_library_size_is_capped(tmp_path_factory):
     """A save that would take the library over max_library_mb is refused (507) with the sizes."""
     server = make_server(tmp_path_factory, scene=False, max_library_mb=0.05)
