@@ -252,6 +252,7 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
     if size > max_bytes:
         raise RunError("file", f"the file has {size} bytes", f"at most {max_bytes} bytes", kind="too_large")
     parts = _decode(data, dict[str, msgspec.Raw], "file")
+    _check_format({name: _decode(parts[name], Any, name) for name in ("format", "version") if name in parts})
     unknown = sorted(set(parts) - set(RunRecord.model_fields))
     if unknown:
         raise RunError(unknown[0], "unknown field", ", ".join(RunRecord.model_fields))
@@ -261,7 +262,7 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
             raise RunError(name, f"the section has {len(raw)} bytes", f"at most {limit} bytes", kind="too_large")
     head = {name: _decode(raw, Any, name) for name, raw in parts.items() if name != "samples"}
     _check_depth(head)
-    record = validate_run(head)
+    record = _validate_head(head)
     if "samples" not in parts:
         raise RunError("samples", "Field required")
     return record.model_copy(update={"samples": _load_samples(parts["samples"], record)})
@@ -291,7 +292,9 @@ def _decode(raw: Any, kind: Any, field: str) -> Any:
 
 
 def _has_constant(raw: Any) -> bool:
-    return any(c in bytes(raw) for c in (b"NaN", b"Infinity"))
+    """Whether JSON text holds a NaN or Infinity token (msgspec reports them as invalid characters)."""
+    data = raw if isinstance(raw, bytes | bytearray) else bytes(raw)
+    return b"NaN" in data or b"Infinity" in data
 
 
 def _check_depth(doc: Any) -> None:
@@ -307,10 +310,8 @@ def _check_depth(doc: Any) -> None:
             stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(value))
 
 
-def validate_run(doc: Any) -> RunRecord:
-    """Validate an already parsed run document without its samples (see :func:`load_run`)."""
-    if not isinstance(doc, dict):
-        raise RunError("file", "the top level must be a JSON object")
+def _check_format(doc: dict[str, Any]) -> None:
+    """The format name and version this tool reads."""
     if doc.get("format") != FORMAT:
         raise RunError("format", f"got {doc.get('format')!r}", f"'{FORMAT}'", kind="unsupported_version")
     if doc.get("version") != VERSION:
@@ -320,6 +321,10 @@ def validate_run(doc: Any) -> RunRecord:
             str(VERSION),
             kind="unsupported_version",
         )
+
+
+def _validate_head(doc: dict[str, Any]) -> RunRecord:
+    """Validate a parsed run document but its samples (decoded apart, see :func:`load_run`)."""
     try:
         record = RunRecord.model_validate({**doc, "samples": {}})
     except ValidationError as exc:

@@ -180,7 +180,14 @@ class SessionManager:
     # --- websocket connections -------------------------------------------------------------------------
 
     def admit(self, sid: str, kind: str) -> str | None:
-        """Count a new websocket connection of ``kind`` ("ws" or "viser") to a session.
+        """Count a new websocket connection to a session, unless it has ``max_clients`` of that kind.
+
+        Parameters
+        ----------
+        sid : str
+            The session.
+        kind : {"ws", "viser"}
+            The dashboard websocket or the 3D viewer's.
 
         Returns
         -------
