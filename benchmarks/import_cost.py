@@ -5,8 +5,9 @@ Starts ``omr-dashboard`` in a subprocess (no 3D scene) and measures, by reading 
 1. peak RSS while importing the largest export a session can make (8 lanes, a full sample buffer, thinned to
    ``EXPORT_MAX_ROWS`` rows), relative to the file's size (the kernel's high-water mark is reset through
    ``/proc/PID/clear_refs`` just before the upload);
-2. the wall time of replaying a run that costs the whole default budget (``max_replay_steps`` lane-steps,
-   the fig8 preset's SMC and SOFNN-SMC lanes), median of ``--repeats``;
+2. the wall time of importing a run that costs the whole default budget (``max_replay_steps`` lane-steps,
+   the fig8 preset's SMC and SOFNN-SMC lanes), median of ``--repeats``, against the same run simulated
+   directly in the benchmark's process (the machine's speed at that moment);
 3. the time to refuse a forged 2-lane, 3600 s run (a few kB) over the budget, median of ``--repeats``;
 4. the server's CPU time in the seconds after a client that uploaded a long replay (budget raised for it)
    disconnects: near zero when the replay is cancelled.
@@ -97,7 +98,8 @@ def memory(data: bytes) -> None:
             peak = _status(pid, "VmHWM")
         r.raise_for_status()
         mb = len(data) / 2**20
-        print(f"import of the largest export: {mb:.1f} MiB file, replay {r.json()['replay']['reason'][:40]}…")
+        verdict = r.json()["replay"].get("reason") or ""
+        print(f"import of the largest export: {mb:.1f} MiB file, replay {verdict[:40]}…")
         print(f"  server RSS before {before:.0f} MiB, peak during the import {peak:.0f} MiB")
         print(f"  peak increase {peak - before:.0f} MiB = {(peak - before) / mb:.2f} × the file size; {wall:.1f} s")
     finally:
@@ -122,8 +124,15 @@ def replay_times(repeats: int) -> None:
                 r = _import(http, over)
                 refused.append(time.perf_counter() - t0)
                 assert r.status_code == 409, r.text
+        direct = []
+        for _ in range(repeats):  # the machine's speed right now: the same run simulated in this process
+            t0 = time.perf_counter()
+            Simulation(_config(BUDGET // 2 * 1e-4)).run_to_end()
+            direct.append(time.perf_counter() - t0)
+        med, ref = statistics.median(spent), statistics.median(direct)
         print(f"replay of a run at the budget ({BUDGET} lane-steps, SMC + SOFNN-SMC):")
-        print(f"  median {statistics.median(spent):.2f} s over {repeats} ({', '.join(f'{s:.2f}' for s in spent)})")
+        print(f"  import median {med:.2f} s over {repeats} ({', '.join(f'{s:.2f}' for s in spent)})")
+        print(f"  the same run simulated directly: median {ref:.2f} s; import / direct = {med / ref:.2f}")
         print(f"forged {len(over)} byte, 3600 s 2-lane run ({36_000_000 * 2} lane-steps) refused:")
         print(f"  median {1000 * statistics.median(refused):.1f} ms; message: {r.json()['message']}")
     finally:
