@@ -212,7 +212,7 @@ def _edit(record: str, old: str, new: str) -> str:
         (lambda t: _edit(t, '"samples":{"t":[', '"samples":{"t":["0",'), 422, "invalid_run", "samples.t[0]"),
     ],
 )
-def test_client_faults_in_a_run_file_are_4xx(live, http, record, edit, status, code, field, replays):
+def test_client_faults_in_a_run_file_are_4xx(live, http, record, edit, status, code, field):
     """Deep nesting, non-parameter and resetting event paths, lanes out of range, non-finite, wrong types."""
     r = http.post("/api/runs/import", content=edit(record), headers=JSON)
     assert r.status_code == status and r.json()["code"] == code, r.text
