@@ -297,17 +297,18 @@ def _has_constant(raw: Any) -> bool:
     return b"NaN" in data or b"Infinity" in data
 
 
-def _check_depth(doc: Any) -> None:
-    """Refuse a document nested deeper than :data:`MAX_DEPTH` (checked without recursion)."""
-    stack = [(doc, 0, "file")]
-    while stack:
-        value, depth, where = stack.pop()
-        if depth > MAX_DEPTH:
-            raise RunError(where, f"nested more than {MAX_DEPTH} levels deep", f"at most {MAX_DEPTH} levels")
-        if isinstance(value, dict):
-            stack.extend((v, depth + 1, k if where == "file" else f"{where}.{k}") for k, v in value.items())
-        elif isinstance(value, list):
-            stack.extend((v, depth + 1, f"{where}[{i}]") for i, v in enumerate(value))
+def _check_depth(doc: dict[str, Any]) -> None:
+    """Refuse a section nested deeper than :data:`MAX_DEPTH` (checked without recursion, containers only)."""
+    for section, top in doc.items():
+        stack = [(top, 1)]
+        while stack:
+            value, depth = stack.pop()
+            if not isinstance(value, dict | list):
+                continue
+            if depth > MAX_DEPTH:
+                raise RunError(section, f"nested more than {MAX_DEPTH} levels deep", f"at most {MAX_DEPTH} levels")
+            children = value.values() if isinstance(value, dict) else value
+            stack.extend((v, depth + 1) for v in children if isinstance(v, dict | list))
 
 
 def _check_format(doc: dict[str, Any]) -> None:
