@@ -25,8 +25,8 @@ async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings:
     session = manager.sessions.get(sid)
     if session is None:
         raise WebSocketException(code=status.WS_1008_POLICY_VIOLATION, reason="not_found")
-    refused = manager.admit(sid, "ws")
     await ws.accept()
+    refused = manager.admit(sid, "ws")  # released in the finally below (no await before it)
     if refused:
         await ws.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused)
         return
