@@ -26,6 +26,33 @@ def test_run_preset_writes_record_and_replays(tmp_path, capsys):
     assert "reproduces" in capsys.readouterr().out
 
 
+def test_replay_names_the_sections_that_differ(tmp_path, capsys):
+    """omr-sim replay of a file with one sample moved: exit 1, the verdict and a per-section table name it."""
+    from .helpers import preset
+
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(preset("fig8_figure_eight", horizon=0.2).model_dump_json())
+    out = tmp_path / "run.json"
+    assert main(["run", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    doc = json.loads(out.read_text())
+    doc["samples"]["L1.Y"][5] += 1.0
+    out.write_text(json.dumps(doc))
+    capsys.readouterr()
+    assert main(["replay", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert text.startswith("does not reproduce: samples differ from the re-simulation (samples: L1.Y at row 5")
+    table = {line[2:14].strip(): line[14:].strip() for line in text.splitlines()[1:8]}
+    assert table == {
+        "digest": "matches",
+        "samples": "DIFFERS",
+        "metrics": "matches",
+        "rule bases": "matches",
+        "plans": "matches",
+        "lane status": "matches",
+        "events": "matches",
+    }
+
+
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [(["run", "no_such_preset"], "unknown preset"), (["replay", "/nonexistent.json"], "No such file")],
