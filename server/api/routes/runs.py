@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from fastapi import APIRouter, Request, Response
 
 from ...errors import ApiError
@@ -68,7 +70,8 @@ def list_runs(manager: ManagerDep) -> list[RunSummary]:
 async def save_run(body: RunSave, manager: ManagerDep) -> RunSummary:
     """Save a session's current run in the library."""
     record = await manager.get(body.session).call("export")
-    return RunSummary(**manager.library.save(record, body.name))
+    # serialising a large record takes seconds: not on the event loop
+    return RunSummary(**await asyncio.to_thread(manager.library.save, record, body.name))
 
 
 @router.get("/{run_id}", dependencies=[Control])
