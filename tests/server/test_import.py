@@ -355,3 +355,18 @@ def test_stale_temporary_files_are_removed(tmp_path):
     (runs / "r_abcdefgh.json").write_text("{}")
     RunLibrary(tmp_path)
     assert sorted(p.name for p in runs.iterdir()) == ["r_abcdefgh.json"]
+
+
+def test_default_limits_admit_what_the_docs_say():
+    """The defaults admit every preset's replay even with 8 lanes, the page's history at 8 lanes, a class of 40."""
+    from omr_core.config import MAX_LANES
+    from omr_core.engine import SIGNAL_NAMES
+    from omr_core.scenarios import PRESETS, get_preset
+    from server.config import Settings
+
+    s = Settings()
+    for name in PRESETS:
+        sc = get_preset(name).scenario
+        assert round(sc.horizon / sc.dt) * MAX_LANES <= s.max_replay_steps, name
+    assert 3000 * (1 + MAX_LANES * len(SIGNAL_NAMES)) <= s.max_history_values
+    assert s.max_clients >= 40
