@@ -39,6 +39,20 @@ class Settings(BaseSettings):
         gt=0,
         description="Largest run file accepted by import [MiB]; the default exceeds any file the tool exports.",
     )
+    max_replay_steps: int = Field(
+        5_000_000,
+        ge=1,
+        description="Most lane-steps (steps × lanes) an import may replay; the default admits any preset's "
+        "horizon with 8 lanes (2.0 M) with a margin of 2.5, a few seconds of one CPU.",
+    )
+    max_step: int = Field(100_000, ge=1, le=10_000_000, description="Most steps one 'step' command may ask.")
+    max_history_values: int = Field(
+        1_500_000,
+        ge=10_000,
+        description="Most values (rows × columns) in the history of one hello or resync.",
+    )
+    max_clients: int = Field(64, ge=1, le=10_000, description="Websocket connections per session, of each kind.")
+    max_library_mb: float = Field(2048.0, gt=0, description="Total size of the run library [MiB].")
     max_message_bytes: int = Field(
         1_048_576, ge=1024, description="Largest websocket message or JSON request body (not an import) [bytes]."
     )
@@ -67,6 +81,11 @@ class Settings(BaseSettings):
     def max_upload_bytes(self) -> int:
         """Upload limit in bytes."""
         return int(self.max_upload_mb * 1024 * 1024)
+
+    @property
+    def max_library_bytes(self) -> int:
+        """Run library limit in bytes."""
+        return int(self.max_library_mb * 1024 * 1024)
 
 
 @lru_cache

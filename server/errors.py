@@ -37,6 +37,8 @@ STATUS = {
     "method_not_allowed": 405,
     "unsupported_media_type": 415,
     "host_not_allowed": 421,
+    "library_full": 507,
+    "cancelled": 499,
     "starting": 503,
     "internal": 500,
 }
