@@ -13,18 +13,6 @@ from ..deps import Control, ManagerDep, SettingsDep
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 
-def require_json(request: Request) -> None:
-    """Refuse a body that is not declared ``application/json`` (415): a cross-site form cannot send one."""
-    declared = request.headers.get("content-type", "")
-    if declared.split(";", 1)[0].strip().lower() != "application/json":
-        raise ApiError(
-            "unsupported_media_type",
-            f"a run file is sent as 'Content-Type: application/json' (got {declared or 'none'!r})",
-            "content-type",
-            {"choices": ["application/json"]},
-        )
-
-
 async def read_limited(request: Request, limit: int) -> bytearray:
     """The request body, refusing more than ``limit`` bytes (413): the declared length first, then as it streams."""
     declared = request.headers.get("content-length")
@@ -54,7 +42,6 @@ def _result(session, replay) -> ImportResult:
 )
 async def import_run(request: Request, manager: ManagerDep, settings: SettingsDep) -> ImportResult:
     """Import a run record: check it and every limit, replay it, compare every section, open a session."""
-    require_json(request)
     with manager.import_slot():  # the body goes straight to import_run, which frees it once parsed
         return _result(
             *await manager.import_run(await read_limited(request, settings.max_upload_bytes), request.is_disconnected)
