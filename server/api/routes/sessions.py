@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from fastapi import APIRouter, Response
 
 from ...errors import declared
@@ -65,7 +67,7 @@ async def export_json(session: SessionDep) -> Response:
 
     record = await session.call("export")
     return Response(
-        dumps(record),
+        await asyncio.to_thread(dumps, record),  # seconds for a large record: not on the event loop
         media_type="application/json",
         headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.json"'},
     )
