@@ -35,14 +35,17 @@ def free_port() -> int:
 
 
 class ServerProcess:
-    """``omr-dashboard`` in a subprocess on a free loopback port (so its CPU and memory can be read)."""
+    """``omr-dashboard`` in a subprocess on a free loopback port (so its CPU and memory can be read).
 
-    def __init__(self, **env: str) -> None:
+    ``root`` is the checkout whose ``server`` package runs (another one compares two versions of the server).
+    """
+
+    def __init__(self, root: Path = ROOT, **env: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.data = tempfile.mkdtemp(prefix="omr-bench-")
-        full_env = {**os.environ, "PYTHONPATH": str(ROOT), **env}
+        full_env = {**os.environ, "PYTHONPATH": str(root), **env}
         self.proc = subprocess.Popen(
             [
                 sys.executable,
@@ -53,7 +56,7 @@ class ServerProcess:
                 "--data-dir",
                 self.data,
             ],
-            cwd=ROOT,
+            cwd=root,
             env=full_env,
             stdout=subprocess.DEVNULL,
         )
@@ -187,15 +190,21 @@ class SessionStats:
 
 
 async def dashboard_client(
-    base: str, st: SessionStats, stop: asyncio.Event, set_every: float | None, decimation: int = 1
+    base: str,
+    st: SessionStats,
+    stop: asyncio.Event,
+    set_every: float | None,
+    decimation: int = 1,
+    first_set: float = 1.0,
 ) -> None:
-    """Read frames; every ``set_every`` s send a live ``set`` and time it to the frame that applies it."""
+    """Read frames; every ``set_every`` s (from ``first_set`` s on) send a live ``set`` and time it to the frame
+    that applies it (``set_every=None``: a watcher that only reads)."""
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
         hello = json.loads(await ws.recv())
         assert hello["type"] == "hello"
         if decimation > 1:
             await ws.send(json.dumps({"v": 1, "type": "subscribe", "decimation": decimation}))
-        k, next_set = 0, time.perf_counter() + 1.0
+        k, next_set = 0, time.perf_counter() + first_set
 
         async def setter() -> None:
             nonlocal k, next_set
@@ -266,11 +275,13 @@ async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None
 
 
 class ViserClients:
-    """The sessions' fake viser browsers in a process of their own (as browsers are not the server's peers).
+    """Fake viser browsers, one per entry of ``sids``, in a process of their own (browsers are not the server's
+    peers).
 
     Decoding viser's batches costs the client more than reading frames; sharing one event loop with the
     dashboard clients would delay their frame timestamps and count the harness's own delay as frame gaps.
-    ``messages(sid, t0, t1)`` counts what a session's viewer received between two ``time.time()`` instants.
+    A session id may appear several times (a classroom: many viewers of one session).
+    ``messages(i, t0, t1)`` counts what viewer ``i`` received between two ``time.time()`` instants.
     """
 
     def __init__(self, base: str, sids: list[str]) -> None:
@@ -278,7 +289,7 @@ class ViserClients:
         self._stop, self._out = ctx.Event(), ctx.Queue()
         self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out))
         self.proc.start()
-        self.arrivals: dict[str, list[float]] = {}
+        self.arrivals: list[list[float]] = []
 
     def wait_connected(self, timeout: float = 60.0) -> None:
         assert self._out.get(timeout=timeout) == "connected"
@@ -288,22 +299,22 @@ class ViserClients:
         self.arrivals = self._out.get(timeout=30)
         self.proc.join(timeout=10)
 
-    def messages(self, sid: str, t0: float, t1: float) -> int:
-        return sum(1 for t in self.arrivals.get(sid, []) if t0 <= t <= t1)
+    def messages(self, i: int, t0: float, t1: float) -> int:
+        return sum(1 for t in self.arrivals[i] if t0 <= t <= t1) if i < len(self.arrivals) else 0
 
 
 def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> None:
     async def main() -> None:
-        stats = {sid: SessionStats(sid) for sid in sids}
+        stats = [SessionStats(sid) for sid in sids]
         stop = asyncio.Event()
-        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats.values()]
-        while not all(st.viser_arrivals for st in stats.values()):
+        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats]
+        while not all(st.viser_arrivals for st in stats):
             await asyncio.sleep(0.05)
         out.put("connected")
         while not stop_evt.is_set():
             await asyncio.sleep(0.1)
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
-        out.put({sid: st.viser_arrivals for sid, st in stats.items()})
+        out.put([st.viser_arrivals for st in stats])
 
     asyncio.run(main())

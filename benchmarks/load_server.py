@@ -1,16 +1,27 @@
-"""Load: N sessions × 2 lanes at 1x, each with a dashboard websocket client and a viser client.
+"""Load: N sessions × 2 lanes at 1x, and a classroom (one session watched by many clients).
 
-Starts ``omr-dashboard`` in a subprocess on a free loopback port, creates the sessions (preset
-``fig8_figure_eight``), connects one protocol client (decoding every frame, sending a live ``set`` every
-second) and one fake viser browser (through the proxied ``/viser-ws/{sid}``, decoding viser's batches) per
-session, plays them all, measures for ``--seconds``, and prints per session: real-time ratio (from the
-server clock stamped on each frame), p50/p99 frame gap and p95 set→frame latency (both as the client sees
-them), plus the server's CPU and memory, the machine's load average, and diagnostics (server-side frame
-emission gaps, transit times, event-loop round trip) that tell a slow server from a busy machine.
+Each mode starts ``omr-dashboard`` in a subprocess on a free loopback port, creates its sessions (preset
+``fig8_figure_eight``), connects per session one or more protocol clients (decoding every frame; some of them
+send a live ``set`` every second) and as many fake viser browsers (through the proxied ``/viser-ws/{sid}``,
+decoding viser's batches, in a process of their own), plays them all, measures for ``--seconds``, and prints
+per session (or per client in the classroom): real-time ratio (from the server clock stamped on each frame),
+p50/p99 frame gap and p95 set→frame latency (both as the client sees them), plus the server's CPU and memory,
+the machine's load average, and diagnostics (server-side frame emission gaps, transit times, event-loop round
+trip) that tell a slow server from a busy machine.
 
-Bars (design.md §6): real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
+Modes (``--mode``, both by default):
 
-    python benchmarks/load_server.py [--sessions 10] [--seconds 30]
+- ``sessions``: ``--sessions`` (10) sessions, each with one dashboard client (sending a ``set`` every second)
+  and one viser client;
+- ``classroom``: one session with ``--clients`` (40) dashboard clients and as many viser clients; ``--setters``
+  (4) of the dashboard clients send a ``set`` every second (staggered), the others only watch.
+
+Before each mode the machine's own floor is measured with no server running: a bare 30 Hz sleep loop, and the
+moments when every CPU stops at once with the frame gaps an ideal zero-work 30 Hz server would have seen.
+
+Bars (design.md §6), in both modes: real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
+
+    python benchmarks/load_server.py [--mode both|sessions|classroom] [--seconds 30]
 """
 
 from __future__ import annotations
@@ -18,10 +29,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import os
+import statistics
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import httpx
 from _harness import (
+    ROOT,
     ServerProcess,
     SessionStats,
     ViserClients,
@@ -31,29 +46,96 @@ from _harness import (
     percentile,
 )
 
+BAR_RT, BAR_GAP, BAR_SET = 0.98, 100.0, 50.0
 
-async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str], scene: bool) -> int:
+
+@dataclass(frozen=True)
+class Mode:
+    """One load shape: ``sessions`` sessions, each watched by ``clients`` dashboard + viser clients."""
+
+    name: str
+    sessions: int
+    clients: int
+    setters: int
+
+
+@dataclass
+class Result:
+    """What one mode measured (times in ms)."""
+
+    rt: float
+    gap_p50: float
+    gap_p99: float
+    gap_p99_median: float
+    set_p95: float
+    n_sets: int
+    cpu_pct: float
+    rss_idle: float
+    rss: float
+    resyncs: int
+    errors: int
+    viser_rate: float
+    floor_loop_p99: float
+    floor_ideal_p99: float
+    floor_frozen_pct: float
+
+    def ok(self) -> bool:
+        return self.rt >= BAR_RT and self.gap_p99 <= BAR_GAP and self.set_p95 <= BAR_SET
+
+
+def floor() -> tuple[float, float, float]:
+    """The machine's own floor, printed: bare-loop gap p99, ideal server's gap p99 [ms], % of time frozen."""
+    p99, worst = machine_stalls()
+    print(f"machine baseline (bare 30 Hz sleep loop, 10 s, no server): gap p99 {p99:.1f} ms, max {worst:.1f} ms")
+    fz = machine_freezes()
+    print(
+        f"machine-wide freezes (every CPU stopped at once, 10 s, no server): {fz['count']}, longest "
+        f"{fz['longest_ms']:.0f} ms, {fz['frozen_pct']:.1f} % of the time; an ideal 30 Hz server would have seen "
+        f"gap p99 {fz['ideal_p99']:.1f} ms, max {fz['ideal_max']:.1f} ms"
+    )
+    return p99, fz["ideal_p99"], fz["frozen_pct"]
+
+
+def gaps_of(st: SessionStats) -> list[float]:
+    return [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
+
+
+async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], scene: bool, root: Path) -> Result:
+    """Start a server, load it as ``mode`` says, measure, print the details and return the figures."""
+    fl = floor()
     load0 = os.getloadavg()[0]
-    server = ServerProcess(**env)
+    server = ServerProcess(root, **env)
     try:
         server.wait_ready()
         rss0 = server.rss_mb()
         async with httpx.AsyncClient(base_url=server.base, timeout=30) as http:
             config = (await http.get("/api/presets/fig8_figure_eight")).json()["config"]
             config["scenario"]["horizon"] = seconds + warmup + 30
-            stats = []
-            for _ in range(n_sessions):
+            sids = []
+            for _ in range(mode.sessions):
                 r = await http.post("/api/sessions", json={"config": config})
                 r.raise_for_status()
-                stats.append(SessionStats(r.json()["id"]))
+                sids.append(r.json()["id"])
+            stats = [SessionStats(sid) for sid in sids for _ in range(mode.clients)]
             stop = asyncio.Event()
-            tasks = [asyncio.create_task(dashboard_client(server.ws_base, st, stop, set_every=1.0)) for st in stats]
+            tasks = [
+                asyncio.create_task(
+                    dashboard_client(
+                        server.ws_base,
+                        st,
+                        stop,
+                        set_every=1.0 if i % mode.clients < mode.setters else None,
+                        first_set=1.0 + (i % mode.clients) / max(1, mode.setters),
+                    )
+                )
+                for i, st in enumerate(stats)
+            ]
             viewers = ViserClients(server.ws_base, [st.sid for st in stats]) if scene else None
             await asyncio.sleep(1.0)
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
-            for st in stats:
-                await http.post(f"/api/sessions/{st.sid}/transport", json={"command": "play"})
+            for sid in sids:
+                await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             for st in stats:  # measure from here
                 st.reset()
@@ -79,33 +161,36 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
         server.stop()
 
     print(
-        f"\n{n_sessions} sessions × 2 lanes at 1x, {seconds:.0f} s measured after {warmup:.0f} s warm-up; "
+        f"\n{mode.name}: {mode.sessions} session(s) × 2 lanes at 1x, {mode.clients} dashboard + viser client(s) "
+        f"each, {mode.setters} sending a set every second; {seconds:.0f} s measured after {warmup:.0f} s warm-up; "
         f"{os.cpu_count()} CPUs, load average {load0:.1f} before, {load1:.1f} at the end"
     )
     print(
-        f"{'session':10} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
+        f"{'client':14} {'real-time':>9} {'gap p50':>8} {'gap p99':>8} {'set→frame p95':>14} "
         f"{'frames/s':>9} {'viser msg/s':>11} {'resyncs':>7} {'errors':>6}"
     )
-    all_lat, worst_rt, worst_gap = [], 9.9, 0.0
-
-    def viewed(sid: str) -> int:
-        return viewers.messages(sid, epoch0, epoch1) if viewers is not None else 0
-
-    for st in stats:
-        gaps = [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
+    all_lat, rts, p99s, p50s = [], [], [], []
+    viser_rates = []
+    for i, st in enumerate(stats):
+        gaps = gaps_of(st)
         # real-time ratio from the server's own clock on each frame (immune to transport delays)
         rt = (st.frame_t[-1] - st.frame_t[0]) / (st.emit[-1] - st.emit[0]) if len(st.emit) > 1 else 0.0
         p50, p99 = percentile(gaps, 50) * 1e3, percentile(gaps, 99) * 1e3
-        p95 = percentile(st.latencies, 95) * 1e3
         all_lat += st.latencies
-        worst_rt, worst_gap = min(worst_rt, rt), max(worst_gap, p99)
-        print(
-            f"{st.sid[:8]:10} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m {len(st.frame_times) / wall:9.1f} "
-            f"{viewed(st.sid) / wall:11.0f} {st.resyncs:7d} {len(st.errors):6d}"
-        )
-    p95_all = percentile(all_lat, 95) * 1e3
+        rts.append(rt)
+        p99s.append(p99)
+        p50s.append(p50)
+        viser_rates.append(viewers.messages(i, epoch0, epoch1) / wall if viewers is not None else 0.0)
+        if mode.clients <= 1 or i < 5 or i == len(stats) - 1:  # the classroom prints a few of its 40
+            p95 = percentile(st.latencies, 95) * 1e3
+            print(
+                f"{st.sid[:8]}/{i % mode.clients:<5d} {rt:9.3f} {p50:7.1f}m {p99:7.1f}m {p95:13.1f}m "
+                f"{len(st.frame_times) / wall:9.1f} {viser_rates[-1]:11.0f} {st.resyncs:7d} {len(st.errors):6d}"
+            )
+        elif i == 5:
+            print(f"{'…':14}")
     tr = [x for st in stats for x in st.transit]
-    eg = [b - a for st in stats for a, b in zip(st.emit, st.emit[1:], strict=False)]
+    eg = [b - a for st in stats[:: mode.clients] for a, b in zip(st.emit, st.emit[1:], strict=False)]
     print(
         f"transit p50 {percentile(tr, 50) * 1e3:.1f} p99 {percentile(tr, 99) * 1e3:.1f} ms; emit gap p50 "
         f"{percentile(eg, 50) * 1e3:.1f} p99 {percentile(eg, 99) * 1e3:.1f} ms"
@@ -113,41 +198,85 @@ async def run(n_sessions: int, seconds: float, warmup: float, env: dict[str, str
     tf = [x for st in stats for x in st.to_frame]
     print(f"set sent → frame built: p50 {percentile(tf, 50) * 1e3:.1f} p95 {percentile(tf, 95) * 1e3:.1f} ms")
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
-    print(
-        f"\nserver CPU {100 * cpu / wall:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB "
-        f"({(rss1 - rss0) / n_sessions:.1f} MB per session); set→frame p95 over all sessions {p95_all:.1f} ms "
-        f"({len(all_lat)} sets); dashboard clients used {100 * own / wall:.0f} % of one core"
+    res = Result(
+        rt=min(rts),
+        gap_p50=statistics.median(p50s),
+        gap_p99=max(p99s),
+        gap_p99_median=statistics.median(p99s),
+        set_p95=percentile(all_lat, 95) * 1e3,
+        n_sets=len(all_lat),
+        cpu_pct=100 * cpu / wall,
+        rss_idle=rss0,
+        rss=rss1,
+        resyncs=sum(st.resyncs for st in stats),
+        errors=sum(len(st.errors) for st in stats),
+        viser_rate=min(viser_rates),
+        floor_loop_p99=fl[0],
+        floor_ideal_p99=fl[1],
+        floor_frozen_pct=fl[2],
     )
-    ok = worst_rt >= 0.98 and worst_gap <= 100.0 and p95_all <= 50.0
     print(
-        f"bars: real time ≥ 0.98 [{worst_rt:.3f}] {'ok' if worst_rt >= 0.98 else 'FAIL'}; "
-        f"p99 gap ≤ 100 ms [{worst_gap:.1f}] {'ok' if worst_gap <= 100 else 'FAIL'}; "
-        f"p95 set→frame ≤ 50 ms [{p95_all:.1f}] {'ok' if p95_all <= 50 else 'FAIL'}"
+        f"server CPU {res.cpu_pct:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB; set→frame p95 over "
+        f"all clients {res.set_p95:.1f} ms ({res.n_sets} sets); dashboard clients used {100 * own / wall:.0f} % "
+        "of one core"
     )
-    return 0 if ok else 1
+    return res
+
+
+def summary(results: dict[str, Result]) -> None:
+    """The table of both modes, bars and floor side by side."""
+    rows = [
+        ("real-time ratio, worst", lambda r: f"{r.rt:.3f}", f"≥ {BAR_RT}"),
+        ("frame gap p50 (median client)", lambda r: f"{r.gap_p50:.1f} ms", ""),
+        ("frame gap p99, worst client", lambda r: f"{r.gap_p99:.1f} ms", f"≤ {BAR_GAP:.0f} ms"),
+        ("frame gap p99, median client", lambda r: f"{r.gap_p99_median:.1f} ms", ""),
+        ("set → first frame p95", lambda r: f"{r.set_p95:.1f} ms ({r.n_sets})", f"≤ {BAR_SET:.0f} ms"),
+        ("server CPU", lambda r: f"{r.cpu_pct:.0f} % of a core", ""),
+        ("server RSS idle → loaded", lambda r: f"{r.rss_idle:.0f} → {r.rss:.0f} MB", ""),
+        ("viser msg/s, slowest viewer", lambda r: f"{r.viser_rate:.0f}", ""),
+        ("resyncs, errors", lambda r: f"{r.resyncs}, {r.errors}", ""),
+        ("floor: bare 30 Hz loop gap p99", lambda r: f"{r.floor_loop_p99:.1f} ms", ""),
+        ("floor: ideal server gap p99", lambda r: f"{r.floor_ideal_p99:.1f} ms", ""),
+        ("floor: machine frozen", lambda r: f"{r.floor_frozen_pct:.1f} %", ""),
+        ("bars met", lambda r: "yes" if r.ok() else "NO", ""),
+    ]
+    names = list(results)
+    print("\nsummary" + "".join(f" | {n:>22}" for n in names) + " | bar")
+    for label, fmt, bar in rows:
+        print(f"{label:31}" + "".join(f" | {fmt(results[n]):>22}" for n in names) + f" | {bar}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sessions", type=int, default=10)
+    parser.add_argument("--mode", choices=("both", "sessions", "classroom"), default="both")
+    parser.add_argument("--sessions", type=int, default=10, help="sessions of the 'sessions' mode")
+    parser.add_argument("--clients", type=int, default=40, help="clients of the classroom's session")
+    parser.add_argument("--setters", type=int, default=4, help="classroom clients that send a set every second")
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--warmup", type=float, default=3.0)
     parser.add_argument("--frame-rate", type=float, default=None, help="server OMR_FRAME_RATE [Hz]")
     parser.add_argument("--scene-rate", type=float, default=None, help="server OMR_SCENE_RATE [Hz]")
     parser.add_argument("--no-scene", action="store_true", help="no viser servers and no viser clients")
+    parser.add_argument(
+        "--server-root", type=Path, default=ROOT, help="checkout whose server runs (compare two versions)"
+    )
     args = parser.parse_args()
     env = {k: str(v) for k, v in (("OMR_FRAME_RATE", args.frame_rate), ("OMR_SCENE_RATE", args.scene_rate)) if v}
     if args.no_scene:
         env["OMR_SCENE"] = "false"
-    p99, worst = machine_stalls()
-    print(f"machine baseline (bare 30 Hz sleep loop, 10 s, no server): gap p99 {p99:.1f} ms, max {worst:.1f} ms")
-    fz = machine_freezes()
-    print(
-        f"machine-wide freezes (every CPU stopped at once, 10 s, no server): {fz['count']}, longest "
-        f"{fz['longest_ms']:.0f} ms, {fz['frozen_pct']:.1f} % of the time; an ideal 30 Hz server would have seen "
-        f"gap p99 {fz['ideal_p99']:.1f} ms, max {fz['ideal_max']:.1f} ms"
-    )
-    raise SystemExit(asyncio.run(run(args.sessions, args.seconds, args.warmup, env, not args.no_scene)))
+    modes = {
+        "sessions": Mode(f"{args.sessions} sessions", args.sessions, 1, 1),
+        "classroom": Mode("classroom", 1, args.clients, min(args.setters, args.clients)),
+    }
+    chosen = list(modes) if args.mode == "both" else [args.mode]
+    results = {}
+    for name in chosen:
+        print(f"\n=== {modes[name].name} ===")
+        results[modes[name].name] = asyncio.run(
+            run(modes[name], args.seconds, args.warmup, env, not args.no_scene, args.server_root)
+        )
+    summary(results)
+    raise SystemExit(0 if all(r.ok() for r in results.values()) else 1)
 
 
 if __name__ == "__main__":
