@@ -196,9 +196,11 @@ async def dashboard_client(
     set_every: float | None,
     decimation: int = 1,
     first_set: float = 1.0,
+    name: str = "",
 ) -> None:
     """Read frames; every ``set_every`` s (from ``first_set`` s on) send a live ``set`` and time it to the frame
-    that applies it (``set_every=None``: a watcher that only reads)."""
+    that applies it (``set_every=None``: a watcher that only reads). ``name`` tells this client's ``cid`` from
+    those of other clients of the same session."""
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
         hello = json.loads(await ws.recv())
         assert hello["type"] == "hello"
@@ -211,7 +213,7 @@ async def dashboard_client(
             while not stop.is_set() and set_every:
                 await asyncio.sleep(max(0.0, next_set - time.perf_counter()))
                 k += 1
-                cid = f"{st.sid[:6]}-{k}"
+                cid = f"{st.sid[:6]}{name}-{k}"
                 st.sent[cid] = time.perf_counter()
                 st.sent_wall[cid] = time.time()
                 await ws.send(

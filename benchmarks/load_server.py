@@ -126,6 +126,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                         stop,
                         set_every=1.0 if i % mode.clients < mode.setters else None,
                         first_set=1.0 + (i % mode.clients) / max(1, mode.setters),
+                        name=f".{i % mode.clients}",
                     )
                 )
                 for i, st in enumerate(stats)
