@@ -1,21 +1,32 @@
 """The 3D viewer on the dashboard's origin: viser's bundled page and a websocket proxy to its server.
 
 ``GET /viewer/{sid}/`` serves the ``index.html`` shipped in the installed viser wheel (self-contained,
-works offline). ``WS /viser-ws/{sid}`` forwards binary frames both ways to the session's viser server on
-127.0.0.1 (its port is never exposed), echoing the ``viser-v…`` subprotocol. Viewer messages that would
-open a public share tunnel (``ShareUrlRequest``) are dropped; the scene has no GUI controls, so a viewer can
-only move its own camera.
+works offline). ``WS /viser-ws/{sid}`` connects a viewer to the session's viser server on 127.0.0.1 (its
+port is never exposed), echoing the ``viser-v…`` subprotocol. Viewer messages that would open a public share
+tunnel (``ShareUrlRequest``) are dropped; the scene has no GUI controls, so a viewer can only move its own
+camera.
+
+Fan-out: viser serialises every message batch once per connection, so forty viewers cost forty times one.
+The proxy therefore keeps one shared upstream connection per viser server (a :class:`Relay`) and sends its
+batches, byte for byte, to every viewer that has caught up with it. A viewer joins on a connection of its
+own, which replays the scene's state; once two consecutive batches on it equal two consecutive batches the
+relay received (same messages, ignoring viser's timestamp), the viewer has exactly the relay's state: it is
+handed the relay's later batches and its own connection is closed. A viewer that cannot keep up with the
+relay (``RELAY_QUEUE`` batches waiting) is disconnected; viser's page reconnects and replays the state.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import pathlib
+from collections import deque
 from functools import cache
 
 import msgspec
 import websockets
+import zstandard
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
 
@@ -24,17 +35,167 @@ from .api.deps import ManagerDep, SessionDep, WsOrigin
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
 BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
+RELAY_RECENT = 32  # batches of the relay kept to find where a joining viewer meets it
+RELAY_QUEUE = 64  # batches waiting for one viewer before it is disconnected (about 3 s at 20 Hz)
+REPLAY_DONE = "ReplayDoneMessage"  # viser's marker after a new connection's replay of the scene
+
+
+def upstream_type(data: bytes | str) -> str | None:
+    """The ``type`` of a viewer message, or None if it is not a well-formed msgpack object."""
+    if not isinstance(data, bytes):
+        return None
+    try:
+        msg = msgspec.msgpack.decode(data)
+    except msgspec.DecodeError:
+        return None
+    return msg.get("type") if isinstance(msg, dict) and isinstance(msg.get("type"), str) else None
 
 
 def allowed_upstream(data: bytes | str) -> bool:
     """Whether a message from the viewer may reach viser (malformed ones are dropped too)."""
-    if not isinstance(data, bytes):
-        return False
-    try:
-        msg = msgspec.msgpack.decode(data)
-    except msgspec.DecodeError:
-        return False
-    return isinstance(msg, dict) and msg.get("type") not in BLOCKED
+    kind = upstream_type(data)
+    return kind is not None and kind not in BLOCKED
+
+
+def batch_key(frame: bytes) -> tuple[bytes, bool]:
+    """What a viser batch says, without its timestamp, and whether it ends a connection's replay.
+
+    A batch is ``[8 B inner size][8 B compressed size][zstd(msgpack{messages, timestampSec,
+    binaryBufferLengths})][padding + binary buffers]`` (viser 1.1); two batches with the same key carry the
+    same messages. Returns a 16-byte digest.
+    """
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
+    batch = msgspec.msgpack.decode(inner)
+    messages = batch.get("messages", [])
+    done = any(isinstance(m, dict) and m.get("type") == REPLAY_DONE for m in messages)
+    h = hashlib.blake2b(msgspec.msgpack.encode([messages, batch.get("binaryBufferLengths")]), digest_size=16)
+    h.update(frame[16 + n_c :])
+    return h.digest(), done
+
+
+class Viewer:
+    """One viewer socket: frames from the relay wait in a bounded queue drained by its own task."""
+
+    def __init__(self, ws: WebSocket) -> None:
+        self.ws = ws
+        self.queue: deque[bytes] = deque()
+        self.wakeup = asyncio.Event()
+        self.attached = False
+        self.closed = False
+
+    def put(self, frame: bytes) -> None:
+        """Queue a relay batch; a viewer this far behind is closed (its page reconnects)."""
+        if self.closed:
+            return
+        if len(self.queue) >= RELAY_QUEUE:
+            self.closed = True
+            self.queue.clear()
+            asyncio.ensure_future(_close(self.ws, 1013, "viewer too slow; reconnect"))
+        else:
+            self.queue.append(frame)
+        self.wakeup.set()
+
+    async def sender(self) -> None:
+        """Send queued batches until the viewer closes."""
+        while not self.closed:
+            await self.wakeup.wait()
+            self.wakeup.clear()
+            while self.queue and not self.closed:
+                await self.ws.send_bytes(self.queue.popleft())
+
+
+class Relay:
+    """One upstream connection to a viser server whose batches go to every attached viewer.
+
+    Parameters
+    ----------
+    port : int
+        The viser server's port on 127.0.0.1.
+    protocol : str
+        The ``viser-v…`` subprotocol.
+    """
+
+    def __init__(self, port: int, protocol: str) -> None:
+        self.port, self.protocol = port, protocol
+        self.up: websockets.ClientConnection | None = None
+        self.viewers: set[Viewer] = set()
+        self.users = 0
+        self.recent: deque[tuple[bytes, bytes]] = deque(maxlen=RELAY_RECENT)  # (key, batch) after the replay
+        self.registered = False
+        self.task: asyncio.Task | None = None
+
+    async def start(self) -> None:
+        """Connect upstream and start relaying (on failure viewers keep their own connections)."""
+        with contextlib.suppress(OSError, websockets.InvalidHandshake, TimeoutError):
+            self.up = await _connect(self.port, self.protocol)
+            self.task = asyncio.create_task(self._read())
+
+    def register(self, camera: bytes) -> None:
+        """Count the relay as a viser client (viser does so after a camera message; scenes update only then)."""
+        if self.up is not None and not self.registered:
+            self.registered = True
+            asyncio.ensure_future(self.up.send(camera))
+
+    async def _read(self) -> None:
+        assert self.up is not None
+        replayed = False
+        with contextlib.suppress(websockets.ConnectionClosed):
+            async for frame in self.up:
+                if not isinstance(frame, bytes):
+                    continue
+                if replayed:
+                    self.recent.append((batch_key(frame)[0], frame))
+                    for viewer in list(self.viewers):
+                        viewer.put(frame)
+                else:
+                    replayed = batch_key(frame)[1]
+        for viewer in list(self.viewers):  # viser stopped: the viewers' pages reconnect or see it gone
+            viewer.closed = True
+            viewer.wakeup.set()
+            asyncio.ensure_future(_close(viewer.ws, 1001, "scene closed"))
+
+    def attach(self, viewer: Viewer, previous: bytes | None, key: bytes) -> bool:
+        """Hand ``viewer`` over if its last two batches were the relay's last-but-n two; queue what followed."""
+        keys = [k for k, _ in self.recent]
+        if previous is None or self.task is None or self.task.done() or keys.count(key) != 1:
+            return False
+        p = keys.index(key)
+        if p == 0 or keys[p - 1] != previous:
+            return False
+        for _, frame in list(self.recent)[p + 1 :]:
+            viewer.put(frame)
+        viewer.attached = True
+        self.viewers.add(viewer)
+        return True
+
+    async def release(self) -> None:
+        """One user fewer; the last one closes the upstream connection."""
+        self.users -= 1
+        if self.users <= 0:
+            _relays.pop(self.port, None)
+            if self.task is not None:
+                self.task.cancel()
+            if self.up is not None:
+                await self.up.close()
+
+
+_relays: dict[int, Relay] = {}
+
+
+async def _relay(port: int, protocol: str) -> Relay:
+    relay = _relays.get(port)
+    if relay is None or relay.protocol != protocol:
+        relay = _relays[port] = Relay(port, protocol)
+        await relay.start()
+    relay.users += 1
+    return relay
+
+
+async def _connect(port: int, protocol: str) -> websockets.ClientConnection:
+    return await websockets.connect(
+        f"ws://127.0.0.1:{port}", subprotocols=[protocol], max_size=None, compression=None, open_timeout=5
+    )
 
 
 @cache
@@ -59,7 +220,7 @@ def viewer(sid: str, session: SessionDep) -> Response:
 
 @router.websocket("/viser-ws/{sid}", dependencies=[WsOrigin])
 async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
-    """Proxy the viewer's websocket to the session's viser server."""
+    """Connect a viewer to the session's viser server: its own connection first, then the shared relay."""
     session = manager.sessions.get(sid)
     port = session.viser_port if session is not None else None
     if port is None:
@@ -68,36 +229,61 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     if not protos:
         raise WebSocketException(code=status.WS_1002_PROTOCOL_ERROR, reason="viser subprotocol required")
     try:
-        up = await websockets.connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[protos[0]], max_size=None, compression=None, open_timeout=5
-        )
+        up = await _connect(port, protos[0])
     except (OSError, websockets.InvalidHandshake, TimeoutError):
         raise WebSocketException(code=status.WS_1011_INTERNAL_ERROR, reason="viewer unavailable") from None
     await ws.accept(subprotocol=protos[0])
+    relay = await _relay(port, protos[0])
+    viewer = Viewer(ws)
 
-    async def downstream() -> None:
+    async def own() -> None:
+        """The viewer's own connection until it meets the relay (then it is closed)."""
+        previous, replayed = None, False
         async for m in up:
-            await (ws.send_bytes(m) if isinstance(m, bytes) else ws.send_text(m))
+            if not isinstance(m, bytes):
+                await ws.send_text(m)
+                continue
+            await ws.send_bytes(m)
+            key, done = batch_key(m)
+            if replayed and relay.attach(viewer, previous, key):
+                await up.close()
+                return
+            replayed, previous = replayed or done, key if replayed else None
+        viewer.closed = True  # viser went away before the hand-over: so does the viewer
+        await _close(ws, 1001, "scene closed")
 
     async def upstream() -> None:
         with contextlib.suppress(WebSocketDisconnect):
-            while True:
+            while not viewer.closed:
                 msg = await ws.receive()
                 if msg["type"] == "websocket.disconnect":
                     return
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
-                if data is not None and allowed_upstream(data):
-                    await up.send(data)
+                kind = upstream_type(data) if data is not None else None
+                if kind is None or kind in BLOCKED:
+                    continue
+                if kind == "ViewerCameraMessage":
+                    relay.register(data)
+                if not viewer.attached:  # attached: the camera is the page's own, viser needs none of it
+                    with contextlib.suppress(websockets.ConnectionClosed):
+                        await up.send(data)
 
-    tasks = [asyncio.create_task(downstream()), asyncio.create_task(upstream())]
+    tasks = [asyncio.create_task(own()), asyncio.create_task(upstream()), asyncio.create_task(viewer.sender())]
     try:
-        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        await tasks[1]  # the viewer leaves (or is closed as too slow / the scene stopped)
     finally:
+        viewer.closed = True
+        relay.viewers.discard(viewer)
         for t in tasks:
             t.cancel()
         for t in tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
         await up.close()
-        with contextlib.suppress(Exception):
-            await ws.close()
+        await relay.release()
+        await _close(ws, 1000, "")
+
+
+async def _close(ws: WebSocket, code: int, reason: str) -> None:
+    with contextlib.suppress(Exception):
+        await ws.close(code=code, reason=reason)

@@ -1,15 +1,20 @@
-"""The session's 3D scene: nodes and poses after a run, and viser's messages through the proxy."""
+"""The session's 3D scene: nodes and poses after a run, and viser's messages through the proxy and its relay."""
 
 from __future__ import annotations
 
+import asyncio
 import socket
+import threading
+import time
 
 import numpy as np
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from server import viser_proxy
 from server.scene import yaw_wxyz
 from tests.server.util import new_session, preset_config
-from tests.server.viser_wire import PROTOCOL, camera_message, collect
+from tests.server.viser_wire import PROTOCOL, camera_message, collect, decode
 
 
 def test_scene_matches_simulation_after_run(live, http):
@@ -81,3 +86,94 @@ def test_share_requests_are_dropped():
     assert allowed_upstream(camera_message())
     assert not allowed_upstream(msgspec.msgpack.encode({"type": "ShareUrlRequest"}))
     assert not allowed_upstream(b"\xc1garbage") and not allowed_upstream("text")
+
+
+class _Viewer(threading.Thread):
+    """A fake browser on the proxied viser socket that keeps every raw batch it receives."""
+
+    def __init__(self, url: str, origin: str) -> None:
+        super().__init__(daemon=True)
+        self.ws = connect(url, subprotocols=[PROTOCOL], max_size=None, origin=origin)
+        self.ws.send(camera_message())
+        self.frames: list[bytes] = []
+        self.stop = threading.Event()
+        self.start()
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                frame = self.ws.recv(timeout=0.1)
+            except TimeoutError:
+                continue
+            except ConnectionClosed:
+                return
+            if isinstance(frame, bytes):
+                self.frames.append(frame)
+
+    def close(self) -> list[dict]:
+        self.stop.set()
+        self.join()
+        self.ws.close()
+        return [m for f in self.frames for m in decode(f)]
+
+
+def _wait(pred, timeout: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.02)
+
+
+def _receiving(viewers: list[_Viewer], quiet: float = 0.3) -> bool:
+    """Whether any viewer received a batch within ``quiet`` seconds."""
+    n = [len(v.frames) for v in viewers]
+    time.sleep(quiet)
+    return [len(v.frames) for v in viewers] != n
+
+
+def test_viewers_share_one_upstream_and_keep_the_whole_scene(live, http):
+    """Viewers of one session (one of them joining late) end on the proxy's one upstream connection to viser,
+    receive the same bytes from it, and each one's scene (replay + relayed batches) equals viser's state."""
+    sid = new_session(http, horizon=30.0)["id"]
+    session = live.manager.sessions[sid]
+    url, origin = f"{live.ws_base}/viser-ws/{sid}", f"http://127.0.0.1:{live.port}"
+    viewers = [_Viewer(url, origin), _Viewer(url, origin)]
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+    relay = viser_proxy._relays[session.viser_port]
+    _wait(lambda: len(relay.viewers) == 2)
+    viewers.append(_Viewer(url, origin))  # a late joiner: its own replay first, then the relay
+    _wait(lambda: len(relay.viewers) == 3)
+    _wait(lambda: len(session.feed.scene.server.get_clients()) == 1)  # viser serialises for the relay alone
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
+    _wait(lambda: not _receiving(viewers))
+    last = {v.frames[-1] for v in viewers}
+    assert len(last) == 1  # the same bytes, relayed
+    scene = session.feed.scene.server.scene
+    for v in viewers:
+        msgs = v.close()
+        names = {m.get("name") for m in msgs}
+        assert {"/grid", "/reference", "/lane1/robot/wheel4/stripe", "/lane0/trail"} <= names
+        for j in range(2):
+            pos = [m["position"] for m in msgs if m["type"] == "SetPositionMessage" and m["name"] == f"/lane{j}/robot"]
+            assert np.allclose(pos[-1], scene.get_handle_by_name(f"/lane{j}/robot").position)
+    _wait(lambda: session.viser_port not in viser_proxy._relays)  # the last viewer gone: the relay closes
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_a_viewer_that_falls_behind_the_relay_is_closed():
+    """Relayed batches wait in a bounded queue; one too many closes the viewer (its page reconnects)."""
+    closed: list[int] = []
+
+    class FakeWs:
+        async def close(self, code: int, reason: str) -> None:
+            closed.append(code)
+
+    async def main() -> viser_proxy.Viewer:
+        viewer = viser_proxy.Viewer(FakeWs())
+        for _ in range(viser_proxy.RELAY_QUEUE + 1):
+            viewer.put(b"batch")
+        await asyncio.sleep(0)
+        return viewer
+
+    viewer = asyncio.run(main())
+    assert viewer.closed and not viewer.queue and closed == [1013]
