@@ -40,25 +40,31 @@ def column(a: np.ndarray) -> list:
 
 
 class Layout:
-    """Where each named signal column sits in the recorder's rows (found once per simulation)."""
+    """Where each named signal column sits in the recorder's rows, and its significant digits (found once)."""
 
     def __init__(self, sim: Any) -> None:
         cols = sim.signal_columns()
         self.names = list(cols)
         self.index = np.array(list(cols.values()), dtype=np.int64)
+        self.digits = np.where(np.arange(len(cols)) == 0, 10, 7)  # t first, with 10 digits
 
 
-def significant(x: np.ndarray, digits: int) -> np.ndarray:
+def significant(x: np.ndarray, digits: int | np.ndarray) -> np.ndarray:
     """``x`` rounded to ``digits`` significant digits, so that its shortest decimal form has at most that many.
 
-    Non-finite entries stay non-finite (the encoder writes them as ``null``); magnitudes below about 1e-290
-    become 0.
+    ``digits`` may be an array broadcast against ``x`` (e.g. one count per column). Non-finite entries stay
+    non-finite (the encoder writes them as ``null``); magnitudes below about 1e-290 become 0.
     """
     with np.errstate(all="ignore"):
-        mag = np.floor(np.log10(np.abs(x)))
-        k = (digits - 1) - np.clip(np.nan_to_num(mag, nan=0.0, posinf=0.0, neginf=0.0), -290.0, 290.0)
+        k = np.floor(np.log10(np.abs(x)))
+        k[~np.isfinite(k)] = 0.0  # x = 0 or non-finite: k = digits - 1, any scale leaves x as it is
+        k = (digits - 1) - np.clip(k, -290.0, 290.0)
         s = 10.0 ** np.abs(k)  # an exact power of ten up to 1e22, so x·s or x/s rounds once
-        return np.where(k >= 0, np.round(x * s) / s, np.round(x / s) * s)
+        out = np.round(x * s) / s
+        big = k < 0  # |x| ≥ 10**digits: divide by the scale instead (rare)
+        if big.any():
+            out[big] = np.round(x[big] / s[big]) * s[big]
+        return out
 
 
 def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
@@ -68,8 +74,7 @@ def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.
     halves the message; exports keep every bit. A non-finite sample is written as ``null``.
     """
     block = rows[:, layout.index] if keep is None else rows[keep][:, layout.index]
-    samples = {layout.names[0]: significant(block[:, 0], 10).tolist()}
-    samples.update(zip(layout.names[1:], significant(block[:, 1:], 7).T.tolist(), strict=True))
+    samples = dict(zip(layout.names, significant(block, layout.digits).T.tolist(), strict=True))
     return dumps({**base, "samples": samples})
 
 

@@ -1,10 +1,10 @@
 """Websocket clients of one session: bounded send queues, slow-client ``resync`` (docs/protocol.md §5.3).
 
-The hub lives on the event loop. The session's worker thread posts already serialised messages to it with
-``loop.call_soon_threadsafe``; each client has one sender task draining a deque of at most ``maxlen``
-items. When a client's deque overflows it is cleared and the client is flagged; everything for it is then
-dropped until its socket drains, when it asks the session for one ``resync`` (built in the worker, so it
-is ordered with the frames that follow it).
+The hub lives on the event loop. The session's worker thread posts already serialised messages to it
+through an :class:`Outbox` (one wake-up of the loop for everything posted until the loop runs it); each
+client has one sender task draining a deque of at most ``maxlen`` items. When a client's deque overflows
+it is cleared and the client is flagged; everything for it is then dropped until its socket drains, when it
+asks the session for one ``resync`` (built in the worker, so it is ordered with the frames that follow it).
 """
 
 from __future__ import annotations
@@ -20,6 +20,39 @@ from typing import Any
 from fastapi import WebSocket
 
 _ids = itertools.count(1)
+
+
+class Outbox:
+    """Calls posted from a worker thread, run on the event loop in the order posted.
+
+    ``loop.call_soon_threadsafe`` wakes the loop's thread (a system call and a thread switch, made while
+    holding the GIL) for every message; the outbox wakes it once per batch: a post finding a run already
+    scheduled only appends. Safe for one or more posting threads.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
+        self.loop = loop
+        self._calls: deque[tuple[Callable[..., Any], tuple[Any, ...]]] = deque()
+        self._scheduled = False
+
+    def post(self, fn: Callable[..., Any], *args: Any) -> None:
+        """Queue ``fn(*args)`` for the loop (dropped if the loop is closed: the server is shutting down)."""
+        self._calls.append((fn, args))  # appended before the flag is read: a run that clears it will see it
+        if not self._scheduled:
+            self._scheduled = True
+            try:
+                self.loop.call_soon_threadsafe(self._run)
+            except RuntimeError:
+                self._calls.clear()
+
+    def _run(self) -> None:
+        self._scheduled = False
+        while self._calls:
+            fn, args = self._calls.popleft()
+            try:
+                fn(*args)
+            except Exception as exc:  # noqa: BLE001 - one failing call must not hold back the others
+                self.loop.call_exception_handler({"message": f"outbox call {fn!r} failed", "exception": exc})
 
 
 class Client:

@@ -26,7 +26,7 @@ from omr_core.engine import Simulation
 from .changes import ChangeMixin
 from .config import Settings
 from .errors import ApiError
-from .hub import Hub
+from .hub import Hub, Outbox
 from .scene import SessionScene
 from .scene_feed import SceneFeed
 from .stream import StreamMixin
@@ -66,6 +66,7 @@ class Session(ChangeMixin, StreamMixin):
         self.created = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         self.replay = replay
         self.hub = Hub(self._request_resync, settings.client_timeout)
+        self.outbox = Outbox(loop)
         self.feed = SceneFeed(scene)
         self.sim = Simulation(config)
         self.hidden = [False] * len(config.lanes)

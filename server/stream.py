@@ -47,14 +47,8 @@ class StreamMixin:
     def _anchor(self) -> None:
         self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
 
-    def _post(self, fn: Any, *args: Any) -> None:
-        try:
-            self.loop.call_soon_threadsafe(fn, *args)
-        except RuntimeError:  # the loop is closed: the server is shutting down
-            pass
-
     def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
-        self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
+        self.outbox.post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
 
     def _event(
         self, body: dict[str, Any], cid: Any = None, origin: int | None = None, silent: bool = False
@@ -66,7 +60,7 @@ class StreamMixin:
         msg.setdefault("t", msg["step"] * sim.dt)
         if not silent:
             text_origin = frames.dumps({**msg, "cid": cid}) if cid is not None else None
-            self._post(self.hub.event, frames.dumps(msg), origin, text_origin)
+            self.outbox.post(self.hub.event, frames.dumps(msg), origin, text_origin)
         return {k: v for k, v in msg.items() if k not in ("type", "v", "cid")}
 
     def _emit_statuses(self) -> None:
@@ -99,7 +93,7 @@ class StreamMixin:
                     "status": status,
                     "reason": lane.reason or None,
                     "metrics": self._metrics[j],
-                    "access": frames.clean(sim.last_access(j)),
+                    "access": sim.last_access(j),  # plain floats and ints; the encoder nulls a non-finite ω
                     "n_rules": lane.rules["n_rules"].tolist(),
                     "stability": self._stability[j],
                 }
@@ -197,21 +191,21 @@ class StreamMixin:
 
     def _cmd_resync(self, client: Client, reason: str = "slow_client") -> None:
         self._flush_frame()
-        self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+        self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 
     def _cmd_join(self, client: Client) -> None:
         self._flush_frame()
-        self._post(self.hub.add, client, self._snapshot(client, "hello"))
+        self.outbox.post(self.hub.add, client, self._snapshot(client, "hello"))
 
     def _hello_all(self) -> None:
         self._flush_frame()
         for client in list(self.hub.clients.values()):
-            self._post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
+            self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
 
     def _resync_all(self, reason: str) -> None:
         self._flush_frame()
         for client in list(self.hub.clients.values()):
-            self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+            self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 
 
 def _is_texts(msg: Any) -> bool:

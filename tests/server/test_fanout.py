@@ -1,0 +1,80 @@
+"""Fan-out of a session's messages: the worker → loop outbox, and every client getting the same frames."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+
+from websockets.sync.client import connect
+
+from server.hub import Outbox
+from tests.server.util import new_session
+
+
+def test_outbox_runs_calls_in_order_with_one_wakeup_per_batch():
+    """Calls posted from a thread while the loop is busy run in order, after one wake-up of the loop."""
+    loop = asyncio.new_event_loop()
+    wakeups, ran = [], []
+    schedule = loop.call_soon_threadsafe
+
+    def counting(fn, *args):
+        wakeups.append(fn)
+        return schedule(fn, *args)
+
+    loop.call_soon_threadsafe = counting  # type: ignore[method-assign]
+    outbox = Outbox(loop)
+
+    def worker() -> None:
+        for k in range(100):
+            outbox.post(ran.append, k)
+
+    def boom() -> None:
+        raise ValueError("a failing call")
+
+    errors = []
+    loop.set_exception_handler(lambda _loop, ctx: errors.append(ctx["exception"]))
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()  # the loop is not running yet: everything waits for one run
+    outbox.post(boom)
+    outbox.post(ran.append, 100)
+    loop.call_soon(loop.stop)
+    loop.run_forever()
+    assert ran == list(range(101))
+    assert len(wakeups) == 1 and isinstance(errors[0], ValueError)
+    outbox.post(ran.append, 101)  # after a run, the next post wakes the loop again
+    loop.call_soon(loop.stop)
+    loop.run_forever()
+    assert ran[-1] == 101 and len(wakeups) == 2
+    loop.close()
+    outbox.post(ran.append, 102)  # a closed loop (shutting down): dropped, no error
+    assert ran[-1] == 101
+
+
+def test_every_client_of_a_session_gets_the_same_frames(live, http):
+    """Each frame is encoded once per tick: the clients of one session receive identical text per ``seq``."""
+    sid = new_session(http, horizon=30.0)["id"]
+    origin = f"http://127.0.0.1:{live.port}"
+    clients = [connect(f"{live.ws_base}/ws/{sid}", max_size=None, origin=origin) for _ in range(3)]
+    try:
+        for ws in clients:
+            assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+        http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+        seen: list[dict[int, str]] = []
+        for ws in clients:
+            frames: dict[int, str] = {}
+            while len(frames) < 10:
+                text = ws.recv(timeout=10)
+                msg = json.loads(text)
+                if msg["type"] == "frame":
+                    frames[msg["seq"]] = text
+            seen.append(frames)
+        common = set(seen[0]) & set(seen[1]) & set(seen[2])
+        assert len(common) >= 5  # joined before play: all three saw the same first frames
+        for seq in common:
+            assert seen[0][seq] == seen[1][seq] == seen[2][seq]
+    finally:
+        for ws in clients:
+            ws.close()
+        http.delete(f"/api/sessions/{sid}")
