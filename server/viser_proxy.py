@@ -121,7 +121,7 @@ class Relay:
         self.up: websockets.ClientConnection | None = None
         self.viewers: set[Viewer] = set()
         self.users = 0
-        self.recent: deque[tuple[bytes, bytes]] = deque(maxlen=RELAY_RECENT)  # (key, batch) after the replay
+        self.recent: deque[list] = deque(maxlen=RELAY_RECENT)  # [batch, key or None] after the relay's replay
         self.registered = False
         self.task: asyncio.Task | None = None
 
@@ -145,7 +145,7 @@ class Relay:
                 if not isinstance(frame, bytes):
                     continue
                 if replayed:
-                    self.recent.append((batch_key(frame)[0], frame))
+                    self.recent.append([frame, None])  # keyed only when a viewer joins (see attach)
                     for viewer in list(self.viewers):
                         viewer.put(frame)
                 else:
@@ -157,13 +157,16 @@ class Relay:
 
     def attach(self, viewer: Viewer, previous: bytes | None, key: bytes) -> bool:
         """Hand ``viewer`` over if its last two batches were the relay's last-but-n two; queue what followed."""
-        keys = [k for k, _ in self.recent]
+        for entry in self.recent:
+            if entry[1] is None:
+                entry[1] = batch_key(entry[0])[0]
+        keys = [key for _, key in self.recent]
         if previous is None or self.task is None or self.task.done() or keys.count(key) != 1:
             return False
         p = keys.index(key)
         if p == 0 or keys[p - 1] != previous:
             return False
-        for _, frame in list(self.recent)[p + 1 :]:
+        for frame, _ in list(self.recent)[p + 1 :]:
             viewer.put(frame)
         viewer.attached = True
         self.viewers.add(viewer)
