@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import msgspec
 from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,6 +27,9 @@ from tests.server.viser_wire import camera_message  # noqa: E402
 from tests.server.viser_wire import decode as decode_viser  # noqa: E402
 
 CLK = os.sysconf("SC_CLK_TCK")
+# Frames are decoded in full, as a page does, with msgspec (2.6x faster than json.loads on a frame): forty
+# clients share this process, and its own decoding time would otherwise count as the server's frame gaps.
+decode_json = msgspec.json.Decoder().decode
 
 
 def free_port() -> int:
@@ -202,7 +206,7 @@ async def dashboard_client(
     that applies it (``set_every=None``: a watcher that only reads). ``name`` tells this client's ``cid`` from
     those of other clients of the same session."""
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
-        hello = json.loads(await ws.recv())
+        hello = decode_json(await ws.recv())
         assert hello["type"] == "hello"
         if decimation > 1:
             await ws.send(json.dumps({"v": 1, "type": "subscribe", "decimation": decimation}))
@@ -239,7 +243,7 @@ async def dashboard_client(
                 except TimeoutError:
                     continue
                 now = time.perf_counter()
-                msg = json.loads(raw)
+                msg = decode_json(raw)
                 if msg["type"] == "frame":
                     st.frame_times.append(now)
                     st.frame_t.append(msg["t"])
