@@ -37,7 +37,9 @@ router = APIRouter(tags=["viewer"])
 BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
 RELAY_RECENT = 32  # batches of the relay kept to find where a joining viewer meets it
 RELAY_QUEUE = 64  # batches waiting for one viewer before it is disconnected (about 3 s at 20 Hz)
-REPLAY_DONE = "ReplayDoneMessage"  # viser's marker after a new connection's replay of the scene
+JOIN_TRIES = 200  # batches a viewer compares with the relay's before it stays on its own connection (~10 s)
+_REPLAY_DONE = msgspec.msgpack.encode("ReplayDoneMessage")  # viser's marker after a connection's replay
+_TIMESTAMP = msgspec.msgpack.encode("timestampSec") + b"\xcb"  # the map key, then a float64
 
 
 def upstream_type(data: bytes | str) -> str | None:
@@ -62,16 +64,17 @@ def batch_key(frame: bytes) -> tuple[bytes, bool]:
 
     A batch is ``[8 B inner size][8 B compressed size][zstd(msgpack{messages, timestampSec,
     binaryBufferLengths})][padding + binary buffers]`` (viser 1.1); two batches with the same key carry the
-    same messages. Returns a 16-byte digest.
+    same messages. The timestamp (the last ``timestampSec`` float64 of the map) is blanked rather than the
+    batch decoded, so a key costs one decompression and one hash. Returns a 16-byte digest.
     """
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
-    batch = msgspec.msgpack.decode(inner)
-    messages = batch.get("messages", [])
-    done = any(isinstance(m, dict) and m.get("type") == REPLAY_DONE for m in messages)
-    h = hashlib.blake2b(msgspec.msgpack.encode([messages, batch.get("binaryBufferLengths")]), digest_size=16)
+    inner = bytearray(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
+    at = inner.rfind(_TIMESTAMP)
+    if at >= 0:
+        inner[at + len(_TIMESTAMP) : at + len(_TIMESTAMP) + 8] = bytes(8)
+    h = hashlib.blake2b(inner, digest_size=16)
     h.update(frame[16 + n_c :])
-    return h.digest(), done
+    return h.digest(), _REPLAY_DONE in inner
 
 
 class Viewer:
@@ -241,12 +244,15 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
 
     async def own() -> None:
         """The viewer's own connection until it meets the relay (then it is closed)."""
-        previous, replayed = None, False
+        previous, replayed, tries = None, False, 0
         async for m in up:
             if not isinstance(m, bytes):
                 await ws.send_text(m)
                 continue
             await ws.send_bytes(m)
+            if tries >= JOIN_TRIES:  # never met the relay (a loaded machine windows differently): stay here
+                continue
+            tries += replayed
             key, done = batch_key(m)
             if replayed and relay.attach(viewer, previous, key):
                 await up.close()
