@@ -188,6 +188,7 @@ class SessionStats:
     sent_wall: dict[str, float] = field(default_factory=dict)
     samples: int = 0
     resyncs: int = 0
+    hello: bool = False
     transit: list[float] = field(default_factory=list)
     to_frame: list[float] = field(default_factory=list)
     emit: list[float] = field(default_factory=list)
@@ -208,6 +209,7 @@ async def dashboard_client(
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
         hello = decode_json(await ws.recv())
         assert hello["type"] == "hello"
+        st.hello = True
         if decimation > 1:
             await ws.send(json.dumps({"v": 1, "type": "subscribe", "decimation": decimation}))
         k, next_set = 0, time.perf_counter() + first_set
@@ -324,3 +326,85 @@ def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> 
         out.put([st.viser_arrivals for st in stats])
 
     asyncio.run(main())
+
+
+@dataclass(frozen=True)
+class ClientSpec:
+    """One dashboard client: its session, whether and when it sends sets, and its cid suffix."""
+
+    sid: str
+    set_every: float | None
+    first_set: float
+    name: str
+
+
+class DashboardClients:
+    """Dashboard clients spread over ``procs`` processes of their own (forty pages are forty processes).
+
+    With all of them on one event loop, each frame's decoding for the other clients delays the next one's
+    arrival stamp, and a busy machine starves that one process first. ``reset()`` starts the measurement
+    window in every process; ``stop()`` returns one :class:`SessionStats` per spec, in order, and the CPU
+    seconds the client processes used in the window.
+    """
+
+    def __init__(self, base: str, specs: list[ClientSpec], procs: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._stop, self._reset, self._out = ctx.Event(), ctx.Event(), ctx.Queue()
+        parts = [list(range(k, len(specs), procs)) for k in range(procs)]
+        self._parts = [p for p in parts if p]
+        self.procs = [
+            ctx.Process(
+                target=_dashboard_main, args=(k, base, [specs[i] for i in p], self._stop, self._reset, self._out)
+            )
+            for k, p in enumerate(self._parts)
+        ]
+        for p in self.procs:
+            p.start()
+        self.n = len(specs)
+
+    def wait_connected(self, timeout: float = 60.0) -> None:
+        for _ in self.procs:
+            assert self._out.get(timeout=timeout) == "connected"
+
+    def reset(self) -> None:
+        self._reset.set()
+
+    def stop(self) -> tuple[list[SessionStats], float]:
+        self._stop.set()
+        stats: list[SessionStats | None] = [None] * self.n
+        cpu = 0.0
+        for _ in self.procs:
+            k, got, used = self._out.get(timeout=60)
+            cpu += used
+            for i, st in zip(self._parts[k], got, strict=True):
+                stats[i] = st
+        for p in self.procs:
+            p.join(timeout=10)
+        return [st for st in stats if st is not None], cpu
+
+
+def _dashboard_main(k: int, base: str, specs: list[ClientSpec], stop_evt: Any, reset_evt: Any, out: Any) -> None:
+    async def main() -> tuple[list[SessionStats], float]:
+        stats = [SessionStats(s.sid) for s in specs]
+        stop = asyncio.Event()
+        tasks = [
+            asyncio.create_task(dashboard_client(base, st, stop, s.set_every, first_set=s.first_set, name=s.name))
+            for st, s in zip(stats, specs, strict=True)
+        ]
+        while not all(st.hello for st in stats) and not stop_evt.is_set():
+            await asyncio.sleep(0.05)
+        out.put("connected")
+        while not reset_evt.is_set():
+            await asyncio.sleep(0.02)
+        for st in stats:
+            st.reset()
+        cpu0 = time.process_time()
+        while not stop_evt.is_set():
+            await asyncio.sleep(0.05)
+        cpu = time.process_time() - cpu0
+        stop.set()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        return stats, cpu
+
+    stats, cpu = asyncio.run(main())
+    out.put((k, stats, cpu))

@@ -3,7 +3,8 @@
 Each mode starts ``omr-dashboard`` in a subprocess on a free loopback port, creates its sessions (preset
 ``fig8_figure_eight``), connects per session one or more protocol clients (decoding every frame; some of them
 send a live ``set`` every second) and as many fake viser browsers (through the proxied ``/viser-ws/{sid}``,
-decoding viser's batches, in a process of their own), plays them all, measures for ``--seconds``, and prints
+decoding viser's batches, in a process of their own; the dashboard clients in processes of ten, as pages are
+processes of their own), plays them all, measures for ``--seconds``, and prints
 per session (or per client in the classroom): real-time ratio (from the server clock stamped on each frame),
 p50/p99 frame gap and p95 set→frame latency (both as the client sees them), plus the server's CPU and memory,
 the machine's load average, and diagnostics (server-side frame emission gaps, transit times, event-loop round
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import math
 import os
 import statistics
 import time
@@ -37,16 +39,18 @@ from pathlib import Path
 import httpx
 from _harness import (
     ROOT,
+    ClientSpec,
+    DashboardClients,
     ServerProcess,
     SessionStats,
     ViserClients,
-    dashboard_client,
     machine_freezes,
     machine_stalls,
     percentile,
 )
 
 BAR_RT, BAR_GAP, BAR_SET = 0.98, 100.0, 50.0
+CLIENTS_PER_PROC = 10  # dashboard clients per client process (a classroom's forty in four)
 
 
 @dataclass(frozen=True)
@@ -116,31 +120,26 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 r = await http.post("/api/sessions", json={"config": config})
                 r.raise_for_status()
                 sids.append(r.json()["id"])
-            stats = [SessionStats(sid) for sid in sids for _ in range(mode.clients)]
-            stop = asyncio.Event()
-            tasks = [
-                asyncio.create_task(
-                    dashboard_client(
-                        server.ws_base,
-                        st,
-                        stop,
-                        set_every=1.0 if i % mode.clients < mode.setters else None,
-                        first_set=1.0 + (i % mode.clients) / max(1, mode.setters),
-                        name=f".{i % mode.clients}",
-                    )
+            specs = [
+                ClientSpec(
+                    sid,
+                    set_every=1.0 if i < mode.setters else None,
+                    first_set=1.0 + i / max(1, mode.setters),
+                    name=f".{i}",
                 )
-                for i, st in enumerate(stats)
+                for sid in sids
+                for i in range(mode.clients)
             ]
-            viewers = ViserClients(server.ws_base, [st.sid for st in stats]) if scene else None
-            await asyncio.sleep(1.0)
+            dashboards = DashboardClients(server.ws_base, specs, max(1, math.ceil(len(specs) / CLIENTS_PER_PROC)))
+            viewers = ViserClients(server.ws_base, [s.sid for s in specs]) if scene else None
+            await asyncio.to_thread(dashboards.wait_connected)
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
             for sid in sids:
                 await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
-            for st in stats:  # measure from here
-                st.reset()
-            cpu0, wall0, own0, epoch0 = server.cpu_seconds(), time.perf_counter(), time.process_time(), time.time()
+            dashboards.reset()  # measure from here
+            cpu0, wall0, epoch0 = server.cpu_seconds(), time.perf_counter(), time.time()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -150,12 +149,10 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 await asyncio.sleep(0.25)
             wall = time.perf_counter() - wall0
             cpu = server.cpu_seconds() - cpu0
-            own = time.process_time() - own0
             rss1 = server.rss_mb()
             load1 = os.getloadavg()[0]
             epoch1 = time.time()
-            stop.set()
-            await asyncio.gather(*tasks, return_exceptions=True)
+            stats, own = await asyncio.to_thread(dashboards.stop)
             if viewers is not None:
                 await asyncio.to_thread(viewers.stop)
     finally:
@@ -218,8 +215,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     )
     print(
         f"server CPU {res.cpu_pct:.0f} % of one core; RSS {rss0:.0f} MB idle → {rss1:.0f} MB; set→frame p95 over "
-        f"all clients {res.set_p95:.1f} ms ({res.n_sets} sets); dashboard clients used {100 * own / wall:.0f} % "
-        "of one core"
+        f"all clients {res.set_p95:.1f} ms ({res.n_sets} sets); dashboard client processes used {100 * own / wall:.0f} "
+        "% of one core"
     )
     return res
 
