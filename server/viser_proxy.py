@@ -138,7 +138,7 @@ class Relay:
         """Count the relay as a viser client (viser does so after a camera message; scenes update only then)."""
         if self.up is not None and not self.registered:
             self.registered = True
-            asyncio.ensure_future(self.up.send(camera))
+            asyncio.ensure_future(_send(self.up, camera))
 
     async def _read(self) -> None:
         assert self.up is not None
@@ -196,6 +196,11 @@ async def _relay(port: int, protocol: str) -> Relay:
         await relay.start()
     relay.users += 1
     return relay
+
+
+async def _send(up: websockets.ClientConnection, data: bytes) -> None:
+    with contextlib.suppress(websockets.ConnectionClosed):
+        await up.send(data)
 
 
 async def _connect(port: int, protocol: str) -> websockets.ClientConnection:
