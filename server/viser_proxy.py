@@ -86,6 +86,7 @@ class Viewer:
         self.wakeup = asyncio.Event()
         self.attached = False
         self.closed = False
+        self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
 
     def put(self, frame: bytes) -> None:
         """Queue a relay batch; a viewer this far behind is closed (its page reconnects)."""
@@ -123,6 +124,7 @@ class Relay:
         self.port, self.protocol = port, protocol
         self.up: websockets.ClientConnection | None = None
         self.viewers: set[Viewer] = set()
+        self.joining: set[Viewer] = set()  # viewers still on their own connection, matched on every batch
         self.users = 0
         self.recent: deque[list] = deque(maxlen=RELAY_RECENT)  # [batch, key or None] after the relay's replay
         self.registered = False
@@ -151,6 +153,8 @@ class Relay:
                     self.recent.append([frame, None])  # keyed only when a viewer joins (see attach)
                     for viewer in list(self.viewers):
                         viewer.put(frame)
+                    for viewer in list(self.joining):  # its own batches may have arrived first
+                        self.attach(viewer)
                 else:
                     replayed = batch_key(frame)[1]
         for viewer in list(self.viewers):  # viser stopped: the viewers' pages reconnect or see it gone
@@ -158,13 +162,19 @@ class Relay:
             viewer.wakeup.set()
             asyncio.ensure_future(_close(viewer.ws, 1001, "scene closed"))
 
-    def attach(self, viewer: Viewer, previous: bytes | None, key: bytes) -> bool:
-        """Hand ``viewer`` over if its last two batches were the relay's last-but-n two; queue what followed."""
+    def attach(self, viewer: Viewer) -> bool:
+        """Hand ``viewer`` over if its last two batches equal two consecutive relayed ones; queue what followed.
+
+        Tried when the viewer's own connection or the relay receives a batch, whichever comes second.
+        """
+        if viewer.attached or len(viewer.keys) < 2 or viewer.closed or self.task is None or self.task.done():
+            return False
         for entry in self.recent:
             if entry[1] is None:
                 entry[1] = batch_key(entry[0])[0]
         keys = [key for _, key in self.recent]
-        if previous is None or self.task is None or self.task.done() or keys.count(key) != 1:
+        previous, key = viewer.keys
+        if keys.count(key) != 1:
             return False
         p = keys.index(key)
         if p == 0 or keys[p - 1] != previous:
@@ -172,6 +182,7 @@ class Relay:
         for frame, _ in list(self.recent)[p + 1 :]:
             viewer.put(frame)
         viewer.attached = True
+        self.joining.discard(viewer)
         self.viewers.add(viewer)
         return True
 
@@ -249,22 +260,32 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
 
     async def own() -> None:
         """The viewer's own connection until it meets the relay (then it is closed)."""
-        previous, replayed, tries = None, False, 0
+        replayed, tries = False, 0
         async for m in up:
+            if viewer.attached:
+                break
             if not isinstance(m, bytes):
                 await ws.send_text(m)
                 continue
             await ws.send_bytes(m)
+            if viewer.attached:  # the relay caught it up while this batch was being sent
+                break
             if tries >= JOIN_TRIES:  # never met the relay (a loaded machine windows differently): stay here
+                relay.joining.discard(viewer)
                 continue
-            tries += replayed
             key, done = batch_key(m)
-            if replayed and relay.attach(viewer, previous, key):
-                await up.close()
-                return
-            replayed, previous = replayed or done, key if replayed else None
-        viewer.closed = True  # viser went away before the hand-over: so does the viewer
-        await _close(ws, 1001, "scene closed")
+            if replayed:
+                tries += 1
+                viewer.keys.append(key)
+                relay.joining.add(viewer)
+                if relay.attach(viewer):
+                    break
+            replayed = replayed or done
+        else:
+            viewer.closed = True  # viser went away before the hand-over: so does the viewer
+            await _close(ws, 1001, "scene closed")
+            return
+        await up.close()
 
     async def upstream() -> None:
         with contextlib.suppress(WebSocketDisconnect):
@@ -288,6 +309,7 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     finally:
         viewer.closed = True
         relay.viewers.discard(viewer)
+        relay.joining.discard(viewer)
         for t in tasks:
             t.cancel()
         for t in tasks:
