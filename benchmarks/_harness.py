@@ -295,7 +295,7 @@ class ViserClients:
     def __init__(self, base: str, sids: list[str]) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._stop, self._out = ctx.Event(), ctx.Queue()
-        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out))
+        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out), daemon=True)
         self.proc.start()
         self.arrivals: list[list[float]] = []
 
@@ -354,7 +354,9 @@ class DashboardClients:
         self._parts = [p for p in parts if p]
         self.procs = [
             ctx.Process(
-                target=_dashboard_main, args=(k, base, [specs[i] for i in p], self._stop, self._reset, self._out)
+                target=_dashboard_main,
+                args=(k, base, [specs[i] for i in p], self._stop, self._reset, self._out),
+                daemon=True,  # a failed run must not wait for them
             )
             for k, p in enumerate(self._parts)
         ]
