@@ -47,8 +47,12 @@ class StreamMixin:
     def _anchor(self) -> None:
         self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
 
+    def _post(self, fn: Any, *args: Any) -> None:
+        """Run ``fn(*args)`` on the event loop, after everything posted before (see :class:`hub.Outbox`)."""
+        self.outbox.post(fn, *args)
+
     def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
-        self.outbox.post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
+        self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
 
     def _event(
         self, body: dict[str, Any], cid: Any = None, origin: int | None = None, silent: bool = False
@@ -60,7 +64,7 @@ class StreamMixin:
         msg.setdefault("t", msg["step"] * sim.dt)
         if not silent:
             text_origin = frames.dumps({**msg, "cid": cid}) if cid is not None else None
-            self.outbox.post(self.hub.event, frames.dumps(msg), origin, text_origin)
+            self._post(self.hub.event, frames.dumps(msg), origin, text_origin)
         return {k: v for k, v in msg.items() if k not in ("type", "v", "cid")}
 
     def _emit_statuses(self) -> None:
@@ -191,21 +195,21 @@ class StreamMixin:
 
     def _cmd_resync(self, client: Client, reason: str = "slow_client") -> None:
         self._flush_frame()
-        self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+        self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 
     def _cmd_join(self, client: Client) -> None:
         self._flush_frame()
-        self.outbox.post(self.hub.add, client, self._snapshot(client, "hello"))
+        self._post(self.hub.add, client, self._snapshot(client, "hello"))
 
     def _hello_all(self) -> None:
         self._flush_frame()
         for client in list(self.hub.clients.values()):
-            self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
+            self._post(self.hub.deliver, client.id, self._snapshot(client, "hello"))
 
     def _resync_all(self, reason: str) -> None:
         self._flush_frame()
         for client in list(self.hub.clients.values()):
-            self.outbox.post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
+            self._post(self.hub.deliver, client.id, self._snapshot(client, "resync", reason), True)
 
 
 def _is_texts(msg: Any) -> bool:
