@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import msgspec
 from websockets.asyncio.client import connect
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,6 +27,9 @@ from tests.server.viser_wire import camera_message  # noqa: E402
 from tests.server.viser_wire import decode as decode_viser  # noqa: E402
 
 CLK = os.sysconf("SC_CLK_TCK")
+# Frames are decoded in full, as a page does, with msgspec (2.6x faster than json.loads on a frame): forty
+# clients share this process, and its own decoding time would otherwise count as the server's frame gaps.
+decode_json = msgspec.json.Decoder().decode
 
 
 def free_port() -> int:
@@ -35,14 +39,17 @@ def free_port() -> int:
 
 
 class ServerProcess:
-    """``omr-dashboard`` in a subprocess on a free loopback port (so its CPU and memory can be read)."""
+    """``omr-dashboard`` in a subprocess on a free loopback port (so its CPU and memory can be read).
 
-    def __init__(self, **env: str) -> None:
+    ``root`` is the checkout whose ``server`` package runs (another one compares two versions of the server).
+    """
+
+    def __init__(self, root: Path = ROOT, **env: str) -> None:
         self.port = free_port()
         self.base = f"http://127.0.0.1:{self.port}"
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.data = tempfile.mkdtemp(prefix="omr-bench-")
-        full_env = {**os.environ, "PYTHONPATH": str(ROOT), **env}
+        full_env = {**os.environ, "PYTHONPATH": str(root), **env}
         self.proc = subprocess.Popen(
             [
                 sys.executable,
@@ -53,7 +60,7 @@ class ServerProcess:
                 "--data-dir",
                 self.data,
             ],
-            cwd=ROOT,
+            cwd=root,
             env=full_env,
             stdout=subprocess.DEVNULL,
         )
@@ -181,28 +188,38 @@ class SessionStats:
     sent_wall: dict[str, float] = field(default_factory=dict)
     samples: int = 0
     resyncs: int = 0
+    hello: bool = False
     transit: list[float] = field(default_factory=list)
     to_frame: list[float] = field(default_factory=list)
     emit: list[float] = field(default_factory=list)
 
 
 async def dashboard_client(
-    base: str, st: SessionStats, stop: asyncio.Event, set_every: float | None, decimation: int = 1
+    base: str,
+    st: SessionStats,
+    stop: asyncio.Event,
+    set_every: float | None,
+    decimation: int = 1,
+    first_set: float = 1.0,
+    name: str = "",
 ) -> None:
-    """Read frames; every ``set_every`` s send a live ``set`` and time it to the frame that applies it."""
+    """Read frames; every ``set_every`` s (from ``first_set`` s on) send a live ``set`` and time it to the frame
+    that applies it (``set_every=None``: a watcher that only reads). ``name`` tells this client's ``cid`` from
+    those of other clients of the same session."""
     async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
-        hello = json.loads(await ws.recv())
+        hello = decode_json(await ws.recv())
         assert hello["type"] == "hello"
+        st.hello = True
         if decimation > 1:
             await ws.send(json.dumps({"v": 1, "type": "subscribe", "decimation": decimation}))
-        k, next_set = 0, time.perf_counter() + 1.0
+        k, next_set = 0, time.perf_counter() + first_set
 
         async def setter() -> None:
             nonlocal k, next_set
             while not stop.is_set() and set_every:
                 await asyncio.sleep(max(0.0, next_set - time.perf_counter()))
                 k += 1
-                cid = f"{st.sid[:6]}-{k}"
+                cid = f"{st.sid[:6]}{name}-{k}"
                 st.sent[cid] = time.perf_counter()
                 st.sent_wall[cid] = time.time()
                 await ws.send(
@@ -228,7 +245,7 @@ async def dashboard_client(
                 except TimeoutError:
                     continue
                 now = time.perf_counter()
-                msg = json.loads(raw)
+                msg = decode_json(raw)
                 if msg["type"] == "frame":
                     st.frame_times.append(now)
                     st.frame_t.append(msg["t"])
@@ -266,19 +283,21 @@ async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None
 
 
 class ViserClients:
-    """The sessions' fake viser browsers in a process of their own (as browsers are not the server's peers).
+    """Fake viser browsers, one per entry of ``sids``, in a process of their own (browsers are not the server's
+    peers).
 
     Decoding viser's batches costs the client more than reading frames; sharing one event loop with the
     dashboard clients would delay their frame timestamps and count the harness's own delay as frame gaps.
-    ``messages(sid, t0, t1)`` counts what a session's viewer received between two ``time.time()`` instants.
+    A session id may appear several times (a classroom: many viewers of one session).
+    ``messages(i, t0, t1)`` counts what viewer ``i`` received between two ``time.time()`` instants.
     """
 
     def __init__(self, base: str, sids: list[str]) -> None:
         ctx = multiprocessing.get_context("spawn")
         self._stop, self._out = ctx.Event(), ctx.Queue()
-        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out))
+        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out), daemon=True)
         self.proc.start()
-        self.arrivals: dict[str, list[float]] = {}
+        self.arrivals: list[list[float]] = []
 
     def wait_connected(self, timeout: float = 60.0) -> None:
         assert self._out.get(timeout=timeout) == "connected"
@@ -288,22 +307,106 @@ class ViserClients:
         self.arrivals = self._out.get(timeout=30)
         self.proc.join(timeout=10)
 
-    def messages(self, sid: str, t0: float, t1: float) -> int:
-        return sum(1 for t in self.arrivals.get(sid, []) if t0 <= t <= t1)
+    def messages(self, i: int, t0: float, t1: float) -> int:
+        return sum(1 for t in self.arrivals[i] if t0 <= t <= t1) if i < len(self.arrivals) else 0
 
 
 def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> None:
     async def main() -> None:
-        stats = {sid: SessionStats(sid) for sid in sids}
+        stats = [SessionStats(sid) for sid in sids]
         stop = asyncio.Event()
-        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats.values()]
-        while not all(st.viser_arrivals for st in stats.values()):
+        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats]
+        while not all(st.viser_arrivals for st in stats):
             await asyncio.sleep(0.05)
         out.put("connected")
         while not stop_evt.is_set():
             await asyncio.sleep(0.1)
         stop.set()
         await asyncio.gather(*tasks, return_exceptions=True)
-        out.put({sid: st.viser_arrivals for sid, st in stats.items()})
+        out.put([st.viser_arrivals for st in stats])
 
     asyncio.run(main())
+
+
+@dataclass(frozen=True)
+class ClientSpec:
+    """One dashboard client: its session, whether and when it sends sets, and its cid suffix."""
+
+    sid: str
+    set_every: float | None
+    first_set: float
+    name: str
+
+
+class DashboardClients:
+    """Dashboard clients spread over ``procs`` processes of their own (forty pages are forty processes).
+
+    With all of them on one event loop, each frame's decoding for the other clients delays the next one's
+    arrival stamp, and a busy machine starves that one process first. ``reset()`` starts the measurement
+    window in every process; ``stop()`` returns one :class:`SessionStats` per spec, in order, and the CPU
+    seconds the client processes used in the window.
+    """
+
+    def __init__(self, base: str, specs: list[ClientSpec], procs: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self._stop, self._reset, self._out = ctx.Event(), ctx.Event(), ctx.Queue()
+        parts = [list(range(k, len(specs), procs)) for k in range(procs)]
+        self._parts = [p for p in parts if p]
+        self.procs = [
+            ctx.Process(
+                target=_dashboard_main,
+                args=(k, base, [specs[i] for i in p], self._stop, self._reset, self._out),
+                daemon=True,  # a failed run must not wait for them
+            )
+            for k, p in enumerate(self._parts)
+        ]
+        for p in self.procs:
+            p.start()
+        self.n = len(specs)
+
+    def wait_connected(self, timeout: float = 60.0) -> None:
+        for _ in self.procs:
+            assert self._out.get(timeout=timeout) == "connected"
+
+    def reset(self) -> None:
+        self._reset.set()
+
+    def stop(self) -> tuple[list[SessionStats], float]:
+        self._stop.set()
+        stats: list[SessionStats | None] = [None] * self.n
+        cpu = 0.0
+        for _ in self.procs:
+            k, got, used = self._out.get(timeout=60)
+            cpu += used
+            for i, st in zip(self._parts[k], got, strict=True):
+                stats[i] = st
+        for p in self.procs:
+            p.join(timeout=10)
+        return [st for st in stats if st is not None], cpu
+
+
+def _dashboard_main(k: int, base: str, specs: list[ClientSpec], stop_evt: Any, reset_evt: Any, out: Any) -> None:
+    async def main() -> tuple[list[SessionStats], float]:
+        stats = [SessionStats(s.sid) for s in specs]
+        stop = asyncio.Event()
+        tasks = [
+            asyncio.create_task(dashboard_client(base, st, stop, s.set_every, first_set=s.first_set, name=s.name))
+            for st, s in zip(stats, specs, strict=True)
+        ]
+        while not all(st.hello for st in stats) and not stop_evt.is_set():
+            await asyncio.sleep(0.05)
+        out.put("connected")
+        while not reset_evt.is_set():
+            await asyncio.sleep(0.02)
+        for st in stats:
+            st.reset()
+        cpu0 = time.process_time()
+        while not stop_evt.is_set():
+            await asyncio.sleep(0.05)
+        cpu = time.process_time() - cpu0
+        stop.set()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        return stats, cpu
+
+    stats, cpu = asyncio.run(main())
+    out.put((k, stats, cpu))

@@ -48,10 +48,8 @@ class StreamMixin:
         self._anchor_wall, self._anchor_step = time.perf_counter(), self.sim.step_index
 
     def _post(self, fn: Any, *args: Any) -> None:
-        try:
-            self.loop.call_soon_threadsafe(fn, *args)
-        except RuntimeError:  # the loop is closed: the server is shutting down
-            pass
+        """Run ``fn(*args)`` on the event loop, after everything posted before (see :class:`hub.Outbox`)."""
+        self.outbox.post(fn, *args)
 
     def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
         self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
@@ -99,7 +97,7 @@ class StreamMixin:
                     "status": status,
                     "reason": lane.reason or None,
                     "metrics": self._metrics[j],
-                    "access": frames.clean(sim.last_access(j)),
+                    "access": sim.last_access(j),  # plain floats and ints; the encoder nulls a non-finite ω
                     "n_rules": lane.rules["n_rules"].tolist(),
                     "stability": self._stability[j],
                 }
