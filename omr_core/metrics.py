@@ -5,7 +5,8 @@ e ∈ {e_x, e_y, e_θ, e_p} (body-frame errors against the reference the lane tr
 control effort Σ_i Σ τ_i² dt, the chattering Σ_i Σ |τ_i[k] − τ_i[k−1]| (total variation of τ), and the maxima
 of |e| and FR_i since the previous recorded sample. Each sample row carries the accumulators as they stood
 before its step, so a window [t0, t1] is the difference of two rows: exact at full rate, with the window
-ends on sample times. RMS = √(ISE / duration).
+ends on sample times. RMS = √(ISE / duration). The peak torque max_i |τ_i| is read from the recorded samples
+(:func:`peak_torque`), so it is exact at the recording rate only: the kernel keeps no full-rate torque maximum.
 """
 
 from __future__ import annotations
@@ -95,3 +96,29 @@ def _empty(t0: float, t1: float) -> dict[str, Any]:
             out[f"{kind}_{name}"] = 0.0
     out.update(effort=0.0, chattering=0.0, rules=[0, 0, 0, 0], firing_peak=[0, 0, 0, 0], time_per_step_us=0.0)
     return out
+
+
+def peak_torque(sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None) -> float:
+    """Largest wheel torque max_i |τ_i| of one lane over [t0, t1], at the recorded samples.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation.
+    lane : int
+        Lane index.
+    t0, t1 : float, optional
+        Window [s]; default the whole run so far.
+
+    Returns
+    -------
+    float
+        The peak [N·m] over the samples whose time lies in the window (0 when there is none); torques between
+        samples are not seen (the recording rate, default 200 Hz, bounds what this sees).
+    """
+    times, cols = _lane_block(sim, lane)
+    lo = 0.0 if t0 is None else t0
+    hi = sim.time if t1 is None else t1
+    inside = (times >= lo - 1e-12) & (times <= hi + 1e-12)
+    tau = cols[inside, K.C_TAU : K.C_TAU + 4]
+    return float(np.abs(tau).max()) if tau.size else 0.0

@@ -1,0 +1,126 @@
+"""Robustness: Monte Carlo over the scenario (uncertainty scale, mass, inertia, friction, start pose, ...).
+
+All samples are drawn up front from one ``numpy.random.Generator`` (PCG64) seeded by the specification, in
+the order of the draws, so a seed gives the same samples however the points are run. A drawn value outside
+the parameter's schema bounds is clipped to them (a mass cannot be negative). Each sample runs the compared
+lanes in lockstep on the same drawn scenario, so SMC and SOFNN-SMC meet the same plant. The summary gives,
+per lane and metric, the quantiles over the samples that did not diverge, and the share that diverged.
+
+Sensor noise is not among the draws: it needs a noise input in the kernel, which this module does not add.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from ..config import RunConfig, get_value
+from .results import Row, TuneResult
+from .runner import Runner, ThreadRunner
+from .space import parameter
+from .specs import Draw, RobustSpec
+from .sweep import OnRows, run_points
+
+
+def _clip(draw: Draw, values: np.ndarray) -> np.ndarray:
+    """Clip to the schema bounds (an exclusive bound to the nearest float inside)."""
+    e = parameter(draw.name)
+    lo = np.nextafter(e["minimum"], np.inf) if e["exclusive_minimum"] else e["minimum"]
+    hi = np.nextafter(e["maximum"], -np.inf) if e["exclusive_maximum"] else e["maximum"]
+    return np.clip(values, lo, hi)
+
+
+def draw_samples(base: RunConfig, spec: RobustSpec) -> list[dict[str, float]]:
+    """The Monte Carlo samples: ``{name: value}`` per sample, reproducible from ``spec.seed``.
+
+    Parameters
+    ----------
+    base : RunConfig
+        Gives the base values of relative draws.
+    spec : RobustSpec
+        Draws, number of samples and seed.
+
+    Returns
+    -------
+    list of dict
+        One parameter set per sample.
+    """
+    rng = np.random.default_rng(spec.seed)
+    columns = {}
+    for d in spec.draws:
+        raw = rng.uniform(d.a, d.b, spec.samples) if d.dist == "uniform" else rng.normal(d.a, d.b, spec.samples)
+        if d.relative:
+            raw = raw * float(get_value(base, "scenario", None, parameter(d.name)["path"]))
+        columns[d.name] = _clip(d, raw)
+    return [{name: float(col[k]) for name, col in columns.items()} for k in range(spec.samples)]
+
+
+def robust_summary(rows: list[Row], spec: RobustSpec) -> dict[str, dict]:
+    """Per lane: samples, share diverged and, per metric, quantiles and mean over the non-diverged samples.
+
+    Parameters
+    ----------
+    rows : list of Row
+        The samples' rows.
+    spec : RobustSpec
+        Gives the metrics and quantiles.
+
+    Returns
+    -------
+    dict
+        ``{lane: {"samples", "diverged", "invalid", "share_diverged", "metrics": {name: {"mean", "q": {q: v}}}}}``.
+    """
+    out: dict[str, dict] = {}
+    for lane in dict.fromkeys(r.lane for r in rows):
+        mine = [r for r in rows if r.lane == lane]
+        diverged = sum(r.status == "diverged" for r in mine)
+        stats = {}
+        for m in spec.metrics:
+            v = np.array([r.metrics[m] for r in mine if r.metrics.get(m) is not None])
+            q = np.quantile(v, spec.quantiles) if v.size else [None] * len(spec.quantiles)
+            stats[m] = {
+                "mean": float(v.mean()) if v.size else None,
+                "q": {f"{p:g}": None if x is None else float(x) for p, x in zip(spec.quantiles, q, strict=True)},
+            }
+        out[lane] = {
+            "samples": len(mine),
+            "diverged": diverged,
+            "invalid": sum(r.status == "invalid" for r in mine),
+            "share_diverged": diverged / len(mine),
+            "metrics": stats,
+        }
+    return out
+
+
+def run_robust(
+    base: RunConfig,
+    spec: RobustSpec,
+    runner: Runner | None = None,
+    on_rows: OnRows | None = None,
+    cancel: threading.Event | None = None,
+) -> TuneResult:
+    """Run a Monte Carlo robustness study.
+
+    Parameters
+    ----------
+    base : RunConfig
+        Scenario and lanes (the gains under test).
+    spec : RobustSpec
+        Compared lanes, draws, samples, seed, window, metrics and quantiles.
+    runner : Runner, optional
+        Default: threads on every core.
+    on_rows : callable, optional
+        ``on_rows(done, total, rows)`` after each sample.
+    cancel : threading.Event, optional
+        Set to stop early (status ``cancelled``, the samples that ran).
+
+    Returns
+    -------
+    TuneResult
+        One row per sample and lane (index = sample), the summary of :func:`robust_summary`.
+    """
+    per = run_points(base, spec, draw_samples(base, spec), runner or ThreadRunner(), on_rows, cancel)
+    rows = [r for rs in per if rs for r in rs]
+    status = "complete" if all(per) else "cancelled"
+    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=robust_summary(rows, spec))

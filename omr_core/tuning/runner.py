@@ -1,0 +1,168 @@
+"""Where points run: worker threads over the compiled kernel (default), or a Dask cluster.
+
+The kernel is compiled with ``nogil=True``, so threads of one process run simulations in parallel; the
+default uses every core. :class:`DaskRunner` sends points in batches (one task simulates several points, so
+a task is long against the scheduler's overhead) to ``dask.distributed`` workers, each a process that loads
+the compiled kernel from numba's cache. A point's configuration travels as JSON (float64 written as its
+shortest repr, so it reads back to the same bits): results are identical, point for point, to a local run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from typing import Any, Protocol
+
+from ..config import RunConfig
+from ..engine import warm
+from .evaluate import Outcome, Window, evaluate
+
+OnDone = Callable[[int, list[Outcome]], None]
+TASKS_PER_WORKER = 4  # Dask: points are cut into about this many batches per worker thread
+
+
+class Runner(Protocol):
+    """Runs point configurations and reports each as it finishes."""
+
+    workers: int
+
+    def run(
+        self,
+        configs: Sequence[RunConfig],
+        window: Window,
+        metrics: list[str],
+        on_done: OnDone,
+        cancel: threading.Event | None = None,
+    ) -> None:
+        """Simulate every config; call ``on_done(i, outcomes)`` in the caller's thread as point i finishes."""
+        ...
+
+
+class ThreadRunner:
+    """Points on in-process worker threads (the compiled kernel releases the GIL).
+
+    Parameters
+    ----------
+    workers : int, optional
+        Threads; default every core (``os.cpu_count()``).
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = max(1, workers or os.cpu_count() or 1)
+
+    def run(
+        self,
+        configs: Sequence[RunConfig],
+        window: Window,
+        metrics: list[str],
+        on_done: OnDone,
+        cancel: threading.Event | None = None,
+    ) -> None:
+        """Simulate every config on the threads, at most ``workers`` at a time; see :class:`Runner`."""
+        warm()
+        todo = iter(enumerate(configs))
+        with ThreadPoolExecutor(self.workers, thread_name_prefix="omr-tune") as pool:
+            running: dict[Future, int] = {}
+            while True:
+                while len(running) < self.workers and not (cancel and cancel.is_set()):
+                    item = next(todo, None)
+                    if item is None:
+                        break
+                    running[pool.submit(evaluate, item[1], window, metrics)] = item[0]
+                if not running:
+                    return
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    on_done(running.pop(fut), fut.result())
+
+
+def run_batch(batch: list[tuple[int, str]], window: str, metrics: list[str]) -> list[tuple[int, list[dict]]]:
+    """Simulate a batch of points in a Dask worker (module-level, so workers import it by name).
+
+    Parameters
+    ----------
+    batch : list of (int, str)
+        Point index and its configuration as JSON.
+    window : str
+        The :class:`Window` as JSON.
+    metrics : list of str
+        Metric names.
+
+    Returns
+    -------
+    list of (int, list of dict)
+        Point index and its outcomes as plain data.
+    """
+    w = Window.model_validate_json(window)
+    return [
+        (i, [o.model_dump() for o in evaluate(RunConfig.model_validate_json(text), w, metrics)]) for i, text in batch
+    ]
+
+
+class DaskRunner:
+    """Points in batches on a ``dask.distributed`` cluster.
+
+    Parameters
+    ----------
+    address : str or distributed.Client
+        Scheduler address (``"tcp://host:8786"``) or a connected client (not closed by :meth:`close`).
+    batch : int, optional
+        Points per task; default about :data:`TASKS_PER_WORKER` tasks per worker thread.
+    """
+
+    def __init__(self, address: Any, batch: int | None = None) -> None:
+        from dask.distributed import Client
+
+        self._own = isinstance(address, str)
+        self.client = Client(address) if self._own else address
+        self.workers = max(1, sum(self.client.nthreads().values()))
+        self.batch = batch
+
+    def run(
+        self,
+        configs: Sequence[RunConfig],
+        window: Window,
+        metrics: list[str],
+        on_done: OnDone,
+        cancel: threading.Event | None = None,
+    ) -> None:
+        """Simulate every config on the cluster; see :class:`Runner`."""
+        from dask.distributed import as_completed
+
+        size = self.batch or max(1, math.ceil(len(configs) / (TASKS_PER_WORKER * self.workers)))
+        items = [(i, c.model_dump_json()) for i, c in enumerate(configs)]
+        batches = [items[k : k + size] for k in range(0, len(items), size)]
+        w = window.model_dump_json()
+        futures = [self.client.submit(run_batch, b, w, metrics, pure=False) for b in batches]
+        for fut in as_completed(futures):
+            if cancel and cancel.is_set():
+                self.client.cancel(futures)
+                return
+            for i, outcomes in fut.result():
+                on_done(i, [Outcome.model_validate(o) for o in outcomes])
+
+    def close(self) -> None:
+        """Close the client if this runner opened it."""
+        if self._own:
+            self.client.close()
+
+
+def make_runner(dask: str | None = None, workers: int | None = None) -> ThreadRunner | DaskRunner:
+    """A Dask runner for a scheduler address, else local threads.
+
+    Parameters
+    ----------
+    dask : str, optional
+        Scheduler address, e.g. ``"tcp://host:8786"``.
+    workers : int, optional
+        Local threads (ignored with Dask).
+
+    Returns
+    -------
+    ThreadRunner or DaskRunner
+        The runner.
+    """
+    return DaskRunner(dask) if dask else ThreadRunner(workers)
