@@ -3,7 +3,8 @@
 Examples
 --------
 ``omr-sim presets`` · ``omr-sim run fig8_figure_eight --out run.json --csv samples.csv`` ·
-``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json``
+``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json``; tuning (sweeps, Optuna
+studies, robustness, re-running a result's point): :mod:`omr_core.tuning.cli`.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from .config import ConfigError, RunConfig, config_error_from
 from .engine import Simulation, warm
 from .runs import RunError, dumps, export_run, load_run, replay, samples_csv
 from .scenarios import PRESETS, get_preset
+from .tuning.cli import add_commands
 
 PROGRESS_STEPS = 50_000
 
@@ -114,8 +116,7 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="omr-sim", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a preset or a config file to its horizon")
-    run.add_argument("preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')")
-    run.add_argument("--config", help="a RunConfig JSON file instead of a preset")
+    _config_arguments(run)
     run.add_argument("--out", help="write the run record (JSON) here")
     run.add_argument("--csv", help="write the decimated samples (CSV) here")
     run.add_argument(
@@ -127,7 +128,14 @@ def parser() -> argparse.ArgumentParser:
     rep.add_argument("run", help="run JSON file")
     rep.set_defaults(func=cmd_replay)
     sub.add_parser("presets", help="list the presets").set_defaults(func=cmd_presets)
+    add_commands(sub, _config_arguments, _load_config)
     return p
+
+
+def _config_arguments(p: argparse.ArgumentParser) -> None:
+    """The preset name or ``--config`` file a command starts from."""
+    p.add_argument("preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')")
+    p.add_argument("--config", help="a RunConfig JSON file instead of a preset")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,6 +147,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except (ConfigError, RunError) as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ValidationError as exc:
+        print(f"error: {config_error_from(exc)}", file=sys.stderr)
         return 2
     except (OSError, json.JSONDecodeError) as exc:
         print(f"error: {exc}", file=sys.stderr)

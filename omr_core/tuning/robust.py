@@ -37,7 +37,7 @@ def draw_samples(base: RunConfig, spec: RobustSpec) -> list[dict[str, float]]:
     Parameters
     ----------
     base : RunConfig
-        Gives the base values of relative draws.
+        Gives the base values of ``scale`` and ``shift`` draws.
     spec : RobustSpec
         Draws, number of samples and seed.
 
@@ -50,8 +50,9 @@ def draw_samples(base: RunConfig, spec: RobustSpec) -> list[dict[str, float]]:
     columns = {}
     for d in spec.draws:
         raw = rng.uniform(d.a, d.b, spec.samples) if d.dist == "uniform" else rng.normal(d.a, d.b, spec.samples)
-        if d.relative:
-            raw = raw * float(get_value(base, "scenario", None, parameter(d.name)["path"]))
+        if d.mode != "value":
+            at = float(get_value(base, "scenario", None, parameter(d.name)["path"]))
+            raw = raw * at if d.mode == "scale" else raw + at
         columns[d.name] = _clip(d, raw)
     return [{name: float(col[k]) for name, col in columns.items()} for k in range(spec.samples)]
 

@@ -163,7 +163,9 @@ class Draw(_Spec):
     dist: Literal["uniform", "normal"] = Field("uniform", description="uniform(a, b) or normal(mean a, sd b).")
     a: float = Field(description="uniform: low end; normal: mean.")
     b: float = Field(description="uniform: high end; normal: standard deviation (≥ 0).")
-    relative: bool = Field(False, description="True: the draw multiplies the base value (e.g. mass × U(0.8, 1.2)).")
+    mode: Literal["value", "scale", "shift"] = Field(
+        "value", description="value: the draw is the value; scale: it multiplies the base value; shift: it is added."
+    )
 
     @model_validator(mode="after")
     def _valid(self) -> Draw:
