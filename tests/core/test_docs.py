@@ -66,6 +66,10 @@ def test_all_32_equations_placed():
         "config",
         "scenarios",
         "recorder",
+        *(
+            f"tuning.{m}"
+            for m in ("space", "evaluate", "specs", "runner", "results", "sweep", "study", "robust", "cli")
+        ),
     ],
 )
 def test_public_functions_document_their_parameters(module):

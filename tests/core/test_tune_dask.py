@@ -1,0 +1,53 @@
+"""omr_core.tuning on a Dask LocalCluster of two worker processes: the same rows as the local threads."""
+
+from __future__ import annotations
+
+import distributed
+import pytest
+
+from omr_core.tuning import Axis, DaskRunner, Objective, Range, StudySpec, SweepSpec, ThreadRunner, run_study, run_sweep
+
+from .helpers import preset
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as c,
+    ):
+        yield c
+
+
+@pytest.fixture(scope="module")
+def base():
+    return preset("fig8_figure_eight", horizon=0.3)
+
+
+def test_sweep_on_dask_equals_the_local_run(client, base):
+    """A 2-D sweep in batches on two worker processes gives the local rows, point for point."""
+    spec = SweepSpec(
+        lane=1,
+        axes=[
+            Axis(name="lane.k1", low=1.0, high=9.0, steps=3),
+            Axis(name="lane.H", low=5.0, high=5000.0, steps=3, scale="log"),
+        ],
+    )
+    remote = run_sweep(base, spec, DaskRunner(client, batch=2))
+    assert {r.status for r in remote.rows} == {"finished", "diverged"}
+    assert remote.rows == run_sweep(base, spec, ThreadRunner(2)).rows
+
+
+def test_study_on_dask_equals_the_local_run(client, base, tmp_path):
+    """A short TPE study on Dask asks and tells the same trials as the local run (same seed and batch)."""
+    spec = StudySpec(
+        lane=1,
+        params=[Range(name="lane.k1", low=1.0, high=20.0), Range(name="lane.H", low=5.0, high=60.0, scale="log")],
+        objectives=[Objective(metric="rms_e_p")],
+        n_trials=6,
+        batch=3,
+        seed=11,
+    )
+    remote = run_study(base, spec, tmp_path / "dask.journal", runner=DaskRunner(client))
+    local = run_study(base, spec, tmp_path / "local.journal", runner=ThreadRunner(2))
+    assert len(remote.rows) == 6 and remote.rows == local.rows
