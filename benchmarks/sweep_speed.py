@@ -1,0 +1,126 @@
+"""Sweep speed (design.md §6): 400 points of the Fig. 8 scenario, one SOFNN-SMC lane each, on threads and Dask.
+
+Scenario: eq. (28), T = 8π, dt = 1e-4 (251,327 steps a point), the SOFNN-SMC lane of ``fig8_figure_eight``,
+recording and digest on. The grid is 20 × 20 over k1 ∈ [2, 8] 1/s and h ∈ [10, 40] N·m·s/rad (log), every
+point stable, so no point is cut short by a divergence.
+
+Prints:
+- the wall time of the whole sweep on worker threads over every core (bar ≤ 20 s on 2 cores), points/s per
+  core, and the steps/s that implies;
+- the speed-up from 1 to 2 threads (bar ≥ 1.8x), the median of ``--repeats`` alternating runs of a smaller
+  sweep (``--speedup-points``), with the per-run ratios;
+- the same sweep on a 2-worker ``dask.distributed.LocalCluster`` (processes), its wall time, its ratio to the
+  threads, and whether its rows equal the threads' rows point for point.
+- as a reference for a shared machine, one point's kernel steps/s on one thread, measured in the same run.
+
+Run: ``python benchmarks/sweep_speed.py [--points 400] [--repeats 3] [--speedup-points 16] [--no-dask]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+from omr_core.config import RunConfig
+from omr_core.engine import Simulation, warm
+from omr_core.scenarios import get_preset
+from omr_core.tuning import Axis, DaskRunner, SweepSpec, ThreadRunner, TuneResult, run_sweep
+
+
+def fig8_sofnn() -> RunConfig:
+    cfg = get_preset("fig8_figure_eight")
+    lane = next(lane for lane in cfg.lanes if lane.controller == "sofnn_smc")
+    return cfg.model_copy(update={"lanes": [lane]})
+
+
+def spec(points: int) -> SweepSpec:
+    n = max(1, math.isqrt(points))
+    m = max(1, points // n)
+    return SweepSpec(
+        axes=[
+            Axis(name="lane.k1", low=2.0, high=8.0, steps=n),
+            Axis(name="lane.H", low=10.0, high=40.0, steps=m, scale="log"),
+        ]
+    )
+
+
+def timed(base: RunConfig, s: SweepSpec, runner) -> tuple[float, TuneResult]:
+    t0 = time.perf_counter()
+    result = run_sweep(base, s, runner)
+    return time.perf_counter() - t0, result
+
+
+def reference_steps_per_second(base: RunConfig) -> float:
+    sim = Simulation(base)
+    sim.run_to_end()
+    return sim.lanes[0].kernel_steps / sim.lanes[0].kernel_seconds
+
+
+def speedup(base: RunConfig, points: int, repeats: int) -> list[float]:
+    s = spec(points)
+    ratios = []
+    for _ in range(repeats):
+        one, _ = timed(base, s, ThreadRunner(1))
+        two, _ = timed(base, s, ThreadRunner(2))
+        ratios.append(one / two)
+    return ratios
+
+
+def on_dask(base: RunConfig, s: SweepSpec, threads: TuneResult) -> float:
+    from dask.distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        Client(cluster) as client,
+    ):
+        runner = DaskRunner(client)
+        run_sweep(base, spec(2), runner)  # workers import omr_core and load the kernels from the cache
+        wall, result = timed(base, s, runner)
+    n = len(result.rows)
+    same = "yes" if result.rows == threads.rows else "NO"
+    print(f"dask LocalCluster, 2 worker processes: {n} points in {wall:.2f} s wall ({n / wall:.2f} points/s)")
+    print(f"  rows equal to the threads' rows point for point: {same}")
+    return wall
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--points", type=int, default=400, help="points of the main sweep (a near-square grid)")
+    p.add_argument("--repeats", type=int, default=3, help="runs of the 1 → 2 thread comparison")
+    p.add_argument("--speedup-points", type=int, default=16, help="points of each 1 → 2 thread run")
+    p.add_argument("--no-dask", action="store_true", help="skip the LocalCluster run")
+    args = p.parse_args()
+    warm()
+    base = fig8_sofnn()
+    cores = os.cpu_count() or 1
+    load = os.getloadavg()[0]
+    print(f"machine: {cores} cores, load average {load:.2f} at start (shared machine: read the ratios)")
+    ref = statistics.median(reference_steps_per_second(base) for _ in range(3))
+    print(f"reference: one point on one thread runs the kernel at {ref / 1e6:.2f} M steps/s (median of 3)")
+
+    s = spec(args.points)
+    steps = round(base.scenario.horizon / base.scenario.dt)
+    wall, threads = timed(base, s, ThreadRunner())
+    n = len(threads.rows)
+    counts = threads.summary["counts"]
+    print(f"threads ({cores}): {n} points in {wall:.2f} s wall (bar ≤ 20 s for 400 points on 2 cores); {counts}")
+    print(f"  {n / wall / cores:.2f} points/s per core, {n * steps / wall / 1e6:.2f} M steps/s in all")
+    ideal = n * steps / ref / cores
+    print(f"  at the reference rate, {n} points on {cores} perfectly parallel cores would take {ideal:.2f} s")
+
+    ratios = speedup(base, args.speedup_points, args.repeats)
+    print(
+        f"speed-up 1 → 2 threads ({args.speedup_points} points): median {statistics.median(ratios):.2f}x "
+        f"(bar ≥ 1.8x); runs {', '.join(f'{r:.2f}' for r in ratios)}"
+    )
+    if not args.no_dask:
+        dask_wall = on_dask(base, s, threads)
+        print(f"  dask wall / threads wall: {dask_wall / wall:.2f}")
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
