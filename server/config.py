@@ -40,6 +40,11 @@ class Settings(BaseSettings):
     switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
     scene: bool = Field(True, description="Start one viser server per session.")
+    tune_workers: int = Field(1, ge=1, le=256, description="Worker threads of each tuning job (local runs).")
+    tune_dask: str | None = Field(None, description="Dask scheduler address for tuning jobs, e.g. tcp://host:8786.")
+    max_tune_jobs: int = Field(2, ge=1, le=64, description="Tuning jobs running at once.")
+    tune_keep: int = Field(32, ge=1, le=1000, description="Tuning jobs kept in memory (oldest finished dropped).")
+    max_tune_steps: float = Field(2e9, gt=0, description="Simulated steps per tuning job at most (points × steps).")
 
     @property
     def max_upload_bytes(self) -> int:

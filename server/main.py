@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -13,10 +14,11 @@ from fastapi.staticfiles import StaticFiles
 
 from . import viser_proxy
 from .api import ws
-from .api.routes import health, lanes, pages, presets, runs, schema, sessions
+from .api.routes import health, lanes, pages, presets, runs, schema, sessions, tune
 from .config import Settings, get_settings
 from .errors import install_handlers
 from .sessions import SessionManager
+from .tune import TuneJobs
 
 
 class NoCacheFiles(StaticFiles):
@@ -47,10 +49,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         manager = SessionManager(settings)
         app.state.manager = manager
+        app.state.tune = TuneJobs(settings)
         await manager.start()
         try:
             yield
         finally:
+            await asyncio.get_running_loop().run_in_executor(None, app.state.tune.shutdown)
             await manager.shutdown()
 
     app = FastAPI(
@@ -63,7 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_handlers(app)
-    for module in (health, presets, schema, sessions, lanes, runs):
+    for module in (health, presets, schema, sessions, lanes, runs, tune):
         app.include_router(module.router)
     app.include_router(ws.router)
     app.include_router(viser_proxy.router)

@@ -11,6 +11,7 @@ from .evaluate import Window as Window
 from .evaluate import evaluate as evaluate
 from .results import Row as Row
 from .results import TuneResult as TuneResult
+from .results import dumps as dumps
 from .results import load as load
 from .results import rerun_row as rerun_row
 from .results import save as save
@@ -51,6 +52,7 @@ __all__ = [
     "TuneResult",
     "Window",
     "draw_samples",
+    "dumps",
     "evaluate",
     "grid",
     "load",

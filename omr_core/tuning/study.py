@@ -187,8 +187,15 @@ def _dominates(a: list[float], b: list[float]) -> bool:
     return all(x <= y for x, y in zip(a, b, strict=True)) and any(x < y for x, y in zip(a, b, strict=True))
 
 
-def _progress(on_rows: OnRows, start: int, total: int, done: int, _: int, rows: list[Row]) -> None:
-    on_rows(start + done, total, rows)
+def _progress(
+    on_rows: OnRows, spec: StudySpec, numbers: list[int], start: int, done: int, _: int, rows: list[Row]
+) -> None:
+    """Report a finished trial's row as the study will hold it (trial number and objective values)."""
+    numbered = []
+    for r in rows:
+        n = numbers[r.index]
+        numbered.append(r.model_copy(update={"index": n, "trial": n, "values": objective_values(spec, r.metrics)}))
+    on_rows(start + done, spec.n_trials, numbered)
 
 
 def run_study(
@@ -231,7 +238,8 @@ def run_study(
         start = len(study.trials)
         trials = [study.ask() for _ in range(min(spec.batch, spec.n_trials - start))]
         points = [_suggest(t, spec) for t in trials]
-        progress = functools.partial(_progress, on_rows, start, spec.n_trials) if on_rows else None
+        numbers = [t.number for t in trials]
+        progress = functools.partial(_progress, on_rows, spec, numbers, start) if on_rows else None
         per = run_points(base, spec, points, runner, progress, cancel)
         for trial, rows in zip(trials, per, strict=True):
             _tell(study, spec, trial, rows[0] if rows else None)

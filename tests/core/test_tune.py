@@ -182,9 +182,11 @@ def test_study_resumes_from_its_journal(base, tmp_path):
     journal = tmp_path / "j.journal"
     first = run_study(base, _study(3), journal)
     assert [r.trial for r in first.rows] == [0, 1, 2]
-    resumed = run_study(base, _study(5), journal)
+    live = []
+    resumed = run_study(base, _study(5), journal, on_rows=lambda done, total, rows: live.extend(rows))
     assert [r.trial for r in resumed.rows] == [0, 1, 2, 3, 4]
     assert resumed.rows[:3] == first.rows
+    assert sorted(live, key=lambda r: r.trial) == resumed.rows[3:]  # progress rows are the study's rows
     best = resumed.summary["best"]
     values = {r.trial: r.values[0] for r in resumed.rows}
     assert best["value"] == min(values.values()) and values[best["trial"]] == best["value"]

@@ -1,0 +1,114 @@
+"""Tuning jobs: start a sweep, study or robustness run; progress and rows; cancel; result files; open a point."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Query, Request, Response
+from starlette.requests import HTTPConnection
+
+from omr_core.tuning import TuneResult, dumps, to_csv
+
+from ...errors import ApiError
+from ...models import SessionPublic
+from ...tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
+from ..deps import Control, ManagerDep, SettingsDep
+from .runs import read_limited
+
+router = APIRouter(prefix="/api/tune", tags=["tune"], dependencies=[Control])
+
+
+def get_jobs(conn: HTTPConnection) -> TuneJobs:
+    """The app's tuning jobs."""
+    return conn.app.state.tune
+
+
+JobsDep = Annotated[TuneJobs, Depends(get_jobs)]
+
+
+def get_job(job_id: str, jobs: JobsDep) -> TuneJob:
+    """The job of the path's ``job_id``; 404 ``not_found`` if there is none."""
+    return jobs.get(job_id)
+
+
+JobDep = Annotated[TuneJob, Depends(get_job)]
+
+
+@router.post("/jobs", status_code=201)
+async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> TuneJobPublic:
+    """Start a job on a preset, a config or a live session's current config."""
+    if body.session is not None:
+        base = manager.get(body.session).sim.config
+    else:
+        base = manager.config_from(body.preset, body.config)
+    await manager.wait_ready()
+    return jobs.start(base, body.spec).public()
+
+
+@router.get("/jobs")
+def list_jobs(jobs: JobsDep) -> list[TuneJobPublic]:
+    """Every job kept, newest first."""
+    return [j.public() for j in sorted(jobs.jobs.values(), key=lambda j: -j.created)]
+
+
+@router.get("/jobs/{job_id}")
+def get_job_public(job: JobDep) -> TuneJobPublic:
+    """One job's state and progress."""
+    return job.public()
+
+
+@router.get("/jobs/{job_id}/rows")
+def job_rows(job: JobDep, since: Annotated[int, Query(ge=0)] = 0) -> TuneRows:
+    """Rows from position ``since`` on, in the order they finished."""
+    return TuneRows(job=job.public(), since=since, rows=job.rows_since(since))
+
+
+@router.post("/jobs/{job_id}/cancel")
+def cancel_job(job: JobDep) -> TuneJobPublic:
+    """Stop a running job after the points in flight."""
+    job.cancel.set()
+    return job.public()
+
+
+def _result(job: TuneJob) -> TuneResult:
+    if job.result is None:
+        raise ApiError("wrong_state", f"the job is {job.status}: no result yet", "job")
+    return job.result
+
+
+@router.get("/jobs/{job_id}/result.json")
+def result_json(job: JobDep) -> Response:
+    """The result file (format omr-tune)."""
+    return Response(
+        dumps(_result(job)),
+        media_type="application/json",
+        headers={"Content-Disposition": f'attachment; filename="tune-{job.id[:8]}.json"'},
+    )
+
+
+@router.get("/jobs/{job_id}/result.csv")
+def result_csv(job: JobDep) -> Response:
+    """The result's rows as CSV."""
+    return Response(
+        to_csv(_result(job)),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="tune-{job.id[:8]}.csv"'},
+    )
+
+
+@router.post("/jobs/{job_id}/rows/{index}/open")
+async def open_row(index: int, body: TuneOpen, job: JobDep, jobs: JobsDep, manager: ManagerDep) -> SessionPublic:
+    """Add a sweep or study point to a live session as a new lane with its parameters (resets the session)."""
+    session = manager.get(body.session)
+    lane = jobs.lane_of(job, index)
+    return SessionPublic(**await session.call("lane_add", config=lane, clone=None, name=None))
+
+
+@router.post(
+    "/results",
+    status_code=201,
+    openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
+)
+async def open_result(request: Request, jobs: JobsDep, settings: SettingsDep) -> TuneJobPublic:
+    """Open a result file again (as a finished job)."""
+    return jobs.open_file(await read_limited(request, settings.max_upload_bytes)).public()

@@ -1,0 +1,252 @@
+"""Tuning jobs of the server: sweeps, studies and robustness runs on a background thread each, with progress.
+
+A job runs :mod:`omr_core.tuning` on its own thread with its own runner: local worker threads
+(``OMR_TUNE_WORKERS``, default one, so live sessions keep their cores) or a Dask cluster (``OMR_TUNE_DASK``).
+Its rows are kept in the order they finish, so a client polls ``rows?since=n`` for the new ones. A finished
+job's result is written to ``<data_dir>/tune/<id>.json`` (plus CSV); a result file can be opened again.
+Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit), the horizon
+and the total simulated steps.
+"""
+
+from __future__ import annotations
+
+import secrets
+import threading
+import time
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from omr_core.config import ConfigError, RunConfig
+from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_study, run_sweep, save
+from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
+
+from .config import Settings
+from .errors import ApiError
+
+JobStatus = Literal["running", "complete", "cancelled", "failed"]
+SpecIn = Annotated[SweepSpec | StudySpec | RobustSpec, Field(discriminator="kind")]
+
+
+class TuneCreate(BaseModel):
+    """Start a job on a preset (default), a full config or a live session's current config."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    spec: SpecIn
+    preset: str | None = Field(None, max_length=64)
+    config: RunConfig | None = None
+    session: str | None = Field(None, max_length=64, description="Take the base config from this session.")
+
+    @model_validator(mode="after")
+    def _one_base(self) -> TuneCreate:
+        if sum(x is not None for x in (self.preset, self.config, self.session)) > 1:
+            raise ValueError("give at most one of 'preset', 'config' and 'session'")
+        return self
+
+
+class TuneJobPublic(BaseModel):
+    """A job as the API shows it (without its rows)."""
+
+    id: str
+    kind: str
+    status: JobStatus
+    done: int = Field(description="Points (trials, samples) finished.")
+    total: int
+    created: float
+    error: str | None = None
+    spec: dict[str, Any]
+    base: dict[str, Any]
+    summary: dict[str, Any] | None = None
+
+
+class TuneRows(BaseModel):
+    """Rows ``since`` onwards, in the order they finished, and the job's state."""
+
+    job: TuneJobPublic
+    since: int
+    rows: list[Row]
+
+
+class TuneOpen(BaseModel):
+    """Open a sweep or study row as a lane of a live session."""
+
+    model_config = ConfigDict(extra="forbid")
+    session: str = Field(max_length=64)
+
+
+def _total(spec: SweepSpec | StudySpec | RobustSpec) -> int:
+    if isinstance(spec, SweepSpec):
+        n = 1
+        for a in spec.axes:
+            n *= a.steps
+        return n
+    return spec.n_trials if isinstance(spec, StudySpec) else spec.samples
+
+
+class TuneJob:
+    """One job: its thread, progress, rows so far, cancel flag and result."""
+
+    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
+        self.id = secrets.token_urlsafe(12)
+        self.base, self.spec = base, spec
+        self.total = _total(spec)
+        self.created = time.time()
+        self.status: JobStatus = "running"
+        self.error: str | None = None
+        self.rows: list[Row] = []
+        self.done = 0
+        self.result: TuneResult | None = None
+        self.cancel = threading.Event()
+        self._lock = threading.Lock()
+        self.thread: threading.Thread | None = None
+
+    def on_rows(self, done: int, _: int, rows: list[Row]) -> None:
+        """Progress callback of the tuning functions."""
+        with self._lock:
+            self.done = done
+            self.rows.extend(rows)
+
+    def finish(self, result: TuneResult) -> None:
+        """Adopt the final result."""
+        with self._lock:
+            self.result = result
+            self.done = len({(r.index, r.trial) for r in result.rows})
+            self.status = "cancelled" if self.cancel.is_set() or result.status == "cancelled" else "complete"
+
+    def rows_since(self, since: int) -> list[Row]:
+        """Rows from position ``since`` of the finishing order."""
+        with self._lock:
+            return list(self.rows[since:])
+
+    def public(self) -> TuneJobPublic:
+        """The API view."""
+        return TuneJobPublic(
+            id=self.id,
+            kind=self.spec.kind,
+            status=self.status,
+            done=self.done,
+            total=self.total,
+            created=self.created,
+            error=self.error,
+            spec=self.spec.model_dump(mode="json"),
+            base=self.base.model_dump(mode="json"),
+            summary=self.result.summary if self.result else None,
+        )
+
+
+class TuneJobs:
+    """The server's tuning jobs.
+
+    Parameters
+    ----------
+    settings : Settings
+        Worker threads or Dask address, limits, data directory.
+    """
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.folder = Path(settings.data_dir) / "tune"
+        self.jobs: dict[str, TuneJob] = {}
+
+    def get(self, job_id: str) -> TuneJob:
+        """The job ``job_id`` (404 if unknown)."""
+        job = self.jobs.get(job_id)
+        if job is None:
+            raise ApiError("not_found", "no such tuning job (the server may have restarted)", "job")
+        return job
+
+    def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
+        s = self.settings
+        running = sum(j.status == "running" for j in self.jobs.values())
+        if running >= s.max_tune_jobs:
+            raise ApiError("limit", f"at most {s.max_tune_jobs} tuning jobs at once; cancel one", "spec")
+        if base.scenario.horizon > s.max_horizon:
+            raise ApiError("limit", f"horizon at most {s.max_horizon:g} s on this server", "config.scenario.horizon")
+        steps = _total(spec) * round(base.scenario.horizon / base.scenario.dt)
+        if steps > s.max_tune_steps:
+            raise ApiError(
+                "limit",
+                f"the job would simulate {steps:.3g} steps; this server allows {s.max_tune_steps:.3g} per job "
+                "(fewer points or a shorter horizon)",
+                "spec",
+                {"max_steps": s.max_tune_steps},
+            )
+        try:
+            spec.point_config(base, {})
+        except ConfigError as exc:
+            raise ApiError("invalid_value", str(exc), f"spec.{exc.field}") from None
+
+    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> TuneJob:
+        """Check the limits and start a job on its own thread."""
+        self._check(base, spec)
+        self._forget_old()
+        job = TuneJob(base, spec)
+        self.jobs[job.id] = job
+        job.thread = threading.Thread(target=self._run, args=(job,), name=f"tune-{job.id[:6]}", daemon=True)
+        job.thread.start()
+        return job
+
+    def _run(self, job: TuneJob) -> None:
+        s = self.settings
+        runner = make_runner(s.tune_dask, s.tune_workers)
+        args = {"runner": runner, "on_rows": job.on_rows, "cancel": job.cancel}
+        try:
+            if isinstance(job.spec, SweepSpec):
+                result = run_sweep(job.base, job.spec, **args)
+            elif isinstance(job.spec, StudySpec):
+                result = run_study(job.base, job.spec, self.folder / f"{job.id}.journal", **args)
+            else:
+                result = run_robust(job.base, job.spec, **args)
+            save(result, self.folder / f"{job.id}.json")
+            job.finish(result)
+        except Exception as exc:  # a job's failure is its status, not the server's
+            job.error, job.status = f"{type(exc).__name__}: {exc}", "failed"
+        finally:
+            if hasattr(runner, "close"):
+                runner.close()
+
+    def open_file(self, raw: bytes) -> TuneJob:
+        """Open a result file again as a finished job."""
+        if len(raw) > self.settings.max_upload_bytes:
+            raise ApiError("too_large", f"the file has {len(raw)} bytes", "body")
+        try:
+            result = load(raw)
+        except ConfigError as exc:
+            raise ApiError("invalid_run", str(exc), exc.field) from None
+        self._forget_old()
+        job = TuneJob(result.base, result.spec)
+        job.on_rows(0, 0, result.rows)
+        job.finish(result)
+        self.jobs[job.id] = job
+        return job
+
+    def _forget_old(self) -> None:
+        """Keep at most ``tune_keep`` jobs: forget the oldest finished ones."""
+        done = sorted((j for j in self.jobs.values() if j.status != "running"), key=lambda j: j.created)
+        for job in done[: max(0, len(self.jobs) + 1 - self.settings.tune_keep)]:
+            self.jobs.pop(job.id, None)
+
+    def shutdown(self, timeout: float = 10.0) -> None:
+        """Cancel every running job and wait for its thread."""
+        for job in self.jobs.values():
+            job.cancel.set()
+        for job in self.jobs.values():
+            if job.thread is not None:
+                job.thread.join(timeout)
+
+    def lane_of(self, job: TuneJob, index: int) -> dict[str, Any]:
+        """The lane config of a sweep or study row, to add to a live session."""
+        if isinstance(job.spec, RobustSpec):
+            raise ApiError("wrong_state", "a robustness sample varies the scenario, not a lane", "row")
+        rows = job.result.rows if job.result else job.rows_since(0)
+        row = next((r for r in rows if r.index == index), None)
+        if row is None:
+            raise ApiError("not_found", f"no row with index {index} (yet)", "row")
+        scenario = [name for name in row.params if name.startswith("scenario.")]
+        if scenario:
+            raise ApiError("wrong_state", f"this point also varies the scenario ({', '.join(scenario)})", "row")
+        lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
+        lane["name"] = f"{lane['name'][:30]} #{index}"
+        del lane["colour"]  # the session picks a colour no lane uses
+        return lane
