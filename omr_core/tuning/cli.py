@@ -27,18 +27,9 @@ from .results import Row, TuneResult, load, rerun_row, save
 from .robust import run_robust
 from .runner import DaskRunner, make_runner
 from .space import with_values
-from .specs import Constraint, Draw, Objective, Range, RobustSpec, StudySpec, SweepSpec
+from .specs import DEFAULT_DRAWS, Constraint, Draw, Objective, Range, RobustSpec, StudySpec, SweepSpec
 from .study import run_study
 from .sweep import run_sweep
-
-DEFAULT_DRAWS = (  # what `omr-sim robust` varies when no --draw is given
-    "scenario.uncertainty.scale:uniform:0.5:1.5",
-    "scenario.robot.m:uniform:0.8:1.2:scale",
-    "scenario.robot.Iz:uniform:0.8:1.2:scale",
-    "scenario.robot.mu:uniform:0.5:2:scale",
-    "scenario.initial_pose.X:normal:0:0.05:shift",
-    "scenario.initial_pose.Y:normal:0:0.05:shift",
-)
 
 
 def _fields(text: str, n_min: int, n_max: int, what: str) -> list[str]:
@@ -208,8 +199,8 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
     """Run a Monte Carlo robustness study and write its result."""
     base = _base(args, load_config)
     lanes = [int(j) for j in args.lanes.split(",")] if args.lanes else None
-    draws = [parse_draw(d) for d in args.draw or DEFAULT_DRAWS]
-    spec = RobustSpec(lanes=lanes, draws=draws, samples=args.samples, seed=args.seed, **_common_spec(args))
+    draws = {"draws": [parse_draw(d) for d in args.draw]} if args.draw else {}
+    spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **_common_spec(args))
     result = _execute(args, spec.samples, functools.partial(run_robust, base, spec))
     _report(result, _out_path(args, "robust"))
     metric = spec.metrics[0]
@@ -286,7 +277,7 @@ def add_commands(
 
     ro = job("robust", "Monte Carlo over the scenario for given gains, lanes side by side")
     ro.add_argument("--lanes", help="comma-separated lane indices compared (default: all)")
-    defaults = "; ".join(DEFAULT_DRAWS)
+    defaults = "; ".join(f"{d.name}:{d.dist}:{d.a:g}:{d.b:g}:{d.mode}" for d in DEFAULT_DRAWS)
     ro.add_argument("--draw", action="append", help=f"{_FORMATS['draw']} (repeatable; default: {defaults})")
     ro.add_argument("--samples", type=int, default=100, help="Monte Carlo samples")
     ro.add_argument("--seed", type=int, default=0, help="seed of the draws")

@@ -34,6 +34,11 @@ def _numeric_parameters() -> dict[str, dict[str, Any]]:
     return {f"{e['scope']}.{e['path']}": e for e in entries if e["type"] in ("number", "integer", "array")}
 
 
+def tunable_parameters() -> list[dict[str, Any]]:
+    """Every tunable parameter: its schema entry plus ``name`` (``"scope.path"``), in schema order."""
+    return [{"name": name, **e} for name, e in _numeric_parameters().items()]
+
+
 def parameter(name: str) -> dict[str, Any]:
     """The schema entry of a tunable parameter.
 

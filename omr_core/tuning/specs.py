@@ -178,12 +178,24 @@ class Draw(_Spec):
         return self
 
 
+DEFAULT_DRAWS = (  # what a robustness run varies unless told otherwise
+    Draw(name="scenario.uncertainty.scale", a=0.5, b=1.5),
+    Draw(name="scenario.robot.m", a=0.8, b=1.2, mode="scale"),
+    Draw(name="scenario.robot.Iz", a=0.8, b=1.2, mode="scale"),
+    Draw(name="scenario.robot.mu", a=0.5, b=2.0, mode="scale"),
+    Draw(name="scenario.initial_pose.X", dist="normal", a=0.0, b=0.05, mode="shift"),
+    Draw(name="scenario.initial_pose.Y", dist="normal", a=0.0, b=0.05, mode="shift"),
+)
+
+
 class RobustSpec(_Spec):
     """Monte Carlo over the scenario for given lanes, side by side (every sample runs them in lockstep)."""
 
     kind: Literal["robust"] = "robust"
     lanes: list[int] | None = Field(None, max_length=8, description="Lanes of the base compared; None: all.")
-    draws: list[Draw] = Field(min_length=1, max_length=16, description="Uncertain parameters.")
+    draws: list[Draw] = Field(
+        default_factory=lambda: list(DEFAULT_DRAWS), min_length=1, max_length=16, description="Uncertain parameters."
+    )
     samples: int = Field(100, ge=1, le=MAX_POINTS, description="Monte Carlo samples.")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="Seed of the draws.")
     window: Window = Field(default_factory=Window, description="Metrics window.")

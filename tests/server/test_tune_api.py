@@ -92,3 +92,12 @@ def test_bad_jobs_are_refused_before_any_work(http):
     assert http.get("/api/tune/jobs/nope").status_code == 404
     r = http.post("/api/tune/results", content=b'{"format": "omr-run"}', headers={"content-type": "application/json"})
     assert r.status_code == 422 and set(r.json()) == {"code", "field", "message", "allowed"}
+
+
+def test_options_name_what_a_job_may_use(http):
+    """/api/tune/options lists the metrics, the tunable parameters with bounds, and the default draws."""
+    o = http.get("/api/tune/options").json()
+    assert "peak_tau" in o["metrics"] and set(o["default_metrics"]) <= set(o["metrics"])
+    k1 = next(p for p in o["parameters"] if p["name"] == "lane.k1")
+    assert (k1["minimum"], k1["maximum"], k1["unit"]) == (0.0, 1000.0, "1/s")
+    assert {d["name"] for d in o["default_draws"]} >= {"scenario.robot.m", "scenario.initial_pose.X"}

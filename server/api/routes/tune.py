@@ -7,7 +7,10 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.requests import HTTPConnection
 
-from omr_core.tuning import TuneResult, dumps, to_csv
+from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
+from omr_core.tuning.evaluate import DEFAULT_METRICS
+from omr_core.tuning.space import tunable_parameters
+from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
 
 from ...errors import ApiError
 from ...models import SessionPublic
@@ -32,6 +35,18 @@ def get_job(job_id: str, jobs: JobsDep) -> TuneJob:
 
 
 JobDep = Annotated[TuneJob, Depends(get_job)]
+
+
+@router.get("/options")
+def options() -> dict:
+    """What a job may name: metrics, tunable parameters (with bounds and units), default draws, limits."""
+    return {
+        "metrics": list(METRICS),
+        "default_metrics": DEFAULT_METRICS,
+        "parameters": tunable_parameters(),
+        "default_draws": [d.model_dump() for d in DEFAULT_DRAWS],
+        "max_points": MAX_POINTS,
+    }
 
 
 @router.post("/jobs", status_code=201)
