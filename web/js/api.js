@@ -68,5 +68,11 @@ export function createApi(token = null) {
     run: (id) => request("GET", `/runs/${encodeURIComponent(id)}`),
     loadRun: (id) => request("POST", `/runs/${encodeURIComponent(id)}/load`),
     deleteRun: (id) => request("DELETE", `/runs/${encodeURIComponent(id)}`),
+    tuneOptions: () => request("GET", "/tune/options"),
+    startTune: (body) => request("POST", "/tune/jobs", body),
+    tuneRows: (id, since) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/rows?since=${since}`),
+    cancelTune: (id) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/cancel`),
+    tuneResult: (id, ext) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/result.${ext}`, undefined, { raw: true }),
+    openTuneRow: (id, index, sid) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/rows/${index}/open`, { session: sid }),
   };
 }

@@ -10,6 +10,7 @@ import { createParamPanel } from "./ui/params.js";
 import { createLanePanel } from "./ui/lanes.js";
 import { createMetricsTable } from "./ui/metrics.js";
 import { createRunsPanel } from "./ui/runs.js";
+import { createTunePanel } from "./ui/tune.js";
 import { createLog } from "./ui/log.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
@@ -54,6 +55,7 @@ const lanePanel = createLanePanel($("lanes"), {
   remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
 });
+const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
 
 function setOverlay(o) {
@@ -93,6 +95,7 @@ function onLayout() {
     params?.build();
   }
   lanePanel.render();
+  if (canControl()) tune.refresh();
   charts.legend($("xy-legend"), S.lanes);
   updateUi();
 }

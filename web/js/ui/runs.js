@@ -10,7 +10,8 @@ function h(tag, props = {}, ...kids) {
   return e;
 }
 
-async function download(res, fallback) {
+/** Save a fetch Response as a file (name from its Content-Disposition, else `fallback`). */
+export async function download(res, fallback) {
   const cd = res.headers.get("Content-Disposition") || "";
   const m = /filename="?([^";]+)"?/.exec(cd);
   const blob = await res.blob();

@@ -1,0 +1,70 @@
+"""The Tune tab in Debian's Chromium: a 2-D sweep drawn as a heatmap, a point opened as a lane, a study."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import ARTIFACTS
+
+pytestmark = pytest.mark.browser
+
+
+def _axis(page, k: int, name: str, low: float, high: float, steps: int | None, log: bool) -> None:
+    row = page.locator(f".tune-param[data-axis='{k}']")
+    row.locator("select").select_option(name)
+    inputs = row.locator("input.num")
+    inputs.nth(0).fill(str(low))
+    inputs.nth(1).fill(str(high))
+    if steps is not None:
+        inputs.nth(2).fill(str(steps))
+    row.locator("input[type=checkbox]").set_checked(log)
+
+
+def _open_tab(page) -> None:
+    page.click("#sidebar [data-tab='tune']")
+    page.wait_for_selector(".tune-param[data-axis='1']")
+    page.wait_for_function("document.getElementById('tune-lane').options.length === 2")
+
+
+def _wait_done(page, timeout: float = 120_000) -> str:
+    page.wait_for_function(
+        "/^(complete|cancelled|failed)/.test(document.getElementById('tune-state').textContent)", timeout=timeout
+    )
+    return page.inner_text("#tune-state")
+
+
+def test_sweep_heatmap_marks_diverged_points_and_opens_a_point(dashboard):
+    """A 3 × 2 sweep finishes, the heatmap counts its diverged points, and a click adds that point as a lane."""
+    _open_tab(dashboard)
+    dashboard.select_option("#tune-lane", "1")
+    _axis(dashboard, 0, "lane.k1", 2, 6, 3, False)
+    _axis(dashboard, 1, "lane.H", 20, 5000, 2, True)
+    dashboard.click("#tune-start")
+    assert _wait_done(dashboard).startswith("complete: 6/6")
+    assert "6 rows, 3 diverged or refused" in dashboard.inner_text("#tune-info")
+    ARTIFACTS.mkdir(exist_ok=True)
+    dashboard.locator("#tune-plot").screenshot(path=str(ARTIFACTS / "tune_heatmap.png"))
+    box = dashboard.locator("#tune-plot").bounding_box()
+    dashboard.mouse.click(box["x"] + box["width"] - 30, box["y"] + box["height"] - 60)  # k1 = 6, h = 20
+    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=20_000)
+    assert "SOFNN-SMC #4" in dashboard.inner_text("#metrics thead")
+    assert dashboard.omr_log.console_errors == []
+
+
+def test_study_shows_its_best_trial_and_applies_it(dashboard):
+    """A 4-trial study finishes with a best trial, and 'apply best' sets its k1 on the lane."""
+    _open_tab(dashboard)
+    dashboard.select_option("#tune-kind", "study")
+    dashboard.select_option("#tune-lane", "1")
+    _axis(dashboard, 0, "lane.k1", 1, 9, None, False)
+    dashboard.fill("#tune-count", "4")
+    dashboard.click("#tune-start")
+    assert _wait_done(dashboard).startswith("complete: 4/4")
+    text = dashboard.inner_text("#tune-summary")
+    assert text.startswith("best trial")
+    k1 = float(text.split("lane.k1 = ")[1].split(")")[0])
+    dashboard.click("#tune-apply")
+    dashboard.wait_for_function(
+        "[...document.querySelectorAll('#log li')].some(li => li.textContent.includes('k1'))", timeout=20_000
+    )
+    assert 1 <= k1 <= 9 and dashboard.omr_log.console_errors == []

@@ -1,0 +1,110 @@
+// Pure logic of the Tune view (never touches `document`, tested by node --test): job specifications from
+// the form, the grid of a sweep's rows, colour scales, the Pareto front of a study's trials.
+
+/** An axis or range from the form: {name, low, high, steps?, log} → the spec's field shape. */
+function range({ name, low, high, log }) {
+  return { name, low: Number(low), high: Number(high), scale: log ? "log" : "linear" };
+}
+
+/**
+ * The spec of a job from the form's values.
+ * @param {{kind:string, lane:number, params:object[], metric:string, metric2?:string|null, limit?:number|null,
+ *          trials?:number, samples?:number, seed?:number, metrics:string[]}} f
+ */
+export function specFromForm(f) {
+  const metrics = [...new Set([f.metric, ...(f.metric2 ? [f.metric2] : []), ...f.metrics])];
+  const params = f.params.filter((p) => p.name);
+  if (f.kind === "sweep") {
+    return { kind: "sweep", lane: f.lane, metrics, axes: params.map((p) => ({ ...range(p), steps: Math.round(Number(p.steps)) })) };
+  }
+  if (f.kind === "study") {
+    const objectives = [{ metric: f.metric }, ...(f.metric2 ? [{ metric: f.metric2 }] : [])];
+    const constraints = f.limit === null || f.limit === undefined || f.limit === "" ? [] : [{ metric: "peak_tau", limit: Number(f.limit) }];
+    return {
+      kind: "study", lane: f.lane, metrics, params: params.map(range), objectives, pareto: objectives.length > 1,
+      constraints, n_trials: Math.round(Number(f.trials)), seed: Math.round(Number(f.seed ?? 0)),
+    };
+  }
+  return { kind: "robust", metrics, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)) };
+}
+
+/** Number of points (trials, samples) a spec asks for. */
+export function pointsOf(spec) {
+  if (spec.kind === "sweep") return spec.axes.reduce((n, a) => n * a.steps, 1);
+  return spec.kind === "study" ? spec.n_trials : spec.samples;
+}
+
+/**
+ * The cells of a 1-D or 2-D sweep for one metric.
+ * Point index i·n1 + j holds value i of axis 0 (x) and j of axis 1 (y).
+ * @returns {{nx:number, ny:number, x:number[], y:number[], value:Float64Array, status:string[], index:number[]}}
+ */
+export function sweepGrid(spec, rows, metric) {
+  const nx = spec.axes[0].steps;
+  const ny = spec.axes.length > 1 ? spec.axes[1].steps : 1;
+  const value = new Float64Array(nx * ny).fill(NaN);
+  const status = new Array(nx * ny).fill("pending");
+  const x = new Array(nx).fill(NaN);
+  const y = new Array(ny).fill(NaN);
+  for (const r of rows) {
+    const i = Math.floor(r.index / ny);
+    const j = r.index % ny;
+    if (i >= nx) continue;
+    x[i] = r.params[spec.axes[0].name];
+    if (ny > 1) y[j] = r.params[spec.axes[1].name];
+    status[r.index] = r.status;
+    const v = r.metrics[metric];
+    value[r.index] = v === null || v === undefined ? NaN : v;
+  }
+  return { nx, ny, x, y, value, status, index: [...Array(nx * ny).keys()] };
+}
+
+/** Finite minimum and maximum of some numbers (NaN ignored); null when there is none. */
+export function extent(values) {
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (const v of values) {
+    if (Number.isFinite(v)) {
+      lo = Math.min(lo, v);
+      hi = Math.max(hi, v);
+    }
+  }
+  return lo <= hi ? [lo, hi] : null;
+}
+
+const STOPS = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]]; // viridis
+
+/** A colour scale over [lo, hi] (log when both ends are positive and span more than a decade). */
+export function colourScale(lo, hi) {
+  const log = lo > 0 && hi / lo > 10;
+  const f = (v) => (log ? Math.log(v) : v);
+  const a = f(lo);
+  const span = f(hi) - a || 1;
+  return {
+    log,
+    colour(v) {
+      const u = Math.min(1, Math.max(0, (f(v) - a) / span)) * (STOPS.length - 1);
+      const k = Math.min(STOPS.length - 2, Math.floor(u));
+      const t = u - k;
+      const c = STOPS[k].map((s, n) => Math.round(s + t * (STOPS[k + 1][n] - s)));
+      return `rgb(${c[0]}, ${c[1]}, ${c[2]})`;
+    },
+  };
+}
+
+/** Trial numbers of the non-dominated points among [{trial, values:[a, b, …]}] (both minimised). */
+export function paretoFront(points) {
+  const ok = points.filter((p) => Array.isArray(p.values) && p.values.every(Number.isFinite));
+  const dominates = (a, b) => a.values.every((v, k) => v <= b.values[k]) && a.values.some((v, k) => v < b.values[k]);
+  return ok.filter((p) => !ok.some((q) => dominates(q, p))).map((p) => p.trial);
+}
+
+/** The row with the smallest value of a metric (null if none has one). */
+export function bestRow(rows, metric) {
+  let best = null;
+  for (const r of rows) {
+    const v = r.metrics[metric];
+    if (v !== null && v !== undefined && (best === null || v < best.metrics[metric])) best = r;
+  }
+  return best;
+}
