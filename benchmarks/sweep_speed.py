@@ -8,7 +8,9 @@ Prints:
 - the wall time of the whole sweep on worker threads over every core (bar ≤ 20 s on 2 cores), points/s per
   core, and the steps/s that implies;
 - the speed-up from 1 to 2 threads (bar ≥ 1.8x), the median of ``--repeats`` alternating runs of a smaller
-  sweep (``--speedup-points``), with the per-run ratios;
+  sweep (``--speedup-points``), with the per-run ratios; and, because a shared machine may not give the
+  process two cores, how many CPUs the 2-thread run kept busy and its points per CPU-second against one
+  thread's (what the GIL and the shared process cost, whatever the machine's load);
 - the same sweep on a 2-worker ``dask.distributed.LocalCluster`` (processes), its wall time, its ratio to the
   threads, and whether its rows equal the threads' rows point for point.
 - as a reference for a shared machine, one point's kernel steps/s on one thread, measured in the same run.
@@ -48,9 +50,15 @@ def spec(points: int) -> SweepSpec:
 
 
 def timed(base: RunConfig, s: SweepSpec, runner) -> tuple[float, TuneResult]:
-    t0 = time.perf_counter()
+    wall, _, result = timed_cpu(base, s, runner)
+    return wall, result
+
+
+def timed_cpu(base: RunConfig, s: SweepSpec, runner) -> tuple[float, float, TuneResult]:
+    """Wall time, this process's CPU time (all threads) and the result of a sweep."""
+    t0, c0 = time.perf_counter(), time.process_time()
     result = run_sweep(base, s, runner)
-    return time.perf_counter() - t0, result
+    return time.perf_counter() - t0, time.process_time() - c0, result
 
 
 def reference_steps_per_second(base: RunConfig) -> float:
@@ -59,14 +67,17 @@ def reference_steps_per_second(base: RunConfig) -> float:
     return sim.lanes[0].kernel_steps / sim.lanes[0].kernel_seconds
 
 
-def speedup(base: RunConfig, points: int, repeats: int) -> list[float]:
+def speedup(base: RunConfig, points: int, repeats: int) -> tuple[list[float], list[float], list[float]]:
+    """Per repeat: wall-time ratio 1 → 2 threads, CPU/wall of the 2-thread run, points per CPU-s ratio 2 : 1."""
     s = spec(points)
-    ratios = []
+    ratios, busy, efficiency = [], [], []
     for _ in range(repeats):
-        one, _ = timed(base, s, ThreadRunner(1))
-        two, _ = timed(base, s, ThreadRunner(2))
-        ratios.append(one / two)
-    return ratios
+        w1, c1, _ = timed_cpu(base, s, ThreadRunner(1))
+        w2, c2, _ = timed_cpu(base, s, ThreadRunner(2))
+        ratios.append(w1 / w2)
+        busy.append(c2 / w2)
+        efficiency.append(c1 / c2)
+    return ratios, busy, efficiency
 
 
 def on_dask(base: RunConfig, s: SweepSpec, threads: TuneResult) -> float:
@@ -111,10 +122,16 @@ def main() -> None:
     ideal = n * steps / ref / cores
     print(f"  at the reference rate, {n} points on {cores} perfectly parallel cores would take {ideal:.2f} s")
 
-    ratios = speedup(base, args.speedup_points, args.repeats)
+    ratios, busy, efficiency = speedup(base, args.speedup_points, args.repeats)
+    runs = ", ".join(f"{r:.2f}" for r in ratios)
     print(
         f"speed-up 1 → 2 threads ({args.speedup_points} points): median {statistics.median(ratios):.2f}x "
-        f"(bar ≥ 1.8x); runs {', '.join(f'{r:.2f}' for r in ratios)}"
+        f"(bar ≥ 1.8x); runs {runs}"
+    )
+    print(
+        f"  2 threads kept {statistics.median(busy):.2f} CPUs busy (median CPU time / wall; above 1 only when the "
+        f"kernel runs without the GIL, 2.0 = both cores all the time); points per CPU-second, 2 threads : 1 thread "
+        f"= {statistics.median(efficiency):.2f} (1.0 = no cost from sharing the process)"
     )
     if not args.no_dask:
         dask_wall = on_dask(base, s, threads)
