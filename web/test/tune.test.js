@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { bestRow, colourScale, extent, paretoFront, pointsOf, specFromForm, sweepGrid } from "../js/tune/model.js";
+import { colourScale, extent, paretoFront, plotView, pointsOf, specFromForm, sweepGrid } from "../js/tune/model.js";
 
 const form = {
   kind: "sweep", lane: 1, metric: "rms_e_p", metrics: ["effort"],
@@ -55,5 +55,23 @@ test("the Pareto front keeps exactly the non-dominated trials", () => {
     { trial: 3, values: [5, 1] }, { trial: 4, values: null },
   ];
   assert.deepEqual(paretoFront(pts), [0, 1, 3]);
-  assert.equal(bestRow([{ metrics: { a: 2 } }, { metrics: { a: null } }, { metrics: { a: 1 } }], "a").metrics.a, 1);
+});
+
+test("the plot view follows the job: heatmap, line, Pareto front, trials, samples in lane colours", () => {
+  const sweep2 = specFromForm(form);
+  assert.equal(plotView(sweep2, [], "rms_e_p").type, "heatmap");
+  const sweep1 = specFromForm({ ...form, params: [form.params[0]] });
+  const line = plotView(sweep1, [{ index: 0, params: { "lane.k1": 1 }, status: "diverged", metrics: { rms_e_p: null } }], "rms_e_p");
+  assert.equal(line.type, "line");
+  assert.ok(Number.isNaN(line.points[0].y));
+  const trials = [
+    { index: 0, trial: 0, values: [2, 1], metrics: {} }, { index: 1, trial: 1, values: [1, 2], metrics: {} },
+    { index: 2, trial: 2, values: [3, 3], metrics: {} }, { index: 3, trial: 3, values: null, status: "diverged", metrics: {} },
+  ];
+  const pareto = plotView(specFromForm({ ...form, kind: "study", metric2: "effort", trials: 4 }), trials, "rms_e_p");
+  assert.deepEqual(pareto.points.map((p) => p.highlight), [true, true, false]);
+  const single = plotView(specFromForm({ ...form, kind: "study", trials: 4 }), trials, "rms_e_p");
+  assert.deepEqual(single.points.map((p) => p.highlight), [false, true, false, false]);
+  const robust = plotView({ kind: "robust" }, [{ index: 0, lane: "SMC", metrics: { rms_e_p: 1 } }], "rms_e_p", new Map([["SMC", "#123456"]]));
+  assert.equal(robust.points[0].colour, "#123456");
 });

@@ -99,12 +99,39 @@ export function paretoFront(points) {
   return ok.filter((p) => !ok.some((q) => dominates(q, p))).map((p) => p.trial);
 }
 
-/** The row with the smallest value of a metric (null if none has one). */
-export function bestRow(rows, metric) {
-  let best = null;
-  for (const r of rows) {
-    const v = r.metrics[metric];
-    if (v !== null && v !== undefined && (best === null || v < best.metrics[metric])) best = r;
+/**
+ * What the Tune plot draws for a job's rows: a heatmap (2-D sweep), a line (1-D sweep), the Pareto front
+ * (a study with two objectives, front in red), or the objective or metric against trial or sample (best in red;
+ * robustness samples in their lane's colour).
+ * @param {object} spec the job's specification
+ * @param {object[]} rows rows so far
+ * @param {string} m the metric shown
+ * @param {Map<string, string>} colours lane name → colour
+ */
+export function plotView(spec, rows, m, colours = new Map()) {
+  if (spec.kind === "sweep" && spec.axes.length === 2) {
+    return { type: "heatmap", grid: sweepGrid(spec, rows, m), xName: spec.axes[0].name, yName: spec.axes[1].name };
   }
-  return best;
+  if (spec.kind === "sweep") {
+    const pts = rows.map((r) => ({ x: r.params[spec.axes[0].name], y: r.metrics[m] ?? NaN, index: r.index, status: r.status }));
+    return { type: "line", points: pts, xName: spec.axes[0].name, yName: m, logX: spec.axes[0].scale === "log" };
+  }
+  if (spec.kind === "study" && spec.pareto) {
+    const front = new Set(paretoFront(rows));
+    const pts = rows.filter((r) => r.values).map((r) => ({ x: r.values[0], y: r.values[1], index: r.index, highlight: front.has(r.trial) }));
+    return { type: "scatter", points: pts, xName: spec.objectives[0].metric, yName: spec.objectives[1].metric };
+  }
+  const study = spec.kind === "study";
+  const best = study ? bestOf(rows) : null;
+  const pts = rows.map((r) => ({
+    x: r.index, y: study ? (r.values ? r.values[0] : NaN) : r.metrics[m] ?? NaN, index: r.index, status: r.status,
+    highlight: r.index === best, colour: study ? undefined : colours.get(r.lane),
+  }));
+  return { type: "scatter", points: pts, xName: study ? "trial" : "sample", yName: study ? "objective" : m };
+}
+
+function bestOf(rows) {
+  let best = null;
+  for (const r of rows) if (r.values && (best === null || r.values[0] < best.values[0])) best = r;
+  return best ? best.index : null;
 }

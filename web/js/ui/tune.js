@@ -5,7 +5,7 @@
 
 import { notify, errorText, guard } from "./toast.js";
 import { download } from "./runs.js";
-import { bestRow, paretoFront, pointsOf, specFromForm, sweepGrid } from "../tune/model.js";
+import { plotView, pointsOf, specFromForm } from "../tune/model.js";
 import { createTunePlot } from "../tune/plot.js";
 import { fmtNum } from "../format.js";
 
@@ -120,32 +120,10 @@ export function createTunePanel(el, io) {
     });
   }
 
-  function view() {
-    const m = metric.value;
-    const s = job.spec;
-    if (s.kind === "sweep" && s.axes.length === 2) return { type: "heatmap", grid: sweepGrid(s, rows, m), xName: s.axes[0].name, yName: s.axes[1].name };
-    if (s.kind === "sweep") {
-      const pts = rows.map((r) => ({ x: r.params[s.axes[0].name], y: r.metrics[m] ?? NaN, index: r.index, status: r.status }));
-      return { type: "line", points: pts, xName: s.axes[0].name, yName: m, logX: s.axes[0].scale === "log" };
-    }
-    if (s.kind === "study" && s.pareto) {
-      const front = new Set(paretoFront(rows));
-      const pts = rows.filter((r) => r.values).map((r) => ({ x: r.values[0], y: r.values[1], index: r.index, highlight: front.has(r.trial) }));
-      return { type: "scatter", points: pts, xName: s.objectives[0].metric, yName: s.objectives[1].metric };
-    }
-    const best = s.kind === "study" ? bestRow(rows.filter((r) => r.values), m)?.index : null;
-    const colours = new Map(io.lanes().map((l) => [l.name, l.colour]));
-    const pts = rows.map((r) => ({
-      x: r.index, y: r.values ? r.values[0] : r.metrics[m] ?? NaN, index: r.index, status: r.status, highlight: r.index === best,
-      colour: s.kind === "robust" ? colours.get(r.lane) : undefined,
-    }));
-    return { type: "scatter", points: pts, xName: s.kind === "study" ? "trial" : "sample", yName: s.kind === "study" ? "objective" : m };
-  }
-
   function redraw() {
     if (!job) return;
     clickHint.hidden = job.kind === "robust";
-    const scale = plot.draw(view());
+    const scale = plot.draw(plotView(job.spec, rows, metric.value, new Map(io.lanes().map((l) => [l.name, l.colour]))));
     const failed = rows.filter((r) => r.status === "diverged" || r.status === "invalid").length;
     info.textContent = `${rows.length} rows, ${failed} diverged or refused (crossed)` + (scale ? `; colour ${scale.log ? "log " : ""}${fmtNum(scale.range[0], 3)} … ${fmtNum(scale.range[1], 3)}` : "");
     renderSummary();
