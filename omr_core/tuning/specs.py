@@ -109,7 +109,11 @@ class Objective(_Spec):
 
 
 class Constraint(_Spec):
-    """A feasibility bound: metric ≤ limit (e.g. peak_tau ≤ 30 N·m)."""
+    """A feasibility bound: metric ≤ limit (e.g. peak_tau ≤ 30 N·m).
+
+    Any name of :data:`~omr_core.tuning.evaluate.METRICS` is allowed; a new per-lane quantity (such as a
+    stability margin) becomes a constraint by joining ``METRICS`` and ``lane_metrics``.
+    """
 
     metric: str = Field(description="Metric name.")
     limit: float = Field(description="Largest allowed value, in the metric's unit.")
