@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dask
 import distributed
 import pytest
 
@@ -12,7 +13,9 @@ from .helpers import preset
 
 @pytest.fixture(scope="module")
 def client():
+    # worker processes import omr_core and load the kernels: on a busy shared machine that outlasts the 30 s default
     with (
+        dask.config.set({"distributed.comm.timeouts.connect": "180s"}),
         distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
         distributed.Client(cluster) as c,
     ):
