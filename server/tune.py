@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from omr_core.config import ConfigError, RunConfig
 from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_study, run_sweep, save
+from omr_core.tuning.results import MAX_BYTES as RESULT_MAX_BYTES
 from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
 
 from .config import Settings
@@ -208,8 +209,9 @@ class TuneJobs:
 
     def open_file(self, raw: bytes) -> TuneJob:
         """Open a result file again as a finished job."""
-        if len(raw) > self.settings.max_upload_bytes:
-            raise ApiError("too_large", f"the file has {len(raw)} bytes", "body")
+        limit = min(self.settings.max_upload_bytes, RESULT_MAX_BYTES)
+        if len(raw) > limit:
+            raise ApiError("too_large", f"the file has {len(raw)} bytes", "body", {"max_bytes": limit})
         try:
             result = load(raw)
         except ConfigError as exc:

@@ -232,6 +232,8 @@ class RobustSpec(_Spec):
             return base
         for j in self.lanes:
             single_lane(base, j)  # raises for a missing lane
+        if len(set(self.lanes)) != len(self.lanes):
+            raise ConfigError("lanes", f"lanes {self.lanes} name a lane twice", "distinct lane indices")
         return base.model_copy(update={"lanes": [base.lanes[j] for j in self.lanes]})
 
     def point_config(self, base: RunConfig, params: dict[str, float]) -> RunConfig:

@@ -254,3 +254,9 @@ def test_robustness_counts_diverged_samples(base):
     s = robust_summary(rows, _robust(7))["SOFNN-SMC"]
     kept = [r.metrics["effort"] for r in rows if r.lane == "SOFNN-SMC" and r.index != 0]
     assert s["share_diverged"] == 0.25 and s["metrics"]["effort"]["mean"] == pytest.approx(np.mean(kept))
+
+
+def test_robustness_refuses_a_lane_named_twice(base):
+    """Comparing lane 0 with itself is refused before any work (the rows would not tell them apart)."""
+    with pytest.raises(ConfigError, match="twice"):
+        run_robust(base, _robust(1).model_copy(update={"lanes": [0, 0]}))
