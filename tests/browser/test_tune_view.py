@@ -68,3 +68,21 @@ def test_study_shows_its_best_trial_and_applies_it(dashboard):
         "[...document.querySelectorAll('#log li')].some(li => li.textContent.includes('k1'))", timeout=20_000
     )
     assert 1 <= k1 <= 9 and dashboard.omr_log.console_errors == []
+
+
+def test_a_result_file_opens_again(dashboard, tmp_path):
+    """A result file written by omr_core opens in the Tune tab with all its rows drawn."""
+    from omr_core.scenarios import get_preset
+    from omr_core.tuning import Axis, SweepSpec, run_sweep, save
+
+    base = get_preset("fig8_figure_eight")
+    base = base.model_copy(update={"scenario": base.scenario.model_copy(update={"horizon": 0.2})})
+    spec = SweepSpec(
+        lane=1, axes=[Axis(name="lane.k1", low=1, high=3, steps=2), Axis(name="lane.k2", low=1, high=3, steps=2)]
+    )
+    path, _ = save(run_sweep(base, spec), tmp_path / "r.json")
+    _open_tab(dashboard)
+    dashboard.set_input_files("#tune-file", str(path))
+    assert _wait_done(dashboard).startswith("complete: 4/4")
+    assert dashboard.inner_text("#tune-info").startswith("4 rows, 0 diverged")
+    assert dashboard.omr_log.console_errors == []

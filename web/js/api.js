@@ -73,6 +73,7 @@ export function createApi(token = null) {
     tuneRows: (id, since) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/rows?since=${since}`),
     cancelTune: (id) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/cancel`),
     tuneResult: (id, ext) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/result.${ext}`, undefined, { raw: true }),
+    openTuneResult: (text) => request("POST", "/tune/results", text),
     openTuneRow: (id, index, sid) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/rows/${index}/open`, { session: sid }),
   };
 }

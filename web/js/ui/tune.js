@@ -202,6 +202,18 @@ export function createTunePanel(el, io) {
     await io.api.openTuneRow(job.id, index, io.sid());
     notify("ok", `Point ${index} added as a lane (the session restarted).`);
   }));
+  const file = h("input", { type: "file", accept: ".json,application/json", id: "tune-file" });
+  file.setAttribute("aria-label", "Open a tuning result file");
+  file.onchange = guard("Could not open the result", async () => {
+    const f = file.files[0];
+    if (!f) return;
+    const text = await f.text();
+    file.value = "";
+    clearTimeout(timer);
+    job = await io.api.openTuneResult(text);
+    rows = [];
+    await poll();
+  });
   kind.onchange = showKind;
   metric.onchange = redraw;
 
@@ -210,7 +222,8 @@ export function createTunePanel(el, io) {
       h("div", { className: "tune-actions" }, start, cancel, progress, state)),
     h("section", { className: "runs-section" }, canvas, info,
       clickHint,
-      table, h("div", { className: "tune-actions" }, saveJson, saveCsv, applyBest)),
+      table, h("div", { className: "tune-actions" }, saveJson, saveCsv, applyBest),
+      h("label", { className: "hint" }, "Open a result file (sweep, study or robustness): ", file)),
   );
 
   return {
