@@ -21,6 +21,7 @@ from typing import Any
 from ..config import ConfigError, RunConfig
 from .results import Row, TuneResult
 from .runner import Runner, ThreadRunner
+from .space import parameter
 from .specs import StudySpec
 from .sweep import OnRows, run_points
 
@@ -118,8 +119,6 @@ def open_study(journal: str | Path, name: str, base: RunConfig, spec: StudySpec)
 
 
 def _suggest(trial: Any, spec: StudySpec) -> dict[str, float]:
-    from .space import parameter
-
     out = {}
     for r in spec.params:
         log = r.scale == "log"
