@@ -16,6 +16,7 @@ from .api import ws
 from .api.routes import health, lanes, pages, presets, runs, schema, sessions
 from .config import Settings, get_settings
 from .errors import install_handlers
+from .security import SecurityHeaders
 from .sessions import SessionManager
 
 
@@ -63,6 +64,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_handlers(app)
+    app.add_middleware(SecurityHeaders)
     for module in (health, presets, schema, sessions, lanes, runs):
         app.include_router(module.router)
     app.include_router(ws.router)

@@ -1,7 +1,7 @@
 // All charts of the page: built for the current lanes, redrawn in one batch per animation frame (at most
 // one setData per chart), hidden tabs skipped, chart work measured as performance measures "chart-batch".
 
-import uPlot from "uplot";
+import uPlot from "/vendor/uplot/uPlot.esm.js";
 import { SYNC_KEY } from "./charts/common.js";
 import { createXYChart } from "./charts/xy.js";
 import { createErrorsChart } from "./charts/errors.js";

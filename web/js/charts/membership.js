@@ -2,7 +2,7 @@
 // (eq. (10)), drawn live as rules appear; rules accessed this step highlighted, the current input ω_i
 // marked, thresholds Mt (growth) and Mt1 (access) as dashed lines.
 
-import uPlot from "uplot";
+import uPlot from "/vendor/uplot/uPlot.esm.js";
 import { AXIS, sizeOf, fmtTick } from "./common.js";
 
 const N_CURVE = 90;

@@ -1,7 +1,7 @@
 // Generic streaming time chart: one uPlot over the ring's time window, lanes overlaid in their colours,
 // a saved run overlaid in grey, event markers, shared cursor (uPlot.sync("t")).
 
-import uPlot from "uplot";
+import uPlot from "/vendor/uplot/uPlot.esm.js";
 import { sizeOf, timeOpts, alignOverlay, valueFmt } from "./common.js";
 
 /**

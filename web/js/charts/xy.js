@@ -1,7 +1,7 @@
 // XY paths (uPlot mode: 2, equal axes): the reference Pd, each lane's path and current position, each
 // lane's Bezier re-plan with its control polygon (P0, Pvir, Pety) and mapping point, a saved run overlaid.
 
-import uPlot from "uplot";
+import uPlot from "/vendor/uplot/uPlot.esm.js";
 import { AXIS, sizeOf, fmtTick } from "./common.js";
 import { refPath, refPoint, refSpan, bezierPoints, equalRanges, extend } from "../geometry.js";
 

@@ -45,10 +45,15 @@ export function createMetricsTable(el, windowEl) {
   function build(lanes) {
     const t = document.createElement("table");
     t.classList.toggle("many", lanes.length >= 3); // narrower: names and units wrap instead of scrolling sideways
-    const head = lanes.map((l) => `<th style="--lane:${l.colour}" scope="col"></th>`).join("");
-    t.innerHTML = `<thead><tr><th scope="col">metric</th>${head}</tr></thead><tbody></tbody>`;
-    lanes.forEach((l, k) => (t.tHead.rows[0].cells[k + 1].textContent = l.name));
-    const body = t.tBodies[0];
+    const headRow = t.createTHead().insertRow();
+    for (const [text, colour] of [["metric", null], ...lanes.map((l) => [l.name, l.colour])]) {
+      const th = document.createElement("th");
+      th.scope = "col";
+      th.textContent = text;
+      if (colour) th.style.setProperty("--lane", colour);
+      headRow.append(th);
+    }
+    const body = t.createTBody();
     cells = ROWS.map(([label]) => {
       const tr = body.insertRow();
       const th = document.createElement("th");

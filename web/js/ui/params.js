@@ -10,6 +10,23 @@ import { confirmReset, notify } from "./toast.js";
 
 const HIDDEN = new Set(["speed"]); // transport owns the speed
 
+/** An element with a class and text (never markup: names come from clients and files). */
+function tag(name, className, text = "") {
+  const e = document.createElement(name);
+  if (className) e.className = className;
+  e.textContent = text;
+  return e;
+}
+
+/** One stability ratio: "label <b data-level>value</b> <small>note</small>". */
+function ratio(label, r, note) {
+  const b = tag("b", "", fmtNum(r.value, 3));
+  b.dataset.level = r.level;
+  const span = tag("span", "", `${label} `);
+  span.append(b, " ", tag("small", "", note));
+  return span;
+}
+
 /**
  * @param {HTMLElement} el panel container
  * @param {HTMLElement} stabEl stability box
@@ -98,7 +115,7 @@ export function createParamPanel(el, stabEl, io) {
       const sum = document.createElement("summary");
       const scope = controls[0].scope === "lane" ? "per lane" : "shared";
       const resets = controls.every((c) => !c.live) ? " · changes reset" : "";
-      sum.innerHTML = `${group}<span class="gtag">${scope}${resets}</span>`;
+      sum.append(group, tag("span", "gtag", `${scope}${resets}`));
       det.append(sum);
       if (controls.some((c) => c.scope === "lane") && n > 1) det.append(heads.cloneNode(true));
       for (const c of controls) {
@@ -107,9 +124,11 @@ export function createParamPanel(el, stabEl, io) {
         row.dataset.path = c.path;
         const head = document.createElement("div");
         head.className = "param-head";
-        head.innerHTML = `<span class="name"></span><span class="unit"></span>${c.live ? "" : '<span class="badge resets" title="Changing this restarts the run">resets</span>'}<span class="badge changed" hidden>changed</span>`;
-        head.querySelector(".name").textContent = c.label;
-        head.querySelector(".unit").textContent = c.unit ? `[${c.unit}]` : "";
+        const changed = tag("span", "badge changed", "changed");
+        changed.hidden = true;
+        head.append(tag("span", "name", c.label), tag("span", "unit", c.unit ? `[${c.unit}]` : ""));
+        if (!c.live) head.append(Object.assign(tag("span", "badge resets", "resets"), { title: "Changing this restarts the run" }));
+        head.append(changed);
         const help = document.createElement("div");
         help.className = "help";
         help.textContent = c.help;
@@ -170,11 +189,15 @@ export function createParamPanel(el, stabEl, io) {
     const rows = io.lanes().map((l) => {
       const lane = { ...cfg.lanes[l.index], ...pendingFor("lane", l.index) };
       const r = stabilityRatios(scen, lane);
-      const inner = `<span>inner dt·λmax(M⁻¹H) <b data-level="${r.inner.level}">${fmtNum(r.inner.value, 3)}</b> <small>(warn ≥ 1, limit 2)</small></span>`;
-      const adapt = r.adapt ? `<span>adaptation dt·γ/h <b data-level="${r.adapt.level}">${fmtNum(r.adapt.value, 3)}</b> <small>(warn ≥ 0.5, limit 1)</small></span>` : "<span class=hint>no adaptation (SMC)</span>";
-      return `<div class="ratio" style="--lane:${l.colour}" data-lane="${l.index}" title="${l.name}">${inner}${adapt}</div>`;
+      const row = tag("div", "ratio");
+      row.style.setProperty("--lane", l.colour);
+      row.dataset.lane = l.index;
+      row.title = l.name;
+      row.append(ratio("inner dt·λmax(M⁻¹H)", r.inner, "(warn ≥ 1, limit 2)"));
+      row.append(r.adapt ? ratio("adaptation dt·γ/h", r.adapt, "(warn ≥ 0.5, limit 1)") : tag("span", "hint", "no adaptation (SMC)"));
+      return row;
     });
-    stabEl.innerHTML = rows.join("");
+    stabEl.replaceChildren(...rows);
   }
 
   /** An `event` or `error` answering one of our cids. */

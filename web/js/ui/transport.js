@@ -4,8 +4,6 @@
 import { fmtTime, fmtNum } from "../format.js";
 
 const $ = (id) => document.getElementById(id);
-const ICON_PLAY = '<svg viewBox="0 0 16 16" width="16" height="16" aria-hidden="true"><path d="M4 2.5v11l9-5.5z" fill="currentColor"/></svg>';
-const ICON_PAUSE = '<svg viewBox="0 0 16 16" width="16" height="16" aria-hidden="true"><rect x="3.5" y="2.5" width="3.2" height="11" fill="currentColor"/><rect x="9.3" y="2.5" width="3.2" height="11" fill="currentColor"/></svg>';
 
 /** Error gain on a log slider 10^0 … 10^4. */
 export const gainFromSlider = (p) => Math.round(10 ** +p);
@@ -81,7 +79,8 @@ export function createTransport(io) {
     const isRun = s.status === "running";
     if (play.dataset.icon !== String(isRun)) {
       play.dataset.icon = String(isRun);
-      play.innerHTML = isRun ? ICON_PAUSE : ICON_PLAY;
+      play.querySelector(".icon-play").toggleAttribute("hidden", isRun);
+      play.querySelector(".icon-pause").toggleAttribute("hidden", !isRun);
     }
     play.setAttribute("aria-label", isRun ? "Pause" : "Play");
     play.title = isRun ? "Pause (space)" : "Play (space)";
