@@ -9,10 +9,11 @@ Three policies, each allowing only what its part needs (docs/protocol.md §3):
   decompresses its app with a WebAssembly zstd decoder and inserts it as an inline module script. Both
   scripts are pinned by SHA-256 (computed from the installed wheel); ``'wasm-unsafe-eval'`` lets the decoder
   compile and ``'unsafe-eval'`` lets viser's Emscripten (embind) bindings of its splat sorter build their
-  glue functions with ``Function(...)`` at start-up (without it the viewer throws an EvalError); its CSS-in-JS styles need ``style-src 'unsafe-inline'``; it fetches its WebAssembly and
-  environment map from ``data:`` URLs and runs workers from ``blob:``. ``connect-src`` keeps its websocket on
-  this origin, so a crafted ``?websocket=`` cannot point the viewer at another server. The viewer shows no
-  client-supplied text (the scene is built by the server from lane indices and colours);
+  glue functions with ``Function(...)`` at start-up (without it the viewer throws an EvalError); its
+  CSS-in-JS styles need ``style-src 'unsafe-inline'``; it fetches its WebAssembly and environment map from
+  ``data:`` URLs and runs workers from ``blob:``. ``connect-src`` keeps its websocket on this origin, so a
+  crafted ``?websocket=`` cannot point the viewer at another server. The viewer shows no client-supplied
+  text (the scene is built by the server from lane indices and colours);
 - ``/docs`` (:func:`docs_csp`): Swagger UI's one inline start-up script, pinned by hash; Swagger UI sets
   inline styles and draws its icons from ``data:`` URLs.
 """
