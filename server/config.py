@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import secrets
 from functools import lru_cache
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from omr_core import runs
@@ -20,7 +21,10 @@ class Settings(BaseSettings):
 
     host: str = Field("127.0.0.1", description="Interface to bind (loopback by default).")
     port: int = Field(8000, ge=0, le=65535, description="TCP port.")
-    token: str | None = Field(None, description="Control token; without it everyone controls.")
+    token: str | None = Field(None, min_length=1, description="Control token; without it everyone controls.")
+    watch_token: str | None = Field(
+        None, min_length=1, description="Watch token (needs `token`); drawn at random at start when not given."
+    )
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
     max_sessions: int = Field(16, ge=1, le=1000)
@@ -40,6 +44,18 @@ class Settings(BaseSettings):
     switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
     scene: bool = Field(True, description="Start one viser server per session.")
+
+    @model_validator(mode="after")
+    def _watch_token(self) -> Settings:
+        """With a control token, the watch role gets its own credential (random unless given)."""
+        if self.token is None:
+            if self.watch_token is not None:
+                raise ValueError("watch_token needs token: without a control token everyone controls")
+        elif self.watch_token is None:
+            self.watch_token = secrets.token_urlsafe(16)
+        elif secrets.compare_digest(self.watch_token.encode(), self.token.encode()):
+            raise ValueError("watch_token must differ from token")
+        return self
 
     @property
     def max_upload_bytes(self) -> int:

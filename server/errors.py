@@ -25,6 +25,7 @@ STATUS = {
     "too_large": 413,
     "unsupported_version": 422,
     "invalid_run": 422,
+    "unauthorized": 401,
     "forbidden": 403,
     "starting": 503,
     "internal": 500,

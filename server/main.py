@@ -7,6 +7,7 @@ import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
@@ -77,6 +78,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
+def start_banner(settings: Settings) -> str:
+    """What ``omr-dashboard`` prints at start: the link to open and, with a token, both roles' links."""
+    base = f"http://{settings.host}:{settings.port}"
+    if not settings.token:
+        return f"omr-dashboard: {base}/  (Ctrl-C to stop; no --token: everyone controls)"
+    token, watch = quote(settings.token, safe=""), quote(settings.watch_token or "", safe="")
+    return (
+        f"omr-dashboard: control link {base}/?token={token}  (Ctrl-C to stop)\n"
+        f"  watch token {watch}: watchers open {base}/s/SESSION?token={watch}; the page's "
+        "'watch link' button copies it for the current session"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D]``)."""
     import uvicorn
@@ -84,20 +98,26 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="omr-dashboard", description="Mecanum SOFNN-SMC tuning dashboard.")
     parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="port (default 8000)")
-    parser.add_argument("--token", default=None, help="control token; others may only watch")
+    parser.add_argument("--token", default=None, help="control token; without it everyone controls")
+    parser.add_argument(
+        "--watch-token", default=None, help="watch token (with --token; drawn at random when not given)"
+    )
     parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
     args = parser.parse_args(argv)
-    overrides = {
-        k: v
-        for k, v in {"host": args.host, "port": args.port, "token": args.token, "data_dir": args.data_dir}.items()
-        if v is not None
+    given = {
+        "host": args.host,
+        "port": args.port,
+        "token": args.token,
+        "watch_token": args.watch_token,
+        "data_dir": args.data_dir,
     }
+    overrides = {k: v for k, v in given.items() if v is not None}
     settings = Settings(**overrides)
     # Session workers and the event loop share the GIL. Python's 5 ms default measured best on a busy
     # two-vCPU machine (0.5 ms: more forced switches, higher p99 frame gaps); OMR_SWITCH_INTERVAL tunes it.
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
-    print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
+    print(start_banner(settings), flush=True)
     uvicorn.run(
         app,
         host=settings.host,

@@ -172,6 +172,13 @@ class ViewPublic(BaseModel):
     trail_seconds: float
 
 
+class WatchLink(BaseModel):
+    """The link a watcher opens: the session page with the watch token (control role only)."""
+
+    path: str = Field(description="`/s/{sid}?token=WATCH`, or `/s/{sid}` when the server has no token.")
+    watch_only: bool = Field(description="False without a server token: then anyone with the link controls.")
+
+
 class ImportResult(BaseModel):
     """A session created from a run record, and whether its replay reproduced the digest."""
 

@@ -37,28 +37,46 @@ def get_session(sid: str, manager: ManagerDep) -> Session:
 SessionDep = Annotated[Session, Depends(get_session)]
 
 
+NO_TOKEN = "this server needs a link with a token: ask for the watch link"
+BAD_TOKEN = "the token in this link is not valid"
+
+
 def role_of(conn: HTTPConnection, settings: Settings) -> str:
-    """``control`` or ``watch``: without a server token everyone controls."""
+    """``control`` or ``watch`` from the request's token (``Authorization: Bearer`` or ``?token=``).
+
+    Without a server token everyone controls. With one, the control token gives ``control``, the watch token
+    ``watch``; a missing or wrong token is refused (401 ``unauthorized``), never taken for a watcher.
+    """
     if not settings.token:
         return "control"
     given = conn.query_params.get("token") or ""
     auth = conn.headers.get("authorization", "")
     if auth.lower().startswith("bearer "):
         given = auth[7:].strip()
-    return "control" if given and secrets.compare_digest(given.encode(), settings.token.encode()) else "watch"
+    if not given:
+        raise ApiError("unauthorized", NO_TOKEN, "token")
+    for role, token in (("control", settings.token), ("watch", settings.watch_token or "")):
+        if secrets.compare_digest(given.encode(), token.encode()):
+            return role
+    raise ApiError("unauthorized", BAD_TOKEN, "token")
+
+
+def require_role(conn: HTTPConnection, settings: SettingsDep) -> str:
+    """Any valid role (401 ``unauthorized`` without a valid token when the server has one)."""
+    return role_of(conn, settings)
 
 
 def require_control(conn: HTTPConnection, settings: SettingsDep) -> None:
-    """Refuse watch-only clients (403 ``forbidden``)."""
+    """Refuse watch-only clients (403 ``forbidden``) and clients without a valid token (401)."""
     if role_of(conn, settings) != "control":
         raise ApiError(
             "forbidden",
-            "this server runs with a token: watch-only clients cannot change "
-            "anything (send 'Authorization: Bearer <token>')",
+            "this is a watch link: watchers cannot change anything (the teacher's control link can)",
             "token",
         )
 
 
+Watcher = Depends(require_role)
 Control = Depends(require_control)
 
 

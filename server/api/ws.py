@@ -17,16 +17,27 @@ from ..session import Session
 from .deps import ManagerDep, SettingsDep, WsOrigin, role_of
 
 router = APIRouter()
+UNAUTHORIZED = 4401  # close code: the token is missing or not valid (4000-4999: application codes)
 
 
 @router.websocket("/ws/{sid}", dependencies=[WsOrigin])
 async def session_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings: SettingsDep) -> None:
-    """Stream a session's frames and events; accept commands."""
+    """Stream a session's frames and events; accept commands.
+
+    A missing or wrong token (server with ``--token``) is accepted and at once closed with code 4401 and the
+    plain reason, so that the page can show it (a refused handshake reaches a browser without any reason).
+    """
+    try:
+        role = role_of(ws, settings)
+    except ApiError as err:
+        await ws.accept()
+        await ws.close(code=UNAUTHORIZED, reason=err.message)
+        return
     session = manager.sessions.get(sid)
     if session is None:
         raise WebSocketException(code=status.WS_1008_POLICY_VIOLATION, reason="not_found")
     await ws.accept()
-    client = Client(ws, role_of(ws, settings), settings.send_queue)
+    client = Client(ws, role, settings.send_queue)
     sender = asyncio.create_task(session.hub.sender(client))
     client.task = sender
     session.submit("join", client=client)
@@ -79,7 +90,7 @@ def handle(session: Session, client: Client, text: str) -> None:
         if client.role != "control" and msg.type != "subscribe":
             raise ApiError(
                 "forbidden",
-                "watch-only client: only 'subscribe' is allowed (connect with the token to control)",
+                "watch link: only 'subscribe' is allowed (the teacher's control link can change things)",
                 "type",
             )
         if msg.type == "subscribe":

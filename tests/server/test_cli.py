@@ -72,3 +72,36 @@ def test_main_parses_options(monkeypatch):
     assert seen["host"] == "127.0.0.1" and seen["port"] == 8123
     settings = seen["app"].state.settings
     assert settings.token == "t" and str(settings.data_dir) == "/tmp/x"
+
+
+def test_watch_token_flag_and_banner(monkeypatch, capsys):
+    """--watch-token reaches the settings; without it a random one is drawn; both links are printed."""
+    import uvicorn
+
+    import server.main as m
+
+    seen = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, app=app))
+    m.main(["--port", "8124", "--token", "t0", "--watch-token", "w0"])
+    assert seen["app"].state.settings.watch_token == "w0"
+    out = capsys.readouterr().out
+    assert "control link http://127.0.0.1:8124/?token=t0" in out and "watch token w0" in out
+    m.main(["--port", "8124", "--token", "t0"])
+    drawn = seen["app"].state.settings.watch_token
+    assert drawn and drawn != "t0" and len(drawn) >= 20
+    assert f"watch token {drawn}" in capsys.readouterr().out
+    m.main(["--port", "8124"])
+    assert "everyone controls" in capsys.readouterr().out
+
+
+def test_watch_token_settings_are_checked():
+    """A watch token needs a control token and must differ from it."""
+    from pydantic import ValidationError
+
+    from server.config import Settings
+
+    with pytest.raises(ValidationError, match="needs token"):
+        Settings(watch_token="w")
+    with pytest.raises(ValidationError, match="differ"):
+        Settings(token="same", watch_token="same")
+    assert Settings().watch_token is None

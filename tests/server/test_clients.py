@@ -125,23 +125,66 @@ def test_origin_checked(live, http):
     http.delete(f"/api/sessions/{sid}")
 
 
+def closed_with(url: str) -> tuple[int, str]:
+    """The close code and reason of a websocket the server closes at once."""
+    from websockets.exceptions import ConnectionClosed
+
+    with connect(url, open_timeout=5) as ws:
+        with pytest.raises(ConnectionClosed) as info:
+            ws.recv(timeout=5)
+    return info.value.rcvd.code, info.value.rcvd.reason
+
+
 def test_token_roles(tmp_path_factory):
-    """With --token: watchers may look but not touch; the token holder controls."""
-    srv = make_server(tmp_path_factory, token="s3cret")
+    """With --token: the control token controls, the watch token watches, no or a wrong token is refused."""
+    srv = make_server(tmp_path_factory, token="s3cret", watch_token="look-only")
     try:
-        with srv.client() as anon, srv.client(headers={"Authorization": "Bearer s3cret"}) as teacher:
-            assert anon.post("/api/sessions", json={}).json()["code"] == "forbidden"
-            assert anon.get("/api/sessions").status_code == 403
+        with (
+            srv.client() as anon,
+            srv.client(headers={"Authorization": "Bearer wrong"}) as wrong,
+            srv.client(headers={"Authorization": "Bearer look-only"}) as watcher,
+            srv.client(headers={"Authorization": "Bearer s3cret"}) as teacher,
+        ):
             sid = teacher.post("/api/sessions", json={}).json()["id"]
-            assert anon.get(f"/api/sessions/{sid}").status_code == 200
-            r = anon.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": 1})
-            assert r.status_code == 403
-            with WsClient(f"{srv.ws_base}/ws/{sid}") as watcher:
-                assert watcher.recv()["role"] == "watch"
-                watcher.send(type="play", cid="x")
-                assert watcher.until(of_type("error"))["code"] == "forbidden"
-                watcher.send(type="subscribe", decimation=2)
-                watcher.until(of_type("event", kind="subscribe"))
+            for path in ("/api/sessions", f"/api/sessions/{sid}", f"/api/sessions/{sid}/export.json", "/api/runs"):
+                r = anon.get(path)
+                assert r.status_code == 401 and r.json()["code"] == "unauthorized", path
+                assert r.json()["message"] == "this server needs a link with a token: ask for the watch link"
+                r = wrong.get(path)
+                assert r.status_code == 401 and r.json()["message"] == "the token in this link is not valid", path
+            assert anon.post("/api/sessions", json={}).status_code == 401
+            assert anon.get(f"/api/sessions/{sid}?token=look-only").status_code == 200  # the link's query form
+            for path in ("/api/health", "/api/schema", "/api/presets", "/", f"/s/{sid}", "/js/main.js"):
+                assert anon.get(path).status_code == 200, path  # the page can load and show the message
+            assert anon.get(f"/viewer/{sid}/").status_code == 200  # guarded by the unguessable sid
+            # watch: look and export, never change, never list or create
+            assert watcher.get(f"/api/sessions/{sid}").status_code == 200
+            assert watcher.get(f"/api/sessions/{sid}/export.json").status_code == 200
+            assert watcher.get(f"/api/sessions/{sid}/export.csv").status_code == 200
+            for r in (
+                watcher.patch(
+                    f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": 1}
+                ),
+                watcher.post("/api/sessions", json={}),
+                watcher.get("/api/sessions"),
+                watcher.get(f"/api/sessions/{sid}/watch-link"),
+            ):
+                assert r.status_code == 403 and r.json()["code"] == "forbidden"
+            # the teacher hands out the watch link
+            link = teacher.get(f"/api/sessions/{sid}/watch-link").json()
+            assert link == {"path": f"/s/{sid}?token=look-only", "watch_only": True}
+            # websockets: same roles; a missing or wrong token is closed with 4401 and the plain reason
+            assert closed_with(f"{srv.ws_base}/ws/{sid}") == (
+                4401,
+                "this server needs a link with a token: ask for the watch link",
+            )
+            assert closed_with(f"{srv.ws_base}/ws/{sid}?token=nope") == (4401, "the token in this link is not valid")
+            with WsClient(f"{srv.ws_base}/ws/{sid}?token=look-only") as ws:
+                assert ws.recv()["role"] == "watch"
+                ws.send(type="play", cid="x")
+                assert ws.until(of_type("error"))["code"] == "forbidden"
+                ws.send(type="subscribe", decimation=2)
+                ws.until(of_type("event", kind="subscribe"))
             with WsClient(f"{srv.ws_base}/ws/{sid}?token=s3cret") as ctl:
                 assert ctl.recv()["role"] == "control"
                 ctl.send(type="play", cid="y")
@@ -149,6 +192,15 @@ def test_token_roles(tmp_path_factory):
             assert teacher.delete(f"/api/sessions/{sid}").status_code == 204
     finally:
         srv.stop()
+
+
+def test_without_token_everyone_controls(live, http):
+    """No server token: no token needed, the role is control, and the shared link is the plain session link."""
+    sid = new_session(http, horizon=1.0)["id"]
+    assert http.get(f"/api/sessions/{sid}/watch-link").json() == {"path": f"/s/{sid}", "watch_only": False}
+    with WsClient(f"{live.ws_base}/ws/{sid}?token=anything") as ws:
+        assert ws.recv()["role"] == "control"
+    http.delete(f"/api/sessions/{sid}")
 
 
 def test_limits_and_reaping(tmp_path_factory):

@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+from urllib.parse import quote
+
 from fastapi import APIRouter, Response
 
-from ...models import EventPublic, ParamPatch, SessionCreate, SessionPublic, TransportCommand, ViewPatch, ViewPublic
-from ..deps import Control, ManagerDep, SessionDep
+from ...models import (
+    EventPublic,
+    ParamPatch,
+    SessionCreate,
+    SessionPublic,
+    TransportCommand,
+    ViewPatch,
+    ViewPublic,
+    WatchLink,
+)
+from ..deps import Control, ManagerDep, SessionDep, SettingsDep, Watcher
 
-router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+router = APIRouter(prefix="/api/sessions", tags=["sessions"], dependencies=[Watcher])
 
 
 @router.post("", status_code=201, dependencies=[Control])
@@ -28,6 +39,14 @@ def list_sessions(manager: ManagerDep) -> list[SessionPublic]:
 def get_session(session: SessionDep) -> SessionPublic:
     """One session."""
     return SessionPublic(**session.public())
+
+
+@router.get("/{sid}/watch-link", dependencies=[Control])
+def watch_link(session: SessionDep, settings: SettingsDep) -> WatchLink:
+    """The session's watch link, for the teacher to hand out (watchers may look, export, not change)."""
+    if not settings.watch_token:
+        return WatchLink(path=f"/s/{session.id}", watch_only=False)
+    return WatchLink(path=f"/s/{session.id}?token={quote(settings.watch_token, safe='')}", watch_only=True)
 
 
 @router.delete("/{sid}", status_code=204, dependencies=[Control])
