@@ -3,8 +3,9 @@
 - ``live_server``: ``uvicorn --factory server.main:create_app`` in a subprocess on a free 127.0.0.1 port,
   with its own data directory; waits for ``/api/health`` to say ``ready``.
 - ``browser``: headless ``/usr/bin/chromium`` (never a downloaded browser), software WebGL.
-- ``page``: a 1366×768 page that records console errors, page errors and every request to another origin;
-  on failure a screenshot and the HTML go to ``artifacts/``.
+- ``page``: a 1366×768 page that records console errors, page errors and every request to another origin,
+  and fails its test on any Content-Security-Policy refusal; on failure a screenshot and the HTML go to
+  ``artifacts/``.
 - ``dashboard``: ``page`` opened on the dashboard, waiting until the session websocket is open and the
   first ``hello`` has been drawn.
 """
@@ -40,10 +41,13 @@ def get_json(url: str, timeout: float = 5.0):
         return json.loads(r.read())
 
 
-def start_server(data_dir: Path, log_path: Path, port: int | None = None) -> tuple[subprocess.Popen, str]:
-    """Start uvicorn with the app factory (on a free port by default); return (process, base URL) when ready."""
+def start_server(
+    data_dir: Path, log_path: Path, port: int | None = None, env: dict[str, str] | None = None
+) -> tuple[subprocess.Popen, str]:
+    """Start uvicorn with the app factory (on a free port by default, ``env`` added to its environment, e.g.
+    ``OMR_TOKEN``); return (process, base URL) when ready."""
     port = port or free_port()
-    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="64", PYTHONUNBUFFERED="1")
+    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="64", PYTHONUNBUFFERED="1", **(env or {}))
     log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
     proc = subprocess.Popen(
         [
@@ -113,6 +117,20 @@ def live_server(tmp_path_factory):
     stop_server(proc)
 
 
+CONTROL_TOKEN, WATCH_TOKEN = "teacher-secret", "class-watch"
+
+
+@pytest.fixture(scope="session")
+def token_server(tmp_path_factory):
+    """Base URL of a second live server run with a control and a watch token."""
+    ensure_uplot()
+    tmp = tmp_path_factory.mktemp("omr-token-server")
+    env = {"OMR_TOKEN": CONTROL_TOKEN, "OMR_WATCH_TOKEN": WATCH_TOKEN}
+    proc, base = start_server(tmp / "data", tmp / "server.log", env=env)
+    yield base
+    stop_server(proc)
+
+
 @pytest.fixture(scope="session")
 def browser():
     """Headless Debian Chromium through Playwright (no downloaded browser)."""
@@ -145,6 +163,11 @@ class PageLog:
         if msg.type == "error":
             self.console_errors.append(f"{msg.text} @ {msg.location}")
 
+    @property
+    def csp_violations(self) -> list[str]:
+        """Console errors that are Content-Security-Policy refusals (of the page or the viewer iframe)."""
+        return [m for m in self.console_errors if "Content Security Policy" in m]
+
     def on_request(self, req) -> None:
         u = urlparse(req.url)
         if u.scheme in ("data", "blob", "about", "chrome-extension"):
@@ -153,17 +176,24 @@ class PageLog:
             self.foreign.append(req.url)
 
 
-@pytest.fixture
-def page(browser, live_server, request):
-    """A 1366×768 page recording console errors and foreign requests; artifacts saved on failure."""
-    ctx = browser.new_context(viewport={"width": 1366, "height": 768}, accept_downloads=True)
+def recorded_page(browser, origin: str, width: int = 1366, height: int = 768, **context):
+    """A new context and page whose console errors, page errors and foreign requests go to ``page.omr_log``."""
+    ctx = browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True, **context)
     pg = ctx.new_page()
-    log = PageLog(live_server)
+    log = PageLog(origin)
     pg.on("console", log.on_console)
     pg.on("pageerror", lambda e: log.console_errors.append(f"pageerror: {e}"))
     pg.on("request", log.on_request)
     pg.on("websocket", lambda ws: log.on_request(type("R", (), {"url": ws.url})()))
     pg.omr_log = log  # type: ignore[attr-defined]
+    return ctx, pg
+
+
+@pytest.fixture
+def page(browser, live_server, request):
+    """A 1366×768 page recording console errors and foreign requests; artifacts saved on failure."""
+    ctx, pg = recorded_page(browser, live_server)
+    log = pg.omr_log
     yield pg
     rep = getattr(request.node, "rep_call", None)
     if rep is not None and rep.failed:
@@ -176,6 +206,7 @@ def page(browser, live_server, request):
         except Exception:  # noqa: BLE001 (best effort)
             pass
     ctx.close()
+    assert log.csp_violations == [], "a Content-Security-Policy refusal in the console"
 
 
 def wait_dashboard(pg, timeout: float = 20_000) -> None:

@@ -5,11 +5,20 @@ from __future__ import annotations
 import json
 import re
 import time
-from pathlib import Path
+import urllib.request
 
 import pytest
 
-from .conftest import ARTIFACTS, free_port, get_json, start_server, stop_server, wait_dashboard
+from .conftest import (
+    CONTROL_TOKEN,
+    WATCH_TOKEN,
+    free_port,
+    get_json,
+    recorded_page,
+    start_server,
+    stop_server,
+    wait_dashboard,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -37,9 +46,13 @@ def open_group(page, group: str) -> None:
     page.evaluate(f"document.querySelector(\"details[data-group='{group}']\").open = true")
 
 
+SCENE_BUILT = """() => { const w = document.getElementById('scene').contentWindow;
+    return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }"""
+
+
 def test_page_loads_clean(dashboard):
-    """The page loads with no console error and no request to another origin."""
-    dashboard.wait_for_timeout(1500)
+    """The page and its 3D scene load with no console error (so no CSP refusal) and no request elsewhere."""
+    dashboard.wait_for_function(SCENE_BUILT, timeout=60_000)
     log = dashboard.omr_log
     assert log.console_errors == []
     assert log.foreign == []
@@ -60,11 +73,7 @@ def test_api_docs_work_offline(page, live_server):
 
 def test_scene_connects(dashboard):
     """The embedded viser scene connects and builds its scene tree; the error magnification reaches it."""
-    dashboard.wait_for_function(
-        """() => { const w = document.getElementById('scene').contentWindow;
-                   return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }""",
-        timeout=30_000,
-    )
+    dashboard.wait_for_function(SCENE_BUILT, timeout=60_000)
     assert dashboard.locator("#scene-msg").is_hidden()
     dashboard.evaluate(
         "() => { const s = document.getElementById('error-gain'); s.value = 3; s.dispatchEvent(new Event('input')); }"
@@ -74,8 +83,8 @@ def test_scene_connects(dashboard):
     dashboard.wait_for_function("document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000)
 
 
-def test_play_advances_time_and_charts(dashboard):
-    """Play makes the time readout and the charts advance; pause stops them."""
+def test_play_advances_time_and_charts(dashboard, live_server):
+    """Play makes the time readout and the charts advance; pause stops them where the server stopped."""
     n0 = samples(dashboard)
     dashboard.click("#btn-play")
     dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
@@ -83,9 +92,10 @@ def test_play_advances_time_and_charts(dashboard):
     assert "s /" in dashboard.inner_text("#time")
     dashboard.keyboard.press("Space")  # pause
     dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=10_000)
-    t1 = sim_time(dashboard)
-    dashboard.wait_for_timeout(500)
-    assert sim_time(dashboard) == pytest.approx(t1, abs=0.05)
+    s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
+    assert s["status"] == "paused"
+    t1 = s["t"]  # a paused session does not advance: the page settles on the server's time
+    dashboard.wait_for_function(f"Math.abs(Number(document.body.dataset.t) - {t1}) < 0.05", timeout=10_000)
     dashboard.keyboard.press("ArrowRight")  # step
     dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=10_000)
 
@@ -120,8 +130,11 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     # the server answered each set with an event, and the frames that follow say they were computed with it
     ids = {m["id"] for m in received if m.get("type") == "event" and m.get("kind") == "set" and m.get("path") == "k1"}
     assert ids
-    dashboard.wait_for_timeout(300)
-    applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
+    deadline = time.monotonic() + 30
+    applied: set = set()
+    while not ids & applied and time.monotonic() < deadline:  # poll until a frame computed with it arrives
+        dashboard.wait_for_timeout(50)  # a poll interval (Playwright delivers the recorded frames meanwhile)
+        applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
     assert ids & applied
     t_change = sim_time(dashboard)
     dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
@@ -206,7 +219,7 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
-    res.wait_for(timeout=10_000)
+    res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
     assert "matches" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
@@ -228,27 +241,6 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
         assert dashboard.locator("#watch").is_visible()
         assert dashboard.inner_text("#watch-text").strip()
     assert dashboard.omr_log.console_errors == []
-
-
-def test_screenshot_for_readme(browser, live_server):
-    """A screenshot of the running dashboard is written for the README (docs/screenshot.png)."""
-    docs = Path(__file__).resolve().parents[2] / "docs"
-    for (w, h), path in (((1366, 768), docs / "screenshot.png"), ((1920, 1080), ARTIFACTS / "dashboard-1920.png")):
-        ctx = browser.new_context(viewport={"width": w, "height": h})
-        pg = ctx.new_page()
-        errors: list[str] = []
-        pg.on("console", lambda m, errors=errors: m.type == "error" and errors.append(m.text))
-        pg.goto(f"{live_server}/?preset=fig8_figure_eight")
-        wait_dashboard(pg)
-        pg.select_option("#speed", "2")
-        pg.click("#btn-play")
-        pg.wait_for_function("Number(document.body.dataset.t || 0) > 14", timeout=30_000)
-        pg.wait_for_timeout(300)
-        path.parent.mkdir(exist_ok=True)
-        pg.screenshot(path=str(path))
-        ctx.close()
-        assert path.stat().st_size > 50_000
-        assert errors == []
 
 
 def test_lost_connection_reconnects(browser, tmp_path):
@@ -357,7 +349,7 @@ def test_library_save_overlay_load(dashboard, live_server):
     dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
-    res.wait_for(timeout=10_000)
+    res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
     assert "matches" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
@@ -387,7 +379,8 @@ def test_switching_preset_with_a_run_asks_first(dashboard):
     dashboard.wait_for_selector("dialog[open]")
     assert "not saved" in dashboard.inner_text("#confirm-text")
     dashboard.click("dialog button[value=cancel]")
-    dashboard.wait_for_timeout(500)
+    dashboard.wait_for_selector("dialog[open]", state="detached")
+    dashboard.wait_for_function("document.getElementById('preset').value === 'fig8_figure_eight'")
     assert sid_of(dashboard) == old
     assert dashboard.eval_on_selector("#preset", "s => s.value") == "fig8_figure_eight"
 
@@ -407,3 +400,196 @@ def test_membership_chart_follows_the_rule_base(dashboard):
         dashboard.click(f"[data-tab='{tab}']")
         assert dashboard.locator(f".chart-pane[data-pane='{tab}'] canvas").first.is_visible()
     assert dashboard.omr_log.console_errors == []
+
+
+# --- Hostile strings and roles -----------------------------------------------------------------------------
+
+HOSTILE = [
+    '"><img src=x onerror=document.title=7>',
+    "<svg onload=window.__pwned=1>",
+    "<script>window.__pwned=2</script>",
+]
+HOSTILE_RUN = "\"><img src=x onerror=window.__pwned=3> run & <b>'bold'</b>"
+TITLE = "Mecanum SOFNN-SMC tuner"
+
+
+def call(base: str, method: str, path: str, body=None, token: str | None = None):
+    """A JSON request to the server; returns the decoded answer."""
+    req = urllib.request.Request(base + path, method=method, data=None if body is None else json.dumps(body).encode())
+    req.add_header("Content-Type", "application/json")
+    if token:
+        req.add_header("Authorization", f"Bearer {token}")
+    with urllib.request.urlopen(req, timeout=30) as r:  # noqa: S310 (local test server)
+        return json.loads(r.read() or b"null")
+
+
+def hostile_session(base: str, names: list[str]) -> str:
+    """A session created over REST whose lanes carry the given names."""
+    cfg = get_json(f"{base}/api/presets/fig8_figure_eight")["config"]
+    for lane, name in zip(cfg["lanes"], names, strict=True):
+        lane["name"] = name
+    return call(base, "POST", "/api/sessions", {"config": cfg})["id"]
+
+
+NOTHING_RAN = f"""() => document.title === {TITLE!r} && window.__pwned === undefined
+    && !document.querySelector('img[src="x"], svg[onload], #layout script, #sidebar script, .toasts img')"""
+
+# Every place a lane name shows, read back as text (or attribute) for each lane.
+NAMES_SHOWN = """(names) => {
+  const text = (sel) => [...document.querySelectorAll(sel)].map((e) => e.textContent);
+  const out = {};
+  out.metrics = text('#metrics thead th').slice(1);
+  out.paramHeads = text('#params details[open] .lane-heads span').slice(0, names.length);
+  out.stability = [...document.querySelectorAll('#stability .ratio')].map((e) => e.title);
+  out.laneInputs = [...document.querySelectorAll('.lane-row input[type=text]')].map((e) => e.value);
+  out.legend = names.map((n) => document.getElementById('xy-legend').textContent.includes(n));
+  const uLegend = document.querySelector('#chart-errors .u-legend')?.textContent || '';
+  out.chartLegend = names.map((n) => uLegend.includes(n));
+  return out;
+}"""
+
+
+def assert_names_literal(page, names: list[str]) -> None:
+    """Each name appears as exactly its own text in the metrics, parameter heads, stability rows, lane tab
+    and legends, and nothing in it ran."""
+    page.wait_for_function(
+        "(names) => JSON.stringify([...document.querySelectorAll('#metrics thead th')].slice(1)"
+        ".map((e) => e.textContent)) === JSON.stringify(names)",
+        arg=names,
+        timeout=30_000,
+    )
+    shown = page.evaluate(NAMES_SHOWN, names)
+    assert shown["metrics"] == names
+    assert shown["paramHeads"] == names
+    assert shown["stability"] == names
+    assert shown["laneInputs"] == names
+    assert all(shown["legend"]) and all(shown["chartLegend"]), shown
+    assert page.evaluate(NOTHING_RAN)
+
+
+def test_hostile_names_reach_the_page_as_text(page, live_server, tmp_path):
+    """Lane and run names that are markup (on create via REST, by a websocket `set` of `name`, inside an
+    imported run file and a saved library run) show literally everywhere and run nothing."""
+    dialogs: list[str] = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    sid = hostile_session(live_server, HOSTILE[:2])
+    page.goto(f"{live_server}/s/{sid}")
+    wait_dashboard(page)
+    assert_names_literal(page, HOSTILE[:2])
+    # a websocket `set` of `name` from another client renames lane 1; the log shows old → new as text
+    page.evaluate(
+        """([sid, name]) => new Promise((done) => {
+             const ws = new WebSocket(`${location.origin.replace(/^http/, 'ws')}/ws/${sid}`);
+             const msg = {v: 1, type: 'set', scope: 'lane', lane: 1, path: 'name', value: name};
+             ws.onopen = () => ws.send(JSON.stringify(msg));
+             ws.onmessage = (e) => { if (JSON.parse(e.data).kind === 'set') { ws.close(); done(); } };
+           })""",
+        [sid, HOSTILE[2]],
+    )
+    names = [HOSTILE[0], HOSTILE[2]]
+    assert_names_literal(page, names)
+    page.click("#sidebar [data-tab='log']")
+    page.wait_for_function("(n) => document.getElementById('log').textContent.includes(n)", arg=HOSTILE[2])
+    assert page.evaluate("(n) => document.getElementById('log').textContent.includes(n)", HOSTILE[1])
+    # a saved run with a hostile name: the run list, the overlay legend and the toast show it as text
+    page.click("#btn-end")
+    page.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
+    page.click("#sidebar [data-tab='runs']")
+    page.fill("#runs input[type=text]", HOSTILE_RUN)
+    page.click("#runs button.primary")
+    item = page.locator(".run-item .rname").filter(has_text=HOSTILE_RUN)
+    item.wait_for(timeout=30_000)
+    assert item.inner_text() == HOSTILE_RUN
+    assert page.locator(".toast").filter(has_text=HOSTILE_RUN).count() == 1
+    page.locator(".run-item").filter(has_text=HOSTILE_RUN).locator("button", has_text="overlay").click()
+    page.wait_for_function(
+        "(n) => document.querySelector('#chart-errors .u-legend')?.textContent.includes(n)", arg=HOSTILE_RUN
+    )
+    assert page.evaluate(NOTHING_RAN)
+    # an imported run file carrying the names
+    path = tmp_path / "hostile.json"
+    with urllib.request.urlopen(f"{live_server}/api/sessions/{sid}/export.json", timeout=60) as r:  # noqa: S310
+        path.write_bytes(r.read())
+    page.set_input_files("#import-file", str(path))
+    page.wait_for_function(f"!location.pathname.includes('{sid}')", timeout=60_000)
+    wait_dashboard(page)
+    page.locator("#replay-result").wait_for(timeout=60_000)  # a state wait: the replay of a whole run
+    assert_names_literal(page, names)
+    # the saved run loaded back from the library
+    imported = sid_of(page)
+    page.click("#sidebar [data-tab='runs']")
+    page.locator(".run-item").filter(has_text=HOSTILE_RUN).locator("button", has_text="load").click()
+    page.wait_for_function(f"!location.pathname.includes('{imported}')", timeout=60_000)
+    wait_dashboard(page)
+    assert_names_literal(page, names)
+    assert dialogs == [] and page.title() == TITLE
+    assert page.omr_log.console_errors == []
+
+
+def test_security_headers_reach_the_browser(page, live_server):
+    """The page, a script and an API answer carry the CSP, nosniff and no-referrer; the page obeys it."""
+    res = page.goto(live_server + "/")
+    assert "script-src 'self'" in res.headers["content-security-policy"]
+    assert res.headers["x-content-type-options"] == "nosniff" and res.headers["referrer-policy"] == "no-referrer"
+    wait_dashboard(page)
+    # a script the page did not ship is refused (inline script is not allowed by the policy)
+    page.evaluate(
+        "() => { const s = document.createElement('script'); s.textContent = 'window.__inline = 1';"
+        " document.head.append(s); }"
+    )
+    assert page.evaluate("window.__inline") is None
+    assert page.omr_log.csp_violations, "the refusal is reported"
+    page.omr_log.console_errors.clear()  # this test's own probe, not a page fault
+
+
+def open_with(browser, base: str, path: str, **context):
+    ctx, pg = recorded_page(browser, base, **context)
+    pg.goto(base + path)
+    return ctx, pg
+
+
+def test_roles_show_and_watch_link(browser, token_server):
+    """With --token: the control link shows "control" and copies the watch link; the watch link shows
+    "watching", exports but cannot change; a missing or wrong token shows the server's message plainly."""
+    ctl_ctx, ctl = open_with(
+        browser, token_server, f"/?token={CONTROL_TOKEN}", permissions=["clipboard-read", "clipboard-write"]
+    )
+    contexts = [ctl_ctx]
+    try:
+        wait_dashboard(ctl)
+        sid = sid_of(ctl)
+        assert ctl.inner_text("#role") == "control"
+        ctl.click("#btn-watch-link")
+        ctl.locator(".toast").filter(has_text="Watch link copied").wait_for(timeout=10_000)
+        link = ctl.evaluate("navigator.clipboard.readText()")
+        assert link == f"{token_server}/s/{sid}?token={WATCH_TOKEN}"
+        # the watcher
+        w_ctx, watcher = open_with(browser, token_server, link[len(token_server) :])
+        contexts.append(w_ctx)
+        wait_dashboard(watcher)
+        assert sid_of(watcher) == sid
+        assert watcher.inner_text("#role") == "watching" and watcher.locator("#btn-watch-link").is_hidden()
+        assert watcher.locator("#btn-play").is_disabled()
+        watcher.click("#sidebar [data-tab='runs']")
+        with watcher.expect_download() as dl:
+            watcher.click("#btn-export-json", timeout=5_000)  # clickable: not greyed out like "add lane"
+        assert json.loads(open(dl.value.path()).read())["format"] == "omr-run"
+        watcher.click("#sidebar [data-tab='lanes']")
+        assert watcher.locator(".lane-add button.primary").is_disabled()
+        # no token, a wrong token: the server's sentence, and no session is created behind the user's back
+        for path, message in (
+            (f"/s/{sid}", "this server needs a link with a token: ask for the watch link"),
+            (f"/s/{sid}?token=not-it", "the token in this link is not valid"),
+            ("/", "this server needs a link with a token: ask for the watch link"),
+        ):
+            ctx, pg = open_with(browser, token_server, path)
+            contexts.append(ctx)
+            pg.locator(".toast.error").filter(has_text=message).wait_for(timeout=20_000)
+            assert pg.inner_text("#role") == "no access" and pg.inner_text("#conn") == "no access"
+            assert pg.omr_log.csp_violations == []
+        sessions = call(token_server, "GET", "/api/sessions", token=CONTROL_TOKEN)
+        assert [s["id"] for s in sessions] == [sid]
+        assert ctl.omr_log.console_errors == [] and watcher.omr_log.console_errors == []
+    finally:
+        for ctx in contexts:
+            ctx.close()

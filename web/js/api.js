@@ -54,6 +54,7 @@ export function createApi(token = null) {
     createSession: (body) => request("POST", "/sessions", body),
     session: (sid) => request("GET", `/sessions/${sid}`),
     deleteSession: (sid) => request("DELETE", `/sessions/${sid}`),
+    watchLink: (sid) => request("GET", `/sessions/${sid}/watch-link`),
     patchParam: (sid, body) => request("PATCH", `/sessions/${sid}/params`, body),
     transport: (sid, body) => request("POST", `/sessions/${sid}/transport`, body),
     view: (sid, body) => request("POST", `/sessions/${sid}/view`, body),

@@ -16,6 +16,7 @@ import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
+import { createRoleView } from "./ui/role.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -45,6 +46,7 @@ const transport = createTransport({ send, state: () => S, canControl });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
 const scene = createSceneView();
 const log = createLog($("log"), $("log-count"), laneName);
+const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
 
 const lanePanel = createLanePanel($("lanes"), {
@@ -84,6 +86,7 @@ const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.h
 
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
+  role.show(S.role);
   const key = laneKey();
   if (key !== layoutKey) {
     layoutKey = key;
@@ -169,6 +172,14 @@ function leave(old) {
   api.session(old).then((s) => (s.clients <= 1 && s.step === 0 ? api.deleteSession(old) : null)).catch(() => {});
 }
 
+/** A missing or wrong token (401): the server's message, plainly, and nothing else is tried. */
+function denied(e) {
+  role.denied();
+  $("conn").textContent = "no access";
+  $("conn").dataset.level = "bad";
+  notify("error", e.message, { key: "conn", timeout: 0 });
+}
+
 let autoRun = false;
 async function join(id, r = null) {
   autoRun = !!r; // an imported or loaded run: show it at once by running it to the end
@@ -186,8 +197,9 @@ const newSession = guard("Could not create a session", async (preset) => {
   try {
     s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
   } catch (e) {
+    if (e.code === "unauthorized") return denied(e);
     if (e.code !== "forbidden") throw e;
-    notify("warn", "This server lets only its teacher start sessions: open the session link you were given (/s/…) to watch, or add ?token=… to this address to control.", { timeout: 0 });
+    notify("warn", "This is a watch link: only the teacher starts sessions. Open the session link you were given (/s/…?token=…) to watch.", { timeout: 0 });
     return;
   }
   performance.mark("omr-session-created");
@@ -218,6 +230,7 @@ async function boot() {
       await api.session(m[1]);
       return join(m[1]);
     } catch (e) {
+      if (e.code === "unauthorized") return denied(e);
       notify("warn", `Session ${m[1].slice(0, 8)}… is not available (${errorText(e)}); starting a new one.`);
     }
   }

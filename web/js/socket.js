@@ -2,6 +2,7 @@
 
 const V = 1;
 const BACKOFF_MS = [250, 500, 1000, 2000, 4000];
+const UNAUTHORIZED = 4401; // the server's close code for a missing or wrong token (reason: what to do)
 
 /**
  * Open /ws/{sid} and keep it open.
@@ -45,6 +46,10 @@ export function createSocket(sid, { onMessage, onState }, token = null) {
     ws.onclose = (ev) => {
       ws = null;
       if (closed) return;
+      if (ev.code === UNAUTHORIZED) {
+        onState("unauthorized", { reason: ev.reason || "this link's token is not accepted" });
+        return; // reconnecting with the same token cannot help
+      }
       if (ev.code === 1008) {
         onState("refused", { reason: ev.reason || "policy violation" });
         if (ev.reason === "not_found") return; // the session is gone: main.js creates a new one

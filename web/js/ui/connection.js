@@ -53,6 +53,9 @@ export function createConnectionStatus(pill, io) {
       set("reconnecting…", "bad");
       notify("warn", `Connection to the server lost; reconnecting automatically (attempt ${info.attempt})…`, { key: "conn", timeout: 0 });
       if (info.attempt >= 2) io.stillThere().then((yes) => yes || gone());
+    } else if (state === "unauthorized") {
+      set("no access", "bad");
+      notify("error", info.reason, { key: "conn", timeout: 0 });
     } else if (state === "refused") {
       set("refused", "bad");
       if (info.reason === "not_found") gone();

@@ -58,7 +58,7 @@ export function createParamPanel(el, stabEl, io) {
 
   async function commit(c, lane, v, final) {
     if (!io.canControl()) {
-      notify("warn", "This page is watch-only (no control token): parameters cannot be changed from here.", { key: "watch" });
+      notify("warn", "This is a watch link: parameters cannot be changed from here (the teacher's control link can).", { key: "watch" });
       refresh(true);
       return;
     }

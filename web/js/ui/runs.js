@@ -126,7 +126,7 @@ export function createRunsPanel(el, io) {
   }
 
   el.append(
-    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "lane-add" }, exportJson, exportCsv), replayBox),
+    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "run-export" }, exportJson, exportCsv), replayBox),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Import a run file" }), file,
       h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and checks that the digest matches." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),

@@ -1,0 +1,60 @@
+// The page's role, shown in a pill ("control" / "watching"), and for a controller the session's watch link
+// (GET /api/sessions/{sid}/watch-link, control role only), copied to the clipboard or shown to copy by hand.
+
+import { notify, errorText } from "./toast.js";
+
+const TITLE = {
+  control: "You control this session (with a server token: you opened the control link).",
+  watch: "Watch link: you see the run live and can export it; only the teacher's control link changes it.",
+};
+
+/**
+ * @param {HTMLElement} pill
+ * @param {HTMLButtonElement} button
+ * @param {{watchLink:()=>Promise<{path:string, watch_only:boolean}>}} io
+ */
+export function createRoleView(pill, button, io) {
+  /** Show the role of the current session's socket ("control" or "watch"). */
+  function show(role) {
+    pill.hidden = false;
+    pill.dataset.role = role;
+    pill.textContent = role === "watch" ? "watching" : "control";
+    pill.title = TITLE[role] || "";
+    button.hidden = role === "watch";
+  }
+
+  /** No valid token: say so in the pill; the message itself goes to a toast. */
+  function denied() {
+    pill.hidden = false;
+    pill.dataset.role = "none";
+    pill.textContent = "no access";
+    pill.title = "This link has no valid token";
+    button.hidden = true;
+  }
+
+  async function copy() {
+    let link;
+    try {
+      link = await io.watchLink();
+    } catch (e) {
+      notify("error", `No watch link: ${errorText(e)}`);
+      return;
+    }
+    const url = `${location.origin}${link.path}`;
+    const note = link.watch_only ? "Watchers see the run and can export it, nothing more." : "This server has no --token: anyone with this link controls the session.";
+    try {
+      await navigator.clipboard.writeText(url);
+      notify("ok", `Watch link copied: ${url}. ${note}`, { key: "watch-link", timeout: 10000 });
+    } catch {
+      // No clipboard (plain http on a LAN address is not a secure context): show it to copy by hand.
+      notify("info", `Watch link (copy it): ${url}. ${note}`, { key: "watch-link", timeout: 0 });
+    }
+  }
+
+  button.title = "Copy the link that lets others watch this session (they cannot change it)";
+  button.onclick = (e) => {
+    e.currentTarget.blur();
+    copy();
+  };
+  return { show, denied };
+}
