@@ -60,7 +60,7 @@ def request(url: str, body: dict | None = None, method: str | None = None):
 
 def first_frame_ms(page, url: str) -> float:
     page.goto(url)
-    page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
+    page.wait_for_function("() => document.body.dataset.firstFrame === '1'", timeout=30_000)
     return page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
 
 
@@ -98,7 +98,7 @@ def main() -> None:
             page.goto(base + f"/?preset={args.preset}")
             page.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
             page.click("#btn-play")
-            page.wait_for_function("document.body.dataset.firstFrame === '1'", timeout=30_000)
+            page.wait_for_function("() => document.body.dataset.firstFrame === '1'", timeout=30_000)
             t_fresh = page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
             # 3) Streaming at 1x with 2 lanes: long tasks, chart work per frame, scene fps.
             page.goto(f"{base}/s/{s['id']}")

@@ -80,24 +80,28 @@ def test_scene_connects(dashboard):
     )
     assert dashboard.inner_text("#error-gain-out") == "1000"
     dashboard.click("#sidebar [data-tab='log']")
-    dashboard.wait_for_function("document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000
+    )
 
 
 def test_play_advances_time_and_charts(dashboard, live_server):
     """Play makes the time readout and the charts advance; pause stops them where the server stopped."""
     n0 = samples(dashboard)
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
     assert samples(dashboard) > n0 + 100
     assert "s /" in dashboard.inner_text("#time")
     dashboard.keyboard.press("Space")  # pause
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=10_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('paused')", timeout=10_000
+    )
     s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
     assert s["status"] == "paused"
     t1 = s["t"]  # a paused session does not advance: the page settles on the server's time
-    dashboard.wait_for_function(f"Math.abs(Number(document.body.dataset.t) - {t1}) < 0.05", timeout=10_000)
+    dashboard.wait_for_function(f"() => Math.abs(Number(document.body.dataset.t) - {t1}) < 0.05", timeout=10_000)
     dashboard.keyboard.press("ArrowRight")  # step
-    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=10_000)
+    dashboard.wait_for_function(f"() => Number(document.body.dataset.t) > {t1}", timeout=10_000)
 
 
 def test_slider_changes_parameter_live(dashboard, live_server):
@@ -111,7 +115,7 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     )
     wait_dashboard(dashboard)
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
     slider = lane_cell(dashboard, "k1", 0).locator("input[type=range]")
     slider.focus()
     for _ in range(20):
@@ -137,7 +141,7 @@ def test_slider_changes_parameter_live(dashboard, live_server):
         applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
     assert ids & applied
     t_change = sim_time(dashboard)
-    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
+    dashboard.wait_for_function(f"() => Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
     dashboard.click("#sidebar [data-tab='log']")
     assert "k1" in dashboard.inner_text("#log")
     dashboard.click("#sidebar [data-tab='params']")
@@ -146,11 +150,12 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     box.fill("4.5")
     box.press("Enter")
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)", timeout=10_000
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)",
+        timeout=10_000,
     )
     lane_cell(dashboard, "k1", 0).locator(".reset").click()
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
     )
     assert dashboard.omr_log.console_errors == []
 
@@ -193,14 +198,16 @@ def test_diverging_lane_is_reported(dashboard):
 def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     """Export downloads a valid run file (with a live change in it); import replays it, the digest matches."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
     box = lane_cell(dashboard, "k1", 1).locator("input[type=text]")
     box.fill("6")
     box.press("Enter")
     dashboard.click("#sidebar [data-tab='log']")
-    dashboard.wait_for_function("document.getElementById('log').textContent.includes('k1 3 → 6')", timeout=10_000)
+    dashboard.wait_for_function("() => document.getElementById('log').textContent.includes('k1 3 → 6')", timeout=10_000)
     dashboard.click("#btn-end")
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('finished')", timeout=60_000
+    )
     dashboard.click("[data-tab='runs']")
     with dashboard.expect_download() as dl:
         dashboard.click("#btn-export-json")
@@ -216,7 +223,7 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     assert csv_path.read_text().splitlines()[0].startswith("t,")
     old = sid_of(dashboard)
     dashboard.set_input_files("#import-file", str(path))
-    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
     res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
@@ -231,10 +238,10 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
     for p in presets:
         old = sid_of(dashboard)
         dashboard.select_option("#preset", p["name"])
-        dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=20_000)
+        dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=20_000)
         wait_dashboard(dashboard)
         dashboard.wait_for_function(
-            f"document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
+            f"() => document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
         )
         s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
         assert s["preset"] == p["name"]
@@ -259,7 +266,7 @@ def test_lost_connection_reconnects(browser, tmp_path):
         toast.first.wait_for(timeout=10_000)
         proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
         pg.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
-        pg.wait_for_function(f"!location.pathname.includes('{old}')", timeout=30_000)
+        pg.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=30_000)
         wait_dashboard(pg)
     finally:
         ctx.close()
@@ -280,7 +287,7 @@ def test_lanes_add_clone_rename_hide_remove(dashboard, live_server):
     dashboard.wait_for_selector("dialog[open]")
     assert "restarts the run" in dashboard.inner_text("#confirm-text")
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
     s = session_json(live_server, dashboard)
     assert [lane["name"] for lane in s["lanes"]][-1] == "SMC PS"
     assert s["config"]["lanes"][2]["controller"] == "smc" and s["config"]["lanes"][2]["preview"] is True
@@ -291,22 +298,22 @@ def test_lanes_add_clone_rename_hide_remove(dashboard, live_server):
     name.fill("Baseline PS")
     name.press("Enter")
     dashboard.wait_for_function(
-        "[...document.querySelectorAll('#metrics thead th')].some(th => th.textContent === 'Baseline PS')",
+        "() => [...document.querySelectorAll('#metrics thead th')].some(th => th.textContent === 'Baseline PS')",
         timeout=10_000,
     )
     # hide: the lane leaves the charts' legend but keeps running
     dashboard.locator(".lane-row[data-lane='2'] button", has_text="hide").click()
     dashboard.wait_for_function(
-        "!document.getElementById('xy-legend').textContent.includes('Baseline PS')", timeout=10_000
+        "() => !document.getElementById('xy-legend').textContent.includes('Baseline PS')", timeout=10_000
     )
     assert session_json(live_server, dashboard)["lanes"][2]["hidden"] is True
     # clone lane 0, then remove it again
     dashboard.locator(".lane-row[data-lane='0'] button", has_text="clone").click()
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 5", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 5", timeout=10_000)
     dashboard.locator(".lane-row[data-lane='3'] button", has_text="remove").click()
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
     assert dashboard.omr_log.console_errors == []
 
 
@@ -325,7 +332,8 @@ def test_resetting_change_is_announced(dashboard, live_server):
     dt.press("Enter")
     dashboard.click("#confirm-ok")
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json()).then(s => s.config.scenario.dt === 0.0002)",
+        f"() => fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json())"
+        ".then(s => s.config.scenario.dt === 0.0002)",
         timeout=10_000,
     )
     assert session_json(live_server, dashboard)["t"] == 0
@@ -334,7 +342,9 @@ def test_resetting_change_is_announced(dashboard, live_server):
 def test_library_save_overlay_load(dashboard, live_server):
     """Save a run to the library, overlay it on the charts, load it back (replayed, digest compared)."""
     dashboard.click("#btn-end")
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=30_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('finished')", timeout=30_000
+    )
     dashboard.click("#sidebar [data-tab='runs']")
     dashboard.fill("#runs input[type=text]", "baseline run")
     dashboard.click("#runs button.primary")
@@ -342,11 +352,11 @@ def test_library_save_overlay_load(dashboard, live_server):
     item.wait_for(timeout=10_000)
     item.locator("button", has_text="overlay").click()
     dashboard.wait_for_function(
-        "document.querySelector('#chart-errors .u-legend')?.textContent.includes('baseline run')", timeout=10_000
+        "() => document.querySelector('#chart-errors .u-legend')?.textContent.includes('baseline run')", timeout=10_000
     )
     old = sid_of(dashboard)
     dashboard.locator(".run-item").filter(has_text="baseline run").locator("button", has_text="load").click()
-    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
     res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
@@ -358,13 +368,14 @@ def test_seek_goes_back_in_time(dashboard):
     """The time slider seeks (re-simulation) and the readout follows."""
     dashboard.select_option("#speed", "4")
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 6", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 6", timeout=20_000)
     dashboard.evaluate(
         "() => { const s = document.getElementById('seek'); s.value = 100;"
         " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }"
     )
     dashboard.wait_for_function(
-        "document.getElementById('status').textContent.startsWith('paused') && Number(document.body.dataset.t) < 3",
+        "() => document.getElementById('status').textContent.startsWith('paused')"
+        " && Number(document.body.dataset.t) < 3",
         timeout=20_000,
     )
     assert "2.5" in dashboard.inner_text("#time")
@@ -373,14 +384,14 @@ def test_seek_goes_back_in_time(dashboard):
 def test_switching_preset_with_a_run_asks_first(dashboard):
     """Leaving a run with progress for a preset asks first; cancel keeps the run and the picker."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
     old = sid_of(dashboard)
     dashboard.select_option("#preset", "fig15_line_preview")
     dashboard.wait_for_selector("dialog[open]")
     assert "not saved" in dashboard.inner_text("#confirm-text")
     dashboard.click("dialog button[value=cancel]")
     dashboard.wait_for_selector("dialog[open]", state="detached")
-    dashboard.wait_for_function("document.getElementById('preset').value === 'fig8_figure_eight'")
+    dashboard.wait_for_function("() => document.getElementById('preset').value === 'fig8_figure_eight'")
     assert sid_of(dashboard) == old
     assert dashboard.eval_on_selector("#preset", "s => s.value") == "fig8_figure_eight"
 
@@ -391,10 +402,11 @@ def test_membership_chart_follows_the_rule_base(dashboard):
     dashboard.select_option("#mf-lane", label="SOFNN-SMC")
     dashboard.click("#btn-play")
     dashboard.wait_for_function(
-        "/^[1-9]\\d* rules, [1-9]\\d* firing$/.test(document.getElementById('mf-info').textContent)", timeout=20_000
+        "() => /^[1-9]\\d* rules, [1-9]\\d* firing$/.test(document.getElementById('mf-info').textContent)",
+        timeout=20_000,
     )
     dashboard.select_option("#wheel", "3")
-    dashboard.wait_for_function("/rules, \\d+ firing/.test(document.getElementById('mf-info').textContent)")
+    dashboard.wait_for_function("() => /rules, \\d+ firing/.test(document.getElementById('mf-info').textContent)")
     assert dashboard.locator("#chart-mf canvas").count() == 1
     for tab in ("rules", "forces", "torques"):
         dashboard.click(f"[data-tab='{tab}']")
@@ -493,7 +505,7 @@ def test_hostile_names_reach_the_page_as_text(page, live_server, tmp_path):
     assert page.evaluate("(n) => document.getElementById('log').textContent.includes(n)", HOSTILE[1])
     # a saved run with a hostile name: the run list, the overlay legend and the toast show it as text
     page.click("#btn-end")
-    page.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
+    page.wait_for_function("() => document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
     page.click("#sidebar [data-tab='runs']")
     page.fill("#runs input[type=text]", HOSTILE_RUN)
     page.click("#runs button.primary")
@@ -511,7 +523,7 @@ def test_hostile_names_reach_the_page_as_text(page, live_server, tmp_path):
     with urllib.request.urlopen(f"{live_server}/api/sessions/{sid}/export.json", timeout=60) as r:  # noqa: S310
         path.write_bytes(r.read())
     page.set_input_files("#import-file", str(path))
-    page.wait_for_function(f"!location.pathname.includes('{sid}')", timeout=60_000)
+    page.wait_for_function(f"() => !location.pathname.includes('{sid}')", timeout=60_000)
     wait_dashboard(page)
     page.locator("#replay-result").wait_for(timeout=60_000)  # a state wait: the replay of a whole run
     assert_names_literal(page, names)
@@ -519,7 +531,7 @@ def test_hostile_names_reach_the_page_as_text(page, live_server, tmp_path):
     imported = sid_of(page)
     page.click("#sidebar [data-tab='runs']")
     page.locator(".run-item").filter(has_text=HOSTILE_RUN).locator("button", has_text="load").click()
-    page.wait_for_function(f"!location.pathname.includes('{imported}')", timeout=60_000)
+    page.wait_for_function(f"() => !location.pathname.includes('{imported}')", timeout=60_000)
     wait_dashboard(page)
     assert_names_literal(page, names)
     assert dialogs == [] and page.title() == TITLE
@@ -572,10 +584,10 @@ def test_roles_show_and_watch_link(browser, token_server):
         assert watcher.locator("#btn-play").is_disabled()
         watcher.click("#sidebar [data-tab='runs']")
         with watcher.expect_download() as dl:
-            watcher.click("#btn-export-json", timeout=5_000)  # clickable: not greyed out like "add lane"
-        assert json.loads(open(dl.value.path()).read())["format"] == "omr-run"
+            watcher.click("#btn-export-json")  # clickable: not greyed out like "add lane"
+        assert json.loads(dl.value.path().read_text())["format"] == "omr-run"
         watcher.click("#sidebar [data-tab='lanes']")
-        assert watcher.locator(".lane-add button.primary").is_disabled()
+        assert watcher.locator("#lanes .lane-add button.primary").is_disabled()
         # no token, a wrong token: the server's sentence, and no session is created behind the user's back
         for path, message in (
             (f"/s/{sid}", "this server needs a link with a token: ask for the watch link"),
