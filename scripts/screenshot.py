@@ -1,0 +1,154 @@
+"""Screenshots of the running dashboard in Debian's Chromium (the README's; with ``--trust`` safety and roles).
+
+``python scripts/screenshot.py`` starts a server on a free port, plays the Fig. 8 preset at 2x to t = 14 s and
+writes ``docs/screenshot.png`` (1366×768, the README's) and ``artifacts/dashboard-1920.png`` (1920×1080).
+
+``--trust`` also writes, at both sizes, ``artifacts/trust-hostile-*.png`` (lanes and a saved run named with
+markup, shown as text), and from a second server run with ``--token``: ``artifacts/trust-control-*.png``
+(the role pill and the copied watch link), ``artifacts/trust-watcher-*.png`` (the watch link's page) and
+``artifacts/trust-denied-*.png`` (a link without a token). The browser tests never write into the tree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import urllib.request
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from tests.browser.chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
+from tests.browser.conftest import start_server, stop_server, wait_dashboard  # noqa: E402
+
+SIZES = ((1366, 768), (1920, 1080))
+ARTIFACTS = ROOT / "artifacts"
+HOSTILE = ['"><img src=x onerror=document.title=7>', "<script>window.__pwned=2</script>"]
+HOSTILE_RUN = "\"><img src=x onerror=window.__pwned=3> run & <b>'bold'</b>"
+
+
+def post(base: str, path: str, body: dict, token: str | None = None) -> dict:
+    """POST JSON to the server."""
+    req = urllib.request.Request(base + path, data=json.dumps(body).encode(), method="POST")
+    req.add_header("Content-Type", "application/json")
+    if token:
+        req.add_header("Authorization", f"Bearer {token}")
+    with urllib.request.urlopen(req, timeout=30) as r:  # noqa: S310 (local server)
+        return json.loads(r.read())
+
+
+def new_page(browser, size: tuple[int, int], errors: list[str], **context):
+    """A page of the given size whose console errors go to ``errors``."""
+    ctx = browser.new_context(viewport={"width": size[0], "height": size[1]}, **context)
+    pg = ctx.new_page()
+    pg.on("console", lambda m: m.type == "error" and errors.append(m.text))
+    pg.on("pageerror", lambda e: errors.append(str(e)))
+    return ctx, pg
+
+
+def readme_shots(browser, base: str) -> list[str]:
+    """docs/screenshot.png and artifacts/dashboard-1920.png; returns the console errors seen."""
+    errors: list[str] = []
+    for size, path in zip(SIZES, (ROOT / "docs" / "screenshot.png", ARTIFACTS / "dashboard-1920.png"), strict=True):
+        ctx, pg = new_page(browser, size, errors)
+        pg.goto(f"{base}/?preset=fig8_figure_eight")
+        wait_dashboard(pg)
+        pg.select_option("#speed", "2")
+        pg.click("#btn-play")
+        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 14", timeout=120_000)
+        pg.screenshot(path=str(path))
+        ctx.close()
+        print(f"wrote {path.relative_to(ROOT)}")
+    return errors
+
+
+def hostile_shots(browser, base: str) -> list[str]:
+    """Lanes and a library run named with markup: they must show as text."""
+    errors: list[str] = []
+    with urllib.request.urlopen(f"{base}/api/presets/fig8_figure_eight", timeout=30) as r:  # noqa: S310
+        cfg = json.loads(r.read())["config"]
+    for lane, name in zip(cfg["lanes"], HOSTILE, strict=True):
+        lane["name"] = name
+    sid = post(base, "/api/sessions", {"config": cfg})["id"]
+    post(base, f"/api/sessions/{sid}/transport", {"command": "speed", "speed": 4})
+    post(base, f"/api/sessions/{sid}/transport", {"command": "play"})
+    for w, h in SIZES:
+        ctx, pg = new_page(browser, (w, h), errors)
+        pg.goto(f"{base}/s/{sid}")
+        wait_dashboard(pg)
+        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 4", timeout=120_000)
+        if w == SIZES[0][0]:
+            post(base, "/api/runs", {"session": sid, "name": HOSTILE_RUN})
+        pg.click("#sidebar [data-tab='runs']")
+        pg.locator(".run-item").first.wait_for(timeout=30_000)
+        assert pg.evaluate("() => document.title") == "Mecanum SOFNN-SMC tuner", "a name ran as script"
+        path = ARTIFACTS / f"trust-hostile-{w}.png"
+        pg.screenshot(path=str(path))
+        ctx.close()
+        print(f"wrote {path.relative_to(ROOT)}")
+    return errors
+
+
+def role_shots(browser, base: str, control: str, watch: str) -> list[str]:
+    """The control page with its watch link, the watcher's page and a page without a token."""
+    errors: list[str] = []
+    for w, h in SIZES:
+        ctx, pg = new_page(browser, (w, h), errors, permissions=["clipboard-read", "clipboard-write"])
+        pg.goto(f"{base}/?token={control}")
+        wait_dashboard(pg)
+        pg.click("#btn-play")
+        pg.click("#btn-watch-link")
+        pg.locator(".toast").filter(has_text="Watch link copied").wait_for(timeout=30_000)
+        link = pg.evaluate("() => navigator.clipboard.readText()")
+        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 3", timeout=120_000)
+        pg.screenshot(path=str(ARTIFACTS / f"trust-control-{w}.png"))
+        wctx, wpg = new_page(browser, (w, h), errors)
+        wpg.goto(link)
+        wait_dashboard(wpg)
+        wpg.click("#sidebar [data-tab='runs']")
+        wpg.wait_for_function("() => Number(document.body.dataset.t || 0) > 4", timeout=120_000)
+        wpg.screenshot(path=str(ARTIFACTS / f"trust-watcher-{w}.png"))
+        dctx, dpg = new_page(browser, (w, h), [])  # its 401s are logged by Chromium as console errors
+        dpg.goto(link.split("?")[0])
+        dpg.locator(".toast.error").first.wait_for(timeout=30_000)
+        dpg.screenshot(path=str(ARTIFACTS / f"trust-denied-{w}.png"))
+        for c in (ctx, wctx, dctx):
+            c.close()
+        print(f"wrote artifacts/trust-control-{w}.png, trust-watcher-{w}.png, trust-denied-{w}.png")
+    return errors
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Take the screenshots; returns 1 if a page logged a console error."""
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--trust", action="store_true", help="also the safety and role screenshots")
+    args = parser.parse_args(argv)
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="omr-shots-"))
+    servers = [start_server(tmp / "data", tmp / "server.log")]
+    errors: list[str] = []
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            errors += readme_shots(browser, servers[0][1])
+            if args.trust:
+                errors += hostile_shots(browser, servers[0][1])
+                env = {"OMR_TOKEN": "teacher-secret", "OMR_WATCH_TOKEN": "class-watch"}
+                servers.append(start_server(tmp / "data2", tmp / "server2.log", env=env))
+                errors += role_shots(browser, servers[1][1], env["OMR_TOKEN"], env["OMR_WATCH_TOKEN"])
+            browser.close()
+    finally:
+        for proc, _ in servers:
+            stop_server(proc)
+    for e in errors:
+        print(f"console error: {e}", file=sys.stderr)
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
