@@ -599,6 +599,22 @@ def test_roles_show_and_watch_link(browser, token_server):
             pg.locator(".toast.error").filter(has_text=message).wait_for(timeout=20_000)
             assert pg.inner_text("#role") == "no access" and pg.inner_text("#conn") == "no access"
             assert pg.omr_log.csp_violations == []
+        # the session socket without a token: closed with 4401 and the sentence, which the page's socket reports
+        # once (no reconnect loop: the same link cannot do better)
+        states = watcher.evaluate(
+            """(sid) => import('/js/socket.js').then(({ createSocket }) => new Promise((done) => {
+                 const seen = [];
+                 createSocket(sid, { onMessage: () => {}, onState: (s, info) => {
+                   seen.push([s, info?.reason ?? null]);
+                   if (s === 'unauthorized') setTimeout(() => done(seen), 1500);
+                 } }, null);
+               }))""",
+            sid,
+        )
+        assert states == [
+            ["connecting", None],
+            ["unauthorized", "this server needs a link with a token: ask for the watch link"],
+        ]
         sessions = call(token_server, "GET", "/api/sessions", token=CONTROL_TOKEN)
         assert [s["id"] for s in sessions] == [sid]
         assert ctl.omr_log.console_errors == [] and watcher.omr_log.console_errors == []
