@@ -613,6 +613,7 @@ def test_roles_show_and_watch_link(browser, token_server):
         )
         assert states == [
             ["connecting", None],
+            ["open", None],  # accepted, so that the close can carry a reason
             ["unauthorized", "this server needs a link with a token: ask for the watch link"],
         ]
         sessions = call(token_server, "GET", "/api/sessions", token=CONTROL_TOKEN)
