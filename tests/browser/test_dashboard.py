@@ -57,6 +57,8 @@ def test_page_loads_clean(dashboard):
     assert log.console_errors == []
     assert log.foreign == []
     assert "/s/" in dashboard.url, "the session id goes into the URL"
+    assert dashboard.inner_text("#role") == "control"  # no --token: everyone controls, no watch link to hand out
+    assert dashboard.locator("#btn-watch-link").is_hidden()
     assert dashboard.locator("#preset option").count() >= 8
 
 

@@ -86,7 +86,7 @@ const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.h
 
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
-  role.show(S.role);
+  role.show(S.role, sid);
   const key = laneKey();
   if (key !== layoutKey) {
     layoutKey = key;

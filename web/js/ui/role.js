@@ -11,16 +11,33 @@ const TITLE = {
 /**
  * @param {HTMLElement} pill
  * @param {HTMLButtonElement} button
- * @param {{watchLink:()=>Promise<{path:string, watch_only:boolean}>}} io
+ * @param {{watchLink:()=>Promise<{path:string, watch_only:boolean}>}} io (for the current session)
  */
 export function createRoleView(pill, button, io) {
-  /** Show the role of the current session's socket ("control" or "watch"). */
-  function show(role) {
+  let asked = null; // the session whose watch link was asked for
+  let link = null;
+
+  /** Show the role of the current session's socket ("control" or "watch"); a controller asks once per
+   *  session for its watch link, and the button shows only when the server has one (it runs with --token). */
+  function show(role, sid) {
     pill.hidden = false;
     pill.dataset.role = role;
     pill.textContent = role === "watch" ? "watching" : "control";
     pill.title = TITLE[role] || "";
-    button.hidden = role === "watch";
+    if (role === "watch") {
+      button.hidden = true;
+      return;
+    }
+    if (asked === sid) return;
+    asked = sid;
+    link = null;
+    button.hidden = true;
+    io.watchLink().then((l) => {
+      if (asked !== sid) return;
+      link = l;
+      button.hidden = !l.watch_only;
+      if (!l.watch_only) pill.title = "This server has no --token: everyone who opens the page controls.";
+    }, (e) => notify("error", `No watch link: ${errorText(e)}`, { key: "watch-link" }));
   }
 
   /** No valid token: say so in the pill; the message itself goes to a toast. */
@@ -33,15 +50,9 @@ export function createRoleView(pill, button, io) {
   }
 
   async function copy() {
-    let link;
-    try {
-      link = await io.watchLink();
-    } catch (e) {
-      notify("error", `No watch link: ${errorText(e)}`);
-      return;
-    }
+    if (!link) return;
     const url = `${location.origin}${link.path}`;
-    const note = link.watch_only ? "Watchers see the run and can export it, nothing more." : "This server has no --token: anyone with this link controls the session.";
+    const note = "Watchers see the run and can export it, nothing more.";
     try {
       await navigator.clipboard.writeText(url);
       notify("ok", `Watch link copied: ${url}. ${note}`, { key: "watch-link", timeout: 10000 });
