@@ -55,7 +55,7 @@ def readme_shots(browser, base: str) -> list[str]:
     for size, path in zip(SIZES, (ROOT / "docs" / "screenshot.png", ARTIFACTS / "dashboard-1920.png"), strict=True):
         ctx, pg = new_page(browser, size, errors)
         pg.goto(f"{base}/?preset=fig8_figure_eight")
-        wait_dashboard(pg)
+        wait_dashboard(pg, timeout=120_000)
         pg.select_option("#speed", "2")
         pg.click("#btn-play")
         pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 14", timeout=120_000)
@@ -73,15 +73,14 @@ def hostile_shots(browser, base: str) -> list[str]:
     for lane, name in zip(cfg["lanes"], HOSTILE, strict=True):
         lane["name"] = name
     sid = post(base, "/api/sessions", {"config": cfg})["id"]
-    post(base, f"/api/sessions/{sid}/transport", {"command": "speed", "speed": 4})
+    post(base, f"/api/sessions/{sid}/transport", {"command": "seek", "t": 4.0})
+    post(base, "/api/runs", {"session": sid, "name": HOSTILE_RUN})
     post(base, f"/api/sessions/{sid}/transport", {"command": "play"})
     for w, h in SIZES:
         ctx, pg = new_page(browser, (w, h), errors)
         pg.goto(f"{base}/s/{sid}")
-        wait_dashboard(pg)
-        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 4", timeout=120_000)
-        if w == SIZES[0][0]:
-            post(base, "/api/runs", {"session": sid, "name": HOSTILE_RUN})
+        wait_dashboard(pg, timeout=120_000)
+        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 4.5", timeout=120_000)
         pg.click("#sidebar [data-tab='runs']")
         pg.locator(".run-item").first.wait_for(timeout=30_000)
         assert pg.evaluate("() => document.title") == "Mecanum SOFNN-SMC tuner", "a name ran as script"
@@ -98,7 +97,7 @@ def role_shots(browser, base: str, control: str, watch: str) -> list[str]:
     for w, h in SIZES:
         ctx, pg = new_page(browser, (w, h), errors, permissions=["clipboard-read", "clipboard-write"])
         pg.goto(f"{base}/?token={control}")
-        wait_dashboard(pg)
+        wait_dashboard(pg, timeout=120_000)
         pg.click("#btn-play")
         pg.click("#btn-watch-link")
         pg.locator(".toast").filter(has_text="Watch link copied").wait_for(timeout=30_000)
@@ -107,7 +106,7 @@ def role_shots(browser, base: str, control: str, watch: str) -> list[str]:
         pg.screenshot(path=str(ARTIFACTS / f"trust-control-{w}.png"))
         wctx, wpg = new_page(browser, (w, h), errors)
         wpg.goto(link)
-        wait_dashboard(wpg)
+        wait_dashboard(wpg, timeout=120_000)
         wpg.click("#sidebar [data-tab='runs']")
         wpg.wait_for_function("() => Number(document.body.dataset.t || 0) > 4", timeout=120_000)
         wpg.screenshot(path=str(ARTIFACTS / f"trust-watcher-{w}.png"))
