@@ -43,6 +43,7 @@ def post(base: str, path: str, body: dict, token: str | None = None) -> dict:
 def new_page(browser, size: tuple[int, int], errors: list[str], **context):
     """A page of the given size whose console errors go to ``errors``."""
     ctx = browser.new_context(viewport={"width": size[0], "height": size[1]}, **context)
+    ctx.set_default_timeout(120_000)  # two software-WebGL viewers on a shared machine can be slow to answer
     pg = ctx.new_page()
     pg.on("console", lambda m: m.type == "error" and errors.append(m.text))
     pg.on("pageerror", lambda e: errors.append(str(e)))

@@ -179,6 +179,9 @@ class PageLog:
 def recorded_page(browser, origin: str, width: int = 1366, height: int = 768, **context):
     """A new context and page whose console errors, page errors and foreign requests go to ``page.omr_log``."""
     ctx = browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True, **context)
+    # Actions wait for the page's state (visible, stable, the click delivered); with software WebGL in the
+    # viewer iframe on a shared 2-CPU machine that took over 30 s at a load average of 20.
+    ctx.set_default_timeout(90_000)
     pg = ctx.new_page()
     log = PageLog(origin)
     pg.on("console", log.on_console)
@@ -209,8 +212,9 @@ def page(browser, live_server, request):
     assert log.csp_violations == [], "a Content-Security-Policy refusal in the console"
 
 
-def wait_dashboard(pg, timeout: float = 20_000) -> None:
-    """Wait until the session socket is open and the first hello has been applied."""
+def wait_dashboard(pg, timeout: float = 60_000) -> None:
+    """Wait until the session socket is open and the first hello has been applied (a state wait: generous, since
+    a shared machine running software WebGL can be slow)."""
     pg.wait_for_selector("#conn[data-level='ok']", timeout=timeout)
     pg.wait_for_selector("#metrics table", timeout=timeout)
     pg.wait_for_selector("#params .param", state="attached", timeout=timeout)

@@ -599,7 +599,8 @@ def test_roles_show_and_watch_link(browser, token_server):
             ctx, pg = open_with(browser, token_server, path)
             contexts.append(ctx)
             pg.locator(".toast.error").filter(has_text=message).wait_for(timeout=20_000)
-            assert pg.inner_text("#role") == "no access" and pg.inner_text("#conn") == "no access"
+            assert pg.inner_text("#role") == "no access" and pg.inner_text("#conn") == "refused"
+            assert pg.inner_text("#scene-msg") == message and pg.locator("#btn-play").is_disabled()
             assert pg.omr_log.csp_violations == []
         # the session socket without a token: closed with 4401 and the sentence, which the page's socket reports
         # once (no reconnect loop: the same link cannot do better)

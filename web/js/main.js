@@ -113,6 +113,7 @@ async function onHello() {
   scene.showSoon(sid, cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]), charts.afterFirstDraw);
   if (S.session.replay) replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
+  else runs.watchOnly();
   if (autoRun && S.status === "ready") {
     autoRun = false;
     send("run_to_end");
@@ -175,8 +176,11 @@ function leave(old) {
 /** A missing or wrong token (401): the server's message, plainly, and nothing else is tried. */
 function denied(e) {
   role.denied();
-  $("conn").textContent = "no access";
-  $("conn").dataset.level = "bad";
+  document.body.classList.add("watch-only");
+  Object.assign($("conn"), { textContent: "refused" }).dataset.level = "bad";
+  Object.assign($("status"), { textContent: "no session" }).dataset.level = "idle";
+  for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek", "preset"]) $(id).disabled = true;
+  Object.assign($("scene-msg"), { textContent: e.message, hidden: false });
   notify("error", e.message, { key: "conn", timeout: 0 });
 }
 

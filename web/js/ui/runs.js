@@ -115,6 +115,11 @@ export function createRunsPanel(el, io) {
     }));
   }
 
+  /** A watcher: say why the library and import are greyed out (export works). */
+  function watchOnly() {
+    list.replaceChildren(h("p", { className: "hint", textContent: "Watch link: export this run above; importing and the run library are for the teacher's control link." }));
+  }
+
   function showReplay() {
     const r = io.replay();
     if (!r) {
@@ -131,5 +136,5 @@ export function createRunsPanel(el, io) {
       h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and checks that the digest matches." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),
   );
-  return { refresh, showReplay };
+  return { refresh, showReplay, watchOnly };
 }
