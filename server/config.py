@@ -21,9 +21,9 @@ class Settings(BaseSettings):
 
     host: str = Field("127.0.0.1", description="Interface to bind (loopback by default).")
     port: int = Field(8000, ge=0, le=65535, description="TCP port.")
-    token: str | None = Field(None, min_length=1, description="Control token; without it everyone controls.")
+    token: str | None = Field(None, description="Control token; without it everyone controls.")
     watch_token: str | None = Field(
-        None, min_length=1, description="Watch token (needs `token`); drawn at random at start when not given."
+        None, description="Watch token (needs `token`); drawn at random at start when not given."
     )
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
@@ -48,10 +48,10 @@ class Settings(BaseSettings):
     @model_validator(mode="after")
     def _watch_token(self) -> Settings:
         """With a control token, the watch role gets its own credential (random unless given)."""
-        if self.token is None:
-            if self.watch_token is not None:
+        if not self.token:
+            if self.watch_token:
                 raise ValueError("watch_token needs token: without a control token everyone controls")
-        elif self.watch_token is None:
+        elif not self.watch_token:
             self.watch_token = secrets.token_urlsafe(16)
         elif secrets.compare_digest(self.watch_token.encode(), self.token.encode()):
             raise ValueError("watch_token must differ from token")
