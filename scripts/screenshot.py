@@ -1,6 +1,6 @@
 """Screenshots of the running dashboard in Debian's Chromium (the README's; with ``--trust`` safety and roles).
 
-``python scripts/screenshot.py`` starts a server on a free port, plays the Fig. 8 preset at 2x to t = 14 s and
+``python scripts/screenshot.py`` starts a server on a free port, plays the Fig. 8 preset to t = 14 s, pauses and
 writes ``docs/screenshot.png`` (1366×768, the README's) and ``artifacts/dashboard-1920.png`` (1920×1080).
 
 ``--trust`` also writes, at both sizes, ``artifacts/trust-hostile-*.png`` (lanes and a saved run named with
@@ -57,9 +57,12 @@ def readme_shots(browser, base: str) -> list[str]:
         ctx, pg = new_page(browser, size, errors)
         pg.goto(f"{base}/?preset=fig8_figure_eight")
         wait_dashboard(pg, timeout=120_000)
-        pg.select_option("#speed", "2")
         pg.click("#btn-play")
         pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 14", timeout=120_000)
+        # Pause on the server at once (a busy page may lag behind it): the shot shows t ≈ 14 s however slow
+        # the machine is, never a finished run.
+        post(base, f"/api/sessions/{pg.url.split('/s/')[1]}/transport", {"command": "pause"})
+        pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
         pg.screenshot(path=str(path))
         ctx.close()
         print(f"wrote {path.relative_to(ROOT)}")
