@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import secrets
 from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Any
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from omr_core import runs
@@ -29,6 +30,9 @@ class Settings(BaseSettings):
         "(comma-separated in OMR_ALLOWED_HOSTS; '*' allows any, turning the DNS-rebinding check off).",
     )
     token: str | None = Field(None, description="Control token; without it everyone controls.")
+    watch_token: str | None = Field(
+        None, description="Watch token (needs `token`); drawn at random at start when not given."
+    )
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
     max_sessions: int = Field(16, ge=1, le=1000)
@@ -81,6 +85,18 @@ class Settings(BaseSettings):
                 raise ValueError(f"not host names: {bad!r} (give names like 'lab.local' or '192.168.1.5')")
             return [h for h in names if h]
         return v
+
+    @model_validator(mode="after")
+    def _watch_token(self) -> Settings:
+        """With a control token, the watch role gets its own credential (random unless given)."""
+        if not self.token:
+            if self.watch_token:
+                raise ValueError("watch_token needs token: without a control token everyone controls")
+        elif not self.watch_token:
+            self.watch_token = secrets.token_urlsafe(16)
+        elif secrets.compare_digest(self.watch_token.encode(), self.token.encode()):
+            raise ValueError("watch_token must differ from token")
+        return self
 
     @property
     def max_upload_bytes(self) -> int:

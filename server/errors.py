@@ -33,6 +33,7 @@ STATUS = {
     "too_large": 413,
     "unsupported_version": 422,
     "invalid_run": 422,
+    "unauthorized": 401,
     "forbidden": 403,
     "method_not_allowed": 405,
     "unsupported_media_type": 415,
@@ -248,6 +249,7 @@ def _method_not_allowed(request: Request) -> JSONResponse:
 
 MEANING = {
     400: "Malformed JSON, or JSON nested deeper than allowed (invalid_json, too_deep).",
+    401: "The server runs with --token and the request carries no valid token (unauthorized).",
     403: "A foreign Origin, or a watch-only client trying to control (forbidden).",
     404: "Unknown session, lane, preset or saved run (not_found).",
     409: "Not allowed in the session's state, or a limit reached (wrong_state, limit).",
@@ -265,9 +267,14 @@ def declared(*statuses: int) -> dict[int | str, dict[str, Any]]:
     return {s: {"model": ErrorBody, "description": MEANING[s]} for s in statuses}
 
 
-def _common_statuses(operation: dict[str, Any]) -> set[int]:
-    """Statuses any operation of this shape can answer: the boundary's, and its input validation's."""
+TOKEN_GUARDED = ("/api/sessions", "/api/runs", "/api/tune")  # answer 401 without a valid token (with --token)
+
+
+def _common_statuses(path: str, operation: dict[str, Any]) -> set[int]:
+    """Statuses any operation of this shape can answer: the boundary's, the token's and its input validation's."""
     statuses = {403, 421}
+    if path.startswith(TOKEN_GUARDED):
+        statuses.add(401)
     if "requestBody" in operation:
         statuses |= {400, 413, 415, 422}
     if operation.get("parameters"):
@@ -278,9 +285,9 @@ def _common_statuses(operation: dict[str, Any]) -> set[int]:
 def declare_errors(app: FastAPI) -> None:
     """Make ``app.openapi()`` list, for every operation, each error status it can answer, with ErrorBody.
 
-    403 and 421 (Host, Origin) on every operation; 400, 413, 415 and 422 on those with a body; 422 on those
-    with parameters (replacing FastAPI's ``HTTPValidationError``, a shape this server never sends); the
-    route's own (:func:`declared`).
+    403 and 421 (Host, Origin) on every operation; 401 on the token-guarded ones; 400, 413, 415 and 422 on
+    those with a body; 422 on those with parameters (replacing FastAPI's ``HTTPValidationError``, a shape
+    this server never sends); the route's own (:func:`declared`).
     """
     base = app.openapi
 
@@ -290,9 +297,9 @@ def declare_errors(app: FastAPI) -> None:
         components.setdefault("ErrorBody", ErrorBody.model_json_schema(ref_template="#/components/schemas/{model}"))
         components.pop("HTTPValidationError", None)
         components.pop("ValidationError", None)
-        for operations in schema.get("paths", {}).values():
+        for path, operations in schema.get("paths", {}).items():
             for op in operations.values():
-                for status in sorted(_common_statuses(op)):
+                for status in sorted(_common_statuses(path, op)):
                     op["responses"][str(status)] = {"description": MEANING[status], "content": _ERROR_REF}
         return schema
 

@@ -8,6 +8,7 @@ import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from urllib.parse import quote
 
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
@@ -18,6 +19,7 @@ from .api.routes import health, lanes, pages, presets, runs, schema, sessions, t
 from .boundary import Boundary, allowed_hosts
 from .config import Settings, get_settings
 from .errors import declare_errors, install_handlers
+from .security import SecurityHeaders
 from .sessions import SessionManager
 from .tune import TuneJobs
 
@@ -78,8 +80,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
     app.add_middleware(Boundary, settings=settings, streamed=[app.url_path_for("import_run")])
+    app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)
     return app
+
+
+def start_banner(settings: Settings) -> str:
+    """What ``omr-dashboard`` prints at start: the link to open and, with a token, both roles' links."""
+    base = f"http://{settings.host}:{settings.port}"
+    if not settings.token:
+        return f"omr-dashboard: {base}/  (Ctrl-C to stop; no --token: everyone controls)"
+    token, watch = quote(settings.token, safe=""), quote(settings.watch_token or "", safe="")
+    return (
+        f"omr-dashboard: control link {base}/?token={token}  (Ctrl-C to stop)\n"
+        f"  watch token {watch}: watchers open {base}/s/SESSION?token={watch}; the page's "
+        "'watch link' button copies it for the current session"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -89,7 +105,10 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="omr-dashboard", description="Mecanum SOFNN-SMC tuning dashboard.")
     parser.add_argument("--host", default=None, help="interface to bind (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="port (default 8000)")
-    parser.add_argument("--token", default=None, help="control token; others may only watch")
+    parser.add_argument("--token", default=None, help="control token; without it everyone controls")
+    parser.add_argument(
+        "--watch-token", default=None, help="watch token (with --token; drawn at random when not given)"
+    )
     parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
     parser.add_argument(
         "--allowed-host",
@@ -104,6 +123,7 @@ def main(argv: list[str] | None = None) -> None:
         "host": args.host,
         "port": args.port,
         "token": args.token,
+        "watch_token": args.watch_token,
         "data_dir": args.data_dir,
         "allowed_hosts": args.allowed_host,
     }
@@ -113,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
     # two-vCPU machine (0.5 ms: more forced switches, higher p99 frame gaps); OMR_SWITCH_INTERVAL tunes it.
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
-    print(f"omr-dashboard: http://{settings.host}:{settings.port}/  (Ctrl-C to stop)", flush=True)
+    print(start_banner(settings), flush=True)
     print(f"  answers to Host: {', '.join(sorted(allowed_hosts(settings)))} (more with --allowed-host)", flush=True)
     uvicorn.run(
         app,

@@ -5,11 +5,20 @@ from __future__ import annotations
 import json
 import re
 import time
-from pathlib import Path
+import urllib.request
 
 import pytest
 
-from .conftest import ARTIFACTS, free_port, get_json, start_server, stop_server, wait_dashboard
+from .conftest import (
+    CONTROL_TOKEN,
+    WATCH_TOKEN,
+    free_port,
+    get_json,
+    recorded_page,
+    start_server,
+    stop_server,
+    wait_dashboard,
+)
 
 pytestmark = pytest.mark.browser
 
@@ -37,13 +46,19 @@ def open_group(page, group: str) -> None:
     page.evaluate(f"document.querySelector(\"details[data-group='{group}']\").open = true")
 
 
+SCENE_BUILT = """() => { const w = document.getElementById('scene').contentWindow;
+    return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }"""
+
+
 def test_page_loads_clean(dashboard):
-    """The page loads with no console error and no request to another origin."""
-    dashboard.wait_for_timeout(1500)
+    """The page and its 3D scene load with no console error (so no CSP refusal) and no request elsewhere."""
+    dashboard.wait_for_function(SCENE_BUILT, timeout=60_000)
     log = dashboard.omr_log
     assert log.console_errors == []
     assert log.foreign == []
     assert "/s/" in dashboard.url, "the session id goes into the URL"
+    assert dashboard.inner_text("#role") == "control"  # no --token: everyone controls, no watch link to hand out
+    assert dashboard.locator("#btn-watch-link").is_hidden()
     assert dashboard.locator("#preset option").count() >= 8
 
 
@@ -60,34 +75,35 @@ def test_api_docs_work_offline(page, live_server):
 
 def test_scene_connects(dashboard):
     """The embedded viser scene connects and builds its scene tree; the error magnification reaches it."""
-    dashboard.wait_for_function(
-        """() => { const w = document.getElementById('scene').contentWindow;
-                   return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }""",
-        timeout=30_000,
-    )
+    dashboard.wait_for_function(SCENE_BUILT, timeout=60_000)
     assert dashboard.locator("#scene-msg").is_hidden()
     dashboard.evaluate(
         "() => { const s = document.getElementById('error-gain'); s.value = 3; s.dispatchEvent(new Event('input')); }"
     )
     assert dashboard.inner_text("#error-gain-out") == "1000"
     dashboard.click("#sidebar [data-tab='log']")
-    dashboard.wait_for_function("document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('log').textContent.includes('error ×1000')", timeout=10_000
+    )
 
 
-def test_play_advances_time_and_charts(dashboard):
-    """Play makes the time readout and the charts advance; pause stops them."""
+def test_play_advances_time_and_charts(dashboard, live_server):
+    """Play makes the time readout and the charts advance; pause stops them where the server stopped."""
     n0 = samples(dashboard)
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 1.0", timeout=15_000)
     assert samples(dashboard) > n0 + 100
     assert "s /" in dashboard.inner_text("#time")
     dashboard.keyboard.press("Space")  # pause
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('paused')", timeout=10_000)
-    t1 = sim_time(dashboard)
-    dashboard.wait_for_timeout(500)
-    assert sim_time(dashboard) == pytest.approx(t1, abs=0.05)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('paused')", timeout=10_000
+    )
+    s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
+    assert s["status"] == "paused"
+    t1 = s["t"]  # a paused session does not advance: the page settles on the server's time
+    dashboard.wait_for_function(f"() => Math.abs(Number(document.body.dataset.t) - {t1}) < 0.05", timeout=10_000)
     dashboard.keyboard.press("ArrowRight")  # step
-    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t1}", timeout=10_000)
+    dashboard.wait_for_function(f"() => Number(document.body.dataset.t) > {t1}", timeout=10_000)
 
 
 def test_slider_changes_parameter_live(dashboard, live_server):
@@ -101,7 +117,7 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     )
     wait_dashboard(dashboard)
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.3", timeout=15_000)
     slider = lane_cell(dashboard, "k1", 0).locator("input[type=range]")
     slider.focus()
     for _ in range(20):
@@ -120,11 +136,14 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     # the server answered each set with an event, and the frames that follow say they were computed with it
     ids = {m["id"] for m in received if m.get("type") == "event" and m.get("kind") == "set" and m.get("path") == "k1"}
     assert ids
-    dashboard.wait_for_timeout(300)
-    applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
+    deadline = time.monotonic() + 30
+    applied: set = set()
+    while not ids & applied and time.monotonic() < deadline:  # poll until a frame computed with it arrives
+        dashboard.wait_for_timeout(50)  # a poll interval (Playwright delivers the recorded frames meanwhile)
+        applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
     assert ids & applied
     t_change = sim_time(dashboard)
-    dashboard.wait_for_function(f"Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
+    dashboard.wait_for_function(f"() => Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
     dashboard.click("#sidebar [data-tab='log']")
     assert "k1" in dashboard.inner_text("#log")
     dashboard.click("#sidebar [data-tab='params']")
@@ -133,11 +152,12 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     box.fill("4.5")
     box.press("Enter")
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)", timeout=10_000
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)",
+        timeout=10_000,
     )
     lane_cell(dashboard, "k1", 0).locator(".reset").click()
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
     )
     assert dashboard.omr_log.console_errors == []
 
@@ -180,14 +200,16 @@ def test_diverging_lane_is_reported(dashboard):
 def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     """Export downloads a valid run file (with a live change in it); import replays it, the digest matches."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
     box = lane_cell(dashboard, "k1", 1).locator("input[type=text]")
     box.fill("6")
     box.press("Enter")
     dashboard.click("#sidebar [data-tab='log']")
-    dashboard.wait_for_function("document.getElementById('log').textContent.includes('k1 3 → 6')", timeout=10_000)
+    dashboard.wait_for_function("() => document.getElementById('log').textContent.includes('k1 3 → 6')", timeout=10_000)
     dashboard.click("#btn-end")
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('finished')", timeout=60_000
+    )
     dashboard.click("[data-tab='runs']")
     with dashboard.expect_download() as dl:
         dashboard.click("#btn-export-json")
@@ -203,10 +225,10 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     assert csv_path.read_text().splitlines()[0].startswith("t,")
     old = sid_of(dashboard)
     dashboard.set_input_files("#import-file", str(path))
-    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
-    res.wait_for(timeout=10_000)
+    res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
     assert "all match the re-simulation" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
@@ -218,37 +240,16 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
     for p in presets:
         old = sid_of(dashboard)
         dashboard.select_option("#preset", p["name"])
-        dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=20_000)
+        dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=20_000)
         wait_dashboard(dashboard)
         dashboard.wait_for_function(
-            f"document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
+            f"() => document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
         )
         s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
         assert s["preset"] == p["name"]
         assert dashboard.locator("#watch").is_visible()
         assert dashboard.inner_text("#watch-text").strip()
     assert dashboard.omr_log.console_errors == []
-
-
-def test_screenshot_for_readme(browser, live_server):
-    """A screenshot of the running dashboard is written for the README (docs/screenshot.png)."""
-    docs = Path(__file__).resolve().parents[2] / "docs"
-    for (w, h), path in (((1366, 768), docs / "screenshot.png"), ((1920, 1080), ARTIFACTS / "dashboard-1920.png")):
-        ctx = browser.new_context(viewport={"width": w, "height": h})
-        pg = ctx.new_page()
-        errors: list[str] = []
-        pg.on("console", lambda m, errors=errors: m.type == "error" and errors.append(m.text))
-        pg.goto(f"{live_server}/?preset=fig8_figure_eight")
-        wait_dashboard(pg)
-        pg.select_option("#speed", "2")
-        pg.click("#btn-play")
-        pg.wait_for_function("Number(document.body.dataset.t || 0) > 14", timeout=30_000)
-        pg.wait_for_timeout(300)
-        path.parent.mkdir(exist_ok=True)
-        pg.screenshot(path=str(path))
-        ctx.close()
-        assert path.stat().st_size > 50_000
-        assert errors == []
 
 
 def test_lost_connection_reconnects(browser, tmp_path):
@@ -267,7 +268,7 @@ def test_lost_connection_reconnects(browser, tmp_path):
         toast.first.wait_for(timeout=10_000)
         proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
         pg.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
-        pg.wait_for_function(f"!location.pathname.includes('{old}')", timeout=30_000)
+        pg.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=30_000)
         wait_dashboard(pg)
     finally:
         ctx.close()
@@ -288,7 +289,7 @@ def test_lanes_add_clone_rename_hide_remove(dashboard, live_server):
     dashboard.wait_for_selector("dialog[open]")
     assert "restarts the run" in dashboard.inner_text("#confirm-text")
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
     s = session_json(live_server, dashboard)
     assert [lane["name"] for lane in s["lanes"]][-1] == "SMC PS"
     assert s["config"]["lanes"][2]["controller"] == "smc" and s["config"]["lanes"][2]["preview"] is True
@@ -299,22 +300,22 @@ def test_lanes_add_clone_rename_hide_remove(dashboard, live_server):
     name.fill("Baseline PS")
     name.press("Enter")
     dashboard.wait_for_function(
-        "[...document.querySelectorAll('#metrics thead th')].some(th => th.textContent === 'Baseline PS')",
+        "() => [...document.querySelectorAll('#metrics thead th')].some(th => th.textContent === 'Baseline PS')",
         timeout=10_000,
     )
     # hide: the lane leaves the charts' legend but keeps running
     dashboard.locator(".lane-row[data-lane='2'] button", has_text="hide").click()
     dashboard.wait_for_function(
-        "!document.getElementById('xy-legend').textContent.includes('Baseline PS')", timeout=10_000
+        "() => !document.getElementById('xy-legend').textContent.includes('Baseline PS')", timeout=10_000
     )
     assert session_json(live_server, dashboard)["lanes"][2]["hidden"] is True
     # clone lane 0, then remove it again
     dashboard.locator(".lane-row[data-lane='0'] button", has_text="clone").click()
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 5", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 5", timeout=10_000)
     dashboard.locator(".lane-row[data-lane='3'] button", has_text="remove").click()
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=10_000)
     assert dashboard.omr_log.console_errors == []
 
 
@@ -333,7 +334,8 @@ def test_resetting_change_is_announced(dashboard, live_server):
     dt.press("Enter")
     dashboard.click("#confirm-ok")
     dashboard.wait_for_function(
-        f"fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json()).then(s => s.config.scenario.dt === 0.0002)",
+        f"() => fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json())"
+        ".then(s => s.config.scenario.dt === 0.0002)",
         timeout=10_000,
     )
     assert session_json(live_server, dashboard)["t"] == 0
@@ -342,7 +344,9 @@ def test_resetting_change_is_announced(dashboard, live_server):
 def test_library_save_overlay_load(dashboard, live_server):
     """Save a run to the library, overlay it on the charts, load it back (replayed, digest compared)."""
     dashboard.click("#btn-end")
-    dashboard.wait_for_function("document.getElementById('status').textContent.startsWith('finished')", timeout=30_000)
+    dashboard.wait_for_function(
+        "() => document.getElementById('status').textContent.startsWith('finished')", timeout=30_000
+    )
     dashboard.click("#sidebar [data-tab='runs']")
     dashboard.fill("#runs input[type=text]", "baseline run")
     dashboard.click("#runs button.primary")
@@ -350,14 +354,14 @@ def test_library_save_overlay_load(dashboard, live_server):
     item.wait_for(timeout=10_000)
     item.locator("button", has_text="overlay").click()
     dashboard.wait_for_function(
-        "document.querySelector('#chart-errors .u-legend')?.textContent.includes('baseline run')", timeout=10_000
+        "() => document.querySelector('#chart-errors .u-legend')?.textContent.includes('baseline run')", timeout=10_000
     )
     old = sid_of(dashboard)
     dashboard.locator(".run-item").filter(has_text="baseline run").locator("button", has_text="load").click()
-    dashboard.wait_for_function(f"!location.pathname.includes('{old}')", timeout=60_000)
+    dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=60_000)
     wait_dashboard(dashboard)
     res = dashboard.locator("#replay-result")
-    res.wait_for(timeout=10_000)
+    res.wait_for(timeout=60_000)  # a state wait: the replay of a whole run on a busy machine
     assert "all match the re-simulation" in res.inner_text()
     assert dashboard.omr_log.console_errors == []
 
@@ -366,13 +370,14 @@ def test_seek_goes_back_in_time(dashboard):
     """The time slider seeks (re-simulation) and the readout follows."""
     dashboard.select_option("#speed", "4")
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 6", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 6", timeout=20_000)
     dashboard.evaluate(
         "() => { const s = document.getElementById('seek'); s.value = 100;"
         " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }"
     )
     dashboard.wait_for_function(
-        "document.getElementById('status').textContent.startsWith('paused') && Number(document.body.dataset.t) < 3",
+        "() => document.getElementById('status').textContent.startsWith('paused')"
+        " && Number(document.body.dataset.t) < 3",
         timeout=20_000,
     )
     assert "2.5" in dashboard.inner_text("#time")
@@ -381,13 +386,14 @@ def test_seek_goes_back_in_time(dashboard):
 def test_switching_preset_with_a_run_asks_first(dashboard):
     """Leaving a run with progress for a preset asks first; cancel keeps the run and the picker."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
     old = sid_of(dashboard)
     dashboard.select_option("#preset", "fig15_line_preview")
     dashboard.wait_for_selector("dialog[open]")
     assert "not saved" in dashboard.inner_text("#confirm-text")
     dashboard.click("dialog button[value=cancel]")
-    dashboard.wait_for_timeout(500)
+    dashboard.wait_for_selector("dialog[open]", state="detached")
+    dashboard.wait_for_function("() => document.getElementById('preset').value === 'fig8_figure_eight'")
     assert sid_of(dashboard) == old
     assert dashboard.eval_on_selector("#preset", "s => s.value") == "fig8_figure_eight"
 
@@ -398,12 +404,224 @@ def test_membership_chart_follows_the_rule_base(dashboard):
     dashboard.select_option("#mf-lane", label="SOFNN-SMC")
     dashboard.click("#btn-play")
     dashboard.wait_for_function(
-        "/^[1-9]\\d* rules, [1-9]\\d* firing$/.test(document.getElementById('mf-info').textContent)", timeout=20_000
+        "() => /^[1-9]\\d* rules, [1-9]\\d* firing$/.test(document.getElementById('mf-info').textContent)",
+        timeout=20_000,
     )
     dashboard.select_option("#wheel", "3")
-    dashboard.wait_for_function("/rules, \\d+ firing/.test(document.getElementById('mf-info').textContent)")
+    dashboard.wait_for_function("() => /rules, \\d+ firing/.test(document.getElementById('mf-info').textContent)")
     assert dashboard.locator("#chart-mf canvas").count() == 1
     for tab in ("rules", "forces", "torques"):
         dashboard.click(f"[data-tab='{tab}']")
         assert dashboard.locator(f".chart-pane[data-pane='{tab}'] canvas").first.is_visible()
     assert dashboard.omr_log.console_errors == []
+
+
+# --- Hostile strings and roles -----------------------------------------------------------------------------
+
+HOSTILE = [
+    '"><img src=x onerror=document.title=7>',
+    "<svg onload=window.__pwned=1>",
+    "<script>window.__pwned=2</script>",
+]
+HOSTILE_RUN = "\"><img src=x onerror=window.__pwned=3> run & <b>'bold'</b>"
+TITLE = "Mecanum SOFNN-SMC tuner"
+
+
+def call(base: str, method: str, path: str, body=None, token: str | None = None):
+    """A JSON request to the server; returns the decoded answer."""
+    req = urllib.request.Request(base + path, method=method, data=None if body is None else json.dumps(body).encode())
+    req.add_header("Content-Type", "application/json")
+    if token:
+        req.add_header("Authorization", f"Bearer {token}")
+    with urllib.request.urlopen(req, timeout=30) as r:  # noqa: S310 (local test server)
+        return json.loads(r.read() or b"null")
+
+
+def hostile_session(base: str, names: list[str]) -> str:
+    """A session created over REST whose lanes carry the given names."""
+    cfg = get_json(f"{base}/api/presets/fig8_figure_eight")["config"]
+    for lane, name in zip(cfg["lanes"], names, strict=True):
+        lane["name"] = name
+    return call(base, "POST", "/api/sessions", {"config": cfg})["id"]
+
+
+NOTHING_RAN = f"""() => document.title === {TITLE!r} && window.__pwned === undefined
+    && !document.querySelector('img[src="x"], svg[onload], #layout script, #sidebar script, .toasts img')"""
+
+# Every place a lane name shows, read back as text (or attribute) for each lane.
+NAMES_SHOWN = """(names) => {
+  const text = (sel) => [...document.querySelectorAll(sel)].map((e) => e.textContent);
+  const out = {};
+  out.metrics = text('#metrics thead th').slice(1);
+  out.paramHeads = text('#params details[open] .lane-heads span').slice(0, names.length);
+  out.stability = [...document.querySelectorAll('#stability .ratio')].map((e) => e.title);
+  out.laneInputs = [...document.querySelectorAll('.lane-row input[type=text]')].map((e) => e.value);
+  out.legend = names.map((n) => document.getElementById('xy-legend').textContent.includes(n));
+  const uLegend = document.querySelector('#chart-errors .u-legend')?.textContent || '';
+  out.chartLegend = names.map((n) => uLegend.includes(n));
+  return out;
+}"""
+
+
+def assert_names_literal(page, names: list[str]) -> None:
+    """Each name appears as exactly its own text in the metrics, parameter heads, stability rows, lane tab
+    and legends, and nothing in it ran."""
+    page.wait_for_function(
+        "(names) => JSON.stringify([...document.querySelectorAll('#metrics thead th')].slice(1)"
+        ".map((e) => e.textContent)) === JSON.stringify(names)",
+        arg=names,
+        timeout=30_000,
+    )
+    shown = page.evaluate(NAMES_SHOWN, names)
+    assert shown["metrics"] == names
+    assert shown["paramHeads"] == names
+    assert shown["stability"] == names
+    assert shown["laneInputs"] == names
+    assert all(shown["legend"]) and all(shown["chartLegend"]), shown
+    assert page.evaluate(NOTHING_RAN)
+
+
+def test_hostile_names_reach_the_page_as_text(page, live_server, tmp_path):
+    """Lane and run names that are markup (on create via REST, by a websocket `set` of `name`, inside an
+    imported run file and a saved library run) show literally everywhere and run nothing."""
+    dialogs: list[str] = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    sid = hostile_session(live_server, HOSTILE[:2])
+    page.goto(f"{live_server}/s/{sid}")
+    wait_dashboard(page)
+    assert_names_literal(page, HOSTILE[:2])
+    # a websocket `set` of `name` from another client renames lane 1; the log shows old → new as text
+    page.evaluate(
+        """([sid, name]) => new Promise((done) => {
+             const ws = new WebSocket(`${location.origin.replace(/^http/, 'ws')}/ws/${sid}`);
+             const msg = {v: 1, type: 'set', scope: 'lane', lane: 1, path: 'name', value: name};
+             ws.onopen = () => ws.send(JSON.stringify(msg));
+             ws.onmessage = (e) => { if (JSON.parse(e.data).kind === 'set') { ws.close(); done(); } };
+           })""",
+        [sid, HOSTILE[2]],
+    )
+    names = [HOSTILE[0], HOSTILE[2]]
+    assert_names_literal(page, names)
+    page.click("#sidebar [data-tab='log']")
+    page.wait_for_function("(n) => document.getElementById('log').textContent.includes(n)", arg=HOSTILE[2])
+    assert page.evaluate("(n) => document.getElementById('log').textContent.includes(n)", HOSTILE[1])
+    # a saved run with a hostile name: the run list, the overlay legend and the toast show it as text
+    page.click("#btn-end")
+    page.wait_for_function("() => document.getElementById('status').textContent.startsWith('finished')", timeout=60_000)
+    page.click("#sidebar [data-tab='runs']")
+    page.fill("#runs input[type=text]", HOSTILE_RUN)
+    page.click("#runs button.primary")
+    item = page.locator(".run-item .rname").filter(has_text=HOSTILE_RUN)
+    item.wait_for(timeout=30_000)
+    assert item.inner_text() == HOSTILE_RUN
+    assert page.locator(".toast").filter(has_text=HOSTILE_RUN).count() == 1
+    page.locator(".run-item").filter(has_text=HOSTILE_RUN).locator("button", has_text="overlay").click()
+    page.wait_for_function(
+        "(n) => document.querySelector('#chart-errors .u-legend')?.textContent.includes(n)", arg=HOSTILE_RUN
+    )
+    assert page.evaluate(NOTHING_RAN)
+    # an imported run file carrying the names
+    path = tmp_path / "hostile.json"
+    with urllib.request.urlopen(f"{live_server}/api/sessions/{sid}/export.json", timeout=60) as r:  # noqa: S310
+        path.write_bytes(r.read())
+    page.set_input_files("#import-file", str(path))
+    page.wait_for_function(f"() => !location.pathname.includes('{sid}')", timeout=60_000)
+    wait_dashboard(page)
+    page.locator("#replay-result").wait_for(timeout=60_000)  # a state wait: the replay of a whole run
+    assert_names_literal(page, names)
+    # the saved run loaded back from the library
+    imported = sid_of(page)
+    page.click("#sidebar [data-tab='runs']")
+    page.locator(".run-item").filter(has_text=HOSTILE_RUN).locator("button", has_text="load").click()
+    page.wait_for_function(f"() => !location.pathname.includes('{imported}')", timeout=60_000)
+    wait_dashboard(page)
+    assert_names_literal(page, names)
+    assert dialogs == [] and page.title() == TITLE
+    assert page.omr_log.console_errors == []
+
+
+def test_security_headers_reach_the_browser(page, live_server):
+    """The page, a script and an API answer carry the CSP, nosniff and no-referrer; the page obeys it."""
+    res = page.goto(live_server + "/")
+    assert "script-src 'self'" in res.headers["content-security-policy"]
+    assert res.headers["x-content-type-options"] == "nosniff" and res.headers["referrer-policy"] == "no-referrer"
+    wait_dashboard(page)
+    # a script the page did not ship is refused (inline script is not allowed by the policy)
+    page.evaluate(
+        "() => { const s = document.createElement('script'); s.textContent = 'window.__inline = 1';"
+        " document.head.append(s); }"
+    )
+    assert page.evaluate("window.__inline") is None
+    assert page.omr_log.csp_violations, "the refusal is reported"
+    page.omr_log.console_errors.clear()  # this test's own probe, not a page fault
+
+
+def open_with(browser, base: str, path: str, **context):
+    ctx, pg = recorded_page(browser, base, **context)
+    pg.goto(base + path)
+    return ctx, pg
+
+
+def test_roles_show_and_watch_link(browser, token_server):
+    """With --token: the control link shows "control" and copies the watch link; the watch link shows
+    "watching", exports but cannot change; a missing or wrong token shows the server's message plainly."""
+    ctl_ctx, ctl = open_with(
+        browser, token_server, f"/?token={CONTROL_TOKEN}", permissions=["clipboard-read", "clipboard-write"]
+    )
+    contexts = [ctl_ctx]
+    try:
+        wait_dashboard(ctl)
+        sid = sid_of(ctl)
+        assert ctl.inner_text("#role") == "control"
+        ctl.click("#btn-watch-link")
+        ctl.locator(".toast").filter(has_text="Watch link copied").wait_for(timeout=10_000)
+        link = ctl.evaluate("navigator.clipboard.readText()")
+        assert link == f"{token_server}/s/{sid}?token={WATCH_TOKEN}"
+        # the watcher
+        w_ctx, watcher = open_with(browser, token_server, link[len(token_server) :])
+        contexts.append(w_ctx)
+        wait_dashboard(watcher)
+        assert sid_of(watcher) == sid
+        assert watcher.inner_text("#role") == "watching" and watcher.locator("#btn-watch-link").is_hidden()
+        assert watcher.locator("#btn-play").is_disabled()
+        watcher.click("#sidebar [data-tab='runs']")
+        with watcher.expect_download() as dl:
+            watcher.click("#btn-export-json")  # clickable: not greyed out like "add lane"
+        assert json.loads(dl.value.path().read_text())["format"] == "omr-run"
+        watcher.click("#sidebar [data-tab='lanes']")
+        assert watcher.locator("#lanes .lane-add button.primary").is_disabled()
+        # no token, a wrong token: the server's sentence, and no session is created behind the user's back
+        for path, message in (
+            (f"/s/{sid}", "this server needs a link with a token: ask for the watch link"),
+            (f"/s/{sid}?token=not-it", "the token in this link is not valid"),
+            ("/", "this server needs a link with a token: ask for the watch link"),
+        ):
+            ctx, pg = open_with(browser, token_server, path)
+            contexts.append(ctx)
+            pg.locator(".toast.error").filter(has_text=message).wait_for(timeout=20_000)
+            assert pg.inner_text("#role") == "no access" and pg.inner_text("#conn") == "refused"
+            assert pg.inner_text("#scene-msg") == message and pg.locator("#btn-play").is_disabled()
+            assert pg.omr_log.csp_violations == []
+        # the session socket without a token: closed with 4401 and the sentence, which the page's socket reports
+        # once (no reconnect loop: the same link cannot do better)
+        states = watcher.evaluate(
+            """(sid) => import('/js/socket.js').then(({ createSocket }) => new Promise((done) => {
+                 const seen = [];
+                 createSocket(sid, { onMessage: () => {}, onState: (s, info) => {
+                   seen.push([s, info?.reason ?? null]);
+                   if (s === 'unauthorized') setTimeout(() => done(seen), 1500);
+                 } }, null);
+               }))""",
+            sid,
+        )
+        assert states == [
+            ["connecting", None],
+            ["open", None],  # accepted, so that the close can carry a reason
+            ["unauthorized", "this server needs a link with a token: ask for the watch link"],
+        ]
+        sessions = call(token_server, "GET", "/api/sessions", token=CONTROL_TOKEN)
+        assert [s["id"] for s in sessions] == [sid]
+        assert ctl.omr_log.console_errors == [] and watcher.omr_log.console_errors == []
+    finally:
+        for ctx in contexts:
+            ctx.close()

@@ -23,7 +23,7 @@ def _axis(page, k: int, name: str, low: float, high: float, steps: int | None, l
 def _open_tab(page) -> None:
     page.click("#sidebar [data-tab='tune']")
     page.wait_for_selector(".tune-param[data-axis='1']")
-    page.wait_for_function("document.getElementById('tune-lane').options.length === 2")
+    page.wait_for_function("() => document.getElementById('tune-lane').options.length === 2")
 
 
 def _wait_done(page, timeout: float = 120_000) -> str:
@@ -46,7 +46,7 @@ def test_sweep_heatmap_marks_diverged_points_and_opens_a_point(dashboard):
     dashboard.locator("#tune-plot").screenshot(path=str(ARTIFACTS / "tune_heatmap.png"))
     box = dashboard.locator("#tune-plot").bounding_box()
     dashboard.mouse.click(box["x"] + box["width"] - 30, box["y"] + box["height"] - 60)  # k1 = 6, h = 20
-    dashboard.wait_for_function("document.querySelectorAll('#metrics thead th').length === 4", timeout=20_000)
+    dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=20_000)
     assert "SOFNN-SMC #4" in dashboard.inner_text("#metrics thead")
     assert dashboard.omr_log.console_errors == []
 

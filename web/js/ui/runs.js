@@ -116,6 +116,11 @@ export function createRunsPanel(el, io) {
     }));
   }
 
+  /** A watcher: say why the library and import are greyed out (export works). */
+  function watchOnly() {
+    list.replaceChildren(h("p", { className: "hint", textContent: "Watch link: export this run above; importing and the run library are for the teacher's control link." }));
+  }
+
   function showReplay() {
     const r = io.replay();
     if (!r) {
@@ -127,10 +132,10 @@ export function createRunsPanel(el, io) {
   }
 
   el.append(
-    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "lane-add" }, exportJson, exportCsv), replayBox),
+    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "run-export" }, exportJson, exportCsv), replayBox),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Import a run file" }), file,
       h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and compares the digest and every recorded section." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),
   );
-  return { refresh, showReplay };
+  return { refresh, showReplay, watchOnly };
 }
