@@ -1,23 +1,31 @@
 """Core speed figures (design.md §6), as medians over several runs.
 
-Prints: closed-loop steps/s for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4 (bar ≥ 1e6 for
-SOFNN-SMC, one core); the wall time of eq. (28) for T = 8π with two lanes, recording and digest (bar ≤ 1 s);
-and at 10, 100 and 1000 rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per
-lookup. Run: ``python benchmarks/core_speed.py [--repeats 5]``.
+Prints: closed-loop steps/s for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4, for the package's
+kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and for the hand-written flat kernel
+of ``_reference_kernel.py``, run interleaved in the same process through the same ``Simulation`` (recording and
+digest on), with their ratio (issue 12 bar: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where
+the reference runs 3.9 M); the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
+lanes, recording and digest (bar ≤ 1 s); and at 10, 100 and 1000 rules the membership evaluations per lookup
+(bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import statistics
 import time
+from collections.abc import Callable
+from unittest import mock
 
 import numpy as np
+from _reference_kernel import reference_advance_lane
 from numba import njit
 
+from omr_core import _kernel as K
 from omr_core.config import RunConfig
-from omr_core.engine import Simulation, warm
+from omr_core.engine import CHUNK, Simulation, warm
 from omr_core.fuzzy import empty_rule_bases, grow_rule, rule_arrays, sofnn_output
 from omr_core.scenarios import get_preset
 
@@ -28,10 +36,38 @@ def one_lane(preset: str, controller: str) -> RunConfig:
     return cfg.model_copy(update={"lanes": [lane]})
 
 
-def lane_steps_per_second(cfg: RunConfig) -> float:
-    sim = Simulation(cfg)
-    sim.run_to_end()
-    return sim.lanes[0].kernel_steps / sim.lanes[0].kernel_seconds
+def lane_rates(cfg: RunConfig, kernel: Callable) -> tuple[float, float, str]:
+    """Steps/s of one run with ``kernel`` in place of the package's: kernel time only, and wall time of the run
+    with recording and digest; and the run's digest."""
+    with mock.patch.object(K, "advance_lane", kernel):
+        sim = Simulation(cfg)
+        t0 = time.perf_counter()
+        sim.run_to_end()
+        digest = sim.digest()
+        wall = time.perf_counter() - t0
+    lane = sim.lanes[0]
+    return lane.kernel_steps / lane.kernel_seconds, lane.kernel_steps / wall, digest
+
+
+def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, float, str]]]:
+    """Package and reference kernel on the same configuration, interleaved run by run."""
+    runs: dict[str, list[tuple[float, float, str]]] = {"package": [], "reference": []}
+    for _ in range(repeats):
+        runs["package"].append(lane_rates(cfg, K.advance_lane))
+        runs["reference"].append(lane_rates(cfg, reference_advance_lane))
+    return runs
+
+
+def digest_ns_per_step(lanes: int = 1, repeats: int = 20) -> float:
+    """SHA-256 of one chunk's full-rate (q, ω) buffer, as the engine hashes it, per step [ns]."""
+    qw = np.random.default_rng(0).standard_normal((CHUNK, lanes, 7))
+    h = hashlib.sha256()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        h.update(np.ascontiguousarray(qw, dtype="<f8"))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times) / CHUNK * 1e9
 
 
 def race_wall(cfg: RunConfig) -> float:
@@ -90,16 +126,31 @@ def lookup_figures(n_rules: int, n_lookups: int = 200_000) -> tuple[float, float
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=int, default=7)
     args = p.parse_args()
     warm()
     for controller in ("sofnn_smc", "smc"):
         cfg = one_lane("fig12_large_figure_eight", controller)
-        rates = [lane_steps_per_second(cfg) for _ in range(args.repeats)]
+        tiny = cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})
+        for kernel in (K.advance_lane, reference_advance_lane):  # compile or load this layout first
+            lane_rates(tiny, kernel)
+        runs = kernel_race(cfg, args.repeats)
+        med = {name: [statistics.median(r[c] for r in rs) for c in (0, 1)] for name, rs in runs.items()}
+        pairs = [ref[0] / pkg[0] for pkg, ref in zip(runs["package"], runs["reference"], strict=True)]
+        same = len({r[2] for rs in runs.values() for r in rs}) == 1
+        for name, rs in runs.items():
+            print(
+                f"eq. (30), one {controller} lane, dt = 1e-4, {name} kernel: median {med[name][0] / 1e6:.2f} M "
+                f"steps/s in the kernel (runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rs)}), "
+                f"{med[name][1] / 1e6:.2f} M steps/s with recording and digest"
+            )
+        bar = " (bar ≤ 1.5, issue 12)" if controller == "sofnn_smc" else ""
         print(
-            f"eq. (30), one {controller} lane, dt = 1e-4: median {statistics.median(rates) / 1e6:.2f} M steps/s "
-            f"(runs: {', '.join(f'{r / 1e6:.2f}' for r in rates)})"
+            f"  reference / package: {med['reference'][0] / med['package'][0]:.2f} in the kernel{bar}, median of "
+            f"the run-by-run ratios {statistics.median(pairs):.2f}; {med['reference'][1] / med['package'][1]:.2f} "
+            f"with recording and digest; same digest in every run: {'yes' if same else 'NO'}"
         )
+    print(f"SHA-256 digest of the full-rate (q, ω): {digest_ns_per_step():.0f} ns per step and lane")
     walls = [race_wall(get_preset("fig8_figure_eight")) for _ in range(args.repeats)]
     print(
         f"eq. (28), T = 8π, SMC + SOFNN-SMC lanes, recording + digest: median wall {statistics.median(walls):.3f} s "

@@ -212,6 +212,9 @@ def advance_lane(
     R, L = scen[SC_R], scen[SC_L]
     reading = int(scen[SC_READING])
     sofnn = lp[LP_SOFNN] != 0.0
+    # Read once: as locals they are loop-invariant to LLVM, which then computes sofnn_output's window
+    # factor sqrt(-log(min(Mt, Mt1))) once per call instead of four times per step.
+    Mt, Mt1, offset, width = lp[LP_MT], lp[LP_MT1], lp[LP_OFFSET], lp[LP_WIDTH]
     omega = state[3:7]
     q = state[0:3]
     status = 0
@@ -232,10 +235,10 @@ def advance_lane(
                 F_hat[i], _, full = sofnn_output(
                     i,
                     omega[i],
-                    lp[LP_MT],
-                    lp[LP_MT1],
-                    lp[LP_OFFSET],
-                    lp[LP_WIDTH],
+                    Mt,
+                    Mt1,
+                    offset,
+                    width,
                     k,
                     centres,
                     widths,

@@ -205,7 +205,19 @@ def _insert_access(i, p, mu_new, Mt1, acc_idx, acc_zeta, m):
     return m + 1
 
 
-@njit(cache=True, nogil=True)
+# Called four times per closed-loop step with ten arrays, so two compiler options (measured in
+# benchmarks/core_speed.py against a hand-written kernel, issue 12):
+# - _nrt=False: compile without numba's reference counting. By default every array argument is
+#   incref'd on entry and decref'd on each exit (an atomic add each: 80 per step, half the step's
+#   time in perf); numba's pruning pass removes such pairs only in functions with simpler control
+#   flow. Safe here because this function allocates nothing and keeps no reference past the call
+#   (an allocation would fail to compile). The option is spelled with an underscore but is shown in
+#   the public docstring of numba.extending.register_jitable and used by numba's own string kernels;
+#   if numba ever drops it, the decorator raises at import rather than silently slowing down.
+#   Callees (grow_rule, membership, ...) inherit it when compiled for this function.
+# - forceinline=True: LLVM inlines it into the step loop, which can then hoist the loop-invariant
+#   sqrt(-log(min(Mt, Mt1))) of access_window out of the loop (the same value, computed once).
+@njit(cache=True, nogil=True, _nrt=False, forceinline=True)
 def sofnn_output(
     i,
     x,
