@@ -222,7 +222,7 @@ def reference_advance_lane(
                 state[0], state[1], state[2] = X, Y, th
                 state[3], state[4], state[5], state[6] = w1, w2, w3, w4
                 return j, n_samp, status | K.ST_DIVERGED
-        if k % decim == 0:  # one sample row: signals of step k, accumulators before it
+        if decim > 0 and k % decim == 0:  # one sample row: signals of step k, accumulators before it
             row = samp_out[n_samp]
             ca, sa = traj[WX] * t + traj[PHX], traj[WY] * t + traj[PHY]
             row[K.C_T] = t

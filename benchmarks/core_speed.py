@@ -5,8 +5,9 @@ kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and 
 of ``_reference_kernel.py``, run interleaved in the same process through the same ``Simulation`` (recording and
 digest on), with their ratio (issue 12 bar: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where
 the reference runs 3.9 M); the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
-lanes, recording and digest (bar ≤ 1 s); and at 10, 100 and 1000 rules the membership evaluations per lookup
-(bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. Run: ``python benchmarks/core_speed.py [--repeats 7]``.
+lanes, recording and digest (bar ≤ 1 s), and of one sweep point with and without recording; and at 10, 100 and
+1000 rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup.
+Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
 from __future__ import annotations
@@ -70,11 +71,14 @@ def digest_ns_per_step(lanes: int = 1, repeats: int = 20) -> float:
     return statistics.median(times) / CHUNK * 1e9
 
 
-def race_wall(cfg: RunConfig) -> float:
+def race_wall(cfg: RunConfig, record: bool = True) -> float:
+    """Wall time of a whole run: build the Simulation, run it, digest and whole-run metrics of every lane."""
     t0 = time.perf_counter()
-    sim = Simulation(cfg)
+    sim = Simulation(cfg, record=record)
     sim.run_to_end()
     sim.digest()
+    for j in range(len(sim.lanes)):
+        sim.metrics(j)
     return time.perf_counter() - t0
 
 
@@ -155,6 +159,13 @@ def main() -> None:
     print(
         f"eq. (28), T = 8π, SMC + SOFNN-SMC lanes, recording + digest: median wall {statistics.median(walls):.3f} s "
         f"(runs: {', '.join(f'{w:.3f}' for w in walls)}; bar ≤ 1 s)"
+    )
+    point = one_lane("fig8_figure_eight", "sofnn_smc")
+    pairs = [(race_wall(point), race_wall(point, record=False)) for _ in range(args.repeats)]
+    print(
+        f"one sweep point (eq. (28), T = 8π, one SOFNN-SMC lane, with digest and metrics): median wall "
+        f"{statistics.median(p[0] for p in pairs):.3f} s recording, {statistics.median(p[1] for p in pairs):.3f} s "
+        f"with record=False (median ratio {statistics.median(p[0] / p[1] for p in pairs):.2f})"
     )
     for n in (10, 100, 1000):
         per, bound, fr, seconds = lookup_figures(n)

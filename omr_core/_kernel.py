@@ -190,8 +190,10 @@ def advance_lane(
 ):
     """Advance one lane ``n`` closed-loop steps from step ``k0`` (method.md §11).
 
-    Returns ``(steps_done, samples_written, status_bits)``; on divergence the state is left at its last
-    sane value and ``steps_done`` counts the steps before it.
+    A sample row goes to ``samp_out`` at every step k with ``k % decim == 0``; ``decim = 0`` records none (the
+    accumulators' maxima then run over every step since the lane started). Returns ``(steps_done,
+    samples_written, status_bits)``; on divergence the state is left at its last sane value and ``steps_done``
+    counts the steps before it.
     """
     ref = np.empty(6)
     pd = np.empty(6)
@@ -262,7 +264,7 @@ def advance_lane(
                 F[i] += gyro[i]
         if not _finite(tau, F):  # diverged before step k: record nothing of it
             return j, n_samp, status | ST_DIVERGED
-        if k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
+        if decim > 0 and k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
             _record(
                 samp_out[n_samp],
                 t,

@@ -123,11 +123,16 @@ class Simulation:
     ----------
     config : RunConfig
         The validated run configuration (scenario and lanes).
+    record : bool
+        Keep the decimated samples (default). ``False`` (a sweep point) records none: the kernel writes no rows,
+        :meth:`samples` is empty and :meth:`metrics` covers the whole run from the full-rate accumulators. The
+        digest is the same either way.
     """
 
-    def __init__(self, config: RunConfig) -> None:
+    def __init__(self, config: RunConfig, record: bool = True) -> None:
         self.initial_config = config
         self.config = config
+        self.record = record
         sc = config.scenario
         self.dt = sc.dt
         self.total_steps = int(round(sc.horizon / sc.dt))
@@ -149,7 +154,7 @@ class Simulation:
         max_cols = [
             1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
         ]
-        self.recorder = Recorder(n_cols, sc.sample_cap, max_cols)
+        self.recorder = Recorder(n_cols, sc.sample_cap if record else 8, max_cols)
         for lane in self.lanes:
             if lane.config.preview:
                 self._replan(lane)
@@ -189,7 +194,7 @@ class Simulation:
         """Full-rate (q, ω) and sample-row buffers for a chunk of n steps, reused across chunks."""
         if self._qw.shape[0] < n:
             self._qw = np.empty((n, len(self.lanes), 7))
-            self._rows = np.empty((len(self.lanes), n // self.decim + 1, K.N_COL))
+            self._rows = np.empty((len(self.lanes), n // self.decim + 1 if self.record else 0, K.N_COL))
         return self._qw[:n], self._rows
 
     def _advance_chunk(self, n: int) -> None:
@@ -199,19 +204,23 @@ class Simulation:
         for j, lane in enumerate(self.lanes):
             counts.append(self._advance_lane(lane, k0, n, qw[:, j], rows[j]))
         self._hash.update(np.ascontiguousarray(qw, dtype="<f8"))
-        m = counts[0]
-        block = np.empty((m, 1 + len(self.lanes) * (K.N_COL - 1)))
-        block[:, 0] = (k0 + self.decim * np.arange(m) + (-k0) % self.decim) * self.dt
-        for j in range(len(self.lanes)):
-            block[:, 1 + j * (K.N_COL - 1) : 1 + (j + 1) * (K.N_COL - 1)] = rows[j, :m, 1:]
-        self.recorder.append(block)
+        if self.record:
+            self._append_samples(k0, counts[0], rows)
         self.step_index += n
         for lane in self.lanes:
             if self.finished and lane.status in ("running", "ready", "paused"):
                 lane.status = "finished"
 
+    def _append_samples(self, k0: int, m: int, rows: np.ndarray) -> None:
+        """Hand the chunk's m sample rows of every lane to the recorder as one block (t, then lane columns)."""
+        block = np.empty((m, 1 + len(self.lanes) * (K.N_COL - 1)))
+        block[:, 0] = (k0 + self.decim * np.arange(m) + (-k0) % self.decim) * self.dt
+        for j in range(len(self.lanes)):
+            block[:, 1 + j * (K.N_COL - 1) : 1 + (j + 1) * (K.N_COL - 1)] = rows[j, :m, 1:]
+        self.recorder.append(block)
+
     def _advance_lane(self, lane: Lane, k0: int, n: int, qw: np.ndarray, rows: np.ndarray) -> int:
-        expected = len(range((-k0) % self.decim, n, self.decim))
+        expected = len(range((-k0) % self.decim, n, self.decim)) if self.record else 0
         if lane.status == "diverged":
             qw[:] = lane.state
             rows[:expected] = lane.last_row
@@ -221,7 +230,7 @@ class Simulation:
             k0,
             n,
             self.dt,
-            self.decim,
+            self.decim if self.record else 0,
             self.traj,
             self.scen,
             self.M,

@@ -5,7 +5,8 @@ e ∈ {e_x, e_y, e_θ, e_p} (body-frame errors against the reference the lane tr
 control effort Σ_i Σ τ_i² dt, the chattering Σ_i Σ |τ_i[k] − τ_i[k−1]| (total variation of τ), and the maxima
 of |e| and FR_i since the previous recorded sample. Each sample row carries the accumulators as they stood
 before its step, so a window [t0, t1] is the difference of two rows: exact at full rate, with the window
-ends on sample times. RMS = √(ISE / duration).
+ends on sample times. RMS = √(ISE / duration). A simulation made with ``record=False`` keeps no rows: its
+metrics are over the whole run, straight from the accumulators (whose maxima were never reset).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 from . import _kernel as K
 
 if TYPE_CHECKING:
-    from .engine import Simulation
+    from .engine import Lane, Simulation
 
 ERRORS = ("e_x", "e_y", "e_theta", "e_p")
 
@@ -41,7 +42,8 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
         Lane index.
     t0, t1 : float, optional
         Window [s]; ``t0`` defaults to 0 and ``t1`` to the current time. Both snap to recorded sample times
-        (``t1`` at or after the current time means "now", exact to the last step).
+        (``t1`` at or after the current time means "now", exact to the last step). Without recording
+        (``Simulation(..., record=False)``) only the whole run [0, now] is available.
 
     Returns
     -------
@@ -49,12 +51,27 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
         ``rms_*``, ``iae_*``, ``ise_*``, ``itae_*``, ``max_*`` for e_x, e_y, e_theta [rad], e_p [m];
         ``effort`` [N²·m²·s], ``chattering`` [N·m], ``rules`` (R_i at t1), ``firing_peak`` (max FR_i),
         ``time_per_step_us`` and the window actually used (``t0``, ``t1``).
+
+    Raises
+    ------
+    ValueError
+        For a window other than the whole run of a simulation without recording.
     """
-    times, cols = _lane_block(sim, lane)
     L = sim.lanes[lane]
     now = sim.time
     t0 = 0.0 if t0 is None else max(0.0, t0)
     t1 = now if t1 is None or t1 >= now else t1
+    if not sim.record:
+        if t0 > 0.0 or t1 < now:
+            raise ValueError(
+                f"window [{t0:g}, {t1:g}] s asked of a simulation without recording: only the whole run "
+                f"[0, {now:g}] s is available (make the Simulation with record=True for windows)"
+            )
+        if now <= 0.0:
+            return _empty(0.0, now)
+        rules = [int(L.rules["n_rules"][i]) for i in range(4)]
+        return _summary(L, L.acc, L.acc, 0.0, now, rules)
+    times, cols = _lane_block(sim, lane)
     if len(times) == 0 or t1 <= t0:
         return _empty(t0, t1)
     a = min(int(np.searchsorted(times, t0 - 1e-12)), len(times) - 1)
@@ -66,12 +83,19 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
     duration = t_end - times[a]
     if duration <= 0:
         return _empty(times[a], t_end)
-    diff = end - start
     inner = cols[a + 1 : b + 1, K.N_SIG :]
     maxima = inner.max(axis=0) if len(inner) else np.zeros(K.N_ACC)
     if at_now:
         maxima = np.maximum(maxima, L.acc)
-    out: dict[str, Any] = {"t0": float(times[a]), "t1": float(t_end)}
+    last = cols[min(b, len(times) - 1)]
+    rules = [int(L.rules["n_rules"][i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
+    return _summary(L, end - start, maxima, float(times[a]), float(t_end), rules)
+
+
+def _summary(L: Lane, diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float, rules: list[int]) -> dict[str, Any]:
+    """The metrics dict from accumulator differences and maxima over a window [t0, t1] of positive length."""
+    duration = t1 - t0
+    out: dict[str, Any] = {"t0": t0, "t1": t1}
     for j, name in enumerate(ERRORS):
         out[f"rms_{name}"] = math.sqrt(max(diff[K.A_ISE + j], 0.0) / duration)
         out[f"iae_{name}"] = float(diff[K.A_IAE + j])
@@ -80,8 +104,7 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
         out[f"max_{name}"] = float(maxima[K.A_MAX_E + j])
     out["effort"] = float(diff[K.A_EFFORT])
     out["chattering"] = float(diff[K.A_CHATTER])
-    last = cols[min(b, len(times) - 1)]
-    out["rules"] = [int(L.rules["n_rules"][i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
+    out["rules"] = rules
     out["firing_peak"] = [int(maxima[K.A_MAX_FR + i]) for i in range(4)]
     out["time_per_step_us"] = 1e6 * L.kernel_seconds / L.kernel_steps if L.kernel_steps else 0.0
     return out

@@ -200,3 +200,23 @@ def test_wildly_unstable_settings_stay_finite_and_exportable():
     assert sim.lanes[1].status == "diverged"
     doc = json.loads(dumps(export_run(sim)))  # allow_nan=False: raises on any NaN or inf
     assert doc["lanes"][1]["status"] == "diverged"
+
+
+def test_without_recording_same_run_and_whole_run_metrics():
+    """record=False: same digest and end state, no samples, and whole-run metrics equal to the recorded ones."""
+    cfg = short("fig12_large_figure_eight", horizon=2.1)  # crosses a chunk boundary
+    a = run(cfg)
+    b = Simulation(cfg, record=False)
+    b.run_to_end()
+    assert b.digest() == a.digest()
+    for la, lb in zip(a.lanes, b.lanes, strict=True):
+        np.testing.assert_array_equal(la.state, lb.state)
+        for name, arr in la.rules.items():
+            np.testing.assert_array_equal(arr, lb.rules[name])
+    assert len(b.recorder.rows) == 0 and all(len(c) == 0 for c in b.samples().values())
+    for j in range(len(a.lanes)):
+        ma, mb = a.metrics(j), b.metrics(j)
+        ma.pop("time_per_step_us"), mb.pop("time_per_step_us")
+        assert mb == ma
+    with pytest.raises(ValueError, match="only the whole run"):
+        b.metrics(0, t0=1.0)
