@@ -1,7 +1,7 @@
 """Core speed figures (design.md §6), as medians over several runs.
 
-Prints: closed-loop steps/s for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4, for the package's
-kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and for the hand-written flat kernel
+Prints: closed-loop steps per CPU-second for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4, for
+the package's kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and for the hand-written flat kernel
 of ``_reference_kernel.py``, run interleaved in the same process through the same ``Simulation`` (recording and
 digest on), with their ratio (issue 12 bar: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where
 the reference runs 3.9 M); the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
@@ -37,22 +37,34 @@ def one_lane(preset: str, controller: str) -> RunConfig:
     return cfg.model_copy(update={"lanes": [lane]})
 
 
-def lane_rates(cfg: RunConfig, kernel: Callable) -> tuple[float, float, str]:
-    """Steps/s of one run with ``kernel`` in place of the package's: kernel time only, and wall time of the run
-    with recording and digest; and the run's digest."""
-    with mock.patch.object(K, "advance_lane", kernel):
+def lane_rates(cfg: RunConfig, kernel: Callable) -> tuple[float, float, float, str]:
+    """One run with ``kernel`` in place of the package's.
+
+    Returns steps per CPU-second spent in the kernel, steps per CPU-second of the whole run (recording and
+    digest included), steps per wall-second in the kernel (the engine's own figure), and the run's digest.
+    CPU time (this thread's) is what a shared machine disturbs least.
+    """
+    cpu = [0.0]
+
+    def timed(*args):
+        t0 = time.thread_time()
+        out = kernel(*args)
+        cpu[0] += time.thread_time() - t0
+        return out
+
+    with mock.patch.object(K, "advance_lane", timed):
         sim = Simulation(cfg)
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         sim.run_to_end()
         digest = sim.digest()
-        wall = time.perf_counter() - t0
-    lane = sim.lanes[0]
-    return lane.kernel_steps / lane.kernel_seconds, lane.kernel_steps / wall, digest
+        run_cpu = time.thread_time() - t0
+    steps = sim.lanes[0].kernel_steps
+    return steps / cpu[0], steps / run_cpu, steps / sim.lanes[0].kernel_seconds, digest
 
 
-def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, float, str]]]:
+def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, float, float, str]]]:
     """Package and reference kernel on the same configuration, interleaved run by run."""
-    runs: dict[str, list[tuple[float, float, str]]] = {"package": [], "reference": []}
+    runs: dict[str, list[tuple[float, float, float, str]]] = {"package": [], "reference": []}
     for _ in range(repeats):
         runs["package"].append(lane_rates(cfg, K.advance_lane))
         runs["reference"].append(lane_rates(cfg, reference_advance_lane))
@@ -139,14 +151,15 @@ def main() -> None:
         for kernel in (K.advance_lane, reference_advance_lane):  # compile or load this layout first
             lane_rates(tiny, kernel)
         runs = kernel_race(cfg, args.repeats)
-        med = {name: [statistics.median(r[c] for r in rs) for c in (0, 1)] for name, rs in runs.items()}
+        med = {name: [statistics.median(r[c] for r in rs) for c in (0, 1, 2)] for name, rs in runs.items()}
         pairs = [ref[0] / pkg[0] for pkg, ref in zip(runs["package"], runs["reference"], strict=True)]
-        same = len({r[2] for rs in runs.values() for r in rs}) == 1
+        same = len({r[3] for rs in runs.values() for r in rs}) == 1
         for name, rs in runs.items():
             print(
                 f"eq. (30), one {controller} lane, dt = 1e-4, {name} kernel: median {med[name][0] / 1e6:.2f} M "
-                f"steps/s in the kernel (runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rs)}), "
-                f"{med[name][1] / 1e6:.2f} M steps/s with recording and digest"
+                f"steps per CPU-second in the kernel (runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rs)}), "
+                f"{med[name][1] / 1e6:.2f} M with recording and digest; wall clock in the kernel "
+                f"{med[name][2] / 1e6:.2f} M steps/s"
             )
         bar = " (bar ≤ 1.5, issue 12)" if controller == "sofnn_smc" else ""
         print(

@@ -434,9 +434,14 @@ def _plain(value: Any) -> Any:
 
 
 def warm() -> None:
-    """Compile (or load from the cache) every kernel by running a tiny simulation of each controller."""
+    """Compile (or load from the cache) every kernel by running a tiny simulation of each controller.
+
+    Both with two lanes and with one: a lane's column of the full-rate buffer is contiguous only when it is the
+    sole lane, and numba compiles the kernel once for each memory layout.
+    """
     from .scenarios import get_preset
 
     cfg = get_preset("fig15_line_preview")
     cfg = cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})
     Simulation(cfg).run_to_end()
+    Simulation(cfg.model_copy(update={"lanes": cfg.lanes[:1]})).run_to_end()
