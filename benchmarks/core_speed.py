@@ -1,13 +1,13 @@
 """Core speed figures (design.md §6), as medians over several runs.
 
-Prints: closed-loop steps per CPU-second for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4, for
-the package's kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and for the hand-written flat kernel
-of ``_reference_kernel.py``, run interleaved in the same process through the same ``Simulation`` (recording and
-digest on), with their ratio (issue 12 bar: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where
-the reference runs 3.9 M); the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
-lanes, recording and digest (bar ≤ 1 s), and of one sweep point with and without recording; and at 10, 100 and
-1000 rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup.
-Run: ``python benchmarks/core_speed.py [--repeats 7]``.
+Prints, for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4: closed-loop steps per CPU-second of
+the package's kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and of the hand-written
+flat kernel of ``_reference_kernel.py``, run interleaved through the same ``Simulation`` (recording and digest
+on), and their ratio (issue 12: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where the
+reference ran 3.9 M). Then the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
+lanes, recording and digest (bar ≤ 1 s); one sweep point with and without recording; and at 10, 100 and 1000
+rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. CPU time (of this
+thread) is what a shared machine disturbs least. Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
 from __future__ import annotations
@@ -77,21 +77,21 @@ def digest_ns_per_step(lanes: int = 1, repeats: int = 20) -> float:
     h = hashlib.sha256()
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         h.update(np.ascontiguousarray(qw, dtype="<f8"))
-        times.append(time.perf_counter() - t0)
+        times.append(time.thread_time() - t0)
     return statistics.median(times) / CHUNK * 1e9
 
 
-def race_wall(cfg: RunConfig, record: bool = True) -> float:
-    """Wall time of a whole run: build the Simulation, run it, digest and whole-run metrics of every lane."""
-    t0 = time.perf_counter()
+def race_wall(cfg: RunConfig, record: bool = True) -> tuple[float, float]:
+    """Wall and CPU time of a whole run: build the Simulation, run it, digest and whole-run metrics of every lane."""
+    t0, c0 = time.perf_counter(), time.thread_time()
     sim = Simulation(cfg, record=record)
     sim.run_to_end()
     sim.digest()
     for j in range(len(sim.lanes)):
         sim.metrics(j)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.thread_time() - c0
 
 
 @njit(cache=True, nogil=True)
@@ -132,9 +132,9 @@ def lookup_figures(n_rules: int, n_lookups: int = 200_000) -> tuple[float, float
     xs = np.random.default_rng(1).uniform(0.0, (n_rules - 1) * spacing, n_lookups)
     args = rule_arrays(rb)
     _lookups(xs[:10], *args)
-    t0 = time.perf_counter()
+    t0 = time.thread_time()
     evals, fired = _lookups(xs, *args)
-    elapsed = time.perf_counter() - t0
+    elapsed = time.thread_time() - t0
     assert rb["n_rules"][0] == n_rules, "lookups must not grow the rule base"
     fr = fired / n_lookups
     return evals / n_lookups, fr + math.ceil(math.log2(n_rules)) + 3, fr, elapsed / n_lookups
@@ -169,14 +169,15 @@ def main() -> None:
         )
     print(f"SHA-256 digest of the full-rate (q, ω): {digest_ns_per_step():.0f} ns per step and lane")
     walls = [race_wall(get_preset("fig8_figure_eight")) for _ in range(args.repeats)]
+    wall, cpu = (statistics.median(w[c] for w in walls) for c in (0, 1))
     print(
-        f"eq. (28), T = 8π, SMC + SOFNN-SMC lanes, recording + digest: median wall {statistics.median(walls):.3f} s "
-        f"(runs: {', '.join(f'{w:.3f}' for w in walls)}; bar ≤ 1 s)"
+        f"eq. (28), T = 8π, SMC + SOFNN-SMC lanes, recording + digest: median wall {wall:.3f} s (runs: "
+        f"{', '.join(f'{w[0]:.3f}' for w in walls)}; bar ≤ 1 s), CPU {cpu:.3f} s"
     )
     point = one_lane("fig8_figure_eight", "sofnn_smc")
-    pairs = [(race_wall(point), race_wall(point, record=False)) for _ in range(args.repeats)]
+    pairs = [(race_wall(point)[1], race_wall(point, record=False)[1]) for _ in range(args.repeats)]
     print(
-        f"one sweep point (eq. (28), T = 8π, one SOFNN-SMC lane, with digest and metrics): median wall "
+        f"one sweep point (eq. (28), T = 8π, one SOFNN-SMC lane, with digest and metrics): median CPU "
         f"{statistics.median(p[0] for p in pairs):.3f} s recording, {statistics.median(p[1] for p in pairs):.3f} s "
         f"with record=False (median ratio {statistics.median(p[0] / p[1] for p in pairs):.2f})"
     )
@@ -184,7 +185,7 @@ def main() -> None:
         per, bound, fr, seconds = lookup_figures(n)
         print(
             f"{n:5d} rules: {per:.2f} membership evaluations per lookup (mean FR {fr:.2f}; bound FR + ⌈log₂N⌉ + 3 "
-            f"= {bound:.2f}), {seconds * 1e9:.0f} ns per lookup"
+            f"= {bound:.2f}), {seconds * 1e9:.0f} ns (CPU) per lookup"
         )
 
 
