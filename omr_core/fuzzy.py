@@ -213,7 +213,8 @@ def _insert_access(i, p, mu_new, Mt1, acc_idx, acc_zeta, m):
 #   flow. Safe here because this function allocates nothing and keeps no reference past the call
 #   (an allocation would fail to compile). The option is spelled with an underscore but is shown in
 #   the public docstring of numba.extending.register_jitable and used by numba's own string kernels;
-#   if numba ever drops it, the decorator raises at import rather than silently slowing down.
+#   if numba ever drops it, the first compile (warm(), or the first run) raises "Unrecognized
+#   options" rather than silently slowing down.
 #   Callees (grow_rule, membership, ...) inherit it when compiled for this function.
 # - forceinline=True: LLVM inlines it into the step loop, which can then hoist the loop-invariant
 #   sqrt(-log(min(Mt, Mt1))) of access_window out of the loop (the same value, computed once).
