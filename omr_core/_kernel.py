@@ -190,8 +190,10 @@ def advance_lane(
 ):
     """Advance one lane ``n`` closed-loop steps from step ``k0`` (method.md §11).
 
-    Returns ``(steps_done, samples_written, status_bits)``; on divergence the state is left at its last
-    sane value and ``steps_done`` counts the steps before it.
+    A sample row goes to ``samp_out`` at every step k with ``k % decim == 0``; ``decim = 0`` records none (the
+    accumulators' maxima then run over every step since the lane started). Returns ``(steps_done,
+    samples_written, status_bits)``; on divergence the state is left at its last sane value and ``steps_done``
+    counts the steps before it.
     """
     ref = np.empty(6)
     pd = np.empty(6)
@@ -212,6 +214,9 @@ def advance_lane(
     R, L = scen[SC_R], scen[SC_L]
     reading = int(scen[SC_READING])
     sofnn = lp[LP_SOFNN] != 0.0
+    # Read once: as locals they are loop-invariant to LLVM, which then computes sofnn_output's window
+    # factor sqrt(-log(min(Mt, Mt1))) once per call instead of four times per step.
+    Mt, Mt1, offset, width = lp[LP_MT], lp[LP_MT1], lp[LP_OFFSET], lp[LP_WIDTH]
     omega = state[3:7]
     q = state[0:3]
     status = 0
@@ -232,10 +237,10 @@ def advance_lane(
                 F_hat[i], _, full = sofnn_output(
                     i,
                     omega[i],
-                    lp[LP_MT],
-                    lp[LP_MT1],
-                    lp[LP_OFFSET],
-                    lp[LP_WIDTH],
+                    Mt,
+                    Mt1,
+                    offset,
+                    width,
                     k,
                     centres,
                     widths,
@@ -259,7 +264,7 @@ def advance_lane(
                 F[i] += gyro[i]
         if not _finite(tau, F):  # diverged before step k: record nothing of it
             return j, n_samp, status | ST_DIVERGED
-        if k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
+        if decim > 0 and k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
             _record(
                 samp_out[n_samp],
                 t,

@@ -28,7 +28,7 @@ def _open_tab(page) -> None:
 
 def _wait_done(page, timeout: float = 120_000) -> str:
     page.wait_for_function(
-        "/^(complete|cancelled|failed)/.test(document.getElementById('tune-state').textContent)", timeout=timeout
+        "() => /^(complete|cancelled|failed)/.test(document.getElementById('tune-state').textContent)", timeout=timeout
     )
     return page.inner_text("#tune-state")
 
@@ -65,7 +65,7 @@ def test_study_shows_its_best_trial_and_applies_it(dashboard):
     k1 = float(text.split("lane.k1 = ")[1].split(")")[0])
     dashboard.click("#tune-apply")
     dashboard.wait_for_function(
-        "[...document.querySelectorAll('#log li')].some(li => li.textContent.includes('k1'))", timeout=20_000
+        "() => [...document.querySelectorAll('#log li')].some(li => li.textContent.includes('k1'))", timeout=20_000
     )
     assert 1 <= k1 <= 9 and dashboard.omr_log.console_errors == []
 
