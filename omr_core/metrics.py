@@ -6,9 +6,9 @@ control effort Σ_i Σ τ_i² dt, the chattering Σ_i Σ |τ_i[k] − τ_i[k−1
 of |e| and FR_i since the previous recorded sample. Each sample row carries the accumulators as they stood
 before its step, so a window [t0, t1] is the difference of two rows: exact at full rate, with the window
 ends on sample times. RMS = √(ISE / duration). The peak torque max_i |τ_i| is read from the recorded samples
-(:func:`peak_torque`), so it is exact at the recording rate only: the kernel keeps no full-rate torque maximum. A simulation made with
-``record=False`` keeps no rows: its metrics are over the whole run, straight from the accumulators (whose maxima
-were never reset).
+(:func:`peak_torque`), so it is exact at the recording rate only: the kernel keeps no full-rate torque maximum.
+A simulation made with ``record=False`` keeps no rows: its metrics are over the whole run, straight from the
+accumulators (whose maxima were never reset).
 """
 
 from __future__ import annotations
