@@ -88,6 +88,7 @@ class Lane:
     reason: str = ""
     plans: list[Plan] = field(default_factory=list)
     last_row: np.ndarray | None = None
+    diverged_at: float | None = None  # time of the last finite step of a diverged lane [s]
     kernel_seconds: float = 0.0
     kernel_steps: int = 0
 
@@ -256,6 +257,7 @@ class Simulation:
                 lane.last_row = np.zeros(K.N_COL)
             rows[n_samp:expected] = lane.last_row
             lane.status = "diverged"
+            lane.diverged_at = (k0 + steps) * self.dt
             lane.reason = self._divergence_reason(lane, k0 + steps)
         return expected
 
@@ -265,18 +267,20 @@ class Simulation:
         if ratios["inner"] >= ratios["inner_limit"]:
             return (
                 f"diverged {at}: the inner-loop ratio dt·λmax(M⁻¹H) = {ratios['inner']:.3g} exceeds its "
-                f"explicit-Euler limit {ratios['inner_limit']}; lower H or dt"
+                f"explicit-Euler limit {ratios['inner_limit']}; a diverged lane does not "
+                "recover: lower H or dt, then reset the run"
             )
         if ratios["adaptation"] >= ratios["adaptation_limit"]:
             return (
                 f"diverged {at}: the adaptation ratio dt·γ/h = {ratios['adaptation']:.3g} exceeds its limit "
-                f"{ratios['adaptation_limit']}; raise Γr or lower dt"
+                f"{ratios['adaptation_limit']}; a diverged lane does not recover: raise Γr or "
+                "lower dt, then reset the run"
             )
         return (
             f"diverged {at}: the state left its sane bounds (|ω| < {K.OMEGA_BOUND:g} rad/s, |X|, |Y| < "
             f"{K.POSITION_BOUND:g} m) although both stability ratios are below their limits (inner "
             f"{ratios['inner']:.3g} < {ratios['inner_limit']}, adaptation {ratios['adaptation']:.3g} < "
-            f"{ratios['adaptation_limit']})"
+            f"{ratios['adaptation_limit']}); a diverged lane does not recover: reset the run"
         )
 
     # --- live changes -----------------------------------------------------------------------------------

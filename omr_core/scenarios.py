@@ -128,13 +128,19 @@ def trajectory_array(cfg: TrajectoryConfig) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Preset:
-    """A named configuration reproducing one paper figure."""
+    """A named configuration reproducing one paper figure.
+
+    ``transient`` [s], where set, is when the start transient is over: the page's metrics and the error
+    charts' autoscale leave [0, transient) out by default, so the figure's headline (e.g. Fig. 8's ~50×) shows
+    while the run is still short of the [T/2, T] window of method.md §13.
+    """
 
     name: str
     title: str
     figure: str
     what_to_watch: str
     config: RunConfig
+    transient: float | None = None
 
 
 EQ28 = figure_eight(0.1, 0.2, 1.0)  # xd = 0.1 sin(0.5t), yd = 0.2 sin(t)
@@ -180,6 +186,7 @@ PRESETS: dict[str, Preset] = {
             "SOFNN-SMC's error is ~50× smaller than SMC's after the first period: watch the e_x, e_y charts "
             "and the rule count settle at 2-5 rules per wheel.",
             _race("fig8_figure_eight", EQ28),
+            transient=3.0,
         ),
         Preset(
             "fig12_large_figure_eight",
@@ -188,6 +195,7 @@ PRESETS: dict[str, Preset] = {
             "At ten times the range SOFNN-SMC still tracks to under a millimetre while SMC drifts by "
             "centimetres; compare the two paths on the XY chart.",
             _race("fig12_large_figure_eight", EQ30),
+            transient=3.0,
         ),
         Preset(
             "fig13_approximation",

@@ -122,6 +122,7 @@ class LanePublic(BaseModel):
     hidden: bool
     status: str
     reason: str | None
+    diverged_at: float | None = Field(None, description="Time of a diverged lane's last finite step [s].")
 
 
 class ReplayPublic(BaseModel):
@@ -194,6 +195,13 @@ class RunSummary(BaseModel):
     bytes: int
 
 
+class MetricsWindow(BaseModel):
+    """A metrics window [t0, now] that leaves the start transient out."""
+
+    t0: float = Field(ge=0, description="Start of the window [s].")
+    label: str = Field(description="What the window is, for the page's selector.")
+
+
 class PresetSummary(BaseModel):
     """A preset reproducing a paper figure."""
 
@@ -203,6 +211,9 @@ class PresetSummary(BaseModel):
     description: str
     watch: str
     lanes: list[str]
+    metrics_window: MetricsWindow | None = Field(
+        None, description="The page's default metrics window for this preset (after the start transient)."
+    )
 
 
 class PresetPublic(PresetSummary):

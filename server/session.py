@@ -126,6 +126,7 @@ class Session(ChangeMixin, StreamMixin):
                     "hidden": self.hidden[j] if j < len(self.hidden) else False,
                     "status": st,
                     "reason": lane.reason or None,
+                    "diverged_at": lane.diverged_at,
                 }
             )
         return {

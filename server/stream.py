@@ -98,6 +98,7 @@ class StreamMixin:
                     "index": j,
                     "status": status,
                     "reason": lane.reason or None,
+                    "diverged_at": lane.diverged_at,
                     "metrics": self._metrics[j],
                     "access": frames.clean(sim.last_access(j)),
                     "n_rules": lane.rules["n_rules"].tolist(),

@@ -102,7 +102,10 @@ def test_unstable_inner_gain_diverges_with_reason_others_go_on():
     sim.run_to_end()
     assert sim.lanes[1].status == "diverged"
     assert "dt·λmax(M⁻¹H)" in sim.lanes[1].reason
-    assert sim.lanes[0].status == "finished"
+    assert "reset the run" in sim.lanes[1].reason  # lowering H alone does not bring a diverged lane back
+    t_div = sim.lanes[1].diverged_at
+    assert t_div is not None and 0 < t_div < sim.time and f"at t = {t_div:.4f} s" in sim.lanes[1].reason
+    assert sim.lanes[0].status == "finished" and sim.lanes[0].diverged_at is None
     assert all(np.all(np.isfinite(v)) for v in sim.samples().values())
 
 

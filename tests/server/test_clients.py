@@ -106,9 +106,11 @@ def test_diverging_lane_stops_others_go_on(live, http):
         assert ev["status"] == "diverged" and "inner-loop ratio" in ev["reason"]
         fr = ws.until(lambda m: m["type"] == "frame" and m["t"] > ev["t"] + 0.3)
         assert fr["lanes"][1]["status"] == "diverged" and fr["lanes"][0]["status"] == "running"
+        assert 0 < fr["lanes"][1]["diverged_at"] <= ev["t"] and fr["lanes"][0]["diverged_at"] is None
         assert fr["lanes"][1]["stability"]["inner"] > 2
     s = http.get(f"/api/sessions/{sid}").json()
     assert s["lanes"][1]["status"] == "diverged" and "ratio" in s["lanes"][1]["reason"]
+    assert s["lanes"][1]["diverged_at"] == fr["lanes"][1]["diverged_at"]
     assert http.get(f"/api/sessions/{sid}/export.json").status_code == 200  # no NaN in the file
     http.delete(f"/api/sessions/{sid}")
 

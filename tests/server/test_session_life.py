@@ -14,6 +14,9 @@ def test_health_presets_schema(http):
     assert h["status"] == "ready" and h["kernels_warm"] is True
     presets = http.get("/api/presets").json()
     assert {p["name"] for p in presets} >= {"fig8_figure_eight", "fig15_line_preview"}
+    windows = {p["name"]: p["metrics_window"] for p in presets}
+    assert windows["fig8_figure_eight"]["t0"] == 3.0 and "transient" in windows["fig8_figure_eight"]["label"]
+    assert windows["fig15_line_preview"] is None  # the preview figures are about the start itself
     s = http.get("/api/schema").json()
     params = {(p["scope"], p["path"]): p for p in s["schema"]["x-parameters"]}
     assert params[("lane", "k1")]["live"] is True and params[("scenario", "dt")]["live"] is False

@@ -20,6 +20,9 @@ def _summary(p) -> dict:
         "description": p.title,
         "watch": p.what_to_watch,
         "lanes": [lane.name for lane in p.config.lanes],
+        "metrics_window": None
+        if p.transient is None
+        else {"t0": p.transient, "label": f"after the start transient (t ≥ {p.transient:g} s)"},
     }
 
 
