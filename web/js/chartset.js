@@ -2,7 +2,7 @@
 // one setData per chart), hidden tabs skipped, chart work measured as performance measures "chart-batch".
 
 import uPlot from "uplot";
-import { SYNC_KEY } from "./charts/common.js";
+import { SYNC_KEY, theme } from "./charts/common.js";
 import { createXYChart } from "./charts/xy.js";
 import { createErrorsChart } from "./charts/errors.js";
 import { createRulesChart } from "./charts/rules.js";
@@ -20,13 +20,17 @@ const PANES = {
 };
 
 /**
- * The accessors the charts read: the session state `S` (state.js), the overlay, and the chart toolbar
- * (wheel, time window, membership lane).
+ * The accessors the charts read: the session state `S` (state.js), the overlay, the chart toolbar (wheel,
+ * time window, membership lane) and the view options `view` (logErrors(), yFrom(): autoscale from this
+ * time on, NaN for the whole window). `zoom.x` is the shared x zoom (null: the live window).
  */
-export function chartContext(S, overlay) {
+export function chartContext(S, overlay, view = {}) {
   const $ = (id) => document.getElementById(id);
   const cfg = () => S.session?.config;
   return {
+    zoom: { x: null }, zoomChanged: () => {}, resetZoom: () => {}, theme,
+    logErrors: () => !!view.logErrors?.(), yFrom: () => view.yFrom?.() ?? NaN,
+    divergedAt: (j) => (S.lanes[j]?.status === "diverged" ? S.lanes[j].diverged_at ?? NaN : NaN),
     ring: () => S.ring, now: () => S.t, horizon: () => S.session?.horizon, window: () => +$("window").value,
     events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
     plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
@@ -38,7 +42,8 @@ export function chartContext(S, overlay) {
 
 /**
  * @param {object} ctx chart data accessors (ring, now, window, events, overlay, config, plans, rules, …)
- * @param {{visible:(name:string)=>boolean}} view which panes are on screen
+ * @param {{visible:(name:string)=>boolean, onZoom?:(zoomed:boolean)=>void}} view which panes are on screen;
+ *   told when the charts are zoomed or back on the live window
  */
 export function createChartSet(ctx, view) {
   let charts = {};
@@ -48,6 +53,16 @@ export function createChartSet(ctx, view) {
   let lastDraw = -Infinity;
   const firstDraw = [];
   uPlot.sync(SYNC_KEY);
+  ctx.zoomChanged = () => {
+    for (const c of Object.values(charts)) c.invalidate();
+    view.onZoom?.(isZoomed());
+    schedule();
+  };
+  ctx.resetZoom = () => {
+    ctx.zoom.x = null;
+    for (const c of Object.values(charts)) c.unzoom?.();
+    ctx.zoomChanged();
+  };
   const owner = new Map(); // observed element → chart name
   const toResize = new Set();
   const ro = new ResizeObserver((entries) => {
@@ -92,6 +107,11 @@ export function createChartSet(ctx, view) {
   function destroy() {
     for (const c of Object.values(charts)) c.destroy();
     charts = {};
+  }
+
+  /** Whether any time chart shows a zoom instead of the live window. */
+  function isZoomed() {
+    return !!ctx.zoom.x || Object.values(charts).some((c) => c.zoomed?.());
   }
 
   function frame() {
@@ -158,7 +178,7 @@ export function createChartSet(ctx, view) {
       el.append(s);
     }
     const pd = document.createElement("span");
-    pd.style.color = "#6b7280";
+    pd.style.color = theme().ref;
     pd.textContent = "╌ Pd";
     el.append(pd);
   }
@@ -169,5 +189,5 @@ export function createChartSet(ctx, view) {
     else firstDraw.push(cb);
   }
 
-  return { build, rebuild, push, resize, invalidate, destroy, schedule, afterFirstDraw, legend, charts: () => charts };
+  return { build, rebuild, push, resize, invalidate, destroy, schedule, afterFirstDraw, legend, resetZoom: ctx.resetZoom, charts: () => charts };
 }

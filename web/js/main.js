@@ -16,6 +16,7 @@ import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
+import { createViewTools } from "./ui/view.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -31,6 +32,7 @@ let replay = null;
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
+const presetWindows = new Map(); // preset name → its default metrics window (after the start transient)
 
 const canControl = () => S.role !== "watch";
 const lanes = () => S.lanes;
@@ -39,10 +41,21 @@ const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
 const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
-const ctx = chartContext(S, () => overlay);
-const charts = createChartSet(ctx, { visible: tabs.chartVisible });
+const viewOpts = {};
+const ctx = chartContext(S, () => overlay, viewOpts);
+const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
 const transport = createTransport({ send, state: () => S, canControl });
-const metrics = createMetricsTable($("metrics"), $("metrics-window"));
+const metrics = createMetricsTable($("metrics"), $("metrics-window"), $("metrics-mode"), {
+  reset: () => send("reset"), canControl,
+  redraw: () => {
+    queueUi();
+    charts.push(); // the autoscale may start at the new window
+  },
+});
+Object.assign(viewOpts, createViewTools({
+  rebuild: (name) => (name ? charts.rebuild(name, S.lanes) : charts.build(S.lanes)),
+  resize: () => charts.resize(), resetZoom: () => charts.resetZoom(), tMin: () => metrics.tMin(),
+}));
 const scene = createSceneView();
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
@@ -64,7 +77,8 @@ function setOverlay(o) {
 function updateUi() {
   uiQueued = false;
   transport.update();
-  metrics.update(S.lanes, { ring: S.ring, t: S.t, status: S.status, window: +$("window").value, mode: $("metrics-mode").value });
+  lanePanel.update();
+  metrics.update(S.lanes, { ring: S.ring, t: S.t, status: S.status, window: +$("window").value, config: cfg() });
   document.body.dataset.t = String(S.t);
   document.body.dataset.samples = String(S.ring?.total ?? 0);
 }
@@ -103,6 +117,7 @@ async function onHello() {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
     $("preset").value = baselineFor || "custom";
+    metrics.setTransient(presetWindows.get(baselineFor));
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
@@ -199,6 +214,7 @@ async function boot() {
   performance.mark("omr-health");
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
+  for (const p of presets) presetWindows.set(p.name, p.metrics_window);
   performance.mark("omr-schema");
   params = createParamPanel($("params"), $("stability"), {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
@@ -226,6 +242,5 @@ async function boot() {
 
 for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));
 $("mf-lane").addEventListener("change", () => charts.invalidate("membership"));
-$("metrics-mode").addEventListener("change", () => updateUi());
 window.addEventListener("resize", () => charts.resize());
 boot().catch((e) => notify("error", `The dashboard could not start: ${errorText(e)}`, { timeout: 0 }));

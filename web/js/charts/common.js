@@ -1,9 +1,34 @@
-// Shared uPlot option factories: sizing, the time-window x scale, event markers and overlay alignment.
+// Shared uPlot option factories: sizing, colours from the page theme, the time-window x scale (or the
+// zoom), y ranges (linear or symmetric-log, optionally leaving the start transient out), event markers and
+// overlay alignment.
+
+import { interactPlugin } from "./interact.js";
+import { extentFrom, paddedRange, LOG_LINTHRESH } from "../chartview.js";
 
 export const SYNC_KEY = "t";
-export const FONT = '13px system-ui, "DejaVu Sans", sans-serif';
-export const GRID = { stroke: "#e7eaef", width: 1 };
-export const AXIS = { stroke: "#3b4250", font: FONT, labelFont: FONT, grid: GRID, ticks: { stroke: "#c9ced6" } };
+export const FONT = '14px system-ui, "DejaVu Sans", sans-serif';
+
+/** Chart colours from the page's CSS variables (light or dark theme, css/app.css). */
+export function theme() {
+  const css = getComputedStyle(document.documentElement);
+  const v = (name, fallback) => css.getPropertyValue(name).trim() || fallback;
+  return {
+    axis: v("--chart-axis", "#3b4250"), grid: v("--chart-grid", "#e7eaef"), ticks: v("--chart-ticks", "#c9ced6"),
+    ref: v("--chart-ref", "#6b7280"), ink: v("--ink", "#16181d"), card: v("--card", "#ffffff"), idle: v("--chart-idle", "#a3a9b3"),
+    dark: v("--dark", "0") === "1",
+  };
+}
+
+/** Axis options in the current theme. */
+export function axis(extra = {}) {
+  const th = theme();
+  return { stroke: th.axis, font: FONT, labelFont: FONT, grid: { stroke: th.grid, width: 1 }, ticks: { stroke: th.ticks }, ...extra };
+}
+
+/** A lane's colour as drawn: pure black (the palette's last colour) would vanish on the dark theme. */
+export function laneStroke(colour) {
+  return theme().dark && /^#0{6}$/.test(String(colour)) ? "#e8e8e8" : colour;
+}
 
 /** Inner size of a chart element, leaving room for the legend. */
 export function sizeOf(el, legend = 0) {
@@ -29,12 +54,12 @@ export function markersPlugin(ctx) {
           c.save();
           c.lineWidth = 1.5 * devicePixelRatio;
           c.setLineDash([5 * devicePixelRatio, 4 * devicePixelRatio]);
-          c.font = `${11 * devicePixelRatio}px system-ui, sans-serif`;
+          c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
           c.textBaseline = "top";
           for (const e of events) {
             if (!(e.t >= x0 && e.t <= x1)) continue;
             const x = Math.round(u.valToPos(e.t, "x", true));
-            const col = e.scope === "lane" ? ctx.laneColour(e.lane) : "#6b7280";
+            const col = e.scope === "lane" ? laneStroke(ctx.laneColour(e.lane)) : theme().ref;
             c.strokeStyle = col;
             c.beginPath();
             c.moveTo(x, top);
@@ -50,9 +75,10 @@ export function markersPlugin(ctx) {
   };
 }
 
-/** x scale pinned to the time window [t − W, t] (W = 0: everything retained). */
+/** x scale pinned to the time window [t − W, t] (W = 0: everything retained), or to the zoom. */
 export function windowRange(ctx) {
   return (u, dmin, dmax) => {
+    if (ctx.zoom?.x) return ctx.zoom.x;
     const H = ctx.horizon?.() || Infinity;
     const w = Math.min(ctx.window() || Infinity, H);
     const tNow = ctx.now();
@@ -60,17 +86,6 @@ export function windowRange(ctx) {
     if (!(tNow > 0)) return [0, w];
     return [Math.max(0, tNow - w), Math.max(tNow, w)];
   };
-}
-
-/** Symmetric-ish auto y range with padding; never collapses to zero height. */
-export function padRange(u, dmin, dmax) {
-  if (dmin === null || dmax === null || !Number.isFinite(dmin) || !Number.isFinite(dmax)) return [-1, 1];
-  if (dmin === dmax) {
-    const d = Math.abs(dmin) * 0.1 || 1e-6;
-    return [dmin - d, dmax + d];
-  }
-  const pad = (dmax - dmin) * 0.06;
-  return [dmin - pad, dmax + pad];
 }
 
 /**
@@ -95,23 +110,50 @@ export function alignOverlay(t, ot, ov, out) {
   return res;
 }
 
-/** Base options of a time chart. */
-export function timeOpts({ title, unit, width, height, series, ctx, yRange = padRange, legend = true }) {
+/**
+ * The y range of a time chart: the box zoom if any, else `fixed` (a physics-bounded range), else autoscale
+ * over the shown series, from ctx.yFrom() on when the page leaves the start transient out.
+ */
+export function yRangeOf(ctx, view, { log = false, fixed = null } = {}) {
+  return (u, dmin, dmax) => {
+    if (view.y) return view.y;
+    const from = ctx.yFrom?.();
+    const ext = Number.isFinite(from) ? extentFrom(u.data, u.series.map((s) => s.show), from) : [dmin, dmax];
+    if (fixed) return fixed(u, ext?.[0] ?? dmin, ext?.[1] ?? dmax);
+    return paddedRange(ext?.[0] ?? NaN, ext?.[1] ?? NaN, log);
+  };
+}
+
+/**
+ * Base options of a time chart. `view` holds the chart's y zoom and measured points; `log` puts the y axis
+ * on a symmetric-log (asinh) scale, linear below LOG_LINTHRESH; `intY` gives integer ticks (counts).
+ */
+export function timeOpts({ title, unit, name, width, height, series, ctx, view, yRange = null, legend = true, log = false, intY = false, xAxis = true }) {
+  const y = { range: yRangeOf(ctx, view, { log, fixed: yRange }) };
+  if (log) Object.assign(y, { distr: 4, log: 10, asinh: LOG_LINTHRESH });
+  const yAxis = axis({ size: 72, space: 14, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick) });
+  if (intY) Object.assign(yAxis, { incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000], values: (u, v) => v.map((x) => String(Math.round(x))) });
   return {
     title,
     width,
     height,
     pxAlign: 0,
     legend: { show: legend, live: true },
-    cursor: { sync: { key: SYNC_KEY, setSeries: false }, drag: { x: false, y: false }, points: { size: 6 } },
-    scales: { x: { time: false, range: windowRange(ctx) }, y: { range: yRange } },
-    axes: [
-      { ...AXIS, size: 34, values: (u, v) => v.map((x) => `${+x.toFixed(2)}`) },
-      { ...AXIS, size: 64, space: 12, label: unit, labelSize: 16, values: (u, v) => v.map(fmtTick) },
-    ],
+    cursor: {
+      sync: { key: SYNC_KEY, setSeries: false, filters: { pub: (type) => type === "mousemove", sub: () => true } },
+      drag: { x: true, y: true, uni: 40, setScale: false },
+      points: { size: 7 },
+    },
+    scales: { x: { time: false, range: windowRange(ctx) }, y },
+    axes: [xAxis ? axis({ size: 38, values: (u, v) => v.map((x) => `${+x.toFixed(2)}`) }) : axis({ size: 4, values: (u, v) => v.map(() => "") }), yAxis],
     series: [{ label: "t [s]", value: (u, v) => (v === null || v === undefined ? "–" : v.toFixed(3)) }, ...series],
-    plugins: [markersPlugin(ctx)],
+    plugins: [markersPlugin(ctx), interactPlugin(ctx, view, { name: name || unit, unit: unitOf(unit) })],
   };
+}
+
+/** "e_x [m]" → "m". */
+function unitOf(label) {
+  return /\[([^\]]+)\]/.exec(label || "")?.[1] || "";
 }
 
 export function fmtTick(v) {

@@ -1,4 +1,5 @@
-// Tracking errors e_x, e_y, e_θ (body frame, eq. (15)) against time, all lanes overlaid.
+// Tracking errors e_x, e_y, e_θ (body frame, eq. (15)) against time, all lanes overlaid; optionally on a
+// symmetric-log axis (ctx.logErrors()), which shows a 0.2 m transient and a 40 µm steady error together.
 
 import { createTimeChart, stackCharts } from "./timechart.js";
 
@@ -9,10 +10,14 @@ const PARTS = [
 ];
 
 export function createErrorsChart(el, lanes, ctx) {
+  const log = !!ctx.logErrors?.();
   const charts = PARTS.map(([col, label, unit], k) =>
     createTimeChart(el, lanes, ctx, {
       legend: k === PARTS.length - 1,
+      xAxis: k === PARTS.length - 1, // one time axis under the stack
+      name: label,
       unit: `${label} [${unit}]`,
+      log,
       lines: (lane) => [{ col: `L${lane.index}.${col}`, label: lane.name }],
     }),
   );

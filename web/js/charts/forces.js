@@ -8,6 +8,7 @@ export function createForcesChart(el, lanes, ctx) {
   const i = ctx.wheel();
   return createTimeChart(el, lanes, ctx, {
     unit: `F${i}, F̂${i} [N·m]`,
+    name: `F${i}`,
     lines: (lane) => [
       { col: `L${lane.index}.F${i}`, label: `${lane.name} F`, width: 6, alpha: 0.3 },
       ...(lane.controller === "smc" ? [] : [{ col: `L${lane.index}.F_hat${i}`, label: `${lane.name} F̂`, width: 1.5 }]),

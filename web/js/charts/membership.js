@@ -3,7 +3,7 @@
 // marked, thresholds Mt (growth) and Mt1 (access) as dashed lines.
 
 import uPlot from "uplot";
-import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { axis, theme, laneStroke, sizeOf, fmtTick } from "./common.js";
 
 const N_CURVE = 90;
 
@@ -27,7 +27,8 @@ export function createMembershipChart(el, lanes, ctx) {
     c.clip();
     if (rb && rb.id.length) {
       const acc = new Set(ctx.access(sel.lane, sel.wheel) || []);
-      const colour = lane?.colour || "#0072B2";
+      const colour = laneStroke(lane?.colour || "#0072B2");
+      const th = theme();
       for (let pass = 0; pass < 2; pass++) {
         for (let k = 0; k < rb.id.length; k++) {
           const fired = acc.has(rb.id[k]);
@@ -42,7 +43,7 @@ export function createMembershipChart(el, lanes, ctx) {
             if (q) c.lineTo(px, py);
             else c.moveTo(px, py);
           }
-          c.strokeStyle = fired ? colour : "#a3a9b3";
+          c.strokeStyle = fired ? colour : th.idle;
           c.lineWidth = (fired ? 3.5 : 1.2) * devicePixelRatio;
           c.globalAlpha = fired ? 1 : 0.8;
           c.stroke();
@@ -58,15 +59,16 @@ export function createMembershipChart(el, lanes, ctx) {
     if (Number.isFinite(omega)) {
       const px = u.valToPos(omega, "x", true);
       c.globalAlpha = 1;
-      c.strokeStyle = "#111";
+      const ink = theme().ink;
+      c.strokeStyle = ink;
       c.lineWidth = 2 * devicePixelRatio;
       c.setLineDash([]);
       c.beginPath();
       c.moveTo(px, top);
       c.lineTo(px, top + h);
       c.stroke();
-      c.fillStyle = "#111";
-      c.font = `${12 * devicePixelRatio}px system-ui, sans-serif`;
+      c.fillStyle = ink;
+      c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
       c.fillText(`ω${sel.wheel} = ${omega.toFixed(2)} rad/s`, Math.min(px + 4, left + w - 120 * devicePixelRatio), top + 14 * devicePixelRatio);
     }
     c.restore();
@@ -78,8 +80,8 @@ export function createMembershipChart(el, lanes, ctx) {
     cursor: { drag: { x: false, y: false }, points: { show: false } },
     scales: { x: { time: false, auto: false, range: () => xr }, y: { auto: false, range: () => [0, 1.05] } },
     axes: [
-      { ...AXIS, size: 34, label: "ω [rad/s]", labelSize: 16, values: (u, v) => v.map(fmtTick) },
-      { ...AXIS, size: 48, label: "μ", labelSize: 16 },
+      axis({ size: 38, label: "ω [rad/s]", labelSize: 18, values: (u, v) => v.map(fmtTick) }),
+      axis({ size: 48, label: "μ", labelSize: 18 }),
     ],
     series: [
       { label: "ω" },

@@ -8,6 +8,8 @@ export function createRulesChart(el, lanes, ctx) {
   const net = lanes.filter((l) => l.controller !== "smc");
   return createTimeChart(el, net, ctx, {
     unit: `rules, wheel ${i}`,
+    name: `R${i}`,
+    intY: true,
     yRange: (u, lo, hi) => [0, Math.max(4, Math.ceil((hi || 0) * 1.15))],
     lines: (lane) => [
       { col: `L${lane.index}.R${i}`, label: `${lane.name} R`, width: 2.5 },

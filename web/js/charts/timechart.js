@@ -1,14 +1,16 @@
-// Generic streaming time chart: one uPlot over the ring's time window, lanes overlaid in their colours,
-// a saved run overlaid in grey, event markers, shared cursor (uPlot.sync("t")).
+// Generic streaming time chart: one uPlot over the ring's time window (or the zoom), lanes overlaid in
+// their colours, a diverged lane's lines stopped where it diverged, a saved run overlaid in grey, event
+// markers, shared cursor (uPlot.sync("t")), zoom / pan / measure (interact.js).
 
 import uPlot from "uplot";
-import { sizeOf, timeOpts, alignOverlay, valueFmt } from "./common.js";
+import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme } from "./common.js";
+import { maskAfter } from "../chartview.js";
 
 /**
  * @param {HTMLElement} el container
  * @param {object[]} lanes lanes {index, name, colour, hidden}
  * @param {object} ctx data accessors (see main.js)
- * @param {{title:string, unit:string, lines:(lane:object)=>object[]}} spec
+ * @param {{title:string, unit:string, lines:(lane:object)=>object[], log?:boolean, intY?:boolean}} spec
  *   lines(lane) → [{col, label, dash, width}] with col the ring column name (e.g. "L0.e_x")
  */
 export function createTimeChart(el, lanes, ctx, spec) {
@@ -16,10 +18,11 @@ export function createTimeChart(el, lanes, ctx, spec) {
   const series = [];
   for (const lane of lanes) {
     for (const ln of spec.lines(lane)) {
-      cols.push({ col: ln.col, overlay: false });
+      cols.push({ col: ln.col, overlay: false, lane: lane.index });
+      const colour = laneStroke(lane.colour);
       series.push({
         label: ln.label,
-        stroke: ln.alpha ? withAlpha(lane.colour, ln.alpha) : lane.colour,
+        stroke: ln.alpha ? withAlpha(colour, ln.alpha) : colour,
         width: ln.width ?? 2,
         dash: ln.dash,
         show: !lane.hidden,
@@ -35,7 +38,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
       for (const ln of spec.lines(lane)) {
         if (!ov.cols[ln.col]) continue;
         cols.push({ col: ln.col, overlay: true });
-        series.push({ label: `${ov.name} (${ln.label})`, stroke: "#8a8f98", width: 1.5, dash: [3, 3], points: { show: false }, value: valueFmt });
+        series.push({ label: `${ov.name} (${ln.label})`, stroke: theme().idle, width: 1.5, dash: [3, 3], points: { show: false }, value: valueFmt });
       }
     }
   }
@@ -44,7 +47,8 @@ export function createTimeChart(el, lanes, ctx, spec) {
   el.appendChild(chartEl);
   const legend = spec.legend !== false;
   const { width, height } = sizeOf(chartEl, legend ? 26 : 0);
-  const opts = timeOpts({ title: "", unit: spec.unit, width, height, series, ctx, yRange: spec.yRange, legend });
+  const view = { y: null, pts: [] }; // this chart's box zoom and measured points
+  const opts = timeOpts({ title: "", unit: spec.unit, name: spec.name, width, height, series, ctx, view, yRange: spec.yRange, legend, log: spec.log, intY: spec.intY, xAxis: spec.xAxis !== false });
   const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
   const legendH = () => (legend ? u.root.querySelector(".u-legend")?.offsetHeight || 26 : 0);
   const scratch = cols.map(() => null);
@@ -57,13 +61,18 @@ export function createTimeChart(el, lanes, ctx, spec) {
     const ring = ctx.ring();
     if (!ring) return false;
     const w = ctx.window();
-    const i0 = w ? Math.max(0, ring.windowStart(ctx.now() - w) - 1) : 0;
+    const z = ctx.zoom?.x;
+    const from = z ? z[0] : w ? ctx.now() - w : -Infinity;
+    const i0 = Number.isFinite(from) ? Math.max(0, ring.windowStart(from) - 1) : 0;
     const t = ring.view("t").subarray(i0);
     const data = [t];
     const o = ctx.overlay();
     cols.forEach((c, k) => {
-      if (!c.overlay) data.push(ring.view(c.col).subarray(i0));
-      else {
+      if (!c.overlay) {
+        const v = ring.view(c.col).subarray(i0);
+        const stop = ctx.divergedAt(c.lane);
+        data.push(Number.isFinite(stop) ? (scratch[k] = maskAfter(t, v, stop, scratch[k])) : v);
+      } else {
         scratch[k] = alignOverlay(t, o?.cols.t, o?.cols[c.col] || [], scratch[k]);
         data.push(scratch[k]);
       }
@@ -85,6 +94,12 @@ export function createTimeChart(el, lanes, ctx, spec) {
     redraw,
     resize,
     invalidate() {
+      dirty = true;
+    },
+    zoomed: () => !!view.y,
+    unzoom() {
+      view.y = null;
+      view.pts = [];
       dirty = true;
     },
     destroy() {
@@ -111,6 +126,8 @@ export function stackCharts(el, charts) {
     redraw: () => charts.map((c) => c.redraw()).some(Boolean),
     resize: () => charts.forEach((c) => c.resize()),
     invalidate: () => charts.forEach((c) => c.invalidate()),
+    unzoom: () => charts.forEach((c) => c.unzoom?.()),
+    zoomed: () => charts.some((c) => c.zoomed?.()),
     destroy: () => charts.forEach((c) => c.destroy()),
   };
 }

@@ -6,11 +6,14 @@ export function createTorquesChart(el, lanes, ctx) {
   const i = ctx.wheel();
   const tau = createTimeChart(el, lanes, ctx, {
     legend: false,
+    xAxis: false,
     unit: `τ${i} [N·m]`,
+    name: `τ${i}`,
     lines: (lane) => [{ col: `L${lane.index}.tau${i}`, label: lane.name }],
   });
   const s = createTimeChart(el, lanes, ctx, {
     unit: `s${i} [rad/s]`,
+    name: `s${i}`,
     lines: (lane) => [{ col: `L${lane.index}.s${i}`, label: lane.name }],
   });
   return stackCharts(el, [tau, s]);

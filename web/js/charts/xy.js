@@ -2,7 +2,7 @@
 // lane's Bezier re-plan with its control polygon (P0, Pvir, Pety) and mapping point, a saved run overlaid.
 
 import uPlot from "uplot";
-import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { axis, theme, laneStroke, sizeOf, fmtTick } from "./common.js";
 import { refPath, refPoint, refSpan, bezierPoints, equalRanges, extend } from "../geometry.js";
 
 /** Path builder for unsorted x: polyline with NaN gaps, points closer than 0.6 px merged. */
@@ -60,26 +60,28 @@ export function createXYChart(el, lanes, ctx) {
   const line = (label, stroke, width, dash, fill) => series.push({ label, stroke, width, dash, fill, paths: xyPath, points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
   const mark = (label, stroke, r, hollow) => series.push({ label, stroke, fill: hollow ? null : stroke, width: 2, paths: markerPath(r, hollow), points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
 
-  line("reference Pd", "#6b7280", 1.5, [6, 4]);
+  const th = theme();
+  line("reference Pd", th.ref, 1.5, [6, 4]);
   slots.push({ kind: "ref" });
   for (const lane of lanes) {
     if (lane.hidden) continue;
     const j = lane.index;
-    line(`${lane.name} plan`, lane.colour, 2, [3, 3]);
+    const col = laneStroke(lane.colour);
+    line(`${lane.name} plan`, col, 2, [3, 3]);
     slots.push({ kind: "plan", j });
-    line(`${lane.name} control polygon`, lane.colour, 1, [1, 3]);
+    line(`${lane.name} control polygon`, col, 1, [1, 3]);
     slots.push({ kind: "poly", j });
-    mark(`${lane.name} P0/Pvir/Pety/map`, lane.colour, 4, true);
+    mark(`${lane.name} P0/Pvir/Pety/map`, col, 4, true);
     slots.push({ kind: "ctrl", j });
-    line(lane.name, lane.colour, 2.2);
+    line(lane.name, col, 2.2);
     slots.push({ kind: "path", j });
-    mark(`${lane.name} now`, lane.colour, 5, false);
+    mark(`${lane.name} now`, col, 5, false);
     slots.push({ kind: "now", j });
   }
   const ov = ctx.overlay();
   if (ov) {
     for (const lane of ov.lanes) {
-      line(`${ov.name}: ${lane.name}`, "#9aa0a8", 1.5, [2, 2]);
+      line(`${ov.name}: ${lane.name}`, th.idle, 1.5, [2, 2]);
       slots.push({ kind: "overlay", j: lane.index });
     }
   }
@@ -93,8 +95,8 @@ export function createXYChart(el, lanes, ctx) {
     cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
     scales: { x: { time: false, auto: false, range: (u) => ranges.x }, y: { auto: false, range: (u) => ranges.y } },
     axes: [
-      { ...AXIS, size: 34, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
-      { ...AXIS, size: 56, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
+      axis({ size: 38, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) }),
+      axis({ size: 60, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) }),
     ],
     series,
   };

@@ -20,6 +20,24 @@ function h(tag, props = {}, ...kids) {
  *          set:(j:number, path:string, value:any)=>void}} io
  */
 export function createLanePanel(el, io) {
+  let statusKey = "";
+
+  /** The lanes' statuses on the side panel's "Lanes" tab ("1 diverged"); the rows re-rendered on a change. */
+  function update() {
+    const lanes = io.lanes();
+    const key = lanes.map((l) => `${l.status}|${l.reason}`).join(";");
+    if (key === statusKey) return;
+    statusKey = key;
+    const tab = document.getElementById("lanes-status");
+    const bad = lanes.filter((l) => l.status === "diverged");
+    const warn = lanes.filter((l) => l.status === "rule capacity reached");
+    tab.hidden = !bad.length && !warn.length;
+    tab.textContent = bad.length ? `${bad.length} diverged` : warn.length ? `${warn.length} at capacity` : "";
+    tab.classList.toggle("bad", bad.length > 0);
+    tab.title = [...bad, ...warn].map((l) => `${l.name}: ${l.reason || l.status}`).join("\n");
+    render();
+  }
+
   function render() {
     const lanes = io.lanes();
     const cfg = io.config();
@@ -65,7 +83,7 @@ export function createLanePanel(el, io) {
         if (await confirmReset(`Removing “${l.name}” restarts the run at t = 0 for the remaining lanes. Continue?`, "Remove and reset")) io.remove(l.index);
       };
       const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
-      const meta = h("div", { className: "meta", textContent: `${lc.preview ? "preview on" : "preview off"}${status}${l.reason ? ` — ${l.reason}` : ""}` });
+      const meta = h("div", { className: `meta${l.status === "diverged" ? " bad" : ""}`, textContent: `${lc.preview ? "preview on" : "preview off"}${status}${l.reason ? ` — ${l.reason}` : ""}` });
       row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, meta);
       el.append(row);
     }
@@ -91,5 +109,5 @@ export function createLanePanel(el, io) {
       h("p", { className: "hint", textContent: `Up to ${io.maxLanes()} lanes race in lockstep on the same scenario. Adding, cloning or removing a lane restarts the run; renaming, recolouring and hiding do not.` }),
     );
   }
-  return { render };
+  return { render, update };
 }

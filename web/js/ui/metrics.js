@@ -1,91 +1,197 @@
-// Metrics table per lane (live): RMS / IAE / max error, effort, chattering, rules, firing rules,
-// time per step. Lanes are columns in their colours.
+// Metrics table (live): lanes are columns in their colours, one unit per row (in the row's header), a
+// ratio column per lane against a reference lane picked in the header, both position errors for preview
+// lanes (to their re-plan and to the original Pd), a diverged lane greyed with the time it diverged and a
+// button that resets the run. Built with createElement/textContent only: lane names come from clients.
 
-import { fmtMetric, fmtNum } from "../format.js";
+import { fmtNum } from "../format.js";
 import { windowMetrics } from "../winmetrics.js";
+import { ROWS, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
 
-const ROWS = [
-  ["RMS e_p", (m) => fmtMetric(m.rms_e_p, "m")],
-  ["RMS e_x", (m) => fmtMetric(m.rms_e_x, "m")],
-  ["RMS e_y", (m) => fmtMetric(m.rms_e_y, "m")],
-  ["RMS e_θ", (m) => fmtMetric(m.rms_e_theta, "rad")],
-  ["IAE e_p", (m) => fmtMetric(m.iae_e_p, "m·s", 3)],
-  ["max e_p", (m) => fmtMetric(m.max_e_p, "m")],
-  ["effort ∫Στ²", (m) => fmtMetric(m.effort, "N²m²s")],
-  ["chattering Σ|Δτ|", (m) => fmtMetric(m.chattering, "N·m")],
-  ["rules\u00a0R₁…R₄", (m, l) => (l.controller === "smc" ? "–" : list(l.n_rules ?? m.rules))],
-  ["firing peak FR", (m, l) => (l.controller === "smc" ? "–" : list(m.firing_peak))],
-  ["time / step", (m) => (Number.isFinite(m.time_per_step_us) ? `${fmtNum(m.time_per_step_us, 3)} µs` : "–")],
-];
+const REFRESH_MS = 250;
 
-function list(v) {
-  if (Array.isArray(v)) return v.join(" ");
-  return Number.isFinite(v) ? String(v) : "–";
+function h(tag, attrs = {}, text = null) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (text !== null) e.textContent = text;
+  return e;
 }
 
-export function createMetricsTable(el, windowEl) {
-  let lanesKey = "";
-  let cells = [];
+/**
+ * @param {HTMLElement} el table container
+ * @param {HTMLElement} windowEl where the window actually used is written
+ * @param {HTMLSelectElement} modeEl the metrics-window selector
+ * @param {{reset:()=>void, canControl:()=>boolean}} io
+ */
+export function createMetricsTable(el, windowEl, modeEl, io) {
+  let layout = "";
+  let cells = null; // {rows: Map(key → {th, tds, ratios}), status: [...], ref}
+  let refLane = 0; // index into the shown lanes; -1: no ratios
   let winAt = 0;
-  let win = null; // window metrics per lane, recomputed at most 4 times a second while running
+  let win = null;
+  let transient = null; // {t0, label} of the preset
+  let lastTMin = NaN; // start of the window last used [s]
 
-  /** Lanes with their metrics for the chosen mode: the chart window (from the ring) or the run so far. */
-  function withMetrics(lanes, v) {
-    const paused = (l) => (l.status === "running" && v.status !== "running" ? { ...l, status: v.status } : l);
-    if (v.mode === "run" || !v.ring) return lanes.map(paused);
+  /** The preset's window after the start transient: offered in the selector, and the default. */
+  function setTransient(w) {
+    transient = w && Number.isFinite(w.t0) ? w : null;
+    modeEl.querySelector("option[value='transient']")?.remove();
+    if (transient) {
+      const o = h("option", { value: "transient" }, transient.label);
+      modeEl.prepend(o);
+      modeEl.value = "transient";
+    } else if (!modeEl.value) modeEl.value = "window";
+    win = null;
+  }
+
+  /** Metrics per lane for the chosen mode; a diverged lane's window stops where it diverged. */
+  function compute(lanes, v) {
     const now = performance.now();
-    if (!win || now - winAt > 250 || v.status !== "running" || win.length !== lanes.length) {
-      winAt = now;
-      const tMin = v.mode === "half" ? v.t / 2 : v.t - (v.window || Infinity);
-      win = lanes.map((l) => windowMetrics(v.ring, l.index, tMin));
-    }
-    return lanes.map((l, j) => paused({ ...l, metrics: { ...(l.metrics || {}), ...win[j] } }));
+    if (win && now - winAt < REFRESH_MS && v.status === "running" && win.length === lanes.length) return win;
+    winAt = now;
+    const mode = modeEl.value;
+    const { tMin } = modeWindow(mode, v.t, { window: v.window, transient: transient?.t0 ?? 0 });
+    lastTMin = tMin;
+    const ringFrom0 = v.ring && v.ring.length && v.ring.view("t")[0] < 0.01;
+    win = lanes.map((l) => {
+      const tMax = l.status === "diverged" && Number.isFinite(l.diverged_at) ? l.diverged_at : Infinity;
+      const server = l.metrics || {};
+      if (!v.ring) return server;
+      const w = windowMetrics(v.ring, l.index, tMin, tMax);
+      if (mode !== "run") return { ...server, ...w };
+      if (tMax < Infinity && ringFrom0) return { ...server, ...w };
+      // Run so far: the server's full-rate metrics; the Pd error only when the ring reaches back to t = 0.
+      return { ...server, rms_e_pd: ringFrom0 ? w.rms_e_pd : NaN, max_e_pd: ringFrom0 ? w.max_e_pd : NaN };
+    });
+    return win;
   }
 
-  function build(lanes) {
-    const t = document.createElement("table");
-    t.classList.toggle("many", lanes.length >= 3); // narrower: names and units wrap instead of scrolling sideways
-    const head = lanes.map((l) => `<th style="--lane:${l.colour}" scope="col"></th>`).join("");
-    t.innerHTML = `<thead><tr><th scope="col">metric</th>${head}</tr></thead><tbody></tbody>`;
-    lanes.forEach((l, k) => (t.tHead.rows[0].cells[k + 1].textContent = l.name));
-    const body = t.tBodies[0];
-    cells = ROWS.map(([label]) => {
-      const tr = body.insertRow();
-      const th = document.createElement("th");
-      th.scope = "row";
-      th.textContent = label;
-      tr.append(th);
-      return lanes.map(() => tr.insertCell());
+  function build(lanes, showPd) {
+    const t = h("table");
+    const head = h("tr");
+    const first = h("th", { scope: "col", class: "ref-head" });
+    const sel = h("select", { "aria-label": "Reference lane for the ratio columns", title: "Ratio columns: each lane's value divided by this lane's" });
+    sel.append(h("option", { value: "-1" }, "no ratios"));
+    lanes.forEach((l, k) => sel.append(h("option", { value: String(k) }, `ratio to ${l.name}`)));
+    if (refLane >= lanes.length) refLane = lanes.length > 1 ? 0 : -1;
+    if (lanes.length < 2) refLane = -1;
+    sel.value = String(refLane);
+    sel.disabled = lanes.length < 2;
+    sel.addEventListener("change", () => {
+      refLane = +sel.value;
+      layout = "";
+      io.redraw?.();
     });
-    const st = body.insertRow();
-    st.insertCell().textContent = "status";
-    cells.push(lanes.map(() => {
-      const c = st.insertCell();
-      c.className = "lane-status";
-      return c;
-    }));
-    el.replaceChildren(t);
-  }
-  function update(allLanes, view) {
-    const lanes = view ? withMetrics(allLanes, view) : allLanes;
-    const key = lanes.map((l) => `${l.index}:${l.name}:${l.colour}`).join("|");
-    if (key !== lanesKey) {
-      lanesKey = key;
-      build(lanes);
-    }
+    first.append(sel);
+    head.append(first);
+    const cols = []; // {k, ratio:boolean}
     lanes.forEach((l, k) => {
-      const m = l.metrics || {};
-      ROWS.forEach(([, f], r) => {
-        const text = f(m, l);
-        if (cells[r][k].textContent !== text) cells[r][k].textContent = text;
-      });
-      const sc = cells[ROWS.length][k];
-      const s = l.status || "–";
-      sc.textContent = s;
-      sc.title = l.reason || "";
-      sc.classList.toggle("bad", s === "diverged");
-      if (windowEl && k === 0) windowEl.textContent = Number.isFinite(m.t0) ? `${fmtNum(m.t0, 3)}–${fmtNum(m.t1, 4)} s` : "";
+      const th = h("th", { scope: "col", class: "lane-head" }, l.name);
+      th.style.setProperty("--lane", l.colour);
+      head.append(th);
+      cols.push({ k, ratio: false });
+      if (refLane >= 0 && k !== refLane) {
+        const rh = h("th", { scope: "col", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, `÷ ${lanes[refLane].name}`);
+        rh.style.setProperty("--lane", l.colour);
+        head.append(rh);
+        cols.push({ k, ratio: true });
+      }
     });
+    const thead = h("thead");
+    thead.append(head);
+    const body = h("tbody");
+    const rows = new Map();
+    for (const row of ROWS) {
+      if (row.pd && !showPd) continue;
+      const tr = h("tr", { "data-row": row.key });
+      const th = h("th", { scope: "row" });
+      const name = h("span", { class: "mname" }, row.label);
+      const unit = h("span", { class: "munit" });
+      th.append(name);
+      if (row.tag && showPd) {
+        th.append(" ", h("span", { class: "mtag" }, row.tag));
+        th.title = row.note;
+      }
+      th.append(unit);
+      tr.append(th);
+      const tds = [];
+      const ratios = [];
+      for (const c of cols) {
+        const td = h("td", { class: c.ratio ? "ratio" : "val" });
+        tr.append(td);
+        (c.ratio ? ratios : tds).push({ td, k: c.k });
+      }
+      body.append(tr);
+      rows.set(row.key, { row, unit, tds, ratios });
+    }
+    const st = h("tr", { class: "status-row" });
+    st.append(h("th", { scope: "row" }, "status"));
+    const status = [];
+    for (const c of cols) {
+      const td = h("td", { class: c.ratio ? "ratio" : "lane-status" });
+      st.append(td);
+      if (!c.ratio) status.push({ td, k: c.k });
+    }
+    body.append(st);
+    t.append(thead, body);
+    el.replaceChildren(t);
+    cells = { rows, status };
   }
-  return { update };
+
+  function setText(td, text) {
+    if (td.textContent !== text) td.textContent = text;
+  }
+
+  function renderStatus(td, l) {
+    const s = l.status || "–";
+    const diverged = s === "diverged";
+    const key = `${s}|${l.diverged_at}|${l.reason}|${io.canControl()}`;
+    if (td.dataset.key === key) return;
+    td.dataset.key = key;
+    td.classList.toggle("bad", diverged);
+    td.title = l.reason || "";
+    td.replaceChildren();
+    if (!diverged) {
+      td.textContent = s;
+      return;
+    }
+    const at = Number.isFinite(l.diverged_at) ? `diverged at t = ${fmtNum(l.diverged_at, 4)} s` : "diverged";
+    td.append(h("span", {}, at));
+    const b = h("button", { class: "small reset-run", type: "button", title: "A diverged lane does not recover by lowering its gains: reset the run (every lane restarts at t = 0 with the current settings)" }, "reset the run");
+    b.disabled = !io.canControl();
+    b.addEventListener("click", () => io.reset());
+    td.append(b);
+  }
+
+  function update(allLanes, v) {
+    const lanes = allLanes.map((l) => (l.status === "running" && v.status !== "running" ? { ...l, status: v.status } : l));
+    const cfgLanes = v.config?.lanes || [];
+    const showPd = lanes.some((l) => cfgLanes[l.index]?.preview);
+    const key = `${lanes.map((l) => `${l.index}:${l.name}:${l.colour}`).join("|")}#${showPd}#${refLane}`;
+    if (key !== layout) {
+      layout = key;
+      build(lanes, showPd);
+    }
+    const ms = compute(lanes, v);
+    for (const { row, unit, tds, ratios } of cells.rows.values()) {
+      const vals = ms.map((m) => (row.list ? NaN : +m[row.key]));
+      const u = rowUnit(vals, row.unit);
+      setText(unit, u.label ? ` [${u.label}]` : "");
+      for (const { td, k } of tds) {
+        const l = lanes[k];
+        const na = row.net && l.controller === "smc";
+        setText(td, na ? "n/a" : row.list ? fmtList(ms[k][row.key]) : fmtIn(vals[k], u));
+        td.classList.toggle("diverged", l.status === "diverged");
+      }
+      for (const { td, k } of ratios) setText(td, row.list || refLane < 0 ? "" : fmtRatio(vals[k], vals[refLane]));
+    }
+    cells.status.forEach(({ td, k }) => renderStatus(td, lanes[k]));
+    const m0 = ms.find((m) => Number.isFinite(m.t0));
+    windowEl.textContent = m0 ? `${fmtCompact(m0.t0)}–${fmtCompact(m0.t1, 4)} s` : "";
+  }
+
+  modeEl.addEventListener("change", () => {
+    win = null;
+    io.redraw?.();
+  });
+  return { update, setTransient, tMin: () => lastTMin };
 }

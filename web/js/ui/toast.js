@@ -3,54 +3,83 @@
 import { fmtAllowed } from "../format.js";
 
 const box = () => document.getElementById("toasts");
-const live = new Map(); // key → element, so a repeated message replaces itself
+const live = new Map(); // key → {el, count, timer, dismiss}: a repeated message counts up instead of piling up
+const MAX_SHOWN = 3;
+const TIMEOUT = { error: 12000, warn: 8000, ok: 4000, info: 5000 };
+
+function part(tag, cls, text) {
+  const e = document.createElement(tag);
+  e.className = cls;
+  e.textContent = text;
+  return e;
+}
 
 /**
- * Show a message. kind: "error" | "warn" | "ok" | "info". Errors stay until closed (or replaced by key).
+ * Show a message. kind: "error" | "warn" | "ok" | "info". One toast per key (default: kind and text): a
+ * repeat updates it and counts ("×3"). Every toast closes by itself after a while (errors 12 s), except
+ * those given `timeout: 0` (an error that needs an answer); hovering holds the timer.
  * @param {{allowed?:object, unit?:string, key?:string, timeout?:number}} opts
  */
 export function notify(kind, text, opts = {}) {
+  const key = opts.key || `${kind}|${text}`;
+  const allowed = fmtAllowed(opts.allowed, opts.unit);
+  const timeout = opts.timeout ?? TIMEOUT[kind] ?? 5000;
+  const old = live.get(key);
+  if (old && old.kind === kind) {
+    old.count += 1;
+    old.msg.textContent = text;
+    old.allowed.textContent = allowed;
+    old.allowed.hidden = !allowed;
+    old.badge.textContent = `×${old.count}`;
+    old.badge.hidden = false;
+    old.arm(timeout);
+    return { dismiss: old.dismiss, el: old.el };
+  }
+  old?.dismiss();
   const el = document.createElement("div");
   el.className = `toast ${kind}`;
   el.setAttribute("role", kind === "error" ? "alert" : "status");
   el.dataset.kind = kind;
-  const msg = document.createElement("div");
-  msg.className = "msg";
-  msg.textContent = text;
-  el.appendChild(msg);
-  const allowed = fmtAllowed(opts.allowed, opts.unit);
-  if (allowed) {
-    const a = document.createElement("div");
-    a.className = "allowed";
-    a.textContent = allowed;
-    el.appendChild(a);
-  }
-  const x = document.createElement("button");
-  x.className = "x";
-  x.textContent = "×";
+  const msg = part("div", "msg", text);
+  const badge = part("span", "times", "");
+  badge.hidden = true;
+  const al = part("div", "allowed", allowed);
+  al.hidden = !allowed;
+  const x = part("button", "x", "×");
   x.setAttribute("aria-label", "Dismiss");
-  x.onclick = () => dismiss();
-  el.appendChild(x);
-  if (opts.key && live.has(opts.key)) live.get(opts.key).remove();
-  if (opts.key) live.set(opts.key, el);
+  el.append(badge, msg, al, x);
+  const entry = { el, kind, msg, badge, allowed: al, count: 1, timer: null, left: timeout };
+  entry.arm = (ms) => {
+    clearTimeout(entry.timer);
+    entry.left = ms;
+    entry.timer = ms > 0 ? setTimeout(entry.dismiss, ms) : null;
+  };
+  entry.dismiss = () => {
+    clearTimeout(entry.timer);
+    el.remove();
+    if (live.get(key) === entry) live.delete(key);
+  };
+  x.onclick = entry.dismiss;
+  el.addEventListener("mouseenter", () => clearTimeout(entry.timer));
+  el.addEventListener("mouseleave", () => entry.arm(entry.left > 0 ? Math.max(entry.left, 3000) : 0));
+  live.set(key, entry);
   const b = box();
   b.appendChild(el);
-  while (b.children.length > 5) b.firstElementChild.remove();
-  const timeout = opts.timeout ?? (kind === "error" ? 12000 : kind === "warn" ? 8000 : 4000);
-  let timer = timeout > 0 ? setTimeout(() => dismiss(), timeout) : null;
-  function dismiss() {
-    clearTimeout(timer);
-    timer = null;
-    el.remove();
-    if (opts.key && live.get(opts.key) === el) live.delete(opts.key);
+  entry.arm(timeout);
+  // At most MAX_SHOWN: the oldest that closes by itself goes first, then the oldest of all.
+  while (b.children.length > MAX_SHOWN) {
+    const entries = [...live.values()].filter((v) => v.el.parentNode === b);
+    if (!entries.length) {
+      b.firstElementChild.remove();
+      continue;
+    }
+    (entries.find((v) => v.left > 0 && v !== entry) || entries[0]).dismiss();
   }
-  return { dismiss, el };
+  return { dismiss: entry.dismiss, el };
 }
 
 export function clearKey(key) {
-  const el = live.get(key);
-  if (el) el.remove();
-  live.delete(key);
+  live.get(key)?.dismiss();
 }
 
 /** Text for a server or page error object {code, field, message}. */

@@ -1,0 +1,68 @@
+// The arithmetic behind the time charts' view: y ranges that can leave the start transient out, padded
+// ranges on a linear or a symmetric-log (asinh) axis, masking a diverged lane after its divergence, and the
+// text of the measuring cursor. Pure module: never touches `document`.
+
+import { fmtCompact } from "./metricrows.js";
+
+/** The linear threshold of the symmetric-log error axis: below it the axis is linear [m or rad]. */
+export const LOG_LINTHRESH = 1e-6;
+
+/**
+ * Min and max of the shown series over the samples with t ≥ tFrom (all samples when none is that late).
+ * @param {ArrayLike<number>[]} data uPlot data: [t, y1, y2, …]
+ * @param {boolean[]} shown per series (index 0 is t)
+ * @returns {[number, number] | null}
+ */
+export function extentFrom(data, shown, tFrom = -Infinity) {
+  const t = data[0];
+  if (!t || !t.length) return null;
+  let i0 = 0;
+  if (Number.isFinite(tFrom) && t[t.length - 1] >= tFrom) while (i0 < t.length && !(t[i0] >= tFrom)) i0++;
+  let lo = Infinity;
+  let hi = -Infinity;
+  for (let s = 1; s < data.length; s++) {
+    if (!shown[s]) continue;
+    const d = data[s];
+    for (let i = i0; i < d.length; i++) {
+      const v = d[i];
+      if (v < lo) lo = v;
+      if (v > hi) hi = v;
+    }
+  }
+  return lo <= hi ? [lo, hi] : null;
+}
+
+/** A padded range that never collapses to zero height; on a symmetric-log axis the padding is in asinh. */
+export function paddedRange(lo, hi, log = false, lt = LOG_LINTHRESH) {
+  if (!Number.isFinite(lo) || !Number.isFinite(hi)) return [-1, 1];
+  if (log) {
+    const a = Math.asinh(lo / lt);
+    const b = Math.asinh(hi / lt);
+    const pad = Math.max((b - a) * 0.06, 0.5);
+    return [lt * Math.sinh(a - pad), lt * Math.sinh(b + pad)];
+  }
+  if (lo === hi) {
+    const d = Math.abs(lo) * 0.1 || 1e-6;
+    return [lo - d, hi + d];
+  }
+  const pad = (hi - lo) * 0.06;
+  return [lo - pad, hi + pad];
+}
+
+/**
+ * A copy of a lane's column with NaN after its divergence, so its line stops there instead of running on
+ * flat. Returns the column itself when the lane has not diverged.
+ */
+export function maskAfter(t, col, tStop, scratch) {
+  if (!Number.isFinite(tStop)) return col;
+  const n = col.length;
+  const out = scratch && scratch.length >= n ? scratch.subarray(0, n) : new Float64Array(n);
+  for (let i = 0; i < n; i++) out[i] = t[i] > tStop ? NaN : col[i];
+  return out;
+}
+
+/** "Δt = 1.25 s · Δe_x = −3.1e−5 m" between two measured points {t, v}. */
+export function measureText(a, b, name, unit) {
+  const u = unit ? ` ${unit}` : "";
+  return `Δt = ${fmtCompact(b.t - a.t, 4)} s · Δ${name} = ${fmtCompact(b.v - a.v)}${u}`;
+}

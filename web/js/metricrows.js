@@ -1,0 +1,96 @@
+// The rows of the metrics table and how their numbers are written: one unit per row (chosen from the
+// largest value of the row, so "144" and "0.247" both read in mm), compact scientific notation for huge or
+// tiny numbers (never a 12-digit string that pushes a column off), ratios against a reference lane.
+// Pure module: never touches `document`.
+
+/** Prefixed units per base unit, largest first: [label, factor]. */
+const PREFIXES = {
+  m: [["m", 1], ["mm", 1e-3], ["µm", 1e-6]],
+  rad: [["rad", 1], ["mrad", 1e-3], ["µrad", 1e-6]],
+  "m·s": [["m·s", 1], ["mm·s", 1e-3], ["µm·s", 1e-6]],
+};
+
+/**
+ * The metrics table's rows. `get(m, lane)` reads a number (or a list for per-wheel counts) from a lane's
+ * metrics `m`; `pd` rows exist only when a lane previews (its own reference differs from Pd).
+ */
+export const ROWS = [
+  { key: "rms_e_p", label: "RMS e_p", unit: "m", tag: "to P_ref", note: "Error to the reference the lane tracks: P_ref, its own Bezier re-plan when preview is on" },
+  { key: "rms_e_pd", label: "RMS e_p", unit: "m", pd: true, tag: "to Pd", note: "Error to the original reference Pd(t) at the same time, |Pd − P|: includes the phase shift a preview plan introduces" },
+  { key: "rms_e_x", label: "RMS e_x", unit: "m" },
+  { key: "rms_e_y", label: "RMS e_y", unit: "m" },
+  { key: "rms_e_theta", label: "RMS e_θ", unit: "rad" },
+  { key: "iae_e_p", label: "IAE e_p", unit: "m·s" },
+  { key: "max_e_p", label: "max e_p", unit: "m", tag: "to P_ref", note: "Largest error to the reference the lane tracks (P_ref)" },
+  { key: "max_e_pd", label: "max e_p", unit: "m", pd: true, tag: "to Pd", note: "Largest error to the original reference Pd(t)" },
+  { key: "effort", label: "effort ∫Στ²", unit: "N²·m²·s" },
+  { key: "chattering", label: "chattering Σ|Δτ|", unit: "N·m" },
+  { key: "rules", label: "rules R₁…R₄", unit: "", list: true, net: true },
+  { key: "firing_peak", label: "firing peak FR₁…FR₄", unit: "", list: true, net: true },
+  { key: "time_per_step_us", label: "time / step", unit: "µs" },
+];
+
+const MINUS = "\u2212";
+
+/** 3 significant digits; "1.26e11" / "4.2e−5" beyond [1e-3, 1e4); "–" for a missing number. */
+export function fmtCompact(v, digits = 3) {
+  if (v === null || v === undefined || !Number.isFinite(v)) return "–";
+  if (v === 0) return "0";
+  const a = Math.abs(v);
+  let s;
+  if (a >= 1e4 || a < 1e-3) {
+    const [m, e] = v.toExponential(digits - 1).split("e");
+    s = `${+m}e${+e}`;
+  } else s = String(+v.toPrecision(digits));
+  return s.replace(/-/g, MINUS);
+}
+
+/**
+ * The unit of a row: the largest prefixed unit in which the row's largest |value| is ≥ 1 (the smallest when
+ * every value is tiny). Units without prefixes (N·m, µs, counts) stay as they are.
+ * @returns {{label:string, factor:number}}
+ */
+export function rowUnit(values, unit) {
+  const list = PREFIXES[unit];
+  if (!list) return { label: unit, factor: 1 };
+  let big = 0;
+  for (const v of values) if (Number.isFinite(v) && Math.abs(v) > big) big = Math.abs(v);
+  if (!(big > 0)) return { label: list[0][0], factor: list[0][1] };
+  const hit = list.find(([, f]) => big / f >= 1) || list[list.length - 1];
+  return { label: hit[0], factor: hit[1] };
+}
+
+/** A value in its row's unit (without the unit: the row header carries it). */
+export function fmtIn(v, u) {
+  return fmtCompact(Number.isFinite(v) ? v / u.factor : v);
+}
+
+/** Per-wheel counts as integers, "3 3 4 2". */
+export function fmtList(v) {
+  if (Array.isArray(v)) return v.map((x) => (Number.isFinite(+x) ? String(Math.round(+x)) : "–")).join(" ");
+  return Number.isFinite(v) ? String(Math.round(v)) : "–";
+}
+
+/**
+ * A lane's value against the reference lane's: "3.2×" when larger, "1/61" when smaller (so a 61-fold
+ * improvement reads as such), "1×" within 0.5 %, "–" when either is missing or the reference is 0.
+ */
+export function fmtRatio(v, ref) {
+  if (!Number.isFinite(v) || !Number.isFinite(ref) || ref === 0) return "–";
+  const r = v / ref;
+  if (!(r > 0)) return r === 0 ? "0" : "–";
+  if (Math.abs(r - 1) < 0.005) return "1×";
+  return r > 1 ? `${fmtCompact(r, r < 100 ? 2 : 3)}×` : `1/${fmtCompact(1 / r, 1 / r < 100 ? 2 : 3)}`;
+}
+
+/**
+ * The window a metrics mode covers at time t.
+ * @param {string} mode "window" (chart window W) | "transient" (t ≥ t0) | "half" ([t/2, t]) | "run"
+ * @returns {{tMin:number}}
+ */
+export function modeWindow(mode, t, { window = 0, transient = 0 } = {}) {
+  if (mode === "half") return { tMin: t / 2 };
+  if (mode === "transient") return { tMin: transient };
+  if (mode === "run") return { tMin: 0 };
+  return { tMin: window ? t - window : 0 };
+}
