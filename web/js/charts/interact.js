@@ -63,6 +63,7 @@ export function interactPlugin(ctx, view, what) {
   }
 
   function draw(u) {
+    u.root.dataset.xRange = `${u.scales.x.min},${u.scales.x.max}`; // read by the browser tests
     if (!view.pts.length) return;
     const c = u.ctx;
     const th = ctx.theme();

@@ -50,6 +50,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
   const view = { y: null, pts: [] }; // this chart's box zoom and measured points
   const opts = timeOpts({ title: "", unit: spec.unit, name: spec.name, width, height, series, ctx, view, yRange: spec.yRange, legend, log: spec.log, intY: spec.intY, xAxis: spec.xAxis !== false });
   const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
+  u.root.dataset.log = spec.log ? "1" : "";
   const legendH = () => (legend ? u.root.querySelector(".u-legend")?.offsetHeight || 26 : 0);
   const scratch = cols.map(() => null);
   if (legend && legendH() > 30) u.setSize(sizeOf(chartEl, legendH()));

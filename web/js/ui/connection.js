@@ -18,7 +18,7 @@ export function createMessageFeedback(io) {
     if ((m.kind === "set" && LANE_LOOK.includes(m.path)) || (m.kind === "lane" && !m.resets)) io.refreshSession();
     const name = io.laneName(m.lane);
     const who = (r) => (r && r.includes(name) ? r : `${name}: ${r}`);
-    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: `div-${m.lane}`, timeout: 0 });
+    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: "diverged", timeout: 0 }); // one toast, counted
     if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
     if (m.kind === "status" || m.kind === "transport" || m.kind === "set") io.queueUi();
   }

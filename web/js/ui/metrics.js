@@ -71,7 +71,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     const first = h("th", { scope: "col", class: "ref-head" });
     const sel = h("select", { "aria-label": "Reference lane for the ratio columns", title: "Ratio columns: each lane's value divided by this lane's" });
     sel.append(h("option", { value: "-1" }, "no ratios"));
-    lanes.forEach((l, k) => sel.append(h("option", { value: String(k) }, `ratio to ${l.name}`)));
+    lanes.forEach((l, k) => sel.append(h("option", { value: String(k) }, `÷ ${l.name}`)));
     if (refLane >= lanes.length) refLane = lanes.length > 1 ? 0 : -1;
     if (lanes.length < 2) refLane = -1;
     sel.value = String(refLane);
