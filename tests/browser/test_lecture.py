@@ -129,7 +129,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     assert not run_ratio.startswith("1/") or float(run_ratio[2:]) < 5, run_ratio
     # The reference lane is picked in the header: against SOFNN-SMC, SMC is the larger one.
     pg.select_option("#metrics-mode", "transient")
-    pg.select_option("#metrics thead select", "1")
+    pg.select_option("#metrics-ref", "1")
     pg.wait_for_function("document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\")?.textContent.endsWith('×')")
     assert float(metric_cells(pg, "rms_e_p")[1].rstrip("×")) >= 20
     assert pg.omr_log.console_errors == []
@@ -333,7 +333,7 @@ def test_screenshots(lecture, live_server, name, preset, size, scheme, diverge, 
     pg = lecture(preset, size=size, scheme=scheme)
     for j in diverge:
         patch(live_server, sid_of(pg), j, "H", 150.0)
-    run_until(pg, 10 if preset.startswith("fig8") else 4)
+    run_until(pg, 10 if preset.startswith("fig8") else 4, speed="4")
     if presenter:
         pg.click("#btn-presenter")
         pg.wait_for_function("document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800")

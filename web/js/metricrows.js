@@ -80,7 +80,8 @@ export function fmtRatio(v, ref) {
   const r = v / ref;
   if (!(r > 0)) return r === 0 ? "0" : "–";
   if (Math.abs(r - 1) < 0.005) return "1×";
-  return r > 1 ? `${fmtCompact(r, r < 100 ? 2 : 3)}×` : `1/${fmtCompact(1 / r, 1 / r < 100 ? 2 : 3)}`;
+  const digits = (k) => (k < 10 || k >= 100 ? 3 : 2); // 1.04×, 51×, 600×
+  return r > 1 ? `${fmtCompact(r, digits(r))}×` : `1/${fmtCompact(1 / r, digits(1 / r))}`;
 }
 
 /**

@@ -23,9 +23,18 @@ function h(tag, attrs = {}, text = null) {
  * @param {{reset:()=>void, canControl:()=>boolean}} io
  */
 export function createMetricsTable(el, windowEl, modeEl, io) {
+  // The reference lane of the ratio columns, picked in the table's header bar.
+  const refSel = h("select", { id: "metrics-ref", "aria-label": "Reference lane of the ratio columns", title: "Ratio columns: each lane's value divided by this lane's" });
+  windowEl.after(refSel);
+  refSel.addEventListener("change", () => {
+    refLane = +refSel.value;
+    layout = "";
+    io.redraw?.();
+  });
   let layout = "";
   let cells = null; // {rows: Map(key → {th, tds, ratios}), status: [...], ref}
-  let refLane = 0; // index into the shown lanes; -1: no ratios
+  let refLane = null; // index into the shown lanes; -1: no ratios; null: not chosen yet
+  let laneCount = 0;
   let winAt = 0;
   let win = null;
   let transient = null; // {t0, label} of the preset
@@ -68,21 +77,16 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   function build(lanes, showPd) {
     const t = h("table");
     const head = h("tr");
-    const first = h("th", { scope: "col", class: "ref-head" });
-    const sel = h("select", { "aria-label": "Reference lane for the ratio columns", title: "Ratio columns: each lane's value divided by this lane's" });
-    sel.append(h("option", { value: "-1" }, "no ratios"));
-    lanes.forEach((l, k) => sel.append(h("option", { value: String(k) }, `÷ ${l.name}`)));
-    if (refLane >= lanes.length) refLane = lanes.length > 1 ? 0 : -1;
+    head.append(h("th", { scope: "col", class: "ref-head" }, "metric"));
+    if (lanes.length !== laneCount) refLane = null; // another session: choose again
+    laneCount = lanes.length;
+    // By default a race of two shows the ratio to the first lane (Fig. 8: SOFNN-SMC ÷ SMC); more lanes
+    // would double the columns of a narrow card, so the ratios wait until a reference is picked.
+    if (refLane === null || refLane >= lanes.length) refLane = lanes.length === 2 ? 0 : -1;
     if (lanes.length < 2) refLane = -1;
-    sel.value = String(refLane);
-    sel.disabled = lanes.length < 2;
-    sel.addEventListener("change", () => {
-      refLane = +sel.value;
-      layout = "";
-      io.redraw?.();
-    });
-    first.append(sel);
-    head.append(first);
+    refSel.replaceChildren(h("option", { value: "-1" }, "no ratios"), ...lanes.map((l, k) => h("option", { value: String(k) }, `÷ ${l.name}`)));
+    refSel.value = String(refLane);
+    refSel.disabled = lanes.length < 2;
     const cols = []; // {k, ratio:boolean}
     lanes.forEach((l, k) => {
       const th = h("th", { scope: "col", class: "lane-head" }, l.name);
