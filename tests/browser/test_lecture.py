@@ -18,7 +18,8 @@ OFF_SCREEN_JS = """() => {
   const W = innerWidth, H = innerHeight, out = [];
   const scrolls = (e) => { for (let p = e.parentElement; p; p = p.parentElement) {
       const s = getComputedStyle(p);
-      if (/(auto|scroll)/.test(s.overflowX + s.overflowY) && (p.scrollWidth > p.clientWidth || p.scrollHeight > p.clientHeight)) return true;
+      const overflows = p.scrollWidth > p.clientWidth || p.scrollHeight > p.clientHeight;
+      if (/(auto|scroll)/.test(s.overflowX + s.overflowY) && overflows) return true;
     } return false; };
   for (const e of document.body.querySelectorAll('*')) {
     if (e.closest('dialog:not([open]), .sr-only, iframe')) continue;
@@ -26,7 +27,9 @@ OFF_SCREEN_JS = """() => {
     if (r.width < 1 || r.height < 1 || getComputedStyle(e).visibility === 'hidden') continue;
     if (r.left >= -1 && r.top >= -1 && r.right <= W + 1 && r.bottom <= H + 1) continue;
     if (scrolls(e)) continue;
-    out.push(`${e.tagName.toLowerCase()}#${e.id}.${[...e.classList].join('.')} ${Math.round(r.left)},${Math.round(r.top)},${Math.round(r.right)},${Math.round(r.bottom)} "${(e.textContent || '').trim().slice(0, 30)}"`);
+    const box = [r.left, r.top, r.right, r.bottom].map(Math.round).join(',');
+    const text = (e.textContent || '').trim().slice(0, 30);
+    out.push(`${e.tagName.toLowerCase()}#${e.id}.${[...e.classList].join('.')} ${box} "${text}"`);
   }
   return out;
 }"""
@@ -42,10 +45,18 @@ SMALL_TEXT_JS = """(minPx) => {
     const r = e.getBoundingClientRect();
     if (r.width < 1 || r.height < 1 || getComputedStyle(e).visibility === 'hidden') continue;
     const px = parseFloat(getComputedStyle(e).fontSize);
-    if (px < minPx - 0.05) out.push(`${px.toFixed(1)}px ${e.tagName.toLowerCase()}.${[...e.classList].join('.')} "${n.textContent.trim().slice(0, 30)}"`);
+    const what = `${e.tagName.toLowerCase()}.${[...e.classList].join('.')}`;
+    if (px < minPx - 0.05) out.push(`${px.toFixed(1)}px ${what} "${n.textContent.trim().slice(0, 30)}"`);
   }
   return out;
 }"""
+
+
+PAUSE_JS = """() => { const b = document.getElementById('btn-play');
+  if (!b.disabled && b.getAttribute('aria-label') === 'Pause') b.click(); }"""
+STOPPED_JS = "['paused', 'finished'].some((s) => document.getElementById('status').textContent.startsWith(s))"
+RATIO_JS = "document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\")"
+WIDE_CHART_JS = "document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800"
 
 
 def sid_of(page) -> str:
@@ -75,12 +86,13 @@ def open_page(browser, base: str, preset: str, size=(1366, 768), scheme: str = "
     return ctx, pg
 
 
-def run_until(pg, t: float, speed: str = "10") -> None:
+def run_until(pg, t: float, speed: str = "4") -> None:
     pg.select_option("#speed", speed)
     pg.click("#btn-play")
     pg.wait_for_function(f"Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
-    pg.keyboard.press("Space")
-    pg.wait_for_function("['paused', 'finished'].some((s) => document.getElementById('status').textContent.startsWith(s))")
+    pg.evaluate(PAUSE_JS)
+    # the shared machine can take seconds to act on a pause: wait on the state
+    pg.wait_for_function(STOPPED_JS, timeout=90_000)
 
 
 def metric_cells(pg, key: str, kind: str = "") -> list[str]:
@@ -113,7 +125,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     assert pg.input_value("#metrics-mode") == "transient"
     assert "t ≥ 3 s" in pg.inner_text("#metrics-mode option[value='transient']")
     run_until(pg, 10)
-    pg.wait_for_function("document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\")?.textContent.startsWith('1/')")
+    pg.wait_for_function(f"{RATIO_JS}?.textContent.startsWith('1/')")
     smc, net, ratio = metric_cells(pg, "rms_e_p")
     assert ratio.startswith("1/") and float(ratio[2:]) >= 20, (smc, net, ratio)
     assert re.search(r"\[(mm|µm|m)\]", row_head(pg, "rms_e_p"))
@@ -122,7 +134,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     # The whole-run mode shows the transient-dominated figure: the ratio is far smaller.
     pg.select_option("#metrics-mode", "run")
     pg.wait_for_function(
-        "(r) => { const c = document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\"); return c && c.textContent !== r; }",
+        f"(r) => {{ const c = {RATIO_JS}; return c && c.textContent !== r; }}",
         arg=ratio,
     )
     run_ratio = metric_cells(pg, "rms_e_p")[2]
@@ -130,7 +142,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     # The reference lane is picked in the header: against SOFNN-SMC, SMC is the larger one.
     pg.select_option("#metrics-mode", "transient")
     pg.select_option("#metrics-ref", "1")
-    pg.wait_for_function("document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\")?.textContent.endsWith('×')")
+    pg.wait_for_function(f"{RATIO_JS}?.textContent.endsWith('×')")
     assert float(metric_cells(pg, "rms_e_p")[1].rstrip("×")) >= 20
     assert pg.omr_log.console_errors == []
 
@@ -139,7 +151,8 @@ def test_preview_lanes_show_both_errors(lecture):
     """Fig. 15: a preview lane's error to its own re-plan and to the original Pd are both shown, named."""
     pg = lecture("fig15_line_preview")
     run_until(pg, 4)
-    pg.select_option("#metrics-mode", "run")
+    pg.select_option("#window", "0")  # both errors over every sample so far, from the same samples
+    pg.select_option("#metrics-mode", "window")
     assert "P_ref" in row_head(pg, "rms_e_p") and "Pd" in row_head(pg, "rms_e_pd")
     pg.wait_for_function("document.querySelector(\"#metrics tr[data-row='rms_e_pd'] td.val\")?.textContent !== '–'")
     ps_ref = metric_cells(pg, "rms_e_p", ".val")
@@ -151,7 +164,7 @@ def test_preview_lanes_show_both_errors(lecture):
     # Lane 0 previews: its error to Pd (the phase shift of its plan included) is far larger than to P_ref.
     assert num(ps_pd[0]) * scale[unit_pd] > 10 * num(ps_ref[0]) * scale[unit_ref]
     # Lane 1 does not preview: both errors are the same number.
-    assert num(ps_pd[1]) * scale[unit_pd] == pytest.approx(num(ps_ref[1]) * scale[unit_ref], rel=0.02)
+    assert num(ps_pd[1]) * scale[unit_pd] == pytest.approx(num(ps_ref[1]) * scale[unit_ref], rel=0.01)
 
 
 def test_chart_zoom_pan_measure_log(lecture):
@@ -216,7 +229,8 @@ def test_four_lanes_and_diverged_lanes_fit(lecture, live_server, size):
         assert r["x"] + r["width"] <= size[0] + 1 and r["y"] + r["height"] <= size[1] + 1
     # every lane's parameter column: its header names the lane in full and can be scrolled into view
     heads = pg.locator("details[data-group='outer loop'] .lane-heads span")
-    names = [lane["name"] for lane in json.loads(urllib.request.urlopen(f"{live_server}/api/sessions/{sid}").read())["lanes"]]
+    with urllib.request.urlopen(f"{live_server}/api/sessions/{sid}") as r:  # noqa: S310 (local test server)
+        names = [lane["name"] for lane in json.loads(r.read())["lanes"]]
     assert heads.count() == 4
     for k in range(4):
         h = heads.nth(k)
@@ -256,7 +270,7 @@ def test_presenter_mode(lecture):
     pg.click("#btn-presenter")
     pg.wait_for_function("document.body.classList.contains('presenter')")
     assert pg.locator("#sidebar").is_hidden() and pg.locator("#scene-card").is_hidden()
-    pg.wait_for_function("document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800")
+    pg.wait_for_function(WIDE_CHART_JS)
     after = pg.locator("#charts-card").bounding_box()
     assert after["width"] * after["height"] > 2.5 * before["width"] * before["height"]
     assert pg.evaluate(OFF_SCREEN_JS) == []
@@ -322,6 +336,7 @@ SHOTS = [
     ("lecture-fig8-dark", "fig8_figure_eight", (1366, 768), "dark", (), False),
     ("lecture-fig8-dark-1920", "fig8_figure_eight", (1920, 1080), "dark", (), False),
     ("lecture-fig8-presenter", "fig8_figure_eight", (1366, 768), "light", (), True),
+    ("lecture-fig8-presenter-log-1920", "fig8_figure_eight", (1920, 1080), "light", (), "log"),
     ("lecture-fig15-1366", "fig15_line_preview", (1366, 768), "light", (), False),
 ]
 
@@ -333,10 +348,12 @@ def test_screenshots(lecture, live_server, name, preset, size, scheme, diverge, 
     pg = lecture(preset, size=size, scheme=scheme)
     for j in diverge:
         patch(live_server, sid_of(pg), j, "H", 150.0)
-    run_until(pg, 10 if preset.startswith("fig8") else 4, speed="4")
+    run_until(pg, 10 if preset.startswith("fig8") else 4)
+    if presenter == "log":
+        pg.check("#log-errors")
     if presenter:
         pg.click("#btn-presenter")
-        pg.wait_for_function("document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800")
+        pg.wait_for_function(WIDE_CHART_JS)
     pg.wait_for_timeout(400)
     ARTIFACTS.mkdir(exist_ok=True)
     pg.screenshot(path=str(ARTIFACTS / f"{name}.png"))

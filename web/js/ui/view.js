@@ -18,7 +18,12 @@ export function createViewTools(io) {
   skip.addEventListener("change", () => io.rebuild());
   unzoom.addEventListener("click", () => io.resetZoom());
 
+  let regrid = false; // presenter mode shows one chart: the "all charts" grid comes back on leaving
   function setPresenter(on) {
+    const grid = $("charts").classList.contains("grid");
+    if (on && grid) $("btn-grid").click();
+    if (!on && regrid && !grid) $("btn-grid").click();
+    regrid = on && (grid || regrid);
     document.body.classList.toggle("presenter", on);
     presenter.setAttribute("aria-pressed", String(on));
     presenter.textContent = on ? "exit presenter" : "presenter";
