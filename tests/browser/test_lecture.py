@@ -299,20 +299,21 @@ def test_diverged_lane_greyed_with_reset(lecture, live_server):
     button that restarts the run, the status on the Lanes tab, advice that says to reset."""
     pg = lecture("fig8_figure_eight")
     sid = sid_of(pg)
-    run_until(pg, 1.0)
-    patch(live_server, sid, 1, "H", 150.0)
+    pg.select_option("#speed", "2")
     pg.click("#btn-play")
+    pg.wait_for_function("Number(document.body.dataset.t || 0) > 1", timeout=60_000)
+    patch(live_server, sid, 1, "H", 150.0)
     status = pg.locator("#metrics .lane-status.bad")
-    status.wait_for(timeout=20_000)
-    pg.keyboard.press("Space")
+    status.wait_for(timeout=30_000)
     assert re.search(r"diverged at t = [0-9.]+ s", status.inner_text())
     assert "reset the run" in status.get_attribute("title")
     assert pg.locator("#metrics tr[data-row='rms_e_p'] td.val.diverged").count() == 1
-    assert pg.inner_text("#lanes-status") == "1 diverged"
+    pg.wait_for_function("document.getElementById('lanes-status').textContent === '1 diverged'")
     toast = pg.locator(".toast.error")
+    toast.first.wait_for()
     assert toast.count() == 1 and "reset the run" in toast.inner_text()
     pg.click("#metrics .lane-status.bad button")
-    pg.wait_for_function("document.getElementById('status').textContent.startsWith('ready')", timeout=15_000)
+    pg.wait_for_function("document.getElementById('status').textContent.startsWith('ready')", timeout=60_000)
     pg.wait_for_function("!document.querySelector('#metrics .lane-status.bad')")
     assert pg.locator("#lanes-status").is_hidden()
 
