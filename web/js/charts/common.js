@@ -160,7 +160,7 @@ export function fmtTick(v) {
   if (v === null || v === undefined) return ""; // a tick the axis leaves unlabelled (log axes)
   if (v === 0) return "0";
   const a = Math.abs(v);
-  if (a >= 1e4 || a < 1e-3) return v.toExponential(1).replace("e+", "e");
+  if (a >= 1e4 || a < 1e-3) return v.toExponential(1).replace(".0e", "e").replace("e+", "e");
   return `${+v.toPrecision(3)}`;
 }
 

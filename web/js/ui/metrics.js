@@ -66,8 +66,10 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       const server = l.metrics || {};
       if (!v.ring) return server;
       const w = windowMetrics(v.ring, l.index, tMin, tMax);
+      // A diverged lane: only what the samples say up to its divergence (the server's run-so-far figures
+      // keep averaging its frozen state); "–" when the window starts after it.
+      if (tMax < Infinity) return w;
       if (mode !== "run") return { ...server, ...w };
-      if (tMax < Infinity && ringFrom0) return { ...server, ...w };
       // Run so far: the server's full-rate metrics; the Pd error only when the ring reaches back to t = 0.
       return { ...server, rms_e_pd: ringFrom0 ? w.rms_e_pd : NaN, max_e_pd: ringFrom0 ? w.max_e_pd : NaN };
     });
