@@ -96,7 +96,8 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       head.append(th);
       cols.push({ k, ratio: false });
       if (refLane >= 0 && k !== refLane) {
-        const rh = h("th", { scope: "col", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, `÷ ${lanes[refLane].name}`);
+        // a td with the columnheader role: the header row keeps one th per lane (and the metric's)
+        const rh = h("td", { role: "columnheader", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, `÷ ${lanes[refLane].name}`);
         rh.style.setProperty("--lane", l.colour);
         head.append(rh);
         cols.push({ k, ratio: true });
