@@ -96,6 +96,7 @@ class StreamMixin:
                     "index": j,
                     "status": status,
                     "reason": lane.reason or None,
+                    "diverged_at": lane.diverged_at,
                     "metrics": self._metrics[j],
                     "access": sim.last_access(j),  # plain floats and ints; the encoder nulls a non-finite ω
                     "n_rules": lane.rules["n_rules"].tolist(),
