@@ -257,6 +257,15 @@ class ScenarioConfig(_Model):
         ge=1.0,
         le=1e5,
     )
+    margin_rate: float = _sim(
+        10.0,
+        "Stability margin rate",
+        "How often the one-step margin ρ (method.md §10) is computed, at fixed steps; 0 turns it off. At most "
+        "once per step.",
+        unit="Hz",
+        ge=0.0,
+        le=50.0,
+    )
     sample_cap: int = _sim(
         16384,
         "Sample buffer cap",

@@ -31,6 +31,7 @@ from .control import CONTROLLERS
 from .dynamics import READINGS, inertia_matrix
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv
+from .margin import ADVICE, Margin, MarginSeries, margin_at, margin_check
 from .metrics import window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry
 from .recorder import Recorder
@@ -90,6 +91,8 @@ class Lane:
     last_row: np.ndarray | None = None
     kernel_seconds: float = 0.0
     kernel_steps: int = 0
+    margin: MarginSeries | None = None
+    margin_seconds: float = 0.0
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -132,6 +135,9 @@ class Simulation:
         self.dt = sc.dt
         self.total_steps = int(round(sc.horizon / sc.dt))
         self.decim = max(1, int(round(1.0 / (sc.dt * sc.record_rate))))
+        # the one-step margin is checked before the steps k = 1 + m·margin_every, m = 0, 1, ... (0: never); from
+        # k = 1 on, since step 0 has no ω̇_d (method.md §4) and so is a different map
+        self.margin_every = max(1, int(round(1.0 / (sc.dt * sc.margin_rate)))) if sc.margin_rate > 0 else 0
         self.step_index = 0
         self.events: list[Event] = []
         self._hash = hashlib.sha256()
@@ -157,7 +163,9 @@ class Simulation:
     def _new_lane(self, cfg: LaneConfig) -> Lane:
         p = self.config.scenario.initial_pose
         state = np.array([p.X, p.Y, p.theta, 0.0, 0.0, 0.0, 0.0])
-        return Lane(cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity))
+        lane = Lane(cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity))
+        lane.margin = MarginSeries(self.dt)
+        return lane
 
     @property
     def time(self) -> float:
@@ -216,29 +224,37 @@ class Simulation:
             qw[:] = lane.state
             rows[:expected] = lane.last_row
             return expected
-        t0 = time.perf_counter()
-        steps, n_samp, bits = K.advance_lane(
-            k0,
-            n,
-            self.dt,
-            self.decim,
-            self.traj,
-            self.scen,
-            self.M,
-            self.M_inv,
-            self.D_omega,
-            self.J_plus,
-            lane.lp,
-            lane.plan,
-            lane.state,
-            lane.omega_d_prev,
-            lane.tau_prev,
-            lane.acc,
-            *rule_arrays(lane.rules),
-            qw,
-            rows,
-        )
-        lane.kernel_seconds += time.perf_counter() - t0
+        steps, n_samp, bits = 0, 0, 0
+        every = self.margin_every
+        while steps < n and not bits & K.ST_DIVERGED:  # segments end where a margin check is due
+            k = k0 + steps
+            if every and k > 0 and (k - 1) % every == 0:
+                self._check_margin(lane, k)
+            seg = n - steps if not every else min(n - steps, every - (k - 1) % every if k > 0 else 1)
+            t0 = time.perf_counter()
+            done, samp, b = K.advance_lane(
+                k,
+                seg,
+                self.dt,
+                self.decim,
+                self.traj,
+                self.scen,
+                self.M,
+                self.M_inv,
+                self.D_omega,
+                self.J_plus,
+                lane.lp,
+                lane.plan,
+                lane.state,
+                lane.omega_d_prev,
+                lane.tau_prev,
+                lane.acc,
+                *rule_arrays(lane.rules),
+                qw[steps:],
+                rows[n_samp:],
+            )
+            lane.kernel_seconds += time.perf_counter() - t0
+            steps, n_samp, bits = steps + done, n_samp + samp, bits | b
         lane.kernel_steps += steps
         if n_samp:
             lane.last_row = rows[n_samp - 1].copy()
@@ -259,24 +275,75 @@ class Simulation:
             lane.reason = self._divergence_reason(lane, k0 + steps)
         return expected
 
+    def _lane_margin(self, lane: Lane, step: int) -> Margin:
+        """The one-step margin of a lane at its current state, before step ``step`` (method.md §10)."""
+        return margin_at(
+            step * self.dt,
+            self.dt,
+            self.traj,
+            lane.plan,
+            self.scen,
+            self.M_inv,
+            self.J_plus,
+            lane.lp,
+            lane.state,
+            lane.rules,
+        )
+
+    def _check_margin(self, lane: Lane, step: int) -> None:
+        """Record the margin before step ``step`` in the lane's low-rate series."""
+        t0 = time.perf_counter()
+        r = lane.rules
+        args = (step * self.dt, self.dt, self.traj, lane.plan, self.scen, self.M_inv, self.J_plus, lane.lp)
+        rho, rho_fast, term, ok = margin_check(*args, lane.state, r["centres"], r["widths"], r["theta"], r["n_rules"])
+        if not ok:
+            m = self._lane_margin(lane, step)
+            rho, rho_fast, term = m.rho, m.rho_fast, m.term_index
+        lane.margin.append(step, rho, rho_fast, term)
+        lane.margin_seconds += time.perf_counter() - t0
+
     def _divergence_reason(self, lane: Lane, step: int) -> str:
+        """Why a lane diverged: the ratio over its limit, if one is, and what the one-step margin saw."""
         ratios = stability_ratios(self.config.scenario, lane.config)
-        at = f"at t = {step * self.dt:.4f} s"
+        at = f"diverged at t = {step * self.dt:.4f} s"
         if ratios["inner"] >= ratios["inner_limit"]:
-            return (
-                f"diverged {at}: the inner-loop ratio dt·λmax(M⁻¹H) = {ratios['inner']:.3g} exceeds its "
+            head = (
+                f"{at}: the inner-loop ratio dt·λmax(M⁻¹H) = {ratios['inner']:.3g} exceeds its "
                 f"explicit-Euler limit {ratios['inner_limit']}; lower H or dt"
             )
-        if ratios["adaptation"] >= ratios["adaptation_limit"]:
-            return (
-                f"diverged {at}: the adaptation ratio dt·γ/h = {ratios['adaptation']:.3g} exceeds its limit "
+        elif ratios["adaptation"] >= ratios["adaptation_limit"]:
+            head = (
+                f"{at}: the adaptation ratio dt·γ/h = {ratios['adaptation']:.3g} exceeds its limit "
                 f"{ratios['adaptation_limit']}; raise Γr or lower dt"
             )
+        else:
+            head = f"{at}: " + self._margin_story(lane, step)
+            return (
+                f"{head} (both explicit-Euler ratios were below their limits: inner {ratios['inner']:.3g} < "
+                f"{ratios['inner_limit']:g}, adaptation {ratios['adaptation']:.3g} < {ratios['adaptation_limit']:g})"
+            )
+        return f"{head}; " + self._margin_story(lane, step)
+
+    def _margin_story(self, lane: Lane, step: int) -> str:
+        """What the margin showed before a divergence at ``step``, and at the last sane state."""
+        last = self._lane_margin(lane, step)  # the state was left at its last sane value
+        series = lane.margin
+        if series.first_above is not None:
+            return (
+                f"the one-step margin ρ first exceeded 1 at t = {series.first_above:.4f} s and reached "
+                f"{series.max_rho:.3g} at t = {series.max_step * self.dt:.4f} s, dominated by the {series.max_term} "
+                f"({ADVICE[series.max_term]}); at the last sane state ρ = {last.rho:.3g} ({last.term})"
+            )
+        if series.n == 0:
+            checked = "was not checked before (margin_rate = 0 or too early)"
+        else:
+            checked = (
+                f"stayed ≤ 1 at every check (max {series.max_rho:.4g} at t = {series.max_step * self.dt:.4f} s): "
+                "it grew between checks"
+            )
         return (
-            f"diverged {at}: the state left its sane bounds (|ω| < {K.OMEGA_BOUND:g} rad/s, |X|, |Y| < "
-            f"{K.POSITION_BOUND:g} m) although both stability ratios are below their limits (inner "
-            f"{ratios['inner']:.3g} < {ratios['inner_limit']}, adaptation {ratios['adaptation']:.3g} < "
-            f"{ratios['adaptation_limit']})"
+            f"the one-step margin ρ {checked}; at the last sane state ρ = {last.rho:.3g}, dominated by the "
+            f"{last.term} ({ADVICE[last.term]})"
         )
 
     # --- live changes -----------------------------------------------------------------------------------
@@ -413,6 +480,18 @@ class Simulation:
     def stability(self, lane: int) -> dict[str, float]:
         """Both stability ratios of method.md §10 for a lane."""
         return stability_ratios(self.config.scenario, self.lanes[lane].config)
+
+    def margin(self, lane: int) -> Margin:
+        """The one-step margin ρ of a lane at its current state (method.md §10), computed now."""
+        return self._lane_margin(self.lanes[lane], self.step_index)
+
+    def margins(self, lane: int) -> dict[str, np.ndarray]:
+        """A lane's recorded margin checks: ``t`` [s], ``rho``, ``rho_fast``, ``term`` (index into ``TERMS``)."""
+        return self.lanes[lane].margin.arrays()
+
+    def margin_summary(self, lane: int) -> dict[str, Any]:
+        """A lane's maximum ρ (with its time and term) and the first time ρ exceeded 1 (None if never)."""
+        return self.lanes[lane].margin.summary()
 
 
 def _plain(value: Any) -> Any:

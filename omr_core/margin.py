@@ -1,0 +1,856 @@
+r"""The one-step stability margin of method.md §10: the spectral radius ρ of the closed-loop step's Jacobian.
+
+The closed-loop step of method.md §11 is a map x_{k+1} = Φ(x_k; t_k). Its state is
+
+- the pose q = (X, Y, θ) and the wheel speeds ω (eqs. (1)-(4), (14)-(16));
+- the previous step's ω_d, which enters the backward difference ω̇_d = (ω_d − ω_d,k−1)/dt of the feed-forward
+  M ω̇_d in eq. (13) (method.md §4): without it the map is not a function of its state;
+- for SOFNN-SMC, the consequents θ of the rules accessed at the current ω (eq. (12)).
+
+The reference is held at t_k and the rule structure is frozen (a rule grown by Alg. 1, step 3 is an event, not
+a slope). Linearised, the step reads
+
+.. math::
+
+    \omega_{k+1} = \omega_k + (\omega_{d,k} - \omega_{d,k-1})
+                   - dt\,M^{-1}\big(H s_k + F(\omega_k, t_k) - \hat F(\omega_k|\theta_k)\big),
+
+so the inner loop's effective gain is H_eff = H + ∂F/∂ω − ∂F̂/∂ω (method.md §10), and the adaptation
+θ_{k+1} = θ_k + dt·γ·s_k·ζ(ω_k) couples through the same ζ. The Jacobian is written as the identity plus one
+increment per term, J = I + Σ_t ΔJ_t, with the terms
+
+- ``outer loop``: pose kinematics (§2), the P loop and feed-forward (16) through ω_d and ω̇_d;
+- ``inner gain``: −dt M⁻¹ H ∂s/∂x (eq. (13));
+- ``F slope``: −dt M⁻¹ ∂F/∂ω (eq. (29), plus the optional gyroscopic term);
+- ``F̂ slope``: +dt M⁻¹ ∂F̂/∂ω = dt M⁻¹ θᵀζ'(ω) (eq. (11));
+- ``adaptation``: the coupling of θ into ω and of s into θ (eq. (12)).
+
+θ directions orthogonal to ζ(ω_k) leave F̂(ω_k) unchanged and are left unchanged by the step (eq. (12) only
+moves θ along ζ): they form an invariant subspace with eigenvalue exactly 1 (parameter drift, not growth). The
+margin is taken on the quotient by that subspace, whose coordinate per wheel is α_i = ζ_iᵀθ_i = F̂_i. The state
+of the reduced map is therefore (q, ω, ω_d,k−1, α): 11 entries for SMC, up to 15 for SOFNN-SMC.
+
+ρ < 1: locally contracting; ρ > 1: a perturbation grows. The dominant term is the one whose increment moves
+the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ, λ = 1 + Σ_t c_t exactly,
+c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
+
+References
+----------
+.. [1] P. Qin, T. Zhao, Y. Zhang, Entropy 25(2):248 (2023), eqs. (1)-(4), (11)-(16), (29); method.md §10-§11.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ._kernel import LP_GAMMA_DT, LP_H1, LP_K1, LP_MT1, LP_SOFNN, SC_GYRO, SC_L, SC_MASS, SC_R, SC_READING, SC_SCALE
+from .control import outer_loop, tracking_errors
+from .dynamics import READING_A, READING_B, READING_C
+from .fuzzy import membership
+from .kinematics import body_velocity, wheel_speeds
+from .preview import reference_point
+
+TERMS = ("outer loop", "inner gain", "F slope", "F̂ slope", "adaptation")
+T_OUTER, T_INNER, T_F, T_FHAT, T_ADAPT = range(5)
+N_TERMS = 5
+
+# Reduced state layout: pose, wheel speeds, previous ω_d, one α per wheel.
+X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
+N_X = 15
+
+FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
+WARN = 0.95  # warn when a fast mode's |λ| exceeds this
+UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
+
+ADVICE = {
+    "outer loop": "the outer P gains k1-k3 are too high for dt: lower k1-k3 or dt",
+    "inner gain": "H is too high for dt (dt·h/Iw near 2): lower H or dt",
+    "F slope": "the uncertainty's slope ∂F/∂ω adds to H: lower the uncertainty scale, H or dt",
+    "F̂ slope": "learned network too steep: lower γ = 1/Γr, i.e. raise Γr",
+    "adaptation": "the coupled (s, θ) loop is too fast (dt·γ/h): raise Γr or lower dt",
+}
+
+
+@njit(cache=True, nogil=True)
+def uncertainty_slope(omega, t, reading, scale, out):
+    """Diagonal slope ∂F_i/∂ω_i of eq. (29) for each reading (F_i depends on ω_i only).
+
+    Parameters
+    ----------
+    omega : ndarray, shape (4,)
+        Wheel speeds [rad/s].
+    t : float
+        Time [s].
+    reading : int
+        READING_NONE, READING_A, READING_B or READING_C.
+    scale : float
+        Factor on F [-].
+    out : ndarray, shape (4,)
+        Receives ∂F_i/∂ω_i [N·m·s/rad].
+    """
+    w1, w2, w3 = omega[0], omega[1], omega[2]
+    out[:] = 0.0
+    if reading == READING_A:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 4.0, 2.0
+    elif reading == READING_B:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1), -10.0 * math.sin(w2), 4.0, 2.0
+    elif reading == READING_C:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 8.0 * w3, 1.0
+    for i in range(4):
+        out[i] *= scale
+
+
+@njit(cache=True, nogil=True)
+def _gyro_slope(omega, R, L, m, J_plus, out):
+    """∂/∂ω of the gyroscopic term J⁺ᵀ C(v) v, v = J⁺ω (method.md §3 caveat), into ``out`` (4, 4)."""
+    v = np.empty(3)
+    body_velocity(omega, R, L, v)
+    for j in range(4):
+        dcx = -m * (J_plus[2, j] * v[1] + v[2] * J_plus[1, j])  # C v = (−m Vz Vy, m Vz Vx, 0)
+        dcy = m * (J_plus[2, j] * v[0] + v[2] * J_plus[0, j])
+        for i in range(4):
+            out[i, j] = J_plus[0, i] * dcx + J_plus[1, i] * dcy
+
+
+@njit(cache=True, nogil=True)
+def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
+    r"""The SOFNN of wheel i at x over the rules with μ > Mt1 (Alg. 1, step 4): F̂', Σζ², Σζζ'.
+
+    With μ_k from eq. (10), g_k = −2(x − c_k)/σ_k² and ζ_k = μ_k/Σμ (eq. (11)),
+
+    .. math:: \zeta_k' = \zeta_k (g_k - \textstyle\sum_l \zeta_l g_l), \qquad
+              \hat F' = \textstyle\sum_k \theta_k \zeta_k'
+
+    Parameters
+    ----------
+    i : int
+        Wheel index 0..3.
+    x : float
+        Network input ω_i [rad/s].
+    Mt1 : float
+        Activation threshold [-].
+    centres, widths, theta : ndarray, shape (4, cap)
+        Rule base (internals.md §1.1).
+    n_rules : ndarray, shape (4,)
+        Rule counts.
+
+    Returns
+    -------
+    slope : float
+        ∂F̂_i/∂ω_i [N·m·s/rad].
+    s2 : float
+        Σζ_k² [-] (0 when no rule fires).
+    zz : float
+        Σζ_kζ'_k [s/rad].
+    """
+    tot = 0.0
+    tg = 0.0
+    for k in range(n_rules[i]):
+        mu = membership(x, centres[i, k], widths[i, k])
+        if mu > Mt1:
+            tot += mu
+            tg += mu * (-2.0 * (x - centres[i, k]) / (widths[i, k] * widths[i, k]))
+    if tot <= 0.0:
+        return 0.0, 0.0, 0.0
+    g_bar = tg / tot
+    slope = 0.0
+    s2 = 0.0
+    zz = 0.0
+    for k in range(n_rules[i]):
+        mu = membership(x, centres[i, k], widths[i, k])
+        if mu > Mt1:
+            z = mu / tot
+            dz = z * (-2.0 * (x - centres[i, k]) / (widths[i, k] * widths[i, k]) - g_bar)
+            slope += theta[i, k] * dz
+            s2 += z * z
+            zz += z * dz
+    return slope, s2, zz
+
+
+@njit(cache=True, nogil=True)
+def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, widths, theta, n_rules):
+    """The increments ΔJ_t of the one-step Jacobian, J = I + Σ_t ΔJ_t, at the current state (module docstring).
+
+    Parameters
+    ----------
+    t : float
+        Time of the step about to run [s] (the reference is held there).
+    dt : float
+        Time step [s].
+    traj, plan, scen, M_inv, J_plus, lp : ndarray
+        As passed to ``_kernel.advance_lane``.
+    state : ndarray, shape (7,)
+        Pose and wheel speeds. (The step is affine in ω_d,k−1, so its Jacobian does not depend on its value.)
+    centres, widths, theta, n_rules : ndarray
+        The lane's rule base.
+
+    Returns
+    -------
+    terms : ndarray, shape (5, 15, 15)
+        ΔJ for outer loop, inner gain, F slope, F̂ slope, adaptation (``TERMS`` order).
+    keep : ndarray, shape (15,), bool
+        Which state entries exist (α_i only for SOFNN-SMC and a wheel with a firing rule).
+    """
+    terms = np.zeros((N_TERMS, N_X, N_X))
+    keep = np.ones(N_X, dtype=np.bool_)
+    R, L = scen[SC_R], scen[SC_L]
+    q = state[0:3]
+    omega = state[3:7]
+    ref = np.empty(6)
+    E = np.empty(3)
+    e = np.empty(3)
+    v_c = np.empty(3)
+    omega_d = np.empty(4)
+    reference_point(t, traj, plan, ref)
+    tracking_errors(q, ref, E, e)  # eqs. (14)-(15)
+    k = lp[LP_K1 : LP_K1 + 3]
+    outer_loop(q, ref, e, k, v_c)  # eq. (16)
+    wheel_speeds(v_c, R, L, omega_d)  # eq. (1)
+    c, s = math.cos(q[2]), math.sin(q[2])
+    v_rx, v_ry = c * ref[3] + s * ref[4], -s * ref[3] + c * ref[4]
+    dvc = np.zeros((3, 3))  # ∂v_c/∂q of eq. (16) with (15)
+    dvc[0, 0], dvc[0, 1], dvc[0, 2] = -k[0] * c, -k[0] * s, v_ry + k[0] * e[1]
+    dvc[1, 0], dvc[1, 1], dvc[1, 2] = k[1] * s, -k[1] * c, -v_rx - k[1] * e[0]
+    dvc[2, 2] = -k[2]
+    dwd = np.zeros((4, 3))  # ∂ω_d/∂q = J ∂v_c/∂q, eq. (1) column by column
+    col_in = np.empty(3)
+    col_out = np.empty(4)
+    for j in range(3):
+        for r in range(3):
+            col_in[r] = dvc[r, j]
+        wheel_speeds(col_in, R, L, col_out)
+        dwd[:, j] = col_out
+    ds = np.zeros((4, N_X))  # ∂s/∂x, s = ω_d − ω
+    ds[:, X_Q : X_Q + 3] = dwd
+    for i in range(4):
+        ds[i, X_OMEGA + i] = -1.0
+    # outer loop: pose kinematics (§2), ω_d and ω̇_d through q, the previous ω_d
+    v = np.empty(3)
+    body_velocity(omega, R, L, v)
+    to = terms[T_OUTER]
+    to[0, 2] = dt * (-s * v[0] - c * v[1])
+    to[1, 2] = dt * (c * v[0] - s * v[1])
+    for j in range(4):
+        to[0, X_OMEGA + j] = dt * (c * J_plus[0, j] - s * J_plus[1, j])
+        to[1, X_OMEGA + j] = dt * (s * J_plus[0, j] + c * J_plus[1, j])
+        to[2, X_OMEGA + j] = dt * J_plus[2, j]
+    for i in range(4):
+        to[X_OMEGA + i, X_Q : X_Q + 3] = dwd[i]
+        to[X_OMEGA + i, X_PREV + i] = -1.0
+        to[X_PREV + i, X_Q : X_Q + 3] = dwd[i]
+        to[X_PREV + i, X_PREV + i] = -1.0  # ω_d,k replaces ω_d,k−1: J_pp = 0
+    # inner gain, F slope, F̂ slope: rows of ω through dt M⁻¹ (eq. (13) in eq. (4))
+    H = lp[LP_H1 : LP_H1 + 4]
+    dF = np.empty(4)
+    uncertainty_slope(omega, t, int(scen[SC_READING]), scen[SC_SCALE], dF)
+    dFm = np.zeros((4, 4))
+    for i in range(4):
+        dFm[i, i] = dF[i]
+    if scen[SC_GYRO] != 0.0:
+        dG = np.empty((4, 4))
+        _gyro_slope(omega, R, L, scen[SC_MASS], J_plus, dG)
+        dFm += dG
+    sofnn = lp[LP_SOFNN] != 0.0
+    dFhat = np.zeros(4)
+    s2 = np.zeros(4)
+    zz = np.zeros(4)
+    if sofnn:
+        for i in range(4):
+            dFhat[i], s2[i], zz[i] = network_slope(i, omega[i], lp[LP_MT1], centres, widths, theta, n_rules)
+    for r in range(4):
+        for i in range(4):
+            a = dt * M_inv[r, i]
+            for col in range(N_X):
+                terms[T_INNER, X_OMEGA + r, col] += a * H[i] * ds[i, col]
+            for j in range(4):
+                terms[T_F, X_OMEGA + r, X_OMEGA + j] -= a * dFm[i, j]
+            terms[T_FHAT, X_OMEGA + r, X_OMEGA + i] += a * dFhat[i]
+            if sofnn and s2[i] > 0.0:
+                terms[T_ADAPT, X_OMEGA + r, X_ALPHA + i] = a  # ∂ω'/∂α_i: F̂_i enters τ
+    # adaptation, eq. (12) seen through α_i = ζ_iᵀθ_i: α_i' = α_i + dt·γ·(Σζ² s_i)
+    sd = np.empty(4)
+    for i in range(4):
+        sd[i] = omega_d[i] - omega[i]
+    gdt = lp[LP_GAMMA_DT]
+    for i in range(4):
+        if not (sofnn and s2[i] > 0.0):
+            keep[X_ALPHA + i] = False
+            continue
+        for col in range(N_X):
+            terms[T_ADAPT, X_ALPHA + i, col] = gdt * s2[i] * ds[i, col]
+        terms[T_ADAPT, X_ALPHA + i, X_OMEGA + i] += gdt * sd[i] * zz[i]
+    return terms, keep
+
+
+@dataclass(frozen=True)
+class Margin:
+    """The one-step margin at one state.
+
+    Attributes
+    ----------
+    rho : float
+        Spectral radius ρ of the one-step Jacobian (reduced state, module docstring) [-].
+    rho_fast : float
+        The largest |λ| among the fast modes, |λ − 1| > ``FAST`` (0 if none) [-]. Slow modes (the outer loop,
+        λ ≈ 1 − dt·k; slow adaptation) sit just below 1 by nature; the fast ones are those the explicit-Euler
+        step pushes out of the unit circle, so they carry the early warning (``WARN``).
+    eigenvalue : complex
+        The critical eigenvalue λ*: the dominant one if ρ ≥ 1, else the largest fast mode (else the dominant).
+    term : str
+        The term with the largest |c_t| for λ* (one of ``TERMS``).
+    contributions : dict of str to complex
+        c_t for every term: λ* = 1 + Σ_t c_t.
+    """
+
+    rho: float
+    rho_fast: float
+    eigenvalue: complex
+    term: str
+    contributions: dict[str, complex]
+
+    @property
+    def term_index(self) -> int:
+        """Index of the critical term in ``TERMS``."""
+        return TERMS.index(self.term)
+
+    @property
+    def level(self) -> str:
+        """``unstable`` (ρ > 1), ``warn`` (a fast mode above ``WARN``) or ``ok``."""
+        return level(self.rho, self.rho_fast)
+
+
+def level(rho: float, rho_fast: float) -> str:
+    """Classify a margin: ``unstable`` if ρ > 1 (or not finite), ``warn`` if ρ_fast > ``WARN``, else ``ok``."""
+    if not rho <= 1.0 + UNIT_TOL:
+        return "unstable"
+    return "warn" if rho_fast > WARN else "ok"
+
+
+@njit(cache=True, nogil=True)
+def _reduced(terms, keep):
+    """The increments and J = I + Σ_t ΔJ_t over the existing state entries."""
+    idx = np.nonzero(keep)[0]
+    n = idx.size
+    d = np.empty((terms.shape[0], n, n))
+    J = np.eye(n)
+    for t in range(terms.shape[0]):
+        for a in range(n):
+            for b in range(n):
+                d[t, a, b] = terms[t, idx[a], idx[b]]
+                J[a, b] += d[t, a, b]
+    return d, J
+
+
+@njit(cache=True, nogil=True)
+def _balance(a, n):
+    """Balance a (1-based, n×n) by powers of 2 so that rows and columns have similar norms (eigenvalues kept)."""
+    done = False
+    while not done:
+        done = True
+        for i in range(1, n + 1):
+            r = 0.0
+            c = 0.0
+            for j in range(1, n + 1):
+                if j != i:
+                    c += abs(a[j, i])
+                    r += abs(a[i, j])
+            if c != 0.0 and r != 0.0:
+                g = r / 2.0
+                f = 1.0
+                tot = c + r
+                while c < g:
+                    f *= 2.0
+                    c *= 4.0
+                g = r * 2.0
+                while c > g:
+                    f /= 2.0
+                    c /= 4.0
+                if (c + r) / f < 0.95 * tot:
+                    done = False
+                    for j in range(1, n + 1):
+                        a[i, j] /= f
+                        a[j, i] *= f
+
+
+@njit(cache=True, nogil=True)
+def _hessenberg(a, n):
+    """Reduce a (1-based) to upper Hessenberg form by stabilised elimination (eigenvalues kept)."""
+    for m in range(2, n):
+        x = 0.0
+        i = m
+        for j in range(m, n + 1):
+            if abs(a[j, m - 1]) > abs(x):
+                x = a[j, m - 1]
+                i = j
+        if i != m:
+            for j in range(m - 1, n + 1):
+                a[i, j], a[m, j] = a[m, j], a[i, j]
+            for j in range(1, n + 1):
+                a[j, i], a[j, m] = a[j, m], a[j, i]
+        if x != 0.0:
+            for i in range(m + 1, n + 1):
+                y = a[i, m - 1]
+                if y != 0.0:
+                    y /= x
+                    a[i, m - 1] = y
+                    for j in range(m, n + 1):
+                        a[i, j] -= y * a[m, j]
+                    for j in range(1, n + 1):
+                        a[j, m] += y * a[j, i]
+    for i in range(3, n + 1):
+        for j in range(1, i - 1):
+            a[i, j] = 0.0
+
+
+@njit(cache=True, nogil=True)
+def _hqr(a, n, wr, wi):
+    """Eigenvalues of an upper Hessenberg a (1-based) by the shifted (Francis double-step) QR algorithm.
+
+    Returns False if an eigenvalue did not converge in 60 iterations (the caller falls back to LAPACK).
+    """
+    anorm = 0.0
+    for i in range(1, n + 1):
+        for j in range(max(i - 1, 1), n + 1):
+            anorm += abs(a[i, j])
+    nn = n
+    t = 0.0
+    p = q = r = x = y = z = w = 0.0
+    while nn >= 1:
+        its = 0
+        while True:
+            l = 1  # noqa: E741
+            for ll in range(nn, 1, -1):
+                s = abs(a[ll - 1, ll - 1]) + abs(a[ll, ll])
+                if s == 0.0:
+                    s = anorm
+                if abs(a[ll, ll - 1]) + s == s:
+                    a[ll, ll - 1] = 0.0
+                    l = ll  # noqa: E741
+                    break
+            x = a[nn, nn]
+            if l == nn:  # one root found
+                wr[nn] = x + t
+                wi[nn] = 0.0
+                nn -= 1
+            else:
+                y = a[nn - 1, nn - 1]
+                w = a[nn, nn - 1] * a[nn - 1, nn]
+                if l == nn - 1:  # two roots found
+                    p = 0.5 * (y - x)
+                    q = p * p + w
+                    z = math.sqrt(abs(q))
+                    x += t
+                    if q >= 0.0:
+                        z = p + (z if p >= 0.0 else -z)
+                        wr[nn - 1] = wr[nn] = x + z
+                        if z != 0.0:
+                            wr[nn] = x - w / z
+                        wi[nn - 1] = wi[nn] = 0.0
+                    else:
+                        wr[nn - 1] = wr[nn] = x + p
+                        wi[nn - 1] = -z
+                        wi[nn] = z
+                    nn -= 2
+                else:  # no roots yet: a double-shift QR step
+                    if its == 60:
+                        return False
+                    if its == 10 or its == 20 or its == 40:  # exceptional shift
+                        t += x
+                        for i in range(1, nn + 1):
+                            a[i, i] -= x
+                        s = abs(a[nn, nn - 1]) + abs(a[nn - 1, nn - 2])
+                        y = x = 0.75 * s
+                        w = -0.4375 * s * s
+                    its += 1
+                    m = nn - 2
+                    while m >= l:
+                        z = a[m, m]
+                        r = x - z
+                        s = y - z
+                        p = (r * s - w) / a[m + 1, m] + a[m, m + 1]
+                        q = a[m + 1, m + 1] - z - r - s
+                        r = a[m + 2, m + 1]
+                        s = abs(p) + abs(q) + abs(r)
+                        p /= s
+                        q /= s
+                        r /= s
+                        if m == l:
+                            break
+                        u = abs(a[m, m - 1]) * (abs(q) + abs(r))
+                        v = abs(p) * (abs(a[m - 1, m - 1]) + abs(z) + abs(a[m + 1, m + 1]))
+                        if u + v == v:
+                            break
+                        m -= 1
+                    for i in range(m + 2, nn + 1):
+                        a[i, i - 2] = 0.0
+                        if i != m + 2:
+                            a[i, i - 3] = 0.0
+                    for k in range(m, nn):
+                        if k != m:
+                            p = a[k, k - 1]
+                            q = a[k + 1, k - 1]
+                            r = 0.0
+                            if k != nn - 1:
+                                r = a[k + 2, k - 1]
+                            x = abs(p) + abs(q) + abs(r)
+                            if x != 0.0:
+                                p /= x
+                                q /= x
+                                r /= x
+                        s = math.sqrt(p * p + q * q + r * r)
+                        if p < 0.0:
+                            s = -s
+                        if s != 0.0:
+                            if k == m:
+                                if l != m:
+                                    a[k, k - 1] = -a[k, k - 1]
+                            else:
+                                a[k, k - 1] = -s * x
+                            p += s
+                            x = p / s
+                            y = q / s
+                            z = r / s
+                            q /= p
+                            r /= p
+                            for j in range(k, nn + 1):
+                                p = a[k, j] + q * a[k + 1, j]
+                                if k != nn - 1:
+                                    p += r * a[k + 2, j]
+                                    a[k + 2, j] -= p * z
+                                a[k + 1, j] -= p * y
+                                a[k, j] -= p * x
+                            mmin = nn if nn < k + 3 else k + 3
+                            for i in range(l, mmin + 1):
+                                p = x * a[i, k] + y * a[i, k + 1]
+                                if k != nn - 1:
+                                    p += z * a[i, k + 2]
+                                    a[i, k + 2] -= p * r
+                                a[i, k + 1] -= p * q
+                                a[i, k] -= p
+            if l >= nn - 1:  # the active block is solved: restart on the deflated matrix
+                break
+    return True
+
+
+@njit(cache=True, nogil=True)
+def eigenvalues(J):
+    """Eigenvalues of a small real square matrix: balancing, Hessenberg reduction, shifted QR.
+
+    Parameters
+    ----------
+    J : ndarray, shape (n, n)
+
+    Returns
+    -------
+    lam : ndarray, shape (n,), complex128
+        The eigenvalues (in no particular order).
+    ok : bool
+        False if the QR iteration did not converge (``lam`` is then meaningless).
+    """
+    n = J.shape[0]
+    a = np.zeros((n + 1, n + 1))
+    a[1:, 1:] = J
+    _balance(a, n)
+    _hessenberg(a, n)
+    wr = np.zeros(n + 1)
+    wi = np.zeros(n + 1)
+    ok = _hqr(a, n, wr, wi)
+    lam = np.empty(n, dtype=np.complex128)
+    for i in range(n):
+        lam[i] = complex(wr[i + 1], wi[i + 1])
+    return lam, ok
+
+
+@njit(cache=True, nogil=True)
+def _lu(B):
+    """In-place LU factorisation with partial pivoting of a complex square matrix; returns the pivots."""
+    n = B.shape[0]
+    piv = np.arange(n)
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(B[r, c]) > abs(B[p, c]):
+                p = r
+        if p != c:
+            for k in range(n):
+                B[c, k], B[p, k] = B[p, k], B[c, k]
+            piv[c], piv[p] = piv[p], piv[c]
+        if B[c, c] == 0.0:
+            B[c, c] = 1e-300  # exactly singular: the shift makes this a direction of the eigenvector
+        for r in range(c + 1, n):
+            f = B[r, c] / B[c, c]
+            B[r, c] = f
+            for k in range(c + 1, n):
+                B[r, k] -= f * B[c, k]
+    return piv
+
+
+@njit(cache=True, nogil=True)
+def _lu_solve(B, piv, b, transpose):
+    """Solve (P⁻¹LU) x = b, or its transpose, with the factors of :func:`_lu` (P B = L U)."""
+    n = B.shape[0]
+    x = np.empty(n, dtype=np.complex128)
+    if not transpose:
+        for r in range(n):
+            x[r] = b[piv[r]]
+        for r in range(n):
+            for k in range(r):
+                x[r] -= B[r, k] * x[k]
+        for r in range(n - 1, -1, -1):
+            for k in range(r + 1, n):
+                x[r] -= B[r, k] * x[k]
+            x[r] /= B[r, r]
+        return x
+    y = b.copy()  # Bᵀ = Uᵀ Lᵀ P: solve Uᵀ z = b, Lᵀ u = z, x = Pᵀ u
+    for r in range(n):
+        for k in range(r):
+            y[r] -= B[k, r] * y[k]
+        y[r] /= B[r, r]
+    for r in range(n - 1, -1, -1):
+        for k in range(r + 1, n):
+            y[r] -= B[k, r] * y[k]
+    for r in range(n):
+        x[piv[r]] = y[r]
+    return x
+
+
+@njit(cache=True, nogil=True)
+def _contributions(J, d, lam):
+    """c_t = wᵀ ΔJ_t v / wᵀ v for the eigenvalue λ, with J v = λ v and Jᵀ w = λ w (λ = 1 + Σ_t c_t).
+
+    v and w come from two steps of inverse iteration with a shift just off λ.
+    """
+    n = J.shape[0]
+    B = J.astype(np.complex128)
+    shift = lam + 1e-9 * max(1.0, abs(lam))
+    for r in range(n):
+        B[r, r] -= shift
+    piv = _lu(B)
+    v = np.ones(n, dtype=np.complex128)
+    w = np.ones(n, dtype=np.complex128)
+    for _ in range(2):
+        v = _lu_solve(B, piv, v, False)
+        v /= np.sqrt(np.sum(np.abs(v) ** 2))
+        w = _lu_solve(B, piv, w, True)
+        w /= np.sqrt(np.sum(np.abs(w) ** 2))
+    wv = np.sum(w * v)
+    out = np.zeros(d.shape[0], dtype=np.complex128)
+    for t in range(d.shape[0]):
+        for a in range(n):
+            acc = 0.0j
+            for b in range(n):
+                acc += d[t, a, b] * v[b]
+            out[t] += w[a] * acc
+        out[t] /= wv
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _critical(lam):
+    """ρ, ρ_fast and the index of the critical eigenvalue (``Margin.eigenvalue``) among ``lam``."""
+    j = 0
+    jf = -1
+    rho_fast = 0.0
+    for i in range(lam.size):
+        m = abs(lam[i])
+        if m > abs(lam[j]):
+            j = i
+        if abs(lam[i] - 1.0) > FAST and m > rho_fast:
+            rho_fast = m
+            jf = i
+    rho = abs(lam[j])
+    return rho, rho_fast, (jf if rho < 1.0 and jf >= 0 else j)
+
+
+@njit(cache=True, nogil=True)
+def margin_numbers(terms, keep):
+    """ρ, ρ_fast, λ* and the contributions c_t of λ*, all in compiled code (see :func:`spectral_margin`).
+
+    Returns ``(rho, rho_fast, lam, c, ok)``; ``ok`` is False when J is not finite or the QR iteration failed.
+    """
+    d, J = _reduced(terms, keep)
+    c = np.zeros(N_TERMS, dtype=np.complex128)
+    if not np.isfinite(J).all():
+        return math.inf, math.inf, complex(math.inf), c, False
+    lam, ok = eigenvalues(J)
+    if not ok:
+        return math.nan, math.nan, complex(math.nan), c, False
+    rho, rho_fast, j = _critical(lam)
+    return rho, rho_fast, lam[j], _contributions(J, d, lam[j]), True
+
+
+def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
+    """ρ, ρ_fast, the critical eigenvalue and each term's share of it, from :func:`jacobian_terms`.
+
+    Parameters
+    ----------
+    terms : ndarray, shape (5, 15, 15)
+        ΔJ_t in ``TERMS`` order.
+    keep : ndarray, shape (15,), bool
+        Which state entries exist.
+
+    Returns
+    -------
+    Margin
+        ρ = ∞ (term ``inner gain``) if the Jacobian is not finite.
+    """
+    rho, rho_fast, lam, c, ok = margin_numbers(terms, keep)
+    if not ok and math.isnan(rho):  # QR did not converge: LAPACK instead (never seen on this map)
+        d, J = _reduced(terms, keep)
+        ev = np.linalg.eigvals(J)
+        rho, rho_fast, j = _critical(ev.astype(np.complex128))
+        lam = complex(ev[j])
+        c = _contributions(J, d, lam)
+        ok = True
+    if not ok:
+        return Margin(
+            math.inf, math.inf, complex(math.inf), TERMS[T_INNER], {name: complex(math.nan) for name in TERMS}
+        )
+    contributions = {name: complex(c[t]) for t, name in enumerate(TERMS)}
+    term = TERMS[int(np.argmax(np.abs(c)))]
+    return Margin(float(rho), float(rho_fast), complex(lam), term, contributions)
+
+
+def margin_check(*args: np.ndarray | float) -> tuple[float, float, int, bool]:
+    """ρ, ρ_fast and the critical term's index at the current state: the engine's check, without a ``Margin``.
+
+    Arguments as :func:`jacobian_terms`. Returns ``(rho, rho_fast, term_index, ok)``; when ``ok`` is False use
+    :func:`margin_at`, which falls back to LAPACK. (Two compiled calls: fused into one, LLVM made it slower.)
+    """
+    rho, rho_fast, _, c, ok = margin_numbers(*jacobian_terms(*args))
+    return rho, rho_fast, int(np.argmax(np.abs(c))), ok
+
+
+def margin_at(
+    t: float,
+    dt: float,
+    traj: np.ndarray,
+    plan: np.ndarray,
+    scen: np.ndarray,
+    M_inv: np.ndarray,
+    J_plus: np.ndarray,
+    lp: np.ndarray,
+    state: np.ndarray,
+    rules: dict[str, np.ndarray],
+) -> Margin:
+    """The margin of a lane at its current state (the arrays the engine holds; nothing is modified).
+
+    Parameters
+    ----------
+    t : float
+        Time of the step about to run [s].
+    dt : float
+        Time step [s].
+    traj, plan, scen, M_inv, J_plus, lp, state : ndarray
+        As passed to ``_kernel.advance_lane``.
+    rules : dict of str to ndarray
+        The lane's rule base (``fuzzy.empty_rule_bases`` layout).
+
+    Returns
+    -------
+    Margin
+    """
+    return spectral_margin(*jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, *_rule_args(rules)))
+
+
+def _rule_args(rules: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+    """The rule arrays :func:`jacobian_terms` reads, in its argument order."""
+    return rules["centres"], rules["widths"], rules["theta"], rules["n_rules"]
+
+
+class MarginSeries:
+    """A lane's margin as a low-rate signal: step, ρ, ρ_fast and the critical term of every check.
+
+    Memory is bounded by the horizon and the check rate (``config.ScenarioConfig.margin_rate``): at most
+    3600 s × 50 Hz = 180,000 checks of 17 bytes.
+
+    Parameters
+    ----------
+    dt : float
+        Time step [s], to turn steps into times.
+    """
+
+    def __init__(self, dt: float) -> None:
+        self.dt = dt
+        self.n = 0
+        self._step = np.empty(64, dtype=np.int64)
+        self._rho = np.empty(64, dtype=np.float32)
+        self._fast = np.empty(64, dtype=np.float32)
+        self._term = np.empty(64, dtype=np.int8)
+        self.max_rho = -math.inf
+        self.max_step = -1
+        self.max_term = ""
+        self.first_above_step = -1
+
+    def append(self, step: int, rho: float, rho_fast: float, term: int) -> None:
+        """Record one check at ``step``: ρ, ρ_fast and the critical term's index in ``TERMS``."""
+        if self.n == self._step.size:
+            for name in ("_step", "_rho", "_fast", "_term"):
+                a = getattr(self, name)
+                setattr(self, name, np.concatenate([a, np.empty_like(a)]))
+        self._step[self.n], self._rho[self.n], self._fast[self.n], self._term[self.n] = step, rho, rho_fast, term
+        self.n += 1
+        if not rho <= self.max_rho:
+            self.max_rho, self.max_step, self.max_term = rho, step, TERMS[term]
+        if self.first_above_step < 0 and level(rho, 0.0) == "unstable":
+            self.first_above_step = step
+
+    @property
+    def first_above(self) -> float | None:
+        """Time ρ first exceeded 1 [s], or None."""
+        return None if self.first_above_step < 0 else self.first_above_step * self.dt
+
+    def since(self, start: int) -> dict[str, list]:
+        """The checks from index ``start`` on, as JSON-ready columns ``t``, ``rho``, ``rho_fast``, ``term``."""
+        sl = slice(start, self.n)
+        return {
+            "t": (self._step[sl] * self.dt).tolist(),
+            "rho": self._rho[sl].astype(np.float64).tolist(),
+            "rho_fast": self._fast[sl].astype(np.float64).tolist(),
+            "term": [TERMS[i] for i in self._term[sl]],
+        }
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """All checks: ``t`` [s], ``rho``, ``rho_fast``, ``term`` (index into ``TERMS``)."""
+        n = self.n
+        return {
+            "t": self._step[:n] * self.dt,
+            "rho": self._rho[:n].astype(np.float64),
+            "rho_fast": self._fast[:n].astype(np.float64),
+            "term": self._term[:n].astype(np.int64),
+        }
+
+    def summary(self) -> dict[str, float | str | None]:
+        """``max`` ρ, ``max_t`` [s] and ``max_term``, and ``first_above_1`` [s] (None if ρ never exceeded 1)."""
+        if self.n == 0:
+            return {"max": None, "max_t": None, "max_term": None, "first_above_1": None}
+        finite = math.isfinite(self.max_rho)
+        return {
+            "max": self.max_rho if finite else None,
+            "max_t": self.max_step * self.dt,
+            "max_term": self.max_term,
+            "first_above_1": self.first_above,
+        }
+
+
+def step_jacobian(t: float, dt: float, *args: np.ndarray) -> np.ndarray:
+    """The full reduced one-step Jacobian I + Σ_t ΔJ_t over the existing state entries (for tests and tools).
+
+    Parameters
+    ----------
+    t, dt : float
+        As in :func:`jacobian_terms`.
+    *args : ndarray
+        The remaining arguments of :func:`jacobian_terms`.
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+    """
+    terms, keep = jacobian_terms(t, dt, *args)
+    d = terms[:, keep][:, :, keep]
+    return np.eye(d.shape[1]) + d.sum(axis=0)
