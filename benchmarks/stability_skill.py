@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import statistics
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -26,15 +28,16 @@ import numpy as np
 
 from omr_core import Simulation, get_preset
 from omr_core.config import RunConfig, stability_ratios
-from omr_core.margin import WARN
+from omr_core.margin import UNIT_TOL, WARN
 
 PRESETS = {"(28)": "fig8_figure_eight", "(30)": "fig12_large_figure_eight"}
 GRID = {
-    "H": (20.0, 60.0, 90.0, 99.0, 110.0),
+    "H": (20.0, 60.0, 90.0, 99.0),
     "Gamma_r": (2e-4, 2e-5, 7e-6),
-    "dt": (1e-4, 2e-4),
+    "dt": (5e-5, 1e-4),
     "scale": (0.5, 1.0, 2.0),
 }
+WILD_RMS = 0.05  # [m] a run that does not diverge but tracks worse than this over [T/2, T] has lost tracking
 
 
 @dataclass(frozen=True)
@@ -48,11 +51,18 @@ class Outcome:
     scale: float
     diverged: bool
     t_div: float | None
-    first_above: float | None
-    first_warn: float | None
-    max_rho: float
+    rms_w: float  # RMS of e_p over [T/2, T] [m] (nan if diverged)
     ratios_ok: bool
-    margin_share: float  # wall time in margin checks / wall time in the kernel
+    t: np.ndarray  # check times [s]
+    rho: np.ndarray
+    rho_fast: np.ndarray
+    s_t: np.ndarray  # recorded sample times [s] (200 Hz)
+    s_norm: np.ndarray  # ‖s‖ at those samples [rad/s]
+
+    @property
+    def wild(self) -> bool:
+        """Bounded (not diverged) but not tracking: RMS_w(e_p) above ``WILD_RMS``."""
+        return not self.diverged and not self.rms_w <= WILD_RMS
 
 
 def config(eq: str, H: float, Gamma_r: float, dt: float, scale: float, margin_rate: float) -> RunConfig:
@@ -67,7 +77,7 @@ def config(eq: str, H: float, Gamma_r: float, dt: float, scale: float, margin_ra
 
 
 def run_one(point: tuple, margin_rate: float) -> Outcome:
-    """Run one grid point to its horizon (or divergence) and summarise its margin checks."""
+    """Run one grid point to its horizon (or divergence) and keep its margin checks."""
     eq, H, Gamma_r, dt, scale = point
     cfg = config(eq, H, Gamma_r, dt, scale, margin_rate)
     sim = Simulation(cfg)
@@ -75,10 +85,11 @@ def run_one(point: tuple, margin_rate: float) -> Outcome:
     lane = sim.lanes[0]
     m = sim.margins(0)
     diverged = lane.status == "diverged"
-    t_div = lane.kernel_steps * sim.dt if diverged else None
-    warn = np.flatnonzero((m["rho_fast"] > WARN) | (m["rho"] > 1.0))
+    T = cfg.scenario.horizon
     r = stability_ratios(cfg.scenario, cfg.lanes[0])
-    summary = sim.margin_summary(0)
+    cols = sim.samples()
+    n = len(cols["t"]) if not diverged else int(np.searchsorted(cols["t"], lane.kernel_steps * sim.dt))
+    s_norm = np.sqrt(sum(cols[f"L0.s{i}"][:n] ** 2 for i in range(1, 5)))
     return Outcome(
         eq,
         H,
@@ -86,37 +97,98 @@ def run_one(point: tuple, margin_rate: float) -> Outcome:
         dt,
         scale,
         diverged,
-        t_div,
-        summary["first_above_1"],
-        float(m["t"][warn[0]]) if warn.size else None,
-        summary["max"] if summary["max"] is not None else float("inf"),
+        lane.kernel_steps * sim.dt if diverged else None,
+        math.nan if diverged else sim.metrics(0, T / 2, T)["rms_e_p"],
         r["inner"] < r["inner_limit"] and r["adaptation"] < r["adaptation_limit"],
-        lane.margin_seconds / max(lane.kernel_seconds, 1e-12),
+        m["t"],
+        m["rho"],
+        m["rho_fast"],
+        cols["t"][:n],
+        s_norm,
     )
+
+
+def _first(o: Outcome, alarm: np.ndarray | tuple) -> float | None:
+    """The first alarm time of an indicator: a boolean per check, or (times, alarm, ...) pairs of series."""
+    pairs = [(o.t, alarm)] if isinstance(alarm, np.ndarray) else list(zip(alarm[::2], alarm[1::2], strict=True))
+    hits = [float(t[np.flatnonzero(a)[0]]) for t, a in pairs if a.any()]
+    return min(hits) if hits else None
+
+
+def _runs(alarm: np.ndarray, n: int) -> np.ndarray:
+    """True where ``alarm`` has held for the last ``n`` checks in a row."""
+    out = alarm.copy()
+    for k in range(1, n):
+        out[k:] &= alarm[:-k]
+        out[:k] = False
+    return out
+
+
+def s_growth(o: Outcome, rate: float, floor: float = 1.0, window: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """(sample times, alarm) where ‖s‖ grew faster than ``rate`` [1/s] over the last ``window`` samples and
+    exceeds ``floor`` [rad/s]: an exponential escape seen in the recorded signal itself."""
+    s = np.maximum(o.s_norm, 1e-300)
+    g = np.zeros_like(s)
+    if s.size > window:
+        dt = o.s_t[window:] - o.s_t[:-window]
+        g[window:] = np.log(s[window:] / s[:-window]) / np.maximum(dt, 1e-12)
+    return o.s_t, (g > rate) & (s > floor)
+
+
+INDICATORS = {
+    "ρ > 1 at a check": lambda o: o.rho > 1.0 + UNIT_TOL,
+    f"warn: ρ > 1 or ρ_fast > {WARN}": lambda o: (o.rho > 1.0 + UNIT_TOL) | (o.rho_fast > WARN),
+    "ρ > 1 at 2 checks in a row": lambda o: _runs(o.rho > 1.0 + UNIT_TOL, 2),
+    "growth ln ρ / dt > 300 /s": lambda o: np.log(np.maximum(o.rho, 1e-300)) / o.dt > 300.0,
+    "‖s‖ growth > 50 /s over 20 ms": lambda o: s_growth(o, 50.0),
+    "‖s‖ growth > 100 /s over 20 ms": lambda o: s_growth(o, 100.0),
+    "ρ > 1 or ‖s‖ growth > 100 /s": lambda o: (o.t, o.rho > 1.0 + UNIT_TOL, *s_growth(o, 100.0)),
+    "ln ρ/dt > 300 or ‖s‖ growth > 100": lambda o: (
+        o.t,
+        np.log(np.maximum(o.rho, 1e-300)) / o.dt > 300.0,
+        *s_growth(o, 100.0),
+    ),
+}
 
 
 def share(xs: list[bool]) -> str:
     """A share as 'k/n (p %)'."""
-    return f"{sum(xs)}/{len(xs)} ({100 * sum(xs) / max(len(xs), 1):.0f} %)" if xs else "0/0"
+    return f"{sum(xs)}/{len(xs)} ({100 * sum(xs) / len(xs):.0f} %)" if xs else "0/0"
+
+
+def skill(outcomes: list[Outcome], alarm: Callable[[Outcome], np.ndarray]) -> tuple[str, str, str, str]:
+    """(caught divergences, median warning time, quiet stable runs, quiet stable runs that kept tracking)."""
+    caught, lead, quiet, quiet_tracking = [], [], [], []
+    for o in outcomes:
+        first = _first(o, alarm(o))
+        if o.diverged:
+            hit = first is not None and first < o.t_div
+            caught.append(hit)
+            if hit:
+                lead.append(o.t_div - first)
+        else:
+            quiet.append(first is None)
+            if not o.wild:
+                quiet_tracking.append(first is None)
+    med = f"{statistics.median(lead):.3g} s" if lead else "-"
+    return share(caught), med, share(quiet), share(quiet_tracking)
 
 
 def report(outcomes: list[Outcome], label: str) -> None:
-    """Print the skill of ρ > 1 and of the warning level over ``outcomes``."""
-    div = [o for o in outcomes if o.diverged]
-    stable = [o for o in outcomes if not o.diverged]
-    caught = [o.first_above is not None and o.first_above < o.t_div for o in div]
-    warned = [o.first_warn is not None and o.first_warn < o.t_div for o in div]
-    lead = [o.t_div - o.first_above for o, c in zip(div, caught, strict=True) if c]
-    lead_w = [o.t_div - o.first_warn for o, c in zip(div, warned, strict=True) if c]
-    quiet = [o.first_above is None for o in stable]
-    quiet_w = [o.first_warn is None for o in stable]
-    med = f"{statistics.median(lead):.3g} s" if lead else "-"
-    med_w = f"{statistics.median(lead_w):.3g} s" if lead_w else "-"
-    print(f"{label}: {len(outcomes)} runs, {len(div)} diverge, {len(stable)} do not")
-    print(f"  ρ > 1 before divergence        {share(caught):>16}   median warning {med}")
-    print(f"  ρ ≤ 1 throughout (stable runs) {share(quiet):>16}")
-    print(f"  warn (ρ_fast > {WARN} or ρ > 1) before divergence {share(warned)}   median warning {med_w}")
-    print(f"  no warn throughout (stable runs)  {share(quiet_w)}")
+    """Print the skill of every indicator over ``outcomes``."""
+    div = sum(o.diverged for o in outcomes)
+    wild = sum(o.wild for o in outcomes)
+    print(
+        f"\n{label}: {len(outcomes)} runs; {div} diverge, {len(outcomes) - div} do not "
+        f"({wild} of them bounded but lost tracking, RMS_w e_p > {WILD_RMS * 1000:g} mm)"
+    )
+    print(
+        f"  {'indicator':34} {'warned before divergence':>26} {'median warning':>15} {'quiet (no divergence)':>22} "
+        f"{'quiet (tracking)':>18}"
+    )
+    for name, alarm in INDICATORS.items():
+        caught, med, quiet, quiet_tracking = skill(outcomes, alarm)
+        print(f"  {name:34} {caught:>26} {med:>15} {quiet:>22} {quiet_tracking:>18}")
 
 
 def main() -> None:
@@ -125,6 +197,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--margin-rate", type=float, default=None, help="checks per simulated second (default: config)")
     ap.add_argument("--quick", action="store_true", help="a 2-point smoke run")
+    ap.add_argument("--list", action="store_true", help="list the runs the first indicator missed or raised on")
     args = ap.parse_args()
     rate = args.margin_rate if args.margin_rate is not None else get_preset(PRESETS["(28)"]).scenario.margin_rate
     points = list(itertools.product(PRESETS, *GRID.values()))
@@ -135,21 +208,24 @@ def main() -> None:
     with ThreadPoolExecutor(args.threads) as pool:
         outcomes = list(pool.map(lambda p: run_one(p, rate), points))
     wall = time.perf_counter() - t0
-    print(f"grid: {len(points)} runs, margin checks at {rate:g} Hz, {args.threads} threads, {wall:.0f} s wall")
-    report(outcomes, "all")
-    report([o for o in outcomes if o.ratios_ok], "both explicit-Euler ratios below their limits")
+    print(f"grid: {len(points)} runs (eqs. (28), (30) × {' × '.join(f'{k} {v}' for k, v in GRID.items())})")
+    print(f"margin checks at {rate:g} Hz, {args.threads} threads, {wall:.0f} s wall")
+    report(outcomes, "all runs")
+    report([o for o in outcomes if o.ratios_ok], "runs with both explicit-Euler ratios below their limits")
     for eq in PRESETS:
         report([o for o in outcomes if o.eq == eq], f"eq. {eq}")
-    missed = [o for o in outcomes if o.diverged and not (o.first_above is not None and o.first_above < o.t_div)]
-    false = [o for o in outcomes if not o.diverged and o.first_above is not None]
-    for name, rows in (("diverged without ρ > 1 first", missed), ("ρ > 1 but did not diverge", false)):
-        print(f"{name}: {len(rows)}")
-        for o in rows:
-            print(
-                f"  eq. {o.eq} H={o.H:g} Γr={o.Gamma_r:g} dt={o.dt:g} scale={o.scale:g}: t_div={o.t_div}, "
-                f"first ρ>1 {o.first_above}, max ρ {o.max_rho:.4g}"
-            )
-    print(f"margin checks' wall time / kernel wall time: median {statistics.median(o.margin_share for o in outcomes):.3f}")
+    if args.list:
+        alarm = next(iter(INDICATORS.values()))
+        for o in outcomes:
+            first = _first(o, alarm(o))
+            missed = o.diverged and not (first is not None and first < o.t_div)
+            false = not o.diverged and first is not None
+            if missed or false:
+                print(
+                    f"  {'missed' if missed else 'raised'}: eq. {o.eq} H={o.H:g} Γr={o.Gamma_r:g} dt={o.dt:g} "
+                    f"scale={o.scale:g}: t_div={o.t_div}, first alarm {first}, max ρ {o.rho.max():.4g}, "
+                    f"RMS_w {o.rms_w * 1000:.3g} mm"
+                )
 
 
 if __name__ == "__main__":

@@ -299,7 +299,7 @@ class Margin:
         λ ≈ 1 − dt·k; slow adaptation) sit just below 1 by nature; the fast ones are those the explicit-Euler
         step pushes out of the unit circle, so they carry the early warning (``WARN``).
     eigenvalue : complex
-        The critical eigenvalue λ*: the dominant one if ρ ≥ 1, else the largest fast mode (else the dominant).
+        The critical eigenvalue λ*: the dominant one if ρ > 1, else the largest fast mode (else the dominant).
     term : str
         The term with the largest |c_t| for λ* (one of ``TERMS``).
     contributions : dict of str to complex
@@ -622,7 +622,7 @@ def _lu_solve(B, piv, b, transpose):
 def _contributions(J, d, lam):
     """c_t = wᵀ ΔJ_t v / wᵀ v for the eigenvalue λ, with J v = λ v and Jᵀ w = λ w (λ = 1 + Σ_t c_t).
 
-    v and w come from two steps of inverse iteration with a shift just off λ.
+    v and w come from three steps of inverse iteration with a shift just off λ.
     """
     n = J.shape[0]
     B = J.astype(np.complex128)
@@ -630,9 +630,11 @@ def _contributions(J, d, lam):
     for r in range(n):
         B[r, r] -= shift
     piv = _lu(B)
-    v = np.ones(n, dtype=np.complex128)
-    w = np.ones(n, dtype=np.complex128)
-    for _ in range(2):
+    v = np.empty(n, dtype=np.complex128)
+    for k in range(n):  # a start with no symmetry (all-ones is orthogonal to the null mode d = (1, 1, −1, −1))
+        v[k] = 1.0 + (0.6180339887 * (k + 1)) % 1.0
+    w = v.copy()
+    for _ in range(3):
         v = _lu_solve(B, piv, v, False)
         v /= np.sqrt(np.sum(np.abs(v) ** 2))
         w = _lu_solve(B, piv, w, True)
@@ -663,7 +665,7 @@ def _critical(lam):
             rho_fast = m
             jf = i
     rho = abs(lam[j])
-    return rho, rho_fast, (jf if rho < 1.0 and jf >= 0 else j)
+    return rho, rho_fast, (jf if rho <= 1.0 + UNIT_TOL and jf >= 0 else j)
 
 
 @njit(cache=True, nogil=True)
@@ -680,7 +682,10 @@ def margin_numbers(terms, keep):
     if not ok:
         return math.nan, math.nan, complex(math.nan), c, False
     rho, rho_fast, j = _critical(lam)
-    return rho, rho_fast, lam[j], _contributions(J, d, lam[j]), True
+    c = _contributions(J, d, lam[j])
+    if abs(1.0 + np.sum(c) - lam[j]) > 1e-6 * max(1.0, abs(lam[j])):  # inverse iteration missed: use LAPACK
+        return rho, rho_fast, lam[j], c, False
+    return rho, rho_fast, lam[j], c, True
 
 
 def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
@@ -699,12 +704,13 @@ def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
         ρ = ∞ (term ``inner gain``) if the Jacobian is not finite.
     """
     rho, rho_fast, lam, c, ok = margin_numbers(terms, keep)
-    if not ok and math.isnan(rho):  # QR did not converge: LAPACK instead (never seen on this map)
+    if not ok and not math.isinf(rho):  # QR or inverse iteration failed: LAPACK instead (not seen on this map)
         d, J = _reduced(terms, keep)
-        ev = np.linalg.eigvals(J)
+        ev, V = np.linalg.eig(J)
         rho, rho_fast, j = _critical(ev.astype(np.complex128))
         lam = complex(ev[j])
-        c = _contributions(J, d, lam)
+        w = np.linalg.pinv(V)[j]  # the left eigenvector with w v = 1
+        c = np.array([w @ d[t] @ V[:, j] for t in range(N_TERMS)])
         ok = True
     if not ok:
         return Margin(

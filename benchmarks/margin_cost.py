@@ -1,0 +1,64 @@
+"""What the one-step margin checks cost a lane: A/B of the same run with and without them.
+
+One SOFNN-SMC lane on eq. (30) (preset ``fig12_large_figure_eight``) and one on eq. (28), dt = 1e-4, run to
+the horizon with ``margin_rate`` = 0 (off) and at the rates given; runs interleaved (A, B, A, B, ...) so that a
+busy machine slows both alike. Times are the thread's CPU time (``time.thread_time``: on a shared machine wall
+time mostly measures the other users); prints the median of each and the slowdown ratio B/A.
+
+    python benchmarks/margin_cost.py [--repeats 7] [--rates 5 10 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from omr_core import Simulation, get_preset, warm
+from omr_core.config import RunConfig
+
+
+def config(preset: str, rate: float) -> RunConfig:
+    """The preset's SOFNN-SMC lane alone, with margin checks at ``rate`` Hz."""
+    cfg = get_preset(preset)
+    lane = next(lane for lane in cfg.lanes if lane.controller == "sofnn_smc")
+    sc = cfg.scenario.model_copy(update={"margin_rate": rate})
+    return RunConfig.model_validate({**cfg.model_dump(), "scenario": sc.model_dump(), "lanes": [lane.model_dump()]})
+
+
+def cpu(cfg: RunConfig) -> float:
+    """CPU time of one run to the horizon [s]."""
+    sim = Simulation(cfg)
+    t0 = time.thread_time()
+    sim.run_to_end()
+    return time.thread_time() - t0
+
+
+def main() -> None:
+    """Interleave runs with and without margin checks and print medians and ratios."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--rates", type=float, nargs="+", default=[5.0, 10.0, 20.0])
+    args = ap.parse_args()
+    warm()
+    for preset in ("fig12_large_figure_eight", "fig8_figure_eight"):
+        rates = [0.0, *args.rates]
+        cfgs = {r: config(preset, r) for r in rates}
+        times: dict[float, list[float]] = {r: [] for r in rates}
+        for _ in range(args.repeats):
+            for r in rates:
+                times[r].append(cpu(cfgs[r]))
+        base = statistics.median(times[0.0])
+        print(f"{preset}: one SOFNN-SMC lane, 8π s at dt = 1e-4, median of {args.repeats}")
+        print(f"  margin off: {base:.3f} s CPU")
+        for r in args.rates:
+            med = statistics.median(times[r])
+            ratios = sorted(b / a for a, b in zip(times[0.0], times[r], strict=True))
+            print(
+                f"  margin at {r:g} Hz: {med:.3f} s, slowdown {med / base:.3f} "
+                f"(paired ratios {ratios[0]:.3f}..{ratios[-1]:.3f}, median {statistics.median(ratios):.3f})"
+            )
+
+
+if __name__ == "__main__":
+    main()

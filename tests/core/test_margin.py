@@ -1,0 +1,277 @@
+"""The one-step stability margin ρ of method.md §10 (omr_core.margin) and how the engine records it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from omr_core import _kernel as K
+from omr_core import margin as mg
+from omr_core.dynamics import inertia_matrix
+from omr_core.engine import Simulation
+from omr_core.fuzzy import membership, rule_arrays
+from omr_core.scenarios import get_preset
+
+from .helpers import preset, run
+
+
+def lanes_with(cfg, **update):
+    """The configuration with every lane updated."""
+    return cfg.model_copy(update={"lanes": [lane.model_copy(update=update) for lane in cfg.lanes]})
+
+
+def kernel_args(sim, lane):
+    """The first arguments of jacobian_terms for a lane at the simulation's current step."""
+    L = sim.lanes[lane]
+    r = L.rules
+    return (sim.time, sim.dt, sim.traj, L.plan, sim.scen, sim.M_inv, sim.J_plus, L.lp, L.state) + (
+        r["centres"],
+        r["widths"],
+        r["theta"],
+        r["n_rules"],
+    )
+
+
+def accessed(sim, lane):
+    """Per wheel: positions and ζ of the rules with μ > Mt1 at the current ω (Alg. 1, step 4)."""
+    L = sim.lanes[lane]
+    r, Mt1 = L.rules, L.config.Mt1
+    out = []
+    for i in range(4):
+        x = L.state[3 + i]
+        pos = [k for k in range(r["n_rules"][i]) if membership(x, r["centres"][i, k], r["widths"][i, k]) > Mt1]
+        mu = np.array([membership(x, r["centres"][i, k], r["widths"][i, k]) for k in pos])
+        out.append((pos, mu / mu.sum() if pos else mu))
+    return out
+
+
+def one_step(sim, lane, x, acc):
+    """The compiled closed-loop step (``_kernel.advance_lane``, one step) applied to the full state x, on copies.
+
+    x = (q, ω, ω_d,k−1, θ of the accessed rules wheel by wheel); returns the same layout after the step.
+    """
+    L = sim.lanes[lane]
+    rules = {k: v.copy() for k, v in L.rules.items()}
+    state = x[:7].copy()
+    prev = x[7:11].copy()
+    j = 11
+    for i, (pos, _) in enumerate(acc):
+        for k in pos:
+            rules["theta"][i, k] = x[j]
+            j += 1
+    n_before = rules["n_rules"].copy()
+    qw = np.empty((1, 7))
+    rows = np.empty((2, K.N_COL))
+    done, _, bits = K.advance_lane(
+        sim.step_index, 1, sim.dt, 10**9, sim.traj, sim.scen, sim.M, sim.M_inv, sim.D_omega, sim.J_plus,
+        L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules), qw, rows,
+    )  # fmt: skip
+    assert done == 1 and bits == 0 and (rules["n_rules"] == n_before).all(), "the step grew a rule: pick another state"
+    out = [state, prev] + [rules["theta"][i, pos] for i, (pos, _) in enumerate(acc)]
+    return np.concatenate(out)
+
+
+def full_state(sim, lane, acc):
+    """The lane's full state (q, ω, ω_d,k−1, accessed θ)."""
+    L = sim.lanes[lane]
+    return np.concatenate([L.state, L.omega_d_prev] + [L.rules["theta"][i, pos] for i, (pos, _) in enumerate(acc)])
+
+
+def fd_jacobian(sim, lane, acc):
+    """Central finite differences of the compiled step over the full state."""
+    x0 = full_state(sim, lane, acc)
+    n = x0.size
+    J = np.empty((n, n))
+    for c in range(n):
+        h = 1e-6 * max(1.0, abs(x0[c]))
+        xp, xm = x0.copy(), x0.copy()
+        xp[c] += h
+        xm[c] -= h
+        J[:, c] = (one_step(sim, lane, xp, acc) - one_step(sim, lane, xm, acc)) / (2 * h)
+    return J
+
+
+def quotient_maps(acc, sofnn):
+    """L (full → reduced: α_i = ζ_iᵀθ_i) and C (reduced → full: θ_i = α_i ζ_i/|ζ_i|²) of the module docstring."""
+    n_theta = sum(len(pos) for pos, _ in acc)
+    wheels = [i for i, (pos, _) in enumerate(acc) if sofnn and pos]
+    Lm = np.zeros((11 + len(wheels), 11 + n_theta))
+    Cm = np.zeros((11 + n_theta, 11 + len(wheels)))
+    Lm[:11, :11] = Cm[:11, :11] = np.eye(11)
+    j = 11
+    for i, (pos, zeta) in enumerate(acc):
+        if i in wheels:
+            a = 11 + wheels.index(i)
+            Lm[a, j : j + len(pos)] = zeta
+            Cm[j : j + len(pos), a] = zeta / (zeta @ zeta)
+        j += len(pos)
+    return Lm, Cm
+
+
+def mid_run(name="fig8_figure_eight", t=1.0, **lane_update):
+    """A simulation advanced to about t, with the lanes updated."""
+    cfg = lanes_with(get_preset(name), **lane_update) if lane_update else get_preset(name)
+    sim = Simulation(cfg)
+    sim.advance(int(round(t / sim.dt)) + 37)
+    return sim
+
+
+@pytest.mark.parametrize(
+    "name, lane, gyroscopic, reading",
+    [
+        ("fig12_large_figure_eight", 1, False, "A"),  # eq. (30): several rules fire at once
+        ("fig12_large_figure_eight", 0, False, "A"),
+        ("fig8_figure_eight", 1, True, "C"),
+        ("fig12_large_figure_eight", 1, False, "B"),
+    ],
+)
+def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name, lane, gyroscopic, reading):
+    """The analytic Jacobian (quotient by θ ⊥ ζ) equals central differences of _kernel.advance_lane, one step."""
+    cfg = get_preset(name)
+    sc = cfg.scenario.model_copy(
+        update={
+            "robot": cfg.scenario.robot.model_copy(update={"gyroscopic": gyroscopic}),
+            "uncertainty": cfg.scenario.uncertainty.model_copy(update={"reading": reading}),
+        }
+    )
+    sim = Simulation(cfg.model_copy(update={"scenario": sc}))
+    sim.advance(30_037 if name == "fig12_large_figure_eight" else 10_037)
+    sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
+    acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
+    J_full = fd_jacobian(sim, lane, acc)
+    Lm, Cm = quotient_maps(acc, sofnn)
+    J_red = Lm @ J_full @ Cm
+    J = mg.step_jacobian(*kernel_args(sim, lane))
+    assert J.shape == J_red.shape
+    np.testing.assert_allclose(J, J_red, rtol=1e-5, atol=1e-6)
+    if sofnn:  # θ ⊥ ζ is invariant with eigenvalue 1, which the quotient removes
+        i = max(range(4), key=lambda w: len(acc[w][0]))
+        pos, zeta = acc[i]
+        if name == "fig12_large_figure_eight":
+            assert len(pos) >= 2, "pick a state with two rules firing on a wheel"
+        start = 11 + sum(len(acc[w][0]) for w in range(i))
+        perp = np.zeros(J_full.shape[0])
+        perp[start : start + len(pos)] = np.linalg.svd(zeta[None, :])[2][1]
+        np.testing.assert_allclose(J_full @ perp, perp, atol=1e-6)
+
+
+def test_spectral_radius_and_terms_against_numpy():
+    """ρ is numpy's spectral radius of the same matrix, and the contributions sum to λ* − 1."""
+    sim = mid_run(t=2.0)
+    for lane in range(2):
+        m = sim.margin(lane)
+        J = mg.step_jacobian(*kernel_args(sim, lane))
+        lam = np.linalg.eigvals(J)
+        assert m.rho == pytest.approx(np.abs(lam).max(), rel=1e-10)
+        assert np.min(np.abs(lam - m.eigenvalue)) < 1e-9
+        assert 1 + sum(m.contributions.values()) == pytest.approx(m.eigenvalue, abs=1e-9)
+        fast = np.abs(lam[np.abs(lam - 1) > mg.FAST])
+        assert m.rho_fast == pytest.approx(fast.max() if fast.size else 0.0, rel=1e-10)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    n=st.integers(1, 15),
+    seed=st.integers(0, 2**32 - 1),
+    spread=st.floats(0.0, 6.0),
+    near_identity=st.booleans(),
+)
+def test_eigenvalues_match_lapack(n, seed, spread, near_identity):
+    """The compiled QR eigenvalues equal LAPACK's (numpy.linalg.eigvals), also for badly scaled matrices."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n)) * 10.0 ** rng.uniform(-spread, spread, size=(n, n))
+    if near_identity:
+        A = np.eye(n) + 1e-3 * A
+    lam, ok = mg.eigenvalues(A)
+    ref = np.linalg.eigvals(A)
+    assert ok
+    scale = max(1.0, np.abs(ref).max())
+    assert max(np.min(np.abs(ref - x)) for x in lam) <= 1e-7 * scale
+    assert abs(np.abs(lam).max() - np.abs(ref).max()) <= 1e-9 * scale
+
+
+@settings(max_examples=60, deadline=None)
+@given(h=st.floats(1.0, 500.0), Iw=st.floats(1e-3, 0.05), dt=st.floats(1e-5, 5e-4))
+def test_decoupled_inner_loop_has_the_explicit_euler_eigenvalues(h, Iw, dt):
+    """No outer gain, a resting reference, no F, SMC: the wheel modes are 1 − dt·h·λ(M⁻¹), the rest 1 and 0.
+
+    In particular the null mode d gives |1 − dt·h/Iw| (method.md §10), the scalar explicit-Euler factor.
+    """
+    cfg = get_preset("fig8_figure_eight")
+    traj = cfg.scenario.trajectory.model_copy(update={"amp_x": 0.0, "amp_y": 0.0})
+    robot = cfg.scenario.robot.model_copy(update={"Iw": Iw})
+    unc = cfg.scenario.uncertainty.model_copy(update={"reading": "none"})
+    sc = cfg.scenario.model_copy(update={"trajectory": traj, "robot": robot, "uncertainty": unc, "dt": dt})
+    lane = cfg.lanes[0].model_copy(update={"controller": "smc", "H": [h] * 4, "k1": 0.0, "k2": 0.0, "k3": 0.0})
+    sim = Simulation(cfg.model_copy(update={"scenario": sc, "lanes": [lane]}))
+    r = robot
+    mu = np.linalg.eigvalsh(inertia_matrix(r.R, r.lx, r.ly, r.m, r.Iz, r.Iw))
+    wheel = 1 - dt * h / mu
+    expected = np.sort_complex(np.concatenate([wheel, [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]]).astype(complex))
+    lam = np.sort_complex(np.linalg.eigvals(mg.step_jacobian(*kernel_args(sim, 0))))
+    np.testing.assert_allclose(lam, expected, atol=1e-9)
+    m = sim.margin(0)
+    assert m.rho == pytest.approx(max(1.0, np.abs(wheel).max()), rel=1e-9)
+    assert abs(1 - dt * h / Iw) <= m.rho + 1e-12  # the null mode d, eigenvalue 1/Iw of M⁻¹
+    assert m.term == "inner gain" if m.rho_fast > 0.0 else m.rho == 1.0
+
+
+def test_defaults_stay_below_one_on_eq_28():
+    """method.md §10: at the defaults on eq. (28) ρ < 1 at every check, both lanes, the whole 8π."""
+    sim = run(preset("fig8_figure_eight"))
+    for lane in range(2):
+        s = sim.margin_summary(lane)
+        assert sim.lanes[lane].status == "finished"
+        assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every))
+        assert s["first_above_1"] is None and s["max"] < 1.0
+        assert mg.level(s["max"], sim.margins(lane)["rho_fast"].max()) == "ok"
+
+
+def test_h99_exceeds_one_before_it_diverges_on_eq_28():
+    """H = 99 (inner ratio 1.98 < 2) diverges on eq. (28) at about 0.92 s; ρ exceeds 1 at a check before that,
+    and the reason cites the margin and its term."""
+    sim = run(lanes_with(preset("fig8_figure_eight", horizon=2.0), H=[99.0] * 4))
+    smc = sim.lanes[0]
+    assert smc.status == "diverged"
+    t_div = smc.kernel_steps * sim.dt
+    assert 0.8 < t_div < 1.0
+    s = sim.margin_summary(0)
+    assert s["first_above_1"] is not None and s["first_above_1"] < t_div and s["max"] > 1.0
+    assert s["max_term"] == "inner gain"
+    assert "one-step margin ρ first exceeded 1" in smc.reason and "inner gain" in smc.reason
+    assert "lower H or dt" in smc.reason
+
+
+def test_margin_checks_do_not_change_the_run():
+    """The checks read the state only: the digest is the one of a run without them."""
+    a = run(preset("fig8_figure_eight", horizon=0.5, margin_rate=0.0))
+    b = run(preset("fig8_figure_eight", horizon=0.5, margin_rate=50.0))
+    assert a.digest() == b.digest()
+    np.testing.assert_array_equal(a.recorder.rows, b.recorder.rows)
+    assert a.margins(0)["t"].size == 0 and b.margins(0)["t"].size == len(range(1, b.total_steps, b.margin_every))
+
+
+def test_checks_sit_at_fixed_steps_whatever_the_chunking():
+    """Checks before steps 1 + m·margin_every, identical when the run is advanced in odd chunks."""
+    a = run(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
+    b = Simulation(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
+    for n in (1, 7, 333, 50, 4609, 1):
+        b.advance(n)
+    b.run_to_end()
+    for lane in range(2):
+        ma, mb = a.margins(lane), b.margins(lane)
+        np.testing.assert_array_equal(ma["t"], mb["t"])
+        np.testing.assert_array_equal(ma["rho"], mb["rho"])
+        np.testing.assert_allclose(ma["t"], (1 + a.margin_every * np.arange(ma["t"].size)) * a.dt)
+
+
+def test_level_thresholds():
+    """unstable above 1 (beyond the tolerance for a neutral mode), warn for a fast mode above WARN."""
+    assert mg.level(1.0, 0.5) == "ok"
+    assert mg.level(1.0 + 1e-6, 0.5) == "unstable"
+    assert mg.level(math.inf, 0.0) == "unstable" and mg.level(math.nan, 0.0) == "unstable"
+    assert mg.level(0.9997, 0.96) == "warn"
