@@ -806,6 +806,11 @@ class MarginSeries:
             self.first_above_step = step
 
     @property
+    def level(self) -> str | None:
+        """The level (:func:`level`) of the latest check, None before the first."""
+        return level(float(self._rho[self.n - 1]), float(self._fast[self.n - 1])) if self.n else None
+
+    @property
     def first_above(self) -> float | None:
         """Time ρ first exceeded 1 [s], or None."""
         return None if self.first_above_step < 0 else self.first_above_step * self.dt

@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .config import RunConfig
 from .engine import SIGNAL_NAMES, Simulation
+from .margin import TERMS
 
 FORMAT = "omr-run"
 VERSION = 1
@@ -51,8 +52,22 @@ class EventRecord(BaseModel):
     new: Any
 
 
+class MarginRecord(BaseModel):
+    """A lane's one-step margin checks (method.md §10): times, ρ, ρ_fast, the critical term; and its summary."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    t: list[float] = Field(default_factory=list, description="check times [s]")
+    rho: list[float | None] = Field(default_factory=list, description="spectral radius ρ (null: not finite)")
+    rho_fast: list[float | None] = Field(default_factory=list, description="largest |λ| of the fast modes")
+    term: list[Literal[TERMS]] = Field(default_factory=list, description="the critical eigenvalue's term")
+    max: float | None = Field(None, description="largest ρ over the run (null: none, or not finite)")
+    max_t: float | None = Field(None, description="when it was reached [s]")
+    max_term: Literal[TERMS] | None = None
+    first_above_1: float | None = Field(None, description="first check with ρ > 1 [s] (null: never)")
+
+
 class LaneRecord(BaseModel):
-    """What one lane showed: status, plans, final rule bases and metrics."""
+    """What one lane showed: status, plans, final rule bases, metrics and its stability margin."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     name: str
@@ -62,6 +77,7 @@ class LaneRecord(BaseModel):
     plans: list[dict[str, Any]]
     rule_bases: list[dict[str, list[float]]]
     metrics: dict[str, Any]
+    margin: MarginRecord = Field(default_factory=MarginRecord)
 
 
 class RunRecord(BaseModel):
@@ -144,6 +160,24 @@ def _export_samples(sim: Simulation) -> dict[str, list[float]]:
     return {k: v[keep].tolist() for k, v in cols.items()}
 
 
+def _export_margin(sim: Simulation, lane: int) -> dict[str, Any]:
+    """A lane's margin checks (thinned uniformly to at most EXPORT_MAX_ROWS) and summary; non-finite as null."""
+    m = sim.margins(lane)
+    n = len(m["t"])
+    keep = np.unique(np.linspace(0, n - 1, EXPORT_MAX_ROWS).round().astype(int)) if n > EXPORT_MAX_ROWS else slice(None)
+
+    def finite(a: np.ndarray) -> list[float | None]:
+        return [float(x) if np.isfinite(x) else None for x in a[keep]]
+
+    return {
+        "t": m["t"][keep].tolist(),
+        "rho": finite(m["rho"]),
+        "rho_fast": finite(m["rho_fast"]),
+        "term": [TERMS[i] for i in m["term"][keep]],
+        **sim.margin_summary(lane),
+    }
+
+
 def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
@@ -156,6 +190,7 @@ def export_run(sim: Simulation) -> dict[str, Any]:
             "plans": [p.to_dict() for p in lane.plans],
             "rule_bases": sim.rule_bases(j),
             "metrics": sim.metrics(j),
+            "margin": _export_margin(sim, j),
         }
         for j, lane in enumerate(sim.lanes)
     ]

@@ -12,6 +12,8 @@ from typing import Any
 import msgspec
 import numpy as np
 
+from omr_core.margin import WARN
+
 from .models import PROTOCOL_VERSION
 
 
@@ -105,6 +107,22 @@ def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points
     # keep the newest row so that the next frame continues without a gap
     idx = np.arange(len(t) - 1, start - 1, -stride)[::-1]
     return {k: v[idx].tolist() for k, v in cols.items()}  # dumps writes a non-finite sample as null
+
+
+def margin_dict(series: Any, checks: dict[str, list]) -> dict[str, Any]:
+    """A lane's ``margin`` entry in a frame or snapshot: checks (columns), latest level, max and first ρ > 1.
+
+    ``level`` is that of the latest check: ``ok``, ``warn`` (a fast mode above ``omr_core.margin.WARN``) or
+    ``unstable`` (ρ > 1); ``null`` before the first check.
+    """
+    return clean({**checks, "level": series.level, "warn": WARN, **series.summary()})
+
+
+def margin_history(series: Any, t_now: float, window: float) -> dict[str, Any]:
+    """The margin entry of a ``hello`` / ``resync``: the checks of the last ``window`` seconds."""
+    t = series.arrays()["t"]
+    start = int(np.searchsorted(t, t_now - window, side="left")) if window > 0 else 0
+    return margin_dict(series, series.since(start))
 
 
 def plan_dict(plan: Any) -> dict[str, Any] | None:

@@ -35,6 +35,7 @@ class StreamMixin:
         self._plan_active = [bool(lane.plan[PL_ACTIVE]) for lane in sim.lanes]
         self._statuses = [lane.status for lane in sim.lanes]
         self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
+        self._margin_sent = [0] * len(sim.lanes)
         self._layout = frames.Layout(sim)
         self._metrics: list[dict[str, Any]] = []
         self._last_metrics = 0.0
@@ -79,6 +80,7 @@ class StreamMixin:
         sim = self.sim
         if not self.hub.clients:  # nobody is watching: skip the work, keep the stream position
             self._sample_seq, self._applied, self._last_frame = sim.recorder.appended, [], now
+            self._margin_sent = [lane.margin.n for lane in sim.lanes]
             return
         rows, nxt = sim.recorder.since(self._sample_seq)
         first = nxt - len(rows)
@@ -102,6 +104,7 @@ class StreamMixin:
                     "access": frames.clean(sim.last_access(j)),
                     "n_rules": lane.rules["n_rules"].tolist(),
                     "stability": self._stability[j],
+                    "margin": self._margin_frame(j),
                 }
             )
         base = {
@@ -122,6 +125,13 @@ class StreamMixin:
         self._applied = []
         self._last_frame = now
         self._broadcast(texts)
+
+    def _margin_frame(self, j: int) -> dict[str, Any]:
+        """A lane's margin checks since the previous frame, the level of the latest one, and its summary."""
+        series = self.sim.lanes[j].margin
+        new = series.since(self._margin_sent[j])
+        self._margin_sent[j] = series.n
+        return frames.margin_dict(series, new)
 
     def _emit_plans(self) -> None:
         for j, lane in enumerate(self.sim.lanes):
@@ -165,6 +175,7 @@ class StreamMixin:
             "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
             "history": frames.history(cols, sim.time, client.window, client.max_points),
+            "margins": [frames.margin_history(lane.margin, sim.time, client.window) for lane in sim.lanes],
             "view": self.feed.view(),
         }
         if kind == "hello":
