@@ -154,6 +154,7 @@ class ChangeMixin:
         if not silent and self.mode != "running":
             self._emit_plans()
             self.feed.update(self, time.perf_counter())
+            self._flush_frame()  # the new ratios reach the page now, not at the next play
         return msg
 
     def _resetting_set(

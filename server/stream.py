@@ -176,6 +176,7 @@ class StreamMixin:
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
             "history": frames.history(cols, sim.time, client.window, client.max_points),
             "margins": [frames.margin_history(lane.margin, sim.time, client.window) for lane in sim.lanes],
+            "stability": self._stability,
             "view": self.feed.view(),
         }
         if kind == "hello":

@@ -9,6 +9,7 @@ import { createRulesChart } from "./charts/rules.js";
 import { createForcesChart } from "./charts/forces.js";
 import { createTorquesChart } from "./charts/torques.js";
 import { createMembershipChart } from "./charts/membership.js";
+import { createMarginChart } from "./charts/margin.js";
 
 const MIN_INTERVAL_MS = 60;
 const PANES = {
@@ -17,6 +18,7 @@ const PANES = {
   forces: ["chart-forces", createForcesChart],
   torques: ["chart-torques", createTorquesChart],
   membership: ["chart-mf", createMembershipChart],
+  margin: ["chart-margin", createMarginChart],
 };
 
 /**
@@ -31,6 +33,7 @@ export function chartContext(S, overlay) {
     events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
     plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
     access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
+    margins: () => S.margins,
     wheel: () => +$("wheel").value, membership: () => ({ lane: +$("mf-lane").value || 0, wheel: +$("wheel").value }),
     onInfo: (t) => ($("mf-info").textContent = t),
   };

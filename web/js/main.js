@@ -16,6 +16,7 @@ import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
+import { createStabilityPanel } from "./ui/stability.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -44,6 +45,7 @@ const charts = createChartSet(ctx, { visible: tabs.chartVisible });
 const transport = createTransport({ send, state: () => S, canControl });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
 const scene = createSceneView();
+const stability = createStabilityPanel($("stability"));
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
 
@@ -64,6 +66,7 @@ function setOverlay(o) {
 function updateUi() {
   uiQueued = false;
   transport.update();
+  stability.update(S.lanes, S.margins);
   metrics.update(S.lanes, { ring: S.ring, t: S.t, status: S.status, window: +$("window").value, mode: $("metrics-mode").value });
   document.body.dataset.t = String(S.t);
   document.body.dataset.samples = String(S.ring?.total ?? 0);
@@ -200,7 +203,7 @@ async function boot() {
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   performance.mark("omr-schema");
-  params = createParamPanel($("params"), $("stability"), {
+  params = createParamPanel($("params"), {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });

@@ -7,6 +7,7 @@ import { createRing } from "./ring.js";
 export const LANE_COLS = ["X", "Y", "Xd", "Yd", "Xref", "Yref", "e_x", "e_y", "e_theta"];
 export const WHEEL_COLS = ["s", "tau", "F", "F_hat", "R", "FR", "omega"];
 export const RING_CAP = 16384;
+export const MARGIN_CAP = 4096; // margin checks kept per lane (at 10 Hz: the last 6.8 minutes)
 
 export function laneColumns(j) {
   const out = LANE_COLS.map((n) => `L${j}.${n}`);
@@ -44,6 +45,7 @@ export function createState({ cap = RING_CAP } = {}) {
     log: [], // every event/error for the log
     plans: [], // per lane: list of plans
     rules: [], // per lane: [4 wheels {id, centre, width, theta}]
+    margins: [], // per lane: the stability-margin checks {t, rho, rho_fast, term} (arrays, newest last)
     view: { error_gain: 100, trail_seconds: 20 },
     seq: 0,
     frames: 0,
@@ -67,8 +69,23 @@ export function createState({ cap = RING_CAP } = {}) {
     s.lanes = (session.lanes || []).map((l, j) => ({ ...(old[j] || {}), ...l }));
   }
 
-  function applyHistory(history, events, plans) {
+  /** Replace (snapshot) or extend (frame) lane j's margin checks, keeping the newest MARGIN_CAP. */
+  function addMargin(j, m, replace) {
+    if (replace || !s.margins[j]) s.margins[j] = { t: [], rho: [], rho_fast: [], term: [] };
+    const cur = s.margins[j];
+    if (!m || !m.t) return;
+    for (const k of ["t", "rho", "rho_fast", "term"]) {
+      cur[k].push(...(m[k] || []));
+      if (cur[k].length > MARGIN_CAP) cur[k].splice(0, cur[k].length - MARGIN_CAP);
+    }
+  }
+
+  function applyHistory(history, events, plans, margins, stability) {
     resetRing(s.lanes.length);
+    (stability || []).forEach((r, j) => s.lanes[j] && (s.lanes[j].stability = r));
+    (margins || []).forEach((m, j) => s.lanes[j] && (s.lanes[j].margin = m));
+    s.margins = [];
+    s.lanes.forEach((_, j) => addMargin(j, margins?.[j], true));
     if (history && history.t) s.ring.push(history);
     s.events = (events || []).filter((e) => !e.kind || e.kind === "set");
     s.plans = plans || s.lanes.map(() => []);
@@ -83,7 +100,7 @@ export function createState({ cap = RING_CAP } = {}) {
       if (m.view) s.view = { ...s.view, ...m.view };
       s.rules = s.lanes.map(() => null);
       for (const r of m.rules || []) handlers.rules(r);
-      applyHistory(m.history, m.events, m.plans);
+      applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
       s.frames = 0;
     },
     frame(m) {
@@ -95,7 +112,10 @@ export function createState({ cap = RING_CAP } = {}) {
       s.status = m.status;
       if (m.speed !== undefined) s.speed = m.speed;
       s.rtf = m.rtf ?? s.rtf;
-      for (const l of m.lanes || []) s.lanes[l.index] = { ...(s.lanes[l.index] || {}), ...l };
+      for (const l of m.lanes || []) {
+        s.lanes[l.index] = { ...(s.lanes[l.index] || {}), ...l };
+        addMargin(l.index, l.margin, false);
+      }
       s.frames += 1;
       s.dirty = true;
     },
@@ -147,7 +167,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.t = m.t ?? s.t;
       s.step = m.step ?? s.step;
       s.status = m.status ?? s.status;
-      applyHistory(m.history, m.events, m.plans);
+      applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
       s.log.push({ kind: "resync", reason: m.reason, t: m.t, at: Date.now() });
     },
     error(m) {

@@ -1,10 +1,8 @@
 // Parameter panel generated from the server's config schema: grouped by x-group, per lane (side by side)
-// where x-scope says lane, live changes throttled while dragging, resetting changes confirmed first,
-// both stability ratios shown live.
+// where x-scope says lane, live changes throttled while dragging, resetting changes confirmed first.
+// (The stability ratios and margin come from the server: ui/stability.js.)
 
 import { groupControls, getPath } from "../controls.js";
-import { stabilityRatios } from "../stability.js";
-import { fmtNum } from "../format.js";
 import { createCell } from "./paramcell.js";
 import { confirmReset, notify } from "./toast.js";
 
@@ -12,13 +10,12 @@ const HIDDEN = new Set(["speed"]); // transport owns the speed
 
 /**
  * @param {HTMLElement} el panel container
- * @param {HTMLElement} stabEl stability box
  * @param {{controls:object[], config:()=>object, lanes:()=>object[], baseline:()=>object,
  *          send:(scope:string, lane:number|null, path:string, value:any)=>string, canControl:()=>boolean}} io
  */
-export function createParamPanel(el, stabEl, io) {
+export function createParamPanel(el, io) {
   const cells = []; // {cell, c, lane}
-  const pending = new Map(); // "scope|lane|path" → value being dragged (for the live stability ratios)
+  const pending = new Map(); // "scope|lane|path" → value being dragged (for the cross-field checks)
   const cidCell = new Map();
   const lastSent = new Map();
   let openGroups = new Set(["outer loop", "inner loop", "fuzzy network"]);
@@ -123,10 +120,7 @@ export function createParamPanel(el, stabEl, io) {
             get: () => valueOf(c, lane),
             baseline: () => baselineOf(c, lane),
             context: () => ({ ...(c.scope === "lane" ? io.config()?.lanes?.[lane] : io.config()?.scenario), ...pendingFor(c.scope, lane) }),
-            preview: (v) => {
-              pending.set(keyOf(c.scope, lane, c.path), v);
-              renderStability();
-            },
+            preview: (v) => pending.set(keyOf(c.scope, lane, c.path), v),
             commit: (v, final) => commit(c, lane, v, final),
           });
           wrap.append(cell.el);
@@ -156,25 +150,6 @@ export function createParamPanel(el, stabEl, io) {
       changedRows.set(row, (changedRows.get(row) || false) || !!changed);
     }
     for (const [row, changed] of changedRows) row.querySelector(".badge.changed").hidden = !changed;
-    renderStability();
-  }
-
-  function renderStability() {
-    const cfg = io.config();
-    if (!cfg) return;
-    const scen = { ...cfg.scenario, robot: { ...cfg.scenario.robot } };
-    for (const [k, v] of Object.entries(pendingFor("scenario", null))) {
-      if (k.startsWith("robot.")) scen.robot[k.slice(6)] = v;
-      else scen[k] = v;
-    }
-    const rows = io.lanes().map((l) => {
-      const lane = { ...cfg.lanes[l.index], ...pendingFor("lane", l.index) };
-      const r = stabilityRatios(scen, lane);
-      const inner = `<span>inner dt·λmax(M⁻¹H) <b data-level="${r.inner.level}">${fmtNum(r.inner.value, 3)}</b> <small>(warn ≥ 1, limit 2)</small></span>`;
-      const adapt = r.adapt ? `<span>adaptation dt·γ/h <b data-level="${r.adapt.level}">${fmtNum(r.adapt.value, 3)}</b> <small>(warn ≥ 0.5, limit 1)</small></span>` : "<span class=hint>no adaptation (SMC)</span>";
-      return `<div class="ratio" style="--lane:${l.colour}" data-lane="${l.index}" title="${l.name}">${inner}${adapt}</div>`;
-    });
-    stabEl.innerHTML = rows.join("");
   }
 
   /** An `event` or `error` answering one of our cids. */
@@ -195,5 +170,5 @@ export function createParamPanel(el, stabEl, io) {
     return true;
   }
 
-  return { build, refresh, answer, renderStability };
+  return { build, refresh, answer };
 }

@@ -1,0 +1,91 @@
+// History of the one-step stability margin ρ (method.md §10) per lane, from the server's low-rate checks
+// (state.margins), on a log scale with the limit 1 and the warning level drawn; ρ_fast dashed.
+
+import uPlot from "uplot";
+import { sizeOf, timeOpts, valueFmt, fmtTick, DASH } from "./common.js";
+import { withAlpha } from "./timechart.js";
+
+const WARN = 0.95; // omr_core.margin.WARN; the frames also carry it as margin.warn
+
+/** Draw horizontal lines at ρ = 1 (limit) and at the warning level. */
+function levelsPlugin() {
+  const line = (u, y, colour, label, below) => {
+    const c = u.ctx;
+    const { left, width } = u.bbox;
+    const py = Math.round(u.valToPos(y, "y", true));
+    c.save();
+    c.strokeStyle = colour;
+    c.fillStyle = colour;
+    c.lineWidth = 1.5 * devicePixelRatio;
+    c.setLineDash([6 * devicePixelRatio, 4 * devicePixelRatio]);
+    c.beginPath();
+    c.moveTo(left, py);
+    c.lineTo(left + width, py);
+    c.stroke();
+    c.font = `${12 * devicePixelRatio}px system-ui, sans-serif`;
+    c.textBaseline = below ? "top" : "bottom";
+    c.fillText(label, left + 40 * devicePixelRatio, py + (below ? 3 : -3) * devicePixelRatio);
+    c.restore();
+  };
+  return { hooks: { draw: [(u) => { line(u, 1, "#b42318", "ρ = 1"); line(u, WARN, "#b54708", `warn ${WARN}`, true); }] } };
+}
+
+/** Columns for uPlot: the longest lane's check times; other lanes (a prefix: checks at the same steps) padded. */
+export function marginData(margins, lanes) {
+  const longest = lanes.reduce((best, l) => ((margins[l.index]?.t.length ?? 0) > (margins[best]?.t.length ?? 0) ? l.index : best), lanes[0]?.index ?? 0);
+  const t = margins[longest]?.t ?? [];
+  const data = [t];
+  for (const l of lanes) {
+    const m = margins[l.index] ?? { rho: [], rho_fast: [] };
+    for (const col of [m.rho, m.rho_fast]) {
+      const out = new Array(t.length);
+      for (let i = 0; i < t.length; i++) out[i] = i < col.length && col[i] !== null && col[i] > 0 ? col[i] : null;
+      data.push(out);
+    }
+  }
+  return data;
+}
+
+export function createMarginChart(el, lanes, ctx) {
+  const series = [];
+  for (const l of lanes) {
+    series.push({ label: `${l.name} ρ`, stroke: l.colour, width: 2.5, points: { show: false }, value: valueFmt, spanGaps: false });
+    series.push({ label: `${l.name} fast`, stroke: withAlpha(l.colour, 0.6), width: 1.5, dash: DASH.dash, points: { show: false }, value: valueFmt, spanGaps: false });
+  }
+  const chartEl = document.createElement("div");
+  chartEl.className = "chart";
+  el.appendChild(chartEl);
+  const { width, height } = sizeOf(chartEl, 26);
+  const opts = timeOpts({
+    title: "", unit: "ρ (one-step margin)", width, height, series, ctx,
+    yRange: (u, lo, hi) => [Math.min(0.3, lo || 0.3), Math.max(1.5, (hi || 1) * 1.3)],
+  });
+  opts.scales.y.distr = 3; // log: ρ near 1 and a runaway ρ of 100 both readable
+  opts.axes[1].values = (u, v) => v.map((x) => (x === null || x === undefined ? "" : fmtTick(x))); // log axes leave some ticks unlabelled
+  opts.plugins = [...opts.plugins, levelsPlugin()];
+  const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
+  let dirty = true;
+  return {
+    push() {
+      dirty = true;
+    },
+    redraw() {
+      if (!dirty) return false;
+      dirty = false;
+      u.setData(marginData(ctx.margins(), lanes));
+      return true;
+    },
+    resize() {
+      u.setSize(sizeOf(chartEl, u.root.querySelector(".u-legend")?.offsetHeight || 26));
+      dirty = true;
+    },
+    invalidate() {
+      dirty = true;
+    },
+    destroy() {
+      u.destroy();
+      chartEl.remove();
+    },
+    uplot: u,
+  };
+}

@@ -1,0 +1,123 @@
+// The stability panel: per lane, the two explicit-Euler ratios and the one-step margin ρ (method.md §10) as
+// the server sends them in every frame (lanes[j].stability, lanes[j].margin); a warning before ρ reaches 1
+// naming the term that dominates; one sentence per term on what makes it grow and which slider lowers it.
+// DOM built once per lane layout with textContent only; frames only change text and data-level.
+
+import { fmtNum } from "../format.js";
+
+/** What makes each term grow, and which slider lowers it (method.md §10). */
+export const TERM_HELP = {
+  "inner gain": "dt·H/Iw, the inner loop's explicit-Euler step, grows with H and dt and overshoots once it nears 2: lower H (inner loop) or dt.",
+  "F slope": "The uncertainty's slope ∂F/∂ω (eq. (29), up to 10 N·m·s/rad times its scale) adds to H: lower the uncertainty scale, or H or dt.",
+  "F̂ slope": "The learned network's slope θᵀζ′ grows when fast learning (large γ = 1/Γr) makes neighbouring rules' θ differ: raise Γr.",
+  adaptation: "The coupled (s, θ) loop's gain dt·γ·Σζ²/h grows with γ = 1/Γr and dt: raise Γr or lower dt.",
+  "outer loop": "dt·k of the outer P loop (eq. (16)) and the pose kinematics, tiny at the defaults: lower k1–k3 if it ever dominates.",
+};
+
+const LEVEL_TEXT = { ok: "stable", warn: "near the limit", unstable: "growing (ρ > 1)" };
+
+function el(tag, props = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(props)) {
+    if (k === "dataset") Object.assign(e.dataset, v);
+    else if (k === "style") for (const [p, x] of Object.entries(v)) e.style.setProperty(p, x);
+    else e[k] = v;
+  }
+  e.append(...children);
+  return e;
+}
+
+/** The level of an explicit-Euler ratio against its warn and limit values. */
+export function ratioLevel(value, warn, limit) {
+  if (!Number.isFinite(value) || value >= limit) return "unstable";
+  return value >= warn ? "warn" : "ok";
+}
+
+/** The sentence shown under a lane's margin: what the latest check says and what to change. */
+export function marginAdvice(m) {
+  if (!m || !m.level) return "no check yet";
+  const term = m.term?.length ? m.term[m.term.length - 1] : m.lastTerm;
+  if (m.level === "ok") return `dominant term: ${term}`;
+  const why = TERM_HELP[term] ?? "";
+  const what = m.level === "unstable" ? "ρ > 1: a perturbation grows" : `a fast mode is above ${m.warn}`;
+  return `${what}, dominated by the ${term}. ${why}`;
+}
+
+/**
+ * @param {HTMLElement} root the #stability box
+ */
+export function createStabilityPanel(root) {
+  let rows = [];
+  let key = "";
+  const help = el("details", { className: "stab-help" }, el("summary", { textContent: "What makes ρ grow, and which slider lowers it" }));
+  for (const [term, text] of Object.entries(TERM_HELP)) help.append(el("p", {}, el("b", { textContent: `${term}: ` }), text));
+  help.append(el("p", { className: "hint", textContent: "ρ is the spectral radius of the one-step map's Jacobian at the current state (checked a few times per simulated second by the server): below 1 a perturbation shrinks, above 1 it grows. It is local: a brief excursion above 1 can pass." }));
+
+  function build(lanes) {
+    rows = lanes.map((l) => {
+      const v = (cls) => el("b", { className: cls });
+      const inner = v("v-inner");
+      const adapt = v("v-adapt");
+      const rho = v("v-rho");
+      const fast = v("v-fast");
+      const state = el("span", { className: "v-state" });
+      const advice = el("div", { className: "advice" });
+      const reason = el("div", { className: "reason", hidden: true });
+      const row = el(
+        "div",
+        { className: "ratio margin-row", dataset: { lane: String(l.index) }, style: { "--lane": l.colour }, title: l.name },
+        el("div", { className: "lane-name", textContent: l.name }),
+        el("div", {}, el("span", { textContent: "inner dt·λmax(M⁻¹H) " }), inner, el("small", { className: "lim-inner" })),
+        el("div", { className: "adapt-line" }, el("span", { textContent: "adaptation dt·γ/h " }), adapt, el("small", { className: "lim-adapt" })),
+        el("div", {}, el("span", { textContent: "margin ρ " }), rho, el("span", { textContent: " · fast modes " }), fast, el("span", { textContent: " " }), state),
+        advice,
+        reason,
+      );
+      return { index: l.index, row, inner, adapt, rho, fast, state, advice, reason };
+    });
+    root.replaceChildren(...rows.map((r) => r.row), help);
+  }
+
+  /**
+   * Refresh from the lanes of the latest frame ({index, name, colour, controller, stability, margin, status,
+   * reason}) and the accumulated checks (state.margins: several frames may arrive between two refreshes).
+   */
+  function update(lanes, margins = []) {
+    const k = lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.controller}`).join(";");
+    if (k !== key) {
+      key = k;
+      build(lanes);
+    }
+    for (const r of rows) {
+      const l = lanes.find((x) => x.index === r.index);
+      if (!l) continue;
+      const s = l.stability || {};
+      r.inner.textContent = fmtNum(s.inner, 3);
+      r.inner.dataset.level = ratioLevel(s.inner, s.inner_warn, s.inner_limit);
+      r.row.querySelector(".lim-inner").textContent = ` (warn ≥ ${s.inner_warn ?? "–"}, limit ${s.inner_limit ?? "–"})`;
+      const net = l.controller !== "smc";
+      r.row.querySelector(".adapt-line").hidden = !net;
+      r.adapt.textContent = fmtNum(s.adaptation, 3);
+      r.adapt.dataset.level = ratioLevel(s.adaptation, s.adaptation_warn, s.adaptation_limit);
+      r.row.querySelector(".lim-adapt").textContent = ` (warn ≥ ${s.adaptation_warn ?? "–"}, limit ${s.adaptation_limit ?? "–"})`;
+      const m = l.margin;
+      const checks = margins[r.index];
+      const n = checks?.t.length ?? 0;
+      const lastTerm = n ? checks.term[n - 1] : undefined;
+      const rho = n ? checks.rho[n - 1] : undefined;
+      const fast = n ? checks.rho_fast[n - 1] : undefined;
+      const level = (n && m?.level) || "";
+      r.rho.textContent = rho === undefined ? "–" : rho === null ? "∞" : fmtNum(rho, 4);
+      r.fast.textContent = fast === undefined || fast === null ? "–" : fmtNum(fast, 3);
+      r.rho.dataset.level = level;
+      r.row.dataset.level = level;
+      r.state.textContent = level ? `${LEVEL_TEXT[level]}${m.first_above_1 !== null && m.first_above_1 !== undefined ? `; first ρ > 1 at t = ${fmtNum(m.first_above_1, 4)} s` : ""}` : "";
+      r.state.dataset.level = level;
+      r.advice.textContent = marginAdvice(n ? { ...m, level, term: [lastTerm] } : null);
+      r.reason.hidden = l.status !== "diverged" || !l.reason;
+      r.reason.textContent = l.reason || "";
+    }
+  }
+
+  return { update };
+}
