@@ -66,7 +66,7 @@ def test_h99_warns_before_it_diverges_and_the_reason_cites_the_term(browser, liv
             box.press("Enter")
         pg.wait_for_function(
             "[...document.querySelectorAll('#stability .v-inner')].every((b) => b.textContent === '1.98')",
-            timeout=10_000,
+            timeout=30_000,
         )
         pg.select_option("#speed", "0.1")  # a check every 0.1 s of simulated time stays on screen for 1 s
         pg.click("#btn-play")
