@@ -11,7 +11,8 @@ def test_frames_carry_every_margin_check_once_and_the_ratios(http, live):
     sid = new_session(http, horizon=1.5)["id"]
     with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
         hello = ws.recv()
-        assert abs(hello["stability"][0]["inner"] - 0.4) < 1e-12 and abs(hello["stability"][1]["adaptation"] - 0.025) < 1e-12
+        ratios = hello["stability"]
+        assert abs(ratios[0]["inner"] - 0.4) < 1e-12 and abs(ratios[1]["adaptation"] - 0.025) < 1e-12
         assert hello["margins"][1]["level"] is None and hello["margins"][1]["t"] == []
         ws.send(type="speed", speed=4.0)
         ws.send(type="play", cid="go")
