@@ -275,3 +275,19 @@ def test_level_thresholds():
     assert mg.level(1.0 + 1e-6, 0.5) == "unstable"
     assert mg.level(math.inf, 0.0) == "unstable" and mg.level(math.nan, 0.0) == "unstable"
     assert mg.level(0.9997, 0.96) == "warn"
+
+
+def test_run_file_records_the_margin_and_reads_files_without_it():
+    """Export has each lane's checks and summary (finite, JSON); a version-1 file from before the margin imports."""
+    from omr_core.runs import dumps, export_run, load_run
+
+    sim = run(lanes_with(preset("fig8_figure_eight", horizon=1.2), H=[99.0] * 4))
+    rec = load_run(dumps(export_run(sim)))
+    m = rec.lanes[0].margin
+    assert m.t == sim.margins(0)["t"].tolist() and len(m.rho) == len(m.term) == len(m.t)
+    assert m.first_above_1 == sim.margin_summary(0)["first_above_1"] and m.max > 1.0 and m.max_term == "inner gain"
+    doc = export_run(sim)
+    for lane in doc["lanes"]:
+        del lane["margin"]
+    old = load_run(dumps(doc))
+    assert old.lanes[0].margin.t == [] and old.lanes[0].margin.first_above_1 is None
