@@ -129,7 +129,8 @@ def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -
 
 
 def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) -> int:
-    """An upper bound of an exported file's size [bytes]: samples, rule bases, events and a margin.
+    """An upper bound of an exported file's size [bytes]: samples, rule bases, stability-margin checks, events and
+    some slack.
 
     Parameters
     ----------
@@ -147,7 +148,8 @@ def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) 
     """
     samples = EXPORT_MAX_ROWS * (1 + len(SIGNAL_NAMES) * n_lanes) * _BYTES_PER_NUMBER
     rules = n_lanes * 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
-    return samples + rules + 1000 * n_events + 1_000_000
+    margin = n_lanes * EXPORT_MAX_ROWS * 4 * _BYTES_PER_NUMBER  # t, rho, rho_fast, term (a term name < 25 bytes)
+    return samples + rules + margin + 1000 * n_events + 1_000_000
 
 
 def _export_samples(sim: Simulation) -> dict[str, list[float]]:
