@@ -129,8 +129,7 @@ def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -
 
 
 def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = 10_000) -> int:
-    """An upper bound of an exported file's size [bytes]: samples, rule bases, stability-margin checks, events and
-    some slack.
+    """An upper bound of an exported file's size [bytes]: samples, rules, margin checks, events and slack.
 
     Parameters
     ----------
