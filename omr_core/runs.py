@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
 from .engine import SIGNAL_NAMES, Simulation
+from .margin import TERMS
 
 FORMAT = "omr-run"
 VERSION = 1
@@ -70,8 +71,22 @@ class EventRecord(BaseModel):
     new: Any
 
 
+class MarginRecord(BaseModel):
+    """A lane's one-step margin checks (method.md §10): times, ρ, ρ_fast, the critical term; and its summary."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    t: list[float] = Field(default_factory=list, description="check times [s]")
+    rho: list[float | None] = Field(default_factory=list, description="spectral radius ρ (null: not finite)")
+    rho_fast: list[float | None] = Field(default_factory=list, description="largest |λ| of the fast modes")
+    term: list[Literal[TERMS]] = Field(default_factory=list, description="the critical eigenvalue's term")
+    max: float | None = Field(None, description="largest ρ over the run (null: none, or not finite)")
+    max_t: float | None = Field(None, description="when it was reached [s]")
+    max_term: Literal[TERMS] | None = None
+    first_above_1: float | None = Field(None, description="first check with ρ > 1 [s] (null: never)")
+
+
 class LaneRecord(BaseModel):
-    """What one lane showed: status, plans, final rule bases and metrics."""
+    """What one lane showed: status, plans, final rule bases, metrics and its stability margin."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     name: str
@@ -81,6 +96,7 @@ class LaneRecord(BaseModel):
     plans: list[dict[str, Any]]
     rule_bases: list[dict[str, list[float]]]
     metrics: dict[str, Any]
+    margin: MarginRecord = Field(default_factory=MarginRecord)
 
 
 class RunRecord(BaseModel):
@@ -133,7 +149,7 @@ def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -
 
 
 def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVENTS) -> int:
-    """An upper bound of an exported file's size [bytes]: samples, rule bases, plans, events and a margin.
+    """An upper bound of an exported file's size [bytes]: samples, rule bases, margin checks, plans, events and slack.
 
     Parameters
     ----------
@@ -154,9 +170,10 @@ def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVEN
 
 
 def _lanes_bound(n_lanes: int, rule_capacity: int, n_events: int) -> int:
-    """Bytes of the ``lanes`` section at most: rule bases, one plan per event and the first, metrics."""
+    """Bytes of the ``lanes`` section at most: rule bases, margin checks, one plan per event and the first, metrics."""
     rules = 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
-    return n_lanes * (rules + (n_events + 1) * _PLAN_BYTES + 10_000)
+    margin = EXPORT_MAX_ROWS * 4 * _BYTES_PER_NUMBER  # t, rho, rho_fast, term (a term name < 25 bytes)
+    return n_lanes * (rules + margin + (n_events + 1) * _PLAN_BYTES + 10_000)
 
 
 SECTION_BYTES = {  # the largest raw section load_run decodes (the samples are decoded column by column)
@@ -177,6 +194,24 @@ def _thinned_samples(sim: Simulation) -> dict[str, np.ndarray]:
     return {k: v[keep] for k, v in cols.items()}
 
 
+def _export_margin(sim: Simulation, lane: int) -> dict[str, Any]:
+    """A lane's margin checks (thinned uniformly to at most EXPORT_MAX_ROWS) and summary; non-finite as null."""
+    m = sim.margins(lane)
+    n = len(m["t"])
+    keep = np.unique(np.linspace(0, n - 1, EXPORT_MAX_ROWS).round().astype(int)) if n > EXPORT_MAX_ROWS else slice(None)
+
+    def finite(a: np.ndarray) -> list[float | None]:
+        return [float(x) if np.isfinite(x) else None for x in a[keep]]
+
+    return {
+        "t": m["t"][keep].tolist(),
+        "rho": finite(m["rho"]),
+        "rho_fast": finite(m["rho_fast"]),
+        "term": [TERMS[i] for i in m["term"][keep]],
+        **sim.margin_summary(lane),
+    }
+
+
 def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
@@ -189,6 +224,7 @@ def export_run(sim: Simulation) -> dict[str, Any]:
             "plans": [p.to_dict() for p in lane.plans],
             "rule_bases": sim.rule_bases(j),
             "metrics": sim.metrics(j),
+            "margin": _export_margin(sim, j),
         }
         for j, lane in enumerate(sim.lanes)
     ]

@@ -19,6 +19,7 @@ import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/
 import { createSceneView } from "./ui/scene.js";
 import { createRoleView } from "./ui/role.js";
 import { createViewTools } from "./ui/view.js";
+import { createStabilityPanel } from "./ui/stability.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -59,6 +60,7 @@ Object.assign(viewOpts, createViewTools({
   resize: () => charts.resize(), resetZoom: () => charts.resetZoom(), tMin: () => metrics.tMin(),
 }));
 const scene = createSceneView();
+const stability = createStabilityPanel($("stability"));
 const log = createLog($("log"), $("log-count"), laneName);
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
@@ -82,6 +84,7 @@ function updateUi() {
   uiQueued = false;
   transport.update();
   lanePanel.update();
+  stability.update(S.lanes, S.margins);
   metrics.update(S.lanes, { ring: S.ring, t: S.t, status: S.status, window: +$("window").value, config: cfg() });
   document.body.dataset.t = String(S.t);
   document.body.dataset.samples = String(S.ring?.total ?? 0);
@@ -235,7 +238,7 @@ async function boot() {
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   for (const p of presets) presetWindows.set(p.name, p.metrics_window);
   performance.mark("omr-schema");
-  params = createParamPanel($("params"), $("stability"), {
+  params = createParamPanel($("params"), {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });

@@ -1,10 +1,8 @@
 // Parameter panel generated from the server's config schema: grouped by x-group, per lane (side by side)
-// where x-scope says lane, live changes throttled while dragging, resetting changes confirmed first,
-// both stability ratios shown live.
+// where x-scope says lane, live changes throttled while dragging, resetting changes confirmed first.
+// (The stability ratios and margin come from the server: ui/stability.js.)
 
 import { groupControls, getPath } from "../controls.js";
-import { stabilityRatios } from "../stability.js";
-import { fmtNum } from "../format.js";
 import { createCell } from "./paramcell.js";
 import { confirmReset, notify } from "./toast.js";
 
@@ -18,24 +16,14 @@ function tag(name, className, text = "") {
   return e;
 }
 
-/** One stability ratio: "label <b data-level>value</b> <small>note</small>". */
-function ratio(label, r, note) {
-  const b = tag("b", "", fmtNum(r.value, 3));
-  b.dataset.level = r.level;
-  const span = tag("span", "", `${label} `);
-  span.append(b, " ", tag("small", "", note));
-  return span;
-}
-
 /**
  * @param {HTMLElement} el panel container
- * @param {HTMLElement} stabEl stability box
  * @param {{controls:object[], config:()=>object, lanes:()=>object[], baseline:()=>object,
  *          send:(scope:string, lane:number|null, path:string, value:any)=>string, canControl:()=>boolean}} io
  */
-export function createParamPanel(el, stabEl, io) {
+export function createParamPanel(el, io) {
   const cells = []; // {cell, c, lane}
-  const pending = new Map(); // "scope|lane|path" → value being dragged (for the live stability ratios)
+  const pending = new Map(); // "scope|lane|path" → value being dragged (for the cross-field checks)
   const cidCell = new Map();
   const lastSent = new Map();
   let openGroups = new Set(["outer loop", "inner loop", "fuzzy network"]);
@@ -142,10 +130,7 @@ export function createParamPanel(el, stabEl, io) {
             get: () => valueOf(c, lane),
             baseline: () => baselineOf(c, lane),
             context: () => ({ ...(c.scope === "lane" ? io.config()?.lanes?.[lane] : io.config()?.scenario), ...pendingFor(c.scope, lane) }),
-            preview: (v) => {
-              pending.set(keyOf(c.scope, lane, c.path), v);
-              renderStability();
-            },
+            preview: (v) => pending.set(keyOf(c.scope, lane, c.path), v),
             commit: (v, final) => commit(c, lane, v, final),
           });
           wrap.append(cell.el);
@@ -175,29 +160,6 @@ export function createParamPanel(el, stabEl, io) {
       changedRows.set(row, (changedRows.get(row) || false) || !!changed);
     }
     for (const [row, changed] of changedRows) row.querySelector(".badge.changed").hidden = !changed;
-    renderStability();
-  }
-
-  function renderStability() {
-    const cfg = io.config();
-    if (!cfg) return;
-    const scen = { ...cfg.scenario, robot: { ...cfg.scenario.robot } };
-    for (const [k, v] of Object.entries(pendingFor("scenario", null))) {
-      if (k.startsWith("robot.")) scen.robot[k.slice(6)] = v;
-      else scen[k] = v;
-    }
-    const rows = io.lanes().map((l) => {
-      const lane = { ...cfg.lanes[l.index], ...pendingFor("lane", l.index) };
-      const r = stabilityRatios(scen, lane);
-      const row = tag("div", "ratio");
-      row.style.setProperty("--lane", l.colour);
-      row.dataset.lane = l.index;
-      row.title = l.name;
-      row.append(ratio("inner dt·λmax(M⁻¹H)", r.inner, "(warn ≥ 1, limit 2)"));
-      row.append(r.adapt ? ratio("adaptation dt·γ/h", r.adapt, "(warn ≥ 0.5, limit 1)") : tag("span", "hint", "no adaptation (SMC)"));
-      return row;
-    });
-    stabEl.replaceChildren(...rows);
   }
 
   /** An `event` or `error` answering one of our cids. */
@@ -218,5 +180,5 @@ export function createParamPanel(el, stabEl, io) {
     return true;
   }
 
-  return { build, refresh, answer, renderStability };
+  return { build, refresh, answer };
 }
