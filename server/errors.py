@@ -216,23 +216,27 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        if exc.status_code == 405:
-            return _method_not_allowed(request)
+        if exc.status_code == 405 or (exc.status_code == 404 and route_methods(request.app, request.url.path)):
+            return _method_not_allowed(request)  # a 404 there: the page's static mount took a path a route serves
         code = {404: "not_found", 403: "forbidden", 413: "too_large"}.get(exc.status_code, "invalid_message")
         err = ApiError(code, str(exc.detail), None)
         return JSONResponse(err.to_dict(), status_code=exc.status_code, headers=getattr(exc, "headers", None))
 
 
-def allowed_methods(app: FastAPI, path: str) -> list[str]:
+def route_methods(app: FastAPI, path: str) -> list[str]:
     """Methods of the routes on ``path``: those spelled exactly so, else those whose template matches it.
 
-    ``/api/runs/import`` is POST only, although ``GET /api/runs/{run_id}`` would take it as a run id (404);
-    a path no route serves is a static file (GET, HEAD).
+    ``/api/runs/import`` is POST only, although ``GET /api/runs/{run_id}`` would take it as a run id (404).
     """
     routes = [rc for rc in iter_route_contexts(app.routes) if rc.methods and rc.path]
     literal = [rc for rc in routes if rc.path == path]
     matching = literal or [rc for rc in routes if compile_path(rc.path)[0].match(path)]
-    return sorted({m for rc in matching for m in rc.methods} or {"GET", "HEAD"})
+    return sorted({m for rc in matching for m in rc.methods})
+
+
+def allowed_methods(app: FastAPI, path: str) -> list[str]:
+    """Methods allowed on ``path``: its routes', or GET and HEAD for a path no route serves (a static file)."""
+    return route_methods(app, path) or ["GET", "HEAD"]
 
 
 def _method_not_allowed(request: Request) -> JSONResponse:

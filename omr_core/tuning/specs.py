@@ -18,8 +18,14 @@ from .space import Axis, Scale, check_bounds, parameter, single_lane, with_value
 MAX_POINTS = 10_000  # sweep points, study trials and Monte Carlo samples per job at most
 
 
+def _kind_required(schema: dict) -> None:
+    """A job spec's JSON schema requires its ``kind``: the tag of the API's discriminated union."""
+    if "kind" in schema.get("properties", {}):
+        schema["required"] = sorted({*schema.get("required", []), "kind"})
+
+
 class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, json_schema_extra=_kind_required)
 
 
 class _OneLane(_Spec):

@@ -42,8 +42,11 @@ schema = schemathesis.pytest.from_fixture("api_schema")
 def test_api_fuzz(case):
     """Each operation: no 5xx, documented statuses, bodies matching their schema, refused bad input.
 
-    The import's body is declared as a bare object (a run record is only valid with its digest and events,
-    which a generator cannot invent), so schema-valid bodies there are not expected to be accepted.
+    The run import's and the tuning result's bodies are declared as bare objects (a file is only valid with
+    its digest, events or rows, which a generator cannot invent), and a tuning job's axes and ranges name
+    parameters whose own bounds decide what is valid (a cross-field rule the JSON schema cannot state), so
+    schema-valid bodies of these are not expected to be accepted.
     """
-    excluded = [positive_data_acceptance] if case.operation.path == "/api/runs/import" else []
+    semantic = {("POST", "/api/runs/import"), ("POST", "/api/tune/jobs"), ("POST", "/api/tune/results")}
+    excluded = [positive_data_acceptance] if (case.operation.method.upper(), case.operation.path) in semantic else []
     case.call_and_validate(timeout=30, excluded_checks=excluded)

@@ -12,7 +12,7 @@ from omr_core.tuning.evaluate import DEFAULT_METRICS
 from omr_core.tuning.space import tunable_parameters
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
 
-from ...errors import ApiError
+from ...errors import ApiError, declared
 from ...models import SessionPublic
 from ...tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
 from ..deps import Control, ManagerDep, SettingsDep
@@ -49,7 +49,7 @@ def options() -> dict:
     }
 
 
-@router.post("/jobs", status_code=201)
+@router.post("/jobs", status_code=201, responses=declared(404, 409, 503))
 async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> TuneJobPublic:
     """Start a job on a preset, a config or a live session's current config."""
     if body.session is not None:
@@ -66,19 +66,19 @@ def list_jobs(jobs: JobsDep) -> list[TuneJobPublic]:
     return [j.public() for j in sorted(jobs.jobs.values(), key=lambda j: -j.created)]
 
 
-@router.get("/jobs/{job_id}")
+@router.get("/jobs/{job_id}", responses=declared(404))
 def get_job_public(job: JobDep) -> TuneJobPublic:
     """One job's state and progress."""
     return job.public()
 
 
-@router.get("/jobs/{job_id}/rows")
+@router.get("/jobs/{job_id}/rows", responses=declared(404))
 def job_rows(job: JobDep, since: Annotated[int, Query(ge=0)] = 0) -> TuneRows:
     """Rows from position ``since`` on, in the order they finished."""
     return TuneRows(job=job.public(), since=since, rows=job.rows_since(since))
 
 
-@router.post("/jobs/{job_id}/cancel")
+@router.post("/jobs/{job_id}/cancel", responses=declared(404))
 def cancel_job(job: JobDep) -> TuneJobPublic:
     """Stop a running job after the points in flight."""
     job.cancel.set()
@@ -91,7 +91,7 @@ def _result(job: TuneJob) -> TuneResult:
     return job.result
 
 
-@router.get("/jobs/{job_id}/result.json")
+@router.get("/jobs/{job_id}/result.json", responses=declared(404))
 def result_json(job: JobDep) -> Response:
     """The result file (format omr-tune)."""
     return Response(
@@ -101,7 +101,7 @@ def result_json(job: JobDep) -> Response:
     )
 
 
-@router.get("/jobs/{job_id}/result.csv")
+@router.get("/jobs/{job_id}/result.csv", responses=declared(404))
 def result_csv(job: JobDep) -> Response:
     """The result's rows as CSV."""
     return Response(
@@ -111,7 +111,7 @@ def result_csv(job: JobDep) -> Response:
     )
 
 
-@router.post("/jobs/{job_id}/rows/{index}/open")
+@router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
 async def open_row(index: int, body: TuneOpen, job: JobDep, jobs: JobsDep, manager: ManagerDep) -> SessionPublic:
     """Add a sweep or study point to a live session as a new lane with its parameters (resets the session)."""
     session = manager.get(body.session)
