@@ -31,6 +31,7 @@ class Settings(BaseSettings):
     token: str | None = Field(None, description="Control token; without it everyone controls.")
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
+    lessons_dir: Path = Field(REPO_ROOT / "lessons", description="Directory of the lesson files (*.json).")
     max_sessions: int = Field(16, ge=1, le=1000)
     max_lanes: int = Field(8, ge=1, le=8)
     max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")

@@ -13,7 +13,7 @@ from fastapi.staticfiles import StaticFiles
 
 from . import viser_proxy
 from .api import ws
-from .api.routes import health, lanes, pages, presets, runs, schema, sessions
+from .api.routes import health, lanes, lessons, pages, presets, runs, schema, sessions
 from .boundary import Boundary, allowed_hosts
 from .config import Settings, get_settings
 from .errors import declare_errors, install_handlers
@@ -64,7 +64,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_handlers(app)
-    for module in (health, presets, schema, sessions, lanes, runs):
+    for module in (health, presets, schema, sessions, lanes, runs, lessons):
         app.include_router(module.router)
     app.include_router(ws.router)
     app.include_router(viser_proxy.router)

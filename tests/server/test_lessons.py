@@ -1,0 +1,82 @@
+"""Lessons (server/lessons.py, GET /api/lessons) and GET /api/sessions/{sid}/dynamics."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from omr_core.dynamics import inertia_matrix
+from server.config import REPO_ROOT
+from server.lessons import MAX_FILE_BYTES, load_lessons
+
+from .conftest import make_server
+
+GOOD = {
+    "title": "t",
+    "figure": "Fig. 8",
+    "preset": "fig8_figure_eight",
+    "text": "x",
+    "change": {"scope": "lane", "lane": 1, "path": "k1", "value": 5.0},
+}
+
+
+def _write(folder: Path, name: str, data) -> None:
+    (folder / name).write_text(data if isinstance(data, str) else json.dumps(data), encoding="utf-8")
+
+
+def test_repository_lessons_all_valid():
+    """Every lesson shipped in lessons/ validates, in file order from Fig. 8 to Fig. 16."""
+    res = load_lessons(REPO_ROOT / "lessons")
+    assert res.problems == []
+    figs = [lesson.figure for lesson in res.lessons]
+    assert len(figs) >= 8 and figs[0].startswith("Fig. 8") and figs[-1].startswith("Fig. 16")
+
+
+@pytest.mark.parametrize(
+    ("name", "data", "needle"),
+    [
+        ("a.json", {**GOOD, "preset": "nope"}, "unknown preset"),
+        ("b.json", {**GOOD, "change": {**GOOD["change"], "value": 5000.0}}, "does not apply"),
+        ("c.json", {**GOOD, "change": {**GOOD["change"], "lane": 5}}, "has 2 lanes"),
+        ("d.json", {**GOOD, "change": {"scope": "scenario", "lane": 0, "path": "dt", "value": 1e-4}}, "lane"),
+        ("e.json", {**GOOD, "extra": 1}, "extra"),
+        ("f.json", {**GOOD, "title": 7}, "title"),
+        ("g.json", {**GOOD, "id": "x"}, "'id'"),
+        ("h.json", "[" * 100_00, "not UTF-8 JSON"),
+        ("i.json", "x" * (MAX_FILE_BYTES + 1), "larger than"),
+        ("j.json", [1, 2], "one JSON object"),
+        ("bad name!.json", GOOD, "name: 1-64"),
+    ],
+)
+def test_bad_lesson_files_refused_by_name(tmp_path, name, data, needle):
+    """A hostile or broken file is left out with a reason; a good neighbour is still served."""
+    _write(tmp_path, name, data)
+    _write(tmp_path, "z_good.json", GOOD)
+    res = load_lessons(tmp_path)
+    assert [lesson.id for lesson in res.lessons] == ["z_good"]
+    assert len(res.problems) == 1 and res.problems[0].file == name[:80]
+    assert needle in res.problems[0].message
+
+
+def test_lessons_route_and_dynamics(tmp_path_factory, tmp_path):
+    """GET /api/lessons serves the folder; the dynamics route gives M of eq. (4) and λmin(H) per lane."""
+    _write(tmp_path, "01.json", GOOD)
+    _write(tmp_path, "02.json", {**GOOD, "preset": "x"})
+    server = make_server(tmp_path_factory, lessons_dir=tmp_path, scene=False)
+    try:
+        with server.client() as c:
+            body = c.get("/api/lessons").json()
+            assert [x["id"] for x in body["lessons"]] == ["01"] and body["problems"][0]["file"] == "02.json"
+            cfg = {"lanes": [{"name": "a", "controller": "smc", "H": [20, 30, 40, 50]}]}
+            sid = c.post("/api/sessions", json={"config": cfg}).json()["id"]
+            dyn = c.get(f"/api/sessions/{sid}/dynamics").json()
+            r = c.get(f"/api/sessions/{sid}").json()["config"]["scenario"]["robot"]
+            M = inertia_matrix(r["R"], r["lx"], r["ly"], r["m"], r["Iz"], r["Iw"])
+            np.testing.assert_allclose(dyn["M"], M, rtol=0, atol=0)
+            assert dyn["lambda_min_H"] == [20.0]
+            assert c.get("/api/sessions/nope/dynamics").status_code == 404
+    finally:
+        server.stop()
