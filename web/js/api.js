@@ -68,5 +68,7 @@ export function createApi(token = null) {
     run: (id) => request("GET", `/runs/${encodeURIComponent(id)}`),
     loadRun: (id) => request("POST", `/runs/${encodeURIComponent(id)}/load`),
     deleteRun: (id) => request("DELETE", `/runs/${encodeURIComponent(id)}`),
+    lessons: () => request("GET", "/lessons"),
+    dynamics: (sid) => request("GET", `/sessions/${sid}/dynamics`),
   };
 }

@@ -16,6 +16,12 @@ import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
+import { createExplain } from "./ui/explain.js";
+import { createLessonPanel } from "./ui/lessons.js";
+import { createHandout } from "./ui/history.js";
+import { createReportPanel } from "./ui/report.js";
+import { addExportButtons } from "./ui/export.js";
+import { decodeShare, configOf } from "./teach/share.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -38,7 +44,8 @@ const cfg = () => S.session?.config;
 const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
-const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
+let explain = null;
+const tabs = setupTabs(() => (charts.resize(), explain?.resize()), (name) => (charts.invalidate(name), explain?.shown()));
 const ctx = chartContext(S, () => overlay);
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
 const transport = createTransport({ send, state: () => S, canControl });
@@ -46,6 +53,17 @@ const metrics = createMetricsTable($("metrics"), $("metrics-window"));
 const scene = createSceneView();
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
+let handout = null;
+explain = createExplain({ ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible });
+const lessons = createLessonPanel($("lessons"), {
+  api, preset: () => S.session?.preset ?? null, running: () => ({ t: S.t, events: S.events.length }), canControl,
+  loadPreset: (name) => newSession(name),
+  showChart: (name) => (explain.views.includes(name) ? (tabs.showChart("explain"), explain.showView(name)) : tabs.showChart(name)),
+  set: (c) => send("set", c.scope === "lane" ? { scope: "lane", lane: c.lane, path: c.path, value: c.value } : { scope: "scenario", path: c.path, value: c.value }),
+});
+const reportPanel = createReportPanel($("share"), { api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456 });
+addExportButtons(document.querySelector("#xy-card .card-head"), () => $("xy-card"), () => "XY paths");
+addExportButtons(document.querySelector("#charts-card .card-head"), () => $("charts"), () => document.querySelector('[data-tabs="charts"] [aria-selected="true"]')?.textContent.trim() || "charts");
 
 const lanePanel = createLanePanel($("lanes"), {
   lanes, config: cfg, maxLanes: () => limits.max_lanes, canControl,
@@ -91,6 +109,8 @@ function onLayout() {
     sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
     charts.build(S.lanes);
     params?.build();
+    explain.build();
+    handout?.render();
   }
   lanePanel.render();
   charts.legend($("xy-legend"), S.lanes);
@@ -122,10 +142,16 @@ async function onHello() {
     params?.refresh(true);
   }
   transport.setGain(S.view.error_gain);
+  explain.refreshDynamics();
+  lessons.refresh();
+  if (canControl()) reportPanel.refreshRuns();
 }
 
 function onMessage(m) {
   const type = store.apply(m);
+  handout?.onMessage(m);
+  if (type === "frame" || type === "resync" || type === "plan") explain.push();
+  if (type === "event" && m.path === "H") explain.refreshDynamics();
   if (type === "frame") {
     charts.push(m);
     queueUi();
@@ -194,6 +220,21 @@ const newSession = guard("Could not create a session", async (preset) => {
   await join(s.id);
 });
 
+/** A share link (?share=…): the preset's config with the link's difference, as a new session. */
+async function openShared(text) {
+  try {
+    const share = decodeShare(text);
+    const base = share.p ? (await api.preset(share.p)).config : null;
+    const s = await api.createSession({ config: configOf(share, base) });
+    await join(s.id);
+    notify("ok", "Opened the shared configuration as a new session.");
+    return true;
+  } catch (e) {
+    notify("error", `The share link cannot be opened: ${errorText(e)}`, { allowed: e.allowed, timeout: 0 });
+    return false;
+  }
+}
+
 async function boot() {
   const health = await waitReady(api);
   performance.mark("omr-health");
@@ -204,6 +245,11 @@ async function boot() {
     controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
+  handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {
+    send, isMine: (cid) => !!socket?.isMine(cid), lanes, config: cfg, baseline: () => baseline, preset: () => S.session?.preset ?? null,
+    livePaths: () => schema.live?.lane ?? [], canControl,
+  });
+  lessons.load();
   fillPresets(presets, async (name, label) => {
     if (name === "custom") return notify("info", "Custom: change any parameter; the preset name is kept as the starting point.");
     if ((S.t > 0 || S.events.length) && !(await confirmReset(`Load “${label}”? This starts a new run; the current one (t = ${S.t.toFixed(2)} s, ${S.events.length} changes) is not saved: use Runs → Save or Export first to keep it.`, "Load preset"))) {
@@ -212,6 +258,8 @@ async function boot() {
     }
     await newSession(name);
   });
+  const shared = new URLSearchParams(location.search).get("share");
+  if (shared !== null && (await openShared(shared))) return;
   const m = /^\/s\/([\w-]+)/.exec(location.pathname);
   if (m) {
     try {

@@ -1,0 +1,88 @@
+// One preview plan drawn step by step (teach/previewsteps.js): Pd, the robot's path, P0, then the mapping
+// point, the entry arc and point, the virtual point with the control polygon, and the Bezier curve.
+
+import uPlot from "uplot";
+import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { polyline, markers } from "./xyparts.js";
+import { equalRanges } from "../geometry.js";
+
+const FIXED = [{ scale: "x", auto: false }, { scale: "y", auto: false }];
+const E = [new Float64Array(0), new Float64Array(0)];
+const two = (a, b) => (a && b ? [Float64Array.of(a[0], b[0]), Float64Array.of(a[1], b[1])] : E);
+
+/** Labels beside the named points (canvas text, from the plan's numbers only). */
+function labelsPlugin(get) {
+  return { hooks: { draw: [(u) => {
+    const c = u.ctx;
+    c.save();
+    c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
+    c.fillStyle = "#16181d";
+    for (const [text, p] of get()) {
+      if (!p) continue;
+      c.fillText(text, u.valToPos(p[0], "x", true) + 8 * devicePixelRatio, u.valToPos(p[1], "y", true) - 8 * devicePixelRatio);
+    }
+    c.restore();
+  }] } };
+}
+
+/**
+ * @param {HTMLElement} el
+ * @returns {{show(view:{ref, path, p0, all, step}|null):void, resize():void, destroy():void, uplot:object}}
+ *   view.step is an element of previewSteps(); ref and path are [xs, ys]
+ */
+export function createPreviewStepsChart(el) {
+  let view = null;
+  let ranges = { x: [-1, 1], y: [-1, 1] };
+  const s = (label, stroke, width, dash, paths = polyline) => ({ label, stroke, fill: paths === polyline ? null : stroke, width, dash, paths, points: { show: false }, facets: FIXED });
+  const series = [{}, s("Pd", "#6b7280", 1.5, [6, 4]), s("robot path", "#9aa0a8", 1.5), s("P0 → Pd(t_map)", "#0072b2", 1.5, [2, 3]),
+    s("entry arc D_e", "#009e73", 5), s("control polygon", "#cc79a7", 1.5, [4, 3]), s("Bezier (19)", "#d55e00", 3),
+    s("points", "#16181d", 2, undefined, markers(5))];
+  const box = document.createElement("div");
+  box.className = "chart";
+  el.append(box);
+  const labels = () => {
+    const d = view?.step.draw || {};
+    return [["P0", view?.p0], ["Pd(t_map)", d.map], ["P_ety", d.ety], ["P_vir", d.vir]];
+  };
+  const opts = {
+    mode: 2, ...sizeOf(box), legend: { show: false },
+    cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
+    scales: { x: { time: false, auto: false, range: () => ranges.x }, y: { auto: false, range: () => ranges.y } },
+    axes: [{ ...AXIS, size: 40, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
+      { ...AXIS, size: 56, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) }],
+    series, plugins: [labelsPlugin(labels)],
+  };
+  const u = new uPlot(opts, [null, ...series.slice(1).map(() => E)], box);
+
+  function fit() {
+    const pts = (view?.all || []).filter(Boolean);
+    if (!pts.length) return;
+    const xs = pts.map((p) => p[0]);
+    const ys = pts.map((p) => p[1]);
+    const pad = 0.15 * Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys), 0.1);
+    ranges = equalRanges(Math.min(...xs) - pad, Math.max(...xs) + pad, Math.min(...ys) - pad, Math.max(...ys) + pad, u.bbox.width || 400, u.bbox.height || 300);
+  }
+
+  function show(v) {
+    view = v;
+    if (!v) {
+      u.setData([null, ...series.slice(1).map(() => E)]);
+      return;
+    }
+    const d = v.step.draw;
+    const pts = [v.p0, d.map, d.ety, d.vir].filter(Boolean);
+    fit();
+    u.setData([null, v.ref, v.path, two(v.p0, d.map), d.arc ? [d.arc.x, d.arc.y] : E,
+      d.vir ? [Float64Array.of(v.p0[0], d.vir[0], d.ety[0]), Float64Array.of(v.p0[1], d.vir[1], d.ety[1])] : E,
+      d.curve ? [d.curve.x, d.curve.y] : E, [Float64Array.from(pts, (p) => p[0]), Float64Array.from(pts, (p) => p[1])]]);
+  }
+  return {
+    show,
+    resize: () => {
+      u.setSize(sizeOf(box));
+      show(view);
+    },
+    destroy: () => (u.destroy(), box.remove()),
+    uplot: u,
+  };
+}

@@ -1,0 +1,90 @@
+// The "explain" chart tabs: Lyapunov (eqs. (22), (27)), the phase portrait of s_i, and the preview steps.
+// They draw in their own animation-frame batch, only when their tab is on screen.
+
+import { createLyapunovChart } from "../charts/lyapunov.js";
+import { createPhaseChart } from "../charts/phase.js";
+import { createPreviewPanel } from "./previewpanel.js";
+
+const MIN_INTERVAL_MS = 100;
+const $ = (id) => document.getElementById(id);
+
+/**
+ * @param {{ctx:object, api:object, sid:()=>string, lanes:()=>object[], visible:(name:string)=>boolean}} io
+ */
+export function createExplain(io) {
+  let dyn = null;
+  let view = "lyapunov";
+  const visible = (name) => io.visible("explain") && view === name;
+  let charts = {};
+  let queued = false;
+  let last = 0;
+  const ctx = { ...io.ctx, dynamics: () => dyn };
+  const preview = createPreviewPanel({ tools: $("preview-tools"), chart: $("chart-preview"), text: $("preview-text") }, ctx, io.lanes);
+  const ro = new ResizeObserver(() => requestAnimationFrame(resize));
+  for (const id of ["chart-lyap", "chart-phase", "chart-preview"]) ro.observe($(id));
+
+  function build() {
+    for (const c of Object.values(charts)) c.destroy();
+    const shown = io.lanes().filter((l) => !l.hidden);
+    $("chart-lyap").replaceChildren();
+    $("chart-phase").replaceChildren();
+    charts = { lyapunov: createLyapunovChart($("chart-lyap"), shown, ctx), phase: createPhaseChart($("chart-phase"), shown, ctx) };
+    preview.rebuild();
+    schedule();
+  }
+  function frame() {
+    queued = false;
+    const now = performance.now();
+    if (now - last < MIN_INTERVAL_MS) {
+      queued = true;
+      setTimeout(() => requestAnimationFrame(frame), MIN_INTERVAL_MS - (now - last));
+      return;
+    }
+    last = now;
+    for (const [name, c] of Object.entries(charts)) if (visible(name)) c.redraw();
+    if (visible("preview")) preview.render();
+  }
+  function schedule() {
+    if (queued) return;
+    queued = true;
+    requestAnimationFrame(frame);
+  }
+  function resize() {
+    for (const [name, c] of Object.entries(charts)) if (visible(name)) c.resize();
+    if (visible("preview")) preview.resize();
+    schedule();
+  }
+  /** Fetch M and λmin(H) (after a hello: the robot or H may have changed). */
+  async function refreshDynamics() {
+    try {
+      dyn = await io.api.dynamics(io.sid());
+    } catch {
+      dyn = null;
+    }
+    for (const c of Object.values(charts)) c.invalidate();
+    schedule();
+  }
+  /** Show one of the views: lyapunov, phase, preview. */
+  function showView(name) {
+    view = name;
+    for (const b of document.querySelectorAll(".explain-views [data-view]")) b.setAttribute("aria-pressed", String(b.dataset.view === name));
+    for (const v of document.querySelectorAll(".explain-view")) v.hidden = v.dataset.view !== name;
+    $("lyap-info").textContent = name === "lyapunov" ? "top: ½ sᵀMs, the measurable part of V (22); bottom: |s| solid, |F − F̂|/λmin(H) dashed (27)"
+      : name === "phase" ? "s_i against ṡ_i (differenced samples) for the wheel chosen above; dot: now" : "";
+    requestAnimationFrame(resize);
+  }
+  for (const b of document.querySelectorAll(".explain-views [data-view]")) b.onclick = () => showView(b.dataset.view);
+  $("wheel").addEventListener("change", build);
+  showView(view);
+  return {
+    build, refreshDynamics, resize,
+    push: () => {
+      for (const c of Object.values(charts)) c.push();
+      schedule();
+    },
+    shown: () => resize(),
+    showView,
+    views: ["lyapunov", "phase", "preview"],
+    preview,
+  };
+}

@@ -1,0 +1,88 @@
+// The lesson panel: lessons/*.json served by GET /api/lessons, one at a time (previous / next), each with
+// "load this preset" and "apply this change". Lesson text is data: it is built with DOM nodes only.
+
+import { h } from "./dom.js";
+import { parseLessonText } from "../teach/markdown.js";
+import { notify, errorText, confirmReset } from "./toast.js";
+
+const KEY = "omr.lesson";
+
+function paragraphs(text) {
+  return parseLessonText(text).map((tokens) => h("p", {}, ...tokens.map((t) =>
+    t.kind === "b" ? h("strong", { textContent: t.text }) : t.kind === "code" ? h("code", { textContent: t.text }) : document.createTextNode(t.text))));
+}
+
+/**
+ * @param {HTMLElement} el
+ * @param {{api:object, preset:()=>string|null, running:()=>{t:number, events:number}, loadPreset:(name:string)=>Promise<void>,
+ *          set:(change:object)=>void, showChart:(name:string)=>void, canControl:()=>boolean}} io
+ */
+export function createLessonPanel(el, io) {
+  let lessons = [];
+  let k = Math.max(0, +(localStorage.getItem(KEY) || 0) || 0);
+  const body = h("div", { className: "lesson-body", id: "lesson-body" });
+  const pick = h("select", { id: "lesson-pick" });
+  pick.setAttribute("aria-label", "Lesson");
+  const prev = h("button", { className: "small", textContent: "◀ previous", id: "lesson-prev" });
+  const next = h("button", { className: "small", textContent: "next ▶", id: "lesson-next" });
+  const problems = h("div", { className: "lesson-problems", id: "lesson-problems" });
+  el.append(h("div", { className: "lesson-nav" }, prev, pick, next), body, problems);
+
+  async function load() {
+    try {
+      const res = await io.api.lessons();
+      lessons = res.lessons;
+      problems.replaceChildren(...res.problems.map((p) => h("p", { className: "teach-warn", textContent: `lessons/${p.file} was left out: ${p.message}` })));
+    } catch (e) {
+      body.replaceChildren(h("p", { textContent: `The lessons are unavailable: ${errorText(e)}` }));
+      return;
+    }
+    pick.replaceChildren(...lessons.map((l, i) => new Option(`${i + 1}. ${l.figure ? `${l.figure}: ` : ""}${l.title}`, i)));
+    show(Math.min(k, lessons.length - 1));
+  }
+
+  async function loadPreset(l) {
+    const r = io.running();
+    if ((r.t > 0 || r.events) && !(await confirmReset(`Load the preset “${l.preset}” for this lesson? The current run (t = ${r.t.toFixed(2)} s) is not saved.`, "Load preset"))) return;
+    await io.loadPreset(l.preset);
+    if (l.chart) io.showChart(l.chart);
+  }
+
+  function show(i) {
+    if (!lessons.length) {
+      body.replaceChildren(h("p", { textContent: "No lessons: add JSON files to the lessons/ folder (README, “Lessons”)." }));
+      return;
+    }
+    k = Math.max(0, Math.min(i, lessons.length - 1));
+    localStorage.setItem(KEY, String(k));
+    pick.value = String(k);
+    prev.disabled = k === 0;
+    next.disabled = k === lessons.length - 1;
+    const l = lessons[k];
+    const here = io.preset() === l.preset;
+    const loadBtn = h("button", { className: here ? "small" : "small primary", id: "lesson-load", textContent: here ? "reload this preset" : "load this preset" });
+    loadBtn.onclick = () => loadPreset(l).catch((e) => notify("error", `Could not load the preset: ${errorText(e)}`));
+    loadBtn.disabled = !io.canControl();
+    const c = l.change;
+    const apply = c && h("button", { className: "small primary", id: "lesson-apply", textContent: "apply this change", disabled: !here || !io.canControl(),
+      title: here ? "Send this change to the running session" : "Load the lesson's preset first" });
+    if (apply) apply.onclick = () => {
+      io.set(c);
+      if (l.chart) io.showChart(l.chart);
+    };
+    const change = c ? `${c.label || `${c.path} = ${JSON.stringify(c.value)}`} (${c.scope === "lane" ? `lane ${c.lane}, ` : ""}${c.path} = ${JSON.stringify(c.value)})` : "";
+    body.replaceChildren(
+      h("h3", { textContent: l.title }),
+      h("p", { className: "lesson-meta", textContent: `${l.figure || ""} · preset ${l.preset}${here ? " (loaded)" : ""}` }),
+      h("div", { className: "lesson-actions" }, loadBtn),
+      ...paragraphs(l.text),
+      c ? h("section", { className: "lesson-step" }, h("h4", { textContent: "What to change" }), h("p", { textContent: change }), apply) : null,
+      l.question ? h("section", { className: "lesson-step" }, h("h4", { textContent: "Question" }), ...paragraphs(l.question)) : null,
+      l.expect ? h("details", { className: "lesson-step" }, h("summary", { textContent: "What the class should see" }), ...paragraphs(l.expect)) : null,
+    );
+  }
+  prev.onclick = () => show(k - 1);
+  next.onclick = () => show(k + 1);
+  pick.onchange = () => show(+pick.value);
+  return { load, refresh: () => show(k) };
+}

@@ -1,0 +1,159 @@
+// Hand it out, part 2: a one-click report (one self-contained HTML file: charts as PNG data URLs, metrics,
+// configuration, events, and the run JSON embedded so it can be imported and replayed), importing such a
+// report, and comparing a saved run's metrics with the live ones.
+
+import { h, saveBlob } from "./dom.js";
+import { chartsCanvas } from "./export.js";
+import { scriptJson, compareRows, COMPARE_KEYS } from "../teach/report.js";
+import { overlayFromRecord } from "./runs.js";
+import { notify, errorText } from "./toast.js";
+import { fmtNum } from "../format.js";
+
+const CSS = "body{font:15px system-ui,sans-serif;margin:24px;color:#16181d;max-width:1200px}"
+  + "table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccd;padding:3px 8px;font-size:14px;text-align:right}"
+  + "th:first-child,td:first-child{text-align:left}pre{background:#f4f5f7;padding:8px;font-size:14px;overflow:auto;max-height:480px}"
+  + "img{max-width:100%;border:1px solid #ccd;margin:6px 0}";
+const nextFrame = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+
+/** Every chart pane (and the XY card) as {name, canvas}, drawing all panes at once while it reads them. */
+async function captureCharts() {
+  const charts = document.getElementById("charts");
+  const grid = charts.classList.contains("grid");
+  if (!grid) document.getElementById("btn-grid").click();
+  await nextFrame();
+  await new Promise((r) => setTimeout(r, 250)); // one chart batch (≥ 60-100 ms apart) after the resize
+  const out = [{ name: "XY paths", canvas: chartsCanvas(document.getElementById("xy-card"), "XY paths") }];
+  for (const pane of charts.querySelectorAll(".chart-pane")) {
+    const tab = document.querySelector(`[data-tabs="charts"] [data-tab="${pane.dataset.pane}"]`);
+    const name = tab?.textContent.trim() || pane.dataset.pane;
+    out.push({ name, canvas: chartsCanvas(pane, name) });
+  }
+  if (!grid) document.getElementById("btn-grid").click();
+  return out.filter((c) => c.canvas);
+}
+
+function table(head, rows) {
+  return h("table", {}, h("thead", {}, h("tr", {}, ...head.map((x) => h("th", { textContent: x })))),
+    h("tbody", {}, ...rows.map((r) => h("tr", {}, ...r.map((x) => h("td", { textContent: String(x) }))))));
+}
+
+/** The report document's HTML text, built with DOM nodes; `run` is the exported run record. */
+export function reportHtml(run, charts, when = new Date()) {
+  const doc = document.implementation.createHTMLDocument(`Run report: ${run.config?.preset || "custom"}`);
+  const meta = doc.createElement("meta");
+  meta.setAttribute("http-equiv", "Content-Security-Policy");
+  meta.setAttribute("content", "default-src 'none'; img-src data:; style-src 'unsafe-inline'");
+  const cs = doc.createElement("meta");
+  cs.setAttribute("charset", "utf-8");
+  doc.head.prepend(cs, meta);
+  doc.head.append(h("style", { textContent: CSS }));
+  const lanes = run.lanes || [];
+  const events = run.events || [];
+  const body = [
+    h("h1", { textContent: `Run report: ${run.config?.preset || "custom configuration"}` }),
+    h("p", { textContent: `Made ${when.toISOString()} · ${run.steps} steps of dt = ${run.config?.scenario?.dt} s · digest ${String(run.digest).slice(0, 16)}… · lanes: ${lanes.map((l) => `${l.name} (${l.controller}, ${l.status})`).join(", ")}` }),
+    h("p", { textContent: "Replay: in the dashboard, Share → “Import a report” re-simulates the run embedded in this file and checks its digest." }),
+    h("h2", { textContent: "Charts" }),
+    ...charts.flatMap((c) => [h("h3", { textContent: c.name }), h("img", { src: c.canvas.toDataURL("image/png"), alt: c.name })]),
+    h("h2", { textContent: "Metrics (whole run)" }),
+    table(["metric", ...lanes.map((l) => l.name)], COMPARE_KEYS.map((k) => [k, ...lanes.map((l) => fmtNum(l.metrics?.[k], 4))])),
+    h("h2", { textContent: `Events (${events.length})` }),
+    table(["step", "scope", "path", "old", "new"], events.map((e) => [e.step, e.scope, e.path, JSON.stringify(e.old), JSON.stringify(e.new)])),
+    h("h2", { textContent: "Configuration" }),
+    h("pre", { textContent: JSON.stringify(run.config, null, 1) }),
+  ];
+  doc.body.append(...body.map((n) => doc.importNode(n, true)));
+  const data = doc.createElement("script");
+  data.type = "application/json";
+  data.id = "omr-run";
+  data.textContent = scriptJson(run);
+  doc.body.append(data);
+  return `<!doctype html>\n${doc.documentElement.outerHTML}`;
+}
+
+/** The run record embedded in a report (or the text itself when it is a run JSON file). */
+export function runFromReport(text) {
+  if (/^\s*\{/.test(text)) return text;
+  const doc = new DOMParser().parseFromString(text, "text/html"); // inert: scripts do not run
+  const el = doc.querySelector('script#omr-run[type="application/json"]');
+  if (!el) throw new Error("this file is neither a run JSON nor a report with an embedded run");
+  return el.textContent;
+}
+
+/**
+ * @param {HTMLElement} el the share panel
+ * @param {{api:object, sid:()=>string, lanes:()=>object[], setOverlay:(o:object|null)=>void,
+ *          join:(sid:string, replay:object)=>void, maxBytes:()=>number}} io
+ */
+export function createReportPanel(el, io) {
+  const make = h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" });
+  make.onclick = async () => {
+    make.disabled = true;
+    try {
+      const run = await (await io.api.exportJson(io.sid())).json();
+      const html = reportHtml(run, await captureCharts());
+      saveBlob(new Blob([html], { type: "text/html" }), `report-${run.config?.preset || "run"}-${io.sid().slice(0, 6)}.html`);
+    } catch (e) {
+      notify("error", `Report failed: ${errorText(e)}`);
+    } finally {
+      make.disabled = false;
+    }
+  };
+  const file = h("input", { type: "file", id: "report-file", accept: ".html,.htm,.json,text/html,application/json" });
+  file.setAttribute("aria-label", "Import a report");
+  file.onchange = async () => {
+    const f = file.files[0];
+    file.value = "";
+    if (!f) return;
+    try {
+      if (f.size > io.maxBytes()) throw new Error(`the file is larger than ${io.maxBytes()} bytes`);
+      const res = await io.api.importRun(runFromReport(await f.text()));
+      notify(res.replay?.matches ? "ok" : "warn", res.replay?.matches ? "Report imported: the replay reproduces its digest." : `Imported, but it does not reproduce: ${res.replay?.reason || "digest differs"}`);
+      io.join(res.session.id, res.replay);
+    } catch (e) {
+      notify("error", `Import failed: ${errorText(e)}`);
+    }
+  };
+
+  // Compare a saved run with the live metrics.
+  const runSel = h("select", { id: "cmp-run" });
+  runSel.setAttribute("aria-label", "Saved run to compare");
+  const go = h("button", { className: "small", id: "btn-compare", textContent: "compare" });
+  const out = h("div", { id: "cmp-table", className: "cmp-table" });
+  let saved = null;
+  async function refreshRuns() {
+    try {
+      const runs = await io.api.runs();
+      runSel.replaceChildren(h("option", { value: "", textContent: runs.length ? "choose a saved run" : "no saved runs (Runs → Save)" }), ...runs.map((r) => new Option(r.name, r.id)));
+    } catch (e) {
+      runSel.replaceChildren(h("option", { value: "", textContent: `run library unavailable: ${errorText(e)}` }));
+    }
+  }
+  go.onclick = async () => {
+    if (!runSel.value) return (saved = null), io.setOverlay(null), renderCompare();
+    try {
+      const rec = await io.api.run(runSel.value);
+      const name = runSel.selectedOptions[0].textContent;
+      saved = { name, lanes: rec.lanes.map((l) => ({ name: l.name, metrics: l.metrics })) };
+      io.setOverlay(overlayFromRecord(rec, name));
+      renderCompare();
+    } catch (e) {
+      notify("error", `Compare failed: ${errorText(e)}`);
+    }
+  };
+  function renderCompare() {
+    if (!saved) return out.replaceChildren();
+    const rows = compareRows(io.lanes().map((l) => ({ name: l.name, metrics: l.metrics })), saved.lanes);
+    out.replaceChildren(h("p", { className: "teach-note", textContent: `Live: the run so far; “${saved.name}”: its whole run. Ratio = live / saved. Its path is overlaid in grey.` }),
+      table(["lane", "metric", "live", "saved", "ratio"], rows.map((r) => [r.lane, r.key, fmtNum(r.live, 4), fmtNum(r.ref, 4), Number.isFinite(r.ratio) ? r.ratio.toFixed(3) : "–"])));
+  }
+  setInterval(() => saved && el.offsetParent !== null && renderCompare(), 1000);
+
+  el.append(
+    h("section", { className: "teach-section" }, h("h3", { textContent: "Report" }),
+      h("p", { className: "teach-note", textContent: "One HTML file to hand in: every chart, the metrics, the events, the configuration and the run itself (a lecturer imports it below to replay it)." }), make),
+    h("section", { className: "teach-section" }, h("h3", { textContent: "Import a report" }), file),
+    h("section", { className: "teach-section" }, h("h3", { textContent: "Compare with a saved run" }), h("div", { className: "teach-row" }, runSel, go), out),
+  );
+  return { refreshRuns };
+}
