@@ -119,6 +119,8 @@ export function createReportPanel(el, io) {
   const runSel = h("select", { id: "cmp-run" });
   runSel.setAttribute("aria-label", "Saved run to compare");
   const go = h("button", { className: "small", id: "btn-compare", textContent: "compare" });
+  const reload = h("button", { className: "small", textContent: "↻", title: "Reload the list of saved runs" });
+  reload.setAttribute("aria-label", "Reload the saved runs");
   const out = h("div", { id: "cmp-table", className: "cmp-table" });
   let saved = null;
   async function refreshRuns() {
@@ -148,12 +150,14 @@ export function createReportPanel(el, io) {
       table(["lane", "metric", "live", "saved", "ratio"], rows.map((r) => [r.lane, r.key, fmtNum(r.live, 4), fmtNum(r.ref, 4), Number.isFinite(r.ratio) ? r.ratio.toFixed(3) : "–"])));
   }
   setInterval(() => saved && el.offsetParent !== null && renderCompare(), 1000);
+  reload.onclick = refreshRuns;
+  document.querySelector('[data-tabs="side"] [data-tab="runs"]')?.addEventListener("click", refreshRuns);
 
   el.append(
     h("section", { className: "teach-section" }, h("h3", { textContent: "Report" }),
       h("p", { className: "teach-note", textContent: "One HTML file to hand in: every chart, the metrics, the events, the configuration and the run itself (a lecturer imports it below to replay it)." }), make),
     h("section", { className: "teach-section" }, h("h3", { textContent: "Import a report" }), file),
-    h("section", { className: "teach-section" }, h("h3", { textContent: "Compare with a saved run" }), h("div", { className: "teach-row" }, runSel, go), out),
+    h("section", { className: "teach-section" }, h("h3", { textContent: "Compare with a saved run" }), h("div", { className: "teach-row" }, runSel, reload, go), out),
   );
   return { refreshRuns };
 }
