@@ -279,6 +279,7 @@ def test_report_is_self_contained_and_replays(page, live_server):
     report_page.goto(path.as_uri())
     assert report_page.locator("h1").inner_text().startswith("Run report")
     assert report_page.locator("img").count() == len(imgs) and dialogs == [] and requests == []
+    report_page.screenshot(path=str(ARTIFACTS / "teach_report_1366x768.png"))
     report_page.close()
     # the lecturer imports it: replayed, digest compared
     page.set_input_files("#report-file", str(path))
@@ -334,6 +335,8 @@ def test_screenshots_of_teach_views(browser, live_server, size):
             pg.click(f"#sidebar [data-tab='{tab}']")
             pg.wait_for_timeout(300)
             pg.screenshot(path=str(ARTIFACTS / f"teach_{tab}_{tag}.png"))
+        pg.locator("#share-url").scroll_into_view_if_needed()
+        pg.screenshot(path=str(ARTIFACTS / f"teach_share_{tag}.png"))
         assert pg.evaluate(SMALL_TEXT) == []
         assert sid and errors == []
     finally:

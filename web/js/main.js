@@ -56,9 +56,9 @@ let params = null;
 let handout = null;
 explain = createExplain({ ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible });
 const lessons = createLessonPanel($("lessons"), {
-  api, preset: () => S.session?.preset ?? null, running: () => ({ t: S.t, events: S.events.length }), canControl,
+  api, preset: () => S.session?.preset ?? null, laneName, running: () => ({ t: S.t, events: S.events.length }), canControl,
   loadPreset: (name) => newSession(name),
-  showChart: (name) => (explain.views.includes(name) ? (tabs.showChart("explain"), explain.showView(name)) : tabs.showChart(name)),
+  showChart: (name) => (explain.views.includes(name) ? (tabs.showChart("explain"), explain.open(name)) : tabs.showChart(name)),
   set: (c) => send("set", c.scope === "lane" ? { scope: "lane", lane: c.lane, path: c.path, value: c.value } : { scope: "scenario", path: c.path, value: c.value }),
 });
 const reportPanel = createReportPanel($("share"), { api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456 });

@@ -6,20 +6,23 @@ import { AXIS, sizeOf, fmtTick } from "./common.js";
 import { polyline, markers } from "./xyparts.js";
 import { equalRanges } from "../geometry.js";
 
+const AXES = { x: 40 + 10, y: 56 + 10 }; // axis sizes below and left, plus uPlot's padding [px]
 const FIXED = [{ scale: "x", auto: false }, { scale: "y", auto: false }];
 const E = [new Float64Array(0), new Float64Array(0)];
 const two = (a, b) => (a && b ? [Float64Array.of(a[0], b[0]), Float64Array.of(a[1], b[1])] : E);
 
-/** Labels beside the named points (canvas text, from the plan's numbers only). */
+/** Labels beside the named points (canvas text, from the plan's numbers only); [text, point, dx, dy, align]. */
 function labelsPlugin(get) {
   return { hooks: { draw: [(u) => {
     const c = u.ctx;
+    const r = devicePixelRatio;
     c.save();
-    c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
+    c.font = `${14 * r}px system-ui, sans-serif`;
     c.fillStyle = "#16181d";
-    for (const [text, p] of get()) {
+    for (const [text, p, dx, dy, align] of get()) {
       if (!p) continue;
-      c.fillText(text, u.valToPos(p[0], "x", true) + 8 * devicePixelRatio, u.valToPos(p[1], "y", true) - 8 * devicePixelRatio);
+      c.textAlign = align;
+      c.fillText(text, u.valToPos(p[0], "x", true) + dx * r, u.valToPos(p[1], "y", true) + dy * r);
     }
     c.restore();
   }] } };
@@ -42,7 +45,7 @@ export function createPreviewStepsChart(el) {
   el.append(box);
   const labels = () => {
     const d = view?.step.draw || {};
-    return [["P0", view?.p0], ["Pd(t_map)", d.map], ["P_ety", d.ety], ["P_vir", d.vir]];
+    return [["P0", view?.p0, 10, 5, "left"], ["Pd(t_map)", d.map, -10, -8, "right"], ["P_ety", d.ety, 10, 18, "left"], ["P_vir", d.vir, 0, -12, "center"]];
   };
   const opts = {
     mode: 2, ...sizeOf(box), legend: { show: false },
@@ -60,7 +63,8 @@ export function createPreviewStepsChart(el) {
     const xs = pts.map((p) => p[0]);
     const ys = pts.map((p) => p[1]);
     const pad = 0.15 * Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys), 0.1);
-    ranges = equalRanges(Math.min(...xs) - pad, Math.max(...xs) + pad, Math.min(...ys) - pad, Math.max(...ys) + pad, u.bbox.width || 400, u.bbox.height || 300);
+    const { width, height } = sizeOf(box); // the plot area is this less the axes (uPlot's bbox updates later)
+    ranges = equalRanges(Math.min(...xs) - pad, Math.max(...xs) + pad, Math.min(...ys) - pad, Math.max(...ys) + pad, width - AXES.y, height - AXES.x);
   }
 
   function show(v) {

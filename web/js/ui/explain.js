@@ -14,7 +14,8 @@ const $ = (id) => document.getElementById(id);
 export function createExplain(io) {
   let dyn = null;
   let view = "lyapunov";
-  const visible = (name) => io.visible("explain") && view === name;
+  const pane = document.querySelector('#charts .chart-pane[data-pane="explain"]');
+  const visible = (name) => io.visible("explain") && view === name && pane.offsetParent !== null;
   let charts = {};
   let queued = false;
   let last = 0;
@@ -74,6 +75,9 @@ export function createExplain(io) {
     requestAnimationFrame(resize);
   }
   for (const b of document.querySelectorAll(".explain-views [data-view]")) b.onclick = () => showView(b.dataset.view);
+  // The explain views need the whole card: choosing the tab leaves the all-charts grid.
+  const leaveGrid = () => $("charts").classList.contains("grid") && $("btn-grid").click();
+  document.querySelector('[data-tabs="charts"] [data-tab="explain"]').addEventListener("click", leaveGrid);
   $("wheel").addEventListener("change", build);
   showView(view);
   return {
@@ -84,6 +88,8 @@ export function createExplain(io) {
     },
     shown: () => resize(),
     showView,
+    /** Leave the grid and show one view (for the lessons). */
+    open: (name) => (leaveGrid(), showView(name)),
     views: ["lyapunov", "phase", "preview"],
     preview,
   };

@@ -14,7 +14,7 @@ function paragraphs(text) {
 
 /**
  * @param {HTMLElement} el
- * @param {{api:object, preset:()=>string|null, running:()=>{t:number, events:number}, loadPreset:(name:string)=>Promise<void>,
+ * @param {{api:object, preset:()=>string|null, laneName:(j:number)=>string, running:()=>{t:number, events:number}, loadPreset:(name:string)=>Promise<void>,
  *          set:(change:object)=>void, showChart:(name:string)=>void, canControl:()=>boolean}} io
  */
 export function createLessonPanel(el, io) {
@@ -70,13 +70,14 @@ export function createLessonPanel(el, io) {
       io.set(c);
       if (l.chart) io.showChart(l.chart);
     };
-    const change = c ? `${c.label || `${c.path} = ${JSON.stringify(c.value)}`} (${c.scope === "lane" ? `lane ${c.lane}, ` : ""}${c.path} = ${JSON.stringify(c.value)})` : "";
+    const exact = c ? `${c.scope === "lane" ? `lane ${c.lane} (${io.laneName(c.lane)}) · ` : "scenario · "}${c.path} = ${JSON.stringify(c.value)}` : "";
     body.replaceChildren(
       h("h3", { textContent: l.title }),
       h("p", { className: "lesson-meta", textContent: `${l.figure || ""} · preset ${l.preset}${here ? " (loaded)" : ""}` }),
       h("div", { className: "lesson-actions" }, loadBtn),
       ...paragraphs(l.text),
-      c ? h("section", { className: "lesson-step" }, h("h4", { textContent: "What to change" }), h("p", { textContent: change }), apply) : null,
+      c ? h("section", { className: "lesson-step" }, h("h4", { textContent: "What to change" }),
+        c.label ? h("p", { textContent: c.label }) : null, h("p", {}, h("code", { textContent: exact })), apply) : null,
       l.question ? h("section", { className: "lesson-step" }, h("h4", { textContent: "Question" }), ...paragraphs(l.question)) : null,
       l.expect ? h("details", { className: "lesson-step" }, h("summary", { textContent: "What the class should see" }), ...paragraphs(l.expect)) : null,
     );
