@@ -52,7 +52,7 @@ export function reportHtml(run, charts, when = new Date()) {
   const body = [
     h("h1", { textContent: `Run report: ${run.config?.preset || "custom configuration"}` }),
     h("p", { textContent: `Made ${when.toISOString()} · ${run.steps} steps of dt = ${run.config?.scenario?.dt} s · digest ${String(run.digest).slice(0, 16)}… · lanes: ${lanes.map((l) => `${l.name} (${l.controller}, ${l.status})`).join(", ")}` }),
-    h("p", { textContent: "Replay: in the dashboard, Share → “Import a report” re-simulates the run embedded in this file and checks its digest." }),
+    h("p", { textContent: "Replay: in the dashboard, Runs → “Import a report” re-simulates the run embedded in this file and checks its digest." }),
     h("h2", { textContent: "Charts" }),
     ...charts.flatMap((c) => [h("h3", { textContent: c.name }), h("img", { src: c.canvas.toDataURL("image/png"), alt: c.name })]),
     h("h2", { textContent: "Metrics (whole run)" }),
