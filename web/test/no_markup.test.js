@@ -12,7 +12,8 @@ const WEB = fileURLToPath(new URL("..", import.meta.url));
 
 /** Sinks that parse markup or evaluate code, and `h("a", {innerHTML: …})`-style property bags. */
 const SINKS = [
-  /\b(innerHTML|outerHTML|srcdoc)\b/,
+  /\b(innerHTML|srcdoc)\b/,
+  /\bouterHTML\s*(=(?!=)|:)/, // setting it; reading it serialises a document built from nodes (the report)
   /\binsertAdjacentHTML\b/,
   /\bcreateContextualFragment\b/,
   /\bDOMParser\b/,

@@ -1,7 +1,7 @@
 // History of the one-step stability margin ρ (method.md §10) per lane, from the server's low-rate checks
 // (state.margins), on a log scale with the limit 1 and the warning level drawn; ρ_fast dashed.
 
-import uPlot from "uplot";
+import uPlot from "../ui/uplot-tracked.js";
 import { sizeOf, timeOpts, valueFmt, fmtTick, DASH } from "./common.js";
 import { withAlpha } from "./timechart.js";
 

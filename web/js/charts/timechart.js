@@ -2,7 +2,7 @@
 // their colours, a diverged lane's lines stopped where it diverged, a saved run overlaid in grey, event
 // markers, shared cursor (uPlot.sync("t")), zoom / pan / measure (interact.js).
 
-import uPlot from "/vendor/uplot/uPlot.esm.js";
+import uPlot from "../ui/uplot-tracked.js";
 import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme } from "./common.js";
 import { maskAfter } from "../chartview.js";
 
