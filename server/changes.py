@@ -303,14 +303,8 @@ class ChangeMixin:
 
     # --- view and lanes --------------------------------------------------------------------------------
 
-    def _cmd_view(
-        self,
-        error_gain: float | None = None,
-        trail_seconds: float | None = None,
-        cid: Any = None,
-        origin: int | None = None,
-    ) -> dict[str, Any]:
-        view = self.feed.set_view(error_gain, trail_seconds)
+    def _cmd_view(self, cid: Any = None, origin: int | None = None, **options: Any) -> dict[str, Any]:
+        view = self.feed.set_view(**options)
         self.feed.update(self, time.perf_counter(), trail=True)
         self._event({"kind": "view", **view}, cid, origin)
         return view

@@ -83,11 +83,29 @@ class TransportCommand(_Strict):
     t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
 
 
+CameraView = Literal["fit", "plan", "top", "follow", "free"]
+RobotLook = Literal["solid", "translucent", "outline"]
+
+
 class ViewPatch(_Strict):
-    """Scene display options (not part of the run)."""
+    """Scene display options (not part of the run); every field optional, the others keep their value."""
 
     error_gain: float | None = Field(None, ge=1.0, le=10_000.0, description="Error vector magnification.")
     trail_seconds: float | None = Field(None, ge=0.0, le=120.0, description="Trail length [s].")
+    camera: CameraView | None = Field(
+        None,
+        description="Camera of every viewer: 'fit' (reference, plans and robots), 'plan' (the plans and robots), "
+        "'top' (top down over 'fit'), 'follow' (lane follow_lane), 'free' (leave the camera alone).",
+    )
+    follow_lane: int | None = Field(None, ge=0, le=7, description="Lane the 'follow' camera follows.")
+    robot: RobotLook | None = Field(None, description="Robot body: solid, translucent or outline only.")
+    robot_scale: Literal["auto"] | Annotated[float, Field(ge=0.02, le=2.0)] | None = Field(
+        None, description="Display scale of the robot (1 = true size); 'auto' keeps it small beside the path."
+    )
+    show_trail: bool | None = Field(None, description="Layer: trails.")
+    show_reference: bool | None = Field(None, description="Layer: the reference path.")
+    show_plan: bool | None = Field(None, description="Layer: re-planned Bezier, control polygon, mapping point.")
+    show_error: bool | None = Field(None, description="Layer: error vectors.")
 
 
 class LaneCreate(_Strict):
@@ -191,10 +209,19 @@ class EventPublic(BaseModel):
 
 
 class ViewPublic(BaseModel):
-    """Current scene display options."""
+    """Current scene display options (``robot_scale_shown``: the scale 'auto' resolved to)."""
 
     error_gain: float
     trail_seconds: float
+    camera: CameraView
+    follow_lane: int
+    robot: RobotLook
+    robot_scale: Literal["auto"] | float
+    robot_scale_shown: float
+    show_trail: bool
+    show_reference: bool
+    show_plan: bool
+    show_error: bool
 
 
 class ImportResult(BaseModel):
@@ -305,12 +332,10 @@ class SeekMsg(_Msg):
     t: float = Field(ge=0.0, le=3600.0)
 
 
-class ViewMsg(_Msg):
-    """Scene display options."""
+class ViewMsg(_Msg, ViewPatch):
+    """Scene display options (the fields of :class:`ViewPatch`)."""
 
     type: Literal["view"]
-    error_gain: float | None = Field(None, ge=1.0, le=10_000.0)
-    trail_seconds: float | None = Field(None, ge=0.0, le=120.0)
 
 
 class SubscribeMsg(_Msg):

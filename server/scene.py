@@ -13,6 +13,7 @@ Node names (``{j}`` the lane index):
 ``/lane{j}``                            lane root (hidden lanes: ``visible = False``)
 ``/lane{j}/robot``                      robot frame: position (X, Y, R), yaw θ
 ``/lane{j}/robot/chassis``              chassis box in the lane colour
+``/lane{j}/robot/outline``              footprint outline and heading stroke (screen-thin lines)
 ``/lane{j}/robot/heading``              heading marker at the front (+x body)
 ``/lane{j}/robot/wheel{i}``             wheel frame i = 1..4 (FL, FR, RR, RL), spun at a display rate
 ``/lane{j}/robot/wheel{i}/tyre``        tyre cylinder, coloured by speed (blue −, grey 0, red +)
@@ -23,6 +24,13 @@ Node names (``{j}`` the lane index):
 ``/lane{j}/plan/polygon``               its control polygon: start, virtual point, entry point
 ``/lane{j}/plan/mapping``               the mapping point Pd(t_map)
 ======================================  ======================================================
+
+Display options (:meth:`SessionScene.set_display`): the robot frame's ``scale`` is the display scale
+(``auto``: :func:`auto_scale`), the body is solid, translucent (``TRANSLUCENT`` opacity, outline on) or an
+outline only (chassis and wheels hidden); the layers trail, reference, plan and error toggle those nodes'
+``visible``. Camera views (:meth:`SessionScene.set_camera`, geometry in :mod:`server.scene_camera`) are set
+on every viser client, including the proxy's shared relay connection, whose batches reach every attached
+viewer (docs/protocol.md §6); a viewer that connects later gets the current view when viser registers it.
 
 Wheel spin is shown without aliasing: the stripe turns at ``SPIN_MAX·tanh(ω/OMEGA_REF)`` rad per wall
 second (at most half a turn per second, in steps of ``SPIN_SEND`` = 0.3 rad, far below the Nyquist limit
@@ -40,6 +48,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .scene_camera import bounds, fit_view, follow_view
+
 TRAIL_POINTS = 300
 REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
@@ -47,6 +57,11 @@ OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
 CHASSIS_Z = 0.05
 SPIN_SEND = 0.3  # a stripe's new angle is sent once it moved this far [rad] (≤ 10 Hz at full spin)
 COLOUR_LEVELS = 8  # tyre colour steps per direction (a colour message only when the step changes)
+TRANSLUCENT = 0.35  # body opacity of the translucent robot
+SOLID = 0.9  # body opacity of the solid robot
+AUTO_SHARE = 0.15  # auto scale: the robot spans this share of the path's smallest feature
+AUTO_MIN = 0.08  # smallest auto scale
+LAYERS = ("trail", "reference", "plan", "error")
 
 
 @dataclass
@@ -106,6 +121,23 @@ def speed_colour(omega: float) -> tuple[int, int, int]:
     return int(c[0]), int(c[1]), int(c[2])
 
 
+def auto_scale(ref_xy: np.ndarray, start: tuple[float, float], robot: dict[str, float]) -> float:
+    """Display scale that keeps the robot small beside the path (1 = true size, never enlarged).
+
+    The path's feature size is its larger extent, or twice the start's distance from the path when that
+    is smaller (the entry a preview plan draws); the robot (length 2·max(lx, ly) + 2R) is shown at
+    ``AUTO_SHARE`` of it, clipped to [``AUTO_MIN``, 1].
+    """
+    length = 2 * max(robot["lx"], robot["ly"]) + 2 * robot["R"]
+    if len(ref_xy) < 2:
+        return 1.0
+    feature = float(np.max(ref_xy.max(axis=0) - ref_xy.min(axis=0)))
+    gap = float(np.min(np.hypot(ref_xy[:, 0] - start[0], ref_xy[:, 1] - start[1])))
+    if gap > 0.01:
+        feature = min(feature, 2 * gap)
+    return float(np.clip(AUTO_SHARE * feature / length, AUTO_MIN, 1.0))
+
+
 def _quiet():
     """Swallow viser's start/stop banners (they name an internal port the user never needs)."""
     return contextlib.redirect_stdout(io.StringIO())
@@ -139,12 +171,22 @@ class SessionScene:
         self._first = True
         self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
         self._ref = None
+        self._ref_xy = np.zeros((0, 2))
+        self.look = "translucent"
+        self.scale = 1.0
+        self.layers = dict.fromkeys(LAYERS, True)
+        self.camera = "fit"
+        self.follow_lane = 0
+        self._poses: list[tuple[float, float]] = []
+        self._followed: tuple[float, float] | None = None
+        self.server.on_client_connect(self._on_connect)
 
     # --- structure ---------------------------------------------------------------------------------------
 
     def set_reference(self, xy: np.ndarray) -> None:
         """Draw the reference path through the points ``xy`` (shape (n, 2), n ≥ 2)."""
         xy = np.asarray(xy, dtype=np.float64)
+        self._ref_xy = xy
         idx = np.linspace(0, len(xy) - 1, REF_SEGMENTS + 1).round().astype(int)
         pts = np.column_stack([xy[idx], np.full(len(idx), 0.002)])
         segs = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
@@ -152,7 +194,7 @@ class SessionScene:
             if self._ref is None:
                 colours = np.tile(np.array([[60, 60, 60]], dtype=np.uint8), (len(segs), 2, 1))
                 self._ref = self.server.scene.add_line_segments(
-                    "/reference", points=segs, colors=colours, thickness=0.006
+                    "/reference", points=segs, colors=colours, thickness=0.006, visible=self.layers["reference"]
                 )
             else:
                 self._ref.points = segs
@@ -175,7 +217,20 @@ class SessionScene:
                     color=rgb,
                     dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
                     position=(0.0, 0.0, CHASSIS_Z / 2),
-                    opacity=0.9,
+                    opacity=SOLID,
+                )
+                hx, hy = ly * 1.1, lx * 0.7
+                corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+                ring = np.column_stack([corners, np.full(5, CHASSIS_Z + 0.002)])
+                nose = ([0.0, 0.0, ring[0, 2]], [hx * 1.5, 0.0, ring[0, 2]])
+                strokes = [*zip(ring[:-1], ring[1:], strict=True), nose]
+                outline = s.add_line_segments(
+                    f"{p}/robot/outline",
+                    points=np.array(strokes, dtype=np.float32),
+                    colors=np.tile(np.array(rgb, np.uint8), (len(strokes), 2, 1)),
+                    thickness=2.5,
+                    thickness_units="screen",
+                    visible=False,
                 )
                 s.add_box(
                     f"{p}/robot/heading",
@@ -183,6 +238,7 @@ class SessionScene:
                     dimensions=(0.06, 0.03, 0.012),
                     position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006),
                 )
+                chassis = s.get_handle_by_name(f"{p}/robot/chassis")
                 wheels, tyres = [], []
                 # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
                 for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
@@ -235,6 +291,8 @@ class SessionScene:
                     {
                         "root": root,
                         "robot": robot_node,
+                        "chassis": chassis,
+                        "outline": outline,
                         "wheels": wheels,
                         "tyres": tyres,
                         "trail": trail,
@@ -250,7 +308,81 @@ class SessionScene:
                 )
                 self._spin.append([0.0, 0.0, 0.0, 0.0])
                 self._shown.append([0.0, 0.0, 0.0, 0.0])
+            self._poses = [(0.0, 0.0)] * len(styles)
             self._first = True
+            self._apply_display()
+
+    # --- display options and camera -----------------------------------------------------------------------
+
+    def auto_scale(self, start: tuple[float, float]) -> float:
+        """:func:`auto_scale` for this scene's reference and robot."""
+        return auto_scale(self._ref_xy, start, self._robot)
+
+    def set_display(self, look: str, scale: float, layers: dict[str, bool]) -> None:
+        """Robot ``look`` (solid, translucent, outline), display ``scale`` and layer visibility (``LAYERS``)."""
+        with self._lock:
+            self.look, self.scale = look, float(scale)
+            self.layers.update({k: bool(v) for k, v in layers.items() if k in LAYERS})
+            self._apply_display()
+
+    def _apply_display(self) -> None:
+        """Push the display options to every lane's nodes (caller holds the lock)."""
+        body = SOLID if self.look == "solid" else TRANSLUCENT
+        with self.server.atomic():
+            if self._ref is not None:
+                self._ref.visible = self.layers["reference"]
+            for nodes in self._lanes:
+                nodes["robot"].scale = self.scale
+                nodes["chassis"].visible = self.look != "outline"
+                nodes["chassis"].opacity = body
+                nodes["outline"].visible = self.look != "solid"
+                for w, tyre in zip(nodes["wheels"], nodes["tyres"], strict=True):
+                    w.visible = self.look != "outline"
+                    tyre.opacity = body
+                nodes["trail"].visible = self.layers["trail"]
+                nodes["error"].visible = self.layers["error"]
+                nodes["plan"].visible = bool(nodes["has_plan"]) and self.layers["plan"]
+
+    def set_camera(self, mode: str, lane: int = 0) -> None:
+        """Camera view for every viewer: ``fit``, ``plan``, ``top``, ``follow`` (``lane``) or ``free``."""
+        with self._lock:
+            self.camera, self.follow_lane, self._followed = mode, int(lane), None
+        for client in list(self.server.get_clients().values()):
+            self._aim(client)
+
+    def view_box(self, mode: str) -> np.ndarray | None:
+        """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""
+        with self._lock:
+            shown = [j for j, n in enumerate(self._lanes) if n["root"].visible]
+            robots = np.array([self._poses[j] for j in shown]).reshape(-1, 2)
+            plans = [np.array(self._lanes[j]["plan_key"]).reshape(-1, 2) for j in shown if self._lanes[j]["has_plan"]]
+            ref = self._ref_xy
+        if mode == "plan" and plans:
+            return bounds(robots, *plans)
+        return bounds(ref, robots, *plans)
+
+    def _aim(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
+        """Set one client's camera to the current view (``free``: leave it)."""
+        mode = self.camera
+        if mode == "free":
+            return
+        if mode == "follow":
+            j = min(self.follow_lane, max(len(self._poses) - 1, 0))
+            if not self._poses:
+                return
+            pos, look = follow_view(*self._poses[j], self.scale)
+        else:
+            box = self.view_box(mode)
+            if box is None:
+                return
+            pos, look = fit_view(box, client.camera.aspect, client.camera.fov, top=mode == "top")
+        with contextlib.suppress(ValueError, AssertionError):  # a client without a camera state yet
+            client.camera.position = pos
+            client.camera.look_at = look
+
+    def _on_connect(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
+        """A new viser client (a viewer, or the proxy's relay) starts with the current view."""
+        self._aim(client)
 
     def set_hidden(self, lane: int, hidden: bool) -> None:
         """Hide or show one lane."""
@@ -298,6 +430,8 @@ class SessionScene:
                 colours = [speed_colour(w) for w in omega]
                 prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, colours, turns))
             self._first = False
+            for j, _v, pos, *_ in prepared:
+                self._poses[j] = (pos[0], pos[1])
             with self.server.atomic():
                 for j, v, pos, q, err, pts, colours, turns in prepared:
                     nodes = self._lanes[j]
@@ -314,10 +448,22 @@ class SessionScene:
                     nodes["error"].points = err
                     if pts is not None:
                         nodes["trail"].points = pts
-                    self._show_plan(nodes, v.plan, pos[2])
+                    self._show_plan(nodes, v.plan, self.layers["plan"])
+        self._follow()
+
+    def _follow(self) -> None:
+        """Move every client's camera with the followed robot (once it moved by a millimetre)."""
+        if self.camera != "follow" or not self._poses:
+            return
+        at = self._poses[min(self.follow_lane, len(self._poses) - 1)]
+        if self._followed is not None and math.hypot(at[0] - self._followed[0], at[1] - self._followed[1]) < 1e-3:
+            return
+        self._followed = at
+        for client in list(self.server.get_clients().values()):
+            self._aim(client)
 
     @staticmethod
-    def _show_plan(nodes: dict[str, object], plan: PlanView | None, z: float) -> None:
+    def _show_plan(nodes: dict[str, object], plan: PlanView | None, layer: bool) -> None:
         if plan is None:
             if nodes["has_plan"]:
                 nodes["plan"].visible = False
@@ -334,7 +480,7 @@ class SessionScene:
         nodes["poly"].points = np.array([[p0, pv], [pv, pe]], dtype=np.float32)
         nodes["mapping"].position = (plan.mapping[0], plan.mapping[1], 0.003)
         if not nodes["has_plan"]:
-            nodes["plan"].visible = True
+            nodes["plan"].visible = layer
             nodes["has_plan"] = True
 
     def stop(self) -> None:

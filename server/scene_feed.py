@@ -9,7 +9,7 @@ import numpy as np
 
 from omr_core.trajectories import period, sample
 
-from .scene import LaneStyle, LaneView, PlanView, SessionScene
+from .scene import LAYERS, LaneStyle, LaneView, PlanView, SessionScene
 
 if TYPE_CHECKING:
     from .session import Session
@@ -25,6 +25,14 @@ class SceneFeed:
         self.scene = scene
         self.error_gain = 100.0
         self.trail_seconds = 20.0
+        self.options: dict[str, Any] = {
+            "camera": "fit",
+            "follow_lane": 0,
+            "robot": "translucent",
+            "robot_scale": "auto",
+            **{f"show_{k}": True for k in LAYERS},
+        }
+        self._auto = 1.0  # the scale 'auto' resolves to for the current reference and start pose
         self._last = 0.0
         self._last_wall = time.perf_counter()
         self._count = 0
@@ -36,19 +44,44 @@ class SceneFeed:
         """The viser server's port, if any."""
         return None if self.scene is None else self.scene.port
 
-    def view(self) -> dict[str, float]:
-        """Current display options."""
-        return {"error_gain": self.error_gain, "trail_seconds": self.trail_seconds}
+    def view(self) -> dict[str, Any]:
+        """Current display options (the fields of ``ViewPublic``)."""
+        return {
+            "error_gain": self.error_gain,
+            "trail_seconds": self.trail_seconds,
+            **self.options,
+            "robot_scale_shown": self.shown_scale,
+        }
 
-    def set_view(self, error_gain: float | None, trail_seconds: float | None) -> dict[str, float]:
-        """Change display options."""
+    @property
+    def shown_scale(self) -> float:
+        """The robot's display scale ('auto' resolved)."""
+        s = self.options["robot_scale"]
+        return self._auto if s == "auto" else float(s)
+
+    def set_view(
+        self, error_gain: float | None = None, trail_seconds: float | None = None, **options: Any
+    ) -> dict[str, Any]:
+        """Change display options (``None``: keep); the keys of ``options`` are ``ViewPatch`` fields."""
         if error_gain is not None:
             self.error_gain = float(error_gain)
             if self.scene is not None:
                 self.scene.error_gain = self.error_gain
         if trail_seconds is not None:
             self.trail_seconds = float(trail_seconds)
+        self.options.update({k: v for k, v in options.items() if v is not None and k in self.options})
+        camera = options.get("camera") is not None or options.get("follow_lane") is not None
+        self._apply(camera=camera)
         return self.view()
+
+    def _apply(self, camera: bool) -> None:
+        """Hand the options to the scene (and, if ``camera``, re-aim every viewer)."""
+        if self.scene is None:
+            return
+        o = self.options
+        self.scene.set_display(o["robot"], self.shown_scale, {k: o[f"show_{k}"] for k in LAYERS})
+        if camera:
+            self.scene.set_camera(o["camera"], o["follow_lane"])
 
     def due(self, now: float) -> bool:
         """Whether an update is due at ``now`` (perf_counter seconds)."""
@@ -69,7 +102,10 @@ class SceneFeed:
         self.scene.set_lanes({"R": r.R, "lx": r.lx, "ly": r.ly}, styles)
         self.scene.error_gain = self.error_gain
         self.reference(session)
+        pose = sim.config.scenario.initial_pose
+        self._auto = self.scene.auto_scale((pose.X, pose.Y))
         self.update(session, time.perf_counter(), trail=True)
+        self._apply(camera=True)
 
     def reference(self, session: Session) -> None:
         """Redraw the reference path Pd over one period (open curves: over the horizon, ≤ 60 s)."""

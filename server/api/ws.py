@@ -134,9 +134,8 @@ def handle(session: Session, client: Client, text: str) -> None:
                 t=getattr(msg, "t", None),
             )
         else:  # view
-            fut = session.submit(
-                "view", error_gain=msg.error_gain, trail_seconds=msg.trail_seconds, cid=cid, origin=client.id
-            )
+            options = msg.model_dump(exclude={"type", "v", "cid"})
+            fut = session.submit("view", **options, cid=cid, origin=client.id)
         fut.add_done_callback(lambda f: _report(session, client, f, cid))
     except ApiError as err:
         _error(client, err, cid)

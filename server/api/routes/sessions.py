@@ -56,8 +56,8 @@ async def transport(body: TransportCommand, session: SessionDep) -> SessionPubli
 
 @router.post("/{sid}/view", dependencies=[Control], responses=declared(404))
 async def view(body: ViewPatch, session: SessionDep) -> ViewPublic:
-    """Scene display options (error magnification, trail length)."""
-    return ViewPublic(**await session.call("view", error_gain=body.error_gain, trail_seconds=body.trail_seconds))
+    """Scene display options: error magnification, trail length, camera view, robot look, layers."""
+    return ViewPublic(**await session.call("view", **body.model_dump()))
 
 
 @router.get("/{sid}/export.json", responses=declared(404))
