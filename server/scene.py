@@ -8,7 +8,7 @@ block that reuses node names, so viser's buffer stays bounded.
 Node names (``{j}`` the lane index):
 
 ======================================  ======================================================
-``/grid``                               ground grid (xy plane, 0.5 m cells)
+``/grid``                               ground grid (xy plane) around the reference (:func:`grid_for`)
 ``/reference``                          reference path Pd, line segments over one period
 ``/lane{j}``                            lane root (hidden lanes: ``visible = False``)
 ``/lane{j}/robot``                      robot frame: position (X, Y, R), yaw θ
@@ -138,6 +138,20 @@ def auto_scale(ref_xy: np.ndarray, start: tuple[float, float], robot: dict[str, 
     return float(np.clip(AUTO_SHARE * feature / length, AUTO_MIN, 1.0))
 
 
+def grid_for(xy: np.ndarray) -> tuple[tuple[float, float], float, float]:
+    """Centre, side and cell of a square ground grid around the points ``xy``.
+
+    Cells are 0.1 m for paths under 1.5 m across and 0.5 m otherwise; the side is the path's extent plus a
+    margin of four cells on each side, rounded up to whole cells.
+    """
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    extent = float(np.max(hi - lo))
+    cell = 0.1 if extent < 1.5 else 0.5
+    side = math.ceil(extent / cell + 8) * cell
+    c = np.round((lo + hi) / 2 / cell) * cell
+    return (float(c[0]), float(c[1])), side, cell
+
+
 def _quiet():
     """Swallow viser's start/stop banners (they name an internal port the user never needs)."""
     return contextlib.redirect_stdout(io.StringIO())
@@ -190,7 +204,11 @@ class SessionScene:
         idx = np.linspace(0, len(xy) - 1, REF_SEGMENTS + 1).round().astype(int)
         pts = np.column_stack([xy[idx], np.full(len(idx), 0.002)])
         segs = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+        centre, side, cell = grid_for(xy)
         with self.server.atomic():
+            self.server.scene.add_grid(
+                "/grid", width=side, height=side, cell_size=cell, section_size=5 * cell, position=(*centre, 0.0)
+            )
             if self._ref is None:
                 colours = np.tile(np.array([[60, 60, 60]], dtype=np.uint8), (len(segs), 2, 1))
                 self._ref = self.server.scene.add_line_segments(

@@ -1,8 +1,9 @@
 """Camera views of the 3D scene: pure geometry (no viser types), applied per viser client by the scene.
 
 A view is a look-at point and a camera position. ``fit`` frames a ground-plane bounding box with the camera
-south of it, raised by ``ELEVATION``; ``top`` frames the same box from straight above (tilted by a hair, so
-the orbit controls keep +z up); ``follow`` keeps a fixed offset from one robot.
+south of it, raised by ``ELEVATION``, as close as the perspective projection of its corners allows; ``top``
+frames the same box from straight above (tilted by a hair, so the orbit controls keep +z up); ``follow``
+keeps a fixed offset from one robot.
 """
 
 from __future__ import annotations
@@ -31,22 +32,40 @@ def bounds(*clouds: np.ndarray) -> np.ndarray | None:
     return np.array([allp.min(axis=0), allp.max(axis=0)])
 
 
+def _spread(pos: np.ndarray, look: np.ndarray, pts: np.ndarray, aspect: float, t: float) -> float:
+    """Largest normalised image coordinate of ``pts`` (1 = the image edge) for a pinhole camera, +z up."""
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    d = pts - pos
+    depth = d @ fwd
+    return float(np.max(np.maximum(np.abs(d @ right) / (depth * t * aspect), np.abs(d @ up) / (depth * t))))
+
+
 def fit_view(box: np.ndarray, aspect: float, fov: float, top: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Camera ``(position, look_at)`` that frames ``box`` in a view of ``aspect`` (w/h) and vertical ``fov``.
 
-    The half extents (h_x, h_y), at least ``MIN_HALF``, times ``MARGIN``, must fit the half-angles:
-    distance d = max(h_y·s / tan(fov/2), h_x / (aspect·tan(fov/2))), with s = sin(elevation) the
-    foreshortening of the ground's y extent seen from the south (s = 1 from above).
+    The camera looks at the box centre from the south at ``ELEVATION`` (from above if ``top``); its
+    distance is found by bisection so that the box corners (half extents at least ``MIN_HALF``) reach
+    1/``MARGIN`` of the image's half size on the tighter axis (the projection grows monotonically as the
+    camera comes closer).
     """
     centre = box.mean(axis=0)
-    hx, hy = np.maximum((box[1] - box[0]) / 2.0, MIN_HALF) * MARGIN
-    t = math.tan(max(fov, 0.1) / 2.0)
-    elev = math.pi / 2 if top else ELEVATION
-    d = max(hy * math.sin(elev) / t, hx / (max(aspect, 0.2) * t))
+    half = np.maximum((box[1] - box[0]) / 2.0, MIN_HALF)
+    corners = np.array([[centre[0] + sx * half[0], centre[1] + sy * half[1], 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+    t, aspect = math.tan(max(fov, 0.1) / 2.0), max(aspect, 0.2)
     look = np.array([centre[0], centre[1], 0.0])
-    if top:
-        return look + np.array([0.0, -TOP_TILT * d, d]), look
-    return look + d * np.array([0.0, -math.cos(elev), math.sin(elev)]), look
+    direction = np.array([0.0, -TOP_TILT, 1.0]) if top else np.array([0.0, -math.cos(ELEVATION), math.sin(ELEVATION)])
+    direction /= np.linalg.norm(direction)
+    near, far = 1e-3, 10.0 * float(np.max(half)) / t + 1.0
+    for _ in range(60):
+        mid = (near + far) / 2
+        if _spread(look + mid * direction, look, corners, aspect, t) > 1.0 / MARGIN:
+            near = mid
+        else:
+            far = mid
+    return look + far * direction, look
 
 
 def follow_view(x: float, y: float, scale: float) -> tuple[np.ndarray, np.ndarray]:

@@ -9,7 +9,17 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from server.scene import TRAIL_POINTS, LaneStyle, LaneView, PlanView, SessionScene, speed_colour, yaw_wxyz
+from server.scene import (
+    TRAIL_POINTS,
+    LaneStyle,
+    LaneView,
+    PlanView,
+    SessionScene,
+    auto_scale,
+    speed_colour,
+    yaw_wxyz,
+)
+from server.scene_camera import fit_view
 from tests.server.viser_wire import PROTOCOL, camera_message, collect
 
 ROBOT = {"R": 0.05, "lx": 0.20, "ly": 0.15}
@@ -109,3 +119,94 @@ def test_stop_frees_the_port():
     s.stop()
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", port))
+
+
+def test_display_options_set_the_nodes(scene):
+    """Robot look and display scale, and the four layers, reach the viser nodes (visible, scale, opacity)."""
+    get = scene.server.scene.get_handle_by_name
+    plan = PlanView((0.0, 0.0), (0.5, 0.5), (1.0, 0.0), (1.2, 0.1))
+    scene.update([view(1.0, 2.0, 0.5, plan=plan), view(0, 0, 0)], wall_dt=0.03)
+    scene.set_display("outline", 0.25, {"trail": False, "reference": False, "plan": True, "error": False})
+    for j in (0, 1):
+        assert np.allclose(get(f"/lane{j}/robot").scale, 0.25)
+        assert get(f"/lane{j}/robot/chassis").visible is False and get(f"/lane{j}/robot/outline").visible is True
+        assert all(get(f"/lane{j}/robot/wheel{i}").visible is False for i in range(1, 5))
+        assert get(f"/lane{j}/trail").visible is False and get(f"/lane{j}/error").visible is False
+    assert get("/reference").visible is False
+    assert get("/lane0/plan").visible is True and get("/lane1/plan").visible is False  # lane 1 has no plan
+    scene.set_display("translucent", 1.0, {"plan": False, "reference": True})
+    assert get("/lane0/robot/chassis").visible is True and get("/lane0/robot/chassis").opacity == pytest.approx(0.35)
+    assert get("/lane0/robot/wheel1/tyre").opacity == pytest.approx(0.35)
+    assert get("/lane0/plan").visible is False and get("/reference").visible is True
+    scene.update([view(1.0, 2.0, 0.5, plan=PlanView((0, 0), (0.4, 0.6), (1, 0), (1, 0))), view(0, 0, 0)], 0.03)
+    assert get("/lane0/plan").visible is False  # a new plan keeps the layer off
+    scene.set_display("solid", 1.0, {"plan": True})
+    assert get("/lane0/robot/outline").visible is False and get("/lane0/robot/chassis").opacity == pytest.approx(0.9)
+    assert get("/lane0/plan").visible is True
+
+
+def test_auto_scale_keeps_the_robot_small_beside_the_path():
+    """auto_scale = clip(0.15·feature / robot length, 0.08, 1): the feature is the path's extent or twice
+    the start's gap to it (the entry a plan draws), the robot length 2·max(lx, ly) + 2R = 0.5 m here."""
+    s = np.linspace(0, 2 * np.pi, 400)
+    eight = np.column_stack([0.1 * np.sin(2 * s), 0.2 * np.sin(s)])  # eq. (28): 0.2 m × 0.4 m
+    assert auto_scale(eight, (0.0, 0.0), ROBOT) == pytest.approx(0.15 * 0.4 / 0.5, rel=1e-3)
+    line = np.column_stack([np.linspace(0, 10, 400), np.full(400, 2.0)])
+    assert auto_scale(line, (1.0, 1.5), ROBOT) == pytest.approx(0.15 * 1.0 / 0.5, rel=1e-3)
+    big = np.column_stack([np.linspace(0, 50, 400), np.zeros(400)])
+    assert auto_scale(big, (0.0, 0.0), ROBOT) == 1.0
+    assert auto_scale(eight * 0.01, (0.0, 0.0), ROBOT) == 0.08
+
+
+def _ndc(pos: np.ndarray, look: np.ndarray, fov: float, aspect: float, p: np.ndarray) -> np.ndarray:
+    """Normalised image coordinates of world point ``p`` for a pinhole camera (up = +z)."""
+    fwd = (look - pos) / np.linalg.norm(look - pos)
+    right = np.cross(fwd, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    d = p - pos
+    t = math.tan(fov / 2)
+    return np.array([d @ right / (d @ fwd) / (t * aspect), d @ up / (d @ fwd) / t])
+
+
+@pytest.mark.parametrize("top", [False, True])
+@pytest.mark.parametrize(("box", "aspect"), [(((0, 1.75), (10, 2.25)), 2.4), (((-0.1, -0.2), (0.1, 0.2)), 1.6)])
+def test_fit_view_frames_the_box(box, aspect, top):
+    """Every corner of the box lands inside the image, and the box fills most of one image axis."""
+    box = np.array(box, dtype=float)
+    fov = math.radians(50)
+    pos, look = fit_view(box, aspect, fov, top=top)
+    corners = [np.array([x, y, 0.0]) for x in box[:, 0] for y in box[:, 1]]
+    ndc = np.array([_ndc(pos, look, fov, aspect, c) for c in corners])
+    assert np.all(np.abs(ndc) < 1.0)
+    assert np.max(np.abs(ndc)) > 0.6
+    assert np.allclose(look[:2], box.mean(axis=0))
+
+
+def test_camera_views_reach_a_client(scene):
+    """A fake viser browser gets the fit camera when it connects, then top-down and follow views."""
+    from server.scene_camera import follow_view
+
+    scene.update([view(0.3, 0.4, 0.1), view(0, 0, 0)], wall_dt=0.03)
+    with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:
+        ws.send(camera_message())
+
+        def cameras(msgs: list[dict]) -> tuple[list, list]:
+            pos = [m["position"] for m in msgs if m["type"] == "SetCameraPositionMessage"]
+            look = [m["look_at"] for m in msgs if m["type"] == "SetCameraLookAtMessage"]
+            return pos, look
+
+        pos, look = cameras(collect(ws, 0.6))
+        box = scene.view_box("fit")
+        assert look and np.allclose(look[-1][:2], box.mean(axis=0), atol=1e-6)  # the first view: fit
+        scene.set_camera("top")
+        pos, look = cameras(collect(ws, 0.5))
+        assert pos[-1][2] > 1.0 and np.hypot(pos[-1][0] - look[-1][0], pos[-1][1] - look[-1][1]) < 0.01
+        scene.set_camera("follow", 0)
+        scene.update([view(0.8, -0.2, 0.1), view(0, 0, 0)], wall_dt=0.03)
+        pos, look = cameras(collect(ws, 0.5))
+        want_pos, want_look = follow_view(0.8, -0.2, scene.scale)
+        assert np.allclose(look[-1], want_look, atol=1e-6) and np.allclose(pos[-1], want_pos, atol=1e-6)
+        scene.set_camera("free")
+        scene.update([view(1.5, 1.0, 0.1), view(0, 0, 0)], wall_dt=0.03)
+        assert cameras(collect(ws, 0.4)) == ([], [])

@@ -43,7 +43,7 @@ const ctx = chartContext(S, () => overlay);
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
 const transport = createTransport({ send, state: () => S, canControl });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
-const scene = createSceneView();
+const scene = createSceneView({ send, canControl, lanes });
 const log = createLog($("log"), $("log-count"), laneName);
 let params = null;
 
@@ -122,6 +122,7 @@ async function onHello() {
     params?.refresh(true);
   }
   transport.setGain(S.view.error_gain);
+  scene.setView(S.view);
 }
 
 function onMessage(m) {
@@ -134,7 +135,10 @@ function onMessage(m) {
     charts.push();
     queueUi();
   } else if (type === "rules" || type === "plan") charts.push();
-  else if (type === "event") onEvent(m);
+  else if (type === "event") {
+    onEvent(m);
+    if (m.kind === "view") scene.setView(S.view);
+  }
   else if (type === "error") onError(m);
 }
 

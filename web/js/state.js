@@ -137,8 +137,8 @@ export function createState({ cap = RING_CAP } = {}) {
       } else if (m.kind === "status" && m.lane !== null && m.lane !== undefined && s.lanes[m.lane]) {
         s.lanes[m.lane] = { ...s.lanes[m.lane], status: m.status, reason: m.reason ?? null };
       } else if (m.kind === "view") {
-        if (m.error_gain !== undefined) s.view.error_gain = m.error_gain;
-        if (m.trail_seconds !== undefined) s.view.trail_seconds = m.trail_seconds;
+        // every display option the event carries (the fields of ViewPublic, docs/protocol.md §4.2)
+        for (const k of Object.keys(m)) if (!["type", "v", "id", "cid", "kind", "step", "t"].includes(k)) s.view[k] = m[k];
       }
       s.dirty = true;
     },

@@ -1,6 +1,8 @@
 // The embedded viser scene: iframe to /viewer/{sid}/ (same origin, proxied websocket), its camera, its
 // quietened GUI, and an adaptive render scale: software WebGL shares the CPU with everything else, so
 // when the scene's frame rate drops the iframe renders fewer pixels and is scaled up by CSS.
+// Its view controls (camera view, robot look and display scale, layers) send the session's `view` command;
+// the server sets the nodes and every viewer's camera (docs/protocol.md §6), so all watchers see the same.
 
 const $ = (id) => document.getElementById(id);
 export const SCALES = [1, 1.25, 1.5, 2, 2.5];
@@ -21,7 +23,98 @@ export function nextScale(scale, fps) {
   return scale;
 }
 
-export function createSceneView() {
+/** Camera views: value sent as `camera` (follow: `follow:j` → camera "follow", follow_lane j). */
+const VIEWS = [
+  ["fit", "fit path + plan", "Reference path, re-plans and robots in view (oblique)"],
+  ["plan", "plan close-up", "The re-planned Bezier entries and the robots (falls back to fit without a plan)"],
+  ["top", "top down", "The path from straight above"],
+];
+const LOOKS = [
+  ["translucent", "translucent"],
+  ["outline", "outline"],
+  ["solid", "solid"],
+];
+const SIZES = [
+  ["auto", "auto"],
+  ["1", "true size"],
+  ["0.5", "½"],
+  ["0.25", "¼"],
+  ["0.1", "⅒"],
+];
+const LAYERS = [
+  ["show_trail", "trail", "Each robot's recent trail"],
+  ["show_reference", "reference", "The reference path Pd"],
+  ["show_plan", "plan", "Re-planned Bezier entry, its control polygon and the mapping point"],
+  ["show_error", "error", "Error vector from the robot to its (magnified) reference point"],
+];
+
+function el(tag, props = {}, ...kids) {
+  const e = Object.assign(document.createElement(tag), props);
+  e.append(...kids);
+  return e;
+}
+
+function select(id, label, title, options) {
+  const s = el("select", { id, title });
+  s.setAttribute("aria-label", label);
+  for (const [value, text, tip] of options) s.append(el("option", { value, textContent: text, title: tip ?? "" }));
+  return s;
+}
+
+/**
+ * The view controls above the scene.
+ * @param {{send:(type:string, fields?:object)=>any, canControl:()=>boolean, lanes:()=>object[]}} io
+ */
+function createViewControls(io) {
+  const view = select("scene-view", "Camera view", "Camera of the 3D scene (for every viewer of the session)", VIEWS);
+  const look = select("scene-robot", "Robot display", "Robot body: translucent, outline only, or solid", LOOKS);
+  const size = select("scene-robot-scale", "Robot display scale", "Robot display scale (auto: small beside the path; true size = 1)", SIZES);
+  const boxes = LAYERS.map(([key, text, title]) => {
+    const b = el("input", { type: "checkbox", checked: true, id: `scene-${key}` });
+    b.dataset.key = key;
+    return [b, el("label", { className: "inline", title }, b, text)];
+  });
+  const bar = el(
+    "div",
+    { className: "scene-tools", id: "scene-tools" },
+    el("label", { className: "inline" }, "view ", view),
+    el("label", { className: "inline" }, "robot ", look),
+    el("label", { className: "inline" }, "size ", size),
+    el("span", { className: "scene-layers", title: "Layers" }, ...boxes.map(([, l]) => l)),
+  );
+  const send = (fields) => io.send("view", fields);
+  view.addEventListener("change", () => {
+    const [camera, lane] = view.value.split(":");
+    send(lane === undefined ? { camera } : { camera, follow_lane: +lane });
+  });
+  look.addEventListener("change", () => send({ robot: look.value }));
+  size.addEventListener("change", () => send({ robot_scale: size.value === "auto" ? "auto" : +size.value }));
+  for (const [b] of boxes) b.addEventListener("change", () => send({ [b.dataset.key]: b.checked }));
+
+  /** Show the session's options (from hello / view events); the follow entries list the lanes by name. */
+  function setView(v) {
+    const lanes = io.lanes() || [];
+    const want = [...VIEWS.map(([value]) => value), ...lanes.map((_, j) => `follow:${j}`), "free"];
+    if ([...view.options].map((o) => o.value).join() !== want.join() || lanes.some((l, j) => view.options[VIEWS.length + j].textContent !== `follow ${l.name}`)) {
+      view.replaceChildren(...VIEWS.map(([value, text, tip]) => el("option", { value, textContent: text, title: tip })));
+      lanes.forEach((l, j) => view.append(el("option", { value: `follow:${j}`, textContent: `follow ${l.name}`, title: `Camera follows ${l.name}` })));
+      view.append(el("option", { value: "free", textContent: "free", title: "The server leaves the camera alone (orbit with the mouse)" }));
+    }
+    if (v.camera) view.value = v.camera === "follow" ? `follow:${v.follow_lane ?? 0}` : v.camera;
+    if (v.robot) look.value = v.robot;
+    if (v.robot_scale !== undefined) {
+      size.value = String(v.robot_scale);
+      if (size.value !== String(v.robot_scale)) size.value = "auto";
+      size.options[0].textContent = v.robot_scale_shown ? `auto (${(+v.robot_scale_shown).toFixed(2)})` : "auto";
+    }
+    for (const [b] of boxes) if (typeof v[b.dataset.key] === "boolean") b.checked = v[b.dataset.key];
+    const ctl = io.canControl();
+    for (const c of [view, look, size, ...boxes.map(([b]) => b)]) c.disabled = !ctl;
+  }
+  return { bar, setView };
+}
+
+export function createSceneView(io = null) {
   const f = $("scene");
   const wrap = f.parentElement;
   const quality = $("scene-quality");
@@ -108,6 +201,9 @@ export function createSceneView() {
     setTimeout(go, 1000);
   }
 
+  const controls = io ? createViewControls(io) : null;
+  if (controls) wrap.before(controls.bar);
+
   apply(1);
-  return { show, showSoon, get scale() { return scale; } };
+  return { show, showSoon, setView: (v) => controls?.setView(v), get scale() { return scale; } };
 }
