@@ -394,6 +394,8 @@ class SessionScene:
             if box is None:
                 return
             pos, look = fit_view(box, client.camera.aspect, client.camera.fov, top=mode == "top")
+        if client._websock_connection.get_message_buffer().done:  # left since get_clients() (viser 1.1, private)
+            return
         with contextlib.suppress(ValueError, AssertionError):  # a client without a camera state yet
             client.camera.position = pos
             client.camera.look_at = look

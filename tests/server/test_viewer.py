@@ -200,3 +200,38 @@ def test_batch_key_ignores_the_timestamp_only():
     assert viser_proxy.batch_key(_batch(moved, 12.5))[0] != key
     assert viser_proxy.batch_key(_batch(pose, 12.5, b"\x00" * 8))[0] != key
     assert viser_proxy.batch_key(_batch([*pose, {"type": "ReplayDoneMessage"}], 1.0))[1]
+
+
+def test_camera_views_reach_viewers_through_the_relay(live, http):
+    """POST /view sets the camera of every viewer, also of those already handed to the shared relay; the
+    display options come back in ViewPublic; out-of-range options are refused with what is allowed."""
+    sid = new_session(http, config=preset_config(http, "fig15_line_preview", horizon=10.0))["id"]
+    session = live.manager.sessions[sid]
+    url, origin = f"{live.ws_base}/viser-ws/{sid}", f"http://127.0.0.1:{live.port}"
+    viewers = [_Viewer(url, origin), _Viewer(url, origin)]
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+    relay = viser_proxy._relays[session.viser_port]
+    _wait(lambda: len(relay.viewers) == 2)
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
+    seen = [len(v.frames) for v in viewers]
+    r = http.post(f"/api/sessions/{sid}/view", json={"camera": "top", "robot": "outline", "robot_scale": 0.25})
+    assert r.status_code == 200
+    body = r.json()
+    assert body["camera"] == "top" and body["robot"] == "outline" and body["robot_scale_shown"] == 0.25
+    box = session.feed.scene.view_box("top")
+
+    def top_view(v: _Viewer, k: int) -> bool:
+        msgs = [m for f in v.frames[k:] for m in decode(f)]
+        looks = [m["look_at"] for m in msgs if m["type"] == "SetCameraLookAtMessage"]
+        pos = [m["position"] for m in msgs if m["type"] == "SetCameraPositionMessage"]
+        return bool(looks and pos) and np.allclose(looks[-1][:2], box.mean(axis=0)) and pos[-1][2] > 1.0
+
+    _wait(lambda: all(top_view(v, k) for v, k in zip(viewers, seen, strict=True)))
+    get = session.feed.scene.server.scene.get_handle_by_name
+    assert get("/lane0/robot/outline").visible is True and np.allclose(get("/lane0/robot").scale, 0.25)
+    bad = http.post(f"/api/sessions/{sid}/view", json={"robot_scale": 5})
+    assert bad.status_code == 422 and "2" in bad.text
+    assert http.post(f"/api/sessions/{sid}/view", json={"camera": "sideways"}).status_code == 422
+    for v in viewers:
+        v.close()
+    http.delete(f"/api/sessions/{sid}")
