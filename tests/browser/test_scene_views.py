@@ -1,0 +1,187 @@
+"""The 3D scene at the paper's scale: first views frame the reference and the plan, the view controls move
+every viewer's camera (top down, follow, fit) and change the robot, in Debian's Chromium at 1366×768.
+
+The camera is read in the viser page itself (three.js camera and orbit target of ``__viserMutable``); world
+points are carried into three.js by the ``/reference`` node's matrix (the node sits at the world origin).
+"""
+
+from __future__ import annotations
+
+import json
+import urllib.request
+
+import numpy as np
+import pytest
+
+from omr_core.engine import Simulation
+from omr_core.scenarios import get_preset
+from omr_core.trajectories import period, sample
+
+from .conftest import ARTIFACTS, get_json, wait_dashboard
+
+READY = """() => { const w = document.getElementById('scene').contentWindow;
+  return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/outline']); }"""
+# world points → normalised device coordinates of the viewer's camera (inside the image: |x|, |y| < 1, z < 1)
+PROJECT = """(pts) => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  const ref = m.nodeRefFromName['/reference']; ref.updateMatrixWorld(true); m.camera.updateMatrixWorld(true);
+  const V = m.camera.position.constructor;
+  return pts.map(([x, y, z]) => new V(x, y, z).applyMatrix4(ref.matrixWorld).project(m.camera).toArray()); }"""
+# camera position and orbit target in world coordinates
+CAMERA = """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  const ref = m.nodeRefFromName['/reference']; ref.updateMatrixWorld(true);
+  const V = m.camera.position.constructor; const inv = ref.matrixWorld.clone().invert();
+  const t = m.cameraControl.getTarget(new V());
+  return {pos: m.camera.position.clone().applyMatrix4(inv).toArray(), look: t.applyMatrix4(inv).toArray()}; }"""
+
+
+def reference_points(preset: str, n: int = 60) -> list[list[float]]:
+    """Pd over one period (open paths: the horizon, ≤ 60 s), as the scene draws it."""
+    sim = Simulation(get_preset(preset))
+    T = period(sim.traj) or min(sim.config.scenario.horizon, 60.0)
+    x, y, _, _ = sample(sim.traj, np.linspace(0.0, T, n))
+    return [[float(a), float(b), 0.0] for a, b in zip(x, y, strict=True)]
+
+
+def plan_points(base: str, sid: str) -> list[list[float]]:
+    """Control points of every lane's latest plan (start, virtual point, entry)."""
+    with urllib.request.urlopen(f"{base}/api/sessions/{sid}/export.json", timeout=30) as r:  # noqa: S310
+        run = json.loads(r.read())
+    return [
+        [*p[k], 0.0]
+        for lane in run["lanes"]
+        if lane["plans"]
+        for p in lane["plans"][-1:]
+        for k in ("p0", "p_vir", "p_ety")
+    ]
+
+
+def session_id(pg) -> str:
+    return pg.evaluate("() => new URL(document.getElementById('scene').src).pathname.split('/')[2]")
+
+
+def open_preset(pg, base: str, preset: str) -> str:
+    pg.goto(f"{base}/?preset={preset}")
+    wait_dashboard(pg)
+    pg.wait_for_function(READY, timeout=60_000)
+    return session_id(pg)
+
+
+def in_view(pg, pts: list[list[float]]) -> np.ndarray:
+    ndc = np.array(pg.evaluate(PROJECT, pts))
+    return ndc[:, :2]
+
+
+def framed(pg, pts: list[list[float]]) -> bool:
+    """All points inside the image, and together spanning at least half of one image axis."""
+    xy = in_view(pg, pts)
+    return bool(np.all(np.abs(xy) < 1.0) and np.max(xy.max(axis=0) - xy.min(axis=0)) > 1.0)
+
+
+def wait_framed(pg, pts: list[list[float]], timeout: float = 20.0) -> None:
+    deadline = pg.evaluate("() => performance.now()") + timeout * 1000
+    while not framed(pg, pts):
+        assert pg.evaluate("() => performance.now()") < deadline, f"not framed: {in_view(pg, pts).round(2).tolist()}"
+        pg.wait_for_timeout(200)
+
+
+def play_to(pg, t: float) -> None:
+    pg.click("#btn-play")
+    pg.wait_for_function(f"Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
+    pg.click("#btn-play")
+
+
+@pytest.mark.parametrize("preset", ["fig8_figure_eight", "fig15_line_preview"])
+def test_first_view_frames_the_reference_and_the_plan(page, live_server, preset):
+    """The first view holds the whole reference (and, with preview, the re-planned entry) at a useful size."""
+    sid = open_preset(page, live_server, preset)
+    ref = reference_points(preset)
+    wait_framed(page, ref)
+    if preset == "fig15_line_preview":
+        play_to(page, 0.5)
+        plan = plan_points(live_server, sid)
+        assert plan, "the preview lane has a plan"
+        assert np.all(np.abs(in_view(page, plan)) < 1.0)
+        assert framed(page, ref)  # still the first view after playing
+    shown = get_json(f"{live_server}/api/sessions/{sid}")
+    assert shown["preset"] == preset
+    assert page.omr_log.console_errors == []
+
+
+def test_view_controls_move_the_camera_and_the_robot(page, live_server):
+    """Top down, follow and fit change the viewer's camera as described; outline hides the chassis."""
+    open_preset(page, live_server, "fig8_figure_eight")
+    ref = reference_points("fig8_figure_eight")
+    wait_framed(page, ref)
+    first = page.evaluate(CAMERA)
+    page.select_option("#scene-view", "top")
+    page.wait_for_function(
+        """(first) => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+           const ref = m.nodeRefFromName['/reference']; const inv = ref.matrixWorld.clone().invert();
+           const p = m.camera.position.clone().applyMatrix4(inv).toArray();
+           return Math.abs(p[0] - first[0]) + Math.abs(p[1] - first[1]) + Math.abs(p[2] - first[2]) > 1e-3; }""",
+        arg=first["pos"],
+        timeout=20_000,
+    )
+    wait_framed(page, ref)
+    top = page.evaluate(CAMERA)
+    dx, dy, dz = np.subtract(top["pos"], top["look"])
+    assert dz > 0 and np.hypot(dx, dy) < 0.01 * dz  # straight down
+    page.select_option("#scene-view", "follow:0")
+    play_to(page, 1.0)
+    page.wait_for_function(
+        """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+           const ref = m.nodeRefFromName['/reference']; const inv = ref.matrixWorld.clone().invert();
+           const V = m.camera.position.constructor;
+           const r = m.nodeRefFromName['/lane0/robot'].getWorldPosition(new V()).applyMatrix4(inv);
+           const t = m.cameraControl.getTarget(new V()).applyMatrix4(inv);
+           return Math.hypot(r.x - t.x, r.y - t.y) < 0.005; }""",
+        timeout=20_000,
+    )
+    page.select_option("#scene-view", "fit")
+    wait_framed(page, ref)
+    fit = page.evaluate(CAMERA)
+    dx, dy, dz = np.subtract(fit["pos"], fit["look"])
+    assert dz > 0 and np.hypot(dx, dy) > 0.3 * dz  # oblique again
+    page.select_option("#scene-robot", "outline")
+    page.wait_for_function(
+        """() => { const n = document.getElementById('scene').contentWindow.__viserMutable.nodeRefFromName;
+           return n['/lane0/robot/chassis'].visible === false && n['/lane0/robot/outline'].visible === true; }""",
+        timeout=20_000,
+    )
+    page.uncheck("#scene-show_trail")
+    page.wait_for_function(
+        """() => document.getElementById('scene').contentWindow.__viserMutable
+                 .nodeRefFromName['/lane0/trail'].visible === false""",
+        timeout=20_000,
+    )
+    assert page.omr_log.console_errors == []
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)])
+def test_scene_view_screenshots(browser, live_server, size):
+    """Screenshots of the first views of Fig. 8 and Fig. 15, top down, follow and outline robots (artifacts/)."""
+    w, h = size
+    ctx = browser.new_context(viewport={"width": w, "height": h})
+    pg = ctx.new_page()
+    errors: list[str] = []
+    pg.on("console", lambda m: m.type == "error" and errors.append(m.text))
+    ARTIFACTS.mkdir(exist_ok=True)
+    try:
+        for preset in ("fig8_figure_eight", "fig15_line_preview"):
+            open_preset(pg, live_server, preset)
+            ref = reference_points(preset)
+            wait_framed(pg, ref)
+            play_to(pg, 2.0)
+            pg.wait_for_timeout(800)
+            pg.screenshot(path=str(ARTIFACTS / f"scene-{preset}-first-{w}.png"))
+            for view, name in (("top", "top"), ("follow:0", "follow")):
+                pg.select_option("#scene-view", view)
+                pg.wait_for_timeout(1500)
+                pg.screenshot(path=str(ARTIFACTS / f"scene-{preset}-{name}-{w}.png"))
+            pg.select_option("#scene-view", "fit")
+            pg.select_option("#scene-robot", "outline")
+            pg.wait_for_timeout(1500)
+            pg.screenshot(path=str(ARTIFACTS / f"scene-{preset}-outline-{w}.png"))
+        assert errors == []
+    finally:
+        ctx.close()
