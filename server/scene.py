@@ -224,59 +224,11 @@ class SessionScene:
             for j in range(len(styles), len(self._lanes)):
                 s.remove_by_name(f"/lane{j}")
             self._robot = dict(robot)
-            R, lx, ly = robot["R"], robot["lx"], robot["ly"]
             self._lanes, self._spin, self._shown = [], [], []
             for j, st in enumerate(styles):
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
-                robot_node = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
-                s.add_box(
-                    f"{p}/robot/chassis",
-                    color=rgb,
-                    dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
-                    position=(0.0, 0.0, CHASSIS_Z / 2),
-                    opacity=SOLID,
-                )
-                hx, hy = ly * 1.1, lx * 0.7
-                corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
-                ring = np.column_stack([corners, np.full(5, CHASSIS_Z + 0.002)])
-                nose = ([0.0, 0.0, ring[0, 2]], [hx * 1.5, 0.0, ring[0, 2]])
-                strokes = [*zip(ring[:-1], ring[1:], strict=True), nose]
-                outline = s.add_line_segments(
-                    f"{p}/robot/outline",
-                    points=np.array(strokes, dtype=np.float32),
-                    colors=np.tile(np.array(rgb, np.uint8), (len(strokes), 2, 1)),
-                    thickness=2.5,
-                    thickness_units="screen",
-                    visible=False,
-                )
-                s.add_box(
-                    f"{p}/robot/heading",
-                    color=(250, 250, 250),
-                    dimensions=(0.06, 0.03, 0.012),
-                    position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006),
-                )
-                chassis = s.get_handle_by_name(f"{p}/robot/chassis")
-                wheels, tyres = [], []
-                # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
-                for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
-                    w = s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0))
-                    tyres.append(
-                        s.add_cylinder(
-                            f"{p}/robot/wheel{i}/tyre",
-                            radius=R,
-                            height=0.6 * R,
-                            color=speed_colour(0.0),
-                            wxyz=(0.7071068, 0.7071068, 0, 0),
-                        )
-                    )
-                    s.add_box(
-                        f"{p}/robot/wheel{i}/stripe",
-                        color=(250, 250, 250),
-                        dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
-                        position=(0.0, 0.0, 0.85 * R),
-                    )
-                    wheels.append(w)
+                body = self._build_robot(p, rgb)
                 trail = s.add_point_cloud(
                     f"{p}/trail",
                     points=np.zeros((TRAIL_POINTS, 3), np.float32),
@@ -308,11 +260,8 @@ class SessionScene:
                 self._lanes.append(
                     {
                         "root": root,
-                        "robot": robot_node,
-                        "chassis": chassis,
-                        "outline": outline,
-                        "wheels": wheels,
-                        "tyres": tyres,
+                        **body,
+                        "rgb": rgb,
                         "trail": trail,
                         "error": error,
                         "plan": plan,
@@ -339,9 +288,20 @@ class SessionScene:
     def set_display(self, look: str, scale: float, layers: dict[str, bool]) -> None:
         """Robot ``look`` (solid, translucent, outline), display ``scale`` and layer visibility (``LAYERS``)."""
         with self._lock:
-            self.look, self.scale = look, float(scale)
+            self.look = look
+            if not math.isclose(scale, self.scale):
+                self.scale = float(scale)
+                self._rebuild_robots()
             self.layers.update({k: bool(v) for k, v in layers.items() if k in LAYERS})
             self._apply_display()
+
+    def _rebuild_robots(self) -> None:
+        """Rebuild every lane's robot at the current display scale (caller holds the lock)."""
+        with self.server.atomic():
+            for j, nodes in enumerate(self._lanes):
+                nodes.update(self._build_robot(f"/lane{j}", nodes["rgb"]))
+                nodes["colours"] = [speed_colour(0.0)] * 4
+        self._first = True  # the new wheels get their spin angle and colour on the next update
 
     def _apply_display(self) -> None:
         """Push the display options to every lane's nodes (caller holds the lock)."""
@@ -350,7 +310,6 @@ class SessionScene:
             if self._ref is not None:
                 self._ref.visible = self.layers["reference"]
             for nodes in self._lanes:
-                nodes["robot"].scale = self.scale
                 nodes["chassis"].visible = self.look != "outline"
                 nodes["chassis"].opacity = body
                 nodes["outline"].visible = self.look != "solid"
@@ -404,6 +363,63 @@ class SessionScene:
         """A new viser client (a viewer, or the proxy's relay) starts with the current view."""
         self._aim(client)
 
+    def _build_robot(self, p: str, rgb: tuple[int, int, int]) -> dict[str, object]:
+        """(Re)build lane ``p``'s robot at the display scale: chassis, outline, heading marker, four wheels.
+
+        The sizes themselves are scaled (viser's client does not scale a frame's children), so a robot
+        shown at scale k has the chassis, wheels and wheel positions of a robot k times as large.
+        """
+        s, k = self.server.scene, self.scale
+        R, lx, ly = (k * self._robot[n] for n in ("R", "lx", "ly"))
+        z_body = k * CHASSIS_Z
+        robot = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
+        chassis = s.add_box(
+            f"{p}/robot/chassis",
+            color=rgb,
+            dimensions=(2 * ly * 1.1, 2 * lx * 0.7, z_body),
+            position=(0.0, 0.0, z_body / 2),
+            opacity=SOLID,
+        )
+        hx, hy = ly * 1.1, lx * 0.7
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+        ring = np.column_stack([corners, np.full(5, z_body * 1.05)])
+        nose = ([0.0, 0.0, ring[0, 2]], [hx * 1.5, 0.0, ring[0, 2]])
+        strokes = [*zip(ring[:-1], ring[1:], strict=True), nose]
+        outline = s.add_line_segments(
+            f"{p}/robot/outline",
+            points=np.array(strokes, dtype=np.float32),
+            colors=np.tile(np.array(rgb, np.uint8), (len(strokes), 2, 1)),
+            thickness=2.5,
+            thickness_units="screen",
+            visible=False,
+        )
+        s.add_box(
+            f"{p}/robot/heading",
+            color=(250, 250, 250),
+            dimensions=(k * 0.06, k * 0.03, k * 0.012),
+            position=(hx, 0.0, z_body + k * 0.006),
+        )
+        wheels, tyres = [], []
+        # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
+        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
+            wheels.append(s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0)))
+            tyres.append(
+                s.add_cylinder(
+                    f"{p}/robot/wheel{i}/tyre",
+                    radius=R,
+                    height=0.6 * R,
+                    color=speed_colour(0.0),
+                    wxyz=(0.7071068, 0.7071068, 0, 0),
+                )
+            )
+            s.add_box(
+                f"{p}/robot/wheel{i}/stripe",
+                color=(250, 250, 250),
+                dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
+                position=(0.0, 0.0, 0.85 * R),
+            )
+        return {"robot": robot, "chassis": chassis, "outline": outline, "wheels": wheels, "tyres": tyres}
+
     def set_hidden(self, lane: int, hidden: bool) -> None:
         """Hide or show one lane."""
         with self._lock:
@@ -426,7 +442,7 @@ class SessionScene:
         with self._lock:
             if self._stopped:
                 return
-            z = self._robot["R"]
+            z = self._robot["R"] * self.scale
             prepared = []
             for j, v in enumerate(views[: len(self._lanes)]):
                 omega = [w if math.isfinite(w) else 0.0 for w in v.omega]

@@ -128,12 +128,17 @@ def test_display_options_set_the_nodes(scene):
     scene.update([view(1.0, 2.0, 0.5, plan=plan), view(0, 0, 0)], wall_dt=0.03)
     scene.set_display("outline", 0.25, {"trail": False, "reference": False, "plan": True, "error": False})
     for j in (0, 1):
-        assert np.allclose(get(f"/lane{j}/robot").scale, 0.25)
+        chassis = get(f"/lane{j}/robot/chassis")
+        assert np.allclose(chassis.dimensions, (0.25 * 0.33, 0.25 * 0.28, 0.25 * 0.05))  # sizes scaled by 0.25
+        assert np.allclose(get(f"/lane{j}/robot/wheel1").position, (0.25 * 0.15, 0.25 * 0.20, 0.0))
+        assert get(f"/lane{j}/robot/wheel1/tyre").radius == pytest.approx(0.25 * 0.05)
         assert get(f"/lane{j}/robot/chassis").visible is False and get(f"/lane{j}/robot/outline").visible is True
         assert all(get(f"/lane{j}/robot/wheel{i}").visible is False for i in range(1, 5))
         assert get(f"/lane{j}/trail").visible is False and get(f"/lane{j}/error").visible is False
     assert get("/reference").visible is False
     assert get("/lane0/plan").visible is True and get("/lane1/plan").visible is False  # lane 1 has no plan
+    scene.update([view(1.0, 2.0, 0.5, plan=plan), view(0, 0, 0)], wall_dt=0.03)
+    assert get("/lane0/robot").position[2] == pytest.approx(0.25 * ROBOT["R"])  # wheels stay on the ground
     scene.set_display("translucent", 1.0, {"plan": False, "reference": True})
     assert get("/lane0/robot/chassis").visible is True and get("/lane0/robot/chassis").opacity == pytest.approx(0.35)
     assert get("/lane0/robot/wheel1/tyre").opacity == pytest.approx(0.35)

@@ -228,7 +228,8 @@ def test_camera_views_reach_viewers_through_the_relay(live, http):
 
     _wait(lambda: all(top_view(v, k) for v, k in zip(viewers, seen, strict=True)))
     get = session.feed.scene.server.scene.get_handle_by_name
-    assert get("/lane0/robot/outline").visible is True and np.allclose(get("/lane0/robot").scale, 0.25)
+    assert get("/lane0/robot/outline").visible is True
+    assert np.allclose(get("/lane0/robot/wheel1/tyre").radius, 0.25 * 0.05)
     bad = http.post(f"/api/sessions/{sid}/view", json={"robot_scale": 5})
     assert bad.status_code == 422 and "2" in bad.text
     assert http.post(f"/api/sessions/{sid}/view", json={"camera": "sideways"}).status_code == 422
