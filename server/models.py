@@ -83,6 +83,7 @@ class TransportCommand(_Strict):
     t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
 
 
+ROBOT_SCALE_MAX = 2.0
 CameraView = Literal["fit", "plan", "top", "follow", "free"]
 RobotLook = Literal["solid", "translucent", "outline"]
 
@@ -99,13 +100,22 @@ class ViewPatch(_Strict):
     )
     follow_lane: int | None = Field(None, ge=0, le=7, description="Lane the 'follow' camera follows.")
     robot: RobotLook | None = Field(None, description="Robot body: solid, translucent or outline only.")
-    robot_scale: Literal["auto"] | Annotated[float, Field(ge=0.02, le=2.0)] | None = Field(
-        None, description="Display scale of the robot (1 = true size); 'auto' keeps it small beside the path."
+    robot_scale: Literal["auto"] | float | None = Field(
+        None,
+        description="Display scale of the robot, 'auto' or 0.02 to 2 (1 = true size); 'auto' keeps it small "
+        "beside the path.",
     )
     show_trail: bool | None = Field(None, description="Layer: trails.")
     show_reference: bool | None = Field(None, description="Layer: the reference path.")
     show_plan: bool | None = Field(None, description="Layer: re-planned Bezier, control polygon, mapping point.")
     show_error: bool | None = Field(None, description="Layer: error vectors.")
+
+    @field_validator("robot_scale")
+    @classmethod
+    def _scale_bounds(cls, v: Any) -> Any:
+        if isinstance(v, float | int) and not 0.02 <= v <= ROBOT_SCALE_MAX:
+            raise ValueError(f"robot_scale must be 'auto' or from 0.02 to {ROBOT_SCALE_MAX:g}, not {v:g}")
+        return v
 
 
 class LaneCreate(_Strict):

@@ -231,7 +231,8 @@ def test_camera_views_reach_viewers_through_the_relay(live, http):
     assert get("/lane0/robot/outline").visible is True
     assert np.allclose(get("/lane0/robot/wheel1/tyre").radius, 0.25 * 0.05)
     bad = http.post(f"/api/sessions/{sid}/view", json={"robot_scale": 5})
-    assert bad.status_code == 422 and "2" in bad.text
+    assert bad.status_code == 422
+    assert bad.json()["field"] == "robot_scale" and "'auto' or from 0.02 to 2" in bad.json()["message"]
     assert http.post(f"/api/sessions/{sid}/view", json={"camera": "sideways"}).status_code == 422
     for v in viewers:
         v.close()
