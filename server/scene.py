@@ -62,6 +62,8 @@ SOLID = 0.9  # body opacity of the solid robot
 AUTO_SHARE = 0.15  # auto scale: the robot spans this share of the path's smallest feature
 AUTO_MIN = 0.08  # smallest auto scale
 LAYERS = ("trail", "reference", "plan", "error")
+DEFAULT_ASPECT = 2.0  # initial camera before any viewer: the scene card's width / height, about
+DEFAULT_FOV = math.radians(75.0)  # viser's default vertical field of view
 
 
 @dataclass
@@ -173,8 +175,6 @@ class SessionScene:
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="omr-tuner", verbose=False)
         self.port: int = self.server.get_port()
         self.server.gui.configure_theme(show_share_button=False, dark_mode=False)
-        self.server.initial_camera.position = (0.0, -2.5, 2.5)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
         self._lock = threading.Lock()
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}
@@ -324,8 +324,27 @@ class SessionScene:
         """Camera view for every viewer: ``fit``, ``plan``, ``top``, ``follow`` (``lane``) or ``free``."""
         with self._lock:
             self.camera, self.follow_lane, self._followed = mode, int(lane), None
-        for client in list(self.server.get_clients().values()):
+        clients = list(self.server.get_clients().values())
+        self._initial(clients)
+        for client in clients:
             self._aim(client)
+
+    def _initial(self, clients: list) -> None:
+        """Set viser's initial camera (replayed to every viewer that joins, also through the relay) = the view.
+
+        Per-client cameras set at a viewer's connect can be lost when the proxy hands it to the relay
+        before they were sent; the initial camera is part of the scene's state and cannot be. Sized for the
+        first client's aspect and field of view (before any: ``DEFAULT_ASPECT``, viser's 75°).
+        """
+        if self.camera not in ("fit", "plan", "top"):
+            return
+        box = self.view_box(self.camera)
+        if box is None:
+            return
+        aspect, fov = (clients[0].camera.aspect, clients[0].camera.fov) if clients else (DEFAULT_ASPECT, DEFAULT_FOV)
+        pos, look = fit_view(box, aspect, fov, top=self.camera == "top")
+        self.server.initial_camera.position = pos
+        self.server.initial_camera.look_at = look
 
     def view_box(self, mode: str) -> np.ndarray | None:
         """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""

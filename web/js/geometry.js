@@ -81,14 +81,3 @@ export function extend(ext, xs, ys) {
   }
   return ext;
 }
-
-/** Initial 3D camera for viser's URL: looking at the centre of the reference, from the south-east, above. */
-export function cameraFor(traj, horizon, robot = [0, 0]) {
-  const p = refPath(traj, 0, refSpan(traj, horizon), 400);
-  const e = extend({ x0: robot[0], x1: robot[0], y0: robot[1], y1: robot[1] }, p.x, p.y);
-  const cx = (e.x0 + e.x1) / 2;
-  const cy = (e.y0 + e.y1) / 2;
-  const d = Math.max(e.x1 - e.x0, e.y1 - e.y0, 0.8);
-  const r = (v) => +v.toFixed(3);
-  return { position: [r(cx + 0.25 * d), r(cy - 0.95 * d), r(0.8 * d)], lookAt: [r(cx), r(cy), 0] };
-}

@@ -4,7 +4,6 @@ import { createApi } from "./api.js";
 import { createSocket } from "./socket.js";
 import { createState } from "./state.js";
 import { controlsFromSchema } from "./controls.js";
-import { cameraFor } from "./geometry.js";
 import { createChartSet, chartContext } from "./chartset.js";
 import { createParamPanel } from "./ui/params.js";
 import { createLanePanel } from "./ui/lanes.js";
@@ -106,8 +105,7 @@ async function onHello() {
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
-  const sc = S.session.config.scenario;
-  scene.showSoon(sid, cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]), charts.afterFirstDraw);
+  scene.showSoon(sid, charts.afterFirstDraw);
   if (S.session.replay) replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
   if (autoRun && S.status === "ready") {

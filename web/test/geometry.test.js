@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { refPath, refSpan, bezierPoints, equalRanges, extend, cameraFor } from "../js/geometry.js";
+import { refPath, refSpan, bezierPoints, equalRanges, extend } from "../js/geometry.js";
 
 const eq28 = { centre_x: 0, speed_x: 0, amp_x: 0.1, freq_x: 0.5, phase_x: 0, centre_y: 0, amp_y: 0.2, freq_y: 1, phase_y: 0 };
 
@@ -36,8 +36,3 @@ test("extend skips non-finite points", () => {
   assert.deepEqual(e, { x0: 1, x1: 1, y0: 2, y1: 2 });
 });
 
-test("cameraFor looks at the centre of the reference from above", () => {
-  const c = cameraFor({ speed_x: 1, centre_y: 2, amp_y: 0.25, freq_y: 1 }, 10, [1, 1.5]);
-  assert.ok(Math.abs(c.lookAt[0] - 5) < 0.2 && Math.abs(c.lookAt[1] - 2) < 0.3);
-  assert.ok(c.position[2] > 1);
-});

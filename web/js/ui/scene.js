@@ -169,10 +169,9 @@ export function createSceneView(io = null) {
     }
   }
 
-  /** Point the iframe at a session's viser client with an initial camera. */
-  function show(sid, camera) {
+  /** Point the iframe at a session's viser client (its first camera is the server's view, docs/protocol.md §6). */
+  function show(sid) {
     const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
-    const cam = camera ? `&initialCameraPosition=${camera.position.join(",")}&initialCameraLookAt=${camera.lookAt.join(",")}` : "";
     if (f.dataset.sid === sid) return;
     f.dataset.sid = sid;
     $("scene-msg").hidden = false;
@@ -182,7 +181,7 @@ export function createSceneView(io = null) {
       quiet();
       monitor();
     };
-    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo${cam}`;
+    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo`;
   }
 
   /**
@@ -190,11 +189,11 @@ export function createSceneView(io = null) {
    * drawn their first frame (or after 1 s when the run has no samples yet), so opening the page stays quick.
    */
   let latest = null;
-  function showSoon(sid, camera, afterFirstDraw) {
+  function showSoon(sid, afterFirstDraw) {
     latest = sid;
     let done = false;
     const go = () => {
-      if (!done && latest === sid) show(sid, camera);
+      if (!done && latest === sid) show(sid);
       done = true;
     };
     afterFirstDraw(go);
