@@ -17,7 +17,7 @@ MARGIN = 1.18  # the box fills 1/MARGIN of the view
 MIN_HALF = 0.12  # smallest half-extent framed [m] (a lone robot still shows its surroundings)
 TOP_TILT = 1e-3  # top-down: horizontal offset per metre of height (look direction not parallel to +z)
 FOLLOW_DISTANCE = 1.6  # follow view: camera distance from the robot at display scale 1 [m]
-FOLLOW_MIN = 0.45  # nearest follow distance [m] (a small robot still shows the path around it)
+FOLLOW_MIN = 0.2  # nearest follow distance [m] (a small robot still shows the path around it)
 
 
 def bounds(*clouds: np.ndarray) -> np.ndarray | None:
