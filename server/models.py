@@ -83,11 +83,39 @@ class TransportCommand(_Strict):
     t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
 
 
+ROBOT_SCALE_MAX = 2.0
+CameraView = Literal["fit", "plan", "top", "follow", "free"]
+RobotLook = Literal["solid", "translucent", "outline"]
+
+
 class ViewPatch(_Strict):
-    """Scene display options (not part of the run)."""
+    """Scene display options (not part of the run); every field optional, the others keep their value."""
 
     error_gain: float | None = Field(None, ge=1.0, le=10_000.0, description="Error vector magnification.")
     trail_seconds: float | None = Field(None, ge=0.0, le=120.0, description="Trail length [s].")
+    camera: CameraView | None = Field(
+        None,
+        description="Camera of every viewer: 'fit' (reference, plans and robots), 'plan' (the plans and robots), "
+        "'top' (top down over 'fit'), 'follow' (lane follow_lane), 'free' (leave the camera alone).",
+    )
+    follow_lane: int | None = Field(None, ge=0, le=7, description="Lane the 'follow' camera follows.")
+    robot: RobotLook | None = Field(None, description="Robot body: solid, translucent or outline only.")
+    robot_scale: Literal["auto"] | float | None = Field(
+        None,
+        description="Display scale of the robot, 'auto' or 0.02 to 2 (1 = true size); 'auto' keeps it small "
+        "beside the path.",
+    )
+    show_trail: bool | None = Field(None, description="Layer: trails.")
+    show_reference: bool | None = Field(None, description="Layer: the reference path.")
+    show_plan: bool | None = Field(None, description="Layer: re-planned Bezier, control polygon, mapping point.")
+    show_error: bool | None = Field(None, description="Layer: error vectors.")
+
+    @field_validator("robot_scale")
+    @classmethod
+    def _scale_bounds(cls, v: Any) -> Any:
+        if isinstance(v, float | int) and not 0.02 <= v <= ROBOT_SCALE_MAX:
+            raise ValueError(f"robot_scale must be 'auto' or from 0.02 to {ROBOT_SCALE_MAX:g}, not {v:g}")
+        return v
 
 
 class LaneCreate(_Strict):
@@ -192,10 +220,19 @@ class EventPublic(BaseModel):
 
 
 class ViewPublic(BaseModel):
-    """Current scene display options."""
+    """Current scene display options (``robot_scale_shown``: the scale 'auto' resolved to)."""
 
     error_gain: float
     trail_seconds: float
+    camera: CameraView
+    follow_lane: int
+    robot: RobotLook
+    robot_scale: Literal["auto"] | float
+    robot_scale_shown: float
+    show_trail: bool
+    show_reference: bool
+    show_plan: bool
+    show_error: bool
 
 
 class WatchLink(BaseModel):
@@ -323,12 +360,10 @@ class SeekMsg(_Msg):
     t: float = Field(ge=0.0, le=3600.0)
 
 
-class ViewMsg(_Msg):
-    """Scene display options."""
+class ViewMsg(_Msg, ViewPatch):
+    """Scene display options (the fields of :class:`ViewPatch`)."""
 
     type: Literal["view"]
-    error_gain: float | None = Field(None, ge=1.0, le=10_000.0)
-    trail_seconds: float | None = Field(None, ge=0.0, le=120.0)
 
 
 class SubscribeMsg(_Msg):

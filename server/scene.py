@@ -8,11 +8,12 @@ block that reuses node names, so viser's buffer stays bounded.
 Node names (``{j}`` the lane index):
 
 ======================================  ======================================================
-``/grid``                               ground grid (xy plane, 0.5 m cells)
+``/grid``                               ground grid (xy plane) around the reference (:func:`grid_for`)
 ``/reference``                          reference path Pd, line segments over one period
 ``/lane{j}``                            lane root (hidden lanes: ``visible = False``)
 ``/lane{j}/robot``                      robot frame: position (X, Y, R), yaw θ
 ``/lane{j}/robot/chassis``              chassis box in the lane colour
+``/lane{j}/robot/outline``              footprint outline and heading stroke (screen-thin lines)
 ``/lane{j}/robot/heading``              heading marker at the front (+x body)
 ``/lane{j}/robot/wheel{i}``             wheel frame i = 1..4 (FL, FR, RR, RL), spun at a display rate
 ``/lane{j}/robot/wheel{i}/tyre``        tyre cylinder, coloured by speed (blue −, grey 0, red +)
@@ -23,6 +24,13 @@ Node names (``{j}`` the lane index):
 ``/lane{j}/plan/polygon``               its control polygon: start, virtual point, entry point
 ``/lane{j}/plan/mapping``               the mapping point Pd(t_map)
 ======================================  ======================================================
+
+Display options (:meth:`SessionScene.set_display`): the robot frame's ``scale`` is the display scale
+(``auto``: :func:`auto_scale`), the body is solid, translucent (``TRANSLUCENT`` opacity, outline on) or an
+outline only (chassis and wheels hidden); the layers trail, reference, plan and error toggle those nodes'
+``visible``. Camera views (:meth:`SessionScene.set_camera`, geometry in :mod:`server.scene_camera`) are set
+on every viser client, including the proxy's shared relay connection, whose batches reach every attached
+viewer (docs/protocol.md §6); a viewer that connects later gets the current view when viser registers it.
 
 Wheel spin is shown without aliasing: the stripe turns at ``SPIN_MAX·tanh(ω/OMEGA_REF)`` rad per wall
 second (at most half a turn per second, in steps of ``SPIN_SEND`` = 0.3 rad, far below the Nyquist limit
@@ -40,6 +48,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .scene_camera import bounds, fit_view, follow_view
+
 TRAIL_POINTS = 300
 REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
@@ -47,6 +57,13 @@ OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
 CHASSIS_Z = 0.05
 SPIN_SEND = 0.3  # a stripe's new angle is sent once it moved this far [rad] (≤ 10 Hz at full spin)
 COLOUR_LEVELS = 8  # tyre colour steps per direction (a colour message only when the step changes)
+TRANSLUCENT = 0.35  # body opacity of the translucent robot
+SOLID = 0.9  # body opacity of the solid robot
+AUTO_SHARE = 0.15  # auto scale: the robot spans this share of the path's smallest feature
+AUTO_MIN = 0.08  # smallest auto scale
+LAYERS = ("trail", "reference", "plan", "error")
+DEFAULT_ASPECT = 2.0  # initial camera before any viewer: the scene card's width / height, about
+DEFAULT_FOV = math.radians(75.0)  # viser's default vertical field of view
 
 
 @dataclass
@@ -106,6 +123,37 @@ def speed_colour(omega: float) -> tuple[int, int, int]:
     return int(c[0]), int(c[1]), int(c[2])
 
 
+def auto_scale(ref_xy: np.ndarray, start: tuple[float, float], robot: dict[str, float]) -> float:
+    """Display scale that keeps the robot small beside the path (1 = true size, never enlarged).
+
+    The path's feature size is its larger extent, or twice the start's distance from the path when that
+    is smaller (the entry a preview plan draws); the robot (length 2·max(lx, ly) + 2R) is shown at
+    ``AUTO_SHARE`` of it, clipped to [``AUTO_MIN``, 1].
+    """
+    length = 2 * max(robot["lx"], robot["ly"]) + 2 * robot["R"]
+    if len(ref_xy) < 2:
+        return 1.0
+    feature = float(np.max(ref_xy.max(axis=0) - ref_xy.min(axis=0)))
+    gap = float(np.min(np.hypot(ref_xy[:, 0] - start[0], ref_xy[:, 1] - start[1])))
+    if gap > 0.01:
+        feature = min(feature, 2 * gap)
+    return float(np.clip(AUTO_SHARE * feature / length, AUTO_MIN, 1.0))
+
+
+def grid_for(xy: np.ndarray) -> tuple[tuple[float, float], float, float]:
+    """Centre, side and cell of a square ground grid around the points ``xy``.
+
+    Cells are 0.1 m for paths under 1.5 m across and 0.5 m otherwise; the side is the path's extent plus a
+    margin of four cells on each side, rounded up to whole cells.
+    """
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    extent = float(np.max(hi - lo))
+    cell = 0.1 if extent < 1.5 else 0.5
+    side = math.ceil(extent / cell + 8) * cell
+    c = np.round((lo + hi) / 2 / cell) * cell
+    return (float(c[0]), float(c[1])), side, cell
+
+
 def _quiet():
     """Swallow viser's start/stop banners (they name an internal port the user never needs)."""
     return contextlib.redirect_stdout(io.StringIO())
@@ -127,8 +175,6 @@ class SessionScene:
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="omr-tuner", verbose=False)
         self.port: int = self.server.get_port()
         self.server.gui.configure_theme(show_share_button=False, dark_mode=False)
-        self.server.initial_camera.position = (0.0, -2.5, 2.5)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.0)
         self._lock = threading.Lock()
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}
@@ -139,20 +185,34 @@ class SessionScene:
         self._first = True
         self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
         self._ref = None
+        self._ref_xy = np.zeros((0, 2))
+        self.look = "translucent"
+        self.scale = 1.0
+        self.layers = dict.fromkeys(LAYERS, True)
+        self.camera = "fit"
+        self.follow_lane = 0
+        self._poses: list[tuple[float, float]] = []
+        self._followed: tuple[float, float] | None = None
+        self.server.on_client_connect(self._on_connect)
 
     # --- structure ---------------------------------------------------------------------------------------
 
     def set_reference(self, xy: np.ndarray) -> None:
         """Draw the reference path through the points ``xy`` (shape (n, 2), n ≥ 2)."""
         xy = np.asarray(xy, dtype=np.float64)
+        self._ref_xy = xy
         idx = np.linspace(0, len(xy) - 1, REF_SEGMENTS + 1).round().astype(int)
         pts = np.column_stack([xy[idx], np.full(len(idx), 0.002)])
         segs = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+        centre, side, cell = grid_for(xy)
         with self.server.atomic():
+            self.server.scene.add_grid(
+                "/grid", width=side, height=side, cell_size=cell, section_size=5 * cell, position=(*centre, 0.0)
+            )
             if self._ref is None:
                 colours = np.tile(np.array([[60, 60, 60]], dtype=np.uint8), (len(segs), 2, 1))
                 self._ref = self.server.scene.add_line_segments(
-                    "/reference", points=segs, colors=colours, thickness=0.006
+                    "/reference", points=segs, colors=colours, thickness=0.006, visible=self.layers["reference"]
                 )
             else:
                 self._ref.points = segs
@@ -164,45 +224,11 @@ class SessionScene:
             for j in range(len(styles), len(self._lanes)):
                 s.remove_by_name(f"/lane{j}")
             self._robot = dict(robot)
-            R, lx, ly = robot["R"], robot["lx"], robot["ly"]
             self._lanes, self._spin, self._shown = [], [], []
             for j, st in enumerate(styles):
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
-                robot_node = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
-                s.add_box(
-                    f"{p}/robot/chassis",
-                    color=rgb,
-                    dimensions=(2 * ly * 1.1, 2 * lx * 0.7, CHASSIS_Z),
-                    position=(0.0, 0.0, CHASSIS_Z / 2),
-                    opacity=0.9,
-                )
-                s.add_box(
-                    f"{p}/robot/heading",
-                    color=(250, 250, 250),
-                    dimensions=(0.06, 0.03, 0.012),
-                    position=(ly * 1.1, 0.0, CHASSIS_Z + 0.006),
-                )
-                wheels, tyres = [], []
-                # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
-                for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
-                    w = s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0))
-                    tyres.append(
-                        s.add_cylinder(
-                            f"{p}/robot/wheel{i}/tyre",
-                            radius=R,
-                            height=0.6 * R,
-                            color=speed_colour(0.0),
-                            wxyz=(0.7071068, 0.7071068, 0, 0),
-                        )
-                    )
-                    s.add_box(
-                        f"{p}/robot/wheel{i}/stripe",
-                        color=(250, 250, 250),
-                        dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
-                        position=(0.0, 0.0, 0.85 * R),
-                    )
-                    wheels.append(w)
+                body = self._build_robot(p, rgb)
                 trail = s.add_point_cloud(
                     f"{p}/trail",
                     points=np.zeros((TRAIL_POINTS, 3), np.float32),
@@ -234,9 +260,8 @@ class SessionScene:
                 self._lanes.append(
                     {
                         "root": root,
-                        "robot": robot_node,
-                        "wheels": wheels,
-                        "tyres": tyres,
+                        **body,
+                        "rgb": rgb,
                         "trail": trail,
                         "error": error,
                         "plan": plan,
@@ -250,7 +275,169 @@ class SessionScene:
                 )
                 self._spin.append([0.0, 0.0, 0.0, 0.0])
                 self._shown.append([0.0, 0.0, 0.0, 0.0])
+            self._poses = [(0.0, 0.0)] * len(styles)
             self._first = True
+            self._apply_display()
+
+    # --- display options and camera -----------------------------------------------------------------------
+
+    def auto_scale(self, start: tuple[float, float]) -> float:
+        """:func:`auto_scale` for this scene's reference and robot."""
+        return auto_scale(self._ref_xy, start, self._robot)
+
+    def set_display(self, look: str, scale: float, layers: dict[str, bool]) -> None:
+        """Robot ``look`` (solid, translucent, outline), display ``scale`` and layer visibility (``LAYERS``)."""
+        with self._lock:
+            self.look = look
+            if not math.isclose(scale, self.scale):
+                self.scale = float(scale)
+                self._rebuild_robots()
+            self.layers.update({k: bool(v) for k, v in layers.items() if k in LAYERS})
+            self._apply_display()
+
+    def _rebuild_robots(self) -> None:
+        """Rebuild every lane's robot at the current display scale (caller holds the lock)."""
+        with self.server.atomic():
+            for j, nodes in enumerate(self._lanes):
+                nodes.update(self._build_robot(f"/lane{j}", nodes["rgb"]))
+                nodes["colours"] = [speed_colour(0.0)] * 4
+        self._first = True  # the new wheels get their spin angle and colour on the next update
+
+    def _apply_display(self) -> None:
+        """Push the display options to every lane's nodes (caller holds the lock)."""
+        body = SOLID if self.look == "solid" else TRANSLUCENT
+        with self.server.atomic():
+            if self._ref is not None:
+                self._ref.visible = self.layers["reference"]
+            for nodes in self._lanes:
+                nodes["chassis"].visible = self.look != "outline"
+                nodes["chassis"].opacity = body
+                nodes["outline"].visible = self.look != "solid"
+                for w, tyre in zip(nodes["wheels"], nodes["tyres"], strict=True):
+                    w.visible = self.look != "outline"
+                    tyre.opacity = body
+                nodes["trail"].visible = self.layers["trail"]
+                nodes["error"].visible = self.layers["error"]
+                nodes["plan"].visible = bool(nodes["has_plan"]) and self.layers["plan"]
+
+    def set_camera(self, mode: str, lane: int = 0) -> None:
+        """Camera view for every viewer: ``fit``, ``plan``, ``top``, ``follow`` (``lane``) or ``free``."""
+        with self._lock:
+            self.camera, self.follow_lane, self._followed = mode, int(lane), None
+        clients = list(self.server.get_clients().values())
+        self._initial(clients)
+        for client in clients:
+            self._aim(client)
+
+    def _initial(self, clients: list) -> None:
+        """Set viser's initial camera (replayed to every viewer that joins, also through the relay) = the view.
+
+        Per-client cameras set at a viewer's connect can be lost when the proxy hands it to the relay
+        before they were sent; the initial camera is part of the scene's state and cannot be. Sized for the
+        first client's aspect and field of view (before any: ``DEFAULT_ASPECT``, viser's 75°).
+        """
+        if self.camera not in ("fit", "plan", "top"):
+            return
+        box = self.view_box(self.camera)
+        if box is None:
+            return
+        aspect, fov = (clients[0].camera.aspect, clients[0].camera.fov) if clients else (DEFAULT_ASPECT, DEFAULT_FOV)
+        pos, look = fit_view(box, aspect, fov, top=self.camera == "top")
+        self.server.initial_camera.position = pos
+        self.server.initial_camera.look_at = look
+
+    def view_box(self, mode: str) -> np.ndarray | None:
+        """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""
+        with self._lock:
+            shown = [j for j, n in enumerate(self._lanes) if n["root"].visible]
+            robots = np.array([self._poses[j] for j in shown]).reshape(-1, 2)
+            plans = [np.array(self._lanes[j]["plan_key"]).reshape(-1, 2) for j in shown if self._lanes[j]["has_plan"]]
+            ref = self._ref_xy
+        if mode == "plan" and plans:
+            return bounds(robots, *plans)
+        return bounds(ref, robots, *plans)
+
+    def _aim(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
+        """Set one client's camera to the current view (``free``: leave it)."""
+        mode = self.camera
+        if mode == "free":
+            return
+        if mode == "follow":
+            j = min(self.follow_lane, max(len(self._poses) - 1, 0))
+            if not self._poses:
+                return
+            pos, look = follow_view(*self._poses[j], self.scale)
+        else:
+            box = self.view_box(mode)
+            if box is None:
+                return
+            pos, look = fit_view(box, client.camera.aspect, client.camera.fov, top=mode == "top")
+        if client._websock_connection.get_message_buffer().done:  # left since get_clients() (viser 1.1, private)
+            return
+        with contextlib.suppress(ValueError, AssertionError):  # a client without a camera state yet
+            client.camera.position = pos
+            client.camera.look_at = look
+
+    def _on_connect(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
+        """A new viser client (a viewer, or the proxy's relay) starts with the current view."""
+        self._aim(client)
+
+    def _build_robot(self, p: str, rgb: tuple[int, int, int]) -> dict[str, object]:
+        """(Re)build lane ``p``'s robot at the display scale: chassis, outline, heading marker, four wheels.
+
+        The sizes themselves are scaled (viser's client does not scale a frame's children), so a robot
+        shown at scale k has the chassis, wheels and wheel positions of a robot k times as large.
+        """
+        s, k = self.server.scene, self.scale
+        R, lx, ly = (k * self._robot[n] for n in ("R", "lx", "ly"))
+        z_body = k * CHASSIS_Z
+        robot = s.add_frame(f"{p}/robot", show_axes=False, position=(0.0, 0.0, R))
+        chassis = s.add_box(
+            f"{p}/robot/chassis",
+            color=rgb,
+            dimensions=(2 * ly * 1.1, 2 * lx * 0.7, z_body),
+            position=(0.0, 0.0, z_body / 2),
+            opacity=SOLID,
+        )
+        hx, hy = ly * 1.1, lx * 0.7
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+        ring = np.column_stack([corners, np.full(5, z_body * 1.05)])
+        nose = ([0.0, 0.0, ring[0, 2]], [hx * 1.5, 0.0, ring[0, 2]])
+        strokes = [*zip(ring[:-1], ring[1:], strict=True), nose]
+        outline = s.add_line_segments(
+            f"{p}/robot/outline",
+            points=np.array(strokes, dtype=np.float32),
+            colors=np.tile(np.array(rgb, np.uint8), (len(strokes), 2, 1)),
+            thickness=2.5,
+            thickness_units="screen",
+            visible=False,
+        )
+        s.add_box(
+            f"{p}/robot/heading",
+            color=(250, 250, 250),
+            dimensions=(k * 0.06, k * 0.03, k * 0.012),
+            position=(hx, 0.0, z_body + k * 0.006),
+        )
+        wheels, tyres = [], []
+        # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
+        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, -1), (-1, 1)), start=1):
+            wheels.append(s.add_frame(f"{p}/robot/wheel{i}", show_axes=False, position=(sx * ly, sy * lx, 0.0)))
+            tyres.append(
+                s.add_cylinder(
+                    f"{p}/robot/wheel{i}/tyre",
+                    radius=R,
+                    height=0.6 * R,
+                    color=speed_colour(0.0),
+                    wxyz=(0.7071068, 0.7071068, 0, 0),
+                )
+            )
+            s.add_box(
+                f"{p}/robot/wheel{i}/stripe",
+                color=(250, 250, 250),
+                dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
+                position=(0.0, 0.0, 0.85 * R),
+            )
+        return {"robot": robot, "chassis": chassis, "outline": outline, "wheels": wheels, "tyres": tyres}
 
     def set_hidden(self, lane: int, hidden: bool) -> None:
         """Hide or show one lane."""
@@ -274,7 +461,7 @@ class SessionScene:
         with self._lock:
             if self._stopped:
                 return
-            z = self._robot["R"]
+            z = self._robot["R"] * self.scale
             prepared = []
             for j, v in enumerate(views[: len(self._lanes)]):
                 omega = [w if math.isfinite(w) else 0.0 for w in v.omega]
@@ -298,6 +485,8 @@ class SessionScene:
                 colours = [speed_colour(w) for w in omega]
                 prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, colours, turns))
             self._first = False
+            for j, _v, pos, *_ in prepared:
+                self._poses[j] = (pos[0], pos[1])
             with self.server.atomic():
                 for j, v, pos, q, err, pts, colours, turns in prepared:
                     nodes = self._lanes[j]
@@ -314,10 +503,22 @@ class SessionScene:
                     nodes["error"].points = err
                     if pts is not None:
                         nodes["trail"].points = pts
-                    self._show_plan(nodes, v.plan, pos[2])
+                    self._show_plan(nodes, v.plan, self.layers["plan"])
+        self._follow()
+
+    def _follow(self) -> None:
+        """Move every client's camera with the followed robot (once it moved by a millimetre)."""
+        if self.camera != "follow" or not self._poses:
+            return
+        at = self._poses[min(self.follow_lane, len(self._poses) - 1)]
+        if self._followed is not None and math.hypot(at[0] - self._followed[0], at[1] - self._followed[1]) < 1e-3:
+            return
+        self._followed = at
+        for client in list(self.server.get_clients().values()):
+            self._aim(client)
 
     @staticmethod
-    def _show_plan(nodes: dict[str, object], plan: PlanView | None, z: float) -> None:
+    def _show_plan(nodes: dict[str, object], plan: PlanView | None, layer: bool) -> None:
         if plan is None:
             if nodes["has_plan"]:
                 nodes["plan"].visible = False
@@ -334,7 +535,7 @@ class SessionScene:
         nodes["poly"].points = np.array([[p0, pv], [pv, pe]], dtype=np.float32)
         nodes["mapping"].position = (plan.mapping[0], plan.mapping[1], 0.003)
         if not nodes["has_plan"]:
-            nodes["plan"].visible = True
+            nodes["plan"].visible = layer
             nodes["has_plan"] = True
 
     def stop(self) -> None:

@@ -4,7 +4,6 @@ import { createApi } from "./api.js";
 import { createSocket } from "./socket.js";
 import { createState } from "./state.js";
 import { controlsFromSchema } from "./controls.js";
-import { cameraFor } from "./geometry.js";
 import { createChartSet, chartContext } from "./chartset.js";
 import { createParamPanel } from "./ui/params.js";
 import { createLanePanel } from "./ui/lanes.js";
@@ -66,7 +65,7 @@ Object.assign(viewOpts, createViewTools({
   rebuild: (name) => (name ? charts.rebuild(name, S.lanes) : charts.build(S.lanes)),
   resize: () => charts.resize(), resetZoom: () => charts.resetZoom(), tMin: () => metrics.tMin(),
 }));
-const scene = createSceneView();
+const scene = createSceneView({ send, canControl, lanes });
 const stability = createStabilityPanel($("stability"));
 const log = createLog($("log"), $("log-count"), laneName);
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
@@ -150,8 +149,7 @@ async function onHello() {
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
-  const sc = S.session.config.scenario;
-  scene.showSoon(sid, cameraFor(sc.trajectory, sc.horizon, [sc.initial_pose?.X ?? 0, sc.initial_pose?.Y ?? 0]), charts.afterFirstDraw);
+  scene.showSoon(sid, charts.afterFirstDraw);
   if (S.session.replay) replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
   else runs.watchOnly();
@@ -170,6 +168,7 @@ async function onHello() {
   explain.refreshDynamics();
   lessons.refresh();
   if (canControl()) reportPanel.refreshRuns();
+  scene.setView(S.view);
 }
 
 function onMessage(m) {
@@ -185,7 +184,10 @@ function onMessage(m) {
     charts.push();
     queueUi();
   } else if (type === "rules" || type === "plan") charts.push();
-  else if (type === "event") onEvent(m);
+  else if (type === "event") {
+    onEvent(m);
+    if (m.kind === "view") scene.setView(S.view);
+  }
   else if (type === "error") onError(m);
 }
 
