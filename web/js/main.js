@@ -18,6 +18,7 @@ import { createConnectionStatus, createMessageFeedback } from "./ui/connection.j
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
 import { createRoleView } from "./ui/role.js";
+import { discardPrompt } from "./wording.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -40,13 +41,22 @@ const cfg = () => S.session?.config;
 const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
+/** Ask before the current run is thrown away (reset, preset): the one rule of wording.js. */
+async function mayDiscard(action, ok) {
+  const question = discardPrompt(S, action);
+  return !question || confirmReset(question, ok);
+}
+
 const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
-const ctx = chartContext(S, () => overlay);
+const ctx = { ...chartContext(S, () => overlay), label: (e) => paramLabel(e) }; // markers: the panel's labels
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
-const transport = createTransport({ send, state: () => S, canControl });
+const transport = createTransport({ send, state: () => S, canControl, mayDiscard });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
 const scene = createSceneView();
-const log = createLog($("log"), $("log-count"), laneName);
+const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
+const paramLabel = (e) => labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
+const log = createLog($("log"), $("log-count"), laneName, paramLabel);
+let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
 
@@ -88,6 +98,8 @@ const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.h
 
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
+  $("preset").disabled = !canControl();
+  $("preset").title = canControl() ? "" : "Watch link: only the teacher loads presets";
   role.show(S.role, sid);
   const key = laneKey();
   if (key !== layoutKey) {
@@ -105,6 +117,10 @@ function onLayout() {
 
 async function onHello() {
   performance.mark("omr-hello");
+  if (loggedSid !== sid) {
+    loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
+    log.fill(S.events);
+  }
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -219,13 +235,15 @@ async function boot() {
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   performance.mark("omr-schema");
+  const controls = controlsFromSchema(schema);
+  for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
   params = createParamPanel($("params"), $("stability"), {
-    controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
+    controls, config: cfg, lanes, baseline: () => baseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
   fillPresets(presets, async (name, label) => {
     if (name === "custom") return notify("info", "Custom: change any parameter; the preset name is kept as the starting point.");
-    if ((S.t > 0 || S.events.length) && !(await confirmReset(`Load “${label}”? This starts a new run; the current one (t = ${S.t.toFixed(2)} s, ${S.events.length} changes) is not saved: use Runs → Save or Export first to keep it.`, "Load preset"))) {
+    if (!(await mayDiscard(`Load “${label}”`, "Load preset"))) {
       $("preset").value = S.session?.preset || "custom";
       return;
     }

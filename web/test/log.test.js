@@ -10,3 +10,9 @@ test("log lines say what changed, old → new", () => {
   assert.match(describe({ kind: "status", lane: 1, status: "diverged", reason: "ratio exceeded" }, name), /SOFNN: diverged — ratio exceeded/);
   assert.equal(describe({ kind: "error", message: "bad", field: "k1" }, name), "error: bad [k1]");
 });
+
+test("a change is logged under the panel's label, not its path", () => {
+  const label = (e) => ({ "lane:Gamma_r": "Γr" })[`${e.scope}:${e.path}`] ?? e.path;
+  assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "Gamma_r", old: 1, new: 2 }, name, label), "SOFNN: Γr 1 → 2");
+  assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "k1", old: 1, new: 2 }, name, label), "SOFNN: k1 1 → 2");
+});

@@ -41,7 +41,7 @@ export function markersPlugin(ctx) {
             c.lineTo(x, top + height);
             c.stroke();
             c.fillStyle = col;
-            c.fillText(e.path, Math.min(x + 3, left + width - 40 * devicePixelRatio), top + 2);
+            c.fillText(ctx.label?.(e) ?? e.path, Math.min(x + 3, left + width - 40 * devicePixelRatio), top + 2);
           }
           c.restore();
         },

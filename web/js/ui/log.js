@@ -9,11 +9,16 @@ function show(v) {
   return typeof v === "number" ? fmtNum(v) : String(v);
 }
 
-/** One log line for a server message (event / error / resync). Exported for the tests' sake. */
-export function describe(m, laneName) {
+/**
+ * One log line for a server message (event / error / resync). Exported for the tests' sake.
+ * @param {object} m the message
+ * @param {(j:number)=>string} laneName
+ * @param {(m:object)=>string} [label] the parameter's label (the panel's, from the schema); default its path
+ */
+export function describe(m, laneName, label = (e) => e.path) {
   const who = m.lane !== null && m.lane !== undefined ? laneName(m.lane) : "scenario";
   switch (m.kind) {
-    case "set": return `${who}: ${m.path} ${show(m.old)} → ${show(m.new)}${m.resets ? " (reset)" : ""}`;
+    case "set": return `${who}: ${label(m)} ${show(m.old)} → ${show(m.new)}${m.resets ? " (reset)" : ""}`;
     case "transport": return `${m.command}${m.speed !== undefined && m.command === "speed" ? ` ${m.speed}×` : ""}`;
     case "reset": return "reset: a new run starts";
     case "lane": return `lane ${m.action}${m.lane !== null && m.lane !== undefined ? ` (${who})` : ""}${m.resets ? ", reset" : ""}`;
@@ -25,7 +30,7 @@ export function describe(m, laneName) {
   }
 }
 
-export function createLog(listEl, countEl, laneName) {
+export function createLog(listEl, countEl, laneName, label) {
   let n = 0;
   function add(m) {
     if (m.kind === "subscribe") return;
@@ -34,7 +39,7 @@ export function createLog(listEl, countEl, laneName) {
     const t = document.createElement("span");
     t.className = "t";
     t.textContent = Number.isFinite(m.t) ? `${fmtTime(m.t)} ` : "";
-    li.append(t, describe(m, laneName));
+    li.append(t, describe(m, laneName, label));
     listEl.prepend(li);
     while (listEl.children.length > MAX) listEl.lastElementChild.remove();
     countEl.textContent = String(++n);
@@ -44,5 +49,10 @@ export function createLog(listEl, countEl, laneName) {
     n = 0;
     countEl.textContent = "0";
   }
-  return { add, clear };
+  /** Show a session's recorded changes (the hello's events, oldest first) in place of what was logged. */
+  function fill(events) {
+    clear();
+    for (const e of events) add(e);
+  }
+  return { add, clear, fill };
 }

@@ -3,6 +3,7 @@
 
 import { notify, errorText } from "./toast.js";
 import { fmtNum } from "../format.js";
+import { replayVerdict } from "../wording.js";
 
 function h(tag, props = {}, ...kids) {
   const e = Object.assign(document.createElement(tag), props);
@@ -128,7 +129,7 @@ export function createRunsPanel(el, io) {
       return;
     }
     replayBox.replaceChildren(h("div", { className: `replay ${r.matches ? "ok" : "bad"}`, id: "replay-result",
-      textContent: r.matches ? `Replay ✓ ${r.reason} (digest ${String(r.digest).slice(0, 12)}…)` : `Replay ✗ ${r.reason || "does not reproduce"} (digest got ${String(r.digest).slice(0, 10)}…, expected ${String(r.expected).slice(0, 10)}…)` }));
+      textContent: replayVerdict(r) }));
   }
 
   el.append(

@@ -10,7 +10,8 @@ export const gainFromSlider = (p) => Math.round(10 ** +p);
 export const sliderFromGain = (g) => Math.log10(Math.max(1, g));
 
 /**
- * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean}} io
+ * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean,
+ *   mayDiscard:(action:string, ok:string)=>Promise<boolean>}} io  mayDiscard asks before the run is thrown away
  */
 export function createTransport(io) {
   const play = $("btn-play");
@@ -26,7 +27,9 @@ export function createTransport(io) {
   const running = () => ["running"].includes(io.state().status);
   const toggle = () => io.send(running() ? "pause" : "play");
   const step = () => io.send("step");
-  const reset = () => io.send("reset");
+  const reset = async () => {
+    if (await io.mayDiscard("Reset", "Reset")) io.send("reset");
+  };
 
   // Transport buttons give the focus back so that space always means play/pause.
   const press = (fn) => (e) => {
