@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import re
+from datetime import UTC, datetime
 from urllib.parse import quote
 
 from fastapi import APIRouter, Response
@@ -78,6 +80,31 @@ async def view(body: ViewPatch, session: SessionDep) -> ViewPublic:
     return ViewPublic(**await session.call("view", error_gain=body.error_gain, trail_seconds=body.trail_seconds))
 
 
+def export_name(preset: str | None, sid: str, ext: str, now: datetime | None = None) -> str:
+    """A download's file name: preset, UTC time of the export, session id prefix.
+
+    Parameters
+    ----------
+    preset, sid, ext
+        The session's preset (None: ``custom``), its id and the file type.
+    now
+        The time stamped (default: now, UTC).
+
+    Returns
+    -------
+    str
+        E.g. ``fig8_figure_eight-2026-12-15T0930-sPdRCF8S.json``; the preset is reduced to ``[A-Za-z0-9_-]``
+        (at most 40 characters) so that the header stays one plain quoted token whatever the config said.
+    """
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "_", preset or "")[:40].strip("_") or "custom"
+    stamp = (now or datetime.now(UTC)).strftime("%Y-%m-%dT%H%M")
+    return f"{stem}-{stamp}-{re.sub(r'[^A-Za-z0-9_-]', '', sid)[:8]}.{ext}"
+
+
+def _attachment(session: SessionDep, ext: str) -> dict[str, str]:
+    return {"Content-Disposition": f'attachment; filename="{export_name(session.sim.config.preset, session.id, ext)}"'}
+
+
 @router.get("/{sid}/export.json", responses=declared(404))
 async def export_json(session: SessionDep) -> Response:
     """The run record (design.md §3) as a download."""
@@ -87,7 +114,7 @@ async def export_json(session: SessionDep) -> Response:
     return Response(
         await asyncio.to_thread(dumps, record),  # seconds for a large record: not on the event loop
         media_type="application/json",
-        headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.json"'},
+        headers=_attachment(session, "json"),
     )
 
 
@@ -95,6 +122,4 @@ async def export_json(session: SessionDep) -> Response:
 async def export_csv(session: SessionDep) -> Response:
     """The retained samples as CSV."""
     text = await session.call("export_csv")
-    return Response(
-        text, media_type="text/csv", headers={"Content-Disposition": f'attachment; filename="run-{session.id[:8]}.csv"'}
-    )
+    return Response(text, media_type="text/csv", headers=_attachment(session, "csv"))
