@@ -1,0 +1,73 @@
+"""Issue 10's smaller defects, in Debian's Chromium against a live server (Playwright)."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, wait_dashboard
+from .test_dashboard import call, open_with, sid_of
+
+pytestmark = pytest.mark.browser
+
+
+def t_of(page) -> float:
+    return float(page.evaluate("() => Number(document.body.dataset.t || 0)"))
+
+
+def test_reset_asks_by_the_preset_rule(dashboard):
+    """`r` and the reset button ask before a run with progress is thrown away; at t = 0 nothing is asked."""
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.3", timeout=20_000)
+    dashboard.click("#btn-play")  # pause
+    dashboard.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
+    t = t_of(dashboard)
+    dashboard.locator("#time").click()  # focus away from the buttons: the key goes to the page
+    dashboard.keyboard.press("r")
+    dashboard.wait_for_selector("dialog[open]")
+    assert dashboard.inner_text("#confirm-text").startswith("Reset? This starts a new run")
+    assert "not saved" in dashboard.inner_text("#confirm-text")
+    dashboard.click("dialog button[value=cancel]")
+    dashboard.wait_for_selector("dialog[open]", state="detached")
+    assert t_of(dashboard) == pytest.approx(t)  # cancelled: the run is kept
+    dashboard.click("#btn-reset")
+    dashboard.wait_for_selector("dialog[open]")
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function("() => Number(document.body.dataset.t) === 0", timeout=20_000)
+    dashboard.keyboard.press("r")  # nothing to lose now: no question
+    dashboard.wait_for_timeout(300)  # a dialog opens after a 0 ms timer; give it the chance to appear
+    assert dashboard.locator("dialog[open]").count() == 0
+
+
+def test_log_survives_a_reload_under_the_panels_label(dashboard, live_server):
+    """After a reload the log lists the session's changes (sent in hello), labelled as the panel labels them."""
+    sid = sid_of(dashboard)
+    lanes = call(live_server, "GET", f"/api/sessions/{sid}")["lanes"]
+    j = next(lane["index"] for lane in lanes if lane["controller"] != "smc")
+    for path, value in (("Gamma_r", 2), ("k1", 4)):
+        body = {"scope": "lane", "lane": j, "path": path, "value": value}
+        call(live_server, "PATCH", f"/api/sessions/{sid}/params", body)
+    dashboard.reload()
+    wait_dashboard(dashboard)
+    ARTIFACTS.mkdir(exist_ok=True)
+    dashboard.click("#sidebar [data-tab='log']")
+    dashboard.wait_for_function("() => Number(document.getElementById('log-count').textContent) >= 2")
+    text = dashboard.inner_text("#log")
+    assert "Γr" in text and "Gamma_r" not in text and "k1 3 → 4" in text
+    dashboard.screenshot(path=str(ARTIFACTS / "defects-log-after-reload.png"))
+
+
+def test_watchers_preset_picker_is_disabled(browser, token_server):
+    """A watch link cannot load presets: the picker is greyed out and says why."""
+    sid = call(token_server, "POST", "/api/sessions", {"preset": "fig8_figure_eight"}, token=CONTROL_TOKEN)["id"]
+    ctx, watcher = open_with(browser, token_server, f"/s/{sid}?token={WATCH_TOKEN}")
+    try:
+        wait_dashboard(watcher)
+        ARTIFACTS.mkdir(exist_ok=True)
+        assert watcher.inner_text("#role") == "watching"
+        assert watcher.locator("#preset").is_disabled()
+        assert "only the teacher" in watcher.get_attribute("#preset", "title")
+        watcher.screenshot(path=str(ARTIFACTS / "defects-watcher.png"))
+        assert watcher.omr_log.console_errors == []
+    finally:
+        ctx.close()
+        call(token_server, "DELETE", f"/api/sessions/{sid}", token=CONTROL_TOKEN)
