@@ -71,3 +71,20 @@ def test_watchers_preset_picker_is_disabled(browser, token_server):
     finally:
         ctx.close()
         call(token_server, "DELETE", f"/api/sessions/{sid}", token=CONTROL_TOKEN)
+
+
+def test_a_cloned_lane_is_unchanged_against_its_own_start(dashboard, live_server):
+    """The "changed" mark of an added lane compares with the lane's starting value, not the schema default."""
+    sid = sid_of(dashboard)
+    call(live_server, "PATCH", f"/api/sessions/{sid}/params", {"scope": "lane", "lane": 1, "path": "k1", "value": 4})
+    dashboard.wait_for_function(
+        "() => document.querySelector(\".cell[data-path='k1'][data-lane='1']\").matches('.changed')"
+    )
+    call(live_server, "POST", f"/api/sessions/{sid}/lanes", {"clone": 1, "name": "clone"})
+    clone = ".cell[data-path='k1'][data-lane='2']"
+    dashboard.wait_for_selector(clone, state="attached")
+    assert dashboard.locator(f"{clone} input[type=text]").input_value() == "4"
+    assert "changed" not in (dashboard.get_attribute(clone, "class") or "")
+    assert "changed" in (dashboard.get_attribute(".cell[data-path='k1'][data-lane='1']", "class") or "")
+    call(live_server, "PATCH", f"/api/sessions/{sid}/params", {"scope": "lane", "lane": 2, "path": "k1", "value": 5})
+    dashboard.wait_for_function(f"() => document.querySelector(\"{clone}\").matches('.changed')")

@@ -31,6 +31,7 @@ let overlay = null;
 let baseline = null;
 let baselineFor = undefined;
 let replay = null;
+const laneStart = []; // lanes added since the page joined: their config when added ("pending" until the hello)
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
@@ -120,7 +121,11 @@ async function onHello() {
   if (loggedSid !== sid) {
     loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
     log.fill(S.events);
+    laneStart.length = 0;
   }
+  laneStart.forEach((v, j) => {
+    if (v === "pending") laneStart[j] = structuredClone(cfg().lanes[j]);
+  });
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -147,8 +152,23 @@ async function onHello() {
   transport.setGain(S.view.error_gain);
 }
 
+/** The "changed" baseline: the preset, except that a lane added here compares with its own starting config. */
+function laneBaseline() {
+  if (!baseline) return null;
+  const own = (j) => (laneStart[j] && laneStart[j] !== "pending" ? laneStart[j] : baseline.lanes?.[j]);
+  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => own(j)) };
+}
+
+/** Follow lane additions and removals (a lane event comes before the hello that shows the new lanes). */
+function trackLanes(m) {
+  if (m.kind !== "lane") return;
+  if (m.action === "remove") laneStart.splice(m.lane, 1);
+  else if (m.action === "add" || m.action === "clone") laneStart[m.lane] = "pending";
+}
+
 function onMessage(m) {
   const type = store.apply(m);
+  if (type === "event") trackLanes(m);
   if (type === "frame") {
     charts.push(m);
     queueUi();
@@ -238,7 +258,7 @@ async function boot() {
   const controls = controlsFromSchema(schema);
   for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
   params = createParamPanel($("params"), $("stability"), {
-    controls, config: cfg, lanes, baseline: () => baseline, canControl,
+    controls, config: cfg, lanes, baseline: laneBaseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
   fillPresets(presets, async (name, label) => {
