@@ -88,3 +88,21 @@ def test_a_cloned_lane_is_unchanged_against_its_own_start(dashboard, live_server
     assert "changed" in (dashboard.get_attribute(".cell[data-path='k1'][data-lane='1']", "class") or "")
     call(live_server, "PATCH", f"/api/sessions/{sid}/params", {"scope": "lane", "lane": 2, "path": "k1", "value": 5})
     dashboard.wait_for_function(f"() => document.querySelector(\"{clone}\").matches('.changed')")
+
+
+def test_first_load_says_it_waits_for_the_kernels(page, live_server):
+    """While /api/health says the kernels are cold, the page says that it waits for their compilation."""
+    cold = {"n": 0}
+
+    def health(route):
+        if cold["n"] < 3:  # the first answers of a server still compiling
+            cold["n"] += 1
+            return route.fulfill(json={"status": "starting", "kernels_warm": False, "limits": {}})
+        return route.continue_()
+
+    page.route("**/api/health", health)
+    page.goto(live_server + "/")
+    page.wait_for_function("() => document.getElementById('status').textContent.startsWith('compiling kernels')")
+    assert "compiling its simulation kernels" in page.inner_text(".toast")
+    wait_dashboard(page)
+    assert not page.inner_text("#status").startswith("compiling") and cold["n"] == 3

@@ -92,8 +92,10 @@ export function showWatch(name) {
   box.hidden = false;
 }
 
-/** Poll /api/health until the kernels are compiled. */
+/** Poll /api/health until the kernels are compiled (``kernels_warm``), saying so in the status pill. */
 export async function waitReady(api) {
+  const pill = document.getElementById("status");
+  const t0 = performance.now();
   for (let k = 0; ; k++) {
     try {
       const h = await api.health();
@@ -101,7 +103,9 @@ export async function waitReady(api) {
         clearKey("starting");
         return h;
       }
-      notify("info", "The server is compiling its kernels; the dashboard starts in a moment…", { key: "starting", timeout: 0 });
+      const waited = Math.round((performance.now() - t0) / 1000);
+      Object.assign(pill, { textContent: `compiling kernels… ${waited} s`, title: "The server compiles its simulation kernels once after an install (about 15 s); the dashboard starts when they are warm." });
+      notify("info", `The server is compiling its simulation kernels (once after an install, about 15 s; ${waited} s so far); the dashboard starts when they are ready…`, { key: "starting", timeout: 0 });
     } catch (e) {
       if (e.code !== "starting" && k > 2) notify("warn", `Waiting for the server: ${e.message}`, { key: "starting", timeout: 0 });
     }
