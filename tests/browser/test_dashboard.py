@@ -267,6 +267,8 @@ def test_lost_connection_reconnects(browser, tmp_path):
         toast = pg.locator(".toast").filter(has_text="Connection to the server lost")
         toast.first.wait_for(timeout=10_000)
         proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
+        pg.wait_for_selector("dialog[open]", timeout=30_000)  # the session is gone: reopen or start fresh
+        pg.click("dialog button[value=cancel]")  # "Start fresh"
         pg.wait_for_selector("#conn[data-level='ok']", timeout=30_000)
         pg.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=30_000)
         wait_dashboard(pg)

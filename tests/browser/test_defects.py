@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import pytest
 
-from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, wait_dashboard
+from .conftest import (
+    ARTIFACTS,
+    CONTROL_TOKEN,
+    WATCH_TOKEN,
+    free_port,
+    recorded_page,
+    start_server,
+    stop_server,
+    wait_dashboard,
+)
 from .test_dashboard import call, open_with, sid_of
 
 pytestmark = pytest.mark.browser
@@ -106,3 +115,35 @@ def test_first_load_says_it_waits_for_the_kernels(page, live_server):
     assert "compiling its simulation kernels" in page.inner_text(".toast")
     wait_dashboard(page)
     assert not page.inner_text("#status").startswith("compiling") and cold["n"] == 3
+
+
+def test_a_restarted_server_is_said_and_the_session_can_be_reopened(browser, tmp_path):
+    """Server down: the status pill stops saying "running". Back without the session: the page says that the
+    links no longer work and reopens the session's settings on request."""
+    port = free_port()
+    proc, base = start_server(tmp_path / "data", tmp_path / "a.log", port)
+    ctx, pg = recorded_page(browser, base)
+    try:
+        pg.goto(base + "/")
+        wait_dashboard(pg)
+        old = sid_of(pg)
+        call(base, "PATCH", f"/api/sessions/{old}/params", {"scope": "lane", "lane": 1, "path": "k1", "value": 4})
+        pg.click("#btn-play")
+        pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('running')")
+        stop_server(proc)
+        pg.wait_for_function("() => document.getElementById('status').textContent === 'offline'")
+        proc, _ = start_server(tmp_path / "data", tmp_path / "b.log", port)
+        pg.wait_for_selector("dialog[open]", timeout=60_000)
+        text = pg.inner_text("#confirm-text")
+        assert "no longer work" in text and old[:8] in text
+        assert pg.inner_text("dialog button[value=cancel]") == "Start fresh"
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / "defects-server-restarted.png"))
+        pg.click("#confirm-ok")  # "Reopen its settings"
+        pg.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=30_000)
+        wait_dashboard(pg)
+        assert call(base, "GET", f"/api/sessions/{sid_of(pg)}")["config"]["lanes"][1]["k1"] == 4
+        pg.screenshot(path=str(ARTIFACTS / "defects-reopened.png"))
+    finally:
+        ctx.close()
+        stop_server(proc)

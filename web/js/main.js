@@ -198,10 +198,18 @@ const onSocketState = createConnectionStatus($("conn"), {
       return e.status !== 404 || lost !== sid;
     }
   },
+  lost: () => {
+    S.status = "offline"; // short: the metrics table shows it per lane too
+    queueUi();
+  },
   gone: async () => {
     if (recovering) return;
     recovering = true;
-    await newSession(S.session?.preset || undefined);
+    const old = S.session;
+    const reopen = old && (await confirmReset(
+      `The server no longer knows session ${old.id.slice(0, 8)}… (it restarted or the session expired): links to it, watch links you shared included, no longer work. Reopen its settings (${old.lanes.length} lanes with their current parameters) in a new session starting at t = 0, or start fresh from ${old.preset ? `the preset “${old.preset}”` : "the defaults"}? Either way, share the new link again.`,
+      "Reopen its settings", "Start fresh"));
+    await openSession(reopen ? { config: old.config } : old?.preset ? { preset: old.preset } : {});
     recovering = false;
   },
 });
@@ -235,10 +243,13 @@ async function join(id, r = null) {
   socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
 }
 
-const newSession = guard("Could not create a session", async (preset) => {
+const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
+
+/** Create a session (body: {preset} or {config} or {}) and join it. */
+const openSession = guard("Could not create a session", async (body) => {
   let s;
   try {
-    s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+    s = await api.createSession(body);
   } catch (e) {
     if (e.code === "unauthorized") return denied(e);
     if (e.code !== "forbidden") throw e;

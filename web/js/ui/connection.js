@@ -32,7 +32,8 @@ export function createMessageFeedback(io) {
 
 /**
  * @param {HTMLElement} pill
- * @param {{opened:()=>void, stillThere:()=>Promise<boolean>, gone:()=>void}} io
+ * @param {{opened:()=>void, lost:()=>void, stillThere:()=>Promise<boolean>, gone:()=>void}} io  lost: the
+ *   socket dropped (the page stops claiming the run is running)
  * @returns {(state:string, info?:object)=>void} the socket's onState handler
  */
 export function createConnectionStatus(pill, io) {
@@ -41,7 +42,7 @@ export function createConnectionStatus(pill, io) {
     pill.dataset.level = level;
   };
   const gone = () => {
-    notify("warn", "The server no longer knows this session (it restarted or the session expired); starting a new one.", { key: "conn" });
+    clearKey("conn");
     io.gone();
   };
   return (state, info = {}) => {
@@ -51,6 +52,7 @@ export function createConnectionStatus(pill, io) {
       io.opened();
     } else if (state === "lost") {
       set("reconnecting…", "bad");
+      io.lost();
       notify("warn", `Connection to the server lost; reconnecting automatically (attempt ${info.attempt})…`, { key: "conn", timeout: 0 });
       if (info.attempt >= 2) io.stillThere().then((yes) => yes || gone());
     } else if (state === "unauthorized") {

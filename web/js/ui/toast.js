@@ -60,10 +60,11 @@ export function errorText(e) {
 }
 
 /** Ask before something that resets the session; resolves true when the user agrees. */
-export function confirmReset(text, okLabel = "Reset and apply") {
+export function confirmReset(text, okLabel = "Reset and apply", cancelLabel = "Cancel") {
   const dlg = document.getElementById("confirm");
   document.getElementById("confirm-text").textContent = text;
   document.getElementById("confirm-ok").textContent = okLabel;
+  dlg.querySelector("button[value=cancel]").textContent = cancelLabel;
   return new Promise((resolve) => {
     dlg.onclose = () => resolve(dlg.returnValue === "ok");
     dlg.returnValue = "";
