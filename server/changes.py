@@ -213,6 +213,7 @@ class ChangeMixin:
         n: int | None = None,
         speed: float | None = None,
         t: float | None = None,
+        drop_later: bool = False,
     ) -> dict[str, Any]:
         status = self.status
         extra: dict[str, Any] = {}
@@ -265,7 +266,7 @@ class ChangeMixin:
             self.speed = float(speed)
             self._anchor()
         elif command == "seek":
-            self._seek(t)
+            extra["dropped"] = self._seek(t, drop_later)
         else:
             raise ApiError(
                 "invalid_message",
@@ -277,7 +278,11 @@ class ChangeMixin:
             {"kind": "transport", "command": command, "status": self.status, "speed": self.speed, **extra}, cid, origin
         )
 
-    def _seek(self, t: float | None) -> None:
+    def _seek(self, t: float | None, drop_later: bool = False) -> int:
+        """Re-simulate to ``t``; the recorded changes after it stay scheduled unless ``drop_later``.
+
+        Returns the number of changes dropped.
+        """
         sim = self.sim
         horizon = sim.total_steps * sim.dt
         if t is None or not math.isfinite(t) or t < 0 or t > horizon + 1e-9:
@@ -295,11 +300,15 @@ class ChangeMixin:
                 self.scheduled.extend(pending)
             while self.sim.step_index < target and not self._stop and not self._done():
                 self._advance(min(200_000, target - self.sim.step_index))
+            dropped = len(self.scheduled) if drop_later else 0
+            if drop_later:
+                self.scheduled.clear()  # what is not applied yet is at or after the target step
         finally:
             self.mode = "paused" if was != "ready" or target > 0 else "ready"
         self._reset_stream()
         self._resync_all("seek")
         self.feed.update(self, time.perf_counter(), trail=True)
+        return dropped
 
     # --- view and lanes --------------------------------------------------------------------------------
 

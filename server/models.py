@@ -81,6 +81,7 @@ class TransportCommand(_Strict):
     n: int | None = Field(None, ge=1, le=10_000_000, description="Steps for 'step'.")
     speed: float | None = Field(None, ge=0.1, le=100.0, description="Real-time factor for 'speed'.")
     t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
+    drop_later: bool = Field(False, description="'seek': drop the recorded changes at or after t (else replayed).")
 
 
 class ViewPatch(_Strict):
@@ -310,6 +311,7 @@ class SeekMsg(_Msg):
 
     type: Literal["seek"]
     t: float = Field(ge=0.0, le=3600.0)
+    drop_later: bool = Field(False, description="Drop the recorded changes at or after t (else play replays them).")
 
 
 class ViewMsg(_Msg):

@@ -143,6 +143,7 @@ def handle(session: Session, client: Client, text: str) -> None:
                 n=getattr(msg, "n", None),
                 speed=getattr(msg, "speed", None),
                 t=getattr(msg, "t", None),
+                drop_later=getattr(msg, "drop_later", False),
             )
         else:  # view
             fut = session.submit(

@@ -147,3 +147,27 @@ def test_a_restarted_server_is_said_and_the_session_can_be_reopened(browser, tmp
     finally:
         ctx.close()
         stop_server(proc)
+
+
+def test_seeking_back_offers_to_drop_the_later_changes(dashboard, live_server):
+    """A seek back before a recorded change says that play re-applies it, and drops it on request."""
+    sid = sid_of(dashboard)
+    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 500})
+    call(
+        live_server, "PATCH", f"/api/sessions/{sid}/params", {"scope": "lane", "lane": 1, "path": "Gamma_r", "value": 2}
+    )
+    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 1500})
+    dashboard.wait_for_function("() => Number(document.body.dataset.t) >= 0.2")
+    dashboard.evaluate(
+        "() => { const s = document.getElementById('seek'); s.value = 0;"
+        " s.dispatchEvent(new Event('input')); s.dispatchEvent(new Event('change')); }"
+    )
+    dashboard.wait_for_selector("dialog[open]")
+    text = dashboard.inner_text("#confirm-text")
+    assert "1 change was recorded after it (Γr at 0.05 s)" in text and "re-applied" in text
+    ARTIFACTS.mkdir(exist_ok=True)
+    dashboard.screenshot(path=str(ARTIFACTS / "defects-seek.png"))
+    dashboard.click("#confirm-ok")  # "Drop them"
+    dashboard.wait_for_function("() => Number(document.body.dataset.t) === 0", timeout=20_000)
+    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 1000})
+    assert call(live_server, "GET", f"/api/sessions/{sid}")["config"]["lanes"][1]["Gamma_r"] != 2

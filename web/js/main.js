@@ -18,7 +18,7 @@ import { createConnectionStatus, createMessageFeedback } from "./ui/connection.j
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
 import { createRoleView } from "./ui/role.js";
-import { discardPrompt } from "./wording.js";
+import { discardPrompt, seekPrompt } from "./wording.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -42,6 +42,12 @@ const cfg = () => S.session?.config;
 const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
+/** Where a seek happens: keep (default, Escape) or drop the changes recorded after its target. */
+async function dropLater(t) {
+  const question = seekPrompt(S.events, t, paramLabel);
+  return !!question && confirmReset(question, "Drop them", "Keep them");
+}
+
 /** Ask before the current run is thrown away (reset, preset): the one rule of wording.js. */
 async function mayDiscard(action, ok) {
   const question = discardPrompt(S, action);
@@ -51,7 +57,7 @@ async function mayDiscard(action, ok) {
 const tabs = setupTabs(() => charts.resize(), (name) => charts.invalidate(name));
 const ctx = { ...chartContext(S, () => overlay), label: (e) => paramLabel(e) }; // markers: the panel's labels
 const charts = createChartSet(ctx, { visible: tabs.chartVisible });
-const transport = createTransport({ send, state: () => S, canControl, mayDiscard });
+const transport = createTransport({ send, state: () => S, canControl, mayDiscard, dropLater });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"));
 const scene = createSceneView();
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)

@@ -25,3 +25,20 @@ export function discardPrompt(s, action) {
   if (!(s.t > 0) && changes === 0) return null;
   return `${action}? This starts a new run; the current one (t = ${s.t.toFixed(2)} s, ${changes} change${changes === 1 ? "" : "s"}) is not saved: use Runs → Save or Export first to keep it.`;
 }
+
+/**
+ * The question asked where a seek happens when changes were recorded at or after its target: they are
+ * replayed at their times on play (docs/protocol.md), unless dropped. Null when there are none.
+ * @param {{t:number, path:string}[]} events the recorded changes
+ * @param {number} t the seek target [s]
+ * @param {(e:object)=>string} label the parameter's label
+ * @returns {string|null}
+ */
+export function seekPrompt(events, t, label) {
+  const later = events.filter((e) => e.t >= t - 1e-9);
+  if (!later.length) return null;
+  const named = later.slice(0, 3).map((e) => `${label(e)} at ${e.t.toFixed(2)} s`).join(", ");
+  const more = later.length > 3 ? `, and ${later.length - 3} more` : "";
+  const n = later.length === 1 ? "1 change was" : `${later.length} changes were`;
+  return `Seeking to ${t.toFixed(2)} s: ${n} recorded after it (${named}${more}). Kept, they are re-applied at their times when you play; dropped, the run goes on without them (a new change made after the seek drops them too).`;
+}

@@ -70,7 +70,9 @@ async def patch_param(body: ParamPatch, session: SessionDep) -> EventPublic:
 @router.post("/{sid}/transport", dependencies=[Control], responses=declared(404, 409))
 async def transport(body: TransportCommand, session: SessionDep) -> SessionPublic:
     """Play, pause, step, reset, speed, run to end, seek."""
-    await session.call("transport", command=body.command, n=body.n, speed=body.speed, t=body.t)
+    await session.call(
+        "transport", command=body.command, n=body.n, speed=body.speed, t=body.t, drop_later=body.drop_later
+    )
     return SessionPublic(**session.public())
 
 

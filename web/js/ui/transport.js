@@ -11,7 +11,8 @@ export const sliderFromGain = (g) => Math.log10(Math.max(1, g));
 
 /**
  * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean,
- *   mayDiscard:(action:string, ok:string)=>Promise<boolean>}} io  mayDiscard asks before the run is thrown away
+ *   mayDiscard:(action:string, ok:string)=>Promise<boolean>, dropLater:(t:number)=>Promise<boolean>}} io
+ *   mayDiscard asks before the run is thrown away; dropLater whether a seek drops the changes recorded after t
  */
 export function createTransport(io) {
   const play = $("btn-play");
@@ -46,10 +47,11 @@ export function createTransport(io) {
     const H = io.state().session?.horizon || 0;
     time.textContent = `→ ${fmtTime((+seek.value / 1000) * H)}`;
   });
-  seek.addEventListener("change", () => {
+  seek.addEventListener("change", async () => {
     seeking = false;
     const H = io.state().session?.horizon || 0;
-    io.send("seek", { t: +((+seek.value / 1000) * H).toFixed(4) });
+    const t = +((+seek.value / 1000) * H).toFixed(4);
+    io.send("seek", (await io.dropLater(t)) ? { t, drop_later: true } : { t });
   });
   gain.addEventListener("input", () => {
     const g = gainFromSlider(gain.value);
