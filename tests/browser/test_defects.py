@@ -171,3 +171,15 @@ def test_seeking_back_offers_to_drop_the_later_changes(dashboard, live_server):
     dashboard.wait_for_function("() => Number(document.body.dataset.t) === 0", timeout=20_000)
     call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 1000})
     assert call(live_server, "GET", f"/api/sessions/{sid}")["config"]["lanes"][1]["Gamma_r"] != 2
+
+
+def test_smc_lanes_show_fuzzy_settings_as_not_applicable(dashboard):
+    """An SMC lane has no fuzzy network: its cells say so instead of offering controls."""
+    dashboard.evaluate("() => { document.querySelector(`details[data-group='fuzzy network']`).open = true; }")
+    smc = ".cell[data-path='Gamma_r'][data-lane='0']"
+    assert dashboard.inner_text(smc) == "n/a for SMC"
+    assert dashboard.locator(f"{smc} input").count() == 0
+    assert dashboard.locator(".cell[data-path='Gamma_r'][data-lane='1'] input[type=text]").count() == 1
+    dashboard.locator("details[data-group='fuzzy network']").scroll_into_view_if_needed()
+    ARTIFACTS.mkdir(exist_ok=True)
+    dashboard.screenshot(path=str(ARTIFACTS / "defects-smc-na.png"))

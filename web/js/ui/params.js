@@ -27,6 +27,22 @@ function ratio(label, r, note) {
   return span;
 }
 
+/** The group an SMC lane does not use (it has no fuzzy network, method.md §4-5). */
+const SOFNN_ONLY = "fuzzy network";
+
+/** A greyed cell in place of a control the lane's controller does not use. */
+function notApplicable(c, lane) {
+  const na = document.createElement("div");
+  na.className = "cell na";
+  na.dataset.path = c.path;
+  na.dataset.lane = String(lane.index);
+  na.style.setProperty("--lane", lane.colour);
+  Object.assign(na.style, { color: "#8a8f98", fontStyle: "italic", alignSelf: "center" });
+  na.textContent = "n/a for SMC";
+  na.title = `${lane.name} is an SMC lane: it has no fuzzy network, so ${c.label} is not used.`;
+  return na;
+}
+
 /**
  * @param {HTMLElement} el panel container
  * @param {HTMLElement} stabEl stability box
@@ -138,6 +154,10 @@ export function createParamPanel(el, stabEl, io) {
         wrap.style.setProperty("--n", targets.length);
         for (const lane of targets) {
           const L = lane === null ? null : lanes.find((l) => l.index === lane);
+          if (L?.controller === "smc" && c.group === SOFNN_ONLY) {
+            wrap.append(notApplicable(c, L));
+            continue;
+          }
           const cell = createCell(c, { colour: L?.colour, laneIndex: lane, label: L?.name }, {
             get: () => valueOf(c, lane),
             baseline: () => baselineOf(c, lane),
