@@ -183,3 +183,23 @@ def test_smc_lanes_show_fuzzy_settings_as_not_applicable(dashboard):
     dashboard.locator("details[data-group='fuzzy network']").scroll_into_view_if_needed()
     ARTIFACTS.mkdir(exist_ok=True)
     dashboard.screenshot(path=str(ARTIFACTS / "defects-smc-na.png"))
+
+
+def test_pressing_a_slider_does_not_jump_its_value(dashboard, live_server):
+    """A press (no drag) on a parameter slider leaves the value; a drag moves it by the distance dragged."""
+    sid = sid_of(dashboard)
+    cell = ".cell[data-path='k1'][data-lane='0']"
+    slider = dashboard.locator(f"{cell} input[type=range]")
+    box = slider.bounding_box()
+    x, y = box["x"] + 2, box["y"] + box["height"] / 2  # far from the thumb at k1 = 3
+    dashboard.mouse.click(x, y)
+    dashboard.wait_for_timeout(300)  # a jump would be sent within the 80 ms throttle; give it the chance
+    assert dashboard.locator(f"{cell} input[type=text]").input_value() == "3"
+    assert call(live_server, "GET", f"/api/sessions/{sid}")["config"]["lanes"][0]["k1"] == 3
+    dashboard.mouse.move(x, y)
+    dashboard.mouse.down()
+    dashboard.mouse.move(x + 15, y, steps=5)
+    dashboard.mouse.up()
+    dashboard.wait_for_function(
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 > 3)", timeout=10_000
+    )

@@ -20,6 +20,39 @@ function el(tag, attrs = {}, ...kids) {
 }
 
 /**
+ * A press on a slider does not jump its value to the pointer (a 60 px slider spans decades, so a press
+ * moved 3 to 0): dragging moves it by the distance dragged, like a knob; `input` and `change` fire as
+ * for a native drag (change once, when a moved drag ends). The keyboard works as before.
+ * @param {HTMLInputElement} slider a range input with min 0, max 1000
+ */
+function dragByDistance(slider) {
+  let drag = null;
+  slider.style.touchAction = "none";
+  slider.addEventListener("pointerdown", (e) => {
+    if (e.button !== 0) return;
+    e.preventDefault(); // no native jump to the pointer
+    slider.focus();
+    slider.setPointerCapture(e.pointerId);
+    drag = { x: e.clientX, pos: +slider.value, moved: false };
+  });
+  slider.addEventListener("pointermove", (e) => {
+    if (!drag) return;
+    const pos = Math.round(Math.min(1000, Math.max(0, drag.pos + ((e.clientX - drag.x) * 1000) / Math.max(1, slider.clientWidth))));
+    if (pos === +slider.value) return;
+    drag.moved = true;
+    slider.value = String(pos);
+    slider.dispatchEvent(new Event("input"));
+  });
+  const end = () => {
+    const moved = drag?.moved;
+    drag = null;
+    if (moved) slider.dispatchEvent(new Event("change"));
+  };
+  slider.addEventListener("pointerup", end);
+  slider.addEventListener("pointercancel", end);
+}
+
+/**
  * @param {object} c control descriptor (controls.js)
  * @param {{colour?:string, laneIndex?:number, label?:string}} who
  * @param {{get:()=>any, baseline:()=>any, context:()=>object, commit:(v:any, final:boolean)=>void, preview:(v:any)=>void}} io
@@ -78,7 +111,7 @@ export function createCell(c, who, io) {
     slider = el("input", { type: "range", min: 0, max: 1000, step: 1, "aria-label": `${aria} slider` });
     const scalarOf = (v) => (Array.isArray(v) ? +v[0] : +v);
     const wrap = (x) => (c.kind === "vector" ? [x, x, x, x] : x);
-    slider.addEventListener("pointerdown", () => (editing = true));
+    dragByDistance(slider);
     slider.addEventListener("focus", () => (editing = true));
     slider.addEventListener("blur", () => {
       editing = false;
