@@ -164,6 +164,8 @@ class StreamMixin:
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
             "history": frames.history(cols, sim.time, client.window, self._history_rows(client, len(cols))),
             "view": self.feed.view(),
+            # the run's metrics so far: a finished run opened sends no frames, and the table needs them
+            "metrics": [frames.clean(sim.metrics(j)) for j in range(len(sim.lanes))],
         }
         if kind == "hello":
             msg.update(schema_version=1, role=client.role, columns=list(cols))

@@ -1,4 +1,4 @@
-"""Export downloads are named after the preset, the export time and the session (issue 10)."""
+"""Export downloads are named after the preset, the export time and the session; a hello carries metrics."""
 
 from __future__ import annotations
 
@@ -33,4 +33,19 @@ def test_download_headers_name_the_preset(http):
         stamp = r"\d{4}-\d\d-\d\dT\d{4}"
         want = f'attachment; filename="fig8_figure_eight-{stamp}-{re.escape(sid[:8])}\\.{ext}"'
         assert re.fullmatch(want, head), head
+    assert http.delete(f"/api/sessions/{sid}").status_code == 204
+
+
+def test_a_finished_runs_hello_carries_its_metrics(live, http):
+    """Joining a finished run gives the metrics table the run's metrics (no frames will come)."""
+    from .helpers import WsClient
+
+    sid = new_session(http, horizon=0.5)["id"]
+    assert http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 5000}).status_code == 200
+    with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
+        hello = ws.recv()
+    assert hello["type"] == "hello" and hello["status"] == "finished"
+    chatter = [m["chattering"] for m in hello["metrics"]]
+    assert len(chatter) == 2 and all(c > 0 for c in chatter)
+    assert all(m["time_per_step_us"] > 0 for m in hello["metrics"])
     assert http.delete(f"/api/sessions/{sid}").status_code == 204

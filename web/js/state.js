@@ -67,6 +67,13 @@ export function createState({ cap = RING_CAP } = {}) {
     s.lanes = (session.lanes || []).map((l, j) => ({ ...(old[j] || {}), ...l }));
   }
 
+  /** The server's per-lane metrics of a hello or resync (the run so far). */
+  function applyMetrics(metrics) {
+    (metrics || []).forEach((m, j) => {
+      if (s.lanes[j]) s.lanes[j].metrics = m;
+    });
+  }
+
   function applyHistory(history, events, plans) {
     resetRing(s.lanes.length);
     if (history && history.t) s.ring.push(history);
@@ -84,6 +91,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.rules = s.lanes.map(() => null);
       for (const r of m.rules || []) handlers.rules(r);
       applyHistory(m.history, m.events, m.plans);
+      applyMetrics(m.metrics);
       s.frames = 0;
     },
     frame(m) {
@@ -148,6 +156,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.step = m.step ?? s.step;
       s.status = m.status ?? s.status;
       applyHistory(m.history, m.events, m.plans);
+      applyMetrics(m.metrics);
       s.log.push({ kind: "resync", reason: m.reason, t: m.t, at: Date.now() });
     },
     error(m) {

@@ -75,3 +75,10 @@ test("setPath and laneColumns", () => {
   assert.ok(!setPath(o, "x.y", 1));
   assert.ok(laneColumns(0).includes("L0.F_hat3"));
 });
+
+test("a hello's metrics reach the lanes (a finished run opened sends no frames)", () => {
+  const { state, apply } = createState({ cap: 100 });
+  apply(hello({ metrics: [{ chattering: 12.5, time_per_step_us: 0.9 }, { chattering: 3, time_per_step_us: 1.1 }] }));
+  assert.equal(state.lanes[0].metrics.chattering, 12.5);
+  assert.equal(state.lanes[1].metrics.time_per_step_us, 1.1);
+});
