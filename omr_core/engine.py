@@ -90,6 +90,8 @@ class Lane:
     last_row: np.ndarray | None = None
     kernel_seconds: float = 0.0
     kernel_steps: int = 0
+    first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
+    first_call_steps: int = 0
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -247,6 +249,8 @@ class Simulation:
             qw,
             rows,
         )
+        if not lane.kernel_steps:
+            lane.first_call_seconds, lane.first_call_steps = time.perf_counter() - t0, steps
         lane.kernel_seconds += time.perf_counter() - t0
         lane.kernel_steps += steps
         if n_samp:

@@ -108,8 +108,19 @@ def _summary(L: Lane, diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float
     out["chattering"] = float(diff[K.A_CHATTER])
     out["rules"] = rules
     out["firing_peak"] = [int(maxima[K.A_MAX_FR + i]) for i in range(4)]
-    out["time_per_step_us"] = 1e6 * L.kernel_seconds / L.kernel_steps if L.kernel_steps else 0.0
+    out["time_per_step_us"] = time_per_step_us(L)
     return out
+
+
+def time_per_step_us(lane: Any) -> float:
+    """Kernel time per step [µs], without the lane's first kernel call (dispatch, possibly compilation).
+
+    The first call is used only while it is the only one; 0 before any.
+    """
+    seconds, steps = lane.kernel_seconds - lane.first_call_seconds, lane.kernel_steps - lane.first_call_steps
+    if steps <= 0:
+        seconds, steps = lane.kernel_seconds, lane.kernel_steps
+    return 1e6 * seconds / steps if steps else 0.0
 
 
 def _empty(t0: float, t1: float) -> dict[str, Any]:

@@ -220,3 +220,25 @@ def test_without_recording_same_run_and_whole_run_metrics():
         assert mb == ma
     with pytest.raises(ValueError, match="only the whole run"):
         b.metrics(0, t0=1.0)
+
+
+def test_time_per_step_leaves_out_the_first_kernel_call():
+    """The first call of a lane (dispatch, possibly compilation) does not count once later calls exist."""
+    from types import SimpleNamespace
+
+    from omr_core.metrics import time_per_step_us
+
+    def lane(seconds, steps, first_seconds, first_steps):
+        return SimpleNamespace(
+            kernel_seconds=seconds, kernel_steps=steps, first_call_seconds=first_seconds, first_call_steps=first_steps
+        )
+
+    assert time_per_step_us(lane(0.0, 0, 0.0, 0)) == 0.0
+    assert time_per_step_us(lane(1.0, 100, 1.0, 100)) == pytest.approx(1e4)  # the only call: it is all there is
+    assert time_per_step_us(lane(1.002, 300, 1.0, 100)) == pytest.approx(10.0)  # 2 ms over the 200 later steps
+    sim = Simulation(short(horizon=0.05))
+    sim.advance(100)
+    sim.advance(100)
+    first = sim.lanes[0]
+    assert first.first_call_steps == 100 and 0 < first.first_call_seconds < first.kernel_seconds
+    assert first.kernel_steps == 200
