@@ -95,6 +95,8 @@ class Lane:
     kernel_steps: int = 0
     margin: MarginSeries | None = None
     margin_seconds: float = 0.0
+    first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
+    first_call_steps: int = 0
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -264,7 +266,10 @@ class Simulation:
                 qw[steps:],
                 rows[n_samp:],
             )
-            lane.kernel_seconds += time.perf_counter() - t0
+            elapsed = time.perf_counter() - t0
+            if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
+                lane.first_call_seconds, lane.first_call_steps = elapsed, done
+            lane.kernel_seconds += elapsed
             steps, n_samp, bits = steps + done, n_samp + samp, bits | b
         lane.kernel_steps += steps
         if n_samp:

@@ -177,6 +177,8 @@ class StreamMixin:
             "margins": [frames.margin_history(lane.margin, sim.time, client.window) for lane in sim.lanes],
             "stability": self._stability,
             "view": self.feed.view(),
+            # the run's metrics so far: a finished run opened sends no frames, and the table needs them
+            "metrics": [frames.clean(sim.metrics(j)) for j in range(len(sim.lanes))],
         }
         if kind == "hello":
             msg.update(schema_version=1, role=client.role, columns=list(cols))

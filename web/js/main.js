@@ -25,6 +25,7 @@ import { createHandout } from "./ui/history.js";
 import { createReportPanel } from "./ui/report.js";
 import { addExportButtons } from "./ui/export.js";
 import { decodeShare, configOf } from "./teach/share.js";
+import { discardPrompt, seekPrompt } from "./wording.js";
 
 const $ = (id) => document.getElementById(id);
 const token = new URLSearchParams(location.search).get("token");
@@ -37,6 +38,7 @@ let overlay = null;
 let baseline = null;
 let baselineFor = undefined;
 let replay = null;
+const laneStart = []; // lanes added since the page joined: their config when added ("pending" until the hello)
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
@@ -48,12 +50,24 @@ const cfg = () => S.session?.config;
 const send = (type, fields) => (socket ? socket.send(type, fields) : null);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
+/** Where a seek happens: keep (default, Escape) or drop the changes recorded after its target. */
+async function dropLater(t) {
+  const question = seekPrompt(S.events, t, paramLabel);
+  return !!question && confirmReset(question, "Drop them", "Keep them");
+}
+
+/** Ask before the current run is thrown away (reset, preset): the one rule of wording.js. */
+async function mayDiscard(action, ok) {
+  const question = discardPrompt(S, action);
+  return !question || confirmReset(question, ok);
+}
+
 let explain = null;
 const tabs = setupTabs(() => (charts.resize(), explain?.resize()), (name) => (charts.invalidate(name), explain?.shown()));
 const viewOpts = {};
-const ctx = chartContext(S, () => overlay, viewOpts);
+const ctx = { ...chartContext(S, () => overlay, viewOpts), label: (e) => paramLabel(e) }; // markers: the panel's labels
 const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
-const transport = createTransport({ send, state: () => S, canControl });
+const transport = createTransport({ send, state: () => S, canControl, mayDiscard, dropLater });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"), $("metrics-mode"), {
   reset: () => send("reset"), canControl,
   redraw: () => {
@@ -67,7 +81,10 @@ Object.assign(viewOpts, createViewTools({
 }));
 const scene = createSceneView({ send, canControl, lanes });
 const stability = createStabilityPanel($("stability"));
-const log = createLog($("log"), $("log-count"), laneName);
+const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
+const paramLabel = (e) => labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
+const log = createLog($("log"), $("log-count"), laneName, paramLabel);
+let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
 let handout = null;
@@ -122,6 +139,8 @@ const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.h
 
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
+  $("preset").disabled = !canControl();
+  $("preset").title = canControl() ? "" : "Watch link: only the teacher loads presets";
   role.show(S.role, sid);
   const key = laneKey();
   if (key !== layoutKey) {
@@ -141,6 +160,14 @@ function onLayout() {
 
 async function onHello() {
   performance.mark("omr-hello");
+  if (loggedSid !== sid) {
+    loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
+    log.fill(S.events);
+    laneStart.length = 0;
+  }
+  laneStart.forEach((v, j) => {
+    if (v === "pending") laneStart[j] = structuredClone(cfg().lanes[j]);
+  });
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -171,11 +198,26 @@ async function onHello() {
   scene.setView(S.view);
 }
 
+/** The "changed" baseline: the preset, except that a lane added here compares with its own starting config. */
+function laneBaseline() {
+  if (!baseline) return null;
+  const own = (j) => (laneStart[j] && laneStart[j] !== "pending" ? laneStart[j] : baseline.lanes?.[j]);
+  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => own(j)) };
+}
+
+/** Follow lane additions and removals (a lane event comes before the hello that shows the new lanes). */
+function trackLanes(m) {
+  if (m.kind !== "lane") return;
+  if (m.action === "remove") laneStart.splice(m.lane, 1);
+  else if (m.action === "add" || m.action === "clone") laneStart[m.lane] = "pending";
+}
+
 function onMessage(m) {
   const type = store.apply(m);
   handout?.onMessage(m);
   if (type === "frame" || type === "resync" || type === "plan") explain.push();
   if (type === "event" && m.path === "H") explain.refreshDynamics();
+  if (type === "event") trackLanes(m);
   if (type === "frame") {
     charts.push(m);
     queueUi();
@@ -208,10 +250,18 @@ const onSocketState = createConnectionStatus($("conn"), {
       return e.status !== 404 || lost !== sid;
     }
   },
+  lost: () => {
+    S.status = "offline"; // short: the metrics table shows it per lane too
+    queueUi();
+  },
   gone: async () => {
     if (recovering) return;
     recovering = true;
-    await newSession(S.session?.preset || undefined);
+    const old = S.session;
+    const reopen = old && (await confirmReset(
+      `The server no longer knows session ${old.id.slice(0, 8)}… (it restarted or the session expired): links to it, watch links you shared included, no longer work. Reopen its settings (${old.lanes.length} lanes with their current parameters) in a new session starting at t = 0, or start fresh from ${old.preset ? `the preset “${old.preset}”` : "the defaults"}? Either way, share the new link again.`,
+      "Reopen its settings", "Start fresh"));
+    await openSession(reopen ? { config: old.config } : old?.preset ? { preset: old.preset } : {});
     recovering = false;
   },
 });
@@ -245,10 +295,13 @@ async function join(id, r = null) {
   socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
 }
 
-const newSession = guard("Could not create a session", async (preset) => {
+const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
+
+/** Create a session (body: {preset} or {config} or {}) and join it. */
+const openSession = guard("Could not create a session", async (body) => {
   let s;
   try {
-    s = await api.createSession(preset && preset !== "custom" ? { preset } : {});
+    s = await api.createSession(body);
   } catch (e) {
     if (e.code === "unauthorized") return denied(e);
     if (e.code !== "forbidden") throw e;
@@ -281,8 +334,10 @@ async function boot() {
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   for (const p of presets) presetWindows.set(p.name, p.metrics_window);
   performance.mark("omr-schema");
+  const controls = controlsFromSchema(schema);
+  for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
   params = createParamPanel($("params"), {
-    controls: controlsFromSchema(schema), config: cfg, lanes, baseline: () => baseline, canControl,
+    controls, config: cfg, lanes, baseline: laneBaseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
   handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {
@@ -292,7 +347,7 @@ async function boot() {
   lessons.load();
   fillPresets(presets, async (name, label) => {
     if (name === "custom") return notify("info", "Custom: change any parameter; the preset name is kept as the starting point.");
-    if ((S.t > 0 || S.events.length) && !(await confirmReset(`Load “${label}”? This starts a new run; the current one (t = ${S.t.toFixed(2)} s, ${S.events.length} changes) is not saved: use Runs → Save or Export first to keep it.`, "Load preset"))) {
+    if (!(await mayDiscard(`Load “${label}”`, "Load preset"))) {
       $("preset").value = S.session?.preset || "custom";
       return;
     }

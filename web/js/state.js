@@ -69,6 +69,13 @@ export function createState({ cap = RING_CAP } = {}) {
     s.lanes = (session.lanes || []).map((l, j) => ({ ...(old[j] || {}), ...l }));
   }
 
+  /** The server's per-lane metrics of a hello or resync (the run so far). */
+  function applyMetrics(metrics) {
+    (metrics || []).forEach((m, j) => {
+      if (s.lanes[j]) s.lanes[j].metrics = m;
+    });
+  }
+
   /** Replace (snapshot) or extend (frame) lane j's margin checks, keeping the newest MARGIN_CAP. */
   function addMargin(j, m, replace) {
     if (replace || !s.margins[j]) s.margins[j] = { t: [], rho: [], rho_fast: [], term: [] };
@@ -101,6 +108,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.rules = s.lanes.map(() => null);
       for (const r of m.rules || []) handlers.rules(r);
       applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
+      applyMetrics(m.metrics);
       s.frames = 0;
     },
     frame(m) {
@@ -168,6 +176,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.step = m.step ?? s.step;
       s.status = m.status ?? s.status;
       applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
+      applyMetrics(m.metrics);
       s.log.push({ kind: "resync", reason: m.reason, t: m.t, at: Date.now() });
     },
     error(m) {

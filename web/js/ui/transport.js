@@ -10,7 +10,9 @@ export const gainFromSlider = (p) => Math.round(10 ** +p);
 export const sliderFromGain = (g) => Math.log10(Math.max(1, g));
 
 /**
- * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean}} io
+ * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean,
+ *   mayDiscard:(action:string, ok:string)=>Promise<boolean>, dropLater:(t:number)=>Promise<boolean>}} io
+ *   mayDiscard asks before the run is thrown away; dropLater whether a seek drops the changes recorded after t
  */
 export function createTransport(io) {
   const play = $("btn-play");
@@ -26,7 +28,9 @@ export function createTransport(io) {
   const running = () => ["running"].includes(io.state().status);
   const toggle = () => io.send(running() ? "pause" : "play");
   const step = () => io.send("step");
-  const reset = () => io.send("reset");
+  const reset = async () => {
+    if (await io.mayDiscard("Reset", "Reset")) io.send("reset");
+  };
 
   // Transport buttons give the focus back so that space always means play/pause.
   const press = (fn) => (e) => {
@@ -43,10 +47,11 @@ export function createTransport(io) {
     const H = io.state().session?.horizon || 0;
     time.textContent = `→ ${fmtTime((+seek.value / 1000) * H)}`;
   });
-  seek.addEventListener("change", () => {
+  seek.addEventListener("change", async () => {
     seeking = false;
     const H = io.state().session?.horizon || 0;
-    io.send("seek", { t: +((+seek.value / 1000) * H).toFixed(4) });
+    const t = +((+seek.value / 1000) * H).toFixed(4);
+    io.send("seek", (await io.dropLater(t)) ? { t, drop_later: true } : { t });
   });
   gain.addEventListener("input", () => {
     const g = gainFromSlider(gain.value);
