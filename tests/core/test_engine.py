@@ -243,5 +243,6 @@ def test_time_per_step_leaves_out_the_first_kernel_call():
     sim.advance(100)
     sim.advance(100)
     first = sim.lanes[0]
-    assert first.first_call_steps == 100 and 0 < first.first_call_seconds < first.kernel_seconds
+    # the margin checks split a chunk (step 0 alone first, then up to each check): the first call is that one
+    assert first.first_call_steps == 1 and 0 < first.first_call_seconds < first.kernel_seconds
     assert first.kernel_steps == 200

@@ -43,10 +43,16 @@ def test_api_fuzz(case):
     """Each operation: no 5xx, documented statuses, bodies matching their schema, refused bad input.
 
     The run import's and the tuning result's bodies are declared as bare objects (a file is only valid with
-    its digest, events or rows, which a generator cannot invent), and a tuning job's axes and ranges name
-    parameters whose own bounds decide what is valid (a cross-field rule the JSON schema cannot state), so
-    schema-valid bodies of these are not expected to be accepted.
+    its digest, events or rows, which a generator cannot invent); a session's config has cross-field rules
+    (Mt1 < Mt, rule offset against width: docs/protocol.md §1) and a tuning job's axes and ranges name
+    parameters whose own bounds decide what is valid, which the JSON schema cannot state; so schema-valid
+    bodies of these are not expected to be accepted (they are still checked for no 5xx and their answers).
     """
-    semantic = {("POST", "/api/runs/import"), ("POST", "/api/tune/jobs"), ("POST", "/api/tune/results")}
+    semantic = {
+        ("POST", "/api/runs/import"),
+        ("POST", "/api/sessions"),
+        ("POST", "/api/tune/jobs"),
+        ("POST", "/api/tune/results"),
+    }
     excluded = [positive_data_acceptance] if (case.operation.method.upper(), case.operation.path) in semantic else []
     case.call_and_validate(timeout=30, excluded_checks=excluded)
