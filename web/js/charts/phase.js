@@ -2,7 +2,7 @@
 // one trace per lane over the charts' time window, its latest point marked: reaching, then the bounded set.
 
 import uPlot from "../ui/uplot-tracked.js";
-import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { axis, sizeOf, fmtTick } from "./common.js";
 import { polyline, markers, FACETS } from "./xyparts.js";
 import { differentiate } from "../teach/lyapunov.js";
 
@@ -21,8 +21,8 @@ export function createPhaseChart(el, lanes, ctx) {
     cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
     scales: { x: { time: false }, y: {} },
     axes: [
-      { ...AXIS, size: 40, label: `s${wheel()} [rad/s]`, labelSize: 18, values: (u, v) => v.map(fmtTick) },
-      { ...AXIS, size: 64, label: `ṡ${wheel()} [rad/s²]`, labelSize: 18, values: (u, v) => v.map(fmtTick) },
+      axis({ size: 40, label: `s${wheel()} [rad/s]`, labelSize: 18, values: (u, v) => v.map(fmtTick) }),
+      axis({ size: 64, label: `ṡ${wheel()} [rad/s²]`, labelSize: 18, values: (u, v) => v.map(fmtTick) }),
     ],
     series,
   };

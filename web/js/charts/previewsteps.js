@@ -2,7 +2,7 @@
 // point, the entry arc and point, the virtual point with the control polygon, and the Bezier curve.
 
 import uPlot from "../ui/uplot-tracked.js";
-import { AXIS, sizeOf, fmtTick } from "./common.js";
+import { axis, sizeOf, fmtTick } from "./common.js";
 import { polyline, markers } from "./xyparts.js";
 import { equalRanges } from "../geometry.js";
 
@@ -51,8 +51,8 @@ export function createPreviewStepsChart(el) {
     mode: 2, ...sizeOf(box), legend: { show: false },
     cursor: { drag: { x: false, y: false, setScale: false }, points: { show: false } },
     scales: { x: { time: false, auto: false, range: () => ranges.x }, y: { auto: false, range: () => ranges.y } },
-    axes: [{ ...AXIS, size: 40, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) },
-      { ...AXIS, size: 56, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) }],
+    axes: [axis({ size: 40, label: "X [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) }),
+      axis({ size: 56, label: "Y [m]", labelSize: 18, values: (u, v) => v.map(fmtTick) })],
     series, plugins: [labelsPlugin(labels)],
   };
   const u = new uPlot(opts, [null, ...series.slice(1).map(() => E)], box);
