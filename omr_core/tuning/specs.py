@@ -243,20 +243,7 @@ class RobustSpec(_Spec):
         return base.model_copy(update={"lanes": [base.lanes[j] for j in self.lanes]})
 
     def point_config(self, base: RunConfig, params: dict[str, float]) -> RunConfig:
-        """The configuration of one sample: the compared lanes on the drawn scenario.
-
-        Parameters
-        ----------
-        base : RunConfig
-            The base configuration.
-        params : dict
-            ``{name: value}`` of the sample (already drawn and clipped).
-
-        Returns
-        -------
-        RunConfig
-            The sample's configuration.
-        """
+        """The compared lanes on the drawn scenario ``params`` (already clipped); as ``_OneLane.point_config``."""
         return with_values(self.lane_config(base), None, params)
 
 

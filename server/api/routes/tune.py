@@ -91,24 +91,23 @@ def _result(job: TuneJob) -> TuneResult:
     return job.result
 
 
+def _download(job: TuneJob, body: str, media_type: str, ext: str) -> Response:
+    """An attachment ``tune-<id prefix>.<ext>`` holding ``body``."""
+    return Response(
+        body, media_type=media_type, headers={"Content-Disposition": f'attachment; filename="tune-{job.id[:8]}.{ext}"'}
+    )
+
+
 @router.get("/jobs/{job_id}/result.json", responses=declared(404))
 def result_json(job: JobDep) -> Response:
     """The result file (format omr-tune)."""
-    return Response(
-        dumps(_result(job)),
-        media_type="application/json",
-        headers={"Content-Disposition": f'attachment; filename="tune-{job.id[:8]}.json"'},
-    )
+    return _download(job, dumps(_result(job)), "application/json", "json")
 
 
 @router.get("/jobs/{job_id}/result.csv", responses=declared(404))
 def result_csv(job: JobDep) -> Response:
     """The result's rows as CSV."""
-    return Response(
-        to_csv(_result(job)),
-        media_type="text/csv",
-        headers={"Content-Disposition": f'attachment; filename="tune-{job.id[:8]}.csv"'},
-    )
+    return _download(job, to_csv(_result(job)), "text/csv", "csv")
 
 
 @router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
