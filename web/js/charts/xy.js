@@ -4,53 +4,10 @@
 import uPlot from "../ui/uplot-tracked.js";
 import { axis, theme, laneStroke, sizeOf, fmtTick } from "./common.js";
 import { refPath, refPoint, refSpan, bezierPoints, equalRanges, extend } from "../geometry.js";
+import { polylinePath, markers } from "./xyparts.js";
 
 /** Path builder for unsorted x: polyline with NaN gaps, points closer than 0.6 px merged. */
-function xyPath(u, seriesIdx) {
-  const d = u.data[seriesIdx];
-  const xs = d[0];
-  const ys = d[1];
-  const stroke = new Path2D();
-  let pen = false;
-  let lx = NaN;
-  let ly = NaN;
-  for (let k = 0; k < xs.length; k++) {
-    const x = xs[k];
-    const y = ys[k];
-    if (!Number.isFinite(x) || !Number.isFinite(y)) {
-      pen = false;
-      continue;
-    }
-    const px = u.valToPos(x, "x", true);
-    const py = u.valToPos(y, "y", true);
-    if (!pen) {
-      stroke.moveTo(px, py);
-      pen = true;
-    } else if (Math.abs(px - lx) + Math.abs(py - ly) > 0.6 || k === xs.length - 1) {
-      stroke.lineTo(px, py);
-    } else continue;
-    lx = px;
-    ly = py;
-  }
-  return { stroke, fill: null, clip: null, band: null, gaps: null, flags: 0 };
-}
-
-/** Marker builder: a filled disc (or ring) at each point. */
-function markerPath(radius, hollow = false) {
-  return (u, seriesIdx) => {
-    const [xs, ys] = u.data[seriesIdx];
-    const p = new Path2D();
-    const r = radius * devicePixelRatio;
-    for (let k = 0; k < xs.length; k++) {
-      if (!Number.isFinite(xs[k]) || !Number.isFinite(ys[k])) continue;
-      const px = u.valToPos(xs[k], "x", true);
-      const py = u.valToPos(ys[k], "y", true);
-      p.moveTo(px + r, py);
-      p.arc(px, py, r, 0, 2 * Math.PI);
-    }
-    return hollow ? { stroke: p, fill: null, flags: 0 } : { stroke: p, fill: p, flags: 0 };
-  };
-}
+const xyPath = polylinePath(0.6);
 
 const EMPTY = [new Float64Array(0), new Float64Array(0)];
 
@@ -58,7 +15,7 @@ export function createXYChart(el, lanes, ctx) {
   const series = [{}];
   const slots = []; // how to fill each series' data
   const line = (label, stroke, width, dash, fill) => series.push({ label, stroke, width, dash, fill, paths: xyPath, points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
-  const mark = (label, stroke, r, hollow) => series.push({ label, stroke, fill: hollow ? null : stroke, width: 2, paths: markerPath(r, hollow), points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
+  const mark = (label, stroke, r, hollow) => series.push({ label, stroke, fill: hollow ? null : stroke, width: 2, paths: markers(r, hollow), points: { show: false }, facets: [{ scale: "x", auto: false }, { scale: "y", auto: false }] });
 
   const th = theme();
   line("reference Pd", th.ref, 1.5, [6, 4]);
