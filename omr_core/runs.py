@@ -212,22 +212,38 @@ def _export_margin(sim: Simulation, lane: int) -> dict[str, Any]:
     }
 
 
+def _lane_record(sim: Simulation, j: int) -> dict[str, Any]:
+    """A lane's part of the run record (without the margin): name, controller, status, plans and results.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulation.
+    j : int
+        Lane index.
+
+    Returns
+    -------
+    dict
+        ``name``, ``controller``, ``status``, ``reason``, ``plans``, ``rule_bases`` and ``metrics``, as
+        :func:`export_run` writes them and :func:`compare` re-creates them.
+    """
+    lane = sim.lanes[j]
+    return {
+        "name": lane.config.name,
+        "controller": lane.config.controller,
+        "status": lane.status,
+        "reason": lane.reason,
+        "plans": [p.to_dict() for p in lane.plans],
+        "rule_bases": sim.rule_bases(j),
+        "metrics": sim.metrics(j),
+    }
+
+
 def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
-    lanes = [
-        {
-            "name": lane.config.name,
-            "controller": lane.config.controller,
-            "status": lane.status,
-            "reason": lane.reason,
-            "plans": [p.to_dict() for p in lane.plans],
-            "rule_bases": sim.rule_bases(j),
-            "metrics": sim.metrics(j),
-            "margin": _export_margin(sim, j),
-        }
-        for j, lane in enumerate(sim.lanes)
-    ]
+    lanes = [{**_lane_record(sim, j), "margin": _export_margin(sim, j)} for j in range(len(sim.lanes))]
     return {
         "format": FORMAT,
         "version": VERSION,
@@ -568,18 +584,7 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
     """
     export = _plain_json(
         {
-            "lanes": [
-                {
-                    "name": lane.config.name,
-                    "controller": lane.config.controller,
-                    "status": lane.status,
-                    "reason": lane.reason,
-                    "plans": [p.to_dict() for p in lane.plans],
-                    "rule_bases": sim.rule_bases(j),
-                    "metrics": sim.metrics(j),
-                }
-                for j, lane in enumerate(sim.lanes)
-            ],
+            "lanes": [_lane_record(sim, j) for j in range(len(sim.lanes))],
             "events": [e.to_dict() for e in sim.events],
         }
     )
