@@ -17,10 +17,10 @@ import numpy as np
 
 from ..config import RunConfig, get_value
 from .results import Row, TuneResult
-from .runner import Runner, ThreadRunner
+from .runner import Runner
 from .space import parameter
 from .specs import Draw, RobustSpec
-from .sweep import OnRows, run_points
+from .sweep import OnRows, run_fixed
 
 
 def _clip(draw: Draw, values: np.ndarray) -> np.ndarray:
@@ -121,7 +121,4 @@ def run_robust(
     TuneResult
         One row per sample and lane (index = sample), the summary of :func:`robust_summary`.
     """
-    per = run_points(base, spec, draw_samples(base, spec), runner or ThreadRunner(), on_rows, cancel)
-    rows = [r for rs in per if rs for r in rs]
-    status = "complete" if all(per) else "cancelled"
-    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=robust_summary(rows, spec))
+    return run_fixed(base, spec, draw_samples(base, spec), robust_summary, runner, on_rows, cancel)

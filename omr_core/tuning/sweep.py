@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 from ..config import ConfigError, RunConfig
 from .evaluate import Outcome, invalid
 from .results import Row, TuneResult, rows_of
 from .runner import Runner, ThreadRunner
 from .space import grid
-from .specs import Spec, SweepSpec
+from .specs import RobustSpec, Spec, SweepSpec
 
 OnRows = Callable[[int, int, list[Row]], None]  # (points done, points in all, the rows just finished)
+FixedSpec = TypeVar("FixedSpec", SweepSpec, RobustSpec)  # jobs whose points are known before they run
 
 
 def run_points(
@@ -73,6 +75,46 @@ def run_points(
     return out
 
 
+def run_fixed(
+    base: RunConfig,
+    spec: FixedSpec,
+    points: list[dict[str, float]],
+    summarize: Callable[[list[Row], FixedSpec], dict[str, Any]],
+    runner: Runner | None = None,
+    on_rows: OnRows | None = None,
+    cancel: threading.Event | None = None,
+) -> TuneResult:
+    """Run a job whose points are known up front (a sweep's grid, a robustness study's samples).
+
+    Parameters
+    ----------
+    base : RunConfig
+        Base configuration.
+    spec : SweepSpec or RobustSpec
+        The job.
+    points : list of dict
+        Parameters per point.
+    summarize : callable
+        ``summarize(rows, spec)``, the result's summary.
+    runner : Runner, optional
+        Default: :class:`~omr_core.tuning.runner.ThreadRunner` on every core.
+    on_rows : callable, optional
+        ``on_rows(done, total, rows)`` after each point.
+    cancel : threading.Event, optional
+        Set to stop early.
+
+    Returns
+    -------
+    TuneResult
+        The rows of the points that ran, in point order; status ``complete`` when every point ran, else
+        ``cancelled``.
+    """
+    per = run_points(base, spec, points, runner or ThreadRunner(), on_rows, cancel)
+    rows = [r for rs in per if rs for r in rs]
+    status = "complete" if all(per) else "cancelled"
+    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=summarize(rows, spec))
+
+
 def run_sweep(
     base: RunConfig,
     spec: SweepSpec,
@@ -100,10 +142,7 @@ def run_sweep(
     TuneResult
         One row per point, in grid order.
     """
-    per_point = run_points(base, spec, grid(spec.axes), runner or ThreadRunner(), on_rows, cancel)
-    rows = [r for rows in per_point if rows for r in rows]
-    status = "complete" if all(per_point) else "cancelled"
-    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=sweep_summary(rows, spec))
+    return run_fixed(base, spec, grid(spec.axes), sweep_summary, runner, on_rows, cancel)
 
 
 def sweep_summary(rows: list[Row], spec: SweepSpec) -> dict[str, object]:
