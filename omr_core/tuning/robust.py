@@ -17,10 +17,10 @@ import numpy as np
 
 from ..config import RunConfig, get_value
 from .results import Row, TuneResult
-from .runner import Runner
+from .runner import Runner, ThreadRunner
 from .space import parameter
 from .specs import Draw, RobustSpec
-from .sweep import OnRows, run_fixed
+from .sweep import OnRows, gather, run_points
 
 
 def _clip(draw: Draw, values: np.ndarray) -> np.ndarray:
@@ -121,4 +121,5 @@ def run_robust(
     TuneResult
         One row per sample and lane (index = sample), the summary of :func:`robust_summary`.
     """
-    return run_fixed(base, spec, draw_samples(base, spec), robust_summary, runner, on_rows, cancel)
+    per_sample = run_points(base, spec, draw_samples(base, spec), runner or ThreadRunner(), on_rows, cancel)
+    return gather(base, spec, per_sample, robust_summary)

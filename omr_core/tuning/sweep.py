@@ -75,16 +75,13 @@ def run_points(
     return out
 
 
-def run_fixed(
+def gather(
     base: RunConfig,
     spec: FixedSpec,
-    points: list[dict[str, float]],
+    per_point: list[list[Row] | None],
     summarize: Callable[[list[Row], FixedSpec], dict[str, Any]],
-    runner: Runner | None = None,
-    on_rows: OnRows | None = None,
-    cancel: threading.Event | None = None,
 ) -> TuneResult:
-    """Run a job whose points are known up front (a sweep's grid, a robustness study's samples).
+    """The result of a job whose points are known up front (a sweep's grid, a robustness study's samples).
 
     Parameters
     ----------
@@ -92,16 +89,10 @@ def run_fixed(
         Base configuration.
     spec : SweepSpec or RobustSpec
         The job.
-    points : list of dict
-        Parameters per point.
+    per_point : list
+        What :func:`run_points` returned.
     summarize : callable
         ``summarize(rows, spec)``, the result's summary.
-    runner : Runner, optional
-        Default: :class:`~omr_core.tuning.runner.ThreadRunner` on every core.
-    on_rows : callable, optional
-        ``on_rows(done, total, rows)`` after each point.
-    cancel : threading.Event, optional
-        Set to stop early.
 
     Returns
     -------
@@ -109,9 +100,8 @@ def run_fixed(
         The rows of the points that ran, in point order; status ``complete`` when every point ran, else
         ``cancelled``.
     """
-    per = run_points(base, spec, points, runner or ThreadRunner(), on_rows, cancel)
-    rows = [r for rs in per if rs for r in rs]
-    status = "complete" if all(per) else "cancelled"
+    rows = [r for rs in per_point if rs for r in rs]
+    status = "complete" if all(per_point) else "cancelled"
     return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=summarize(rows, spec))
 
 
@@ -142,7 +132,8 @@ def run_sweep(
     TuneResult
         One row per point, in grid order.
     """
-    return run_fixed(base, spec, grid(spec.axes), sweep_summary, runner, on_rows, cancel)
+    per_point = run_points(base, spec, grid(spec.axes), runner or ThreadRunner(), on_rows, cancel)
+    return gather(base, spec, per_point, sweep_summary)
 
 
 def sweep_summary(rows: list[Row], spec: SweepSpec) -> dict[str, object]:
