@@ -14,6 +14,7 @@ import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from ..config import RunConfig
@@ -24,20 +25,32 @@ OnDone = Callable[[int, list[Outcome]], None]
 TASKS_PER_WORKER = 4  # Dask: points are cut into about this many batches per worker thread
 
 
+@dataclass(frozen=True)
+class Work:
+    """Points to simulate: their configurations and what every point measures.
+
+    Parameters
+    ----------
+    configs : sequence of RunConfig
+        One configuration per point (point i is ``configs[i]``).
+    window : Window
+        Metrics window.
+    metrics : list of str
+        Metric names.
+    """
+
+    configs: Sequence[RunConfig]
+    window: Window
+    metrics: list[str]
+
+
 class Runner(Protocol):
     """Runs point configurations and reports each as it finishes."""
 
     workers: int
 
-    def run(
-        self,
-        configs: Sequence[RunConfig],
-        window: Window,
-        metrics: list[str],
-        on_done: OnDone,
-        cancel: threading.Event | None = None,
-    ) -> None:
-        """Simulate every config; call ``on_done(i, outcomes)`` in the caller's thread as point i finishes."""
+    def run(self, work: Work, on_done: OnDone, cancel: threading.Event | None = None) -> None:
+        """Simulate every point; call ``on_done(i, outcomes)`` in the caller's thread as point i finishes."""
         ...
 
 
@@ -53,17 +66,10 @@ class ThreadRunner:
     def __init__(self, workers: int | None = None) -> None:
         self.workers = max(1, workers or os.cpu_count() or 1)
 
-    def run(
-        self,
-        configs: Sequence[RunConfig],
-        window: Window,
-        metrics: list[str],
-        on_done: OnDone,
-        cancel: threading.Event | None = None,
-    ) -> None:
+    def run(self, work: Work, on_done: OnDone, cancel: threading.Event | None = None) -> None:
         """Simulate every config on the threads, at most ``workers`` at a time; see :class:`Runner`."""
         warm()
-        todo = iter(enumerate(configs))
+        todo = iter(enumerate(work.configs))
         with ThreadPoolExecutor(self.workers, thread_name_prefix="omr-tune") as pool:
             running: dict[Future, int] = {}
             while True:
@@ -71,7 +77,7 @@ class ThreadRunner:
                     item = next(todo, None)
                     if item is None:
                         break
-                    running[pool.submit(evaluate, item[1], window, metrics)] = item[0]
+                    running[pool.submit(evaluate, item[1], work.window, work.metrics)] = item[0]
                 if not running:
                     return
                 done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -121,22 +127,15 @@ class DaskRunner:
         self.workers = max(1, sum(self.client.nthreads().values()))
         self.batch = batch
 
-    def run(
-        self,
-        configs: Sequence[RunConfig],
-        window: Window,
-        metrics: list[str],
-        on_done: OnDone,
-        cancel: threading.Event | None = None,
-    ) -> None:
+    def run(self, work: Work, on_done: OnDone, cancel: threading.Event | None = None) -> None:
         """Simulate every config on the cluster; see :class:`Runner`."""
         from dask.distributed import as_completed
 
-        size = self.batch or max(1, math.ceil(len(configs) / (TASKS_PER_WORKER * self.workers)))
-        items = [(i, c.model_dump_json()) for i, c in enumerate(configs)]
+        size = self.batch or max(1, math.ceil(len(work.configs) / (TASKS_PER_WORKER * self.workers)))
+        items = [(i, c.model_dump_json()) for i, c in enumerate(work.configs)]
         batches = [items[k : k + size] for k in range(0, len(items), size)]
-        w = window.model_dump_json()
-        futures = [self.client.submit(run_batch, b, w, metrics, pure=False) for b in batches]
+        w = work.window.model_dump_json()
+        futures = [self.client.submit(run_batch, b, w, work.metrics, pure=False) for b in batches]
         for fut in as_completed(futures):
             if cancel and cancel.is_set():
                 self.client.cancel(futures)

@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 from ..config import ConfigError, RunConfig
 from .evaluate import Outcome, invalid
 from .results import Row, TuneResult, rows_of
-from .runner import Runner, ThreadRunner
+from .runner import Runner, ThreadRunner, Work
 from .space import grid
 from .specs import RobustSpec, Spec, SweepSpec
 
@@ -71,7 +71,7 @@ def run_points(
             where.append(i)
         except ConfigError as exc:
             finish(i, invalid(lanes, exc, metrics))
-    runner.run(configs, spec.window, metrics, lambda k, o: finish(where[k], o), cancel)
+    runner.run(Work(configs, spec.window, metrics), lambda k, o: finish(where[k], o), cancel)
     return out
 
 
