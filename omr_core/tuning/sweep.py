@@ -9,15 +9,17 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 from ..config import ConfigError, RunConfig
 from .evaluate import Outcome, invalid
 from .results import Row, TuneResult, rows_of
-from .runner import Runner, ThreadRunner
+from .runner import Runner, ThreadRunner, Work
 from .space import grid
-from .specs import Spec, SweepSpec
+from .specs import RobustSpec, Spec, SweepSpec
 
 OnRows = Callable[[int, int, list[Row]], None]  # (points done, points in all, the rows just finished)
+FixedSpec = TypeVar("FixedSpec", SweepSpec, RobustSpec)  # jobs whose points are known before they run
 
 
 def run_points(
@@ -69,8 +71,38 @@ def run_points(
             where.append(i)
         except ConfigError as exc:
             finish(i, invalid(lanes, exc, metrics))
-    runner.run(configs, spec.window, metrics, lambda k, o: finish(where[k], o), cancel)
+    runner.run(Work(configs, spec.window, metrics), lambda k, o: finish(where[k], o), cancel)
     return out
+
+
+def gather(
+    base: RunConfig,
+    spec: FixedSpec,
+    per_point: list[list[Row] | None],
+    summarize: Callable[[list[Row], FixedSpec], dict[str, Any]],
+) -> TuneResult:
+    """The result of a job whose points are known up front (a sweep's grid, a robustness study's samples).
+
+    Parameters
+    ----------
+    base : RunConfig
+        Base configuration.
+    spec : SweepSpec or RobustSpec
+        The job.
+    per_point : list
+        What :func:`run_points` returned.
+    summarize : callable
+        ``summarize(rows, spec)``, the result's summary.
+
+    Returns
+    -------
+    TuneResult
+        The rows of the points that ran, in point order; status ``complete`` when every point ran, else
+        ``cancelled``.
+    """
+    rows = [r for rs in per_point if rs for r in rs]
+    status = "complete" if all(per_point) else "cancelled"
+    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=summarize(rows, spec))
 
 
 def run_sweep(
@@ -101,9 +133,7 @@ def run_sweep(
         One row per point, in grid order.
     """
     per_point = run_points(base, spec, grid(spec.axes), runner or ThreadRunner(), on_rows, cancel)
-    rows = [r for rows in per_point if rows for r in rows]
-    status = "complete" if all(per_point) else "cancelled"
-    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=sweep_summary(rows, spec))
+    return gather(base, spec, per_point, sweep_summary)
 
 
 def sweep_summary(rows: list[Row], spec: SweepSpec) -> dict[str, object]:
