@@ -124,11 +124,16 @@ export function yRangeOf(ctx, view, { log = false, fixed = null } = {}) {
   };
 }
 
+/** A time chart's own view state: its box zoom (null: none) and measured points. */
+export function newView() {
+  return { y: null, pts: [] };
+}
+
 /**
  * Base options of a time chart. `view` holds the chart's y zoom and measured points; `log` puts the y axis
  * on a symmetric-log (asinh) scale, linear below LOG_LINTHRESH; `intY` gives integer ticks (counts).
  */
-export function timeOpts({ title, unit, name, width, height, series, ctx, view, yRange = null, legend = true, log = false, intY = false, xAxis = true }) {
+export function timeOpts({ title, unit, name, width, height, series, ctx, view = newView(), yRange = null, legend = true, log = false, intY = false, xAxis = true }) {
   const y = { range: yRangeOf(ctx, view, { log, fixed: yRange }) };
   if (log) Object.assign(y, { distr: 4, log: 10, asinh: LOG_LINTHRESH });
   const yAxis = axis({ size: 72, space: 14, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick) });

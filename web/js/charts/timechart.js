@@ -3,7 +3,7 @@
 // markers, shared cursor (uPlot.sync("t")), zoom / pan / measure (interact.js).
 
 import uPlot from "../ui/uplot-tracked.js";
-import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme } from "./common.js";
+import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme, newView } from "./common.js";
 import { maskAfter } from "../chartview.js";
 
 /**
@@ -47,7 +47,7 @@ export function createTimeChart(el, lanes, ctx, spec) {
   el.appendChild(chartEl);
   const legend = spec.legend !== false;
   const { width, height } = sizeOf(chartEl, legend ? 26 : 0);
-  const view = { y: null, pts: [] }; // this chart's box zoom and measured points
+  const view = newView(); // this chart's box zoom and measured points
   const opts = timeOpts({ title: "", unit: spec.unit, name: spec.name, width, height, series, ctx, view, yRange: spec.yRange, legend, log: spec.log, intY: spec.intY, xAxis: spec.xAxis !== false });
   const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
   u.root.dataset.log = spec.log ? "1" : "";
