@@ -89,7 +89,7 @@ def open_page(browser, base: str, preset: str, size=(1366, 768), scheme: str = "
 def run_until(pg, t: float, speed: str = "4") -> None:
     pg.select_option("#speed", speed)
     pg.click("#btn-play")
-    pg.wait_for_function(f"Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
+    pg.wait_for_function(f"() => Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
     pg.evaluate(PAUSE_JS)
     # the shared machine can take seconds to act on a pause: wait on the state
     pg.wait_for_function(STOPPED_JS, timeout=90_000)
@@ -125,7 +125,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     assert pg.input_value("#metrics-mode") == "transient"
     assert "t ≥ 3 s" in pg.inner_text("#metrics-mode option[value='transient']")
     run_until(pg, 10)
-    pg.wait_for_function(f"{RATIO_JS}?.textContent.startsWith('1/')")
+    pg.wait_for_function(f"() => {RATIO_JS}?.textContent.startsWith('1/')")
     smc, net, ratio = metric_cells(pg, "rms_e_p")
     assert ratio.startswith("1/") and float(ratio[2:]) >= 20, (smc, net, ratio)
     assert re.search(r"\[(mm|µm|m)\]", row_head(pg, "rms_e_p"))
@@ -142,7 +142,7 @@ def test_fig8_headline_in_the_default_window(lecture):
     # The reference lane is picked in the header: against SOFNN-SMC, SMC is the larger one.
     pg.select_option("#metrics-mode", "transient")
     pg.select_option("#metrics-ref", "1")
-    pg.wait_for_function(f"{RATIO_JS}?.textContent.endsWith('×')")
+    pg.wait_for_function(f"() => {RATIO_JS}?.textContent.endsWith('×')")
     assert float(metric_cells(pg, "rms_e_p")[1].rstrip("×")) >= 20
     assert pg.omr_log.console_errors == []
 
@@ -154,7 +154,9 @@ def test_preview_lanes_show_both_errors(lecture):
     pg.select_option("#window", "0")  # both errors over every sample so far, from the same samples
     pg.select_option("#metrics-mode", "window")
     assert "P_ref" in row_head(pg, "rms_e_p") and "Pd" in row_head(pg, "rms_e_pd")
-    pg.wait_for_function("document.querySelector(\"#metrics tr[data-row='rms_e_pd'] td.val\")?.textContent !== '–'")
+    pg.wait_for_function(
+        "() => document.querySelector(\"#metrics tr[data-row='rms_e_pd'] td.val\")?.textContent !== '–'"
+    )
     ps_ref = metric_cells(pg, "rms_e_p", ".val")
     ps_pd = metric_cells(pg, "rms_e_pd", ".val")
     unit_ref = re.search(r"\[(\w+)\]", row_head(pg, "rms_e_p")).group(1)
@@ -180,7 +182,7 @@ def test_chart_zoom_pan_measure_log(lecture):
     pg.mouse.move(box["x"] + box["width"] * 0.5, y + 2, steps=5)
     pg.mouse.move(box["x"] + box["width"] * 0.6, y + 2, steps=5)
     pg.mouse.up()
-    pg.wait_for_function("document.body.dataset.zoomed === '1'")
+    pg.wait_for_function("() => document.body.dataset.zoomed === '1'")
     assert pg.locator("#btn-unzoom").is_visible()
     ranges = pg.eval_on_selector_all("#chart-errors .uplot", "els => els.map((e) => e.dataset.xRange)")
     x0, x1 = map(float, ranges[0].split(","))
@@ -192,22 +194,24 @@ def test_chart_zoom_pan_measure_log(lecture):
     pg.mouse.move(box["x"] + box["width"] * 0.3, y, steps=5)
     pg.mouse.up()
     pg.keyboard.up("Shift")
-    pg.wait_for_function(f"document.querySelector('#chart-errors .uplot').dataset.xRange !== '{ranges[0]}'")
+    pg.wait_for_function(f"() => document.querySelector('#chart-errors .uplot').dataset.xRange !== '{ranges[0]}'")
     p0, p1 = map(float, pg.eval_on_selector("#chart-errors .uplot", "e => e.dataset.xRange").split(","))
     assert p0 > x0 and p1 - p0 == pytest.approx(x1 - x0, rel=1e-6)
     # measure between two clicks
     pg.mouse.click(box["x"] + box["width"] * 0.2, y)
     pg.mouse.click(box["x"] + box["width"] * 0.7, y)
-    pg.wait_for_function("document.querySelector('#chart-errors .uplot').dataset.measure?.startsWith('Δt =')")
+    pg.wait_for_function("() => document.querySelector('#chart-errors .uplot').dataset.measure?.startsWith('Δt =')")
     text = pg.eval_on_selector("#chart-errors .uplot", "e => e.dataset.measure")
     assert re.match(r"Δt = [0-9.]+ s · Δe_x = [−0-9.e]+ m", text), text
     # double-click resets every chart to the live window
     pg.mouse.dblclick(box["x"] + box["width"] * 0.5, y)
-    pg.wait_for_function("document.body.dataset.zoomed !== '1'")
+    pg.wait_for_function("() => document.body.dataset.zoomed !== '1'")
     assert pg.locator("#btn-unzoom").is_hidden()
     # log axis
     pg.check("#log-errors")
-    pg.wait_for_function("[...document.querySelectorAll('#chart-errors .uplot')].every((e) => e.dataset.log === '1')")
+    pg.wait_for_function(
+        "() => [...document.querySelectorAll('#chart-errors .uplot')].every((e) => e.dataset.log === '1')"
+    )
     assert pg.omr_log.console_errors == []
 
 
@@ -220,7 +224,7 @@ def test_four_lanes_and_diverged_lanes_fit(lecture, live_server, size):
     for j in (1, 2):
         patch(live_server, sid, j, "H", 150.0)
     run_until(pg, 1.5)
-    pg.wait_for_function("document.getElementById('status').textContent.includes('2 diverged')")
+    pg.wait_for_function("() => document.getElementById('status').textContent.includes('2 diverged')")
     for sel in ("#status", "#conn", "#time", "#btn-play", "#scene-quality", "#btn-presenter", "#metrics-mode"):
         r = pg.locator(sel).bounding_box()
         assert r and r["x"] >= 0 and r["x"] + r["width"] <= size[0] + 1 and r["y"] + r["height"] <= size[1] + 1, sel
@@ -268,14 +272,14 @@ def test_presenter_mode(lecture):
     pg = lecture("fig8_figure_eight")
     before = pg.locator("#charts-card").bounding_box()
     pg.click("#btn-presenter")
-    pg.wait_for_function("document.body.classList.contains('presenter')")
+    pg.wait_for_function("() => document.body.classList.contains('presenter')")
     assert pg.locator("#sidebar").is_hidden() and pg.locator("#scene-card").is_hidden()
     pg.wait_for_function(WIDE_CHART_JS)
     after = pg.locator("#charts-card").bounding_box()
     assert after["width"] * after["height"] > 2.5 * before["width"] * before["height"]
     assert pg.evaluate(OFF_SCREEN_JS) == []
     pg.keyboard.press("Escape")
-    pg.wait_for_function("!document.body.classList.contains('presenter')")
+    pg.wait_for_function("() => !document.body.classList.contains('presenter')")
     assert pg.locator("#sidebar").is_visible()
 
 
@@ -301,20 +305,20 @@ def test_diverged_lane_greyed_with_reset(lecture, live_server):
     sid = sid_of(pg)
     pg.select_option("#speed", "2")
     pg.click("#btn-play")
-    pg.wait_for_function("Number(document.body.dataset.t || 0) > 1", timeout=60_000)
+    pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 1", timeout=60_000)
     patch(live_server, sid, 1, "H", 150.0)
     status = pg.locator("#metrics .lane-status.bad")
     status.wait_for(timeout=30_000)
     assert re.search(r"diverged at t = [0-9.]+ s", status.inner_text())
     assert "reset the run" in status.get_attribute("title")
     assert pg.locator("#metrics tr[data-row='rms_e_p'] td.val.diverged").count() == 1
-    pg.wait_for_function("document.getElementById('lanes-status').textContent === '1 diverged'")
+    pg.wait_for_function("() => document.getElementById('lanes-status').textContent === '1 diverged'")
     toast = pg.locator(".toast.error")
     toast.first.wait_for()
     assert toast.count() == 1 and "reset the run" in toast.inner_text()
     pg.click("#metrics .lane-status.bad button")
-    pg.wait_for_function("document.getElementById('status').textContent.startsWith('ready')", timeout=60_000)
-    pg.wait_for_function("!document.querySelector('#metrics .lane-status.bad')")
+    pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('ready')", timeout=60_000)
+    pg.wait_for_function("() => !document.querySelector('#metrics .lane-status.bad')")
     assert pg.locator("#lanes-status").is_hidden()
 
 

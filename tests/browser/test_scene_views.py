@@ -86,7 +86,7 @@ def wait_framed(pg, pts: list[list[float]], timeout: float = 20.0) -> None:
 
 def play_to(pg, t: float) -> None:
     pg.click("#btn-play")
-    pg.wait_for_function(f"Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
+    pg.wait_for_function(f"() => Number(document.body.dataset.t || 0) > {t}", timeout=60_000)
     pg.click("#btn-play")
 
 

@@ -30,7 +30,7 @@ def rho_of(page, lane: int) -> float:
 def test_margin_at_the_defaults_is_below_one(dashboard):
     """Both lanes show ρ < 1, level ok, the ratios from the server, and one sentence per term."""
     dashboard.click("#btn-play")
-    dashboard.wait_for_function("Number(document.body.dataset.t || 0) > 1.5", timeout=30_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 1.5", timeout=30_000)
     dashboard.click("#btn-play")  # pause
     for lane in (0, 1):
         row = margin_row(dashboard, lane)
@@ -65,7 +65,7 @@ def test_h99_warns_before_it_diverges_and_the_reason_cites_the_term(browser, liv
             box.fill("99")
             box.press("Enter")
         pg.wait_for_function(
-            "[...document.querySelectorAll('#stability .v-inner')].every((b) => b.textContent === '1.98')",
+            "() => [...document.querySelectorAll('#stability .v-inner')].every((b) => b.textContent === '1.98')",
             timeout=30_000,
         )
         pg.select_option("#speed", "0.1")  # a check every 0.1 s of simulated time stays on screen for 1 s

@@ -55,9 +55,9 @@ def open_finished(page, live_server, preset: str) -> str:
     """Open a preset, run it to the end, return the session id."""
     page.goto(f"{live_server}/?preset={preset}")
     wait_dashboard(page)
-    page.wait_for_function("document.getElementById('status').textContent.includes('ready')", timeout=30_000)
+    page.wait_for_function("() => document.getElementById('status').textContent.includes('ready')", timeout=30_000)
     page.click("#btn-end")
-    page.wait_for_function("document.getElementById('status').textContent.includes('finished')", timeout=180_000)
+    page.wait_for_function("() => document.getElementById('status').textContent.includes('finished')", timeout=180_000)
     return sid_of(page)
 
 
@@ -67,7 +67,9 @@ def show_explain(page, view: str) -> None:
 
 
 def wait_config(page, sid: str, js_test: str) -> None:
-    page.wait_for_function(f"fetch('/api/sessions/{sid}').then(r => r.json()).then(s => {js_test})", timeout=40_000)
+    page.wait_for_function(
+        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => {js_test})", timeout=40_000
+    )
 
 
 def set_k1(page, lane: int, value: str) -> None:
@@ -137,7 +139,9 @@ def test_lessons_panel_loads_preset_and_applies_change(dashboard, live_server):
     dashboard.click("#lesson-load")
     if dashboard.locator("#confirm[open]").count():
         dashboard.click("#confirm-ok")
-    dashboard.wait_for_function(f"document.getElementById('preset').value === '{first['preset']}'", timeout=20_000)
+    dashboard.wait_for_function(
+        f"() => document.getElementById('preset').value === '{first['preset']}'", timeout=20_000
+    )
     dashboard.wait_for_selector("#lesson-apply:enabled", timeout=20_000)
     dashboard.click("#lesson-apply")
     c = first["change"]
@@ -210,7 +214,7 @@ def test_share_link_opens_the_same_config(dashboard, live_server, browser):
 def test_chart_export_png_and_svg(dashboard):
     """PNG from the canvas; SVG built from the data: polylines per series, text labels, parseable XML."""
     dashboard.click("#btn-step")
-    dashboard.wait_for_function("Number(document.body.dataset.samples) > 0", timeout=15_000)
+    dashboard.wait_for_function("() => Number(document.body.dataset.samples) > 0", timeout=15_000)
     with dashboard.expect_download() as dl:
         dashboard.locator("#xy-card .teach-export", has_text="PNG").click()
     assert Path(dl.value.path()).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -255,7 +259,7 @@ def test_report_is_self_contained_and_replays(page, live_server):
     send_json(page, "PATCH", f"/api/sessions/{sid}/lanes/0", {"name": hostile})
     wait_config(page, sid, f"s.config.lanes[0].name === {json.dumps(hostile)}")
     page.click("#btn-end")
-    page.wait_for_function("document.getElementById('status').textContent.includes('finished')", timeout=180_000)
+    page.wait_for_function("() => document.getElementById('status').textContent.includes('finished')", timeout=180_000)
     page.click("#sidebar [data-tab='runs']")
     with page.expect_download(timeout=60_000) as dl:
         page.click("#btn-report")
@@ -283,7 +287,9 @@ def test_report_is_self_contained_and_replays(page, live_server):
     report_page.close()
     # the lecturer imports it: replayed, digest compared
     page.set_input_files("#report-file", str(path))
-    page.wait_for_function("document.getElementById('replay-result')?.textContent.includes('matches')", timeout=180_000)
+    page.wait_for_function(
+        "() => document.getElementById('replay-result')?.textContent.includes('all match the re-simulation')", timeout=180_000
+    )
     assert sid_of(page) != sid
     assert page.omr_log.console_errors == []
 
