@@ -288,7 +288,8 @@ def test_report_is_self_contained_and_replays(page, live_server):
     # the lecturer imports it: replayed, digest compared
     page.set_input_files("#report-file", str(path))
     page.wait_for_function(
-        "() => document.getElementById('replay-result')?.textContent.includes('all match the re-simulation')", timeout=180_000
+        "() => document.getElementById('replay-result')?.textContent.includes('all match the re-simulation')",
+        timeout=180_000,
     )
     assert sid_of(page) != sid
     assert page.omr_log.console_errors == []
