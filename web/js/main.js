@@ -95,7 +95,7 @@ const lessons = createLessonPanel($("lessons"), {
   showChart: (name) => (explain.views.includes(name) ? (tabs.showChart("explain"), explain.open(name)) : tabs.showChart(name)),
   set: (c) => send("set", c.scope === "lane" ? { scope: "lane", lane: c.lane, path: c.path, value: c.value } : { scope: "scenario", path: c.path, value: c.value }),
 });
-const reportPanel = createReportPanel($("share"), { api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456 });
+const reportPanel = createReportPanel($("share"), { api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl });
 addExportButtons(document.querySelector("#xy-card .card-head"), () => $("xy-card"), () => "XY paths");
 addExportButtons(document.querySelector("#charts-card .card-head"), () => $("charts"), () => document.querySelector('[data-tabs="charts"] [aria-selected="true"]')?.textContent.trim() || "charts");
 

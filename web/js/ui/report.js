@@ -86,7 +86,7 @@ export function runFromReport(text) {
 /**
  * @param {HTMLElement} el the share panel
  * @param {{api:object, sid:()=>string, lanes:()=>object[], setOverlay:(o:object|null)=>void,
- *          join:(sid:string, replay:object)=>void, maxBytes:()=>number}} io
+ *          join:(sid:string, replay:object)=>void, maxBytes:()=>number, canControl:()=>boolean}} io
  */
 export function createReportPanel(el, io) {
   const make = h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" });
@@ -127,6 +127,7 @@ export function createReportPanel(el, io) {
   const out = h("div", { id: "cmp-table", className: "cmp-table" });
   let saved = null;
   async function refreshRuns() {
+    if (!io.canControl()) return; // the run library is the teacher's (403 for watchers)
     try {
       const runs = await io.api.runs();
       runSel.replaceChildren(h("option", { value: "", textContent: runs.length ? "choose a saved run" : "no saved runs (Runs → Save)" }), ...runs.map((r) => new Option(r.name, r.id)));
