@@ -32,7 +32,7 @@ def charts(page, el: str, then: str):
 
 
 def wait_charts(page, el: str, cond: str) -> None:
-    page.wait_for_function(CHARTS.format(id=el) + f".then({cond})", timeout=15_000)
+    page.wait_for_function("() => " + CHARTS.format(id=el) + f".then({cond})", timeout=15_000)
 
 
 def send_json(page, method: str, url: str, body) -> None:
