@@ -203,7 +203,7 @@ def test_share_link_opens_the_same_config(dashboard, live_server, browser):
         bad_dt = base64.urlsafe_b64encode(b'{"v":1,"p":null,"s":{"dt":5},"l":[{}]}').decode().rstrip("=")
         for bad, needle in [("%%%", "base64url"), ("A" * 9000, "8192"), (bad_dt, "dt")]:
             pg.goto(f"{live_server}/?share={bad}")
-            toast = f"document.getElementById('toasts').textContent.includes({json.dumps(needle)})"
+            toast = f"() => document.getElementById('toasts').textContent.includes({json.dumps(needle)})"
             pg.wait_for_function(toast, timeout=40_000)
             wait_dashboard(pg, 60_000)
         assert errors == []

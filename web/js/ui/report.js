@@ -46,7 +46,6 @@ export function reportHtml(run, charts, when = new Date()) {
   const cs = doc.createElement("meta");
   cs.setAttribute("charset", "utf-8");
   doc.head.prepend(cs, meta);
-  doc.head.append(h("style", { textContent: CSS }));
   const lanes = run.lanes || [];
   const events = run.events || [];
   const body = [
@@ -68,7 +67,8 @@ export function reportHtml(run, charts, when = new Date()) {
   data.id = "omr-run";
   data.textContent = scriptJson(run);
   doc.body.append(data);
-  return `<!doctype html>\n${doc.documentElement.outerHTML}`;
+  // The style goes in as text: a <style> element built here would be applied under the page's CSP (refused).
+  return `<!doctype html>\n${doc.documentElement.outerHTML.replace("</head>", `<style>${CSS}</style></head>`)}`;
 }
 
 const RUN_TAG = '<script type="application/json" id="omr-run">';
