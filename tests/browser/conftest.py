@@ -47,7 +47,7 @@ def start_server(
     """Start uvicorn with the app factory (on a free port by default, ``env`` added to its environment, e.g.
     ``OMR_TOKEN``); return (process, base URL) when ready."""
     port = port or free_port()
-    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="64", PYTHONUNBUFFERED="1", **(env or {}))
+    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="1000", PYTHONUNBUFFERED="1", **(env or {}))
     log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
     proc = subprocess.Popen(
         [
