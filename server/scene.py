@@ -63,6 +63,7 @@ AUTO_SHARE = 0.15  # auto scale: the robot spans this share of the path's smalle
 AUTO_MIN = 0.08  # smallest auto scale
 LAYERS = ("trail", "reference", "plan", "error")
 DEFAULT_ASPECT = 2.0  # initial camera before any viewer: the scene card's width / height, about
+RESHAPE = 0.01  # a viewer whose canvas aspect changes by more than this (relative) is re-framed
 DEFAULT_FOV = math.radians(75.0)  # viser's default vertical field of view
 
 
@@ -379,8 +380,18 @@ class SessionScene:
             client.camera.look_at = look
 
     def _on_connect(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
-        """A new viser client (a viewer, or the proxy's relay) starts with the current view."""
+        """A new viser client (a viewer, or the proxy's relay) starts with the current view, and gets it
+        again whenever its canvas changes shape (a resized window or card): a fit is sized for one aspect."""
         self._aim(client)
+        shape = {"aspect": _aspect(client)}
+
+        def on_camera(_camera) -> None:  # noqa: ANN001 - a viser CameraHandle
+            aspect = _aspect(client)
+            if aspect is not None and (shape["aspect"] is None or abs(aspect / shape["aspect"] - 1.0) > RESHAPE):
+                shape["aspect"] = aspect
+                self._aim(client)
+
+        client.camera.on_update(on_camera)
 
     def _build_robot(self, p: str, rgb: tuple[int, int, int]) -> dict[str, object]:
         """(Re)build lane ``p``'s robot at the display scale: chassis, outline, heading marker, four wheels.
@@ -547,3 +558,11 @@ class SessionScene:
         with _quiet():
             self.server.stop()
         atexit.unregister(self.server.stop)
+
+
+def _aspect(client) -> float | None:  # noqa: ANN001 - a viser ClientHandle
+    """A client's canvas width / height, or None before its first camera message."""
+    try:
+        return float(client.camera.aspect)
+    except (AssertionError, ZeroDivisionError):
+        return None

@@ -107,6 +107,26 @@ def test_first_view_frames_the_reference_and_the_plan(page, live_server, preset)
     assert page.omr_log.console_errors == []
 
 
+def test_a_resized_viewer_is_framed_again(page, live_server):
+    """A fit is sized for one canvas shape: narrowing the window (a projector, a side-by-side window)
+    re-frames the view for the new shape, so the reference stays whole and large."""
+    open_preset(page, live_server, "fig15_line_preview")
+    ref = reference_points("fig15_line_preview")
+    wait_framed(page, ref)
+    before = page.evaluate(CAMERA)
+    page.set_viewport_size({"width": 900, "height": 900})
+    page.wait_for_function(
+        """(first) => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+           const ref = m.nodeRefFromName['/reference']; const inv = ref.matrixWorld.clone().invert();
+           const p = m.camera.position.clone().applyMatrix4(inv).toArray();
+           return Math.abs(p[0] - first[0]) + Math.abs(p[1] - first[1]) + Math.abs(p[2] - first[2]) > 1e-3; }""",
+        arg=before["pos"],
+        timeout=20_000,
+    )
+    wait_framed(page, ref)
+    assert page.omr_log.console_errors == []
+
+
 def test_view_controls_move_the_camera_and_the_robot(page, live_server):
     """Top down, follow and fit change the viewer's camera as described; outline hides the chassis."""
     open_preset(page, live_server, "fig8_figure_eight")
