@@ -169,11 +169,6 @@ def test_preview_lanes_show_both_errors(lecture):
     assert num(ps_pd[1]) * scale[unit_pd] == pytest.approx(num(ps_ref[1]) * scale[unit_ref], rel=0.01)
 
 
-@pytest.mark.xfail(
-    reason="known defect found at the last merge of this stop: after a zoom and a shift+drag pan the two-click "
-    "measure never appears (it does without them); open in issue 10",
-    strict=False,
-)
 def test_chart_zoom_pan_measure_log(lecture):
     """Drag zooms every time chart in x, shift+drag pans, double-click resets; two clicks measure Δt and
     Δvalue; the log toggle puts the error charts on a symmetric-log axis; rule counts tick in integers."""
@@ -188,7 +183,8 @@ def test_chart_zoom_pan_measure_log(lecture):
     pg.mouse.move(box["x"] + box["width"] * 0.6, y + 2, steps=5)
     pg.mouse.up()
     pg.wait_for_function("() => document.body.dataset.zoomed === '1'")
-    assert pg.locator("#btn-unzoom").is_visible()
+    assert pg.locator("#btn-unzoom").is_enabled()
+    assert over.bounding_box() == box  # the charts stay where they were: a second click lands where aimed
     ranges = pg.eval_on_selector_all("#chart-errors .uplot", "els => els.map((e) => e.dataset.xRange)")
     x0, x1 = map(float, ranges[0].split(","))
     assert len(set(ranges)) == 1 and 0 < x1 - x0 < 4, ranges  # every error chart follows the x zoom
@@ -211,7 +207,7 @@ def test_chart_zoom_pan_measure_log(lecture):
     # double-click resets every chart to the live window
     pg.mouse.dblclick(box["x"] + box["width"] * 0.5, y)
     pg.wait_for_function("() => document.body.dataset.zoomed !== '1'")
-    assert pg.locator("#btn-unzoom").is_hidden()
+    assert pg.locator("#btn-unzoom").is_disabled()
     # log axis
     pg.check("#log-errors")
     pg.wait_for_function(

@@ -45,7 +45,7 @@ export function createViewTools(io) {
     logErrors: () => log.checked,
     yFrom: () => (skip.checked ? io.tMin() : NaN),
     onZoom: (zoomed) => {
-      unzoom.hidden = !zoomed;
+      unzoom.disabled = !zoomed; // disabled, not hidden: the chart bar keeps its layout and the charts stay put
       document.body.dataset.zoomed = zoomed ? "1" : "";
     },
   };
