@@ -295,23 +295,18 @@ def test_report_is_self_contained_and_replays(page, live_server):
     assert page.omr_log.console_errors == []
 
 
-@pytest.mark.xfail(
-    reason="known flake found at the end of this stop: passes alone, timed out once after the other teach tests; "
-    "open in issue 13",
-    strict=False,
-)
 def test_compare_a_saved_run(page, live_server):
     """A saved run's metrics beside the live ones: the saved column is the run file's metrics, the ratio is
     live / saved, and the saved path is overlaid on the charts."""
     sid = open_finished(page, live_server, "fig15_line_preview")
     send_json(page, "POST", "/api/runs", {"session": sid, "name": "me"})
     page.click("#sidebar [data-tab='runs']")  # opening the tab reloads the list of saved runs
-    has_me = "[...document.querySelectorAll('#cmp-run option')].some(o => o.textContent === 'me')"
+    has_me = "() => [...document.querySelectorAll('#cmp-run option')].some(o => o.textContent === 'me')"
     page.wait_for_function(has_me, timeout=20_000)
     page.select_option("#cmp-run", label="me")
     run_id = page.eval_on_selector("#cmp-run", "s => s.value")
     page.click("#btn-compare")
-    page.wait_for_selector("#cmp-table tbody tr")
+    page.wait_for_selector("#cmp-table tbody tr", timeout=60_000)
     saved = get_json(f"{live_server}/api/runs/{run_id}", 30)["lanes"]
     num = lambda x: float(x.replace("−", "-"))  # noqa: E731
     rows = [r.split("\t") for r in page.locator("#cmp-table tbody tr").all_inner_texts()]
