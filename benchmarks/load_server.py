@@ -16,13 +16,18 @@ Modes (``--mode``, both by default):
   and one viser client;
 - ``classroom``: one session with ``--clients`` (40) dashboard clients and as many viser clients; ``--setters``
   (4) of the dashboard clients send a ``set`` every second (staggered), the others only watch.
+- ``sweep``: one live session as in ``sessions`` (one dashboard client sending a ``set`` every second, one
+  viser client) while a tuning job of the same server sweeps k1 of the Fig. 8 SOFNN-SMC lane
+  (``POST /api/tune/jobs``, the server's default worker threads): the page must stay responsive during a
+  sweep (issue 12). ``sweep-off`` is the same session without the job, measured in the same run as its
+  reference (``--mode sweep`` runs both).
 
 Before each mode the machine's own floor is measured with no server running: a bare 30 Hz sleep loop, and the
 moments when every CPU stops at once with the frame gaps an ideal zero-work 30 Hz server would have seen.
 
 Bars (design.md §6), in both modes: real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
 
-    python benchmarks/load_server.py [--mode both|sessions|classroom] [--seconds 30]
+    python benchmarks/load_server.py [--mode both|sessions|classroom|sweep] [--seconds 30]
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ class Mode:
     sessions: int
     clients: int
     setters: int
+    sweep: bool = False
 
 
 @dataclass
@@ -135,6 +141,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
             await asyncio.to_thread(dashboards.wait_connected)
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
+            job = await start_sweep(http, config) if mode.sweep else None
             for sid in sids:
                 await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
@@ -152,6 +159,9 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
             rss1 = server.rss_mb()
             load1 = os.getloadavg()[0]
             epoch1 = time.time()
+            done = (await http.get(f"/api/tune/jobs/{job}")).json()["done"] if job else 0
+            if job:
+                await http.post(f"/api/tune/jobs/{job}/cancel")
             stats, own = await asyncio.to_thread(dashboards.stop)
             if viewers is not None:
                 await asyncio.to_thread(viewers.stop)
@@ -196,6 +206,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     tf = [x for st in stats for x in st.to_frame]
     print(f"set sent → frame built: p50 {percentile(tf, 50) * 1e3:.1f} p95 {percentile(tf, 95) * 1e3:.1f} ms")
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
+    if mode.sweep:
+        print(f"sweep job in the same server: {done} points finished before the end of the measurement")
     res = Result(
         rt=min(rts),
         gap_p50=statistics.median(p50s),
@@ -219,6 +231,15 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
         "% of one core"
     )
     return res
+
+
+async def start_sweep(http: httpx.AsyncClient, config: dict) -> str:
+    """Start a long sweep job in the server (k1 of the Fig. 8 SOFNN-SMC lane of ``config``); its id."""
+    lane = next(j for j, la in enumerate(config["lanes"]) if la["controller"] == "sofnn_smc")
+    spec = {"kind": "sweep", "lane": lane, "axes": [{"name": "lane.k1", "low": 2.0, "high": 8.0, "steps": 200}]}
+    r = await http.post("/api/tune/jobs", json={"preset": "fig8_figure_eight", "spec": spec})
+    r.raise_for_status()
+    return r.json()["id"]
 
 
 def summary(results: dict[str, Result]) -> None:
@@ -246,7 +267,7 @@ def summary(results: dict[str, Result]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=("both", "sessions", "classroom"), default="both")
+    parser.add_argument("--mode", choices=("both", "sessions", "classroom", "sweep"), default="both")
     parser.add_argument("--sessions", type=int, default=10, help="sessions of the 'sessions' mode")
     parser.add_argument("--clients", type=int, default=40, help="clients of the classroom's session")
     parser.add_argument("--setters", type=int, default=4, help="classroom clients that send a set every second")
@@ -265,8 +286,10 @@ def main() -> None:
     modes = {
         "sessions": Mode(f"{args.sessions} sessions", args.sessions, 1, 1),
         "classroom": Mode("classroom", 1, args.clients, min(args.setters, args.clients)),
+        "sweep-off": Mode("sweep-off", 1, 1, 1),
+        "sweep": Mode("sweep", 1, 1, 1, sweep=True),
     }
-    chosen = list(modes) if args.mode == "both" else [args.mode]
+    chosen = {"both": ["sessions", "classroom"], "sweep": ["sweep-off", "sweep"]}.get(args.mode, [args.mode])
     results = {}
     for name in chosen:
         print(f"\n=== {modes[name].name} ===")

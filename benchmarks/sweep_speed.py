@@ -114,13 +114,17 @@ def main() -> None:
 
     s = spec(args.points)
     steps = round(base.scenario.horizon / base.scenario.dt)
-    wall, threads = timed(base, s, ThreadRunner())
+    wall, cpu, threads = timed_cpu(base, s, ThreadRunner())
     n = len(threads.rows)
     counts = threads.summary["counts"]
     print(f"threads ({cores}): {n} points in {wall:.2f} s wall (bar ≤ 20 s for 400 points on 2 cores); {counts}")
     print(f"  {n / wall / cores:.2f} points/s per core, {n * steps / wall / 1e6:.2f} M steps/s in all")
     ideal = n * steps / ref / cores
     print(f"  at the reference rate, {n} points on {cores} perfectly parallel cores would take {ideal:.2f} s")
+    print(
+        f"  CPU time {cpu:.2f} s ({n / cpu:.2f} points per CPU-second): on {cores} cores of its own the sweep "
+        f"would take {cpu / cores:.2f} s (the relative bar when the machine is shared: CPU time / cores ≤ 20 s)"
+    )
 
     ratios, busy, efficiency = speedup(base, args.speedup_points, args.repeats)
     runs = ", ".join(f"{r:.2f}" for r in ratios)
