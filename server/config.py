@@ -69,7 +69,14 @@ class Settings(BaseSettings):
     switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
     scene: bool = Field(True, description="Start one viser server per session.")
-    tune_workers: int = Field(1, ge=1, le=256, description="Worker threads of each tuning job (local runs).")
+    tune_workers: int = Field(1, ge=1, le=256, description="Worker processes of each tuning job (local runs).")
+    tune_nice: int | None = Field(
+        10,
+        ge=0,
+        le=19,
+        description="Niceness added to the tuning worker processes, so live sessions come first; null: run "
+        "the points on threads of the server process instead.",
+    )
     tune_dask: str | None = Field(None, description="Dask scheduler address for tuning jobs, e.g. tcp://host:8786.")
     max_tune_jobs: int = Field(2, ge=1, le=64, description="Tuning jobs running at once.")
     tune_keep: int = Field(32, ge=1, le=1000, description="Tuning jobs kept in memory (oldest finished dropped).")

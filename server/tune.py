@@ -190,7 +190,7 @@ class TuneJobs:
 
     def _run(self, job: TuneJob) -> None:
         s = self.settings
-        runner = make_runner(s.tune_dask, s.tune_workers)
+        runner = make_runner(s.tune_dask, s.tune_workers, s.tune_nice)
         args = {"runner": runner, "on_rows": job.on_rows, "cancel": job.cancel}
         try:
             if isinstance(job.spec, SweepSpec):

@@ -19,6 +19,7 @@ from .results import to_csv as to_csv
 from .robust import draw_samples as draw_samples
 from .robust import run_robust as run_robust
 from .runner import DaskRunner as DaskRunner
+from .runner import ProcessRunner as ProcessRunner
 from .runner import ThreadRunner as ThreadRunner
 from .runner import make_runner as make_runner
 from .space import Axis as Axis
@@ -48,6 +49,7 @@ __all__ = [
     "Row",
     "StudySpec",
     "SweepSpec",
+    "ProcessRunner",
     "ThreadRunner",
     "TuneResult",
     "Window",

@@ -1,7 +1,9 @@
-"""Where points run: worker threads over the compiled kernel (default), or a Dask cluster.
+"""Where points run: worker threads over the compiled kernel (default), worker processes, or a Dask cluster.
 
 The kernel is compiled with ``nogil=True``, so threads of one process run simulations in parallel; the
-default uses every core. :class:`DaskRunner` sends points in batches (one task simulates several points, so
+default uses every core. :class:`ProcessRunner` runs points in worker processes at a lower OS priority: what
+a server uses, so a sweep never competes with its live sessions for the interpreter or for the CPUs.
+:class:`DaskRunner` sends points in batches (one task simulates several points, so
 a task is long against the scheduler's overhead) to ``dask.distributed`` workers, each a process that loads
 the compiled kernel from numba's cache. A point's configuration travels as JSON (float64 written as its
 shortest repr, so it reads back to the same bits): results are identical, point for point, to a local run.
@@ -10,10 +12,11 @@ shortest repr, so it reads back to the same bits): results are identical, point 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import threading
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -69,20 +72,75 @@ class ThreadRunner:
     def run(self, work: Work, on_done: OnDone, cancel: threading.Event | None = None) -> None:
         """Simulate every config on the threads, at most ``workers`` at a time; see :class:`Runner`."""
         warm()
-        todo = iter(enumerate(work.configs))
         with ThreadPoolExecutor(self.workers, thread_name_prefix="omr-tune") as pool:
-            running: dict[Future, int] = {}
-            while True:
-                while len(running) < self.workers and not (cancel and cancel.is_set()):
-                    item = next(todo, None)
-                    if item is None:
-                        break
-                    running[pool.submit(evaluate, item[1], work.window, work.metrics)] = item[0]
-                if not running:
-                    return
-                done, _ = wait(running, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    on_done(running.pop(fut), fut.result())
+
+            def submit(config: RunConfig) -> Future:
+                return pool.submit(evaluate, config, work.window, work.metrics)
+
+            for i, outcomes in _bounded(submit, self.workers, work.configs, cancel):
+                on_done(i, outcomes)
+
+
+class ProcessRunner:
+    """Points in worker processes at a lower OS priority (a server's tuning jobs: its live sessions first).
+
+    Each worker is a fresh interpreter (``spawn``: no copy of a server's threads) that lowers its own priority
+    by ``nice`` and loads the compiled kernel from numba's cache; a point's configuration travels as JSON, as
+    with Dask, so the rows equal a local run's point for point.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Processes; default every core.
+    nice : int, optional
+        Added to each worker's niceness (POSIX ``nice``; 0 keeps the caller's priority).
+    """
+
+    def __init__(self, workers: int | None = None, nice: int = 10) -> None:
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self.nice = nice
+
+    def run(self, work: Work, on_done: OnDone, cancel: threading.Event | None = None) -> None:
+        """Simulate every config in the worker processes, at most ``workers`` at a time; see :class:`Runner`."""
+        ctx = multiprocessing.get_context("spawn")
+        window = work.window.model_dump_json()
+        start = {"initializer": _worker_start, "initargs": (self.nice,)}
+        with ProcessPoolExecutor(self.workers, mp_context=ctx, **start) as pool:
+
+            def submit(config: RunConfig) -> Future:
+                return pool.submit(run_batch, [(0, config.model_dump_json())], window, work.metrics)
+
+            for i, batch in _bounded(submit, self.workers, work.configs, cancel):
+                on_done(i, [Outcome.model_validate(o) for o in batch[0][1]])
+
+
+def _worker_start(nice: int) -> None:
+    """A tuning worker process: lower its priority, load the kernels."""
+    if nice and hasattr(os, "nice"):
+        os.nice(nice)
+    warm()
+
+
+def _bounded(
+    submit: Callable[[RunConfig], Future], workers: int, configs: Sequence[RunConfig], cancel: threading.Event | None
+) -> Iterator[tuple[int, Any]]:
+    """Submit every point, at most ``workers`` in flight and none after ``cancel``; yield each result.
+
+    Yields ``(index, result)`` as each point finishes.
+    """
+    todo = iter(enumerate(configs))
+    running: dict[Future, int] = {}
+    while True:
+        while len(running) < workers and not (cancel and cancel.is_set()):
+            item = next(todo, None)
+            if item is None:
+                break
+            running[submit(item[1])] = item[0]
+        if not running:
+            return
+        done, _ = wait(running, return_when=FIRST_COMPLETED)
+        for fut in done:
+            yield running.pop(fut), fut.result()
 
 
 def run_batch(batch: list[tuple[int, str]], window: str, metrics: list[str]) -> list[tuple[int, list[dict]]]:
@@ -149,19 +207,25 @@ class DaskRunner:
             self.client.close()
 
 
-def make_runner(dask: str | None = None, workers: int | None = None) -> ThreadRunner | DaskRunner:
-    """A Dask runner for a scheduler address, else local threads.
+def make_runner(
+    dask: str | None = None, workers: int | None = None, nice: int | None = None
+) -> ThreadRunner | ProcessRunner | DaskRunner:
+    """A Dask runner for a scheduler address, else local worker processes at ``nice``, else local threads.
 
     Parameters
     ----------
     dask : str, optional
         Scheduler address, e.g. ``"tcp://host:8786"``.
     workers : int, optional
-        Local threads (ignored with Dask).
+        Local threads or processes (ignored with Dask).
+    nice : int, optional
+        Run local points in worker processes with this added niceness (None: threads in this process).
 
     Returns
     -------
-    ThreadRunner or DaskRunner
+    ThreadRunner, ProcessRunner or DaskRunner
         The runner.
     """
-    return DaskRunner(dask) if dask else ThreadRunner(workers)
+    if dask:
+        return DaskRunner(dask)
+    return ThreadRunner(workers) if nice is None else ProcessRunner(workers, nice)
