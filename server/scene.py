@@ -380,8 +380,11 @@ class SessionScene:
             client.camera.look_at = look
 
     def _on_connect(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
-        """A new viser client (a viewer, or the proxy's relay) starts with the current view, and gets it
-        again whenever its canvas changes shape (a resized window or card): a fit is sized for one aspect."""
+        """A new viser client (a viewer, or the proxy's relay) starts with the current view.
+
+        It gets the view again whenever its canvas changes shape (a resized window or card): a fit is sized
+        for one aspect.
+        """
         self._aim(client)
         shape = {"aspect": _aspect(client)}
 
