@@ -1,12 +1,15 @@
-"""How well the one-step margin ρ (method.md §10) predicts divergence: a grid of runs over H, Γr, dt and F scale.
+"""How well the stability margin (method.md §10) predicts divergence: a grid of runs over H, Γr, dt and F scale.
 
 Each run is one SOFNN-SMC lane on eq. (28) (preset ``fig8_figure_eight``) or eq. (30)
-(``fig12_large_figure_eight``), to the horizon 8π or until it diverges. Printed:
+(``fig12_large_figure_eight``), to the horizon 8π or until it diverges (the engine's definition: τ or F not
+finite, |ω| ≥ 1e5 rad/s or |X|, |Y| ≥ 1e4 m). The indicators are read from the checks the engine recorded while
+the lane ran (``Simulation.margins``); the page's alarm is ``omr_core.margin.level`` = "unstable". Printed:
 
-- of the runs that diverge, the share whose ρ exceeded 1 at a check before the divergence, and the median
-  warning time (divergence time minus the first such check);
-- of the runs that do not diverge, the share whose ρ stayed ≤ 1 at every check;
-- the same two shares for the other indicators the engine records (ρ_fast > 0.95, "warn"), and per group.
+- of the runs that diverge, the share warned at a check before the divergence, and the median warning time
+  (divergence time minus the first alarm); also the share warned before ‖s‖ first exceeded 100 rad/s in the
+  recorded samples (a stricter reference: the engine's bound is reached seconds after the blow-up);
+- of the runs that do not diverge, the share with no alarm at any check (and of those still tracking);
+- the alarm's growth-rate limit fitted on one trajectory's runs and scored on the other's.
 
 Runs go in parallel threads (the kernel releases the GIL). Usage::
 
@@ -27,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from omr_core import Simulation, get_preset
+from omr_core import margin as mg
 from omr_core.config import RunConfig, stability_ratios
-from omr_core.margin import UNIT_TOL, WARN
+from omr_core.margin import RATE_LIMIT, UNIT_TOL
 
 PRESETS = {"(28)": "fig8_figure_eight", "(30)": "fig12_large_figure_eight"}
 GRID = {
@@ -38,6 +42,8 @@ GRID = {
     "scale": (0.5, 1.0, 2.0),
 }
 WILD_RMS = 0.05  # [m] a run that does not diverge but tracks worse than this over [T/2, T] has lost tracking
+BLOW_UP = 100.0  # [rad/s] ‖s‖ above this in a recorded sample: the stricter reference time of a divergence
+FIT_RATES = np.geomspace(30.0, 3000.0, 41)  # [1/s] candidate growth-rate limits for the fit
 
 
 @dataclass(frozen=True)
@@ -56,8 +62,15 @@ class Outcome:
     t: np.ndarray  # check times [s]
     rho: np.ndarray
     rho_fast: np.ndarray
+    rho_bar: np.ndarray
     s_t: np.ndarray  # recorded sample times [s] (200 Hz)
     s_norm: np.ndarray  # ‖s‖ at those samples [rad/s]
+
+    @property
+    def t_blow(self) -> float | None:
+        """First recorded sample with ‖s‖ > ``BLOW_UP`` [s], None if none."""
+        hit = np.flatnonzero(self.s_norm > BLOW_UP)
+        return float(self.s_t[hit[0]]) if hit.size else None
 
     @property
     def wild(self) -> bool:
@@ -103,6 +116,7 @@ def run_one(point: tuple, margin_rate: float) -> Outcome:
         m["t"],
         m["rho"],
         m["rho_fast"],
+        m["rho_bar"],
         cols["t"][:n],
         s_norm,
     )
@@ -135,19 +149,26 @@ def s_growth(o: Outcome, rate: float, floor: float = 1.0, window: int = 4) -> tu
     return o.s_t, (g > rate) & (s > floor)
 
 
+def growth(o: Outcome, rho: np.ndarray) -> np.ndarray:
+    """ln ρ / dt per check [1/s] (∞ where ρ is not finite)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        g = np.log(rho) / o.dt
+    return np.where(np.isfinite(rho), g, np.inf)
+
+
+def page_alarm(o: Outcome) -> np.ndarray:
+    """The page's alarm at each check: ``omr_core.margin.level`` is "unstable"."""
+    return np.array([mg.level(b, o.dt) == "unstable" for b in o.rho_bar], dtype=bool)
+
+
 INDICATORS = {
+    f"page alarm: ln ρ̄ / dt > {RATE_LIMIT:g} /s": page_alarm,
     "ρ > 1 at a check": lambda o: o.rho > 1.0 + UNIT_TOL,
-    f"warn: ρ > 1 or ρ_fast > {WARN}": lambda o: (o.rho > 1.0 + UNIT_TOL) | (o.rho_fast > WARN),
+    "ρ̄ > 1 at a check": lambda o: o.rho_bar > 1.0 + UNIT_TOL,
+    "ρ > 1 or ρ_fast > 0.95 (old warning)": lambda o: (o.rho > 1.0 + UNIT_TOL) | (o.rho_fast > 0.95),
     "ρ > 1 at 2 checks in a row": lambda o: _runs(o.rho > 1.0 + UNIT_TOL, 2),
-    "growth ln ρ / dt > 300 /s": lambda o: np.log(np.maximum(o.rho, 1e-300)) / o.dt > 300.0,
-    "‖s‖ growth > 50 /s over 20 ms": lambda o: s_growth(o, 50.0),
+    f"ln ρ / dt > {RATE_LIMIT:g} /s (no envelope)": lambda o: growth(o, o.rho) > RATE_LIMIT,
     "‖s‖ growth > 100 /s over 20 ms": lambda o: s_growth(o, 100.0),
-    "ρ > 1 or ‖s‖ growth > 100 /s": lambda o: (o.t, o.rho > 1.0 + UNIT_TOL, *s_growth(o, 100.0)),
-    "ln ρ/dt > 300 or ‖s‖ growth > 100": lambda o: (
-        o.t,
-        np.log(np.maximum(o.rho, 1e-300)) / o.dt > 300.0,
-        *s_growth(o, 100.0),
-    ),
 }
 
 
@@ -156,14 +177,17 @@ def share(xs: list[bool]) -> str:
     return f"{sum(xs)}/{len(xs)} ({100 * sum(xs) / len(xs):.0f} %)" if xs else "0/0"
 
 
-def skill(outcomes: list[Outcome], alarm: Callable[[Outcome], np.ndarray]) -> tuple[str, str, str, str]:
-    """(caught divergences, median warning time, quiet stable runs, quiet stable runs that kept tracking)."""
-    caught, lead, quiet, quiet_tracking = [], [], [], []
+def skill(outcomes: list[Outcome], alarm: Callable[[Outcome], np.ndarray]) -> tuple[str, str, str, str, str]:
+    """(caught divergences, median warning time, caught before the blow-up, quiet stable runs, quiet stable runs
+    that kept tracking)."""
+    caught, lead, early, quiet, quiet_tracking = [], [], [], [], []
     for o in outcomes:
         first = _first(o, alarm(o))
         if o.diverged:
             hit = first is not None and first < o.t_div
             caught.append(hit)
+            blow = o.t_blow if o.t_blow is not None else o.t_div
+            early.append(first is not None and first < blow)
             if hit:
                 lead.append(o.t_div - first)
         else:
@@ -171,7 +195,7 @@ def skill(outcomes: list[Outcome], alarm: Callable[[Outcome], np.ndarray]) -> tu
             if not o.wild:
                 quiet_tracking.append(first is None)
     med = f"{statistics.median(lead):.3g} s" if lead else "-"
-    return share(caught), med, share(quiet), share(quiet_tracking)
+    return share(caught), med, share(early), share(quiet), share(quiet_tracking)
 
 
 def report(outcomes: list[Outcome], label: str) -> None:
@@ -183,12 +207,45 @@ def report(outcomes: list[Outcome], label: str) -> None:
         f"({wild} of them bounded but lost tracking, RMS_w e_p > {WILD_RMS * 1000:g} mm)"
     )
     print(
-        f"  {'indicator':34} {'warned before divergence':>26} {'median warning':>15} {'quiet (no divergence)':>22} "
-        f"{'quiet (tracking)':>18}"
+        f"  {'indicator':38} {'warned before divergence':>25} {'median warning':>14} "
+        f"{f'before ‖s‖ > {BLOW_UP:g}':>17} {'quiet (no divergence)':>22} {'quiet (tracking)':>17}"
     )
     for name, alarm in INDICATORS.items():
-        caught, med, quiet, quiet_tracking = skill(outcomes, alarm)
-        print(f"  {name:34} {caught:>26} {med:>15} {quiet:>22} {quiet_tracking:>18}")
+        caught, med, early, quiet, quiet_tracking = skill(outcomes, alarm)
+        print(f"  {name:38} {caught:>25} {med:>14} {early:>17} {quiet:>22} {quiet_tracking:>17}")
+
+
+def balanced(outcomes: list[Outcome], limit: float) -> float:
+    """Mean of the warned share of divergences and the quiet share of the others, alarm ln ρ̄ / dt > limit."""
+    caught, quiet = [], []
+    for o in outcomes:
+        first = _first(o, growth(o, o.rho_bar) > limit)
+        if o.diverged:
+            caught.append(first is not None and first < o.t_div)
+        else:
+            quiet.append(first is None)
+    return (np.mean(caught) if caught else 1.0) / 2 + (np.mean(quiet) if quiet else 1.0) / 2
+
+
+def fit_limit(outcomes: list[Outcome]) -> float:
+    """The growth-rate limit with the best balanced skill on ``outcomes``: the geometric middle of the best ones."""
+    scores = np.array([balanced(outcomes, g) for g in FIT_RATES])
+    best = FIT_RATES[scores >= scores.max() - 1e-12]
+    return float(np.sqrt(best[0] * best[-1]))
+
+
+def cross_fit(outcomes: list[Outcome]) -> None:
+    """Fit the alarm's limit on one trajectory's runs, score it on the other's (and the engine's limit on both)."""
+    print(f"\nthe alarm's growth-rate limit fitted on one trajectory, scored on the other (engine: {RATE_LIMIT:g} /s)")
+    for fit_eq, test_eq in (("(28)", "(30)"), ("(30)", "(28)")):
+        fit = [o for o in outcomes if o.eq == fit_eq]
+        test = [o for o in outcomes if o.eq == test_eq]
+        g = fit_limit(fit)
+        caught, med, early, quiet, _ = skill(test, lambda o, g=g: growth(o, o.rho_bar) > g)
+        print(
+            f"  fitted on eq. {fit_eq}: {g:.0f} /s; on eq. {test_eq}: warned {caught} (median {med}), "
+            f"before ‖s‖ > {BLOW_UP:g}: {early}, quiet {quiet}"
+        )
 
 
 def main() -> None:
@@ -197,7 +254,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--margin-rate", type=float, default=None, help="checks per simulated second (default: config)")
     ap.add_argument("--quick", action="store_true", help="a 2-point smoke run")
-    ap.add_argument("--list", action="store_true", help="list the runs the first indicator missed or raised on")
+    ap.add_argument("--list", action="store_true", help="list the runs the page's alarm missed or raised on")
     args = ap.parse_args()
     rate = args.margin_rate if args.margin_rate is not None else get_preset(PRESETS["(28)"]).scenario.margin_rate
     points = list(itertools.product(PRESETS, *GRID.values()))
@@ -211,9 +268,11 @@ def main() -> None:
     print(f"grid: {len(points)} runs (eqs. (28), (30) × {' × '.join(f'{k} {v}' for k, v in GRID.items())})")
     print(f"margin checks at {rate:g} Hz, {args.threads} threads, {wall:.0f} s wall")
     report(outcomes, "all runs")
-    report([o for o in outcomes if o.ratios_ok], "runs with both explicit-Euler ratios below their limits")
+    below = sum(o.ratios_ok for o in outcomes)
+    print(f"runs with both explicit-Euler ratios below their limits: {below}/{len(outcomes)}")
     for eq in PRESETS:
         report([o for o in outcomes if o.eq == eq], f"eq. {eq}")
+    cross_fit(outcomes)
     if args.list:
         alarm = next(iter(INDICATORS.values()))
         for o in outcomes:
@@ -223,7 +282,8 @@ def main() -> None:
             if missed or false:
                 print(
                     f"  {'missed' if missed else 'raised'}: eq. {o.eq} H={o.H:g} Γr={o.Gamma_r:g} dt={o.dt:g} "
-                    f"scale={o.scale:g}: t_div={o.t_div}, first alarm {first}, max ρ {o.rho.max():.4g}, "
+                    f"scale={o.scale:g}: t_div={o.t_div}, ‖s‖ > {BLOW_UP:g} at {o.t_blow}, first alarm {first}, "
+                    f"max ρ {o.rho.max():.4g}, max ln ρ̄/dt {growth(o, o.rho_bar).max():.4g} /s, "
                     f"RMS_w {o.rms_w * 1000:.3g} mm"
                 )
 

@@ -271,10 +271,10 @@ class ScenarioConfig(_Model):
         le=1e5,
     )
     margin_rate: float = _sim(
-        10.0,
+        5.0,
         "Stability margin rate",
-        "How often the one-step margin ρ (method.md §10) is computed, at fixed steps; 0 turns it off. At most "
-        "once per step.",
+        "How often the stability margin (ρ and its envelope ρ̄, method.md §10) is computed, at fixed steps; 0 turns "
+        "it off. At most once per step.",
         unit="Hz",
         ge=0.0,
         le=50.0,

@@ -31,7 +31,7 @@ from .control import CONTROLLERS
 from .dynamics import READINGS, inertia_matrix
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv
-from .margin import ADVICE, Margin, MarginSeries, margin_at, margin_check
+from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
 from .metrics import window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry
 from .recorder import Recorder
@@ -94,7 +94,6 @@ class Lane:
     kernel_seconds: float = 0.0
     kernel_steps: int = 0
     margin: MarginSeries | None = None
-    margin_seconds: float = 0.0
     first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
     first_call_steps: int = 0
 
@@ -239,38 +238,33 @@ class Simulation:
             return expected
         steps, n_samp, bits = 0, 0, 0
         every = self.margin_every
-        while steps < n and not bits & K.ST_DIVERGED:  # segments end where a margin check is due
+        kernel = (
+            self.dt, self.decim if self.record else 0, self.traj, self.scen, self.M, self.M_inv, self.D_omega,
+            self.J_plus, lane.lp, lane.plan, lane.state, lane.omega_d_prev, lane.tau_prev, lane.acc,
+            *rule_arrays(lane.rules),
+        )  # fmt: skip
+        r = lane.rules
+        margin = (self.traj, lane.plan, self.scen, self.M_inv, self.J_plus, lane.lp, lane.state) + (
+            r["centres"], r["widths"], r["theta"], r["n_rules"],
+        )  # fmt: skip
+        checks = np.empty((n // every + 2 if every else 1, 5))
+        pending = False
+        while steps < n and not bits & K.ST_DIVERGED:
             k = k0 + steps
-            if every and k > 0 and (k - 1) % every == 0:
-                self._check_margin(lane, k)
-            seg = n - steps if not every else min(n - steps, every - (k - 1) % every if k > 0 else 1)
+            m = n - steps if lane.kernel_steps or steps else 1  # the lane's first call is step 0 alone
             t0 = time.perf_counter()
-            done, samp, b = K.advance_lane(
-                k,
-                seg,
-                self.dt,
-                self.decim if self.record else 0,
-                self.traj,
-                self.scen,
-                self.M,
-                self.M_inv,
-                self.D_omega,
-                self.J_plus,
-                lane.lp,
-                lane.plan,
-                lane.state,
-                lane.omega_d_prev,
-                lane.tau_prev,
-                lane.acc,
-                *rule_arrays(lane.rules),
-                qw[steps:],
-                rows[n_samp:],
+            done, samp, b, n_checks, pending = advance_checked(
+                k, m, every, not pending, self.dt, kernel, margin, checks, qw[steps:], rows[n_samp:]
             )
             elapsed = time.perf_counter() - t0
             if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
                 lane.first_call_seconds, lane.first_call_steps = elapsed, done
             lane.kernel_seconds += elapsed
+            for step, rho, rho_fast, rho_bar, term in checks[:n_checks]:
+                lane.margin.append(int(step), float(rho), float(rho_fast), float(rho_bar), int(term))
             steps, n_samp, bits = steps + done, n_samp + samp, bits | b
+            if pending:  # the compiled eigenvalues failed at this check: the full margin by LAPACK
+                self._check_margin(lane, k0 + steps)
         lane.kernel_steps += steps
         if n_samp:
             lane.last_row = rows[n_samp - 1].copy()
@@ -308,16 +302,9 @@ class Simulation:
         )
 
     def _check_margin(self, lane: Lane, step: int) -> None:
-        """Record the margin before step ``step`` in the lane's low-rate series."""
-        t0 = time.perf_counter()
-        r = lane.rules
-        args = (step * self.dt, self.dt, self.traj, lane.plan, self.scen, self.M_inv, self.J_plus, lane.lp)
-        rho, rho_fast, term, ok = margin_check(*args, lane.state, r["centres"], r["widths"], r["theta"], r["n_rules"])
-        if not ok:
-            m = self._lane_margin(lane, step)
-            rho, rho_fast, term = m.rho, m.rho_fast, m.term_index
-        lane.margin.append(step, rho, rho_fast, term)
-        lane.margin_seconds += time.perf_counter() - t0
+        """Record the full margin (LAPACK fallback, no envelope) before step ``step`` in the lane's series."""
+        m = self._lane_margin(lane, step)
+        lane.margin.append(step, m.rho, m.rho_fast, m.rho, m.term_index)
 
     def _divergence_reason(self, lane: Lane, step: int) -> str:
         """Why a lane diverged: the ratio over its limit, if one is, and what the one-step margin saw."""
@@ -346,21 +333,24 @@ class Simulation:
         """What the margin showed before a divergence at ``step``, and at the last sane state."""
         last = self._lane_margin(lane, step)  # the state was left at its last sane value
         series = lane.margin
-        if series.first_above is not None:
+        s = series.summary()
+        if series.first_alarm is not None:
             return (
-                f"the one-step margin ρ first exceeded 1 at t = {series.first_above:.4f} s and reached "
-                f"{series.max_rho:.3g} at t = {series.max_step * self.dt:.4f} s, dominated by the {series.max_term} "
-                f"({ADVICE[series.max_term]}); at the last sane state ρ = {last.rho:.3g} ({last.term})"
+                f"the stability margin warned at t = {series.first_alarm:.4f} s: its envelope ρ̄ (the one-step "
+                f"margin over the phase of F) grew a perturbation faster than {RATE_LIMIT:g}/s "
+                f"(up to {s['max_rate']:.3g}/s), dominated by the {series.alarm_term} ({ADVICE[series.alarm_term]}); "
+                f"ρ reached {series.max_rho:.3g}; at the last sane state ρ = {last.rho:.3g} ({last.term})"
             )
         if series.n == 0:
             checked = "was not checked before (margin_rate = 0 or too early)"
         else:
+            rate = "–" if s["max_rate"] is None else f"{s['max_rate']:.3g}"
             checked = (
-                f"stayed ≤ 1 at every check (max {series.max_rho:.4g} at t = {series.max_step * self.dt:.4f} s): "
-                "it grew between checks"
+                f"did not warn at any check (largest growth rate of ρ̄ {rate}/s, limit {RATE_LIMIT:g}/s; ρ up to "
+                f"{series.max_rho:.4g}): it grew between checks or across passes"
             )
         return (
-            f"the one-step margin ρ {checked}; at the last sane state ρ = {last.rho:.3g}, dominated by the "
+            f"the stability margin {checked}; at the last sane state ρ = {last.rho:.3g}, dominated by the "
             f"{last.term} ({ADVICE[last.term]})"
         )
 
@@ -504,11 +494,11 @@ class Simulation:
         return self._lane_margin(self.lanes[lane], self.step_index)
 
     def margins(self, lane: int) -> dict[str, np.ndarray]:
-        """A lane's recorded margin checks: ``t`` [s], ``rho``, ``rho_fast``, ``term`` (index into ``TERMS``)."""
+        """A lane's recorded margin checks: ``t`` [s], ``rho``, ``rho_fast``, ``rho_bar``, ``term`` (into ``TERMS``)."""
         return self.lanes[lane].margin.arrays()
 
     def margin_summary(self, lane: int) -> dict[str, Any]:
-        """A lane's maximum ρ (with its time and term) and the first time ρ exceeded 1 (None if never)."""
+        """A lane's maximum ρ (time, term), first ρ > 1, largest growth rate of ρ̄ and first alarm (None: never)."""
         return self.lanes[lane].margin.summary()
 
 

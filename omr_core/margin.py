@@ -47,9 +47,23 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ._kernel import LP_GAMMA_DT, LP_H1, LP_K1, LP_MT1, LP_SOFNN, SC_GYRO, SC_L, SC_MASS, SC_R, SC_READING, SC_SCALE
+from ._kernel import (
+    LP_GAMMA_DT,
+    LP_H1,
+    LP_K1,
+    LP_MT1,
+    LP_SOFNN,
+    SC_GYRO,
+    SC_L,
+    SC_MASS,
+    SC_R,
+    SC_READING,
+    SC_SCALE,
+    ST_DIVERGED,
+    advance_lane,
+)
 from .control import outer_loop, tracking_errors
-from .dynamics import READING_A, READING_B, READING_C
+from .dynamics import READING_A, READING_B, READING_C, READING_NONE
 from .fuzzy import membership
 from .kinematics import body_velocity, wheel_speeds
 from .preview import reference_point
@@ -62,8 +76,9 @@ N_TERMS = 5
 X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
 N_X = 15
 
+RATE_LIMIT = 300.0  # [1/s] the alarm: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT (stability_skill.py)
+SINE_SLOPE = 10.0  # [N·m·s/rad] amplitude of ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29), readings A-C, before the scale
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
-WARN = 0.95  # warn when a fast mode's |λ| exceeds this
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
 ADVICE = {
@@ -297,7 +312,7 @@ class Margin:
     rho_fast : float
         The largest |λ| among the fast modes, |λ − 1| > ``FAST`` (0 if none) [-]. Slow modes (the outer loop,
         λ ≈ 1 − dt·k; slow adaptation) sit just below 1 by nature; the fast ones are those the explicit-Euler
-        step pushes out of the unit circle, so they carry the early warning (``WARN``).
+        step pushes out of the unit circle.
     eigenvalue : complex
         The critical eigenvalue λ*: the dominant one if ρ > 1, else the largest fast mode (else the dominant).
     term : str
@@ -317,17 +332,26 @@ class Margin:
         """Index of the critical term in ``TERMS``."""
         return TERMS.index(self.term)
 
-    @property
-    def level(self) -> str:
-        """``unstable`` (ρ > 1), ``warn`` (a fast mode above ``WARN``) or ``ok``."""
-        return level(self.rho, self.rho_fast)
+
+def growth_rate(rho_bar: float, dt: float) -> float:
+    """The continuous-time growth rate ln ρ̄ / dt of a perturbation under the step [1/s] (∞ if not finite)."""
+    return math.log(rho_bar) / dt if rho_bar > 0.0 and math.isfinite(rho_bar) else math.inf
 
 
-def level(rho: float, rho_fast: float) -> str:
-    """Classify a margin: ``unstable`` if ρ > 1 (or not finite), ``warn`` if ρ_fast > ``WARN``, else ``ok``."""
-    if not rho <= 1.0 + UNIT_TOL:
+def alarm_rho(dt: float) -> float:
+    """The ρ̄ at which the alarm fires for a time step dt: exp(``RATE_LIMIT`` · dt)."""
+    return math.exp(RATE_LIMIT * dt)
+
+
+def level(rho_bar: float, dt: float) -> str:
+    """The page's level of a check from its envelope margin ρ̄ (module docstring).
+
+    ``unstable`` (the alarm) if ln ρ̄ / dt > ``RATE_LIMIT`` or ρ̄ is not finite; ``warn`` if ρ̄ > 1 (a mode can
+    grow, slower than the alarm rate: a brief excursion usually passes); else ``ok``.
+    """
+    if not growth_rate(rho_bar, dt) <= RATE_LIMIT:
         return "unstable"
-    return "warn" if rho_fast > WARN else "ok"
+    return "warn" if rho_bar > 1.0 + UNIT_TOL else "ok"
 
 
 @njit(cache=True, nogil=True)
@@ -688,6 +712,108 @@ def margin_numbers(terms, keep):
     return rho, rho_fast, lam[j], c, True
 
 
+@njit(cache=True, nogil=True)
+def _fast_block(terms, keep):
+    """The increments and J = I + Σ_t ΔJ_t over the existing ω and α entries (the fast block, module docstring)."""
+    idx = np.empty(8, dtype=np.int64)
+    n = 0
+    for e in range(X_OMEGA, X_OMEGA + 4):
+        idx[n] = e
+        n += 1
+    for e in range(X_ALPHA, X_ALPHA + 4):
+        if keep[e]:
+            idx[n] = e
+            n += 1
+    d = np.empty((terms.shape[0], n, n))
+    J = np.eye(n)
+    for t in range(terms.shape[0]):
+        for a in range(n):
+            for b in range(n):
+                d[t, a, b] = terms[t, idx[a], idx[b]]
+                J[a, b] += d[t, a, b]
+    return d, J
+
+
+@njit(cache=True, nogil=True)
+def _radius(lam):
+    """The largest |λ| and its index."""
+    j = 0
+    for i in range(lam.size):
+        if abs(lam[i]) > abs(lam[j]):
+            j = i
+    return abs(lam[j]), j
+
+
+@njit(cache=True, nogil=True)
+def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
+    r"""The live check on the fast block: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄ (module docstring).
+
+    ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids: besides their current values
+    dF_1, dF_2, the slopes ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29) are set both to +a and both to −a,
+
+    .. math:: J_c = J + dt\,M^{-1}\,\mathrm{diag}(dF_1 - c a,\ dF_2 - c a,\ 0,\ 0), \quad c = \pm 1,
+
+    (every wheel mode of the symmetric M⁻¹ weighs the four wheels alike, so the two mixed corners lie between
+    these two to first order)
+    on the ω rows and columns (the F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω), with
+    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 without uncertainty: ρ̄ = ρ).
+
+    Parameters
+    ----------
+    terms, keep : ndarray
+        From :func:`jacobian_terms` at the same state.
+    t, dt : float
+        Time of the step about to run and the time step [s].
+    M_inv : ndarray, shape (4, 4)
+        Inverse inertia matrix of eq. (4).
+    scen : ndarray
+        Scenario scalars (``_kernel.SC_*``).
+    omega : ndarray, shape (4,)
+        Wheel speeds [rad/s].
+
+    Returns
+    -------
+    rho, rho_fast, rho_bar : float
+    term : int
+        Index in ``TERMS`` of the largest contribution c_t to the eigenvalue that sets ρ̄.
+    ok : bool
+        False if J is not finite or an eigenvalue iteration failed (the numbers are then ∞ or NaN).
+    """
+    d, J = _fast_block(terms, keep)
+    if not np.isfinite(J).all():
+        return math.inf, math.inf, math.inf, T_INNER, False
+    reading = int(scen[SC_READING])
+    dF = np.empty(4)
+    uncertainty_slope(omega, t, reading, scen[SC_SCALE], dF)
+    amp = 0.0 if reading == READING_NONE else SINE_SLOPE * abs(scen[SC_SCALE])
+    lam, ok = eigenvalues(J)
+    if not ok:
+        return math.nan, math.nan, math.nan, T_INNER, False
+    rho, j = _radius(lam)
+    rho_fast = 0.0
+    for i in range(lam.size):
+        if abs(lam[i] - 1.0) > FAST and abs(lam[i]) > rho_fast:
+            rho_fast = abs(lam[i])
+    rho_bar, J_bar, d_bar, lam_bar = rho, J, d, lam[j]
+    if amp > 0.0:
+        for c in (-1.0, 1.0):
+            Jc = J.copy()
+            dc = d.copy()
+            for w in range(2):
+                for r in range(4):
+                    inc = dt * M_inv[r, w] * (dF[w] - c * amp)
+                    Jc[r, w] += inc
+                    dc[T_F, r, w] += inc
+            lam_c, ok_c = eigenvalues(Jc)
+            if not ok_c:
+                return rho, rho_fast, math.nan, T_INNER, False
+            r_c, j_c = _radius(lam_c)
+            if r_c > rho_bar:
+                rho_bar, J_bar, d_bar, lam_bar = r_c, Jc, dc, lam_c[j_c]
+    c = _contributions(J_bar, d_bar, lam_bar)
+    return rho, rho_fast, rho_bar, int(np.argmax(np.abs(c))), True
+
+
 def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
     """ρ, ρ_fast, the critical eigenvalue and each term's share of it, from :func:`jacobian_terms`.
 
@@ -721,14 +847,72 @@ def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
     return Margin(float(rho), float(rho_fast), complex(lam), term, contributions)
 
 
-def margin_check(*args: np.ndarray | float) -> tuple[float, float, int, bool]:
-    """ρ, ρ_fast and the critical term's index at the current state: the engine's check, without a ``Margin``.
+def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, bool]:
+    """The engine's live check at the current state: ρ, ρ_fast and ρ̄ of the fast block, and the term of ρ̄.
 
-    Arguments as :func:`jacobian_terms`. Returns ``(rho, rho_fast, term_index, ok)``; when ``ok`` is False use
-    :func:`margin_at`, which falls back to LAPACK. (Two compiled calls: fused into one, LLVM made it slower.)
+    Arguments as :func:`jacobian_terms`. Returns ``(rho, rho_fast, rho_bar, term_index, ok)``
+    (:func:`envelope_numbers`); when ``ok`` is False the engine uses :func:`margin_at`, which falls back to LAPACK.
+    (Two compiled calls: fused into one, LLVM made it slower.)
     """
-    rho, rho_fast, _, c, ok = margin_numbers(*jacobian_terms(*args))
-    return rho, rho_fast, int(np.argmax(np.abs(c))), ok
+    t, dt, scen, M_inv, state = args[0], args[1], args[4], args[5], args[8]
+    terms, keep = jacobian_terms(*args)
+    return envelope_numbers(terms, keep, t, dt, M_inv, scen, state[3:7])
+
+
+@njit(cache=True, nogil=True)
+def advance_checked(k0, n, every, check_first, dt, kernel, margin, checks, qw_out, samp_out):
+    """``_kernel.advance_lane`` for n steps from k0 with the live check before every step 1 + m·``every``.
+
+    The checks run in compiled code between kernel segments (no return to Python per check): each writes
+    (step, ρ, ρ_fast, ρ̄, term) into the next row of ``checks``. The kernel is called exactly as the engine
+    would call it, so the run (and its digest) is the same with or without checks.
+
+    Parameters
+    ----------
+    k0, n : int
+        First step and number of steps.
+    every : int
+        Steps between checks (0: none).
+    check_first : bool
+        False skips a check due at k0 (the caller has just done it).
+    dt : float
+        Time step [s].
+    kernel : tuple
+        ``advance_lane``'s arguments from ``dt`` to ``acc_n``.
+    margin : tuple
+        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays).
+    checks : ndarray, shape (m, 5)
+        Receives the checks; room for every check of the n steps.
+    qw_out, samp_out : ndarray
+        As for ``advance_lane``.
+
+    Returns
+    -------
+    steps, samples, bits : int
+        As ``advance_lane`` returns them, summed over the segments.
+    n_checks : int
+        Rows written to ``checks``.
+    pending : bool
+        True if the run stopped before a check whose compiled eigenvalues failed: the caller does that check
+        (LAPACK) and calls again from ``k0 + steps``.
+    """
+    steps, n_samp, bits, m = 0, 0, 0, 0
+    scen, M_inv, state = margin[2], margin[3], margin[6]
+    while steps < n and not bits & ST_DIVERGED:
+        k = k0 + steps
+        if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
+            terms, keep = jacobian_terms(k * dt, dt, *margin)
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
+            if not ok and math.isnan(rho_bar):
+                return steps, n_samp, bits, m, True
+            checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
+            m += 1
+        seg = n - steps
+        if every > 0:
+            seg = min(seg, every - (k - 1) % every if k > 0 else 1)
+        done, samp, b = advance_lane(k, seg, *kernel, qw_out[steps:], samp_out[n_samp:])
+        steps, n_samp, bits = steps + done, n_samp + samp, bits | b
+    return steps, n_samp, bits, m, False
 
 
 def margin_at(
@@ -769,16 +953,18 @@ def _rule_args(rules: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
 
 
 class MarginSeries:
-    """A lane's margin as a low-rate signal: step, ρ, ρ_fast and the critical term of every check.
+    """A lane's margin as a low-rate signal: step, ρ, ρ_fast, ρ̄ and the term of ρ̄ at every check.
 
     Memory is bounded by the horizon and the check rate (``config.ScenarioConfig.margin_rate``): at most
-    3600 s × 50 Hz = 180,000 checks of 17 bytes.
+    3600 s × 50 Hz = 180,000 checks of 21 bytes.
 
     Parameters
     ----------
     dt : float
-        Time step [s], to turn steps into times.
+        Time step [s], to turn steps into times and ρ̄ into a growth rate.
     """
+
+    COLUMNS = ("_step", "_rho", "_fast", "_bar", "_term")
 
     def __init__(self, dt: float) -> None:
         self.dt = dt
@@ -786,65 +972,82 @@ class MarginSeries:
         self._step = np.empty(64, dtype=np.int64)
         self._rho = np.empty(64, dtype=np.float32)
         self._fast = np.empty(64, dtype=np.float32)
+        self._bar = np.empty(64, dtype=np.float32)
         self._term = np.empty(64, dtype=np.int8)
         self.max_rho = -math.inf
         self.max_step = -1
         self.max_term = ""
         self.first_above_step = -1
+        self.max_bar = -math.inf
+        self.first_alarm_step = -1
+        self.alarm_term = ""
 
-    def append(self, step: int, rho: float, rho_fast: float, term: int) -> None:
-        """Record one check at ``step``: ρ, ρ_fast and the critical term's index in ``TERMS``."""
+    def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
+        """Record one check at ``step``: ρ, ρ_fast, ρ̄ and the index in ``TERMS`` of the term of ρ̄."""
         if self.n == self._step.size:
-            for name in ("_step", "_rho", "_fast", "_term"):
+            for name in self.COLUMNS:
                 a = getattr(self, name)
                 setattr(self, name, np.concatenate([a, np.empty_like(a)]))
-        self._step[self.n], self._rho[self.n], self._fast[self.n], self._term[self.n] = step, rho, rho_fast, term
+        i = self.n
+        self._step[i], self._rho[i], self._fast[i], self._bar[i], self._term[i] = step, rho, rho_fast, rho_bar, term
         self.n += 1
         if not rho <= self.max_rho:
             self.max_rho, self.max_step, self.max_term = rho, step, TERMS[term]
-        if self.first_above_step < 0 and level(rho, 0.0) == "unstable":
+        if not rho_bar <= self.max_bar:
+            self.max_bar = rho_bar
+        if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
+        if self.first_alarm_step < 0 and level(rho_bar, self.dt) == "unstable":
+            self.first_alarm_step, self.alarm_term = step, TERMS[term]
 
     @property
     def level(self) -> str | None:
         """The level (:func:`level`) of the latest check, None before the first."""
-        return level(float(self._rho[self.n - 1]), float(self._fast[self.n - 1])) if self.n else None
+        return level(float(self._bar[self.n - 1]), self.dt) if self.n else None
 
     @property
     def first_above(self) -> float | None:
         """Time ρ first exceeded 1 [s], or None."""
         return None if self.first_above_step < 0 else self.first_above_step * self.dt
 
+    @property
+    def first_alarm(self) -> float | None:
+        """Time of the first alarm, ln ρ̄ / dt > ``RATE_LIMIT`` [s], or None."""
+        return None if self.first_alarm_step < 0 else self.first_alarm_step * self.dt
+
     def since(self, start: int) -> dict[str, list]:
-        """The checks from index ``start`` on, as JSON-ready columns ``t``, ``rho``, ``rho_fast``, ``term``."""
+        """The checks from index ``start`` on, as JSON-ready columns (those of :meth:`arrays`, term names)."""
+        cols = self.arrays(start)
+        return {k: (v.tolist() if k != "term" else [TERMS[i] for i in v]) for k, v in cols.items()}
+
+    def arrays(self, start: int = 0) -> dict[str, np.ndarray]:
+        """The checks from index ``start`` on: ``t`` [s], ``rho``, ``rho_fast``, ``rho_bar``, ``term`` (index)."""
         sl = slice(start, self.n)
         return {
-            "t": (self._step[sl] * self.dt).tolist(),
-            "rho": self._rho[sl].astype(np.float64).tolist(),
-            "rho_fast": self._fast[sl].astype(np.float64).tolist(),
-            "term": [TERMS[i] for i in self._term[sl]],
-        }
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """All checks: ``t`` [s], ``rho``, ``rho_fast``, ``term`` (index into ``TERMS``)."""
-        n = self.n
-        return {
-            "t": self._step[:n] * self.dt,
-            "rho": self._rho[:n].astype(np.float64),
-            "rho_fast": self._fast[:n].astype(np.float64),
-            "term": self._term[:n].astype(np.int64),
+            "t": self._step[sl] * self.dt,
+            "rho": self._rho[sl].astype(np.float64),
+            "rho_fast": self._fast[sl].astype(np.float64),
+            "rho_bar": self._bar[sl].astype(np.float64),
+            "term": self._term[sl].astype(np.int64),
         }
 
     def summary(self) -> dict[str, float | str | None]:
-        """``max`` ρ, ``max_t`` [s] and ``max_term``, and ``first_above_1`` [s] (None if ρ never exceeded 1)."""
+        """The run so far: the largest ρ, its time and term, the first ρ > 1 and the alarm.
+
+        Keys ``max``, ``max_t`` [s], ``max_term``, ``first_above_1`` [s] (None if ρ never exceeded 1), ``max_rate``
+        (largest ln ρ̄ / dt [1/s]), ``first_alarm`` [s] and ``alarm_term`` (None if the alarm never fired).
+        """
         if self.n == 0:
-            return {"max": None, "max_t": None, "max_term": None, "first_above_1": None}
-        finite = math.isfinite(self.max_rho)
+            return dict.fromkeys(("max", "max_t", "max_term", "first_above_1", "max_rate", "first_alarm", "alarm_term"))
+        rate = growth_rate(self.max_bar, self.dt)
         return {
-            "max": self.max_rho if finite else None,
+            "max": self.max_rho if math.isfinite(self.max_rho) else None,
             "max_t": self.max_step * self.dt,
             "max_term": self.max_term,
             "first_above_1": self.first_above,
+            "max_rate": rate if math.isfinite(rate) else None,
+            "first_alarm": self.first_alarm,
+            "alarm_term": self.alarm_term or None,
         }
 
 

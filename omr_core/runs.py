@@ -72,17 +72,21 @@ class EventRecord(BaseModel):
 
 
 class MarginRecord(BaseModel):
-    """A lane's one-step margin checks (method.md §10): times, ρ, ρ_fast, the critical term; and its summary."""
+    """A lane's stability-margin checks (method.md §10): times, ρ, ρ_fast, ρ̄, the term of ρ̄; and its summary."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     t: list[float] = Field(default_factory=list, description="check times [s]")
     rho: list[float | None] = Field(default_factory=list, description="spectral radius ρ (null: not finite)")
     rho_fast: list[float | None] = Field(default_factory=list, description="largest |λ| of the fast modes")
-    term: list[Literal[TERMS]] = Field(default_factory=list, description="the critical eigenvalue's term")
+    rho_bar: list[float | None] = Field(default_factory=list, description="envelope ρ̄ over F's phase (the alarm's)")
+    term: list[Literal[TERMS]] = Field(default_factory=list, description="the term of ρ̄'s eigenvalue")
     max: float | None = Field(None, description="largest ρ over the run (null: none, or not finite)")
     max_t: float | None = Field(None, description="when it was reached [s]")
     max_term: Literal[TERMS] | None = None
     first_above_1: float | None = Field(None, description="first check with ρ > 1 [s] (null: never)")
+    max_rate: float | None = Field(None, description="largest growth rate ln ρ̄ / dt [1/s]")
+    first_alarm: float | None = Field(None, description="first check with ln ρ̄ / dt above the limit [s] (null: never)")
+    alarm_term: Literal[TERMS] | None = None
 
 
 class LaneRecord(BaseModel):
@@ -172,7 +176,7 @@ def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVEN
 def _lanes_bound(n_lanes: int, rule_capacity: int, n_events: int) -> int:
     """Bytes of the ``lanes`` section at most: rule bases, margin checks, one plan per event and the first, metrics."""
     rules = 4 * rule_capacity * 5 * _BYTES_PER_NUMBER
-    margin = EXPORT_MAX_ROWS * 4 * _BYTES_PER_NUMBER  # t, rho, rho_fast, term (a term name < 25 bytes)
+    margin = EXPORT_MAX_ROWS * 5 * _BYTES_PER_NUMBER  # t, rho, rho_fast, rho_bar, term (a term name < 25 bytes)
     return n_lanes * (rules + margin + (n_events + 1) * _PLAN_BYTES + 10_000)
 
 
@@ -207,6 +211,7 @@ def _export_margin(sim: Simulation, lane: int) -> dict[str, Any]:
         "t": m["t"][keep].tolist(),
         "rho": finite(m["rho"]),
         "rho_fast": finite(m["rho_fast"]),
+        "rho_bar": finite(m["rho_bar"]),
         "term": [TERMS[i] for i in m["term"][keep]],
         **sim.margin_summary(lane),
     }

@@ -12,7 +12,7 @@ from typing import Any
 import msgspec
 import numpy as np
 
-from omr_core.margin import WARN
+from omr_core.margin import RATE_LIMIT, alarm_rho
 
 from .models import PROTOCOL_VERSION
 
@@ -115,12 +115,13 @@ def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points
 
 
 def margin_dict(series: Any, checks: dict[str, list]) -> dict[str, Any]:
-    """A lane's ``margin`` entry in a frame or snapshot: checks (columns), latest level, max and first ρ > 1.
+    """A lane's ``margin`` entry in a frame or snapshot: checks (columns), latest level, the alarm, the summary.
 
-    ``level`` is that of the latest check: ``ok``, ``warn`` (a fast mode above ``omr_core.margin.WARN``) or
-    ``unstable`` (ρ > 1); ``null`` before the first check.
+    ``level`` is that of the latest check (``omr_core.margin.level``): ``unstable`` (the alarm: ln ρ̄ / dt above
+    ``rate_limit``, i.e. ρ̄ above ``alarm``), ``warn`` (ρ̄ > 1, slower) or ``ok``; ``null`` before the first check.
     """
-    return clean({**checks, "level": series.level, "warn": WARN, **series.summary()})
+    alarm = {"alarm": alarm_rho(series.dt), "rate_limit": RATE_LIMIT}
+    return clean({**checks, "level": series.level, **alarm, **series.summary()})
 
 
 def margin_history(series: Any, t_now: float, window: float) -> dict[str, Any]:

@@ -228,12 +228,13 @@ def test_defaults_stay_below_one_on_eq_28():
         assert sim.lanes[lane].status == "finished"
         assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every))
         assert s["first_above_1"] is None and s["max"] < 1.0
-        assert mg.level(s["max"], sim.margins(lane)["rho_fast"].max()) == "ok"
+        assert s["first_alarm"] is None and s["max_rate"] < mg.RATE_LIMIT
+        assert mg.level(sim.margins(lane)["rho_bar"].max(), sim.dt) != "unstable"
 
 
 def test_h99_exceeds_one_before_it_diverges_on_eq_28():
-    """H = 99 (inner ratio 1.98 < 2) diverges on eq. (28) at about 0.92 s; ρ exceeds 1 at a check before that,
-    and the reason cites the margin and its term."""
+    """H = 99 (inner ratio 1.98 < 2) diverges on eq. (28) at about 0.92 s; ρ exceeds 1 and the alarm fires at a
+    check before that, and the reason cites the margin and its term."""
     sim = run(lanes_with(preset("fig8_figure_eight", horizon=2.0), H=[99.0] * 4))
     smc = sim.lanes[0]
     assert smc.status == "diverged"
@@ -242,7 +243,8 @@ def test_h99_exceeds_one_before_it_diverges_on_eq_28():
     s = sim.margin_summary(0)
     assert s["first_above_1"] is not None and s["first_above_1"] < t_div and s["max"] > 1.0
     assert s["max_term"] == "inner gain"
-    assert "one-step margin ρ first exceeded 1" in smc.reason and "inner gain" in smc.reason
+    assert s["first_alarm"] is not None and s["first_alarm"] < t_div and s["max_rate"] > mg.RATE_LIMIT
+    assert "the stability margin warned at t = " in smc.reason and f"{s['alarm_term']} (" in smc.reason
     assert "lower H or dt" in smc.reason
 
 
@@ -270,11 +272,14 @@ def test_checks_sit_at_fixed_steps_whatever_the_chunking():
 
 
 def test_level_thresholds():
-    """unstable above 1 (beyond the tolerance for a neutral mode), warn for a fast mode above WARN."""
-    assert mg.level(1.0, 0.5) == "ok"
-    assert mg.level(1.0 + 1e-6, 0.5) == "unstable"
-    assert mg.level(math.inf, 0.0) == "unstable" and mg.level(math.nan, 0.0) == "unstable"
-    assert mg.level(0.9997, 0.96) == "warn"
+    """unstable (the alarm) when ln ρ̄ / dt exceeds RATE_LIMIT or ρ̄ is not finite, warn for ρ̄ > 1 below it."""
+    dt = 1e-4
+    assert mg.level(0.99, dt) == "ok" and mg.level(1.0, dt) == "ok"
+    assert mg.level(1.0 + 1e-6, dt) == "warn"
+    assert mg.level(mg.alarm_rho(dt) * (1 - 1e-9), dt) == "warn"
+    assert mg.level(mg.alarm_rho(dt) * (1 + 1e-9), dt) == "unstable"
+    assert mg.level(math.inf, dt) == "unstable" and mg.level(math.nan, dt) == "unstable"
+    assert mg.growth_rate(math.exp(0.02), dt) == pytest.approx(200.0)
 
 
 def test_run_file_records_the_margin_and_reads_files_without_it():
@@ -284,10 +289,101 @@ def test_run_file_records_the_margin_and_reads_files_without_it():
     sim = run(lanes_with(preset("fig8_figure_eight", horizon=1.2), H=[99.0] * 4))
     rec = load_run(dumps(export_run(sim)))
     m = rec.lanes[0].margin
-    assert m.t == sim.margins(0)["t"].tolist() and len(m.rho) == len(m.term) == len(m.t)
+    assert m.t == sim.margins(0)["t"].tolist() and len(m.rho) == len(m.rho_bar) == len(m.term) == len(m.t)
     assert m.first_above_1 == sim.margin_summary(0)["first_above_1"] and m.max > 1.0 and m.max_term == "inner gain"
+    assert m.first_alarm == sim.margin_summary(0)["first_alarm"] is not None and m.alarm_term in mg.TERMS
     doc = export_run(sim)
     for lane in doc["lanes"]:
         del lane["margin"]
     old = load_run(dumps(doc))
     assert old.lanes[0].margin.t == [] and old.lanes[0].margin.first_above_1 is None
+
+
+def fast_block_of(J_red, keep):
+    """The (ω, α) rows and columns of a reduced Jacobian (the entries ``keep`` marks, in state order)."""
+    idx = np.flatnonzero(keep)
+    fast = [a for a, e in enumerate(idx) if mg.X_OMEGA <= e < mg.X_PREV or e >= mg.X_ALPHA]
+    return J_red[np.ix_(fast, fast)]
+
+
+def independent_envelope(sim, lane, J_block):
+    """ρ and ρ̄ by numpy from the fast block of a finite-difference Jacobian and eq. (29)'s slopes by hand."""
+    L = sim.lanes[lane]
+    w1, w2 = L.state[3], L.state[4]
+    scale, t = sim.config.scenario.uncertainty.scale, sim.time
+    dF = np.array([10 * math.cos(w1 + 10 * t), -10 * math.sin(w2 + 5 * t)]) * scale  # reading A
+    radii = [np.abs(np.linalg.eigvals(J_block)).max()]
+    for c in (-1.0, 1.0):
+        Jc = J_block.copy()
+        for w in range(2):
+            Jc[:4, w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
+        radii.append(np.abs(np.linalg.eigvals(Jc)).max())
+    return radii[0], max(radii)
+
+
+@pytest.mark.parametrize(
+    "name, lane, t, H",
+    [
+        ("fig12_large_figure_eight", 1, 3.0, 20.0),
+        ("fig8_figure_eight", 1, 1.0, 60.0),
+        ("fig8_figure_eight", 0, 0.5, 99.0),
+    ],
+)
+def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H):
+    """The engine's live check (ρ and ρ̄ on the fast block) equals numpy's eigvals of the fast block of central
+    differences of _kernel.advance_lane, with the sinusoids' slopes set to ±10·scale for ρ̄."""
+    sim = mid_run(name, t=t, H=[H] * 4)
+    sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
+    acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
+    Lm, Cm = quotient_maps(acc, sofnn)
+    J_red = Lm @ fd_jacobian(sim, lane, acc) @ Cm
+    _, keep = mg.jacobian_terms(*kernel_args(sim, lane))
+    rho_ref, bar_ref = independent_envelope(sim, lane, fast_block_of(J_red, keep))
+    rho, rho_fast, rho_bar, term, ok = mg.margin_check(*kernel_args(sim, lane))
+    assert ok and 0 <= term < len(mg.TERMS)
+    assert rho == pytest.approx(rho_ref, rel=1e-5) and rho_bar == pytest.approx(bar_ref, rel=1e-5)
+    assert rho_bar >= rho and rho_fast <= rho
+
+
+def test_the_engine_records_the_live_check_of_the_state_it_reached():
+    """A check recorded before step k holds margin_check of the state the lane had there."""
+    sim = Simulation(preset("fig12_large_figure_eight", horizon=2.0))
+    k = 1 + 7 * sim.margin_every
+    sim.advance(k)
+    expected = [mg.margin_check(*kernel_args(sim, j)) for j in range(2)]
+    sim.advance(1)
+    for j in range(2):
+        m = sim.margins(j)
+        assert m["t"][-1] == pytest.approx(k * sim.dt)
+        rho, rho_fast, rho_bar, term, _ = expected[j]
+        np.testing.assert_allclose(
+            [m["rho"][-1], m["rho_fast"][-1], m["rho_bar"][-1]], [rho, rho_fast, rho_bar], rtol=1e-6
+        )
+        assert m["term"][-1] == term
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    t=st.floats(0.2, 3.0),
+    H=st.floats(10.0, 99.0),
+    Gamma_r=st.sampled_from([2e-4, 2e-5, 7e-6]),
+    scale=st.sampled_from([0.0, 0.5, 2.0]),
+    lane=st.integers(0, 1),
+)
+def test_envelope_properties(t, H, Gamma_r, scale, lane):
+    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); a growing ρ of the full state is the fast block's."""
+    cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r)
+    unc = cfg.scenario.uncertainty.model_copy(update={"scale": scale})
+    sim = Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc})}))
+    sim.advance(int(round(t / sim.dt)))
+    if sim.lanes[lane].status == "diverged":
+        return
+    rho, _, rho_bar, _, ok = mg.margin_check(*kernel_args(sim, lane))
+    assert ok and rho_bar >= rho
+    if scale == 0.0:
+        assert rho_bar == rho
+    full = np.abs(np.linalg.eigvals(mg.step_jacobian(*kernel_args(sim, lane)))).max()
+    if full > 1.0 + 1e-3:  # the outer loop's slow modes (1 − dt·k) stay below 1: growth lives in the fast block
+        assert rho == pytest.approx(full, rel=1e-3)
+    else:
+        assert rho <= full + 1e-3

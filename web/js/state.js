@@ -45,7 +45,7 @@ export function createState({ cap = RING_CAP } = {}) {
     log: [], // every event/error for the log
     plans: [], // per lane: list of plans
     rules: [], // per lane: [4 wheels {id, centre, width, theta}]
-    margins: [], // per lane: the stability-margin checks {t, rho, rho_fast, term} (arrays, newest last)
+    margins: [], // per lane: the stability-margin checks {t, rho, rho_fast, rho_bar, term} (newest last), alarm ρ̄
     view: { error_gain: 100, trail_seconds: 20 },
     seq: 0,
     frames: 0,
@@ -78,10 +78,11 @@ export function createState({ cap = RING_CAP } = {}) {
 
   /** Replace (snapshot) or extend (frame) lane j's margin checks, keeping the newest MARGIN_CAP. */
   function addMargin(j, m, replace) {
-    if (replace || !s.margins[j]) s.margins[j] = { t: [], rho: [], rho_fast: [], term: [] };
+    if (replace || !s.margins[j]) s.margins[j] = { t: [], rho: [], rho_fast: [], rho_bar: [], term: [], alarm: null };
     const cur = s.margins[j];
     if (!m || !m.t) return;
-    for (const k of ["t", "rho", "rho_fast", "term"]) {
+    if (Number.isFinite(m.alarm)) cur.alarm = m.alarm;
+    for (const k of ["t", "rho", "rho_fast", "rho_bar", "term"]) {
       cur[k].push(...(m[k] || []));
       if (cur[k].length > MARGIN_CAP) cur[k].splice(0, cur[k].length - MARGIN_CAP);
     }

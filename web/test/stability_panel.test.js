@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { ratioLevel, marginAdvice, TERM_HELP } from "../js/ui/stability.js";
+import { ratioLevel, marginAdvice, growthRate, TERM_HELP } from "../js/ui/stability.js";
 import { createState, MARGIN_CAP } from "../js/state.js";
 
 test("ratio levels against the server's warn and limit", () => {
@@ -13,24 +13,36 @@ test("ratio levels against the server's warn and limit", () => {
 test("the advice names the dominant term, and what to change once it warns", () => {
   assert.equal(marginAdvice(null), "no check yet");
   assert.equal(marginAdvice({ level: "ok", term: ["inner gain"] }), "dominant term: inner gain");
-  const hot = marginAdvice({ level: "unstable", term: ["F̂ slope"], warn: 0.95 });
-  assert.match(hot, /ρ > 1/);
+  const hot = marginAdvice({ level: "unstable", term: ["F̂ slope"], rate_limit: 300 });
+  assert.match(hot, /faster than 300\/s/);
   assert.match(hot, /F̂ slope/);
   assert.ok(hot.includes(TERM_HELP["F̂ slope"]));
-  assert.match(marginAdvice({ level: "warn", term: [], lastTerm: "adaptation", warn: 0.95 }), /above 0\.95.*adaptation/);
+  assert.match(marginAdvice({ level: "warn", term: [], lastTerm: "adaptation", rate_limit: 300 }), /ρ̄ > 1.*adaptation/);
   for (const t of ["inner gain", "F slope", "F̂ slope", "adaptation", "outer loop"]) assert.match(TERM_HELP[t], /lower|raise/);
+});
+
+test("the growth rate ln ρ̄ / dt from ρ̄ and the server's alarm level e^(limit·dt)", () => {
+  const dt = 1e-4;
+  const alarm = Math.exp(300 * dt);
+  assert.ok(Math.abs(growthRate(alarm, alarm, 300) - 300) < 1e-9);
+  assert.ok(Math.abs(growthRate(1.1, alarm, 300) - Math.log(1.1) / dt) < 1e-6);
+  assert.ok(growthRate(0.99, alarm, 300) < 0);
+  assert.equal(growthRate(null, alarm, 300), Infinity); // a non-finite ρ̄ arrives as null
+  assert.ok(Number.isNaN(growthRate(1.1, undefined, 300)));
 });
 
 test("margin checks: replaced by hello, extended by frames, capped", () => {
   const { state: S, apply } = createState();
   const session = { lanes: [{ index: 0, name: "a" }], config: { lanes: [{}], scenario: {} }, status: "ready" };
-  apply({ type: "hello", session, margins: [{ t: [0.1], rho: [0.99], rho_fast: [0.5], term: ["inner gain"] }] });
+  apply({ type: "hello", session, margins: [{ t: [0.1], rho: [0.99], rho_fast: [0.5], rho_bar: [0.995], term: ["inner gain"], alarm: 1.03 }] });
   assert.deepEqual(S.margins[0].rho, [0.99]);
-  apply({ type: "frame", seq: 1, t: 0.2, step: 2000, status: "running", lanes: [{ index: 0, margin: { t: [0.2], rho: [1.01], rho_fast: [0.6], term: ["F slope"], level: "unstable" } }] });
+  assert.equal(S.margins[0].alarm, 1.03);
+  apply({ type: "frame", seq: 1, t: 0.2, step: 2000, status: "running", lanes: [{ index: 0, margin: { t: [0.2], rho: [1.01], rho_fast: [0.6], rho_bar: [1.2], term: ["F slope"], level: "unstable" } }] });
   assert.deepEqual(S.margins[0].t, [0.1, 0.2]);
+  assert.deepEqual(S.margins[0].rho_bar, [0.995, 1.2]);
   assert.equal(S.lanes[0].margin.level, "unstable");
   const many = Array.from({ length: MARGIN_CAP + 10 }, (_, i) => i);
-  apply({ type: "frame", seq: 2, t: 9, step: 9, status: "running", lanes: [{ index: 0, margin: { t: many, rho: many, rho_fast: many, term: many.map(() => "inner gain") } }] });
+  apply({ type: "frame", seq: 2, t: 9, step: 9, status: "running", lanes: [{ index: 0, margin: { t: many, rho: many, rho_fast: many, rho_bar: many, term: many.map(() => "inner gain") } }] });
   assert.equal(S.margins[0].t.length, MARGIN_CAP);
   assert.equal(S.margins[0].t.at(-1), MARGIN_CAP + 9);
 });

@@ -1,14 +1,13 @@
-// History of the one-step stability margin ρ (method.md §10) per lane, from the server's low-rate checks
-// (state.margins), on a log scale with the limit 1 and the warning level drawn; ρ_fast dashed.
+// History of the stability margin (method.md §10) per lane, from the server's low-rate checks (state.margins),
+// on a log scale: the one-step ρ solid, the envelope ρ̄ over F's phase dashed (the alarm reads it), with ρ = 1
+// and the alarm level e^(rate_limit·dt) that the server sends drawn.
 
 import uPlot from "../ui/uplot-tracked.js";
 import { sizeOf, timeOpts, valueFmt, fmtTick, DASH } from "./common.js";
 import { withAlpha } from "./timechart.js";
 
-const WARN = 0.95; // omr_core.margin.WARN; the frames also carry it as margin.warn
-
-/** Draw horizontal lines at ρ = 1 (limit) and at the warning level. */
-function levelsPlugin() {
+/** Draw horizontal lines at ρ = 1 and at the alarm level of ρ̄ (from the server, once known). */
+function levelsPlugin(alarm) {
   const line = (u, y, colour, label, below) => {
     const c = u.ctx;
     const { left, width } = u.bbox;
@@ -27,7 +26,12 @@ function levelsPlugin() {
     c.fillText(label, left + 40 * devicePixelRatio, py + (below ? 3 : -3) * devicePixelRatio);
     c.restore();
   };
-  return { hooks: { draw: [(u) => { line(u, 1, "#b42318", "ρ = 1"); line(u, WARN, "#b54708", `warn ${WARN}`, true); }] } };
+  const draw = (u) => {
+    line(u, 1, "#b54708", "ρ = 1", true);
+    const a = alarm();
+    if (Number.isFinite(a)) line(u, a, "#b42318", `alarm ρ̄ = ${a.toFixed(4)}`);
+  };
+  return { hooks: { draw: [draw] } };
 }
 
 /** Columns for uPlot: the longest lane's check times; other lanes (a prefix: checks at the same steps) padded. */
@@ -36,8 +40,8 @@ export function marginData(margins, lanes) {
   const t = margins[longest]?.t ?? [];
   const data = [t];
   for (const l of lanes) {
-    const m = margins[l.index] ?? { rho: [], rho_fast: [] };
-    for (const col of [m.rho, m.rho_fast]) {
+    const m = margins[l.index] ?? { rho: [], rho_bar: [] };
+    for (const col of [m.rho, m.rho_bar]) {
       const out = new Array(t.length);
       for (let i = 0; i < t.length; i++) out[i] = i < col.length && col[i] !== null && col[i] > 0 ? col[i] : null;
       data.push(out);
@@ -50,19 +54,20 @@ export function createMarginChart(el, lanes, ctx) {
   const series = [];
   for (const l of lanes) {
     series.push({ label: `${l.name} ρ`, stroke: l.colour, width: 2.5, points: { show: false }, value: valueFmt, spanGaps: false });
-    series.push({ label: `${l.name} fast`, stroke: withAlpha(l.colour, 0.6), width: 1.5, dash: DASH.dash, points: { show: false }, value: valueFmt, spanGaps: false });
+    series.push({ label: `${l.name} ρ̄`, stroke: withAlpha(l.colour, 0.7), width: 2, dash: DASH.dash, points: { show: false }, value: valueFmt, spanGaps: false });
   }
   const chartEl = document.createElement("div");
   chartEl.className = "chart";
   el.appendChild(chartEl);
   const { width, height } = sizeOf(chartEl, 26);
   const opts = timeOpts({
-    title: "", unit: "ρ (one-step margin)", width, height, series, ctx,
+    title: "", unit: "ρ, envelope ρ̄", width, height, series, ctx,
     yRange: (u, lo, hi) => [Math.min(0.3, lo || 0.3), Math.max(1.5, (hi || 1) * 1.3)],
   });
   opts.scales.y.distr = 3; // log: ρ near 1 and a runaway ρ of 100 both readable
   opts.axes[1].values = (u, v) => v.map((x) => (x === null || x === undefined ? "" : fmtTick(x))); // log axes leave some ticks unlabelled
-  opts.plugins = [...opts.plugins, levelsPlugin()];
+  const alarm = () => lanes.map((l) => ctx.margins()[l.index]?.alarm).find(Number.isFinite);
+  opts.plugins = [...opts.plugins, levelsPlugin(alarm)];
   const u = new uPlot(opts, [[], ...series.map(() => [])], chartEl);
   let dirty = true;
   return {

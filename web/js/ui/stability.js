@@ -1,5 +1,6 @@
-// The stability panel: per lane, the two explicit-Euler ratios and the one-step margin ρ (method.md §10) as
-// the server sends them in every frame (lanes[j].stability, lanes[j].margin); a warning before ρ reaches 1
+// The stability panel: per lane, the two explicit-Euler ratios and the stability margin (method.md §10) as the
+// server sends them in every frame (lanes[j].stability, lanes[j].margin): the one-step ρ, its envelope ρ̄ over
+// the phase of F and ρ̄'s growth rate; the warning is the server's level (ρ̄ growing faster than its limit),
 // naming the term that dominates; one sentence per term on what makes it grow and which slider lowers it.
 // DOM built once per lane layout with textContent only; frames only change text and data-level.
 
@@ -14,7 +15,7 @@ export const TERM_HELP = {
   "outer loop": "dt·k of the outer P loop (eq. (16)) and the pose kinematics, tiny at the defaults: lower k1–k3 if it ever dominates.",
 };
 
-const LEVEL_TEXT = { ok: "stable", warn: "near the limit", unstable: "growing (ρ > 1)" };
+const LEVEL_TEXT = { ok: "stable", warn: "ρ̄ > 1: a slow growth, usually brief", unstable: "warning: a perturbation grows fast" };
 
 function el(tag, props = {}, ...children) {
   const e = document.createElement(tag);
@@ -33,13 +34,22 @@ export function ratioLevel(value, warn, limit) {
   return value >= warn ? "warn" : "ok";
 }
 
+/** The growth rate ln ρ̄ / dt [1/s] of a check, from ρ̄ and the alarm level e^(rate_limit·dt) the server sends. */
+export function growthRate(rhoBar, alarm, rateLimit) {
+  if (rhoBar === null || rhoBar === undefined) return Infinity;
+  if (!(rhoBar > 0) || !(alarm > 1) || !Number.isFinite(rateLimit)) return NaN;
+  return (Math.log(rhoBar) / Math.log(alarm)) * rateLimit;
+}
+
 /** The sentence shown under a lane's margin: what the latest check says and what to change. */
 export function marginAdvice(m) {
   if (!m || !m.level) return "no check yet";
   const term = m.term?.length ? m.term[m.term.length - 1] : m.lastTerm;
   if (m.level === "ok") return `dominant term: ${term}`;
   const why = TERM_HELP[term] ?? "";
-  const what = m.level === "unstable" ? "ρ > 1: a perturbation grows" : `a fast mode is above ${m.warn}`;
+  const what = m.level === "unstable"
+    ? `ρ̄ grows a perturbation faster than ${m.rate_limit}/s: it may diverge soon`
+    : "ρ̄ > 1: a mode grows, slower than the alarm";
   return `${what}, dominated by the ${term}. ${why}`;
 }
 
@@ -51,7 +61,7 @@ export function createStabilityPanel(root) {
   let key = "";
   const help = el("details", { className: "stab-help" }, el("summary", { textContent: "What makes ρ grow, and which slider lowers it" }));
   for (const [term, text] of Object.entries(TERM_HELP)) help.append(el("p", {}, el("b", { textContent: `${term}: ` }), text));
-  help.append(el("p", { className: "hint", textContent: "ρ is the spectral radius of the one-step map's Jacobian at the current state (checked a few times per simulated second by the server): below 1 a perturbation shrinks, above 1 it grows. It is local: a brief excursion above 1 can pass." }));
+  help.append(el("p", { className: "hint", textContent: "ρ is the spectral radius of the one-step map's Jacobian at the current state (checked a few times per simulated second by the server): below 1 a perturbation shrinks, above 1 it grows. ρ̄ is the largest ρ over the phase of the uncertainty's sinusoids, which sweep their full slope within a second; the warning fires when ρ̄ grows a perturbation faster than 300/s (how well that predicts a divergence is measured in the README, \"Stability margin\"). It cannot see a blow-up that starts between two checks, nor the slow drift of fast learning across passes." }));
 
   function build(lanes) {
     rows = lanes.map((l) => {
@@ -59,7 +69,8 @@ export function createStabilityPanel(root) {
       const inner = v("v-inner");
       const adapt = v("v-adapt");
       const rho = v("v-rho");
-      const fast = v("v-fast");
+      const bar = v("v-bar");
+      const rate = v("v-rate");
       const state = el("span", { className: "v-state" });
       const advice = el("div", { className: "advice" });
       const reason = el("div", { className: "reason", hidden: true });
@@ -69,11 +80,12 @@ export function createStabilityPanel(root) {
         el("div", { className: "lane-name", textContent: l.name }),
         el("div", {}, el("span", { textContent: "inner dt·λmax(M⁻¹H) " }), inner, el("small", { className: "lim-inner" })),
         el("div", { className: "adapt-line" }, el("span", { textContent: "adaptation dt·γ/h " }), adapt, el("small", { className: "lim-adapt" })),
-        el("div", {}, el("span", { textContent: "margin ρ " }), rho, el("span", { textContent: " · fast modes " }), fast, el("span", { textContent: " " }), state),
+        el("div", {}, el("span", { textContent: "margin ρ " }), rho, el("span", { textContent: " · envelope ρ̄ " }), bar, el("span", { textContent: " · growth " }), rate, el("small", { className: "lim-rate" })),
+        el("div", {}, state),
         advice,
         reason,
       );
-      return { index: l.index, row, inner, adapt, rho, fast, state, advice, reason };
+      return { index: l.index, row, inner, adapt, rho, bar, rate, state, advice, reason };
     });
     root.replaceChildren(...rows.map((r) => r.row), help);
   }
@@ -105,13 +117,18 @@ export function createStabilityPanel(root) {
       const n = checks?.t.length ?? 0;
       const lastTerm = n ? checks.term[n - 1] : undefined;
       const rho = n ? checks.rho[n - 1] : undefined;
-      const fast = n ? checks.rho_fast[n - 1] : undefined;
+      const bar = n ? checks.rho_bar[n - 1] : undefined;
       const level = (n && m?.level) || "";
+      const g = n ? growthRate(bar, m?.alarm, m?.rate_limit) : NaN;
       r.rho.textContent = rho === undefined ? "–" : rho === null ? "∞" : fmtNum(rho, 4);
-      r.fast.textContent = fast === undefined || fast === null ? "–" : fmtNum(fast, 3);
-      r.rho.dataset.level = level;
+      r.bar.textContent = bar === undefined ? "–" : bar === null ? "∞" : fmtNum(bar, 4);
+      r.rate.textContent = Number.isNaN(g) ? "–" : g === Infinity ? "∞" : g <= 0 ? "none" : `${fmtNum(g, 3)}/s`;
+      r.row.querySelector(".lim-rate").textContent = m?.rate_limit ? ` (warning above ${m.rate_limit}/s)` : "";
+      r.bar.dataset.level = level;
+      r.rate.dataset.level = level;
       r.row.dataset.level = level;
-      r.state.textContent = level ? `${LEVEL_TEXT[level]}${m.first_above_1 !== null && m.first_above_1 !== undefined ? `; first ρ > 1 at t = ${fmtNum(m.first_above_1, 4)} s` : ""}` : "";
+      const since = m?.first_alarm !== null && m?.first_alarm !== undefined ? `; first warning at t = ${fmtNum(m.first_alarm, 4)} s` : "";
+      r.state.textContent = level ? `${LEVEL_TEXT[level]}${since}` : "";
       r.state.dataset.level = level;
       r.advice.textContent = marginAdvice(n ? { ...m, level, term: [lastTerm] } : null);
       r.reason.hidden = l.status !== "diverged" || !l.reason;
