@@ -234,6 +234,20 @@ def fit_limit(outcomes: list[Outcome]) -> float:
     return float(np.sqrt(best[0] * best[-1]))
 
 
+def separation(outcomes: list[Outcome]) -> None:
+    """The largest ln ρ̄ / dt of the runs that kept tracking against the smallest of the runs that did not."""
+
+    def top(o: Outcome) -> float:
+        return float(growth(o, o.rho_bar).max()) if o.rho_bar.size else -math.inf
+
+    calm = [top(o) for o in outcomes if not o.diverged and not o.wild]
+    lost = [top(o) for o in outcomes if o.diverged or o.wild]
+    print(
+        f"\nlargest ln ρ̄ / dt over a run: at most {max(calm):.0f} /s on the {len(calm)} runs that kept tracking, "
+        f"at least {min(lost):.0f} /s on the {len(lost)} that diverged or lost tracking (alarm {RATE_LIMIT:g} /s)"
+    )
+
+
 def cross_fit(outcomes: list[Outcome]) -> None:
     """Fit the alarm's limit on one trajectory's runs, score it on the other's (and the engine's limit on both)."""
     print(f"\nthe alarm's growth-rate limit fitted on one trajectory, scored on the other (engine: {RATE_LIMIT:g} /s)")
@@ -272,6 +286,7 @@ def main() -> None:
     print(f"runs with both explicit-Euler ratios below their limits: {below}/{len(outcomes)}")
     for eq in PRESETS:
         report([o for o in outcomes if o.eq == eq], f"eq. {eq}")
+    separation(outcomes)
     cross_fit(outcomes)
     if args.list:
         alarm = next(iter(INDICATORS.values()))

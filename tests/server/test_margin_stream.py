@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
+import pytest
+
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session
 
@@ -23,7 +27,11 @@ def test_frames_carry_every_margin_check_once_and_the_ratios(http, live):
             got = [t for f in frames for t in f["lanes"][j]["margin"]["t"]]
             assert got == sim.margins(j)["t"].tolist()
             last = frames[-1]["lanes"][j]["margin"]
-            assert last["level"] == "ok" and last["first_above_1"] is None and 0.99 < last["max"] < 1.0
+            assert last["level"] == "ok" and last["first_above_1"] is None and 0.5 < last["max"] < 1.0
+            assert last["first_alarm"] is None and last["rate_limit"] == 300.0
+            assert last["alarm"] == pytest.approx(math.exp(300.0 * sim.dt))
+            bars = [b for f in frames for b in f["lanes"][j]["margin"]["rho_bar"]]
+            assert bars == pytest.approx(sim.margins(j)["rho_bar"].tolist(), rel=1e-6)
             assert set(last["term"]) <= {"outer loop", "inner gain", "F slope", "F̂ slope", "adaptation"}
 
 

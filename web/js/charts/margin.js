@@ -8,6 +8,8 @@ import { withAlpha } from "./timechart.js";
 
 /** Draw horizontal lines at ρ = 1 and at the alarm level of ρ̄ (from the server, once known). */
 function levelsPlugin(alarm) {
+  // the ρ = 1 label sits under its line at the left, the alarm's over its line at the right: 1 and e^(300·dt)
+  // are a few pixels apart on the log axis
   const line = (u, y, colour, label, below) => {
     const c = u.ctx;
     const { left, width } = u.bbox;
@@ -21,9 +23,11 @@ function levelsPlugin(alarm) {
     c.moveTo(left, py);
     c.lineTo(left + width, py);
     c.stroke();
-    c.font = `${12 * devicePixelRatio}px system-ui, sans-serif`;
+    c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
     c.textBaseline = below ? "top" : "bottom";
-    c.fillText(label, left + 40 * devicePixelRatio, py + (below ? 3 : -3) * devicePixelRatio);
+    c.textAlign = below ? "left" : "right";
+    const x = below ? left + 40 * devicePixelRatio : left + width - 8 * devicePixelRatio;
+    c.fillText(label, x, py + (below ? 3 : -3) * devicePixelRatio);
     c.restore();
   };
   const draw = (u) => {
