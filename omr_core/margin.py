@@ -34,6 +34,14 @@ of the reduced map is therefore (q, ω, ω_d,k−1, α): 11 entries for SMC, up 
 the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ, λ = 1 + Σ_t c_t exactly,
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
+The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
+the eigenvalues of the fast block, the ω and α rows and columns: the outer loop's slow modes 1 − dt·k never
+exceed 1, and the pose couples to the block only at O(dt·k). It returns ρ of that block and the **envelope**
+ρ̄: the largest ρ over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because
+∂F_1/∂ω_1 = 10 cos(ω_1 + 10t) and ∂F_2/∂ω_2 = −10 sin(ω_2 + 5t) of eq. (29) sweep their range within a second
+while a check sees one phase. The page warns (level ``unstable``) when ρ̄ grows a perturbation faster than
+``RATE_LIMIT``: ln ρ̄ / dt > 300 s⁻¹ (benchmarks/stability_skill.py measures how well that predicts).
+
 References
 ----------
 .. [1] P. Qin, T. Zhao, Y. Zhang, Entropy 25(2):248 (2023), eqs. (1)-(4), (11)-(16), (29); method.md §10-§11.
