@@ -387,3 +387,16 @@ def test_envelope_properties(t, H, Gamma_r, scale, lane):
         assert rho == pytest.approx(full, rel=1e-3)
     else:
         assert rho <= full + 1e-3
+
+
+def test_the_lapack_fallback_records_the_full_margin_without_envelope():
+    """When the compiled eigenvalues fail the engine records the full margin (LAPACK), with ρ̄ = ρ."""
+    sim = mid_run(t=0.5)
+    lane = sim.lanes[1]
+    n = lane.margin.n
+    sim._check_margin(lane, sim.step_index)
+    full = sim.margin(1)
+    m = sim.margins(1)
+    assert lane.margin.n == n + 1 and m["t"][-1] == pytest.approx(sim.time)
+    assert m["rho"][-1] == pytest.approx(full.rho, rel=1e-6) and m["rho_bar"][-1] == m["rho"][-1]
+    assert mg.TERMS[m["term"][-1]] == full.term
