@@ -3,7 +3,9 @@
 One SOFNN-SMC lane on eq. (30) (preset ``fig12_large_figure_eight``) and one on eq. (28), dt = 1e-4, run to
 the horizon with ``margin_rate`` = 0 (off) and at the rates given; runs interleaved (A, B, A, B, ...) so that a
 busy machine slows both alike. Times are the thread's CPU time (``time.thread_time``: on a shared machine wall
-time mostly measures the other users); prints the median of each and the slowdown ratio B/A.
+time mostly measures the other users); prints the median of each and the slowdown ratio B/A, the median of the
+paired ratios, and the ratio of the fastest runs (contention only adds time, so the fastest run of each is the
+least disturbed estimate when the machine is loaded).
 
     python benchmarks/margin_cost.py [--repeats 7] [--rates 5 10 20]
 """
@@ -56,7 +58,8 @@ def main() -> None:
             ratios = sorted(b / a for a, b in zip(times[0.0], times[r], strict=True))
             print(
                 f"  margin at {r:g} Hz: {med:.3f} s, slowdown {med / base:.3f} "
-                f"(paired ratios {ratios[0]:.3f}..{ratios[-1]:.3f}, median {statistics.median(ratios):.3f})"
+                f"(paired ratios {ratios[0]:.3f}..{ratios[-1]:.3f}, median {statistics.median(ratios):.3f}; "
+                f"fastest runs {min(times[r]):.4f} / {min(times[0.0]):.4f} s = {min(times[r]) / min(times[0.0]):.3f})"
             )
 
 
