@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -292,6 +292,34 @@ class Simulation:
             lane.reason = self._divergence_reason(lane, k0 + steps)
         return expected
 
+    def dry_run(self, n: int) -> tuple[list[Lane], np.ndarray]:
+        """Advance copies of the lanes by up to ``n`` steps (at most ``CHUNK``), leaving the run untouched.
+
+        The copies go through the same per-lane stepping as :meth:`advance` (kernel segments, margin checks), so
+        their first m steps are bit for bit the run's next m steps. The run's state, samples, digest and step
+        are not changed. Used to find where an event (a rule birth, a divergence) will happen, so that the run
+        can then stop exactly there (``omr_core.breaks``).
+
+        Parameters
+        ----------
+        n : int
+            Steps to look ahead (clipped to the horizon and to ``CHUNK``).
+
+        Returns
+        -------
+        lanes : list of Lane
+            The lanes' copies after the look-ahead.
+        qw : ndarray, shape (m, n_lanes, 7)
+            The copies' full-rate (q, ω) after each of the m steps done.
+        """
+        n = max(0, min(int(n), CHUNK, self.total_steps - self.step_index))
+        shadows = [_shadow(lane, self.dt) for lane in self.lanes]
+        qw = np.empty((n, len(self.lanes), 7))
+        rows = np.empty((len(self.lanes), n // self.decim + 1 if self.record else 0, K.N_COL))
+        for j, lane in enumerate(shadows):
+            self._advance_lane(lane, self.step_index, n, qw[:, j], rows[j])
+        return shadows, qw
+
     def _lane_margin(self, lane: Lane, step: int) -> Margin:
         """The one-step margin of a lane at its current state, before step ``step`` (method.md §10)."""
         return margin_at(
@@ -510,6 +538,14 @@ class Simulation:
     def margin_summary(self, lane: int) -> dict[str, Any]:
         """A lane's maximum ρ (with its time and term) and the first time ρ exceeded 1 (None if never)."""
         return self.lanes[lane].margin.summary()
+
+
+def _shadow(lane: Lane, dt: float) -> Lane:
+    """A copy of a lane whose stepping leaves the original as it was (its own arrays and margin series)."""
+    arrays = {name: getattr(lane, name).copy() for name in ("state", "lp", "plan", "omega_d_prev", "tau_prev", "acc")}
+    rules = {name: a.copy() for name, a in lane.rules.items()}
+    last = None if lane.last_row is None else lane.last_row.copy()
+    return replace(lane, **arrays, rules=rules, plans=list(lane.plans), last_row=last, margin=MarginSeries(dt))
 
 
 def _plain(value: Any) -> Any:
