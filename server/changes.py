@@ -152,6 +152,7 @@ class ChangeMixin:
         msg = self._event(body, cid, origin, silent)
         if not silent:
             self._applied.append({"id": msg["id"], "cid": cid})
+        self._break_on_replan()
         sim = self.sim
         self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
         if event.path.startswith("trajectory") or event.path in ("name", "colour"):

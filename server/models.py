@@ -119,6 +119,22 @@ class ViewPatch(_Strict):
         return v
 
 
+class BreaksPatch(_Strict):
+    """Break on event: which events pause a running session (a viewing aid, not a run event); omitted: unchanged."""
+
+    rule_birth: bool | None = Field(None, description="Pause right after a step in which a rule was born (Alg. 1).")
+    divergence: bool | None = Field(None, description="Pause right after the step in which a lane diverged.")
+    replan: bool | None = Field(None, description="Pause when a preview lane re-plans (a change re-planned it).")
+
+
+class BreaksPublic(BaseModel):
+    """The session's armed breaks (shared by every viewer, set by controllers)."""
+
+    rule_birth: bool
+    divergence: bool
+    replan: bool
+
+
 class LaneCreate(_Strict):
     """Add a lane from a (partial) lane config, or clone an existing lane."""
 
@@ -208,6 +224,10 @@ class SessionPublic(BaseModel):
     viser_ws: str
     ws: str
     clients: int
+    breaks: BreaksPublic
+    paused_on: dict[str, Any] | None = Field(
+        None, description="The break the session is paused on (the 'break' event's body), while paused there."
+    )
 
 
 class EventPublic(BaseModel):
@@ -368,6 +388,12 @@ class ViewMsg(_Msg, ViewPatch):
     type: Literal["view"]
 
 
+class BreaksMsg(_Msg, BreaksPatch):
+    """Arm or disarm the breaks (the fields of :class:`BreaksPatch`)."""
+
+    type: Literal["breaks"]
+
+
 class SubscribeMsg(_Msg):
     """Per-client stream options."""
 
@@ -378,7 +404,17 @@ class SubscribeMsg(_Msg):
 
 
 ClientMessage = Annotated[
-    SetMsg | PlayMsg | PauseMsg | StepMsg | ResetMsg | SpeedMsg | RunToEndMsg | SeekMsg | ViewMsg | SubscribeMsg,
+    SetMsg
+    | PlayMsg
+    | PauseMsg
+    | StepMsg
+    | ResetMsg
+    | SpeedMsg
+    | RunToEndMsg
+    | SeekMsg
+    | ViewMsg
+    | BreaksMsg
+    | SubscribeMsg,
     Field(discriminator="type"),
 ]
 CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)

@@ -23,6 +23,7 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
+from .breaks import BreakMixin
 from .changes import ChangeMixin
 from .config import Settings
 from .errors import ApiError
@@ -32,7 +33,7 @@ from .scene_feed import SceneFeed
 from .stream import StreamMixin
 
 
-class Session(ChangeMixin, StreamMixin):
+class Session(ChangeMixin, StreamMixin, BreakMixin):
     """A scenario, its lanes and their transport, stepped by one worker thread.
 
     Parameters
@@ -76,6 +77,7 @@ class Session(ChangeMixin, StreamMixin):
         self.speed = float(config.scenario.speed)
         self.last_activity = time.monotonic()
         self._event_id = 0
+        self._init_breaks()
         self._cmds: queue.SimpleQueue[tuple[str, dict[str, Any], concurrent.futures.Future]] = queue.SimpleQueue()
         self._wake = threading.Event()
         self._stop = False
@@ -148,6 +150,8 @@ class Session(ChangeMixin, StreamMixin):
             "viser_ws": f"/viser-ws/{self.id}",
             "ws": f"/ws/{self.id}",
             "clients": len(self.hub.clients),
+            "breaks": dict(self.breaks),
+            "paused_on": self.paused_on(),
         }
 
     @property
@@ -213,7 +217,7 @@ class Session(ChangeMixin, StreamMixin):
         sim, now = self.sim, time.perf_counter()
         if self.run_to_end:
             deadline = now + 1.0 / self.settings.frame_rate
-            while time.perf_counter() < deadline and not self._done() and self._cmds.empty():
+            while time.perf_counter() < deadline and not self._done() and self._cmds.empty() and self.run_to_end:
                 self._advance(self._rte_chunk)
         else:
             target = self._anchor_step + int((now - self._anchor_wall) * self.speed / sim.dt)
@@ -239,13 +243,18 @@ class Session(ChangeMixin, StreamMixin):
         """Advance up to ``n`` steps, applying scheduled events exactly at their steps."""
         sim = self.sim
         end = min(sim.step_index + n, sim.total_steps)
+        self._broke = False
         while sim.step_index < end and not self._done() and not self._stop:
             while self.scheduled and self.scheduled[0].step <= sim.step_index:
                 self._apply_scheduled(self.scheduled.popleft())
+            if self._broke:  # a scheduled change re-planned a lane (break on re-plan)
+                break
             stop = min(end, self.scheduled[0].step) if self.scheduled else end
             stop = min(stop, sim.step_index + 200_000)  # stays responsive to stop() on long steps
             t0 = time.perf_counter()
-            sim.advance(stop - sim.step_index)
+            self._advance_watching(stop - sim.step_index)
+            if self._broke:
+                break
             if self.run_to_end and stop > 0:
                 spent = time.perf_counter() - t0
                 self._rte_chunk = int(min(200_000, max(1000, self._rte_chunk * (0.005 / max(spent, 1e-5)) ** 0.5)))

@@ -145,9 +145,9 @@ def handle(session: Session, client: Client, text: str) -> None:
                 t=getattr(msg, "t", None),
                 drop_later=getattr(msg, "drop_later", False),
             )
-        else:  # view
+        else:  # view or breaks
             options = msg.model_dump(exclude={"type", "v", "cid"})
-            fut = session.submit("view", **options, cid=cid, origin=client.id)
+            fut = session.submit(msg.type, **options, cid=cid, origin=client.id)
         fut.add_done_callback(lambda f: _report(session, client, f, cid))
     except ApiError as err:
         _error(client, err, cid)

@@ -1,4 +1,4 @@
-"""Sessions: create, list, inspect, delete, change a parameter, transport, view, export."""
+"""Sessions: create, list, inspect, delete, change a parameter, transport, view, breaks, export."""
 
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ from fastapi import APIRouter, Response
 
 from ...errors import declared
 from ...models import (
+    BreaksPatch,
+    BreaksPublic,
     EventPublic,
     ParamPatch,
     SessionCreate,
@@ -80,6 +82,12 @@ async def transport(body: TransportCommand, session: SessionDep) -> SessionPubli
 async def view(body: ViewPatch, session: SessionDep) -> ViewPublic:
     """Scene display options: error magnification, trail length, camera view, robot look, layers."""
     return ViewPublic(**await session.call("view", **body.model_dump()))
+
+
+@router.post("/{sid}/breaks", dependencies=[Control], responses=declared(404))
+async def breaks(body: BreaksPatch, session: SessionDep) -> BreaksPublic:
+    """Break on event: pause the run right after a rule birth, a divergence or a re-plan (a viewing aid)."""
+    return BreaksPublic(**await session.call("breaks", **body.model_dump()))
 
 
 def export_name(preset: str | None, sid: str, ext: str, now: datetime | None = None) -> str:
