@@ -88,7 +88,10 @@ let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
 let handout = null;
-explain = createExplain({ ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible });
+explain = createExplain({
+  ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible, send, canControl, laneName, state: () => S,
+  showTab: () => tabs.showChart("explain"),
+});
 const lessons = createLessonPanel($("lessons"), {
   api, preset: () => S.session?.preset ?? null, laneName, running: () => ({ t: S.t, events: S.events.length }), canControl,
   loadPreset: (name) => newSession(name),
@@ -217,7 +220,11 @@ function onMessage(m) {
   handout?.onMessage(m);
   if (type === "frame" || type === "resync" || type === "plan") explain.push();
   if (type === "event" && m.path === "H") explain.refreshDynamics();
-  if (type === "event") trackLanes(m);
+  if (type === "event") {
+    trackLanes(m);
+    explain.onEvent(m);
+  }
+  if (type === "hello" || type === "resync") explain.setSession(S.session);
   if (type === "frame") {
     charts.push(m);
     queueUi();

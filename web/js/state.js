@@ -164,6 +164,9 @@ export function createState({ cap = RING_CAP } = {}) {
         if (m.speed !== undefined) s.speed = m.speed;
       } else if (m.kind === "status" && m.lane !== null && m.lane !== undefined && s.lanes[m.lane]) {
         s.lanes[m.lane] = { ...s.lanes[m.lane], status: m.status, reason: m.reason ?? null };
+      } else if ((m.kind === "breaks" || m.kind === "break") && s.session) {
+        if (m.kind === "breaks") s.session.breaks = { rule_birth: m.rule_birth, divergence: m.divergence, replan: m.replan };
+        else s.session.paused_on = m;
       } else if (m.kind === "view") {
         // every display option the event carries (the fields of ViewPublic, docs/protocol.md §4.2)
         for (const k of Object.keys(m)) if (!["type", "v", "id", "cid", "kind", "step", "t"].includes(k)) s.view[k] = m[k];

@@ -1,12 +1,48 @@
 // Membership functions μ_k(ω_i) = exp(−((ω_i − c_k)/σ_k)²) of one lane's network for the chosen wheel
 // (eq. (10)), drawn live as rules appear; rules accessed this step highlighted, the current input ω_i
-// marked, thresholds Mt (growth) and Mt1 (access) as dashed lines.
+// marked, thresholds Mt (growth) and Mt1 (access) as dashed lines; at a rule birth (the break panel) the new
+// rule dashed and the search window of Algorithm 1 shaded.
 
 import uPlot from "../ui/uplot-tracked.js";
 import { axis, theme, laneStroke, sizeOf, fmtTick } from "./common.js";
 
 const N_CURVE = 90;
+const BIRTH_INK = "#b3261e";
 
+/** A rule birth (Alg. 1, the server's numbers): the search window x1 ± W shaded, the new rule dashed on top. */
+function drawBirth(u, b) {
+  const c = u.ctx;
+  const { top, height: h } = u.bbox;
+  const x0 = u.valToPos(b.access.lo, "x", true);
+  const x1 = u.valToPos(b.access.hi, "x", true);
+  c.globalAlpha = 0.1;
+  c.fillStyle = theme().ink;
+  c.fillRect(x0, top, x1 - x0, h);
+  c.globalAlpha = 1;
+  c.strokeStyle = BIRTH_INK;
+  c.lineWidth = 3 * devicePixelRatio;
+  c.setLineDash([8 * devicePixelRatio, 5 * devicePixelRatio]);
+  c.beginPath();
+  const { centre, width } = b.new;
+  for (let q = 0; q <= N_CURVE; q++) {
+    const x = centre - 3 * width + (6 * width * q) / N_CURVE;
+    const px = u.valToPos(x, "x", true);
+    const py = u.valToPos(Math.exp(-(((x - centre) / width) ** 2)), "y", true);
+    if (q) c.lineTo(px, py);
+    else c.moveTo(px, py);
+  }
+  c.stroke();
+  c.setLineDash([]);
+  c.fillStyle = BIRTH_INK;
+  c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
+  c.fillText(`new rule #${b.new.id}`, u.valToPos(centre, "x", true) + 4, u.valToPos(1, "y", true) + 30 * devicePixelRatio);
+}
+
+/**
+ * @param {HTMLElement} el
+ * @param {object[]} lanes
+ * @param {object} ctx chart accessors; with `birth()` returning a rule birth (the break panel), that birth is drawn
+ */
 export function createMembershipChart(el, lanes, ctx) {
   const chartEl = document.createElement("div");
   chartEl.className = "chart";
@@ -55,6 +91,8 @@ export function createMembershipChart(el, lanes, ctx) {
         }
       }
     }
+    const birth = ctx.birth?.();
+    if (birth) drawBirth(u, birth);
     const omega = ctx.input(sel.lane, sel.wheel);
     if (Number.isFinite(omega)) {
       const px = u.valToPos(omega, "x", true);
@@ -107,6 +145,8 @@ export function createMembershipChart(el, lanes, ctx) {
         hi = Math.max(hi, rb.centre[k] + 2 * rb.width[k]);
       }
     }
+    const b = ctx.birth?.();
+    if (b) [lo, hi] = [Math.min(lo, b.access.lo), Math.max(hi, b.access.hi)];
     const om = ctx.input(sel.lane, sel.wheel);
     if (Number.isFinite(om)) {
       lo = Math.min(lo, om - 1);

@@ -3,6 +3,7 @@
 import { fmtNum, fmtTime } from "../format.js";
 
 const MAX = 300;
+const BREAKS = [["rule_birth", "rule birth"], ["divergence", "divergence"], ["replan", "re-plan"]];
 
 function show(v) {
   if (Array.isArray(v)) return `[${v.map((x) => fmtNum(+x)).join(", ")}]`;
@@ -25,6 +26,8 @@ export function describe(m, laneName, label = (e) => e.path) {
     case "status": return m.lane === null || m.lane === undefined ? `session ${m.status}` : `${who}: ${m.status}${m.reason ? ` — ${m.reason}` : ""}`;
     case "view": return `view: error ×${m.error_gain ?? "–"}`;
     case "resync": return `resync (${m.reason})`;
+    case "breaks": return `pause on: ${BREAKS.filter(([k]) => m[k]).map(([, text]) => text).join(", ") || "nothing"}`;
+    case "break": return `paused on ${m.on === "rule_birth" ? `a rule birth (${m.births.map((b) => `${laneName(b.lane)} wheel ${b.wheel}`).join(", ")})` : m.on === "replan" ? "a re-plan" : "a divergence"} in step ${m.event_step}`;
     case "error": return `error: ${m.message}${m.field ? ` [${m.field}]` : ""}`;
     default: return m.kind || m.type || "message";
   }
