@@ -26,6 +26,16 @@ SMALL_TEXT = """() => [...document.querySelectorAll(
   .filter(x => x[2] < 14)"""
 
 
+XY_OVERLAY = """c => Object.fromEntries(c[0].series.map((s, i) => [s, i])
+  .filter(([s]) => String(s.label).startsWith('me: ')).map(([s, i]) => {
+    const [xs, ys] = c[0].data[i];
+    const {x, y} = c[0].scales;
+    const inside = [...xs].filter((v, k) => v >= x.min && v <= x.max && ys[k] >= y.min && ys[k] <= y.max).length;
+    return [s.label, {show: s.show !== false, x: [...xs].map(v => Number.isFinite(v) ? v : null),
+                      y: [...ys].map(v => Number.isFinite(v) ? v : null), inside}];
+  }))"""
+
+
 def charts(page, el: str, then: str):
     """Evaluate `then` (a JS arrow taking the uPlot list) on the live charts inside #el."""
     return page.evaluate(CHARTS.format(id=el) + f".then({then})")
@@ -316,8 +326,17 @@ def test_compare_a_saved_run(page, live_server):
         assert num(ref) == pytest.approx(saved[names.index(lane)]["metrics"][key], rel=1e-3)
         if ratio != "–":
             assert num(ratio) == pytest.approx(num(live) / num(ref), rel=2e-3, abs=1e-3)
-    overlaid = charts(page, "chart-xy", "c => c[0].series.some(s => String(s.label).startsWith('me: '))")
-    assert overlaid, "the saved run's path is drawn on the XY chart"
+    record = get_json(f"{live_server}/api/runs/{run_id}", 30)
+    # the saved path is on the XY chart: one series per saved lane, shown, holding the run file's points, and
+    # on screen (the chart's ranges cover them)
+    paths = charts(page, "chart-xy", XY_OVERLAY)
+    assert sorted(paths) == sorted(f"me: {name}" for name in names)
+    for j, name in enumerate(names):
+        p = paths[f"me: {name}"]
+        assert p["show"] and p["x"] == record["samples"][f"L{j}.X"] and p["y"] == record["samples"][f"L{j}.Y"]
+        assert len(p["x"]) > 100 and p["inside"] > 0.95 * len(p["x"])
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.locator("#xy-card").screenshot(path=str(ARTIFACTS / "teach_compare_xy_1366x768.png"))
     assert page.omr_log.console_errors == []
 
 

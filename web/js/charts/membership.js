@@ -48,7 +48,8 @@ export function createMembershipChart(el, lanes, ctx) {
   chartEl.className = "chart";
   el.appendChild(chartEl);
   let xr = [-10, 10];
-  const { width, height } = sizeOf(chartEl, 26);
+  const legendPx = ctx.birth ? 0 : 26;
+  const { width, height } = sizeOf(chartEl, legendPx);
   const draw = (u) => {
     const sel = ctx.membership();
     const lane = lanes.find((l) => l.index === sel.lane);
@@ -114,7 +115,7 @@ export function createMembershipChart(el, lanes, ctx) {
   const opts = {
     width,
     height,
-    legend: { show: true },
+    legend: { show: !ctx.birth }, // the break panel says in words what the lines are
     cursor: { drag: { x: false, y: false }, points: { show: false } },
     scales: { x: { time: false, auto: false, range: () => xr }, y: { auto: false, range: () => [0, 1.05] } },
     axes: [
@@ -173,7 +174,7 @@ export function createMembershipChart(el, lanes, ctx) {
       dirty = true;
     },
     resize() {
-      u.setSize(sizeOf(chartEl, 26));
+      u.setSize(sizeOf(chartEl, legendPx));
       dirty = true;
     },
     destroy() {

@@ -32,11 +32,12 @@ export function createBreakPanel(els, io) {
   const which = h("select", { id: "brk-which" });
   which.setAttribute("aria-label", "Which rule birth of this step");
   which.onchange = () => (chart?.invalidate(), chart?.redraw(), render());
-  els.tools.replaceChildren(h("span", { className: "teach-note", textContent: "pause on:" }), ...labels, stepBtn, goBtn, which);
+  els.tools.replaceChildren(h("span", { className: "teach-note", textContent: "pause on:" }), ...labels, stepBtn, goBtn);
   let paused = null; // the last 'break' event (server numbers)
   let chart = null;
 
-  const birth = () => paused?.births?.[+which.value] ?? null;
+  const births = () => paused?.births ?? [];
+  const birth = () => births()[+which.value] ?? null;
   const chartCtx = {
     ...io.ctx,
     membership: () => ({ lane: birth()?.lane ?? 0, wheel: birth()?.wheel ?? 1 }),
@@ -67,9 +68,7 @@ export function createBreakPanel(els, io) {
   }
   function show(m, open) {
     paused = m;
-    const births = m?.births ?? [];
-    which.replaceChildren(...births.map((b, k) => new Option(`${io.laneName(b.lane)} · wheel ${b.wheel}`, k)));
-    which.hidden = births.length < 2;
+    which.replaceChildren(...births().map((b, k) => new Option(`${io.laneName(b.lane)} · wheel ${b.wheel}`, k)));
     chart?.invalidate();
     render();
     if (open && m) io.open(m.on === "replan" ? "preview" : "alg1");
@@ -95,7 +94,7 @@ export function createBreakPanel(els, io) {
         li("local access: window ", eq(`x1 ± σ_max·√ln(1/Mt1) = x1 ± ${fmtNum(ac.half_width)}`),
           ` = [${fmtNum(ac.lo)}, ${fmtNum(ac.hi)}] holds ${ac.in_window.length} of ${b.after.id.length} rules; accessed `,
           eq(`R_tab1 = {k : μ_k > Mt1 = ${fmtNum(ac.Mt1)}}`), `: ${fired}`)),
-      h("p", { className: "teach-note", textContent: "Chart: the rules before in grey, the accessed ones thick, the new rule dashed red, the search window shaded, x1 the vertical line." }),
+      h("p", { className: "teach-note", textContent: "Chart: the accessed rules R_tab1 thick, the others thin grey, the new rule dashed red over its curve, the search window shaded, x1 the vertical line; Mt dashed red, Mt1 dotted blue." }),
     ];
   }
 
@@ -121,7 +120,7 @@ export function createBreakPanel(els, io) {
       body = [h("h3", { textContent: "Paused on a re-plan" }), h("p", { textContent: `${paused.lanes.map(io.laneName).join(", ")} re-planned at t = ${fmtTime(paused.t)}: see “Preview steps”.` })];
     }
     if (paused && !here) body.unshift(h("p", { className: "teach-note", textContent: `The last break (t = ${fmtTime(paused.t)}); the run has gone on since.` }));
-    els.text.replaceChildren(...body);
+    els.text.replaceChildren(...(births().length > 1 ? [h("label", { className: "inline", textContent: "births in this step: " }, which)] : []), ...body);
   }
 
   return {
