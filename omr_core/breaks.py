@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from . import _kernel as K
-from .engine import Simulation
+from .engine import CHUNK, Simulation
 from .fuzzy import access_window
 
 KINDS = ("rule_birth", "divergence", "replan")
@@ -103,6 +103,41 @@ def next_stop(sim: Simulation, n: int, births: bool, divergence: bool) -> Stop |
     step = min(found)
     born, diverged = found[step]
     return Stop(step, "rule_birth" if born else "divergence", tuple(born), tuple(diverged))
+
+
+def advance_to_event(sim: Simulation, n: int, births: bool, divergence: bool, window: int = 1024) -> Stop | None:
+    """Advance up to ``n`` steps, or fewer: to the end of the step of the first rule birth or divergence.
+
+    The look-ahead window starts at ``window`` steps and doubles while nothing happens (up to ``engine.CHUNK``),
+    so right after a pause, when births come in quick succession, the run does not look a whole chunk ahead
+    every time; the work stays within a few times the steps actually run.
+
+    Parameters
+    ----------
+    sim : Simulation
+        The run, advanced in place.
+    n : int
+        Steps to advance at most (clipped to the horizon).
+    births, divergence : bool
+        Which events stop the run.
+    window : int
+        The first look-ahead [steps].
+
+    Returns
+    -------
+    Stop or None
+        The event the run stopped after (it is then at ``stop.to_step``), or None if it ran all ``n`` steps.
+    """
+    end = min(sim.step_index + max(0, int(n)), sim.total_steps)
+    while sim.step_index < end:
+        m = min(window, CHUNK, end - sim.step_index)
+        stop = next_stop(sim, m, births, divergence)
+        if stop is not None:
+            sim.advance(stop.to_step - sim.step_index)
+            return stop
+        sim.advance(m)
+        window *= 2
+    return None
 
 
 def _mu(x: float, centres: np.ndarray, widths: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ Mixed into :class:`server.session.Session`. The armed breaks are the session's (
 controller sets them) and are a viewing aid, not a run event: nothing is recorded, and the run continues from
 the pause exactly as it would have gone on (docs/protocol.md §5.4). With no break armed the session advances
 as before (one ``Simulation.advance``); armed, it looks ahead on copies of the lanes
-(:func:`omr_core.breaks.next_stop`) and advances exactly to the end of the event's step.
+(:func:`omr_core.breaks.advance_to_event`) and advances exactly to the end of the event's step.
 """
 
 from __future__ import annotations
@@ -13,8 +13,7 @@ import time
 import weakref
 from typing import Any
 
-from omr_core.breaks import KINDS, Stop, birth_report, divergence_report, next_stop
-from omr_core.engine import CHUNK
+from omr_core.breaks import KINDS, Stop, advance_to_event, birth_report, divergence_report
 
 from . import frames
 
@@ -46,16 +45,9 @@ class BreakMixin:
         if self.mode == "seeking" or not (births or divergence):
             sim.advance(n)
             return
-        end = sim.step_index + n
-        while sim.step_index < end and not self._done():
-            m = min(CHUNK, end - sim.step_index)
-            stop = next_stop(sim, m, births, divergence)
-            if stop is None:
-                sim.advance(m)
-                continue
-            sim.advance(stop.to_step - sim.step_index)
+        stop = advance_to_event(sim, n, births, divergence)
+        if stop is not None:
             self._pause_on(stop)
-            return
 
     def _break_on_replan(self) -> None:
         """After a change was applied: pause if a preview lane re-planned and the re-plan break is armed."""

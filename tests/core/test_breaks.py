@@ -33,12 +33,10 @@ def pause_on_births(cfg, limit: int) -> tuple[Simulation, list[tuple[breaks.Stop
     stops = []
     while not sim.finished and len(stops) < limit:
         before = [sim.rule_bases(j) for j in range(len(sim.lanes))]
-        stop = breaks.next_stop(sim, 20_000, births=True, divergence=False)
-        if stop is None:
-            sim.advance(20_000)
-            continue
-        sim.advance(stop.to_step - sim.step_index)
-        stops.append((stop, before, [breaks.birth_report(sim, b) for b in stop.births]))
+        stop = breaks.advance_to_event(sim, 10**6, births=True, divergence=False, window=16)  # as the server
+        if stop is not None:
+            assert sim.step_index == stop.to_step
+            stops.append((stop, before, [breaks.birth_report(sim, b) for b in stop.births]))
     return sim, stops
 
 
