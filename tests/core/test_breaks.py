@@ -6,8 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from omr_core import breaks
+from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
 from .helpers import preset, run
@@ -15,7 +18,7 @@ from .helpers import preset, run
 DT = 1e-4
 
 
-def every_step(name: str = "fig8_figure_eight", horizon: float = 0.3):
+def every_step(name: str = "fig8_figure_eight", horizon: float = 0.3) -> RunConfig:
     """A short run that records a sample at every step (so its rule counts are a per-step history)."""
     return preset(name, horizon=horizon, record_rate=1 / DT, sample_cap=8192)
 
@@ -154,3 +157,25 @@ def test_a_report_is_read_right_after_its_step():
     stop = breaks.next_stop(sim, 100, births=True, divergence=False)
     with pytest.raises(ValueError, match="step \\+ 1"):
         breaks.birth_report(sim, stop.births[0])
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    mt=st.floats(0.2, 0.9),
+    mt1_frac=st.floats(0.1, 0.9),
+    width=st.floats(1.0, 8.0),
+    offset_frac=st.floats(-0.9, 0.9),
+)
+def test_pauses_match_the_unpaused_history_for_any_network_settings(mt, mt1_frac, width, offset_frac):
+    """Property: for any sane Mt1 < Mt and new-rule offset/width (method.md §5), the pauses are exactly the steps
+    where the unpaused run's R_i grew, each report's M_max is below Mt and its new rule is accessed."""
+    offset = offset_frac * width * math.sqrt(math.log(1 / mt))  # |c_new − x1| < σ_new·√ln(1/Mt): sane
+    cfg = every_step(horizon=0.05)
+    lane = cfg.lanes[1].model_copy(update={"Mt": mt, "Mt1": mt1_frac * mt, "rule_width": width, "rule_offset": offset})
+    cfg = RunConfig.model_validate({**cfg.model_dump(), "lanes": [cfg.lanes[0].model_dump(), lane.model_dump()]})
+    expected = birth_steps(run(cfg).samples(), 2)
+    _, stops = pause_on_births(cfg, limit=len(expected) + 1)
+    assert [s.step for s, _, _ in stops] == expected
+    for _, _, reports in stops:
+        for rep in reports:
+            assert rep["criterion"]["m_max"] < mt and rep["new"]["id"] in rep["access"]["id"]
