@@ -16,3 +16,11 @@ test("a change is logged under the panel's label, not its path", () => {
   assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "Gamma_r", old: 1, new: 2 }, name, label), "SOFNN: Γr 1 → 2");
   assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "k1", old: 1, new: 2 }, name, label), "SOFNN: k1 1 → 2");
 });
+
+test("break on event: the armed breaks and each pause are logged (they are not run events)", () => {
+  assert.equal(describe({ kind: "breaks", rule_birth: true, divergence: false, replan: true }, name), "pause on: rule birth, re-plan");
+  assert.equal(describe({ kind: "breaks", rule_birth: false, divergence: false, replan: false }, name), "pause on: nothing");
+  const birth = { kind: "break", on: "rule_birth", event_step: 7, births: [{ lane: 1, wheel: 2 }, { lane: 1, wheel: 4 }] };
+  assert.equal(describe(birth, name), "paused on a rule birth (SOFNN wheel 2, SOFNN wheel 4) in step 7");
+  assert.equal(describe({ kind: "break", on: "divergence", event_step: 9, births: [] }, name), "paused on a divergence in step 9");
+});
