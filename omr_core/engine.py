@@ -292,8 +292,9 @@ class Simulation:
         The copies go through the same per-lane stepping as :meth:`advance` (kernel segments, margin checks), so
         their first m steps are bit for bit the run's next m steps. The run's state, samples, digest and step
         are not changed: this relies on ``_advance_lane`` changing only the lane it is given (anything it
-        consumed from the simulation itself would be consumed by the look-ahead too). Used to find where an event (a rule birth, a divergence) will happen, so that the run
-        can then stop exactly there (``omr_core.breaks``).
+        consumed from the simulation itself would be consumed by the look-ahead too). Used to find where an
+        event (a rule birth, a divergence) will happen, so that the run can then stop exactly there
+        (``omr_core.breaks``).
 
         Parameters
         ----------
