@@ -212,6 +212,19 @@ def page(browser, live_server, request):
     assert log.csp_violations == [], "a Content-Security-Policy refusal in the console"
 
 
+def wait_async(pg, fn: str, arg=None, timeout: float = 30_000):
+    """Poll an async page function (one returning a Promise, e.g. a fetch) until its value is truthy.
+
+    Playwright's ``wait_for_function`` takes a returned Promise for a truthy value and returns at once, so a
+    predicate that has to await goes through ``page.evaluate`` (which awaits it), polled here on the state.
+    """
+    deadline = time.monotonic() + timeout / 1000
+    while not (value := pg.evaluate(fn, arg)):
+        assert time.monotonic() < deadline, f"still false after {timeout / 1000:.0f} s: {fn}"
+        pg.wait_for_timeout(100)
+    return value
+
+
 def wait_dashboard(pg, timeout: float = 60_000) -> None:
     """Wait until the session socket is open and the first hello has been applied (a state wait: generous, since
     a shared machine running software WebGL can be slow)."""

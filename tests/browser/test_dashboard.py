@@ -17,6 +17,7 @@ from .conftest import (
     recorded_page,
     start_server,
     stop_server,
+    wait_async,
     wait_dashboard,
 )
 
@@ -151,13 +152,14 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     # typed entry, then the per-parameter reset back to the preset value
     box.fill("4.5")
     box.press("Enter")
-    dashboard.wait_for_function(
+    wait_async(
+        dashboard,
         f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 4.5)",
         timeout=10_000,
     )
     lane_cell(dashboard, "k1", 0).locator(".reset").click()
-    dashboard.wait_for_function(
-        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)", timeout=10_000
+    wait_async(
+        dashboard, f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 === 3)"
     )
     assert dashboard.omr_log.console_errors == []
 
@@ -190,7 +192,7 @@ def test_diverging_lane_is_reported(dashboard):
     box = cell.locator("input[type=text]").first
     box.fill("300")
     box.press("Enter")
-    dashboard.wait_for_selector("#stability [data-level='unstable']", timeout=10_000)
+    dashboard.wait_for_selector("#stability [data-level='unstable']", timeout=30_000)
     dashboard.click("#btn-play")
     toast = dashboard.locator(".toast.error").filter(has_text=re.compile("diverg", re.I))
     toast.first.wait_for(timeout=20_000)
@@ -335,10 +337,10 @@ def test_resetting_change_is_announced(dashboard, live_server):
     dt.fill("0.0002")
     dt.press("Enter")
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function(
+    wait_async(
+        dashboard,
         f"() => fetch('/api/sessions/{sid_of(dashboard)}').then(r => r.json())"
         ".then(s => s.config.scenario.dt === 0.0002)",
-        timeout=10_000,
     )
     assert session_json(live_server, dashboard)["t"] == 0
 

@@ -12,6 +12,7 @@ from .conftest import (
     recorded_page,
     start_server,
     stop_server,
+    wait_async,
     wait_dashboard,
 )
 from .test_dashboard import call, open_with, sid_of
@@ -200,6 +201,4 @@ def test_pressing_a_slider_does_not_jump_its_value(dashboard, live_server):
     dashboard.mouse.down()
     dashboard.mouse.move(x + 15, y, steps=5)
     dashboard.mouse.up()
-    dashboard.wait_for_function(
-        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 > 3)", timeout=10_000
-    )
+    wait_async(dashboard, f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => s.config.lanes[0].k1 > 3)")

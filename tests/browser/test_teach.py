@@ -15,7 +15,7 @@ import pytest
 
 from server.config import REPO_ROOT
 
-from .conftest import ARTIFACTS, get_json, wait_dashboard
+from .conftest import ARTIFACTS, get_json, wait_async, wait_dashboard
 
 pytestmark = pytest.mark.browser
 CHARTS = "import('/js/ui/uplot-tracked.js').then(m => m.chartsIn(document.getElementById('{id}')))"
@@ -42,7 +42,7 @@ def charts(page, el: str, then: str):
 
 
 def wait_charts(page, el: str, cond: str) -> None:
-    page.wait_for_function("() => " + CHARTS.format(id=el) + f".then({cond})", timeout=15_000)
+    wait_async(page, "() => " + CHARTS.format(id=el) + f".then({cond})", timeout=15_000)
 
 
 def send_json(page, method: str, url: str, body) -> None:
@@ -77,9 +77,7 @@ def show_explain(page, view: str) -> None:
 
 
 def wait_config(page, sid: str, js_test: str) -> None:
-    page.wait_for_function(
-        f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => {js_test})", timeout=40_000
-    )
+    wait_async(page, f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => {js_test})", timeout=40_000)
 
 
 def set_k1(page, lane: int, value: str) -> None:
