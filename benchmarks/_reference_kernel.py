@@ -49,10 +49,15 @@ def reference_advance_lane(
     acc_idx,
     acc_zeta,
     acc_n,
+    noise,
     qw_out,
     samp_out,
 ):
-    """``advance_lane`` written flat (see the module docstring); same arguments and return value."""
+    """``advance_lane`` written flat (see the module docstring); same arguments and return value.
+
+    Without disturbances only: exact measurements (``noise`` has no rows) and the plant's friction equal to the
+    nominal ``D_omega`` (what the benchmark runs).
+    """
     R, L = scen[K.SC_R], scen[K.SC_L]
     reading = int(scen[K.SC_READING])
     scale, gyro_on, mass = scen[K.SC_SCALE], scen[K.SC_GYRO] != 0.0, scen[K.SC_MASS]

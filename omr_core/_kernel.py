@@ -35,7 +35,8 @@ N_LP = 13
 
 # Scenario scalars.
 SC_R, SC_L, SC_READING, SC_SCALE, SC_GYRO, SC_MASS = 0, 1, 2, 3, 4, 5
-N_SC = 6
+SC_MU = 6  # the plant's viscous friction of wheels 1..4 (SC_MU .. SC_MU + 3), Dω of eq. (4)
+N_SC = 10
 
 # Sample columns: signals.
 C_T = 0
@@ -185,6 +186,7 @@ def advance_lane(
     acc_idx,
     acc_zeta,
     acc_n,
+    noise,
     qw_out,
     samp_out,
 ):
@@ -194,6 +196,11 @@ def advance_lane(
     accumulators' maxima then run over every step since the lane started). Returns ``(steps_done,
     samples_written, status_bits)``; on divergence the state is left at its last sane value and ``steps_done``
     counts the steps before it.
+
+    ``scen`` and ``M_inv`` are the lane's plant (:mod:`~omr_core.disturbances`); ``M`` and ``D_omega`` are the
+    controller's nominal model. ``noise`` holds one row per step (X, Y, θ, ω1..ω4) added to the state the
+    controller measures; with no rows the controller measures the true state. The plant, the recorded pose,
+    wheel speeds and errors, and every metric use the true state.
     """
     ref = np.empty(6)
     pd = np.empty(6)
@@ -219,24 +226,34 @@ def advance_lane(
     Mt, Mt1, offset, width = lp[LP_MT], lp[LP_MT1], lp[LP_OFFSET], lp[LP_WIDTH]
     omega = state[3:7]
     q = state[0:3]
+    D_plant = scen[SC_MU : SC_MU + 4]
+    noisy = noise.shape[0] > 0
+    meas = np.empty(7) if noisy else state  # what the controller measures (the state itself without noise)
+    omega_m = meas[3:7]
+    q_m = meas[0:3]
+    E_t = np.empty(3) if noisy else E  # the true errors, for the record and the metrics
+    e_t = np.empty(3) if noisy else e
     status = 0
     n_samp = 0
     for j in range(n):
         k = k0 + j
         t = k * dt
+        if noisy:
+            for c in range(7):
+                meas[c] = state[c] + noise[j, c]
         reference_point(t, traj, plan, ref)  # step 2
-        tracking_errors(q, ref, E, e)  # step 3: eqs. (14)-(15)
-        outer_loop(q, ref, e, k_gain, v_c)  # eq. (16)
+        tracking_errors(q_m, ref, E, e)  # step 3: eqs. (14)-(15)
+        outer_loop(q_m, ref, e, k_gain, v_c)  # eq. (16)
         wheel_speeds(v_c, R, L, omega_d)  # eq. (1)
         for i in range(4):
             omega_dot_d[i] = 0.0 if k == 0 else (omega_d[i] - omega_d_prev[i]) / dt
             omega_d_prev[i] = omega_d[i]
-        sliding_surface(omega_d, omega, s)  # step 4
+        sliding_surface(omega_d, omega_m, s)  # step 4
         if sofnn:  # step 5: Algorithm 1 per wheel
             for i in range(4):
                 F_hat[i], _, full = sofnn_output(
                     i,
-                    omega[i],
+                    omega_m[i],
                     Mt,
                     Mt1,
                     offset,
@@ -255,7 +272,7 @@ def advance_lane(
                 )
                 if full == RULES_FULL:
                     status |= ST_RULES_FULL
-        smc_torque(M, D_omega, omega_dot_d, omega, F_hat, H, s, tau)  # step 6: eq. (13)
+        smc_torque(M, D_omega, omega_dot_d, omega_m, F_hat, H, s, tau)  # step 6: eq. (13)
         uncertainty(omega, t, reading, scen[SC_SCALE], F)  # eq. (29)
         body_velocity(omega, R, L, v)  # eq. (2), at ω_k
         if scen[SC_GYRO] != 0.0:
@@ -264,6 +281,8 @@ def advance_lane(
                 F[i] += gyro[i]
         if not _finite(tau, F):  # diverged before step k: record nothing of it
             return j, n_samp, status | ST_DIVERGED
+        if noisy:
+            tracking_errors(q, ref, E_t, e_t)
         if decim > 0 and k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
             _record(
                 samp_out[n_samp],
@@ -271,8 +290,8 @@ def advance_lane(
                 state,
                 traj,
                 ref,
-                E,
-                e,
+                E_t,
+                e_t,
                 omega_d,
                 s,
                 tau,
@@ -284,9 +303,9 @@ def advance_lane(
                 pd,
             )
             n_samp += 1
-        _accumulate(t, dt, e, tau, tau_prev, k == 0, acc_n, acc)
+        _accumulate(t, dt, e_t, tau, tau_prev, k == 0, acc_n, acc)
         saved[:] = state
-        wheel_step(omega, tau, F, D_omega, M_inv, dt)  # step 7: eq. (4)
+        wheel_step(omega, tau, F, D_plant, M_inv, dt)  # step 7: eq. (4), the plant's Dω and M⁻¹
         pose_step(q, v, dt)
         if not _is_sane(state):
             state[:] = saved

@@ -34,6 +34,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from .disturbances import MAX_SCHEDULED, ScheduledDisturbance
+
 GROUPS = (
     "lane",
     "outer loop",
@@ -495,6 +497,35 @@ class RunConfig(_Model):
         json_schema_extra={"x-live": False},
     )
     preset: str | None = Field(None, max_length=64, description="Preset this config started from.")
+    disturbances: list[ScheduledDisturbance] = Field(
+        default_factory=list,
+        max_length=MAX_SCHEDULED,
+        description="Scheduled disturbances (a kick, a plant step or ramp, sensor noise; omr_core.disturbances).",
+        json_schema_extra={"x-live": False},
+    )
+
+    @model_validator(mode="after")
+    def _disturbance_targets(self) -> RunConfig:
+        n, horizon = len(self.lanes), self.scenario.horizon
+        for i, d in enumerate(self.disturbances):
+            lanes = d.lanes or []
+            if any(j >= n for j in lanes) or len(set(lanes)) != len(lanes):
+                field, message = "lanes", f"disturbance {i} targets lanes {lanes}: each lane once, of lanes 0..{n - 1}"
+            elif d.at > horizon:
+                field, message = "at", f"disturbance {i} at {d.at:g} s is beyond the horizon {horizon:g} s"
+            else:
+                continue
+            raise PydanticCustomError(
+                "cross_field",
+                "{message}",
+                {
+                    "rule": "disturbance_targets",
+                    "field": f"disturbances.{i}.{field}",
+                    "allowed": f"lanes 0..{n - 1}, each once (null: all), at ≤ the horizon",
+                    "message": message,
+                },
+            )
+        return self
 
     @model_validator(mode="after")
     def _unique_names(self) -> RunConfig:

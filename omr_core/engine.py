@@ -28,6 +28,7 @@ from .config import (
     stability_ratios,
 )
 from .control import CONTROLLERS
+from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv
@@ -97,6 +98,9 @@ class Lane:
     margin_seconds: float = 0.0
     first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
     first_call_steps: int = 0
+    plant: Plant | None = None  # where the lane's plant differs from the scenario (disturbances.py)
+    scen: np.ndarray | None = None  # the plant's kernel scalars (the scenario's, disturbed)
+    M_inv: np.ndarray | None = None  # the plant's M⁻¹ (the controller keeps the nominal M)
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -120,10 +124,11 @@ def scenario_scalars(scenario: ScenarioConfig) -> np.ndarray:
     scen[K.SC_SCALE] = scenario.uncertainty.scale
     scen[K.SC_GYRO] = float(r.gyroscopic)
     scen[K.SC_MASS] = r.m
+    scen[K.SC_MU : K.SC_MU + 4] = r.mu
     return scen
 
 
-class Simulation:
+class Simulation(Disturbed):
     """A scenario with one or more lanes, advanced in lockstep chunks.
 
     Parameters
@@ -165,6 +170,7 @@ class Simulation:
             1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
         ]
         self.recorder = Recorder(n_cols, sc.sample_cap if record else 8, max_cols)
+        self._dist_init()
         for lane in self.lanes:
             if lane.config.preview:
                 self._replan(lane)
@@ -192,10 +198,12 @@ class Simulation:
         """Advance every lane by up to ``n_steps`` steps (stops at the horizon); returns the steps done."""
         n_steps = max(0, min(int(n_steps), self.total_steps - self.step_index))
         done = 0
-        while done < n_steps:
-            n = min(CHUNK, n_steps - done)
+        while done < n_steps:  # disturbances and ramp updates land between chunks, at their steps
+            n = min(CHUNK, n_steps - done, max(1, self._dist_next - self.step_index))
             self._advance_chunk(n)
             done += n
+            if self.step_index >= self._dist_next:
+                self._dist_due()
         return done
 
     def run_to_end(self) -> None:
@@ -251,9 +259,9 @@ class Simulation:
                 self.dt,
                 self.decim if self.record else 0,
                 self.traj,
-                self.scen,
+                lane.scen,
                 self.M,
-                self.M_inv,
+                lane.M_inv,
                 self.D_omega,
                 self.J_plus,
                 lane.lp,
@@ -263,6 +271,7 @@ class Simulation:
                 lane.tau_prev,
                 lane.acc,
                 *rule_arrays(lane.rules),
+                self._dist_noise(lane, k, seg),
                 qw[steps:],
                 rows[n_samp:],
             )
@@ -299,8 +308,8 @@ class Simulation:
             self.dt,
             self.traj,
             lane.plan,
-            self.scen,
-            self.M_inv,
+            lane.scen,
+            lane.M_inv,
             self.J_plus,
             lane.lp,
             lane.state,
@@ -311,7 +320,7 @@ class Simulation:
         """Record the margin before step ``step`` in the lane's low-rate series."""
         t0 = time.perf_counter()
         r = lane.rules
-        args = (step * self.dt, self.dt, self.traj, lane.plan, self.scen, self.M_inv, self.J_plus, lane.lp)
+        args = (step * self.dt, self.dt, self.traj, lane.plan, lane.scen, lane.M_inv, self.J_plus, lane.lp)
         rho, rho_fast, term, ok = margin_check(*args, lane.state, r["centres"], r["widths"], r["theta"], r["n_rules"])
         if not ok:
             m = self._lane_margin(lane, step)
@@ -418,6 +427,7 @@ class Simulation:
         sc = self.config.scenario
         if kind == "scenario":
             self.scen[:] = scenario_scalars(sc)
+            self._dist_refresh()
             if path.startswith("trajectory"):
                 self.traj[:] = trajectory_array(sc.trajectory)
                 for lane in self.lanes:

@@ -30,6 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
+from .disturbances import MAX_DISTURBANCES, Disturbance, Lanes
 from .engine import SIGNAL_NAMES, Simulation
 from .margin import TERMS
 
@@ -71,6 +72,16 @@ class EventRecord(BaseModel):
     new: Any
 
 
+class DisturbanceRecord(BaseModel):
+    """One applied disturbance: before which step, the target lanes, what, and whether the schedule held it."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+    step: int = Field(ge=0)
+    lanes: Lanes
+    disturbance: Disturbance
+    scheduled: bool = False
+
+
 class MarginRecord(BaseModel):
     """A lane's one-step margin checks (method.md §10): times, ρ, ρ_fast, the critical term; and its summary."""
 
@@ -108,6 +119,7 @@ class RunRecord(BaseModel):
     software: dict[str, str]
     config: RunConfig
     events: list[EventRecord] = Field(max_length=MAX_EVENTS)
+    disturbances: list[DisturbanceRecord] = Field(default_factory=list, max_length=MAX_DISTURBANCES)
     steps: int = Field(ge=0)
     inputs_digest: str
     lanes: list[LaneRecord]
@@ -142,9 +154,16 @@ def software_versions() -> dict[str, str]:
     }
 
 
-def inputs_digest(config: RunConfig, events: list[dict[str, Any]], steps: int) -> str:
-    """SHA-256 of what determines a run (configuration, events, steps), to tell edits from drift."""
-    text = json.dumps([config.model_dump(mode="json"), events, steps], sort_keys=True, allow_nan=False)
+def inputs_digest(
+    config: RunConfig, events: list[dict[str, Any]], steps: int, disturbances: list[dict[str, Any]] | None = None
+) -> str:
+    """SHA-256 of what determines a run (configuration, events, steps, disturbances), to tell edits from drift.
+
+    A run without disturbances hashes as before they existed (a file from then keeps its digest).
+    """
+    cfg = config.model_dump(mode="json", exclude=None if config.disturbances else {"disturbances"})
+    inputs = [cfg, events, steps] + ([disturbances] if disturbances else [])
+    text = json.dumps(inputs, sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -166,7 +185,8 @@ def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVEN
         Bytes.
     """
     samples = EXPORT_MAX_ROWS * (1 + len(SIGNAL_NAMES) * n_lanes) * _BYTES_PER_NUMBER
-    return samples + _lanes_bound(n_lanes, rule_capacity, n_events) + _EVENT_BYTES * n_events + 1_000_000
+    disturbances = _EVENT_BYTES * MAX_DISTURBANCES
+    return samples + _lanes_bound(n_lanes, rule_capacity, n_events) + _EVENT_BYTES * n_events + disturbances + 1_000_000
 
 
 def _lanes_bound(n_lanes: int, rule_capacity: int, n_events: int) -> int:
@@ -178,6 +198,7 @@ def _lanes_bound(n_lanes: int, rule_capacity: int, n_events: int) -> int:
 
 SECTION_BYTES = {  # the largest raw section load_run decodes (the samples are decoded column by column)
     "events": _EVENT_BYTES * MAX_EVENTS,
+    "disturbances": _EVENT_BYTES * MAX_DISTURBANCES,
     "lanes": _lanes_bound(MAX_LANES, _RULE_CAPACITY, MAX_EVENTS),
     "samples": MAX_BYTES,
     "default": 1_000_000,
@@ -243,6 +264,7 @@ def _lane_record(sim: Simulation, j: int) -> dict[str, Any]:
 def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
+    disturbances = [d.to_dict() for d in sim.disturbances]
     lanes = [{**_lane_record(sim, j), "margin": _export_margin(sim, j)} for j in range(len(sim.lanes))]
     return {
         "format": FORMAT,
@@ -250,8 +272,9 @@ def export_run(sim: Simulation) -> dict[str, Any]:
         "software": software_versions(),
         "config": sim.initial_config.model_dump(mode="json"),
         "events": events,
+        "disturbances": disturbances,
         "steps": sim.step_index,
-        "inputs_digest": inputs_digest(sim.initial_config, events, sim.step_index),
+        "inputs_digest": inputs_digest(sim.initial_config, events, sim.step_index, disturbances),
         "lanes": lanes,
         "samples": {k: v.tolist() for k, v in _thinned_samples(sim).items()},
         "digest": sim.digest(),
@@ -386,6 +409,7 @@ def _validate_head(doc: dict[str, Any]) -> RunRecord:
         kind = "not_finite" if err["type"] == "finite_number" else "invalid_run"
         raise RunError(where, err["msg"], kind=kind) from None
     _check_structure(record)
+    _check_disturbances(record)
     return record
 
 
@@ -419,6 +443,19 @@ def _check_structure(record: RunRecord) -> None:
                 f"{event.path!r} resets the session, so it cannot be an event of a run",
                 "the live paths of the config schema",
             )
+
+
+def _check_disturbances(record: RunRecord) -> None:
+    """Disturbances are in step order, within the recorded steps, aimed at lanes of the configuration."""
+    n_lanes, previous = len(record.config.lanes), 0
+    for i, d in enumerate(record.disturbances):
+        if not previous <= d.step <= record.steps:
+            raise RunError(
+                f"disturbances[{i}].step", f"step {d.step} is out of order", f"{previous} to {record.steps}, in order"
+            )
+        previous = d.step
+        if any(j >= n_lanes for j in d.lanes) or len(set(d.lanes)) != len(d.lanes):
+            raise RunError(f"disturbances[{i}].lanes", f"lanes {d.lanes}", f"lanes 0 to {n_lanes - 1}, each once")
 
 
 def _load_samples(raw: msgspec.Raw, record: RunRecord) -> dict[str, np.ndarray]:
@@ -511,6 +548,9 @@ def replay(
             kind="limit",
         )
     sim = Simulation(record.config)
+    for d in record.disturbances:
+        if not d.scheduled:  # the configuration's schedule queues the others itself
+            sim.schedule(d.step, d.disturbance, d.lanes)
     for i, event in enumerate(record.events):
         _advance_to(sim, event.step, cancel)
         try:
@@ -586,6 +626,7 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
         {
             "lanes": [_lane_record(sim, j) for j in range(len(sim.lanes))],
             "events": [e.to_dict() for e in sim.events],
+            "disturbances": [d.to_dict() for d in sim.disturbances],
         }
     )
     lanes = [lane.model_dump() for lane in record.lanes]
@@ -608,6 +649,9 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
         "plans": per_lane(("plans",)),
         "lane status": per_lane(("name", "controller", "status", "reason")),
         "events": _first_difference("events", [e.model_dump() for e in record.events], export["events"]),
+        "disturbances": _first_difference(
+            "disturbances", [d.model_dump() for d in record.disturbances], export["disturbances"]
+        ),
     }
 
 
@@ -632,8 +676,9 @@ def verdict(record: RunRecord, differences: dict[str, str | None]) -> str:
 def _likely_cause(record: RunRecord, digest_matches: bool) -> str:
     """Why a replay differs."""
     events = [e.model_dump() for e in record.events]
-    if inputs_digest(record.config, events, record.steps) != record.inputs_digest:
-        return "the configuration or events were edited after export"
+    disturbances = [d.model_dump() for d in record.disturbances]
+    if inputs_digest(record.config, events, record.steps, disturbances) != record.inputs_digest:
+        return "the configuration, events or disturbances were edited after export"
     if digest_matches:
         return "the same inputs give the recorded digest, so the differing sections were edited after export"
     here = software_versions()

@@ -68,7 +68,8 @@ def one_step(sim, lane, x, acc):
     rows = np.empty((2, K.N_COL))
     done, _, bits = K.advance_lane(
         sim.step_index, 1, sim.dt, 10**9, sim.traj, sim.scen, sim.M, sim.M_inv, sim.D_omega, sim.J_plus,
-        L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules), qw, rows,
+        L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules),
+        np.empty((0, 7)), qw, rows,
     )  # fmt: skip
     assert done == 1 and bits == 0 and (rules["n_rules"] == n_before).all(), "the step grew a rule: pick another state"
     out = [state, prev] + [rules["theta"][i, pos] for i, (pos, _) in enumerate(acc)]

@@ -28,6 +28,8 @@ NAMES = [
     "fig15_line_preview",
     "fig16_circle_preview",
     "fig16_entry_sweep",
+    "fig8_kick",
+    "fig8_payload",
 ]
 OKABE_ITO = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"}
 T = np.linspace(0.0, 30.0, 3001)
@@ -47,6 +49,8 @@ EXPECTED = {  # name: (equation, horizon, initial pose, controllers, preview fla
     "fig15_line_preview": (31, 10.0, (1.0, 1.5, 0.0), ["sofnn_smc"] * 2, [True, False]),
     "fig16_circle_preview": (32, 4 * math.pi, (0.0, 0.0, 0.0), ["sofnn_smc"] * 2, [True, False]),
     "fig16_entry_sweep": (32, 4 * math.pi, (0.0, 0.0, 0.0), ["sofnn_smc"] * 4, [True] * 4),
+    "fig8_kick": (28, 8 * math.pi, (0.1, 0.2, 0.0), ["smc", "sofnn_smc"], [False, False]),
+    "fig8_payload": (28, 8 * math.pi, (0.1, 0.2, 0.0), ["smc", "sofnn_smc"], [False, False]),
 }
 
 
