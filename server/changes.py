@@ -198,6 +198,7 @@ class ChangeMixin:
 
     def _reset(self, config: RunConfig, hidden: list[bool] | None = None) -> None:
         self.sim = Simulation(config)
+        self._announced = len(self.sim.disturbances)
         self.scheduled.clear()
         self.mode, self.run_to_end = "ready", False
         self.hidden = hidden if hidden is not None else (self.hidden + [False] * 8)[: len(config.lanes)]
@@ -295,8 +296,9 @@ class ChangeMixin:
         self.mode, self.run_to_end = "seeking", False
         try:
             if target < sim.step_index:
-                pending = sorted([*sim.events, *self.scheduled], key=lambda e: e.step)
+                pending = sorted([*sim.events, *self._live(sim.disturbances), *self.scheduled], key=lambda e: e.step)
                 self.sim = Simulation(sim.initial_config)
+                self._announced = len(self.sim.disturbances)
                 self.scheduled.clear()
                 self.scheduled.extend(pending)
             while self.sim.step_index < target and not self._stop and not self._done():

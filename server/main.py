@@ -15,7 +15,7 @@ from fastapi.staticfiles import StaticFiles
 
 from . import viser_proxy
 from .api import ws
-from .api.routes import health, lanes, lessons, pages, presets, runs, schema, sessions, tune
+from .api.routes import disturbances, health, lanes, lessons, pages, presets, runs, schema, sessions, tune
 from .boundary import Boundary, allowed_hosts
 from .config import Settings, get_settings
 from .errors import declare_errors, install_handlers
@@ -70,7 +70,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_handlers(app)
-    for module in (health, presets, schema, sessions, lanes, runs, tune, lessons):
+    for module in (health, presets, schema, sessions, disturbances, lanes, runs, tune, lessons):
         app.include_router(module.router)
     app.include_router(ws.router)
     app.include_router(viser_proxy.router)

@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
 from omr_core.config import LaneConfig, RunConfig
+from omr_core.disturbances import Disturbance, Lanes
 
 PROTOCOL_VERSION = 1
 Cid = Annotated[str, Field(max_length=64)] | int | None
@@ -72,6 +73,13 @@ class ParamPatch(_Strict):
     def _finite(cls, v: Any) -> Any:
         check_finite(v)
         return v
+
+
+class DisturbCreate(_Strict):
+    """One disturbance applied now (the body of POST /disturb and the websocket ``disturb``)."""
+
+    lanes: Lanes | None = Field(None, description="Target lanes, each once (null: all lanes).")
+    disturbance: Disturbance = Field(description="What: kick, mass, inertia, scale, friction or noise.")
 
 
 class TransportCommand(_Strict):
@@ -316,6 +324,12 @@ class SetMsg(_Msg):
         return v
 
 
+class DisturbMsg(_Msg, DisturbCreate):
+    """Apply a disturbance before the current step (the fields of :class:`DisturbCreate`)."""
+
+    type: Literal["disturb"]
+
+
 class PlayMsg(_Msg):
     """Start or resume paced stepping."""
 
@@ -378,7 +392,17 @@ class SubscribeMsg(_Msg):
 
 
 ClientMessage = Annotated[
-    SetMsg | PlayMsg | PauseMsg | StepMsg | ResetMsg | SpeedMsg | RunToEndMsg | SeekMsg | ViewMsg | SubscribeMsg,
+    SetMsg
+    | DisturbMsg
+    | PlayMsg
+    | PauseMsg
+    | StepMsg
+    | ResetMsg
+    | SpeedMsg
+    | RunToEndMsg
+    | SeekMsg
+    | ViewMsg
+    | SubscribeMsg,
     Field(discriminator="type"),
 ]
 CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)

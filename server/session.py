@@ -25,6 +25,7 @@ from omr_core.engine import Simulation
 
 from .changes import ChangeMixin
 from .config import Settings
+from .disturb import DisturbMixin
 from .errors import ApiError
 from .hub import Hub, Outbox
 from .scene import SessionScene
@@ -32,7 +33,7 @@ from .scene_feed import SceneFeed
 from .stream import StreamMixin
 
 
-class Session(ChangeMixin, StreamMixin):
+class Session(ChangeMixin, DisturbMixin, StreamMixin):
     """A scenario, its lanes and their transport, stepped by one worker thread.
 
     Parameters
@@ -45,8 +46,8 @@ class Session(ChangeMixin, StreamMixin):
         The server's event loop (messages are posted to it).
     scene : SessionScene or None
         The viser scene (None: no 3D scene).
-    scheduled : list of runs.EventRecord, optional
-        Events to apply at their steps (an imported run replays them).
+    scheduled : list of runs.EventRecord and runs.DisturbanceRecord, optional
+        Events and live disturbances to apply at their steps (an imported run replays them).
     replay : dict, optional
         The digest comparison of an imported run.
     """
@@ -69,6 +70,7 @@ class Session(ChangeMixin, StreamMixin):
         self.outbox = Outbox(loop)
         self.feed = SceneFeed(scene)
         self.sim = Simulation(config)
+        self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)
         self.scheduled: deque[Any] = deque(sorted(scheduled or [], key=lambda e: e.step))
         self.mode = "ready"  # ready | running | paused | seeking
@@ -246,12 +248,17 @@ class Session(ChangeMixin, StreamMixin):
             stop = min(stop, sim.step_index + 200_000)  # stays responsive to stop() on long steps
             t0 = time.perf_counter()
             sim.advance(stop - sim.step_index)
+            self._announce_disturbances()
             if self.run_to_end and stop > 0:
                 spent = time.perf_counter() - t0
                 self._rte_chunk = int(min(200_000, max(1000, self._rte_chunk * (0.005 / max(spent, 1e-5)) ** 0.5)))
         return sim.step_index
 
     def _apply_scheduled(self, ev: Any) -> None:
+        if hasattr(ev, "disturbance"):
+            self._apply_scheduled_disturbance(ev)
+            self._announce_disturbances()
+            return
         scope = "scenario" if ev.scope == "scenario" else int(ev.scope)
         event = self.sim.set(scope, ev.path, ev.new)
         self._announce_set(event, None, None, silent=self.mode == "seeking")

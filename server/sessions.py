@@ -247,7 +247,8 @@ class SessionManager:
         record = await loop.run_in_executor(self._replayer, self._load, raw)
         del raw  # the caller passes the only reference: the file's bytes are freed before the replay
         self.check_limits(record.config)
-        config, events = record.config, list(record.events)
+        config = record.config
+        events = sorted([*record.events, *(d for d in record.disturbances if not d.scheduled)], key=lambda e: e.step)
         cancel = threading.Event()
         job = loop.run_in_executor(self._replayer, self._replay, record, cancel)
         del record

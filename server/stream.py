@@ -170,7 +170,9 @@ class StreamMixin:
             "step": sim.step_index,
             "t": sim.time,
             "status": self.status,
-            "events": [self._event_dict(e) for e in sim.events],
+            "events": sorted(
+                [*(self._event_dict(e) for e in sim.events), *self._disturbance_events()], key=lambda e: e["step"]
+            ),
             "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
             "history": frames.history(cols, sim.time, client.window, self._history_rows(client, len(cols))),

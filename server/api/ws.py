@@ -134,6 +134,8 @@ def handle(session: Session, client: Client, text: str) -> None:
             fut = session.submit(
                 "set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid, origin=client.id
             )
+        elif msg.type == "disturb":
+            fut = session.submit("disturb", disturbance=msg.disturbance, lanes=msg.lanes, cid=cid, origin=client.id)
         elif msg.type in TRANSPORT_TYPES:
             fut = session.submit(
                 "transport",
