@@ -54,8 +54,8 @@ MASS_MAX, INERTIA_MAX, MU_MAX, SCALE_MAX = 1000.0, 100.0, 10.0, 10.0
 RAMP_MAX = 3600.0  # the longest horizon [s]
 
 
-def _f(default: Any, description: str, unit: str, **bounds: float) -> Any:
-    return Field(default, description=description, json_schema_extra={"x-unit": unit}, **bounds)
+def _f(default: Any, title: str, description: str, unit: str, **bounds: float) -> Any:
+    return Field(default, title=title, description=description, json_schema_extra={"x-unit": unit}, **bounds)
 
 
 class _Kind(BaseModel):
@@ -66,50 +66,63 @@ class Kick(_Kind):
     """A body impulse p (world frame) and a yaw impulse, as an instantaneous jump in wheel speed."""
 
     kind: Literal["kick"] = "kick"
-    impulse: float = _f(2.0, "Size of the body impulse |p|.", "N·s", ge=0.0, le=100.0)
-    direction: float = _f(90.0, "Direction of p in the world frame, from +X towards +Y.", "deg", ge=-360.0, le=360.0)
-    yaw_impulse: float = _f(0.0, "Yaw impulse L_z about the body centre.", "N·m·s", ge=-10.0, le=10.0)
+    impulse: float = _f(2.0, "impulse |p|", "Size of the body impulse |p|.", "N·s", ge=0.0, le=100.0)
+    direction: float = _f(
+        90.0, "direction", "Direction of p in the world frame, from +X towards +Y.", "deg", ge=-360.0, le=360.0
+    )
+    yaw_impulse: float = _f(
+        0.0, "yaw impulse L_z", "Yaw impulse L_z about the body centre.", "N·m·s", ge=-10.0, le=10.0
+    )
 
 
 class MassStep(_Kind):
     """The plant's mass after the step (a payload added or removed); the controller keeps its nominal M."""
 
     kind: Literal["mass"] = "mass"
-    m: float = _f(20.0, "Plant mass after the step.", "kg", gt=0.0, le=MASS_MAX)
+    m: float = _f(20.0, "plant mass m", "Plant mass after the step.", "kg", gt=0.0, le=MASS_MAX)
 
 
 class InertiaStep(_Kind):
     """The plant's yaw inertia after the step; the controller keeps its nominal M."""
 
     kind: Literal["inertia"] = "inertia"
-    Iz: float = _f(0.6, "Plant yaw inertia after the step.", "kg·m²", gt=0.0, le=INERTIA_MAX)
+    Iz: float = _f(0.6, "plant yaw inertia Iz", "Plant yaw inertia after the step.", "kg·m²", gt=0.0, le=INERTIA_MAX)
 
 
 class ScaleChange(_Kind):
     """A factor on the scenario's uncertainty scale (F of eq. (29)), as a step (ramp 0) or a ramp."""
 
     kind: Literal["scale"] = "scale"
-    factor: float = _f(2.0, "Factor on the scenario's uncertainty scale (1: none).", "-", ge=0.0, le=SCALE_MAX)
-    ramp: float = _f(0.0, "Duration of the ramp from the current factor (0: a step).", "s", ge=0.0, le=RAMP_MAX)
+    factor: float = _f(
+        2.0, "factor on the scale", "Factor on the scenario's uncertainty scale (1: none).", "-", ge=0.0, le=SCALE_MAX
+    )
+    ramp: float = _f(0.0, "ramp", "Duration of the ramp from the current factor (0: a step).", "s", ge=0.0, le=RAMP_MAX)
 
 
 class FrictionChange(_Kind):
     """The plant's viscous friction μ (Dω of eq. (4) only), as a step (ramp 0) or a ramp."""
 
     kind: Literal["friction"] = "friction"
-    mu: float = _f(0.5, "Plant viscous friction of every wheel after the change.", "N·m·s/rad", ge=0.0, le=MU_MAX)
-    ramp: float = _f(0.0, "Duration of the ramp from the current μ (0: a step).", "s", ge=0.0, le=RAMP_MAX)
+    mu: float = _f(
+        0.5,
+        "plant friction μ",
+        "Plant viscous friction of every wheel after the change.",
+        "N·m·s/rad",
+        ge=0.0,
+        le=MU_MAX,
+    )
+    ramp: float = _f(0.0, "ramp", "Duration of the ramp from the current μ (0: a step).", "s", ge=0.0, le=RAMP_MAX)
 
 
 class Noise(_Kind):
     """Gaussian sensor noise on the measured pose and wheel speeds, with a seed (all σ zero: noise off)."""
 
     kind: Literal["noise"] = "noise"
-    pose: float = _f(0.001, "σ of the measured X and Y.", "m", ge=0.0, le=0.5)
-    heading: float = _f(0.002, "σ of the measured θ.", "rad", ge=0.0, le=1.0)
-    omega: float = _f(0.5, "σ of each measured wheel speed.", "rad/s", ge=0.0, le=100.0)
+    pose: float = _f(0.001, "σ of X, Y", "σ of the measured X and Y.", "m", ge=0.0, le=0.5)
+    heading: float = _f(0.002, "σ of θ", "σ of the measured θ.", "rad", ge=0.0, le=1.0)
+    omega: float = _f(0.5, "σ of ω_i", "σ of each measured wheel speed.", "rad/s", ge=0.0, le=100.0)
     seed: int = _f(
-        0, "Seed: the same seed gives the same noise at the same steps, in every lane.", "-", ge=0, le=MAX_SEED
+        0, "seed", "Seed: the same seed gives the same noise at the same steps, in every lane.", "-", ge=0, le=MAX_SEED
     )
 
     def sigma(self) -> np.ndarray:
@@ -128,7 +141,9 @@ class ScheduledDisturbance(BaseModel):
     """A disturbance of a configuration's schedule (a preset's 'a kick at 10 s'): when, which lanes, what."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
-    at: float = _f(0.0, "Time of the disturbance (applied before the step round(at/dt)).", "s", ge=0.0, le=RAMP_MAX)
+    at: float = _f(
+        0.0, "at", "Time of the disturbance (applied before the step round(at/dt)).", "s", ge=0.0, le=RAMP_MAX
+    )
     lanes: Lanes | None = Field(None, description="Target lanes (null: all lanes).")
     disturbance: Disturbance
 

@@ -11,6 +11,8 @@ import { createMetricsTable } from "./ui/metrics.js";
 import { createRunsPanel } from "./ui/runs.js";
 import { createTunePanel } from "./ui/tune.js";
 import { createLog } from "./ui/log.js";
+import { createDisturbPanel } from "./ui/disturb.js";
+import { disturbanceText } from "./disturbs.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
@@ -82,12 +84,13 @@ Object.assign(viewOpts, createViewTools({
 const scene = createSceneView({ send, canControl, lanes });
 const stability = createStabilityPanel($("stability"));
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
-const paramLabel = (e) => labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
+const paramLabel = (e) => e.kind === "disturb" ? disturbanceText(e.disturbance) : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
 const log = createLog($("log"), $("log-count"), laneName, paramLabel);
 let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
 let params = null;
 let handout = null;
+let disturb = null;
 explain = createExplain({ ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible });
 const lessons = createLessonPanel($("lessons"), {
   api, preset: () => S.session?.preset ?? null, laneName, running: () => ({ t: S.t, events: S.events.length }), canControl,
@@ -153,6 +156,7 @@ function onLayout() {
     handout?.render();
   }
   lanePanel.render();
+  disturb?.render();
   if (canControl()) tune.refresh();
   charts.legend($("xy-legend"), S.lanes);
   updateUi();
@@ -218,6 +222,7 @@ function onMessage(m) {
   if (type === "frame" || type === "resync" || type === "plan") explain.push();
   if (type === "event" && m.path === "H") explain.refreshDynamics();
   if (type === "event") trackLanes(m);
+  if (type === "event" && m.kind === "disturb") disturb?.update();
   if (type === "frame") {
     charts.push(m);
     queueUi();
@@ -340,6 +345,7 @@ async function boot() {
     controls, config: cfg, lanes, baseline: laneBaseline, canControl,
     send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
   });
+  disturb = createDisturbPanel($("disturb"), { schema: schema.schema, send, lanes, events: () => S.events, canControl });
   handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {
     send, isMine: (cid) => !!socket?.isMine(cid), lanes, config: cfg, baseline: () => baseline, preset: () => S.session?.preset ?? null,
     livePaths: () => schema.live?.lane ?? [], canControl,

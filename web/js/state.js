@@ -94,7 +94,7 @@ export function createState({ cap = RING_CAP } = {}) {
     s.margins = [];
     s.lanes.forEach((_, j) => addMargin(j, margins?.[j], true));
     if (history && history.t) s.ring.push(history);
-    s.events = (events || []).filter((e) => !e.kind || e.kind === "set");
+    s.events = (events || []).filter((e) => !e.kind || e.kind === "set" || e.kind === "disturb");
     s.plans = plans || s.lanes.map(() => []);
     s.dirty = true;
   }
@@ -159,6 +159,8 @@ export function createState({ cap = RING_CAP } = {}) {
           const target = m.scope === "lane" ? cfg.lanes?.[m.lane] : cfg.scenario;
           if (target) setPath(target, m.path, m.new);
         }
+      } else if (m.kind === "disturb") {
+        s.events.push(m);
       } else if (m.kind === "transport") {
         if (m.status) s.status = m.status;
         if (m.speed !== undefined) s.speed = m.speed;

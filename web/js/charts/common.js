@@ -59,7 +59,9 @@ export function markersPlugin(ctx) {
           for (const e of events) {
             if (!(e.t >= x0 && e.t <= x1)) continue;
             const x = Math.round(u.valToPos(e.t, "x", true));
-            const col = e.scope === "lane" ? laneStroke(ctx.laneColour(e.lane)) : theme().ref;
+            const one = e.kind === "disturb" && e.lanes?.length === 1 ? e.lanes[0] : e.scope === "lane" ? e.lane : null;
+            const col = one !== null ? laneStroke(ctx.laneColour(one)) : theme().ref;
+            c.setLineDash(e.kind === "disturb" ? [] : [5 * devicePixelRatio, 4 * devicePixelRatio]); // a disturbance: solid
             c.strokeStyle = col;
             c.beginPath();
             c.moveTo(x, top);

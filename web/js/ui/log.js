@@ -1,6 +1,7 @@
 // Event log: every applied change (with old → new), transport, lane and status events, and errors.
 
 import { fmtNum, fmtTime } from "../format.js";
+import { disturbanceText } from "../disturbs.js";
 
 const MAX = 300;
 
@@ -21,6 +22,7 @@ export function describe(m, laneName, label = (e) => e.path) {
     case "set": return `${who}: ${label(m)} ${show(m.old)} → ${show(m.new)}${m.resets ? " (reset)" : ""}`;
     case "transport": return `${m.command}${m.speed !== undefined && m.command === "speed" ? ` ${m.speed}×` : ""}`;
     case "reset": return "reset: a new run starts";
+    case "disturb": return `${(m.lanes || []).map(laneName).join(", ") || "all lanes"}: ${disturbanceText(m.disturbance)}${m.scheduled ? " (scheduled)" : ""}`;
     case "lane": return `lane ${m.action}${m.lane !== null && m.lane !== undefined ? ` (${who})` : ""}${m.resets ? ", reset" : ""}`;
     case "status": return m.lane === null || m.lane === undefined ? `session ${m.status}` : `${who}: ${m.status}${m.reason ? ` — ${m.reason}` : ""}`;
     case "view": return `view: error ×${m.error_gain ?? "–"}`;
