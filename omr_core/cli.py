@@ -4,7 +4,9 @@ Examples
 --------
 ``omr-sim presets`` · ``omr-sim run fig8_figure_eight --out run.json --csv samples.csv`` ·
 ``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json`` (re-simulate, compare every
-section); tuning (sweeps, Optuna studies, robustness, re-running a result's point): :mod:`omr_core.tuning.cli`.
+section) · ``omr-sim run fig8_figure_eight --disturb 10:kick:impulse=20,direction=90 --disturb 12:mass:m=20@1``
+(scheduled disturbances: AT:KIND[:name=value,...][@LANE,...], omr_core.disturbances); tuning (sweeps, Optuna
+studies, robustness, re-running a result's point): :mod:`omr_core.tuning.cli`.
 """
 
 from __future__ import annotations
@@ -35,6 +37,54 @@ def _load_config(args: argparse.Namespace) -> RunConfig:
     if args.preset not in PRESETS:
         raise ConfigError("preset", f"unknown preset {args.preset!r}", ", ".join(PRESETS))
     return get_preset(args.preset)
+
+
+DISTURB_FORMAT = "AT:KIND[:name=value,...][@LANE,...], e.g. 10:kick:impulse=20,direction=90@0,1"
+
+
+def _number(text: str) -> int | float:
+    return int(text) if text.lstrip("-").isdigit() else float(text)
+
+
+def parse_disturbance(text: str) -> dict[str, object]:
+    """A ``--disturb`` argument as a ScheduledDisturbance dict (validated with the configuration).
+
+    Parameters
+    ----------
+    text : str
+        ``AT:KIND[:name=value,...][@LANE,...]``: the time [s], the kind (kick, mass, inertia, scale, friction,
+        noise), its fields, and the target lanes (default all).
+
+    Returns
+    -------
+    dict
+        ``{"at", "lanes", "disturbance"}``.
+
+    Raises
+    ------
+    ConfigError
+        Not of that form.
+    """
+    head, _, lanes = text.partition("@")
+    parts = head.split(":", 2)
+    try:
+        fields = dict(item.split("=", 1) for item in parts[2].split(",") if item) if len(parts) == 3 else {}
+        return {
+            "at": float(parts[0]),
+            "lanes": [int(j) for j in lanes.split(",")] if lanes else None,
+            "disturbance": {"kind": parts[1], **{k: _number(v) for k, v in fields.items()}},
+        }
+    except (ValueError, IndexError):
+        raise ConfigError("--disturb", f"{text!r} is not a disturbance", DISTURB_FORMAT) from None
+
+
+def _with_disturbances(cfg: RunConfig, texts: list[str] | None) -> RunConfig:
+    """The configuration with the ``--disturb`` disturbances added to its schedule."""
+    if not texts:
+        return cfg
+    data = cfg.model_dump()
+    data["disturbances"] = [*data["disturbances"], *(parse_disturbance(t) for t in texts)]
+    return RunConfig.model_validate(data)
 
 
 def _run(sim: Simulation, quiet: bool) -> None:
@@ -77,12 +127,16 @@ def _metrics_table(sim: Simulation, t0: float | None, t1: float | None) -> str:
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     window = f"window [{m['t0']:.3f}, {m['t1']:.3f}] s"
     reasons = [f"  {lane.config.name}: {lane.reason}" for lane in sim.lanes if lane.reason]
-    return "\n".join([window, *lines, *reasons])
+    hits = [
+        f"  t = {d.step * sim.dt:.4f} s, lanes {', '.join(map(str, d.lanes))}: {d.disturbance.model_dump()}"
+        for d in sim.disturbances
+    ]
+    return "\n".join([window, *lines, *reasons, *(["disturbances:", *hits] if hits else [])])
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a preset or config and report."""
-    sim = Simulation(_load_config(args))
+    sim = Simulation(_with_disturbances(_load_config(args), args.disturb))
     _run(sim, args.quiet)
     t0, t1 = args.window if args.window else (sim.config.scenario.horizon / 2, None)
     print(_metrics_table(sim, t0, t1))
@@ -125,6 +179,7 @@ def parser() -> argparse.ArgumentParser:
         "--window", nargs=2, type=float, metavar=("T0", "T1"), help="metrics window [s] (default [T/2, T])"
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--disturb", action="append", help=f"a scheduled disturbance (repeatable): {DISTURB_FORMAT}")
     run.set_defaults(func=cmd_run)
     rep = sub.add_parser("replay", help="re-simulate a run file and compare every recorded section")
     rep.add_argument("run", help="run JSON file")

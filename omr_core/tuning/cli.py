@@ -22,12 +22,13 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..config import ConfigError, RunConfig
+from ..disturbances import Noise
 from .evaluate import Window
 from .results import Row, TuneResult, load, rerun_row, save
 from .robust import run_robust
 from .runner import DaskRunner, make_runner
 from .space import with_values
-from .specs import DEFAULT_DRAWS, Constraint, Draw, Objective, Range, RobustSpec, StudySpec, SweepSpec
+from .specs import DEFAULT_DRAWS, Constraint, Draw, NoiseDraw, Objective, Range, RobustSpec, StudySpec, SweepSpec
 from .study import run_study
 from .sweep import run_sweep
 
@@ -200,7 +201,8 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
     base = _base(args, load_config)
     lanes = [int(j) for j in args.lanes.split(",")] if args.lanes else None
     draws = {"draws": [parse_draw(d) for d in args.draw]} if args.draw else {}
-    spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **_common_spec(args))
+    noise = {"noise": _noise_draw(args.noise, args.noise_factor)} if args.noise else {}
+    spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **noise, **_common_spec(args))
     result = _execute(args, spec.samples, functools.partial(run_robust, base, spec))
     _report(result, _out_path(args, "robust"))
     metric = spec.metrics[0]
@@ -208,6 +210,18 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
         q = "  ".join(f"q{p}: {v:.3e}" if v is not None else f"q{p}: -" for p, v in s["metrics"][metric]["q"].items())
         print(f"  {lane}: {metric} {q}; diverged {s['diverged']}/{s['samples']}")
     return 0
+
+
+def _noise_draw(text: str, factor: list[float] | None) -> NoiseDraw:
+    """``--noise POSE,HEADING,OMEGA`` (σ in m, rad, rad/s) and ``--noise-factor LOW HIGH`` as a NoiseDraw."""
+    try:
+        pose, heading, omega = (float(x) for x in text.split(","))
+    except ValueError:
+        raise ConfigError(
+            "--noise", f"{text!r} is not POSE,HEADING,OMEGA", "three numbers, e.g. 0.001,0.002,0.5"
+        ) from None
+    low, high = factor or (1.0, 1.0)
+    return NoiseDraw(sigma=Noise(pose=pose, heading=heading, omega=omega), low=low, high=high)
 
 
 def cmd_rerun(args: argparse.Namespace, load_config: Callable[[argparse.Namespace], RunConfig]) -> int:
@@ -280,7 +294,9 @@ def add_commands(
     defaults = "; ".join(f"{d.name}:{d.dist}:{d.a:g}:{d.b:g}:{d.mode}" for d in DEFAULT_DRAWS)
     ro.add_argument("--draw", action="append", help=f"{_FORMATS['draw']} (repeatable; default: {defaults})")
     ro.add_argument("--samples", type=int, default=100, help="Monte Carlo samples")
-    ro.add_argument("--seed", type=int, default=0, help="seed of the draws")
+    ro.add_argument("--seed", type=int, default=0, help="seed of the draws (and of each sample's noise seed)")
+    ro.add_argument("--noise", help="sensor noise σ POSE,HEADING,OMEGA [m, rad, rad/s], e.g. 0.001,0.002,0.5")
+    ro.add_argument("--noise-factor", nargs=2, type=float, metavar=("LOW", "HIGH"), help="uniform factor on σ")
     ro.set_defaults(func=functools.partial(cmd_robust, load_config=load_config))
 
     rr = sub.add_parser("rerun", help="re-run one row of a sweep, study or robustness result and compare")

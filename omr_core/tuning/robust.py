@@ -6,7 +6,10 @@ the parameter's schema bounds is clipped to them (a mass cannot be negative). Ea
 lanes in lockstep on the same drawn scenario, so SMC and SOFNN-SMC meet the same plant. The summary gives,
 per lane and metric, the quantiles over the samples that did not diverge, and the share that diverged.
 
-Sensor noise is not among the draws: it needs a noise input in the kernel, which this module does not add.
+Sensor noise (``spec.noise``) is drawn last, per sample: a factor on its σ and its own seed (``noise.factor``,
+``noise.seed`` in the sample's parameters), so a seed gives the same noise; the sample's configuration then holds
+it as a disturbance at t = 0 on every lane (omr_core.disturbances): the controllers see noisy pose and wheel
+speeds, the metrics the true ones.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from ..config import RunConfig, get_value
 from .results import Row, TuneResult
 from .runner import Runner, ThreadRunner
 from .space import parameter
-from .specs import Draw, RobustSpec
+from .specs import NOISE_FACTOR, NOISE_SEED, Draw, RobustSpec
 from .sweep import OnRows, gather, run_points
 
 
@@ -54,6 +57,9 @@ def draw_samples(base: RunConfig, spec: RobustSpec) -> list[dict[str, float]]:
             at = float(get_value(base, "scenario", None, parameter(d.name)["path"]))
             raw = raw * at if d.mode == "scale" else raw + at
         columns[d.name] = _clip(d, raw)
+    if spec.noise is not None:  # after the parameter draws: adding noise leaves a seed's parameter samples as they were
+        columns[NOISE_FACTOR] = rng.uniform(spec.noise.low, spec.noise.high, spec.samples)
+        columns[NOISE_SEED] = rng.integers(0, 2**32, spec.samples).astype(float)
     return [{name: float(col[k]) for name, col in columns.items()} for k in range(spec.samples)]
 
 

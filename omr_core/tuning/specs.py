@@ -12,6 +12,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..config import ConfigError, RunConfig
+from ..disturbances import Noise, ScheduledDisturbance
 from .evaluate import DEFAULT_METRICS, Window, check_metrics
 from .space import Axis, Scale, check_bounds, parameter, single_lane, with_values
 
@@ -198,6 +199,34 @@ DEFAULT_DRAWS = (  # what a robustness run varies unless told otherwise
 )
 
 
+NOISE_FACTOR, NOISE_SEED = "noise.factor", "noise.seed"  # a sample's noise parameters (not config paths)
+
+
+class NoiseDraw(_Spec):
+    """Sensor noise in every sample from t = 0: σ of the pose, heading and wheel speeds times a drawn factor.
+
+    Each sample also draws its noise seed, so the samples meet different noise and a seed replays them.
+    """
+
+    sigma: Noise = Field(default_factory=Noise, description="σ of the measured X, Y, θ and ω_i (its seed unused).")
+    low: float = Field(1.0, ge=0.0, le=100.0, description="Low end of the uniform factor on σ.")
+    high: float = Field(1.0, ge=0.0, le=100.0, description="High end of the uniform factor on σ.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> NoiseDraw:
+        if self.high < self.low:
+            raise ConfigError("noise", f"factor uniform({self.low:g}, {self.high:g}) is reversed", "low ≤ high")
+        return self
+
+    def disturbance(self, factor: float, seed: int) -> ScheduledDisturbance:
+        """The sample's noise as a disturbance at t = 0 on every lane (σ clipped to the Noise bounds)."""
+        s = self.sigma
+        limits = {name: Noise.model_fields[name].metadata for name in ("pose", "heading", "omega")}
+        top = {name: next(m.le for m in meta if hasattr(m, "le")) for name, meta in limits.items()}
+        sigma = {name: min(getattr(s, name) * factor, top[name]) for name in top}
+        return ScheduledDisturbance(at=0.0, disturbance=Noise(**sigma, seed=seed))
+
+
 class RobustSpec(_Spec):
     """Monte Carlo over the scenario for given lanes, side by side (every sample runs them in lockstep)."""
 
@@ -215,6 +244,7 @@ class RobustSpec(_Spec):
     quantiles: list[float] = Field(
         default_factory=lambda: [0.05, 0.25, 0.5, 0.75, 0.95], min_length=1, max_length=16, description="Reported."
     )
+    noise: NoiseDraw | None = Field(None, description="Sensor noise, sampled per sample (None: exact sensors).")
 
     @field_validator("metrics")
     @classmethod
@@ -243,8 +273,17 @@ class RobustSpec(_Spec):
         return base.model_copy(update={"lanes": [base.lanes[j] for j in self.lanes]})
 
     def point_config(self, base: RunConfig, params: dict[str, float]) -> RunConfig:
-        """The compared lanes on the drawn scenario ``params`` (already clipped); as ``_OneLane.point_config``."""
-        return with_values(self.lane_config(base), None, params)
+        """The compared lanes on the drawn scenario ``params`` (already clipped); as ``_OneLane.point_config``.
+
+        ``params`` may hold the sample's noise (``noise.factor``, ``noise.seed``): then the configuration gets
+        that noise as a disturbance scheduled at t = 0 on every lane.
+        """
+        values = {k: v for k, v in params.items() if k not in (NOISE_FACTOR, NOISE_SEED)}
+        cfg = with_values(self.lane_config(base), None, values)
+        if self.noise is None or NOISE_SEED not in params:
+            return cfg
+        noise = self.noise.disturbance(params[NOISE_FACTOR], int(params[NOISE_SEED]))
+        return cfg.model_copy(update={"disturbances": [*cfg.disturbances, noise]})
 
 
 Spec = SweepSpec | StudySpec | RobustSpec

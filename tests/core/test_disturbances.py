@@ -369,3 +369,63 @@ def test_payload_preset_shows_what_it_says():
         ra, rb = (math.sqrt(np.mean(_e_p(s.samples(), j)[t > 12] ** 2)) for s in (a, b))
         assert abs(ra / rb - 1) < 0.01
     assert a.digest() != b.digest()
+
+
+# --- the robustness Monte Carlo's sensor noise, the CLI ------------------------------------------------
+
+
+def test_robust_noise_is_drawn_per_sample_from_the_seed():
+    """RobustSpec.noise: a factor and a seed per sample, after the parameter draws, reproducible from the seed."""
+    from omr_core.tuning.robust import draw_samples
+    from omr_core.tuning.specs import NoiseDraw, RobustSpec
+
+    base = every_step()
+    plain = RobustSpec(samples=20, seed=4)
+    noisy = RobustSpec(samples=20, seed=4, noise=NoiseDraw(sigma=Noise(pose=0.002), low=0.5, high=2.0))
+    a, b = draw_samples(base, noisy), draw_samples(base, noisy)
+    assert a == b
+    assert [{k: v for k, v in s.items() if not k.startswith("noise.")} for s in a] == draw_samples(base, plain)
+    assert all(0.5 <= s["noise.factor"] <= 2.0 and 0 <= s["noise.seed"] < 2**32 for s in a)
+    assert len({s["noise.seed"] for s in a}) == 20
+    cfg = noisy.point_config(base, a[0])
+    (d,) = cfg.disturbances
+    assert d.at == 0.0 and d.lanes is None and d.disturbance.seed == int(a[0]["noise.seed"])
+    assert d.disturbance.pose == pytest.approx(0.002 * a[0]["noise.factor"])
+
+
+def test_robust_with_noise_runs_and_reruns_point_by_point():
+    """Robustness with sensor noise: noisy samples differ from exact ones; a row re-runs to the same metrics."""
+    from omr_core.tuning import ThreadRunner, run_robust
+    from omr_core.tuning.results import rerun_row
+    from omr_core.tuning.specs import Draw, NoiseDraw, RobustSpec
+
+    base = preset("fig8_figure_eight", horizon=0.3)
+    draws = [Draw(name="scenario.uncertainty.scale", a=0.9, b=1.1)]
+    exact = run_robust(base, RobustSpec(samples=2, seed=1, draws=draws), ThreadRunner(1))
+    noisy = run_robust(base, RobustSpec(samples=2, seed=1, draws=draws, noise=NoiseDraw()), ThreadRunner(1))
+    assert [r.metrics for r in exact.rows] != [r.metrics for r in noisy.rows]
+    again = rerun_row(noisy, 1)
+    assert again.metrics == noisy.rows[1].metrics
+
+
+def test_cli_disturb_option(capsys):
+    """omr-sim run --disturb AT:KIND:fields@lanes schedules the disturbance and lists it; a bad one is refused."""
+    from omr_core.cli import main, parse_disturbance
+
+    assert parse_disturbance("1.5:scale:factor=2,ramp=0.5@1") == {
+        "at": 1.5,
+        "lanes": [1],
+        "disturbance": {"kind": "scale", "factor": 2, "ramp": 0.5},
+    }
+    cfg = preset("fig8_figure_eight", horizon=0.2)
+    import json
+    import tempfile
+
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        f.write(json.dumps(cfg.model_dump()))
+    assert main(["run", "--config", f.name, "--quiet", "--disturb", "0.1:kick:impulse=5@0"]) == 0
+    out = capsys.readouterr().out
+    assert "disturbances:" in out and "t = 0.1000 s, lanes 0: {'kind': 'kick', 'impulse': 5.0" in out
+    assert main(["run", "--config", f.name, "--quiet", "--disturb", "0.1:kick:impulse=500"]) == 2
+    assert main(["run", "--config", f.name, "--quiet", "--disturb", "kick"]) == 2
+    assert "AT:KIND" in capsys.readouterr().err
