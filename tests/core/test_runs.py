@@ -56,7 +56,7 @@ def test_edited_config_does_not_reproduce(recorded):
     doc = json.loads(recorded[1])
     doc["config"]["lanes"][0]["k1"] = 3.5
     result = replay(load_run(json.dumps(doc)))
-    assert not result.matches and "configuration or events were edited" in result.reason
+    assert not result.matches and "configuration, events or disturbances were edited" in result.reason
 
 
 def test_other_versions_named_as_cause(recorded):
@@ -163,7 +163,7 @@ def test_replay_verdict_names_what_was_checked(recorded):
     result = replay(load_run(recorded[1]))
     assert result.matches and all(result.sections.values())
     assert result.reason == (
-        "reproduces: digest, samples, metrics, rule bases, plans, lane status and events all match the "
+        "reproduces: digest, samples, metrics, rule bases, plans, lane status, events and disturbances all match the "
         "re-simulation (metrics without the machine's time per step)"
     )
 

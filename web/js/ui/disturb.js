@@ -28,7 +28,7 @@ export function createDisturbPanel(root, io) {
     about, fields,
     h("div", { className: "disturb-targets" }, h("label", { className: "inline" }, all, " all lanes"), laneBoxes),
     h("div", { className: "disturb-actions" }, apply, off));
-  const form = h("form", { id: "disturb-form" }, box);
+  const form = h("form", { id: "disturb-form", noValidate: true }, box); // our check names the allowed range
   root.replaceChildren(
     h("h3", { textContent: "Disturb the run" }),
     h("p", { className: "hint", textContent: "Applied before the next step to the plant of the chosen lanes; the controllers keep their nominal model. Recorded in the run, so it replays." }),
