@@ -6,8 +6,10 @@ flat kernel of ``_reference_kernel.py``, run interleaved through the same ``Simu
 on), and their ratio (issue 12: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where the
 reference ran 3.9 M). Then the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
 lanes, recording and digest (bar ≤ 1 s); one sweep point with and without recording; and at 10, 100 and 1000
-rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. CPU time (of this
-thread) is what a shared machine disturbs least. Run: ``python benchmarks/core_speed.py [--repeats 7]``.
+rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup; and the cost of
+sensor noise (issue 13: noise rows generated per chunk, the controller's errors computed twice) against the same
+lane without it. CPU time (of this thread) is what a shared machine disturbs least.
+Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from numba import njit
 
 from omr_core import _kernel as K
 from omr_core.config import RunConfig
+from omr_core.disturbances import Noise, ScheduledDisturbance
 from omr_core.engine import CHUNK, Simulation, warm
 from omr_core.fuzzy import empty_rule_bases, grow_rule, rule_arrays, sofnn_output
 from omr_core.scenarios import get_preset
@@ -180,6 +183,18 @@ def main() -> None:
         f"one sweep point (eq. (28), T = 8π, one SOFNN-SMC lane, with digest and metrics): median CPU "
         f"{statistics.median(p[0] for p in pairs):.3f} s recording, {statistics.median(p[1] for p in pairs):.3f} s "
         f"with record=False (median ratio {statistics.median(p[0] / p[1] for p in pairs):.2f})"
+    )
+    quiet = one_lane("fig12_large_figure_eight", "sofnn_smc")
+    noisy = quiet.model_copy(update={"disturbances": [ScheduledDisturbance(disturbance=Noise(seed=1))]})
+    lane_rates(
+        noisy.model_copy(update={"scenario": noisy.scenario.model_copy(update={"horizon": 0.01})}), K.advance_lane
+    )
+    pairs = [(lane_rates(quiet, K.advance_lane)[1], lane_rates(noisy, K.advance_lane)[1]) for _ in range(args.repeats)]
+    print(
+        f"eq. (30), one sofnn_smc lane with sensor noise on (σ 1 mm, 2 mrad, 0.5 rad/s): median "
+        f"{statistics.median(p[1] for p in pairs) / 1e6:.2f} M steps per CPU-second with recording and digest, "
+        f"{statistics.median(p[0] for p in pairs) / 1e6:.2f} M without noise (median ratio "
+        f"{statistics.median(p[0] / p[1] for p in pairs):.2f})"
     )
     for n in (10, 100, 1000):
         per, bound, fr, seconds = lookup_figures(n)
