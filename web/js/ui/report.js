@@ -8,6 +8,7 @@ import { scriptJson, compareRows, COMPARE_KEYS } from "../teach/report.js";
 import { overlayFromRecord } from "./runs.js";
 import { notify, errorText } from "./toast.js";
 import { fmtNum } from "../format.js";
+import { disturbanceText } from "../disturbs.js";
 
 const CSS = "body{font:15px system-ui,sans-serif;margin:24px;color:#16181d;max-width:1200px}"
   + "table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccd;padding:3px 8px;font-size:14px;text-align:right}"
@@ -48,6 +49,8 @@ export function reportHtml(run, charts, when = new Date()) {
   doc.head.prepend(cs, meta);
   const lanes = run.lanes || [];
   const events = run.events || [];
+  const disturbances = run.disturbances || [];
+  const laneName = (j) => lanes[j]?.name ?? `lane ${j}`;
   const body = [
     h("h1", { textContent: `Run report: ${run.config?.preset || "custom configuration"}` }),
     h("p", { textContent: `Made ${when.toISOString()} · ${run.steps} steps of dt = ${run.config?.scenario?.dt} s · digest ${String(run.digest).slice(0, 16)}… · lanes: ${lanes.map((l) => `${l.name} (${l.controller}, ${l.status})`).join(", ")}` }),
@@ -58,6 +61,10 @@ export function reportHtml(run, charts, when = new Date()) {
     table(["metric", ...lanes.map((l) => l.name)], COMPARE_KEYS.map((k) => [k, ...lanes.map((l) => fmtNum(l.metrics?.[k], 4))])),
     h("h2", { textContent: `Events (${events.length})` }),
     table(["step", "scope", "path", "old", "new"], events.map((e) => [e.step, e.scope, e.path, JSON.stringify(e.old), JSON.stringify(e.new)])),
+    h("h2", { textContent: `Disturbances (${disturbances.length})` }),
+    table(["step", "t [s]", "lanes", "disturbance", "scheduled"], disturbances.map((d) => [
+      d.step, fmtNum(d.step * (run.config?.scenario?.dt ?? 0), 6), d.lanes.map(laneName).join(", "), disturbanceText(d.disturbance), d.scheduled ? "yes" : "no",
+    ])),
     h("h2", { textContent: "Configuration" }),
     h("pre", { textContent: JSON.stringify(run.config, null, 1) }),
   ];
