@@ -93,7 +93,8 @@ def test_faithful_import_lists_what_was_compared(live, http, record):
     assert r.status_code == 201, r.text
     replay = r.json()["replay"]
     assert replay["matches"] and all(replay["sections"].values())
-    assert set(replay["sections"]) == {"digest", "samples", "metrics", "rule bases", "plans", "lane status", "events"}
+    sections = {"digest", "samples", "metrics", "rule bases", "plans", "lane status", "events", "disturbances"}
+    assert set(replay["sections"]) == sections
     assert replay["reason"].startswith("reproduces: digest, samples, metrics, rule bases, plans, lane status")
     http.delete(f"/api/sessions/{r.json()['session']['id']}")
 
