@@ -75,3 +75,11 @@ test("the plot view follows the job: heatmap, line, Pareto front, trials, sample
   const robust = plotView({ kind: "robust" }, [{ index: 0, lane: "SMC", metrics: { rms_e_p: 1 } }], "rms_e_p", new Map([["SMC", "#123456"]]));
   assert.equal(robust.points[0].colour, "#123456");
 });
+
+test("a robustness form with sensor noise asks for the noise draw (factor range, a seed per sample)", () => {
+  const plain = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3" });
+  assert.equal(plain.noise, undefined);
+  const noisy = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3", noise: true });
+  assert.deepEqual(noisy.noise, { low: 0.5, high: 2 });
+  assert.equal(noisy.seed, 3);
+});

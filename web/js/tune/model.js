@@ -1,6 +1,9 @@
 // Pure logic of the Tune view (never touches `document`, tested by node --test): job specifications from
 // the form, the grid of a sweep's rows, colour scales, the Pareto front of a study's trials.
 
+/** The range of the factor on the default sensor-noise σ that a robustness job with noise draws from. */
+export const NOISE_FACTOR = [0.5, 2];
+
 /** An axis or range from the form: {name, low, high, steps?, log} → the spec's field shape. */
 function range({ name, low, high, log }) {
   return { name, low: Number(low), high: Number(high), scale: log ? "log" : "linear" };
@@ -9,7 +12,9 @@ function range({ name, low, high, log }) {
 /**
  * The spec of a job from the form's values.
  * @param {{kind:string, lane:number, params:object[], metric:string, metric2?:string|null, limit?:number|null,
- *          trials?:number, samples?:number, seed?:number, metrics:string[]}} f
+ *          trials?:number, samples?:number, seed?:number, noise?:boolean, metrics:string[]}} f
+ *   noise (robustness): sensor noise in every sample, the model's default σ times a factor drawn from
+ *   U(NOISE_FACTOR), with a noise seed per sample drawn from the seed
  */
 export function specFromForm(f) {
   const metrics = [...new Set([f.metric, ...(f.metric2 ? [f.metric2] : []), ...f.metrics])];
@@ -25,7 +30,8 @@ export function specFromForm(f) {
       constraints, n_trials: Math.round(Number(f.trials)), seed: Math.round(Number(f.seed ?? 0)),
     };
   }
-  return { kind: "robust", metrics, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)) };
+  const noise = f.noise ? { noise: { low: NOISE_FACTOR[0], high: NOISE_FACTOR[1] } } : {};
+  return { kind: "robust", metrics, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)), ...noise };
 }
 
 /** Number of points (trials, samples) a spec asks for. */

@@ -60,6 +60,7 @@ export function createTunePanel(el, io) {
   const limit = h("input", { type: "number", step: "any", placeholder: "none", className: "num" });
   const count = h("input", { type: "number", min: "1", value: "20", className: "num" });
   const seed = h("input", { type: "number", min: "0", value: "0", className: "num" });
+  const noise = h("input", { type: "checkbox", title: "Sensor noise in every sample: the default σ (1 mm, 2 mrad, 0.5 rad/s) times a factor drawn from U(0.5, 2), and a noise seed per sample drawn from the seed" });
   const progress = h("progress", { max: 1, value: 0 });
   const state = h("span", { className: "hint" });
   const info = h("p", { className: "hint tune-info" });
@@ -72,7 +73,7 @@ export function createTunePanel(el, io) {
   const saveCsv = h("button", { className: "small", textContent: "CSV", disabled: true });
   const applyBest = h("button", { className: "small", textContent: "apply best to lane", disabled: true });
   const form = h("div", { className: "tune-form" });
-  const ids = { kind, lane, metric, metric2, limit, count, seed, state, info, plot: canvas, summary: table, start, cancel, apply: applyBest };
+  const ids = { kind, lane, metric, metric2, limit, count, seed, noise, state, info, plot: canvas, summary: table, start, cancel, apply: applyBest };
   for (const [key, node] of Object.entries(ids)) node.id = `tune-${key}`;
   let rowsUi = [];
   const axesHint = h("div", { className: "hint", textContent: "parameter · low · high · steps · log" });
@@ -91,7 +92,7 @@ export function createTunePanel(el, io) {
       field("job", kind), field("lane", lane),
       axesHint, rowsUi[0].el, rowsUi[1].el,
       field("metric", metric), field("2nd objective (Pareto)", metric2), field("peak τ ≤ [N·m]", limit),
-      field("trials / samples", count), field("seed", seed),
+      field("trials / samples", count), field("seed", seed), field("sensor noise", noise),
     );
     showKind();
   }
@@ -104,6 +105,7 @@ export function createTunePanel(el, io) {
     lane.parentElement.hidden = k === "robust";
     metric2.parentElement.hidden = limit.parentElement.hidden = k !== "study";
     count.parentElement.hidden = seed.parentElement.hidden = k === "sweep";
+    noise.parentElement.hidden = k !== "robust";
   }
 
   function renderLanes() {
@@ -115,7 +117,7 @@ export function createTunePanel(el, io) {
   function readSpec() {
     return specFromForm({
       kind: kind.value, lane: Number(lane.value || 0), params: rowsUi.map((r) => r.read()), metric: metric.value,
-      metric2: metric2.value || null, limit: limit.value, trials: count.value, samples: count.value, seed: seed.value,
+      metric2: metric2.value || null, limit: limit.value, trials: count.value, samples: count.value, seed: seed.value, noise: noise.checked,
       metrics: options.default_metrics,
     });
   }
