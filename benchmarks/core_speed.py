@@ -191,7 +191,7 @@ def main() -> None:
     )
     pairs = [(lane_rates(quiet, K.advance_lane)[1], lane_rates(noisy, K.advance_lane)[1]) for _ in range(args.repeats)]
     print(
-        f"eq. (30), one sofnn_smc lane with sensor noise on (σ 1 mm, 2 mrad, 0.5 rad/s): median "
+        f"eq. (30), one sofnn_smc lane with sensor noise on (σ 1 mm, 2 mrad, 0.05 rad/s): median "
         f"{statistics.median(p[1] for p in pairs) / 1e6:.2f} M steps per CPU-second with recording and digest, "
         f"{statistics.median(p[0] for p in pairs) / 1e6:.2f} M without noise (median ratio "
         f"{statistics.median(p[0] / p[1] for p in pairs):.2f})"

@@ -30,7 +30,7 @@ assert peak > 3 * before and after < 1.5 * before
 def noisy(seed: int) -> str:
     """The digest of a short run with sensor noise of the given seed on the SOFNN-SMC lane."""
     s = Simulation(get_preset("fig8_figure_eight").model_copy(deep=True))
-    s.disturb(Noise(pose=0.001, heading=0.002, omega=0.5, seed=seed), lanes=[1])
+    s.disturb(Noise(pose=0.001, heading=0.002, omega=0.05, seed=seed), lanes=[1])
     s.advance(5_000)
     return s.digest()
 

@@ -120,7 +120,7 @@ class Noise(_Kind):
     kind: Literal["noise"] = "noise"
     pose: float = _f(0.001, "σ of X, Y", "σ of the measured X and Y.", "m", ge=0.0, le=0.5)
     heading: float = _f(0.002, "σ of θ", "σ of the measured θ.", "rad", ge=0.0, le=1.0)
-    omega: float = _f(0.5, "σ of ω_i", "σ of each measured wheel speed.", "rad/s", ge=0.0, le=100.0)
+    omega: float = _f(0.05, "σ of ω_i", "σ of each measured wheel speed.", "rad/s", ge=0.0, le=100.0)
     seed: int = _f(
         0, "seed", "Seed: the same seed gives the same noise at the same steps, in every lane.", "-", ge=0, le=MAX_SEED
     )
@@ -352,32 +352,35 @@ class Disturbed:
         targets = tuple(range(len(self.lanes))) if lanes is None else tuple(lanes)
         bad = [j for j in targets if not 0 <= j < len(self.lanes)]
         if bad or len(set(targets)) != len(targets) or not targets:
-            raise ConfigError(
-                "lanes", f"no lane {bad[0]}" if bad else "each lane at most once", f"0..{len(self.lanes) - 1}"
-            )
+            why = f"no lane {bad[0]}" if bad else "each lane at most once" if targets else "no lane given"
+            raise ConfigError("lanes", why, f"lanes 0..{len(self.lanes) - 1}, each once (or all)")
         if len(self.disturbances) >= MAX_DISTURBANCES:
             raise ConfigError("disturbance", f"at most {MAX_DISTURBANCES} disturbances in one run", "reset first")
         return self._dist_apply(self.step_index, targets, disturbance, False)
 
     def schedule(self, step: int, disturbance: Any, lanes: list[int] | None = None, scheduled: bool = False) -> None:
-        """Queue a disturbance for step ``step`` (applied by :meth:`advance` before that step)."""
+        """Queue a disturbance for a later step (one at or before the current step applies at once).
+
+        Parameters
+        ----------
+        step : int
+            Before which step it applies.
+        disturbance : Kick, MassStep, InertiaStep, ScaleChange, FrictionChange or Noise
+            What to apply.
+        lanes : list of int, optional
+            Target lanes (default: all).
+        scheduled : bool
+            From the configuration's schedule (recorded so; a replay leaves those to the schedule).
+
+        Returns
+        -------
+        None
+        """
         targets = None if lanes is None else tuple(lanes)
         self._seq += 1
         self._pending.append((int(step), self._seq, targets, disturbance, scheduled))
         self._pending.sort(key=lambda p: (p[0], p[1]))
         self._dist_due()  # one at or before the current step applies now
-
-    def drop_pending(self) -> int:
-        """Forget the queued disturbances that are not from the configuration; returns how many."""
-        before = len(self._pending)
-        self._pending = [p for p in self._pending if p[4]]
-        self._dist_due()
-        return before - len(self._pending)
-
-    @property
-    def pending_disturbances(self) -> list[tuple[int, tuple[int, ...] | None, Any, bool]]:
-        """Queued disturbances: (step, lanes or None for all, disturbance, from the configuration)."""
-        return [(p[0], p[2], p[3], p[4]) for p in self._pending]
 
     def _dist_apply(self, step: int, targets: tuple[int, ...], d: Any, scheduled: bool) -> Applied:
         for j in targets:

@@ -218,7 +218,7 @@ def _noise_draw(text: str, factor: list[float] | None) -> NoiseDraw:
         pose, heading, omega = (float(x) for x in text.split(","))
     except ValueError:
         raise ConfigError(
-            "--noise", f"{text!r} is not POSE,HEADING,OMEGA", "three numbers, e.g. 0.001,0.002,0.5"
+            "--noise", f"{text!r} is not POSE,HEADING,OMEGA", "three numbers, e.g. 0.001,0.002,0.05"
         ) from None
     low, high = factor or (1.0, 1.0)
     return NoiseDraw(sigma=Noise(pose=pose, heading=heading, omega=omega), low=low, high=high)
@@ -295,7 +295,7 @@ def add_commands(
     ro.add_argument("--draw", action="append", help=f"{_FORMATS['draw']} (repeatable; default: {defaults})")
     ro.add_argument("--samples", type=int, default=100, help="Monte Carlo samples")
     ro.add_argument("--seed", type=int, default=0, help="seed of the draws (and of each sample's noise seed)")
-    ro.add_argument("--noise", help="sensor noise σ POSE,HEADING,OMEGA [m, rad, rad/s], e.g. 0.001,0.002,0.5")
+    ro.add_argument("--noise", help="sensor noise σ POSE,HEADING,OMEGA [m, rad, rad/s], e.g. 0.001,0.002,0.05")
     ro.add_argument("--noise-factor", nargs=2, type=float, metavar=("LOW", "HIGH"), help="uniform factor on σ")
     ro.set_defaults(func=functools.partial(cmd_robust, load_config=load_config))
 

@@ -60,7 +60,7 @@ export function createTunePanel(el, io) {
   const limit = h("input", { type: "number", step: "any", placeholder: "none", className: "num" });
   const count = h("input", { type: "number", min: "1", value: "20", className: "num" });
   const seed = h("input", { type: "number", min: "0", value: "0", className: "num" });
-  const noise = h("input", { type: "checkbox", title: "Sensor noise in every sample: the default σ (1 mm, 2 mrad, 0.5 rad/s) times a factor drawn from U(0.5, 2), and a noise seed per sample drawn from the seed" });
+  const noise = h("input", { type: "checkbox", title: "Sensor noise in every sample: the default σ (1 mm, 2 mrad, 0.05 rad/s) times a factor drawn from U(0.5, 2), and a noise seed per sample drawn from the seed" });
   const progress = h("progress", { max: 1, value: 0 });
   const state = h("span", { className: "hint" });
   const info = h("p", { className: "hint tune-info" });
