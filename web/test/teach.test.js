@@ -131,3 +131,12 @@ test("compare: ratio live / saved per lane and metric", () => {
   assert.equal(rows[0].ratio, 0.5);
   assert.ok(Number.isNaN(rows[1].ratio));
 });
+
+test("a share link of a preset keeps the preset's scheduled disturbances", () => {
+  const kick = { at: 10, lanes: null, disturbance: { kind: "kick", impulse: 20, direction: 90, yaw_impulse: 0 } };
+  const base = { scenario: { dt: 1e-4 }, lanes: [{ name: "A", k1: 3 }], disturbances: [kick] };
+  const back = configOf({ p: "fig8_kick", s: {}, l: [{ k1: 4 }] }, base);
+  assert.deepEqual(back.disturbances, [kick]);
+  assert.equal(back.lanes[0].k1, 4);
+  assert.equal(configOf({ s: {}, l: [{}] }, { scenario: {}, lanes: [{}] }).disturbances, undefined);
+});

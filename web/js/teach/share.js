@@ -45,7 +45,8 @@ export function shareOf(config, preset, base) {
 /** The RunConfig a share describes, on top of its preset's config (or of the defaults when it has none). */
 export function configOf(share, base) {
   const lanes = share.l.map((d, j) => mergeObject(base?.lanes?.[j] ?? base?.lanes?.[0] ?? {}, d));
-  return { scenario: mergeObject(base?.scenario ?? {}, share.s), lanes, ...(share.p ? { preset: share.p } : {}) };
+  const schedule = base?.disturbances?.length ? { disturbances: base.disturbances } : {}; // a preset's scheduled kick
+  return { scenario: mergeObject(base?.scenario ?? {}, share.s), lanes, ...(share.p ? { preset: share.p } : {}), ...schedule };
 }
 
 export function encodeShare(share) {
