@@ -299,17 +299,17 @@ def test_replay_flags_an_edited_disturbance():
     assert not result.matches and "disturbances were edited" in result.reason
 
 
-def test_a_kick_that_diverges_a_lane_is_a_divergence():
-    """A huge kick on one lane: that lane diverges with a reason, the other runs to the horizon."""
-    cfg = every_step(horizon=0.2)
+def test_a_disturbance_that_diverges_a_lane_is_a_divergence():
+    """Uncertainty ×10 on one lane at dt = 4e-4 (stable without it): that lane diverges with the margin's reason
+    (the F slope), the other runs to the horizon."""
+    cfg = preset("fig8_figure_eight", horizon=0.5, dt=4e-4, record_rate=100.0)
+    assert [lane.status for lane in run(cfg).lanes] == ["finished", "finished"]
     sim = Simulation(cfg)
-    sim.advance(10)
-    sim.disturb(Kick(impulse=100.0, direction=0.0, yaw_impulse=10.0), lanes=[0])
-    sim.disturb(MassStep(m=0.01 + 0.0), lanes=[0])
-    sim.disturb(InertiaStep(Iz=1e-3), lanes=[0])
-    sim.set(0, "H", 1e5)
+    sim.advance(100)
+    sim.disturb(ScaleChange(factor=10.0), lanes=[0])
     sim.run_to_end()
     assert sim.lanes[0].status == "diverged" and sim.lanes[0].reason.startswith("diverged at t =")
+    assert "F slope" in sim.lanes[0].reason
     assert sim.lanes[1].status == "finished"
 
 
