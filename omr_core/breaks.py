@@ -130,7 +130,7 @@ def advance_to_event(sim: Simulation, n: int, births: bool, divergence: bool, wi
     """
     end = min(sim.step_index + max(0, int(n)), sim.total_steps)
     while sim.step_index < end:
-        m = min(window, CHUNK, end - sim.step_index)
+        m = min(window, CHUNK, end - sim.step_index, sim.steps_to_disturbance)  # the look-ahead stops there
         stop = next_stop(sim, m, births, divergence)
         if stop is not None:
             sim.advance(stop.to_step - sim.step_index)

@@ -28,6 +28,7 @@ from .config import (
     stability_ratios,
 )
 from .control import CONTROLLERS
+from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv
@@ -96,6 +97,9 @@ class Lane:
     margin: MarginSeries | None = None
     first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
     first_call_steps: int = 0
+    plant: Plant | None = None  # where the lane's plant differs from the scenario (disturbances.py)
+    scen: np.ndarray | None = None  # the plant's kernel scalars (the scenario's, disturbed)
+    M_inv: np.ndarray | None = None  # the plant's M⁻¹ (the controller keeps the nominal M)
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -119,10 +123,11 @@ def scenario_scalars(scenario: ScenarioConfig) -> np.ndarray:
     scen[K.SC_SCALE] = scenario.uncertainty.scale
     scen[K.SC_GYRO] = float(r.gyroscopic)
     scen[K.SC_MASS] = r.m
+    scen[K.SC_MU : K.SC_MU + 4] = r.mu
     return scen
 
 
-class Simulation:
+class Simulation(Disturbed):
     """A scenario with one or more lanes, advanced in lockstep chunks.
 
     Parameters
@@ -164,6 +169,7 @@ class Simulation:
             1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
         ]
         self.recorder = Recorder(n_cols, sc.sample_cap if record else 8, max_cols)
+        self._dist_init()
         for lane in self.lanes:
             if lane.config.preview:
                 self._replan(lane)
@@ -191,11 +197,18 @@ class Simulation:
         """Advance every lane by up to ``n_steps`` steps (stops at the horizon); returns the steps done."""
         n_steps = max(0, min(int(n_steps), self.total_steps - self.step_index))
         done = 0
-        while done < n_steps:
-            n = min(CHUNK, n_steps - done)
+        while done < n_steps:  # disturbances and ramp updates land between chunks, at their steps
+            n = min(CHUNK, n_steps - done, self.steps_to_disturbance)
             self._advance_chunk(n)
             done += n
+            if self.step_index >= self._dist_next:
+                self._dist_due()
         return done
+
+    @property
+    def steps_to_disturbance(self) -> int:
+        """Steps until the next disturbance or ramp update is due (at least 1; past the horizon: none due)."""
+        return max(1, self._dist_next - self.step_index)
 
     def run_to_end(self) -> None:
         """Advance to the horizon."""
@@ -239,12 +252,12 @@ class Simulation:
         steps, n_samp, bits = 0, 0, 0
         every = self.margin_every
         kernel = (
-            self.dt, self.decim if self.record else 0, self.traj, self.scen, self.M, self.M_inv, self.D_omega,
+            self.dt, self.decim if self.record else 0, self.traj, lane.scen, self.M, lane.M_inv, self.D_omega,
             self.J_plus, lane.lp, lane.plan, lane.state, lane.omega_d_prev, lane.tau_prev, lane.acc,
             *rule_arrays(lane.rules),
         )  # fmt: skip
         r = lane.rules
-        margin = (self.traj, lane.plan, self.scen, self.M_inv, self.J_plus, lane.lp, lane.state) + (
+        margin = (self.traj, lane.plan, lane.scen, lane.M_inv, self.J_plus, lane.lp, lane.state) + (
             r["centres"], r["widths"], r["theta"], r["n_rules"],
         )  # fmt: skip
         checks = np.empty((n // every + 2 if every else 1, 5))
@@ -254,7 +267,8 @@ class Simulation:
             m = n - steps if lane.kernel_steps or steps else 1  # the lane's first call is step 0 alone
             t0 = time.perf_counter()
             done, samp, b, n_checks, pending = advance_checked(
-                k, m, every, not pending, self.dt, kernel, margin, checks, qw[steps:], rows[n_samp:]
+                k, m, every, not pending, self.dt, kernel, margin, self._dist_noise(lane, k, m), checks, qw[steps:],
+                rows[n_samp:],
             )
             elapsed = time.perf_counter() - t0
             if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
@@ -287,7 +301,7 @@ class Simulation:
         return expected
 
     def dry_run(self, n: int) -> tuple[list[Lane], np.ndarray]:
-        """Advance copies of the lanes by up to ``n`` steps (at most ``CHUNK``), leaving the run untouched.
+        """Advance copies of the lanes by up to ``n`` steps (not past a disturbance), leaving the run untouched.
 
         The copies go through the same per-lane stepping as :meth:`advance` (kernel segments, margin checks), so
         their first m steps are bit for bit the run's next m steps. The run's state, samples, digest and step
@@ -299,7 +313,8 @@ class Simulation:
         Parameters
         ----------
         n : int
-            Steps to look ahead (clipped to the horizon and to ``CHUNK``).
+            Steps to look ahead (clipped to the horizon, to ``CHUNK`` and to the next disturbance, which only
+            :meth:`advance` applies).
 
         Returns
         -------
@@ -308,7 +323,7 @@ class Simulation:
         qw : ndarray, shape (m, n_lanes, 7)
             The copies' full-rate (q, ω) after each of the m steps done.
         """
-        n = max(0, min(int(n), CHUNK, self.total_steps - self.step_index))
+        n = max(0, min(int(n), CHUNK, self.total_steps - self.step_index, self.steps_to_disturbance))
         shadows = [_shadow(lane, self.dt) for lane in self.lanes]
         qw = np.empty((n, len(self.lanes), 7))
         rows = np.empty((len(self.lanes), n // self.decim + 1 if self.record else 0, K.N_COL))
@@ -323,8 +338,8 @@ class Simulation:
             self.dt,
             self.traj,
             lane.plan,
-            self.scen,
-            self.M_inv,
+            lane.scen,
+            lane.M_inv,
             self.J_plus,
             lane.lp,
             lane.state,
@@ -438,6 +453,7 @@ class Simulation:
         sc = self.config.scenario
         if kind == "scenario":
             self.scen[:] = scenario_scalars(sc)
+            self._dist_refresh()
             if path.startswith("trajectory"):
                 self.traj[:] = trajectory_array(sc.trajectory)
                 for lane in self.lanes:

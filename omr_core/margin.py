@@ -868,7 +868,7 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
 
 
 @njit(cache=True, nogil=True)
-def advance_checked(k0, n, every, check_first, dt, kernel, margin, checks, qw_out, samp_out):
+def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks, qw_out, samp_out):
     """``_kernel.advance_lane`` for n steps from k0 with the live check before every step 1 + m·``every``.
 
     The checks run in compiled code between kernel segments (no return to Python per check): each writes
@@ -889,6 +889,8 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, checks, qw_ou
         ``advance_lane``'s arguments from ``dt`` to ``acc_n``.
     margin : tuple
         :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays).
+    noise : ndarray, shape (n, 7) or (0, 7)
+        ``advance_lane``'s sensor noise rows of the n steps (none: exact measurements).
     checks : ndarray, shape (m, 5)
         Receives the checks; room for every check of the n steps.
     qw_out, samp_out : ndarray
@@ -918,7 +920,7 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, checks, qw_ou
         seg = n - steps
         if every > 0:
             seg = min(seg, every - (k - 1) % every if k > 0 else 1)
-        done, samp, b = advance_lane(k, seg, *kernel, qw_out[steps:], samp_out[n_samp:])
+        done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
     return steps, n_samp, bits, m, False
 

@@ -26,6 +26,7 @@ from omr_core.engine import Simulation
 from .breaks import BreakMixin
 from .changes import ChangeMixin
 from .config import Settings
+from .disturb import DisturbMixin
 from .errors import ApiError
 from .hub import Hub, Outbox
 from .scene import SessionScene
@@ -33,7 +34,7 @@ from .scene_feed import SceneFeed
 from .stream import StreamMixin
 
 
-class Session(ChangeMixin, StreamMixin, BreakMixin):
+class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
     """A scenario, its lanes and their transport, stepped by one worker thread.
 
     Parameters
@@ -46,8 +47,8 @@ class Session(ChangeMixin, StreamMixin, BreakMixin):
         The server's event loop (messages are posted to it).
     scene : SessionScene or None
         The viser scene (None: no 3D scene).
-    scheduled : list of runs.EventRecord, optional
-        Events to apply at their steps (an imported run replays them).
+    scheduled : list of runs.EventRecord and runs.DisturbanceRecord, optional
+        Events and live disturbances to apply at their steps (an imported run replays them).
     replay : dict, optional
         The digest comparison of an imported run.
     """
@@ -70,6 +71,7 @@ class Session(ChangeMixin, StreamMixin, BreakMixin):
         self.outbox = Outbox(loop)
         self.feed = SceneFeed(scene)
         self.sim = Simulation(config)
+        self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)
         self.scheduled: deque[Any] = deque(sorted(scheduled or [], key=lambda e: e.step))
         self.mode = "ready"  # ready | running | paused | seeking
@@ -253,6 +255,7 @@ class Session(ChangeMixin, StreamMixin, BreakMixin):
             stop = min(stop, sim.step_index + 200_000)  # stays responsive to stop() on long steps
             t0 = time.perf_counter()
             self._advance_watching(stop - sim.step_index)
+            self._announce_disturbances()
             if self._broke:
                 break
             if self.run_to_end and stop > 0:
@@ -261,6 +264,10 @@ class Session(ChangeMixin, StreamMixin, BreakMixin):
         return sim.step_index
 
     def _apply_scheduled(self, ev: Any) -> None:
+        if hasattr(ev, "disturbance"):
+            self._apply_scheduled_disturbance(ev)
+            self._announce_disturbances()
+            return
         scope = "scenario" if ev.scope == "scenario" else int(ev.scope)
         event = self.sim.set(scope, ev.path, ev.new)
         self._announce_set(event, None, None, silent=self.mode == "seeking")
