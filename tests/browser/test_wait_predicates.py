@@ -14,7 +14,7 @@ ASYNC_MARKS = ("fetch(", ".then(", "async ", "await ", "import(", "new Promise")
 
 
 def _text(node: ast.AST, consts: dict[str, str]) -> str:
-    """The literal text of a predicate argument (string parts of f-strings and of the names assigned in the file, joined)."""
+    """The literal text of a predicate argument (the string parts of f-strings and of names assigned in the file)."""
     if isinstance(node, ast.Constant) and isinstance(node.value, str):
         return node.value
     if isinstance(node, ast.Name):
