@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from omr_core import breaks
 from omr_core.config import RunConfig
+from omr_core.disturbances import Kick, ScheduledDisturbance
 from omr_core.engine import Simulation
 
 from .helpers import preset, run
@@ -59,6 +60,20 @@ def test_the_pause_lands_on_the_step_of_each_birth_and_the_run_replays_the_same(
     sim.run_to_end()
     assert sim.digest() == plain.digest()
     assert [sim.rule_bases(j) for j in range(2)] == [plain.rule_bases(j) for j in range(2)]
+
+
+def test_a_scheduled_disturbance_inside_the_look_ahead_is_not_stepped_over():
+    """A kick scheduled among the births (only ``advance`` applies it): the look-ahead stops at it, so the
+    stops are still the births of the unpaused, kicked run, and the digests agree."""
+    kick = ScheduledDisturbance(at=0.1, disturbance=Kick(impulse=20.0, direction=90.0))
+    cfg = every_step().model_copy(update={"disturbances": [kick]})
+    plain = run(cfg)
+    expected = birth_steps(plain.samples(), len(cfg.lanes))
+    assert any(k >= 1000 for k in expected), "births after the kick, or the test shows nothing"
+    sim, stops = pause_on_births(cfg, limit=len(expected))
+    assert [s.step for s, _, _ in stops] == expected
+    sim.run_to_end()
+    assert sim.digest() == plain.digest()
 
 
 def test_every_wheel_born_in_the_step_is_reported():
