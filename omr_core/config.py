@@ -23,6 +23,7 @@ kappa, D_min   κ, D_min   -, m          scalar
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import math
 import numbers
@@ -33,6 +34,8 @@ import annotated_types as at
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
+
+from .errors import CODES, Allowed, ConfigError
 
 GROUPS = (
     "lane",
@@ -52,14 +55,6 @@ SCHEMA_VERSION = 1
 PI = math.pi
 
 
-class ConfigError(ValueError):
-    """A refused configuration value: which field, why, and what is allowed."""
-
-    def __init__(self, field: str, message: str, allowed: str | None = None):
-        self.field, self.message, self.allowed = field, message, allowed
-        super().__init__(f"{field}: {message}" + (f" (allowed: {allowed})" if allowed else ""))
-
-
 def _p(
     default: Any = None,
     title: str = "",
@@ -70,9 +65,15 @@ def _p(
     live: bool,
     unit: str = "",
     scale: str = "linear",
+    symbol: str | None = None,
+    span: tuple[float, float] | None = None,
     **kw: Any,
 ) -> Any:
     extra = {"x-group": group, "x-scope": scope, "x-live": live, "x-unit": unit, "x-scale": scale}
+    if symbol is not None:
+        extra["x-symbol"] = symbol
+    if span is not None:
+        extra["x-span"] = list(span)
     if "default_factory" not in kw:
         kw["default"] = default
     return Field(title=title, description=description, json_schema_extra=extra, **kw)
@@ -84,7 +85,9 @@ _unc = functools.partial(_p, group="uncertainty", scope="scenario", live=True)
 _pose = functools.partial(_p, group="initial pose", scope="scenario", live=False)
 _sim = functools.partial(_p, group="simulation", scope="scenario", live=False)
 _lane = functools.partial(_p, group="lane", scope="lane", live=True)
-_outer = functools.partial(_p, group="outer loop", scope="lane", live=True, unit="1/s", ge=0.0, le=1000.0)
+_outer = functools.partial(
+    _p, group="outer loop", scope="lane", live=True, unit="1/s", ge=0.0, le=1000.0, span=(0.0, 30.0)
+)
 _inner = functools.partial(_p, group="inner loop", scope="lane", live=True)
 _fuzzy = functools.partial(_p, group="fuzzy network", scope="lane", live=True)
 _prev = functools.partial(_p, group="preview", scope="lane", live=True)
@@ -125,6 +128,7 @@ class RobotConfig(_Model):
         unit="m",
         gt=0,
         le=2.0,
+        symbol="lx",
     )
     ly: float = _robot(
         0.15,
@@ -133,9 +137,16 @@ class RobotConfig(_Model):
         unit="m",
         gt=0,
         le=2.0,
+        symbol="ly",
     )
     m: float = _robot(
-        10.0, "m robot mass", "Robot mass m_r, enters Ξ = m R²/8 of M (eq. 3).", unit="kg", gt=0, le=1000.0
+        10.0,
+        "m robot mass",
+        "Robot mass m_r, enters Ξ = m R²/8 of M (eq. 3).",
+        unit="kg",
+        gt=0,
+        le=1000.0,
+        span=(0.0, 100.0),
     )
     Iz: float = _robot(
         0.30,
@@ -144,6 +155,8 @@ class RobotConfig(_Model):
         unit="kg·m²",
         gt=0,
         le=100.0,
+        symbol="Iz",
+        span=(0.0, 3.0),
     )
     Iw: float = _robot(
         0.005,
@@ -153,6 +166,8 @@ class RobotConfig(_Model):
         unit="kg·m²",
         gt=0,
         le=1.0,
+        symbol="Iw",
+        span=(0.0, 0.05),
     )
     mu: float = _robot(
         0.05,
@@ -161,6 +176,8 @@ class RobotConfig(_Model):
         unit="N·m·s/rad",
         ge=0,
         le=10.0,
+        symbol="μ",
+        span=(0.0, 0.5),
     )
     gyroscopic: bool = _robot(
         False,
@@ -171,16 +188,17 @@ class RobotConfig(_Model):
 
 
 class TrajectoryConfig(_Model):
-    """Harmonic reference family of trajectories.py; the default is eq. (28)."""
+    """Harmonic reference family of trajectories.py; the default is eq. (28).
 
-    shape: Literal["figure_eight", "circle", "line_sine", "custom"] = _traj(
-        "figure_eight", "Trajectory shape", "Label of the family member (the ten numbers decide)."
-    )
+    The ten numbers are the whole reference: a figure-eight, a circle or a line with a sine is a choice of
+    them (:mod:`omr_core.scenarios` ``figure_eight``, ``circle``, ``line_sine``), not a separate field.
+    """
+
     centre_x: float = _traj(0.0, "cx centre x", "Offset of x_d.", unit="m", ge=-20.0, le=20.0)
     speed_x: float = _traj(
         0.0, "vx drift speed x", "Constant drift of x_d (eq. 31: 1 m/s).", unit="m/s", ge=-5.0, le=5.0
     )
-    amp_x: float = _traj(0.1, "ax amplitude x", "Amplitude of x_d's sine.", unit="m", ge=0.0, le=10.0)
+    amp_x: float = _traj(0.1, "ax amplitude x", "Amplitude of x_d's sine.", unit="m", ge=0.0, le=10.0, span=(0.0, 1.0))
     freq_x: float = _traj(0.5, "wx frequency x", "Angular frequency of x_d's sine.", unit="rad/s", ge=0.0, le=20.0)
     phase_x: float = _traj(0.0, "φx phase x", "Phase of x_d's sine.", unit="rad", ge=-2 * PI, le=2 * PI)
     centre_y: float = _traj(0.0, "cy centre y", "Offset of y_d.", unit="m", ge=-20.0, le=20.0)
@@ -214,25 +232,8 @@ class PoseConfig(_Model):
 
     X: float = _pose(0.1, "X0 initial x", "Initial world X of the robot.", unit="m", ge=-20.0, le=20.0)
     Y: float = _pose(0.2, "Y0 initial y", "Initial world Y of the robot.", unit="m", ge=-20.0, le=20.0)
-    theta: float = _pose(0.0, "θ0 initial heading", "Initial heading of the robot.", unit="rad", ge=-PI, le=PI)
-
-
-def _rule_record_rate(v: Any, subject: str | None = None) -> tuple[str, str, str] | None:
-    dt, rate = float(v["dt"]), float(v["record_rate"])
-    if rate <= 1.0 / dt * (1 + 1e-12):
-        return None
-    if subject == "dt":
-        return (
-            "dt",
-            f"dt (time step) must be at most 1/record_rate: got dt={dt:g} s, record_rate={rate:g} "
-            f"Hz; allowed dt in [1e-05, {min(0.01, 1 / rate):g}]",
-            f"[1e-05, {min(0.01, 1 / rate):g}]",
-        )
-    return (
-        "record_rate",
-        f"record_rate must not exceed the step rate 1/dt: got record_rate={rate:g} Hz, "
-        f"dt={dt:g} s; allowed record_rate in [1, {1 / dt:g}]",
-        f"[1, {1 / dt:g}]",
+    theta: float = _pose(
+        0.0, "θ0 initial heading", "Initial heading of the robot.", unit="rad", ge=-PI, le=PI, symbol="θ"
     )
 
 
@@ -259,7 +260,13 @@ class ScenarioConfig(_Model):
         le=1e-2,
     )
     horizon: float = _sim(
-        8 * PI, "T horizon", "Run length; the run ends with status finished.", unit="s", gt=0.0, le=3600.0
+        8 * PI,
+        "T horizon",
+        "Run length; the run ends with status finished.",
+        unit="s",
+        gt=0.0,
+        le=3600.0,
+        span=(0.0, 251.0),
     )
     record_rate: float = _sim(
         200.0,
@@ -283,6 +290,7 @@ class ScenarioConfig(_Model):
         16384,
         "Sample buffer cap",
         "Samples kept per session; older history is decimated progressively beyond it.",
+        span=(256, 163840),
         unit="samples",
         ge=256,
         le=1048576,
@@ -300,71 +308,8 @@ class ScenarioConfig(_Model):
 
     @model_validator(mode="after")
     def _cross_fields(self) -> ScenarioConfig:
-        _raise_rules(self.__dict__, (_rule_record_rate,))
+        _raise_rules(self.__dict__, "scenario")
         return self
-
-
-def _rule_thresholds(v: Any, subject: str | None = None) -> tuple[str, str, str] | None:
-    Mt, Mt1 = float(v["Mt"]), float(v["Mt1"])
-    if Mt1 < Mt:
-        return None
-    if subject == "Mt":
-        return (
-            "Mt",
-            f"Mt (growth threshold) must be above Mt1 (access threshold): got Mt={Mt:g}, "
-            f"Mt1={Mt1:g}; allowed Mt in ({Mt1:g}, 1)",
-            f"({Mt1:g}, 1)",
-        )
-    return (
-        "Mt1",
-        f"Mt1 (access threshold) must be below Mt (growth threshold): got Mt1={Mt1:g}, "
-        f"Mt={Mt:g}; allowed Mt1 in (0, {Mt:g})",
-        f"(0, {Mt:g})",
-    )
-
-
-def _rule_offset(v: Any, subject: str | None = None) -> tuple[str, str, str] | None:
-    off, width, Mt = float(v["rule_offset"]), float(v["rule_width"]), float(v["Mt"])
-    bound = width * math.sqrt(math.log(1.0 / Mt))
-    if abs(off) < bound:  # method.md §5: a new rule must match its own input, mu_new > Mt
-        return None
-    why = (
-        "otherwise a new rule does not match its own input (membership exp(-(offset/width)²) ≤ Mt) "
-        "and a rule is added every step"
-    )
-    got = f"got rule_offset={off:g}, rule_width={width:g}, Mt={Mt:g}"
-    if subject == "rule_width":
-        lo = abs(off) / math.sqrt(math.log(1.0 / Mt))
-        return (
-            "rule_width",
-            f"rule_width must exceed |rule_offset|/sqrt(ln(1/Mt)) = {lo:.4g}: {why}; "
-            f"{got}; allowed rule_width in ({lo:.4g}, 100]",
-            f"({lo:.4g}, 100]",
-        )
-    if subject == "Mt":
-        hi = math.exp(-((off / width) ** 2))
-        return (
-            "Mt",
-            f"Mt must be below exp(-(rule_offset/rule_width)²) = {hi:.4g}: {why}; {got}; allowed Mt in (0, {hi:.4g})",
-            f"(0, {hi:.4g})",
-        )
-    return (
-        "rule_offset",
-        f"|rule_offset| must be below rule_width·sqrt(ln(1/Mt)) = {bound:.4g}: {why}; "
-        f"{got}; allowed rule_offset in ({-bound:.4g}, {bound:.4g})",
-        f"({-bound:.4g}, {bound:.4g})",
-    )
-
-
-def _raise_rules(values: Any, rules: tuple) -> None:
-    for rule in rules:
-        hit = rule(values)
-        if hit:
-            raise PydanticCustomError(
-                "cross_field",
-                "{message}",
-                {"rule": rule.__name__, "field": hit[0], "message": hit[1], "allowed": hit[2]},
-            )
 
 
 _Gain = Annotated[float, Field(gt=0.0, le=1e5)]
@@ -385,9 +330,9 @@ class LaneConfig(_Model):
         "Colour of the lane in the scene and charts (#rrggbb).",
         pattern=r"^#[0-9a-fA-F]{6}$",
     )
-    k1: float = _outer(3.0, "k1 outer gain x", "Body-x error gain of the outer P loop, eq. (16).")
-    k2: float = _outer(3.0, "k2 outer gain y", "Body-y error gain, eq. (16); k2 = k1 recommended.")
-    k3: float = _outer(3.0, "k3 outer gain θ", "Heading error gain, eq. (16).")
+    k1: float = _outer(3.0, "k1 outer gain x", "Body-x error gain of the outer P loop, eq. (16).", symbol="k1")
+    k2: float = _outer(3.0, "k2 outer gain y", "Body-y error gain, eq. (16); k2 = k1 recommended.", symbol="k2")
+    k3: float = _outer(3.0, "k3 outer gain θ", "Heading error gain, eq. (16).", symbol="k3")
     H: list[_Gain] = _inner(
         title="H inner-loop gain",
         description="Sliding-mode gains H = diag(h1..h4) "
@@ -396,6 +341,8 @@ class LaneConfig(_Model):
         default_factory=lambda: [20.0] * 4,
         min_length=4,
         max_length=4,
+        symbol="H",
+        span=(0.0, 200.0),
     )
     Gamma_r: float = _fuzzy(
         2e-4,
@@ -405,6 +352,7 @@ class LaneConfig(_Model):
         scale="log",
         ge=1e-9,
         le=1e3,
+        symbol="Γr",
     )
     Mt: float = _fuzzy(
         0.5,
@@ -412,6 +360,7 @@ class LaneConfig(_Model):
         "A rule is added when the best membership is below Mt (Alg. 1, step 3).",
         gt=0.0,
         lt=1.0,
+        symbol="Mt",
     )
     Mt1: float = _fuzzy(
         0.1,
@@ -419,6 +368,7 @@ class LaneConfig(_Model):
         "Rules with membership above Mt1 are accessed (Alg. 1, step 4); must be below Mt.",
         gt=0.0,
         lt=1.0,
+        symbol="Mt1",
     )
     rule_offset: float = _fuzzy(
         0.5,
@@ -427,9 +377,16 @@ class LaneConfig(_Model):
         unit="rad/s",
         ge=-50.0,
         le=50.0,
+        symbol="new-rule offset",
     )
     rule_width: float = _fuzzy(
-        5.0, "σ_new new-rule width", "Width of a new rule (Alg. 1: 5).", unit="rad/s", gt=0.0, le=100.0
+        5.0,
+        "σ_new new-rule width",
+        "Width of a new rule (Alg. 1: 5).",
+        unit="rad/s",
+        gt=0.0,
+        le=100.0,
+        symbol="new-rule width σ",
     )
     rule_capacity: int = _fuzzy(
         1024,
@@ -439,13 +396,16 @@ class LaneConfig(_Model):
         live=False,
         ge=1,
         le=4096,
+        symbol="rule capacity",
     )
     preview: bool = _prev(
         False,
         "Preview strategy (PS)",
         "Re-plan a Bezier entry when the start lags behind the robot, eqs. (17)-(21).",
     )
-    kappa: float = _prev(2.0, "κ entry-distance factor", "Entry distance D_e = max(κ·d_map, D_min).", ge=0.0, le=20.0)
+    kappa: float = _prev(
+        2.0, "κ entry-distance factor", "Entry distance D_e = max(κ·d_map, D_min).", ge=0.0, le=20.0, symbol="κ"
+    )
     D_min: float = _prev(
         0.2,
         "D_min minimum entry distance",
@@ -453,6 +413,7 @@ class LaneConfig(_Model):
         unit="m",
         ge=0.0,
         le=5.0,
+        symbol="D_min",
     )
     eps_lag: float = _prev(
         0.0,
@@ -461,8 +422,11 @@ class LaneConfig(_Model):
         unit="m",
         ge=0.0,
         le=5.0,
+        symbol="ε_lag",
     )
-    tf_floor: float = _prev(0.2, "tf floor", "Shortest Bezier duration tf.", unit="s", ge=0.01, le=10.0)
+    tf_floor: float = _prev(
+        0.2, "tf floor", "Shortest Bezier duration tf.", unit="s", ge=0.01, le=10.0, symbol="t_f floor"
+    )
 
     @field_validator("H", mode="before")
     @classmethod
@@ -475,12 +439,8 @@ class LaneConfig(_Model):
 
     @model_validator(mode="after")
     def _cross_fields(self) -> LaneConfig:
-        _raise_rules(self.__dict__, (_rule_thresholds, _rule_offset))
+        _raise_rules(self.__dict__, "lane")
         return self
-
-
-_RULES = {f.__name__: f for f in (_rule_record_rate, _rule_thresholds, _rule_offset)}
-_RULE_SUBJECTS = ("Mt", "Mt1", "rule_offset", "rule_width", "dt", "record_rate")
 
 
 class RunConfig(_Model):
@@ -507,7 +467,7 @@ class RunConfig(_Model):
                     {
                         "rule": "unique_names",
                         "field": f"lanes.{j}.name",
-                        "allowed": "a name no other lane uses",
+                        "allowed": {"text": "a name no other lane uses"},
                         "message": f"lane names must be unique: lanes {seen[lane.name]} and {j} are both "
                         f"named {lane.name!r}",
                     },
@@ -532,6 +492,7 @@ def _entry(scope: str, path: str, fi: Any) -> dict[str, Any]:
         "scope": scope,
         "path": path,
         "title": fi.title,
+        "label": extra.get("x-symbol", fi.title),
         "description": fi.description,
         "group": extra["x-group"],
         "unit": extra["x-unit"],
@@ -548,6 +509,7 @@ def _entry(scope: str, path: str, fi: Any) -> dict[str, Any]:
         "min_length": None,
         "max_length": None,
         "pattern": None,
+        "span": None,
     }
     meta = list(fi.metadata)
     if typing.get_origin(ann) is Literal:
@@ -573,6 +535,8 @@ def _entry(scope: str, path: str, fi: Any) -> dict[str, Any]:
             e["pattern"] = m.pattern
     if e["type"] in ("number", "array"):
         e["minimum"], e["maximum"] = float(e["minimum"]), float(e["maximum"])
+    if e["type"] in ("number", "integer", "array"):
+        e["span"] = [float(x) for x in extra.get("x-span", (e["minimum"], e["maximum"]))]
     return e
 
 
@@ -587,31 +551,167 @@ _PARAMS = {
 }
 
 
-def _num(x: float) -> str:
-    """A bound as a reader writes it: 1048576, 0.5, 1e-09."""
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:.6g}"
+# --- cross-field rules (one declaration: the validators apply them, the schema sends them, x-rules) ---------
 
 
-def _allowed(e: dict[str, Any]) -> str:
+def _bounds(scope: str, field: str) -> tuple[float, float, bool, bool]:
+    """A parameter's own bounds (lo, hi, lo exclusive, hi exclusive) from the parameter table."""
+    e = _PARAMS[scope][field]
+    return e["minimum"], e["maximum"], e["exclusive_minimum"], e["exclusive_maximum"]
+
+
+@dataclasses.dataclass(frozen=True)
+class _Rule:
+    """A rule between fields of one scope; ``text`` says it, :meth:`allowed` narrows one field's range."""
+
+    name: str
+    scope: str
+    fields: tuple[str, ...]
+    text: str
+    kind: typing.ClassVar[str]
+
+    def ok(self, v: Any) -> bool:
+        """Whether the values ``v`` (a mapping with the fields) satisfy the rule."""
+        raise NotImplementedError
+
+    def allowed(self, subject: str, v: Any) -> Allowed:
+        """The range of ``subject`` that satisfies the rule, the other fields held at ``v``."""
+        raise NotImplementedError
+
+    def spec(self) -> dict[str, Any]:
+        """The rule as the schema's ``x-rules`` entry (the page applies it: web/js/checks.js)."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "scope": self.scope,
+            "fields": list(self.fields),
+            "text": self.text,
+        }
+
+    def hit(self, v: Any, subject: str | None = None) -> ConfigError | None:
+        """None if ``v`` satisfies the rule, else the error of ``subject`` (default: the first field)."""
+        if self.ok(v):
+            return None
+        subject = subject if subject in self.fields else self.fields[0]
+        units = {f: _PARAMS[self.scope][f]["unit"] for f in self.fields}
+        got = ", ".join(
+            f"{f}={float(v[f]):g}" + (f" {units[f]}" if units[f] else "")
+            for f in (subject, *(f for f in self.fields if f != subject))
+        )
+        allowed = self.allowed(subject, v)
+        return ConfigError(subject, f"{self.text}: got {got}; allowed {subject} in {allowed.text}", allowed)
+
+
+class _Below(_Rule):
+    """``fields[0] < fields[1]``."""
+
+    kind = "less_than"
+
+    def ok(self, v: Any) -> bool:
+        return float(v[self.fields[0]]) < float(v[self.fields[1]])
+
+    def allowed(self, subject: str, v: Any) -> Allowed:
+        left, right = self.fields
+        if subject == left:
+            lo, _, lo_open, _ = _bounds(self.scope, left)
+            return Allowed.interval(lo, float(v[right]), lo_open, True)
+        _, hi, _, hi_open = _bounds(self.scope, right)
+        return Allowed.interval(float(v[left]), hi, True, hi_open)
+
+
+class _ProductAtMost(_Rule):
+    """``fields[0] · fields[1] ≤ 1`` (to a relative 1e-12)."""
+
+    kind = "product_at_most_1"
+
+    def ok(self, v: Any) -> bool:
+        return float(v[self.fields[0]]) * float(v[self.fields[1]]) <= 1.0 + 1e-12
+
+    def allowed(self, subject: str, v: Any) -> Allowed:
+        other = self.fields[1] if subject == self.fields[0] else self.fields[0]
+        lo, hi, lo_open, hi_open = _bounds(self.scope, subject)
+        cap = 1.0 / float(v[other])
+        return Allowed.interval(lo, cap, lo_open, False) if cap < hi else Allowed.interval(lo, hi, lo_open, hi_open)
+
+
+class _MatchesOwnInput(_Rule):
+    r"""A new rule matches its own input, method.md §5: :math:`|c| < \sigma \sqrt{\ln(1/M_t)}`.
+
+    ``fields`` are (offset c, width σ, threshold Mt): the new rule's membership at its input, exp(-(c/σ)²),
+    must exceed Mt.
+    """
+
+    kind = "matches_own_input"
+
+    def ok(self, v: Any) -> bool:
+        off, width, mt = (float(v[f]) for f in self.fields)
+        return abs(off) < width * math.sqrt(math.log(1.0 / mt))
+
+    def allowed(self, subject: str, v: Any) -> Allowed:
+        off_f, width_f, mt_f = self.fields
+        off, width, mt = (float(v[f]) for f in self.fields)
+        if subject == off_f:
+            bound = width * math.sqrt(math.log(1.0 / mt))
+            return Allowed.interval(-bound, bound, True, True)
+        if subject == width_f:
+            _, hi, _, hi_open = _bounds(self.scope, width_f)
+            return Allowed.interval(abs(off) / math.sqrt(math.log(1.0 / mt)), hi, True, hi_open)
+        lo, _, lo_open, _ = _bounds(self.scope, mt_f)
+        return Allowed.interval(lo, math.exp(-((off / width) ** 2)), lo_open, True)
+
+
+RULES = (
+    _ProductAtMost(
+        "record_rate",
+        "scenario",
+        ("record_rate", "dt"),
+        "record_rate must not exceed the step rate 1/dt (record_rate·dt ≤ 1)",
+    ),
+    _Below("thresholds", "lane", ("Mt1", "Mt"), "Mt1 (access threshold) must be below Mt (growth threshold)"),
+    _MatchesOwnInput(
+        "rule_offset",
+        "lane",
+        ("rule_offset", "rule_width", "Mt"),
+        "|rule_offset| must be below rule_width·sqrt(ln(1/Mt)): otherwise a new rule does not match its own "
+        "input (membership exp(-(offset/width)²) ≤ Mt) and a rule is added every step",
+    ),
+)
+_RULES = {r.name: r for r in RULES}
+
+
+def _raise_rules(values: Any, scope: str) -> None:
+    for rule in RULES:
+        err = rule.hit(values) if rule.scope == scope else None
+        if err:
+            raise PydanticCustomError(
+                "cross_field",
+                "{message}",
+                {"rule": rule.name, "field": err.field, "message": err.message, "allowed": err.allowed.wire()},
+            )
+
+
+def _allowed(e: dict[str, Any]) -> Allowed:
+    """What a parameter accepts, from its table entry: its range, choices or format, and the text of it."""
     if e["enum"] is not None:
-        return "one of " + ", ".join(repr(x) for x in e["enum"])
+        return Allowed(choices=list(e["enum"]), text="one of " + ", ".join(repr(x) for x in e["enum"]))
     if e["type"] == "boolean":
-        return "true or false"
+        return Allowed(choices=[True, False], text="true or false")
     if e["type"] == "string":
-        return f"{e['min_length']} to {e['max_length']} characters" if e["pattern"] is None else "#rrggbb"
-    lo = f"{'(' if e['exclusive_minimum'] else '['}{_num(e['minimum'])}"
-    hi = f"{_num(e['maximum'])}{')' if e['exclusive_maximum'] else ']'}"
+        return Allowed(text=f"{e['min_length']} to {e['max_length']} characters" if e["pattern"] is None else "#rrggbb")
+    prefix = "integers in " if e["type"] == "integer" else ""
+    allowed = Allowed.interval(e["minimum"], e["maximum"], e["exclusive_minimum"], e["exclusive_maximum"], prefix)
     if e["type"] == "array":
-        return f"{e['items']} values, each in {lo}, {hi} (a single number is used for all)"
-    return ("integers in " if e["type"] == "integer" else "") + f"{lo}, {hi}"
+        text = f"{e['items']} values, each in {allowed.text} (a single number is used for all)"
+        return allowed.model_copy(update={"text": text})
+    return allowed
 
 
-def _allowed_at(loc: tuple) -> str | None:
+def _allowed_at(loc: tuple) -> Allowed | None:
     parts = [str(p) for p in loc if not isinstance(p, int)]
     if parts == ["lanes"]:
-        return f"1 to {MAX_LANES} lanes with unique names"
+        return Allowed(min=1, max=MAX_LANES, text=f"1 to {MAX_LANES} lanes with unique names")
     if parts == ["preset"]:
-        return "a preset name or null"
+        return Allowed(text="a preset name or null")
     if len(parts) < 2 or parts[0] not in ("scenario", "lanes"):
         return None
     scope, path = ("scenario" if parts[0] == "scenario" else "lane"), ".".join(parts[1:])
@@ -619,7 +719,7 @@ def _allowed_at(loc: tuple) -> str | None:
         return _allowed(_PARAMS[scope][path])
     parent = ".".join(parts[1:-1])
     names = [p.rpartition(".")[2] for p in _NODES[scope] if p.rpartition(".")[0] == parent]
-    return "one of: " + ", ".join(names)
+    return Allowed(choices=names, text="one of: " + ", ".join(names))
 
 
 def config_error_from(exc: ValidationError) -> ConfigError:
@@ -645,14 +745,17 @@ def config_error_from(exc: ValidationError) -> ConfigError:
         msg = f"unknown field {str(loc[-1])!r}"
     elif not isinstance(err.get("input"), (dict, list)) and "input" in err:
         msg += f" (got {err['input']!r})"
-    return ConfigError(field, msg, _allowed_at(loc))
+    return ConfigError(field, msg, _allowed_at(loc), CODES.get(err["type"], "invalid_value"))
 
 
 def _node(scope: str, path: str) -> Any:
     if scope not in SCOPES:
-        raise ConfigError("scope", f"unknown scope {scope!r}", "'scenario' or 'lane'")
+        raise ConfigError(
+            "scope", f"unknown scope {scope!r}", Allowed(choices=list(SCOPES), text="'scenario' or 'lane'")
+        )
     if not isinstance(path, str) or path not in _NODES[scope]:
-        raise ConfigError(str(path), f"unknown {scope} parameter path {path!r}", ", ".join(_NODES[scope]))
+        allowed = Allowed(choices=list(_NODES[scope]), text=", ".join(_NODES[scope]))
+        raise ConfigError(str(path), f"unknown {scope} parameter path {path!r}", allowed, "unknown_field")
     return _NODES[scope][path]
 
 
@@ -660,10 +763,13 @@ def _scope_data(data: Any, scope: str, lane: int | None) -> Any:
     n = len(data["lanes"])
     if scope == "scenario":
         if lane is not None:
-            raise ConfigError("lane", f"scenario parameters take lane=None, got {lane!r}", "None")
+            raise ConfigError(
+                "lane", f"scenario parameters take lane=None, got {lane!r}", Allowed(choices=[None], text="None")
+            )
         return data["scenario"]
     if isinstance(lane, bool) or not isinstance(lane, int) or not 0 <= lane < n:
-        raise ConfigError("lane", f"no lane {lane!r} in a run of {n} lane(s)", f"integers in [0, {n - 1}]")
+        allowed = Allowed.interval(0, n - 1, prefix="integers in ")
+        raise ConfigError("lane", f"no lane {lane!r} in a run of {n} lane(s)", allowed, "not_found")
     return data["lanes"][lane]
 
 
@@ -755,12 +861,12 @@ def apply_change(config: RunConfig, scope: str, lane: int | None, path: str, val
     except ValidationError as exc:
         err = config_error_from(exc)
         ctx = exc.errors()[0].get("ctx") or {}
-        if ctx.get("rule") in _RULES and path in _RULE_SUBJECTS:
-            hit = _RULES[ctx["rule"]](target, subject=path)
-            err = ConfigError(hit[0], hit[1], hit[2]) if hit else err
+        rule = _RULES.get(ctx.get("rule"))
+        if rule is not None and path in rule.fields:
+            err = rule.hit(target, subject=path) or err
         prefix = "scenario." if scope == "scenario" else f"lanes.{lane}."
         if err.field.startswith(prefix):
-            err = ConfigError(err.field[len(prefix) :], err.message, err.allowed)
+            err = ConfigError(err.field[len(prefix) :], err.message, err.allowed, err.code)
         raise err from None
 
 
@@ -770,6 +876,7 @@ def _schema() -> dict[str, Any]:
     schema["x-schema-version"] = SCHEMA_VERSION
     schema["x-groups"] = list(GROUPS)
     schema["x-parameters"] = [dict(e) for scope in SCOPES for e in _PARAMS[scope].values()]
+    schema["x-rules"] = [rule.spec() for rule in RULES]
     return schema
 
 
@@ -779,10 +886,12 @@ def config_schema() -> dict[str, Any]:
     Returns
     -------
     dict
-        ``RunConfig.model_json_schema()`` with ``x-schema-version``, ``x-groups`` (display order) and
-        ``x-parameters``: one entry per leaf parameter with keys scope, path, title, description, group,
-        unit, live, scale, type, minimum, maximum, exclusive_minimum, exclusive_maximum, default, enum,
-        items, min_length, max_length, pattern.
+        ``RunConfig.model_json_schema()`` with ``x-schema-version``, ``x-groups`` (display order),
+        ``x-parameters``: one entry per leaf parameter with keys scope, path, title, label (``x-symbol``,
+        else the title), description, group, unit, live, scale, type, minimum, maximum, exclusive_minimum,
+        exclusive_maximum, default, enum, items, min_length, max_length, pattern, span (``x-span``: the
+        slider's range, else the allowed range; null for non-numbers), and ``x-rules``: the cross-field rules
+        (name, kind, scope, fields, text; :data:`RULES`).
     """
     return copy.deepcopy(_schema())
 

@@ -31,6 +31,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
 from .engine import SIGNAL_NAMES, Simulation
+from .errors import Allowed, as_allowed
 from .margin import TERMS
 
 FORMAT = "omr-run"
@@ -49,11 +50,13 @@ _RULE_CAPACITY = max(m.le for m in LaneConfig.model_fields["rule_capacity"].meta
 
 
 class RunError(ValueError):
-    """A run file that cannot be imported, with what is wrong and what is allowed."""
+    """A run file that cannot be imported, with what is wrong and what is allowed (``kind``: the error code)."""
 
-    def __init__(self, field: str, message: str, allowed: str | None = None, kind: str = "invalid_run") -> None:
-        super().__init__(f"{field}: {message}" + (f" (allowed: {allowed})" if allowed else ""))
-        self.field, self.message, self.allowed, self.kind = field, message, allowed, kind
+    def __init__(
+        self, field: str, message: str, allowed: Allowed | dict[str, Any] | str | None = None, kind: str = "invalid_run"
+    ) -> None:
+        self.field, self.message, self.allowed, self.kind = field, message, as_allowed(allowed), kind
+        super().__init__(f"{field}: {message}" + (f" (allowed: {self.allowed})" if self.allowed else ""))
 
 
 class ReplayCancelled(Exception):
@@ -302,7 +305,12 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
     data = text.encode() if isinstance(text, str) else text
     size = len(data)
     if size > max_bytes:
-        raise RunError("file", f"the file has {size} bytes", f"at most {max_bytes} bytes", kind="too_large")
+        raise RunError(
+            "file",
+            f"the file has {size} bytes",
+            Allowed(max_bytes=max_bytes, text=f"at most {max_bytes} bytes"),
+            kind="too_large",
+        )
     parts = _decode(data, dict[str, msgspec.Raw], "file")
     _check_format({name: _decode(parts[name], Any, name) for name in ("format", "version") if name in parts})
     unknown = sorted(set(parts) - set(RunRecord.model_fields))
@@ -311,7 +319,12 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
     for name, raw in parts.items():
         limit = SECTION_BYTES.get(name, SECTION_BYTES["default"])
         if len(raw) > limit:
-            raise RunError(name, f"the section has {len(raw)} bytes", f"at most {limit} bytes", kind="too_large")
+            raise RunError(
+                name,
+                f"the section has {len(raw)} bytes",
+                Allowed(max_bytes=limit, text=f"at most {limit} bytes"),
+                kind="too_large",
+            )
     head = {name: _decode(raw, Any, name) for name, raw in parts.items() if name != "samples"}
     _check_depth(head)
     record = _validate_head(head)
@@ -325,7 +338,7 @@ def _decode(raw: Any, kind: Any, field: str) -> Any:
     try:
         return msgspec.json.decode(raw, type=kind)
     except RecursionError:
-        raise RunError(field, "JSON nested too deep to parse", f"at most {MAX_DEPTH} levels") from None
+        raise RunError(field, "JSON nested too deep to parse", Allowed(max_depth=MAX_DEPTH)) from None
     except msgspec.ValidationError as exc:
         text = str(exc)
         if "out of range" in text:
@@ -358,7 +371,7 @@ def _check_depth(doc: dict[str, Any]) -> None:
             if not isinstance(value, dict | list):
                 continue
             if depth > MAX_DEPTH:
-                raise RunError(section, f"nested more than {MAX_DEPTH} levels deep", f"at most {MAX_DEPTH} levels")
+                raise RunError(section, f"nested more than {MAX_DEPTH} levels deep", Allowed(max_depth=MAX_DEPTH))
             children = value.values() if isinstance(value, dict) else value
             stack.extend((v, depth + 1) for v in children if isinstance(v, dict | list))
 
@@ -371,7 +384,7 @@ def _check_format(doc: dict[str, Any]) -> None:
         raise RunError(
             "version",
             f"got {doc.get('version')!r}: this tool reads version {VERSION}",
-            str(VERSION),
+            Allowed(versions=[VERSION]),
             kind="unsupported_version",
         )
 
@@ -396,7 +409,7 @@ def _check_structure(record: RunRecord) -> None:
         raise RunError("lanes", f"{len(record.lanes)} lane records for {n_lanes} configured lanes", str(n_lanes))
     total = round(record.config.scenario.horizon / record.config.scenario.dt)
     if record.steps > total:
-        raise RunError("steps", f"{record.steps} steps exceed the horizon's {total} steps", f"0 to {total}")
+        raise RunError("steps", f"{record.steps} steps exceed the horizon's {total} steps", Allowed.interval(0, total))
     previous = 0
     for i, event in enumerate(record.events):
         if not previous <= event.step <= record.steps:
@@ -432,7 +445,7 @@ def _load_samples(raw: msgspec.Raw, record: RunRecord) -> dict[str, np.ndarray]:
     for name in [k for k in known if k in columns]:
         values = np.array(_decode(columns.pop(name), list[float], f"samples.{name}"), dtype=np.float64)
         if len(values) > EXPORT_MAX_ROWS:
-            raise RunError(f"samples.{name}", f"{len(values)} rows", f"at most {EXPORT_MAX_ROWS}")
+            raise RunError(f"samples.{name}", f"{len(values)} rows", Allowed(max=EXPORT_MAX_ROWS))
         if out and len(values) != len(next(iter(out.values()))):
             raise RunError(f"samples.{name}", f"{len(values)} rows, unlike the columns before it", "equal lengths")
         out[name] = values
@@ -500,14 +513,14 @@ def replay(
             "config.scenario.sample_cap",
             f"replaying this run fills {memory} bytes of samples ({sc.sample_cap} rows at most, "
             f"{sc.record_rate:g} Hz, {len(record.config.lanes)} lanes)",
-            f"at most {max_memory} bytes on this server",
+            Allowed(max_bytes=max_memory, text=f"at most {max_memory} bytes on this server"),
             kind="limit",
         )
     if budget is not None and cost > budget:
         raise RunError(
             "steps",
             f"replaying this run costs {cost} lane-steps ({record.steps} steps × {len(record.config.lanes)} lanes)",
-            f"at most {budget} lane-steps on this server",
+            Allowed(max=budget, text=f"at most {budget} lane-steps on this server"),
             kind="limit",
         )
     sim = Simulation(record.config)

@@ -38,9 +38,9 @@ from .trajectories import trajectory_params
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
 
 
-def _shape(shape: str, **params: float) -> TrajectoryConfig:
-    zeros = {name: 0.0 for name in TrajectoryConfig.model_fields if name != "shape"}
-    return TrajectoryConfig(shape=shape, **(zeros | params))
+def _family(**params: float) -> TrajectoryConfig:
+    """A member of the harmonic family: the given numbers, every other one 0."""
+    return TrajectoryConfig(**({name: 0.0 for name in TrajectoryConfig.model_fields} | params))
 
 
 def figure_eight(ax: float, ay: float, w: float, *, cx: float = 0.0, cy: float = 0.0) -> TrajectoryConfig:
@@ -61,7 +61,7 @@ def figure_eight(ax: float, ay: float, w: float, *, cx: float = 0.0, cy: float =
     -------
     TrajectoryConfig
     """
-    return _shape("figure_eight", centre_x=cx, amp_x=ax, freq_x=w / 2, centre_y=cy, amp_y=ay, freq_y=w)
+    return _family(centre_x=cx, amp_x=ax, freq_x=w / 2, centre_y=cy, amp_y=ay, freq_y=w)
 
 
 def circle(r: float, w: float, cx: float = 0.0, cy: float = 0.0) -> TrajectoryConfig:
@@ -82,8 +82,8 @@ def circle(r: float, w: float, cx: float = 0.0, cy: float = 0.0) -> TrajectoryCo
     -------
     TrajectoryConfig
     """
-    return _shape(
-        "circle", centre_x=cx, amp_x=r, freq_x=w, centre_y=cy, amp_y=r, freq_y=w, phase_y=math.pi / 2
+    return _family(
+        centre_x=cx, amp_x=r, freq_x=w, centre_y=cy, amp_y=r, freq_y=w, phase_y=math.pi / 2
     )  # sin(w t + π/2) = cos(w t)
 
 
@@ -107,7 +107,7 @@ def line_sine(v: float, a: float, w: float, y0: float) -> TrajectoryConfig:
     -------
     TrajectoryConfig
     """
-    return _shape("line_sine", speed_x=v, amp_y=a, freq_y=w, centre_y=y0)
+    return _family(speed_x=v, amp_y=a, freq_y=w, centre_y=y0)
 
 
 def trajectory_array(cfg: TrajectoryConfig) -> np.ndarray:
@@ -123,7 +123,7 @@ def trajectory_array(cfg: TrajectoryConfig) -> np.ndarray:
     ndarray, shape (10,)
         See :func:`omr_core.trajectories.trajectory_params`.
     """
-    return trajectory_params(**cfg.model_dump(exclude={"shape"}))
+    return trajectory_params(**cfg.model_dump())
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import math
 import time
-from functools import cache
 from typing import Any
 
 from pydantic import ValidationError
 
-from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, config_schema, is_live
+from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, is_live
 from omr_core.engine import Simulation
 from omr_core.runs import MAX_EVENTS
 
@@ -22,88 +21,21 @@ from . import frames
 from .errors import ApiError
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
-_RANGE = r"^\s*([\[(])\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*([\])])\s*$"
 
 
-@cache
-def parameters() -> dict[tuple[str, str], dict[str, Any]]:
-    """The schema's leaf parameters by (scope, path)."""
-    return {(p["scope"], p["path"]): p for p in config_schema()["x-parameters"]}
-
-
-def allowed_of(text: str | None, param: dict[str, Any] | None = None) -> dict[str, Any] | None:
-    """Structured ``allowed`` from a ConfigError's text and the parameter's schema entry."""
-    import re
-
-    out: dict[str, Any] = {}
-    if param is not None:
-        if param.get("enum"):
-            out["choices"] = list(param["enum"])
-        elif param.get("minimum") is not None:
-            out.update(
-                min=param["minimum"],
-                max=param["maximum"],
-                exclusive_min=bool(param["exclusive_minimum"]),
-                exclusive_max=bool(param["exclusive_maximum"]),
-            )
-    if text:
-        m = re.match(_RANGE, text)
-        if m:
-            out.update(
-                min=float(m.group(2)),
-                max=float(m.group(3)),
-                exclusive_min=m.group(1) == "(",
-                exclusive_max=m.group(4) == ")",
-            )
-        out["text"] = text
-    return out or None
-
-
-def _out_of_range(param: dict[str, Any] | None, value: Any) -> bool:
-    if param is None or param.get("minimum") is None:
-        return False
-    values = value if isinstance(value, list) else [value]
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            return False
-        lo, hi = param["minimum"], param["maximum"]
-        if v < lo or v > hi or (param["exclusive_minimum"] and v == lo) or (param["exclusive_maximum"] and v == hi):
-            return True
-    return False
-
-
-def config_api_error(exc: ConfigError, scope: str, lane: int | None, path: str, value: Any) -> ApiError:
-    """Map a ConfigError of one change to the protocol's error shape."""
+def config_api_error(exc: ConfigError, scope: str, lane: int | None) -> ApiError:
+    """The protocol error of a refused change: its field named from the session's root (``lanes[0].k1``)."""
     if exc.field in ("lane", "scope"):
-        return ApiError(
-            "not_found" if exc.field == "lane" else "invalid_value", exc.message, exc.field, allowed_of(exc.allowed)
-        )
+        return ApiError(exc.code, exc.message, exc.field, exc.allowed)
     prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
     field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
-    param = parameters().get((scope, exc.field))
-    if (scope, path) not in parameters() and "unknown" in exc.message:
-        code = "unknown_field"
-    elif exc.field == path and _out_of_range(param, value):
-        code = "out_of_range"
-    else:
-        code = "invalid_value"
-    allowed = allowed_of(exc.allowed, param if exc.field == path else None)
-    return ApiError(code, f"{field}: {exc.message}", field, allowed)
+    return ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed)
 
 
 def validation_api_error(exc: ValidationError) -> ApiError:
-    """Map a RunConfig validation error."""
+    """The protocol error of a refused RunConfig."""
     err = config_error_from(exc)
-    kind = exc.errors()[0].get("type", "")
-    code = {
-        "extra_forbidden": "unknown_field",
-        "greater_than": "out_of_range",
-        "less_than": "out_of_range",
-        "greater_than_equal": "out_of_range",
-        "less_than_equal": "out_of_range",
-        "finite_number": "not_finite",
-    }.get(kind, "invalid_value")
-    return ApiError(code, f"{err.field}: {err.message}", err.field, allowed_of(err.allowed))
+    return ApiError(err.code, f"{err.field}: {err.message}", err.field, err.allowed)
 
 
 class ChangeMixin:
@@ -127,7 +59,7 @@ class ChangeMixin:
         try:
             live = is_live(scope, path)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         if not live:
             return self._resetting_set(scope, idx, path, value, cid, origin)
         if len(self.sim.events) >= MAX_EVENTS:
@@ -140,7 +72,7 @@ class ChangeMixin:
         try:
             event = self.sim.set("scenario" if idx is None else idx, path, value)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         self.scheduled.clear()  # a change made after seeking back drops the later events
         if scope == "scenario" and path == "speed":
             self.speed = float(event.new)
@@ -171,7 +103,7 @@ class ChangeMixin:
         try:
             config = apply_change(self.sim.config, scope, idx, path, value)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         if scope == "scenario" and path == "horizon" and config.scenario.horizon > self.settings.max_horizon:
             raise ApiError(
                 "limit",

@@ -16,6 +16,8 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import compile_path
 
+from omr_core.errors import CODES, Allowed, as_allowed
+
 from .models import ErrorBody
 
 MAX_DEPTH = 32  # deepest JSON nesting accepted in a body or websocket message (a RunConfig needs 5)
@@ -48,9 +50,11 @@ STATUS = {
 class ApiError(Exception):
     """A client mistake, reported with a code, the field, a sentence and what is allowed."""
 
-    def __init__(self, code: str, message: str, field: str | None = None, allowed: Any = None) -> None:
+    def __init__(
+        self, code: str, message: str, field: str | None = None, allowed: Allowed | dict[str, Any] | str | None = None
+    ) -> None:
         super().__init__(message)
-        self.code, self.message, self.field, self.allowed = code, message, field, allowed
+        self.code, self.message, self.field, self.allowed = code, message, field, as_allowed(allowed)
 
     @property
     def status(self) -> int:
@@ -59,7 +63,8 @@ class ApiError(Exception):
 
     def to_dict(self) -> dict[str, Any]:
         """The wire form."""
-        return {"code": self.code, "field": self.field, "message": self.message, "allowed": _plain(self.allowed)}
+        allowed = None if self.allowed is None else _plain(self.allowed.wire())
+        return {"code": self.code, "field": self.field, "message": self.message, "allowed": allowed}
 
 
 def _plain(value: Any) -> Any:
@@ -90,14 +95,13 @@ def _loc_to_field(loc: tuple | list, prefix: str | None = None) -> str | None:
     return field
 
 
-def _bounds(ctx: dict[str, Any]) -> dict[str, Any] | None:
+def _bounds(ctx: dict[str, Any]) -> Allowed | None:
+    """The bound of a pydantic ``greater_than``/``less_than`` error's context (``gt``, ``ge``, ``lt``, ``le``)."""
     allowed: dict[str, Any] = {}
-    for key, name in (("ge", "min"), ("gt", "min"), ("le", "max"), ("lt", "max")):
+    for key, name, flag in (("ge", "min", False), ("gt", "min", True), ("le", "max", False), ("lt", "max", True)):
         if key in ctx:
-            allowed[name] = ctx[key]
-            if key in ("gt", "lt"):
-                allowed["exclusive"] = True
-    return allowed or None
+            allowed[name], allowed[f"exclusive_{name}"] = ctx[key], flag
+    return Allowed(**allowed) if allowed else None
 
 
 def from_pydantic_errors(errors: list[dict[str, Any]], prefix: str | None = None) -> ApiError:
@@ -108,16 +112,16 @@ def from_pydantic_errors(errors: list[dict[str, Any]], prefix: str | None = None
     kind, ctx = first.get("type", ""), first.get("ctx") or {}
     field = _loc_to_field(first.get("loc", ()), prefix)
     text = "; ".join(f"{_loc_to_field(e.get('loc', ()), prefix) or 'body'}: {e.get('msg')}" for e in errors[:5])
-    if kind == "extra_forbidden":
+    if CODES.get(kind) == "unknown_field":
         return ApiError("unknown_field", f"unknown field {field!r}", field)
     if kind in ("json_invalid",):
         return ApiError("invalid_json", f"malformed JSON: {first.get('msg')}", field)
-    if kind in ("finite_number",) or (kind == "value_error" and "finite" in str(first.get("msg"))):
+    if CODES.get(kind) == "not_finite" or (kind == "value_error" and "finite" in str(first.get("msg"))):
         return ApiError("not_finite", f"{field}: the value must be a finite number", field)
-    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+    if CODES.get(kind) == "out_of_range":
         return ApiError("out_of_range", text, field, _bounds(ctx))
     if kind in ("literal_error", "enum"):
-        return ApiError("invalid_value", text, field, {"choices": ctx.get("expected")})
+        return ApiError("invalid_value", text, field, Allowed(text=f"one of {ctx.get('expected')}"))
     if kind in ("missing", "model_attributes_type", "dict_type", "union_tag_invalid", "union_tag_not_found"):
         return ApiError("invalid_message", text, field)
     return ApiError("invalid_value", text, field)

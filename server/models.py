@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
 from omr_core.config import LaneConfig, RunConfig
+from omr_core.errors import Allowed
 
 PROTOCOL_VERSION = 1
 Cid = Annotated[str, Field(max_length=64)] | int | None
@@ -159,7 +160,9 @@ class ErrorBody(BaseModel):
     code: str = Field(description="Machine-readable kind, e.g. 'out_of_range' (protocol.md §1 table).")
     field: str | None = Field(description="The offending field, e.g. 'lanes[0].k1', 'host', 'body'.")
     message: str = Field(description="A sentence saying what was wrong.")
-    allowed: Any = Field(description="What would have been accepted (min/max, choices, max_bytes, …) or null.")
+    allowed: Allowed | None = Field(
+        description="What would have been accepted (bounds, choices, max_bytes, …) or null."
+    )
 
 
 class LanePublic(BaseModel):

@@ -307,7 +307,7 @@ async def _until_done(job: asyncio.Future, disconnected: Callable[[], Awaitable[
 def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
     """The protocol error of a refused run file (``exc.kind`` is the code)."""
     field = "body" if exc.field == "file" else exc.field
-    allowed: dict[str, Any] = {"text": exc.allowed} if exc.allowed else {}
+    allowed: dict[str, Any] = exc.allowed.wire() if exc.allowed else {}
     if exc.kind == "too_large" and exc.field == "file":
         allowed["max_bytes"] = settings.max_upload_bytes
     elif exc.kind == "limit" and exc.field == "steps":

@@ -13,6 +13,7 @@ from pydantic import ValidationError
 
 from omr_core.config import (
     GROUPS,
+    Allowed,
     ConfigError,
     LaneConfig,
     RunConfig,
@@ -31,6 +32,7 @@ ENTRY_KEYS = {
     "scope",
     "path",
     "title",
+    "label",
     "description",
     "group",
     "unit",
@@ -47,6 +49,7 @@ ENTRY_KEYS = {
     "min_length",
     "max_length",
     "pattern",
+    "span",
 }
 CROSS = {"Mt", "Mt1", "rule_offset", "rule_width", "dt", "record_rate"}
 
@@ -100,7 +103,7 @@ def test_out_of_range_is_refused_naming_field_and_range(p, where):
     err = _refused(p["scope"], p["path"], value)
     assert err.field == p["path"] or err.field.startswith(p["path"] + ".")
     assert err.allowed is not None
-    assert _bound_text(lo) in err.allowed and _bound_text(hi) in err.allowed
+    assert _bound_text(lo) in err.allowed.text and _bound_text(hi) in err.allowed.text
     assert err.message and isinstance(err, ValueError)
 
 
@@ -125,7 +128,7 @@ def test_booleans_are_not_numbers(p):
 def test_integer_fields_refuse_fractions():
     """rule_capacity and sample_cap are integers."""
     assert _refused("lane", "rule_capacity", 10.5).field == "rule_capacity"
-    assert _refused("scenario", "sample_cap", 1000.5).allowed == "integers in [256, 1048576]"
+    assert _refused("scenario", "sample_cap", 1000.5).allowed.text == "integers in [256, 1048576]"
 
 
 @pytest.mark.parametrize("p", [p for p in PARAMS if p["enum"]], ids=_ids)
@@ -133,14 +136,14 @@ def test_literals_refuse_other_values(p):
     """Literal parameters list their allowed values."""
     err = _refused(p["scope"], p["path"], "nonsense")
     assert err.field == p["path"]
-    assert all(repr(x) in err.allowed for x in p["enum"])
+    assert all(repr(x) in err.allowed.text for x in p["enum"]) and err.allowed.choices == p["enum"]
 
 
 def test_lane_strings():
     """Lane name 1..40 characters, colour #rrggbb."""
-    assert _refused("lane", "name", "").allowed == "1 to 40 characters"
+    assert _refused("lane", "name", "").allowed.text == "1 to 40 characters"
     assert _refused("lane", "name", "x" * 41).field == "name"
-    assert _refused("lane", "colour", "red").allowed == "#rrggbb"
+    assert _refused("lane", "colour", "red").allowed.text == "#rrggbb"
     assert _change("lane", "colour", "#CC79A7").lanes[0].colour == "#CC79A7"
 
 
@@ -165,14 +168,14 @@ def test_unknown_field_inside_nested_change():
     """A nested dict with an unknown key is refused, listing the model's fields."""
     err = _refused("scenario", "robot", {"R": 0.05, "wheels": 4})
     assert err.field == "robot.wheels"
-    assert "Iw" in err.allowed and "robot." not in err.allowed
+    assert "Iw" in err.allowed.choices and "robot." not in err.allowed.text
 
 
 def test_unknown_path_scope_lane():
     """Unknown path, scope or lane index raise ConfigError listing what is valid."""
     with pytest.raises(ConfigError) as info:
         _change("lane", "k4", 1.0)
-    assert "k1" in info.value.allowed and "rule_width" in info.value.allowed
+    assert {"k1", "rule_width"} <= set(info.value.allowed.choices)
     with pytest.raises(ConfigError):
         _change("robot", "m", 1.0)
     with pytest.raises(ConfigError) as info:
@@ -192,9 +195,10 @@ def test_Mt1_not_below_Mt_names_both():
     assert err.message == (
         "Mt1 (access threshold) must be below Mt (growth threshold): got Mt1=0.6, Mt=0.5; allowed Mt1 in (0, 0.5)"
     )
-    assert err.allowed == "(0, 0.5)"
+    assert err.allowed == Allowed(min=0, max=0.5, exclusive_min=True, exclusive_max=True, text="(0, 0.5)")
     err = _refused("lane", "Mt", 0.1)
-    assert err.field == "Mt" and "Mt1" in err.message and err.allowed == "(0.1, 1)"
+    assert err.field == "Mt" and "Mt1" in err.message and err.allowed.text == "(0.1, 1)"
+    assert (err.allowed.min, err.allowed.max) == (0.1, 1.0)  # Mt's own upper bound, from its field
     with pytest.raises(ValidationError) as info:
         LaneConfig(Mt=0.3, Mt1=0.3)
     err = config_error_from(info.value)
@@ -207,7 +211,8 @@ def test_insane_offset_width_pair_is_refused():
     err = _refused("lane", "rule_offset", 4.2)
     assert err.field == "rule_offset"
     assert "rule_width" in err.message and "every step" in err.message
-    assert err.allowed == f"({-bound:.4g}, {bound:.4g})"
+    assert err.allowed.min == pytest.approx(-bound) and err.allowed.max == pytest.approx(bound)
+    assert err.allowed.exclusive_min and err.allowed.exclusive_max
     assert _refused("lane", "rule_offset", -4.2).field == "rule_offset"
     assert _change("lane", "rule_offset", -4.1).lanes[0].rule_offset == -4.1
     err = _refused("lane", "rule_width", 0.5)
@@ -233,7 +238,7 @@ def test_offset_rule_means_new_rule_matches_its_input(off, width, Mt):
 def test_record_rate_at_most_step_rate():
     """record_rate ≤ 1/dt, named with both fields."""
     err = _refused("scenario", "record_rate", 20000.0)
-    assert err.field == "record_rate" and "dt" in err.message and err.allowed == "[1, 10000]"
+    assert err.field == "record_rate" and "dt" in err.message and err.allowed.text == "[1, 10000]"
     err = _refused("scenario", "dt", 0.01)
     assert err.field == "dt" and "record_rate" in err.message
     assert _change("scenario", "record_rate", 10000.0).scenario.record_rate == 10000.0
@@ -246,7 +251,7 @@ def test_lanes_count_and_unique_names():
         with pytest.raises(ValidationError) as info:
             RunConfig.model_validate(dict(data, lanes=lanes))
         err = config_error_from(info.value)
-        assert err.field == "lanes" and err.allowed.startswith("1 to 8")
+        assert err.field == "lanes" and err.allowed.text.startswith("1 to 8")
     two = RunConfig(lanes=[LaneConfig(name="a"), LaneConfig(name="b")])
     err = pytest.raises(ConfigError, apply_change, two, "lane", 1, "name", "a").value
     assert err.field == "name" and "unique" in err.message
@@ -264,7 +269,7 @@ def test_H_scalar_is_broadcast():
     assert _change("lane", "H", np.float64(9.0)).lanes[0].H == [9.0] * 4
     assert _refused("lane", "H", [1.0, 2.0]).field == "H"
     err = _refused("lane", "H", [1.0, 2.0, 0.0, 4.0])
-    assert err.field == "H.2" and "(0, 100000]" in err.allowed
+    assert err.field == "H.2" and "(0, 100000]" in err.allowed.text
     assert _refused("lane", "H", [1.0, 2.0, math.nan, 4.0]).field == "H.2"
     assert _refused("lane", "H", [1.0, True, 3.0, 4.0]).field == "H"
 
@@ -315,7 +320,6 @@ LIVE = [
         "uncertainty.scale",
         "trajectory",
         "trajectory.amp_x",
-        "trajectory.shape",
         "trajectory.heading",
         "speed",
     )
@@ -340,7 +344,7 @@ def test_is_live_covers_every_parameter_and_refuses_unknown():
         assert is_live(p["scope"], p["path"]) is p["live"]
     with pytest.raises(ConfigError) as info:
         is_live("lane", "robot.m")
-    assert "Gamma_r" in info.value.allowed
+    assert "Gamma_r" in info.value.allowed.choices
 
 
 # --- schema ---------------------------------------------------------------------------------------------
@@ -411,9 +415,11 @@ def test_apply_change_returns_validated_copy():
     assert new.model_copy(update={"lanes": config.lanes}) == config
     new = apply_change(config, "scenario", None, "robot.m", 12.0)
     assert get_value(new, "scenario", None, "robot.m") == 12.0
-    traj = dict(get_value(config, "scenario", None, "trajectory"), amp_x=0.5, shape="custom")
+    traj = dict(get_value(config, "scenario", None, "trajectory"), amp_x=0.5)
     new = apply_change(config, "scenario", None, "trajectory", traj)
-    assert new.scenario.trajectory.amp_x == 0.5 and new.scenario.trajectory.shape == "custom"
+    assert new.scenario.trajectory.amp_x == 0.5
+    err = pytest.raises(ConfigError, apply_change, config, "scenario", None, "trajectory", dict(traj, shape="circle"))
+    assert err.value.field == "trajectory.shape" and err.value.code == "unknown_field"  # the numbers are the shape
     assert get_value(config, "lane", 0, "H") == [20.0] * 4
 
 
@@ -438,7 +444,7 @@ def test_defaults_are_method_section_10():
     assert (s.uncertainty.reading, s.uncertainty.scale) == ("A", 1.0)
     t = s.trajectory
     assert (t.amp_x, t.freq_x, t.amp_y, t.freq_y) == (0.1, 0.5, 0.2, 1)
-    assert (t.speed_x, t.centre_x, t.centre_y, t.shape) == (0, 0, 0, "figure_eight")
+    assert (t.speed_x, t.centre_x, t.centre_y) == (0, 0, 0)
 
 
 # --- stability ratios (method.md §10) -----------------------------------------------------------------
@@ -485,3 +491,20 @@ def test_stability_ratios_against_eigenvalues(h, Iw, dt, Gamma_r):
     assert r["adaptation"] == pytest.approx(dt / (Gamma_r * min(h)), rel=1e-12)
     if len(set(h)) == 1:
         assert r["inner"] == pytest.approx(dt * h[0] / Iw, rel=1e-9)
+
+
+# --- every trajectory parameter is the reference ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("p", [p for p in PARAMS if p["path"].startswith("trajectory.")], ids=_ids)
+def test_every_trajectory_parameter_changes_the_reference(p):
+    """No field of the trajectory is a mere label: each one changes the kernel's parameter array."""
+    from omr_core.scenarios import trajectory_array
+
+    base = RunConfig()
+    e = p["span"]
+    new = e[0] + 0.37 * (e[1] - e[0])
+    changed = _change("scenario", p["path"], new, base)
+    assert not np.array_equal(
+        trajectory_array(changed.scenario.trajectory), trajectory_array(base.scenario.trajectory)
+    ), p["path"]

@@ -240,7 +240,7 @@ def test_replay_budget_refuses_before_stepping(recorded, monkeypatch):
     with pytest.raises(RunError) as exc:
         replay(record, budget=11_999)
     assert exc.value.kind == "limit" and exc.value.field == "steps"
-    assert "12000 lane-steps (6000 steps × 2 lanes)" in exc.value.message and "11999" in exc.value.allowed
+    assert "12000 lane-steps (6000 steps × 2 lanes)" in exc.value.message and exc.value.allowed.max == 11999
 
 
 def test_replay_memory_refused_before_stepping(recorded, monkeypatch):
@@ -254,7 +254,7 @@ def test_replay_memory_refused_before_stepping(recorded, monkeypatch):
     with pytest.raises(RunError) as exc:
         replay(record, max_memory=need - 1)
     assert exc.value.kind == "limit" and exc.value.field == "config.scenario.sample_cap"
-    assert f"fills {need} bytes" in exc.value.message and str(need - 1) in exc.value.allowed
+    assert f"fills {need} bytes" in exc.value.message and exc.value.allowed.max_bytes == need - 1
 
 
 def test_replay_stops_when_cancelled(recorded):

@@ -121,7 +121,7 @@ def test_get_preset_is_a_deep_copy():
     assert fresh.lanes[0].H[0] == 20.0 and fresh.scenario.robot.m == 10.0
     with pytest.raises(ConfigError) as info:
         get_preset("fig99")
-    assert "fig8_figure_eight" in info.value.allowed
+    assert "fig8_figure_eight" in info.value.allowed.text
 
 
 def test_palette_is_okabe_ito():
@@ -135,7 +135,6 @@ def test_palette_is_okabe_ito():
 def test_figure_eight_helper():
     """figure_eight(ax, ay, w): x at w/2, y at w, period 4π/w."""
     traj = figure_eight(0.3, 0.4, 2.0)
-    assert traj.shape == "figure_eight"
     arr = trajectory_array(traj)
     x, y, _, _ = sample(arr, T)
     np.testing.assert_allclose(x, 0.3 * np.sin(T), atol=1e-12)

@@ -1,10 +1,13 @@
-// Value checks before anything is sent: a control's own bounds (from the schema) and the cross-field rules
-// of the config validators (Mt1 < Mt, the new-rule offset/width rule of method.md §5, record rate ≤ 1/dt).
+// Value checks before anything is sent: a control's own bounds and the cross-field rules the schema sends
+// (`x-rules`, omr_core.config.RULES: Mt1 < Mt, the new-rule offset/width rule of method.md §5, record rate ≤ 1/dt).
+// Each rule kind is evaluated as omr_core.config evaluates it (web/test/rules.test.js compares the two on
+// cases computed by the Python side); the fields, the sentence and every bound come from the schema.
 // Pure module: never touches `document`. The server checks again; these give the answer at once.
+// An `allowed` here has the shape of the server's (docs/protocol.md §1): min, max, exclusive_min, exclusive_max.
 
 /** Check one value against its control's own bounds. Returns null or {message, allowed}. */
 export function checkValue(c, value) {
-  const allowed = { min: c.min, max: c.max, exclusiveMin: c.exclusiveMin, exclusiveMax: c.exclusiveMax };
+  const allowed = { min: c.min, max: c.max, exclusive_min: c.exclusiveMin, exclusive_max: c.exclusiveMax };
   const values = c.kind === "vector" && Array.isArray(value) ? value : [value];
   for (const v of values) {
     if (c.kind === "number" || c.kind === "integer" || c.kind === "vector") {
@@ -14,7 +17,7 @@ export function checkValue(c, value) {
       const high = c.max !== undefined && (c.exclusiveMax ? v >= c.max : v > c.max);
       if (low || high) return { message: `${c.label} = ${v} is out of range`, allowed };
     } else if (c.kind === "enum" && !c.options.includes(v)) {
-      return { message: `${c.label} must be one of ${c.options.join(", ")}`, allowed: { options: c.options } };
+      return { message: `${c.label} must be one of ${c.options.join(", ")}`, allowed: { choices: c.options } };
     } else if (c.kind === "text") {
       const s = String(v);
       if ((c.minLength && s.length < c.minLength) || (c.maxLength && s.length > c.maxLength)) {
@@ -25,34 +28,54 @@ export function checkValue(c, value) {
   return null;
 }
 
+const interval = (min, max, exclusive_min, exclusive_max) => ({ min, max, exclusive_min, exclusive_max });
+
+/** Each rule kind of omr_core.config: whether values `v` satisfy it, and the range of one field that does. */
+const KINDS = {
+  less_than: {
+    ok: ([a, b], v) => v[a] < v[b],
+    allowed: ([a, b], s, v, B) => (s === a ? interval(B[a].min, v[b], B[a].exclusive_min, true) : interval(v[a], B[b].max, true, B[b].exclusive_max)),
+  },
+  product_at_most_1: {
+    ok: ([a, b], v) => v[a] * v[b] <= 1 + 1e-12,
+    allowed: ([a, b], s, v, B) => {
+      const cap = 1 / v[s === a ? b : a];
+      return cap < B[s].max ? interval(B[s].min, cap, B[s].exclusive_min, false) : interval(B[s].min, B[s].max, B[s].exclusive_min, B[s].exclusive_max);
+    },
+  },
+  matches_own_input: {
+    ok: ([o, w, t], v) => Math.abs(v[o]) < v[w] * Math.sqrt(Math.log(1 / v[t])),
+    allowed: ([o, w, t], s, v, B) => {
+      if (s === o) {
+        const b = v[w] * Math.sqrt(Math.log(1 / v[t]));
+        return interval(-b, b, true, true);
+      }
+      if (s === w) return interval(Math.abs(v[o]) / Math.sqrt(Math.log(1 / v[t])), B[w].max, true, B[w].exclusive_max);
+      return interval(B[t].min, Math.exp(-((v[o] / v[w]) ** 2)), B[t].exclusive_min, true);
+    },
+  },
+};
+
 /**
- * Cross-field rules (method.md §5, config validators), with the other fields taken from `cfg`
- * (a lane config for lane paths, the scenario for scenario paths). Returns null or {message, allowed}.
+ * One schema rule applied to the values `v` (field → number) for the field `subject`:
+ * null when satisfied (or when a kind is unknown to this page: the server still checks), else {message, allowed}.
  */
-export function crossCheck(path, value, cfg) {
-  const get = (k) => (k === path ? value : +cfg?.[k]);
-  if (path === "Mt1" || path === "Mt") {
-    if (get("Mt1") >= get("Mt")) {
-      return path === "Mt1"
-        ? { message: `Mt1 must be below Mt (${get("Mt")})`, allowed: { min: 0, max: get("Mt"), exclusiveMin: true, exclusiveMax: true } }
-        : { message: `Mt must be above Mt1 (${get("Mt1")})`, allowed: { min: get("Mt1"), max: 1, exclusiveMin: true, exclusiveMax: true } };
-    }
-  }
-  if (["rule_offset", "rule_width", "Mt"].includes(path)) {
-    const off = Math.abs(get("rule_offset"));
-    const w = get("rule_width");
-    const mt = get("Mt");
-    if (Number.isFinite(off) && Number.isFinite(w) && Number.isFinite(mt) && !(off < w * Math.sqrt(Math.log(1 / mt)))) {
-      const lim = w * Math.sqrt(Math.log(1 / mt));
-      const allowed = path === "rule_offset" ? { min: -lim, max: lim, exclusiveMin: true, exclusiveMax: true }
-        : path === "rule_width" ? { min: off / Math.sqrt(Math.log(1 / mt)), exclusiveMin: true }
-        : { min: 0, max: Math.exp(-((off / w) ** 2)), exclusiveMin: true, exclusiveMax: true };
-      return { message: "a new rule would not match its own input (|offset| must be < width·√ln(1/Mt)): a rule would be added every step", allowed };
-    }
-  }
-  if ((path === "record_rate" || path === "dt") && get("record_rate") * get("dt") > 1 + 1e-9) {
-    return { message: "record rate must be ≤ 1/dt", allowed: path === "record_rate" ? { min: 0, max: 1 / get("dt"), exclusiveMin: true } : { max: 1 / get("record_rate") } };
+export function applyRule(rule, subject, v) {
+  const kind = KINDS[rule.kind];
+  if (!kind || rule.fields.some((f) => !Number.isFinite(v[f]))) return null;
+  if (kind.ok(rule.fields, v)) return null;
+  return { message: rule.text, allowed: kind.allowed(rule.fields, subject, v, rule.bounds) };
+}
+
+/**
+ * The cross-field rules of control `c` (its `rules`, from the schema), with the other fields taken from
+ * `cfg` (a lane config for lane paths, the scenario for scenario paths). Returns null or {message, allowed}.
+ */
+export function crossCheck(c, value, cfg) {
+  for (const rule of c.rules || []) {
+    const v = Object.fromEntries(rule.fields.map((f) => [f, f === c.path ? value : +cfg?.[f]]));
+    const hit = applyRule(rule, c.path, v);
+    if (hit) return hit;
   }
   return null;
 }
-

@@ -84,12 +84,13 @@ function csvCell(s) {
   return /[",\n]/.test(t) ? `"${t.replace(/"/g, '""')}"` : t;
 }
 
-/** "Allowed: 0 … 1000 m" style text from a range description. */
+/** "≥ 0 and ≤ 1000 m" style text of a range {min, max, exclusive_min, exclusive_max} (docs/protocol.md §1). */
 export function fmtRange(r, unit = "") {
   if (!r) return "";
   const u = unit ? ` ${unit}` : "";
-  const lo = r.min !== undefined ? `${r.exclusiveMin ? ">" : "≥"} ${fmtNum(r.min)}` : "";
-  const hi = r.max !== undefined ? `${r.exclusiveMax ? "<" : "≤"} ${fmtNum(r.max)}` : "";
+  const has = (x) => x !== undefined && x !== null;
+  const lo = has(r.min) ? `${r.exclusive_min ? ">" : "≥"} ${fmtNum(r.min)}` : "";
+  const hi = has(r.max) ? `${r.exclusive_max ? "<" : "≤"} ${fmtNum(r.max)}` : "";
   if (lo && hi) return `${lo} and ${hi}${u}`;
   return `${lo || hi}${u}`;
 }
@@ -97,19 +98,16 @@ export function fmtRange(r, unit = "") {
 /** Sample rate label, e.g. 200 → "200 Hz". */
 export const fmtHz = (v) => `${fmtNum(v, 3)} Hz`;
 
-/** Human text for an error's `allowed` (docs/protocol.md §1 shapes, and the page's own range checks). */
+/** Human text for an error's `allowed` (docs/protocol.md §1, omr_core.errors.Allowed; the page's own checks). */
 export function fmtAllowed(allowed, unit = "") {
   if (!allowed || typeof allowed !== "object") return "";
-  if (allowed.choices) return `allowed: ${allowed.choices.join(", ")}`;
-  if (allowed.options) return `allowed: ${allowed.options.join(", ")}`;
-  if (allowed.less_than_field) return `must be less than ${allowed.less_than_field}`;
-  if (allowed.greater_than_field) return `must be greater than ${allowed.greater_than_field}`;
+  if (allowed.choices) return `allowed: ${allowed.choices.map(String).join(", ")}`;
   if (allowed.states) return `allowed when: ${allowed.states.join(", ")}`;
-  if (allowed.max_bytes) return `at most ${fmtNum(allowed.max_bytes / 2 ** 20, 3)} MB`;
+  if (allowed.max_bytes !== undefined) return `at most ${fmtNum(allowed.max_bytes / 2 ** 20, 3)} MB`;
+  if (allowed.max_depth !== undefined) return `at most ${allowed.max_depth} levels of nesting`;
+  if (allowed.max_steps !== undefined) return `at most ${fmtNum(allowed.max_steps)} steps`;
   if (allowed.versions) return `supported versions: ${allowed.versions.join(", ")}`;
-  if (allowed.min !== undefined || allowed.max !== undefined) {
-    const ex = allowed.exclusive === true;
-    return `allowed: ${fmtRange({ min: allowed.min ?? undefined, max: allowed.max ?? undefined, exclusiveMin: allowed.exclusiveMin ?? ex, exclusiveMax: allowed.exclusiveMax ?? ex }, unit)}`;
-  }
-  return "";
+  const range = fmtRange(allowed, unit);
+  if (range) return `allowed: ${range}`;
+  return allowed.text ? `allowed: ${allowed.text}` : "";
 }

@@ -1,5 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
+import { readFileSync } from "node:fs";
 import { fmtNum, fmtSci, fmtInput, parseNum, fmtTime, fmtMetric, toCSV, fmtRange } from "../js/format.js";
 
 test("fmtNum is compact and handles non-finite values", () => {
@@ -41,17 +42,40 @@ test("toCSV writes a header and blanks for missing values", () => {
 });
 
 test("fmtRange describes open and closed bounds", () => {
-  assert.equal(fmtRange({ min: 0, max: 1, exclusiveMin: true, exclusiveMax: true }), "> 0 and < 1");
+  assert.equal(fmtRange({ min: 0, max: 1, exclusive_min: true, exclusive_max: true }), "> 0 and < 1");
   assert.equal(fmtRange({ min: 0, max: 1000 }, "s⁻¹"), "≥ 0 and ≤ 1000 s⁻¹");
 });
 
 import { fmtAllowed } from "../js/format.js";
-test("fmtAllowed covers every shape of docs/protocol.md §1", () => {
-  assert.equal(fmtAllowed({ min: 0, max: 1000 }, "1/s"), "allowed: ≥ 0 and ≤ 1000 1/s");
-  assert.equal(fmtAllowed({ min: 0, max: 1, exclusive: true }), "allowed: > 0 and < 1");
+test("fmtAllowed renders every bound kind of omr_core.errors.Allowed", () => {
+  const b = (min, max, exclusive_min, exclusive_max) => ({ min, max, exclusive_min, exclusive_max });
+  assert.equal(fmtAllowed(b(0, 1000, false, false), "1/s"), "allowed: ≥ 0 and ≤ 1000 1/s");
+  assert.equal(fmtAllowed(b(0, 1, true, true)), "allowed: > 0 and < 1");
+  assert.equal(fmtAllowed(b(0, 1, true, false)), "allowed: > 0 and ≤ 1");
+  assert.equal(fmtAllowed(b(0, 1, false, true)), "allowed: ≥ 0 and < 1");
+  assert.equal(fmtAllowed({ min: 1, exclusive_min: false }), "allowed: ≥ 1");
+  assert.equal(fmtAllowed({ min: 1, exclusive_min: true }), "allowed: > 1");
+  assert.equal(fmtAllowed({ max: 10000, exclusive_max: false }), "allowed: ≤ 10000");
+  assert.equal(fmtAllowed({ max: 5, exclusive_max: true }), "allowed: < 5");
+  assert.equal(fmtAllowed({ min: null, max: 3 }), "allowed: ≤ 3");
+});
+
+test("the documented Mt1 error of docs/protocol.md §1 renders as an open interval", () => {
+  const doc = readFileSync(new URL("../../docs/protocol.md", import.meta.url), "utf8");
+  const line = doc.split("\n").find((l) => l.includes('"allowed"') && l.includes('"(0, 0.5)"'));
+  const allowed = JSON.parse(line.slice(line.indexOf("{")).replace(/}}$/, "}"));
+  assert.equal(fmtAllowed(allowed), "allowed: > 0 and < 0.5");
+});
+
+test("fmtAllowed renders the other kinds", () => {
   assert.equal(fmtAllowed({ choices: ["A", "B"] }), "allowed: A, B");
-  assert.equal(fmtAllowed({ less_than_field: "lanes[0].Mt" }), "must be less than lanes[0].Mt");
+  assert.equal(fmtAllowed({ choices: [true, false], text: "true or false" }), "allowed: true, false");
   assert.equal(fmtAllowed({ states: ["ready", "paused"] }), "allowed when: ready, paused");
   assert.equal(fmtAllowed({ max_bytes: 268435456 }), "at most 256 MB");
+  assert.equal(fmtAllowed({ max_depth: 32 }), "at most 32 levels of nesting");
+  assert.equal(fmtAllowed({ max_steps: 2e9 }), "at most 2e9 steps");
+  assert.equal(fmtAllowed({ versions: [1] }), "supported versions: 1");
+  assert.equal(fmtAllowed({ text: "1 to 40 characters" }), "allowed: 1 to 40 characters");
+  assert.equal(fmtAllowed({}), "");
   assert.equal(fmtAllowed(null), "");
 });

@@ -83,7 +83,7 @@ export function createCell(c, who, io) {
   }
 
   function validate(v) {
-    return checkValue(c, v) || crossCheck(c.path, Array.isArray(v) ? v[0] : v, io.context());
+    return checkValue(c, v) || crossCheck(c, Array.isArray(v) ? v[0] : v, io.context());
   }
 
   function submit(v, final) {
