@@ -109,14 +109,15 @@ def reference(t: float, traj: np.ndarray, out: np.ndarray) -> None:
     out[RDTH] = 0.0
 
 
+@njit(cache=True, nogil=True)
 def sample(traj: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Vectorised position and velocity of the reference at times ``t``.
+    """Position and velocity of the reference at times ``t``: :func:`reference` at each one.
 
     Parameters
     ----------
     traj : ndarray, shape (10,)
         Parameters from :func:`trajectory_params`.
-    t : ndarray, shape (n,)
+    t : ndarray of float64, shape (n,)
         Times [s].
 
     Returns
@@ -124,13 +125,33 @@ def sample(traj: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     x, y, dx, dy : ndarray, shape (n,)
         Position [m] and velocity [m/s].
     """
-    arg_x = traj[WX] * t + traj[PHX]
-    arg_y = traj[WY] * t + traj[PHY]
-    x = traj[CX] + traj[VX] * t + traj[AX] * np.sin(arg_x)
-    y = traj[CY] + traj[AY] * np.sin(arg_y)
-    dx = traj[VX] + traj[AX] * traj[WX] * np.cos(arg_x)
-    dy = traj[AY] * traj[WY] * np.cos(arg_y)
+    n = t.shape[0]
+    x, y, dx, dy = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    out = np.empty(6)
+    for k in range(n):
+        reference(t[k], traj, out)
+        x[k], y[k], dx[k], dy[k] = out[RX], out[RY], out[RDX], out[RDY]
     return x, y, dx, dy
+
+
+def path_span(traj: np.ndarray, horizon: float, cap: float = 60.0) -> float:
+    """Time span over which the reference path is drawn: one period of a closed curve, else the horizon ≤ ``cap``.
+
+    Parameters
+    ----------
+    traj : ndarray, shape (10,)
+        Parameters from :func:`trajectory_params`.
+    horizon : float
+        The run's horizon [s].
+    cap : float
+        Longest span of an open curve [s].
+
+    Returns
+    -------
+    float
+        The span [s], starting at t = 0.
+    """
+    return period(traj) or min(float(horizon), cap)
 
 
 def period(traj: np.ndarray) -> float | None:

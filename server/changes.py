@@ -91,6 +91,7 @@ class ChangeMixin:
                 self.feed.rebuild(self)
             else:
                 self.feed.reference(self)
+                self._emit_reference()
         if not silent and self.mode != "running":
             self._emit_plans()
             self.feed.update(self, time.perf_counter())

@@ -13,8 +13,12 @@ import msgspec
 import numpy as np
 
 from omr_core.margin import WARN
+from omr_core.trajectories import path_span, period, sample
 
 from .models import PROTOCOL_VERSION
+
+REF_POINTS = 1500  # points of the reference path sent to the page (the scene draws its own 2000)
+ARC_POINTS = 40  # points of Pd between a plan's mapping and entry times
 
 
 def clean(obj: Any) -> Any:
@@ -130,9 +134,32 @@ def margin_history(series: Any, t_now: float, window: float) -> dict[str, Any]:
     return margin_dict(series, series.since(start))
 
 
-def plan_dict(plan: Any) -> dict[str, Any] | None:
-    """A preview plan as JSON."""
-    return None if plan is None else clean(plan.to_dict())
+def plan_dict(plan: Any, traj: np.ndarray) -> dict[str, Any] | None:
+    """A preview plan as JSON, with the points of Pd it refers to.
+
+    ``p_map`` = Pd(t_map) and ``arc``, Pd over [t_map, t_ety] (:data:`ARC_POINTS` points): the page draws
+    them and evaluates no reference formula.
+    """
+    if plan is None:
+        return None
+    out = clean(plan.to_dict())
+    mx, my, _, _ = sample(traj, np.array([plan.t_map], dtype=np.float64))
+    out["p_map"] = [float(mx[0]), float(my[0])]
+    ax, ay, _, _ = sample(traj, np.linspace(plan.t_map, max(plan.t_ety, plan.t_map), ARC_POINTS))
+    out["arc"] = {"x": column(significant(ax, 7)), "y": column(significant(ay, 7))}
+    return out
+
+
+def reference_path(traj: np.ndarray, horizon: float) -> dict[str, Any]:
+    """The body of a ``reference`` message: Pd(t) over :func:`~omr_core.trajectories.path_span` as points."""
+    span = path_span(traj, horizon)
+    x, y, _, _ = sample(traj, np.linspace(0.0, span, REF_POINTS))
+    return {
+        "span": span,
+        "closed": period(traj) is not None,
+        "x": column(significant(x, 7)),
+        "y": column(significant(y, 7)),
+    }
 
 
 def rules_message(lane: int, step: int, bases: list[dict[str, list]], full: bool) -> dict[str, Any]:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from omr_core.trajectories import period, sample
+from omr_core.trajectories import path_span, sample
 
 from .scene import LAYERS, LaneStyle, LaneView, PlanView, SessionScene
 
@@ -112,7 +112,7 @@ class SceneFeed:
         if self.scene is None:
             return
         sim = session.sim
-        T = period(sim.traj) or min(sim.config.scenario.horizon, 60.0)
+        T = path_span(sim.traj, sim.config.scenario.horizon)
         x, y, _, _ = sample(sim.traj, np.linspace(0.0, T, REF_POINTS))
         self.scene.set_reference(np.column_stack([x, y]))
 
@@ -159,7 +159,7 @@ class SceneFeed:
         if not lane.plan[0] or not lane.plans:
             return None
         p = lane.plans[-1]
-        mx, my, _, _ = sample(sim.traj, np.array([p.t_map]))
+        mx, my, _, _ = sample(sim.traj, np.array([p.t_map], dtype=np.float64))
         return PlanView(tuple(p.p0), tuple(p.p_vir), tuple(p.p_ety), (float(mx[0]), float(my[0])))
 
     def set_hidden(self, lane: int, hidden: bool) -> None:

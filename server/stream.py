@@ -138,12 +138,24 @@ class StreamMixin:
             if len(lane.plans) > self._plans_sent[j]:
                 for plan in lane.plans[self._plans_sent[j] :]:
                     self._broadcast(
-                        {"type": "plan", "lane": j, "step": self.sim.step_index, "plan": frames.plan_dict(plan)}
+                        {
+                            "type": "plan",
+                            "lane": j,
+                            "step": self.sim.step_index,
+                            "plan": frames.plan_dict(plan, self.sim.traj),
+                        }
                     )
                 self._plans_sent[j] = len(lane.plans)
             elif self._plan_active[j] and not active:
                 self._broadcast({"type": "plan", "lane": j, "step": self.sim.step_index, "plan": None})
             self._plan_active[j] = active
+
+    def _reference_body(self) -> dict[str, Any]:
+        return frames.reference_path(self.sim.traj, self.sim.config.scenario.horizon)
+
+    def _emit_reference(self) -> None:
+        """Send the reference path (after a live change of the trajectory; a hello or resync carries it too)."""
+        self._broadcast({"type": "reference", **self._reference_body()})
 
     def _emit_rules(self, force: bool = False) -> None:
         if not self.hub.clients:
@@ -171,7 +183,8 @@ class StreamMixin:
             "t": sim.time,
             "status": self.status,
             "events": [self._event_dict(e) for e in sim.events],
-            "plans": [[frames.plan_dict(p) for p in lane.plans] for lane in sim.lanes],
+            "plans": [[frames.plan_dict(p, sim.traj) for p in lane.plans] for lane in sim.lanes],
+            "reference": self._reference_body(),
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
             "history": frames.history(cols, sim.time, client.window, self._history_rows(client, len(cols))),
             "margins": [frames.margin_history(lane.margin, sim.time, client.window) for lane in sim.lanes],

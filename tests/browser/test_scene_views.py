@@ -15,7 +15,7 @@ import pytest
 
 from omr_core.engine import Simulation
 from omr_core.scenarios import get_preset
-from omr_core.trajectories import period, sample
+from omr_core.trajectories import path_span, sample
 
 from .conftest import ARTIFACTS, get_json, wait_dashboard
 
@@ -37,7 +37,7 @@ CAMERA = """() => { const m = document.getElementById('scene').contentWindow.__v
 def reference_points(preset: str, n: int = 60) -> list[list[float]]:
     """Pd over one period (open paths: the horizon, ≤ 60 s), as the scene draws it."""
     sim = Simulation(get_preset(preset))
-    T = period(sim.traj) or min(sim.config.scenario.horizon, 60.0)
+    T = path_span(sim.traj, sim.config.scenario.horizon)
     x, y, _, _ = sample(sim.traj, np.linspace(0.0, T, n))
     return [[float(a), float(b), 0.0] for a, b in zip(x, y, strict=True)]
 

@@ -54,10 +54,10 @@ def test_unknown_session(http):
         ({"scope": "lane", "path": "k1", "value": 1}, 422, "invalid_message", "lane"),
         ({"scope": "scenario", "path": "dt", "value": 1.0}, 422, "out_of_range", "scenario.dt"),
         (
-            {"scope": "scenario", "path": "trajectory.shape", "value": "square"},
+            {"scope": "scenario", "path": "uncertainty.reading", "value": "square"},
             422,
             "invalid_value",
-            "scenario.trajectory.shape",
+            "scenario.uncertainty.reading",
         ),
         ({"scope": "lane", "lane": 0, "path": "H", "value": [1, 2]}, 422, "invalid_value", "lanes[0].H"),
         ({"scope": "lane", "lane": 0, "path": "k1", "value": "fast"}, 422, "invalid_value", "lanes[0].k1"),

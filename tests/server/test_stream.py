@@ -90,3 +90,36 @@ def test_plans_rules_and_lane_events(live, http):
         hello = ws.until(of_type("hello"))
         assert len(hello["session"]["lanes"]) == 3 and "L2.X" in hello["columns"]
     http.delete(f"/api/sessions/{sid}")
+
+
+def test_reference_is_sent_as_points(live, http):
+    """The page gets Pd as points (hello, and a ``reference`` message after a live trajectory change), and
+    each plan with the points of Pd it refers to: it evaluates no reference formula itself."""
+    import numpy as np
+
+    from omr_core.config import RunConfig
+    from omr_core.scenarios import trajectory_array
+    from omr_core.trajectories import path_span, sample
+
+    config = preset_config(http, "fig15_line_preview", horizon=20.0)
+    traj = trajectory_array(RunConfig.model_validate(config).scenario.trajectory)
+    sid = new_session(http, config=config)["id"]
+    with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
+        hello = ws.recv()
+        ref = hello["reference"]
+        assert ref["closed"] is False and ref["span"] == path_span(traj, 20.0)
+        x, y, _, _ = sample(traj, np.linspace(0.0, ref["span"], len(ref["x"])))
+        np.testing.assert_allclose(ref["x"], x, rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(ref["y"], y, rtol=1e-6, atol=1e-9)
+        plan = hello["plans"][0][0]
+        (mx,), (my,), _, _ = sample(traj, np.array([plan["t_map"]]))
+        assert plan["p_map"] == [mx, my]
+        ex, ey, _, _ = sample(traj, np.array([plan["t_map"], plan["t_ety"]]))
+        np.testing.assert_allclose([plan["arc"]["x"][0], plan["arc"]["x"][-1]], ex, rtol=1e-6)
+        np.testing.assert_allclose([plan["arc"]["y"][0], plan["arc"]["y"][-1]], ey, rtol=1e-6)
+        ws.send(type="set", cid="tr", scope="scenario", path="trajectory.centre_y", value=2.5)
+        ws.until(of_type("event", cid="tr"))
+        moved = ws.until(of_type("reference"))
+        shift = 2.5 - config["scenario"]["trajectory"]["centre_y"]
+        np.testing.assert_allclose(moved["y"], np.asarray(ref["y"]) + shift, rtol=1e-6, atol=1e-6)
+    http.delete(f"/api/sessions/{sid}")

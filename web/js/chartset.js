@@ -35,7 +35,7 @@ export function chartContext(S, overlay, view = {}) {
     divergedAt: (j) => (S.lanes[j]?.status === "diverged" ? S.lanes[j].diverged_at ?? NaN : NaN),
     ring: () => S.ring, now: () => S.t, horizon: () => S.session?.horizon, window: () => +$("window").value,
     events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
-    plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
+    plans: (j) => S.plans[j], reference: () => S.reference, rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
     access: (j, w) => S.lanes[j]?.access?.[w - 1]?.ids, input: (j, w) => S.lanes[j]?.access?.[w - 1]?.omega,
     margins: () => S.margins,
     wheel: () => +$("wheel").value, membership: () => ({ lane: +$("mf-lane").value || 0, wheel: +$("wheel").value }),

@@ -1,38 +1,6 @@
-// Reference path and Bezier preview geometry for the XY chart. Pure module: never touches `document`.
-
-/**
- * Reference Pd(t) of the harmonic family (omr_core/trajectories.py):
- * x = c_x + v_x t + a_x sin(w_x t + φ_x), y = c_y + a_y sin(w_y t + φ_y).
- * @returns {{x: Float64Array, y: Float64Array}}
- */
-export function refPath(traj, t0, t1, n = 1500) {
-  const x = new Float64Array(n);
-  const y = new Float64Array(n);
-  const g = (k) => +(traj?.[k] ?? 0);
-  const [cx, vx, ax, wx, px, cy, ay, wy, py] = ["centre_x", "speed_x", "amp_x", "freq_x", "phase_x", "centre_y", "amp_y", "freq_y", "phase_y"].map(g);
-  for (let k = 0; k < n; k++) {
-    const t = t0 + ((t1 - t0) * k) / (n - 1);
-    x[k] = cx + vx * t + ax * Math.sin(wx * t + px);
-    y[k] = cy + ay * Math.sin(wy * t + py);
-  }
-  return { x, y };
-}
-
-/** One point Pd(t) of the same family, [x, y]. */
-export function refPoint(traj, t) {
-  const g = (k) => +(traj?.[k] ?? 0);
-  return [g("centre_x") + g("speed_x") * t + g("amp_x") * Math.sin(g("freq_x") * t + g("phase_x")),
-    g("centre_y") + g("amp_y") * Math.sin(g("freq_y") * t + g("phase_y"))];
-}
-
-/** Time span worth drawing: one period of a closed curve, else the horizon (capped). */
-export function refSpan(traj, horizon, cap = 30) {
-  const w = [traj?.freq_x, traj?.freq_y].map((v) => Math.abs(+v || 0)).filter((v) => v > 0);
-  const H = Math.min(+horizon || cap, cap);
-  if (Math.abs(+traj?.speed_x || 0) > 0 || !w.length) return H;
-  const period = (2 * Math.PI) / Math.min(...w);
-  return Math.min(H, period * 1.02 > H ? H : period * 1.02);
-}
+// Bezier preview geometry and equal-axis ranges for the XY chart. Pure module: never touches `document`.
+// The reference path Pd and its points (a plan's p_map and arc) come from the server as points (state.js
+// `reference`, docs/protocol.md §5.2): no reference formula is evaluated in the page.
 
 /** Quadratic Bezier of eq. (19) through p0, p_vir, p_ety: n points. */
 export function bezierPoints(p0, pv, pe, n = 60) {

@@ -43,7 +43,8 @@ export function createState({ cap = RING_CAP } = {}) {
     lanes: [], // per lane: {index, name, colour, hidden, controller, status, reason, metrics, access, n_rules, stability}
     events: [], // set events (markers): {id, t, step, scope, lane, path, old, new}
     log: [], // every event/error for the log
-    plans: [], // per lane: list of plans
+    plans: [], // per lane: list of plans (each with p_map and arc, the points of Pd it refers to)
+    reference: null, // the reference path Pd as the server sends it: {span, closed, x, y}
     rules: [], // per lane: [4 wheels {id, centre, width, theta}]
     margins: [], // per lane: the stability-margin checks {t, rho, rho_fast, term} (arrays, newest last)
     view: { error_gain: 100, trail_seconds: 20 },
@@ -109,6 +110,7 @@ export function createState({ cap = RING_CAP } = {}) {
       for (const r of m.rules || []) handlers.rules(r);
       applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
       applyMetrics(m.metrics);
+      if (m.reference) handlers.reference(m.reference);
       s.frames = 0;
     },
     frame(m) {
@@ -144,6 +146,10 @@ export function createState({ cap = RING_CAP } = {}) {
       }
       s.rules.step = m.step;
     },
+    reference(m) {
+      s.reference = { span: m.span, closed: m.closed, x: Float64Array.from(m.x), y: Float64Array.from(m.y) };
+      s.dirty = true;
+    },
     plan(m) {
       while (s.plans.length <= m.lane) s.plans.push([]);
       if (m.plan) s.plans[m.lane].push(m.plan);
@@ -177,6 +183,7 @@ export function createState({ cap = RING_CAP } = {}) {
       s.status = m.status ?? s.status;
       applyHistory(m.history, m.events, m.plans, m.margins, m.stability);
       applyMetrics(m.metrics);
+      if (m.reference) handlers.reference(m.reference);
       s.log.push({ kind: "resync", reason: m.reason, t: m.t, at: Date.now() });
     },
     error(m) {

@@ -1,19 +1,17 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { refPath, refSpan, bezierPoints, equalRanges, extend } from "../js/geometry.js";
+import { readFileSync, readdirSync } from "node:fs";
+import * as geometry from "../js/geometry.js";
+import { bezierPoints, equalRanges, extend } from "../js/geometry.js";
 
-const eq28 = { centre_x: 0, speed_x: 0, amp_x: 0.1, freq_x: 0.5, phase_x: 0, centre_y: 0, amp_y: 0.2, freq_y: 1, phase_y: 0 };
-
-test("eq. (28): the reference starts at the origin and stays within the amplitudes", () => {
-  const { x, y } = refPath(eq28, 0, 4 * Math.PI, 500);
-  assert.equal(x[0], 0);
-  assert.equal(y[0], 0);
-  assert.ok(Math.max(...x) <= 0.1 + 1e-12 && Math.max(...y) <= 0.2 + 1e-12);
-});
-
-test("refSpan: one period for closed curves, the horizon for a line", () => {
-  assert.ok(Math.abs(refSpan(eq28, 8 * Math.PI) - 4 * Math.PI * 1.02) < 1e-9);
-  assert.equal(refSpan({ speed_x: 1, amp_y: 0.25, freq_y: 1 }, 10), 10);
+test("the page evaluates no reference formula: Pd comes from the server as points", () => {
+  for (const name of ["refPath", "refPoint", "refSpan"]) assert.equal(geometry[name], undefined, name);
+  const dir = new URL("../js/", import.meta.url);
+  const files = readdirSync(dir, { recursive: true }).filter((f) => f.endsWith(".js"));
+  for (const f of files) {
+    const src = readFileSync(new URL(f, dir), "utf8");
+    assert.ok(!/freq_x|amp_x|centre_x/.test(src), `${f} reads the trajectory's parameters`);
+  }
 });
 
 test("eq. (19): the Bezier starts at P0 and ends at Pety", () => {

@@ -82,3 +82,13 @@ test("a hello's metrics reach the lanes (a finished run opened sends no frames)"
   assert.equal(state.lanes[0].metrics.chattering, 12.5);
   assert.equal(state.lanes[1].metrics.time_per_step_us, 1.1);
 });
+
+test("the reference path is the server's points: from a hello, replaced by a reference message", () => {
+  const { state, apply } = createState({ cap: 100 });
+  apply(hello({ reference: { span: 12.566, closed: true, x: [0, 0.1, 0], y: [0, 0.2, 0] } }));
+  assert.deepEqual([...state.reference.x], [0, 0.1, 0]);
+  assert.equal(state.reference.closed, true);
+  assert.equal(apply({ type: "reference", v: 1, span: 10, closed: false, x: [0, 5, 10], y: [1, 1, 1] }), "reference");
+  assert.deepEqual([...state.reference.x], [0, 5, 10]);
+  assert.equal(state.reference.span, 10);
+});

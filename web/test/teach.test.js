@@ -38,11 +38,12 @@ test("ṡ by central differences matches d/dt sin t; a non-increasing time gives
 });
 
 test("preview steps follow eqs. (17)-(21): Pd(t_map), D_e, the curve from P0 to P_ety", () => {
-  const traj = { centre_x: 0, speed_x: 1, amp_x: 0, freq_x: 0, phase_x: 0, centre_y: 0, amp_y: 0, freq_y: 0, phase_y: 0 };
-  const plan = { t_start: 0, p0: [0.5, 0.2], p_vir: [0.8, 0], p_ety: [1.0, 0], t_map: 0.5, t_ety: 1.0, tf: 0.5, d_map: 0.2, D_e: 0.5, shift: 0 };
-  const st = previewSteps(plan, traj, { kappa: 2, D_min: 0.5 });
+  const plan = { t_start: 0, p0: [0.5, 0.2], p_vir: [0.8, 0], p_ety: [1.0, 0], t_map: 0.5, t_ety: 1.0, tf: 0.5, d_map: 0.2, D_e: 0.5, shift: 0,
+    p_map: [0.5, 0], arc: { x: [0.5, 0.75, 1.0], y: [0, 0, 0] } };
+  const st = previewSteps(plan, { kappa: 2, D_min: 0.5 });
   assert.equal(st.length, 4);
-  assert.deepEqual(st[0].draw.map, [0.5, 0]);
+  assert.deepEqual(st[0].draw.map, [0.5, 0], "the plan's own p_map");
+  assert.deepEqual(Array.from(st[1].draw.arc.x), [0.5, 0.75, 1.0], "the plan's own arc");
   assert.match(st[1].lines[0], /= 0\.500 m/);
   const c = st[3].draw.curve;
   assert.deepEqual([c.x[0], c.y[0], c.x.at(-1), c.y.at(-1)], [0.5, 0.2, 1, 0]);

@@ -3,7 +3,7 @@
 
 import uPlot from "../ui/uplot-tracked.js";
 import { axis, theme, laneStroke, sizeOf, fmtTick } from "./common.js";
-import { refPath, refPoint, refSpan, bezierPoints, equalRanges, extend } from "../geometry.js";
+import { bezierPoints, equalRanges, extend } from "../geometry.js";
 import { polylinePath, markers } from "./xyparts.js";
 
 /** Path builder for unsorted x: polyline with NaN gaps, points closer than 0.6 px merged. */
@@ -58,22 +58,12 @@ export function createXYChart(el, lanes, ctx) {
     series,
   };
   let ranges = { x: [-1, 1], y: [-1, 1] };
-  let ref = null;
-  let refKey = "";
   const u = new uPlot(opts, [null, ...slots.map(() => EMPTY)], el);
   let dirty = true;
 
   function reference() {
-    const cfg = ctx.config();
-    const traj = cfg?.scenario?.trajectory;
-    const key = JSON.stringify(traj) + cfg?.scenario?.horizon;
-    if (key !== refKey) {
-      refKey = key;
-      const span = refSpan(traj, cfg?.scenario?.horizon);
-      const p = refPath(traj, 0, span, 1500);
-      ref = [p.x, p.y];
-    }
-    return ref || EMPTY;
+    const r = ctx.reference?.();
+    return r ? [r.x, r.y] : EMPTY;
   }
 
   function planData(j, kind) {
@@ -85,10 +75,7 @@ export function createXYChart(el, lanes, ctx) {
       return [b.x, b.y];
     }
     if (kind === "poly") return [Float64Array.of(p.p0[0], p.p_vir[0], p.p_ety[0]), Float64Array.of(p.p0[1], p.p_vir[1], p.p_ety[1])];
-    const pts = [p.p0, p.p_vir, p.p_ety];
-    const traj = ctx.config()?.scenario?.trajectory;
-    if (p.p_map) pts.push(p.p_map);
-    else if (Number.isFinite(p.t_map) && traj) pts.push(refPoint(traj, p.t_map));
+    const pts = [p.p0, p.p_vir, p.p_ety, p.p_map];
     return [Float64Array.from(pts, (q) => q[0]), Float64Array.from(pts, (q) => q[1])];
   }
 

@@ -1,22 +1,22 @@
 // The preview strategy of method.md §7 step by step, in the order eqs. (17)-(21) compute it: the mapping
 // point, the entry point, the virtual point, the Bezier curve. Pure module: never touches `document`.
-// The numbers are the plan message's (docs/protocol.md `plan`); only Pd(t) and the curve are evaluated here.
+// The numbers and the points of Pd (p_map, arc) are the plan message's (docs/protocol.md `plan`); only the
+// Bezier curve is evaluated here.
 
-import { refPoint, refPath, bezierPoints } from "../geometry.js";
+import { bezierPoints } from "../geometry.js";
 
 const f = (v, d = 3) => (Number.isFinite(v) ? (+v).toFixed(d) : "–");
 const pt = (p) => `(${f(p?.[0])}, ${f(p?.[1])}) m`;
 
 /**
  * The four steps of one plan: what each adds to the drawing and the numbers behind it.
- * @param {object} plan {t_start, p0, p_vir, p_ety, t_map, t_ety, tf, d_map, D_e, shift}
- * @param {object} traj the scenario's trajectory parameters
+ * @param {object} plan {t_start, p0, p_vir, p_ety, t_map, t_ety, tf, d_map, D_e, shift, p_map, arc: {x, y}}
  * @param {{kappa:number, D_min:number}} lane the lane's preview parameters
  * @returns {{title:string, eq:string, lines:string[], draw:object}[]} draw: {map?, ety?, vir?, arc?, curve?}
  */
-export function previewSteps(plan, traj, lane) {
-  const pMap = refPoint(traj, plan.t_map);
-  const arc = refPath(traj, plan.t_map, plan.t_ety, 80);
+export function previewSteps(plan, lane) {
+  const pMap = plan.p_map;
+  const arc = { x: Float64Array.from(plan.arc.x), y: Float64Array.from(plan.arc.y) };
   const curve = bezierPoints(plan.p0, plan.p_vir, plan.p_ety, 80);
   const De = Math.max(lane.kappa * plan.d_map, lane.D_min);
   return [

@@ -3,7 +3,6 @@
 
 import { createPreviewStepsChart } from "../charts/previewsteps.js";
 import { previewSteps } from "../teach/previewsteps.js";
-import { refPath, refSpan } from "../geometry.js";
 import { h } from "./dom.js";
 
 
@@ -63,13 +62,12 @@ export function createPreviewPanel(els, ctx, lanes) {
       els.text.replaceChildren(h("p", { textContent: laneSel.options.length ? "This lane has not planned yet: press play or step." : "No lane plans here: load Fig. 15 or Fig. 16, or turn preview on in a lane (Parameters → preview)." }));
       return;
     }
-    const steps = previewSteps(plan, cfg.scenario.trajectory, lane);
+    const steps = previewSteps(plan, lane);
     step = Math.min(step, steps.length - 1);
     const st = steps[step];
-    const traj = cfg.scenario.trajectory;
-    const ref = refPath(traj, 0, refSpan(traj, cfg.scenario.horizon), 1200);
+    const ref = ctx.reference();
     const d = steps[3].draw;
-    chart.show({ ref: [ref.x, ref.y], path: robotPath(j, plan.t_start, plan.t_start + plan.tf + 1), p0: plan.p0, step: st, all: [plan.p0, d.map, d.ety, d.vir] });
+    chart.show({ ref: ref ? [ref.x, ref.y] : [[], []], path: robotPath(j, plan.t_start, plan.t_start + plan.tf + 1), p0: plan.p0, step: st, all: [plan.p0, d.map, d.ety, d.vir] });
     count.textContent = `${step + 1} / ${steps.length}`;
     prev.disabled = step === 0;
     next.disabled = step === steps.length - 1;
