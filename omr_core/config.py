@@ -32,7 +32,7 @@ from typing import Annotated, Any, Literal
 
 import annotated_types as at
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from .errors import CODES, Allowed, ConfigError
@@ -51,7 +51,17 @@ GROUPS = (
 )
 SCOPES = ("scenario", "lane")
 MAX_LANES = 8
+MAX_HORIZON = 3600.0  # longest run [s]
+SPEED_RANGE = (0.1, 100.0)  # playback speed, simulated seconds per wall second
 SCHEMA_VERSION = 1
+
+# Named constrained types: a bound used in more than one model is written once, here.
+LaneIndex = Annotated[int, Strict(), Field(ge=0, le=MAX_LANES - 1)]
+"""A lane index, 0 .. MAX_LANES - 1 (strict: ``"0"``, ``true`` and ``0.0`` are refused, protocol.md §2.1)."""
+Speed = Annotated[float, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1])]
+"""Playback speed [×], within :data:`SPEED_RANGE`."""
+RunTime = Annotated[float, Field(ge=0.0, le=MAX_HORIZON)]
+"""A time within the longest run [s]."""
 PI = math.pi
 
 
@@ -265,7 +275,7 @@ class ScenarioConfig(_Model):
         "Run length; the run ends with status finished.",
         unit="s",
         gt=0.0,
-        le=3600.0,
+        le=MAX_HORIZON,
         span=(0.0, 251.0),
     )
     record_rate: float = _sim(
@@ -295,15 +305,13 @@ class ScenarioConfig(_Model):
         ge=256,
         le=1048576,
     )
-    speed: float = _sim(
+    speed: Speed = _sim(
         1.0,
         "Playback speed",
         "Simulated seconds per wall second (server only).",
         unit="×",
         scale="log",
         live=True,
-        ge=0.1,
-        le=100.0,
     )
 
     @model_validator(mode="after")

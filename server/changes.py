@@ -1,8 +1,8 @@
 """Session commands that change things: parameters, transport, lanes, view (run in the worker thread).
 
-Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command
-(docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError` for a refused input, leaving the
-session exactly as it was.
+Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command of
+the table :data:`server.session.COMMANDS` (docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError`
+for a refused input, leaving the session exactly as it was.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, is_live
+from omr_core.config import SPEED_RANGE, ConfigError, RunConfig, apply_change, config_error_from, is_live
 from omr_core.engine import Simulation
+from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
 from . import frames
@@ -190,12 +191,13 @@ class ChangeMixin:
             self._hello_all()
             return msg
         elif command == "speed":
-            if speed is None or not math.isfinite(speed) or not 0.1 <= speed <= 100.0:
+            lo, hi = SPEED_RANGE
+            if speed is None or not math.isfinite(speed) or not lo <= speed <= hi:
                 raise ApiError(
                     "out_of_range",
-                    "speed must be between 0.1 and 100 (× real time)",
+                    f"speed must be between {lo:g} and {hi:g} (× real time)",
                     "speed",
-                    {"min": 0.1, "max": 100.0},
+                    Allowed.interval(lo, hi),
                 )
             self.speed = float(speed)
             self._anchor()

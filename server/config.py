@@ -11,6 +11,7 @@ from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from omr_core import runs
+from omr_core.config import MAX_HORIZON
 
 from .boundary import host_name
 
@@ -38,7 +39,7 @@ class Settings(BaseSettings):
     lessons_dir: Path = Field(REPO_ROOT / "lessons", description="Directory of the lesson files (*.json).")
     max_sessions: int = Field(16, ge=1, le=1000)
     max_lanes: int = Field(8, ge=1, le=8)
-    max_horizon: float = Field(3600.0, gt=0, le=3600.0, description="Longest horizon [s].")
+    max_horizon: float = Field(MAX_HORIZON, gt=0, le=MAX_HORIZON, description="Longest horizon [s].")
     max_upload_mb: float = Field(
         runs.MAX_BYTES / 2**20,
         gt=0,

@@ -12,9 +12,9 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from omr_core.config import ConfigError, apply_change
+from omr_core.config import ConfigError, LaneIndex, apply_change
 from omr_core.scenarios import PRESETS
 
 MAX_FILES = 100
@@ -28,7 +28,7 @@ class LessonChange(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
     scope: Literal["scenario", "lane"]
-    lane: StrictInt | None = Field(None, ge=0, le=7, description="Lane index when scope is 'lane'.")
+    lane: LaneIndex | None = Field(None, description="Lane index when scope is 'lane'.")
     path: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z_][A-Za-z0-9_.]*$")
     value: float | bool | str | list[float] = Field(description="The new value.")
     label: str = Field("", max_length=200, description="What the change is, in words.")

@@ -11,11 +11,13 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator, model_validator
 
-from omr_core.config import LaneConfig, RunConfig
+from omr_core.config import MAX_HORIZON, LaneConfig, LaneIndex, RunConfig, RunTime, Speed
 from omr_core.errors import Allowed
 
 PROTOCOL_VERSION = 1
 Cid = Annotated[str, Field(max_length=64)] | int | None
+StepCount = Annotated[int, Field(ge=1, le=10_000_000)]
+"""Steps of one ``step`` command (the server's ``max_step`` bounds it further)."""
 
 
 def _not_both(a: str, b: str) -> dict[str, Any]:
@@ -64,7 +66,7 @@ class ParamPatch(_Strict):
     """One parameter change (the body of PATCH /params and the websocket ``set``)."""
 
     scope: Literal["scenario", "lane"]
-    lane: int | None = Field(None, ge=0, le=7, description="Lane index, required when scope is 'lane'.")
+    lane: LaneIndex | None = Field(None, description="Lane index, required when scope is 'lane'.")
     path: str = Field(min_length=1, max_length=64, description="Dotted field path, e.g. 'k1'.")
     value: Any = Field(description="The new value.")
 
@@ -79,9 +81,9 @@ class TransportCommand(_Strict):
     """A transport command as a REST body."""
 
     command: Literal["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]
-    n: int | None = Field(None, ge=1, le=10_000_000, description="Steps for 'step'.")
-    speed: float | None = Field(None, ge=0.1, le=100.0, description="Real-time factor for 'speed'.")
-    t: float | None = Field(None, ge=0.0, le=3600.0, description="Target time for 'seek' [s].")
+    n: StepCount | None = Field(None, description="Steps for 'step'.")
+    speed: Speed | None = Field(None, description="Real-time factor for 'speed'.")
+    t: RunTime | None = Field(None, description="Target time for 'seek' [s].")
     drop_later: bool = Field(False, description="'seek': drop the recorded changes at or after t (else replayed).")
 
 
@@ -100,7 +102,7 @@ class ViewPatch(_Strict):
         description="Camera of every viewer: 'fit' (reference, plans and robots), 'plan' (the plans and robots), "
         "'top' (top down over 'fit'), 'follow' (lane follow_lane), 'free' (leave the camera alone).",
     )
-    follow_lane: int | None = Field(None, ge=0, le=7, description="Lane the 'follow' camera follows.")
+    follow_lane: LaneIndex | None = Field(None, description="Lane the 'follow' camera follows.")
     robot: RobotLook | None = Field(None, description="Robot body: solid, translucent or outline only.")
     robot_scale: Literal["auto"] | float | None = Field(
         None,
@@ -126,7 +128,7 @@ class LaneCreate(_Strict):
     model_config = ConfigDict(json_schema_extra=_not_both("config", "clone"))
 
     config: LaneConfig | None = None
-    clone: int | None = Field(None, ge=0, le=7, description="Index of the lane to clone.")
+    clone: LaneIndex | None = Field(None, description="Index of the lane to clone.")
     name: str | None = Field(None, min_length=1, max_length=40, description="Name of the new lane.")
 
     @model_validator(mode="after")
@@ -308,7 +310,7 @@ class SetMsg(_Msg):
 
     type: Literal["set"]
     scope: Literal["scenario", "lane"]
-    lane: int | None = Field(None, ge=0, le=7)
+    lane: LaneIndex | None = None
     path: str = Field(min_length=1, max_length=64)
     value: Any
 
@@ -335,7 +337,7 @@ class StepMsg(_Msg):
     """Advance by ``n`` steps (default one sample interval)."""
 
     type: Literal["step"]
-    n: int | None = Field(None, ge=1, le=10_000_000)
+    n: StepCount | None = None
 
 
 class ResetMsg(_Msg):
@@ -348,7 +350,7 @@ class SpeedMsg(_Msg):
     """Change the real-time factor."""
 
     type: Literal["speed"]
-    speed: float = Field(ge=0.1, le=100.0)
+    speed: Speed
 
 
 class RunToEndMsg(_Msg):
@@ -361,7 +363,7 @@ class SeekMsg(_Msg):
     """Re-simulate to time ``t``."""
 
     type: Literal["seek"]
-    t: float = Field(ge=0.0, le=3600.0)
+    t: RunTime
     drop_later: bool = Field(False, description="Drop the recorded changes at or after t (else play replays them).")
 
 
@@ -376,7 +378,7 @@ class SubscribeMsg(_Msg):
 
     type: Literal["subscribe"]
     decimation: int = Field(1, ge=1, le=1000)
-    window: float = Field(30.0, gt=0.0, le=3600.0)
+    window: float = Field(30.0, gt=0.0, le=MAX_HORIZON)
     max_points: int = Field(3000, ge=10, le=100_000)
 
 

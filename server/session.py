@@ -16,6 +16,7 @@ import secrets
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
@@ -87,9 +88,14 @@ class Session(ChangeMixin, StreamMixin):
     # --- public, thread-safe ---------------------------------------------------------------------------
 
     def submit(self, _cmd: str, /, **args: Any) -> concurrent.futures.Future:
-        """Queue a command for the worker; the future holds its result or an :class:`ApiError`."""
+        """Queue a command of :data:`COMMANDS` for the worker; the future holds its result or an :class:`ApiError`."""
         self.last_activity = time.monotonic()
         fut: concurrent.futures.Future = concurrent.futures.Future()
+        if _cmd not in COMMANDS:
+            fut.set_exception(
+                ApiError("invalid_message", f"unknown session command {_cmd!r}", "command", {"choices": list(COMMANDS)})
+            )
+            return fut
         if self._stop:
             fut.set_exception(ApiError("not_found", "the session was closed", "sid"))
             return fut
@@ -203,7 +209,7 @@ class Session(ChangeMixin, StreamMixin):
                 return
             if fut.set_running_or_notify_cancel():
                 try:
-                    fut.set_result(getattr(self, f"_cmd_{name}")(**args))
+                    fut.set_result(COMMANDS[name](self, **args))
                 except ApiError as exc:
                     fut.set_exception(exc)
                 except Exception as exc:  # noqa: BLE001
@@ -290,3 +296,18 @@ class Session(ChangeMixin, StreamMixin):
 
     def _cmd_export_csv(self) -> str:
         return runs.samples_csv(self.sim)
+
+
+COMMANDS: dict[str, Callable[..., Any]] = {
+    "set": Session._cmd_set,
+    "transport": Session._cmd_transport,
+    "view": Session._cmd_view,
+    "lane_add": Session._cmd_lane_add,
+    "lane_remove": Session._cmd_lane_remove,
+    "lane_patch": Session._cmd_lane_patch,
+    "export": Session._cmd_export,
+    "export_csv": Session._cmd_export_csv,
+    "join": Session._cmd_join,
+    "resync": Session._cmd_resync,
+}
+"""The commands a session's worker runs (:meth:`Session.submit`), by name: the worker-side body of each."""

@@ -11,7 +11,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ..config import ConfigError, RunConfig
+from ..config import ConfigError, LaneIndex, RunConfig
 from .evaluate import DEFAULT_METRICS, Window, check_metrics
 from .space import Axis, Scale, check_bounds, parameter, single_lane, with_values
 
@@ -31,7 +31,7 @@ class _Spec(BaseModel):
 class _OneLane(_Spec):
     """A job that varies the parameters of one lane of the base scenario (the other lanes are left out)."""
 
-    lane: int = Field(0, ge=0, le=7, description="Index of the lane of the base configuration to tune.")
+    lane: LaneIndex = Field(0, description="Index of the lane of the base configuration to tune.")
     window: Window = Field(default_factory=Window, description="Metrics window.")
     metrics: list[str] = Field(
         default_factory=lambda: list(DEFAULT_METRICS), min_length=1, max_length=32, description="Metrics kept."

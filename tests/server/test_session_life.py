@@ -183,3 +183,21 @@ def test_pages_and_vendor(live, http):
     assert r.status_code == 200 and b"<html" in r.content[:2000].lower()
     assert http.get("/viewer/nope/").status_code == 404
     http.delete(f"/api/sessions/{sid}")
+
+
+def test_commands_are_a_table(live, http):
+    """The worker runs the commands of one table: every ``_cmd_*`` method is in it, anything else is refused."""
+    import inspect
+
+    from server.session import COMMANDS, Session
+
+    methods = {name for name, _ in inspect.getmembers(Session, inspect.isfunction) if name.startswith("_cmd_")}
+    assert {f"_cmd_{name}" for name in COMMANDS} == methods
+    assert all(COMMANDS[name] is getattr(Session, f"_cmd_{name}") for name in COMMANDS)
+    sid = new_session(http, horizon=1.0)["id"]
+    session = live.manager.sessions[sid]
+    for bad in ("nope", "_run", "stop", "__init__"):
+        err = session.submit(bad).exception(timeout=10)
+        assert err.code == "invalid_message" and "set" in err.allowed.choices, bad
+    assert session.submit("export").result(timeout=30)["format"] == "omr-run"
+    http.delete(f"/api/sessions/{sid}")
