@@ -627,3 +627,44 @@ def test_roles_show_and_watch_link(browser, token_server):
     finally:
         for ctx in contexts:
             ctx.close()
+
+
+XY_REFERENCE = """() => import('/js/ui/uplot-tracked.js')
+  .then(m => m.chartsIn(document.getElementById('chart-xy')))
+  .then(c => { const u = c[0]; const i = u.series.findIndex(s => s.label === 'reference Pd');
+               return [Array.from(u.data[i][0]), Array.from(u.data[i][1])]; })"""
+
+
+def test_the_page_shows_the_schema_and_the_servers_reference(dashboard, live_server):
+    """The panel's groups come in the schema's x-groups order, and the XY chart draws Pd as the server's
+    points (omr_core.trajectories.sample over path_span), moved when the trajectory changes live."""
+    import numpy as np
+
+    from omr_core.config import RunConfig
+    from omr_core.scenarios import trajectory_array
+    from omr_core.trajectories import path_span, sample
+
+    groups = get_json(f"{live_server}/api/schema")["schema"]["x-groups"]
+    shown = dashboard.evaluate("() => [...document.querySelectorAll('#params details')].map(d => d.dataset.group)")
+    assert shown == [g for g in groups if g in shown] and len(shown) >= 8
+    sid = sid_of(dashboard)
+    config = RunConfig.model_validate(get_json(f"{live_server}/api/sessions/{sid}")["config"])
+    traj = trajectory_array(config.scenario.trajectory)
+    dashboard.wait_for_function(f"() => ({XY_REFERENCE})().then(([x]) => x.length > 0)", timeout=15_000)
+    xs, ys = dashboard.evaluate(f"() => ({XY_REFERENCE})()")
+    x, y, _, _ = sample(traj, np.linspace(0.0, path_span(traj, config.scenario.horizon), len(xs)))
+    np.testing.assert_allclose(xs, x, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(ys, y, rtol=1e-6, atol=1e-9)
+    body = {"scope": "scenario", "path": "trajectory.centre_y", "value": config.scenario.trajectory.centre_y + 0.5}
+    req = urllib.request.Request(
+        f"{live_server}/api/sessions/{sid}/params",
+        json.dumps(body).encode(),
+        {"Content-Type": "application/json"},
+        method="PATCH",
+    )
+    urllib.request.urlopen(req, timeout=30).close()  # noqa: S310 - the test's own server
+    want = float(y[0]) + 0.5
+    dashboard.wait_for_function(
+        f"() => ({XY_REFERENCE})().then(([x, y]) => Math.abs(y[0] - {want}) < 1e-6)", timeout=15_000
+    )
+    assert dashboard.omr_log.console_errors == []
