@@ -18,7 +18,7 @@ from omr_core.engine import Simulation
 from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
-from . import frames
+from . import frames, messages
 from .errors import ApiError
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
@@ -81,8 +81,7 @@ class ChangeMixin:
         return self._announce_set(event, cid, origin)
 
     def _announce_set(self, event: Any, cid: Any, origin: int | None, silent: bool = False) -> dict[str, Any]:
-        body = self._event_dict(event)
-        msg = self._event(body, cid, origin, silent)
+        msg = self._event(self._event_body(event), cid, origin, silent)
         if not silent:
             self._applied.append({"id": msg["id"], "cid": cid})
         sim = self.sim
@@ -115,17 +114,16 @@ class ChangeMixin:
             )
         old = self.sim.config
         self._reset(config)
-        body = {
-            "kind": "set",
-            "step": 0,
-            "t": 0.0,
-            "scope": scope,
-            "lane": idx,
-            "path": path,
-            "old": _plain(old, scope, idx, path),
-            "new": _plain(config, scope, idx, path),
-            "resets": True,
-        }
+        body = messages.SetEventBody(
+            step=0,
+            t=0.0,
+            scope=scope,
+            lane=idx,
+            path=path,
+            old=_plain(old, scope, idx, path),
+            new=_plain(config, scope, idx, path),
+            resets=True,
+        )
         msg = self._event(body, cid, origin)
         self._hello_all()
         return msg
@@ -187,7 +185,7 @@ class ChangeMixin:
             extra["n"] = n
         elif command == "reset":
             self._reset(self.sim.config, self.hidden)
-            msg = self._event({"kind": "reset", "step": 0, "t": 0.0, "status": self.status}, cid, origin)
+            msg = self._event(messages.ResetEventBody(step=0, t=0.0, status=self.status), cid, origin)
             self._hello_all()
             return msg
         elif command == "speed":
@@ -210,9 +208,10 @@ class ChangeMixin:
                 "command",
                 {"choices": ["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]},
             )
-        return self._event(
-            {"kind": "transport", "command": command, "status": self.status, "speed": self.speed, **extra}, cid, origin
+        body = messages.TransportEventBody(
+            **self._now(), command=command, status=self.status, speed=self.speed, **extra
         )
+        return self._event(body, cid, origin)
 
     def _seek(self, t: float | None, drop_later: bool = False) -> int:
         """Re-simulate to ``t``; the recorded changes after it stay scheduled unless ``drop_later``.
@@ -251,7 +250,7 @@ class ChangeMixin:
     def _cmd_view(self, cid: Any = None, origin: int | None = None, **options: Any) -> dict[str, Any]:
         view = self.feed.set_view(**options)
         self.feed.update(self, time.perf_counter(), trail=True)
-        self._event({"kind": "view", **view}, cid, origin)
+        self._event(messages.ViewEventBody(**self._now(), **view), cid, origin)
         return view
 
     def _cmd_lane_add(
@@ -297,7 +296,7 @@ class ChangeMixin:
         except ValidationError as exc:
             raise validation_api_error(exc) from None
         self._reset(config, hidden)
-        self._event({"kind": "lane", "step": 0, "t": 0.0, "action": action, "lane": j, "resets": True})
+        self._event(messages.LaneEventBody(step=0, t=0.0, action=action, lane=j, resets=True))
         self._hello_all()
         return self.public()
 
@@ -310,11 +309,13 @@ class ChangeMixin:
             if value is not None:
                 old = getattr(self.sim.lanes[lane].config, path)
                 self._cmd_set("lane", path, value, lane=lane)
-                self._event({"kind": "lane", "action": action, "lane": lane, "old": old, "new": value, "resets": False})
+                body = messages.LaneEventBody(**self._now(), action=action, lane=lane, old=old, new=value, resets=False)
+                self._event(body)
         if hidden is not None:
             self.hidden[lane] = bool(hidden)
             self.feed.set_hidden(lane, bool(hidden))
-            self._event({"kind": "lane", "action": "hide", "lane": lane, "hidden": bool(hidden), "resets": False})
+            body = messages.LaneEventBody(**self._now(), action="hide", lane=lane, hidden=bool(hidden), resets=False)
+            self._event(body)
         return self.public()
 
 

@@ -24,6 +24,7 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
+from . import messages
 from .changes import ChangeMixin
 from .config import Settings
 from .errors import ApiError
@@ -190,16 +191,8 @@ class Session(ChangeMixin, StreamMixin):
                     self._tick()
                 except Exception as exc:  # noqa: BLE001 - a bug must not kill the session silently
                     self.mode, self.run_to_end = "paused", False
-                    self._broadcast(
-                        {
-                            "type": "error",
-                            "cid": None,
-                            "code": "internal",
-                            "field": None,
-                            "message": f"the simulation stopped: {exc!r}",
-                            "allowed": None,
-                        }
-                    )
+                    err = ApiError("internal", f"the simulation stopped: {exc!r}", None)
+                    self._broadcast({"type": "error", "cid": None, **err.to_dict()})
 
     def _drain(self) -> None:
         while True:
@@ -280,14 +273,8 @@ class Session(ChangeMixin, StreamMixin):
             self.feed.update(self, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
-            self._event(
-                {
-                    "kind": "status",
-                    "lane": None,
-                    "status": "finished",
-                    "reason": "the horizon is reached" if self.sim.finished else "every lane has stopped",
-                }
-            )
+            reason = "the horizon is reached" if self.sim.finished else "every lane has stopped"
+            self._event(messages.StatusEventBody(**self._now(), lane=None, status="finished", reason=reason))
 
     # --- exports -----------------------------------------------------------------------------------------
 

@@ -13,7 +13,7 @@ import time
 from collections import deque
 from typing import Any
 
-from . import frames
+from . import frames, messages
 from .hub import Client
 
 PL_ACTIVE = 0  # preview.PL_ACTIVE: the lane's plan array is in use
@@ -55,14 +55,16 @@ class StreamMixin:
     def _broadcast(self, msg: dict[str, Any] | dict[int, str]) -> None:
         self._post(self.hub.broadcast, msg if _is_texts(msg) else frames.dumps(msg))
 
+    def _now(self) -> dict[str, Any]:
+        """``step`` and ``t`` of an event happening at the current step."""
+        return {"step": self.sim.step_index, "t": self.sim.step_index * self.sim.dt}
+
     def _event(
-        self, body: dict[str, Any], cid: Any = None, origin: int | None = None, silent: bool = False
+        self, body: messages.EventBodyModel, cid: Any = None, origin: int | None = None, silent: bool = False
     ) -> dict[str, Any]:
+        """Send an event (a model of :mod:`server.messages`) to every client; returns it as ``EventPublic``."""
         self._event_id += 1
-        sim = self.sim
-        msg = {"type": "event", "v": 1, "id": self._event_id, "cid": None, **body}
-        msg.setdefault("step", sim.step_index)
-        msg.setdefault("t", msg["step"] * sim.dt)
+        msg = {"type": "event", "v": 1, "id": self._event_id, "cid": None, **body.model_dump()}
         if not silent:
             text_origin = frames.dumps({**msg, "cid": cid}) if cid is not None else None
             self._post(self.hub.event, frames.dumps(msg), origin, text_origin)
@@ -71,7 +73,9 @@ class StreamMixin:
     def _emit_statuses(self) -> None:
         for j, lane in enumerate(self.sim.lanes):
             if lane.status != self._statuses[j] and lane.status in ("diverged", "finished", "rule capacity reached"):
-                self._event({"kind": "status", "lane": j, "status": lane.status, "reason": lane.reason or None})
+                self._event(
+                    messages.StatusEventBody(**self._now(), lane=j, status=lane.status, reason=lane.reason or None)
+                )
             self._statuses[j] = lane.status
 
     def _emit_frame(self, now: float) -> None:
@@ -182,7 +186,7 @@ class StreamMixin:
             "step": sim.step_index,
             "t": sim.time,
             "status": self.status,
-            "events": [self._event_dict(e) for e in sim.events],
+            "events": [self._event_body(e).model_dump() for e in sim.events],
             "plans": [[frames.plan_dict(p, sim.traj) for p in lane.plans] for lane in sim.lanes],
             "reference": self._reference_body(),
             "rules": [frames.rules_message(j, sim.step_index, sim.rule_bases(j), True) for j in range(len(sim.lanes))],
@@ -203,19 +207,19 @@ class StreamMixin:
         """The client's history rows, within ``max_history_values`` (lanes added since it subscribed count)."""
         return max(10, min(client.max_points, self.settings.max_history_values // columns))
 
-    def _event_dict(self, e: Any) -> dict[str, Any]:
+    def _event_body(self, e: Any) -> messages.SetEventBody:
+        """A recorded change of the engine as a ``set`` event."""
         lane = None if e.scope == "scenario" else int(e.scope)
-        return {
-            "kind": "set",
-            "step": e.step,
-            "t": e.step * self.sim.dt,
-            "scope": "scenario" if lane is None else "lane",
-            "lane": lane,
-            "path": e.path,
-            "old": frames.clean(e.old),
-            "new": frames.clean(e.new),
-            "resets": False,
-        }
+        return messages.SetEventBody(
+            step=e.step,
+            t=e.step * self.sim.dt,
+            scope="scenario" if lane is None else "lane",
+            lane=lane,
+            path=e.path,
+            old=frames.clean(e.old),
+            new=frames.clean(e.new),
+            resets=False,
+        )
 
     def _request_resync(self, client: Client) -> None:
         self.submit("resync", client=client)

@@ -12,6 +12,7 @@ from pydantic import ValidationError
 from ..errors import ApiError, from_validation_error, non_finite, parse_json
 from ..frames import dumps
 from ..hub import Client
+from ..messages import SubscribeEvent
 from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
 from ..session import Session
 from .deps import ManagerDep, SettingsDep, role_of
@@ -114,21 +115,17 @@ def handle(session: Session, client: Client, text: str) -> None:
                 )
             client.window, client.max_points = msg.window, msg.max_points
             session.hub.set_decimation(client, msg.decimation)
-            client.put(
-                dumps(
-                    {
-                        "type": "event",
-                        "id": 0,
-                        "cid": cid,
-                        "kind": "subscribe",
-                        "step": session.sim.step_index,
-                        "t": session.sim.time,
-                        "decimation": msg.decimation,
-                        "window": msg.window,
-                        "max_points": msg.max_points,
-                    }
-                )
+            ack = SubscribeEvent(
+                type="event",
+                id=0,
+                cid=cid,
+                step=session.sim.step_index,
+                t=session.sim.time,
+                decimation=msg.decimation,
+                window=msg.window,
+                max_points=msg.max_points,
             )
+            client.put(dumps(ack.model_dump()))
             return
         if msg.type == "set":
             fut = session.submit(
