@@ -8,7 +8,7 @@
 export { checkValue, crossCheck } from "./checks.js";
 
 /** Lane fields the lane manager owns; the parameter panel does not show them. */
-export const LANE_META = new Set(["name", "colour", "controller"]);
+const LANE_META = new Set(["name", "colour", "controller"]);
 
 const KINDS = { number: "number", integer: "integer", array: "vector", boolean: "bool", string: "text" };
 
