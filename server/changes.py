@@ -1,109 +1,42 @@
 """Session commands that change things: parameters, transport, lanes, view (run in the worker thread).
 
-Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command
-(docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError` for a refused input, leaving the
-session exactly as it was.
+Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command of
+the table :data:`server.session.COMMANDS` (docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError`
+for a refused input, leaving the session exactly as it was.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from functools import cache
 from typing import Any
 
 from pydantic import ValidationError
 
-from omr_core.config import ConfigError, RunConfig, apply_change, config_error_from, config_schema, is_live
+from omr_core.config import SPEED_RANGE, ConfigError, RunConfig, apply_change, config_error_from, is_live
 from omr_core.engine import Simulation
+from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
-from . import frames
+from . import frames, messages
 from .errors import ApiError
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
-_RANGE = r"^\s*([\[(])\s*([-+0-9.eE]+)\s*,\s*([-+0-9.eE]+)\s*([\])])\s*$"
 
 
-@cache
-def parameters() -> dict[tuple[str, str], dict[str, Any]]:
-    """The schema's leaf parameters by (scope, path)."""
-    return {(p["scope"], p["path"]): p for p in config_schema()["x-parameters"]}
-
-
-def allowed_of(text: str | None, param: dict[str, Any] | None = None) -> dict[str, Any] | None:
-    """Structured ``allowed`` from a ConfigError's text and the parameter's schema entry."""
-    import re
-
-    out: dict[str, Any] = {}
-    if param is not None:
-        if param.get("enum"):
-            out["choices"] = list(param["enum"])
-        elif param.get("minimum") is not None:
-            out.update(
-                min=param["minimum"],
-                max=param["maximum"],
-                exclusive_min=bool(param["exclusive_minimum"]),
-                exclusive_max=bool(param["exclusive_maximum"]),
-            )
-    if text:
-        m = re.match(_RANGE, text)
-        if m:
-            out.update(
-                min=float(m.group(2)),
-                max=float(m.group(3)),
-                exclusive_min=m.group(1) == "(",
-                exclusive_max=m.group(4) == ")",
-            )
-        out["text"] = text
-    return out or None
-
-
-def _out_of_range(param: dict[str, Any] | None, value: Any) -> bool:
-    if param is None or param.get("minimum") is None:
-        return False
-    values = value if isinstance(value, list) else [value]
-    for v in values:
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            return False
-        lo, hi = param["minimum"], param["maximum"]
-        if v < lo or v > hi or (param["exclusive_minimum"] and v == lo) or (param["exclusive_maximum"] and v == hi):
-            return True
-    return False
-
-
-def config_api_error(exc: ConfigError, scope: str, lane: int | None, path: str, value: Any) -> ApiError:
-    """Map a ConfigError of one change to the protocol's error shape."""
+def config_api_error(exc: ConfigError, scope: str, lane: int | None) -> ApiError:
+    """The protocol error of a refused change: its field named from the session's root (``lanes[0].k1``)."""
     if exc.field in ("lane", "scope"):
-        return ApiError(
-            "not_found" if exc.field == "lane" else "invalid_value", exc.message, exc.field, allowed_of(exc.allowed)
-        )
+        return ApiError(exc.code, exc.message, exc.field, exc.allowed)
     prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
     field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
-    param = parameters().get((scope, exc.field))
-    if (scope, path) not in parameters() and "unknown" in exc.message:
-        code = "unknown_field"
-    elif exc.field == path and _out_of_range(param, value):
-        code = "out_of_range"
-    else:
-        code = "invalid_value"
-    allowed = allowed_of(exc.allowed, param if exc.field == path else None)
-    return ApiError(code, f"{field}: {exc.message}", field, allowed)
+    return ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed)
 
 
 def validation_api_error(exc: ValidationError) -> ApiError:
-    """Map a RunConfig validation error."""
+    """The protocol error of a refused RunConfig."""
     err = config_error_from(exc)
-    kind = exc.errors()[0].get("type", "")
-    code = {
-        "extra_forbidden": "unknown_field",
-        "greater_than": "out_of_range",
-        "less_than": "out_of_range",
-        "greater_than_equal": "out_of_range",
-        "less_than_equal": "out_of_range",
-        "finite_number": "not_finite",
-    }.get(kind, "invalid_value")
-    return ApiError(code, f"{err.field}: {err.message}", err.field, allowed_of(err.allowed))
+    return ApiError(err.code, f"{err.field}: {err.message}", err.field, err.allowed)
 
 
 class ChangeMixin:
@@ -127,7 +60,7 @@ class ChangeMixin:
         try:
             live = is_live(scope, path)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         if not live:
             return self._resetting_set(scope, idx, path, value, cid, origin)
         if len(self.sim.events) >= MAX_EVENTS:
@@ -140,7 +73,7 @@ class ChangeMixin:
         try:
             event = self.sim.set("scenario" if idx is None else idx, path, value)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         self.scheduled.clear()  # a change made after seeking back drops the later events
         if scope == "scenario" and path == "speed":
             self.speed = float(event.new)
@@ -148,8 +81,7 @@ class ChangeMixin:
         return self._announce_set(event, cid, origin)
 
     def _announce_set(self, event: Any, cid: Any, origin: int | None, silent: bool = False) -> dict[str, Any]:
-        body = self._event_dict(event)
-        msg = self._event(body, cid, origin, silent)
+        msg = self._event(self._event_body(event), cid, origin, silent)
         if not silent:
             self._applied.append({"id": msg["id"], "cid": cid})
         self._break_on_replan()
@@ -160,6 +92,7 @@ class ChangeMixin:
                 self.feed.rebuild(self)
             else:
                 self.feed.reference(self)
+                self._emit_reference()
         if not silent and self.mode != "running":
             self._emit_plans()
             self.feed.update(self, time.perf_counter())
@@ -172,7 +105,7 @@ class ChangeMixin:
         try:
             config = apply_change(self.sim.config, scope, idx, path, value)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
+            raise config_api_error(exc, scope, idx) from None
         if scope == "scenario" and path == "horizon" and config.scenario.horizon > self.settings.max_horizon:
             raise ApiError(
                 "limit",
@@ -182,17 +115,16 @@ class ChangeMixin:
             )
         old = self.sim.config
         self._reset(config)
-        body = {
-            "kind": "set",
-            "step": 0,
-            "t": 0.0,
-            "scope": scope,
-            "lane": idx,
-            "path": path,
-            "old": _plain(old, scope, idx, path),
-            "new": _plain(config, scope, idx, path),
-            "resets": True,
-        }
+        body = messages.SetEventBody(
+            step=0,
+            t=0.0,
+            scope=scope,
+            lane=idx,
+            path=path,
+            old=_plain(old, scope, idx, path),
+            new=_plain(config, scope, idx, path),
+            resets=True,
+        )
         msg = self._event(body, cid, origin)
         self._hello_all()
         return msg
@@ -255,16 +187,17 @@ class ChangeMixin:
             extra["n"] = n
         elif command == "reset":
             self._reset(self.sim.config, self.hidden)
-            msg = self._event({"kind": "reset", "step": 0, "t": 0.0, "status": self.status}, cid, origin)
+            msg = self._event(messages.ResetEventBody(step=0, t=0.0, status=self.status), cid, origin)
             self._hello_all()
             return msg
         elif command == "speed":
-            if speed is None or not math.isfinite(speed) or not 0.1 <= speed <= 100.0:
+            lo, hi = SPEED_RANGE
+            if speed is None or not math.isfinite(speed) or not lo <= speed <= hi:
                 raise ApiError(
                     "out_of_range",
-                    "speed must be between 0.1 and 100 (× real time)",
+                    f"speed must be between {lo:g} and {hi:g} (× real time)",
                     "speed",
-                    {"min": 0.1, "max": 100.0},
+                    Allowed.interval(lo, hi),
                 )
             self.speed = float(speed)
             self._anchor()
@@ -277,9 +210,10 @@ class ChangeMixin:
                 "command",
                 {"choices": ["play", "pause", "step", "reset", "speed", "run_to_end", "seek"]},
             )
-        return self._event(
-            {"kind": "transport", "command": command, "status": self.status, "speed": self.speed, **extra}, cid, origin
+        body = messages.TransportEventBody(
+            **self._now(), command=command, status=self.status, speed=self.speed, **extra
         )
+        return self._event(body, cid, origin)
 
     def _seek(self, t: float | None, drop_later: bool = False) -> int:
         """Re-simulate to ``t``; the recorded changes after it stay scheduled unless ``drop_later``.
@@ -319,7 +253,7 @@ class ChangeMixin:
     def _cmd_view(self, cid: Any = None, origin: int | None = None, **options: Any) -> dict[str, Any]:
         view = self.feed.set_view(**options)
         self.feed.update(self, time.perf_counter(), trail=True)
-        self._event({"kind": "view", **view}, cid, origin)
+        self._event(messages.ViewEventBody(**self._now(), **view), cid, origin)
         return view
 
     def _cmd_lane_add(
@@ -365,7 +299,7 @@ class ChangeMixin:
         except ValidationError as exc:
             raise validation_api_error(exc) from None
         self._reset(config, hidden)
-        self._event({"kind": "lane", "step": 0, "t": 0.0, "action": action, "lane": j, "resets": True})
+        self._event(messages.LaneEventBody(step=0, t=0.0, action=action, lane=j, resets=True))
         self._hello_all()
         return self.public()
 
@@ -378,11 +312,13 @@ class ChangeMixin:
             if value is not None:
                 old = getattr(self.sim.lanes[lane].config, path)
                 self._cmd_set("lane", path, value, lane=lane)
-                self._event({"kind": "lane", "action": action, "lane": lane, "old": old, "new": value, "resets": False})
+                body = messages.LaneEventBody(**self._now(), action=action, lane=lane, old=old, new=value, resets=False)
+                self._event(body)
         if hidden is not None:
             self.hidden[lane] = bool(hidden)
             self.feed.set_hidden(lane, bool(hidden))
-            self._event({"kind": "lane", "action": "hide", "lane": lane, "hidden": bool(hidden), "resets": False})
+            body = messages.LaneEventBody(**self._now(), action="hide", lane=lane, hidden=bool(hidden), resets=False)
+            self._event(body)
         return self.public()
 
 

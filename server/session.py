@@ -16,6 +16,7 @@ import secrets
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
@@ -23,6 +24,7 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
+from . import messages
 from .breaks import BreakMixin
 from .changes import ChangeMixin
 from .config import Settings
@@ -91,9 +93,14 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
     # --- public, thread-safe ---------------------------------------------------------------------------
 
     def submit(self, _cmd: str, /, **args: Any) -> concurrent.futures.Future:
-        """Queue a command for the worker; the future holds its result or an :class:`ApiError`."""
+        """Queue a command of :data:`COMMANDS` for the worker; the future holds its result or an :class:`ApiError`."""
         self.last_activity = time.monotonic()
         fut: concurrent.futures.Future = concurrent.futures.Future()
+        if _cmd not in COMMANDS:
+            fut.set_exception(
+                ApiError("invalid_message", f"unknown session command {_cmd!r}", "command", {"choices": list(COMMANDS)})
+            )
+            return fut
         if self._stop:
             fut.set_exception(ApiError("not_found", "the session was closed", "sid"))
             return fut
@@ -190,16 +197,8 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
                     self._tick()
                 except Exception as exc:  # noqa: BLE001 - a bug must not kill the session silently
                     self.mode, self.run_to_end = "paused", False
-                    self._broadcast(
-                        {
-                            "type": "error",
-                            "cid": None,
-                            "code": "internal",
-                            "field": None,
-                            "message": f"the simulation stopped: {exc!r}",
-                            "allowed": None,
-                        }
-                    )
+                    err = ApiError("internal", f"the simulation stopped: {exc!r}", None)
+                    self._broadcast({"type": "error", "cid": None, **err.to_dict()})
 
     def _drain(self) -> None:
         while True:
@@ -209,7 +208,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
                 return
             if fut.set_running_or_notify_cancel():
                 try:
-                    fut.set_result(getattr(self, f"_cmd_{name}")(**args))
+                    fut.set_result(COMMANDS[name](self, **args))
                 except ApiError as exc:
                     fut.set_exception(exc)
                 except Exception as exc:  # noqa: BLE001
@@ -290,14 +289,8 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
             self.feed.update(self, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
-            self._event(
-                {
-                    "kind": "status",
-                    "lane": None,
-                    "status": "finished",
-                    "reason": "the horizon is reached" if self.sim.finished else "every lane has stopped",
-                }
-            )
+            reason = "the horizon is reached" if self.sim.finished else "every lane has stopped"
+            self._event(messages.StatusEventBody(**self._now(), lane=None, status="finished", reason=reason))
 
     # --- exports -----------------------------------------------------------------------------------------
 
@@ -306,3 +299,18 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
 
     def _cmd_export_csv(self) -> str:
         return runs.samples_csv(self.sim)
+
+
+COMMANDS: dict[str, Callable[..., Any]] = {
+    "set": Session._cmd_set,
+    "transport": Session._cmd_transport,
+    "view": Session._cmd_view,
+    "lane_add": Session._cmd_lane_add,
+    "lane_remove": Session._cmd_lane_remove,
+    "lane_patch": Session._cmd_lane_patch,
+    "export": Session._cmd_export,
+    "export_csv": Session._cmd_export_csv,
+    "join": Session._cmd_join,
+    "resync": Session._cmd_resync,
+}
+"""The commands a session's worker runs (:meth:`Session.submit`), by name: the worker-side body of each."""
