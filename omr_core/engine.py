@@ -27,13 +27,13 @@ from .config import (
     is_live,
     stability_ratios,
 )
-from .control import CONTROLLERS
+from .control import CONTROLLERS, outer_loop, tracking_errors
 from .dynamics import READINGS, inertia_matrix
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
-from .kinematics import jacobian_pinv
+from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import ADVICE, Margin, MarginSeries, margin_at, margin_check
 from .metrics import window_metrics
-from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry
+from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
 from .recorder import Recorder
 from .scenarios import trajectory_array
 
@@ -55,23 +55,41 @@ SIGNAL_NAMES = [
     "e_y",
     "e_theta",
 ] + [f"{name}{i}" for name in ("omega_d", "omega", "s", "tau", "F", "F_hat", "R", "FR") for i in range(1, 5)]
-NO_RECOVERY = "a diverged lane does not recover: change the gain, then reset the run"
+NO_RECOVERY = (
+    "a diverged lane does not recover by itself: change the gain, then restart the lane (it starts again from its "
+    "start state at the current time) or reset the run"
+)
 REPLAN_PATHS = {"preview", "kappa", "D_min", "eps_lag", "tf_floor"}
+
+
+RESTART = "restart"  # the kind of an event that restarts a lane (:meth:`Simulation.restart_lane`)
 
 
 @dataclass(frozen=True)
 class Event:
-    """One applied change: where in the run, to what, from which value to which."""
+    """One applied change: where in the run, to what, from which value to which.
+
+    ``drag`` marks an intermediate value of a slider drag (it acted, so it is kept; the page shows a drag as one
+    change); ``kind`` is ``"set"`` for a parameter change or ``"restart"`` for a lane restart (path ``""``,
+    ``old`` and ``new`` None).
+    """
 
     step: int
     scope: str  # "scenario" or the lane index as a string
     path: str
     old: Any
     new: Any
+    drag: bool = False
+    kind: str = "set"
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-friendly form."""
-        return {"step": self.step, "scope": self.scope, "path": self.path, "old": self.old, "new": self.new}
+        """JSON-friendly form (``drag`` and ``kind`` only when not their defaults, as older files lack them)."""
+        out = {"step": self.step, "scope": self.scope, "path": self.path, "old": self.old, "new": self.new}
+        if self.drag:
+            out["drag"] = True
+        if self.kind != "set":
+            out["kind"] = self.kind
+        return out
 
 
 @dataclass
@@ -366,8 +384,12 @@ class Simulation:
 
     # --- live changes -----------------------------------------------------------------------------------
 
-    def set(self, scope: str | int, path: str, value: Any) -> Event:
+    def set(self, scope: str | int, path: str, value: Any, drag: bool = False) -> Event:
         """Apply a live change at the current step and record it.
+
+        A change at the same step as the last recorded event, of the same scope and path, replaces that event
+        (its ``old`` kept, this ``new``; dropped when they are equal): the earlier value never acted a step, so
+        replay stays exact. Not for a path that re-plans (the earlier change appended a plan).
 
         Parameters
         ----------
@@ -377,11 +399,13 @@ class Simulation:
             Dotted parameter path, e.g. ``"k1"`` or ``"trajectory.amp_x"``.
         value : Any
             The new value, validated against the configuration's bounds and cross-field rules.
+        drag : bool
+            An intermediate value of a slider drag (recorded as such; see :class:`Event`).
 
         Returns
         -------
         Event
-            The recorded change.
+            The change as recorded (merged with the previous one if it replaced it).
 
         Raises
         ------
@@ -396,14 +420,75 @@ class Simulation:
         new = get_value(self.config, kind, lane_index, path)
         self._apply(kind, lane_index, path)
         event = Event(
-            self.step_index,
-            "scenario" if lane_index is None else str(lane_index),
-            path,
-            _plain(old),
-            _plain(new),
+            self.step_index, "scenario" if lane_index is None else str(lane_index), path, _plain(old), _plain(new), drag
         )
+        last = self.events[-1] if self.events else None
+        if (
+            last
+            and (last.step, last.scope, last.path, last.kind) == (event.step, event.scope, path, "set")
+            and not (path in REPLAN_PATHS or path.startswith("trajectory"))
+        ):
+            self.events.pop()  # the same step: the earlier value never acted
+            event = Event(event.step, event.scope, path, last.old, event.new, drag)
+            if event.old == event.new:
+                return event
         self.events.append(event)
         return event
+
+    def restart_lane(self, lane: int) -> Event:
+        """Start lane ``lane`` again at the current step, from the scenario's initial pose and an empty rule base.
+
+        The lane keeps its current parameters; its wheels are at rest and its previous ω_d is the outer loop's
+        (eqs. (14)-(16), (1)) at the restart state, so ω̇_d = 0 at the first step, as at a start (method.md §4).
+        A preview lane re-plans from the start pose. Accumulated metrics and margin checks run on. Recorded
+        as an event of kind ``"restart"``, so a replay restarts it at the same step.
+
+        Parameters
+        ----------
+        lane : int
+            The lane index.
+
+        Returns
+        -------
+        Event
+            The recorded restart.
+
+        Raises
+        ------
+        ConfigError
+            No such lane, or the run is at its horizon.
+        """
+        j = self._lane_index(lane)
+        if self.finished:
+            raise ConfigError("lane", "the run is at its horizon: nothing to restart", "before the horizon")
+        ln, fresh = self.lanes[j], self._new_lane(self.lanes[j].config)
+        ln.state[:], ln.tau_prev[:] = fresh.state, 0.0
+        for name, array in fresh.rules.items():
+            ln.rules[name][...] = array
+        ln.status, ln.reason, ln.diverged_at = "running" if self.step_index else "ready", "", None
+        ln.plan[:] = no_plan_array(0.0)
+        if ln.config.preview:
+            self._replan(ln)
+        ln.omega_d_prev[:] = self._omega_d(ln)
+        event = Event(self.step_index, str(j), "", None, None, kind=RESTART)
+        self.events.append(event)
+        return event
+
+    def _omega_d(self, lane: Lane) -> np.ndarray:
+        """The desired wheel speeds of the outer loop at the lane's state and the current step, eqs. (14)-(16), (1)."""
+        ref, E, e, v_c, omega_d = np.empty(6), np.empty(3), np.empty(3), np.empty(3), np.empty(4)
+        reference_point(self.time, self.traj, lane.plan, ref)
+        tracking_errors(lane.state[0:3], ref, E, e)
+        outer_loop(lane.state[0:3], ref, e, lane.lp[K.LP_K1 : K.LP_K3 + 1], v_c)
+        wheel_speeds(v_c, self.scen[K.SC_R], self.scen[K.SC_L], omega_d)
+        return omega_d
+
+    def apply_event(self, event: Any) -> Event:
+        """Apply a recorded event (an :class:`Event` or a run file's record) at the current step: replay's door."""
+        if getattr(event, "kind", "set") == RESTART:
+            return self.restart_lane(int(event.scope))
+        scope = "scenario" if event.scope == "scenario" else int(event.scope)
+        return self.set(scope, event.path, event.new, drag=getattr(event, "drag", False))
 
     def _lane_index(self, scope: str | int) -> int:
         try:

@@ -30,7 +30,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
-from .engine import SIGNAL_NAMES, Simulation
+from .engine import RESTART, SIGNAL_NAMES, Simulation
 from .margin import TERMS
 
 FORMAT = "omr-run"
@@ -61,7 +61,7 @@ class ReplayCancelled(Exception):
 
 
 class EventRecord(BaseModel):
-    """One applied change (step index, scope, parameter path, old and new value)."""
+    """One applied change (step index, scope, parameter path, old and new value), as :class:`engine.Event`."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     step: int = Field(ge=0)
@@ -69,6 +69,12 @@ class EventRecord(BaseModel):
     path: str
     old: Any
     new: Any
+    drag: bool = Field(False, description="an intermediate value of a slider drag (files before it lack the key)")
+    kind: Literal["set", "restart"] = Field("set", description="a parameter change, or a lane restart (path '')")
+
+    def to_dict(self) -> dict[str, Any]:
+        """As :meth:`engine.Event.to_dict` writes it (``drag`` and ``kind`` only when not their defaults)."""
+        return self.model_dump(exclude_defaults=True)
 
 
 class MarginRecord(BaseModel):
@@ -407,6 +413,10 @@ def _check_structure(record: RunRecord) -> None:
         if event.scope != "scenario" and not (_LANE_INDEX.match(event.scope) and int(event.scope) < n_lanes):
             allowed = f"'scenario' or a lane index 0 to {n_lanes - 1}"
             raise RunError(f"events[{i}].scope", f"no lane {event.scope!r}", allowed)
+        if event.kind == RESTART:
+            if event.scope == "scenario" or (event.path, event.old, event.new) != ("", None, None):
+                raise RunError(f"events[{i}]", "a restart names a lane and nothing else", "path '', old and new null")
+            continue
         kind = "scenario" if event.scope == "scenario" else "lane"
         try:
             live = is_live(kind, event.path)
@@ -514,7 +524,7 @@ def replay(
     for i, event in enumerate(record.events):
         _advance_to(sim, event.step, cancel)
         try:
-            sim.set("scenario" if event.scope == "scenario" else int(event.scope), event.path, event.new)
+            sim.apply_event(event)
         except ConfigError as exc:
             raise RunError(f"events[{i}].new", f"{event.path}: {exc.message}", exc.allowed) from None
     _advance_to(sim, record.steps, cancel)
@@ -607,7 +617,7 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
         "rule bases": per_lane(("rule_bases",)),
         "plans": per_lane(("plans",)),
         "lane status": per_lane(("name", "controller", "status", "reason")),
-        "events": _first_difference("events", [e.model_dump() for e in record.events], export["events"]),
+        "events": _first_difference("events", [e.to_dict() for e in record.events], export["events"]),
     }
 
 
@@ -631,7 +641,7 @@ def verdict(record: RunRecord, differences: dict[str, str | None]) -> str:
 
 def _likely_cause(record: RunRecord, digest_matches: bool) -> str:
     """Why a replay differs."""
-    events = [e.model_dump() for e in record.events]
+    events = [e.to_dict() for e in record.events]
     if inputs_digest(record.config, events, record.steps) != record.inputs_digest:
         return "the configuration or events were edited after export"
     if digest_matches:

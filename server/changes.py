@@ -112,7 +112,14 @@ class ChangeMixin:
     # --- parameters ----------------------------------------------------------------------------------
 
     def _cmd_set(
-        self, scope: str, path: str, value: Any, lane: int | None = None, cid: Any = None, origin: int | None = None
+        self,
+        scope: str,
+        path: str,
+        value: Any,
+        lane: int | None = None,
+        cid: Any = None,
+        origin: int | None = None,
+        drag: bool = False,
     ) -> dict[str, Any]:
         if scope == "lane" and lane is None:
             raise ApiError("invalid_message", "a lane parameter needs 'lane' (the lane index)", "lane")
@@ -130,6 +137,18 @@ class ChangeMixin:
             raise config_api_error(exc, scope, idx, path, value) from None
         if not live:
             return self._resetting_set(scope, idx, path, value, cid, origin)
+        self._check_room()
+        try:
+            event = self.sim.set("scenario" if idx is None else idx, path, value, drag=drag)
+        except ConfigError as exc:
+            raise config_api_error(exc, scope, idx, path, value) from None
+        self.scheduled.clear()  # a change made after seeking back drops the later events
+        if scope == "scenario" and path == "speed":
+            self.speed = float(event.new)
+            self._anchor()
+        return self._announce_set(event, cid, origin)
+
+    def _check_room(self) -> None:
         if len(self.sim.events) >= MAX_EVENTS:
             raise ApiError(
                 "limit",
@@ -137,14 +156,17 @@ class ChangeMixin:
                 "path",
                 {"max": MAX_EVENTS},
             )
+
+    def _cmd_restart_lane(self, lane: int, cid: Any = None, origin: int | None = None) -> dict[str, Any]:
+        """Restart one lane at the current step (``Simulation.restart_lane``); the other lanes go on."""
+        if not 0 <= lane < len(self.sim.lanes):
+            raise ApiError("not_found", f"no lane {lane}", "lane", {"min": 0, "max": len(self.sim.lanes) - 1})
+        self._check_room()
         try:
-            event = self.sim.set("scenario" if idx is None else idx, path, value)
+            event = self.sim.restart_lane(lane)
         except ConfigError as exc:
-            raise config_api_error(exc, scope, idx, path, value) from None
-        self.scheduled.clear()  # a change made after seeking back drops the later events
-        if scope == "scenario" and path == "speed":
-            self.speed = float(event.new)
-            self._anchor()
+            raise ApiError("wrong_state", f"cannot restart lane {lane}: {exc.message}", "lane") from None
+        self.scheduled.clear()  # as any change made after seeking back
         return self._announce_set(event, cid, origin)
 
     def _announce_set(self, event: Any, cid: Any, origin: int | None, silent: bool = False) -> dict[str, Any]:

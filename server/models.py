@@ -308,12 +308,22 @@ class SetMsg(_Msg):
     lane: int | None = Field(None, ge=0, le=7)
     path: str = Field(min_length=1, max_length=64)
     value: Any
+    drag: bool = Field(
+        False, description="An intermediate value of a slider drag (the last one of a drag is sent without it)."
+    )
 
     @field_validator("value")
     @classmethod
     def _finite(cls, v: Any) -> Any:
         check_finite(v)
         return v
+
+
+class RestartLaneMsg(_Msg):
+    """Restart one lane at the current step from its start state (a diverged lane comes back)."""
+
+    type: Literal["restart_lane"]
+    lane: int = Field(ge=0, le=7)
 
 
 class PlayMsg(_Msg):
@@ -378,7 +388,17 @@ class SubscribeMsg(_Msg):
 
 
 ClientMessage = Annotated[
-    SetMsg | PlayMsg | PauseMsg | StepMsg | ResetMsg | SpeedMsg | RunToEndMsg | SeekMsg | ViewMsg | SubscribeMsg,
+    SetMsg
+    | RestartLaneMsg
+    | PlayMsg
+    | PauseMsg
+    | StepMsg
+    | ResetMsg
+    | SpeedMsg
+    | RunToEndMsg
+    | SeekMsg
+    | ViewMsg
+    | SubscribeMsg,
     Field(discriminator="type"),
 ]
 CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)

@@ -252,8 +252,7 @@ class Session(ChangeMixin, StreamMixin):
         return sim.step_index
 
     def _apply_scheduled(self, ev: Any) -> None:
-        scope = "scenario" if ev.scope == "scenario" else int(ev.scope)
-        event = self.sim.set(scope, ev.path, ev.new)
+        event = self.sim.apply_event(ev)
         self._announce_set(event, None, None, silent=self.mode == "seeking")
 
     def _done(self) -> bool:

@@ -192,17 +192,16 @@ class StreamMixin:
 
     def _event_dict(self, e: Any) -> dict[str, Any]:
         lane = None if e.scope == "scenario" else int(e.scope)
-        return {
-            "kind": "set",
+        where = {
             "step": e.step,
             "t": e.step * self.sim.dt,
             "scope": "scenario" if lane is None else "lane",
             "lane": lane,
-            "path": e.path,
-            "old": frames.clean(e.old),
-            "new": frames.clean(e.new),
-            "resets": False,
         }
+        if e.kind == "restart":
+            return {"kind": "restart", **where, "resets": False}
+        body = {"kind": "set", **where, "path": e.path, "old": frames.clean(e.old), "new": frames.clean(e.new)}
+        return {**body, "resets": False, **({"drag": True} if e.drag else {})}
 
     def _request_resync(self, client: Client) -> None:
         self.submit("resync", client=client)

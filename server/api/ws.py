@@ -132,8 +132,17 @@ def handle(session: Session, client: Client, text: str) -> None:
             return
         if msg.type == "set":
             fut = session.submit(
-                "set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid, origin=client.id
+                "set",
+                scope=msg.scope,
+                lane=msg.lane,
+                path=msg.path,
+                value=msg.value,
+                cid=cid,
+                origin=client.id,
+                drag=msg.drag,
             )
+        elif msg.type == "restart_lane":
+            fut = session.submit("restart_lane", lane=msg.lane, cid=cid, origin=client.id)
         elif msg.type in TRANSPORT_TYPES:
             fut = session.submit(
                 "transport",

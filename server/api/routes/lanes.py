@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from ...errors import declared
-from ...models import LaneCreate, LanePatch, SessionPublic
+from ...models import EventPublic, LaneCreate, LanePatch, SessionPublic
 from ..deps import Control, SessionDep
 
 router = APIRouter(prefix="/api/sessions/{sid}/lanes", tags=["lanes"], dependencies=[Control])
@@ -32,3 +32,9 @@ async def patch_lane(j: int, body: LanePatch, session: SessionDep) -> SessionPub
 async def remove_lane(j: int, session: SessionDep) -> SessionPublic:
     """Remove a lane; resets the session."""
     return SessionPublic(**await session.call("lane_remove", lane=j))
+
+
+@router.post("/{j}/restart", responses=declared(404, 409))
+async def restart_lane(j: int, session: SessionDep) -> EventPublic:
+    """Restart one lane at the current step from its start state (no reset; recorded as an event)."""
+    return EventPublic(**await session.call("restart_lane", lane=j))
