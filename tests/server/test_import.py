@@ -305,10 +305,10 @@ def test_events_per_run_are_capped(live, http, monkeypatch):
 
     monkeypatch.setattr(changes, "MAX_EVENTS", 2)
     sid = new_session(http, config=preset_config(http, horizon=5.0))["id"]
-    patch = {"scope": "lane", "lane": 0, "path": "k1", "value": 4.0}
-    for value in (4.0, 5.0):
-        assert http.patch(f"/api/sessions/{sid}/params", json={**patch, "value": value}).status_code == 200
-    r = http.patch(f"/api/sessions/{sid}/params", json={**patch, "value": 6.0})
+    patch = {"scope": "lane", "lane": 0, "value": 4.0}  # three paths: changes of one path at one step merge
+    for path in ("k1", "k2"):
+        assert http.patch(f"/api/sessions/{sid}/params", json={**patch, "path": path}).status_code == 200
+    r = http.patch(f"/api/sessions/{sid}/params", json={**patch, "path": "k3"})
     assert r.status_code == 409 and r.json()["code"] == "limit" and r.json()["allowed"]["max"] == 2, r.text
     http.delete(f"/api/sessions/{sid}")
 
