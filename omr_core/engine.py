@@ -389,7 +389,8 @@ class Simulation:
 
         A change at the same step as the last recorded event, of the same scope and path, replaces that event
         (its ``old`` kept, this ``new``; dropped when they are equal): the earlier value never acted a step, so
-        replay stays exact. Not for a path that re-plans (the earlier change appended a plan).
+        replay stays exact. A drag's final value that changes nothing turns the drag's last event into the final
+        one. Neither for a path that re-plans (each change appended a plan); see :meth:`_record`.
 
         Parameters
         ----------
@@ -422,16 +423,26 @@ class Simulation:
         event = Event(
             self.step_index, "scenario" if lane_index is None else str(lane_index), path, _plain(old), _plain(new), drag
         )
+        return self._record(event)
+
+    def _record(self, event: Event) -> Event:
+        """Append a change to the events, or fold it into the last one where that is exact.
+
+        The same step, scope and path as the last event: it replaces that event (the earlier value never acted),
+        and both go when the value is back where it was. A drag's final value equal to the value its last drag
+        event set: that event becomes the final one (the set changed nothing). Never for a path that re-plans.
+        """
         last = self.events[-1] if self.events else None
-        if (
-            last
-            and (last.step, last.scope, last.path, last.kind) == (event.step, event.scope, path, "set")
-            and not (path in REPLAN_PATHS or path.startswith("trajectory"))
-        ):
-            self.events.pop()  # the same step: the earlier value never acted
-            event = Event(event.step, event.scope, path, last.old, event.new, drag)
-            if event.old == event.new:
-                return event
+        if not last or (last.scope, last.path, last.kind) != (event.scope, event.path, "set") or _replans(event.path):
+            self.events.append(event)
+            return event
+        if last.step == event.step:
+            merged = Event(event.step, event.scope, event.path, last.old, event.new, event.drag)
+            self.events[-1:] = [] if merged.old == merged.new else [merged]
+            return merged
+        if last.drag and not event.drag and event.old == event.new:
+            self.events[-1] = Event(last.step, last.scope, last.path, last.old, last.new)
+            return self.events[-1]
         self.events.append(event)
         return event
 
@@ -595,6 +606,11 @@ class Simulation:
     def margin_summary(self, lane: int) -> dict[str, Any]:
         """A lane's maximum ρ (with its time and term) and the first time ρ exceeded 1 (None if never)."""
         return self.lanes[lane].margin.summary()
+
+
+def _replans(path: str) -> bool:
+    """Whether a change of ``path`` re-plans the preview (and appends a plan, even to the same value)."""
+    return path in REPLAN_PATHS or path.startswith("trajectory")
 
 
 def _plain(value: Any) -> Any:

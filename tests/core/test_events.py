@@ -44,6 +44,28 @@ def test_only_the_same_step_scope_and_path_merge():
     ]
 
 
+def test_a_drag_ending_on_its_last_value_closes_it():
+    """The final value of a running drag, equal to what its last drag event set, adds no event: that event
+    becomes the final one (no drag flag); a later change is an event of its own."""
+    sim = short()
+    sim.set(1, "k1", 4.0, drag=True)
+    sim.advance(100)
+    sim.set(1, "k1", 4.5, drag=True)
+    sim.advance(100)
+    closed = sim.set(1, "k1", 4.5)
+    assert [e.to_dict() for e in sim.events] == [
+        {"step": 0, "scope": "1", "path": "k1", "old": 3.0, "new": 4.0, "drag": True},
+        {"step": 100, "scope": "1", "path": "k1", "old": 4.0, "new": 4.5},
+    ]
+    assert closed == sim.events[-1]
+    sim.advance(100)
+    sim.set(1, "k1", 4.5)  # not after a drag: recorded as asked
+    assert len(sim.events) == 3
+    sim.run_to_end()
+    result = replay(load_run(dumps(export_run(sim))))
+    assert result.matches and result.digest == sim.digest()
+
+
 def test_a_change_that_replans_does_not_merge():
     """A change of a re-planning path appended a plan, so a second one at the same step is its own event."""
     sim = Simulation(preset("fig15_line_preview", horizon=2.0))
