@@ -69,7 +69,7 @@ const ctx = { ...chartContext(S, () => overlay, viewOpts), label: (e) => paramLa
 const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
 const transport = createTransport({ send, state: () => S, canControl, mayDiscard, dropLater });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"), $("metrics-mode"), {
-  reset: () => send("reset"), canControl,
+  reset: () => send("reset"), restart: (j) => send("restart_lane", { lane: j }), canControl,
   redraw: () => {
     queueUi();
     charts.push(); // the autoscale may start at the new window
@@ -82,7 +82,7 @@ Object.assign(viewOpts, createViewTools({
 const scene = createSceneView({ send, canControl, lanes });
 const stability = createStabilityPanel($("stability"));
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
-const paramLabel = (e) => labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
+const paramLabel = (e) => (e.kind === "restart" ? "restart" : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path);
 const log = createLog($("log"), $("log-count"), laneName, paramLabel);
 let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
@@ -105,6 +105,7 @@ const lanePanel = createLanePanel($("lanes"), {
   add: guard("Could not add the lane", (body) => api.addLane(sid, body)),
   remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
+  restart: (j) => send("restart_lane", { lane: j }),
 });
 const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
@@ -338,7 +339,7 @@ async function boot() {
   for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
   params = createParamPanel($("params"), {
     controls, config: cfg, lanes, baseline: laneBaseline, canControl,
-    send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
+    send: (scope, lane, path, value, drag) => send("set", { scope, ...(scope === "lane" ? { lane } : {}), path, value, ...(drag ? { drag } : {}) }),
   });
   handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {
     send, isMine: (cid) => !!socket?.isMine(cid), lanes, config: cfg, baseline: () => baseline, preset: () => S.session?.preset ?? null,

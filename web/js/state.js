@@ -29,6 +29,31 @@ export function setPath(obj, path, value) {
   return true;
 }
 
+/**
+ * Fold a run event into the changes shown (log entries, chart markers, counts): the events of one slider drag
+ * (`drag: true`, closed by the final value without it) are one entry reading old before the drag → latest
+ * value, at the drag's start; so is a change at the same step as the entry's last one (the server merged
+ * them). A restart is an entry of its own. Folding entries again changes nothing. Pure: `list` is changed
+ * in place.
+ * @param {object[]} list the entries so far, oldest first
+ * @param {object} m a `set` or `restart` event
+ * @returns {{entry: object, merged: boolean}} the entry m went into, and whether it was there before
+ */
+export function foldSet(list, m) {
+  const key = (e) => `${e.kind ?? "set"}|${e.scope}|${e.lane ?? ""}|${e.path}`;
+  let last = null;
+  if (m.kind !== "restart") {
+    for (let i = list.length - 1; i >= 0 && !last; i--) if (key(list[i]) === key(m)) last = list[i];
+  }
+  if (last && (last.drag || last.lastStep === m.step)) {
+    Object.assign(last, { new: m.new, drag: !!m.drag, lastStep: m.lastStep ?? m.step, parts: last.parts + (m.parts ?? 1) });
+    return { entry: last, merged: true };
+  }
+  const entry = { ...m, drag: !!m.drag, lastStep: m.lastStep ?? m.step, parts: m.parts ?? 1 };
+  list.push(entry);
+  return { entry, merged: false };
+}
+
 export function createState({ cap = RING_CAP } = {}) {
   const s = {
     session: null, // SessionPublic
@@ -41,7 +66,7 @@ export function createState({ cap = RING_CAP } = {}) {
     speed: 1,
     rtf: null,
     lanes: [], // per lane: {index, name, colour, hidden, controller, status, reason, metrics, access, n_rules, stability}
-    events: [], // set events (markers): {id, t, step, scope, lane, path, old, new}
+    events: [], // set and restart events (markers), a drag folded into one (foldSet): {id, t, step, scope, lane, path, old, new}
     log: [], // every event/error for the log
     plans: [], // per lane: list of plans
     rules: [], // per lane: [4 wheels {id, centre, width, theta}]
@@ -94,7 +119,8 @@ export function createState({ cap = RING_CAP } = {}) {
     s.margins = [];
     s.lanes.forEach((_, j) => addMargin(j, margins?.[j], true));
     if (history && history.t) s.ring.push(history);
-    s.events = (events || []).filter((e) => !e.kind || e.kind === "set");
+    s.events = [];
+    for (const e of events || []) if (!e.kind || e.kind === "set" || e.kind === "restart") foldSet(s.events, e);
     s.plans = plans || s.lanes.map(() => []);
     s.dirty = true;
   }
@@ -152,8 +178,11 @@ export function createState({ cap = RING_CAP } = {}) {
     },
     event(m) {
       s.log.push({ ...m, at: Date.now() });
-      if (m.kind === "set") {
-        s.events.push(m);
+      if (m.kind === "restart" && s.lanes[m.lane]) {
+        foldSet(s.events, m);
+        s.lanes[m.lane] = { ...s.lanes[m.lane], status: "running", reason: null, diverged_at: null };
+      } else if (m.kind === "set") {
+        foldSet(s.events, m);
         const cfg = s.session?.config;
         if (cfg) {
           const target = m.scope === "lane" ? cfg.lanes?.[m.lane] : cfg.scenario;

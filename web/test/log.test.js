@@ -16,3 +16,7 @@ test("a change is logged under the panel's label, not its path", () => {
   assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "Gamma_r", old: 1, new: 2 }, name, label), "SOFNN: Γr 1 → 2");
   assert.equal(describe({ kind: "set", scope: "lane", lane: 1, path: "k1", old: 1, new: 2 }, name, label), "SOFNN: k1 1 → 2");
 });
+
+test("a restart is logged as one", () => {
+  assert.equal(describe({ kind: "restart", scope: "lane", lane: 1, step: 80, t: 0.008 }, name), "SOFNN: restarted from its start state");
+});

@@ -82,3 +82,44 @@ test("a hello's metrics reach the lanes (a finished run opened sends no frames)"
   assert.equal(state.lanes[0].metrics.chattering, 12.5);
   assert.equal(state.lanes[1].metrics.time_per_step_us, 1.1);
 });
+
+test("one drag is one change: drag events fold into one entry, old before the drag → final value", () => {
+  const { state, apply } = createState();
+  apply(hello());
+  const set = (id, step, v, drag) => apply({ type: "event", kind: "set", id, step, t: step * 1e-4, scope: "lane", lane: 1, path: "k1", old: v - 0.5, new: v, ...(drag ? { drag: true } : {}) });
+  set(1, 100, 3.5, true);
+  set(2, 200, 4, true);
+  apply({ type: "event", kind: "set", id: 3, step: 250, t: 0.025, scope: "lane", lane: 0, path: "k1", old: 3, new: 4 });
+  set(4, 300, 4.5, false);
+  assert.equal(state.events.length, 2);
+  const [drag, other] = [state.events.find((e) => e.lane === 1), state.events.find((e) => e.lane === 0)];
+  assert.deepEqual([drag.old, drag.new, drag.step, drag.t, drag.drag, drag.parts], [3, 4.5, 100, 0.01, false, 3]);
+  assert.equal(other.new, 4);
+  set(5, 400, 5, false); // after the drag closed: a change of its own
+  assert.equal(state.events.length, 3);
+  assert.equal(state.session.config.lanes[1].k1, 5);
+});
+
+test("changes at one step fold (the server merged them); folding a folded list changes nothing", async () => {
+  const { foldSet } = await import("../js/state.js");
+  const list = [];
+  const ev = (step, old, v, lane = 1, path = "k1") => ({ kind: "set", step, t: step * 1e-4, scope: "lane", lane, path, old, new: v });
+  for (const e of [ev(0, 3, 3.5), ev(0, 3, 4), ev(0, 3, 4, 0), ev(0, 20, 30, 1, "k2"), ev(10, 4, 6)]) foldSet(list, e);
+  assert.deepEqual(list.map((e) => [e.lane, e.path, e.old, e.new]), [[1, "k1", 3, 4], [0, "k1", 3, 4], [1, "k2", 20, 30], [1, "k1", 4, 6]]);
+  const again = [];
+  for (const e of list) foldSet(again, e);
+  assert.deepEqual(again, list);
+});
+
+test("a restart is a marker of its own and brings the lane back to running", () => {
+  const { state, apply } = createState();
+  apply(hello());
+  apply({ type: "event", kind: "status", id: 1, step: 50, t: 0.005, lane: 1, status: "diverged", reason: "ratio" });
+  state.lanes[1].diverged_at = 0.005;
+  apply({ type: "event", kind: "restart", id: 2, step: 80, t: 0.008, scope: "lane", lane: 1, resets: false });
+  assert.equal(state.events.length, 1);
+  assert.equal(state.events[0].kind, "restart");
+  assert.deepEqual([state.lanes[1].status, state.lanes[1].diverged_at, state.lanes[1].reason], ["running", null, null]);
+  apply(hello({ events: [{ kind: "set", step: 0, t: 0, scope: "lane", lane: 1, path: "H", old: 20, new: 150, resets: false }, { kind: "restart", step: 80, t: 0.008, scope: "lane", lane: 1, resets: false }] }));
+  assert.deepEqual(state.events.map((e) => e.kind), ["set", "restart"]);
+});

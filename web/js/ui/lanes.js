@@ -1,4 +1,5 @@
-// Lane manager: add (SMC or SOFNN-SMC, preview on/off), clone, rename, recolour, hide, remove.
+// Lane manager: add (SMC or SOFNN-SMC, preview on/off), clone, rename, recolour, hide, remove; restart a
+// diverged lane.
 // Adding, cloning and removing reset the session: the page says so and asks first.
 
 import { confirmReset } from "./toast.js";
@@ -17,7 +18,7 @@ function h(tag, props = {}, ...kids) {
  * @param {HTMLElement} el
  * @param {{lanes:()=>object[], config:()=>object, maxLanes:()=>number, canControl:()=>boolean,
  *          patch:(j:number, body:object)=>Promise, add:(body:object)=>Promise, remove:(j:number)=>Promise,
- *          set:(j:number, path:string, value:any)=>void}} io
+ *          set:(j:number, path:string, value:any)=>void, restart:(j:number)=>void}} io
  */
 export function createLanePanel(el, io) {
   let statusKey = "";
@@ -84,7 +85,9 @@ export function createLanePanel(el, io) {
       };
       const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
       const meta = h("div", { className: `meta${l.status === "diverged" ? " bad" : ""}`, textContent: `${lc.preview ? "preview on" : "preview off"}${status}${l.reason ? ` — ${l.reason}` : ""}` });
-      row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, meta);
+      const again = l.status === "diverged" ? h("button", { className: "small restart-lane", textContent: "restart", disabled: !ctl, title: `Restart ${l.name} from its start state at the current time, with its current settings (the other lanes go on)` }) : null;
+      if (again) again.onclick = () => io.restart(l.index);
+      row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, again, meta);
       el.append(row);
     }
     const ctrl = h("select", {}, h("option", { value: "sofnn_smc", textContent: "SOFNN-SMC" }), h("option", { value: "smc", textContent: "SMC" }));

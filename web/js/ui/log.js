@@ -1,6 +1,7 @@
 // Event log: every applied change (with old → new), transport, lane and status events, and errors.
 
 import { fmtNum, fmtTime } from "../format.js";
+import { foldSet } from "../state.js";
 
 const MAX = 300;
 
@@ -19,6 +20,7 @@ export function describe(m, laneName, label = (e) => e.path) {
   const who = m.lane !== null && m.lane !== undefined ? laneName(m.lane) : "scenario";
   switch (m.kind) {
     case "set": return `${who}: ${label(m)} ${show(m.old)} → ${show(m.new)}${m.resets ? " (reset)" : ""}`;
+    case "restart": return `${who}: restarted from its start state`;
     case "transport": return `${m.command}${m.speed !== undefined && m.command === "speed" ? ` ${m.speed}×` : ""}`;
     case "reset": return "reset: a new run starts";
     case "lane": return `lane ${m.action}${m.lane !== null && m.lane !== undefined ? ` (${who})` : ""}${m.resets ? ", reset" : ""}`;
@@ -32,20 +34,30 @@ export function describe(m, laneName, label = (e) => e.path) {
 
 export function createLog(listEl, countEl, laneName, label) {
   let n = 0;
-  function add(m) {
-    if (m.kind === "subscribe") return;
-    const li = document.createElement("li");
-    if (m.kind === "error" || m.status === "diverged") li.className = "err";
+  let changes = []; // the run's changes shown, a drag folded into one entry (state.js foldSet)
+  const entries = new WeakMap(); // change entry → its line
+  function line(li, m) {
     const t = document.createElement("span");
     t.className = "t";
     t.textContent = Number.isFinite(m.t) ? `${fmtTime(m.t)} ` : "";
-    li.append(t, describe(m, laneName, label));
+    li.replaceChildren(t, describe(m, laneName, label));
+  }
+  function add(m) {
+    if (m.kind === "subscribe") return;
+    const change = (m.kind === "set" && !m.resets) || m.kind === "restart" ? foldSet(changes, m) : null;
+    if (change?.merged && entries.has(change.entry)) return line(entries.get(change.entry), change.entry);
+    const li = document.createElement("li");
+    if (m.kind === "error" || m.status === "diverged") li.className = "err";
+    line(li, change ? change.entry : m);
+    if (change) entries.set(change.entry, li);
     listEl.prepend(li);
     while (listEl.children.length > MAX) listEl.lastElementChild.remove();
+    if (changes.length > MAX) changes = changes.slice(-MAX);
     countEl.textContent = String(++n);
   }
   function clear() {
     listEl.replaceChildren();
+    changes = [];
     n = 0;
     countEl.textContent = "0";
   }

@@ -1,7 +1,7 @@
 // Metrics table (live): lanes are columns in their colours, one unit per row (in the row's header), a
 // ratio column per lane against a reference lane picked in the header, both position errors for preview
-// lanes (to their re-plan and to the original Pd), a diverged lane greyed with the time it diverged and a
-// button that resets the run. Built with createElement/textContent only: lane names come from clients.
+// lanes (to their re-plan and to the original Pd), a diverged lane greyed with the time it diverged and
+// buttons that restart the lane or reset the run. Built with createElement/textContent only: lane names come from clients.
 
 import { fmtNum } from "../format.js";
 import { windowMetrics } from "../winmetrics.js";
@@ -20,7 +20,7 @@ function h(tag, attrs = {}, text = null) {
  * @param {HTMLElement} el table container
  * @param {HTMLElement} windowEl where the window actually used is written
  * @param {HTMLSelectElement} modeEl the metrics-window selector
- * @param {{reset:()=>void, canControl:()=>boolean}} io
+ * @param {{reset:()=>void, restart:(j:number)=>void, canControl:()=>boolean}} io
  */
 export function createMetricsTable(el, windowEl, modeEl, io) {
   // The reference lane of the ratio columns, picked in the table's header bar.
@@ -163,10 +163,12 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     }
     const at = Number.isFinite(l.diverged_at) ? `diverged at t = ${fmtNum(l.diverged_at, 4)} s` : "diverged";
     td.append(h("span", {}, at));
-    const b = h("button", { class: "small reset-run", type: "button", title: "A diverged lane does not recover by lowering its gains: reset the run (every lane restarts at t = 0 with the current settings)" }, "reset the run");
-    b.disabled = !io.canControl();
+    const again = h("button", { class: "small restart-lane", type: "button", title: `A diverged lane does not recover by lowering its gains: restart ${l.name} from its start state at the current time with its current settings (the other lanes go on); change the gain that made it diverge first` }, "restart lane");
+    const b = h("button", { class: "small reset-run", type: "button", title: "Or reset the run: every lane restarts at t = 0 with the current settings" }, "reset the run");
+    again.disabled = b.disabled = !io.canControl();
+    again.addEventListener("click", () => io.restart(l.index));
     b.addEventListener("click", () => io.reset());
-    td.append(b);
+    td.append(again, b);
   }
 
   function update(allLanes, v) {

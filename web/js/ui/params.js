@@ -35,7 +35,8 @@ function notApplicable(c, lane) {
 /**
  * @param {HTMLElement} el panel container
  * @param {{controls:object[], config:()=>object, lanes:()=>object[], baseline:()=>object,
- *          send:(scope:string, lane:number|null, path:string, value:any)=>string, canControl:()=>boolean}} io
+ *          send:(scope:string, lane:number|null, path:string, value:any, drag:boolean)=>string,
+ *          canControl:()=>boolean}} io
  */
 export function createParamPanel(el, io) {
   const cells = []; // {cell, c, lane}
@@ -78,8 +79,9 @@ export function createParamPanel(el, io) {
     const k = keyOf(c.scope, lane, c.path);
     const text = JSON.stringify(v);
     const prev = lastSent.get(k);
-    if (final && prev && prev.text === text && performance.now() - prev.at < 1000) {
-      // The drag already sent this exact value (input + change of one key press): wait for its echo.
+    if (final && prev?.final && prev.text === text && performance.now() - prev.at < 1000) {
+      // This exact final value was just sent (Enter, then blur): wait for its echo. A drag's values go with
+      // drag: true and its last one without, which ends the drag (the server's one event per drag).
       const hit = cidCell.get(prev.cid);
       if (hit) hit.final = true;
       else pending.delete(k);
@@ -88,8 +90,8 @@ export function createParamPanel(el, io) {
     if (c.path === "preview" && v === false && final) {
       notify("info", "Preview off: any Bezier plan in progress is dropped and the reference jumps back to Pd(t).", { key: "preview-off" });
     }
-    const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v);
-    lastSent.set(k, { text, at: performance.now(), cid });
+    const cid = io.send(c.scope, c.scope === "lane" ? lane : null, c.path, v, !final);
+    lastSent.set(k, { text, at: performance.now(), cid, final });
     const entry = cells.find((x) => x.c === c && x.lane === lane);
     if (entry) cidCell.set(cid, { entry, final, key: k });
     else if (final) pending.delete(k);
