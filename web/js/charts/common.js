@@ -46,7 +46,8 @@ export function markersPlugin(ctx) {
       draw: [
         (u) => {
           const events = ctx.events();
-          if (!events.length) return;
+          const drawn = [];
+          if (!events.length) return void (u.root.dataset.markers = "");
           const { left, top, width, height } = u.bbox;
           const c = u.ctx;
           const x0 = u.scales.x.min;
@@ -66,9 +67,12 @@ export function markersPlugin(ctx) {
             c.lineTo(x, top + height);
             c.stroke();
             c.fillStyle = col;
-            c.fillText(ctx.label?.(e) ?? e.path, Math.min(x + 3, left + width - 40 * devicePixelRatio), top + 2);
+            const label = ctx.label?.(e) ?? e.path;
+            c.fillText(label, Math.min(x + 3, left + width - 40 * devicePixelRatio), top + 2);
+            drawn.push(label);
           }
           c.restore();
+          u.root.dataset.markers = drawn.join("|"); // what is drawn, for a look from the tests
         },
       ],
     },
