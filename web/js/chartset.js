@@ -72,8 +72,13 @@ export function createChartSet(ctx, view) {
     for (const e of entries) if (e.contentRect.height > 0 && owner.has(e.target)) toResize.add(owner.get(e.target));
     if (toResize.size) requestAnimationFrame(flushResize);
   });
+  let shownLanes = [];
+  /** Resize one chart; a stack whose direction changed (chart-stack CSS) is built again for it. */
+  function resizeOne(name) {
+    if (charts[name]?.resize() === "rebuild") rebuild(name, shownLanes);
+  }
   function flushResize() {
-    for (const name of toResize) charts[name]?.resize();
+    for (const name of toResize) resizeOne(name);
     toResize.clear();
     schedule();
   }
@@ -84,6 +89,7 @@ export function createChartSet(ctx, view) {
 
   function build(lanes) {
     destroy();
+    shownLanes = lanes;
     const shown = lanes.filter((l) => !l.hidden);
     const xyEl = document.getElementById("chart-xy");
     charts.xy = createXYChart(xyEl, lanes, ctx);
@@ -161,13 +167,13 @@ export function createChartSet(ctx, view) {
   }
 
   function resize() {
-    for (const [name, c] of Object.entries(charts)) if (name === "xy" || view.visible(name)) c.resize();
+    for (const name of Object.keys(charts)) if (name === "xy" || view.visible(name)) resizeOne(name);
     schedule();
   }
 
   function invalidate(name) {
     charts[name]?.invalidate();
-    charts[name]?.resize();
+    resizeOne(name);
     schedule();
   }
 

@@ -1,7 +1,7 @@
 // Tracking errors e_x, e_y, e_θ (body frame, eq. (15)) against time, all lanes overlaid; optionally on a
 // symmetric-log axis (ctx.logErrors()), which shows a 0.2 m transient and a 40 µm steady error together.
 
-import { createTimeChart, stackCharts } from "./timechart.js";
+import { createTimeChart, stackCharts, isAcross } from "./timechart.js";
 
 const PARTS = [
   ["e_x", "e_x", "m"],
@@ -11,15 +11,16 @@ const PARTS = [
 
 export function createErrorsChart(el, lanes, ctx) {
   const log = !!ctx.logErrors?.();
+  const across = isAcross(el);
   const charts = PARTS.map(([col, label, unit], k) =>
     createTimeChart(el, lanes, ctx, {
       legend: k === PARTS.length - 1,
-      xAxis: k === PARTS.length - 1, // one time axis under the stack
+      xAxis: across || k === PARTS.length - 1, // one time axis under a stack, one per chart side by side
       name: label,
       unit: `${label} [${unit}]`,
       log,
       lines: (lane) => [{ col: `L${lane.index}.${col}`, label: lane.name }],
     }),
   );
-  return stackCharts(el, charts);
+  return stackCharts(el, charts, across);
 }

@@ -118,14 +118,22 @@ export function withAlpha(hex, a) {
   return `rgba(${parseInt(m[1], 16)}, ${parseInt(m[2], 16)}, ${parseInt(m[3], 16)}, ${a})`;
 }
 
-/** Several time charts stacked in one element, sharing the chart interface. */
-export function stackCharts(el, charts) {
+/** Whether a stack sets its charts side by side (the CSS grid of a short, wide pane): each needs a time axis. */
+export function isAcross(el) {
+  return getComputedStyle(el).display === "grid";
+}
+
+/**
+ * Several time charts stacked in one element, sharing the chart interface. Built for the stack's direction
+ * (`across`: side by side); its resize answers "rebuild" when the direction changed since (chartset.js).
+ */
+export function stackCharts(el, charts, across = false) {
   // Each chart was sized when it was alone in the stack: size them again now that all share it.
   charts.forEach((c) => c.resize());
   return {
     push: (f) => charts.forEach((c) => c.push(f)),
     redraw: () => charts.map((c) => c.redraw()).some(Boolean),
-    resize: () => charts.forEach((c) => c.resize()),
+    resize: () => (isAcross(el) !== across ? "rebuild" : charts.forEach((c) => c.resize())),
     invalidate: () => charts.forEach((c) => c.invalidate()),
     unzoom: () => charts.forEach((c) => c.unzoom?.()),
     zoomed: () => charts.some((c) => c.zoomed?.()),

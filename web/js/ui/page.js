@@ -10,7 +10,7 @@ const presetInfo = new Map();
 export function setupTabs(onLayout, onShowChart) {
   const chartsEl = $("charts");
   let activeChart = "errors";
-  const gridDefault = () => window.innerWidth >= 1700;
+  const gridDefault = () => false; // one chart at a time, filling the card (a grid pane's charts are ~60 px high)
   let grid = gridDefault();
 
   function select(group, name) {
