@@ -383,6 +383,10 @@ class ChangeMixin:
             config = RunConfig.model_validate(data)
         except ValidationError as exc:
             raise validation_api_error(exc) from None
+        if action == "remove":
+            del self.lane_start[j]
+        else:  # an added lane's "changed" baseline: its own start, not a preset lane or the schema's default
+            self.lane_start.append(config.lanes[j].model_dump(mode="json"))
         self._reset(config, hidden)
         self._event({"kind": "lane", "step": 0, "t": 0.0, "action": action, "lane": j, "resets": True})
         self._hello_all()

@@ -173,6 +173,11 @@ class LanePublic(BaseModel):
     status: str
     reason: str | None
     diverged_at: float | None = Field(None, description="Time of a diverged lane's last finite step [s].")
+    start: dict[str, Any] | None = Field(
+        None,
+        description="A lane added to the session: its configuration when added, which its 'changed' marks compare "
+        "with (null for the session's first lanes: they compare with their preset).",
+    )
 
 
 class ReplayPublic(BaseModel):

@@ -70,6 +70,7 @@ class Session(ChangeMixin, StreamMixin):
         self.feed = SceneFeed(scene)
         self.sim = Simulation(config)
         self.hidden = [False] * len(config.lanes)
+        self.lane_start: list[dict[str, Any] | None] = [None] * len(config.lanes)  # see SessionPublic lanes[j].start
         self.scheduled: deque[Any] = deque(sorted(scheduled or [], key=lambda e: e.step))
         self.mode = "ready"  # ready | running | paused | seeking
         self.run_to_end = False
@@ -128,6 +129,7 @@ class Session(ChangeMixin, StreamMixin):
                     "status": st,
                     "reason": lane.reason or None,
                     "diverged_at": lane.diverged_at,
+                    "start": self.lane_start[j] if j < len(self.lane_start) else None,
                 }
             )
         return {

@@ -38,7 +38,6 @@ let overlay = null;
 let baseline = null;
 let baselineFor = undefined;
 let replay = null;
-const laneStart = []; // lanes added since the page joined: their config when added ("pending" until the hello)
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
@@ -164,11 +163,7 @@ async function onHello() {
   if (loggedSid !== sid) {
     loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
     log.fill(S.events);
-    laneStart.length = 0;
   }
-  laneStart.forEach((v, j) => {
-    if (v === "pending") laneStart[j] = structuredClone(cfg().lanes[j]);
-  });
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -199,18 +194,11 @@ async function onHello() {
   scene.setView(S.view);
 }
 
-/** The "changed" baseline: the preset, except that a lane added here compares with its own starting config. */
+/** The "changed" baseline: the preset, except that a lane added to the session compares with its own start
+ * (from the server, lanes[j].start: it holds after a reload and for every client). */
 function laneBaseline() {
-  if (!baseline) return null;
-  const own = (j) => (laneStart[j] && laneStart[j] !== "pending" ? laneStart[j] : baseline.lanes?.[j]);
-  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => own(j)) };
-}
-
-/** Follow lane additions and removals (a lane event comes before the hello that shows the new lanes). */
-function trackLanes(m) {
-  if (m.kind !== "lane") return;
-  if (m.action === "remove") laneStart.splice(m.lane, 1);
-  else if (m.action === "add" || m.action === "clone") laneStart[m.lane] = "pending";
+  if (!baseline && !S.lanes.some((l) => l.start)) return null;
+  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => S.lanes[j]?.start ?? baseline?.lanes?.[j]) };
 }
 
 function onMessage(m) {
@@ -218,7 +206,6 @@ function onMessage(m) {
   handout?.onMessage(m);
   if (type === "frame" || type === "resync" || type === "plan") explain.push();
   if (type === "event" && m.path === "H") explain.refreshDynamics();
-  if (type === "event") trackLanes(m);
   if (type === "frame") {
     charts.push(m);
     queueUi();
