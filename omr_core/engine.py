@@ -115,6 +115,7 @@ class Lane:
     margin_seconds: float = 0.0
     first_call_seconds: float = 0.0  # the lane's first kernel call (dispatch, possibly compilation)
     first_call_steps: int = 0
+    down: list[tuple[float, float]] = field(default_factory=list)  # (diverged at, restarted at) [s]
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -451,8 +452,9 @@ class Simulation:
 
         The lane keeps its current parameters; its wheels are at rest and its previous ω_d is the outer loop's
         (eqs. (14)-(16), (1)) at the restart state, so ω̇_d = 0 at the first step, as at a start (method.md §4).
-        A preview lane re-plans from the start pose. Accumulated metrics and margin checks run on. Recorded
-        as an event of kind ``"restart"``, so a replay restarts it at the same step.
+        A preview lane re-plans from the start pose. Accumulated metrics and margin checks run on; a diverged
+        lane's time down (diverged at, restarted at) is kept in ``lane.down``. Recorded as an event of kind
+        ``"restart"``, so a replay restarts it at the same step.
 
         Parameters
         ----------
@@ -473,6 +475,8 @@ class Simulation:
         if self.finished:
             raise ConfigError("lane", "the run is at its horizon: nothing to restart", "before the horizon")
         ln, fresh = self.lanes[j], self._new_lane(self.lanes[j].config)
+        if ln.status == "diverged" and ln.diverged_at is not None:
+            ln.down.append((ln.diverged_at, self.time))  # its samples in between repeat the last sane state
         ln.state[:], ln.tau_prev[:] = fresh.state, 0.0
         for name, array in fresh.rules.items():
             ln.rules[name][...] = array

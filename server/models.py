@@ -173,6 +173,11 @@ class LanePublic(BaseModel):
     status: str
     reason: str | None
     diverged_at: float | None = Field(None, description="Time of a diverged lane's last finite step [s].")
+    down: list[tuple[float, float]] = Field(
+        default_factory=list,
+        description="A restarted lane's times down: [diverged at, restarted at] [s] (its samples between repeat its "
+        "last sane state; the page leaves them out of its lines and metrics).",
+    )
     start: dict[str, Any] | None = Field(
         None,
         description="A lane added to the session: its configuration when added, which its 'changed' marks compare "

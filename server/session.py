@@ -130,6 +130,7 @@ class Session(ChangeMixin, StreamMixin):
                     "reason": lane.reason or None,
                     "diverged_at": lane.diverged_at,
                     "start": self.lane_start[j] if j < len(self.lane_start) else None,
+                    "down": [list(span) for span in lane.down],
                 }
             )
         return {

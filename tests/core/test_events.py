@@ -162,6 +162,7 @@ def test_a_restarted_lane_starts_again_and_the_others_go_on():
     assert lane.status == "running" and lane.diverged_at is None and lane.reason == ""
     assert lane.state.tolist() == [pose.X, pose.Y, pose.theta, 0.0, 0.0, 0.0, 0.0]
     assert lane.rules["n_rules"].tolist() == [0, 0, 0, 0]
+    assert len(lane.down) == 1 and 0 < lane.down[0][0] < lane.down[0][1] == pytest.approx(0.4)  # its time down
     sim.run_to_end()
     assert lane.status == "finished"
     assert sim.metrics(1, 1.5)["max_e_p"] < 0.01  # tracking again: within a centimetre after 1 s

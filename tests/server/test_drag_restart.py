@@ -83,6 +83,7 @@ def test_restart_a_diverged_lane(live, http):
         assert (ev["kind"], ev["lane"], ev["step"], ev["scope"]) == ("restart", 1, 3000, "lane")
     lanes = http.get(f"/api/sessions/{sid}").json()["lanes"]
     assert lanes[1]["status"] == "paused" and lanes[1]["diverged_at"] is None and lanes[0]["status"] == "paused"
+    assert lanes[1]["down"] == [[lane["diverged_at"], 0.3]] and lanes[0]["down"] == []  # its time down
     http.post(f"/api/sessions/{sid}/transport", json={"command": "run_to_end"})
     assert [lane["status"] for lane in _finished(http, sid)["lanes"]] == ["finished", "finished"]
     record = http.get(f"/api/sessions/{sid}/export.json").json()

@@ -10,6 +10,7 @@ import { createForcesChart } from "./charts/forces.js";
 import { createTorquesChart } from "./charts/torques.js";
 import { createMembershipChart } from "./charts/membership.js";
 import { createMarginChart } from "./charts/margin.js";
+import { downSpans } from "./chartview.js";
 
 const MIN_INTERVAL_MS = 60;
 const PANES = {
@@ -32,7 +33,7 @@ export function chartContext(S, overlay, view = {}) {
   return {
     zoom: { x: null }, zoomChanged: () => {}, resetZoom: () => {}, theme,
     logErrors: () => !!view.logErrors?.(), yFrom: () => view.yFrom?.() ?? NaN,
-    divergedAt: (j) => (S.lanes[j]?.status === "diverged" ? S.lanes[j].diverged_at ?? NaN : NaN),
+    downSpans: (j) => downSpans(S.lanes[j]),
     ring: () => S.ring, now: () => S.t, horizon: () => S.session?.horizon, window: () => +$("window").value,
     events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
     plans: (j) => S.plans[j], rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],

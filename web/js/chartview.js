@@ -1,5 +1,5 @@
 // The arithmetic behind the time charts' view: y ranges that can leave the start transient out, padded
-// ranges on a linear or a symmetric-log (asinh) axis, masking a diverged lane after its divergence, and the
+// ranges on a linear or a symmetric-log (asinh) axis, masking a diverged lane where it was down, and the
 // text of the measuring cursor. Pure module: never touches `document`.
 
 import { fmtCompact } from "./metricrows.js";
@@ -50,14 +50,32 @@ export function paddedRange(lo, hi, log = false, lt = LOG_LINTHRESH) {
 }
 
 /**
- * A copy of a lane's column with NaN after its divergence, so its line stops there instead of running on
- * flat. Returns the column itself when the lane has not diverged.
+ * The spans of a lane's samples that repeat a diverged state: each time it was down ([diverged at, restarted
+ * at], from the server) and, while it is diverged, (diverged at, ∞).
+ * @param {{status?:string, diverged_at?:number|null, down?:number[][]}} lane
+ * @returns {number[][]}
  */
-export function maskAfter(t, col, tStop, scratch) {
-  if (!Number.isFinite(tStop)) return col;
+export function downSpans(lane) {
+  const spans = [...(lane?.down || [])];
+  if (lane?.status === "diverged" && Number.isFinite(lane.diverged_at)) spans.push([lane.diverged_at, Infinity]);
+  return spans;
+}
+
+/** Whether time t is inside one of the spans (a, b), ends excluded: a is the last sane sample, b a fresh one. */
+export function isDown(t, spans) {
+  for (const [a, b] of spans) if (t > a && t < b) return true;
+  return false;
+}
+
+/**
+ * A copy of a lane's column with NaN where it was down (downSpans), so its line stops at a divergence
+ * instead of running on flat, and starts again at a restart. Returns the column itself when it never was.
+ */
+export function maskDown(t, col, spans, scratch) {
+  if (!spans.length) return col;
   const n = col.length;
   const out = scratch && scratch.length >= n ? scratch.subarray(0, n) : new Float64Array(n);
-  for (let i = 0; i < n; i++) out[i] = t[i] > tStop ? NaN : col[i];
+  for (let i = 0; i < n; i++) out[i] = isDown(t[i], spans) ? NaN : col[i];
   return out;
 }
 

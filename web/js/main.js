@@ -222,7 +222,7 @@ function onMessage(m) {
 }
 
 const { onEvent, onError } = createMessageFeedback({
-  log, laneName, queueUi, refreshSession, params: () => params,
+  log, laneName, queueUi, refreshSession, params: () => params, diverged: () => S.lanes.some((l) => l.status === "diverged"),
 });
 
 let recovering = false;

@@ -180,7 +180,9 @@ export function createState({ cap = RING_CAP } = {}) {
       s.log.push({ ...m, at: Date.now() });
       if (m.kind === "restart" && s.lanes[m.lane]) {
         foldSet(s.events, m);
-        s.lanes[m.lane] = { ...s.lanes[m.lane], status: "running", reason: null, diverged_at: null };
+        const l = s.lanes[m.lane];
+        const down = [...(l.down || []), ...(l.status === "diverged" && Number.isFinite(l.diverged_at) ? [[l.diverged_at, m.t]] : [])];
+        s.lanes[m.lane] = { ...l, status: "running", reason: null, diverged_at: null, down }; // as the server's lanes[j].down
       } else if (m.kind === "set") {
         foldSet(s.events, m);
         const cfg = s.session?.config;

@@ -7,15 +7,19 @@
 // X, Y, Xd, Yd samples. Without preview both are the same; with preview the second includes the phase shift
 // the plan introduced.
 
+import { isDown } from "./chartview.js";
+
 /**
  * @param {object} ring columnar ring (ring.js) with t and L{j}.* columns
  * @param {number} j lane index
  * @param {number} tMin window start [s] (samples with t >= tMin)
  * @param {number} [tMax] window end [s] (samples with t <= tMax; a diverged lane stops at its divergence)
+ * @param {number[][]} [down] spans (a, b) the lane was down (chartview.js downSpans): their samples repeat a
+ *   diverged state and are left out
  * @returns {object} rms_e_x, rms_e_y, rms_e_theta, rms_e_p, iae_e_p, max_e_p, rms_e_pd, max_e_pd, effort,
  *   firing_peak, rules, t0, t1
  */
-export function windowMetrics(ring, j, tMin, tMax = Infinity) {
+export function windowMetrics(ring, j, tMin, tMax = Infinity, down = []) {
   const i0 = ring.windowStart(tMin);
   const t = ring.view("t");
   const out = { t0: NaN, t1: NaN };
@@ -30,7 +34,7 @@ export function windowMetrics(ring, j, tMin, tMax = Infinity) {
   const peak = [0, 0, 0, 0];
   for (let k = i0 + 1; k < t.length && t[k] <= tMax; k++) {
     const dt = t[k] - t[k - 1];
-    if (!(dt > 0)) continue;
+    if (!(dt > 0) || (down.length && isDown(t[k], down))) continue;
     last = k;
     const a = ex[k], b = ey[k], c = eth[k];
     const pd = Math.hypot(Xd[k] - X[k], Yd[k] - Y[k]);

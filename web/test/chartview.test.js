@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { extentFrom, paddedRange, maskAfter, measureText, LOG_LINTHRESH } from "../js/chartview.js";
+import { extentFrom, paddedRange, maskDown, downSpans, measureText, LOG_LINTHRESH } from "../js/chartview.js";
 import { createRing } from "../js/ring.js";
 import { laneColumns } from "../js/state.js";
 import { windowMetrics } from "../js/winmetrics.js";
@@ -28,8 +28,8 @@ test("padded ranges never collapse; symmetric-log ranges pad in asinh and keep t
 test("a diverged lane's line stops at its divergence", () => {
   const t = Float64Array.of(0, 1, 2, 3);
   const v = Float64Array.of(5, 6, 7, 7);
-  assert.equal(maskAfter(t, v, NaN), v);
-  assert.deepEqual([...maskAfter(t, v, 1.5)], [5, 6, NaN, NaN]);
+  assert.equal(maskDown(t, v, []), v);
+  assert.deepEqual([...maskDown(t, v, [[1.5, Infinity]])], [5, 6, NaN, NaN]);
 });
 
 test("measurement text names Δt and Δvalue with the unit", () => {
@@ -48,4 +48,14 @@ test("window metrics: error to Pd beside the error to P_ref, and a window ending
   assert.ok(Math.abs(m.rms_e_pd - 0.3) < 1e-12 && Math.abs(m.max_e_pd - 0.3) < 1e-12);
   const cut = windowMetrics(ring, 0, 0, 0.5);
   assert.ok(Math.abs(cut.t1 - 0.5) < 1e-12);
+});
+
+test("a restarted lane's line stops where it diverged and starts again where it restarted", () => {
+  const t = [0, 1, 2, 3, 4, 5];
+  const v = [1, 2, 3, 3, 3, 7];
+  const spans = downSpans({ status: "running", diverged_at: null, down: [[1, 4]] });
+  assert.deepEqual(spans, [[1, 4]]);
+  assert.deepEqual([...maskDown(t, v, spans)], [1, 2, NaN, NaN, 3, 7]);
+  assert.deepEqual(downSpans({ status: "diverged", diverged_at: 4.5, down: [[1, 4]] }), [[1, 4], [4.5, Infinity]]);
+  assert.deepEqual(downSpans({ status: "running" }), []);
 });

@@ -120,6 +120,7 @@ test("a restart is a marker of its own and brings the lane back to running", () 
   assert.equal(state.events.length, 1);
   assert.equal(state.events[0].kind, "restart");
   assert.deepEqual([state.lanes[1].status, state.lanes[1].diverged_at, state.lanes[1].reason], ["running", null, null]);
+  assert.deepEqual(state.lanes[1].down, [[0.005, 0.008]]); // its time down, as the server keeps it
   apply(hello({ events: [{ kind: "set", step: 0, t: 0, scope: "lane", lane: 1, path: "H", old: 20, new: 150, resets: false }, { kind: "restart", step: 80, t: 0.008, scope: "lane", lane: 1, resets: false }] }));
   assert.deepEqual(state.events.map((e) => e.kind), ["set", "restart"]);
 });

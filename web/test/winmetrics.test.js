@@ -26,3 +26,13 @@ test("too few samples give no metrics", () => {
   ring.push({ t: [0] });
   assert.ok(Number.isNaN(windowMetrics(ring, 0, 0).t0));
 });
+
+test("a restarted lane's time down is left out: the frozen samples of its divergence do not count", () => {
+  const ring = createRing(["t", ...laneColumns(0)], 1000);
+  const t = Array.from({ length: 101 }, (_, k) => k * 0.01); // 0 .. 1 s
+  const ex = t.map((x) => (x > 0.2 && x < 0.7 ? 0.5 : 0.003)); // 0.5 m: the frozen state while down
+  ring.push({ t, "L0.e_x": ex, "L0.e_y": t.map(() => 0), "L0.e_theta": t.map(() => 0) });
+  const m = windowMetrics(ring, 0, 0, Infinity, [[0.2, 0.7]]);
+  assert.ok(Math.abs(m.rms_e_x - 0.003) < 1e-12 && Math.abs(m.max_e_p - 0.003) < 1e-12, JSON.stringify(m));
+  assert.ok(windowMetrics(ring, 0, 0).max_e_p === 0.5); // without the span: the frozen state is counted
+});

@@ -4,7 +4,7 @@
 
 import uPlot from "../ui/uplot-tracked.js";
 import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme, newView } from "./common.js";
-import { maskAfter } from "../chartview.js";
+import { maskDown } from "../chartview.js";
 
 /**
  * @param {HTMLElement} el container
@@ -71,8 +71,8 @@ export function createTimeChart(el, lanes, ctx, spec) {
     cols.forEach((c, k) => {
       if (!c.overlay) {
         const v = ring.view(c.col).subarray(i0);
-        const stop = ctx.divergedAt(c.lane);
-        data.push(Number.isFinite(stop) ? (scratch[k] = maskAfter(t, v, stop, scratch[k])) : v);
+        const spans = ctx.downSpans(c.lane);
+        data.push(spans.length ? (scratch[k] = maskDown(t, v, spans, scratch[k])) : v);
       } else {
         scratch[k] = alignOverlay(t, o?.cols.t, o?.cols[c.col] || [], scratch[k]);
         data.push(scratch[k]);

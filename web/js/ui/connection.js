@@ -7,7 +7,8 @@ import { notify, clearKey, errorText } from "./toast.js";
 const LANE_LOOK = ["controller", "preview", "name", "colour"];
 
 /**
- * @param {{log:object, laneName:(j:number)=>string, queueUi:()=>void, refreshSession:()=>void, params:()=>object}} io
+ * @param {{log:object, laneName:(j:number)=>string, queueUi:()=>void, refreshSession:()=>void, params:()=>object,
+ *          diverged:()=>boolean}} io  diverged: whether a lane is diverged now
  */
 export function createMessageFeedback(io) {
   function onEvent(m) {
@@ -20,7 +21,8 @@ export function createMessageFeedback(io) {
     const who = (r) => (r && r.includes(name) ? r : `${name}: ${r}`);
     if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: "diverged", timeout: 0 }); // one toast, counted
     if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
-    if (m.kind === "status" || m.kind === "transport" || m.kind === "set") io.queueUi();
+    if (m.kind === "restart" && !io.diverged()) clearKey("diverged"); // the advice is followed: no lane is down
+    if (m.kind === "status" || m.kind === "transport" || m.kind === "set" || m.kind === "restart") io.queueUi();
   }
   function onError(m) {
     io.log.add({ ...m, kind: "error" });

@@ -65,7 +65,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       const tMax = l.status === "diverged" && Number.isFinite(l.diverged_at) ? l.diverged_at : Infinity;
       const server = l.metrics || {};
       if (!v.ring) return server;
-      const w = windowMetrics(v.ring, l.index, tMin, tMax);
+      const w = windowMetrics(v.ring, l.index, tMin, tMax, l.down || []);
       // A diverged lane: only what the samples say up to its divergence (the server's run-so-far figures
       // keep averaging its frozen state); "–" when the window starts after it.
       if (tMax < Infinity) return w;
