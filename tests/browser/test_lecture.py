@@ -317,7 +317,7 @@ def test_diverged_lane_greyed_with_reset(lecture, live_server):
     toast = pg.locator(".toast.error")
     toast.first.wait_for()
     assert toast.count() == 1 and "reset the run" in toast.inner_text()
-    pg.click("#metrics .lane-status.bad button")
+    pg.click("#metrics .lane-status.bad button.reset-run")
     pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('ready')", timeout=60_000)
     pg.wait_for_function("() => !document.querySelector('#metrics .lane-status.bad')")
     assert pg.locator("#lanes-status").is_hidden()
