@@ -60,8 +60,6 @@ NO_RECOVERY = (
     "start state at the current time) or reset the run"
 )
 REPLAN_PATHS = {"preview", "kappa", "D_min", "eps_lag", "tf_floor"}
-
-
 RESTART = "restart"  # the kind of an event that restarts a lane (:meth:`Simulation.restart_lane`)
 
 

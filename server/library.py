@@ -36,7 +36,11 @@ def atomic_write(path: Path, data: bytes) -> None:
 
 
 def summarise(record: dict[str, Any], run_id: str, name: str, size: int) -> dict[str, Any]:
-    """The library's summary of a run record (tolerant of missing optional fields)."""
+    """The library's summary of a run record (tolerant of missing optional fields).
+
+    ``events`` counts the changes as the page shows them: a slider drag's intermediate values (``drag``) and its
+    final value are one.
+    """
     config = record.get("config") or {}
     lanes = [lane.get("name", f"lane {j}") for j, lane in enumerate(config.get("lanes") or [])]
     scenario = config.get("scenario") or {}
@@ -53,7 +57,7 @@ def summarise(record: dict[str, Any], run_id: str, name: str, size: int) -> dict
         "lanes": lanes,
         "duration": duration,
         "steps": steps,
-        "events": len(record.get("events") or []),
+        "events": sum(not (isinstance(e, dict) and e.get("drag")) for e in record.get("events") or []),
         "digest": record.get("digest"),
         "bytes": size,
     }

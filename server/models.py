@@ -270,7 +270,7 @@ class RunSummary(BaseModel):
     lanes: list[str]
     duration: float | None
     steps: int | None
-    events: int
+    events: int = Field(description="Changes recorded, as the page counts them: a slider drag is one.")
     digest: str | None
     bytes: int
 

@@ -1,8 +1,19 @@
-"""An added lane's "changed" baseline is the server's: its configuration when added (issue 10)."""
+"""An added lane's "changed" baseline is the server's (its configuration when added), and the library counts a
+slider drag as one change (issue 10)."""
 
 from __future__ import annotations
 
+from server.library import summarise
+
 from .util import new_session
+
+
+def test_the_library_counts_a_drag_once():
+    """A run's summary counts its changes as the page shows them: a drag's values and its final value are one."""
+    drag = [{"step": k, "scope": "1", "path": "k1", "old": 3, "new": 4, "drag": True} for k in range(3)]
+    events = [*drag, {"step": 9, "scope": "1", "path": "k1", "old": 4, "new": 5}, {"step": 9, "kind": "restart"}]
+    assert summarise({"events": events}, "id", "run", 1)["events"] == 2
+    assert summarise({"events": ["hostile", 3]}, "id", "run", 1)["events"] == 2  # a file is data: nothing breaks
 
 
 def test_added_and_cloned_lanes_carry_their_start(http):
