@@ -57,7 +57,7 @@ export function reportHtml(run, charts, when = new Date()) {
     h("h2", { textContent: "Metrics (whole run)" }),
     table(["metric", ...lanes.map((l) => l.name)], COMPARE_KEYS.map((k) => [k, ...lanes.map((l) => fmtNum(l.metrics?.[k], 4))])),
     h("h2", { textContent: `Events (${events.length})` }),
-    table(["step", "scope", "path", "old", "new"], events.map((e) => [e.step, e.scope, e.path, JSON.stringify(e.old), JSON.stringify(e.new)])),
+    table(["step", "scope", "path", "old", "new", "note"], events.map((e) => [e.step, e.scope, e.path, JSON.stringify(e.old), JSON.stringify(e.new), e.kind === "restart" ? "lane restarted" : e.drag ? "during a drag" : ""])),
     h("h2", { textContent: "Configuration" }),
     h("pre", { textContent: JSON.stringify(run.config, null, 1) }),
   ];
