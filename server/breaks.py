@@ -15,7 +15,7 @@ from typing import Any
 
 from omr_core.breaks import KINDS, Stop, advance_to_event, birth_report, divergence_report
 
-from . import frames
+from . import frames, messages
 
 
 class BreakMixin:
@@ -35,7 +35,7 @@ class BreakMixin:
 
     def _cmd_breaks(self, cid: Any = None, origin: int | None = None, **on: bool | None) -> dict[str, Any]:
         self.breaks.update({k: bool(v) for k, v in on.items() if k in KINDS and v is not None})
-        self._event({"kind": "breaks", **self.breaks}, cid, origin)
+        self._event(messages.BreaksEventBody(**self._now(), **self.breaks), cid, origin)
         return dict(self.breaks)
 
     def _advance_watching(self, n: int) -> None:
@@ -56,7 +56,7 @@ class BreakMixin:
             return
         lanes = [j for j, lane in enumerate(sim.lanes) if len(lane.plans) > self._plans_sent[j]]
         if lanes:
-            plans = [frames.plan_dict(sim.lanes[j].plans[-1]) for j in lanes]
+            plans = [frames.plan_dict(sim.lanes[j].plans[-1], sim.traj) for j in lanes]
             self._pause({"on": "replan", "event_step": sim.step_index, "lanes": lanes, "plans": plans})
 
     def _pause_on(self, stop: Stop) -> None:
@@ -72,5 +72,5 @@ class BreakMixin:
         self._broke = True
         self.mode, self.run_to_end = "paused", False
         self._emit_frame(time.perf_counter())
-        msg = self._event({"kind": "break", **frames.clean(body)})
+        msg = self._event(messages.BreakEventBody(**self._now(), **frames.clean(body)))
         self._paused_on = (weakref.ref(self.sim), msg)

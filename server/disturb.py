@@ -13,19 +13,19 @@ from typing import Any
 from omr_core.config import ConfigError
 from omr_core.disturbances import MAX_DISTURBANCES, Applied
 
+from . import messages
 from .errors import ApiError
 
 
-def disturbance_event(d: Any, dt: float) -> dict[str, Any]:
+def disturbance_event(d: Any, dt: float) -> messages.DisturbEventBody:
     """The ``event`` body of an applied disturbance (an :class:`~omr_core.disturbances.Applied` or a record)."""
-    return {
-        "kind": "disturb",
-        "step": d.step,
-        "t": d.step * dt,
-        "lanes": list(d.lanes),
-        "disturbance": d.disturbance.model_dump(),
-        "scheduled": bool(d.scheduled),
-    }
+    return messages.DisturbEventBody(
+        step=d.step,
+        t=d.step * dt,
+        lanes=list(d.lanes),
+        disturbance=d.disturbance.model_dump(),
+        scheduled=bool(d.scheduled),
+    )
 
 
 class DisturbMixin:
@@ -83,7 +83,7 @@ class DisturbMixin:
 
     def _disturbance_events(self) -> list[dict[str, Any]]:
         """Every applied disturbance as an event body, for hello and resync."""
-        return [disturbance_event(d, self.sim.dt) for d in self.sim.disturbances]
+        return [disturbance_event(d, self.sim.dt).model_dump() for d in self.sim.disturbances]
 
     @staticmethod
     def _live(disturbances: list[Applied]) -> list[Applied]:

@@ -71,13 +71,18 @@ class MarginPublic(_Out):
     t: list[float]
     rho: list[Number]
     rho_fast: list[Number]
+    rho_bar: list[Number] = Field(description="The envelope ρ̄ over the phase of F's sinusoids, per check.")
     term: list[str | None]
     level: Literal["ok", "warn", "unstable"] | None
-    warn: float
+    alarm: float = Field(description="ρ̄ above this warns (e^(rate_limit·dt)).")
+    rate_limit: float = Field(description="The growth rate ln ρ̄ / dt that warns [1/s].")
     max: Number
     max_t: Number
     max_term: str | None
     first_above_1: Number
+    max_rate: Number
+    first_alarm: Number
+    alarm_term: str | None
 
 
 class Access(_Out):
@@ -126,7 +131,7 @@ class _Snapshot(_Message):
     step: int
     t: float
     status: str
-    events: list[SetEventBody]
+    events: list[SetEventBody | RestartEventBody | DisturbEventBody]
     plans: list[list[PlanPublic | None]]
     reference: ReferenceBody
     rules: list[RulesMessage]
@@ -215,6 +220,46 @@ class SetEventBody(_EventBody):
     old: Any
     new: Any
     resets: bool
+    drag: bool | None = Field(None, exclude_if=_absent, description="True: an intermediate value of a drag.")
+
+
+class RestartEventBody(_EventBody):
+    """A lane restarted at this step from its start state (a run event, like a ``set``)."""
+
+    kind: Literal["restart"] = "restart"
+    scope: Literal["lane"]
+    lane: int
+    resets: bool
+
+
+class DisturbEventBody(_EventBody):
+    """A disturbance applied before step ``step`` to ``lanes`` (a run event, exported under ``disturbances``)."""
+
+    kind: Literal["disturb"] = "disturb"
+    lanes: list[int]
+    disturbance: dict[str, Any] = Field(description="The disturbance model's fields (its ``kind`` among them).")
+    scheduled: bool
+
+
+class BreaksEventBody(_EventBody):
+    """The session's armed breaks after a ``breaks`` command (§5.4: a viewing aid, not a run event)."""
+
+    kind: Literal["breaks"] = "breaks"
+    rule_birth: bool
+    divergence: bool
+    replan: bool
+
+
+class BreakEventBody(_EventBody):
+    """The run paused on an armed break, right after the step ``event_step`` of the event (§5.4)."""
+
+    kind: Literal["break"] = "break"
+    on: Literal["rule_birth", "divergence", "replan"]
+    event_step: int
+    lanes: list[int]
+    births: list[dict[str, Any]] | None = Field(None, exclude_if=_absent, description="Algorithm 1's numbers.")
+    diverged: list[dict[str, Any]] | None = Field(None, exclude_if=_absent)
+    plans: list[PlanPublic] | None = Field(None, exclude_if=_absent)
 
 
 class TransportEventBody(_EventBody):
@@ -274,6 +319,10 @@ class SubscribeEventBody(_EventBody):
 
 EventBodyModel = (
     SetEventBody
+    | RestartEventBody
+    | DisturbEventBody
+    | BreaksEventBody
+    | BreakEventBody
     | TransportEventBody
     | ResetEventBody
     | LaneEventBody
@@ -292,6 +341,22 @@ class _EventMessage(_Message):
 
 class SetEvent(_EventMessage, SetEventBody):
     """``event`` kind ``set``."""
+
+
+class RestartEvent(_EventMessage, RestartEventBody):
+    """``event`` kind ``restart``."""
+
+
+class DisturbEvent(_EventMessage, DisturbEventBody):
+    """``event`` kind ``disturb``."""
+
+
+class BreaksEvent(_EventMessage, BreaksEventBody):
+    """``event`` kind ``breaks``."""
+
+
+class BreakEvent(_EventMessage, BreakEventBody):
+    """``event`` kind ``break``."""
 
 
 class TransportEvent(_EventMessage, TransportEventBody):
@@ -319,7 +384,17 @@ class SubscribeEvent(_EventMessage, SubscribeEventBody):
 
 
 EventMessage = Annotated[
-    SetEvent | TransportEvent | ResetEvent | LaneEvent | StatusEvent | ViewEvent | SubscribeEvent,
+    SetEvent
+    | RestartEvent
+    | DisturbEvent
+    | BreaksEvent
+    | BreakEvent
+    | TransportEvent
+    | ResetEvent
+    | LaneEvent
+    | StatusEvent
+    | ViewEvent
+    | SubscribeEvent,
     Field(discriminator="kind"),
 ]
 ServerMessage = Annotated[

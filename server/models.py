@@ -202,6 +202,16 @@ class LanePublic(BaseModel):
     status: str
     reason: str | None
     diverged_at: float | None = Field(None, description="Time of a diverged lane's last finite step [s].")
+    down: list[tuple[float, float]] = Field(
+        default_factory=list,
+        description="A restarted lane's times down: [diverged at, restarted at] [s] (its samples between repeat its "
+        "last sane state; the page leaves them out of its lines and metrics).",
+    )
+    start: dict[str, Any] | None = Field(
+        None,
+        description="A lane added to the session: its configuration when added, which its 'changed' marks compare "
+        "with (null for the session's first lanes: they compare with their preset).",
+    )
 
 
 class ReplayPublic(BaseModel):
@@ -293,7 +303,7 @@ class RunSummary(BaseModel):
     lanes: list[str]
     duration: float | None
     steps: int | None
-    events: int
+    events: int = Field(description="Changes recorded, as the page counts them: a slider drag is one.")
     digest: str | None
     bytes: int
 
@@ -341,6 +351,9 @@ class SetMsg(_Msg):
     lane: LaneIndex | None = None
     path: str = Field(min_length=1, max_length=64)
     value: Any
+    drag: bool = Field(
+        False, description="An intermediate value of a slider drag (the last one of a drag is sent without it)."
+    )
 
     @field_validator("value")
     @classmethod
@@ -353,6 +366,13 @@ class DisturbMsg(_Msg, DisturbCreate):
     """Apply a disturbance before the current step (the fields of :class:`DisturbCreate`)."""
 
     type: Literal["disturb"]
+
+
+class RestartLaneMsg(_Msg):
+    """Restart one lane at the current step from its start state (a diverged lane comes back)."""
+
+    type: Literal["restart_lane"]
+    lane: int = Field(ge=0, le=7)
 
 
 class PlayMsg(_Msg):
@@ -425,6 +445,7 @@ class SubscribeMsg(_Msg):
 ClientMessage = Annotated[
     SetMsg
     | DisturbMsg
+    | RestartLaneMsg
     | PlayMsg
     | PauseMsg
     | StepMsg

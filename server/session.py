@@ -75,6 +75,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.sim = Simulation(config)
         self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)
+        self.lane_start: list[dict[str, Any] | None] = [None] * len(config.lanes)  # see SessionPublic lanes[j].start
         self.scheduled: deque[Any] = deque(sorted(scheduled or [], key=lambda e: e.step))
         self.mode = "ready"  # ready | running | paused | seeking
         self.run_to_end = False
@@ -139,6 +140,8 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
                     "status": st,
                     "reason": lane.reason or None,
                     "diverged_at": lane.diverged_at,
+                    "start": self.lane_start[j] if j < len(self.lane_start) else None,
+                    "down": [list(span) for span in lane.down],
                 }
             )
         return {
@@ -267,8 +270,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
             self._apply_scheduled_disturbance(ev)
             self._announce_disturbances()
             return
-        scope = "scenario" if ev.scope == "scenario" else int(ev.scope)
-        event = self.sim.set(scope, ev.path, ev.new)
+        event = self.sim.apply_event(ev)
         self._announce_set(event, None, None, silent=self.mode == "seeking")
 
     def _done(self) -> bool:

@@ -13,6 +13,8 @@ import time
 from collections import deque
 from typing import Any
 
+from omr_core.engine import RESTART
+
 from . import frames, messages
 from .hub import Client
 
@@ -210,19 +212,20 @@ class StreamMixin:
         """The client's history rows, within ``max_history_values`` (lanes added since it subscribed count)."""
         return max(10, min(client.max_points, self.settings.max_history_values // columns))
 
-    def _event_body(self, e: Any) -> messages.SetEventBody:
-        """A recorded change of the engine as a ``set`` event."""
+    def _event_body(self, e: Any) -> messages.SetEventBody | messages.RestartEventBody:
+        """A recorded event of the engine as a ``set`` (or ``restart``) event."""
         lane = None if e.scope == "scenario" else int(e.scope)
-        return messages.SetEventBody(
-            step=e.step,
-            t=e.step * self.sim.dt,
-            scope="scenario" if lane is None else "lane",
-            lane=lane,
-            path=e.path,
-            old=frames.clean(e.old),
-            new=frames.clean(e.new),
-            resets=False,
-        )
+        where = {
+            "step": e.step,
+            "t": e.step * self.sim.dt,
+            "scope": "scenario" if lane is None else "lane",
+            "lane": lane,
+            "resets": False,
+        }
+        if e.kind == RESTART:
+            return messages.RestartEventBody(**where)
+        old, new = frames.clean(e.old), frames.clean(e.new)
+        return messages.SetEventBody(**where, path=e.path, old=old, new=new, drag=True if e.drag else None)
 
     def _request_resync(self, client: Client) -> None:
         self.submit("resync", client=client)

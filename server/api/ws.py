@@ -129,10 +129,19 @@ def handle(session: Session, client: Client, text: str) -> None:
             return
         if msg.type == "set":
             fut = session.submit(
-                "set", scope=msg.scope, lane=msg.lane, path=msg.path, value=msg.value, cid=cid, origin=client.id
+                "set",
+                scope=msg.scope,
+                lane=msg.lane,
+                path=msg.path,
+                value=msg.value,
+                cid=cid,
+                origin=client.id,
+                drag=msg.drag,
             )
         elif msg.type == "disturb":
             fut = session.submit("disturb", disturbance=msg.disturbance, lanes=msg.lanes, cid=cid, origin=client.id)
+        elif msg.type == "restart_lane":
+            fut = session.submit("restart_lane", lane=msg.lane, cid=cid, origin=client.id)
         elif msg.type in TRANSPORT_TYPES:
             fut = session.submit(
                 "transport",

@@ -10,6 +10,7 @@ import { createForcesChart } from "./charts/forces.js";
 import { createTorquesChart } from "./charts/torques.js";
 import { createMembershipChart } from "./charts/membership.js";
 import { createMarginChart } from "./charts/margin.js";
+import { downSpans } from "./chartview.js";
 
 const MIN_INTERVAL_MS = 60;
 const PANES = {
@@ -32,7 +33,7 @@ export function chartContext(S, overlay, view = {}) {
   return {
     zoom: { x: null }, zoomChanged: () => {}, resetZoom: () => {}, theme,
     logErrors: () => !!view.logErrors?.(), yFrom: () => view.yFrom?.() ?? NaN,
-    divergedAt: (j) => (S.lanes[j]?.status === "diverged" ? S.lanes[j].diverged_at ?? NaN : NaN),
+    downSpans: (j) => downSpans(S.lanes[j]),
     ring: () => S.ring, now: () => S.t, horizon: () => S.session?.horizon, window: () => +$("window").value,
     events: () => S.events, laneColour: (j) => S.lanes[j]?.colour || "#555", overlay, config: cfg,
     plans: (j) => S.plans[j], reference: () => S.reference, rules: (j) => S.rules[j], laneConfig: (j) => cfg()?.lanes?.[j],
@@ -72,8 +73,13 @@ export function createChartSet(ctx, view) {
     for (const e of entries) if (e.contentRect.height > 0 && owner.has(e.target)) toResize.add(owner.get(e.target));
     if (toResize.size) requestAnimationFrame(flushResize);
   });
+  let shownLanes = [];
+  /** Resize one chart; a stack whose direction changed (chart-stack CSS) is built again for it. */
+  function resizeOne(name) {
+    if (charts[name]?.resize() === "rebuild") rebuild(name, shownLanes);
+  }
   function flushResize() {
-    for (const name of toResize) charts[name]?.resize();
+    for (const name of toResize) resizeOne(name);
     toResize.clear();
     schedule();
   }
@@ -84,6 +90,7 @@ export function createChartSet(ctx, view) {
 
   function build(lanes) {
     destroy();
+    shownLanes = lanes;
     const shown = lanes.filter((l) => !l.hidden);
     const xyEl = document.getElementById("chart-xy");
     charts.xy = createXYChart(xyEl, lanes, ctx);
@@ -161,13 +168,13 @@ export function createChartSet(ctx, view) {
   }
 
   function resize() {
-    for (const [name, c] of Object.entries(charts)) if (name === "xy" || view.visible(name)) c.resize();
+    for (const name of Object.keys(charts)) if (name === "xy" || view.visible(name)) resizeOne(name);
     schedule();
   }
 
   function invalidate(name) {
     charts[name]?.invalidate();
-    charts[name]?.resize();
+    resizeOne(name);
     schedule();
   }
 

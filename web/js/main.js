@@ -40,7 +40,6 @@ let overlay = null;
 let baseline = null;
 let baselineFor = undefined;
 let replay = null;
-const laneStart = []; // lanes added since the page joined: their config when added ("pending" until the hello)
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
@@ -71,7 +70,7 @@ const ctx = { ...chartContext(S, () => overlay, viewOpts), label: (e) => paramLa
 const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
 const transport = createTransport({ send, state: () => S, canControl, mayDiscard, dropLater });
 const metrics = createMetricsTable($("metrics"), $("metrics-window"), $("metrics-mode"), {
-  reset: () => send("reset"), canControl,
+  reset: () => send("reset"), restart: (j) => send("restart_lane", { lane: j }), canControl,
   redraw: () => {
     queueUi();
     charts.push(); // the autoscale may start at the new window
@@ -84,7 +83,7 @@ Object.assign(viewOpts, createViewTools({
 const scene = createSceneView({ send, canControl, lanes });
 const stability = createStabilityPanel($("stability"));
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
-const paramLabel = (e) => e.kind === "disturb" ? disturbanceText(e.disturbance) : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path;
+const paramLabel = (e) => (e.kind === "disturb" ? disturbanceText(e.disturbance) : e.kind === "restart" ? "restart" : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path);
 const log = createLog($("log"), $("log-count"), laneName, paramLabel);
 let loggedSid = null;
 const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
@@ -111,6 +110,7 @@ const lanePanel = createLanePanel($("lanes"), {
   add: guard("Could not add the lane", (body) => api.addLane(sid, body)),
   remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
+  restart: (j) => send("restart_lane", { lane: j }),
 });
 const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
@@ -170,11 +170,7 @@ async function onHello() {
   if (loggedSid !== sid) {
     loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
     log.fill(S.events);
-    laneStart.length = 0;
   }
-  laneStart.forEach((v, j) => {
-    if (v === "pending") laneStart[j] = structuredClone(cfg().lanes[j]);
-  });
   if (S.session.preset !== baselineFor) {
     baselineFor = S.session.preset;
     baseline = baselineFor ? (await api.preset(baselineFor).catch(() => null))?.config ?? null : null;
@@ -205,18 +201,11 @@ async function onHello() {
   scene.setView(S.view);
 }
 
-/** The "changed" baseline: the preset, except that a lane added here compares with its own starting config. */
+/** The "changed" baseline: the preset, except that a lane added to the session compares with its own start
+ * (from the server, lanes[j].start: it holds after a reload and for every client). */
 function laneBaseline() {
-  if (!baseline) return null;
-  const own = (j) => (laneStart[j] && laneStart[j] !== "pending" ? laneStart[j] : baseline.lanes?.[j]);
-  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => own(j)) };
-}
-
-/** Follow lane additions and removals (a lane event comes before the hello that shows the new lanes). */
-function trackLanes(m) {
-  if (m.kind !== "lane") return;
-  if (m.action === "remove") laneStart.splice(m.lane, 1);
-  else if (m.action === "add" || m.action === "clone") laneStart[m.lane] = "pending";
+  if (!baseline && !S.lanes.some((l) => l.start)) return null;
+  return { ...baseline, lanes: (cfg()?.lanes || []).map((_, j) => S.lanes[j]?.start ?? baseline?.lanes?.[j]) };
 }
 
 function onMessage(m) {
@@ -225,7 +214,6 @@ function onMessage(m) {
   if (type === "frame" || type === "resync" || type === "plan") explain.push();
   if (type === "event" && m.path === "H") explain.refreshDynamics();
   if (type === "event") {
-    trackLanes(m);
     explain.onEvent(m);
     if (m.kind === "disturb") disturb?.update();
   }
@@ -246,7 +234,7 @@ function onMessage(m) {
 }
 
 const { onEvent, onError } = createMessageFeedback({
-  log, laneName, queueUi, refreshSession, params: () => params,
+  log, laneName, queueUi, refreshSession, params: () => params, diverged: () => S.lanes.some((l) => l.status === "diverged"),
 });
 
 let recovering = false;
@@ -350,7 +338,7 @@ async function boot() {
   for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
   params = createParamPanel($("params"), {
     controls, config: cfg, lanes, baseline: laneBaseline, canControl,
-    send: (scope, lane, path, value) => send("set", scope === "lane" ? { scope, lane, path, value } : { scope, path, value }),
+    send: (scope, lane, path, value, drag) => send("set", { scope, ...(scope === "lane" ? { lane } : {}), path, value, ...(drag ? { drag } : {}) }),
   });
   disturb = createDisturbPanel($("disturb"), { schema: schema.schema, send, lanes, events: () => S.events, canControl });
   handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {

@@ -24,3 +24,7 @@ test("break on event: the armed breaks and each pause are logged (they are not r
   assert.equal(describe(birth, name), "paused on a rule birth (SOFNN wheel 2, SOFNN wheel 4) in step 7");
   assert.equal(describe({ kind: "break", on: "divergence", event_step: 9, births: [] }, name), "paused on a divergence in step 9");
 });
+
+test("a restart is logged as one", () => {
+  assert.equal(describe({ kind: "restart", scope: "lane", lane: 1, step: 80, t: 0.008 }, name), "SOFNN: restarted from its start state");
+});

@@ -4,7 +4,7 @@
 
 import uPlot from "../ui/uplot-tracked.js";
 import { sizeOf, timeOpts, alignOverlay, valueFmt, laneStroke, theme, newView } from "./common.js";
-import { maskAfter } from "../chartview.js";
+import { maskDown } from "../chartview.js";
 
 /**
  * @param {HTMLElement} el container
@@ -71,8 +71,8 @@ export function createTimeChart(el, lanes, ctx, spec) {
     cols.forEach((c, k) => {
       if (!c.overlay) {
         const v = ring.view(c.col).subarray(i0);
-        const stop = ctx.divergedAt(c.lane);
-        data.push(Number.isFinite(stop) ? (scratch[k] = maskAfter(t, v, stop, scratch[k])) : v);
+        const spans = ctx.downSpans(c.lane);
+        data.push(spans.length ? (scratch[k] = maskDown(t, v, spans, scratch[k])) : v);
       } else {
         scratch[k] = alignOverlay(t, o?.cols.t, o?.cols[c.col] || [], scratch[k]);
         data.push(scratch[k]);
@@ -118,14 +118,22 @@ export function withAlpha(hex, a) {
   return `rgba(${parseInt(m[1], 16)}, ${parseInt(m[2], 16)}, ${parseInt(m[3], 16)}, ${a})`;
 }
 
-/** Several time charts stacked in one element, sharing the chart interface. */
-export function stackCharts(el, charts) {
+/** Whether a stack sets its charts side by side (the CSS grid of a short, wide pane): each needs a time axis. */
+export function isAcross(el) {
+  return getComputedStyle(el).display === "grid";
+}
+
+/**
+ * Several time charts stacked in one element, sharing the chart interface. Built for the stack's direction
+ * (`across`: side by side); its resize answers "rebuild" when the direction changed since (chartset.js).
+ */
+export function stackCharts(el, charts, across = false) {
   // Each chart was sized when it was alone in the stack: size them again now that all share it.
   charts.forEach((c) => c.resize());
   return {
     push: (f) => charts.forEach((c) => c.push(f)),
     redraw: () => charts.map((c) => c.redraw()).some(Boolean),
-    resize: () => charts.forEach((c) => c.resize()),
+    resize: () => (isAcross(el) !== across ? "rebuild" : charts.forEach((c) => c.resize())),
     invalidate: () => charts.forEach((c) => c.invalidate()),
     unzoom: () => charts.forEach((c) => c.unzoom?.()),
     zoomed: () => charts.some((c) => c.zoomed?.()),
