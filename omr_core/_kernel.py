@@ -47,6 +47,20 @@ C_EX_W, C_EY_W, C_ETH_W = 10, 11, 12
 C_EX, C_EY, C_ETH = 13, 14, 15
 C_OMEGA_D, C_OMEGA, C_S, C_TAU, C_F, C_F_HAT, C_R, C_FR = 16, 20, 24, 28, 32, 36, 40, 44
 N_SIG = 48
+# The signals' names by column (the run file's and the page's ``L{j}.<name>``): one per column, per wheel 1..4.
+SIGNAL_COLUMNS = {
+    "X": C_X, "Y": C_Y, "theta": C_TH, "Xd": C_XD, "Yd": C_YD, "thetad": C_THD,
+    "Xref": C_XREF, "Yref": C_YREF, "thetaref": C_THREF, "EX": C_EX_W, "EY": C_EY_W, "Etheta": C_ETH_W,
+    "e_x": C_EX, "e_y": C_EY, "e_theta": C_ETH,
+    **{
+        f"{name}{i + 1}": c + i
+        for name, c in (
+            ("omega_d", C_OMEGA_D), ("omega", C_OMEGA), ("s", C_S), ("tau", C_TAU),
+            ("F", C_F), ("F_hat", C_F_HAT), ("R", C_R), ("FR", C_FR),
+        )
+        for i in range(4)
+    },
+}  # fmt: skip
 
 # Accumulators (also the tail of every sample row, at offset N_SIG).
 A_ISE, A_IAE, A_ITAE = 0, 4, 8  # each over (e_x, e_y, e_theta, e_p)

@@ -39,23 +39,7 @@ from .recorder import Recorder
 from .scenarios import trajectory_array
 
 CHUNK = 20_000  # steps per kernel call at most (bounds the full-rate digest buffer)
-SIGNAL_NAMES = [
-    "X",
-    "Y",
-    "theta",
-    "Xd",
-    "Yd",
-    "thetad",
-    "Xref",
-    "Yref",
-    "thetaref",
-    "EX",
-    "EY",
-    "Etheta",
-    "e_x",
-    "e_y",
-    "e_theta",
-] + [f"{name}{i}" for name in ("omega_d", "omega", "s", "tau", "F", "F_hat", "R", "FR") for i in range(1, 5)]
+SIGNAL_NAMES = sorted(K.SIGNAL_COLUMNS, key=K.SIGNAL_COLUMNS.get)  # sample columns 1 .. N_SIG - 1, in order
 NO_RECOVERY = (
     "a diverged lane does not recover by itself: change the gain, then restart the lane (it starts again from its "
     "start state at the current time) or reset the run"
