@@ -267,9 +267,9 @@ class Simulation(Disturbed):
             k = k0 + steps
             m = n - steps if lane.kernel_steps or steps else 1  # the lane's first call is step 0 alone
             t0 = time.perf_counter()
+            noise = self._dist_noise(lane, k, m)
             done, samp, b, n_checks, pending = advance_checked(
-                k, m, every, not pending, self.dt, kernel, margin, self._dist_noise(lane, k, m), checks, qw[steps:],
-                rows[n_samp:],
+                k, m, every, not pending, self.dt, kernel, margin, noise, checks, qw[steps:], rows[n_samp:]
             )
             elapsed = time.perf_counter() - t0
             if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
