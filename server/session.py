@@ -305,6 +305,9 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
 
 COMMANDS: dict[str, Callable[..., Any]] = {
     "set": Session._cmd_set,
+    "restart_lane": Session._cmd_restart_lane,
+    "disturb": Session._cmd_disturb,
+    "breaks": Session._cmd_breaks,
     "transport": Session._cmd_transport,
     "view": Session._cmd_view,
     "lane_add": Session._cmd_lane_add,
