@@ -60,7 +60,7 @@ class DisturbMixin:
         try:
             applied = sim.disturb(disturbance, lanes)
         except ConfigError as exc:
-            raise ApiError("invalid_value", f"{exc.field}: {exc.message}", exc.field, {"text": exc.allowed}) from None
+            raise ApiError("invalid_value", f"{exc.field}: {exc.message}", exc.field, exc.allowed) from None
         self.scheduled.clear()  # as a set: a change made after seeking back drops the later events
         self._announced = len(sim.disturbances)
         msg = self._event(disturbance_event(applied, sim.dt), cid, origin)

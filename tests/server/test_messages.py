@@ -48,7 +48,9 @@ MESSAGES = _members(ServerMessage)
 def test_the_union_tells_the_messages_apart():
     """One model per ``type`` (and per event ``kind``)."""
     kinds = [m.model_fields["kind"].default for m in _members(EventMessage)]
-    assert sorted(kinds) == ["lane", "reset", "set", "status", "subscribe", "transport", "view"]
+    assert sorted(kinds) == [
+        "break", "breaks", "disturb", "lane", "reset", "restart", "set", "status", "subscribe", "transport", "view"
+    ]  # fmt: skip
     types = {m.model_fields["type"].annotation.__args__[0] for m in MESSAGES}
     assert types == {"hello", "resync", "frame", "rules", "plan", "reference", "event", "error"}
 
@@ -95,6 +97,16 @@ def test_every_message_sent_is_a_member_of_the_union(live, http):
         ws.until(of_type("event", cid="pa"))
         ws.send(type="set", cid="bad", scope="lane", lane=0, path="Mt1", value=0.9)
         ws.until(of_type("error", cid="bad"))
+        ws.send(type="disturb", cid="kick", disturbance={"kind": "kick", "impulse": 5.0})
+        ws.until(of_type("event", kind="disturb"))
+        ws.send(type="restart_lane", cid="re", lane=1)
+        ws.until(of_type("event", kind="restart"))
+        ws.send(type="breaks", cid="br", rule_birth=True)
+        ws.until(of_type("event", kind="breaks"))
+        ws.send(type="step", n=100_000, cid="to-birth")  # the restarted lane grows rules again: a pause
+        ws.until(of_type("event", kind="break"), timeout=60)
+        ws.send(type="breaks", cid="br-off", rule_birth=False)
+        ws.until(of_type("event", cid="br-off"))
         ws.send(type="seek", t=0.1, cid="sk")
         ws.until(of_type("resync"))
         http.patch(f"/api/sessions/{sid}/lanes/1", json={"hidden": True})
