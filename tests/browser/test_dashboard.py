@@ -652,7 +652,7 @@ def test_the_page_shows_the_schema_and_the_servers_reference(dashboard, live_ser
     sid = sid_of(dashboard)
     config = RunConfig.model_validate(get_json(f"{live_server}/api/sessions/{sid}")["config"])
     traj = trajectory_array(config.scenario.trajectory)
-    dashboard.wait_for_function(f"() => ({XY_REFERENCE})().then(([x]) => x.length > 0)", timeout=15_000)
+    wait_async(dashboard, f"() => ({XY_REFERENCE})().then(([x]) => x.length > 0)", timeout=15_000)
     xs, ys = dashboard.evaluate(f"() => ({XY_REFERENCE})()")
     x, y, _, _ = sample(traj, np.linspace(0.0, path_span(traj, config.scenario.horizon), len(xs)))
     np.testing.assert_allclose(xs, x, rtol=1e-6, atol=1e-9)
@@ -666,7 +666,5 @@ def test_the_page_shows_the_schema_and_the_servers_reference(dashboard, live_ser
     )
     urllib.request.urlopen(req, timeout=30).close()  # noqa: S310 - the test's own server
     want = float(y[0]) + 0.5
-    dashboard.wait_for_function(
-        f"() => ({XY_REFERENCE})().then(([x, y]) => Math.abs(y[0] - {want}) < 1e-6)", timeout=15_000
-    )
+    wait_async(dashboard, f"() => ({XY_REFERENCE})().then(([x, y]) => Math.abs(y[0] - {want}) < 1e-6)", timeout=15_000)
     assert dashboard.omr_log.console_errors == []

@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from .conftest import ARTIFACTS
+from .conftest import ARTIFACTS, wait_async
 from .test_dashboard import call, sid_of
 from .test_lecture import PAUSE_JS, STOPPED_JS, patch
 
@@ -49,14 +49,15 @@ def test_one_drag_while_running_is_one_change(dashboard, live_server):
         pg.mouse.move(x + 8 * k, y, steps=2)
         pg.wait_for_function(f"() => document.querySelector(\"{CELL} input[type=text]\").value !== '{value}'")
         value = pg.input_value(f"{CELL} input[type=text]")
-        step = pg.wait_for_function(SERVER_HAS_BOX, arg=[sid, CELL, step], timeout=30_000).json_value()
+        step = wait_async(pg, SERVER_HAS_BOX, [sid, CELL, step], timeout=30_000)
     pg.mouse.up()
     final = pg.input_value(f"{CELL} input[type=text]")
-    pg.wait_for_function(
+    wait_async(
+        pg,
         "async (sid) => { const r = await (await fetch(`/api/sessions/${sid}/export.json`)).json();"
         " const k1 = r.events.filter((e) => e.scope === '1' && e.path === 'k1');"
         " return k1.length && !k1.at(-1).drag; }",
-        arg=sid,
+        sid,
         timeout=30_000,
     )
     events = k1_events(live_server, sid)

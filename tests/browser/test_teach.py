@@ -144,12 +144,15 @@ def test_lessons_panel_loads_preset_and_applies_change(dashboard, live_server):
     dashboard.click("#lesson-next")
     assert dashboard.inner_text("#lesson-body h3") == json.loads(files[1].read_text())["title"]
     dashboard.click("#lesson-prev")
+    before = sid_of(dashboard)
     dashboard.click("#lesson-load")
     if dashboard.locator("#confirm[open]").count():
         dashboard.click("#confirm-ok")
     dashboard.wait_for_function(
         f"() => document.getElementById('preset').value === '{first['preset']}'", timeout=20_000
     )
+    # a new session of the preset (the default preset is already shown: 'apply' waits for the new one)
+    dashboard.wait_for_function(f"() => !location.pathname.includes('/s/{before}')", timeout=30_000)
     dashboard.wait_for_selector("#lesson-apply:enabled", timeout=20_000)
     dashboard.click("#lesson-apply")
     c = first["change"]

@@ -22,17 +22,23 @@ def _text(node: ast.AST, consts: dict[str, str]) -> str:
     return "".join(_text(n, consts) for n in ast.iter_child_nodes(node))
 
 
+def _assigned(tree: ast.AST) -> dict[str, str]:
+    """The literal text of every name assigned in a module."""
+    return {
+        t.id: _text(n.value, {})
+        for n in ast.walk(tree)
+        if isinstance(n, ast.Assign)
+        for t in n.targets
+        if isinstance(t, ast.Name)
+    }
+
+
 def test_no_wait_predicate_returns_a_promise_or_is_an_expression():
+    trees = {path: ast.parse(path.read_text()) for path in sorted(Path(__file__).parent.glob("*.py"))}
+    everywhere = {k: v for tree in trees.values() for k, v in _assigned(tree).items()}  # imported constants
     bad = []
-    for path in sorted(Path(__file__).parent.glob("*.py")):
-        tree = ast.parse(path.read_text())
-        consts = {
-            t.id: _text(n.value, {})
-            for n in ast.walk(tree)
-            if isinstance(n, ast.Assign)
-            for t in n.targets
-            if isinstance(t, ast.Name)
-        }
+    for path, tree in trees.items():
+        consts = {**everywhere, **_assigned(tree)}
         for node in ast.walk(tree):
             if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "wait_for_function" and node.args:
                 text = _text(node.args[0], consts)

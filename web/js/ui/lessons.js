@@ -61,11 +61,14 @@ export function createLessonPanel(el, io) {
     const l = lessons[k];
     const here = io.preset() === l.preset;
     const loadBtn = h("button", { className: here ? "small" : "small primary", id: "lesson-load", textContent: here ? "reload this preset" : "load this preset" });
-    loadBtn.onclick = () => loadPreset(l).catch((e) => notify("error", `Could not load the preset: ${errorText(e)}`));
     loadBtn.disabled = !io.canControl();
     const c = l.change;
     const apply = c && h("button", { className: "small primary", id: "lesson-apply", textContent: "apply this change", disabled: !here || !io.canControl(),
       title: here ? "Send this change to the running session" : "Load the lesson's preset first" });
+    loadBtn.onclick = () => {
+      if (apply) apply.disabled = true; // until the new session is shown (a change now would go to the old one)
+      loadPreset(l).catch((e) => notify("error", `Could not load the preset: ${errorText(e)}`)).finally(() => show(k));
+    };
     if (apply) apply.onclick = () => {
       io.set(c);
       if (l.chart) io.showChart(l.chart);
