@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 ELEVATION = math.radians(58.0)  # oblique views: camera elevation above the ground plane
-MARGIN = 1.18  # the box fills 1/MARGIN of the view
+MARGIN = 1.1  # the box fills 1/MARGIN of the view (a thin reference beside a far start still gets half the view)
 MIN_HALF = 0.12  # smallest half-extent framed [m] (a lone robot still shows its surroundings)
 TOP_TILT = 1e-3  # top-down: horizontal offset per metre of height (look direction not parallel to +z)
 FOLLOW_DISTANCE = 1.6  # follow view: camera distance from the robot at display scale 1 [m]
