@@ -11,6 +11,7 @@ from typing import Any
 
 import msgspec
 import numpy as np
+from numba import njit
 
 from omr_core.margin import RATE_LIMIT, alarm_rho
 from omr_core.trajectories import path_span, period, sample
@@ -60,17 +61,55 @@ def significant(x: np.ndarray, digits: int | np.ndarray) -> np.ndarray:
 
     ``digits`` may be an array broadcast against ``x`` (e.g. one count per column). Non-finite entries stay
     non-finite (the encoder writes them as ``null``); magnitudes below about 1e-290 become 0.
+
+    One compiled call that keeps the GIL: the dozen numpy operations it replaces each released and re-took
+    the GIL on a frame's block, and with ten sessions those hand-offs cost a quarter of a tick's CPU time
+    (``benchmarks/load_server.py``; README, Performance).
     """
-    with np.errstate(all="ignore"):
-        k = np.floor(np.log10(np.abs(x)))
-        k[~np.isfinite(k)] = 0.0  # x = 0 or non-finite: k = digits - 1, any scale leaves x as it is
-        k = (digits - 1) - np.clip(k, -290.0, 290.0)
-        s = 10.0 ** np.abs(k)  # an exact power of ten up to 1e22, so x·s or x/s rounds once
-        out = np.round(x * s) / s
-        big = k < 0  # |x| ≥ 10**digits: divide by the scale instead (rare)
-        if big.any():
-            out[big] = np.round(x[big] / s[big]) * s[big]
-        return out
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    d = np.ascontiguousarray(np.broadcast_to(np.asarray(digits, dtype=np.int64), x.shape))
+    return _significant(x.reshape(-1), d.reshape(-1)).reshape(x.shape)
+
+
+_POW10 = 10.0 ** np.arange(23)  # 1, 10, …, 1e22: the powers of ten a double holds exactly
+
+
+@njit(cache=True)
+def _significant(x: np.ndarray, digits: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """The loop of :func:`significant`.
+
+    The decimal exponent ``e`` from ``log10`` is checked against ``10**e``, so it does not hang on the last bit
+    of the logarithm. The scale ``s = 10**|k|`` is exact up to 1e22, so ``x·s`` (or ``x/s``) rounds once.
+    """
+    out = np.empty_like(x)
+    for i in range(x.size):
+        v = x[i]
+        a = abs(v)
+        if not np.isfinite(v) or a == 0.0:
+            out[i] = v
+            continue
+        e = int(min(max(np.floor(np.log10(a)), -290.0), 290.0))
+        if -290 < e < 290 and a < _pow10(e):
+            e -= 1
+        elif -290 < e < 289 and a >= _pow10(e + 1):
+            e += 1
+        k = digits[i] - 1 - e
+        s = _pow10(abs(k))
+        out[i] = np.round(v * s) / s if k >= 0 else np.round(v / s) * s
+    return out
+
+
+@njit(cache=True, inline="always")
+def _pow10(n: int) -> float:  # pragma: no cover - compiled
+    """10**n, from the table of exact powers where it holds it."""
+    if 0 <= n < _POW10.size:
+        return _POW10[n]
+    if -_POW10.size < n < 0:
+        return 1.0 / _POW10[-n]
+    return 10.0**n
+
+
+_significant(np.zeros(1), np.ones(1, dtype=np.int64))  # compile (or load the cache) at import, not in a frame
 
 
 def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
