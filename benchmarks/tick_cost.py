@@ -58,8 +58,10 @@ def run(n: int, seconds: float) -> dict[str, float]:
         clock.wrap(s)
         loop.call_soon_threadsafe(s.hub.add, Client(None, "edit", 10**9), "{}")
 
+    stop = threading.Event()
+
     async def drain() -> None:
-        while True:
+        while not stop.is_set():
             for s in sessions:
                 for c in list(s.hub.clients.values()):
                     c.queue.clear()
@@ -76,7 +78,8 @@ def run(n: int, seconds: float) -> dict[str, float]:
     process = (time.process_time() - c0) / (time.perf_counter() - w0)
     for s in sessions:
         s.stop()
-    drainer.cancel()
+    stop.set()
+    drainer.result(5)
     loop.call_soon_threadsafe(loop.stop)
     cpu, wall = np.array(clock.cpu), np.array(clock.wall)
     return {

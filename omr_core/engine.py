@@ -39,6 +39,7 @@ from .recorder import Recorder
 from .scenarios import trajectory_array
 
 CHUNK = 20_000  # steps per kernel call at most (bounds the full-rate digest buffer)
+_COUNT = np.arange(CHUNK + 1)  # 0, 1, 2, …: sliced per chunk (np.arange releases the GIL, a slice does not)
 SIGNAL_NAMES = sorted(K.SIGNAL_COLUMNS, key=K.SIGNAL_COLUMNS.get)  # sample columns 1 .. N_SIG - 1, in order
 NO_RECOVERY = (
     "a diverged lane does not recover by itself: change the gain, then restart the lane (it starts again from its "
@@ -239,7 +240,7 @@ class Simulation(Disturbed):
     def _append_samples(self, k0: int, m: int, rows: np.ndarray) -> None:
         """Hand the chunk's m sample rows of every lane to the recorder as one block (t, then lane columns)."""
         block = np.empty((m, 1 + len(self.lanes) * (K.N_COL - 1)))
-        block[:, 0] = (k0 + self.decim * np.arange(m) + (-k0) % self.decim) * self.dt
+        block[:, 0] = (k0 + self.decim * _COUNT[:m] + (-k0) % self.decim) * self.dt
         for j in range(len(self.lanes)):
             block[:, 1 + j * (K.N_COL - 1) : 1 + (j + 1) * (K.N_COL - 1)] = rows[j, :m, 1:]
         self.recorder.append(block)
@@ -600,9 +601,10 @@ class Simulation(Disturbed):
         """Per wheel: the input ω_i and the ids of the rules accessed at the last step."""
         r = self.lanes[lane].rules
         out = []
-        for i in range(4):
-            pos = r["acc_idx"][i, : r["acc_n"][i]]
-            out.append({"omega": float(self.lanes[lane].state[3 + i]), "ids": r["rule_id"][i, pos].tolist()})
+        for i in range(4):  # scalar indexing: numpy's fancy indexing releases the GIL even for three elements
+            ids = r["rule_id"][i]
+            pos = r["acc_idx"][i, : r["acc_n"][i]].tolist()
+            out.append({"omega": float(self.lanes[lane].state[3 + i]), "ids": [int(ids[p]) for p in pos]})
         return out
 
     def metrics(self, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:

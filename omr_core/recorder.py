@@ -33,6 +33,7 @@ class Recorder:
         self.n = 0
         self.appended = 0
         self._max_cols = np.asarray(max_cols, dtype=np.int64)
+        self._count = np.arange(capacity, dtype=np.int64)  # 0, 1, 2, …, sliced per append (see append)
 
     @property
     def rows(self) -> np.ndarray:
@@ -40,14 +41,18 @@ class Recorder:
         return self.data[: self.n]
 
     def append(self, block: np.ndarray) -> None:
-        """Append rows (shape (m, n_cols)), thinning the oldest half whenever the buffer fills."""
+        """Append rows (shape (m, n_cols)), thinning the oldest half whenever the buffer fills.
+
+        Called at every chunk of a live session: it avoids ``np.arange``, which releases the GIL (with many
+        session threads each release is a hand-off; ``benchmarks/tick_cost.py``).
+        """
         start = 0
         while start < len(block):
             if self.n == len(self.data):
                 self._thin_oldest_half()
             take = min(len(block) - start, len(self.data) - self.n)
             self.data[self.n : self.n + take] = block[start : start + take]
-            self.seq[self.n : self.n + take] = np.arange(self.appended, self.appended + take)
+            self.seq[self.n : self.n + take] = self.appended + self._count[:take]
             self.n += take
             self.appended += take
             start += take
@@ -79,5 +84,7 @@ class Recorder:
         next_seq : int
             The sequence number to ask for next.
         """
-        i = int(np.searchsorted(self.seq[: self.n], seq))
+        i = self.n - (self.appended - seq)  # the newest rows are never thinned: their numbers run on
+        if not (0 <= i <= self.n and (i == self.n or self.seq[i] == seq)):
+            i = int(np.searchsorted(self.seq[: self.n], seq))
         return self.data[i : self.n].copy(), self.appended

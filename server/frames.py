@@ -66,8 +66,9 @@ def significant(x: np.ndarray, digits: int | np.ndarray) -> np.ndarray:
     the GIL on a frame's block, and with ten sessions those hand-offs cost a quarter of a tick's CPU time
     (``benchmarks/load_server.py``; README, Performance).
     """
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    d = np.ascontiguousarray(np.broadcast_to(np.asarray(digits, dtype=np.int64), x.shape))
+    x = np.array(x, dtype=np.float64, order="C")  # a writable copy: one compiled signature serves every call
+    d = np.empty(x.shape, dtype=np.int64)
+    d[...] = digits
     return _significant(x.reshape(-1), d.reshape(-1)).reshape(x.shape)
 
 
@@ -76,27 +77,41 @@ _POW10 = 10.0 ** np.arange(23)  # 1, 10, …, 1e22: the powers of ten a double h
 
 @njit(cache=True)
 def _significant(x: np.ndarray, digits: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """The loop of :func:`significant`.
-
-    The decimal exponent ``e`` from ``log10`` is checked against ``10**e``, so it does not hang on the last bit
-    of the logarithm. The scale ``s = 10**|k|`` is exact up to 1e22, so ``x·s`` (or ``x/s``) rounds once.
-    """
+    """The loop of :func:`significant`."""
     out = np.empty_like(x)
     for i in range(x.size):
-        v = x[i]
-        a = abs(v)
-        if not np.isfinite(v) or a == 0.0:
-            out[i] = v
-            continue
-        e = int(min(max(np.floor(np.log10(a)), -290.0), 290.0))
-        if -290 < e < 290 and a < _pow10(e):
-            e -= 1
-        elif -290 < e < 289 and a >= _pow10(e + 1):
-            e += 1
-        k = digits[i] - 1 - e
-        s = _pow10(abs(k))
-        out[i] = np.round(v * s) / s if k >= 0 else np.round(v / s) * s
+        out[i] = _round_significant(x[i], digits[i])
     return out
+
+
+@njit(cache=True)
+def _columns(rows: np.ndarray, index: np.ndarray, digits: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """``significant(rows[:, index], digits).T`` in one compiled call (numpy's gather would release the GIL)."""
+    out = np.empty((index.size, rows.shape[0]))
+    for c in range(index.size):
+        for r in range(rows.shape[0]):
+            out[c, r] = _round_significant(rows[r, index[c]], digits[c])
+    return out
+
+
+@njit(cache=True, inline="always")
+def _round_significant(v: float, digits: int) -> float:  # pragma: no cover - compiled
+    """``v`` to ``digits`` significant digits.
+
+    The decimal exponent ``e`` from ``log10`` is checked against ``10**e``, so it does not hang on the last bit
+    of the logarithm. The scale ``s = 10**|k|`` is exact up to 1e22, so ``v·s`` (or ``v/s``) rounds once.
+    """
+    a = abs(v)
+    if not np.isfinite(v) or a == 0.0:
+        return v
+    e = int(min(max(np.floor(np.log10(a)), -290.0), 290.0))
+    if -290 < e < 290 and a < _pow10(e):
+        e -= 1
+    elif -290 < e < 289 and a >= _pow10(e + 1):
+        e += 1
+    k = digits - 1 - e
+    s = _pow10(abs(k))
+    return np.round(v * s) / s if k >= 0 else np.round(v / s) * s
 
 
 @njit(cache=True, inline="always")
@@ -109,7 +124,8 @@ def _pow10(n: int) -> float:  # pragma: no cover - compiled
     return 10.0**n
 
 
-_significant(np.zeros(1), np.ones(1, dtype=np.int64))  # compile (or load the cache) at import, not in a frame
+_significant(np.zeros(1), np.ones(1, dtype=np.int64))  # compile (or load the caches) at import, not in a frame
+_columns(np.zeros((1, 1)), np.zeros(1, dtype=np.int64), np.ones(1, dtype=np.int64))
 
 
 def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.ndarray | None) -> str:
@@ -118,8 +134,8 @@ def frame_text(base: dict[str, Any], layout: Layout, rows: np.ndarray, keep: np.
     Samples are written with 7 significant digits (``t`` with 10), which is what a chart can show and
     halves the message; exports keep every bit. A non-finite sample is written as ``null``.
     """
-    block = rows[:, layout.index] if keep is None else rows[keep][:, layout.index]
-    samples = dict(zip(layout.names, significant(block, layout.digits).T.tolist(), strict=True))
+    block = np.ascontiguousarray(rows if keep is None else rows[keep], dtype=np.float64)
+    samples = dict(zip(layout.names, _columns(block, layout.index, layout.digits).tolist(), strict=True))
     return dumps({**base, "samples": samples})
 
 

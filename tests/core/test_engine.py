@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from omr_core import _kernel as K
 from omr_core.checks import wheel_columns as wheel
@@ -146,6 +148,18 @@ def test_recorder_thinning_keeps_window_maxima():
     rec.append(np.column_stack([np.arange(9.0), [0, 5, 1, 1, 1, 1, 1, 1, 1]]))
     assert rec.n < 8 and rec.rows[:, 1].max() == 5
     assert rec.since(7)[0][:, 0].tolist() == [7.0, 8.0]
+
+
+@given(st.lists(st.integers(1, 13), min_size=1, max_size=30), st.integers(0, 200))
+def test_recorder_since_matches_a_search_of_the_sequence_numbers(blocks: list[int], seq: int) -> None:
+    """``since`` (its index found from the newest row's number when it can) equals a search of all numbers."""
+    rec = Recorder(1, 8, [])
+    for m in blocks:
+        rec.append(np.arange(rec.appended, rec.appended + m, dtype=float)[:, None])
+    rows, nxt = rec.since(seq)
+    kept = rec.seq[: rec.n]
+    assert nxt == rec.appended
+    assert rows[:, 0].tolist() == kept[kept >= seq].astype(float).tolist()
 
 
 def test_metrics_match_full_rate_samples():
