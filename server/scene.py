@@ -50,7 +50,7 @@ import numpy as np
 
 from .scene_camera import bounds, fit_view, follow_view
 
-TRAIL_POINTS = 300
+TRAIL_POINTS = 166  # 498 numbers: numpy (ours and viser's) keeps the GIL below 500 (a hand-off per operation above)
 REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
 OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
@@ -113,6 +113,16 @@ def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
 def _spin_wxyz(phi: float) -> tuple[float, float, float, float]:
     """Quaternion of a rotation by ``phi`` about the wheel axle (+y)."""
     return (math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0)
+
+
+def _trail_points(trail: np.ndarray) -> np.ndarray:
+    """A trail's (x, y) rows as ``TRAIL_POINTS`` points just above the ground, padded with its oldest point."""
+    pts = np.empty((TRAIL_POINTS, 3), np.float32)
+    pad = TRAIL_POINTS - len(trail)
+    pts[pad:, :2] = trail
+    pts[:pad, :2] = trail[0]
+    pts[:, 2] = 0.004
+    return np.nan_to_num(pts, copy=False)
 
 
 def speed_colour(omega: float) -> tuple[int, int, int]:
@@ -493,9 +503,7 @@ class SessionScene:
                 err = np.array([[[x, y, z], [x + g * ex, y + g * ey, z]]], dtype=np.float32)
                 pts = None
                 if trail and len(v.trail):
-                    tr = np.nan_to_num(np.asarray(v.trail, dtype=np.float64)[-TRAIL_POINTS:])
-                    pad = np.repeat(tr[:1], TRAIL_POINTS - len(tr), axis=0)
-                    pts = np.column_stack([np.vstack([pad, tr]), np.full(TRAIL_POINTS, 0.004)]).astype(np.float32)
+                    pts = _trail_points(np.asarray(v.trail)[-TRAIL_POINTS:])
                 colours = [speed_colour(w) for w in omega]
                 prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, colours, turns))
             self._first = False

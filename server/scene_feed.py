@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -9,7 +10,7 @@ import numpy as np
 
 from omr_core.trajectories import path_span, sample
 
-from .scene import LAYERS, LaneStyle, LaneView, PlanView, SessionScene
+from .scene import LAYERS, TRAIL_POINTS, LaneStyle, LaneView, PlanView, SessionScene
 
 if TYPE_CHECKING:
     from .session import Session
@@ -128,14 +129,15 @@ class SceneFeed:
         rate = sim.config.scenario.record_rate
         k = max(2, int(self.trail_seconds * rate)) if self.trail_seconds > 0 else 1
         recent = rows[-k:]
-        recent = recent[::-1][:: max(1, len(recent) // 300)][::-1]  # ≤ ~300 trail points, newest kept
+        recent = recent[::-1][:: max(1, math.ceil(len(recent) / TRAIL_POINTS))][::-1]  # newest kept
         views = []
         for j, lane in enumerate(sim.lanes):
             st = lane.state
             ix, iy, ixr, iyr = self._columns[j]
             if len(recent):
                 xref, yref = recent[-1, ixr], recent[-1, iyr]
-                tr = recent[:, [ix, iy]] if trail else np.zeros((0, 2))
+                tr = np.zeros((len(recent) if trail else 0, 2))
+                tr[:, 0], tr[:, 1] = recent[: len(tr), ix], recent[: len(tr), iy]  # no fancy index: keeps the GIL
             else:
                 xref, yref, tr = st[0], st[1], np.zeros((0, 2))
             views.append(
