@@ -70,6 +70,19 @@ class DisturbMixin:
             self._flush_frame()
         return msg
 
+    def _kick_from_scene(self, kick: Any, lanes: list[int] | None) -> None:
+        """Apply a kick dragged in the 3D view (any thread: :attr:`SessionScene.kick_sink`), as ``disturb``.
+
+        The event reaches every page like a panel kick's; a refusal (e.g. a finished run) goes to every
+        client as an ``error`` without ``cid`` (the drag had no request id).
+        """
+        self.submit("disturb", disturbance=kick, lanes=lanes).add_done_callback(self._scene_kick_done)
+
+    def _scene_kick_done(self, fut: Any) -> None:
+        exc = fut.exception()
+        if isinstance(exc, ApiError):
+            self._broadcast({"type": "error", "cid": None, **exc.to_dict()})
+
     def _announce_disturbances(self) -> None:
         """Send an event for each disturbance the engine applied since the last call (a schedule's)."""
         sim = self.sim

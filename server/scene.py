@@ -1,6 +1,7 @@
 """The 3D scene of one session: a viser server on 127.0.0.1 with an OS-chosen port (design.md §5).
 
-The scene is watch-only (no viser GUI controls); every control lives in the page. The session's worker
+The scene has no viser GUI controls; every control lives in the page, except one gesture: an editor's drag
+from a robot kicks it (:mod:`server.scene_kick`, through :attr:`SessionScene.kick_sink`). The session's worker
 thread builds a :class:`LaneView` per lane from the simulation (numbers only, no viser types) and calls
 :meth:`SessionScene.update` at most ``scene_rate`` times per second; each update is one ``server.atomic()``
 block that reuses node names, so viser's buffer stays bounded.
@@ -44,11 +45,15 @@ import contextlib
 import io
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from omr_core.disturbances import Kick
+
 from .scene_camera import bounds, fit_view, follow_view
+from .scene_kick import LANE_ONLY, drag_kick
 
 TRAIL_POINTS = 300
 REF_SEGMENTS = 400
@@ -194,6 +199,7 @@ class SessionScene:
         self.follow_lane = 0
         self._poses: list[tuple[float, float]] = []
         self._followed: tuple[float, float] | None = None
+        self.kick_sink: Callable[[Kick, list[int] | None], None] | None = None  # where a drag's kick goes
         self.server.on_client_connect(self._on_connect)
 
     # --- structure ---------------------------------------------------------------------------------------
@@ -230,6 +236,7 @@ class SessionScene:
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
                 body = self._build_robot(p, rgb)
+                self._draggable(j, body)
                 trail = s.add_point_cloud(
                     f"{p}/trail",
                     points=np.zeros((TRAIL_POINTS, 3), np.float32),
@@ -301,6 +308,7 @@ class SessionScene:
         with self.server.atomic():
             for j, nodes in enumerate(self._lanes):
                 nodes.update(self._build_robot(f"/lane{j}", nodes["rgb"]))
+                self._draggable(j, nodes)
                 nodes["colours"] = [speed_colour(0.0)] * 4
         self._first = True  # the new wheels get their spin angle and colour on the next update
 
@@ -452,6 +460,21 @@ class SessionScene:
                 position=(0.0, 0.0, 0.85 * R),
             )
         return {"robot": robot, "chassis": chassis, "outline": outline, "wheels": wheels, "tyres": tyres}
+
+    def _draggable(self, j: int, nodes: dict[str, object]) -> None:
+        """Let lane ``j``'s chassis and tyres be dragged: a drag's end is a kick (:mod:`server.scene_kick`)."""
+
+        async def on_drag(event) -> None:  # noqa: ANN001 - a viser SceneNodeDragEvent; runs on viser's loop
+            sink = self.kick_sink
+            if event.phase != "end" or sink is None:
+                return
+            kick = drag_kick(event.start_position, event.end_position)
+            if kick is not None:
+                sink(kick, [j] if event.modifier == LANE_ONLY else None)
+
+        for node in (nodes["chassis"], *nodes["tyres"]):
+            node.on_drag("left")(on_drag)
+            node.on_drag("left", modifier=LANE_ONLY)(on_drag)
 
     def set_hidden(self, lane: int, hidden: bool) -> None:
         """Hide or show one lane."""

@@ -72,6 +72,8 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.hub = Hub(self._request_resync, settings.client_timeout)
         self.outbox = Outbox(loop)
         self.feed = SceneFeed(scene)
+        if scene is not None:
+            scene.kick_sink = self._kick_from_scene
         self.sim = Simulation(config)
         self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)

@@ -2,9 +2,14 @@
 
 ``GET /viewer/{sid}/`` serves the ``index.html`` shipped in the installed viser wheel (self-contained,
 works offline). ``WS /viser-ws/{sid}`` connects a viewer to the session's viser server on 127.0.0.1 (its
-port is never exposed), echoing the ``viser-v…`` subprotocol. Viewer messages that would open a public share
-tunnel (``ShareUrlRequest``) are dropped; the scene has no GUI controls, so a viewer can only move its own
-camera.
+port is never exposed), echoing the ``viser-v…`` subprotocol.
+
+Roles: the viewer socket carries the dashboard socket's credential (``?token=``, :func:`server.api.deps.role_of`;
+a missing or wrong one is closed with 4401 and the reason). A watcher's viewer passes only what a passive
+viewer needs (``PASSIVE``: its camera); its interaction messages (a drag, a click, a GUI update) are dropped,
+so a watch link cannot kick the robot. An editor's interaction messages reach viser on the connection the
+viewer is on (its own, or the shared relay's once attached). Messages that would open a public share tunnel
+(``ShareUrlRequest``) are dropped for everyone.
 
 Fan-out: viser serialises every message batch once per connection, so forty viewers cost forty times one.
 The proxy therefore keeps one shared upstream connection per viser server (a :class:`Relay`) and sends its
@@ -30,12 +35,16 @@ import zstandard
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
 
-from .api.deps import ManagerDep, SessionDep
-from .errors import declared
+from .api.deps import ManagerDep, SessionDep, SettingsDep, role_of
+from .api.ws import UNAUTHORIZED
+from .errors import ApiError, declared
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
 BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
+# What a watcher's viewer may send: its camera (viser counts a client after its first one).
+PASSIVE = frozenset({"ViewerCameraMessage"})
+DRAG = "SceneNodeDragMessage"
 RELAY_RECENT = 32  # batches of the relay kept to find where a joining viewer meets it
 RELAY_QUEUE = 64  # batches waiting for one viewer before it is disconnected (about 3 s at 20 Hz)
 JOIN_TRIES = 200  # batches a viewer compares with the relay's before it stays on its own connection (~10 s)
@@ -43,21 +52,27 @@ _REPLAY_DONE = msgspec.msgpack.encode("ReplayDoneMessage")  # viser's marker aft
 _TIMESTAMP = msgspec.msgpack.encode("timestampSec") + b"\xcb"  # the map key, then a float64
 
 
-def upstream_type(data: bytes | str) -> str | None:
-    """The ``type`` of a viewer message, or None if it is not a well-formed msgpack object."""
+def upstream_message(data: bytes | str | None) -> dict | None:
+    """A viewer message as a map with a string ``type``, or None if it is not a well-formed msgpack one."""
     if not isinstance(data, bytes):
         return None
     try:
         msg = msgspec.msgpack.decode(data)
     except msgspec.DecodeError:
         return None
-    return msg.get("type") if isinstance(msg, dict) and isinstance(msg.get("type"), str) else None
+    return msg if isinstance(msg, dict) and isinstance(msg.get("type"), str) else None
 
 
-def allowed_upstream(data: bytes | str) -> bool:
-    """Whether a message from the viewer may reach viser (malformed ones are dropped too)."""
-    kind = upstream_type(data)
-    return kind is not None and kind not in BLOCKED
+def permitted(msg: dict | None, role: str) -> bool:
+    """Whether a decoded viewer message (:func:`upstream_message`) of a ``role`` viewer may reach viser."""
+    if msg is None or msg["type"] in BLOCKED:
+        return False
+    return role == "control" or msg["type"] in PASSIVE
+
+
+def allowed_upstream(data: bytes | str | None, role: str = "control") -> bool:
+    """Whether a message from a viewer of ``role`` may reach viser (malformed ones are dropped too)."""
+    return permitted(upstream_message(data), role)
 
 
 def batch_key(frame: bytes) -> tuple[bytes, bool]:
@@ -88,6 +103,7 @@ class Viewer:
         self.attached = False
         self.closed = False
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
+        self.dragging = False  # a drag is under way on its own connection: no hand-over (it would end the drag)
 
     def put(self, frame: bytes) -> None:
         """Queue a relay batch; a viewer this far behind is closed (its page reconnects)."""
@@ -168,7 +184,9 @@ class Relay:
 
         Tried when the viewer's own connection or the relay receives a batch, whichever comes second.
         """
-        if viewer.attached or len(viewer.keys) < 2 or viewer.closed or self.task is None or self.task.done():
+        if viewer.attached or viewer.dragging or len(viewer.keys) < 2 or viewer.closed:
+            return False
+        if self.task is None or self.task.done():
             return False
         for entry in self.recent:
             if entry[1] is None:
@@ -242,8 +260,12 @@ def viewer(sid: str, session: SessionDep) -> Response:
 
 
 @router.websocket("/viser-ws/{sid}")
-async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
-    """Connect a viewer to the session's viser server: its own connection first, then the shared relay."""
+async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings: SettingsDep) -> None:
+    """Connect a viewer to the session's viser server: its own connection first, then the shared relay.
+
+    A missing or wrong token (server with ``--token``) is accepted and at once closed with 4401 and the
+    reason, as on ``/ws/{sid}``.
+    """
     session = manager.sessions.get(sid)
     port = session.viser_port if session is not None else None
     if port is None:
@@ -251,18 +273,24 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep) -> None:
     protos = [p for p in ws.scope.get("subprotocols", []) if p.startswith("viser-v")]
     if not protos:
         raise WebSocketException(code=status.WS_1002_PROTOCOL_ERROR, reason="viser subprotocol required")
+    try:
+        role = role_of(ws, settings)
+    except ApiError as err:
+        await ws.accept(subprotocol=protos[0])
+        await ws.close(code=UNAUTHORIZED, reason=err.message)
+        return
     refused = manager.admit(sid, "viser")
     if refused:
         await ws.accept(subprotocol=protos[0])
         await ws.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused)
         return
     try:
-        await _proxy(ws, port, protos[0])
+        await _proxy(ws, port, protos[0], role)
     finally:
         manager.release(sid, "viser")
 
 
-async def _proxy(ws: WebSocket, port: int, proto: str) -> None:
+async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
     """The viewer's own connection to viser on ``port`` first, then the shared relay."""
     try:
         up = await _connect(port, proto)
@@ -308,14 +336,18 @@ async def _proxy(ws: WebSocket, port: int, proto: str) -> None:
                 if msg["type"] == "websocket.disconnect":
                     return
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
-                kind = upstream_type(data) if data is not None else None
-                if kind is None or kind in BLOCKED:
+                decoded = upstream_message(data)
+                if not permitted(decoded, role):
                     continue
-                if kind == "ViewerCameraMessage":
+                if decoded["type"] == "ViewerCameraMessage":
                     relay.register(data)
-                if not viewer.attached:  # attached: the camera is the page's own, viser needs none of it
-                    with contextlib.suppress(websockets.ConnectionClosed):
-                        await up.send(data)
+                    if viewer.attached:  # the camera is the page's own: viser needs none of it now
+                        continue
+                elif decoded["type"] == DRAG and not viewer.attached:
+                    viewer.dragging = decoded.get("phase") != "end"
+                target = relay.up if viewer.attached else up
+                if target is not None:
+                    await _send(target, data)
 
     tasks = [asyncio.create_task(own()), asyncio.create_task(upstream()), asyncio.create_task(viewer.sender())]
     try:

@@ -82,6 +82,13 @@ function createViewControls(io) {
     el("label", { className: "inline" }, "size ", size),
     el("span", { className: "scene-layers", title: "Layers" }, ...boxes.map(([, l]) => l)),
   );
+  // The one gesture in the scene (server/scene_kick.py): shown to those whose drag the proxy passes on.
+  const kickHint = el("span", {
+    className: "hint scene-kick-hint", id: "scene-kick-hint", hidden: true,
+    textContent: "Drag from a robot to kick it (every lane; Shift: that lane only)",
+    title: "The drag's direction is the kick's direction; its length its size (10 N·s per metre, at most the Disturb panel's bound). Recorded in the run like a panel kick.",
+  });
+  bar.append(kickHint);
   const send = (fields) => io.send("view", fields);
   view.addEventListener("change", () => {
     const [camera, lane] = view.value.split(":");
@@ -110,6 +117,7 @@ function createViewControls(io) {
     for (const [b] of boxes) if (typeof v[b.dataset.key] === "boolean") b.checked = v[b.dataset.key];
     const ctl = io.canControl();
     for (const c of [view, look, size, ...boxes.map(([b]) => b)]) c.disabled = !ctl;
+    kickHint.hidden = !ctl;
   }
   return { bar, setView };
 }
@@ -171,7 +179,9 @@ export function createSceneView(io = null) {
 
   /** Point the iframe at a session's viser client (its first camera is the server's view, docs/protocol.md §6). */
   function show(sid) {
-    const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
+    // the dashboard socket's credential: the proxy passes a watcher's camera only (docs/protocol.md §6)
+    const token = io?.token ? `?token=${encodeURIComponent(io.token)}` : "";
+    const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}${token}`;
     if (f.dataset.sid === sid) return;
     f.dataset.sid = sid;
     $("scene-msg").hidden = false;
