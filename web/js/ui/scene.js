@@ -85,8 +85,8 @@ function createViewControls(io) {
   // The one gesture in the scene (server/scene_kick.py): shown to those whose drag the proxy passes on.
   const kickHint = el("span", {
     className: "hint scene-kick-hint", id: "scene-kick-hint", hidden: true,
-    textContent: "Drag from a robot to kick it (every lane; Shift: that lane only)",
-    title: "The drag's direction is the kick's direction; its length its size (10 N·s per metre, at most the Disturb panel's bound). Recorded in the run like a panel kick.",
+    textContent: "drag a robot to kick",
+    title: "Drag from a robot in the 3D view to kick every lane (Shift-drag: that lane only). The drag's direction is the kick's direction, its length on the ground its size (10 N·s per metre, at most the Disturb panel's bound). Recorded in the run like a panel kick.",
   });
   bar.append(kickHint);
   const send = (fields) => io.send("view", fields);

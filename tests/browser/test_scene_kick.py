@@ -1,0 +1,93 @@
+"""Kick by click-and-drag in the 3D view (issue 13), in Debian's Chromium with a token server: the editor's
+drag from a robot kicks every lane and the page lists it like a panel kick; the same drag on a watch link
+reaches nothing (the proxy passes a watcher's camera only)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+from .conftest import CONTROL_TOKEN, WATCH_TOKEN, wait_dashboard
+from .test_dashboard import call, open_with
+
+pytestmark = pytest.mark.browser
+
+READY = """() => { const w = document.getElementById('scene').contentWindow;
+  return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/chassis']); }"""
+# the chassis centre and a point 0.3 m further along world +x, in the page's pixels
+SCREEN = """() => { const f = document.getElementById('scene'); const m = f.contentWindow.__viserMutable;
+  const node = m.nodeRefFromName['/lane0/robot/chassis']; const ref = m.nodeRefFromName['/reference'];
+  node.updateMatrixWorld(true); ref.updateMatrixWorld(true); m.camera.updateMatrixWorld(true);
+  const V = m.camera.position.constructor; const box = f.getBoundingClientRect();
+  const c = new V().setFromMatrixPosition(node.matrixWorld);
+  const world = c.clone().applyMatrix4(ref.matrixWorld.clone().invert());
+  const along = world.add(new V(0.3, 0, 0)).applyMatrix4(ref.matrixWorld);
+  const px = (p) => { const q = p.clone().project(m.camera);
+    return [box.left + (q.x + 1) / 2 * box.width, box.top + (1 - q.y) / 2 * box.height]; };
+  return [px(c), px(along)]; }"""
+PASSIVE_NOTE = "Unable to preventDefault inside passive event listener invocation."
+RECENT = "(n) => document.querySelectorAll('#disturb-recent li').length >= n"
+
+
+def settled(pg, timeout: float = 30.0) -> list[list[float]]:
+    """SCREEN once the camera has stopped moving (two reads 0.2 s apart within half a pixel)."""
+    deadline = time.monotonic() + timeout
+    last = pg.evaluate(SCREEN)
+    while True:
+        pg.wait_for_timeout(200)
+        now = pg.evaluate(SCREEN)
+        if max(abs(a - b) for p, q in zip(now, last, strict=True) for a, b in zip(p, q, strict=True)) < 0.5:
+            return now
+        assert time.monotonic() < deadline, f"the camera kept moving: {last} → {now}"
+        last = now
+
+
+def drag_from_robot(pg, pixels: float = 120.0) -> None:
+    """Press on lane 0's chassis and drag ``pixels`` along the screen image of world +x, then release."""
+    (x0, y0), (x1, y1) = settled(pg)
+    box = pg.locator("#scene").bounding_box()
+    assert box["x"] < x0 < box["x"] + box["width"] and box["y"] < y0 < box["y"] + box["height"], (x0, y0, box)
+    n = math.hypot(x1 - x0, y1 - y0)
+    ux, uy = (x1 - x0) / n, (y1 - y0) / n
+    pg.mouse.move(x0, y0)
+    pg.mouse.down()
+    pg.mouse.move(x0 + ux * pixels, y0 + uy * pixels, steps=15)
+    pg.mouse.up()
+
+
+def test_an_editors_drag_kicks_a_watchers_does_not(browser, token_server):
+    sid = call(token_server, "POST", "/api/sessions", {"preset": "fig8_figure_eight"}, token=CONTROL_TOKEN)["id"]
+    view = {"camera": "follow", "follow_lane": 0, "robot_scale": 0.25}  # lane 0 in the middle, big enough
+    call(token_server, "POST", f"/api/sessions/{sid}/view", view, token=CONTROL_TOKEN)
+    contexts = []
+    try:
+        ctx, watcher = open_with(browser, token_server, f"/s/{sid}?token={WATCH_TOKEN}")
+        contexts.append(ctx)
+        wait_dashboard(watcher)
+        watcher.wait_for_function(READY, timeout=60_000)  # the watch token got the viewer in
+        assert watcher.locator("#scene-kick-hint").is_hidden()
+        drag_from_robot(watcher)
+
+        ctx, editor = open_with(browser, token_server, f"/s/{sid}?token={CONTROL_TOKEN}")
+        contexts.append(ctx)
+        wait_dashboard(editor)
+        editor.wait_for_function(READY, timeout=60_000)
+        assert editor.locator("#scene-kick-hint").is_visible()
+        drag_from_robot(editor)
+        editor.wait_for_function(RECENT, arg=1, timeout=30_000)
+        run = call(token_server, "GET", f"/api/sessions/{sid}/export.json", token=CONTROL_TOKEN)
+        (d,) = run["disturbances"]  # the editor's drag only
+        kick = d["disturbance"]
+        assert d["lanes"] == [0, 1] and kick["kind"] == "kick" and 0.0 < kick["impulse"] <= 100.0
+        assert abs(kick["direction"]) < 10.0  # along world +x, as dragged
+        text = editor.evaluate("() => document.getElementById('disturb-recent').textContent")
+        assert f"kick {kick['impulse']:g} N·s" in text and "all lanes" in text
+        watcher.wait_for_function(RECENT, arg=1, timeout=30_000)  # every page shows it, the watcher's too
+        for pg in (editor, watcher):  # Chromium's note on viser's own drag listener is the only console error
+            assert [e for e in pg.omr_log.console_errors if not e.startswith(PASSIVE_NOTE)] == []
+    finally:
+        for ctx in contexts:
+            ctx.close()
+        call(token_server, "DELETE", f"/api/sessions/{sid}", token=CONTROL_TOKEN)
