@@ -86,3 +86,33 @@ def test_a_result_file_opens_again(dashboard, tmp_path):
     assert _wait_done(dashboard).startswith("complete: 4/4")
     assert dashboard.inner_text("#tune-info").startswith("4 rows, 0 diverged")
     assert dashboard.omr_log.console_errors == []
+
+
+def test_robustness_with_chosen_noise_sigma(dashboard, live_server):
+    """The sensor-noise σ fields show the model's defaults and bounds; a σ beyond its bound is refused in the
+    page with the allowed range; the chosen σ reaches the job's spec (and so its result file)."""
+    from .test_dashboard import call
+
+    _open_tab(dashboard)
+    dashboard.select_option("#tune-kind", "robust")
+    assert dashboard.locator("#tune-sigma").is_hidden()
+    dashboard.check("#tune-noise")
+    assert dashboard.locator("#tune-noise-omega").input_value() == "0.05"
+    assert dashboard.get_attribute("#tune-noise-pose", "max") == "0.5"
+    dashboard.fill("#tune-noise-pose", "0.9")
+    dashboard.click("#tune-start")
+    dashboard.wait_for_selector(".toast >> text=σ of X, Y: 0.9 is outside [0, 0.5] m")
+    dashboard.fill("#tune-noise-pose", "0.002")
+    dashboard.fill("#tune-noise-omega", "0.2")
+    dashboard.fill("#tune-count", "2")
+    dashboard.click("#tune-start")
+    assert _wait_done(dashboard, timeout=240_000).startswith("complete: 2/2")
+    (job, *_) = call(live_server, "GET", "/api/tune/jobs")
+    assert job["spec"]["noise"]["sigma"] | {"seed": 0} == {
+        "kind": "noise",
+        "pose": 0.002,
+        "heading": 0.002,
+        "omega": 0.2,
+        "seed": 0,
+    }
+    assert dashboard.omr_log.console_errors == []

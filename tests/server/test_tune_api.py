@@ -101,3 +101,26 @@ def test_options_name_what_a_job_may_use(http):
     k1 = next(p for p in o["parameters"] if p["name"] == "lane.k1")
     assert (k1["minimum"], k1["maximum"], k1["unit"]) == (0.0, 1000.0, "1/s")
     assert {d["name"] for d in o["default_draws"]} >= {"scenario.robot.m", "scenario.initial_pose.X"}
+
+
+def test_robustness_noise_sigma_is_chosen_bounded_and_recorded(http):
+    """The options carry the Noise model's σ bounds; a robustness job's chosen σ reaches its result file (and
+    each sample's factor and seed its row); σ beyond the model's bound is refused before any work."""
+    sigma = http.get("/api/tune/options").json()["noise_sigma"]["properties"]
+    bounds = {k: (sigma[k]["minimum"], sigma[k]["maximum"], sigma[k]["x-unit"]) for k in ("pose", "heading", "omega")}
+    assert bounds == {
+        "pose": (0.0, 0.5, "m"),
+        "heading": (0.0, 1.0, "rad"),
+        "omega": (0.0, 100.0, "rad/s"),
+    }
+    chosen = {"pose": 0.003, "heading": 0.0, "omega": 0.2}
+    spec = {"kind": "robust", "samples": 2, "seed": 5, "noise": {"sigma": chosen, "low": 0.5, "high": 2.0}}
+    job = _start(http, spec)
+    assert _wait(http, job["id"])["status"] == "complete"
+    result = load(http.get(f"/api/tune/jobs/{job['id']}/result.json").content)
+    assert result.spec.noise.sigma.model_dump(include=set(chosen)) == chosen
+    factors = {r.params["noise.factor"] for r in result.rows}
+    assert len(factors) == 2 and all(0.5 <= f <= 2.0 for f in factors)
+    too_big = {**spec, "noise": {**spec["noise"], "sigma": {**chosen, "pose": 0.9}}}
+    r = http.post("/api/tune/jobs", json={"spec": too_big, "config": preset_config(http, horizon=0.2)})
+    assert r.status_code == 422 and r.json()["allowed"] is not None and "pose" in r.json()["field"]

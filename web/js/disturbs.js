@@ -27,21 +27,29 @@ export function disturbanceForms(schema) {
   return (union?.oneOf || []).map(({ $ref }) => {
     const model = defs[String($ref).split("/").pop()] || {};
     const kind = model.properties?.kind?.const;
-    const fields = Object.entries(model.properties || {})
-      .filter(([name]) => name !== "kind")
-      .map(([name, p]) => ({
-        name,
-        label: p.title || name,
-        unit: p["x-unit"] || "",
-        min: p.minimum ?? p.exclusiveMinimum ?? -Infinity,
-        max: p.maximum ?? p.exclusiveMaximum ?? Infinity,
-        exclusiveMin: p.exclusiveMinimum !== undefined,
-        integer: p.type === "integer",
-        value: p.default,
-        description: p.description || "",
-      }));
-    return { kind, label: KIND_LABEL[kind] || kind, description: model.description || "", fields };
+    return { kind, label: KIND_LABEL[kind] || kind, description: model.description || "", fields: modelFields(model) };
   });
+}
+
+/**
+ * The numeric fields of one disturbance model's JSON schema (its `kind` left out): name, label, unit, bounds,
+ * default. The Tune view reads the noise σ fields of a robustness job with it too (GET /api/tune/options).
+ * @param {object} model a model's JSON schema (`properties` with `title`, `x-unit`, bounds, `default`)
+ */
+export function modelFields(model) {
+  return Object.entries(model?.properties || {})
+    .filter(([name]) => name !== "kind")
+    .map(([name, p]) => ({
+      name,
+      label: p.title || name,
+      unit: p["x-unit"] || "",
+      min: p.minimum ?? p.exclusiveMinimum ?? -Infinity,
+      max: p.maximum ?? p.exclusiveMaximum ?? Infinity,
+      exclusiveMin: p.exclusiveMinimum !== undefined,
+      integer: p.type === "integer",
+      value: p.default,
+      description: p.description || "",
+    }));
 }
 
 /**

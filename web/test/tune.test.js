@@ -1,6 +1,8 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { colourScale, extent, paretoFront, plotView, pointsOf, specFromForm, sweepGrid } from "../js/tune/model.js";
+import { readFileSync } from "node:fs";
+import { colourScale, extent, noiseFields, paretoFront, plotView, pointsOf, specFromForm, sweepGrid } from "../js/tune/model.js";
+import { checkDisturbance } from "../js/disturbs.js";
 
 const form = {
   kind: "sweep", lane: 1, metric: "rms_e_p", metrics: ["effort"],
@@ -76,10 +78,21 @@ test("the plot view follows the job: heatmap, line, Pareto front, trials, sample
   assert.equal(robust.points[0].colour, "#123456");
 });
 
-test("a robustness form with sensor noise asks for the noise draw (factor range, a seed per sample)", () => {
-  const plain = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3" });
+test("a robustness form with sensor noise asks for the noise draw (its σ, factor range, a seed per sample)", () => {
+  const plain = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3", noise: null });
   assert.equal(plain.noise, undefined);
-  const noisy = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3", noise: true });
-  assert.deepEqual(noisy.noise, { low: 0.5, high: 2 });
+  const sigma = { pose: 0.002, heading: 0.004, omega: 0.1 };
+  const noisy = specFromForm({ ...form, kind: "robust", samples: "8", seed: "3", noise: sigma });
+  assert.deepEqual(noisy.noise, { sigma, low: 0.5, high: 2 });
+  assert.notEqual(noisy.noise.sigma, sigma); // a copy: the form's object is not the spec's
   assert.equal(noisy.seed, 3);
+});
+
+test("the noise σ fields come from the Noise model's schema (bounds, units, defaults), its seed left out", () => {
+  const schema = JSON.parse(readFileSync(new URL("./fixtures/schema.json", import.meta.url))).$defs.Noise;
+  const fields = noiseFields(schema);
+  assert.deepEqual(fields.map((f) => f.name), ["pose", "heading", "omega"]);
+  const omega = fields.find((f) => f.name === "omega");
+  assert.deepEqual([omega.min, omega.max, omega.unit, omega.value], [0, 100, "rad/s", 0.05]);
+  assert.match(checkDisturbance({ fields }, { pose: 0.9, heading: 0, omega: 0 }), /σ of X, Y: 0\.9 is outside \[0, 0\.5\] m/);
 });

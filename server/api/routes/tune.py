@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.requests import HTTPConnection
 
+from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
 from omr_core.tuning.evaluate import DEFAULT_METRICS
 from omr_core.tuning.space import tunable_parameters
@@ -39,13 +40,18 @@ JobDep = Annotated[TuneJob, Depends(get_job)]
 
 @router.get("/options")
 def options() -> dict:
-    """What a job may name: metrics, tunable parameters (with bounds and units), default draws, limits."""
+    """What a job may name: metrics, tunable parameters (bounds, units), default draws, limits, noise σ schema.
+
+    ``noise_sigma`` is the ``Noise`` model's JSON schema (σ bounds, units, defaults) that a robustness job's
+    ``noise.sigma`` follows; the Tune view builds its σ fields from it.
+    """
     return {
         "metrics": list(METRICS),
         "default_metrics": DEFAULT_METRICS,
         "parameters": tunable_parameters(),
         "default_draws": [d.model_dump() for d in DEFAULT_DRAWS],
         "max_points": MAX_POINTS,
+        "noise_sigma": Noise.model_json_schema(),
     }
 
 

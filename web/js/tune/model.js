@@ -1,8 +1,19 @@
 // Pure logic of the Tune view (never touches `document`, tested by node --test): job specifications from
 // the form, the grid of a sweep's rows, colour scales, the Pareto front of a study's trials.
 
-/** The range of the factor on the default sensor-noise σ that a robustness job with noise draws from. */
+import { modelFields } from "../disturbs.js";
+
+/** The range of the factor on the chosen sensor-noise σ that a robustness job with noise draws from. */
 export const NOISE_FACTOR = [0.5, 2];
+
+/**
+ * The σ fields a robustness job's noise takes (pose, heading, omega: the Noise model's bounds, units and
+ * defaults from GET /api/tune/options `noise_sigma`); its seed is drawn per sample, so it is left out.
+ * @param {object} schema the Noise model's JSON schema
+ */
+export function noiseFields(schema) {
+  return modelFields(schema).filter((f) => f.name !== "seed");
+}
 
 /** An axis or range from the form: {name, low, high, steps?, log} → the spec's field shape. */
 function range({ name, low, high, log }) {
@@ -12,9 +23,9 @@ function range({ name, low, high, log }) {
 /**
  * The spec of a job from the form's values.
  * @param {{kind:string, lane:number, params:object[], metric:string, metric2?:string|null, limit?:number|null,
- *          trials?:number, samples?:number, seed?:number, noise?:boolean, metrics:string[]}} f
- *   noise (robustness): sensor noise in every sample, the model's default σ times a factor drawn from
- *   U(NOISE_FACTOR), with a noise seed per sample drawn from the seed
+ *          trials?:number, samples?:number, seed?:number, noise?:Record<string, number>|null, metrics:string[]}} f
+ *   noise (robustness): sensor noise in every sample, these σ (pose [m], heading [rad], omega [rad/s]) times a
+ *   factor drawn from U(NOISE_FACTOR), with a noise seed per sample drawn from the seed; null: exact sensors
  */
 export function specFromForm(f) {
   const metrics = [...new Set([f.metric, ...(f.metric2 ? [f.metric2] : []), ...f.metrics])];
@@ -30,7 +41,7 @@ export function specFromForm(f) {
       constraints, n_trials: Math.round(Number(f.trials)), seed: Math.round(Number(f.seed ?? 0)),
     };
   }
-  const noise = f.noise ? { noise: { low: NOISE_FACTOR[0], high: NOISE_FACTOR[1] } } : {};
+  const noise = f.noise ? { noise: { sigma: { ...f.noise }, low: NOISE_FACTOR[0], high: NOISE_FACTOR[1] } } : {};
   return { kind: "robust", metrics, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)), ...noise };
 }
 

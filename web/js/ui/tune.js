@@ -5,7 +5,8 @@
 
 import { notify, errorText, guard } from "./toast.js";
 import { download } from "./runs.js";
-import { plotView, pointsOf, specFromForm } from "../tune/model.js";
+import { NOISE_FACTOR, noiseFields, plotView, pointsOf, specFromForm } from "../tune/model.js";
+import { checkDisturbance } from "../disturbs.js";
 import { createTunePlot } from "../tune/plot.js";
 import { fmtNum } from "../format.js";
 
@@ -60,7 +61,9 @@ export function createTunePanel(el, io) {
   const limit = h("input", { type: "number", step: "any", placeholder: "none", className: "num" });
   const count = h("input", { type: "number", min: "1", value: "20", className: "num" });
   const seed = h("input", { type: "number", min: "0", value: "0", className: "num" });
-  const noise = h("input", { type: "checkbox", title: "Sensor noise in every sample: the default σ (1 mm, 2 mrad, 0.05 rad/s) times a factor drawn from U(0.5, 2), and a noise seed per sample drawn from the seed" });
+  const noise = h("input", { type: "checkbox", title: `Sensor noise in every sample: the σ below times a factor drawn from U(${NOISE_FACTOR.join(", ")}), and a noise seed per sample drawn from the seed` });
+  const sigmaBox = h("div", { className: "tune-sigma", id: "tune-sigma" });
+  let sigmaFields = [];
   const progress = h("progress", { max: 1, value: 0 });
   const state = h("span", { className: "hint" });
   const info = h("p", { className: "hint tune-info" });
@@ -92,9 +95,31 @@ export function createTunePanel(el, io) {
       field("job", kind), field("lane", lane),
       axesHint, rowsUi[0].el, rowsUi[1].el,
       field("metric", metric), field("2nd objective (Pareto)", metric2), field("peak τ ≤ [N·m]", limit),
-      field("trials / samples", count), field("seed", seed), field("sensor noise", noise),
+      field("trials / samples", count), field("seed", seed), field("sensor noise", noise), sigmaBox,
     );
+    buildSigma();
     showKind();
+  }
+
+  /** One number per σ of the noise model (bounds, unit and default from the server's schema). */
+  function buildSigma() {
+    sigmaFields = noiseFields(options.noise_sigma || {});
+    sigmaBox.replaceChildren(...sigmaFields.map((f) => {
+      const input = h("input", { type: "number", step: "any", className: "num", id: `tune-noise-${f.name}`, name: f.name, value: String(f.value), title: f.description });
+      if (Number.isFinite(f.min)) input.setAttribute("min", String(f.min));
+      if (Number.isFinite(f.max)) input.setAttribute("max", String(f.max));
+      input.addEventListener("keydown", (e) => e.stopPropagation());
+      return field(`${f.label} [${f.unit}]`, input);
+    }));
+  }
+
+  /** The chosen σ (null without noise); a value outside the model's bounds throws with what is allowed. */
+  function readSigma() {
+    if (!noise.checked) return null;
+    const values = Object.fromEntries(sigmaFields.map((f) => [f.name, sigmaBox.querySelector(`[name="${f.name}"]`).valueAsNumber]));
+    const problem = checkDisturbance({ fields: sigmaFields }, values);
+    if (problem) throw new Error(`sensor noise ${problem}`);
+    return values;
   }
 
   function showKind() {
@@ -106,6 +131,7 @@ export function createTunePanel(el, io) {
     metric2.parentElement.hidden = limit.parentElement.hidden = k !== "study";
     count.parentElement.hidden = seed.parentElement.hidden = k === "sweep";
     noise.parentElement.hidden = k !== "robust";
+    sigmaBox.hidden = k !== "robust" || !noise.checked;
   }
 
   function renderLanes() {
@@ -117,7 +143,7 @@ export function createTunePanel(el, io) {
   function readSpec() {
     return specFromForm({
       kind: kind.value, lane: Number(lane.value || 0), params: rowsUi.map((r) => r.read()), metric: metric.value,
-      metric2: metric2.value || null, limit: limit.value, trials: count.value, samples: count.value, seed: seed.value, noise: noise.checked,
+      metric2: metric2.value || null, limit: limit.value, trials: count.value, samples: count.value, seed: seed.value, noise: readSigma(),
       metrics: options.default_metrics,
     });
   }
@@ -217,6 +243,7 @@ export function createTunePanel(el, io) {
     await poll();
   });
   kind.onchange = showKind;
+  noise.onchange = showKind;
   metric.onchange = redraw;
 
   el.append(
