@@ -169,7 +169,7 @@ export function createSceneView(io = null) {
       if (!d || d.getElementById("omr-quiet")) return;
       const st = d.createElement("style");
       st.id = "omr-quiet";
-      // The scene is watch-only and its controls live in the page: hide viser's own panel and notices.
+      // The scene has no viser GUI (its controls live in the page; a drag on a robot kicks): hide viser's panel and notices.
       st.textContent = ".mantine-Notifications-root{display:none!important} canvas ~ .mantine-Paper-root, .mantine-Paper-root:has(.mantine-ScrollArea-root){display:none!important}";
       d.head.append(st);
     } catch {
