@@ -75,6 +75,15 @@ def allowed_upstream(data: bytes | str | None, role: str = "control") -> bool:
     return permitted(upstream_message(data), role)
 
 
+def cancel_drag(drag: dict) -> bytes:
+    """The end of a drag at its grab point (a zero drag: no kick), for a viewer that leaves mid-drag.
+
+    Without it viser ends the drag itself when the connection closes, at the last pointer position, and the
+    scene would kick; on the shared relay that would happen whenever its last viewer leaves.
+    """
+    return msgspec.msgpack.encode({**drag, "phase": "end", "end_position": drag.get("start_position")})
+
+
 def batch_key(frame: bytes) -> tuple[bytes, bool]:
     """What a viser batch says, without its timestamp, and whether it ends a connection's replay.
 
@@ -103,7 +112,7 @@ class Viewer:
         self.attached = False
         self.closed = False
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
-        self.dragging = False  # a drag is under way on its own connection: no hand-over (it would end the drag)
+        self.drag: dict | None = None  # its drag under way (the last message): no hand-over until it ends
 
     def put(self, frame: bytes) -> None:
         """Queue a relay batch; a viewer this far behind is closed (its page reconnects)."""
@@ -184,7 +193,7 @@ class Relay:
 
         Tried when the viewer's own connection or the relay receives a batch, whichever comes second.
         """
-        if viewer.attached or viewer.dragging or len(viewer.keys) < 2 or viewer.closed:
+        if viewer.attached or viewer.drag is not None or len(viewer.keys) < 2 or viewer.closed:
             return False
         if self.task is None or self.task.done():
             return False
@@ -343,8 +352,8 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
                     relay.register(data)
                     if viewer.attached:  # the camera is the page's own: viser needs none of it now
                         continue
-                elif decoded["type"] == DRAG and not viewer.attached:
-                    viewer.dragging = decoded.get("phase") != "end"
+                elif decoded["type"] == DRAG:
+                    viewer.drag = None if decoded.get("phase") == "end" else decoded
                 target = relay.up if viewer.attached else up
                 if target is not None:
                     await _send(target, data)
@@ -361,6 +370,8 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
         for t in tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
+        if viewer.drag is not None:  # left mid-drag: viser would end the drag at the pointer, i.e. kick
+            await _send(relay.up if viewer.attached and relay.up is not None else up, cancel_drag(viewer.drag))
         await up.close()
         await relay.release()
         await _close(ws, 1000, "")

@@ -134,3 +134,29 @@ def test_a_watchers_drag_does_nothing_an_editors_kicks(token_live, monkeypatch):
         ([0, 1], {"kind": "kick", "impulse": 3.0, "direction": 180.0, "yaw_impulse": 0.0}),
         ([1], {"kind": "kick", "impulse": 4.0, "direction": -90.0, "yaw_impulse": 0.0}),
     ]
+
+
+def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live):
+    """A drag started and left (the tab closed before the release) ends at its grab point: once viser has
+    dropped the connection nothing was kicked; the next editor's drag is the run's only disturbance."""
+    with token_live.client(headers={"Authorization": f"Bearer {CONTROL}"}) as http:
+        sid = new_session(http, horizon=30.0)["id"]
+        session = token_live.manager.sessions[sid]
+        clients = session.feed.scene.server.get_clients
+        url = f"{token_live.ws_base}/viser-ws/{sid}?token={CONTROL}"
+        with connect(url, subprotocols=[PROTOCOL]) as leaver:
+            leaver.send(camera_message())
+            wait(lambda: len(clients()) >= 1)
+            start, update, _ = drag("/lane0/robot/chassis", (0.0, 0.0, 0.05), (3.0, 0.0, 0.05))
+            leaver.send(start)
+            leaver.send(update)
+            wait(lambda: session.feed.scene.server.scene._active_drag_handles)  # viser holds the drag
+        wait(lambda: not clients())  # viser dropped the connection (and ended the drag)
+        with connect(url, subprotocols=[PROTOCOL]) as editor:
+            editor.send(camera_message())
+            for m in drag("/lane0/robot/chassis", (0.0, 0.0, 0.05), (0.0, 0.1, 0.05)):
+                editor.send(m)
+            wait(lambda: len(session.sim.disturbances) >= 1)
+        run = http.get(f"/api/sessions/{sid}/export.json").json()
+        http.delete(f"/api/sessions/{sid}")
+    assert [d["disturbance"]["impulse"] for d in run["disturbances"]] == [1.0]
