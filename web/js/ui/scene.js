@@ -82,6 +82,13 @@ function createViewControls(io) {
     el("label", { className: "inline" }, "size ", size),
     el("span", { className: "scene-layers", title: "Layers" }, ...boxes.map(([, l]) => l)),
   );
+  // The one gesture in the scene (server/scene_kick.py): shown to those whose drag the proxy passes on.
+  const kickHint = el("span", {
+    className: "hint scene-kick-hint", id: "scene-kick-hint", hidden: true,
+    textContent: "drag a robot to kick",
+    title: "Drag from a robot in the 3D view to kick every lane (Shift-drag: that lane only). The drag's direction is the kick's direction, its length on the ground its size (10 N·s per metre, at most the Disturb panel's bound). Recorded in the run like a panel kick.",
+  });
+  bar.append(kickHint);
   const send = (fields) => io.send("view", fields);
   view.addEventListener("change", () => {
     const [camera, lane] = view.value.split(":");
@@ -110,6 +117,7 @@ function createViewControls(io) {
     for (const [b] of boxes) if (typeof v[b.dataset.key] === "boolean") b.checked = v[b.dataset.key];
     const ctl = io.canControl();
     for (const c of [view, look, size, ...boxes.map(([b]) => b)]) c.disabled = !ctl;
+    kickHint.hidden = !ctl;
   }
   return { bar, setView };
 }
@@ -161,7 +169,7 @@ export function createSceneView(io = null) {
       if (!d || d.getElementById("omr-quiet")) return;
       const st = d.createElement("style");
       st.id = "omr-quiet";
-      // The scene is watch-only and its controls live in the page: hide viser's own panel and notices.
+      // The scene has no viser GUI (its controls live in the page; a drag on a robot kicks): hide viser's panel and notices.
       st.textContent = ".mantine-Notifications-root{display:none!important} canvas ~ .mantine-Paper-root, .mantine-Paper-root:has(.mantine-ScrollArea-root){display:none!important}";
       d.head.append(st);
     } catch {
@@ -171,7 +179,9 @@ export function createSceneView(io = null) {
 
   /** Point the iframe at a session's viser client (its first camera is the server's view, docs/protocol.md §6). */
   function show(sid) {
-    const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}`;
+    // the dashboard socket's credential: the proxy passes a watcher's camera only (docs/protocol.md §6)
+    const token = io?.token ? `?token=${encodeURIComponent(io.token)}` : "";
+    const ws = `${location.origin.replace(/^http/, "ws")}/viser-ws/${sid}${token}`;
     if (f.dataset.sid === sid) return;
     f.dataset.sid = sid;
     $("scene-msg").hidden = false;
