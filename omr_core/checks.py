@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import trajectories
+from . import metrics, trajectories
 from .kinematics import jacobian_pinv
 from .scenarios import trajectory_array
 
@@ -143,7 +143,7 @@ def turning(sim: Simulation, lane: int, t_end: float = 3.0, rate: float = 1000.0
 
 
 def peak_torque(sim: Simulation, lane: int, t_end: float = 3.0) -> float:
-    """Check P3: peak |τ_i| over [0, t_end], t = 0 included.
+    """Check P3: peak |τ_i| over [0, t_end], t = 0 included: :func:`omr_core.metrics.peak_torque` on that window.
 
     Parameters
     ----------
@@ -159,5 +159,4 @@ def peak_torque(sim: Simulation, lane: int, t_end: float = 3.0) -> float:
     float
         N·m.
     """
-    cols = sim.samples()
-    return float(np.max(np.abs(wheel_columns(cols, lane, "tau")[cols["t"] <= t_end])))
+    return metrics.peak_torque(sim, lane, 0.0, t_end)

@@ -30,6 +30,7 @@ from .kinematics import jacobian_pinv
 # Readings of eq. (29) (method.md §9); the kernel receives the integer.
 READING_NONE, READING_A, READING_B, READING_C = 0, 1, 2, 3
 READINGS = {"none": READING_NONE, "A": READING_A, "B": READING_B, "C": READING_C}
+SINE_SLOPE = 10.0  # [N·m·s/rad] amplitude of ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29), readings A-C, before the scale
 
 
 def inertia_matrix(R: float, lx: float, ly: float, m: float, Iz: float, Iw: float) -> np.ndarray:
@@ -133,6 +134,37 @@ def uncertainty(omega: np.ndarray, t: float, reading: int, scale: float, out: np
         )
     else:
         out[0], out[1], out[2], out[3] = 0.0, 0.0, 0.0, 0.0
+    for i in range(4):
+        out[i] *= scale
+
+
+@njit(cache=True, nogil=True)
+def uncertainty_slope(omega: np.ndarray, t: float, reading: int, scale: float, out: np.ndarray) -> None:
+    """Diagonal slope ∂F_i/∂ω_i of :func:`uncertainty`, eq. (29) (F_i depends on ω_i only).
+
+    The one source of F's slope: it adds to the inner loop's effective gain (method.md §10, the ``F slope`` term
+    of ``omr_core.margin``). Its sinusoid terms (wheels 1 and 2, readings A-C) swing within ±``SINE_SLOPE`` ×
+    ``scale``.
+
+    Parameters
+    ----------
+    omega, t, reading, scale : ndarray, float, int, float
+        As for :func:`uncertainty`.
+    out : ndarray, shape (4,)
+        Receives ∂F_i/∂ω_i [N·m·s/rad].
+
+    Returns
+    -------
+    None
+    """
+    w1, w2, w3 = omega[0], omega[1], omega[2]
+    out[:] = 0.0
+    if reading == READING_A:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 4.0, 2.0
+    elif reading == READING_B:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1), -10.0 * math.sin(w2), 4.0, 2.0
+    elif reading == READING_C:
+        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 8.0 * w3, 1.0
     for i in range(4):
         out[i] *= scale
 

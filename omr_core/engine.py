@@ -163,7 +163,7 @@ class Simulation(Disturbed):
         self.scen = scenario_scalars(sc)
         self.traj = trajectory_array(sc.trajectory)
         self.lanes = [self._new_lane(lane) for lane in config.lanes]
-        self._qw = np.empty((0, len(self.lanes), 7))
+        self._qw = np.empty((len(self.lanes), 0, 7))
         self._rows = np.empty((len(self.lanes), 1, K.N_COL))
         n_cols = 1 + len(self.lanes) * (K.N_COL - 1)
         max_cols = [
@@ -216,19 +216,23 @@ class Simulation(Disturbed):
         self.advance(self.total_steps - self.step_index)
 
     def _buffers(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """Full-rate (q, ω) and sample-row buffers for a chunk of n steps, reused across chunks."""
-        if self._qw.shape[0] < n:
-            self._qw = np.empty((n, len(self.lanes), 7))
+        """Full-rate (q, ω) and sample-row buffers for a chunk of n steps, reused across chunks.
+
+        Both are lane-major, (lane, step, column): each lane's block is C-contiguous whatever the number of lanes,
+        so the compiled kernel meets one memory layout and compiles once (:func:`warm`).
+        """
+        if self._qw.shape[1] < n:
+            self._qw = np.empty((len(self.lanes), n, 7))
             self._rows = np.empty((len(self.lanes), n // self.decim + 1 if self.record else 0, K.N_COL))
-        return self._qw[:n], self._rows
+        return self._qw[:, :n], self._rows
 
     def _advance_chunk(self, n: int) -> None:
         k0 = self.step_index
         qw, rows = self._buffers(n)
         counts = []
         for j, lane in enumerate(self.lanes):
-            counts.append(self._advance_lane(lane, k0, n, qw[:, j], rows[j]))
-        self._hash.update(np.ascontiguousarray(qw, dtype="<f8"))
+            counts.append(self._advance_lane(lane, k0, n, qw[j], rows[j]))
+        self._hash.update(np.ascontiguousarray(qw.transpose(1, 0, 2), dtype="<f8"))  # step order, lane by lane
         if self.record:
             self._append_samples(k0, counts[0], rows)
         self.step_index += n
@@ -326,11 +330,11 @@ class Simulation(Disturbed):
         """
         n = max(0, min(int(n), CHUNK, self.total_steps - self.step_index, self.steps_to_disturbance))
         shadows = [_shadow(lane, self.dt) for lane in self.lanes]
-        qw = np.empty((n, len(self.lanes), 7))
+        qw = np.empty((len(self.lanes), n, 7))  # lane-major, as _buffers
         rows = np.empty((len(self.lanes), n // self.decim + 1 if self.record else 0, K.N_COL))
         for j, lane in enumerate(shadows):
-            self._advance_lane(lane, self.step_index, n, qw[:, j], rows[j])
-        return shadows, qw
+            self._advance_lane(lane, self.step_index, n, qw[j], rows[j])
+        return shadows, qw.transpose(1, 0, 2)
 
     def _lane_margin(self, lane: Lane, step: int) -> Margin:
         """The one-step margin of a lane at its current state, before step ``step`` (method.md §10)."""
@@ -655,12 +659,10 @@ def _plain(value: Any) -> Any:
 def warm() -> None:
     """Compile (or load from the cache) every kernel by running a tiny simulation of each controller.
 
-    Both with two lanes and with one: a lane's column of the full-rate buffer is contiguous only when it is the
-    sole lane, and numba compiles the kernel once for each memory layout.
+    One run serves every lane count: the kernel's arrays have the same types and layouts whatever the number of
+    lanes (the lane-major buffers of ``Simulation._buffers``), so numba compiles it once.
     """
     from .scenarios import get_preset
 
     cfg = get_preset("fig15_line_preview")
-    cfg = cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})
-    Simulation(cfg).run_to_end()
-    Simulation(cfg.model_copy(update={"lanes": cfg.lanes[:1]})).run_to_end()
+    Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})).run_to_end()

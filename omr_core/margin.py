@@ -21,7 +21,7 @@ increment per term, J = I + Σ_t ΔJ_t, with the terms
 
 - ``outer loop``: pose kinematics (§2), the P loop and feed-forward (16) through ω_d and ω̇_d;
 - ``inner gain``: −dt M⁻¹ H ∂s/∂x (eq. (13));
-- ``F slope``: −dt M⁻¹ ∂F/∂ω (eq. (29), plus the optional gyroscopic term);
+- ``F slope``: −dt M⁻¹ ∂F/∂ω (eq. (29), ``dynamics.uncertainty_slope``, plus the optional gyroscopic term);
 - ``F̂ slope``: +dt M⁻¹ ∂F̂/∂ω = dt M⁻¹ θᵀζ'(ω) (eq. (11));
 - ``adaptation``: the coupling of θ into ω and of s into θ (eq. (12)).
 
@@ -37,10 +37,10 @@ c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
 the eigenvalues of the fast block, the ω and α rows and columns: the outer loop's slow modes 1 − dt·k never
 exceed 1, and the pose couples to the block only at O(dt·k). It returns ρ of that block and the **envelope**
-ρ̄: the largest ρ over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because
-∂F_1/∂ω_1 = 10 cos(ω_1 + 10t) and ∂F_2/∂ω_2 = −10 sin(ω_2 + 5t) of eq. (29) sweep their range within a second
-while a check sees one phase. The page warns (level ``unstable``) when ρ̄ grows a perturbation faster than
-``RATE_LIMIT``: ln ρ̄ / dt > 300 s⁻¹ (benchmarks/stability_skill.py measures how well that predicts).
+ρ̄: the largest ρ over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their
+slopes (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The
+page warns (level ``unstable``) when ρ̄ grows a perturbation faster than ``RATE_LIMIT``: ln ρ̄ / dt > 300 s⁻¹
+(benchmarks/stability_skill.py measures how well that predicts).
 
 References
 ----------
@@ -71,7 +71,7 @@ from ._kernel import (
     advance_lane,
 )
 from .control import outer_loop, tracking_errors
-from .dynamics import READING_A, READING_B, READING_C, READING_NONE
+from .dynamics import READING_NONE, SINE_SLOPE, uncertainty_slope
 from .fuzzy import membership
 from .kinematics import body_velocity, wheel_speeds
 from .preview import reference_point
@@ -85,7 +85,6 @@ X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
 N_X = 15
 
 RATE_LIMIT = 300.0  # [1/s] the alarm: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT (stability_skill.py)
-SINE_SLOPE = 10.0  # [N·m·s/rad] amplitude of ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29), readings A-C, before the scale
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
@@ -96,35 +95,6 @@ ADVICE = {
     "F̂ slope": "learned network too steep: lower γ = 1/Γr, i.e. raise Γr",
     "adaptation": "the coupled (s, θ) loop is too fast (dt·γ/h): raise Γr or lower dt",
 }
-
-
-@njit(cache=True, nogil=True)
-def uncertainty_slope(omega, t, reading, scale, out):
-    """Diagonal slope ∂F_i/∂ω_i of eq. (29) for each reading (F_i depends on ω_i only).
-
-    Parameters
-    ----------
-    omega : ndarray, shape (4,)
-        Wheel speeds [rad/s].
-    t : float
-        Time [s].
-    reading : int
-        READING_NONE, READING_A, READING_B or READING_C.
-    scale : float
-        Factor on F [-].
-    out : ndarray, shape (4,)
-        Receives ∂F_i/∂ω_i [N·m·s/rad].
-    """
-    w1, w2, w3 = omega[0], omega[1], omega[2]
-    out[:] = 0.0
-    if reading == READING_A:
-        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 4.0, 2.0
-    elif reading == READING_B:
-        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1), -10.0 * math.sin(w2), 4.0, 2.0
-    elif reading == READING_C:
-        out[0], out[1], out[2], out[3] = 10.0 * math.cos(w1 + 10.0 * t), -10.0 * math.sin(w2 + 5.0 * t), 8.0 * w3, 1.0
-    for i in range(4):
-        out[i] *= scale
 
 
 @njit(cache=True, nogil=True)
@@ -363,10 +333,8 @@ def level(rho_bar: float, dt: float) -> str:
 
 
 @njit(cache=True, nogil=True)
-def _reduced(terms, keep):
-    """The increments and J = I + Σ_t ΔJ_t over the existing state entries."""
-    idx = np.nonzero(keep)[0]
-    n = idx.size
+def _restrict(terms, idx, n):
+    """The increments ΔJ_t and J = I + Σ_t ΔJ_t restricted to the state entries ``idx[:n]`` (rows and columns)."""
     d = np.empty((terms.shape[0], n, n))
     J = np.eye(n)
     for t in range(terms.shape[0]):
@@ -375,6 +343,13 @@ def _reduced(terms, keep):
                 d[t, a, b] = terms[t, idx[a], idx[b]]
                 J[a, b] += d[t, a, b]
     return d, J
+
+
+@njit(cache=True, nogil=True)
+def _reduced(terms, keep):
+    """The increments and J = I + Σ_t ΔJ_t over the existing state entries (:func:`_restrict`)."""
+    idx = np.nonzero(keep)[0]
+    return _restrict(terms, idx, idx.size)
 
 
 @njit(cache=True, nogil=True)
@@ -722,7 +697,7 @@ def margin_numbers(terms, keep):
 
 @njit(cache=True, nogil=True)
 def _fast_block(terms, keep):
-    """The increments and J = I + Σ_t ΔJ_t over the existing ω and α entries (the fast block, module docstring)."""
+    """The increments and J = I + Σ_t ΔJ_t over the existing ω and α entries (the fast block; :func:`_restrict`)."""
     idx = np.empty(8, dtype=np.int64)
     n = 0
     for e in range(X_OMEGA, X_OMEGA + 4):
@@ -732,14 +707,7 @@ def _fast_block(terms, keep):
         if keep[e]:
             idx[n] = e
             n += 1
-    d = np.empty((terms.shape[0], n, n))
-    J = np.eye(n)
-    for t in range(terms.shape[0]):
-        for a in range(n):
-            for b in range(n):
-                d[t, a, b] = terms[t, idx[a], idx[b]]
-                J[a, b] += d[t, a, b]
-    return d, J
+    return _restrict(terms, idx, n)
 
 
 @njit(cache=True, nogil=True)

@@ -143,7 +143,7 @@ def peak_torque(sim: Simulation, lane: int, t0: float | None = None, t1: float |
     lane : int
         Lane index.
     t0, t1 : float, optional
-        Window [s]; default the whole run so far.
+        Window [s], not snapped: the samples whose time lies inside count; default the whole run so far.
 
     Returns
     -------

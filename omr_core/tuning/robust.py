@@ -20,10 +20,10 @@ import numpy as np
 
 from ..config import RunConfig, get_value
 from .results import Row, TuneResult
-from .runner import Runner, ThreadRunner
+from .runner import Runner
 from .space import parameter
 from .specs import NOISE_FACTOR, NOISE_SEED, Draw, RobustSpec
-from .sweep import OnRows, gather, run_points
+from .sweep import OnRows, run_fixed
 
 
 def _clip(draw: Draw, values: np.ndarray) -> np.ndarray:
@@ -115,17 +115,13 @@ def run_robust(
         Scenario and lanes (the gains under test).
     spec : RobustSpec
         Compared lanes, draws, samples, seed, window, metrics and quantiles.
-    runner : Runner, optional
-        Default: threads on every core.
-    on_rows : callable, optional
-        ``on_rows(done, total, rows)`` after each sample.
-    cancel : threading.Event, optional
-        Set to stop early (status ``cancelled``, the samples that ran).
+    runner, on_rows, cancel : Runner, callable, threading.Event, optional
+        As for :func:`~omr_core.tuning.sweep.run_points`: where the samples run, progress after each sample, and
+        a stop (the result then holds the samples that ran, status ``cancelled``).
 
     Returns
     -------
     TuneResult
         One row per sample and lane (index = sample), the summary of :func:`robust_summary`.
     """
-    per_sample = run_points(base, spec, draw_samples(base, spec), runner or ThreadRunner(), on_rows, cancel)
-    return gather(base, spec, per_sample, robust_summary)
+    return run_fixed(base, spec, draw_samples(base, spec), robust_summary, runner, on_rows, cancel)

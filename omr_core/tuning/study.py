@@ -20,10 +20,10 @@ from typing import Any
 
 from ..config import ConfigError, RunConfig
 from .results import Row, TuneResult
-from .runner import Runner, ThreadRunner
+from .runner import Runner
 from .space import parameter
 from .specs import StudySpec
-from .sweep import OnRows, run_points
+from .sweep import OnRows, job_result, run_points
 
 _ROW = "omr_row"
 _SPEC = "omr_spec"
@@ -218,12 +218,9 @@ def run_study(
         Optuna journal file holding the trials.
     name : str, optional
         Study name in the journal.
-    runner : Runner, optional
-        Default: threads on every core.
-    on_rows : callable, optional
-        ``on_rows(done, total, rows)`` after each trial.
-    cancel : threading.Event, optional
-        Set to stop after the running round (its unfinished trials are told failed).
+    runner, on_rows, cancel : Runner, callable, threading.Event, optional
+        As for :func:`~omr_core.tuning.sweep.run_points`: where the trials run, progress after each trial, and a
+        stop after the running round (its unfinished trials are told failed; status ``cancelled``).
 
     Returns
     -------
@@ -232,7 +229,6 @@ def run_study(
     """
     spec.point_config(base, {})  # refuses a missing lane before touching the journal
     study = open_study(journal, name, base, spec)
-    runner = runner or ThreadRunner()
     while len(study.trials) < spec.n_trials and not (cancel and cancel.is_set()):
         start = len(study.trials)
         trials = [study.ask() for _ in range(min(spec.batch, spec.n_trials - start))]
@@ -243,5 +239,4 @@ def run_study(
         for trial, rows in zip(trials, per, strict=True):
             _tell(study, spec, trial, rows[0] if rows else None)
     rows = study_rows(study, base.lanes[spec.lane].name)
-    status = "complete" if len(rows) >= spec.n_trials else "cancelled"
-    return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=study_summary(rows, spec))
+    return job_result(base, spec, rows, len(rows) >= spec.n_trials, study_summary)

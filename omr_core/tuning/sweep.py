@@ -16,17 +16,18 @@ from .evaluate import Outcome, invalid
 from .results import Row, TuneResult, rows_of
 from .runner import Runner, ThreadRunner, Work
 from .space import grid
-from .specs import RobustSpec, Spec, SweepSpec
+from .specs import RobustSpec, Spec, StudySpec, SweepSpec
 
 OnRows = Callable[[int, int, list[Row]], None]  # (points done, points in all, the rows just finished)
 FixedSpec = TypeVar("FixedSpec", SweepSpec, RobustSpec)  # jobs whose points are known before they run
+AnySpec = TypeVar("AnySpec", SweepSpec, StudySpec, RobustSpec)  # any job
 
 
 def run_points(
     base: RunConfig,
     spec: Spec,
     points: list[dict[str, float]],
-    runner: Runner,
+    runner: Runner | None = None,
     on_rows: OnRows | None = None,
     cancel: threading.Event | None = None,
 ) -> list[list[Row] | None]:
@@ -40,10 +41,10 @@ def run_points(
         Gives the points' configurations, the window and the metrics.
     points : list of dict
         Parameters per point.
-    runner : Runner
-        Where the points run.
+    runner : Runner, optional
+        Where the points run; default :class:`~omr_core.tuning.runner.ThreadRunner` on every core.
     on_rows : callable, optional
-        ``on_rows(done, total, rows)`` after each point.
+        ``on_rows(done, total, rows)`` after each point (progress).
     cancel : threading.Event, optional
         Set to stop; points not started stay ``None``.
 
@@ -71,38 +72,68 @@ def run_points(
             where.append(i)
         except ConfigError as exc:
             finish(i, invalid(lanes, exc, metrics))
-    runner.run(Work(configs, spec.window, metrics), lambda k, o: finish(where[k], o), cancel)
+    (runner or ThreadRunner()).run(Work(configs, spec.window, metrics), lambda k, o: finish(where[k], o), cancel)
     return out
 
 
-def gather(
+def job_result(
     base: RunConfig,
-    spec: FixedSpec,
-    per_point: list[list[Row] | None],
-    summarize: Callable[[list[Row], FixedSpec], dict[str, Any]],
+    spec: AnySpec,
+    rows: list[Row],
+    complete: bool,
+    summarize: Callable[[list[Row], AnySpec], dict[str, Any]],
 ) -> TuneResult:
-    """The result of a job whose points are known up front (a sweep's grid, a robustness study's samples).
+    """The result of a job (a sweep, a study, a robustness study) from the rows of its points that ran.
 
     Parameters
     ----------
     base : RunConfig
         Base configuration.
-    spec : SweepSpec or RobustSpec
+    spec : SweepSpec, StudySpec or RobustSpec
         The job.
-    per_point : list
-        What :func:`run_points` returned.
+    rows : list of Row
+        The rows, in point order.
+    complete : bool
+        Whether every point ran (status ``complete``, else ``cancelled``).
     summarize : callable
         ``summarize(rows, spec)``, the result's summary.
 
     Returns
     -------
     TuneResult
-        The rows of the points that ran, in point order; status ``complete`` when every point ran, else
-        ``cancelled``.
     """
-    rows = [r for rs in per_point if rs for r in rs]
-    status = "complete" if all(per_point) else "cancelled"
+    status = "complete" if complete else "cancelled"
     return TuneResult(base=base, spec=spec, rows=rows, status=status, summary=summarize(rows, spec))
+
+
+def run_fixed(
+    base: RunConfig,
+    spec: FixedSpec,
+    points: list[dict[str, float]],
+    summarize: Callable[[list[Row], FixedSpec], dict[str, Any]],
+    runner: Runner | None = None,
+    on_rows: OnRows | None = None,
+    cancel: threading.Event | None = None,
+) -> TuneResult:
+    """Run a job whose points are known up front (a sweep's grid, a robustness study's samples).
+
+    Parameters
+    ----------
+    base, spec, points : RunConfig, SweepSpec or RobustSpec, list of dict
+        As for :func:`run_points`.
+    summarize : callable
+        ``summarize(rows, spec)``, the result's summary.
+    runner, on_rows, cancel : Runner, callable, threading.Event, optional
+        As for :func:`run_points`.
+
+    Returns
+    -------
+    TuneResult
+        The rows of the points that ran, in point order; status ``complete`` when every point ran, else
+        ``cancelled`` (:func:`job_result`).
+    """
+    per_point = run_points(base, spec, points, runner, on_rows, cancel)
+    return job_result(base, spec, [r for rs in per_point if rs for r in rs], all(per_point), summarize)
 
 
 def run_sweep(
@@ -120,20 +151,16 @@ def run_sweep(
         The scenario and its lanes; ``spec.lane`` is swept.
     spec : SweepSpec
         The grid, window and metrics.
-    runner : Runner, optional
-        Default: :class:`~omr_core.tuning.runner.ThreadRunner` on every core.
-    on_rows : callable, optional
-        ``on_rows(done, total, rows)`` after each point (progress).
-    cancel : threading.Event, optional
-        Set to stop early; the result then holds the points that ran and status ``cancelled``.
+    runner, on_rows, cancel : Runner, callable, threading.Event, optional
+        As for :func:`run_points`: where the points run, progress after each point, and a stop (the result then
+        holds the points that ran, status ``cancelled``).
 
     Returns
     -------
     TuneResult
         One row per point, in grid order.
     """
-    per_point = run_points(base, spec, grid(spec.axes), runner or ThreadRunner(), on_rows, cancel)
-    return gather(base, spec, per_point, sweep_summary)
+    return run_fixed(base, spec, grid(spec.axes), sweep_summary, runner, on_rows, cancel)
 
 
 def sweep_summary(rows: list[Row], spec: SweepSpec) -> dict[str, object]:

@@ -11,6 +11,7 @@ from omr_core.dynamics import (
     inertia_matrix,
     inertia_matrix_closed_form,
     uncertainty,
+    uncertainty_slope,
     wheel_step,
 )
 
@@ -53,6 +54,25 @@ def test_uncertainty_readings():
     assert np.allclose(out, [10 * np.sin(15.3), 10 * np.cos(6.8), 16.0, -3.0])
     uncertainty(w, t, READING_NONE, 1.0, out)
     assert np.all(out == 0)
+
+
+@given(
+    st.lists(st.floats(-50.0, 50.0), min_size=4, max_size=4),
+    st.floats(0.0, 30.0),
+    st.sampled_from([READING_NONE, READING_A, READING_B, READING_C]),
+    st.floats(-3.0, 3.0),
+)
+def test_uncertainty_slope_is_the_derivative_of_eq_29(w, t, reading, scale):
+    """method.md §10: uncertainty_slope is ∂F_i/∂ω_i of eq. (29) (central differences; F_i depends on ω_i only)."""
+    omega, h, lo, hi, slope = np.array(w), 1e-5, np.empty(4), np.empty(4), np.empty(4)
+    uncertainty_slope(omega, t, reading, scale, slope)
+    for i in range(4):
+        step = np.zeros(4)
+        step[i] = h
+        uncertainty(omega + step, t, reading, scale, hi)
+        uncertainty(omega - step, t, reading, scale, lo)
+        assert np.allclose((hi - lo)[np.arange(4) != i], 0.0)  # diagonal
+        assert np.isclose(slope[i], (hi[i] - lo[i]) / (2 * h), rtol=1e-6, atol=1e-6)
 
 
 def _euler(omega0, tau, dt, T, M_inv, D):

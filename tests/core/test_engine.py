@@ -189,6 +189,20 @@ def test_kernel_cache_is_keyed_on_the_source():
     assert numba.config.CACHE_DIR.endswith(expected)
 
 
+def test_one_compiled_kernel_loop_for_every_lane_count():
+    """One or two lanes, recorded or not, and the look-ahead pass the checked kernel loop the same argument
+    types and layouts, so numba compiles it once (each further signature is another cold compile)."""
+    from omr_core.margin import advance_checked
+
+    cfg = short(horizon=0.01)
+    for lanes in (cfg.lanes, cfg.lanes[:1]):
+        for record in (True, False):
+            sim = Simulation(cfg.model_copy(update={"lanes": lanes}), record=record)
+            sim.advance(5)
+            sim.dry_run(5)
+    assert len(advance_checked.signatures) == 1, advance_checked.signatures
+
+
 def test_wildly_unstable_settings_stay_finite_and_exportable():
     """The most unstable settings the bounds allow still give finite samples, metrics and a valid run file."""
     import json
