@@ -31,7 +31,7 @@ import numpy as np
 
 from omr_core import Simulation, get_preset
 from omr_core import margin as mg
-from omr_core.config import RunConfig, stability_ratios
+from omr_core.config import RunConfig
 from omr_core.margin import RATE_LIMIT, UNIT_TOL
 
 PRESETS = {"(28)": "fig8_figure_eight", "(30)": "fig12_large_figure_eight"}
@@ -99,7 +99,7 @@ def run_one(point: tuple, margin_rate: float) -> Outcome:
     m = sim.margins(0)
     diverged = lane.status == "diverged"
     T = cfg.scenario.horizon
-    r = stability_ratios(cfg.scenario, cfg.lanes[0])
+    r = sim.stability(0)
     cols = sim.samples()
     n = len(cols["t"]) if not diverged else int(np.searchsorted(cols["t"], lane.kernel_steps * sim.dt))
     s_norm = np.sqrt(sum(cols[f"L0.s{i}"][:n] ** 2 for i in range(1, 5)))

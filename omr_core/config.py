@@ -1,9 +1,9 @@
-"""Run configuration: pydantic models, schema annotations and validated changes.
+"""Run configuration: the pydantic models of every parameter and the validated changes.
 
-Every parameter is a ``Field`` with bounds, a unit and the annotations the page reads (design.md §2):
-``x-group``, ``x-scope`` (``scenario`` or ``lane``), ``x-live`` (false: changing it resets the session),
-``x-unit`` and ``x-scale``. Defaults and their sources: method.md §10. Paths are dotted field paths
-relative to the scenario or to one lane (``"robot.m"``, ``"trajectory.amp_x"``, ``"k1"``, ``"H"``).
+Every parameter is a field made by :func:`omr_core.params.param` (bounds, unit and the annotations the page
+reads, design.md §2); the parameter table, the cross-field rules and the schema the page gets are read from
+these models by :mod:`omr_core.params`. Defaults and their sources: method.md §10. Paths are dotted field
+paths relative to the scenario or to one lane (``"robot.m"``, ``"trajectory.amp_x"``, ``"k1"``, ``"H"``).
 
 Symbols
 -------
@@ -23,38 +23,22 @@ kappa, D_min   κ, D_min   -, m          scalar
 from __future__ import annotations
 
 import copy
-import dataclasses
 import functools
 import math
 import numbers
-import typing
 from typing import Annotated, Any, Literal
 
-import annotated_types as at
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from .disturbances import MAX_SCHEDULED, ScheduledDisturbance
 from .errors import CODES, Allowed, ConfigError
+from .params import RULE_BY_NAME, SCOPES, allowed_of, check_rules, param, schema, table, walk
 
-GROUPS = (
-    "lane",
-    "outer loop",
-    "inner loop",
-    "fuzzy network",
-    "preview",
-    "trajectory",
-    "uncertainty",
-    "initial pose",
-    "robot",
-    "simulation",
-)
-SCOPES = ("scenario", "lane")
 MAX_LANES = 8
 MAX_HORIZON = 3600.0  # longest run [s]
 SPEED_RANGE = (0.1, 100.0)  # playback speed, simulated seconds per wall second
-SCHEMA_VERSION = 1
 
 # Named constrained types: a bound used in more than one model is written once, here.
 LaneIndex = Annotated[int, Strict(), Field(ge=0, le=MAX_LANES - 1)]
@@ -66,42 +50,18 @@ RunTime = Annotated[float, Field(ge=0.0, le=MAX_HORIZON)]
 PI = math.pi
 
 
-def _p(
-    default: Any = None,
-    title: str = "",
-    description: str = "",
-    *,
-    group: str,
-    scope: str,
-    live: bool,
-    unit: str = "",
-    scale: str = "linear",
-    symbol: str | None = None,
-    span: tuple[float, float] | None = None,
-    **kw: Any,
-) -> Any:
-    extra = {"x-group": group, "x-scope": scope, "x-live": live, "x-unit": unit, "x-scale": scale}
-    if symbol is not None:
-        extra["x-symbol"] = symbol
-    if span is not None:
-        extra["x-span"] = list(span)
-    if "default_factory" not in kw:
-        kw["default"] = default
-    return Field(title=title, description=description, json_schema_extra=extra, **kw)
-
-
-_robot = functools.partial(_p, group="robot", scope="scenario", live=False)
-_traj = functools.partial(_p, group="trajectory", scope="scenario", live=True)
-_unc = functools.partial(_p, group="uncertainty", scope="scenario", live=True)
-_pose = functools.partial(_p, group="initial pose", scope="scenario", live=False)
-_sim = functools.partial(_p, group="simulation", scope="scenario", live=False)
-_lane = functools.partial(_p, group="lane", scope="lane", live=True)
+_robot = functools.partial(param, group="robot", scope="scenario", live=False)
+_traj = functools.partial(param, group="trajectory", scope="scenario", live=True)
+_unc = functools.partial(param, group="uncertainty", scope="scenario", live=True)
+_pose = functools.partial(param, group="initial pose", scope="scenario", live=False)
+_sim = functools.partial(param, group="simulation", scope="scenario", live=False)
+_lane = functools.partial(param, group="lane", scope="lane", live=True)
 _outer = functools.partial(
-    _p, group="outer loop", scope="lane", live=True, unit="1/s", ge=0.0, le=1000.0, span=(0.0, 30.0)
+    param, group="outer loop", scope="lane", live=True, unit="1/s", ge=0.0, le=1000.0, span=(0.0, 30.0)
 )
-_inner = functools.partial(_p, group="inner loop", scope="lane", live=True)
-_fuzzy = functools.partial(_p, group="fuzzy network", scope="lane", live=True)
-_prev = functools.partial(_p, group="preview", scope="lane", live=True)
+_inner = functools.partial(param, group="inner loop", scope="lane", live=True)
+_fuzzy = functools.partial(param, group="fuzzy network", scope="lane", live=True)
+_prev = functools.partial(param, group="preview", scope="lane", live=True)
 
 
 def _json_name(v: Any) -> str:
@@ -317,7 +277,7 @@ class ScenarioConfig(_Model):
 
     @model_validator(mode="after")
     def _cross_fields(self) -> ScenarioConfig:
-        _raise_rules(self.__dict__, "scenario")
+        check_rules(self.__dict__, "scenario", PARAMETERS["scenario"])
         return self
 
 
@@ -448,7 +408,7 @@ class LaneConfig(_Model):
 
     @model_validator(mode="after")
     def _cross_fields(self) -> LaneConfig:
-        _raise_rules(self.__dict__, "lane")
+        check_rules(self.__dict__, "lane", PARAMETERS["lane"])
         return self
 
 
@@ -517,231 +477,9 @@ class RunConfig(_Model):
 # --- the parameter table the page and the server read -------------------------------------------------
 
 
-def _walk(model: type[BaseModel], prefix: str = ""):
-    for name, fi in model.model_fields.items():
-        yield prefix + name, fi
-        if isinstance(fi.annotation, type) and issubclass(fi.annotation, BaseModel):
-            yield from _walk(fi.annotation, prefix + name + ".")
-
-
-def _entry(scope: str, path: str, fi: Any) -> dict[str, Any]:
-    extra, ann = fi.json_schema_extra, fi.annotation
-    e = {
-        "scope": scope,
-        "path": path,
-        "title": fi.title,
-        "label": extra.get("x-symbol", fi.title),
-        "description": fi.description,
-        "group": extra["x-group"],
-        "unit": extra["x-unit"],
-        "live": extra["x-live"],
-        "scale": extra["x-scale"],
-        "type": None,
-        "minimum": None,
-        "maximum": None,
-        "exclusive_minimum": False,
-        "exclusive_maximum": False,
-        "default": fi.get_default(call_default_factory=True),
-        "enum": None,
-        "items": None,
-        "min_length": None,
-        "max_length": None,
-        "pattern": None,
-        "span": None,
-    }
-    meta = list(fi.metadata)
-    if typing.get_origin(ann) is Literal:
-        e["type"], e["enum"] = "string", list(typing.get_args(ann))
-    elif typing.get_origin(ann) is list:
-        item = typing.get_args(typing.get_args(ann)[0])[1]
-        e["type"], e["items"] = "array", fi.get_default(call_default_factory=True).__len__()
-        meta = list(item.metadata)
-    else:
-        e["type"] = {bool: "boolean", int: "integer", float: "number", str: "string"}[ann]
-    for m in meta:
-        if isinstance(m, (at.Gt, at.Ge)):
-            e["minimum"] = m.gt if isinstance(m, at.Gt) else m.ge
-            e["exclusive_minimum"] = isinstance(m, at.Gt)
-        elif isinstance(m, (at.Lt, at.Le)):
-            e["maximum"] = m.lt if isinstance(m, at.Lt) else m.le
-            e["exclusive_maximum"] = isinstance(m, at.Lt)
-        elif isinstance(m, at.MinLen):
-            e["min_length"] = m.min_length
-        elif isinstance(m, at.MaxLen):
-            e["max_length"] = m.max_length
-        elif getattr(m, "pattern", None):
-            e["pattern"] = m.pattern
-    if e["type"] in ("number", "array"):
-        e["minimum"], e["maximum"] = float(e["minimum"]), float(e["maximum"])
-    if e["type"] in ("number", "integer", "array"):
-        e["span"] = [float(x) for x in extra.get("x-span", (e["minimum"], e["maximum"]))]
-    return e
-
-
-_NODES = {"scenario": dict(_walk(ScenarioConfig)), "lane": dict(_walk(LaneConfig))}
-_PARAMS = {
-    scope: {
-        path: _entry(scope, path, fi)
-        for path, fi in nodes.items()
-        if not (isinstance(fi.annotation, type) and issubclass(fi.annotation, BaseModel))
-    }
-    for scope, nodes in _NODES.items()
-}
-
-
-# --- cross-field rules (one declaration: the validators apply them, the schema sends them, x-rules) ---------
-
-
-def _bounds(scope: str, field: str) -> tuple[float, float, bool, bool]:
-    """A parameter's own bounds (lo, hi, lo exclusive, hi exclusive) from the parameter table."""
-    e = _PARAMS[scope][field]
-    return e["minimum"], e["maximum"], e["exclusive_minimum"], e["exclusive_maximum"]
-
-
-@dataclasses.dataclass(frozen=True)
-class _Rule:
-    """A rule between fields of one scope; ``text`` says it, :meth:`allowed` narrows one field's range."""
-
-    name: str
-    scope: str
-    fields: tuple[str, ...]
-    text: str
-    kind: typing.ClassVar[str]
-
-    def ok(self, v: Any) -> bool:
-        """Whether the values ``v`` (a mapping with the fields) satisfy the rule."""
-        raise NotImplementedError
-
-    def allowed(self, subject: str, v: Any) -> Allowed:
-        """The range of ``subject`` that satisfies the rule, the other fields held at ``v``."""
-        raise NotImplementedError
-
-    def spec(self) -> dict[str, Any]:
-        """The rule as the schema's ``x-rules`` entry (the page applies it: web/js/checks.js)."""
-        return {
-            "name": self.name,
-            "kind": self.kind,
-            "scope": self.scope,
-            "fields": list(self.fields),
-            "text": self.text,
-        }
-
-    def hit(self, v: Any, subject: str | None = None) -> ConfigError | None:
-        """None if ``v`` satisfies the rule, else the error of ``subject`` (default: the first field)."""
-        if self.ok(v):
-            return None
-        subject = subject if subject in self.fields else self.fields[0]
-        units = {f: _PARAMS[self.scope][f]["unit"] for f in self.fields}
-        got = ", ".join(
-            f"{f}={float(v[f]):g}" + (f" {units[f]}" if units[f] else "")
-            for f in (subject, *(f for f in self.fields if f != subject))
-        )
-        allowed = self.allowed(subject, v)
-        return ConfigError(subject, f"{self.text}: got {got}; allowed {subject} in {allowed.text}", allowed)
-
-
-class _Below(_Rule):
-    """``fields[0] < fields[1]``."""
-
-    kind = "less_than"
-
-    def ok(self, v: Any) -> bool:
-        return float(v[self.fields[0]]) < float(v[self.fields[1]])
-
-    def allowed(self, subject: str, v: Any) -> Allowed:
-        left, right = self.fields
-        if subject == left:
-            lo, _, lo_open, _ = _bounds(self.scope, left)
-            return Allowed.interval(lo, float(v[right]), lo_open, True)
-        _, hi, _, hi_open = _bounds(self.scope, right)
-        return Allowed.interval(float(v[left]), hi, True, hi_open)
-
-
-class _ProductAtMost(_Rule):
-    """``fields[0] · fields[1] ≤ 1`` (to a relative 1e-12)."""
-
-    kind = "product_at_most_1"
-
-    def ok(self, v: Any) -> bool:
-        return float(v[self.fields[0]]) * float(v[self.fields[1]]) <= 1.0 + 1e-12
-
-    def allowed(self, subject: str, v: Any) -> Allowed:
-        other = self.fields[1] if subject == self.fields[0] else self.fields[0]
-        lo, hi, lo_open, hi_open = _bounds(self.scope, subject)
-        cap = 1.0 / float(v[other])
-        return Allowed.interval(lo, cap, lo_open, False) if cap < hi else Allowed.interval(lo, hi, lo_open, hi_open)
-
-
-class _MatchesOwnInput(_Rule):
-    r"""A new rule matches its own input, method.md §5: :math:`|c| < \sigma \sqrt{\ln(1/M_t)}`.
-
-    ``fields`` are (offset c, width σ, threshold Mt): the new rule's membership at its input, exp(-(c/σ)²),
-    must exceed Mt.
-    """
-
-    kind = "matches_own_input"
-
-    def ok(self, v: Any) -> bool:
-        off, width, mt = (float(v[f]) for f in self.fields)
-        return abs(off) < width * math.sqrt(math.log(1.0 / mt))
-
-    def allowed(self, subject: str, v: Any) -> Allowed:
-        off_f, width_f, mt_f = self.fields
-        off, width, mt = (float(v[f]) for f in self.fields)
-        if subject == off_f:
-            bound = width * math.sqrt(math.log(1.0 / mt))
-            return Allowed.interval(-bound, bound, True, True)
-        if subject == width_f:
-            _, hi, _, hi_open = _bounds(self.scope, width_f)
-            return Allowed.interval(abs(off) / math.sqrt(math.log(1.0 / mt)), hi, True, hi_open)
-        lo, _, lo_open, _ = _bounds(self.scope, mt_f)
-        return Allowed.interval(lo, math.exp(-((off / width) ** 2)), lo_open, True)
-
-
-RULES = (
-    _ProductAtMost(
-        "record_rate",
-        "scenario",
-        ("record_rate", "dt"),
-        "record_rate must not exceed the step rate 1/dt (record_rate·dt ≤ 1)",
-    ),
-    _Below("thresholds", "lane", ("Mt1", "Mt"), "Mt1 (access threshold) must be below Mt (growth threshold)"),
-    _MatchesOwnInput(
-        "rule_offset",
-        "lane",
-        ("rule_offset", "rule_width", "Mt"),
-        "|rule_offset| must be below rule_width·sqrt(ln(1/Mt)): otherwise a new rule does not match its own "
-        "input (membership exp(-(offset/width)²) ≤ Mt) and a rule is added every step",
-    ),
-)
-_RULES = {r.name: r for r in RULES}
-
-
-def _raise_rules(values: Any, scope: str) -> None:
-    for rule in RULES:
-        err = rule.hit(values) if rule.scope == scope else None
-        if err:
-            raise PydanticCustomError(
-                "cross_field",
-                "{message}",
-                {"rule": rule.name, "field": err.field, "message": err.message, "allowed": err.allowed.wire()},
-            )
-
-
-def _allowed(e: dict[str, Any]) -> Allowed:
-    """What a parameter accepts, from its table entry: its range, choices or format, and the text of it."""
-    if e["enum"] is not None:
-        return Allowed(choices=list(e["enum"]), text="one of " + ", ".join(repr(x) for x in e["enum"]))
-    if e["type"] == "boolean":
-        return Allowed(choices=[True, False], text="true or false")
-    if e["type"] == "string":
-        return Allowed(text=f"{e['min_length']} to {e['max_length']} characters" if e["pattern"] is None else "#rrggbb")
-    prefix = "integers in " if e["type"] == "integer" else ""
-    allowed = Allowed.interval(e["minimum"], e["maximum"], e["exclusive_minimum"], e["exclusive_maximum"], prefix)
-    if e["type"] == "array":
-        text = f"{e['items']} values, each in {allowed.text} (a single number is used for all)"
-        return allowed.model_copy(update={"text": text})
-    return allowed
+_NODES = {"scenario": dict(walk(ScenarioConfig)), "lane": dict(walk(LaneConfig))}
+PARAMETERS = {scope: table(scope, nodes) for scope, nodes in _NODES.items()}
+"""The parameter table: scope → dotted path → entry (:func:`omr_core.params.entry`), the ``x-parameters``."""
 
 
 def _allowed_at(loc: tuple) -> Allowed | None:
@@ -753,8 +491,8 @@ def _allowed_at(loc: tuple) -> Allowed | None:
     if len(parts) < 2 or parts[0] not in ("scenario", "lanes"):
         return None
     scope, path = ("scenario" if parts[0] == "scenario" else "lane"), ".".join(parts[1:])
-    if path in _PARAMS[scope]:
-        return _allowed(_PARAMS[scope][path])
+    if path in PARAMETERS[scope]:
+        return allowed_of(PARAMETERS[scope][path])
     parent = ".".join(parts[1:-1])
     names = [p.rpartition(".")[2] for p in _NODES[scope] if p.rpartition(".")[0] == parent]
     return Allowed(choices=names, text="one of: " + ", ".join(names))
@@ -899,9 +637,9 @@ def apply_change(config: RunConfig, scope: str, lane: int | None, path: str, val
     except ValidationError as exc:
         err = config_error_from(exc)
         ctx = exc.errors()[0].get("ctx") or {}
-        rule = _RULES.get(ctx.get("rule"))
+        rule = RULE_BY_NAME.get(ctx.get("rule"))
         if rule is not None and path in rule.fields:
-            err = rule.hit(target, subject=path) or err
+            err = rule.hit(target, PARAMETERS[scope], subject=path) or err
         prefix = "scenario." if scope == "scenario" else f"lanes.{lane}."
         if err.field.startswith(prefix):
             err = ConfigError(err.field[len(prefix) :], err.message, err.allowed, err.code)
@@ -910,12 +648,7 @@ def apply_change(config: RunConfig, scope: str, lane: int | None, path: str, val
 
 @functools.cache
 def _schema() -> dict[str, Any]:
-    schema = RunConfig.model_json_schema()
-    schema["x-schema-version"] = SCHEMA_VERSION
-    schema["x-groups"] = list(GROUPS)
-    schema["x-parameters"] = [dict(e) for scope in SCOPES for e in _PARAMS[scope].values()]
-    schema["x-rules"] = [rule.spec() for rule in RULES]
-    return schema
+    return schema(RunConfig, PARAMETERS)
 
 
 def config_schema() -> dict[str, Any]:
@@ -929,45 +662,6 @@ def config_schema() -> dict[str, Any]:
         else the title), description, group, unit, live, scale, type, minimum, maximum, exclusive_minimum,
         exclusive_maximum, default, enum, items, min_length, max_length, pattern, span (``x-span``: the
         slider's range, else the allowed range; null for non-numbers), and ``x-rules``: the cross-field rules
-        (name, kind, scope, fields, text; :data:`RULES`).
+        (name, kind, scope, fields, text; :data:`omr_core.params.RULES`).
     """
     return copy.deepcopy(_schema())
-
-
-schema = config_schema  # the name internals.md §2 uses
-
-
-def stability_ratios(scenario: ScenarioConfig, lane: LaneConfig) -> dict[str, float]:
-    r"""Explicit-Euler stability ratios of method.md §10.
-
-    .. math:: r_{inner} = dt\,\lambda_{max}(M^{-1}H) < 2, \qquad r_{adapt} = dt / (\Gamma_r \min_i h_i) < 1
-
-    Parameters
-    ----------
-    scenario : ScenarioConfig
-        Gives dt and the robot (M of eq. (3)).
-    lane : LaneConfig
-        Gives H, Γr and the controller (the adaptation ratio is 0 for ``smc``).
-
-    Returns
-    -------
-    dict
-        ``inner``, ``inner_limit`` (2), ``inner_warn`` (1), ``adaptation``, ``adaptation_limit`` (1),
-        ``adaptation_warn`` (0.5).
-    """
-    from .dynamics import inertia_matrix
-
-    r = scenario.robot
-    M = inertia_matrix(r.R, r.lx, r.ly, r.m, r.Iz, r.Iw)
-    h = np.sqrt(np.asarray(lane.H, dtype=np.float64))
-    # λ(M⁻¹H) = λ(H^½ M⁻¹ H^½), symmetric positive definite
-    lam = float(np.linalg.eigvalsh(h[:, None] * np.linalg.inv(M) * h[None, :]).max())
-    adapt = 0.0 if lane.controller == "smc" else scenario.dt / (lane.Gamma_r * min(lane.H))
-    return {
-        "inner": scenario.dt * lam,
-        "inner_limit": 2.0,
-        "inner_warn": 1.0,
-        "adaptation": adapt,
-        "adaptation_limit": 1.0,
-        "adaptation_warn": 0.5,
-    }

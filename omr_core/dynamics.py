@@ -21,6 +21,7 @@ Upsilon    Υ = Iz R²/(16L²) kg·m²     scalar
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
@@ -197,3 +198,39 @@ def wheel_step(
     r3 = tau[3] - D_omega[3] * omega[3] - F[3]
     for i in range(4):
         omega[i] += dt * (M_inv[i, 0] * r0 + M_inv[i, 1] * r1 + M_inv[i, 2] * r2 + M_inv[i, 3] * r3)
+
+
+def stability_ratios(M: np.ndarray, H: Sequence[float], dt: float, Gamma_r: float | None) -> dict[str, float]:
+    r"""Explicit-Euler stability ratios of the inner loop and of the adaptation, method.md §10.
+
+    .. math:: r_{inner} = dt\,\lambda_{max}(M^{-1}H) < 2, \qquad r_{adapt} = dt / (\Gamma_r \min_i h_i) < 1
+
+    Parameters
+    ----------
+    M : ndarray, shape (4, 4)
+        Inertia matrix of eq. (3) (:func:`inertia_matrix`) [kg·m²].
+    H : sequence of 4 float
+        Sliding-mode gains h1..h4 of eq. (13) [N·m·s/rad], each > 0.
+    dt : float
+        Time step [s].
+    Gamma_r : float or None
+        Adaptation weight of eq. (12) [rad/(N·m)]; None for a lane without adaptation (``smc``: ratio 0).
+
+    Returns
+    -------
+    dict
+        ``inner``, ``inner_limit`` (2), ``inner_warn`` (1), ``adaptation``, ``adaptation_limit`` (1),
+        ``adaptation_warn`` (0.5).
+    """
+    h = np.sqrt(np.asarray(H, dtype=np.float64))
+    # λ(M⁻¹H) = λ(H^½ M⁻¹ H^½), symmetric positive definite
+    lam = float(np.linalg.eigvalsh(h[:, None] * np.linalg.inv(M) * h[None, :]).max())
+    adapt = 0.0 if Gamma_r is None else dt / (Gamma_r * min(H))
+    return {
+        "inner": dt * lam,
+        "inner_limit": 2.0,
+        "inner_warn": 1.0,
+        "adaptation": adapt,
+        "adaptation_limit": 1.0,
+        "adaptation_warn": 0.5,
+    }

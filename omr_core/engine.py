@@ -25,11 +25,10 @@ from .config import (
     apply_change,
     get_value,
     is_live,
-    stability_ratios,
 )
 from .control import CONTROLLERS, outer_loop, tracking_errors
 from .disturbances import Disturbed, Plant
-from .dynamics import READINGS, inertia_matrix
+from .dynamics import READINGS, inertia_matrix, stability_ratios
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
@@ -354,7 +353,7 @@ class Simulation(Disturbed):
 
     def _divergence_reason(self, lane: Lane, step: int) -> str:
         """Why a lane diverged: the ratio over its limit, if one is, and what the one-step margin saw."""
-        ratios = stability_ratios(self.config.scenario, lane.config)
+        ratios = self._ratios(lane.config)
         at = f"diverged at t = {step * self.dt:.4f} s"
         if ratios["inner"] >= ratios["inner_limit"]:
             head = (
@@ -614,8 +613,11 @@ class Simulation(Disturbed):
         return self._hash.copy().hexdigest()
 
     def stability(self, lane: int) -> dict[str, float]:
-        """Both stability ratios of method.md §10 for a lane."""
-        return stability_ratios(self.config.scenario, self.lanes[lane].config)
+        """Both stability ratios of method.md §10 for a lane (:func:`omr_core.dynamics.stability_ratios`)."""
+        return self._ratios(self.lanes[lane].config)
+
+    def _ratios(self, lane: LaneConfig) -> dict[str, float]:
+        return stability_ratios(self.M, lane.H, self.dt, None if lane.controller == "smc" else lane.Gamma_r)
 
     def margin(self, lane: int) -> Margin:
         """The one-step margin ρ of a lane at its current state (method.md §10), computed now."""

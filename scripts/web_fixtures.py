@@ -1,8 +1,8 @@
 """Write the page tests' fixtures from the code (``npm test`` runs this first, so they cannot drift).
 
 ``schema.json`` is :func:`omr_core.config.config_schema`; ``rule_cases.json`` holds, for every cross-field
-rule of :data:`omr_core.config.RULES` and each of its fields, values that pass and values that break it with
-the range omr_core.config allows (web/test/rules.test.js checks that web/js/checks.js agrees).
+rule of :data:`omr_core.params.RULES` and each of its fields, values that pass and values that break it with
+the range omr_core.params allows (web/test/rules.test.js checks that web/js/checks.js agrees).
 
 Usage: ``python scripts/web_fixtures.py DIR``.
 """
@@ -16,14 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from omr_core.config import _PARAMS, RULES, config_schema
+from omr_core.config import PARAMETERS, config_schema
+from omr_core.params import RULES
 
 
 def _draw(rule: Any, rng: np.random.Generator) -> dict[str, float]:
     """Values of the rule's fields drawn inside each field's slider span (log-uniform on a log scale)."""
     out = {}
     for f in rule.fields:
-        e = _PARAMS[rule.scope][f]
+        e = PARAMETERS[rule.scope][f]
         lo, hi = e["span"]
         lo = max(lo, 1e-6) if e["scale"] == "log" or e["exclusive_minimum"] else lo
         hi = hi * (1 - 1e-9) if e["exclusive_maximum"] else hi
@@ -41,7 +42,7 @@ def rule_cases(n: int = 40, seed: int = 7) -> list[dict[str, Any]]:
             v = _draw(rule, rng)
             ok = rule.ok(v)
             for subject in rule.fields:
-                allowed = None if ok else rule.allowed(subject, v).wire()
+                allowed = None if ok else rule.allowed(subject, v, PARAMETERS[rule.scope]).wire()
                 cases.append({"rule": rule.name, "subject": subject, "values": v, "ok": ok, "allowed": allowed})
     return cases
 

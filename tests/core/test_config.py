@@ -1,4 +1,4 @@
-"""Tests of omr_core.config: bounds, cross-field rules, live/reset, schema, stability ratios."""
+"""Tests of omr_core.config and omr_core.params: bounds, cross-field rules, live/reset, schema."""
 
 from __future__ import annotations
 
@@ -12,19 +12,17 @@ from hypothesis import strategies as st
 from pydantic import ValidationError
 
 from omr_core.config import (
-    GROUPS,
-    Allowed,
     ConfigError,
     LaneConfig,
     RunConfig,
-    ScenarioConfig,
     apply_change,
     config_error_from,
     config_schema,
     get_value,
     is_live,
-    stability_ratios,
 )
+from omr_core.errors import Allowed
+from omr_core.params import GROUPS
 
 PARAMS = config_schema()["x-parameters"]
 NUMERIC = [p for p in PARAMS if p["type"] in ("number", "integer", "array")]
@@ -445,52 +443,6 @@ def test_defaults_are_method_section_10():
     t = s.trajectory
     assert (t.amp_x, t.freq_x, t.amp_y, t.freq_y) == (0.1, 0.5, 0.2, 1)
     assert (t.speed_x, t.centre_x, t.centre_y) == (0, 0, 0)
-
-
-# --- stability ratios (method.md §10) -----------------------------------------------------------------
-
-
-def _M_closed_form(R, lx, ly, m, Iz, Iw):
-    """M of method.md §3 written out entry by entry (test oracle)."""
-    Ups, Xi = Iz * R**2 / (16 * (lx + ly) ** 2), m * R**2 / 8
-    d = Iw + Xi + Ups
-    return np.array(
-        [
-            [d, -Ups, Xi - Ups, Ups],
-            [-Ups, d, Ups, Xi - Ups],
-            [Xi - Ups, Ups, d, -Ups],
-            [Ups, Xi - Ups, -Ups, d],
-        ]
-    )
-
-
-def test_stability_ratios_at_defaults():
-    """Defaults: inner = dt·h/Iw = 0.4, adaptation = dt/(Γr h) = 0.025, with limits and warning levels."""
-    c = RunConfig()
-    r = stability_ratios(c.scenario, c.lanes[0])
-    assert r["inner"] == pytest.approx(1e-4 * 20 / 0.005, rel=1e-12) == pytest.approx(0.4)
-    assert r["adaptation"] == pytest.approx(0.025, rel=1e-12)
-    assert (r["inner_limit"], r["inner_warn"], r["adaptation_limit"], r["adaptation_warn"]) == (2, 1, 1, 0.5)
-    assert stability_ratios(c.scenario, LaneConfig(controller="smc"))["adaptation"] == 0.0
-
-
-@given(
-    h=st.lists(st.floats(0.1, 1e4), min_size=4, max_size=4),
-    Iw=st.floats(1e-4, 0.1),
-    dt=st.floats(1e-5, 1e-3),
-    Gamma_r=st.floats(1e-6, 1.0),
-)
-def test_stability_ratios_against_eigenvalues(h, Iw, dt, Gamma_r):
-    """inner = dt·λmax(M⁻¹H) with M from the closed form of §3; adaptation = dt/(Γr min h)."""
-    scenario = ScenarioConfig(dt=dt, record_rate=1.0, robot={"Iw": Iw})
-    lane = LaneConfig(H=h, Gamma_r=Gamma_r)
-    r = stability_ratios(scenario, lane)
-    M = _M_closed_form(0.05, 0.2, 0.15, 10.0, 0.3, Iw)
-    lam = max(np.linalg.eigvals(np.linalg.solve(M, np.diag(h))).real)
-    assert r["inner"] == pytest.approx(dt * lam, rel=1e-9)
-    assert r["adaptation"] == pytest.approx(dt / (Gamma_r * min(h)), rel=1e-12)
-    if len(set(h)) == 1:
-        assert r["inner"] == pytest.approx(dt * h[0] / Iw, rel=1e-9)
 
 
 # --- every trajectory parameter is the reference ---------------------------------------------------------

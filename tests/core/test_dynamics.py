@@ -1,8 +1,10 @@
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from omr_core.config import LaneConfig, RunConfig
 from omr_core.dynamics import (
     READING_A,
     READING_B,
@@ -10,9 +12,11 @@ from omr_core.dynamics import (
     READING_NONE,
     inertia_matrix,
     inertia_matrix_closed_form,
+    stability_ratios,
     uncertainty,
     wheel_step,
 )
+from omr_core.engine import Simulation
 
 ROBOT = dict(R=0.05, lx=0.20, ly=0.15, m=10.0, Iz=0.30, Iw=0.005)
 pos = st.floats(0.01, 5.0)
@@ -78,3 +82,33 @@ def test_wheel_ode_first_order_against_solve_ivp():
     errors = [np.linalg.norm(_euler(omega0, tau, dt, T, M_inv, D) - exact) for dt in (2e-4, 1e-4, 5e-5)]
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(1.8 < r < 2.2 for r in ratios), (errors, ratios)
+
+
+# --- stability ratios (method.md §10) -----------------------------------------------------------------
+
+
+def test_stability_ratios_at_defaults():
+    """Defaults: inner = dt·h/Iw = 0.4, adaptation = dt/(Γr h) = 0.025, with limits and warning levels."""
+    sim = Simulation(RunConfig(lanes=[LaneConfig(), LaneConfig(name="SMC", controller="smc")]))
+    r = sim.stability(0)
+    assert r["inner"] == pytest.approx(1e-4 * 20 / 0.005, rel=1e-12) == pytest.approx(0.4)
+    assert r["adaptation"] == pytest.approx(0.025, rel=1e-12)
+    assert (r["inner_limit"], r["inner_warn"], r["adaptation_limit"], r["adaptation_warn"]) == (2, 1, 1, 0.5)
+    assert sim.stability(1)["adaptation"] == 0.0 and sim.stability(1)["inner"] == r["inner"]
+
+
+@given(
+    h=st.lists(st.floats(0.1, 1e4), min_size=4, max_size=4),
+    Iw=st.floats(1e-4, 0.1),
+    dt=st.floats(1e-5, 1e-3),
+    Gamma_r=st.floats(1e-6, 1.0),
+)
+def test_stability_ratios_against_eigenvalues(h, Iw, dt, Gamma_r):
+    """inner = dt·λmax(M⁻¹H) with M from the closed form of §3; adaptation = dt/(Γr min h)."""
+    robot = {**ROBOT, "Iw": Iw}
+    r = stability_ratios(inertia_matrix(**robot), h, dt, Gamma_r)
+    lam = max(np.linalg.eigvals(np.linalg.solve(inertia_matrix_closed_form(**robot), np.diag(h))).real)
+    assert r["inner"] == pytest.approx(dt * lam, rel=1e-9)
+    assert r["adaptation"] == pytest.approx(dt / (Gamma_r * min(h)), rel=1e-12)
+    if len(set(h)) == 1:
+        assert r["inner"] == pytest.approx(dt * h[0] / Iw, rel=1e-9)

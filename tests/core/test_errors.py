@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 from pydantic import ValidationError
 
-from omr_core.config import RULES, RunConfig, apply_change
+from omr_core.config import PARAMETERS, RunConfig, apply_change
 from omr_core.errors import Allowed, ConfigError, as_allowed
+from omr_core.params import RULES
 
 
 @pytest.mark.parametrize(
@@ -62,7 +63,7 @@ def test_every_rule_is_in_the_schema_and_names_its_fields():
         v = {"Mt1": 0.6, "Mt": 0.5, "rule_offset": 4.5, "rule_width": 5.0, "record_rate": 2e4, "dt": 1e-4}
         assert not rule.ok(v)
         for subject in rule.fields:
-            err = rule.hit(v, subject)
+            err = rule.hit(v, PARAMETERS[rule.scope], subject)
             a = err.allowed
             assert err.field == subject and a.text in err.message and rule.text in err.message
             assert a.min is not None and a.max is not None and a.min < a.max

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from omr_core.config import ConfigError, RunConfig, TrajectoryConfig, stability_ratios
+from omr_core.config import ConfigError, RunConfig, TrajectoryConfig
+from omr_core.engine import Simulation
 from omr_core.scenarios import (
     PALETTE,
     PRESETS,
@@ -91,10 +92,11 @@ def test_preset_uses_section_10_defaults(name):
     config = get_preset(name)
     assert config.scenario.uncertainty.reading == "A" and config.scenario.uncertainty.scale == 1.0
     assert config.scenario.dt == 1e-4 and config.scenario.robot == RunConfig().scenario.robot
-    for lane in config.lanes:
+    sim = Simulation(config)
+    for j, lane in enumerate(config.lanes):
         assert (lane.k1, lane.k2, lane.k3, lane.H, lane.Gamma_r) == (3, 3, 3, [20.0] * 4, 2e-4)
         assert (lane.Mt, lane.Mt1, lane.rule_offset, lane.rule_width) == (0.5, 0.1, 0.5, 5.0)
-        r = stability_ratios(config.scenario, lane)
+        r = sim.stability(j)
         assert r["inner"] < r["inner_warn"] and r["adaptation"] < r["adaptation_warn"]
 
 

@@ -1,6 +1,6 @@
 // Value checks before anything is sent: a control's own bounds and the cross-field rules the schema sends
-// (`x-rules`, omr_core.config.RULES: Mt1 < Mt, the new-rule offset/width rule of method.md §5, record rate ≤ 1/dt).
-// Each rule kind is evaluated as omr_core.config evaluates it (web/test/rules.test.js compares the two on
+// (`x-rules`, omr_core.params.RULES: Mt1 < Mt, the new-rule offset/width rule of method.md §5, record rate ≤ 1/dt).
+// Each rule kind is evaluated as omr_core.params evaluates it (web/test/rules.test.js compares the two on
 // cases computed by the Python side); the fields, the sentence and every bound come from the schema.
 // Pure module: never touches `document`. The server checks again; these give the answer at once.
 // An `allowed` here has the shape of the server's (docs/protocol.md §1): min, max, exclusive_min, exclusive_max.
@@ -30,7 +30,7 @@ export function checkValue(c, value) {
 
 const interval = (min, max, exclusive_min, exclusive_max) => ({ min, max, exclusive_min, exclusive_max });
 
-/** Each rule kind of omr_core.config: whether values `v` satisfy it, and the range of one field that does. */
+/** Each rule kind of omr_core.params: whether values `v` satisfy it, and the range of one field that does. */
 const KINDS = {
   less_than: {
     ok: ([a, b], v) => v[a] < v[b],

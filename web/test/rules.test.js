@@ -1,4 +1,4 @@
-// web/js/checks.js evaluates each cross-field rule as omr_core.config does: fixtures/rule_cases.json holds
+// web/js/checks.js evaluates each cross-field rule as omr_core.params does: fixtures/rule_cases.json holds
 // random values per rule with the Python verdict and allowed range (scripts/web_fixtures.py, run by pretest).
 import { test } from "node:test";
 import assert from "node:assert/strict";
@@ -20,7 +20,7 @@ test("every rule of the schema has cases, passing and failing", () => {
   }
 });
 
-test("the page's verdict and allowed range equal omr_core.config's on every case", () => {
+test("the page's verdict and allowed range equal omr_core.params' on every case", () => {
   for (const k of cases) {
     const hit = applyRule(rules.get(k.rule), k.subject, k.values);
     assert.equal(hit === null, k.ok, JSON.stringify(k));

@@ -7,7 +7,8 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from omr_core.config import SCHEMA_VERSION, config_schema
+from omr_core.config import config_schema
+from omr_core.params import SCHEMA_VERSION
 
 router = APIRouter(prefix="/api", tags=["schema"])
 
