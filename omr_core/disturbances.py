@@ -43,6 +43,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from . import _kernel as K
 from .dynamics import inertia_matrix
+from .errors import ConfigError
 
 RAMP_PERIOD = 0.01  # a ramp's staircase updates the plant every 10 ms [s]
 MAX_SCHEDULED = 64  # disturbances in a configuration's schedule at most
@@ -347,8 +348,6 @@ class Disturbed:
         ConfigError
             A lane that does not exist, or more than :data:`MAX_DISTURBANCES` in the run.
         """
-        from .config import ConfigError
-
         targets = tuple(range(len(self.lanes))) if lanes is None else tuple(lanes)
         bad = [j for j in targets if not 0 <= j < len(self.lanes)]
         if bad or len(set(targets)) != len(targets) or not targets:

@@ -32,7 +32,7 @@ from .dynamics import READINGS, inertia_matrix, stability_ratios
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
-from .metrics import window_metrics
+from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
 from .recorder import Recorder
 from .scenarios import trajectory_array
@@ -606,7 +606,14 @@ class Simulation(Disturbed):
 
     def metrics(self, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
         """Metrics of one lane over the window [t0, t1] (default: the whole run so far); see :mod:`metrics`."""
-        return window_metrics(self, lane, t0, t1)
+        times, cols = lane_columns(self.recorder.rows, lane)
+        L = self.lanes[lane]
+        record = LaneRecord(times, cols, L.acc, L.rules["n_rules"], self.time, self.record, time_per_step_us(L))
+        return window_metrics(record, t0, t1)
+
+    def peak_torque(self, lane: int, t0: float, t1: float) -> float:
+        """Largest wheel torque max_i |τ_i| [N·m] of one lane over [t0, t1], at the recorded samples."""
+        return peak_torque(*lane_columns(self.recorder.rows, lane), t0, t1)
 
     def digest(self) -> str:
         """SHA-256 (hex) over the full-rate (q, ω) of every lane, float64 little-endian, step order."""

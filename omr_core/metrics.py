@@ -14,34 +14,73 @@ accumulators (whose maxima were never reset).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from . import _kernel as K
 
-if TYPE_CHECKING:
-    from .engine import Lane, Simulation
-
 ERRORS = ("e_x", "e_y", "e_theta", "e_p")
 
 
-def _lane_block(sim: Simulation, lane: int) -> tuple[np.ndarray, np.ndarray]:
-    """Times and the per-lane columns of the retained samples."""
-    rows = sim.recorder.rows
+def lane_columns(rows: np.ndarray, lane: int) -> tuple[np.ndarray, np.ndarray]:
+    """Times and one lane's columns of the recorded sample rows (internals.md: ``t``, then N_COL - 1 per lane).
+
+    Parameters
+    ----------
+    rows : ndarray, shape (n, 1 + lanes·(N_COL - 1))
+        The recorder's retained rows.
+    lane : int
+        Lane index.
+
+    Returns
+    -------
+    times : ndarray, shape (n,)
+        Sample times [s].
+    cols : ndarray, shape (n, N_COL)
+        The lane's columns, column 0 the time (the kernel's ``C_*`` and ``N_SIG + A_*`` indices apply).
+    """
     base = 1 + lane * (K.N_COL - 1)
     return rows[:, 0], rows[:, base - 1 : base - 1 + K.N_COL]
 
 
-def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
+@dataclass(frozen=True)
+class LaneRecord:
+    """What the metrics of one lane read: its recorded columns and where its accumulators stand now.
+
+    Attributes
+    ----------
+    times, cols : ndarray
+        :func:`lane_columns` of the recorded rows (empty without recording).
+    acc : ndarray, shape (N_ACC,)
+        The lane's accumulators now (the kernel's ``A_*``).
+    n_rules : ndarray, shape (4,)
+        The rule count R_i of each wheel now.
+    now : float
+        The current time [s].
+    recorded : bool
+        Whether rows are kept (``Simulation(..., record=False)``: no, only the whole run has metrics).
+    step_us : float
+        Kernel time per step [µs] (:func:`time_per_step_us`).
+    """
+
+    times: np.ndarray
+    cols: np.ndarray
+    acc: np.ndarray
+    n_rules: np.ndarray
+    now: float
+    recorded: bool
+    step_us: float
+
+
+def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
     """Metrics of one lane over [t0, t1].
 
     Parameters
     ----------
-    sim : Simulation
-        The simulation.
-    lane : int
-        Lane index.
+    lane : LaneRecord
+        The lane's recorded columns and accumulators.
     t0, t1 : float, optional
         Window [s]; ``t0`` defaults to 0 and ``t1`` to the current time. Both snap to recorded sample times
         (``t1`` at or after the current time means "now", exact to the last step). Without recording
@@ -59,11 +98,10 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
     ValueError
         For a window other than the whole run of a simulation without recording.
     """
-    L = sim.lanes[lane]
-    now = sim.time
+    now, acc = lane.now, lane.acc
     t0 = 0.0 if t0 is None else max(0.0, t0)
     t1 = now if t1 is None or t1 >= now else t1
-    if not sim.record:
+    if not lane.recorded:
         if t0 > 0.0 or t1 < now:
             raise ValueError(
                 f"window [{t0:g}, {t1:g}] s asked of a simulation without recording: only the whole run "
@@ -71,16 +109,16 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
             )
         if now <= 0.0:
             return _empty(0.0, now)
-        rules = [int(L.rules["n_rules"][i]) for i in range(4)]
-        return _summary(L, L.acc, L.acc, 0.0, now, rules)
-    times, cols = _lane_block(sim, lane)
+        rules = [int(lane.n_rules[i]) for i in range(4)]
+        return _summary(acc, acc, 0.0, now, rules, lane.step_us)
+    times, cols = lane.times, lane.cols
     if len(times) == 0 or t1 <= t0:
         return _empty(t0, t1)
     a = min(int(np.searchsorted(times, t0 - 1e-12)), len(times) - 1)
     at_now = t1 >= now
     b = len(times) if at_now else max(a, int(np.searchsorted(times, t1 + 1e-12)) - 1)
     start = cols[a, K.N_SIG :]
-    end = L.acc if at_now else cols[b, K.N_SIG :]
+    end = acc if at_now else cols[b, K.N_SIG :]
     t_end = now if at_now else times[b]
     duration = t_end - times[a]
     if duration <= 0:
@@ -88,13 +126,15 @@ def window_metrics(sim: Simulation, lane: int, t0: float | None = None, t1: floa
     inner = cols[a + 1 : b + 1, K.N_SIG :]
     maxima = inner.max(axis=0) if len(inner) else np.zeros(K.N_ACC)
     if at_now:
-        maxima = np.maximum(maxima, L.acc)
+        maxima = np.maximum(maxima, acc)
     last = cols[min(b, len(times) - 1)]
-    rules = [int(L.rules["n_rules"][i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
-    return _summary(L, end - start, maxima, float(times[a]), float(t_end), rules)
+    rules = [int(lane.n_rules[i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
+    return _summary(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us)
 
 
-def _summary(L: Lane, diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float, rules: list[int]) -> dict[str, Any]:
+def _summary(
+    diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float, rules: list[int], step_us: float
+) -> dict[str, Any]:
     """The metrics dict from accumulator differences and maxima over a window [t0, t1] of positive length."""
     duration = t1 - t0
     out: dict[str, Any] = {"t0": t0, "t1": t1}
@@ -108,7 +148,7 @@ def _summary(L: Lane, diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float
     out["chattering"] = float(diff[K.A_CHATTER])
     out["rules"] = rules
     out["firing_peak"] = [int(maxima[K.A_MAX_FR + i]) for i in range(4)]
-    out["time_per_step_us"] = time_per_step_us(L)
+    out["time_per_step_us"] = step_us
     return out
 
 
@@ -133,17 +173,15 @@ def _empty(t0: float, t1: float) -> dict[str, Any]:
     return out
 
 
-def peak_torque(sim: Simulation, lane: int, t0: float | None = None, t1: float | None = None) -> float:
+def peak_torque(times: np.ndarray, cols: np.ndarray, t0: float, t1: float) -> float:
     """Largest wheel torque max_i |τ_i| of one lane over [t0, t1], at the recorded samples.
 
     Parameters
     ----------
-    sim : Simulation
-        The simulation.
-    lane : int
-        Lane index.
-    t0, t1 : float, optional
-        Window [s]; default the whole run so far.
+    times, cols : ndarray
+        The lane's recorded columns (:func:`lane_columns`).
+    t0, t1 : float
+        Window [s].
 
     Returns
     -------
@@ -151,9 +189,6 @@ def peak_torque(sim: Simulation, lane: int, t0: float | None = None, t1: float |
         The peak [N·m] over the samples whose time lies in the window (0 when there is none); torques between
         samples are not seen (the recording rate, default 200 Hz, bounds what this sees).
     """
-    times, cols = _lane_block(sim, lane)
-    lo = 0.0 if t0 is None else t0
-    hi = sim.time if t1 is None else t1
-    inside = (times >= lo - 1e-12) & (times <= hi + 1e-12)
+    inside = (times >= t0 - 1e-12) & (times <= t1 + 1e-12)
     tau = cols[inside, K.C_TAU : K.C_TAU + 4]
     return float(np.abs(tau).max()) if tau.size else 0.0

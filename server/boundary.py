@@ -21,16 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from email.message import Message
-from typing import TYPE_CHECKING
 from urllib.parse import urlsplit
 
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from .errors import ApiError, check_depth
-
-if TYPE_CHECKING:
-    from .config import Settings
 
 LOOPBACK = ("localhost", "127.0.0.1", "[::1]")
 WILDCARDS = ("0.0.0.0", "[::]", "")  # bind addresses that name no host a client would type
@@ -57,10 +53,10 @@ def host_name(value: str) -> str | None:
     return name.rstrip(".") or None
 
 
-def allowed_hosts(settings: Settings) -> frozenset[str]:
-    """Loopback names, the bound address (unless a wildcard) and ``settings.allowed_hosts``."""
-    names = {*LOOPBACK, *(host_name(h) for h in settings.allowed_hosts)}
-    bound = host_name(settings.host)
+def allowed_hosts(host: str, extra: Iterable[str]) -> frozenset[str]:
+    """Loopback names, the bound address ``host`` (unless a wildcard) and the ``extra`` names."""
+    names = {*LOOPBACK, *(host_name(h) for h in extra)}
+    bound = host_name(host)
     if bound not in WILDCARDS:
         names.add(bound)
     return frozenset(n for n in names if n)
@@ -123,10 +119,10 @@ def has_body(headers: dict[str, str]) -> bool:
 class Boundary:
     """ASGI middleware checking Host, Origin and request bodies (module docstring)."""
 
-    def __init__(self, app: ASGIApp, settings: Settings, streamed: Iterable[str] = ()) -> None:
+    def __init__(self, app: ASGIApp, allowed: frozenset[str], max_body: int, streamed: Iterable[str] = ()) -> None:
         self.app = app
-        self.allowed = allowed_hosts(settings)
-        self.max_body = settings.max_message_bytes
+        self.allowed = allowed
+        self.max_body = max_body
         self.streamed = frozenset(streamed)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:  # noqa: D102

@@ -111,13 +111,13 @@ class ChangeMixin:
         self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
         if event.path.startswith("trajectory") or event.path in ("name", "colour"):
             if event.path in ("name", "colour"):
-                self.feed.rebuild(self)
+                self.feed.rebuild(self.sim, self.hidden)
             else:
-                self.feed.reference(self)
+                self.feed.reference(self.sim)
                 self._emit_reference()
         if not silent and self.mode != "running":
             self._emit_plans()
-            self.feed.update(self, time.perf_counter())
+            self.feed.update(self.sim, time.perf_counter())
             self._flush_frame()  # the new ratios reach the page now, not at the next play
         return msg
 
@@ -158,7 +158,7 @@ class ChangeMixin:
         self.mode, self.run_to_end = "ready", False
         self.hidden = hidden if hidden is not None else (self.hidden + [False] * 8)[: len(config.lanes)]
         self._reset_stream()
-        self.feed.rebuild(self)
+        self.feed.rebuild(self.sim, self.hidden)
 
     # --- transport -----------------------------------------------------------------------------------
 
@@ -267,14 +267,14 @@ class ChangeMixin:
             self.mode = "paused" if was != "ready" or target > 0 else "ready"
         self._reset_stream()
         self._resync_all("seek")
-        self.feed.update(self, time.perf_counter(), trail=True)
+        self.feed.update(self.sim, time.perf_counter(), trail=True)
         return dropped
 
     # --- view and lanes --------------------------------------------------------------------------------
 
     def _cmd_view(self, cid: Any = None, origin: int | None = None, **options: Any) -> dict[str, Any]:
         view = self.feed.set_view(**options)
-        self.feed.update(self, time.perf_counter(), trail=True)
+        self.feed.update(self.sim, time.perf_counter(), trail=True)
         self._event(messages.ViewEventBody(**self._now(), **view), cid, origin)
         return view
 

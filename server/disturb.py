@@ -66,7 +66,7 @@ class DisturbMixin:
         msg = self._event(disturbance_event(applied, sim.dt), cid, origin)
         self._applied.append({"id": msg["id"], "cid": cid})
         if self.mode != "running":
-            self.feed.update(self, time.perf_counter())
+            self.feed.update(self.sim, time.perf_counter())
             self._flush_frame()
         return msg
 

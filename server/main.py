@@ -79,7 +79,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
         app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
-    app.add_middleware(Boundary, settings=settings, streamed=[app.url_path_for("import_run")])
+    app.add_middleware(
+        Boundary,
+        allowed=allowed_hosts(settings.host, settings.allowed_hosts),
+        max_body=settings.max_message_bytes,
+        streamed=[app.url_path_for("import_run")],
+    )
     app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)
     return app
@@ -134,7 +139,8 @@ def main(argv: list[str] | None = None) -> None:
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(start_banner(settings), flush=True)
-    print(f"  answers to Host: {', '.join(sorted(allowed_hosts(settings)))} (more with --allowed-host)", flush=True)
+    hosts = ", ".join(sorted(allowed_hosts(settings.host, settings.allowed_hosts)))
+    print(f"  answers to Host: {hosts} (more with --allowed-host)", flush=True)
     uvicorn.run(
         app,
         host=settings.host,

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from omr_core.engine import Simulation
 from omr_core.trajectories import path_span, sample
 
 from .scene import LAYERS, LaneStyle, LaneView, PlanView, SessionScene
-
-if TYPE_CHECKING:
-    from .session import Session
 
 REF_POINTS = 2000
 TRAIL_EVERY = 4  # trail points are re-sent every fourth scene update (5 Hz at the default 20 Hz)
@@ -21,7 +19,7 @@ TRAIL_EVERY = 4  # trail points are re-sent every fourth scene update (5 Hz at t
 class SceneFeed:
     """Reads the simulation, hands plain :class:`LaneView` objects to the scene."""
 
-    def __init__(self, scene: SessionScene | None) -> None:
+    def __init__(self, scene: SessionScene | None, rate: float) -> None:
         self.scene = scene
         self.error_gain = 100.0
         self.trail_seconds = 20.0
@@ -36,7 +34,7 @@ class SceneFeed:
         self._last = 0.0
         self._last_wall = time.perf_counter()
         self._count = 0
-        self.rate = 30.0
+        self.rate = rate  # at most this many updates per second (Settings.scene_rate)
         self._columns: list[list[int]] = []  # per lane: recorder columns of X, Y, Xref, Yref
 
     @property
@@ -87,40 +85,34 @@ class SceneFeed:
         """Whether an update is due at ``now`` (perf_counter seconds)."""
         return self.scene is not None and now - self._last >= 0.95 / self.rate and self.scene.has_clients
 
-    def rebuild(self, session: Session) -> None:
-        """Rebuild lanes and the reference after a reset or a lane change."""
+    def rebuild(self, sim: Simulation, hidden: list[bool]) -> None:
+        """Rebuild lanes (``hidden[j]``: lane j is hidden) and the reference after a reset or a lane change."""
         if self.scene is None:
             return
-        self.rate = session.settings.scene_rate
-        sim = session.sim
         at = sim.signal_columns()
         self._columns = [[at[f"L{j}.{name}"] for name in ("X", "Y", "Xref", "Yref")] for j in range(len(sim.lanes))]
         r = sim.config.scenario.robot
-        styles = [
-            LaneStyle(lane.config.name, lane.config.colour, session.hidden[j]) for j, lane in enumerate(sim.lanes)
-        ]
+        styles = [LaneStyle(lane.config.name, lane.config.colour, hidden[j]) for j, lane in enumerate(sim.lanes)]
         self.scene.set_lanes({"R": r.R, "lx": r.lx, "ly": r.ly}, styles)
         self.scene.error_gain = self.error_gain
-        self.reference(session)
+        self.reference(sim)
         pose = sim.config.scenario.initial_pose
         self._auto = self.scene.auto_scale((pose.X, pose.Y))
-        self.update(session, time.perf_counter(), trail=True)
+        self.update(sim, time.perf_counter(), trail=True)
         self._apply(camera=True)
 
-    def reference(self, session: Session) -> None:
+    def reference(self, sim: Simulation) -> None:
         """Redraw the reference path Pd over one period (open curves: over the horizon, ≤ 60 s)."""
         if self.scene is None:
             return
-        sim = session.sim
         T = path_span(sim.traj, sim.config.scenario.horizon)
         x, y, _, _ = sample(sim.traj, np.linspace(0.0, T, REF_POINTS))
         self.scene.set_reference(np.column_stack([x, y]))
 
-    def update(self, session: Session, now: float, trail: bool | None = None) -> None:
+    def update(self, sim: Simulation, now: float, trail: bool | None = None) -> None:
         """Push the current poses, wheel speeds, errors, trails and plans."""
         if self.scene is None:
             return
-        sim = session.sim
         self._count += 1
         if trail is None:
             trail = self._count % TRAIL_EVERY == 0

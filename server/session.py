@@ -71,7 +71,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.replay = replay
         self.hub = Hub(self._request_resync, settings.client_timeout)
         self.outbox = Outbox(loop)
-        self.feed = SceneFeed(scene)
+        self.feed = SceneFeed(scene, settings.scene_rate)
         self.sim = Simulation(config)
         self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)
@@ -87,7 +87,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self._wake = threading.Event()
         self._stop = False
         self._reset_stream()
-        self.feed.rebuild(self)
+        self.feed.rebuild(self.sim, self.hidden)
         self.thread = threading.Thread(target=self._run, name=f"session-{self.id[:6]}", daemon=True)
         self.thread.start()
 
@@ -288,7 +288,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
             self._emit_rules()
             self._last_rules = now
         if force_scene or self.feed.due(now):
-            self.feed.update(self, now, trail=True if force_scene else None)
+            self.feed.update(self.sim, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
             reason = "the horizon is reached" if self.sim.finished else "every lane has stopped"

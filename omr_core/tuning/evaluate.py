@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..config import ConfigError, RunConfig
 from ..engine import Simulation
-from ..metrics import ERRORS, peak_torque
+from ..metrics import ERRORS
 
 _KINDS = ("rms", "iae", "ise", "itae", "max")
 _WINDOW_METRICS = (*(f"{kind}_{e}" for kind in _KINDS for e in ERRORS), "effort", "chattering")
@@ -102,7 +102,7 @@ def lane_metrics(sim: Simulation, lane: int, window: Window) -> dict[str, float]
     """
     m = sim.metrics(lane, window.t0, window.t1)
     out = {name: float(m[name]) for name in _WINDOW_METRICS}
-    out["peak_tau"] = peak_torque(sim, lane, m["t0"], m["t1"])
+    out["peak_tau"] = sim.peak_torque(lane, m["t0"], m["t1"])
     out["rules_max"] = float(max(m["rules"]))
     out["firing_peak"] = float(max(m["firing_peak"]))
     return out

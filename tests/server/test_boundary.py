@@ -141,9 +141,9 @@ def test_bound_address_allowed():
     """The bound address is allowed; a wildcard bind adds nothing (clients never type 0.0.0.0)."""
     from server.boundary import allowed_hosts
 
-    assert "10.0.0.7" in allowed_hosts(Settings(host="10.0.0.7"))
-    assert allowed_hosts(Settings(host="0.0.0.0")) == {"localhost", "127.0.0.1", "[::1]"}
-    assert "[fe80::1]" in allowed_hosts(Settings(host="fe80::1"))
+    assert {"10.0.0.7", "lab.example"} <= allowed_hosts("10.0.0.7", ["Lab.Example"])
+    assert allowed_hosts("0.0.0.0", []) == {"localhost", "127.0.0.1", "[::1]"}
+    assert "[fe80::1]" in allowed_hosts("fe80::1", [])
 
 
 # --- Origin --------------------------------------------------------------------------------------------
