@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from omr_core.scenarios import get_preset, trajectory_array  # noqa: E402
 from omr_core.trajectories import AX, AY, CX, CY, PHX, PHY, VX, WX, WY, sample  # noqa: E402
-from server import frames  # noqa: E402
+from server.sessions import frames  # noqa: E402
 
 
 def _numpy_sample(traj: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, ...]:

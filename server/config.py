@@ -13,7 +13,7 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 from omr_core import runs
 from omr_core.config import MAX_HORIZON
 
-from .boundary import host_name
+from .api.boundary import host_name
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

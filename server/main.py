@@ -13,15 +13,15 @@ from urllib.parse import quote
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
-from . import viser_proxy
 from .api import ws
+from .api.boundary import Boundary, allowed_hosts
+from .api.errors import declare_errors, install_handlers
 from .api.routes import disturbances, health, lanes, lessons, pages, presets, runs, schema, sessions, tune
-from .boundary import Boundary, allowed_hosts
+from .api.security import SecurityHeaders
+from .api.tune import TuneJobs
 from .config import Settings, get_settings
-from .errors import declare_errors, install_handlers
-from .security import SecurityHeaders
-from .sessions import SessionManager
-from .tune import TuneJobs
+from .scene import viser_proxy
+from .sessions.manager import SessionManager
 
 
 class NoCacheFiles(StaticFiles):

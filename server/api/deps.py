@@ -12,9 +12,9 @@ from fastapi import Depends
 from starlette.requests import HTTPConnection
 
 from ..config import Settings
-from ..errors import ApiError
-from ..session import Session
-from ..sessions import SessionManager
+from ..sessions.manager import SessionManager
+from ..sessions.session import Session
+from .errors import ApiError
 
 
 def get_settings(conn: HTTPConnection) -> Settings:

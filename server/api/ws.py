@@ -9,13 +9,13 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect, WebSocketException, status
 from pydantic import ValidationError
 
-from ..errors import ApiError, from_validation_error, non_finite, parse_json
-from ..frames import dumps
-from ..hub import Client
-from ..messages import SubscribeEvent
-from ..models import CLIENT_MESSAGE, TRANSPORT_TYPES
-from ..session import Session
+from ..sessions.frames import dumps
+from ..sessions.hub import Client
+from ..sessions.session import Session
 from .deps import ManagerDep, SettingsDep, role_of
+from .errors import ApiError, from_validation_error, non_finite, parse_json
+from .messages import SubscribeEvent
+from .models import CLIENT_MESSAGE, TRANSPORT_TYPES
 
 router = APIRouter()
 UNAUTHORIZED = 4401  # close code: the token is missing or not valid (4000-4999: application codes)

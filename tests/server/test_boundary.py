@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from server.api.errors import MAX_DEPTH, nesting_depth
 from server.config import Settings
-from server.errors import MAX_DEPTH, nesting_depth
 from tests.server.conftest import make_server
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
@@ -139,7 +139,7 @@ def test_allowed_hosts_from_cli_and_env(monkeypatch):
 
 def test_bound_address_allowed():
     """The bound address is allowed; a wildcard bind adds nothing (clients never type 0.0.0.0)."""
-    from server.boundary import allowed_hosts
+    from server.api.boundary import allowed_hosts
 
     assert {"10.0.0.7", "lab.example"} <= allowed_hosts("10.0.0.7", ["Lab.Example"])
     assert allowed_hosts("0.0.0.0", []) == {"localhost", "127.0.0.1", "[::1]"}
@@ -221,7 +221,7 @@ def test_deep_websocket_message_keeps_socket(live, sid):
 
 def test_depth_limit_is_exact():
     """32 levels pass, 33 do not; many shallow brackets are not depth (str and bytes alike)."""
-    from server.errors import ApiError, check_depth
+    from server.api.errors import ApiError, check_depth
 
     for kind in (str, bytes):
         as_kind = (lambda t: t.encode()) if kind is bytes else (lambda t: t)

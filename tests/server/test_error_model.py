@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from pydantic import ValidationError
 
-from server.errors import ApiError, from_validation_error
-from server.models import CLIENT_MESSAGE
+from server.api.errors import ApiError, from_validation_error
+from server.api.models import CLIENT_MESSAGE
 
 
 def _refused(message: dict) -> dict:

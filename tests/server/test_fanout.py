@@ -8,7 +8,7 @@ import threading
 
 from websockets.sync.client import connect
 
-from server.hub import Outbox
+from server.sessions.hub import Outbox
 from tests.server.util import new_session
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from server import frames
+from server.sessions import frames
 
 
 def _digits(v: float) -> int:

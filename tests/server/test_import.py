@@ -10,7 +10,7 @@ import time
 import pytest
 from websockets.exceptions import ConnectionClosed
 
-from server.library import RunLibrary
+from server.api.library import RunLibrary
 from tests.server.conftest import make_server
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
@@ -302,7 +302,7 @@ def test_viewer_connections_per_session_are_capped(live, http):
 
 def test_events_per_run_are_capped(live, http, monkeypatch):
     """A change beyond the events a run file may hold is refused with the limit (so every export imports)."""
-    from server import changes
+    from server.sessions import changes
 
     monkeypatch.setattr(changes, "MAX_EVENTS", 2)
     sid = new_session(http, config=preset_config(http, horizon=5.0))["id"]

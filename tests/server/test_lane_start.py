@@ -3,7 +3,7 @@ slider drag as one change (issue 10)."""
 
 from __future__ import annotations
 
-from server.library import summarise
+from server.api.library import summarise
 
 from .util import new_session
 

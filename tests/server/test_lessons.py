@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from omr_core.dynamics import inertia_matrix
+from server.api.lessons import MAX_FILE_BYTES, load_lessons
 from server.config import REPO_ROOT
-from server.lessons import MAX_FILE_BYTES, load_lessons
 
 from .conftest import make_server
 

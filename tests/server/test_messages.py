@@ -9,8 +9,8 @@ import typing
 import pytest
 from pydantic import BaseModel
 
+from server.api.messages import SERVER_MESSAGE, EventMessage, ServerMessage
 from server.config import REPO_ROOT
-from server.messages import SERVER_MESSAGE, EventMessage, ServerMessage
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 
@@ -36,7 +36,7 @@ def _fields(model: type[BaseModel]) -> dict[str, str]:
         stack = [fi.annotation]
         while stack:
             t = stack.pop()
-            if isinstance(t, type) and issubclass(t, BaseModel) and t.__module__ == "server.messages":
+            if isinstance(t, type) and issubclass(t, BaseModel) and t.__module__ == "server.api.messages":
                 names |= _fields(t)
             stack.extend(typing.get_args(t))
     return names
@@ -67,7 +67,9 @@ def test_protocol_documents_every_message_and_field(model):
     here = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", section))
     anywhere = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", doc))
     fields = _fields(model)
-    missing = sorted(f for f, where in fields.items() if f not in (here if where == "server.messages" else anywhere))
+    missing = sorted(
+        f for f, where in fields.items() if f not in (here if where == "server.api.messages" else anywhere)
+    )
     assert not missing, f"{model.__name__}: fields not in docs/protocol.md §5.2: {missing}"
 
 

@@ -8,8 +8,8 @@ import pytest
 
 from omr_core.config import MAX_LANES, SPEED_RANGE, LaneIndex, RunTime, ScenarioConfig, Speed
 from omr_core.tuning.specs import SweepSpec
-from server.lessons import LessonChange
-from server.models import LaneCreate, ParamPatch, SeekMsg, SetMsg, SpeedMsg, StepMsg, TransportCommand, ViewPatch
+from server.api.lessons import LessonChange
+from server.api.models import LaneCreate, ParamPatch, SeekMsg, SetMsg, SpeedMsg, StepMsg, TransportCommand, ViewPatch
 
 
 def _hint(model: type, field: str) -> typing.Any:

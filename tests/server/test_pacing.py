@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from omr_core.scenarios import get_preset
 from server.config import Settings
-from server.session import Session
+from server.sessions.session import Session
 
 
 @pytest.fixture

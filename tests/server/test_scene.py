@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from websockets.sync.client import connect
 
-from server.scene import (
+from server.scene.camera import fit_view
+from server.scene.scene import (
     TRAIL_POINTS,
     LaneStyle,
     LaneView,
@@ -19,7 +20,6 @@ from server.scene import (
     speed_colour,
     yaw_wxyz,
 )
-from server.scene_camera import fit_view
 from tests.server.viser_wire import PROTOCOL, camera_message, collect
 
 ROBOT = {"R": 0.05, "lx": 0.20, "ly": 0.15}
@@ -190,7 +190,7 @@ def test_fit_view_frames_the_box(box, aspect, top):
 
 def test_camera_views_reach_a_client(scene):
     """A fake viser browser gets the fit camera when it connects, then top-down and follow views."""
-    from server.scene_camera import follow_view
+    from server.scene.camera import follow_view
 
     scene.update([view(0.3, 0.4, 0.1), view(0, 0, 0)], wall_dt=0.03)
     with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import re
 
-from server.security import PAGE_CSP, docs_csp, inline_scripts, sha256_source, viewer_csp, viser_app_script
-from server.viser_proxy import viewer_html
+from server.api.security import PAGE_CSP, docs_csp, inline_scripts, sha256_source, viewer_csp, viser_app_script
+from server.scene.viser_proxy import viewer_html
 from tests.server.util import new_session
 
 

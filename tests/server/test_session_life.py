@@ -189,7 +189,7 @@ def test_commands_are_a_table(live, http):
     """The worker runs the commands of one table: every ``_cmd_*`` method is in it, anything else is refused."""
     import inspect
 
-    from server.session import COMMANDS, Session
+    from server.sessions.session import COMMANDS, Session
 
     methods = {name for name, _ in inspect.getmembers(Session, inspect.isfunction) if name.startswith("_cmd_")}
     assert {f"_cmd_{name}" for name in COMMANDS} == methods

@@ -11,8 +11,8 @@ import numpy as np
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from server import viser_proxy
-from server.scene import yaw_wxyz
+from server.scene import viser_proxy
+from server.scene.scene import yaw_wxyz
 from tests.server.util import new_session, preset_config
 from tests.server.viser_wire import PROTOCOL, camera_message, collect, decode
 
@@ -80,7 +80,7 @@ def test_share_requests_are_dropped():
     """The proxy never forwards a share-URL request (it would publish the scene to the internet)."""
     import msgspec
 
-    from server.viser_proxy import allowed_upstream
+    from server.scene.viser_proxy import allowed_upstream
     from tests.server.viser_wire import camera_message
 
     assert allowed_upstream(camera_message())

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ...errors import declared
-from ...models import DisturbCreate, EventPublic
 from ..deps import Control, SessionDep, Watcher
+from ..errors import declared
+from ..models import DisturbCreate, EventPublic
 
 router = APIRouter(prefix="/api/sessions", tags=["disturbances"], dependencies=[Watcher])
 

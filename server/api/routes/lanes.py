@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ...errors import declared
-from ...models import EventPublic, LaneCreate, LanePatch, SessionPublic
 from ..deps import Control, SessionDep
+from ..errors import declared
+from ..models import EventPublic, LaneCreate, LanePatch, SessionPublic
 
 router = APIRouter(prefix="/api/sessions/{sid}/lanes", tags=["lanes"], dependencies=[Control])
 

@@ -7,9 +7,9 @@ from pydantic import BaseModel, Field
 
 from omr_core.dynamics import inertia_matrix
 
-from ...errors import declared
-from ...lessons import LessonsPublic, load_lessons
 from ..deps import SessionDep, SettingsDep
+from ..errors import declared
+from ..lessons import LessonsPublic, load_lessons
 
 router = APIRouter(prefix="/api", tags=["teach"])
 

@@ -10,8 +10,8 @@ from fastapi import APIRouter
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse
 
-from ...errors import ApiError
 from ..deps import SettingsDep
+from ..errors import ApiError
 
 router = APIRouter(tags=["pages"], include_in_schema=False)
 NO_CACHE = {"Cache-Control": "no-cache"}

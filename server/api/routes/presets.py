@@ -6,8 +6,8 @@ from fastapi import APIRouter
 
 from omr_core.scenarios import PRESETS
 
-from ...errors import ApiError, declared
-from ...models import PresetPublic, PresetSummary
+from ..errors import ApiError, declared
+from ..models import PresetPublic, PresetSummary
 
 router = APIRouter(prefix="/api/presets", tags=["presets"])
 

@@ -6,9 +6,9 @@ import asyncio
 
 from fastapi import APIRouter, Request, Response
 
-from ...errors import ApiError, declared
-from ...models import ImportResult, RunSave, RunSummary, SessionPublic
 from ..deps import Control, ManagerDep, SettingsDep
+from ..errors import ApiError, declared
+from ..models import ImportResult, RunSave, RunSummary, SessionPublic
 
 router = APIRouter(prefix="/api/runs", tags=["runs"])
 

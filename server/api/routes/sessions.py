@@ -9,8 +9,9 @@ from urllib.parse import quote
 
 from fastapi import APIRouter, Response
 
-from ...errors import declared
-from ...models import (
+from ..deps import Control, ManagerDep, SessionDep, SettingsDep, Watcher
+from ..errors import declared
+from ..models import (
     BreaksPatch,
     BreaksPublic,
     EventPublic,
@@ -22,7 +23,6 @@ from ...models import (
     ViewPublic,
     WatchLink,
 )
-from ..deps import Control, ManagerDep, SessionDep, SettingsDep, Watcher
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"], dependencies=[Watcher])
 

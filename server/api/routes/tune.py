@@ -12,10 +12,10 @@ from omr_core.tuning.evaluate import DEFAULT_METRICS
 from omr_core.tuning.space import tunable_parameters
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
 
-from ...errors import ApiError, declared
-from ...models import SessionPublic
-from ...tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
 from ..deps import Control, ManagerDep, SettingsDep
+from ..errors import ApiError, declared
+from ..models import SessionPublic
+from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
 from .runs import read_limited
 
 router = APIRouter(prefix="/api/tune", tags=["tune"], dependencies=[Control])

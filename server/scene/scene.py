@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .scene_camera import bounds, fit_view, follow_view
+from .camera import bounds, fit_view, follow_view
 
 TRAIL_POINTS = 300
 REF_SEGMENTS = 400

@@ -24,15 +24,15 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
-from . import messages
+from ..api import messages
+from ..api.errors import ApiError
+from ..config import Settings
+from ..scene.feed import SceneFeed
+from ..scene.scene import SessionScene
 from .breaks import BreakMixin
 from .changes import ChangeMixin
-from .config import Settings
 from .disturb import DisturbMixin
-from .errors import ApiError
 from .hub import Hub, Outbox
-from .scene import SessionScene
-from .scene_feed import SceneFeed
 from .stream import StreamMixin
 
 

@@ -30,8 +30,8 @@ import zstandard
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
 
-from .api.deps import ManagerDep, SessionDep
-from .errors import declared
+from ..api.deps import ManagerDep, SessionDep
+from ..api.errors import declared
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.

@@ -23,7 +23,7 @@ from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_
 from omr_core.tuning.results import MAX_BYTES as RESULT_MAX_BYTES
 from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
 
-from .config import Settings
+from ..config import Settings
 from .errors import ApiError
 
 JobStatus = Literal["running", "complete", "cancelled", "failed"]

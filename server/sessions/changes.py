@@ -18,8 +18,9 @@ from omr_core.engine import Simulation
 from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
-from . import frames, messages
-from .errors import ApiError
+from ..api import messages
+from ..api.errors import ApiError
+from . import frames
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
 

@@ -15,7 +15,8 @@ from typing import Any
 
 from omr_core.engine import RESTART
 
-from . import frames, messages
+from ..api import messages
+from . import frames
 from .hub import Client
 
 PL_ACTIVE = 0  # preview.PL_ACTIVE: the lane's plan array is in use

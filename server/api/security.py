@@ -79,7 +79,7 @@ def viser_app_script(attrs: str) -> str | None:
 @cache
 def viewer_csp() -> str:
     """The viewer's policy: viser's loader and the app it inserts, pinned by hash."""
-    from .viser_proxy import viewer_html
+    from ..scene.viser_proxy import viewer_html
 
     hashes = []
     for attrs, text in inline_scripts(viewer_html().decode()):
@@ -97,7 +97,7 @@ def viewer_csp() -> str:
 @cache
 def docs_csp() -> str:
     """Swagger UI's policy: its start-up script pinned by hash, inline styles, ``data:`` icons."""
-    from .api.routes.pages import api_docs
+    from .routes.pages import api_docs
 
     hashes = " ".join(sha256_source(t) for _, t in inline_scripts(bytes(api_docs().body).decode()))
     return (

@@ -15,7 +15,7 @@ import numpy as np
 from omr_core.margin import RATE_LIMIT, alarm_rho
 from omr_core.trajectories import path_span, period, sample
 
-from .models import PROTOCOL_VERSION
+from ..api.models import PROTOCOL_VERSION
 
 REF_POINTS = 1500  # points of the reference path sent to the page (the scene draws its own 2000)
 ARC_POINTS = 40  # points of Pd between a plan's mapping and entry times

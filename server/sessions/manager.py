@@ -17,11 +17,11 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.scenarios import PRESETS, get_preset
 
+from ..api.errors import ApiError
+from ..api.library import RunLibrary
+from ..config import Settings
+from ..scene.scene import SessionScene
 from .changes import validation_api_error
-from .config import Settings
-from .errors import ApiError
-from .library import RunLibrary
-from .scene import SessionScene
 from .session import Session
 
 DEFAULT_PRESET = "fig8_figure_eight"

@@ -13,8 +13,8 @@ from typing import Any
 from omr_core.config import ConfigError
 from omr_core.disturbances import MAX_DISTURBANCES, Applied
 
-from . import messages
-from .errors import ApiError
+from ..api import messages
+from ..api.errors import ApiError
 
 
 def disturbance_event(d: Any, dt: float) -> messages.DisturbEventBody:

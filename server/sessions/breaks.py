@@ -15,7 +15,8 @@ from typing import Any
 
 from omr_core.breaks import KINDS, Stop, advance_to_event, birth_report, divergence_report
 
-from . import frames, messages
+from ..api import messages
+from . import frames
 
 
 class BreakMixin:
