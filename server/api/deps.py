@@ -1,6 +1,6 @@
 """Dependencies: settings, the session manager, ``SessionDep`` (owns the 404) and roles.
 
-Host and Origin are checked for every request by :class:`server.boundary.Boundary`.
+Host and Origin are checked for every request by :class:`server.api.boundary.Boundary`.
 """
 
 from __future__ import annotations

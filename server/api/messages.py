@@ -3,8 +3,8 @@
 :data:`SERVER_MESSAGE` validates any message the server sends: ``type`` picks the model, and an ``event``'s
 ``kind`` picks the event model. Every model forbids fields it does not declare, so a field added to a message
 without adding it here (and to docs/protocol.md: ``tests/server/test_messages.py`` checks both) fails the
-tests. The hot path (frames, 30 per second) is built as plain data by :mod:`server.frames` and checked against
-these models by the tests; events are built from their models (:mod:`server.stream` ``_event``).
+tests. The hot path (frames, 30 per second) is built as plain data by :mod:`server.sessions.frames` and checked against
+these models by the tests; events are built from their models (:mod:`server.sessions.stream` ``_event``).
 """
 
 from __future__ import annotations
@@ -330,7 +330,7 @@ EventBodyModel = (
     | ViewEventBody
     | SubscribeEventBody
 )
-"""Any event body (what :meth:`server.stream.StreamMixin._event` sends)."""
+"""Any event body (what :meth:`server.sessions.stream.StreamMixin._event` sends)."""
 
 
 class _EventMessage(_Message):

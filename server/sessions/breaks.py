@@ -1,6 +1,6 @@
 """Break on event: a session pauses at the step of a rule birth, a divergence or a re-plan (worker side).
 
-Mixed into :class:`server.session.Session`. The armed breaks are the session's (every viewer sees them, only a
+Mixed into :class:`server.sessions.session.Session`. The armed breaks are the session's (every viewer sees them, only a
 controller sets them) and are a viewing aid, not a run event: nothing is recorded, and the run continues from
 the pause exactly as it would have gone on (docs/protocol.md §5.4). With no break armed the session advances
 as before (one ``Simulation.advance``); armed, it looks ahead on copies of the lanes
@@ -20,7 +20,7 @@ from . import frames
 
 
 class BreakMixin:
-    """Worker-side break on event of a session (see :class:`server.session.Session`)."""
+    """Worker-side break on event of a session (see :class:`server.sessions.session.Session`)."""
 
     def _init_breaks(self) -> None:
         self.breaks = dict.fromkeys(KINDS, False)

@@ -1,8 +1,8 @@
 """Session commands that change things: parameters, transport, lanes, view (run in the worker thread).
 
-Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command of
-the table :data:`server.session.COMMANDS` (docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError`
-for a refused input, leaving the session exactly as it was.
+Mixed into :class:`server.sessions.session.Session`; every ``_cmd_*`` method is the worker-side body of one
+command of the table :data:`server.sessions.session.COMMANDS` (docs/protocol.md §5.1) and raises
+:class:`~server.api.errors.ApiError` for a refused input, leaving the session exactly as it was.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def validation_api_error(exc: ValidationError) -> ApiError:
 
 
 class ChangeMixin:
-    """Worker-side commands of a session (see :class:`server.session.Session`)."""
+    """Worker-side commands of a session (see :class:`server.sessions.session.Session`)."""
 
     # --- parameters ----------------------------------------------------------------------------------
 

@@ -1,6 +1,6 @@
 """Session commands for disturbances (issue 13): apply one now, announce those the run applied (worker side).
 
-Mixed into :class:`server.session.Session`. A live disturbance lands before the current step, like a live
+Mixed into :class:`server.sessions.session.Session`. A live disturbance lands before the current step, like a live
 ``set``; one from the configuration's schedule, an imported run or a seek is applied by the engine or by
 ``Session._advance`` at its step, and announced here as an ``event`` of kind ``disturb`` (docs/protocol.md).
 """
@@ -29,7 +29,7 @@ def disturbance_event(d: Any, dt: float) -> messages.DisturbEventBody:
 
 
 class DisturbMixin:
-    """Worker-side disturbance commands of a session (see :class:`server.session.Session`)."""
+    """Worker-side disturbance commands of a session (see :class:`server.sessions.session.Session`)."""
 
     def _cmd_disturb(
         self, disturbance: Any, lanes: list[int] | None = None, cid: Any = None, origin: int | None = None

@@ -1,4 +1,4 @@
-"""Serialisation of protocol messages (server/frames.py): significant digits, null for non-finite, columns."""
+"""Serialisation of protocol messages (server/sessions/frames.py): significant digits, null for non-finite, columns."""
 
 from __future__ import annotations
 

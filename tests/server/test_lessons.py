@@ -1,4 +1,4 @@
-"""Lessons (server/lessons.py, GET /api/lessons) and GET /api/sessions/{sid}/dynamics."""
+"""Lessons (server/api/lessons.py, GET /api/lessons) and GET /api/sessions/{sid}/dynamics."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every server → page message is a member of server.messages.ServerMessage, and docs/protocol.md documents
+"""Every server → page message is a member of server.api.messages.ServerMessage, and docs/protocol.md documents
 every message type and field of that union."""
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def _declared_in(model: type[BaseModel], name: str) -> str:
 
 def _fields(model: type[BaseModel]) -> dict[str, str]:
     """A model's fields and those of the models it nests (lists and optionals unwrapped), with the module that
-    declares each: fields of server.models (SessionPublic, ViewPublic, ErrorBody) are documented with them."""
+    declares each: fields of server.api.models (SessionPublic, ViewPublic, ErrorBody) are documented with them."""
     names: dict[str, str] = {}
     for name, fi in model.model_fields.items():
         names[name] = _declared_in(model, name)

@@ -1,6 +1,6 @@
 // Every string from a client or a file (lane and run names, event values, error texts) reaches the DOM as
 // text: the page's code never parses markup and never runs code from strings, and index.html carries no
-// inline script or handler (the Content-Security-Policy forbids them; see server/security.py).
+// inline script or handler (the Content-Security-Policy forbids them; see server/api/security.py).
 
 import { test } from "node:test";
 import assert from "node:assert/strict";
