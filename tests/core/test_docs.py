@@ -64,6 +64,7 @@ def test_all_32_equations_placed():
         "metrics",
         "runs",
         "config",
+        "params",
         "scenarios",
         "recorder",
         *(
