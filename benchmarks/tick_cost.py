@@ -23,8 +23,8 @@ import numpy as np
 
 from omr_core import get_preset
 from server.config import Settings
-from server.hub import Client
-from server.session import Session
+from server.sessions.hub import Client
+from server.sessions.session import Session
 
 
 class TickClock:

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import metrics, trajectories
+from . import trajectories
 from .kinematics import jacobian_pinv
 from .scenarios import trajectory_array
 
@@ -159,4 +159,4 @@ def peak_torque(sim: Simulation, lane: int, t_end: float = 3.0) -> float:
     float
         N·m.
     """
-    return metrics.peak_torque(sim, lane, 0.0, t_end)
+    return sim.peak_torque(lane, 0.0, t_end)

@@ -13,15 +13,15 @@ from urllib.parse import quote
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
-from . import viser_proxy
 from .api import ws
+from .api.boundary import Boundary, allowed_hosts
+from .api.errors import declare_errors, install_handlers
 from .api.routes import disturbances, health, lanes, lessons, pages, presets, runs, schema, sessions, tune
-from .boundary import Boundary, allowed_hosts
+from .api.security import SecurityHeaders
+from .api.tune import TuneJobs
 from .config import Settings, get_settings
-from .errors import declare_errors, install_handlers
-from .security import SecurityHeaders
-from .sessions import SessionManager
-from .tune import TuneJobs
+from .scene import viser_proxy
+from .sessions.manager import SessionManager
 
 
 class NoCacheFiles(StaticFiles):
@@ -79,7 +79,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
         app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
     app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
-    app.add_middleware(Boundary, settings=settings, streamed=[app.url_path_for("import_run")])
+    app.add_middleware(
+        Boundary,
+        allowed=allowed_hosts(settings.host, settings.allowed_hosts),
+        max_body=settings.max_message_bytes,
+        streamed=[app.url_path_for("import_run")],
+    )
     app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)
     return app
@@ -134,7 +139,8 @@ def main(argv: list[str] | None = None) -> None:
     sys.setswitchinterval(settings.switch_interval)
     app = create_app(settings)
     print(start_banner(settings), flush=True)
-    print(f"  answers to Host: {', '.join(sorted(allowed_hosts(settings)))} (more with --allowed-host)", flush=True)
+    hosts = ", ".join(sorted(allowed_hosts(settings.host, settings.allowed_hosts)))
+    print(f"  answers to Host: {hosts} (more with --allowed-host)", flush=True)
     uvicorn.run(
         app,
         host=settings.host,

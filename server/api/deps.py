@@ -1,6 +1,6 @@
 """Dependencies: settings, the session manager, ``SessionDep`` (owns the 404) and roles.
 
-Host and Origin are checked for every request by :class:`server.boundary.Boundary`.
+Host and Origin are checked for every request by :class:`server.api.boundary.Boundary`.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from fastapi import Depends
 from starlette.requests import HTTPConnection
 
 from ..config import Settings
-from ..errors import ApiError
-from ..session import Session
-from ..sessions import SessionManager
+from ..sessions.manager import SessionManager
+from ..sessions.session import Session
+from .errors import ApiError
 
 
 def get_settings(conn: HTTPConnection) -> Settings:

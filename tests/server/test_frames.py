@@ -1,4 +1,4 @@
-"""Serialisation of protocol messages (server/frames.py): significant digits, null for non-finite, columns."""
+"""Serialisation of protocol messages (server/sessions/frames.py): significant digits, null for non-finite, columns."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from server import frames
+from server.sessions import frames
 
 
 def _digits(v: float) -> int:

@@ -1,4 +1,4 @@
-"""Every server → page message is a member of server.messages.ServerMessage, and docs/protocol.md documents
+"""Every server → page message is a member of server.api.messages.ServerMessage, and docs/protocol.md documents
 every message type and field of that union."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import typing
 import pytest
 from pydantic import BaseModel
 
+from server.api.messages import SERVER_MESSAGE, EventMessage, ServerMessage
 from server.config import REPO_ROOT
-from server.messages import SERVER_MESSAGE, EventMessage, ServerMessage
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 
@@ -29,14 +29,14 @@ def _declared_in(model: type[BaseModel], name: str) -> str:
 
 def _fields(model: type[BaseModel]) -> dict[str, str]:
     """A model's fields and those of the models it nests (lists and optionals unwrapped), with the module that
-    declares each: fields of server.models (SessionPublic, ViewPublic, ErrorBody) are documented with them."""
+    declares each: fields of server.api.models (SessionPublic, ViewPublic, ErrorBody) are documented with them."""
     names: dict[str, str] = {}
     for name, fi in model.model_fields.items():
         names[name] = _declared_in(model, name)
         stack = [fi.annotation]
         while stack:
             t = stack.pop()
-            if isinstance(t, type) and issubclass(t, BaseModel) and t.__module__ == "server.messages":
+            if isinstance(t, type) and issubclass(t, BaseModel) and t.__module__ == "server.api.messages":
                 names |= _fields(t)
             stack.extend(typing.get_args(t))
     return names
@@ -67,7 +67,9 @@ def test_protocol_documents_every_message_and_field(model):
     here = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", section))
     anywhere = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", doc))
     fields = _fields(model)
-    missing = sorted(f for f, where in fields.items() if f not in (here if where == "server.messages" else anywhere))
+    missing = sorted(
+        f for f, where in fields.items() if f not in (here if where == "server.api.messages" else anywhere)
+    )
     assert not missing, f"{model.__name__}: fields not in docs/protocol.md §5.2: {missing}"
 
 

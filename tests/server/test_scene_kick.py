@@ -14,8 +14,8 @@ from hypothesis import strategies as st
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
-from server import viser_proxy
-from server.scene_kick import DRAG_IMPULSE, MIN_DRAG, drag_kick, impulse_bound
+from server.scene import viser_proxy
+from server.scene.kick import DRAG_IMPULSE, MIN_DRAG, drag_kick, impulse_bound
 from tests.server.conftest import make_server
 from tests.server.util import new_session
 from tests.server.viser_wire import PROTOCOL, camera_message

@@ -1,8 +1,8 @@
 """Session commands that change things: parameters, transport, lanes, view (run in the worker thread).
 
-Mixed into :class:`server.session.Session`; every ``_cmd_*`` method is the worker-side body of one command of
-the table :data:`server.session.COMMANDS` (docs/protocol.md §5.1) and raises :class:`~server.errors.ApiError`
-for a refused input, leaving the session exactly as it was.
+Mixed into :class:`server.sessions.session.Session`; every ``_cmd_*`` method is the worker-side body of one
+command of the table :data:`server.sessions.session.COMMANDS` (docs/protocol.md §5.1) and raises
+:class:`~server.api.errors.ApiError` for a refused input, leaving the session exactly as it was.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from omr_core.engine import Simulation
 from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
-from . import frames, messages
-from .errors import ApiError
+from ..api import messages
+from ..api.errors import ApiError
+from . import frames
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
 
@@ -40,7 +41,7 @@ def validation_api_error(exc: ValidationError) -> ApiError:
 
 
 class ChangeMixin:
-    """Worker-side commands of a session (see :class:`server.session.Session`)."""
+    """Worker-side commands of a session (see :class:`server.sessions.session.Session`)."""
 
     # --- parameters ----------------------------------------------------------------------------------
 
@@ -111,13 +112,13 @@ class ChangeMixin:
         self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]
         if event.path.startswith("trajectory") or event.path in ("name", "colour"):
             if event.path in ("name", "colour"):
-                self.feed.rebuild(self)
+                self.feed.rebuild(self.sim, self.hidden)
             else:
-                self.feed.reference(self)
+                self.feed.reference(self.sim)
                 self._emit_reference()
         if not silent and self.mode != "running":
             self._emit_plans()
-            self.feed.update(self, time.perf_counter())
+            self.feed.update(self.sim, time.perf_counter())
             self._flush_frame()  # the new ratios reach the page now, not at the next play
         return msg
 
@@ -158,7 +159,7 @@ class ChangeMixin:
         self.mode, self.run_to_end = "ready", False
         self.hidden = hidden if hidden is not None else (self.hidden + [False] * 8)[: len(config.lanes)]
         self._reset_stream()
-        self.feed.rebuild(self)
+        self.feed.rebuild(self.sim, self.hidden)
 
     # --- transport -----------------------------------------------------------------------------------
 
@@ -267,14 +268,14 @@ class ChangeMixin:
             self.mode = "paused" if was != "ready" or target > 0 else "ready"
         self._reset_stream()
         self._resync_all("seek")
-        self.feed.update(self, time.perf_counter(), trail=True)
+        self.feed.update(self.sim, time.perf_counter(), trail=True)
         return dropped
 
     # --- view and lanes --------------------------------------------------------------------------------
 
     def _cmd_view(self, cid: Any = None, origin: int | None = None, **options: Any) -> dict[str, Any]:
         view = self.feed.set_view(**options)
-        self.feed.update(self, time.perf_counter(), trail=True)
+        self.feed.update(self.sim, time.perf_counter(), trail=True)
         self._event(messages.ViewEventBody(**self._now(), **view), cid, origin)
         return view
 

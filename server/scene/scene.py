@@ -1,7 +1,7 @@
 """The 3D scene of one session: a viser server on 127.0.0.1 with an OS-chosen port (design.md §5).
 
 The scene has no viser GUI controls; every control lives in the page, except one gesture: an editor's drag
-from a robot kicks it (:mod:`server.scene_kick`, through :attr:`SessionScene.kick_sink`). The session's worker
+from a robot kicks it (:mod:`server.scene.kick`, through :attr:`SessionScene.kick_sink`). The session's worker
 thread builds a :class:`LaneView` per lane from the simulation (numbers only, no viser types) and calls
 :meth:`SessionScene.update` at most ``scene_rate`` times per second; each update is one ``server.atomic()``
 block that reuses node names, so viser's buffer stays bounded.
@@ -29,7 +29,7 @@ Node names (``{j}`` the lane index):
 Display options (:meth:`SessionScene.set_display`): the robot frame's ``scale`` is the display scale
 (``auto``: :func:`auto_scale`), the body is solid, translucent (``TRANSLUCENT`` opacity, outline on) or an
 outline only (chassis and wheels hidden); the layers trail, reference, plan and error toggle those nodes'
-``visible``. Camera views (:meth:`SessionScene.set_camera`, geometry in :mod:`server.scene_camera`) are set
+``visible``. Camera views (:meth:`SessionScene.set_camera`, geometry in :mod:`server.scene.camera`) are set
 on every viser client, including the proxy's shared relay connection, whose batches reach every attached
 viewer (docs/protocol.md §6); a viewer that connects later gets the current view when viser registers it.
 
@@ -52,8 +52,8 @@ import numpy as np
 
 from omr_core.disturbances import Kick
 
-from .scene_camera import bounds, fit_view, follow_view
-from .scene_kick import LANE_ONLY, drag_kick
+from .camera import bounds, fit_view, follow_view
+from .kick import LANE_ONLY, drag_kick
 
 TRAIL_POINTS = 166  # 498 numbers: numpy (ours and viser's) keeps the GIL below 500 (a hand-off per operation above)
 REF_SEGMENTS = 400
@@ -472,7 +472,7 @@ class SessionScene:
         return {"robot": robot, "chassis": chassis, "outline": outline, "wheels": wheels, "tyres": tyres}
 
     def _draggable(self, j: int, nodes: dict[str, object]) -> None:
-        """Let lane ``j``'s chassis and tyres be dragged: a drag's end is a kick (:mod:`server.scene_kick`)."""
+        """Let lane ``j``'s chassis and tyres be dragged: a drag's end is a kick (:mod:`server.scene.kick`)."""
 
         async def on_drag(event) -> None:  # noqa: ANN001 - a viser SceneNodeDragEvent; runs on viser's loop
             sink = self.kick_sink

@@ -3,7 +3,7 @@
 Every command (parameter change, transport, lane edit, export, a client joining) is queued to the worker,
 which runs it between chunks, so the simulation is only ever touched by one thread and a change lands at a
 chunk boundary. The compiled kernel releases the GIL, so sessions step in parallel and the event loop is
-never blocked. Messages go out through the session's :class:`~server.hub.Hub` on the event loop.
+never blocked. Messages go out through the session's :class:`~server.sessions.hub.Hub` on the event loop.
 """
 
 from __future__ import annotations
@@ -24,15 +24,15 @@ from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.engine import Simulation
 
-from . import messages
+from ..api import messages
+from ..api.errors import ApiError
+from ..config import Settings
+from ..scene.feed import SceneFeed
+from ..scene.scene import SessionScene
 from .breaks import BreakMixin
 from .changes import ChangeMixin
-from .config import Settings
 from .disturb import DisturbMixin
-from .errors import ApiError
 from .hub import Hub, Outbox
-from .scene import SessionScene
-from .scene_feed import SceneFeed
 from .stream import StreamMixin
 
 
@@ -71,7 +71,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.replay = replay
         self.hub = Hub(self._request_resync, settings.client_timeout)
         self.outbox = Outbox(loop)
-        self.feed = SceneFeed(scene)
+        self.feed = SceneFeed(scene, settings.scene_rate)
         if scene is not None:
             scene.kick_sink = self._kick_from_scene
         self.sim = Simulation(config)
@@ -89,7 +89,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self._wake = threading.Event()
         self._stop = False
         self._reset_stream()
-        self.feed.rebuild(self)
+        self.feed.rebuild(self.sim, self.hidden)
         self.thread = threading.Thread(target=self._run, name=f"session-{self.id[:6]}", daemon=True)
         self.thread.start()
 
@@ -290,7 +290,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
             self._emit_rules()
             self._last_rules = now
         if force_scene or self.feed.due(now):
-            self.feed.update(self, now, trail=True if force_scene else None)
+            self.feed.update(self.sim, now, trail=True if force_scene else None)
         if self._done() and self.mode == "running":
             self.mode, self.run_to_end = "paused", False
             reason = "the horizon is reached" if self.sim.finished else "every lane has stopped"

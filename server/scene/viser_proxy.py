@@ -35,9 +35,9 @@ import zstandard
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
 from fastapi.responses import RedirectResponse
 
-from .api.deps import ManagerDep, SessionDep, SettingsDep, role_of
-from .api.ws import UNAUTHORIZED
-from .errors import ApiError, declared
+from ..api.deps import ManagerDep, SessionDep, SettingsDep, role_of
+from ..api.errors import ApiError, declared
+from ..api.ws import UNAUTHORIZED
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.

@@ -1,6 +1,6 @@
 """What a session sends: frames, events, plans, rules, and the hello/resync snapshots (worker side).
 
-Mixed into :class:`server.session.Session`. Everything here runs in the session's worker thread, reads
+Mixed into :class:`server.sessions.session.Session`. Everything here runs in the session's worker thread, reads
 the simulation, serialises once, and posts the text to the session's hub on the event loop, so messages
 reach clients in the order the worker produced them (a snapshot's history meets the next frame exactly).
 """
@@ -15,7 +15,8 @@ from typing import Any
 
 from omr_core.engine import RESTART
 
-from . import frames, messages
+from ..api import messages
+from . import frames
 from .hub import Client
 
 PL_ACTIVE = 0  # preview.PL_ACTIVE: the lane's plan array is in use
@@ -23,7 +24,7 @@ METRICS_PERIOD = 0.2  # live metrics are recomputed at most 5 times per second [
 
 
 class StreamMixin:
-    """Worker-side message production of a session (see :class:`server.session.Session`)."""
+    """Worker-side message production of a session (see :class:`server.sessions.session.Session`)."""
 
     def _reset_stream(self) -> None:
         sim = self.sim
@@ -64,7 +65,7 @@ class StreamMixin:
     def _event(
         self, body: messages.EventBodyModel, cid: Any = None, origin: int | None = None, silent: bool = False
     ) -> dict[str, Any]:
-        """Send an event (a model of :mod:`server.messages`) to every client; returns it as ``EventPublic``."""
+        """Send an event (a model of :mod:`server.api.messages`) to every client; returns it as ``EventPublic``."""
         self._event_id += 1
         msg = {"type": "event", "v": 1, "id": self._event_id, "cid": None, **body.model_dump()}
         if not silent:
