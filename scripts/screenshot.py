@@ -6,7 +6,12 @@ writes ``docs/screenshot.png`` (1366×768, the README's) and ``artifacts/dashboa
 ``--trust`` also writes, at both sizes, ``artifacts/trust-hostile-*.png`` (lanes and a saved run named with
 markup, shown as text), and from a second server run with ``--token``: ``artifacts/trust-control-*.png``
 (the role pill and the copied watch link), ``artifacts/trust-watcher-*.png`` (the watch link's page) and
-``artifacts/trust-denied-*.png`` (a link without a token). The browser tests never write into the tree.
+``artifacts/trust-denied-*.png`` (a link without a token).
+
+``--lecture`` also writes what a class sees (``artifacts/lecture-*.png``): the Fig. 16 preset's four lanes named
+with 40 characters, two of them diverged (H = 150), at 1366×768, 1920×1080 and 125 % zoom (1093×614 CSS px at a
+device scale of 1.25), from the control link and from a watch link (a second server run with tokens); the 1366
+shots once more with lane 1's H typed into. The browser tests never write into the tree.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from tests.browser.conftest import start_server, stop_server, wait_dashboard  # 
 SIZES = ((1366, 768), (1920, 1080))
 ARTIFACTS = ROOT / "artifacts"
 HOSTILE = ['"><img src=x onerror=document.title=7>', "<script>window.__pwned=2</script>"]
+TOKENS = {"OMR_TOKEN": "teacher-secret", "OMR_WATCH_TOKEN": "class-watch"}
 HOSTILE_RUN = "\"><img src=x onerror=window.__pwned=3> run & <b>'bold'</b>"
 
 
@@ -124,10 +130,54 @@ def role_shots(browser, base: str, control: str, watch: str) -> list[str]:
     return errors
 
 
+LONG_NAMES = [f"Lane {k} of four, named long for the class" for k in range(1, 5)]  # 40 characters each
+LECTURE_SIZES = {"1366": ((1366, 768), 1.0), "1920": ((1920, 1080), 1.0), "125pct": ((1093, 614), 1.25)}
+
+
+REASON = "#stability .margin-row details.reason:not([hidden])"  # a diverged lane's line
+
+
+def lecture_session(base: str, token: str | None = None) -> str:
+    """A Fig. 16 session whose four lanes have 40-character names, lanes 1 and 2 diverged; played to t = 3 s."""
+    with urllib.request.urlopen(f"{base}/api/presets/fig16_entry_sweep", timeout=30) as r:  # noqa: S310
+        cfg = json.loads(r.read())["config"]
+    for lane, name in zip(cfg["lanes"], LONG_NAMES, strict=True):
+        lane["name"] = name
+    for j in (1, 2):
+        cfg["lanes"][j]["H"] = 150.0
+    sid = post(base, "/api/sessions", {"config": cfg}, token)["id"]
+    post(base, f"/api/sessions/{sid}/transport", {"command": "seek", "t": 3.0}, token)
+    return sid
+
+
+def lecture_shots(browser, base: str, sid: str, who: str, query: str = "") -> list[str]:
+    """The session at each lecture size (and, from the control link, with lane 1's H typed into)."""
+    errors: list[str] = []
+    for size_name, (size, scale) in LECTURE_SIZES.items():
+        ctx, pg = new_page(browser, size, errors, device_scale_factor=scale)
+        pg.goto(f"{base}/s/{sid}{query}")
+        wait_dashboard(pg, timeout=120_000)
+        pg.wait_for_function(
+            "() => document.querySelectorAll('#stability .margin-row .reason:not([hidden])').length === 2"
+        )
+        path = ARTIFACTS / f"lecture-{who}-{size_name}.png"
+        pg.screenshot(path=str(path))
+        print(f"wrote {path.relative_to(ROOT)}")
+        if who == "control" and size_name == "1366":
+            box = pg.locator(".cell[data-path='H'][data-lane='1'] input[type=text]").first
+            box.fill("151")
+            path = ARTIFACTS / f"lecture-{who}-{size_name}-typed-H.png"
+            pg.screenshot(path=str(path))
+            print(f"wrote {path.relative_to(ROOT)}")
+        ctx.close()
+    return errors
+
+
 def main(argv: list[str] | None = None) -> int:
     """Take the screenshots; returns 1 if a page logged a console error."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trust", action="store_true", help="also the safety and role screenshots")
+    parser.add_argument("--lecture", action="store_true", help="also four long-named lanes, diverged, zoom, roles")
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -141,9 +191,15 @@ def main(argv: list[str] | None = None) -> int:
             errors += readme_shots(browser, servers[0][1])
             if args.trust:
                 errors += hostile_shots(browser, servers[0][1])
-                env = {"OMR_TOKEN": "teacher-secret", "OMR_WATCH_TOKEN": "class-watch"}
-                servers.append(start_server(tmp / "data2", tmp / "server2.log", env=env))
-                errors += role_shots(browser, servers[1][1], env["OMR_TOKEN"], env["OMR_WATCH_TOKEN"])
+            if args.trust or args.lecture:
+                servers.append(start_server(tmp / "data2", tmp / "server2.log", env=TOKENS))
+            if args.trust:
+                errors += role_shots(browser, servers[1][1], TOKENS["OMR_TOKEN"], TOKENS["OMR_WATCH_TOKEN"])
+            if args.lecture:
+                base, control, watch = servers[1][1], TOKENS["OMR_TOKEN"], TOKENS["OMR_WATCH_TOKEN"]
+                sid = lecture_session(base, control)
+                errors += lecture_shots(browser, base, sid, "control", f"?token={control}")
+                errors += lecture_shots(browser, base, sid, "watcher", f"?token={watch}")
             browser.close()
     finally:
         for proc, _ in servers:

@@ -218,7 +218,7 @@ def test_chart_zoom_pan_measure_log(lecture):
 
 @pytest.mark.parametrize("size", [(1366, 768), (1093, 614)], ids=["100%", "125%"])
 def test_four_lanes_and_diverged_lanes_fit(lecture, live_server, size):
-    """Four lanes with long names, two of them diverged: every lane's parameter column is reachable and named
+    """Four lanes with long names, two of them diverged: every lane's parameter cells are reachable and named
     in full, the top bar keeps its pills, nothing leaves the screen at 100 % and 125 % zoom (1093×614)."""
     pg = lecture("fig16_entry_sweep", size=size)
     sid = sid_of(pg)
@@ -232,8 +232,9 @@ def test_four_lanes_and_diverged_lanes_fit(lecture, live_server, size):
     for tab in pg.locator("#charts-card [role=tab]").all():
         r = tab.bounding_box()
         assert r["x"] + r["width"] <= size[0] + 1 and r["y"] + r["height"] <= size[1] + 1
-    # every lane's parameter column: its header names the lane in full and can be scrolled into view
-    heads = pg.locator("details[data-group='outer loop'] .lane-heads span")
+    # every lane's parameter cells: four lanes wrap in the side panel (it never scrolls sideways), each cell
+    # named by its lane in full, inside the panel
+    heads = pg.locator("details[data-group='outer loop'] .param[data-path='k1'] .cell-lane")
     with urllib.request.urlopen(f"{live_server}/api/sessions/{sid}") as r:  # noqa: S310 (local test server)
         names = [lane["name"] for lane in json.loads(r.read())["lanes"]]
     assert heads.count() == 4

@@ -86,6 +86,7 @@ def test_h99_warns_before_it_diverges_and_the_reason_cites_the_term(browser, liv
         pg.select_option("#speed", "1")
         reason = margin_row(pg, 0).locator(".reason")
         reason.wait_for(state="visible", timeout=30_000)
+        reason.locator("summary").click()  # one line; the full reason on demand
         text = reason.inner_text()
         t_div = float(re.search(r"diverged at t = (0\.9\d+) s", text).group(1))
         assert t_warn < t_div, (t_warn, t_div)

@@ -19,7 +19,8 @@ export function createMessageFeedback(io) {
     if ((m.kind === "set" && LANE_LOOK.includes(m.path)) || (m.kind === "lane" && !m.resets)) io.refreshSession();
     const name = io.laneName(m.lane);
     const who = (r) => (r && r.includes(name) ? r : `${name}: ${r}`);
-    if (m.kind === "status" && m.status === "diverged") notify("error", who(m.reason || "diverged"), { key: "diverged", timeout: 0 }); // one toast, counted
+    // One short toast, counted; the full reason is on the lane's stability row (Params tab) and the Lanes tab.
+    if (m.kind === "status" && m.status === "diverged") notify("error", `${name} diverged: change the gain, then restart the lane or reset the run (why: Params or Lanes tab)`, { key: "diverged", timeout: 0 });
     if (m.kind === "status" && m.status === "rule capacity reached") notify("warn", who(m.reason || "rule capacity reached"), { key: `cap-${m.lane}` });
     if (m.kind === "restart" && !io.diverged()) clearKey("diverged"); // the advice is followed: no lane is down
     if (m.kind === "status" || m.kind === "transport" || m.kind === "set" || m.kind === "restart") io.queueUi();

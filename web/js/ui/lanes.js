@@ -3,6 +3,7 @@
 // Adding, cloning and removing reset the session: the page says so and asks first.
 
 import { confirmReset } from "./toast.js";
+import { divergedLine, dominantTerm } from "./stability.js";
 
 export const PALETTE = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"];
 const NAMES = ["blue", "vermillion", "green", "purple", "orange", "sky blue", "yellow", "black"];
@@ -33,7 +34,12 @@ export function createLanePanel(el, io) {
     const bad = lanes.filter((l) => l.status === "diverged");
     const warn = lanes.filter((l) => l.status === "rule capacity reached");
     tab.hidden = !bad.length && !warn.length;
-    tab.textContent = bad.length ? `${bad.length} diverged` : warn.length ? `${warn.length} at capacity` : "";
+    // The number on the tab's icon, the words for assistive technology (the tab's title names the lanes).
+    const [n, what] = bad.length ? [bad.length, "diverged"] : warn.length ? [warn.length, "at capacity"] : ["", ""];
+    const words = document.createElement("span");
+    words.className = "sr-only";
+    words.textContent = what && ` ${what}`;
+    tab.replaceChildren(String(n), words);
     tab.classList.toggle("bad", bad.length > 0);
     tab.title = [...bad, ...warn].map((l) => `${l.name}: ${l.reason || l.status}`).join("\n");
     render();
@@ -84,7 +90,9 @@ export function createLanePanel(el, io) {
         if (await confirmReset(`Removing “${l.name}” restarts the run at t = 0 for the remaining lanes. Continue?`, "Remove and reset")) io.remove(l.index);
       };
       const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
-      const meta = h("div", { className: `meta${l.status === "diverged" ? " bad" : ""}`, textContent: `${lc.preview ? "preview on" : "preview off"}${status}${l.reason ? ` — ${l.reason}` : ""}` });
+      const diverged = l.status === "diverged" && l.reason;
+      const meta = h("div", { className: `meta${l.status === "diverged" ? " bad" : ""}`, textContent: `${lc.preview ? "preview on" : "preview off"}${diverged ? "" : status}${l.reason && !diverged ? ` — ${l.reason}` : ""}` });
+      if (diverged) meta.append(h("details", { className: "reason" }, h("summary", { className: "diverged-line", textContent: divergedLine(l.diverged_at, dominantTerm(l.margin)) }), h("p", { className: "reason-text", textContent: l.reason })));
       const again = l.status === "diverged" ? h("button", { className: "small restart-lane", textContent: "restart", disabled: !ctl, title: `Restart ${l.name} from its start state at the current time, with its current settings (the other lanes go on)` }) : null;
       if (again) again.onclick = () => io.restart(l.index);
       row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, again, meta);

@@ -47,6 +47,15 @@ export function createParamPanel(el, io) {
 
   const keyOf = (scope, lane, path) => `${scope}|${lane ?? ""}|${path}`;
 
+  /** Lanes side by side while each column gets --col-w; more wrap, each cell named (app.css, .stacked). */
+  function fit() {
+    const n = io.lanes().length;
+    const css = getComputedStyle(el);
+    const need = n * parseFloat(css.getPropertyValue("--col-w")) + (n - 1) * parseFloat(css.getPropertyValue("--col-gap"));
+    if (el.clientWidth > 0) el.classList.toggle("stacked", el.clientWidth < need);
+  }
+  new ResizeObserver(fit).observe(el);
+
   function valueOf(c, lane) {
     const cfg = io.config();
     if (!cfg) return undefined;
@@ -145,7 +154,9 @@ export function createParamPanel(el, io) {
         for (const lane of targets) {
           const L = lane === null ? null : lanes.find((l) => l.index === lane);
           if (L?.controller === "smc" && c.group === SOFNN_ONLY) {
-            wrap.append(notApplicable(c, L));
+            const na = notApplicable(c, L);
+            if (n > 1) na.prepend(tag("span", "cell-lane", L.name));
+            wrap.append(na);
             continue;
           }
           const cell = createCell(c, { colour: L?.colour, laneIndex: lane, label: L?.name }, {
@@ -155,6 +166,7 @@ export function createParamPanel(el, io) {
             preview: (v) => pending.set(keyOf(c.scope, lane, c.path), v),
             commit: (v, final) => commit(c, lane, v, final),
           });
+          if (L && n > 1) cell.el.prepend(tag("span", "cell-lane", L.name));
           wrap.append(cell.el);
           cells.push({ cell, c, lane, row });
         }
@@ -163,6 +175,7 @@ export function createParamPanel(el, io) {
       }
       el.append(det);
     }
+    fit();
     refresh(true);
   }
 

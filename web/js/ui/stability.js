@@ -1,7 +1,8 @@
 // The stability panel: per lane, the two explicit-Euler ratios and the stability margin (method.md §10) as the
 // server sends them in every frame (lanes[j].stability, lanes[j].margin): the one-step ρ, its envelope ρ̄ over
 // the phase of F and ρ̄'s growth rate; the warning is the server's level (ρ̄ growing faster than its limit),
-// naming the term that dominates; one sentence per term on what makes it grow and which slider lowers it.
+// naming the term that dominates; one sentence per term on what makes it grow and which slider lowers it. A
+// diverged lane shows one line (when, the dominant term) and the server's full reason on demand (<details>).
 // DOM built once per lane layout with textContent only; frames only change text and data-level.
 
 import { fmtNum } from "../format.js";
@@ -53,6 +54,22 @@ export function marginAdvice(m) {
   return `${what}, dominated by the ${term}. ${why}`;
 }
 
+/** The stability margin's dominant term: of its first warning, else of its latest check, else of its largest ρ̄. */
+export function dominantTerm(m, lastTerm = m?.term?.at(-1)) {
+  return m?.alarm_term ?? lastTerm ?? m?.max_term ?? null;
+}
+
+/**
+ * The one line shown on a diverged lane: when, and the stability margin's dominant term; the server's full
+ * reason goes under it, on demand.
+ * @param {number|null|undefined} at the lane's diverged_at [s]
+ * @param {string|null|undefined} term
+ */
+export function divergedLine(at, term) {
+  const when = Number.isFinite(at) ? ` at ${fmtNum(at, 4)} s` : "";
+  return `diverged${when}${term ? ` · dominant: ${term}` : ""}`;
+}
+
 /**
  * @param {HTMLElement} root the #stability box
  */
@@ -73,7 +90,9 @@ export function createStabilityPanel(root) {
       const rate = v("v-rate");
       const state = el("span", { className: "v-state" });
       const advice = el("div", { className: "advice" });
-      const reason = el("div", { className: "reason", hidden: true });
+      const line = el("summary", { className: "diverged-line" });
+      const full = el("p", { className: "reason-text" });
+      const reason = el("details", { className: "reason", hidden: true }, line, full);
       const row = el(
         "div",
         { className: "ratio margin-row", dataset: { lane: String(l.index) }, style: { "--lane": l.colour }, title: l.name },
@@ -85,7 +104,7 @@ export function createStabilityPanel(root) {
         advice,
         reason,
       );
-      return { index: l.index, row, inner, adapt, rho, bar, rate, state, advice, reason };
+      return { index: l.index, row, inner, adapt, rho, bar, rate, state, advice, reason, line, full };
     });
     root.replaceChildren(...rows.map((r) => r.row), help);
   }
@@ -130,9 +149,12 @@ export function createStabilityPanel(root) {
       const since = m?.first_alarm !== null && m?.first_alarm !== undefined ? `; first warning at t = ${fmtNum(m.first_alarm, 4)} s` : "";
       r.state.textContent = level ? `${LEVEL_TEXT[level]}${since}` : "";
       r.state.dataset.level = level;
+      const diverged = l.status === "diverged" && !!l.reason;
       r.advice.textContent = marginAdvice(n ? { ...m, level, term: [lastTerm] } : null);
-      r.reason.hidden = l.status !== "diverged" || !l.reason;
-      r.reason.textContent = l.reason || "";
+      r.advice.hidden = diverged; // "it may diverge soon": the reason below says what happened and what to do
+      r.reason.hidden = !diverged;
+      r.line.textContent = diverged ? divergedLine(l.diverged_at, dominantTerm(m, lastTerm)) : "";
+      r.full.textContent = l.reason || "";
     }
   }
 
