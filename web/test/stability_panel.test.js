@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { ratioLevel, marginAdvice, growthRate, TERM_HELP } from "../js/ui/stability.js";
+import { ratioLevel, marginAdvice, growthRate, TERM_HELP, divergedLine, dominantTerm } from "../js/ui/stability.js";
 import { createState, MARGIN_CAP } from "../js/state.js";
 
 test("ratio levels against the server's warn and limit", () => {
@@ -45,4 +45,14 @@ test("margin checks: replaced by hello, extended by frames, capped", () => {
   apply({ type: "frame", seq: 2, t: 9, step: 9, status: "running", lanes: [{ index: 0, margin: { t: many, rho: many, rho_fast: many, rho_bar: many, term: many.map(() => "inner gain") } }] });
   assert.equal(S.margins[0].t.length, MARGIN_CAP);
   assert.equal(S.margins[0].t.at(-1), MARGIN_CAP + 9);
+});
+
+test("a diverged lane's line: when, and the margin's dominant term (its first warning's, else its latest check's)", () => {
+  assert.equal(divergedLine(0.0019, "inner gain"), "diverged at 0.0019 s · dominant: inner gain");
+  assert.equal(divergedLine(null, null), "diverged");
+  assert.equal(dominantTerm({ alarm_term: "F slope", term: ["adaptation"], max_term: "outer loop" }), "F slope");
+  assert.equal(dominantTerm({ alarm_term: null, term: ["adaptation"], max_term: "outer loop" }), "adaptation");
+  assert.equal(dominantTerm({ alarm_term: null, term: [], max_term: "outer loop" }, undefined), "outer loop");
+  assert.equal(dominantTerm({ alarm_term: null, term: [] }, "inner gain"), "inner gain");
+  assert.equal(dominantTerm(undefined), null);
 });

@@ -142,7 +142,7 @@ export function newView() {
 export function timeOpts({ title, unit, name, width, height, series, ctx, view = newView(), yRange = null, legend = true, log = false, intY = false, xAxis = true }) {
   const y = { range: yRangeOf(ctx, view, { log, fixed: yRange }) };
   if (log) Object.assign(y, { distr: 4, log: 10, asinh: LOG_LINTHRESH });
-  const yAxis = axis({ size: 72, space: 14, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick) });
+  const yAxis = axis({ size: 72, space: 30, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick) });
   if (intY) Object.assign(yAxis, { incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000], values: (u, v) => v.map((x) => String(Math.round(x))) });
   return {
     title,
