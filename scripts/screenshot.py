@@ -20,6 +20,7 @@ import argparse
 import json
 import sys
 import tempfile
+import time
 import urllib.request
 from pathlib import Path
 
@@ -46,6 +47,12 @@ def post(base: str, path: str, body: dict, token: str | None = None) -> dict:
         return json.loads(r.read())
 
 
+def get(base: str, path: str) -> dict:
+    """GET JSON from the server."""
+    with urllib.request.urlopen(base + path, timeout=30) as r:  # noqa: S310 (local server)
+        return json.loads(r.read())
+
+
 def new_page(browser, size: tuple[int, int], errors: list[str], **context):
     """A page of the given size whose console errors go to ``errors``."""
     ctx = browser.new_context(viewport={"width": size[0], "height": size[1]}, **context)
@@ -64,10 +71,12 @@ def readme_shots(browser, base: str) -> list[str]:
         pg.goto(f"{base}/?preset=fig8_figure_eight")
         wait_dashboard(pg, timeout=120_000)
         pg.click("#btn-play")
-        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 14", timeout=120_000)
-        # Pause on the server at once (a busy page may lag behind it): the shot shows t ≈ 14 s however slow
-        # the machine is, never a finished run.
-        post(base, f"/api/sessions/{pg.url.split('/s/')[1]}/transport", {"command": "pause"})
+        # Pause on the server once the server is at t = 14 s (a busy page lags seconds behind it, 11 s seen on a
+        # shared machine): the shot shows t ≈ 14 s however slow the machine is, never a finished run.
+        sid = pg.url.split("/s/")[1]
+        while get(base, f"/api/sessions/{sid}")["t"] <= 14:
+            time.sleep(0.05)
+        post(base, f"/api/sessions/{sid}/transport", {"command": "pause"})
         pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
         pg.screenshot(path=str(path))
         ctx.close()
@@ -78,8 +87,7 @@ def readme_shots(browser, base: str) -> list[str]:
 def hostile_shots(browser, base: str) -> list[str]:
     """Lanes and a library run named with markup: they must show as text."""
     errors: list[str] = []
-    with urllib.request.urlopen(f"{base}/api/presets/fig8_figure_eight", timeout=30) as r:  # noqa: S310
-        cfg = json.loads(r.read())["config"]
+    cfg = get(base, "/api/presets/fig8_figure_eight")["config"]
     for lane, name in zip(cfg["lanes"], HOSTILE, strict=True):
         lane["name"] = name
     sid = post(base, "/api/sessions", {"config": cfg})["id"]
@@ -139,8 +147,7 @@ REASON = "#stability .margin-row details.reason:not([hidden])"  # a diverged lan
 
 def lecture_session(base: str, token: str | None = None) -> str:
     """A Fig. 16 session whose four lanes have 40-character names, lanes 1 and 2 diverged; played to t = 3 s."""
-    with urllib.request.urlopen(f"{base}/api/presets/fig16_entry_sweep", timeout=30) as r:  # noqa: S310
-        cfg = json.loads(r.read())["config"]
+    cfg = get(base, "/api/presets/fig16_entry_sweep")["config"]
     for lane, name in zip(cfg["lanes"], LONG_NAMES, strict=True):
         lane["name"] = name
     for j in (1, 2):
