@@ -207,7 +207,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     print(f"set sent → frame built: p50 {percentile(tf, 50) * 1e3:.1f} p95 {percentile(tf, 95) * 1e3:.1f} ms")
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
     if mode.sweep:
-        print(f"sweep job in the same server: {done} points finished before the end of the measurement")
+        print(f"sweep job in the same server: {done} of 1600 points finished by the end of the measurement")
     res = Result(
         rt=min(rts),
         gap_p50=statistics.median(p50s),
@@ -234,9 +234,13 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
 
 
 async def start_sweep(http: httpx.AsyncClient, config: dict) -> str:
-    """Start a long sweep job in the server (k1 of the Fig. 8 SOFNN-SMC lane of ``config``); its id."""
+    """Start a long sweep job in the server (k1 × H of the Fig. 8 SOFNN-SMC lane of ``config``); its id."""
     lane = next(j for j, la in enumerate(config["lanes"]) if la["controller"] == "sofnn_smc")
-    spec = {"kind": "sweep", "lane": lane, "axes": [{"name": "lane.k1", "low": 2.0, "high": 8.0, "steps": 200}]}
+    axes = [
+        {"name": "lane.k1", "low": 2.0, "high": 8.0, "steps": 40},
+        {"name": "lane.H", "low": 10.0, "high": 40.0, "steps": 40},
+    ]
+    spec = {"kind": "sweep", "lane": lane, "axes": axes}  # 1600 points: longer than the measurement on 2 free cores
     r = await http.post("/api/tune/jobs", json={"preset": "fig8_figure_eight", "spec": spec})
     r.raise_for_status()
     return r.json()["id"]
