@@ -10,12 +10,16 @@ import time
 import pytest
 
 from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, wait_dashboard
-from .test_dashboard import call, open_with
+from .test_dashboard import call, open_with, sid_of
 from .test_teach import SMALL_TEXT, session, show_explain
 
 pytestmark = pytest.mark.browser
 NUM = r"([−\-0-9.e+]+)"  # a number as format.js writes it (U+2212 minus)
 STATUS_HAS = "(word) => document.getElementById('status').textContent.includes(word)"
+OPEN_DETAILS = "(e) => { for (let d = e.closest('details'); d; d = d.parentElement.closest('details')) d.open = true; }"
+PREVIEW_OPEN = """() => document.querySelector(".explain-views [data-view='preview']")
+  .getAttribute('aria-pressed') === 'true'"""
+PLAN_PICKED = "(t) => !!document.getElementById('pv-plan').selectedOptions[0]?.textContent.endsWith(t)"
 BIRTH_H3 = "() => (document.querySelector('#birth-text h3')?.textContent || '').startsWith('Rule #')"
 SMALL_BREAK_TEXT = SMALL_TEXT.replace("#preview-text *'", "#preview-text *, #birth-text *, #break-tools *'")
 # The new rule's dashed curve, in the chart's canvas: pixels of its colour (#b3261e) around the rule's peak.
@@ -213,5 +217,34 @@ def test_pause_on_a_divergence_shows_the_lane_and_its_reason(page, live_server):
     assert page.is_enabled("#brk-continue")
     page.click("#brk-continue")  # the SMC lane goes on to the end; no second divergence to stop at
     wait_session(page, live_server, lambda s: s["status"] == "finished", "the run finished", timeout=120)
+    assert page.omr_log.console_errors == []
+    call(live_server, "DELETE", f"/api/sessions/{sid}")
+
+
+def test_pause_on_a_re_plan_opens_the_preview_steps_on_the_new_plan(page, live_server):
+    """fig15 with "re-plan" ticked, paused at step 500 (t = 0.05 s, where the preview lane lags its reference): a
+    new κ typed into the preview lane's cell re-plans it there; the session stays paused on that re-plan and the
+    page says so and opens Preview steps on the plan made at that step. (Typed while running, the change lands at
+    whatever step the run has reached, and from about 2 s on the lane often no longer lags: no re-plan.)"""
+    page.goto(f"{live_server}/?preset=fig15_line_preview")
+    wait_dashboard(page)
+    sid = sid_of(page)
+    arm(page, live_server, "replan")
+    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 500})
+    wait_session(page, live_server, lambda s: s["step"] == 500 and s["status"] == "paused", "step 500")
+    box = page.locator(".cell[data-path='kappa'][data-lane='0'] input[type=text]")
+    page.evaluate(OPEN_DETAILS, box.element_handle())  # the cell's group may be folded
+    box.fill("0.5")
+    box.press("Enter")
+    s = wait_session(page, live_server, paused_on("replan"), "a pause on a re-plan")
+    brk = s["paused_on"]
+    (plan,) = brk["plans"]
+    assert brk["lanes"] == [0] and brk["step"] == s["step"] == 500 and s["lanes"][0]["status"] == "paused"
+    assert plan["t_start"] == pytest.approx(500 * 1e-4)
+    page.wait_for_function(PREVIEW_OPEN, timeout=30_000)
+    page.wait_for_function(PLAN_PICKED, arg=f"at t = {plan['t_start']:.2f} s", timeout=30_000)
+    assert page.locator("#pv-plan option").count() >= 2  # the first plan at t = 0 and the re-plan
+    text = page.evaluate("() => document.getElementById('birth-text').textContent")
+    assert "Paused on a re-plan" in text and "SOFNN-SMC + PS re-planned" in text
     assert page.omr_log.console_errors == []
     call(live_server, "DELETE", f"/api/sessions/{sid}")
