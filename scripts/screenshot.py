@@ -145,6 +145,13 @@ LECTURE_SIZES = {"1366": ((1366, 768), 1.0), "1920": ((1920, 1080), 1.0), "125pc
 REASON = "#stability .margin-row details.reason:not([hidden])"  # a diverged lane's line
 
 
+def wait_scene(pg) -> None:
+    """Until the 3D viewer has loaded and drawn (viser fades its first frames in over about a second)."""
+    pg.wait_for_function("() => document.getElementById('scene-msg').hidden")
+    pg.frame_locator("#scene").locator("canvas").first.wait_for()
+    time.sleep(2.0)  # a screenshot, not a test: let the fade-in end
+
+
 def lecture_session(base: str, token: str | None = None) -> str:
     """A Fig. 16 session whose four lanes have 40-character names, lanes 1 and 2 diverged; played to t = 3 s."""
     cfg = get(base, "/api/presets/fig16_entry_sweep")["config"]
@@ -167,9 +174,17 @@ def lecture_shots(browser, base: str, sid: str, who: str, query: str = "") -> li
         pg.wait_for_function(
             "() => document.querySelectorAll('#stability .margin-row .reason:not([hidden])').length === 2"
         )
+        wait_scene(pg)
         path = ARTIFACTS / f"lecture-{who}-{size_name}.png"
         pg.screenshot(path=str(path))
         print(f"wrote {path.relative_to(ROOT)}")
+        if who == "control" and size_name != "125pct":  # the ratio columns: every lane ÷ lane 1
+            pg.select_option("#metrics-ref", "0")
+            pg.wait_for_function("() => document.querySelectorAll('#metrics .ratio-head').length === 3")
+            path = ARTIFACTS / f"lecture-{who}-{size_name}-ratios.png"
+            pg.screenshot(path=str(path))
+            print(f"wrote {path.relative_to(ROOT)}")
+            pg.select_option("#metrics-ref", "-1")
         if who == "control" and size_name == "1366":
             box = pg.locator(".cell[data-path='H'][data-lane='1'] input[type=text]").first
             box.fill("151")

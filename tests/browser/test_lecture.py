@@ -55,7 +55,7 @@ SMALL_TEXT_JS = """(minPx) => {
 PAUSE_JS = """() => { const b = document.getElementById('btn-play');
   if (!b.disabled && b.getAttribute('aria-label') === 'Pause') b.click(); }"""
 STOPPED_JS = "() => ['paused', 'finished'].some((s) => document.getElementById('status').textContent.startsWith(s))"
-RATIO_JS = "document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.ratio\")"
+RATIO_JS = "document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.mratio\")"
 WIDE_CHART_JS = "() => document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800"
 
 

@@ -154,3 +154,35 @@ def test_diverged_lane_reads_one_line_with_the_reason_on_demand(open_lecture):
     assert t["x"] + t["width"] <= charts["x"] or t["y"] + t["height"] <= charts["y"], (t, charts)
     assert len(toast.first.inner_text()) < 200, toast.first.inner_text()
     assert pg.omr_log.console_errors == []
+
+
+# The XY legend's lane entries: [left, right, top, bottom, title] each, and the legend's box.
+LEGEND_JS = """() => { const g = document.getElementById('xy-legend'), b = g.getBoundingClientRect();
+  return { box: [b.left, b.right, b.top, b.bottom, g.scrollHeight > g.clientHeight],
+    lanes: [...g.querySelectorAll('.lg-lane')].map((e) => { const r = e.getBoundingClientRect();
+      return [r.left, r.right, r.top, r.bottom, e.title]; }) }; }"""
+# The metrics table's lane headers: [left, right, title] each, and whether the card scrolls sideways.
+METRICS_JS = """() => { const m = document.getElementById('metrics'), b = m.getBoundingClientRect();
+  return { box: [b.left, b.right], sideways: m.scrollWidth > m.clientWidth,
+    heads: [...m.querySelectorAll('thead .lane-head')].map((e) => { const r = e.getBoundingClientRect();
+      return [r.left, r.right, e.title]; }) }; }"""
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)], ids=["1366", "1920"])
+def test_xy_legend_and_metrics_show_every_lane(open_lecture, size):
+    """Four lanes with 40-character names, two diverged: the XY legend shows an entry for every lane inside its
+    box (a long name cut, its title in full) and does not scroll; the metrics table shows every lane's column
+    without scrolling sideways, each header titled with the lane's full name."""
+    pg = open_lecture(size)
+    legend = pg.evaluate(LEGEND_JS)
+    left, right, top, bottom, scrolls = legend["box"]
+    assert [t for *_, t in legend["lanes"]] == NAMES and not scrolls, legend
+    assert all(
+        left - 1 <= a and b <= right + 1 and top - 1 <= c and d <= bottom + 1 for a, b, c, d, _ in legend["lanes"]
+    )
+    pg.wait_for_function("() => document.querySelectorAll('#metrics .lane-status.bad').length === 2")
+    got = pg.evaluate(METRICS_JS)
+    (left, right), heads = got["box"], got["heads"]
+    assert [t for *_, t in heads] == NAMES and not got["sideways"], got
+    assert all(left - 1 <= a and b <= right + 1 for a, b, _ in heads), got
+    assert pg.omr_log.console_errors == []

@@ -183,8 +183,10 @@ export function createChartSet(ctx, view) {
     el.replaceChildren();
     for (const l of lanes.filter((x) => !x.hidden)) {
       const s = document.createElement("span");
+      s.className = "lg-lane";
       s.style.color = l.colour;
-      s.textContent = `━ ${l.name} `;
+      s.title = l.name; // a long name is cut with an ellipsis: every lane keeps a place in the legend
+      s.textContent = `━ ${l.name}`;
       el.append(s);
     }
     const pd = document.createElement("span");

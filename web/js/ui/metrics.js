@@ -91,18 +91,21 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     refSel.disabled = lanes.length < 2;
     const cols = []; // {k, ratio:boolean}
     lanes.forEach((l, k) => {
-      const th = h("th", { scope: "col", class: "lane-head" }, l.name);
+      const th = h("th", { scope: "col", class: "lane-head", title: l.name });
+      th.append(h("span", { class: "lname" }, l.name));
       th.style.setProperty("--lane", l.colour);
       head.append(th);
       cols.push({ k, ratio: false });
       if (refLane >= 0 && k !== refLane) {
         // a td with the columnheader role: the header row keeps one th per lane (and the metric's)
-        const rh = h("td", { role: "columnheader", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, `÷ ${lanes[refLane].name}`);
+        const rh = h("td", { role: "columnheader", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, null);
+        rh.append(h("span", { class: "lname" }, `÷ ${lanes[refLane].name}`));
         rh.style.setProperty("--lane", l.colour);
         head.append(rh);
         cols.push({ k, ratio: true });
       }
     });
+    t.style.setProperty("--cols", String(cols.length)); // the lane names share the card's width (app.css)
     const thead = h("thead");
     thead.append(head);
     const body = h("tbody");
@@ -123,7 +126,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       const tds = [];
       const ratios = [];
       for (const c of cols) {
-        const td = h("td", { class: c.ratio ? "ratio" : "val" });
+        const td = h("td", { class: c.ratio ? "mratio" : row.list ? "val list" : "val" });
         tr.append(td);
         (c.ratio ? ratios : tds).push({ td, k: c.k });
       }
@@ -134,7 +137,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     st.append(h("th", { scope: "row" }, "status"));
     const status = [];
     for (const c of cols) {
-      const td = h("td", { class: c.ratio ? "ratio" : "lane-status" });
+      const td = h("td", { class: c.ratio ? "mratio" : "lane-status" });
       st.append(td);
       if (!c.ratio) status.push({ td, k: c.k });
     }
@@ -158,7 +161,9 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     td.title = l.reason || "";
     td.replaceChildren();
     if (!diverged) {
-      td.textContent = s;
+      // the run's state (running, paused, …) is the top bar's; here only whether the lane still runs
+      td.textContent = "ok";
+      td.title = `${l.name}: ${s}`;
       return;
     }
     const at = Number.isFinite(l.diverged_at) ? `diverged at t = ${fmtNum(l.diverged_at, 4)} s` : "diverged";
