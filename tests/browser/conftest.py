@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -239,3 +240,10 @@ def dashboard(page, live_server):
     page.goto(live_server + "/")
     wait_dashboard(page)
     return page
+
+
+def sid_of(page) -> str:
+    """The session id in a dashboard page's URL (/s/<id>)."""
+    m = re.search(r"/s/([\w-]+)", page.url)
+    assert m, page.url
+    return m.group(1)

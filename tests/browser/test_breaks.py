@@ -9,8 +9,8 @@ import time
 
 import pytest
 
-from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, wait_dashboard
-from .test_dashboard import call, open_with, sid_of
+from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, sid_of, wait_dashboard
+from .test_dashboard import call, open_with
 from .test_teach import SMALL_TEXT, session, show_explain
 
 pytestmark = pytest.mark.browser
@@ -246,5 +246,8 @@ def test_pause_on_a_re_plan_opens_the_preview_steps_on_the_new_plan(page, live_s
     assert page.locator("#pv-plan option").count() >= 2  # the first plan at t = 0 and the re-plan
     text = page.evaluate("() => document.getElementById('birth-text').textContent")
     assert "Paused on a re-plan" in text and "SOFNN-SMC + PS re-planned" in text
+    assert page.evaluate(SMALL_BREAK_TEXT) == []
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "breaks_replan_1366x768.png"))
     assert page.omr_log.console_errors == []
     call(live_server, "DELETE", f"/api/sessions/{sid}")

@@ -15,6 +15,7 @@ from .conftest import (
     free_port,
     get_json,
     recorded_page,
+    sid_of,
     start_server,
     stop_server,
     wait_async,
@@ -22,12 +23,6 @@ from .conftest import (
 )
 
 pytestmark = pytest.mark.browser
-
-
-def sid_of(page) -> str:
-    m = re.search(r"/s/([\w-]+)", page.url)
-    assert m, page.url
-    return m.group(1)
 
 
 def sim_time(page) -> float:

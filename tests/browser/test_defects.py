@@ -10,12 +10,13 @@ from .conftest import (
     WATCH_TOKEN,
     free_port,
     recorded_page,
+    sid_of,
     start_server,
     stop_server,
     wait_async,
     wait_dashboard,
 )
-from .test_dashboard import call, open_with, sid_of
+from .test_dashboard import call, open_with
 
 pytestmark = pytest.mark.browser
 

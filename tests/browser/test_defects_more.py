@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from .conftest import ARTIFACTS, wait_dashboard
-from .test_dashboard import call, sid_of
+from .conftest import ARTIFACTS, sid_of, wait_dashboard
+from .test_dashboard import call
 
 pytestmark = pytest.mark.browser
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, recorded_page, wait_dashboard
-from .test_dashboard import call, open_with, sid_of
+from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, recorded_page, sid_of, wait_dashboard
+from .test_dashboard import call, open_with
 
 pytestmark = pytest.mark.browser
 

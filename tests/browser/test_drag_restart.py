@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from .conftest import ARTIFACTS, wait_async
-from .test_dashboard import call, sid_of
+from .conftest import ARTIFACTS, sid_of, wait_async
+from .test_dashboard import call
 from .test_lecture import PAUSE_JS, STOPPED_JS, patch
 
 pytestmark = pytest.mark.browser

@@ -9,7 +9,7 @@ import urllib.request
 
 import pytest
 
-from .conftest import ARTIFACTS, PageLog, wait_dashboard
+from .conftest import ARTIFACTS, PageLog, sid_of, wait_dashboard
 
 pytestmark = pytest.mark.browser
 
@@ -57,12 +57,6 @@ PAUSE_JS = """() => { const b = document.getElementById('btn-play');
 STOPPED_JS = "() => ['paused', 'finished'].some((s) => document.getElementById('status').textContent.startsWith(s))"
 RATIO_JS = "document.querySelector(\"#metrics tr[data-row='rms_e_p'] td.mratio\")"
 WIDE_CHART_JS = "() => document.querySelector('#chart-errors .uplot canvas').getBoundingClientRect().width > 800"
-
-
-def sid_of(page) -> str:
-    m = re.search(r"/s/([\w-]+)", page.url)
-    assert m, page.url
-    return m.group(1)
 
 
 def patch(base: str, sid: str, lane: int, path: str, value) -> None:

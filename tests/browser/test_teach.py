@@ -15,7 +15,7 @@ import pytest
 
 from server.config import REPO_ROOT
 
-from .conftest import ARTIFACTS, get_json, wait_async, wait_dashboard
+from .conftest import ARTIFACTS, get_json, sid_of, wait_async, wait_dashboard
 
 pytestmark = pytest.mark.browser
 CHARTS = "import('/js/ui/uplot-tracked.js').then(m => m.chartsIn(document.getElementById('{id}')))"
@@ -49,12 +49,6 @@ def send_json(page, method: str, url: str, body) -> None:
     """A same-origin JSON request from the page."""
     opts = {"method": method, "headers": {"Content-Type": "application/json"}, "body": json.dumps(body)}
     page.evaluate("([u, o]) => fetch(u, o).then(r => r.status)", [url, opts])
-
-
-def sid_of(page) -> str:
-    m = re.search(r"/s/([\w-]+)", page.url)
-    assert m, page.url
-    return m.group(1)
 
 
 def session(page, live_server) -> dict:
