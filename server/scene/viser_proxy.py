@@ -7,9 +7,10 @@ port is never exposed), echoing the ``viser-v…`` subprotocol.
 Roles: the viewer socket carries the dashboard socket's credential (``?token=``, :func:`server.api.deps.role_of`;
 a missing or wrong one is closed with 4401 and the reason). A watcher's viewer passes only what a passive
 viewer needs (``PASSIVE``: its camera); its interaction messages (a drag, a click, a GUI update) are dropped,
-so a watch link cannot kick the robot. An editor's interaction messages reach viser on the connection the
-viewer is on (its own, or the shared relay's once attached). Messages that would open a public share tunnel
-(``ShareUrlRequest``) are dropped for everyone.
+so a watch link cannot kick the robot, and the batches it receives declare no node draggable or clickable
+(:func:`passive_frame`), so its page offers no drag that would do nothing. An editor's interaction messages
+reach viser on the connection the viewer is on (its own, or the shared relay's once attached). Messages that
+would open a public share tunnel (``ShareUrlRequest``) are dropped for everyone.
 
 Fan-out: viser serialises every message batch once per connection, so forty viewers cost forty times one.
 The proxy therefore keeps one shared upstream connection per viser server (a :class:`Relay`) and sends its
@@ -27,7 +28,7 @@ import contextlib
 import hashlib
 import pathlib
 from collections import deque
-from functools import cache
+from functools import cache, lru_cache
 
 import msgspec
 import websockets
@@ -45,6 +46,9 @@ BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
 # What a watcher's viewer may send: its camera (viser counts a client after its first one).
 PASSIVE = frozenset({"ViewerCameraMessage"})
 DRAG = "SceneNodeDragMessage"
+# Viser → viewer messages that make a node draggable or clickable: emptied for a watcher (see passive_frame).
+BINDINGS = frozenset({"SetSceneNodeDragBindingsMessage", "SetSceneNodeClickBindingsMessage"})
+_BINDINGS_MARKS = tuple(msgspec.msgpack.encode(name) for name in BINDINGS)
 RELAY_RECENT = 32  # batches of the relay kept to find where a joining viewer meets it
 RELAY_QUEUE = 64  # batches waiting for one viewer before it is disconnected (about 3 s at 20 Hz)
 JOIN_TRIES = 200  # batches a viewer compares with the relay's before it stays on its own connection (~10 s)
@@ -102,17 +106,46 @@ def batch_key(frame: bytes) -> tuple[bytes, bool]:
     return h.digest(), _REPLAY_DONE in inner
 
 
+@lru_cache(maxsize=RELAY_RECENT)  # one rewrite per relayed batch, however many watchers get it
+def passive_frame(frame: bytes) -> bytes:
+    """A viser batch as a watcher's viewer receives it: every drag and click binding emptied.
+
+    A batch holding no binding message is returned as it is (the same object); one that does is decoded,
+    its bindings set to none, re-encoded and recompressed, and the binary buffers that follow it moved by a
+    multiple of 8 bytes, so they keep the 8-byte alignment viser gives them (see :func:`batch_key`).
+    """
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
+    if not any(mark in inner for mark in _BINDINGS_MARKS):
+        return frame
+    batch = msgspec.msgpack.decode(inner)
+    for msg in batch.get("messages", ()):
+        if isinstance(msg, dict) and msg.get("type") in BINDINGS:
+            msg["bindings"] = []
+    out = msgspec.msgpack.encode(batch)
+    packed = zstandard.ZstdCompressor(level=1).compress(out)
+    tail = frame[16 + n_c :]
+    buffers = tail[(-(16 + n_c)) % 8 :] if tail else b""  # the aligned buffers, without their first padding
+    pad = bytes((-(16 + len(packed))) % 8) if buffers else b""
+    return len(out).to_bytes(8, "little") + len(packed).to_bytes(8, "little") + packed + pad + buffers
+
+
 class Viewer:
     """One viewer socket: frames from the relay wait in a bounded queue drained by its own task."""
 
-    def __init__(self, ws: WebSocket) -> None:
+    def __init__(self, ws: WebSocket, role: str = "control") -> None:
         self.ws = ws
+        self.role = role
         self.queue: deque[bytes] = deque()
         self.wakeup = asyncio.Event()
         self.attached = False
         self.closed = False
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
         self.drag: dict | None = None  # its drag under way (the last message): no hand-over until it ends
+
+    def shown(self, frame: bytes) -> bytes:
+        """The batch as this viewer receives it (a watcher's: :func:`passive_frame`)."""
+        return frame if self.role == "control" else passive_frame(frame)
 
     def put(self, frame: bytes) -> None:
         """Queue a relay batch; a viewer this far behind is closed (its page reconnects)."""
@@ -123,7 +156,7 @@ class Viewer:
             self.queue.clear()
             asyncio.ensure_future(_close(self.ws, 1013, "viewer too slow; reconnect"))
         else:
-            self.queue.append(frame)
+            self.queue.append(self.shown(frame))
         self.wakeup.set()
 
     async def sender(self) -> None:
@@ -307,7 +340,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
         raise WebSocketException(code=status.WS_1011_INTERNAL_ERROR, reason="viewer unavailable") from None
     await ws.accept(subprotocol=proto)
     relay = await _relay(port, proto)
-    viewer = Viewer(ws)
+    viewer = Viewer(ws, role)
 
     async def own() -> None:
         """The viewer's own connection until it meets the relay (then it is closed)."""
@@ -318,7 +351,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
             if not isinstance(m, bytes):
                 await ws.send_text(m)
                 continue
-            await ws.send_bytes(m)
+            await ws.send_bytes(viewer.shown(m))
             if viewer.attached:  # the relay caught it up while this batch was being sent
                 break
             if tries >= JOIN_TRIES:  # never met the relay (a loaded machine windows differently): stay here

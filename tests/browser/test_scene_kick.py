@@ -85,8 +85,10 @@ def test_an_editors_drag_kicks_a_watchers_does_not(browser, token_server):
         text = editor.evaluate("() => document.getElementById('disturb-recent').textContent")
         assert f"kick {kick['impulse']:g} N·s" in text and "all lanes" in text
         watcher.wait_for_function(RECENT, arg=1, timeout=30_000)  # every page shows it, the watcher's too
-        for pg in (editor, watcher):  # Chromium's note on viser's own drag listener is the only console error
-            assert [e for e in pg.omr_log.console_errors if not e.startswith(PASSIVE_NOTE)] == []
+        # Chromium's note on viser's own drag listener is the editor's only console error; the watcher's viewer
+        # was declared nothing draggable (viser_proxy.passive_frame), so its drag only turned the camera
+        assert [e for e in editor.omr_log.console_errors if not e.startswith(PASSIVE_NOTE)] == []
+        assert watcher.omr_log.console_errors == []
     finally:
         for ctx in contexts:
             ctx.close()

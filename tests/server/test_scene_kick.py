@@ -21,6 +21,7 @@ from tests.server.util import new_session
 from tests.server.viser_wire import PROTOCOL, camera_message
 
 CONTROL, WATCH = "s3cret", "look-only"
+DRAG_BINDINGS = "SetSceneNodeDragBindingsMessage"
 coord = st.floats(-50.0, 50.0, allow_nan=False)
 
 
@@ -160,3 +161,103 @@ def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live):
         run = http.get(f"/api/sessions/{sid}/export.json").json()
         http.delete(f"/api/sessions/{sid}")
     assert [d["disturbance"]["impulse"] for d in run["disturbances"]] == [1.0]
+
+
+def _live_batch(messages: list, buffers: list[bytes]) -> bytes:
+    """A batch as viser 1.1's message producer builds it (its own alignment function for the buffers)."""
+    import zstandard
+    from viser.infra._infra import _append_aligned_buffers
+
+    inner = msgspec.msgpack.encode(
+        {"messages": messages, "timestampSec": 1.5, "binaryBufferLengths": tuple(len(b) for b in buffers)}
+    )
+    packed = zstandard.ZstdCompressor(level=1).compress(inner)
+    parts: list = [len(inner).to_bytes(8, "little"), len(packed).to_bytes(8, "little"), packed]
+    _append_aligned_buffers(parts, [memoryview(b) for b in buffers], 16 + len(packed))
+    return b"".join(parts)
+
+
+def _buffers(frame: bytes) -> list[bytes]:
+    """The binary buffers of a batch, read as viser's client reads them (each at the next multiple of 8)."""
+    n_c = int.from_bytes(frame[8:16], "little")
+    at, out = 16 + n_c, []
+    for n in decode_batch(frame)["binaryBufferLengths"]:
+        at += (-at) % 8
+        out.append(frame[at : at + n])
+        at += n
+    assert at == len(frame)
+    return out
+
+
+def decode_batch(frame: bytes) -> dict:
+    import zstandard
+
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    return msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
+
+
+@given(st.lists(st.binary(min_size=1, max_size=40), max_size=4), st.text(min_size=1, max_size=30))
+def test_a_watchers_batches_declare_no_binding_and_keep_their_buffers(buffers, name):
+    """passive_frame empties every drag and click binding, leaves every other message and every binary buffer
+    as viser sent it (read at 8-byte alignment), and returns a batch without bindings untouched."""
+    left = (vm.DragBinding(button="left", modifier=None), vm.DragBinding(button="left", modifier="shift"))
+    msgs = [
+        vm.SetSceneNodeDragBindingsMessage(name=name, bindings=left).as_serializable_dict(),
+        vm.SetSceneNodeClickBindingsMessage(name=name, bindings=left[:1]).as_serializable_dict(),
+        vm.SetPositionMessage(name=name, position=(1.0, 2.0, 0.05)).as_serializable_dict(),
+    ]
+    frame = _live_batch(msgs, buffers)
+    got = viser_proxy.passive_frame(frame)
+    batch = decode_batch(got)
+    assert [m.get("bindings") for m in batch["messages"]] == [[], [], None]
+    assert batch["messages"][2] == decode_batch(frame)["messages"][2]
+    assert _buffers(got) == _buffers(frame) == buffers
+    plain = _live_batch(msgs[2:], buffers)
+    assert viser_proxy.passive_frame(plain) is plain
+
+
+def _bindings(ws, node: str, enough, timeout: float = 20.0) -> list[list]:
+    """The drag bindings ``node`` is declared with, message by message, until ``enough`` of that list is true."""
+    deadline, seen = time.monotonic() + timeout, []
+    while not enough(seen):
+        frame = ws.recv(timeout=max(0.01, deadline - time.monotonic()))
+        if isinstance(frame, bytes):
+            msgs = decode_batch(frame)["messages"]
+            seen += [list(m["bindings"]) for m in msgs if m.get("type") == DRAG_BINDINGS and m.get("name") == node]
+    return seen
+
+
+def test_a_watchers_viewer_is_offered_no_drag(token_live):
+    """A watcher's viewer is told the robot cannot be dragged (no drag arrow on a watch link), on its own
+    connection's replay and on the shared relay; an editor's is told it can, with the plain and the Shift drag."""
+    node = "/lane0/robot/chassis"
+
+    def full(seen: list[list]) -> bool:  # the editor's: the node declared with both bindings
+        return bool(seen) and len(seen[-1]) == 2
+
+    with token_live.client(headers={"Authorization": f"Bearer {CONTROL}"}) as http:
+        sid = new_session(http, horizon=30.0)["id"]
+        session = token_live.manager.sessions[sid]
+        url = f"{token_live.ws_base}/viser-ws/{sid}?token="
+        with (
+            connect(url + WATCH, subprotocols=[PROTOCOL], max_size=None) as watcher,
+            connect(url + CONTROL, subprotocols=[PROTOCOL], max_size=None) as editor,
+        ):
+            for ws in (watcher, editor):
+                ws.send(camera_message())
+            replay = [_bindings(editor, node, full)]
+            replay.append(_bindings(watcher, node, lambda seen: len(seen) >= len(replay[0])))
+            # both on the shared relay: a renamed lane rebuilds the robots and declares their bindings again
+            http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+            relay = viser_proxy._relays[session.viser_port]
+            wait(lambda: len(relay.viewers) == 2)
+            body = {"scope": "lane", "lane": 0, "path": "name", "value": "renamed"}
+            assert http.patch(f"/api/sessions/{sid}/params", json=body).status_code == 200
+            relayed = [_bindings(editor, node, full)]
+            relayed.append(_bindings(watcher, node, lambda seen: len(seen) >= len(relayed[0])))
+        http.delete(f"/api/sessions/{sid}")
+    for mine, theirs in (replay, relayed):
+        assert sorted(b["modifier"] or "" for b in mine[-1]) == ["", "shift"] and {b["button"] for b in mine[-1]} == {
+            "left"
+        }
+        assert theirs == [[]] * len(mine)
