@@ -202,11 +202,12 @@ async def dashboard_client(
     decimation: int = 1,
     first_set: float = 1.0,
     name: str = "",
+    query: str = "",
 ) -> None:
     """Read frames; every ``set_every`` s (from ``first_set`` s on) send a live ``set`` and time it to the frame
     that applies it (``set_every=None``: a watcher that only reads). ``name`` tells this client's ``cid`` from
-    those of other clients of the same session."""
-    async with connect(f"{base}/ws/{st.sid}", max_size=None) as ws:
+    those of other clients of the same session; ``query`` carries its token (``?token=…``)."""
+    async with connect(f"{base}/ws/{st.sid}{query}", max_size=None) as ws:
         hello = decode_json(await ws.recv())
         assert hello["type"] == "hello"
         st.hello = True
@@ -267,10 +268,10 @@ async def dashboard_client(
             task.cancel()
 
 
-async def viser_client(base: str, st: SessionStats, stop: asyncio.Event) -> None:
-    """A fake browser on the proxied viser socket, decoding every message batch."""
+async def viser_client(base: str, st: SessionStats, stop: asyncio.Event, query: str = "") -> None:
+    """A fake browser on the proxied viser socket (``query``: its token), decoding every message batch."""
     async with connect(
-        f"{base}/viser-ws/{st.sid}", subprotocols=[VISER_PROTOCOL], max_size=None, compression=None
+        f"{base}/viser-ws/{st.sid}{query}", subprotocols=[VISER_PROTOCOL], max_size=None, compression=None
     ) as ws:
         await ws.send(camera_message())
         while not stop.is_set():
@@ -292,10 +293,11 @@ class ViserClients:
     ``messages(i, t0, t1)`` counts what viewer ``i`` received between two ``time.time()`` instants.
     """
 
-    def __init__(self, base: str, sids: list[str]) -> None:
+    def __init__(self, base: str, sids: list[str], query: str = "") -> None:
         ctx = multiprocessing.get_context("spawn")
         self._stop, self._out = ctx.Event(), ctx.Queue()
-        self.proc = ctx.Process(target=_viser_clients_main, args=(base, sids, self._stop, self._out), daemon=True)
+        args = (base, sids, query, self._stop, self._out)
+        self.proc = ctx.Process(target=_viser_clients_main, args=args, daemon=True)
         self.proc.start()
         self.arrivals: list[list[float]] = []
 
@@ -311,11 +313,11 @@ class ViserClients:
         return sum(1 for t in self.arrivals[i] if t0 <= t <= t1) if i < len(self.arrivals) else 0
 
 
-def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> None:
+def _viser_clients_main(base: str, sids: list[str], query: str, stop_evt: Any, out: Any) -> None:
     async def main() -> None:
         stats = [SessionStats(sid) for sid in sids]
         stop = asyncio.Event()
-        tasks = [asyncio.create_task(viser_client(base, st, stop)) for st in stats]
+        tasks = [asyncio.create_task(viser_client(base, st, stop, query)) for st in stats]
         while not all(st.viser_arrivals for st in stats):
             await asyncio.sleep(0.05)
         out.put("connected")
@@ -330,12 +332,13 @@ def _viser_clients_main(base: str, sids: list[str], stop_evt: Any, out: Any) -> 
 
 @dataclass(frozen=True)
 class ClientSpec:
-    """One dashboard client: its session, whether and when it sends sets, and its cid suffix."""
+    """One dashboard client: its session, whether and when it sends sets, its cid suffix and token query."""
 
     sid: str
     set_every: float | None
     first_set: float
     name: str
+    query: str = ""
 
 
 class DashboardClients:
@@ -390,7 +393,9 @@ def _dashboard_main(k: int, base: str, specs: list[ClientSpec], stop_evt: Any, r
         stats = [SessionStats(s.sid) for s in specs]
         stop = asyncio.Event()
         tasks = [
-            asyncio.create_task(dashboard_client(base, st, stop, s.set_every, first_set=s.first_set, name=s.name))
+            asyncio.create_task(
+                dashboard_client(base, st, stop, s.set_every, first_set=s.first_set, name=s.name, query=s.query)
+            )
             for st, s in zip(stats, specs, strict=True)
         ]
         while not all(st.hello for st in stats) and not stop_evt.is_set():

@@ -16,6 +16,9 @@ Modes (``--mode``, both by default):
   and one viser client;
 - ``classroom``: one session with ``--clients`` (40) dashboard clients and as many viser clients; ``--setters``
   (4) of the dashboard clients send a ``set`` every second (staggered), the others only watch.
+- ``watch``: the classroom on a server with ``--token`` and ``--watch-token``, as a lecture runs it: the setters
+  on the control link, the other dashboard clients and every viser client on the watch link (a watcher's
+  viewer gets batches without drag bindings, ``server.scene.viser_proxy.passive_frame``).
 - ``sweep``: one live session as in ``sessions`` (one dashboard client sending a ``set`` every second, one
   viser client) while a tuning job of the same server sweeps k1 of the Fig. 8 SOFNN-SMC lane
   (``POST /api/tune/jobs``, the server's default worker threads): the page must stay responsive during a
@@ -55,6 +58,7 @@ from _harness import (
 )
 
 BAR_RT, BAR_GAP, BAR_SET = 0.98, 100.0, 50.0
+TOKENS = {"OMR_TOKEN": "load-teacher", "OMR_WATCH_TOKEN": "load-class"}  # the ``watch`` mode's server
 CLIENTS_PER_PROC = 10  # dashboard clients per client process (a classroom's forty in four)
 
 
@@ -67,6 +71,7 @@ class Mode:
     clients: int
     setters: int
     sweep: bool = False
+    watch: bool = False  # tokens: setters control, everyone else (the viser clients too) on the watch link
 
 
 @dataclass
@@ -114,11 +119,13 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     """Start a server, load it as ``mode`` says, measure, print the details and return the figures."""
     fl = floor()
     load0 = os.getloadavg()[0]
-    server = ServerProcess(root, **env)
+    server = ServerProcess(root, **env, **(TOKENS if mode.watch else {}))
+    control, watch = (f"?token={TOKENS[k]}" if mode.watch else "" for k in ("OMR_TOKEN", "OMR_WATCH_TOKEN"))
+    headers = {"Authorization": f"Bearer {TOKENS['OMR_TOKEN']}"} if mode.watch else {}
     try:
         server.wait_ready()
         rss0 = server.rss_mb()
-        async with httpx.AsyncClient(base_url=server.base, timeout=30) as http:
+        async with httpx.AsyncClient(base_url=server.base, timeout=30, headers=headers) as http:
             config = (await http.get("/api/presets/fig8_figure_eight")).json()["config"]
             config["scenario"]["horizon"] = seconds + warmup + 30
             sids = []
@@ -132,12 +139,13 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                     set_every=1.0 if i < mode.setters else None,
                     first_set=1.0 + i / max(1, mode.setters),
                     name=f".{i}",
+                    query=control if i < mode.setters else watch,
                 )
                 for sid in sids
                 for i in range(mode.clients)
             ]
             dashboards = DashboardClients(server.ws_base, specs, max(1, math.ceil(len(specs) / CLIENTS_PER_PROC)))
-            viewers = ViserClients(server.ws_base, [s.sid for s in specs]) if scene else None
+            viewers = ViserClients(server.ws_base, [s.sid for s in specs], watch) if scene else None
             await asyncio.to_thread(dashboards.wait_connected)
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
@@ -271,7 +279,7 @@ def summary(results: dict[str, Result]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=("both", "sessions", "classroom", "sweep"), default="both")
+    parser.add_argument("--mode", choices=("both", "sessions", "classroom", "watch", "sweep"), default="both")
     parser.add_argument("--sessions", type=int, default=10, help="sessions of the 'sessions' mode")
     parser.add_argument("--clients", type=int, default=40, help="clients of the classroom's session")
     parser.add_argument("--setters", type=int, default=4, help="classroom clients that send a set every second")
@@ -290,6 +298,7 @@ def main() -> None:
     modes = {
         "sessions": Mode(f"{args.sessions} sessions", args.sessions, 1, 1),
         "classroom": Mode("classroom", 1, args.clients, min(args.setters, args.clients)),
+        "watch": Mode("classroom on a watch link", 1, args.clients, min(args.setters, args.clients), watch=True),
         "sweep-off": Mode("sweep-off", 1, 1, 1),
         "sweep": Mode("sweep", 1, 1, 1, sweep=True),
     }
