@@ -11,6 +11,7 @@ lane-steps.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -20,7 +21,9 @@ import re
 import sys
 import threading
 from dataclasses import dataclass
+from functools import cache
 from importlib import metadata
+from pathlib import Path
 from typing import Any, Literal
 
 import msgspec
@@ -153,7 +156,7 @@ class ReplayResult:
 
 
 def software_versions() -> dict[str, str]:
-    """Versions of everything that can change the numbers."""
+    """Versions of everything that can change the numbers, and the CPU class (:func:`cpu_class`)."""
     try:
         package = metadata.version("omr-tuner")
     except metadata.PackageNotFoundError:
@@ -164,7 +167,33 @@ def software_versions() -> dict[str, str]:
         "numba": numba.__version__,
         "python": sys.version.split()[0],
         "platform": platform.platform(),
+        "cpu": cpu_class(),
     }
+
+
+SIMD_CLASS = ("AVX512F", "AVX2", "FMA3", "ASIMD")  # numpy's dispatch features that tell machine classes apart
+
+
+@cache
+def cpu_class() -> str:
+    """The CPU's model name and the SIMD features numpy dispatches on, e.g. ``AMD EPYC; AVX2 FMA3``.
+
+    The same inputs and versions give other last bits on another class of CPU (the golden fingerprints of
+    ``tests/core/test_kernel_golden.py`` differ between an AVX-512 machine and an AVX2 one), so a replay's
+    verdict needs it to tell a machine from an edit.
+    """
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as features
+    except ImportError:  # numpy 1.26
+        from numpy.core._multiarray_umath import __cpu_features__ as features
+
+    name = platform.processor() or platform.machine()
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    return f"{name}; {' '.join(f for f in SIMD_CLASS if features.get(f))}"
 
 
 def inputs_digest(
@@ -639,8 +668,24 @@ def _samples_difference(got: dict[str, np.ndarray], want: dict[str, np.ndarray])
         bad = np.flatnonzero(got[name] != expected)
         if len(bad):
             i = int(bad[0])
-            return f"{name} at row {i}: file {got[name][i]!r}, re-simulation {expected[i]!r} ({len(bad)} rows differ)"
+            a, b = float(got[name][i]), float(expected[i])
+            first = f"{name} at row {i}: file {a!r}, re-simulation {b!r} ({len(bad)} rows differ"
+            return f"{first}; {_largest_relative(got, want)})"
     return None
+
+
+def _largest_relative(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> str:
+    """The largest relative difference of any sample, |a − b| / max(|a|, |b|), and where: rounding or not."""
+    worst, where = 0.0, ""
+    for name, b in want.items():
+        a = got[name]
+        if len(a) != len(b):
+            continue
+        scale = np.maximum(np.abs(a), np.abs(b))
+        rel = np.abs(a - b) / np.where(scale > 0, scale, 1.0)
+        if len(rel) and (r := float(rel.max())) > worst:
+            worst, where = r, f" ({name} at row {int(rel.argmax())})"
+    return f"largest relative difference of any sample {worst:.2g}{where}"
 
 
 def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
@@ -710,7 +755,9 @@ def _likely_cause(record: RunRecord, digest_matches: bool) -> str:
     if digest_matches:
         return "the same inputs give the recorded digest, so the differing sections were edited after export"
     here = software_versions()
-    changed = [f"{k} {record.software.get(k)} → {v}" for k, v in here.items() if record.software.get(k) != v]
+    changed = [
+        f"{k} {record.software.get(k, 'not recorded')} → {v}" for k, v in here.items() if record.software.get(k) != v
+    ]
     if changed:
         return "recorded with other versions or platform (" + "; ".join(changed) + ")"
-    return "same inputs and versions, yet the re-simulation differs: the digest was edited after export"
+    return "same inputs, versions and CPU class, yet the re-simulation differs: the digest was edited after export"

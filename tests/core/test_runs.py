@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
 from omr_core.engine import Simulation
-from omr_core.runs import RunError, dumps, export_run, load_run, replay, samples_csv
+from omr_core.runs import RunError, cpu_class, dumps, export_run, load_run, replay, samples_csv
 
 from .helpers import preset
 
@@ -156,6 +157,43 @@ def test_replay_compares_every_section(recorded, section, edit):
     assert result.reason.startswith(f"does not reproduce: {section} differ")
     assert "digest" in result.reason and "edited after export" in result.reason
     assert "digest or samples were edited" not in result.reason
+
+
+def _as_if_from(doc: dict, cpu: str | None) -> dict:
+    """``doc`` as another machine would have written it: other last bits in one sample and in the digest, its CPU
+    class in ``software`` (None: a file from before the CPU class was recorded)."""
+    col = doc["samples"]["L1.e_x"]
+    col[5] = col[5] * (1 + 2**-52)
+    doc["digest"] = "0" * 64
+    doc["software"].pop("cpu")
+    if cpu is not None:
+        doc["software"]["cpu"] = cpu
+    return doc
+
+
+def test_replay_on_another_cpu_class_names_the_machine_and_the_rounding(recorded):
+    """Same inputs and versions, other CPU class: the verdict names the CPU, not an edit, and says the samples
+    differ by rounding (the largest relative difference is the one changed sample's, one unit in the last place)."""
+    doc = _as_if_from(json.loads(recorded[1]), "Intel Xeon; AVX512F AVX2 FMA3")
+    result = replay(load_run(json.dumps(doc)))
+    assert not result.matches and {n for n, same in result.sections.items() if not same} == {"digest", "samples"}
+    m = re.search(r"largest relative difference of any sample ([0-9.e+-]+) \(L1\.e_x at row 5\)", result.reason)
+    assert m and 0.0 < float(m.group(1)) <= 2**-52  # one unit in the last place
+    assert f"cpu Intel Xeon; AVX512F AVX2 FMA3 → {cpu_class()}" in result.reason
+    assert "edited" not in result.reason.split("Likely cause:")[1]
+    old = replay(load_run(json.dumps(_as_if_from(json.loads(recorded[1]), None))))
+    assert f"other versions or platform (cpu not recorded → {cpu_class()})" in old.reason
+
+
+def test_replay_with_the_same_machine_class_calls_a_changed_digest_an_edit(recorded):
+    """Same inputs, versions and CPU class, another digest: the digest was edited."""
+    doc = json.loads(recorded[1])
+    doc["digest"] = "0" * 64
+    result = replay(load_run(json.dumps(doc)))
+    assert result.reason.endswith(
+        "same inputs, versions and CPU class, yet the re-simulation differs: the digest was edited after export"
+    )
+    assert json.loads(recorded[1])["software"]["cpu"] == cpu_class()
 
 
 def test_replay_verdict_names_what_was_checked(recorded):
