@@ -178,9 +178,9 @@ SIMD_CLASS = ("AVX512F", "AVX2", "FMA3", "ASIMD")  # numpy's dispatch features t
 def cpu_class() -> str:
     """The CPU's model name and the SIMD features numpy dispatches on, e.g. ``AMD EPYC; AVX2 FMA3``.
 
-    The same inputs and versions give other last bits on another class of CPU (the golden fingerprints of
-    ``tests/core/test_kernel_golden.py`` differ between an AVX-512 machine and an AVX2 one), so a replay's
-    verdict needs it to tell a machine from an edit.
+    The same inputs and versions can give other last bits on another class of CPU (the golden fingerprints of
+    ``tests/core/test_kernel_golden.py`` differ between the machine that recorded them and an AMD EPYC with
+    AVX2 and no AVX-512), so a replay's verdict needs it to tell a machine from an edit.
     """
     try:
         from numpy._core._multiarray_umath import __cpu_features__ as features
