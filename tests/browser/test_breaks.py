@@ -10,13 +10,12 @@ import time
 import pytest
 
 from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, sid_of, wait_dashboard
-from .test_dashboard import call, open_with
+from .test_dashboard import call, lane_cell, open_group, open_with
 from .test_teach import SMALL_TEXT, session, show_explain
 
 pytestmark = pytest.mark.browser
 NUM = r"([−\-0-9.e+]+)"  # a number as format.js writes it (U+2212 minus)
 STATUS_HAS = "(word) => document.getElementById('status').textContent.includes(word)"
-OPEN_DETAILS = "(e) => { for (let d = e.closest('details'); d; d = d.parentElement.closest('details')) d.open = true; }"
 PREVIEW_OPEN = """() => document.querySelector(".explain-views [data-view='preview']")
   .getAttribute('aria-pressed') === 'true'"""
 PLAN_PICKED = "(t) => !!document.getElementById('pv-plan').selectedOptions[0]?.textContent.endsWith(t)"
@@ -232,8 +231,8 @@ def test_pause_on_a_re_plan_opens_the_preview_steps_on_the_new_plan(page, live_s
     arm(page, live_server, "replan")
     call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 500})
     wait_session(page, live_server, lambda s: s["step"] == 500 and s["status"] == "paused", "step 500")
-    box = page.locator(".cell[data-path='kappa'][data-lane='0'] input[type=text]")
-    page.evaluate(OPEN_DETAILS, box.element_handle())  # the cell's group may be folded
+    open_group(page, "preview")  # the cell's group may be folded
+    box = lane_cell(page, "kappa", 0).locator("input[type=text]")
     box.fill("0.5")
     box.press("Enter")
     s = wait_session(page, live_server, paused_on("replan"), "a pause on a re-plan")

@@ -18,7 +18,7 @@ from server.scene import viser_proxy
 from server.scene.kick import DRAG_IMPULSE, MIN_DRAG, drag_kick, impulse_bound
 from tests.server.conftest import make_server
 from tests.server.util import new_session
-from tests.server.viser_wire import PROTOCOL, camera_message
+from tests.server.viser_wire import PROTOCOL, camera_message, decode_batch, encode_batch
 
 CONTROL, WATCH = "s3cret", "look-only"
 DRAG_BINDINGS = "SetSceneNodeDragBindingsMessage"
@@ -163,20 +163,6 @@ def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live):
     assert [d["disturbance"]["impulse"] for d in run["disturbances"]] == [1.0]
 
 
-def _live_batch(messages: list, buffers: list[bytes]) -> bytes:
-    """A batch as viser 1.1's message producer builds it (its own alignment function for the buffers)."""
-    import zstandard
-    from viser.infra._infra import _append_aligned_buffers
-
-    inner = msgspec.msgpack.encode(
-        {"messages": messages, "timestampSec": 1.5, "binaryBufferLengths": tuple(len(b) for b in buffers)}
-    )
-    packed = zstandard.ZstdCompressor(level=1).compress(inner)
-    parts: list = [len(inner).to_bytes(8, "little"), len(packed).to_bytes(8, "little"), packed]
-    _append_aligned_buffers(parts, [memoryview(b) for b in buffers], 16 + len(packed))
-    return b"".join(parts)
-
-
 def _buffers(frame: bytes) -> list[bytes]:
     """The binary buffers of a batch, read as viser's client reads them (each at the next multiple of 8)."""
     n_c = int.from_bytes(frame[8:16], "little")
@@ -189,13 +175,6 @@ def _buffers(frame: bytes) -> list[bytes]:
     return out
 
 
-def decode_batch(frame: bytes) -> dict:
-    import zstandard
-
-    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    return msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
-
-
 @given(st.lists(st.binary(min_size=1, max_size=40), max_size=4), st.text(min_size=1, max_size=30))
 def test_a_watchers_batches_declare_no_binding_and_keep_their_buffers(buffers, name):
     """passive_frame empties every drag and click binding, leaves every other message and every binary buffer
@@ -206,13 +185,13 @@ def test_a_watchers_batches_declare_no_binding_and_keep_their_buffers(buffers, n
         vm.SetSceneNodeClickBindingsMessage(name=name, bindings=left[:1]).as_serializable_dict(),
         vm.SetPositionMessage(name=name, position=(1.0, 2.0, 0.05)).as_serializable_dict(),
     ]
-    frame = _live_batch(msgs, buffers)
+    frame = encode_batch(msgs, 1.5, buffers)
     got = viser_proxy.passive_frame(frame)
     batch = decode_batch(got)
     assert [m.get("bindings") for m in batch["messages"]] == [[], [], None]
     assert batch["messages"][2] == decode_batch(frame)["messages"][2]
     assert _buffers(got) == _buffers(frame) == buffers
-    plain = _live_batch(msgs[2:], buffers)
+    plain = encode_batch(msgs[2:], 1.5, buffers)
     assert viser_proxy.passive_frame(plain) is plain
 
 

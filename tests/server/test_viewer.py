@@ -14,7 +14,7 @@ from websockets.sync.client import connect
 from server.scene import viser_proxy
 from server.scene.scene import yaw_wxyz
 from tests.server.util import new_session, preset_config
-from tests.server.viser_wire import PROTOCOL, camera_message, collect, decode
+from tests.server.viser_wire import PROTOCOL, camera_message, collect, decode, encode_batch
 
 
 def test_scene_matches_simulation_after_run(live, http):
@@ -179,27 +179,15 @@ def test_a_viewer_that_falls_behind_the_relay_is_closed():
     assert viewer.closed and not viewer.queue and closed == [1013]
 
 
-def _batch(messages: list[dict], timestamp: float, tail: bytes = b"") -> bytes:
-    """A batch in viser 1.1's wire format (as its message producer builds it)."""
-    import msgspec
-    import zstandard
-
-    inner = msgspec.msgpack.encode(
-        {"messages": messages, "timestampSec": timestamp, "binaryBufferLengths": (len(tail),) if tail else ()}
-    )
-    packed = zstandard.ZstdCompressor(level=1).compress(inner)
-    return len(inner).to_bytes(8, "little") + len(packed).to_bytes(8, "little") + packed + tail
-
-
 def test_batch_key_ignores_the_timestamp_only():
     """Batches with the same messages have one key whatever their timestamps; any other change alters it."""
     pose = [{"type": "SetPositionMessage", "name": "/lane0/robot", "position": (1.0, 2.0, 0.05)}]
-    key, done = viser_proxy.batch_key(_batch(pose, 12.5))
-    assert not done and viser_proxy.batch_key(_batch(pose, 99.25)) == (key, False)
+    key, done = viser_proxy.batch_key(encode_batch(pose, 12.5))
+    assert not done and viser_proxy.batch_key(encode_batch(pose, 99.25)) == (key, False)
     moved = [{**pose[0], "position": (1.0, 2.000001, 0.05)}]
-    assert viser_proxy.batch_key(_batch(moved, 12.5))[0] != key
-    assert viser_proxy.batch_key(_batch(pose, 12.5, b"\x00" * 8))[0] != key
-    assert viser_proxy.batch_key(_batch([*pose, {"type": "ReplayDoneMessage"}], 1.0))[1]
+    assert viser_proxy.batch_key(encode_batch(moved, 12.5))[0] != key
+    assert viser_proxy.batch_key(encode_batch(pose, 12.5, [b"\x00" * 8]))[0] != key
+    assert viser_proxy.batch_key(encode_batch([*pose, {"type": "ReplayDoneMessage"}], 1.0))[1]
 
 
 def test_camera_views_reach_viewers_through_the_relay(live, http):

@@ -28,11 +28,28 @@ def camera_message() -> bytes:
     return msgspec.msgpack.encode(msg.as_serializable_dict())
 
 
+def decode_batch(frame: bytes) -> dict[str, Any]:
+    """The msgpack map of one viser websocket frame (messages, timestampSec, binaryBufferLengths)."""
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    return msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
+
+
 def decode(frame: bytes) -> list[dict[str, Any]]:
     """Messages of one viser websocket frame."""
-    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    batch = msgspec.msgpack.decode(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
-    return list(batch["messages"])
+    return list(decode_batch(frame)["messages"])
+
+
+def encode_batch(messages: list[dict[str, Any]], timestamp: float, buffers: list[bytes] = ()) -> bytes:
+    """A frame as viser 1.1's message producer builds it (its own function aligns the binary buffers)."""
+    from viser.infra._infra import _append_aligned_buffers
+
+    inner = msgspec.msgpack.encode(
+        {"messages": messages, "timestampSec": timestamp, "binaryBufferLengths": tuple(len(b) for b in buffers)}
+    )
+    packed = zstandard.ZstdCompressor(level=1).compress(inner)
+    parts: list = [len(inner).to_bytes(8, "little"), len(packed).to_bytes(8, "little"), packed]
+    _append_aligned_buffers(parts, [memoryview(b) for b in buffers], 16 + len(packed))
+    return b"".join(parts)
 
 
 def collect(ws: Any, seconds: float) -> list[dict[str, Any]]:
