@@ -88,6 +88,12 @@ def cancel_drag(drag: dict) -> bytes:
     return msgspec.msgpack.encode({**drag, "phase": "end", "end_position": drag.get("start_position")})
 
 
+def _inner(frame: bytes) -> tuple[int, bytes]:
+    """A batch's compressed size and its msgpack map, decompressed (the layout: :func:`batch_key`)."""
+    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
+    return n_c, zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
+
+
 def batch_key(frame: bytes) -> tuple[bytes, bool]:
     """What a viser batch says, without its timestamp, and whether it ends a connection's replay.
 
@@ -96,8 +102,8 @@ def batch_key(frame: bytes) -> tuple[bytes, bool]:
     same messages. The timestamp (the last ``timestampSec`` float64 of the map) is blanked rather than the
     batch decoded, so a key costs one decompression and one hash. Returns a 16-byte digest.
     """
-    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    inner = bytearray(zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in))
+    n_c, raw = _inner(frame)
+    inner = bytearray(raw)
     at = inner.rfind(_TIMESTAMP)
     if at >= 0:
         inner[at + len(_TIMESTAMP) : at + len(_TIMESTAMP) + 8] = bytes(8)
@@ -114,8 +120,7 @@ def passive_frame(frame: bytes) -> bytes:
     its bindings set to none, re-encoded and recompressed, and the binary buffers that follow it moved by a
     multiple of 8 bytes, so they keep the 8-byte alignment viser gives them (see :func:`batch_key`).
     """
-    n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
+    n_c, inner = _inner(frame)
     if not any(mark in inner for mark in _BINDINGS_MARKS):
         return frame
     batch = msgspec.msgpack.decode(inner)

@@ -98,7 +98,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       cols.push({ k, ratio: false });
       if (refLane >= 0 && k !== refLane) {
         // a td with the columnheader role: the header row keeps one th per lane (and the metric's)
-        const rh = h("td", { role: "columnheader", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` }, null);
+        const rh = h("td", { role: "columnheader", class: "ratio-head", title: `${l.name} divided by ${lanes[refLane].name}` });
         rh.append(h("span", { class: "lname" }, `÷ ${lanes[refLane].name}`));
         rh.style.setProperty("--lane", l.colour);
         head.append(rh);
