@@ -16,31 +16,36 @@ pytestmark = pytest.mark.browser
 
 READY = """() => { const w = document.getElementById('scene').contentWindow;
   return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/chassis']); }"""
-# the chassis centre and a point 0.3 m further along world +x, in the page's pixels
+# the chassis centre, a point 0.3 m further along world +x, and the chassis's ground point, in the page's pixels
 SCREEN = """() => { const f = document.getElementById('scene'); const m = f.contentWindow.__viserMutable;
   const node = m.nodeRefFromName['/lane0/robot/chassis']; const ref = m.nodeRefFromName['/reference'];
   node.updateMatrixWorld(true); ref.updateMatrixWorld(true); m.camera.updateMatrixWorld(true);
   const V = m.camera.position.constructor; const box = f.getBoundingClientRect();
   const c = new V().setFromMatrixPosition(node.matrixWorld);
   const world = c.clone().applyMatrix4(ref.matrixWorld.clone().invert());
-  const along = world.add(new V(0.3, 0, 0)).applyMatrix4(ref.matrixWorld);
+  const along = world.clone().add(new V(0.3, 0, 0)).applyMatrix4(ref.matrixWorld);
+  const ground = new V(world.x, world.y, 0).applyMatrix4(ref.matrixWorld);
   const px = (p) => { const q = p.clone().project(m.camera);
     return [box.left + (q.x + 1) / 2 * box.width, box.top + (1 - q.y) / 2 * box.height]; };
-  return [px(c), px(along)]; }"""
+  return [px(c), px(along), px(ground), [box.left + box.width / 2, box.top + box.height / 2]]; }"""
 PASSIVE_NOTE = "Unable to preventDefault inside passive event listener invocation."
 RECENT = "(n) => document.querySelectorAll('#disturb-recent li').length >= n"
 
 
 def settled(pg, timeout: float = 30.0) -> list[list[float]]:
-    """SCREEN once the camera has stopped moving (two reads 0.2 s apart within half a pixel)."""
+    """SCREEN's chassis and +x points once the server has aimed the follow camera (lane 0's ground point at
+    the view's centre: until then the page shows its own first view, which the server's aim then replaces) and
+    the camera has stopped moving (two reads 0.2 s apart within half a pixel)."""
     deadline = time.monotonic() + timeout
     last = pg.evaluate(SCREEN)
     while True:
         pg.wait_for_timeout(200)
         now = pg.evaluate(SCREEN)
-        if max(abs(a - b) for p, q in zip(now, last, strict=True) for a, b in zip(p, q, strict=True)) < 0.5:
-            return now
-        assert time.monotonic() < deadline, f"the camera kept moving: {last} → {now}"
+        (gx, gy), (cx, cy) = now[2], now[3]
+        moved = max(abs(a - b) for p, q in zip(now, last, strict=True) for a, b in zip(p, q, strict=True))
+        if moved < 0.5 and math.hypot(gx - cx, gy - cy) < 2.0:
+            return now[:2]
+        assert time.monotonic() < deadline, f"the follow camera never settled on lane 0: {last} → {now}"
         last = now
 
 
