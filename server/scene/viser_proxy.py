@@ -1,8 +1,9 @@
 """The 3D viewer on the dashboard's origin: viser's bundled page and a websocket proxy to its server.
 
 ``GET /viewer/{sid}/`` serves the ``index.html`` shipped in the installed viser wheel (self-contained,
-works offline). ``WS /viser-ws/{sid}`` connects a viewer to the session's viser server on 127.0.0.1 (its
-port is never exposed), echoing the ``viser-v…`` subprotocol.
+works offline), with one shim ahead of it (:data:`ACTIVE_POINTERDOWN`). ``WS /viser-ws/{sid}`` connects a
+viewer to the session's viser server on 127.0.0.1 (its port is never exposed), echoing the ``viser-v…``
+subprotocol.
 
 Roles: the viewer socket carries the dashboard socket's credential (``?token=``, :func:`server.api.deps.role_of`;
 a missing or wrong one is closed with 4401 and the reason). A watcher's viewer passes only what a passive
@@ -286,12 +287,26 @@ async def _connect(port: int, protocol: str) -> websockets.ClientConnection:
     )
 
 
+# Viser's client calls preventDefault() on a draggable node's pointerdown (to keep the press from selecting
+# text or emulating mouse events), but react-three-fiber listens to pointerdown passively, so the call does
+# nothing and Chromium logs "Unable to preventDefault inside passive event listener" on every drag. Run before
+# viser's app, this makes pointerdown listeners active (no cost: only touch and wheel listeners hold up scrolling).
+ACTIVE_POINTERDOWN = (
+    "<script>(() => { const add = EventTarget.prototype.addEventListener;"
+    " EventTarget.prototype.addEventListener = function (type, listener, options) {"
+    " if (type === 'pointerdown' && options && options.passive === true) options = { ...options, passive: false };"
+    " return add.call(this, type, listener, options); }; })();</script>"
+)
+
+
 @cache
 def viewer_html() -> bytes:
-    """Viser's bundled client page."""
+    """Viser's bundled client page, with :data:`ACTIVE_POINTERDOWN` first in its head."""
     import viser
 
-    return (pathlib.Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+    page = (pathlib.Path(viser.__file__).parent / "client" / "build" / "index.html").read_text("utf-8")
+    head = page.index("<head>") + len("<head>")
+    return (page[:head] + ACTIVE_POINTERDOWN + page[head:]).encode("utf-8")
 
 
 @router.get("/viewer/{sid}", include_in_schema=False)

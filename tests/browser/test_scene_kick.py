@@ -28,7 +28,6 @@ SCREEN = """() => { const f = document.getElementById('scene'); const m = f.cont
   const px = (p) => { const q = p.clone().project(m.camera);
     return [box.left + (q.x + 1) / 2 * box.width, box.top + (1 - q.y) / 2 * box.height]; };
   return [px(c), px(along), px(ground), [box.left + box.width / 2, box.top + box.height / 2]]; }"""
-PASSIVE_NOTE = "Unable to preventDefault inside passive event listener invocation."
 RECENT = "(n) => document.querySelectorAll('#disturb-recent li').length >= n"
 
 
@@ -90,9 +89,10 @@ def test_an_editors_drag_kicks_a_watchers_does_not(browser, token_server):
         text = editor.evaluate("() => document.getElementById('disturb-recent').textContent")
         assert f"kick {kick['impulse']:g} N·s" in text and "all lanes" in text
         watcher.wait_for_function(RECENT, arg=1, timeout=30_000)  # every page shows it, the watcher's too
-        # Chromium's note on viser's own drag listener is the editor's only console error; the watcher's viewer
-        # was declared nothing draggable (viser_proxy.passive_frame), so its drag only turned the camera
-        assert [e for e in editor.omr_log.console_errors if not e.startswith(PASSIVE_NOTE)] == []
+        # the editor's viewer made viser's preventDefault on the press effective (viser_proxy.ACTIVE_POINTERDOWN),
+        # so Chromium logged no passive-listener note; the watcher's was declared nothing draggable
+        # (viser_proxy.passive_frame), so its drag only turned the camera
+        assert editor.omr_log.console_errors == []
         assert watcher.omr_log.console_errors == []
     finally:
         for ctx in contexts:
