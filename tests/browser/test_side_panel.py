@@ -168,7 +168,7 @@ METRICS_JS = """() => { const m = document.getElementById('metrics'), b = m.getB
       return [r.left, r.right, e.title]; }) }; }"""
 
 
-@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)], ids=["1366", "1920"])
+@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
 def test_xy_legend_and_metrics_show_every_lane(open_lecture, size):
     """Four lanes with 40-character names, two diverged: the XY legend shows an entry for every lane inside its
     box (a long name cut, its title in full) and does not scroll; the metrics table shows every lane's column
@@ -186,3 +186,18 @@ def test_xy_legend_and_metrics_show_every_lane(open_lecture, size):
     assert [t for *_, t in heads] == NAMES and not got["sideways"], got
     assert all(left - 1 <= a and b <= right + 1 for a, b, _ in heads), got
     assert pg.omr_log.console_errors == []
+
+
+# The top of each chart tab and of each item of the 3D scene card's heading.
+HEADS_JS = """() => { const tops = (q) => [...document.querySelectorAll(q)].map((e) => e.getBoundingClientRect().top);
+  return { tabs: tops('nav[data-tabs=charts] button'), scene: tops('#scene-card > .card-head > *') }; }"""
+
+
+@pytest.mark.parametrize("size", SIZES, ids=SIZE_IDS)
+def test_chart_tabs_and_scene_heading_keep_to_one_row(open_lecture, size):
+    """Beside a metrics card wide enough for four lanes, the chart card's seven tabs and the 3D scene card's
+    heading (title, error slider, quality) each keep to one row, at 1366 px and at 125 % zoom."""
+    pg = open_lecture(size)
+    heads = pg.evaluate(HEADS_JS)
+    assert len(heads["tabs"]) == 7 and max(heads["tabs"]) - min(heads["tabs"]) < 1, heads
+    assert len(heads["scene"]) == 3 and max(heads["scene"]) - min(heads["scene"]) < 12, heads
