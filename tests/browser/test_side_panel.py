@@ -201,3 +201,35 @@ def test_chart_tabs_and_scene_heading_keep_to_one_row(open_lecture, size):
     heads = pg.evaluate(HEADS_JS)
     assert len(heads["tabs"]) == 7 and max(heads["tabs"]) - min(heads["tabs"]) < 1, heads
     assert len(heads["scene"]) == 3 and max(heads["scene"]) - min(heads["scene"]) < 12, heads
+
+
+# The scene card's view controls: the fold button's state, which controls show, the bar's and the 3D view's heights.
+TOOLS_JS = """() => { const $ = (id) => document.getElementById(id), shown = (id) => $(id).checkVisibility();
+  const fold = $('scene-tools-fold');
+  return { fold: shown('scene-tools-fold'), expanded: fold.getAttribute('aria-expanded'), text: fold.textContent,
+    view: shown('scene-view'), trail: shown('scene-show_trail'), hint: shown('scene-kick-hint'),
+    bar: $('scene-tools').offsetHeight, scene: $('scene').offsetHeight }; }"""
+
+
+@pytest.mark.parametrize("size", SIZES, ids=SIZE_IDS)
+def test_scene_controls_fold_on_a_narrow_card(open_lecture, size):
+    """At 125 % zoom the 3D scene card's view controls fold behind one button that names the view, beside the
+    kick hint, so the 3D view keeps most of the card; the button opens them and a camera change still reaches
+    the session. At 1366 px there is no button and every control shows."""
+    pg = open_lecture(size)
+    got = pg.evaluate(TOOLS_JS)
+    if size[0] > 1200:
+        assert not got["fold"] and got["view"] and got["trail"] and got["hint"], got
+        return
+    assert got["fold"] and got["expanded"] == "false" and not got["view"] and not got["trail"] and got["hint"], got
+    assert got["text"] == "fit path + plan · translucent ▾" and got["bar"] < 48 and got["scene"] > 2 * got["bar"], got
+    pg.click("#scene-tools-fold")
+    got = pg.evaluate(TOOLS_JS)
+    assert got["expanded"] == "true" and got["view"] and got["trail"], got
+    pg.select_option("#scene-view", "top")
+    sid = pg.evaluate("() => location.pathname.split('/').pop()")
+    pg.wait_for_function("() => document.getElementById('scene-tools-fold').textContent.startsWith('top down')")
+    assert call(pg.url.split("/s/")[0], "POST", f"/api/sessions/{sid}/view", {})["camera"] == "top"  # {}: a read
+    pg.click("#scene-tools-fold")
+    assert pg.evaluate(TOOLS_JS)["view"] is False
+    assert pg.omr_log.console_errors == []

@@ -89,6 +89,20 @@ function createViewControls(io) {
     title: "Drag from a robot in the 3D view to kick every lane (Shift-drag: that lane only). The drag's direction is the kick's direction, its length on the ground its size (10 N·s per metre, at most the Disturb panel's bound). Recorded in the run like a panel kick.",
   });
   bar.append(kickHint);
+  // A narrow card (125 % zoom) folds the controls behind one button that names the view (web/css/scene.css),
+  // so the 3D view keeps its height; wider, the button is not shown and the controls always are.
+  const fold = el("button", { type: "button", className: "scene-tools-fold", id: "scene-tools-fold", title: "Show or hide the view controls" });
+  fold.setAttribute("aria-controls", "scene-tools");
+  const summarise = () => {
+    const open = bar.classList.contains("open");
+    fold.setAttribute("aria-expanded", String(open));
+    fold.textContent = `${view.selectedOptions[0]?.textContent ?? view.value} · ${look.value} ${open ? "▴" : "▾"}`;
+  };
+  fold.addEventListener("click", () => {
+    bar.classList.toggle("open");
+    summarise();
+  });
+  bar.prepend(fold);
   const send = (fields) => io.send("view", fields);
   view.addEventListener("change", () => {
     const [camera, lane] = view.value.split(":");
@@ -115,6 +129,7 @@ function createViewControls(io) {
       size.options[0].textContent = v.robot_scale_shown ? `auto (${(+v.robot_scale_shown).toFixed(2)})` : "auto";
     }
     for (const [b] of boxes) if (typeof v[b.dataset.key] === "boolean") b.checked = v[b.dataset.key];
+    summarise();
     const ctl = io.canControl();
     for (const c of [view, look, size, ...boxes.map(([b]) => b)]) c.disabled = !ctl;
     kickHint.hidden = !ctl;
