@@ -1,6 +1,8 @@
 """The side panel in front of a class: its tab bar keeps to one row, nothing in it scrolls sideways (four lanes
 named with 40 characters, a value typed into lane 1's H), and a diverged lane reads one line with the full reason
-on demand. Debian's Chromium through Playwright, 1366×768 and 125 % zoom (1093×614 CSS px)."""
+on demand; beside it the XY legend and the metrics show every lane, the chart tabs and the scene heading keep to
+one row, and on a short page the scene's view controls fold. Debian's Chromium through Playwright, 1366×768 and
+125 % zoom (1093×614 CSS px), some also at 1920×1080."""
 
 from __future__ import annotations
 
@@ -193,10 +195,10 @@ HEADS_JS = """() => { const tops = (q) => [...document.querySelectorAll(q)].map(
   return { tabs: tops('nav[data-tabs=charts] button'), scene: tops('#scene-card > .card-head > *') }; }"""
 
 
-@pytest.mark.parametrize("size", SIZES, ids=SIZE_IDS)
+@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
 def test_chart_tabs_and_scene_heading_keep_to_one_row(open_lecture, size):
     """Beside a metrics card wide enough for four lanes, the chart card's seven tabs and the 3D scene card's
-    heading (title, error slider, quality) each keep to one row, at 1366 px and at 125 % zoom."""
+    heading (title, error slider, quality) each keep to one row, at 1366 and 1920 px and at 125 % zoom."""
     pg = open_lecture(size)
     heads = pg.evaluate(HEADS_JS)
     assert len(heads["tabs"]) == 7 and max(heads["tabs"]) - min(heads["tabs"]) < 1, heads
@@ -211,11 +213,11 @@ TOOLS_JS = """() => { const $ = (id) => document.getElementById(id), shown = (id
     bar: $('scene-tools').offsetHeight, scene: $('scene').offsetHeight }; }"""
 
 
-@pytest.mark.parametrize("size", SIZES, ids=SIZE_IDS)
+@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
 def test_scene_controls_fold_on_a_narrow_card(open_lecture, size):
     """At 125 % zoom the 3D scene card's view controls fold behind one button that names the view, beside the
     kick hint, so the 3D view keeps most of the card; the button opens them and a camera change still reaches
-    the session. At 1366 px there is no button and every control shows."""
+    the session. At 1366 and 1920 px there is no button and every control shows."""
     pg = open_lecture(size)
     got = pg.evaluate(TOOLS_JS)
     if size[0] > 1200:
