@@ -205,12 +205,13 @@ def test_chart_tabs_and_scene_heading_keep_to_one_row(open_lecture, size):
     assert len(heads["scene"]) == 3 and max(heads["scene"]) - min(heads["scene"]) < 12, heads
 
 
-# The scene card's view controls: the fold button's state, which controls show, the bar's and the 3D view's heights.
+# The scene card's view controls: the fold button's state, which controls show, the bar's and the 3D view's heights
+# (the view's box: the iframe inside is scaled by the render quality).
 TOOLS_JS = """() => { const $ = (id) => document.getElementById(id), shown = (id) => $(id).checkVisibility();
   const fold = $('scene-tools-fold');
   return { fold: shown('scene-tools-fold'), expanded: fold.getAttribute('aria-expanded'), text: fold.textContent,
     view: shown('scene-view'), trail: shown('scene-show_trail'), hint: shown('scene-kick-hint'),
-    bar: $('scene-tools').offsetHeight, scene: $('scene').offsetHeight }; }"""
+    bar: $('scene-tools').offsetHeight, scene: $('scene').parentElement.offsetHeight }; }"""
 
 
 @pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
