@@ -63,6 +63,12 @@ def new_page(browser, size: tuple[int, int], errors: list[str], **context):
     return ctx, pg
 
 
+def shoot(pg, path: Path) -> None:
+    """Screenshot the page to ``path`` and say so."""
+    pg.screenshot(path=str(path))
+    print(f"wrote {path.relative_to(ROOT)}")
+
+
 def readme_shots(browser, base: str) -> list[str]:
     """docs/screenshot.png and artifacts/dashboard-1920.png; returns the console errors seen."""
     errors: list[str] = []
@@ -78,9 +84,8 @@ def readme_shots(browser, base: str) -> list[str]:
             time.sleep(0.05)
         post(base, f"/api/sessions/{sid}/transport", {"command": "pause"})
         pg.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
-        pg.screenshot(path=str(path))
+        shoot(pg, path)
         ctx.close()
-        print(f"wrote {path.relative_to(ROOT)}")
     return errors
 
 
@@ -103,9 +108,8 @@ def hostile_shots(browser, base: str) -> list[str]:
         pg.locator(".run-item").first.wait_for(timeout=30_000)
         assert pg.evaluate("() => document.title") == "Mecanum SOFNN-SMC tuner", "a name ran as script"
         path = ARTIFACTS / f"trust-hostile-{w}.png"
-        pg.screenshot(path=str(path))
+        shoot(pg, path)
         ctx.close()
-        print(f"wrote {path.relative_to(ROOT)}")
     return errors
 
 
@@ -175,22 +179,16 @@ def lecture_shots(browser, base: str, sid: str, who: str, query: str = "") -> li
             "() => document.querySelectorAll('#stability .margin-row .reason:not([hidden])').length === 2"
         )
         wait_scene(pg)
-        path = ARTIFACTS / f"lecture-{who}-{size_name}.png"
-        pg.screenshot(path=str(path))
-        print(f"wrote {path.relative_to(ROOT)}")
+        shoot(pg, ARTIFACTS / f"lecture-{who}-{size_name}.png")
         if who == "control" and size_name != "125pct":  # the ratio columns: every lane ÷ lane 1
             pg.select_option("#metrics-ref", "0")
             pg.wait_for_function("() => document.querySelectorAll('#metrics .ratio-head').length === 3")
-            path = ARTIFACTS / f"lecture-{who}-{size_name}-ratios.png"
-            pg.screenshot(path=str(path))
-            print(f"wrote {path.relative_to(ROOT)}")
+            shoot(pg, ARTIFACTS / f"lecture-{who}-{size_name}-ratios.png")
             pg.select_option("#metrics-ref", "-1")
         if who == "control" and size_name == "1366":
             box = pg.locator(".cell[data-path='H'][data-lane='1'] input[type=text]").first
             box.fill("151")
-            path = ARTIFACTS / f"lecture-{who}-{size_name}-typed-H.png"
-            pg.screenshot(path=str(path))
-            print(f"wrote {path.relative_to(ROOT)}")
+            shoot(pg, ARTIFACTS / f"lecture-{who}-{size_name}-typed-H.png")
         ctx.close()
     return errors
 
