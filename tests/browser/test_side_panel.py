@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from .conftest import ARTIFACTS, get_json, wait_dashboard
+from .conftest import ARTIFACTS, get_json, sid_of, wait_dashboard
 from .test_dashboard import call
 from .test_lecture import OFF_SCREEN_JS
 
@@ -17,6 +17,7 @@ pytestmark = pytest.mark.browser
 NAMES = [f"Lane {k} of four, named long for the class" for k in range(1, 5)]  # 40 characters each
 SIZES = [(1366, 768), (1093, 614)]
 SIZE_IDS = ["1366", "125%"]
+WITH_1920 = {"argvalues": [*SIZES, (1920, 1080)], "ids": [*SIZE_IDS, "1920"]}  # the cards beside the panel
 
 # The side panel's tabs: [top, left, right, accessible text] each, and the strip's [left, right].
 TABS_JS = """() => { const nav = document.querySelector('#sidebar [role=tablist]'), n = nav.getBoundingClientRect();
@@ -170,7 +171,7 @@ METRICS_JS = """() => { const m = document.getElementById('metrics'), b = m.getB
       return [r.left, r.right, e.title]; }) }; }"""
 
 
-@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
+@pytest.mark.parametrize("size", **WITH_1920)
 def test_xy_legend_and_metrics_show_every_lane(open_lecture, size):
     """Four lanes with 40-character names, two diverged: the XY legend shows an entry for every lane inside its
     box (a long name cut, its title in full) and does not scroll; the metrics table shows every lane's column
@@ -195,7 +196,7 @@ HEADS_JS = """() => { const tops = (q) => [...document.querySelectorAll(q)].map(
   return { tabs: tops('nav[data-tabs=charts] button'), scene: tops('#scene-card > .card-head > *') }; }"""
 
 
-@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
+@pytest.mark.parametrize("size", **WITH_1920)
 def test_chart_tabs_and_scene_heading_keep_to_one_row(open_lecture, size):
     """Beside a metrics card wide enough for four lanes, the chart card's seven tabs and the 3D scene card's
     heading (title, error slider, quality) each keep to one row, at 1366 and 1920 px and at 125 % zoom."""
@@ -214,8 +215,8 @@ TOOLS_JS = """() => { const $ = (id) => document.getElementById(id), shown = (id
     bar: $('scene-tools').offsetHeight, scene: $('scene').parentElement.offsetHeight }; }"""
 
 
-@pytest.mark.parametrize("size", [*SIZES, (1920, 1080)], ids=[*SIZE_IDS, "1920"])
-def test_scene_controls_fold_on_a_narrow_card(open_lecture, size):
+@pytest.mark.parametrize("size", **WITH_1920)
+def test_scene_controls_fold_on_a_narrow_card(open_lecture, live_server, size):
     """At 125 % zoom the 3D scene card's view controls fold behind one button that names the view, beside the
     kick hint, so the 3D view keeps most of the card; the button opens them and a camera change still reaches
     the session. At 1366 and 1920 px there is no button and every control shows."""
@@ -230,9 +231,8 @@ def test_scene_controls_fold_on_a_narrow_card(open_lecture, size):
     got = pg.evaluate(TOOLS_JS)
     assert got["expanded"] == "true" and got["view"] and got["trail"], got
     pg.select_option("#scene-view", "top")
-    sid = pg.evaluate("() => location.pathname.split('/').pop()")
     pg.wait_for_function("() => document.getElementById('scene-tools-fold').textContent.startsWith('top down')")
-    assert call(pg.url.split("/s/")[0], "POST", f"/api/sessions/{sid}/view", {})["camera"] == "top"  # {}: a read
+    assert call(live_server, "POST", f"/api/sessions/{sid_of(pg)}/view", {})["camera"] == "top"  # {}: a read
     pg.click("#scene-tools-fold")
     assert pg.evaluate(TOOLS_JS)["view"] is False
     assert pg.omr_log.console_errors == []
