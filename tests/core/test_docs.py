@@ -1,4 +1,4 @@
-"""Documentation drift (style.md): equations live in their modules, public parameters are documented."""
+"""Documentation drift: equations live in their modules, public parameters are documented."""
 
 from __future__ import annotations
 
