@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# The whole test suite on a fresh machine: Python packages, the page's npm packages, Debian's Chromium, then
-# the JS unit tests (node --test) and pytest (core, server, browser).
+# The whole test suite as a new machine runs it: Debian's Chromium, a fresh .venv from the dev lock
+# (requirements/dev.txt), the page's npm packages and the JS unit tests (node --test), then pytest (core, server,
+# browser) with that venv's Python over two workers (pytest-xdist; arguments go to pytest, e.g. `-n 0` or a path).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v chromium >/dev/null 2>&1; then
   echo "installing Debian's chromium for the browser tests"
   if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi
 fi
-python -m pip install -q -e ".[dev]"
+bash scripts/venv.sh requirements/dev.txt --fresh
 (cd web && npm ci --no-audit --no-fund --loglevel=error && npm test)
-python -m pytest "$@"
+"${OMR_VENV:-.venv}/bin/python" -m pytest -n 2 "$@"
