@@ -84,6 +84,33 @@ def approximation_error(sim: Simulation, lane: int, t0: float = 1.0) -> np.ndarr
     return np.sqrt(np.mean((F - F_hat) ** 2, axis=0)) / np.sqrt(np.mean(F**2, axis=0))
 
 
+def nearest_sample(P: np.ndarray, x: np.ndarray, y: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
+    """Index of the nearest curve sample (x[k], y[k]) to each point of P, by squared distance (first on a tie).
+
+    The same arithmetic as one dense len(P) × len(x) distance matrix, in row blocks of at most ``chunk`` elements,
+    so memory stays bounded (P1 on a 29 500-sample window against 13 000 curve samples would be 3.1 GB per array).
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, 2)
+        Points (X, Y).
+    x, y : ndarray, shape (m,)
+        Curve samples.
+    chunk : int
+        Largest block of the distance matrix held at once [elements].
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+    """
+    rows = max(1, chunk // max(1, len(x)))
+    nearest = np.empty(len(P), dtype=np.intp)
+    for i in range(0, len(P), rows):
+        block = P[i : i + rows]
+        nearest[i : i + rows] = np.argmin((block[:, :1] - x) ** 2 + (block[:, 1:] - y) ** 2, axis=1)
+    return nearest
+
+
 def v_along(sim: Simulation, lane: int, t_start: float = 0.05, t_end: float = 3.0) -> float:
     """Check P1: min over [t_start, t_end] of the velocity along Pd's tangent at the robot's closest point.
 
@@ -108,7 +135,7 @@ def v_along(sim: Simulation, lane: int, t_start: float = 0.05, t_end: float = 3.
     keep = (cols["t"] >= t_start) & (cols["t"] <= t_end)
     P = np.column_stack([cols[f"L{lane}.X"], cols[f"L{lane}.Y"]])[keep]
     V = world_velocity(sim, cols, lane)[keep]
-    nearest = np.argmin((P[:, :1] - x) ** 2 + (P[:, 1:] - y) ** 2, axis=1)
+    nearest = nearest_sample(P, x, y)
     tangent = np.column_stack([dx[nearest], dy[nearest]])
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
     return float(np.min(np.sum(V * tangent, axis=1)))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -113,6 +114,20 @@ def test_P1_no_reversal_with_preview(name):
     with_ps, without = v_along(sim, 0), v_along(sim, 1)
     assert without < -0.1, without
     assert with_ps >= -0.01, with_ps
+
+
+def test_P1_memory_is_bounded():
+    """v_along's nearest-point search holds blocks, not the dense 29 500 × 13 000 distance matrix (which
+    peaked at gigabytes): the whole check allocates at most 128 MiB beyond what the run holds."""
+    sim = preview_run("fig15_line_preview")
+    sim.samples()
+    tracemalloc.start()
+    try:
+        v_along(sim, 1)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 128 * 2**20, f"{peak / 2**20:.0f} MiB"
 
 
 @pytest.mark.parametrize("name", ["fig15_line_preview", "fig16_circle_preview"])
