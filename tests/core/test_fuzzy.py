@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import decimal
 import math
+import sys
+from decimal import Decimal
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from omr_core.fuzzy import (
@@ -71,13 +74,28 @@ def build(n_target, width=1.0, offset=0.1, cap=2048, seed=0):
 # --- eq. (10), eq. (11) -------------------------------------------------------------------------
 
 
+def exact_membership(x: float, c: float, sigma: float) -> float:
+    """eq. (10) in 60-digit decimal arithmetic from the exact float inputs, rounded once to float."""
+    with decimal.localcontext(decimal.Context(prec=60)):
+        d = (Decimal(x) - Decimal(c)) / Decimal(sigma)
+        return float((-(d * d)).exp())
+
+
 @HYP
 @given(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(1e-3, 1e3))
+@example(620.5396426865623, 439.54478900242543, 15.519618930698236)  # (x-c)/σ squared by pow differs by 1 ulp
 def test_membership_range(x, c, sigma):
-    """eq. (10): memberships lie in [0, 1] (in (0, 1] within a few widths) and equal the formula."""
+    """eq. (10): memberships lie in [0, 1] (in (0, 1] within a few widths) and equal the formula.
+
+    Against the exact value, within what double rounding allows: x − c and the division give d to 1 ε, its square
+    to 2.5 ε, and exp(−z) turns a relative error δ of z into z·δ, plus its own rounding (the same z·ε that made a
+    float oracle with ``** 2`` flaky against the code's ``d * d``).
+    """
     mu = membership(x, c, sigma)
     assert 0.0 <= mu <= 1.0
-    assert math.isclose(mu, math.exp(-(((x - c) / sigma) ** 2)), rel_tol=1e-15, abs_tol=0.0)
+    z = ((x - c) / sigma) ** 2
+    eps = sys.float_info.epsilon
+    assert math.isclose(mu, exact_membership(x, c, sigma), rel_tol=(3.0 * z + 2.0) * eps, abs_tol=1e-323)
     if abs(x - c) < 5 * sigma:
         assert mu > 0.0
 

@@ -308,7 +308,8 @@ def test_replay_stops_when_cancelled(recorded):
 
 
 def test_large_file_peak_memory_is_a_small_multiple(tmp_path):
-    """load_run's peak Python allocation stays under twice the file's size (a 2-lane, full sample-cap export)."""
+    """load_run's peak Python allocation stays under the file's size (a 2-lane, full sample-cap export; the README
+    says about half: samples are decoded column by column into arrays)."""
     import tracemalloc
 
     sim = Simulation(preset("fig8_figure_eight", horizon=4.0, record_rate=4096.0, sample_cap=16_384))
@@ -321,4 +322,4 @@ def test_large_file_peak_memory_is_a_small_multiple(tmp_path):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert peak < 1.0 * len(data), (peak, len(data))
+    assert peak < len(data), f"peak {peak / len(data):.2f} × the file's {len(data)} bytes"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from urllib.parse import urlparse
+
 import dask
 import distributed
 import pytest
@@ -16,7 +18,11 @@ def client():
     # worker processes import omr_core and load the kernels: on a busy shared machine that outlasts the 30 s default
     with (
         dask.config.set({"distributed.comm.timeouts.connect": "180s"}),
-        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        # the dashboard cannot be turned off (dashboard_address=None means the fixed 0.0.0.0:8787, which another
+        # xdist worker or program may hold): a free port on the loopback, as every other test server
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0"
+        ) as cluster,
         distributed.Client(cluster) as c,
     ):
         yield c
@@ -25,6 +31,12 @@ def client():
 @pytest.fixture(scope="module")
 def base():
     return preset("fig8_figure_eight", horizon=0.3)
+
+
+def test_cluster_takes_no_fixed_port(client):
+    """The cluster's dashboard listens on a free loopback port, not on 8787 of every interface."""
+    url = urlparse(client.dashboard_link)
+    assert url.hostname == "127.0.0.1" and url.port != 8787, client.dashboard_link
 
 
 def test_sweep_on_dask_equals_the_local_run(client, base):

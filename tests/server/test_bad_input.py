@@ -79,7 +79,7 @@ def test_cross_field_message_names_both(http, sid):
         422,
         "invalid_value",
     )
-    assert "Mt1" in body["message"] and "Mt " in body["message"] or "Mt=" in body["message"]
+    assert "Mt1" in body["message"] and ("Mt " in body["message"] or "Mt=" in body["message"])
     assert body["allowed"]["max"] == 0.5 and body["allowed"]["exclusive_max"] is True
 
 

@@ -52,11 +52,14 @@ def test_stall_debt_is_dropped(session):
     t_stalled = session.sim.time
     block.set()
     time.sleep(0.5)
-    assert session.sim.time - t_stalled < 0.25 + 0.5 + 0.1
+    # resumed (a dead or stuck worker would leave 0), with at most 0.25 s caught up (a kept 1 s debt: ~1.5)
+    assert 0.25 < session.sim.time - t_stalled < 0.25 + 0.5 + 0.1
     t1, w1 = session.sim.time, time.perf_counter()
     time.sleep(1.0)
-    # 1x plus at most the 0.25 s a machine stall may leave owing (a kept 1 s debt would give about 2)
-    assert (session.sim.time - t1) / (time.perf_counter() - w1) < 1.3
+    # 1x plus at most the 0.25 s a machine stall may leave owing (a kept 1 s debt would give about 2); the lower
+    # bound only says it still runs (loose: a busy shared machine may starve the worker briefly)
+    assert 0.5 < (session.sim.time - t1) / (time.perf_counter() - w1) < 1.3
+    assert session.thread.is_alive()
 
 
 class _Stall:
