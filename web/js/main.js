@@ -287,7 +287,10 @@ let autoRun = false;
 async function join(id, r = null) {
   autoRun = !!r; // an imported or loaded run: show it at once by running it to the end
   socket?.close();
-  if (sid && sid !== id) leave(sid);
+  if (sid && sid !== id) {
+    const old = sid;
+    scene.detach().then(() => leave(old)); // the viewer lets go of the old session before it may be deleted
+  }
   sid = id;
   replay = r;
   layoutKey = "";

@@ -225,9 +225,28 @@ export function createSceneView(io = null) {
     setTimeout(go, 1000);
   }
 
+  /**
+   * Let go of the session shown, before it is left (and maybe deleted): a show still waiting for it is dropped and
+   * the iframe unloads its viewer, so nothing asks for /viewer/{old}/ or its socket once the session is gone.
+   * Resolves when the iframe holds about:blank.
+   */
+  function detach() {
+    latest = null;
+    clearTimeout(timer);
+    if (!f.dataset.sid) return Promise.resolve();
+    delete f.dataset.sid;
+    $("scene-msg").hidden = false;
+    $("scene-msg").textContent = "connecting to the 3D scene…";
+    return new Promise((resolve) => {
+      f.onload = null;
+      f.addEventListener("load", () => resolve(), { once: true }); // a show() before it loads resolves it too
+      f.src = "about:blank";
+    });
+  }
+
   const controls = io ? createViewControls(io) : null;
   if (controls) wrap.before(controls.bar);
 
   apply(1);
-  return { show, showSoon, setView: (v) => controls?.setView(v), get scale() { return scale; } };
+  return { show, showSoon, detach, setView: (v) => controls?.setView(v), get scale() { return scale; } };
 }
