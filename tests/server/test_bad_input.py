@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from tests.server.conftest import make_server
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 
@@ -130,13 +131,24 @@ def test_run_file_errors(live, http):
     text = json.dumps(record).replace('"steps": 100', '"steps": NaN')
     r = http.post("/api/runs/import", content=text, headers=JSON)
     assert r.status_code == 422 and r.json()["code"] in ("not_finite", "invalid_run")
-    big = b"{" + b" " * (live.settings.max_upload_bytes + 10) + b"}"
-    _err(http.post("/api/runs/import", content=big, headers=JSON), 413, "too_large")
     # a tampered digest is not an error: a flagged replay
     tampered = http.post("/api/runs/import", json={**record, "digest": "0" * 64})
     assert tampered.status_code == 201 and tampered.json()["replay"]["matches"] is False
     assert "does not reproduce" in tampered.json()["replay"]["reason"]
     http.delete(f"/api/sessions/{tampered.json()['session']['id']}")
+
+
+def test_oversized_run_file_is_refused(tmp_path_factory):
+    """A run file above the upload limit, sent whole: 413 naming the limit. A 16 KiB limit proves what the default
+    256 MiB would, without sending 256 MiB."""
+    server = make_server(tmp_path_factory, scene=False, max_upload_mb=1 / 64)
+    try:
+        limit = server.settings.max_upload_bytes
+        with server.client() as http:
+            body = _err(http.post("/api/runs/import", content=b"{" + b" " * limit + b"}", headers=JSON), 413, "too_large")
+        assert body["allowed"]["max_bytes"] == limit == 16 * 1024
+    finally:
+        server.stop()
 
 
 def test_websocket_errors(live, sid):
