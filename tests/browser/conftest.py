@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -29,6 +30,42 @@ from .chromium import CHROMIUM, CHROMIUM_ARGS
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "artifacts"
+
+
+# A wait's timeout bounds a wait on the page's state; it never measures the page. On the shared 2-core machine under
+# load (the browser suite beside two busy loops, benchmarks/browser_under_load.py; load averages of 8-28) correct
+# pages outlasted the 10-60 s bounds written in the tests, so every Playwright wait, action and wait_async gets at
+# least this bound (OMR_BROWSER_WAIT_S; 0 would mean no bound in Playwright and is kept as written).
+WAIT_FLOOR_MS = float(os.environ.get("OMR_BROWSER_WAIT_S", "180")) * 1000
+WAITS = ("wait_for_function", "wait_for_selector", "wait_for_url", "wait_for_load_state")
+
+
+def _at_least_the_floor(method):
+    @functools.wraps(method)
+    def wait(self, *args, timeout=None, **kw):
+        return method(self, *args, timeout=timeout if timeout == 0 else max(timeout or 0, WAIT_FLOOR_MS), **kw)
+
+    return wait
+
+
+def _contexts_at_the_floor(new_context):
+    @functools.wraps(new_context)
+    def make(self, *args, **kw):
+        ctx = new_context(self, *args, **kw)
+        ctx.set_default_timeout(WAIT_FLOOR_MS)
+        return ctx
+
+    return make
+
+
+def floor_the_waits(mp: pytest.MonkeyPatch) -> None:
+    """Raise every Playwright wait's timeout, and every new context's default, to :data:`WAIT_FLOOR_MS`."""
+    from playwright.sync_api import Browser, Frame, Locator, Page
+
+    for cls, names in ((Page, WAITS), (Frame, WAITS), (Locator, ("wait_for",))):
+        for name in names:
+            mp.setattr(cls, name, _at_least_the_floor(getattr(cls, name)))
+    mp.setattr(Browser, "new_context", _contexts_at_the_floor(Browser.new_context))
 
 
 def free_port() -> int:
@@ -139,7 +176,8 @@ def browser():
         pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
     from playwright.sync_api import sync_playwright
 
-    with sync_playwright() as p:
+    with sync_playwright() as p, pytest.MonkeyPatch.context() as mp:
+        floor_the_waits(mp)
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
         yield b
         b.close()
@@ -181,8 +219,8 @@ def recorded_page(browser, origin: str, width: int = 1366, height: int = 768, **
     """A new context and page whose console errors, page errors and foreign requests go to ``page.omr_log``."""
     ctx = browser.new_context(viewport={"width": width, "height": height}, accept_downloads=True, **context)
     # Actions wait for the page's state (visible, stable, the click delivered); with software WebGL in the
-    # viewer iframe on a shared 2-CPU machine that took over 30 s at a load average of 20.
-    ctx.set_default_timeout(90_000)
+    # viewer iframe on a shared 2-CPU machine that took over 30 s at a load average of 20: the context's default
+    # timeout is WAIT_FLOOR_MS (floor_the_waits).
     pg = ctx.new_page()
     log = PageLog(origin)
     pg.on("console", log.on_console)
@@ -219,7 +257,7 @@ def wait_async(pg, fn: str, arg=None, timeout: float = 30_000):
     Playwright's ``wait_for_function`` takes a returned Promise for a truthy value and returns at once, so a
     predicate that has to await goes through ``page.evaluate`` (which awaits it), polled here on the state.
     """
-    deadline = time.monotonic() + timeout / 1000
+    deadline = time.monotonic() + max(timeout, WAIT_FLOOR_MS) / 1000
     while not (value := pg.evaluate(fn, arg)):
         assert time.monotonic() < deadline, f"still false after {timeout / 1000:.0f} s: {fn}"
         pg.wait_for_timeout(100)

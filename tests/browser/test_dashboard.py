@@ -237,10 +237,15 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
     for p in presets:
         old = sid_of(dashboard)
         dashboard.select_option("#preset", p["name"])
-        dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=20_000)
+        # state waits only (the context's 90 s bound): the new session's URL, its hello drawn, its 3D viewer loaded
+        dashboard.wait_for_function("(old) => !location.pathname.includes(old)", arg=old)
         wait_dashboard(dashboard)
         dashboard.wait_for_function(
-            f"() => document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}", timeout=10_000
+            f"() => document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}"
+        )
+        dashboard.wait_for_function(
+            "(sid) => document.getElementById('scene').dataset.sid === sid && document.getElementById('scene-msg').hidden",
+            arg=sid_of(dashboard),
         )
         s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
         assert s["preset"] == p["name"]

@@ -17,7 +17,7 @@ from omr_core.engine import Simulation
 from omr_core.scenarios import get_preset
 from omr_core.trajectories import path_span, sample
 
-from .conftest import ARTIFACTS, get_json, wait_dashboard
+from .conftest import ARTIFACTS, WAIT_FLOOR_MS, get_json, wait_dashboard
 
 READY = """() => { const w = document.getElementById('scene').contentWindow;
   return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/outline']); }"""
@@ -77,8 +77,8 @@ def framed(pg, pts: list[list[float]]) -> bool:
     return bool(np.all(np.abs(xy) < 1.0) and np.max(xy.max(axis=0) - xy.min(axis=0)) > 1.0)
 
 
-def wait_framed(pg, pts: list[list[float]], timeout: float = 20.0) -> None:
-    deadline = pg.evaluate("() => performance.now()") + timeout * 1000
+def wait_framed(pg, pts: list[list[float]]) -> None:
+    deadline = pg.evaluate("() => performance.now()") + WAIT_FLOOR_MS
     while not framed(pg, pts):
         assert pg.evaluate("() => performance.now()") < deadline, f"not framed: {in_view(pg, pts).round(2).tolist()}"
         pg.wait_for_timeout(200)
