@@ -280,6 +280,12 @@ def dashboard(page, live_server):
     return page
 
 
+# The scene iframe has loaded session ``sid``'s 3D viewer (a wait_for_function predicate, arg = sid).
+VIEWER_SHOWS = (
+    "(sid) => document.getElementById('scene').dataset.sid === sid && document.getElementById('scene-msg').hidden"
+)
+
+
 def sid_of(page) -> str:
     """The session id in a dashboard page's URL (/s/<id>)."""
     m = re.search(r"/s/([\w-]+)", page.url)

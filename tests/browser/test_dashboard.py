@@ -11,6 +11,7 @@ import pytest
 
 from .conftest import (
     CONTROL_TOKEN,
+    VIEWER_SHOWS,
     WATCH_TOKEN,
     free_port,
     get_json,
@@ -243,10 +244,7 @@ def test_preset_picker_loads_each_preset(dashboard, live_server):
         dashboard.wait_for_function(
             f"() => document.querySelectorAll('#metrics thead th').length === {len(p['lanes']) + 1}"
         )
-        dashboard.wait_for_function(
-            "(sid) => document.getElementById('scene').dataset.sid === sid && document.getElementById('scene-msg').hidden",
-            arg=sid_of(dashboard),
-        )
+        dashboard.wait_for_function(VIEWER_SHOWS, arg=sid_of(dashboard))
         s = get_json(f"{live_server}/api/sessions/{sid_of(dashboard)}")
         assert s["preset"] == p["name"]
         assert dashboard.locator("#watch").is_visible()

@@ -13,17 +13,14 @@ import urllib.error
 
 import pytest
 
-from .conftest import get_json, sid_of, wait_dashboard
+from .conftest import VIEWER_SHOWS, get_json, sid_of, wait_dashboard
 
 DASHBOARD_SOCKET = re.compile(r"^ws://[^/]+/ws/")  # the session socket, not the viewer's /viser-ws/
 
 
 def viewer_shows(pg, sid: str) -> None:
     """Wait until the scene iframe has loaded session ``sid``'s viewer."""
-    pg.wait_for_function(
-        "(sid) => document.getElementById('scene').dataset.sid === sid && document.getElementById('scene-msg').hidden",
-        arg=sid,
-    )
+    pg.wait_for_function(VIEWER_SHOWS, arg=sid)
 
 
 def session_gone(base: str, sid: str) -> bool:
@@ -70,9 +67,7 @@ def test_the_viewer_lets_go_of_a_replaced_session(page, live_server, loading):
     wait_dashboard(page)
     old = sid_of(page)
     if loading:
-        page.wait_for_function(
-            "(sid) => document.getElementById('scene').src.includes(`/viewer/${sid}/`)", arg=old
-        )
+        page.wait_for_function("(sid) => document.getElementById('scene').src.includes(`/viewer/${sid}/`)", arg=old)
     else:
         viewer_shows(page, old)
 

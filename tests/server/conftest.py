@@ -14,7 +14,6 @@ import uvicorn
 from server.config import Settings
 from server.main import create_app
 
-
 # How long a server may take to start and warm its kernels: a bound, not a wait (the loops below poll the state).
 # A fresh numba cache compiles ~40 s of CPU, and on a shared 2-core machine under load that can take minutes.
 START_TIMEOUT_S = 600

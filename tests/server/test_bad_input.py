@@ -145,7 +145,8 @@ def test_oversized_run_file_is_refused(tmp_path_factory):
     try:
         limit = server.settings.max_upload_bytes
         with server.client() as http:
-            body = _err(http.post("/api/runs/import", content=b"{" + b" " * limit + b"}", headers=JSON), 413, "too_large")
+            r = http.post("/api/runs/import", content=b"{" + b" " * limit + b"}", headers=JSON)
+        body = _err(r, 413, "too_large")
         assert body["allowed"]["max_bytes"] == limit == 16 * 1024
     finally:
         server.stop()
