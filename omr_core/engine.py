@@ -33,7 +33,7 @@ from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
 from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
-from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
+from .preview import Plan, no_plan_array, phase_at, plan_entry, reference_point
 from .recorder import Recorder
 from .scenarios import trajectory_array
 
@@ -90,6 +90,7 @@ class Lane:
     status: str = "ready"
     reason: str = ""
     plans: list[Plan] = field(default_factory=list)
+    base_shift: float = 0.0  # shift of the reference the active plan replaced (preview.phase_at) [s]
     last_row: np.ndarray | None = None
     diverged_at: float | None = None  # time of the last finite step of a diverged lane [s]
     kernel_seconds: float = 0.0
@@ -560,7 +561,7 @@ class Simulation(Disturbed):
     def _replan(self, lane: Lane) -> None:
         """Preview re-plan from the robot's current position (method.md §7, §7.5)."""
         cfg, t_now = lane.config, self.time
-        phase_now = t_now + lane.plan[PL_SHIFT]
+        phase_now = phase_at(t_now, lane.plan, lane.base_shift)
         plan = plan_entry(
             t_now,
             phase_now,
@@ -575,6 +576,7 @@ class Simulation(Disturbed):
         if plan is None:
             lane.plan[:] = no_plan_array(phase_now - t_now)
         else:
+            lane.base_shift = phase_now - t_now
             lane.plan[:] = plan.to_array()
             lane.plans.append(plan)
 

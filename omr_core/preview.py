@@ -147,6 +147,32 @@ def reference_point(t: float, traj: np.ndarray, plan: np.ndarray, out: np.ndarra
         reference(t + plan[PL_SHIFT], traj, out)  # Pd(t + shift)
 
 
+def phase_at(t: float, plan: np.ndarray, base_shift: float) -> float:
+    """Phase τ of the reference at time ``t``, where a re-plan searches from (method.md §7.5).
+
+    Inside an active plan's Bezier window [t0, t0 + tf) the lane tracks no point of Pd: its phase is that of
+    the reference the plan replaced, ``t + base_shift`` (the plan's own shift only holds after the curve).
+    Elsewhere the reference is Pd(t + shift), eq. (19) and §7 step 4.
+
+    Parameters
+    ----------
+    t : float
+        Simulation time [s].
+    plan : ndarray, shape (10,)
+        The lane's plan array (``PL_*`` layout).
+    base_shift : float
+        Shift of the reference the active plan replaced, τ_now - t_now at its planning [s].
+
+    Returns
+    -------
+    float
+        τ [s].
+    """
+    t0, tf = plan[PL_T0], plan[PL_TF]
+    inside = plan[PL_ACTIVE] != 0.0 and t0 <= t < t0 + tf
+    return float(t + (base_shift if inside else plan[PL_SHIFT]))
+
+
 def no_plan_array(shift: float = 0.0) -> np.ndarray:
     """Inactive plan array: the reference is Pd(t + shift) [s]."""
     plan = np.zeros(N_PLAN)
