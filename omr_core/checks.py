@@ -114,8 +114,8 @@ def v_along(sim: Simulation, lane: int, t_start: float = 0.05, t_end: float = 3.
     return float(np.min(np.sum(V * tangent, axis=1)))
 
 
-def turning(sim: Simulation, lane: int, t_end: float = 3.0, rate: float = 1000.0) -> float:
-    """Check P2: total absolute change of the velocity direction over [0, t_end].
+def turning(sim: Simulation, lane: int, t_end: float = 3.0, rate: float = 1000.0, t_start: float = 0.0) -> float:
+    """Check P2: total absolute change of the velocity direction over [t_start, t_end].
 
     Parameters
     ----------
@@ -127,6 +127,8 @@ def turning(sim: Simulation, lane: int, t_end: float = 3.0, rate: float = 1000.0
         Window end [s].
     rate : float
         Rate of the heading samples [Hz]; samples with |v| < 1 cm/s are skipped.
+    t_start : float
+        Window start [s].
 
     Returns
     -------
@@ -135,7 +137,7 @@ def turning(sim: Simulation, lane: int, t_end: float = 3.0, rate: float = 1000.0
     """
     cols = sim.samples()
     stride = max(1, int(round(1.0 / (rate * sim.dt * sim.decim))))
-    keep = cols["t"] <= t_end
+    keep = (cols["t"] >= t_start) & (cols["t"] <= t_end)
     V = world_velocity(sim, cols, lane)[keep][::stride]
     V = V[np.linalg.norm(V, axis=1) >= 0.01]
     heading = np.unwrap(np.arctan2(V[:, 1], V[:, 0]))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from omr_core.dynamics import inertia_matrix
-from server.api.lessons import MAX_FILE_BYTES, load_lessons
+from server.api.lessons import MAX_FILE_BYTES, Lesson, check_claims, load_lessons
 from server.config import REPO_ROOT
 
 from .conftest import make_server
@@ -21,6 +21,10 @@ GOOD = {
     "text": "x",
     "change": {"scope": "lane", "lane": 1, "path": "k1", "value": 5.0},
 }
+
+
+CLAIM = {"metric": "rms_e_p", "lane": 1, "window": [3.0, 4.0], "direction": "smaller", "factor": 2.0, "versus": 0}
+SHIPPED = sorted((REPO_ROOT / "lessons").glob("*.json"))
 
 
 def _write(folder: Path, name: str, data) -> None:
@@ -49,6 +53,15 @@ def test_repository_lessons_all_valid():
         ("i.json", "x" * (MAX_FILE_BYTES + 1), "larger than"),
         ("j.json", [1, 2], "one JSON object"),
         ("bad name!.json", GOOD, "name: 1-64"),
+        ("k.json", {**GOOD, "claims": [{**CLAIM, "metric": "speed"}]}, "claims.0.metric"),
+        ("l.json", {**GOOD, "claims": [{**CLAIM, "window": [3.0, 99.0]}]}, "t1 ≤ 25.1327 s"),
+        ("m.json", {**GOOD, "claims": [{**CLAIM, "window": [4.0, 3.0]}]}, "0 ≤ t0 < t1"),
+        ("n.json", {**GOOD, "claims": [{**CLAIM, "versus": 1}]}, "another lane than 1"),
+        ("o.json", {**GOOD, "claims": [{**CLAIM, "lane": 2}]}, "claims.0.lane 2: the preset has 2 lanes"),
+        ("p.json", {**GOOD, "change": None, "claims": [{**CLAIM, "versus": "without"}]}, "needs the lesson's change"),
+        ("q.json", {**GOOD, "change": {**GOOD["change"], "at": 5.0}, "claims": [CLAIM]}, "before the change at 5"),
+        ("r.json", {**GOOD, "claims": [{**CLAIM, "factor": 0.5}]}, "factor"),
+        ("s.json", {**GOOD, "claims": [CLAIM] * 5}, "claims"),
     ],
 )
 def test_bad_lesson_files_refused_by_name(tmp_path, name, data, needle):
@@ -80,3 +93,41 @@ def test_lessons_route_and_dynamics(tmp_path_factory, tmp_path):
             assert c.get("/api/sessions/nope/dynamics").status_code == 404
     finally:
         server.stop()
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+def test_shipped_lesson_claims_hold(path):
+    """Each shipped lesson states what the class should see as claims, and every claim holds in the engine."""
+    lesson = Lesson.model_validate({"id": path.stem, **json.loads(path.read_text(encoding="utf-8"))})
+    results = check_claims(lesson)
+    assert results, f"{path.name} states no claim"
+    assert all(r.holds for r in results), "\n".join(r.text() for r in results)
+
+
+@pytest.mark.parametrize(
+    ("change", "claim"),
+    [
+        # lesson 4's old words: "learn ten times slower (Γr = 2e-5)": θ̂̇ = s ζ/Γr, so the error falls instead
+        ({"scope": "lane", "lane": 1, "path": "Gamma_r", "value": 2e-5}, ("rms_e_p", 1, "larger", 1.0)),
+        # lesson 3's old words: SOFNN-SMC's band and |s| shrink about threefold with H = 60 (they fall ~10 %)
+        ({"scope": "lane", "lane": 1, "path": "H", "value": 60.0}, ("mean_s", 1, "smaller", 2.5)),
+        ({"scope": "lane", "lane": 1, "path": "H", "value": 60.0}, ("mean_band", 1, "smaller", 2.5)),
+    ],
+)
+def test_false_claims_fail(change, claim):
+    """The claims of the old lessons 3 and 4 do not hold: the check can fail, and says what it measured."""
+    preset = "fig8_figure_eight" if change["path"] == "H" else "fig12_large_figure_eight"
+    metric, lane, direction, factor = claim
+    c = {
+        "metric": metric,
+        "lane": lane,
+        "window": [3.0, 12.57],
+        "direction": direction,
+        "factor": factor,
+        "versus": "without",
+    }
+    lesson = Lesson.model_validate(
+        {"id": "x", "title": "t", "preset": preset, "text": "", "change": change, "claims": [c]}
+    )
+    (result,) = check_claims(lesson)
+    assert not result.holds and "does NOT hold" in result.text()
