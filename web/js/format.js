@@ -17,6 +17,17 @@ export function fmtNum(v, digits = 4) {
   return String(+s).replace("-", "−");
 }
 
+/**
+ * Two numbers with the fewest digits (from `digits` up to 17) at which they read apart when they differ, so a
+ * comparison shown in text ("M_max 0.49996 < Mt 0.5") is true as written, not "0.5 < 0.5".
+ * @returns {[string, string]}
+ */
+export function fmtApart(a, b, digits = 4) {
+  let d = digits;
+  while (d < 17 && a !== b && fmtNum(a, d) === fmtNum(b, d)) d++;
+  return [fmtNum(a, d), fmtNum(b, d)];
+}
+
 /** Pretty exponent form, e.g. 2e-4 → "2×10⁻⁴" (for labels, not inputs). */
 export function fmtSci(v) {
   if (!Number.isFinite(v) || v === 0) return fmtNum(v);

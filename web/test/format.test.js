@@ -1,7 +1,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
-import { fmtNum, fmtSci, fmtInput, parseNum, fmtTime, fmtMetric, toCSV, fmtRange } from "../js/format.js";
+import { fmtApart, fmtNum, fmtSci, fmtInput, parseNum, fmtTime, fmtMetric, toCSV, fmtRange } from "../js/format.js";
 
 test("fmtNum is compact and handles non-finite values", () => {
   assert.equal(fmtNum(3), "3");
@@ -78,4 +78,13 @@ test("fmtAllowed renders the other kinds", () => {
   assert.equal(fmtAllowed({ text: "1 to 40 characters" }), "allowed: 1 to 40 characters");
   assert.equal(fmtAllowed({}), "");
   assert.equal(fmtAllowed(null), "");
+});
+
+test("fmtApart writes two different numbers apart, with the fewest digits it takes", () => {
+  assert.deepEqual(fmtApart(0.49996, 0.5), ["0.49996", "0.5"]); // fmtNum alone: "0.5" and "0.5"
+  assert.deepEqual(fmtApart(0.3, 0.5), ["0.3", "0.5"]);
+  assert.deepEqual(fmtApart(0.5, 0.5), ["0.5", "0.5"]);
+  const [a, b] = fmtApart(0.5 - 1e-12, 0.5);
+  assert.notEqual(a, b);
+  assert.ok(Number(a) < Number(b), `${a} < ${b}`);
 });

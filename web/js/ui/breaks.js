@@ -4,7 +4,7 @@
 // criterion M_max < Mt, the search window and the accessed rules R_tab1. The page computes none of them.
 
 import { createMembershipChart } from "../charts/membership.js";
-import { fmtNum, fmtTime } from "../format.js";
+import { fmtApart, fmtNum, fmtTime } from "../format.js";
 import { h } from "./dom.js";
 
 const KINDS = [
@@ -82,14 +82,15 @@ export function createBreakPanel(els, io) {
     const ac = b.access;
     const n0 = b.before.id.length;
     const best = cr.best_id === null ? "no rule yet, so M_max := 0" : `best match: rule #${cr.best_id}`;
+    const [mMax, mt] = fmtApart(cr.m_max, cr.Mt);
     const fired = ac.id.map((id, k) => `#${id} (μ ${fmtNum(ac.mu[k])}, ζ ${fmtNum(ac.zeta[k])})`).join(", ");
     return [
       h("h3", { textContent: `Rule #${b.new.id} born: ${io.laneName(b.lane)}, wheel ${b.wheel}` }),
       h("p", { className: "teach-note", textContent: `step ${b.step}, t = ${fmtNum(b.t, 6)} s; Algorithm 1 on the input x1 = ω${b.wheel}` }),
       h("ol", { className: "alg1" },
         li("input: ", eq(`x1 = ω${b.wheel} = ${fmtNum(b.x, 6)} rad/s`)),
-        li(`memberships of the ${n0} rule${n0 === 1 ? "" : "s"} before (eq. (10)): `, eq(`M_max = max μ_k(x1) = ${fmtNum(cr.m_max)}`), ` (${best})`),
-        li("growth: ", eq(`M_max ${fmtNum(cr.m_max)} < Mt ${fmtNum(cr.Mt)}`), ", so a rule is added: ",
+        li(`memberships of the ${n0} rule${n0 === 1 ? "" : "s"} before (eq. (10)): `, eq(`M_max = max μ_k(x1) = ${mMax}`), ` (${best})`),
+        li("growth: ", eq(`M_max ${mMax} < Mt ${mt}`), ", so a rule is added: ",
           eq(`c_new = ${fmtNum(b.new.centre, 6)}, σ_new = ${fmtNum(b.new.width)}, θ_new = 0`), ` (μ_new(x1) = ${fmtNum(b.new.mu)})`),
         li("local access: window ", eq(`x1 ± σ_max·√ln(1/Mt1) = x1 ± ${fmtNum(ac.half_width)}`),
           ` = [${fmtNum(ac.lo)}, ${fmtNum(ac.hi)}] holds ${ac.in_window.length} of ${b.after.id.length} rules; accessed `,

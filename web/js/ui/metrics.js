@@ -7,6 +7,10 @@ import { fmtNum } from "../format.js";
 import { windowMetrics } from "../winmetrics.js";
 import { ROWS, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
 
+// The error to Pd of a preview lane is mostly the phase shift its plan introduces on purpose (method.md §7
+// step 4), so a ratio of it against another lane ("1/2120") would read as a tracking result: none is shown.
+const PD_NO_RATIO = "No ratio for the error to Pd: a preview lane runs phase-shifted along Pd by design, so its distance to Pd(t) is not a tracking error";
+
 const REFRESH_MS = 250;
 
 function h(tag, attrs = {}, text = null) {
@@ -127,6 +131,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       const ratios = [];
       for (const c of cols) {
         const td = h("td", { class: c.ratio ? "mratio" : row.list ? "val list" : "val" });
+        if (c.ratio && row.pd) td.title = PD_NO_RATIO;
         tr.append(td);
         (c.ratio ? ratios : tds).push({ td, k: c.k });
       }
@@ -196,7 +201,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
         setText(td, na ? "n/a" : row.list ? fmtList(ms[k][row.key]) : fmtIn(vals[k], u));
         td.classList.toggle("diverged", l.status === "diverged");
       }
-      for (const { td, k } of ratios) setText(td, row.list || refLane < 0 ? "" : fmtRatio(vals[k], vals[refLane]));
+      for (const { td, k } of ratios) setText(td, row.list || refLane < 0 ? "" : row.pd ? "n/a" : fmtRatio(vals[k], vals[refLane]));
     }
     cells.status.forEach(({ td, k }) => renderStatus(td, lanes[k]));
     const m0 = ms.find((m) => Number.isFinite(m.t0));

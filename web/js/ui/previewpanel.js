@@ -24,20 +24,22 @@ export function createPreviewPanel(els, ctx, lanes) {
   let step = 0;
   let planKey = "";
 
-  const plansOf = () => ctx.plans(+laneSel.value) || [];
+  // a lane's plans in order; a null entry of the state marks a dropped plan (plan message with plan: null)
+  const plansOf = () => (ctx.plans(+laneSel.value) || []).filter(Boolean);
   function fillLanes() {
     const keep = laneSel.value;
-    const withPlans = lanes().filter((l) => (ctx.plans(l.index) || []).length || ctx.laneConfig(l.index)?.preview);
+    const withPlans = lanes().filter((l) => (ctx.plans(l.index) || []).some(Boolean) || ctx.laneConfig(l.index)?.preview);
     laneSel.replaceChildren(...withPlans.map((l) => new Option(l.name, l.index)));
     if (withPlans.some((l) => String(l.index) === keep)) laneSel.value = keep;
   }
   function fillPlans() {
     const list = plansOf();
-    const key = `${laneSel.value}|${list.length}`;
+    const last = list[list.length - 1];
+    const key = `${laneSel.value}|${list.length}|${last?.t_start}|${last?.t_ety}`; // a new plan, or another list after a resync
     if (key === planKey) return;
     planKey = key;
     planSel.replaceChildren(...list.map((p, k) => new Option(`#${k + 1} at t = ${(+p.t_start).toFixed(2)} s`, k)));
-    planSel.value = String(Math.max(0, list.length - 1));
+    planSel.value = String(Math.max(0, list.length - 1)); // follow the newest plan
   }
   function robotPath(j, t0, t1) {
     const ring = ctx.ring();

@@ -1,0 +1,46 @@
+"""A preview re-plan at t = 0 in the page (issue 23, lesson 8): the break, the plan list and Preview steps
+follow the new plan, the console stays clean; the metrics show no ratio of the error to Pd."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import ARTIFACTS, sid_of, wait_dashboard
+from .test_breaks import PLAN_PICKED, PREVIEW_OPEN, arm, paused_on, wait_session
+from .test_dashboard import call, lane_cell, open_group
+
+pytestmark = pytest.mark.browser
+PD_RATIOS = """() => [...document.querySelectorAll('#metrics tr')]
+  .filter(tr => tr.querySelector('th')?.textContent.includes('to Pd'))
+  .map(tr => [...tr.querySelectorAll('td.mratio')].map(td => [td.textContent, td.title]))"""
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)])
+def test_d_min_at_start_replans_and_the_page_follows(page, live_server, size):
+    """Fig. 16, D_min 0.2 -> 0.6 m at t = 0: a pause on the re-plan, plan #2 picked with D_e = 0.6 m."""
+    page.set_viewport_size({"width": size[0], "height": size[1]})
+    page.goto(f"{live_server}/?preset=fig16_circle_preview")
+    wait_dashboard(page)
+    sid = sid_of(page)
+    arm(page, live_server, "replan")
+    open_group(page, "preview")
+    box = lane_cell(page, "D_min", 0).locator("input[type=text]")
+    box.fill("0.6")
+    box.press("Enter")
+    s = wait_session(page, live_server, paused_on("replan"), "a pause on the re-plan")
+    (plan,) = s["paused_on"]["plans"]
+    assert s["paused_on"]["lanes"] == [0] and plan["t_start"] == 0.0 and plan["D_e"] == pytest.approx(0.6)
+    page.wait_for_function(PREVIEW_OPEN, timeout=30_000)
+    page.wait_for_function(PLAN_PICKED, arg="#2 at t = 0.00 s", timeout=30_000)
+    assert page.locator("#pv-plan option").count() == 2
+    page.click("#pv-next")
+    page.wait_for_function("() => document.getElementById('pv-count').textContent === '2 / 4'")
+    text = page.inner_text("#preview-text")
+    assert "= 0.600 m (plan: 0.600 m)" in text and f"t_ety = {plan['t_ety']:.3f} s" in text
+    assert page.evaluate(PD_RATIOS) and all(
+        cell[0] == "n/a" and "phase-shifted" in cell[1] for row in page.evaluate(PD_RATIOS) for cell in row
+    )
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / f"replan_d_min_{size[0]}x{size[1]}.png"))
+    assert page.omr_log.console_errors == []
+    call(live_server, "DELETE", f"/api/sessions/{sid}")
