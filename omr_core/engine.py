@@ -33,7 +33,7 @@ from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
 from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
-from .preview import Plan, no_plan_array, phase_at, plan_entry, reference_point
+from .preview import Plan, lag_at, no_plan_array, phase_at, plan_entry, reference_point
 from .recorder import Recorder
 from .scenarios import trajectory_array
 
@@ -91,6 +91,8 @@ class Lane:
     reason: str = ""
     plans: list[Plan] = field(default_factory=list)
     base_shift: float = 0.0  # shift of the reference the active plan replaced (preview.phase_at) [s]
+    replans: int = 0  # re-plan decisions so far: a plan, or none for want of lag (method.md §7.5)
+    lag: tuple[float, float] = (0.0, 0.0)  # (λ [m], τ_now [s]) of the last decision, §7 step 1
     last_row: np.ndarray | None = None
     diverged_at: float | None = None  # time of the last finite step of a diverged lane [s]
     kernel_seconds: float = 0.0
@@ -573,6 +575,8 @@ class Simulation(Disturbed):
             eps_lag=cfg.eps_lag,
             tf_floor=cfg.tf_floor,
         )
+        lane.replans += 1
+        lane.lag = (lag_at(self.traj, (lane.state[0], lane.state[1]), phase_now), phase_now)
         if plan is None:
             lane.plan[:] = no_plan_array(phase_now - t_now)
         else:

@@ -248,6 +248,12 @@ def lag(robot_xy, p0, tangent0) -> float:
     return float((robot_xy[0] - p0[0]) * tangent0[0] + (robot_xy[1] - p0[1]) * tangent0[1]) / norm
 
 
+def lag_at(traj: np.ndarray, robot_xy, phase: float) -> float:
+    """Start lag λ of the robot against the reference point Pd(phase) and its tangent, §7 step 1 [m]."""
+    x0, y0, dx0, dy0 = (float(c[0]) for c in _pd(traj, phase))
+    return lag(robot_xy, (x0, y0), (dx0, dy0))
+
+
 def _golden(f, a: float, b: float, iters: int = 60) -> float:
     """Minimiser of f on [a, b] by golden section; ties keep the left part (smallest t)."""
     g = (math.sqrt(5.0) - 1.0) / 2.0

@@ -260,6 +260,9 @@ class BreakEventBody(_EventBody):
     births: list[dict[str, Any]] | None = Field(None, exclude_if=_absent, description="Algorithm 1's numbers.")
     diverged: list[dict[str, Any]] | None = Field(None, exclude_if=_absent)
     plans: list[PlanPublic] | None = Field(None, exclude_if=_absent)
+    kept: list[dict[str, Any]] | None = Field(
+        None, exclude_if=_absent, description="Re-planned lanes without start lag: {lane, lag, eps_lag, phase}."
+    )
 
 
 class TransportEventBody(_EventBody):

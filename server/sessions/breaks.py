@@ -19,6 +19,12 @@ from ..api import messages
 from . import frames
 
 
+def _no_lag(lane: Any, j: int) -> dict[str, Any]:
+    """A re-plan that found no start lag (method.md §7.5): the lane follows Pd from τ_now, λ ≤ ε_lag."""
+    lag, phase = lane.lag
+    return {"lane": j, "lag": lag, "eps_lag": lane.config.eps_lag, "phase": phase}
+
+
 class BreakMixin:
     """Worker-side break on event of a session (see :class:`server.sessions.session.Session`)."""
 
@@ -53,12 +59,14 @@ class BreakMixin:
     def _break_on_replan(self) -> None:
         """After a change was applied: pause if a preview lane re-planned and the re-plan break is armed."""
         sim = self.sim
-        if not self.breaks["replan"] or self.mode == "seeking":
+        decided = [j for j, lane in enumerate(sim.lanes) if lane.replans > self._replans_seen[j]]
+        self._replans_seen = [lane.replans for lane in sim.lanes]
+        if not self.breaks["replan"] or self.mode == "seeking" or not decided:
             return
-        lanes = [j for j, lane in enumerate(sim.lanes) if len(lane.plans) > self._plans_sent[j]]
-        if lanes:
-            plans = [frames.plan_dict(sim.lanes[j].plans[-1], sim.traj) for j in lanes]
-            self._pause({"on": "replan", "event_step": sim.step_index, "lanes": lanes, "plans": plans})
+        lanes = [j for j in decided if len(sim.lanes[j].plans) > self._plans_sent[j]]
+        plans = [frames.plan_dict(sim.lanes[j].plans[-1], sim.traj) for j in lanes]
+        kept = [_no_lag(sim.lanes[j], j) for j in decided if j not in lanes]
+        self._pause({"on": "replan", "event_step": sim.step_index, "lanes": decided, "plans": plans, "kept": kept})
 
     def _pause_on(self, stop: Stop) -> None:
         sim = self.sim

@@ -35,6 +35,7 @@ class StreamMixin:
         self._last_rules = 0.0
         self._rules_sent = [None] * len(sim.lanes)
         self._plans_sent = [len(lane.plans) for lane in sim.lanes]
+        self._replans_seen = [lane.replans for lane in sim.lanes]
         self._plan_active = [bool(lane.plan[PL_ACTIVE]) for lane in sim.lanes]
         self._statuses = [lane.status for lane in sim.lanes]
         self._stability = [frames.clean(sim.stability(j)) for j in range(len(sim.lanes))]

@@ -131,3 +131,27 @@ def test_change_on_the_start_curve_replans(steps):
     plan = lane.plans[-1]
     assert plan.t_start == sim.time and plan.D_e == 0.6
     assert plan.d_map == pytest.approx(closest_distance(sim.traj, robot, sim.time, 2 * math.pi), abs=1e-9)
+
+
+def test_a_decision_without_lag_is_counted_with_its_lag():
+    """Fig. 15, κ = 4 at t = 5 s (the robot on its path, behind its reference): no plan, but the decision is
+    counted with its λ ≤ ε_lag and τ_now = t + shift, so a break on re-plan can say why there is none."""
+    sim = sim_of("fig15_line_preview")
+    sim.advance(50_000)
+    lane = sim.lanes[0]
+    before, shift = lane.replans, lane.plans[0].shift
+    sim.set(0, "kappa", 4.0)
+    assert len(lane.plans) == 1 and lane.replans == before + 1
+    lam, phase = lane.lag
+    assert phase == pytest.approx(5.0 + shift, abs=1e-12) and lam <= lane.config.eps_lag
+    x, y, dx, dy = (float(c[0]) for c in sample(sim.traj, np.array([phase])))
+    assert lam == pytest.approx(pv.lag(lane.state[:2], (x, y), (dx, dy)), abs=1e-15)
+
+
+def test_phase_at_inside_and_after_a_curve():
+    """preview.phase_at: t + base_shift inside [t0, t0 + tf) of an active plan, t + shift elsewhere."""
+    plan = sim_of("fig16_circle_preview").lanes[0].plans[0]
+    a = plan.to_array()
+    assert pv.phase_at(0.0, a, 0.0) == 0.0 and pv.phase_at(plan.tf / 2, a, 0.25) == plan.tf / 2 + 0.25
+    assert pv.phase_at(plan.tf, a, 0.25) == plan.tf + plan.shift
+    assert pv.phase_at(0.3, pv.no_plan_array(0.5), 9.0) == 0.8

@@ -151,6 +151,26 @@ def test_replan_break_pauses_the_running_session_when_a_change_re_plans(live, ht
     assert http.delete(f"/api/sessions/{sid}").status_code == 204
 
 
+def test_replan_break_without_lag_says_why_there_is_no_plan(live, http):
+    """Issue 23: κ changed at t = 5 s on Fig. 15 (past the start curve, the robot on its path) re-plans without a
+    start lag: the break still fires, with the lane under ``kept`` (λ ≤ ε_lag at τ_now) and no plan."""
+    config = preset_config(http, "fig15_line_preview", horizon=10.0)
+    sid = session(http, config)
+    http.post(f"/api/sessions/{sid}/breaks", json={"replan": True})
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 50_000})
+    assert wait_paused(http, sid)["step"] == 50_000
+    with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
+        hello = ws.recv()
+        (first,) = hello["plans"][0]
+        http.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 0, "path": "kappa", "value": 4.0})
+        brk = ws.until(of_type("event", kind="break"))
+    assert brk["on"] == "replan" and brk["lanes"] == [0] and brk["plans"] == []
+    (kept,) = brk["kept"]
+    assert kept["lane"] == 0 and kept["lag"] <= kept["eps_lag"] == 0.0
+    assert kept["phase"] == pytest.approx(5.0 + first["shift"], abs=1e-9)  # Pd(t + shift): the plan's curve is over
+    assert http.delete(f"/api/sessions/{sid}").status_code == 204
+
+
 def test_watchers_see_the_breaks_but_cannot_set_them(tmp_path_factory):
     """--token: a watch link gets the armed breaks in hello and every 'breaks' event; its own is refused."""
     srv = make_server(tmp_path_factory, token="s3cret", watch_token="look-only", scene=False)

@@ -99,6 +99,16 @@ export function createBreakPanel(els, io) {
     ];
   }
 
+  /** The lanes that planned, and those that found no start lag (docs/protocol.md §5.4, method.md §7.5). */
+  function replanText(m) {
+    const kept = m.kept ?? [];
+    const planned = m.lanes.filter((j) => !kept.some((k) => k.lane === j));
+    return [
+      planned.length ? h("p", { textContent: `${planned.map(io.laneName).join(", ")} re-planned at t = ${fmtTime(m.t)}: see “Preview steps”.` }) : null,
+      ...kept.map((k) => h("p", { textContent: `${io.laneName(k.lane)}: no new plan. The robot is not ahead of its reference (start lag λ = ${fmtNum(k.lag * 1e3)} mm ≤ ε_lag = ${fmtNum(k.eps_lag * 1e3)} mm), so it follows Pd from τ = ${fmtNum(k.phase, 5)} s.` })),
+    ].filter(Boolean);
+  }
+
   let shown = "";
   function render() {
     const st = io.state();
@@ -118,7 +128,7 @@ export function createBreakPanel(els, io) {
     } else if (paused.on === "divergence") {
       body = [h("h3", { textContent: "Paused on a divergence" }), ...paused.diverged.map((d) => h("p", { textContent: `${io.laneName(d.lane)}: ${d.reason}` }))];
     } else {
-      body = [h("h3", { textContent: "Paused on a re-plan" }), h("p", { textContent: `${paused.lanes.map(io.laneName).join(", ")} re-planned at t = ${fmtTime(paused.t)}: see “Preview steps”.` })];
+      body = [h("h3", { textContent: "Paused on a re-plan" }), ...replanText(paused)];
     }
     if (paused && !here) body.unshift(h("p", { className: "teach-note", textContent: `The last break (t = ${fmtTime(paused.t)}); the run has gone on since.` }));
     els.text.replaceChildren(...(births().length > 1 ? [h("label", { className: "inline", textContent: "births in this step: " }, which)] : []), ...body);
