@@ -8,6 +8,7 @@ import pytest
 from .conftest import ARTIFACTS, sid_of, wait_dashboard
 from .test_breaks import PLAN_PICKED, PREVIEW_OPEN, arm, paused_on, wait_session
 from .test_dashboard import call, lane_cell, open_group
+from .test_teach import show_explain
 
 pytestmark = pytest.mark.browser
 PD_RATIOS = """() => [...document.querySelectorAll('#metrics tr')]
@@ -42,5 +43,32 @@ def test_d_min_at_start_replans_and_the_page_follows(page, live_server, size):
     )
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / f"replan_d_min_{size[0]}x{size[1]}.png"))
+    lane_cell(page, "preview", 0).locator("input[type=checkbox]").uncheck()  # PS off: a plan message with null
+    wait_session(page, live_server, lambda s: not s["config"]["lanes"][0]["preview"], "preview off")
+    page.click("#btn-step")  # the frame of that step comes after the plan message
+    page.wait_for_function("() => !document.getElementById('time').textContent.startsWith('0.00 s')")
+    assert page.locator("#pv-plan option").count() == 2  # the plans made stay listed
+    assert page.omr_log.console_errors == []
+    call(live_server, "DELETE", f"/api/sessions/{sid}")
+
+
+def test_replan_without_lag_says_why(page, live_server):
+    """Fig. 15, κ = 4 at t = 5 s: the break panel says there is no new plan, with λ and ε_lag."""
+    page.goto(f"{live_server}/?preset=fig15_line_preview")
+    wait_dashboard(page)
+    sid = sid_of(page)
+    arm(page, live_server, "replan")
+    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "step", "n": 50_000})
+    wait_session(page, live_server, lambda s: s["step"] == 50_000 and s["status"] == "paused", "step 50 000")
+    open_group(page, "preview")
+    box = lane_cell(page, "kappa", 0).locator("input[type=text]")
+    box.fill("4")
+    box.press("Enter")
+    s = wait_session(page, live_server, paused_on("replan"), "a pause on the re-plan")
+    assert s["paused_on"]["kept"][0]["lane"] == 0
+    show_explain(page, "alg1")
+    page.wait_for_function("() => document.getElementById('birth-text').textContent.includes('no new plan')")
+    text = page.inner_text("#birth-text")
+    assert "SOFNN-SMC + PS: no new plan. The robot is not ahead of its reference" in text and "ε_lag = 0 mm" in text
     assert page.omr_log.console_errors == []
     call(live_server, "DELETE", f"/api/sessions/{sid}")
