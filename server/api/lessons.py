@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, computed_field, model_validator
 
 from omr_core.checks import turning
 from omr_core.config import ConfigError, LaneIndex, RunConfig, apply_change
@@ -37,7 +37,7 @@ CLAIM_METRICS = {
     "rms_e_theta": ("RMS heading error e_θ", "rad"),
     "peak_tau": ("peak wheel torque max |τ_i|", "N·m"),
     "effort": ("control effort Σ τ² dt", "N²·m²·s"),
-    "rules": ("rules R_1 + … + R_4 at the window's end", ""),
+    "rules": ("rule count R_1 + … + R_4 (at the window's end)", ""),
     "turning": ("total turning of the velocity direction", "deg"),
     "mean_s": ("mean |s|", "rad/s"),
     "mean_band": ("mean band |F − F̂|/λmin(H) of eq. (27)", "rad/s"),
@@ -98,6 +98,13 @@ class Lesson(BaseModel):
         default_factory=list, max_length=MAX_CLAIMS, description="What the class should see, as measurements."
     )
 
+    @computed_field(description="The claims in words, with the preset's lane names.")  # type: ignore[prop-decorator]
+    @property
+    def claim_texts(self) -> list[str]:
+        """Each claim as a sentence (served with the lesson, shown under what the class should see)."""
+        names = [lane.name for lane in PRESETS[self.preset].config.lanes]
+        return [claim_words(c, names) for c in self.claims]
+
     @model_validator(mode="after")
     def _check(self) -> Lesson:
         """The preset exists, the change applies to it (scope, lane, path and value) and the claims fit it."""
@@ -117,6 +124,22 @@ class Lesson(BaseModel):
         for k, claim in enumerate(self.claims):
             _check_claim(claim, preset.config, c, f"claims.{k}")
         return self
+
+
+def claim_words(claim: LessonClaim, names: list[str]) -> str:
+    """A claim as a sentence with the preset's lane names ``names``.
+
+    E.g. "RMS position error e_p of SOFNN-SMC over [3, 12.57] s: at least 20× smaller than SMC".
+    """
+    c, what = claim, CLAIM_METRICS[claim.metric][0]
+    other = f"{names[c.lane]} without the change" if c.versus == "without" else names[int(c.versus)]
+    if c.direction == "similar":
+        rel = f"within {c.factor:g}× of"
+    elif c.factor == 1.0:
+        rel = "no larger than" if c.direction == "smaller" else "no smaller than"
+    else:
+        rel = f"at least {c.factor:g}× {c.direction} than"
+    return f"{what} of {names[c.lane]} over [{c.window[0]:g}, {c.window[1]:g}] s: {rel} {other}"
 
 
 def _check_claim(claim: LessonClaim, cfg: RunConfig, change: LessonChange | None, where: str) -> None:
@@ -204,19 +227,16 @@ class ClaimResult(BaseModel):
     """One claim measured: the lane's ``value``, the ``other`` it is compared with, and whether it holds."""
 
     claim: LessonClaim
+    words: str
     value: float
     other: float
     holds: bool
 
     def text(self) -> str:
         """The claim and its measurement in words (for test failures and reports)."""
-        c, (what, unit) = self.claim, CLAIM_METRICS[self.claim.metric]
-        versus = "without the change" if c.versus == "without" else f"lane {c.versus}"
-        return (
-            f"{what} of lane {c.lane} over [{c.window[0]:g}, {c.window[1]:g}] s: {self.value:.4g} {unit} against "
-            f"{self.other:.4g} {unit} {versus}; claimed {c.direction} by {c.factor:g}x: "
-            f"{'holds' if self.holds else 'does NOT hold'}"
-        )
+        unit = CLAIM_METRICS[self.claim.metric][1]
+        verdict = "holds" if self.holds else "does NOT hold"
+        return f"{self.words}; measured {self.value:.4g} against {self.other:.4g} {unit}: {verdict}"
 
 
 def _run(config: RunConfig, change: LessonChange | None, t_end: float) -> Simulation:
@@ -282,9 +302,9 @@ def check_claims(lesson: Lesson) -> list[ClaimResult]:
     if any(c.versus == "without" for c in lesson.claims):
         runs["without"] = _run(config, None, t_end)
     out = []
-    for c in lesson.claims:
+    for c, words in zip(lesson.claims, lesson.claim_texts, strict=True):
         value = _measure(runs["with"], c.lane, c.metric, *c.window)
         other_sim, other_lane = (runs["without"], c.lane) if c.versus == "without" else (runs["with"], int(c.versus))
         other = _measure(other_sim, other_lane, c.metric, *c.window)
-        out.append(ClaimResult(claim=c, value=value, other=other, holds=_holds(c, value, other)))
+        out.append(ClaimResult(claim=c, words=words, value=value, other=other, holds=_holds(c, value, other)))
     return out

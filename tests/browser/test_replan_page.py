@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from .conftest import ARTIFACTS, sid_of, wait_dashboard
+from .conftest import ARTIFACTS, get_json, sid_of, wait_dashboard
 from .test_breaks import PLAN_PICKED, PREVIEW_OPEN, arm, paused_on, wait_session
 from .test_dashboard import call, lane_cell, open_group
 from .test_teach import show_explain
@@ -72,3 +72,18 @@ def test_replan_without_lag_says_why(page, live_server):
     assert "SOFNN-SMC + PS: no new plan. The robot is not ahead of its reference" in text and "ε_lag = 0 mm" in text
     assert page.omr_log.console_errors == []
     call(live_server, "DELETE", f"/api/sessions/{sid}")
+
+
+def test_lesson_panel_shows_the_claims(dashboard, live_server):
+    """The lesson panel lists each claim, in words, under what the class should see."""
+    lesson = next(x for x in get_json(f"{live_server}/api/lessons")["lessons"] if x["id"] == "08_fig16_circle")
+    dashboard.click("#sidebar [data-tab='lessons']")
+    dashboard.wait_for_selector("#lesson-body h3")
+    dashboard.select_option(
+        "#lesson-pick",
+        label=next(o for o in dashboard.locator("#lesson-pick option").all_inner_texts() if lesson["title"] in o),
+    )
+    dashboard.click("#lesson-body details summary")
+    items = dashboard.locator("#lesson-body .lesson-claims li").all_inner_texts()
+    assert items == lesson["claim_texts"] and "SOFNN-SMC + PS" in items[0]
+    assert dashboard.omr_log.console_errors == []

@@ -131,3 +131,14 @@ def test_false_claims_fail(change, claim):
     )
     (result,) = check_claims(lesson)
     assert not result.holds and "does NOT hold" in result.text()
+
+
+def test_claims_are_served_in_words_with_the_lane_names():
+    """GET /api/lessons gives each claim as a sentence with the preset's lane names (shown under the expectation)."""
+    lesson = Lesson.model_validate(
+        {**GOOD, "id": "x", "claims": [CLAIM, {**CLAIM, "versus": "without", "factor": 1.0}]}
+    )
+    assert lesson.model_dump()["claim_texts"] == [
+        "RMS position error e_p of SOFNN-SMC over [3, 4] s: at least 2× smaller than SMC",
+        "RMS position error e_p of SOFNN-SMC over [3, 4] s: no larger than SOFNN-SMC without the change",
+    ]

@@ -82,7 +82,9 @@ export function createLessonPanel(el, io) {
       c ? h("section", { className: "lesson-step" }, h("h4", { textContent: "What to change" }),
         c.label ? h("p", { textContent: c.label }) : null, h("p", {}, h("code", { textContent: exact })), apply) : null,
       l.question ? h("section", { className: "lesson-step" }, h("h4", { textContent: "Question" }), ...paragraphs(l.question)) : null,
-      l.expect ? h("details", { className: "lesson-step" }, h("summary", { textContent: "What the class should see" }), ...paragraphs(l.expect)) : null,
+      l.expect || l.claim_texts?.length ? h("details", { className: "lesson-step" }, h("summary", { textContent: "What the class should see" }), ...paragraphs(l.expect || ""),
+        l.claim_texts?.length ? h("p", { className: "teach-note", textContent: "Measured on the engine by the lesson's test (README “Lessons”):" }) : null,
+        l.claim_texts?.length ? h("ul", { className: "lesson-claims" }, ...l.claim_texts.map((t) => h("li", { textContent: t }))) : null) : null,
     );
   }
   prev.onclick = () => show(k - 1);
