@@ -8,7 +8,7 @@ import pytest
 from .conftest import ARTIFACTS, get_json, sid_of, wait_dashboard
 from .test_breaks import PLAN_PICKED, PREVIEW_OPEN, arm, paused_on, wait_session
 from .test_dashboard import call, lane_cell, open_group
-from .test_teach import show_explain
+from .test_teach import SMALL_TEXT, show_explain
 
 pytestmark = pytest.mark.browser
 PD_RATIOS = """() => [...document.querySelectorAll('#metrics tr')]
@@ -74,8 +74,10 @@ def test_replan_without_lag_says_why(page, live_server):
     call(live_server, "DELETE", f"/api/sessions/{sid}")
 
 
-def test_lesson_panel_shows_the_claims(dashboard, live_server):
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)])
+def test_lesson_panel_shows_the_claims(dashboard, live_server, size):
     """The lesson panel lists each claim, in words, under what the class should see."""
+    dashboard.set_viewport_size({"width": size[0], "height": size[1]})
     lesson = next(x for x in get_json(f"{live_server}/api/lessons")["lessons"] if x["id"] == "08_fig16_circle")
     dashboard.click("#sidebar [data-tab='lessons']")
     dashboard.wait_for_selector("#lesson-body h3")
@@ -86,4 +88,8 @@ def test_lesson_panel_shows_the_claims(dashboard, live_server):
     dashboard.click("#lesson-body details summary")
     items = dashboard.locator("#lesson-body .lesson-claims li").all_inner_texts()
     assert items == lesson["claim_texts"] and "SOFNN-SMC + PS" in items[0]
+    assert dashboard.evaluate(SMALL_TEXT) == []
+    dashboard.locator("#lesson-body .lesson-claims li").last.scroll_into_view_if_needed()
+    ARTIFACTS.mkdir(exist_ok=True)
+    dashboard.screenshot(path=str(ARTIFACTS / f"lesson_claims_{size[0]}x{size[1]}.png"))
     assert dashboard.omr_log.console_errors == []
