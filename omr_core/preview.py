@@ -147,6 +147,32 @@ def reference_point(t: float, traj: np.ndarray, plan: np.ndarray, out: np.ndarra
         reference(t + plan[PL_SHIFT], traj, out)  # Pd(t + shift)
 
 
+def phase_at(t: float, plan: np.ndarray, base_shift: float) -> float:
+    """Phase τ of the reference at time ``t``, where a re-plan searches from (method.md §7.5).
+
+    Inside an active plan's Bezier window [t0, t0 + tf) the lane tracks no point of Pd: its phase is that of
+    the reference the plan replaced, ``t + base_shift`` (the plan's own shift only holds after the curve).
+    Elsewhere the reference is Pd(t + shift), eq. (19) and §7 step 4.
+
+    Parameters
+    ----------
+    t : float
+        Simulation time [s].
+    plan : ndarray, shape (10,)
+        The lane's plan array (``PL_*`` layout).
+    base_shift : float
+        Shift of the reference the active plan replaced, τ_now - t_now at its planning [s].
+
+    Returns
+    -------
+    float
+        τ [s].
+    """
+    t0, tf = plan[PL_T0], plan[PL_TF]
+    inside = plan[PL_ACTIVE] != 0.0 and t0 <= t < t0 + tf
+    return float(t + (base_shift if inside else plan[PL_SHIFT]))
+
+
 def no_plan_array(shift: float = 0.0) -> np.ndarray:
     """Inactive plan array: the reference is Pd(t + shift) [s]."""
     plan = np.zeros(N_PLAN)
@@ -220,6 +246,12 @@ def lag(robot_xy, p0, tangent0) -> float:
     if norm == 0.0:
         return 0.0
     return float((robot_xy[0] - p0[0]) * tangent0[0] + (robot_xy[1] - p0[1]) * tangent0[1]) / norm
+
+
+def lag_at(traj: np.ndarray, robot_xy, phase: float) -> float:
+    """Start lag λ of the robot against the reference point Pd(phase) and its tangent, §7 step 1 [m]."""
+    x0, y0, dx0, dy0 = (float(c[0]) for c in _pd(traj, phase))
+    return lag(robot_xy, (x0, y0), (dx0, dy0))
 
 
 def _golden(f, a: float, b: float, iters: int = 60) -> float:
