@@ -31,7 +31,7 @@ from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix, stability_ratios
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
-from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
+from .margin import ADVICE, Margin, MarginSeries, advance_checked, margin_at, step_limit
 from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
 from .recorder import Recorder
@@ -261,10 +261,7 @@ class Simulation(Disturbed):
             self.J_plus, lane.lp, lane.plan, lane.state, lane.omega_d_prev, lane.tau_prev, lane.acc,
             *rule_arrays(lane.rules),
         )  # fmt: skip
-        r = lane.rules
-        margin = (self.traj, lane.plan, lane.scen, lane.M_inv, self.J_plus, lane.lp, lane.state) + (
-            r["centres"], r["widths"], r["theta"], r["n_rules"],
-        )  # fmt: skip
+        margin = self._margin_args(lane)
         checks = np.empty((n // every + 2 if every else 1, 5))
         pending = False
         while steps < n and not bits & K.ST_DIVERGED:
@@ -338,18 +335,19 @@ class Simulation(Disturbed):
 
     def _lane_margin(self, lane: Lane, step: int) -> Margin:
         """The one-step margin of a lane at its current state, before step ``step`` (method.md §10)."""
-        return margin_at(
-            step * self.dt,
-            self.dt,
-            self.traj,
-            lane.plan,
-            lane.scen,
-            lane.M_inv,
-            self.J_plus,
-            lane.lp,
-            lane.state,
-            lane.rules,
-        )
+        return margin_at(step * self.dt, self.dt, *self._margin_args(lane))
+
+    def _margin_args(self, lane: Lane) -> tuple[np.ndarray, ...]:
+        """``margin.jacobian_terms``'s arguments after (t, dt) for a lane (the engine's arrays).
+
+        Its plant as it is now (after every disturbance), the controller's nominal M and Dω, its parameters, its
+        state and its rule base.
+        """
+        r = lane.rules
+        return (
+            self.traj, lane.plan, lane.scen, lane.M_inv, self.M, self.D_omega, self.J_plus, lane.lp, lane.state,
+            r["centres"], r["widths"], r["theta"], r["n_rules"],
+        )  # fmt: skip
 
     def _check_margin(self, lane: Lane, step: int) -> None:
         """Record the full margin (LAPACK fallback, no envelope) before step ``step`` in the lane's series."""
@@ -387,7 +385,7 @@ class Simulation(Disturbed):
         if series.first_alarm is not None:
             return (
                 f"the stability margin warned at t = {series.first_alarm:.4f} s: its envelope ρ̄ (the one-step "
-                f"margin over the phase of F) grew a perturbation faster than {RATE_LIMIT:g}/s "
+                f"margin over the phase of F) grew a perturbation faster than {step_limit(self.dt) / self.dt:.3g}/s "
                 f"(up to {s['max_rate']:.3g}/s), dominated by the {series.alarm_term} ({ADVICE[series.alarm_term]}); "
                 f"ρ reached {series.max_rho:.3g}; at the last sane state ρ = {last.rho:.3g} ({last.term})"
             )
@@ -396,7 +394,8 @@ class Simulation(Disturbed):
         else:
             rate = "–" if s["max_rate"] is None else f"{s['max_rate']:.3g}"
             checked = (
-                f"did not warn at any check (largest growth rate of ρ̄ {rate}/s, limit {RATE_LIMIT:g}/s; ρ up to "
+                f"did not warn at any check (largest growth rate of ρ̄ {rate}/s, limit "
+                f"{step_limit(self.dt) / self.dt:.3g}/s; ρ up to "
                 f"{series.max_rho:.4g}): it grew between checks or across passes"
             )
         return (

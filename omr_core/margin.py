@@ -24,6 +24,8 @@ increment per term, J = I + Σ_t ΔJ_t, with the terms
 - ``F slope``: −dt M⁻¹ ∂F/∂ω (eq. (29), ``dynamics.uncertainty_slope``, plus the optional gyroscopic term);
 - ``F̂ slope``: +dt M⁻¹ ∂F̂/∂ω = dt M⁻¹ θᵀζ'(ω) (eq. (11));
 - ``adaptation``: the coupling of θ into ω and of s into θ (eq. (12)).
+- ``plant change``: where a disturbance has moved the plant's M and Dω away from the controller's nominal ones,
+  M_p⁻¹M − I on the feed-forward entries and dt·M_p⁻¹(Dω − Dω,p) on ω (eqs. (4) and (13)); zero otherwise.
 
 θ directions orthogonal to ζ(ω_k) leave F̂(ω_k) unchanged and are left unchanged by the step (eq. (12) only
 moves θ along ζ): they form an invariant subspace with eigenvalue exactly 1 (parameter drift, not growth). The
@@ -35,12 +37,15 @@ the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
 The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
-the eigenvalues of the fast block, the ω and α rows and columns: the outer loop's slow modes 1 − dt·k never
-exceed 1, and the pose couples to the block only at O(dt·k). It returns ρ of that block and the **envelope**
-ρ̄: the largest ρ over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their
-slopes (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The
-page warns (level ``unstable``) when ρ̄ grows a perturbation faster than ``RATE_LIMIT``: ln ρ̄ / dt > 300 s⁻¹
-(benchmarks/stability_skill.py measures how well that predicts).
+the eigenvalues of the whole reduced state, the pose included: taken alone the outer loop's modes are 1 − dt·k,
+but coupled to the inner loop through ω_d they leave the unit circle once k·dt nears 1 (k = 500 at dt = 2e-3
+gives ρ ≈ 1.4). At healthy states the slow pose modes set ρ just below 1; ``rho_fast`` reports the fast ones. The
+plant is the lane's as it is now: after a disturbance its M⁻¹ and friction are the plant's and the difference from
+the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
+over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
+(``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The page warns
+(level ``unstable``) when ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step, or 300 s⁻¹ below
+dt = 1e-4; benchmarks/stability_skill.py measures how well that predicts).
 
 References
 ----------
@@ -64,6 +69,7 @@ from ._kernel import (
     SC_GYRO,
     SC_L,
     SC_MASS,
+    SC_MU,
     SC_R,
     SC_READING,
     SC_SCALE,
@@ -71,21 +77,25 @@ from ._kernel import (
     advance_lane,
 )
 from .control import outer_loop, tracking_errors
-from .dynamics import READING_NONE, SINE_SLOPE, uncertainty_slope
+from .dynamics import READING_A, READING_C, SINE_SLOPE, uncertainty_slope
 from .fuzzy import membership
 from .kinematics import body_velocity, wheel_speeds
 from .preview import reference_point
 
-TERMS = ("outer loop", "inner gain", "F slope", "F̂ slope", "adaptation")
-T_OUTER, T_INNER, T_F, T_FHAT, T_ADAPT = range(5)
-N_TERMS = 5
+TERMS = ("outer loop", "inner gain", "F slope", "F̂ slope", "adaptation", "plant change")
+T_OUTER, T_INNER, T_F, T_FHAT, T_ADAPT, T_PLANT = range(6)
+N_TERMS = 6
 
 # Reduced state layout: pose, wheel speeds, previous ω_d, one α per wheel.
 X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
 N_X = 15
 
-RATE_LIMIT = 300.0  # [1/s] the alarm: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT (stability_skill.py)
+RATE_LIMIT = 300.0  # [1/s] the alarm at fine dt: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT
+STEP_LIMIT = 0.03  # [-] the alarm at coarse dt: ln ρ̄ > 0.03 per step (3 % growth per step; stability_skill.py)
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
+# :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
+# the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
+MA_SCEN, MA_MINV, MA_STATE = 2, 3, 8
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
 ADVICE = {
@@ -94,6 +104,10 @@ ADVICE = {
     "F slope": "the uncertainty's slope ∂F/∂ω adds to H: lower the uncertainty scale, H or dt",
     "F̂ slope": "learned network too steep: lower γ = 1/Γr, i.e. raise Γr",
     "adaptation": "the coupled (s, θ) loop is too fast (dt·γ/h): raise Γr or lower dt",
+    "plant change": (
+        "a disturbance moved the plant (mass, friction) away from the controller's model: lower H or dt, "
+        "or undo the change"
+    ),
 }
 
 
@@ -165,7 +179,7 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
 
 
 @njit(cache=True, nogil=True)
-def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, widths, theta, n_rules):
+def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, state, centres, widths, theta, n_rules):
     """The increments ΔJ_t of the one-step Jacobian, J = I + Σ_t ΔJ_t, at the current state (module docstring).
 
     Parameters
@@ -175,7 +189,12 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
     dt : float
         Time step [s].
     traj, plan, scen, M_inv, J_plus, lp : ndarray
-        As passed to ``_kernel.advance_lane``.
+        As passed to ``_kernel.advance_lane``: ``scen`` and ``M_inv`` are the lane's plant as it is now, after every
+        disturbance (its M⁻¹, friction, F's reading and scale).
+    M_nom, D_nom : ndarray, shapes (4, 4) and (4,)
+        The controller's nominal M and Dω of eq. (13) (``advance_lane``'s ``M`` and ``D_omega``). Where the plant
+        differs, the ``plant change`` term holds the difference: the feed-forward M ω̇_d reaches ω through
+        M_p⁻¹M instead of the identity, and the friction through dt·M_p⁻¹(Dω − Dω,p).
     state : ndarray, shape (7,)
         Pose and wheel speeds. (The step is affine in ω_d,k−1, so its Jacobian does not depend on its value.)
     centres, widths, theta, n_rules : ndarray
@@ -183,8 +202,8 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
 
     Returns
     -------
-    terms : ndarray, shape (5, 15, 15)
-        ΔJ for outer loop, inner gain, F slope, F̂ slope, adaptation (``TERMS`` order).
+    terms : ndarray, shape (6, 15, 15)
+        ΔJ for outer loop, inner gain, F slope, F̂ slope, adaptation, plant change (``TERMS`` order).
     keep : ndarray, shape (15,), bool
         Which state entries exist (α_i only for SOFNN-SMC and a wheel with a firing rule).
     """
@@ -236,6 +255,18 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
         to[X_OMEGA + i, X_PREV + i] = -1.0
         to[X_PREV + i, X_Q : X_Q + 3] = dwd[i]
         to[X_PREV + i, X_PREV + i] = -1.0  # ω_d,k replaces ω_d,k−1: J_pp = 0
+    # plant change: ω' = ω + M_p⁻¹M (ω_d − ω_d,k−1) + dt M_p⁻¹ (Dω − Dω,p) ω + ..., eqs. (4) and (13) with the plant's
+    # M_p and Dω,p; zero while the plant is the controller's model
+    tp = terms[T_PLANT]
+    for r in range(4):
+        for i in range(4):
+            p_ri = -1.0 if r == i else 0.0
+            for j in range(4):
+                p_ri += M_inv[r, j] * M_nom[j, i]
+            for col in range(3):
+                tp[X_OMEGA + r, X_Q + col] += p_ri * dwd[i, col]
+            tp[X_OMEGA + r, X_PREV + i] -= p_ri
+            tp[X_OMEGA + r, X_OMEGA + i] += dt * M_inv[r, i] * (D_nom[i] - scen[SC_MU + i])
     # inner gain, F slope, F̂ slope: rows of ω through dt M⁻¹ (eq. (13) in eq. (4))
     H = lp[LP_H1 : LP_H1 + 4]
     dF = np.empty(4)
@@ -316,18 +347,27 @@ def growth_rate(rho_bar: float, dt: float) -> float:
     return math.log(rho_bar) / dt if rho_bar > 0.0 and math.isfinite(rho_bar) else math.inf
 
 
+def step_limit(dt: float) -> float:
+    """The alarm's limit on ln ρ̄ per step for a time step dt: min(``STEP_LIMIT``, ``RATE_LIMIT`` · dt).
+
+    A fixed rate would let a coarse step grow a lot per step before it fires (300/s at dt = 2.5e-3 is ρ̄ > 2.1);
+    per step, the limit is ``STEP_LIMIT`` (3 % growth) from dt = 1e-4 on, and the rate ``RATE_LIMIT`` below it.
+    """
+    return min(STEP_LIMIT, RATE_LIMIT * dt)
+
+
 def alarm_rho(dt: float) -> float:
-    """The ρ̄ at which the alarm fires for a time step dt: exp(``RATE_LIMIT`` · dt)."""
-    return math.exp(RATE_LIMIT * dt)
+    """The ρ̄ at which the alarm fires for a time step dt: exp(:func:`step_limit`)."""
+    return math.exp(step_limit(dt))
 
 
 def level(rho_bar: float, dt: float) -> str:
     """The page's level of a check from its envelope margin ρ̄ (module docstring).
 
-    ``unstable`` (the alarm) if ln ρ̄ / dt > ``RATE_LIMIT`` or ρ̄ is not finite; ``warn`` if ρ̄ > 1 (a mode can
-    grow, slower than the alarm rate: a brief excursion usually passes); else ``ok``.
+    ``unstable`` (the alarm) if ln ρ̄ > :func:`step_limit` or ρ̄ is not finite; ``warn`` if ρ̄ > 1 (a mode can
+    grow, slower than the alarm: a brief excursion usually passes); else ``ok``.
     """
-    if not growth_rate(rho_bar, dt) <= RATE_LIMIT:
+    if not (rho_bar > 0.0 and math.log(rho_bar) <= step_limit(dt)):
         return "unstable"
     return "warn" if rho_bar > 1.0 + UNIT_TOL else "ok"
 
@@ -696,21 +736,6 @@ def margin_numbers(terms, keep):
 
 
 @njit(cache=True, nogil=True)
-def _fast_block(terms, keep):
-    """The increments and J = I + Σ_t ΔJ_t over the existing ω and α entries (the fast block; :func:`_restrict`)."""
-    idx = np.empty(8, dtype=np.int64)
-    n = 0
-    for e in range(X_OMEGA, X_OMEGA + 4):
-        idx[n] = e
-        n += 1
-    for e in range(X_ALPHA, X_ALPHA + 4):
-        if keep[e]:
-            idx[n] = e
-            n += 1
-    return _restrict(terms, idx, n)
-
-
-@njit(cache=True, nogil=True)
 def _radius(lam):
     """The largest |λ| and its index."""
     j = 0
@@ -722,9 +747,13 @@ def _radius(lam):
 
 @njit(cache=True, nogil=True)
 def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
-    r"""The live check on the fast block: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄ (module docstring).
+    r"""The live check on the whole reduced state: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄.
 
-    ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids: besides their current values
+    The pose is included (the outer loop's modes leave the unit circle once k·dt nears 1), and the plant is the
+    lane's as it is now (``scen`` and ``M_inv``, after every disturbance; the ``plant change`` term of
+    :func:`jacobian_terms`). ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids
+    (readings A and C, whose phases 10t and 5t sweep the slopes of wheels 1 and 2 within a second; reading B's
+    slopes 10 cos ω_1 and −10 sin ω_2 are functions of the state, taken as they are): besides their current values
     dF_1, dF_2, the slopes ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29) are set both to +a and both to −a,
 
     .. math:: J_c = J + dt\,M^{-1}\,\mathrm{diag}(dF_1 - c a,\ dF_2 - c a,\ 0,\ 0), \quad c = \pm 1,
@@ -732,7 +761,7 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     (every wheel mode of the symmetric M⁻¹ weighs the four wheels alike, so the two mixed corners lie between
     these two to first order)
     on the ω rows and columns (the F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω), with
-    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 without uncertainty: ρ̄ = ρ).
+    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 for reading B and without uncertainty: ρ̄ = ρ).
 
     Parameters
     ----------
@@ -755,13 +784,13 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     ok : bool
         False if J is not finite or an eigenvalue iteration failed (the numbers are then ∞ or NaN).
     """
-    d, J = _fast_block(terms, keep)
+    d, J = _reduced(terms, keep)
     if not np.isfinite(J).all():
         return math.inf, math.inf, math.inf, T_INNER, False
     reading = int(scen[SC_READING])
     dF = np.empty(4)
     uncertainty_slope(omega, t, reading, scen[SC_SCALE], dF)
-    amp = 0.0 if reading == READING_NONE else SINE_SLOPE * abs(scen[SC_SCALE])
+    amp = SINE_SLOPE * abs(scen[SC_SCALE]) if reading in (READING_A, READING_C) else 0.0
     lam, ok = eigenvalues(J)
     if not ok:
         return math.nan, math.nan, math.nan, T_INNER, False
@@ -778,8 +807,8 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
             for w in range(2):
                 for r in range(4):
                     inc = dt * M_inv[r, w] * (dF[w] - c * amp)
-                    Jc[r, w] += inc
-                    dc[T_F, r, w] += inc
+                    Jc[X_OMEGA + r, X_OMEGA + w] += inc
+                    dc[T_F, X_OMEGA + r, X_OMEGA + w] += inc
             lam_c, ok_c = eigenvalues(Jc)
             if not ok_c:
                 return rho, rho_fast, math.nan, T_INNER, False
@@ -830,9 +859,9 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
     (:func:`envelope_numbers`); when ``ok`` is False the engine uses :func:`margin_at`, which falls back to LAPACK.
     (Two compiled calls: fused into one, LLVM made it slower.)
     """
-    t, dt, scen, M_inv, state = args[0], args[1], args[4], args[5], args[8]
+    t, dt, margin = args[0], args[1], args[2:]
     terms, keep = jacobian_terms(*args)
-    return envelope_numbers(terms, keep, t, dt, M_inv, scen, state[3:7])
+    return envelope_numbers(terms, keep, t, dt, margin[MA_MINV], margin[MA_SCEN], margin[MA_STATE][3:7])
 
 
 @njit(cache=True, nogil=True)
@@ -856,7 +885,8 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     kernel : tuple
         ``advance_lane``'s arguments from ``dt`` to ``acc_n``.
     margin : tuple
-        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays).
+        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays;
+        ``Simulation.margin_args``).
     noise : ndarray, shape (n, 7) or (0, 7)
         ``advance_lane``'s sensor noise rows of the n steps (none: exact measurements).
     checks : ndarray, shape (m, 5)
@@ -875,7 +905,7 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         (LAPACK) and calls again from ``k0 + steps``.
     """
     steps, n_samp, bits, m = 0, 0, 0, 0
-    scen, M_inv, state = margin[2], margin[3], margin[6]
+    scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
     while steps < n and not bits & ST_DIVERGED:
         k = k0 + steps
         if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
@@ -893,18 +923,7 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     return steps, n_samp, bits, m, False
 
 
-def margin_at(
-    t: float,
-    dt: float,
-    traj: np.ndarray,
-    plan: np.ndarray,
-    scen: np.ndarray,
-    M_inv: np.ndarray,
-    J_plus: np.ndarray,
-    lp: np.ndarray,
-    state: np.ndarray,
-    rules: dict[str, np.ndarray],
-) -> Margin:
+def margin_at(t: float, dt: float, *margin: np.ndarray) -> Margin:
     """The margin of a lane at its current state (the arrays the engine holds; nothing is modified).
 
     Parameters
@@ -913,21 +932,14 @@ def margin_at(
         Time of the step about to run [s].
     dt : float
         Time step [s].
-    traj, plan, scen, M_inv, J_plus, lp, state : ndarray
-        As passed to ``_kernel.advance_lane``.
-    rules : dict of str to ndarray
-        The lane's rule base (``fuzzy.empty_rule_bases`` layout).
+    *margin : ndarray
+        :func:`jacobian_terms`'s remaining arguments (``Simulation.margin_args``).
 
     Returns
     -------
     Margin
     """
-    return spectral_margin(*jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, *_rule_args(rules)))
-
-
-def _rule_args(rules: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-    """The rule arrays :func:`jacobian_terms` reads, in its argument order."""
-    return rules["centres"], rules["widths"], rules["theta"], rules["n_rules"]
+    return spectral_margin(*jacobian_terms(t, dt, *margin))
 
 
 class MarginSeries:

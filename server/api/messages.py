@@ -75,7 +75,7 @@ class MarginPublic(_Out):
     term: list[str | None]
     level: Literal["ok", "warn", "unstable"] | None
     alarm: float = Field(description="ρ̄ above this warns (e^(rate_limit·dt)).")
-    rate_limit: float = Field(description="The growth rate ln ρ̄ / dt that warns [1/s].")
+    rate_limit: float = Field(description="The growth rate ln ρ̄ / dt that warns [1/s]: min(0.03 per step, 300/s).")
     max: Number
     max_t: Number
     max_term: str | None

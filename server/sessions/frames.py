@@ -13,7 +13,7 @@ import msgspec
 import numpy as np
 from numba import njit
 
-from omr_core.margin import RATE_LIMIT, alarm_rho
+from omr_core.margin import alarm_rho, step_limit
 from omr_core.trajectories import path_span, period, sample
 
 from ..api.models import PROTOCOL_VERSION
@@ -179,7 +179,7 @@ def margin_dict(series: Any, checks: dict[str, list]) -> dict[str, Any]:
     ``level`` is that of the latest check (``omr_core.margin.level``): ``unstable`` (the alarm: ln ρ̄ / dt above
     ``rate_limit``, i.e. ρ̄ above ``alarm``), ``warn`` (ρ̄ > 1, slower) or ``ok``; ``null`` before the first check.
     """
-    alarm = {"alarm": alarm_rho(series.dt), "rate_limit": RATE_LIMIT}
+    alarm = {"alarm": alarm_rho(series.dt), "rate_limit": step_limit(series.dt) / series.dt}
     return clean({**checks, "level": series.level, **alarm, **series.summary()})
 
 

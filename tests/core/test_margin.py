@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from omr_core import _kernel as K
 from omr_core import margin as mg
+from omr_core.disturbances import FrictionChange, InertiaStep, MassStep
 from omr_core.dynamics import inertia_matrix
 from omr_core.engine import Simulation
 from omr_core.fuzzy import membership, rule_arrays
@@ -26,14 +27,7 @@ def lanes_with(cfg, **update):
 
 def kernel_args(sim, lane):
     """The first arguments of jacobian_terms for a lane at the simulation's current step."""
-    L = sim.lanes[lane]
-    r = L.rules
-    return (sim.time, sim.dt, sim.traj, L.plan, sim.scen, sim.M_inv, sim.J_plus, L.lp, L.state) + (
-        r["centres"],
-        r["widths"],
-        r["theta"],
-        r["n_rules"],
-    )
+    return (sim.time, sim.dt, *sim._margin_args(sim.lanes[lane]))
 
 
 def accessed(sim, lane):
@@ -67,7 +61,7 @@ def one_step(sim, lane, x, acc):
     qw = np.empty((1, 7))
     rows = np.empty((2, K.N_COL))
     done, _, bits = K.advance_lane(
-        sim.step_index, 1, sim.dt, 10**9, sim.traj, sim.scen, sim.M, sim.M_inv, sim.D_omega, sim.J_plus,
+        sim.step_index, 1, sim.dt, 10**9, sim.traj, L.scen, sim.M, L.M_inv, sim.D_omega, sim.J_plus,
         L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules),
         np.empty((0, 7)), qw, rows,
     )  # fmt: skip
@@ -122,16 +116,20 @@ def mid_run(name="fig8_figure_eight", t=1.0, **lane_update):
 
 
 @pytest.mark.parametrize(
-    "name, lane, gyroscopic, reading",
+    "name, lane, gyroscopic, reading, plant",
     [
-        ("fig12_large_figure_eight", 1, False, "A"),  # eq. (30): several rules fire at once
-        ("fig12_large_figure_eight", 0, False, "A"),
-        ("fig8_figure_eight", 1, True, "C"),
-        ("fig12_large_figure_eight", 1, False, "B"),
+        ("fig12_large_figure_eight", 1, False, "A", None),  # eq. (30): several rules fire at once
+        ("fig12_large_figure_eight", 0, False, "A", None),
+        ("fig8_figure_eight", 1, True, "C", None),
+        ("fig12_large_figure_eight", 1, False, "B", None),
+        ("fig8_figure_eight", 1, False, "A", FrictionChange(mu=10.0)),  # the plant no longer the controller's model
+        ("fig8_figure_eight", 0, True, "A", MassStep(m=25.0)),
+        ("fig12_large_figure_eight", 1, False, "A", InertiaStep(Iz=0.9)),
     ],
 )
-def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name, lane, gyroscopic, reading):
-    """The analytic Jacobian (quotient by θ ⊥ ζ) equals central differences of _kernel.advance_lane, one step."""
+def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name, lane, gyroscopic, reading, plant):
+    """The analytic Jacobian (quotient by θ ⊥ ζ) equals central differences of _kernel.advance_lane, one step, also
+    after a disturbance has changed the plant (its M⁻¹ and friction differ from the controller's model)."""
     cfg = get_preset(name)
     sc = cfg.scenario.model_copy(
         update={
@@ -141,6 +139,9 @@ def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name,
     )
     sim = Simulation(cfg.model_copy(update={"scenario": sc}))
     sim.advance(30_037 if name == "fig12_large_figure_eight" else 10_037)
+    if plant is not None:
+        sim.disturb(plant)
+        sim.advance(3)
     sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
     acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
     J_full = fd_jacobian(sim, lane, acc)
@@ -300,24 +301,19 @@ def test_run_file_records_the_margin_and_reads_files_without_it():
     assert old.lanes[0].margin.t == [] and old.lanes[0].margin.first_above_1 is None
 
 
-def fast_block_of(J_red, keep):
-    """The (ω, α) rows and columns of a reduced Jacobian (the entries ``keep`` marks, in state order)."""
-    idx = np.flatnonzero(keep)
-    fast = [a for a, e in enumerate(idx) if mg.X_OMEGA <= e < mg.X_PREV or e >= mg.X_ALPHA]
-    return J_red[np.ix_(fast, fast)]
-
-
-def independent_envelope(sim, lane, J_block):
-    """ρ and ρ̄ by numpy from the fast block of a finite-difference Jacobian and eq. (29)'s slopes by hand."""
+def independent_envelope(sim, lane, J_red):
+    """ρ and ρ̄ by numpy from a finite-difference Jacobian of the whole reduced state (pose first, then ω) and
+    eq. (29)'s slopes by hand."""
     L = sim.lanes[lane]
     w1, w2 = L.state[3], L.state[4]
     scale, t = sim.config.scenario.uncertainty.scale, sim.time
     dF = np.array([10 * math.cos(w1 + 10 * t), -10 * math.sin(w2 + 5 * t)]) * scale  # reading A
-    radii = [np.abs(np.linalg.eigvals(J_block)).max()]
+    radii = [np.abs(np.linalg.eigvals(J_red)).max()]
+    w0 = mg.X_OMEGA  # the ω entries follow the three pose entries
     for c in (-1.0, 1.0):
-        Jc = J_block.copy()
+        Jc = J_red.copy()
         for w in range(2):
-            Jc[:4, w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
+            Jc[w0 : w0 + 4, w0 + w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
         radii.append(np.abs(np.linalg.eigvals(Jc)).max())
     return radii[0], max(radii)
 
@@ -331,15 +327,14 @@ def independent_envelope(sim, lane, J_block):
     ],
 )
 def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H):
-    """The engine's live check (ρ and ρ̄ on the fast block) equals numpy's eigvals of the fast block of central
+    """The engine's live check (ρ and ρ̄ on the whole reduced state, pose included) equals numpy's eigvals of central
     differences of _kernel.advance_lane, with the sinusoids' slopes set to ±10·scale for ρ̄."""
     sim = mid_run(name, t=t, H=[H] * 4)
     sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
     acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
     Lm, Cm = quotient_maps(acc, sofnn)
     J_red = Lm @ fd_jacobian(sim, lane, acc) @ Cm
-    _, keep = mg.jacobian_terms(*kernel_args(sim, lane))
-    rho_ref, bar_ref = independent_envelope(sim, lane, fast_block_of(J_red, keep))
+    rho_ref, bar_ref = independent_envelope(sim, lane, J_red)
     rho, rho_fast, rho_bar, term, ok = mg.margin_check(*kernel_args(sim, lane))
     assert ok and 0 <= term < len(mg.TERMS)
     assert rho == pytest.approx(rho_ref, rel=1e-5) and rho_bar == pytest.approx(bar_ref, rel=1e-5)
@@ -372,7 +367,7 @@ def test_the_engine_records_the_live_check_of_the_state_it_reached():
     lane=st.integers(0, 1),
 )
 def test_envelope_properties(t, H, Gamma_r, scale, lane):
-    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); a growing ρ of the full state is the fast block's."""
+    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); ρ is that of the whole reduced state."""
     cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r)
     unc = cfg.scenario.uncertainty.model_copy(update={"scale": scale})
     sim = Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc})}))
@@ -384,10 +379,7 @@ def test_envelope_properties(t, H, Gamma_r, scale, lane):
     if scale == 0.0:
         assert rho_bar == rho
     full = np.abs(np.linalg.eigvals(mg.step_jacobian(*kernel_args(sim, lane)))).max()
-    if full > 1.0 + 1e-3:  # the outer loop's slow modes (1 − dt·k) stay below 1: growth lives in the fast block
-        assert rho == pytest.approx(full, rel=1e-3)
-    else:
-        assert rho <= full + 1e-3
+    assert rho == pytest.approx(full, rel=1e-6)
 
 
 def test_the_lapack_fallback_records_the_full_margin_without_envelope():

@@ -13,7 +13,8 @@ export const TERM_HELP = {
   "F slope": "The uncertainty's slope ∂F/∂ω (eq. (29), up to 10 N·m·s/rad times its scale) adds to H: lower the uncertainty scale, or H or dt.",
   "F̂ slope": "The learned network's slope θᵀζ′ grows when fast learning (large γ = 1/Γr) makes neighbouring rules' θ differ: raise Γr.",
   adaptation: "The coupled (s, θ) loop's gain dt·γ·Σζ²/h grows with γ = 1/Γr and dt: raise Γr or lower dt.",
-  "outer loop": "dt·k of the outer P loop (eq. (16)) and the pose kinematics, tiny at the defaults: lower k1–k3 if it ever dominates.",
+  "outer loop": "dt·k of the outer P loop (eq. (16)) coupled to the inner loop through ω_d: tiny at the defaults, it grows past 1 once k·dt nears 1: lower k1–k3 or dt.",
+  "plant change": "A disturbance moved the plant's mass, inertia or friction away from the controller's model (eq. (13) keeps the nominal M and Dω): lower H or dt, or undo the change.",
 };
 
 const LEVEL_TEXT = { ok: "stable", warn: "ρ̄ > 1: a slow growth, usually brief", unstable: "warning: a perturbation grows fast" };
