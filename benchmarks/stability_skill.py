@@ -3,7 +3,7 @@
 Each run is one SOFNN-SMC lane on eq. (28) (preset ``fig8_figure_eight``) or eq. (30)
 (``fig12_large_figure_eight``), to the horizon 8π or until it diverges (the engine's definition: τ or F not
 finite, |ω| ≥ 1e5 rad/s or |X|, |Y| ≥ 1e4 m). The indicators are read from the checks the engine recorded while
-the lane ran (``Simulation.margins``); the page's alarm is ``omr_core.margin.level`` = "unstable". Printed:
+the lane ran (``Simulation.margins``); the page's alarm is ``omr_core.margin.alarms``. Printed:
 
 - of the runs that diverge, the share warned at a check before the divergence, and the median warning time
   (divergence time minus the first alarm); also the share warned before ‖s‖ first exceeded 100 rad/s in the
@@ -48,7 +48,7 @@ FIT_RATES = np.geomspace(30.0, 3000.0, 41)  # [1/s] candidate growth-rate limits
 
 @dataclass(frozen=True)
 class Outcome:
-    """One run of the grid and what the margin showed."""
+    """One run (of the grid or the held-out set) and what the margin showed."""
 
     eq: str
     H: float
@@ -65,6 +65,7 @@ class Outcome:
     rho_bar: np.ndarray
     s_t: np.ndarray  # recorded sample times [s] (200 Hz)
     s_norm: np.ndarray  # ‖s‖ at those samples [rad/s]
+    label: str = ""  # what the held-out draw was (its family and parameters)
 
     @property
     def t_blow(self) -> float | None:
@@ -92,23 +93,28 @@ def config(eq: str, H: float, Gamma_r: float, dt: float, scale: float, margin_ra
 def run_one(point: tuple, margin_rate: float) -> Outcome:
     """Run one grid point to its horizon (or divergence) and keep its margin checks."""
     eq, H, Gamma_r, dt, scale = point
-    cfg = config(eq, H, Gamma_r, dt, scale, margin_rate)
+    return run_config(config(eq, H, Gamma_r, dt, scale, margin_rate), eq, "")
+
+
+def run_config(cfg: RunConfig, eq: str, label: str) -> Outcome:
+    """Run lane 0 of a configuration to its horizon (or divergence) and keep its margin checks."""
     sim = Simulation(cfg)
     sim.run_to_end()
     lane = sim.lanes[0]
     m = sim.margins(0)
     diverged = lane.status == "diverged"
-    T = cfg.scenario.horizon
+    sc, lc = cfg.scenario, cfg.lanes[0]
+    T = sc.horizon
     r = sim.stability(0)
     cols = sim.samples()
     n = len(cols["t"]) if not diverged else int(np.searchsorted(cols["t"], lane.kernel_steps * sim.dt))
     s_norm = np.sqrt(sum(cols[f"L0.s{i}"][:n] ** 2 for i in range(1, 5)))
     return Outcome(
         eq,
-        H,
-        Gamma_r,
-        dt,
-        scale,
+        lc.H[0],
+        lc.Gamma_r,
+        sc.dt,
+        sc.uncertainty.scale,
         diverged,
         lane.kernel_steps * sim.dt if diverged else None,
         math.nan if diverged else sim.metrics(0, T / 2, T)["rms_e_p"],
@@ -119,7 +125,109 @@ def run_one(point: tuple, margin_rate: float) -> Outcome:
         m["rho_bar"],
         cols["t"][:n],
         s_norm,
+        label,
     )
+
+
+# --- the held-out set: drawn at random (seeded), by another procedure than the grid the limits were set on -------
+
+HELD_OUT_FAMILIES = (
+    "outer gains at coarse dt",
+    "plant changes",
+    "readings B and C",
+    "other trajectories and dt",
+    "kicks and noise near the defaults",
+)
+HELD_PRESETS = ("fig15_line_preview", "fig16_circle_preview", "fig12_large_figure_eight", "fig8_figure_eight")
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+
+
+def held_out_config(family: str, rng: np.random.Generator, margin_rate: float) -> tuple[RunConfig, str, str]:
+    """One random run of a held-out family: (configuration, preset label, what was drawn).
+
+    Families: the outer gains k up to 1000 at dt 5e-4..2.5e-3 (H kept below its explicit-Euler limit); a
+    friction, mass or inertia step of the plant mid-run; readings B and C with their own slopes; the line and
+    circle presets at dt up to 1e-3 with F-scale steps and ramps; moderate settings near the defaults with a kick
+    or sensor noise (the lanes a class runs, most of which should stay quiet). Every draw uses the lane the preset races
+    (SOFNN-SMC, or SMC for a quarter of the draws) and the preset's own horizon.
+    """
+    name = (
+        HELD_PRESETS[rng.integers(len(HELD_PRESETS))]
+        if family != "other trajectories and dt"
+        else (HELD_PRESETS[rng.integers(2)])
+    )
+    cfg = get_preset(name)
+    want = "smc" if rng.uniform() < 0.25 else "sofnn_smc"
+    lane = next((ln for ln in cfg.lanes if ln.controller == want), cfg.lanes[-1])
+    sc = cfg.scenario
+    unc = sc.uncertainty
+    Iw = sc.robot.Iw
+    upd: dict = {}
+    dist: list[dict] = []
+    if family == "outer gains at coarse dt":
+        dt = _log_uniform(rng, 5e-4, 2.5e-3)
+        k = _log_uniform(rng, 20.0, 1000.0)
+        h = rng.uniform(0.2, 1.6) * Iw / dt
+        upd = {"k1": k, "k2": k, "k3": k, "H": [h] * 4}
+        unc = unc.model_copy(update={"scale": float(rng.choice([0.0, 0.3, 1.0]))})
+        what = f"k={k:.3g} H={h:.3g}"
+    elif family == "plant changes":
+        dt = _log_uniform(rng, 1e-4, 5e-4)
+        h = rng.uniform(10.0, 80.0)
+        upd = {"H": [h] * 4}
+        at = float(rng.uniform(1.0, 6.0))
+        kind = rng.choice(["friction", "mass", "inertia"])
+        if kind == "friction":
+            change = {"kind": "friction", "mu": _log_uniform(rng, 0.3, 10.0), "ramp": float(rng.choice([0.0, 1.0]))}
+        elif kind == "mass":
+            change = {"kind": "mass", "m": _log_uniform(rng, 2.0, 60.0)}
+        else:
+            change = {"kind": "inertia", "Iz": _log_uniform(rng, 0.05, 3.0)}
+        dist = [{"at": at, "disturbance": change}]
+        what = f"H={h:.3g} {kind} {', '.join(f'{k}={v:.3g}' for k, v in change.items() if k != 'kind')} at {at:.2f} s"
+    elif family == "readings B and C":
+        dt = _log_uniform(rng, 5e-5, 2e-4)
+        h = rng.uniform(10.0, 90.0)
+        gr = _log_uniform(rng, 5e-6, 1e-3)
+        upd = {"H": [h] * 4, "Gamma_r": gr}
+        unc = unc.model_copy(update={"reading": str(rng.choice(["B", "C"])), "scale": rng.uniform(0.3, 2.0)})
+        what = f"reading {unc.reading} scale={unc.scale:.2f} H={h:.3g} Γr={gr:.2g}"
+    elif family == "kicks and noise near the defaults":
+        dt = _log_uniform(rng, 5e-5, 2e-4)
+        h = rng.uniform(10.0, 60.0)
+        upd = {"H": [h] * 4, "Gamma_r": _log_uniform(rng, 5e-5, 1e-3), "k1": rng.uniform(1.0, 10.0)}
+        upd["k2"] = upd["k1"]
+        unc = unc.model_copy(update={"scale": rng.uniform(0.5, 1.5)})
+        at = float(rng.uniform(1.0, 8.0))
+        if rng.uniform() < 0.5:
+            change = {"kind": "kick", "impulse": rng.uniform(1.0, 30.0), "direction": rng.uniform(-180.0, 180.0)}
+        else:
+            change = {"kind": "noise", "pose": rng.uniform(0.0, 0.003), "omega": rng.uniform(0.0, 0.3), "seed": 7}
+        dist = [{"at": at, "disturbance": change}]
+        what = (
+            f"H={h:.3g} Γr={upd['Gamma_r']:.2g} k={upd['k1']:.2g} scale={unc.scale:.2f} {change['kind']} at {at:.2f} s"
+        )
+    else:
+        dt = _log_uniform(rng, 1e-4, 1e-3)
+        h = rng.uniform(0.1, 1.8) * Iw / dt
+        upd = {"H": [h] * 4, "Gamma_r": _log_uniform(rng, 2e-5, 2e-3)}
+        at = float(rng.uniform(0.5, 6.0))
+        change = {"kind": "scale", "factor": rng.uniform(1.0, 6.0), "ramp": float(rng.choice([0.0, 2.0]))}
+        dist = [{"at": at, "disturbance": change}]
+        what = f"H={h:.3g} Γr={upd['Gamma_r']:.2g} F×{change['factor']:.2f} at {at:.2f} s (ramp {change['ramp']:g})"
+    lane = lane.model_copy(update=upd)
+    sc = sc.model_copy(update={"dt": dt, "uncertainty": unc, "margin_rate": margin_rate})
+    data = {**cfg.model_dump(), "scenario": sc.model_dump(), "lanes": [lane.model_dump()], "disturbances": dist}
+    return RunConfig.model_validate(data), name, f"{family}: {lane.controller} dt={dt:.2g} {what}"
+
+
+def held_out(n_per_family: int, seed: int, margin_rate: float) -> list[tuple[RunConfig, str, str]]:
+    """``n_per_family`` random draws of every held-out family (``held_out_config``), seeded."""
+    rng = np.random.default_rng(seed)
+    return [held_out_config(f, rng, margin_rate) for f in HELD_OUT_FAMILIES for _ in range(n_per_family)]
 
 
 def _first(o: Outcome, alarm: np.ndarray | tuple) -> float | None:
@@ -157,12 +265,12 @@ def growth(o: Outcome, rho: np.ndarray) -> np.ndarray:
 
 
 def page_alarm(o: Outcome) -> np.ndarray:
-    """The page's alarm at each check: ``omr_core.margin.level`` is "unstable"."""
-    return np.array([mg.level(b, o.dt) == "unstable" for b in o.rho_bar], dtype=bool)
+    """The page's alarm at each check (``omr_core.margin.alarms``)."""
+    return mg.alarms(o.rho, o.rho_bar, o.dt)
 
 
 INDICATORS = {
-    f"page alarm: ln ρ̄ / dt > {RATE_LIMIT:g} /s": page_alarm,
+    "page alarm (margin.alarm_at)": page_alarm,
     "ρ > 1 at a check": lambda o: o.rho > 1.0 + UNIT_TOL,
     "ρ̄ > 1 at a check": lambda o: o.rho_bar > 1.0 + UNIT_TOL,
     "ρ > 1 or ρ_fast > 0.95 (old warning)": lambda o: (o.rho > 1.0 + UNIT_TOL) | (o.rho_fast > 0.95),
@@ -262,25 +370,89 @@ def cross_fit(outcomes: list[Outcome]) -> None:
         )
 
 
+def bars(outcomes: list[Outcome], label: str) -> None:
+    """The issue's bars for the page's alarm: divergences warned before they happen (and how many only at the first
+    check, i.e. from the settings alone), the median lead time, and false alarms on healthy lanes."""
+    warned, first_check, lead, false, lost = [], [], [], [], []
+    for o in outcomes:
+        first = _first(o, page_alarm(o))
+        if o.diverged:
+            hit = first is not None and first < o.t_div
+            warned.append(hit)
+            if hit:
+                lead.append(o.t_div - first)
+                first_check.append(first <= 1.5 * (o.t[0] if o.t.size else 0.0))
+        elif o.wild:
+            lost.append(first is not None)
+        else:
+            false.append(first is not None)
+    med = f"{statistics.median(lead):.3g} s" if lead else "-"
+    print(
+        f"  {label}: warned {share(warned)} of divergences (median lead {med}; "
+        f"{sum(first_check)} of the warned at the first check), false alarms on healthy lanes {share(false)}, "
+        f"alarms on bounded lanes that lost tracking {share(lost)}"
+    )
+
+
+def run_held_out(n: int, seed: int, rate: float, threads: int, listing: bool) -> None:
+    """Run and score the held-out set."""
+    draws = held_out(n, seed, rate)
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        outcomes = list(pool.map(lambda d: run_config(*d), draws))
+    wall = time.perf_counter() - t0
+    div = sum(o.diverged for o in outcomes)
+    print(
+        f"\nheld-out set: {len(outcomes)} random runs (seed {seed}, {n} per family: {', '.join(HELD_OUT_FAMILIES)}), "
+        f"{div} diverge; margin checks at {rate:g} Hz, {wall:.0f} s wall"
+    )
+    bars(outcomes, "all held-out runs")
+    for fam in HELD_OUT_FAMILIES:
+        bars([o for o in outcomes if o.label.startswith(fam)], fam)
+    if listing:
+        for o in outcomes:
+            first = _first(o, page_alarm(o))
+            missed = o.diverged and not (first is not None and first < o.t_div)
+            raised = not o.diverged and not o.wild and first is not None
+            if missed or raised:
+                print(
+                    f"    {'missed' if missed else 'raised'}: {o.eq} {o.label}: t_div={o.t_div}, first alarm {first}, "
+                    f"max ρ {o.rho.max() if o.rho.size else math.nan:.4g}, "
+                    f"max ln ρ̄ per step {np.log(o.rho_bar).max() if o.rho_bar.size else math.nan:.3g}"
+                )
+
+
 def main() -> None:
-    """Run the grid and print the skill."""
+    """Run the grid and the held-out set and print the skill."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--margin-rate", type=float, default=None, help="checks per simulated second (default: config)")
     ap.add_argument("--quick", action="store_true", help="a 2-point smoke run")
     ap.add_argument("--list", action="store_true", help="list the runs the page's alarm missed or raised on")
+    ap.add_argument("--set", choices=("grid", "held-out", "both"), default="both")
+    ap.add_argument("--held-out-n", type=int, default=20, help="held-out runs per family")
+    ap.add_argument("--seed", type=int, default=2023)
     args = ap.parse_args()
     rate = args.margin_rate if args.margin_rate is not None else get_preset(PRESETS["(28)"]).scenario.margin_rate
     points = list(itertools.product(PRESETS, *GRID.values()))
     if args.quick:
         points = [("(28)", 20.0, 2e-4, 1e-4, 1.0), ("(28)", 99.0, 2e-4, 1e-4, 1.0)]
-    t0 = time.perf_counter()
     run_one(points[0], rate)  # compile or load the kernels first
-    with ThreadPoolExecutor(args.threads) as pool:
+    if args.set in ("grid", "both"):
+        run_grid(points, rate, args.threads, args.list)
+    if args.set in ("held-out", "both"):
+        run_held_out(2 if args.quick else args.held_out_n, args.seed, rate, args.threads, args.list)
+
+
+def run_grid(points: list[tuple], rate: float, threads: int, listing: bool) -> None:
+    """Run and score the grid the alarm's limits were set on."""
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
         outcomes = list(pool.map(lambda p: run_one(p, rate), points))
     wall = time.perf_counter() - t0
     print(f"grid: {len(points)} runs (eqs. (28), (30) × {' × '.join(f'{k} {v}' for k, v in GRID.items())})")
-    print(f"margin checks at {rate:g} Hz, {args.threads} threads, {wall:.0f} s wall")
+    print(f"margin checks at {rate:g} Hz, {threads} threads, {wall:.0f} s wall")
+    bars(outcomes, "grid")
     report(outcomes, "all runs")
     below = sum(o.ratios_ok for o in outcomes)
     print(f"runs with both explicit-Euler ratios below their limits: {below}/{len(outcomes)}")
@@ -288,7 +460,7 @@ def main() -> None:
         report([o for o in outcomes if o.eq == eq], f"eq. {eq}")
     separation(outcomes)
     cross_fit(outcomes)
-    if args.list:
+    if listing:
         alarm = next(iter(INDICATORS.values()))
         for o in outcomes:
             first = _first(o, alarm(o))

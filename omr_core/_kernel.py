@@ -70,7 +70,7 @@ N_ACC = 22
 N_COL = N_SIG + N_ACC
 
 # Status bits returned by the kernel.
-ST_DIVERGED, ST_RULES_FULL = 1, 2
+ST_DIVERGED, ST_RULES_FULL, ST_BORN = 1, 2, 4  # ST_BORN: the call returned right after a rule birth
 
 # Sane bounds: beyond these a lane has diverged even if its numbers are still finite.
 OMEGA_BOUND = 1.0e5  # [rad/s]
@@ -209,7 +209,9 @@ def advance_lane(
     A sample row goes to ``samp_out`` at every step k with ``k % decim == 0``; ``decim = 0`` records none (the
     accumulators' maxima then run over every step since the lane started). Returns ``(steps_done,
     samples_written, status_bits)``; on divergence the state is left at its last sane value and ``steps_done``
-    counts the steps before it.
+    counts the steps before it. A step in which Algorithm 1 grew a rule is the call's last (``ST_BORN`` set), so
+    that the caller can check the margin where the network changed; the caller goes on from there, and the run
+    is the same step for step.
 
     ``scen`` and ``M_inv`` are the lane's plant (:mod:`~omr_core.disturbances`); ``M`` and ``D_omega`` are the
     controller's nominal model. ``noise`` holds one row per step (X, Y, θ, ω1..ω4) added to the state the
@@ -263,6 +265,7 @@ def advance_lane(
             omega_dot_d[i] = 0.0 if k == 0 else (omega_d[i] - omega_d_prev[i]) / dt
             omega_d_prev[i] = omega_d[i]
         sliding_surface(omega_d, omega_m, s)  # step 4
+        rules_before = n_rules[0] + n_rules[1] + n_rules[2] + n_rules[3]
         if sofnn:  # step 5: Algorithm 1 per wheel
             for i in range(4):
                 F_hat[i], _, full = sofnn_output(
@@ -328,4 +331,6 @@ def advance_lane(
             for i in range(4):
                 adapt(i, s[i], lp[LP_GAMMA_DT], theta, acc_idx, acc_zeta, acc_n)
         qw_out[j, :] = state
+        if n_rules[0] + n_rules[1] + n_rules[2] + n_rules[3] != rules_before:
+            return j + 1, n_samp, status | ST_BORN
     return n, n_samp, status

@@ -31,7 +31,7 @@ from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix, stability_ratios
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
-from .margin import ADVICE, Margin, MarginSeries, advance_checked, margin_at, step_limit
+from .margin import ADVICE, LOOK_AHEAD, Margin, MarginSeries, advance_checked, margin_at, step_limit
 from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
 from .recorder import Recorder
@@ -383,11 +383,21 @@ class Simulation(Disturbed):
         series = lane.margin
         s = series.summary()
         if series.first_alarm is not None:
+            if series.alarm_escape:
+                why = (
+                    f"a rule born there started an escape (a copy of the lane run {LOOK_AHEAD * 1000:g} ms ahead "
+                    "diverged)"
+                )
+            else:
+                rate = "∞" if s["max_rate"] is None else f"{s['max_rate']:.3g}"
+                why = (
+                    f"its envelope ρ̄ (the one-step margin over the phase of F) grew a perturbation faster than "
+                    f"{step_limit(self.dt) / self.dt:.3g}/s (up to {rate}/s)"
+                )
             return (
-                f"the stability margin warned at t = {series.first_alarm:.4f} s: its envelope ρ̄ (the one-step "
-                f"margin over the phase of F) grew a perturbation faster than {step_limit(self.dt) / self.dt:.3g}/s "
-                f"(up to {s['max_rate']:.3g}/s), dominated by the {series.alarm_term} ({ADVICE[series.alarm_term]}); "
-                f"ρ reached {series.max_rho:.3g}; at the last sane state ρ = {last.rho:.3g} ({last.term})"
+                f"the stability margin warned at t = {series.first_alarm:.4f} s: {why}, dominated by the "
+                f"{series.alarm_term} ({ADVICE[series.alarm_term]}); ρ reached {series.max_rho:.3g}; at the last "
+                f"sane state ρ = {last.rho:.3g} ({last.term})"
             )
         if series.n == 0:
             checked = "was not checked before (margin_rate = 0 or too early)"

@@ -66,6 +66,7 @@ from ._kernel import (
     LP_K1,
     LP_MT1,
     LP_SOFNN,
+    N_COL,
     SC_GYRO,
     SC_L,
     SC_MASS,
@@ -73,6 +74,7 @@ from ._kernel import (
     SC_R,
     SC_READING,
     SC_SCALE,
+    ST_BORN,
     ST_DIVERGED,
     advance_lane,
 )
@@ -96,6 +98,8 @@ FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a conti
 # :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
 MA_SCEN, MA_MINV, MA_STATE = 2, 3, 8
+BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
+LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
 ADVICE = {
@@ -361,15 +365,33 @@ def alarm_rho(dt: float) -> float:
     return math.exp(step_limit(dt))
 
 
-def level(rho_bar: float, dt: float) -> str:
-    """The page's level of a check from its envelope margin ρ̄ (module docstring).
+def _within(rho: float, dt: float) -> bool:
+    """Whether ln ρ is within :func:`step_limit` (False for a ρ that is not finite)."""
+    return rho > 0.0 and math.isfinite(rho) and math.log(rho) <= step_limit(dt)
 
-    ``unstable`` (the alarm) if ln ρ̄ > :func:`step_limit` or ρ̄ is not finite; ``warn`` if ρ̄ > 1 (a mode can
-    grow, slower than the alarm: a brief excursion usually passes); else ``ok``.
+
+def alarm_at(rho: float, rho_bar: float, bar_over_before: bool, dt: float) -> bool:
+    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous check.
+
+    ρ itself over :func:`step_limit`, ρ̄ more than ``BAR_IMMEDIATE`` times over it, or ρ̄ not finite (a rule
+    birth's look-ahead that escaped, or a state that is no longer finite) alarms at once. ρ̄ a little over the
+    limit with ρ below it means that only F's worst phase grows, mildly: a brief phase usually passes (F scale 3,
+    a step or a ramp to ×3 keep tracking), so it alarms when the previous check was over the limit too
+    (``bar_over_before``), i.e. when the worst phase has held for a check period.
     """
-    if not (rho_bar > 0.0 and math.log(rho_bar) <= step_limit(dt)):
-        return "unstable"
-    return "warn" if rho_bar > 1.0 + UNIT_TOL else "ok"
+    if not _within(rho, dt) or not math.isfinite(rho_bar) or math.log(rho_bar) > BAR_IMMEDIATE * step_limit(dt):
+        return True
+    return not _within(rho_bar, dt) and bar_over_before
+
+
+def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`alarm_at` at every check of a series (booleans)."""
+    out = np.zeros(rho.size, dtype=bool)
+    before = False
+    for i in range(rho.size):
+        out[i] = alarm_at(float(rho[i]), float(rho_bar[i]), before, dt)
+        before = not _within(float(rho_bar[i]), dt)
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -746,8 +768,26 @@ def _radius(lam):
 
 
 @njit(cache=True, nogil=True)
+def _overshoot_radius(lam):
+    """The largest |λ| among the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes, and its index.
+
+    (0, 0) if there is none.
+    """
+    j = -1
+    for i in range(lam.size):
+        if lam[i].real < 0.0 and (j < 0 or abs(lam[i]) > abs(lam[j])):
+            j = i
+    return (abs(lam[j]), j) if j >= 0 else (0.0, 0)
+
+
+@njit(cache=True, nogil=True)
 def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     r"""The live check on the whole reduced state: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄.
+
+    The envelope's corners count only the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes: a slope of
+    a bounded sinusoid that makes the effective gain H + ∂F/∂ω negative gives a real λ > 1 only while its phase
+    lasts, and the growth it drives moves ω and with it the phase (F stays bounded, eq. (27)), whereas the
+    overshoot of a too large effective gain grows whatever the phase. The current phase (ρ) counts every mode.
 
     The pose is included (the outer loop's modes leave the unit circle once k·dt nears 1), and the plant is the
     lane's as it is now (``scen`` and ``M_inv``, after every disturbance; the ``plant change`` term of
@@ -812,7 +852,7 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
             lam_c, ok_c = eigenvalues(Jc)
             if not ok_c:
                 return rho, rho_fast, math.nan, T_INNER, False
-            r_c, j_c = _radius(lam_c)
+            r_c, j_c = _overshoot_radius(lam_c)
             if r_c > rho_bar:
                 rho_bar, J_bar, d_bar, lam_bar = r_c, Jc, dc, lam_c[j_c]
     c = _contributions(J_bar, d_bar, lam_bar)
@@ -890,7 +930,8 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     noise : ndarray, shape (n, 7) or (0, 7)
         ``advance_lane``'s sensor noise rows of the n steps (none: exact measurements).
     checks : ndarray, shape (m, 5)
-        Receives the checks; room for every check of the n steps.
+        Receives the checks, the regular ones and one after every step that grew a rule; when it is full the call
+        returns early (``pending`` False) and the caller, having read the rows, calls again from ``k0 + steps``.
     qw_out, samp_out : ndarray
         As for ``advance_lane``.
 
@@ -907,6 +948,10 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     steps, n_samp, bits, m = 0, 0, 0, 0
     scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
     while steps < n and not bits & ST_DIVERGED:
+        if (
+            every > 0 and m + 2 > checks.shape[0]
+        ):  # no room for a check and a birth check: the caller drains and calls again
+            return steps, n_samp, bits, m, False
         k = k0 + steps
         if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
             terms, keep = jacobian_terms(k * dt, dt, *margin)
@@ -920,7 +965,62 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
             seg = min(seg, every - (k - 1) % every if k > 0 else 1)
         done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
+        if every > 0 and b & ST_BORN and not b & ST_DIVERGED:
+            k = k0 + steps  # the step after the birth: the network as Alg. 1 just changed it
+            terms, keep = jacobian_terms(k * dt, dt, *margin)
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
+            escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel)
+            if escapes:
+                rho_bar, term = math.inf, esc_term
+            if ok or escapes:
+                checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
+                m += 1
     return steps, n_samp, bits, m, False
+
+
+@njit(cache=True, nogil=True)
+def escape_ahead(k, n, kernel):
+    """Whether the lane escapes within n steps of step k: a copy of it stepped by ``advance_lane`` (rules may grow).
+
+    The check at a rule birth. A new rule takes part of the normalised weight (eq. (11)), so F̂ jumps in one step;
+    where F steepens with ω (reading C's 4ω3²) the jump can start a finite-time escape that no linearisation at
+    the frozen rules sees. The copy runs without sensor noise and records nothing; the lane is not touched.
+
+    Parameters
+    ----------
+    k, n : int
+        The step the copy starts from and how many steps it runs at most.
+    kernel : tuple
+        ``advance_lane``'s arguments from ``dt`` to ``acc_n``, as :func:`advance_checked` has them.
+
+    Returns
+    -------
+    escapes : bool
+        True if the copy diverged (the engine's definition) within the n steps.
+    term : int
+        Index in ``TERMS`` of the term that dominated the copy's last sane state (``T_INNER`` if not escaping).
+    """
+    (dt, _, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, state, wd_prev, tau_prev, acc) = kernel[:14]
+    centres, widths, theta, rule_id, born, n_rules, sigma_max, acc_idx, acc_zeta, acc_n = kernel[14:]
+    st, wd, tp, ac = state.copy(), wd_prev.copy(), tau_prev.copy(), acc.copy()
+    c, w, th, rid, bo, nr = centres.copy(), widths.copy(), theta.copy(), rule_id.copy(), born.copy(), n_rules.copy()
+    sm, ai, az, an = sigma_max.copy(), acc_idx.copy(), acc_zeta.copy(), acc_n.copy()
+    qw = np.empty((n, 7))
+    no_rows = np.empty((0, N_COL))
+    no_noise = np.empty((0, 7))
+    done = 0
+    while done < n:
+        d, _, b = advance_lane(
+            k + done, n - done, dt, 0, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, st, wd, tp, ac,
+            c, w, th, rid, bo, nr, sm, ai, az, an, no_noise, qw[done:], no_rows,
+        )  # fmt: skip
+        done += d
+        if b & ST_DIVERGED:
+            t = (k + done) * dt
+            terms, keep = jacobian_terms(t, dt, traj, plan, scen, M_inv, M, D_omega, J_plus, lp, st, c, w, th, nr)
+            _, _, _, term, _ = envelope_numbers(terms, keep, t, dt, M_inv, scen, st[3:7])
+            return True, term
+    return False, T_INNER
 
 
 def margin_at(t: float, dt: float, *margin: np.ndarray) -> Margin:
@@ -971,6 +1071,9 @@ class MarginSeries:
         self.max_bar = -math.inf
         self.first_alarm_step = -1
         self.alarm_term = ""
+        self.alarm_escape = False  # the first alarm was a rule birth's look-ahead escaping (ρ̄ = ∞, ρ finite)
+        self._bar_over = False  # the previous check's ρ̄ was over the limit
+        self._level = "ok"
 
     def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
         """Record one check at ``step``: ρ, ρ_fast, ρ̄ and the index in ``TERMS`` of the term of ρ̄."""
@@ -987,13 +1090,20 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        if self.first_alarm_step < 0 and level(rho_bar, self.dt) == "unstable":
+        alarm = alarm_at(rho, rho_bar, self._bar_over, self.dt)
+        self._bar_over = not _within(rho_bar, self.dt)
+        if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
+            self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)
+        self._level = "unstable" if alarm else ("warn" if rho_bar > 1.0 + UNIT_TOL else "ok")
 
     @property
     def level(self) -> str | None:
-        """The level (:func:`level`) of the latest check, None before the first."""
-        return level(float(self._bar[self.n - 1]), self.dt) if self.n else None
+        """The level of the latest check, None before the first.
+
+        ``unstable`` where :func:`alarm_at` alarms, ``warn`` where ρ̄ > 1, else ``ok``.
+        """
+        return self._level if self.n else None
 
     @property
     def first_above(self) -> float | None:
@@ -1002,7 +1112,7 @@ class MarginSeries:
 
     @property
     def first_alarm(self) -> float | None:
-        """Time of the first alarm, ln ρ̄ / dt > ``RATE_LIMIT`` [s], or None."""
+        """Time of the first alarm (:func:`alarm_at`) [s], or None."""
         return None if self.first_alarm_step < 0 else self.first_alarm_step * self.dt
 
     def since(self, start: int) -> dict[str, list]:

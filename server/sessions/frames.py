@@ -176,8 +176,9 @@ def history(cols: dict[str, np.ndarray], t_now: float, window: float, max_points
 def margin_dict(series: Any, checks: dict[str, list]) -> dict[str, Any]:
     """A lane's ``margin`` entry in a frame or snapshot: checks (columns), latest level, the alarm, the summary.
 
-    ``level`` is that of the latest check (``omr_core.margin.level``): ``unstable`` (the alarm: ln ρ̄ / dt above
-    ``rate_limit``, i.e. ρ̄ above ``alarm``), ``warn`` (ρ̄ > 1, slower) or ``ok``; ``null`` before the first check.
+    ``level`` is that of the latest check (``MarginSeries.level``): ``unstable`` (the alarm,
+    ``omr_core.margin.alarm_at``: ρ above ``alarm``, ρ̄ above it at two checks in a row, or a rule birth that
+    starts an escape), ``warn`` (ρ̄ > 1) or ``ok``; ``null`` before the first check.
     """
     alarm = {"alarm": alarm_rho(series.dt), "rate_limit": step_limit(series.dt) / series.dt}
     return clean({**checks, "level": series.level, **alarm, **series.summary()})

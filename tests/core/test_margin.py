@@ -228,10 +228,12 @@ def test_defaults_stay_below_one_on_eq_28():
     for lane in range(2):
         s = sim.margin_summary(lane)
         assert sim.lanes[lane].status == "finished"
-        assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every))
+        births = {b for wheel in sim.rule_bases(lane) for b in wheel["born"]}  # one check after each birth step
+        assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every)) + len(births)
         assert s["first_above_1"] is None and s["max"] < 1.0
         assert s["first_alarm"] is None and s["max_rate"] < mg.RATE_LIMIT
-        assert mg.level(sim.margins(lane)["rho_bar"].max(), sim.dt) != "unstable"
+        m = sim.margins(lane)
+        assert not mg.alarms(m["rho"], m["rho_bar"], sim.dt).any()
 
 
 def test_h99_exceeds_one_before_it_diverges_on_eq_28():
@@ -260,7 +262,8 @@ def test_margin_checks_do_not_change_the_run():
 
 
 def test_checks_sit_at_fixed_steps_whatever_the_chunking():
-    """Checks before steps 1 + m·margin_every, identical when the run is advanced in odd chunks."""
+    """Checks before steps 1 + m·margin_every and after every step that grew a rule, identical when the run is
+    advanced in odd chunks."""
     a = run(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
     b = Simulation(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
     for n in (1, 7, 333, 50, 4609, 1):
@@ -270,18 +273,30 @@ def test_checks_sit_at_fixed_steps_whatever_the_chunking():
         ma, mb = a.margins(lane), b.margins(lane)
         np.testing.assert_array_equal(ma["t"], mb["t"])
         np.testing.assert_array_equal(ma["rho"], mb["rho"])
-        np.testing.assert_allclose(ma["t"], (1 + a.margin_every * np.arange(ma["t"].size)) * a.dt)
+        regular = list(range(1, a.total_steps, a.margin_every))
+        after_births = [b + 1 for b in {b for wheel in a.rule_bases(lane) for b in wheel["born"]}]
+        np.testing.assert_allclose(ma["t"], np.array(sorted(regular + after_births)) * a.dt)
 
 
-def test_level_thresholds():
-    """unstable (the alarm) when ln ρ̄ / dt exceeds RATE_LIMIT or ρ̄ is not finite, warn for ρ̄ > 1 below it."""
-    dt = 1e-4
-    assert mg.level(0.99, dt) == "ok" and mg.level(1.0, dt) == "ok"
-    assert mg.level(1.0 + 1e-6, dt) == "warn"
-    assert mg.level(mg.alarm_rho(dt) * (1 - 1e-9), dt) == "warn"
-    assert mg.level(mg.alarm_rho(dt) * (1 + 1e-9), dt) == "unstable"
-    assert mg.level(math.inf, dt) == "unstable" and mg.level(math.nan, dt) == "unstable"
-    assert mg.growth_rate(math.exp(0.02), dt) == pytest.approx(200.0)
+def test_alarm_thresholds_per_step():
+    """The alarm: ρ over the per-step limit, or ρ̄ not finite, at once; ρ̄ alone over it only on a second check in a
+    row (F's worst phase held); the limit is ln ρ̄ ≤ min(0.03, 300·dt) per step."""
+    for dt in (5e-5, 1e-4, 2.5e-3):
+        lim = mg.alarm_rho(dt)
+        assert math.log(lim) == pytest.approx(min(0.03, 300.0 * dt))
+        assert not mg.alarm_at(lim * (1 - 1e-9), lim * (1 - 1e-9), True, dt)
+        assert mg.alarm_at(lim * (1 + 1e-9), lim * (1 + 1e-9), False, dt)  # the current phase grows: at once
+        assert not mg.alarm_at(0.99, lim * (1 + 1e-9), False, dt)  # only the worst phase, first check: not yet
+        assert mg.alarm_at(0.99, lim * (1 + 1e-9), True, dt)  # ... held for a second check: alarm
+        assert mg.alarm_at(0.99, math.inf, False, dt) and mg.alarm_at(math.nan, 0.99, False, dt)
+        big = math.exp(3.01 * math.log(lim))  # ρ̄ far over the limit: at once
+        assert mg.alarm_at(0.99, big, False, dt) and not mg.alarm_at(0.99, math.exp(2.9 * math.log(lim)), False, dt)
+    # at dt = 2.5e-3 a fixed 300/s would have needed ρ̄ > 2.1 per step; per step it is 3 %
+    assert mg.alarm_rho(2.5e-3) == pytest.approx(math.exp(0.03))
+    np.testing.assert_array_equal(
+        mg.alarms(np.array([0.9, 0.9, 0.9, 1.2]), np.array([1.05, 1.05, 0.9, 1.2]), 1e-4), [False, True, False, True]
+    )
+    assert mg.growth_rate(math.exp(0.02), 1e-4) == pytest.approx(200.0)
 
 
 def test_run_file_records_the_margin_and_reads_files_without_it():
@@ -303,7 +318,7 @@ def test_run_file_records_the_margin_and_reads_files_without_it():
 
 def independent_envelope(sim, lane, J_red):
     """ρ and ρ̄ by numpy from a finite-difference Jacobian of the whole reduced state (pose first, then ω) and
-    eq. (29)'s slopes by hand."""
+    eq. (29)'s slopes by hand; at the envelope's corners only the eigenvalues with Re λ < 0 count."""
     L = sim.lanes[lane]
     w1, w2 = L.state[3], L.state[4]
     scale, t = sim.config.scenario.uncertainty.scale, sim.time
@@ -314,7 +329,8 @@ def independent_envelope(sim, lane, J_red):
         Jc = J_red.copy()
         for w in range(2):
             Jc[w0 : w0 + 4, w0 + w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
-        radii.append(np.abs(np.linalg.eigvals(Jc)).max())
+        lam = np.linalg.eigvals(Jc)
+        radii.append(np.abs(lam[lam.real < 0]).max(initial=0.0))  # the corners count the overshoot modes only
     return radii[0], max(radii)
 
 
@@ -393,3 +409,31 @@ def test_the_lapack_fallback_records_the_full_margin_without_envelope():
     assert lane.margin.n == n + 1 and m["t"][-1] == pytest.approx(sim.time)
     assert m["rho"][-1] == pytest.approx(full.rho, rel=1e-6) and m["rho_bar"][-1] == m["rho"][-1]
     assert mg.TERMS[m["term"][-1]] == full.term
+
+
+def test_a_rule_birth_that_starts_an_escape_is_warned_before_the_divergence():
+    """Reading C on eq. (28), defaults otherwise: a rule born mid-run takes half the normalised weight, F̂ drops,
+    and with F3 = 4ω3² the lane escapes within milliseconds. No frozen-rule linearisation sees it; the check after
+    the birth runs a copy of the lane ahead (margin.LOOK_AHEAD) and warns at the birth, before the divergence."""
+    cfg = get_preset("fig8_figure_eight")
+    unc = cfg.scenario.uncertainty.model_copy(update={"reading": "C"})
+    sofnn = [lane for lane in cfg.lanes if lane.controller == "sofnn_smc"]
+    cfg = cfg.model_copy(
+        update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc, "horizon": 8.0}), "lanes": sofnn}
+    )
+    sim = run(cfg)
+    lane = sim.lanes[0]
+    assert lane.status == "diverged"
+    t_div = lane.kernel_steps * sim.dt
+    assert t_div > 1.0, "a mid-run escape, not a start-up one"
+    series = lane.margin
+    assert series.alarm_escape and series.first_alarm is not None and series.first_alarm < t_div
+    births = {b for wheel in sim.rule_bases(0) for b in wheel["born"]}
+    assert round(series.first_alarm / sim.dt) - 1 in births  # the alarm is the check right after a birth
+    m = sim.margins(0)
+    at = np.flatnonzero(np.round(m["t"] / sim.dt) == series.first_alarm_step)
+    assert at.size and math.isinf(m["rho_bar"][at[0]])
+    assert "a rule born there started an escape" in lane.reason
+    # the regular checks alone (no birth checks: the series without the rows after births) saw no alarm before it
+    regular = np.isin(np.round(m["t"] / sim.dt).astype(int), list(range(1, sim.total_steps, sim.margin_every)))
+    assert not mg.alarms(m["rho"][regular], m["rho_bar"][regular], sim.dt)[m["t"][regular] < t_div].any()
