@@ -37,9 +37,12 @@ the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
 The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
-the eigenvalues of the whole reduced state, the pose included: taken alone the outer loop's modes are 1 − dt·k,
-but coupled to the inner loop through ω_d they leave the unit circle once k·dt nears 1 (k = 500 at dt = 2e-3
-gives ρ ≈ 1.4). At healthy states the slow pose modes set ρ just below 1; ``rho_fast`` reports the fast ones. The
+the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥ ``POSE_KDT`` = 0.01: taken
+alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d they leave the unit circle
+once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples to the ω and α block at
+O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py checks on generated states
+that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every step that grew a
+rule (:func:`advance_checked`), where the network changes. The
 plant is the lane's as it is now: after a disturbance its M⁻¹ and friction are the plant's and the difference from
 the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
 over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
@@ -97,7 +100,8 @@ STEP_LIMIT = 0.03  # [-] the alarm at coarse dt: ln ρ̄ > 0.03 per step (3 % gr
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
 # :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
-MA_SCEN, MA_MINV, MA_STATE = 2, 3, 8
+MA_SCEN, MA_MINV, MA_LP, MA_STATE = 2, 3, 7, 8
+POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
 BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
@@ -758,6 +762,31 @@ def margin_numbers(terms, keep):
 
 
 @njit(cache=True, nogil=True)
+def _fast_block(terms, keep):
+    """The increments and J = I + Σ_t ΔJ_t over the existing ω and α entries (the fast block; :func:`_restrict`)."""
+    idx = np.empty(8, dtype=np.int64)
+    n = 0
+    for e in range(X_OMEGA, X_OMEGA + 4):
+        idx[n] = e
+        n += 1
+    for e in range(X_ALPHA, X_ALPHA + 4):
+        if keep[e]:
+            idx[n] = e
+            n += 1
+    return _restrict(terms, idx, n)
+
+
+def pose_counts(dt: float, lp: np.ndarray) -> bool:
+    """Whether the live check takes the pose too: dt·max(k1, k2, k3) ≥ ``POSE_KDT`` (:func:`envelope_numbers`)."""
+    return dt * float(np.max(lp[LP_K1 : LP_K1 + 3])) >= POSE_KDT
+
+
+@njit(cache=True, nogil=True)
+def _pose_counts(dt, lp):
+    return dt * max(lp[LP_K1], lp[LP_K1 + 1], lp[LP_K1 + 2]) >= POSE_KDT
+
+
+@njit(cache=True, nogil=True)
 def _radius(lam):
     """The largest |λ| and its index."""
     j = 0
@@ -781,7 +810,7 @@ def _overshoot_radius(lam):
 
 
 @njit(cache=True, nogil=True)
-def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
+def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
     r"""The live check on the whole reduced state: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄.
 
     The envelope's corners count only the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes: a slope of
@@ -789,7 +818,9 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     lasts, and the growth it drives moves ω and with it the phase (F stays bounded, eq. (27)), whereas the
     overshoot of a too large effective gain grows whatever the phase. The current phase (ρ) counts every mode.
 
-    The pose is included (the outer loop's modes leave the unit circle once k·dt nears 1), and the plant is the
+    The pose is included where it can matter, ``pose`` (:func:`pose_counts`: dt·max k ≥ ``POSE_KDT``; the outer
+    loop's modes leave the unit circle once k·dt nears 1), else the block of ω and α (below that the pose couples
+    to it at O(dt·k) < 1 %, tests/core/test_margin.py); the plant is the
     lane's as it is now (``scen`` and ``M_inv``, after every disturbance; the ``plant change`` term of
     :func:`jacobian_terms`). ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids
     (readings A and C, whose phases 10t and 5t sweep the slopes of wheels 1 and 2 within a second; reading B's
@@ -815,6 +846,10 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
         Scenario scalars (``_kernel.SC_*``).
     omega : ndarray, shape (4,)
         Wheel speeds [rad/s].
+    pose : bool
+        Take the whole reduced state (True) or the block of ω and α.
+    corners : bool
+        Add the envelope's corners (False: ρ̄ = ρ, the check after a rule birth).
 
     Returns
     -------
@@ -824,13 +859,14 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     ok : bool
         False if J is not finite or an eigenvalue iteration failed (the numbers are then ∞ or NaN).
     """
-    d, J = _reduced(terms, keep)
+    d, J = _reduced(terms, keep) if pose else _fast_block(terms, keep)
+    w0 = X_OMEGA if pose else 0  # where the ω entries sit in J
     if not np.isfinite(J).all():
         return math.inf, math.inf, math.inf, T_INNER, False
     reading = int(scen[SC_READING])
     dF = np.empty(4)
     uncertainty_slope(omega, t, reading, scen[SC_SCALE], dF)
-    amp = SINE_SLOPE * abs(scen[SC_SCALE]) if reading in (READING_A, READING_C) else 0.0
+    amp = SINE_SLOPE * abs(scen[SC_SCALE]) if corners and reading in (READING_A, READING_C) else 0.0
     lam, ok = eigenvalues(J)
     if not ok:
         return math.nan, math.nan, math.nan, T_INNER, False
@@ -847,8 +883,8 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
             for w in range(2):
                 for r in range(4):
                     inc = dt * M_inv[r, w] * (dF[w] - c * amp)
-                    Jc[X_OMEGA + r, X_OMEGA + w] += inc
-                    dc[T_F, X_OMEGA + r, X_OMEGA + w] += inc
+                    Jc[w0 + r, w0 + w] += inc
+                    dc[T_F, w0 + r, w0 + w] += inc
             lam_c, ok_c = eigenvalues(Jc)
             if not ok_c:
                 return rho, rho_fast, math.nan, T_INNER, False
@@ -901,7 +937,8 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
     """
     t, dt, margin = args[0], args[1], args[2:]
     terms, keep = jacobian_terms(*args)
-    return envelope_numbers(terms, keep, t, dt, margin[MA_MINV], margin[MA_SCEN], margin[MA_STATE][3:7])
+    pose = pose_counts(dt, margin[MA_LP])
+    return envelope_numbers(terms, keep, t, dt, margin[MA_MINV], margin[MA_SCEN], margin[MA_STATE][3:7], pose, True)
 
 
 @njit(cache=True, nogil=True)
@@ -947,6 +984,8 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     """
     steps, n_samp, bits, m = 0, 0, 0, 0
     scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
+    pose = _pose_counts(dt, margin[MA_LP])
+    look = int(scen[SC_READING]) == READING_C  # where F steepens with ω, a birth's jump of F̂ can start an escape
     while steps < n and not bits & ST_DIVERGED:
         if (
             every > 0 and m + 2 > checks.shape[0]
@@ -955,7 +994,9 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         k = k0 + steps
         if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
             terms, keep = jacobian_terms(k * dt, dt, *margin)
-            rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(
+                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, True
+            )
             if not ok and math.isnan(rho_bar):
                 return steps, n_samp, bits, m, True
             checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
@@ -968,8 +1009,10 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         if every > 0 and b & ST_BORN and not b & ST_DIVERGED:
             k = k0 + steps  # the step after the birth: the network as Alg. 1 just changed it
             terms, keep = jacobian_terms(k * dt, dt, *margin)
-            rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
-            escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel)
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(
+                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, False
+            )
+            escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel) if look else (False, T_INNER)
             if escapes:
                 rho_bar, term = math.inf, esc_term
             if ok or escapes:
@@ -984,7 +1027,9 @@ def escape_ahead(k, n, kernel):
 
     The check at a rule birth. A new rule takes part of the normalised weight (eq. (11)), so F̂ jumps in one step;
     where F steepens with ω (reading C's 4ω3²) the jump can start a finite-time escape that no linearisation at
-    the frozen rules sees. The copy runs without sensor noise and records nothing; the lane is not touched.
+    the frozen rules sees, so :func:`advance_checked` runs it under reading C (under A and B, F's slopes are
+    bounded and the jump's transient is what the check's ρ sees). The copy runs without sensor noise and records
+    nothing; the lane is not touched.
 
     Parameters
     ----------
@@ -1018,7 +1063,7 @@ def escape_ahead(k, n, kernel):
         if b & ST_DIVERGED:
             t = (k + done) * dt
             terms, keep = jacobian_terms(t, dt, traj, plan, scen, M_inv, M, D_omega, J_plus, lp, st, c, w, th, nr)
-            _, _, _, term, _ = envelope_numbers(terms, keep, t, dt, M_inv, scen, st[3:7])
+            _, _, _, term, _ = envelope_numbers(terms, keep, t, dt, M_inv, scen, st[3:7], True, False)
             return True, term
     return False, T_INNER
 

@@ -316,15 +316,21 @@ def test_run_file_records_the_margin_and_reads_files_without_it():
     assert old.lanes[0].margin.t == [] and old.lanes[0].margin.first_above_1 is None
 
 
-def independent_envelope(sim, lane, J_red):
-    """ρ and ρ̄ by numpy from a finite-difference Jacobian of the whole reduced state (pose first, then ω) and
-    eq. (29)'s slopes by hand; at the envelope's corners only the eigenvalues with Re λ < 0 count."""
+def fast_block_of(J_red, keep):
+    """The (ω, α) rows and columns of a reduced Jacobian (the entries ``keep`` marks, in state order)."""
+    idx = np.flatnonzero(keep)
+    fast = [a for a, e in enumerate(idx) if mg.X_OMEGA <= e < mg.X_PREV or e >= mg.X_ALPHA]
+    return J_red[np.ix_(fast, fast)]
+
+
+def independent_envelope(sim, lane, J_red, w0):
+    """ρ and ρ̄ by numpy from a finite-difference Jacobian (its ω entries from ``w0``) and eq. (29)'s slopes by
+    hand; at the envelope's corners only the eigenvalues with Re λ < 0 count."""
     L = sim.lanes[lane]
     w1, w2 = L.state[3], L.state[4]
     scale, t = sim.config.scenario.uncertainty.scale, sim.time
     dF = np.array([10 * math.cos(w1 + 10 * t), -10 * math.sin(w2 + 5 * t)]) * scale  # reading A
     radii = [np.abs(np.linalg.eigvals(J_red)).max()]
-    w0 = mg.X_OMEGA  # the ω entries follow the three pose entries
     for c in (-1.0, 1.0):
         Jc = J_red.copy()
         for w in range(2):
@@ -335,22 +341,28 @@ def independent_envelope(sim, lane, J_red):
 
 
 @pytest.mark.parametrize(
-    "name, lane, t, H",
+    "name, lane, t, H, k",
     [
-        ("fig12_large_figure_eight", 1, 3.0, 20.0),
-        ("fig8_figure_eight", 1, 1.0, 60.0),
-        ("fig8_figure_eight", 0, 0.5, 99.0),
+        ("fig12_large_figure_eight", 1, 3.0, 20.0, 3.0),
+        ("fig8_figure_eight", 1, 1.0, 60.0, 3.0),
+        ("fig8_figure_eight", 0, 0.5, 99.0, 3.0),
+        ("fig8_figure_eight", 1, 0.5, 20.0, 150.0),  # dt·k = 0.015: the pose counts
+        ("fig12_large_figure_eight", 0, 1.0, 20.0, 400.0),
     ],
 )
-def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H):
+def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H, k):
     """The engine's live check (ρ and ρ̄ on the whole reduced state, pose included) equals numpy's eigvals of central
     differences of _kernel.advance_lane, with the sinusoids' slopes set to ±10·scale for ρ̄."""
-    sim = mid_run(name, t=t, H=[H] * 4)
+    sim = mid_run(name, t=t, H=[H] * 4, k1=k, k2=k, k3=k)
     sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
     acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
     Lm, Cm = quotient_maps(acc, sofnn)
     J_red = Lm @ fd_jacobian(sim, lane, acc) @ Cm
-    rho_ref, bar_ref = independent_envelope(sim, lane, J_red)
+    assert mg.pose_counts(sim.dt, sim.lanes[lane].lp) == (sim.dt * k >= mg.POSE_KDT)
+    if not mg.pose_counts(sim.dt, sim.lanes[lane].lp):  # dt·k < POSE_KDT: the live check takes the ω, α block
+        _, keep = mg.jacobian_terms(*kernel_args(sim, lane))
+        J_red = fast_block_of(J_red, keep)
+    rho_ref, bar_ref = independent_envelope(sim, lane, J_red, 0 if J_red.shape[0] < 11 else mg.X_OMEGA)
     rho, rho_fast, rho_bar, term, ok = mg.margin_check(*kernel_args(sim, lane))
     assert ok and 0 <= term < len(mg.TERMS)
     assert rho == pytest.approx(rho_ref, rel=1e-5) and rho_bar == pytest.approx(bar_ref, rel=1e-5)
@@ -374,17 +386,19 @@ def test_the_engine_records_the_live_check_of_the_state_it_reached():
         assert m["term"][-1] == term
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(
     t=st.floats(0.2, 3.0),
     H=st.floats(10.0, 99.0),
     Gamma_r=st.sampled_from([2e-4, 2e-5, 7e-6]),
     scale=st.sampled_from([0.0, 0.5, 2.0]),
     lane=st.integers(0, 1),
+    k=st.sampled_from([0.0, 3.0, 30.0, 99.0, 100.0, 300.0]),
 )
-def test_envelope_properties(t, H, Gamma_r, scale, lane):
-    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); ρ is that of the whole reduced state."""
-    cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r)
+def test_envelope_properties(t, H, Gamma_r, scale, lane, k):
+    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); ρ is that of the whole reduced state where the pose counts
+    (dt·k ≥ POSE_KDT), and below that the whole state's exceeds max(1, the ω, α block's) by less than 1e-3."""
+    cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r, k1=k, k2=k, k3=k)
     unc = cfg.scenario.uncertainty.model_copy(update={"scale": scale})
     sim = Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc})}))
     sim.advance(int(round(t / sim.dt)))
@@ -395,7 +409,10 @@ def test_envelope_properties(t, H, Gamma_r, scale, lane):
     if scale == 0.0:
         assert rho_bar == rho
     full = np.abs(np.linalg.eigvals(mg.step_jacobian(*kernel_args(sim, lane)))).max()
-    assert rho == pytest.approx(full, rel=1e-6)
+    if mg.pose_counts(sim.dt, sim.lanes[lane].lp):
+        assert rho == pytest.approx(full, rel=1e-6)
+    else:  # the pose modes sit at 1 − dt·k ≤ 1; they cannot lift a growth past the block's
+        assert full - max(rho, 1.0) < 1e-3
 
 
 def test_the_lapack_fallback_records_the_full_margin_without_envelope():
