@@ -24,6 +24,8 @@ increment per term, J = I + Σ_t ΔJ_t, with the terms
 - ``F slope``: −dt M⁻¹ ∂F/∂ω (eq. (29), ``dynamics.uncertainty_slope``, plus the optional gyroscopic term);
 - ``F̂ slope``: +dt M⁻¹ ∂F̂/∂ω = dt M⁻¹ θᵀζ'(ω) (eq. (11));
 - ``adaptation``: the coupling of θ into ω and of s into θ (eq. (12)).
+- ``plant change``: where a disturbance has moved the plant's M and Dω away from the controller's nominal ones,
+  M_p⁻¹M − I on the feed-forward entries and dt·M_p⁻¹(Dω − Dω,p) on ω (eqs. (4) and (13)); zero otherwise.
 
 θ directions orthogonal to ζ(ω_k) leave F̂(ω_k) unchanged and are left unchanged by the step (eq. (12) only
 moves θ along ζ): they form an invariant subspace with eigenvalue exactly 1 (parameter drift, not growth). The
@@ -35,12 +37,18 @@ the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
 The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
-the eigenvalues of the fast block, the ω and α rows and columns: the outer loop's slow modes 1 − dt·k never
-exceed 1, and the pose couples to the block only at O(dt·k). It returns ρ of that block and the **envelope**
-ρ̄: the largest ρ over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their
-slopes (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The
-page warns (level ``unstable``) when ρ̄ grows a perturbation faster than ``RATE_LIMIT``: ln ρ̄ / dt > 300 s⁻¹
-(benchmarks/stability_skill.py measures how well that predicts).
+the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥ ``POSE_KDT`` = 0.01: taken
+alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d they leave the unit circle
+once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples to the ω and α block at
+O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py checks on generated states
+that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every step that grew a
+rule (:func:`advance_checked`), where the network changes. The
+plant is the lane's as it is now: after a disturbance its M⁻¹ and friction are the plant's and the difference from
+the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
+over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
+(``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The page warns
+(level ``unstable``) when ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step, or 300 s⁻¹ below
+dt = 1e-4; benchmarks/stability_skill.py measures how well that predicts).
 
 References
 ----------
@@ -61,31 +69,41 @@ from ._kernel import (
     LP_K1,
     LP_MT1,
     LP_SOFNN,
+    N_COL,
     SC_GYRO,
     SC_L,
     SC_MASS,
+    SC_MU,
     SC_R,
     SC_READING,
     SC_SCALE,
+    ST_BORN,
     ST_DIVERGED,
     advance_lane,
 )
 from .control import outer_loop, tracking_errors
-from .dynamics import READING_NONE, SINE_SLOPE, uncertainty_slope
+from .dynamics import READING_A, READING_C, SINE_SLOPE, uncertainty_slope
 from .fuzzy import membership
 from .kinematics import body_velocity, wheel_speeds
 from .preview import reference_point
 
-TERMS = ("outer loop", "inner gain", "F slope", "F̂ slope", "adaptation")
-T_OUTER, T_INNER, T_F, T_FHAT, T_ADAPT = range(5)
-N_TERMS = 5
+TERMS = ("outer loop", "inner gain", "F slope", "F̂ slope", "adaptation", "plant change")
+T_OUTER, T_INNER, T_F, T_FHAT, T_ADAPT, T_PLANT = range(6)
+N_TERMS = 6
 
 # Reduced state layout: pose, wheel speeds, previous ω_d, one α per wheel.
 X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
 N_X = 15
 
-RATE_LIMIT = 300.0  # [1/s] the alarm: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT (stability_skill.py)
+RATE_LIMIT = 300.0  # [1/s] the alarm at fine dt: ρ̄ grows a perturbation e-fold in less than 1/RATE_LIMIT
+STEP_LIMIT = 0.03  # [-] the alarm at coarse dt: ln ρ̄ > 0.03 per step (3 % growth per step; stability_skill.py)
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
+# :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
+# the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
+MA_SCEN, MA_MINV, MA_LP, MA_STATE = 2, 3, 7, 8
+POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
+BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
+LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
 ADVICE = {
@@ -94,6 +112,10 @@ ADVICE = {
     "F slope": "the uncertainty's slope ∂F/∂ω adds to H: lower the uncertainty scale, H or dt",
     "F̂ slope": "learned network too steep: lower γ = 1/Γr, i.e. raise Γr",
     "adaptation": "the coupled (s, θ) loop is too fast (dt·γ/h): raise Γr or lower dt",
+    "plant change": (
+        "a disturbance moved the plant (mass, friction) away from the controller's model: lower H or dt, "
+        "or undo the change"
+    ),
 }
 
 
@@ -165,7 +187,7 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
 
 
 @njit(cache=True, nogil=True)
-def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, widths, theta, n_rules):
+def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, state, centres, widths, theta, n_rules):
     """The increments ΔJ_t of the one-step Jacobian, J = I + Σ_t ΔJ_t, at the current state (module docstring).
 
     Parameters
@@ -175,7 +197,12 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
     dt : float
         Time step [s].
     traj, plan, scen, M_inv, J_plus, lp : ndarray
-        As passed to ``_kernel.advance_lane``.
+        As passed to ``_kernel.advance_lane``: ``scen`` and ``M_inv`` are the lane's plant as it is now, after every
+        disturbance (its M⁻¹, friction, F's reading and scale).
+    M_nom, D_nom : ndarray, shapes (4, 4) and (4,)
+        The controller's nominal M and Dω of eq. (13) (``advance_lane``'s ``M`` and ``D_omega``). Where the plant
+        differs, the ``plant change`` term holds the difference: the feed-forward M ω̇_d reaches ω through
+        M_p⁻¹M instead of the identity, and the friction through dt·M_p⁻¹(Dω − Dω,p).
     state : ndarray, shape (7,)
         Pose and wheel speeds. (The step is affine in ω_d,k−1, so its Jacobian does not depend on its value.)
     centres, widths, theta, n_rules : ndarray
@@ -183,8 +210,8 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
 
     Returns
     -------
-    terms : ndarray, shape (5, 15, 15)
-        ΔJ for outer loop, inner gain, F slope, F̂ slope, adaptation (``TERMS`` order).
+    terms : ndarray, shape (6, 15, 15)
+        ΔJ for outer loop, inner gain, F slope, F̂ slope, adaptation, plant change (``TERMS`` order).
     keep : ndarray, shape (15,), bool
         Which state entries exist (α_i only for SOFNN-SMC and a wheel with a firing rule).
     """
@@ -236,6 +263,18 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
         to[X_OMEGA + i, X_PREV + i] = -1.0
         to[X_PREV + i, X_Q : X_Q + 3] = dwd[i]
         to[X_PREV + i, X_PREV + i] = -1.0  # ω_d,k replaces ω_d,k−1: J_pp = 0
+    # plant change: ω' = ω + M_p⁻¹M (ω_d − ω_d,k−1) + dt M_p⁻¹ (Dω − Dω,p) ω + ..., eqs. (4) and (13) with the plant's
+    # M_p and Dω,p; zero while the plant is the controller's model
+    tp = terms[T_PLANT]
+    for r in range(4):
+        for i in range(4):
+            p_ri = -1.0 if r == i else 0.0
+            for j in range(4):
+                p_ri += M_inv[r, j] * M_nom[j, i]
+            for col in range(3):
+                tp[X_OMEGA + r, X_Q + col] += p_ri * dwd[i, col]
+            tp[X_OMEGA + r, X_PREV + i] -= p_ri
+            tp[X_OMEGA + r, X_OMEGA + i] += dt * M_inv[r, i] * (D_nom[i] - scen[SC_MU + i])
     # inner gain, F slope, F̂ slope: rows of ω through dt M⁻¹ (eq. (13) in eq. (4))
     H = lp[LP_H1 : LP_H1 + 4]
     dF = np.empty(4)
@@ -316,20 +355,47 @@ def growth_rate(rho_bar: float, dt: float) -> float:
     return math.log(rho_bar) / dt if rho_bar > 0.0 and math.isfinite(rho_bar) else math.inf
 
 
-def alarm_rho(dt: float) -> float:
-    """The ρ̄ at which the alarm fires for a time step dt: exp(``RATE_LIMIT`` · dt)."""
-    return math.exp(RATE_LIMIT * dt)
+def step_limit(dt: float) -> float:
+    """The alarm's limit on ln ρ̄ per step for a time step dt: min(``STEP_LIMIT``, ``RATE_LIMIT`` · dt).
 
-
-def level(rho_bar: float, dt: float) -> str:
-    """The page's level of a check from its envelope margin ρ̄ (module docstring).
-
-    ``unstable`` (the alarm) if ln ρ̄ / dt > ``RATE_LIMIT`` or ρ̄ is not finite; ``warn`` if ρ̄ > 1 (a mode can
-    grow, slower than the alarm rate: a brief excursion usually passes); else ``ok``.
+    A fixed rate would let a coarse step grow a lot per step before it fires (300/s at dt = 2.5e-3 is ρ̄ > 2.1);
+    per step, the limit is ``STEP_LIMIT`` (3 % growth) from dt = 1e-4 on, and the rate ``RATE_LIMIT`` below it.
     """
-    if not growth_rate(rho_bar, dt) <= RATE_LIMIT:
-        return "unstable"
-    return "warn" if rho_bar > 1.0 + UNIT_TOL else "ok"
+    return min(STEP_LIMIT, RATE_LIMIT * dt)
+
+
+def alarm_rho(dt: float) -> float:
+    """The ρ̄ at which the alarm fires for a time step dt: exp(:func:`step_limit`)."""
+    return math.exp(step_limit(dt))
+
+
+def _within(rho: float, dt: float) -> bool:
+    """Whether ln ρ is within :func:`step_limit` (False for a ρ that is not finite)."""
+    return rho > 0.0 and math.isfinite(rho) and math.log(rho) <= step_limit(dt)
+
+
+def alarm_at(rho: float, rho_bar: float, bar_over_before: bool, dt: float) -> bool:
+    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous check.
+
+    ρ itself over :func:`step_limit`, ρ̄ more than ``BAR_IMMEDIATE`` times over it, or ρ̄ not finite (a rule
+    birth's look-ahead that escaped, or a state that is no longer finite) alarms at once. ρ̄ a little over the
+    limit with ρ below it means that only F's worst phase grows, mildly: a brief phase usually passes (F scale 3,
+    a step or a ramp to ×3 keep tracking), so it alarms when the previous check was over the limit too
+    (``bar_over_before``), i.e. when the worst phase has held for a check period.
+    """
+    if not _within(rho, dt) or not math.isfinite(rho_bar) or math.log(rho_bar) > BAR_IMMEDIATE * step_limit(dt):
+        return True
+    return not _within(rho_bar, dt) and bar_over_before
+
+
+def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`alarm_at` at every check of a series (booleans)."""
+    out = np.zeros(rho.size, dtype=bool)
+    before = False
+    for i in range(rho.size):
+        out[i] = alarm_at(float(rho[i]), float(rho_bar[i]), before, dt)
+        before = not _within(float(rho_bar[i]), dt)
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -710,6 +776,16 @@ def _fast_block(terms, keep):
     return _restrict(terms, idx, n)
 
 
+def pose_counts(dt: float, lp: np.ndarray) -> bool:
+    """Whether the live check takes the pose too: dt·max(k1, k2, k3) ≥ ``POSE_KDT`` (:func:`envelope_numbers`)."""
+    return dt * float(np.max(lp[LP_K1 : LP_K1 + 3])) >= POSE_KDT
+
+
+@njit(cache=True, nogil=True)
+def _pose_counts(dt, lp):
+    return dt * max(lp[LP_K1], lp[LP_K1 + 1], lp[LP_K1 + 2]) >= POSE_KDT
+
+
 @njit(cache=True, nogil=True)
 def _radius(lam):
     """The largest |λ| and its index."""
@@ -721,10 +797,34 @@ def _radius(lam):
 
 
 @njit(cache=True, nogil=True)
-def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
-    r"""The live check on the fast block: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄ (module docstring).
+def _overshoot_radius(lam):
+    """The largest |λ| among the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes, and its index.
 
-    ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids: besides their current values
+    (0, 0) if there is none.
+    """
+    j = -1
+    for i in range(lam.size):
+        if lam[i].real < 0.0 and (j < 0 or abs(lam[i]) > abs(lam[j])):
+            j = i
+    return (abs(lam[j]), j) if j >= 0 else (0.0, 0)
+
+
+@njit(cache=True, nogil=True)
+def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
+    r"""The live check on the whole reduced state: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄.
+
+    The envelope's corners count only the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes: a slope of
+    a bounded sinusoid that makes the effective gain H + ∂F/∂ω negative gives a real λ > 1 only while its phase
+    lasts, and the growth it drives moves ω and with it the phase (F stays bounded, eq. (27)), whereas the
+    overshoot of a too large effective gain grows whatever the phase. The current phase (ρ) counts every mode.
+
+    The pose is included where it can matter, ``pose`` (:func:`pose_counts`: dt·max k ≥ ``POSE_KDT``; the outer
+    loop's modes leave the unit circle once k·dt nears 1), else the block of ω and α (below that the pose couples
+    to it at O(dt·k) < 1 %, tests/core/test_margin.py); the plant is the
+    lane's as it is now (``scen`` and ``M_inv``, after every disturbance; the ``plant change`` term of
+    :func:`jacobian_terms`). ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids
+    (readings A and C, whose phases 10t and 5t sweep the slopes of wheels 1 and 2 within a second; reading B's
+    slopes 10 cos ω_1 and −10 sin ω_2 are functions of the state, taken as they are): besides their current values
     dF_1, dF_2, the slopes ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29) are set both to +a and both to −a,
 
     .. math:: J_c = J + dt\,M^{-1}\,\mathrm{diag}(dF_1 - c a,\ dF_2 - c a,\ 0,\ 0), \quad c = \pm 1,
@@ -732,7 +832,7 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     (every wheel mode of the symmetric M⁻¹ weighs the four wheels alike, so the two mixed corners lie between
     these two to first order)
     on the ω rows and columns (the F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω), with
-    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 without uncertainty: ρ̄ = ρ).
+    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 for reading B and without uncertainty: ρ̄ = ρ).
 
     Parameters
     ----------
@@ -746,6 +846,10 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
         Scenario scalars (``_kernel.SC_*``).
     omega : ndarray, shape (4,)
         Wheel speeds [rad/s].
+    pose : bool
+        Take the whole reduced state (True) or the block of ω and α.
+    corners : bool
+        Add the envelope's corners (False: ρ̄ = ρ, the check after a rule birth).
 
     Returns
     -------
@@ -755,13 +859,14 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
     ok : bool
         False if J is not finite or an eigenvalue iteration failed (the numbers are then ∞ or NaN).
     """
-    d, J = _fast_block(terms, keep)
+    d, J = _reduced(terms, keep) if pose else _fast_block(terms, keep)
+    w0 = X_OMEGA if pose else 0  # where the ω entries sit in J
     if not np.isfinite(J).all():
         return math.inf, math.inf, math.inf, T_INNER, False
     reading = int(scen[SC_READING])
     dF = np.empty(4)
     uncertainty_slope(omega, t, reading, scen[SC_SCALE], dF)
-    amp = 0.0 if reading == READING_NONE else SINE_SLOPE * abs(scen[SC_SCALE])
+    amp = SINE_SLOPE * abs(scen[SC_SCALE]) if corners and reading in (READING_A, READING_C) else 0.0
     lam, ok = eigenvalues(J)
     if not ok:
         return math.nan, math.nan, math.nan, T_INNER, False
@@ -778,12 +883,12 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega):
             for w in range(2):
                 for r in range(4):
                     inc = dt * M_inv[r, w] * (dF[w] - c * amp)
-                    Jc[r, w] += inc
-                    dc[T_F, r, w] += inc
+                    Jc[w0 + r, w0 + w] += inc
+                    dc[T_F, w0 + r, w0 + w] += inc
             lam_c, ok_c = eigenvalues(Jc)
             if not ok_c:
                 return rho, rho_fast, math.nan, T_INNER, False
-            r_c, j_c = _radius(lam_c)
+            r_c, j_c = _overshoot_radius(lam_c)
             if r_c > rho_bar:
                 rho_bar, J_bar, d_bar, lam_bar = r_c, Jc, dc, lam_c[j_c]
     c = _contributions(J_bar, d_bar, lam_bar)
@@ -830,9 +935,10 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
     (:func:`envelope_numbers`); when ``ok`` is False the engine uses :func:`margin_at`, which falls back to LAPACK.
     (Two compiled calls: fused into one, LLVM made it slower.)
     """
-    t, dt, scen, M_inv, state = args[0], args[1], args[4], args[5], args[8]
+    t, dt, margin = args[0], args[1], args[2:]
     terms, keep = jacobian_terms(*args)
-    return envelope_numbers(terms, keep, t, dt, M_inv, scen, state[3:7])
+    pose = pose_counts(dt, margin[MA_LP])
+    return envelope_numbers(terms, keep, t, dt, margin[MA_MINV], margin[MA_SCEN], margin[MA_STATE][3:7], pose, True)
 
 
 @njit(cache=True, nogil=True)
@@ -856,11 +962,13 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     kernel : tuple
         ``advance_lane``'s arguments from ``dt`` to ``acc_n``.
     margin : tuple
-        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays).
+        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays;
+        ``Simulation.margin_args``).
     noise : ndarray, shape (n, 7) or (0, 7)
         ``advance_lane``'s sensor noise rows of the n steps (none: exact measurements).
     checks : ndarray, shape (m, 5)
-        Receives the checks; room for every check of the n steps.
+        Receives the checks, the regular ones and one after every step that grew a rule; when it is full the call
+        returns early (``pending`` False) and the caller, having read the rows, calls again from ``k0 + steps``.
     qw_out, samp_out : ndarray
         As for ``advance_lane``.
 
@@ -875,12 +983,20 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         (LAPACK) and calls again from ``k0 + steps``.
     """
     steps, n_samp, bits, m = 0, 0, 0, 0
-    scen, M_inv, state = margin[2], margin[3], margin[6]
+    scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
+    pose = _pose_counts(dt, margin[MA_LP])
+    look = int(scen[SC_READING]) == READING_C  # where F steepens with ω, a birth's jump of F̂ can start an escape
     while steps < n and not bits & ST_DIVERGED:
+        if (
+            every > 0 and m + 2 > checks.shape[0]
+        ):  # no room for a check and a birth check: the caller drains and calls again
+            return steps, n_samp, bits, m, False
         k = k0 + steps
         if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
             terms, keep = jacobian_terms(k * dt, dt, *margin)
-            rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(
+                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, True
+            )
             if not ok and math.isnan(rho_bar):
                 return steps, n_samp, bits, m, True
             checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
@@ -890,21 +1006,69 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
             seg = min(seg, every - (k - 1) % every if k > 0 else 1)
         done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
+        if every > 0 and b & ST_BORN and not b & ST_DIVERGED:
+            k = k0 + steps  # the step after the birth: the network as Alg. 1 just changed it
+            terms, keep = jacobian_terms(k * dt, dt, *margin)
+            rho, rho_fast, rho_bar, term, ok = envelope_numbers(
+                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, False
+            )
+            escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel) if look else (False, T_INNER)
+            if escapes:
+                rho_bar, term = math.inf, esc_term
+            if ok or escapes:
+                checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
+                m += 1
     return steps, n_samp, bits, m, False
 
 
-def margin_at(
-    t: float,
-    dt: float,
-    traj: np.ndarray,
-    plan: np.ndarray,
-    scen: np.ndarray,
-    M_inv: np.ndarray,
-    J_plus: np.ndarray,
-    lp: np.ndarray,
-    state: np.ndarray,
-    rules: dict[str, np.ndarray],
-) -> Margin:
+@njit(cache=True, nogil=True)
+def escape_ahead(k, n, kernel):
+    """Whether the lane escapes within n steps of step k: a copy of it stepped by ``advance_lane`` (rules may grow).
+
+    The check at a rule birth. A new rule takes part of the normalised weight (eq. (11)), so F̂ jumps in one step;
+    where F steepens with ω (reading C's 4ω3²) the jump can start a finite-time escape that no linearisation at
+    the frozen rules sees, so :func:`advance_checked` runs it under reading C (under A and B, F's slopes are
+    bounded and the jump's transient is what the check's ρ sees). The copy runs without sensor noise and records
+    nothing; the lane is not touched.
+
+    Parameters
+    ----------
+    k, n : int
+        The step the copy starts from and how many steps it runs at most.
+    kernel : tuple
+        ``advance_lane``'s arguments from ``dt`` to ``acc_n``, as :func:`advance_checked` has them.
+
+    Returns
+    -------
+    escapes : bool
+        True if the copy diverged (the engine's definition) within the n steps.
+    term : int
+        Index in ``TERMS`` of the term that dominated the copy's last sane state (``T_INNER`` if not escaping).
+    """
+    (dt, _, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, state, wd_prev, tau_prev, acc) = kernel[:14]
+    centres, widths, theta, rule_id, born, n_rules, sigma_max, acc_idx, acc_zeta, acc_n = kernel[14:]
+    st, wd, tp, ac = state.copy(), wd_prev.copy(), tau_prev.copy(), acc.copy()
+    c, w, th, rid, bo, nr = centres.copy(), widths.copy(), theta.copy(), rule_id.copy(), born.copy(), n_rules.copy()
+    sm, ai, az, an = sigma_max.copy(), acc_idx.copy(), acc_zeta.copy(), acc_n.copy()
+    qw = np.empty((n, 7))
+    no_rows = np.empty((0, N_COL))
+    no_noise = np.empty((0, 7))
+    done = 0
+    while done < n:
+        d, _, b = advance_lane(
+            k + done, n - done, dt, 0, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, st, wd, tp, ac,
+            c, w, th, rid, bo, nr, sm, ai, az, an, no_noise, qw[done:], no_rows,
+        )  # fmt: skip
+        done += d
+        if b & ST_DIVERGED:
+            t = (k + done) * dt
+            terms, keep = jacobian_terms(t, dt, traj, plan, scen, M_inv, M, D_omega, J_plus, lp, st, c, w, th, nr)
+            _, _, _, term, _ = envelope_numbers(terms, keep, t, dt, M_inv, scen, st[3:7], True, False)
+            return True, term
+    return False, T_INNER
+
+
+def margin_at(t: float, dt: float, *margin: np.ndarray) -> Margin:
     """The margin of a lane at its current state (the arrays the engine holds; nothing is modified).
 
     Parameters
@@ -913,21 +1077,14 @@ def margin_at(
         Time of the step about to run [s].
     dt : float
         Time step [s].
-    traj, plan, scen, M_inv, J_plus, lp, state : ndarray
-        As passed to ``_kernel.advance_lane``.
-    rules : dict of str to ndarray
-        The lane's rule base (``fuzzy.empty_rule_bases`` layout).
+    *margin : ndarray
+        :func:`jacobian_terms`'s remaining arguments (``Simulation.margin_args``).
 
     Returns
     -------
     Margin
     """
-    return spectral_margin(*jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, *_rule_args(rules)))
-
-
-def _rule_args(rules: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-    """The rule arrays :func:`jacobian_terms` reads, in its argument order."""
-    return rules["centres"], rules["widths"], rules["theta"], rules["n_rules"]
+    return spectral_margin(*jacobian_terms(t, dt, *margin))
 
 
 class MarginSeries:
@@ -959,6 +1116,9 @@ class MarginSeries:
         self.max_bar = -math.inf
         self.first_alarm_step = -1
         self.alarm_term = ""
+        self.alarm_escape = False  # the first alarm was a rule birth's look-ahead escaping (ρ̄ = ∞, ρ finite)
+        self._bar_over = False  # the previous check's ρ̄ was over the limit
+        self._level = "ok"
 
     def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
         """Record one check at ``step``: ρ, ρ_fast, ρ̄ and the index in ``TERMS`` of the term of ρ̄."""
@@ -975,13 +1135,20 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        if self.first_alarm_step < 0 and level(rho_bar, self.dt) == "unstable":
+        alarm = alarm_at(rho, rho_bar, self._bar_over, self.dt)
+        self._bar_over = not _within(rho_bar, self.dt)
+        if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
+            self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)
+        self._level = "unstable" if alarm else ("warn" if rho_bar > 1.0 + UNIT_TOL else "ok")
 
     @property
     def level(self) -> str | None:
-        """The level (:func:`level`) of the latest check, None before the first."""
-        return level(float(self._bar[self.n - 1]), self.dt) if self.n else None
+        """The level of the latest check, None before the first.
+
+        ``unstable`` where :func:`alarm_at` alarms, ``warn`` where ρ̄ > 1, else ``ok``.
+        """
+        return self._level if self.n else None
 
     @property
     def first_above(self) -> float | None:
@@ -990,7 +1157,7 @@ class MarginSeries:
 
     @property
     def first_alarm(self) -> float | None:
-        """Time of the first alarm, ln ρ̄ / dt > ``RATE_LIMIT`` [s], or None."""
+        """Time of the first alarm (:func:`alarm_at`) [s], or None."""
         return None if self.first_alarm_step < 0 else self.first_alarm_step * self.dt
 
     def since(self, start: int) -> dict[str, list]:

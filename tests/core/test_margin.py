@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from omr_core import _kernel as K
 from omr_core import margin as mg
+from omr_core.disturbances import FrictionChange, InertiaStep, MassStep
 from omr_core.dynamics import inertia_matrix
 from omr_core.engine import Simulation
 from omr_core.fuzzy import membership, rule_arrays
@@ -26,14 +27,7 @@ def lanes_with(cfg, **update):
 
 def kernel_args(sim, lane):
     """The first arguments of jacobian_terms for a lane at the simulation's current step."""
-    L = sim.lanes[lane]
-    r = L.rules
-    return (sim.time, sim.dt, sim.traj, L.plan, sim.scen, sim.M_inv, sim.J_plus, L.lp, L.state) + (
-        r["centres"],
-        r["widths"],
-        r["theta"],
-        r["n_rules"],
-    )
+    return (sim.time, sim.dt, *sim._margin_args(sim.lanes[lane]))
 
 
 def accessed(sim, lane):
@@ -67,7 +61,7 @@ def one_step(sim, lane, x, acc):
     qw = np.empty((1, 7))
     rows = np.empty((2, K.N_COL))
     done, _, bits = K.advance_lane(
-        sim.step_index, 1, sim.dt, 10**9, sim.traj, sim.scen, sim.M, sim.M_inv, sim.D_omega, sim.J_plus,
+        sim.step_index, 1, sim.dt, 10**9, sim.traj, L.scen, sim.M, L.M_inv, sim.D_omega, sim.J_plus,
         L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules),
         np.empty((0, 7)), qw, rows,
     )  # fmt: skip
@@ -122,16 +116,20 @@ def mid_run(name="fig8_figure_eight", t=1.0, **lane_update):
 
 
 @pytest.mark.parametrize(
-    "name, lane, gyroscopic, reading",
+    "name, lane, gyroscopic, reading, plant",
     [
-        ("fig12_large_figure_eight", 1, False, "A"),  # eq. (30): several rules fire at once
-        ("fig12_large_figure_eight", 0, False, "A"),
-        ("fig8_figure_eight", 1, True, "C"),
-        ("fig12_large_figure_eight", 1, False, "B"),
+        ("fig12_large_figure_eight", 1, False, "A", None),  # eq. (30): several rules fire at once
+        ("fig12_large_figure_eight", 0, False, "A", None),
+        ("fig8_figure_eight", 1, True, "C", None),
+        ("fig12_large_figure_eight", 1, False, "B", None),
+        ("fig8_figure_eight", 1, False, "A", FrictionChange(mu=10.0)),  # the plant no longer the controller's model
+        ("fig8_figure_eight", 0, True, "A", MassStep(m=25.0)),
+        ("fig12_large_figure_eight", 1, False, "A", InertiaStep(Iz=0.9)),
     ],
 )
-def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name, lane, gyroscopic, reading):
-    """The analytic Jacobian (quotient by θ ⊥ ζ) equals central differences of _kernel.advance_lane, one step."""
+def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name, lane, gyroscopic, reading, plant):
+    """The analytic Jacobian (quotient by θ ⊥ ζ) equals central differences of _kernel.advance_lane, one step, also
+    after a disturbance has changed the plant (its M⁻¹ and friction differ from the controller's model)."""
     cfg = get_preset(name)
     sc = cfg.scenario.model_copy(
         update={
@@ -141,6 +139,9 @@ def test_analytic_jacobian_matches_finite_differences_of_the_compiled_step(name,
     )
     sim = Simulation(cfg.model_copy(update={"scenario": sc}))
     sim.advance(30_037 if name == "fig12_large_figure_eight" else 10_037)
+    if plant is not None:
+        sim.disturb(plant)
+        sim.advance(3)
     sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
     acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
     J_full = fd_jacobian(sim, lane, acc)
@@ -227,10 +228,12 @@ def test_defaults_stay_below_one_on_eq_28():
     for lane in range(2):
         s = sim.margin_summary(lane)
         assert sim.lanes[lane].status == "finished"
-        assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every))
+        births = {b for wheel in sim.rule_bases(lane) for b in wheel["born"]}  # one check after each birth step
+        assert sim.margins(lane)["rho"].size == len(range(1, sim.total_steps, sim.margin_every)) + len(births)
         assert s["first_above_1"] is None and s["max"] < 1.0
         assert s["first_alarm"] is None and s["max_rate"] < mg.RATE_LIMIT
-        assert mg.level(sim.margins(lane)["rho_bar"].max(), sim.dt) != "unstable"
+        m = sim.margins(lane)
+        assert not mg.alarms(m["rho"], m["rho_bar"], sim.dt).any()
 
 
 def test_h99_exceeds_one_before_it_diverges_on_eq_28():
@@ -259,7 +262,8 @@ def test_margin_checks_do_not_change_the_run():
 
 
 def test_checks_sit_at_fixed_steps_whatever_the_chunking():
-    """Checks before steps 1 + m·margin_every, identical when the run is advanced in odd chunks."""
+    """Checks before steps 1 + m·margin_every and after every step that grew a rule, identical when the run is
+    advanced in odd chunks."""
     a = run(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
     b = Simulation(preset("fig8_figure_eight", horizon=0.5, margin_rate=20.0))
     for n in (1, 7, 333, 50, 4609, 1):
@@ -269,18 +273,30 @@ def test_checks_sit_at_fixed_steps_whatever_the_chunking():
         ma, mb = a.margins(lane), b.margins(lane)
         np.testing.assert_array_equal(ma["t"], mb["t"])
         np.testing.assert_array_equal(ma["rho"], mb["rho"])
-        np.testing.assert_allclose(ma["t"], (1 + a.margin_every * np.arange(ma["t"].size)) * a.dt)
+        regular = list(range(1, a.total_steps, a.margin_every))
+        after_births = [b + 1 for b in {b for wheel in a.rule_bases(lane) for b in wheel["born"]}]
+        np.testing.assert_allclose(ma["t"], np.array(sorted(regular + after_births)) * a.dt)
 
 
-def test_level_thresholds():
-    """unstable (the alarm) when ln ρ̄ / dt exceeds RATE_LIMIT or ρ̄ is not finite, warn for ρ̄ > 1 below it."""
-    dt = 1e-4
-    assert mg.level(0.99, dt) == "ok" and mg.level(1.0, dt) == "ok"
-    assert mg.level(1.0 + 1e-6, dt) == "warn"
-    assert mg.level(mg.alarm_rho(dt) * (1 - 1e-9), dt) == "warn"
-    assert mg.level(mg.alarm_rho(dt) * (1 + 1e-9), dt) == "unstable"
-    assert mg.level(math.inf, dt) == "unstable" and mg.level(math.nan, dt) == "unstable"
-    assert mg.growth_rate(math.exp(0.02), dt) == pytest.approx(200.0)
+def test_alarm_thresholds_per_step():
+    """The alarm: ρ over the per-step limit, or ρ̄ not finite, at once; ρ̄ alone over it only on a second check in a
+    row (F's worst phase held); the limit is ln ρ̄ ≤ min(0.03, 300·dt) per step."""
+    for dt in (5e-5, 1e-4, 2.5e-3):
+        lim = mg.alarm_rho(dt)
+        assert math.log(lim) == pytest.approx(min(0.03, 300.0 * dt))
+        assert not mg.alarm_at(lim * (1 - 1e-9), lim * (1 - 1e-9), True, dt)
+        assert mg.alarm_at(lim * (1 + 1e-9), lim * (1 + 1e-9), False, dt)  # the current phase grows: at once
+        assert not mg.alarm_at(0.99, lim * (1 + 1e-9), False, dt)  # only the worst phase, first check: not yet
+        assert mg.alarm_at(0.99, lim * (1 + 1e-9), True, dt)  # ... held for a second check: alarm
+        assert mg.alarm_at(0.99, math.inf, False, dt) and mg.alarm_at(math.nan, 0.99, False, dt)
+        big = math.exp(3.01 * math.log(lim))  # ρ̄ far over the limit: at once
+        assert mg.alarm_at(0.99, big, False, dt) and not mg.alarm_at(0.99, math.exp(2.9 * math.log(lim)), False, dt)
+    # at dt = 2.5e-3 a fixed 300/s would have needed ρ̄ > 2.1 per step; per step it is 3 %
+    assert mg.alarm_rho(2.5e-3) == pytest.approx(math.exp(0.03))
+    np.testing.assert_array_equal(
+        mg.alarms(np.array([0.9, 0.9, 0.9, 1.2]), np.array([1.05, 1.05, 0.9, 1.2]), 1e-4), [False, True, False, True]
+    )
+    assert mg.growth_rate(math.exp(0.02), 1e-4) == pytest.approx(200.0)
 
 
 def test_run_file_records_the_margin_and_reads_files_without_it():
@@ -307,39 +323,46 @@ def fast_block_of(J_red, keep):
     return J_red[np.ix_(fast, fast)]
 
 
-def independent_envelope(sim, lane, J_block):
-    """ρ and ρ̄ by numpy from the fast block of a finite-difference Jacobian and eq. (29)'s slopes by hand."""
+def independent_envelope(sim, lane, J_red, w0):
+    """ρ and ρ̄ by numpy from a finite-difference Jacobian (its ω entries from ``w0``) and eq. (29)'s slopes by
+    hand; at the envelope's corners only the eigenvalues with Re λ < 0 count."""
     L = sim.lanes[lane]
     w1, w2 = L.state[3], L.state[4]
     scale, t = sim.config.scenario.uncertainty.scale, sim.time
     dF = np.array([10 * math.cos(w1 + 10 * t), -10 * math.sin(w2 + 5 * t)]) * scale  # reading A
-    radii = [np.abs(np.linalg.eigvals(J_block)).max()]
+    radii = [np.abs(np.linalg.eigvals(J_red)).max()]
     for c in (-1.0, 1.0):
-        Jc = J_block.copy()
+        Jc = J_red.copy()
         for w in range(2):
-            Jc[:4, w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
-        radii.append(np.abs(np.linalg.eigvals(Jc)).max())
+            Jc[w0 : w0 + 4, w0 + w] += sim.dt * sim.M_inv[:, w] * (dF[w] - c * 10 * scale)
+        lam = np.linalg.eigvals(Jc)
+        radii.append(np.abs(lam[lam.real < 0]).max(initial=0.0))  # the corners count the overshoot modes only
     return radii[0], max(radii)
 
 
 @pytest.mark.parametrize(
-    "name, lane, t, H",
+    "name, lane, t, H, k",
     [
-        ("fig12_large_figure_eight", 1, 3.0, 20.0),
-        ("fig8_figure_eight", 1, 1.0, 60.0),
-        ("fig8_figure_eight", 0, 0.5, 99.0),
+        ("fig12_large_figure_eight", 1, 3.0, 20.0, 3.0),
+        ("fig8_figure_eight", 1, 1.0, 60.0, 3.0),
+        ("fig8_figure_eight", 0, 0.5, 99.0, 3.0),
+        ("fig8_figure_eight", 1, 0.5, 20.0, 150.0),  # dt·k = 0.015: the pose counts
+        ("fig12_large_figure_eight", 0, 1.0, 20.0, 400.0),
     ],
 )
-def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H):
-    """The engine's live check (ρ and ρ̄ on the fast block) equals numpy's eigvals of the fast block of central
+def test_live_check_against_numpy_on_finite_differences_of_the_compiled_step(name, lane, t, H, k):
+    """The engine's live check (ρ and ρ̄ on the whole reduced state, pose included) equals numpy's eigvals of central
     differences of _kernel.advance_lane, with the sinusoids' slopes set to ±10·scale for ρ̄."""
-    sim = mid_run(name, t=t, H=[H] * 4)
+    sim = mid_run(name, t=t, H=[H] * 4, k1=k, k2=k, k3=k)
     sofnn = sim.lanes[lane].config.controller == "sofnn_smc"
     acc = accessed(sim, lane) if sofnn else [([], np.zeros(0))] * 4
     Lm, Cm = quotient_maps(acc, sofnn)
     J_red = Lm @ fd_jacobian(sim, lane, acc) @ Cm
-    _, keep = mg.jacobian_terms(*kernel_args(sim, lane))
-    rho_ref, bar_ref = independent_envelope(sim, lane, fast_block_of(J_red, keep))
+    assert mg.pose_counts(sim.dt, sim.lanes[lane].lp) == (sim.dt * k >= mg.POSE_KDT)
+    if not mg.pose_counts(sim.dt, sim.lanes[lane].lp):  # dt·k < POSE_KDT: the live check takes the ω, α block
+        _, keep = mg.jacobian_terms(*kernel_args(sim, lane))
+        J_red = fast_block_of(J_red, keep)
+    rho_ref, bar_ref = independent_envelope(sim, lane, J_red, 0 if J_red.shape[0] < 11 else mg.X_OMEGA)
     rho, rho_fast, rho_bar, term, ok = mg.margin_check(*kernel_args(sim, lane))
     assert ok and 0 <= term < len(mg.TERMS)
     assert rho == pytest.approx(rho_ref, rel=1e-5) and rho_bar == pytest.approx(bar_ref, rel=1e-5)
@@ -363,17 +386,19 @@ def test_the_engine_records_the_live_check_of_the_state_it_reached():
         assert m["term"][-1] == term
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(
     t=st.floats(0.2, 3.0),
     H=st.floats(10.0, 99.0),
     Gamma_r=st.sampled_from([2e-4, 2e-5, 7e-6]),
     scale=st.sampled_from([0.0, 0.5, 2.0]),
     lane=st.integers(0, 1),
+    k=st.sampled_from([0.0, 3.0, 30.0, 99.0, 100.0, 300.0]),
 )
-def test_envelope_properties(t, H, Gamma_r, scale, lane):
-    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); a growing ρ of the full state is the fast block's."""
-    cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r)
+def test_envelope_properties(t, H, Gamma_r, scale, lane, k):
+    """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); ρ is that of the whole reduced state where the pose counts
+    (dt·k ≥ POSE_KDT), and below that the whole state's exceeds max(1, the ω, α block's) by less than 1e-3."""
+    cfg = lanes_with(get_preset("fig8_figure_eight"), H=[H] * 4, Gamma_r=Gamma_r, k1=k, k2=k, k3=k)
     unc = cfg.scenario.uncertainty.model_copy(update={"scale": scale})
     sim = Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc})}))
     sim.advance(int(round(t / sim.dt)))
@@ -384,10 +409,10 @@ def test_envelope_properties(t, H, Gamma_r, scale, lane):
     if scale == 0.0:
         assert rho_bar == rho
     full = np.abs(np.linalg.eigvals(mg.step_jacobian(*kernel_args(sim, lane)))).max()
-    if full > 1.0 + 1e-3:  # the outer loop's slow modes (1 − dt·k) stay below 1: growth lives in the fast block
-        assert rho == pytest.approx(full, rel=1e-3)
-    else:
-        assert rho <= full + 1e-3
+    if mg.pose_counts(sim.dt, sim.lanes[lane].lp):
+        assert rho == pytest.approx(full, rel=1e-6)
+    else:  # the pose modes sit at 1 − dt·k ≤ 1; they cannot lift a growth past the block's
+        assert full - max(rho, 1.0) < 1e-3
 
 
 def test_the_lapack_fallback_records_the_full_margin_without_envelope():
@@ -401,3 +426,31 @@ def test_the_lapack_fallback_records_the_full_margin_without_envelope():
     assert lane.margin.n == n + 1 and m["t"][-1] == pytest.approx(sim.time)
     assert m["rho"][-1] == pytest.approx(full.rho, rel=1e-6) and m["rho_bar"][-1] == m["rho"][-1]
     assert mg.TERMS[m["term"][-1]] == full.term
+
+
+def test_a_rule_birth_that_starts_an_escape_is_warned_before_the_divergence():
+    """Reading C on eq. (28), defaults otherwise: a rule born mid-run takes half the normalised weight, F̂ drops,
+    and with F3 = 4ω3² the lane escapes within milliseconds. No frozen-rule linearisation sees it; the check after
+    the birth runs a copy of the lane ahead (margin.LOOK_AHEAD) and warns at the birth, before the divergence."""
+    cfg = get_preset("fig8_figure_eight")
+    unc = cfg.scenario.uncertainty.model_copy(update={"reading": "C"})
+    sofnn = [lane for lane in cfg.lanes if lane.controller == "sofnn_smc"]
+    cfg = cfg.model_copy(
+        update={"scenario": cfg.scenario.model_copy(update={"uncertainty": unc, "horizon": 8.0}), "lanes": sofnn}
+    )
+    sim = run(cfg)
+    lane = sim.lanes[0]
+    assert lane.status == "diverged"
+    t_div = lane.kernel_steps * sim.dt
+    assert t_div > 1.0, "a mid-run escape, not a start-up one"
+    series = lane.margin
+    assert series.alarm_escape and series.first_alarm is not None and series.first_alarm < t_div
+    births = {b for wheel in sim.rule_bases(0) for b in wheel["born"]}
+    assert round(series.first_alarm / sim.dt) - 1 in births  # the alarm is the check right after a birth
+    m = sim.margins(0)
+    at = np.flatnonzero(np.round(m["t"] / sim.dt) == series.first_alarm_step)
+    assert at.size and math.isinf(m["rho_bar"][at[0]])
+    assert "a rule born there started an escape" in lane.reason
+    # the regular checks alone (no birth checks: the series without the rows after births) saw no alarm before it
+    regular = np.isin(np.round(m["t"] / sim.dt).astype(int), list(range(1, sim.total_steps, sim.margin_every)))
+    assert not mg.alarms(m["rho"][regular], m["rho_bar"][regular], sim.dt)[m["t"][regular] < t_div].any()
