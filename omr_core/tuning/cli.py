@@ -28,7 +28,18 @@ from .results import Row, TuneResult, load, rerun_row, save
 from .robust import run_robust
 from .runner import DaskRunner, make_runner
 from .space import with_values
-from .specs import DEFAULT_DRAWS, Constraint, Draw, NoiseDraw, Objective, Range, RobustSpec, StudySpec, SweepSpec
+from .specs import (
+    DEFAULT_DRAWS,
+    Constraint,
+    Draw,
+    NoiseDraw,
+    Objective,
+    Range,
+    RobustSpec,
+    StudySpec,
+    SweepSpec,
+    with_window,
+)
 from .study import run_study
 from .sweep import run_sweep
 
@@ -101,12 +112,17 @@ def _base(args: argparse.Namespace, load_config: Callable[[argparse.Namespace], 
     return with_values(load_config(args), getattr(args, "lane", 0), values)
 
 
-def _window(args: argparse.Namespace) -> Window:
-    return Window(t0=args.window[0], t1=args.window[1]) if args.window else Window()
+def _window(values: list[float] | None) -> dict:
+    """``--window T0 [T1]`` as the spec's window field; none given: the preset's (``specs.with_window``)."""
+    if not values:
+        return {}
+    if len(values) > 2:
+        raise ConfigError("--window", f"{len(values)} numbers given", "T0 or T0 T1 [s], e.g. --window 3")
+    return {"window": Window(t0=values[0], t1=values[1] if len(values) == 2 else None)}
 
 
 def _common_spec(args: argparse.Namespace) -> dict:
-    out = {"window": _window(args)}
+    out = _window(args.window)
     if args.metrics:
         out["metrics"] = args.metrics.split(",")
     return out
@@ -137,6 +153,8 @@ def _execute(args: argparse.Namespace, total: int, job: Callable[..., TuneResult
 
 def _report(result: TuneResult, path: Path) -> None:
     json_path, csv_path = save(result, path)
+    w = result.spec.window
+    print(f"metrics over t ∈ [{w.t0:g}, {'the horizon' if w.t1 is None else f'{w.t1:g}'}] s")
     counts: dict[str, int] = {}
     for r in result.rows:
         counts[r.status] = counts.get(r.status, 0) + 1
@@ -155,7 +173,7 @@ def _best_rows(result: TuneResult, metric: str, n: int = 5) -> None:
 def cmd_sweep(args: argparse.Namespace, load_config: Callable[[argparse.Namespace], RunConfig]) -> int:
     """Run a sweep and write its result."""
     base = _base(args, load_config)
-    spec = SweepSpec(lane=args.lane, axes=[parse_axis(a) for a in args.axis], **_common_spec(args))
+    spec = with_window(SweepSpec(lane=args.lane, axes=[parse_axis(a) for a in args.axis], **_common_spec(args)), base)
     total = 1
     for a in spec.axes:
         total *= a.steps
@@ -181,6 +199,7 @@ def cmd_tune(args: argparse.Namespace, load_config: Callable[[argparse.Namespace
         seed=args.seed,
         **_common_spec(args),
     )
+    spec = with_window(spec, base)
     journal = Path(args.journal or Path(args.data_dir) / "tune" / f"{args.name}.journal")
     result = _execute(args, spec.n_trials, functools.partial(run_study, base, spec, journal, args.name))
     _report(result, _out_path(args, f"study-{args.name}"))
@@ -203,6 +222,7 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
     draws = {"draws": [parse_draw(d) for d in args.draw]} if args.draw else {}
     noise = {"noise": _noise_draw(args.noise, args.noise_factor)} if args.noise else {}
     spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **noise, **_common_spec(args))
+    spec = with_window(spec, base)
     result = _execute(args, spec.samples, functools.partial(run_robust, base, spec))
     _report(result, _out_path(args, "robust"))
     metric = spec.metrics[0]
@@ -257,7 +277,14 @@ def add_commands(
     def job(name: str, help_: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_)
         common(p)
-        p.add_argument("--window", nargs=2, type=float, metavar=("T0", "T1"), help="metrics window [s] (default: all)")
+        p.add_argument(
+            "--window",
+            nargs="+",
+            type=float,
+            metavar="T",
+            help="metrics window T0 [T1] [s] (T1 default: the horizon); default: the preset's window after its start "
+            "transient (as on the page's metrics card), else the whole run; --window 0: the whole run",
+        )
         p.add_argument("--metrics", help="comma-separated metrics kept (first one ranks the printout)")
         p.add_argument("--out", help="result JSON (CSV beside it); default DATA_DIR/tune/<kind>-<time>.json")
         p.add_argument("--data-dir", default=os.environ.get("OMR_DATA_DIR", "data"), help="data directory")

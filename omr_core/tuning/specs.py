@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from ..config import ConfigError, LaneIndex, RunConfig
 from ..disturbances import Noise, ScheduledDisturbance
+from ..scenarios import PRESETS
 from .evaluate import DEFAULT_METRICS, Window, check_metrics
 from .space import Axis, Scale, check_bounds, parameter, single_lane, with_values
 
@@ -287,3 +288,53 @@ class RobustSpec(_Spec):
 
 
 Spec = SweepSpec | StudySpec | RobustSpec
+
+
+def preset_window(base: RunConfig) -> Window:
+    """The default metrics window of a base configuration: its preset's, after the start transient.
+
+    Parameters
+    ----------
+    base : RunConfig
+        The base; ``base.preset`` names the preset it started from (or None).
+
+    Returns
+    -------
+    Window
+        ``[transient, horizon]`` for a preset with a start transient (``Preset.transient``, e.g. t ≥ 3 s for
+        Figs. 8 and 12, the window of the page's metrics card) that ends before the horizon; else the whole
+        run.
+    """
+    preset = PRESETS.get(base.preset or "")
+    t0 = preset.transient if preset is not None else None
+    return Window(t0=t0) if t0 is not None and t0 < base.scenario.horizon else Window()
+
+
+def with_window(spec: Spec, base: RunConfig) -> Spec:
+    """The spec with its window settled: the preset's (:func:`preset_window`) when none was given.
+
+    Parameters
+    ----------
+    spec : SweepSpec, StudySpec or RobustSpec
+        The job; its ``window`` counts as given when it was set explicitly (``model_fields_set``).
+    base : RunConfig
+        The base configuration the job runs on.
+
+    Returns
+    -------
+    Spec
+        The same spec, or a copy with the preset's window; the result file records it.
+
+    Raises
+    ------
+    ConfigError
+        When the window starts at or after the horizon (no sample would be scored).
+    """
+    if "window" not in spec.model_fields_set:
+        spec = spec.model_copy(update={"window": preset_window(base)})
+    horizon = base.scenario.horizon
+    if spec.window.t0 >= horizon:
+        raise ConfigError(
+            "window", f"the window starts at t0={spec.window.t0:g} s, at or after the horizon", f"t0 < {horizon:g} s"
+        )
+    return spec

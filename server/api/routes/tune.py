@@ -11,7 +11,8 @@ from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
 from omr_core.tuning.evaluate import DEFAULT_METRICS
 from omr_core.tuning.space import tunable_parameters
-from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
+from omr_core.config import ConfigError
+from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, with_window
 
 from ..deps import Control, ManagerDep, SettingsDep
 from ..errors import ApiError, declared
@@ -57,13 +58,21 @@ def options() -> dict:
 
 @router.post("/jobs", status_code=201, responses=declared(404, 409, 503))
 async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> TuneJobPublic:
-    """Start a job on a preset, a config or a live session's current config."""
+    """Start a job on a preset, a config or a live session's current config.
+
+    A spec without a ``window`` scores the preset's window after its start transient (the page's metrics
+    card's default), else the whole run; the job's spec, and so its result file, records the window used.
+    """
     if body.session is not None:
         base = manager.get(body.session).sim.config
     else:
         base = manager.config_from(body.preset, body.config)
+    try:
+        spec = with_window(body.spec, base)
+    except ConfigError as exc:
+        raise ApiError(exc.code, exc.message, "spec.window", exc.allowed) from None
     await manager.wait_ready()
-    return jobs.start(base, body.spec).public()
+    return jobs.start(base, spec).public()
 
 
 @router.get("/jobs")
