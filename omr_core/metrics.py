@@ -192,3 +192,67 @@ def peak_torque(times: np.ndarray, cols: np.ndarray, t0: float, t1: float) -> fl
     inside = (times >= t0 - 1e-12) & (times <= t1 + 1e-12)
     tau = cols[inside, K.C_TAU : K.C_TAU + 4]
     return float(np.abs(tau).max()) if tau.size else 0.0
+
+
+def _inside(times: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Mask of the samples whose time lies in [t0, t1] (ends snapped like :func:`peak_torque`)."""
+    return (times >= t0 - 1e-12) & (times <= t1 + 1e-12)
+
+
+def overshoot(times: np.ndarray, e: np.ndarray, t0: float, t1: float) -> float:
+    """Overshoot of an error signal over [t0, t1], at the recorded samples, as a fraction of its start.
+
+    OS = max(0, max_k −sgn(e_a)·e_k) / |e_a|, with e_a the first sample of the window: how far the error
+    swings past zero to the other side of where it started. For a step response y → r, e = r − y starts at r
+    and −e peaks at y_max − r, so OS is the classical (y_max − r) / r (MATLAB's stepinfo Overshoot / 100).
+
+    Parameters
+    ----------
+    times, e : ndarray, shape (n,)
+        Sample times [s] and the error (e_x, e_y [m] or e_θ [rad]) at them.
+    t0, t1 : float
+        Window [s].
+
+    Returns
+    -------
+    float
+        OS ≥ 0 (dimensionless); 0 for an empty window or one that starts on e = 0 (or so near it that the
+        ratio overflows: there is no start to overshoot).
+    """
+    w = e[_inside(times, t0, t1)]
+    if not len(w) or w[0] == 0.0:
+        return 0.0
+    with np.errstate(over="ignore"):
+        ratio = max(0.0, float(np.max(-np.sign(w[0]) * w))) / abs(float(w[0]))
+    return ratio if math.isfinite(ratio) else 0.0
+
+
+def settling_time(times: np.ndarray, e: np.ndarray, band: float, t0: float, t1: float) -> float:
+    """Time from the window's start until |e| stays within the band for the rest of the window [s].
+
+    T_s = t_s − t_a, t_a the first sample of [t0, t1] and t_s the first sample after the last one with
+    |e| > band (t_a when none is outside). When the last sample is outside the band the error has not settled
+    in the window: T_s is the window's length t_b − t_a, its largest value.
+
+    Parameters
+    ----------
+    times, e : ndarray, shape (n,)
+        Sample times [s] and the error (e.g. e_p [m]) at them.
+    band : float
+        Half-width of the band, in the error's unit (> 0).
+    t0, t1 : float
+        Window [s].
+
+    Returns
+    -------
+    float
+        T_s [s] (0 for an empty window).
+    """
+    inside = _inside(times, t0, t1)
+    t, w = times[inside], np.abs(e[inside])
+    if not len(t):
+        return 0.0
+    out = np.flatnonzero(w > band)
+    if not len(out):
+        return 0.0
+    return float(t[min(out[-1] + 1, len(t) - 1)] - t[0])

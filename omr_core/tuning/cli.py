@@ -36,6 +36,7 @@ from .specs import (
     Objective,
     Range,
     RobustSpec,
+    Spec,
     StudySpec,
     SweepSpec,
     with_window,
@@ -121,6 +122,14 @@ def _window(values: list[float] | None) -> dict:
     return {"window": Window(t0=values[0], t1=values[1] if len(values) == 2 else None)}
 
 
+def _windowed(spec: Spec, base: RunConfig, band: float | None) -> Spec:
+    """The spec with its window settled (``with_window``) and ``--band`` as its settling band."""
+    spec = with_window(spec, base)
+    if band is None:
+        return spec
+    return spec.model_copy(update={"window": Window(**{**spec.window.model_dump(), "band": band})})
+
+
 def _common_spec(args: argparse.Namespace) -> dict:
     out = _window(args.window)
     if args.metrics:
@@ -173,7 +182,8 @@ def _best_rows(result: TuneResult, metric: str, n: int = 5) -> None:
 def cmd_sweep(args: argparse.Namespace, load_config: Callable[[argparse.Namespace], RunConfig]) -> int:
     """Run a sweep and write its result."""
     base = _base(args, load_config)
-    spec = with_window(SweepSpec(lane=args.lane, axes=[parse_axis(a) for a in args.axis], **_common_spec(args)), base)
+    spec = SweepSpec(lane=args.lane, axes=[parse_axis(a) for a in args.axis], **_common_spec(args))
+    spec = _windowed(spec, base, args.band)
     total = 1
     for a in spec.axes:
         total *= a.steps
@@ -199,7 +209,7 @@ def cmd_tune(args: argparse.Namespace, load_config: Callable[[argparse.Namespace
         seed=args.seed,
         **_common_spec(args),
     )
-    spec = with_window(spec, base)
+    spec = _windowed(spec, base, args.band)
     journal = Path(args.journal or Path(args.data_dir) / "tune" / f"{args.name}.journal")
     result = _execute(args, spec.n_trials, functools.partial(run_study, base, spec, journal, args.name))
     _report(result, _out_path(args, f"study-{args.name}"))
@@ -222,7 +232,7 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
     draws = {"draws": [parse_draw(d) for d in args.draw]} if args.draw else {}
     noise = {"noise": _noise_draw(args.noise, args.noise_factor)} if args.noise else {}
     spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **noise, **_common_spec(args))
-    spec = with_window(spec, base)
+    spec = _windowed(spec, base, args.band)
     result = _execute(args, spec.samples, functools.partial(run_robust, base, spec))
     _report(result, _out_path(args, "robust"))
     metric = spec.metrics[0]
@@ -285,6 +295,7 @@ def add_commands(
             help="metrics window T0 [T1] [s] (T1 default: the horizon); default: the preset's window after its start "
             "transient (as on the page's metrics card), else the whole run; --window 0: the whole run",
         )
+        p.add_argument("--band", type=float, metavar="B", help="settling band of settling_e_p [m] (default 0.001)")
         p.add_argument("--metrics", help="comma-separated metrics kept (first one ranks the printout)")
         p.add_argument("--out", help="result JSON (CSV beside it); default DATA_DIR/tune/<kind>-<time>.json")
         p.add_argument("--data-dir", default=os.environ.get("OMR_DATA_DIR", "data"), help="data directory")

@@ -2,8 +2,11 @@
 
 The metrics are those of :mod:`omr_core.metrics` over a window, flattened to numbers: RMS/IAE/ISE/ITAE and
 maximum of e_x, e_y, e_θ [rad] and e_p [m], effort, chattering, the peak torque (at the recorded samples),
-the largest rule count and firing count of the four wheels. A lane that diverged has no metrics (``None``
-each, JSON ``null``): its numbers up to the divergence say nothing about the gains.
+the largest rule count and firing count of the four wheels, and the signal requirements of a tuner (at the
+recorded samples): the overshoot of e_x, e_y, e_θ (:func:`~omr_core.metrics.overshoot`) and the settling time
+of e_p into the window's band (:func:`~omr_core.metrics.settling_time`); max |e_p| after t0 is ``max_e_p``.
+A lane that diverged has no metrics (``None`` each, JSON ``null``): its numbers up to the divergence say
+nothing about the gains.
 
 Symbols
 -------
@@ -15,6 +18,8 @@ effort          Σ∫τ_i² dt    N²·m²·s       scalar
 chattering      Σ TV(τ_i)    N·m           scalar
 peak_tau        max |τ_i|    N·m           scalar
 rules_max       max R_i      rules         scalar
+overshoot_e_x   OS of e_x    1             scalar
+settling_e_p    T_s of e_p   s             scalar
 ==============  ===========  ============  ======
 """
 
@@ -22,15 +27,30 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .. import _kernel as K
 from ..config import ConfigError, RunConfig
 from ..engine import Simulation
-from ..metrics import ERRORS
+from ..metrics import ERRORS, lane_columns, overshoot, settling_time
 
 _KINDS = ("rms", "iae", "ise", "itae", "max")
 _WINDOW_METRICS = (*(f"{kind}_{e}" for kind in _KINDS for e in ERRORS), "effort", "chattering")
-METRICS: tuple[str, ...] = (*_WINDOW_METRICS, "peak_tau", "rules_max", "firing_peak")
+_OVERSHOOT = {"overshoot_e_x": K.C_EX, "overshoot_e_y": K.C_EY, "overshoot_e_theta": K.C_ETH}
+METRICS: tuple[str, ...] = (*_WINDOW_METRICS, "peak_tau", "rules_max", "firing_peak", *_OVERSHOOT, "settling_e_p")
+_UNIT = {"e_x": "m", "e_y": "m", "e_p": "m", "e_theta": "rad"}
+_KIND_UNIT = {"rms": "", "max": "", "iae": "·s", "ise": "²·s", "itae": "·s²"}
+METRIC_UNITS: dict[str, str] = {
+    **{f"{k}_{e}": f"{_UNIT[e]}{_KIND_UNIT[k]}" for k in _KINDS for e in ERRORS},
+    "effort": "N²·m²·s",
+    "chattering": "N·m",
+    "peak_tau": "N·m",
+    "rules_max": "rules",
+    "firing_peak": "firings",
+    **dict.fromkeys(_OVERSHOOT, "1"),
+    "settling_e_p": "s",
+}  # the unit of each metric, for the page's axes, table heads and the colour bar
 DEFAULT_METRICS = ["rms_e_p", "max_e_p", "itae_e_p", "effort", "chattering", "peak_tau", "rules_max"]
 Status = Literal["finished", "rule capacity reached", "diverged", "invalid", "interrupted"]
 
@@ -41,6 +61,7 @@ class Window(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     t0: float = Field(0.0, ge=0.0, le=3600.0, description="Window start [s].")
     t1: float | None = Field(None, gt=0.0, le=3600.0, description="Window end [s]; None: the horizon.")
+    band: float = Field(1e-3, gt=0.0, le=10.0, description="Band of the settling time settling_e_p: |e_p| ≤ band [m].")
 
     @model_validator(mode="after")
     def _ordered(self) -> Window:
@@ -105,6 +126,11 @@ def lane_metrics(sim: Simulation, lane: int, window: Window) -> dict[str, float]
     out["peak_tau"] = sim.peak_torque(lane, m["t0"], m["t1"])
     out["rules_max"] = float(max(m["rules"]))
     out["firing_peak"] = float(max(m["firing_peak"]))
+    times, cols = lane_columns(sim.recorder.rows, lane)
+    for name, col in _OVERSHOOT.items():
+        out[name] = overshoot(times, cols[:, col], m["t0"], m["t1"])
+    e_p = np.hypot(cols[:, K.C_EX], cols[:, K.C_EY])
+    out["settling_e_p"] = settling_time(times, e_p, window.band, m["t0"], m["t1"])
     return out
 
 

@@ -23,7 +23,7 @@ def test_a_job_without_a_window_scores_the_presets_window():
     """Fig. 8 (start transient 3 s): t ≥ 3 s; a given window is kept; no transient or a short horizon: all."""
     fig8 = preset("fig8_figure_eight")
     assert PRESETS["fig8_figure_eight"].transient == 3.0
-    assert with_window(_spec(), fig8).window.model_dump() == {"t0": 3.0, "t1": None}
+    assert with_window(_spec(), fig8).window.model_dump() == {"t0": 3.0, "t1": None, "band": 1e-3}
     assert with_window(_spec(window={"t0": 0.0}), fig8).window.t0 == 0.0
     assert preset_window(preset("fig8_figure_eight", horizon=2.0)).t0 == 0.0
     assert preset_window(fig8.model_copy(update={"preset": None})).t0 == 0.0
@@ -44,15 +44,19 @@ def _config(tmp_path, horizon: float) -> str:
 
 
 @pytest.mark.parametrize(
-    ("flag", "window"), [([], {"t0": 3.0, "t1": None}), (["--window", "1"], {"t0": 1.0, "t1": None}),
-                         (["--window", "0.5", "3.5"], {"t0": 0.5, "t1": 3.5})]
+    ("flag", "window"),
+    [
+        ([], {"t0": 3.0, "t1": None}),
+        (["--window", "1"], {"t0": 1.0, "t1": None}),
+        (["--window", "0.5", "3.5"], {"t0": 0.5, "t1": 3.5}),
+    ],
 )
 def test_cli_sweep_records_the_window_it_scored(tmp_path, capsys, flag, window):
     """omr-sim sweep: no --window is the preset's; --window T0 [T1]; the result file and the printout say it."""
     out = tmp_path / "s.json"
     argv = ["sweep", "--config", _config(tmp_path, 4.0), "--lane", "1", "--axis", "lane.k1:2:2:1", "--out", str(out)]
     assert main([*argv, *flag, "--quiet"]) == 0
-    assert json.loads(out.read_text())["spec"]["window"] == window
+    assert json.loads(out.read_text())["spec"]["window"] == {**window, "band": 1e-3}
     end = "the horizon" if window["t1"] is None else f"{window['t1']:g}"
     assert f"metrics over t ∈ [{window['t0']:g}, {end}] s" in capsys.readouterr().out
 
@@ -63,3 +67,13 @@ def test_cli_refuses_three_window_numbers_and_a_late_window(tmp_path, capsys):
     assert "T0 or T0 T1" in capsys.readouterr().err
     assert main([*argv, "--window", "2.5"]) == 2
     assert "t0 < 2 s" in capsys.readouterr().err
+
+
+def test_cli_band_sets_the_settling_band_and_keeps_the_presets_window(tmp_path):
+    out = tmp_path / "s.json"
+    argv = ["sweep", "--config", _config(tmp_path, 4.0), "--lane", "1", "--axis", "lane.k1:2:2:1", "--out", str(out)]
+    assert main([*argv, "--band", "0.0005", "--metrics", "settling_e_p,overshoot_e_x", "--quiet"]) == 0
+    data = json.loads(out.read_text())
+    assert data["spec"]["window"] == {"t0": 3.0, "t1": None, "band": 0.0005}
+    assert 0.0 <= data["rows"][0]["metrics"]["settling_e_p"] <= 1.0
+    assert main([*argv, "--band", "-1", "--quiet"]) == 2

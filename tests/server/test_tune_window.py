@@ -21,14 +21,14 @@ def _finished(http, job_id: str, timeout: float = 120.0) -> dict:
 def test_a_job_without_a_window_takes_the_presets_and_records_it(http):
     r = http.post("/api/tune/jobs", json={"spec": SWEEP, "config": preset_config(http, horizon=4.0)})
     assert r.status_code == 201, r.text
-    assert r.json()["spec"]["window"] == {"t0": 3.0, "t1": None}
+    assert r.json()["spec"]["window"] == {"t0": 3.0, "t1": None, "band": 1e-3}
     job = _finished(http, r.json()["id"])
     assert job["status"] == "complete"
     result = load(http.get(f"/api/tune/jobs/{job['id']}/result.json").content)
     assert result.spec.window.t0 == 3.0
     given = {**SWEEP, "window": {"t0": 0.5, "t1": 2.0}}
     r = http.post("/api/tune/jobs", json={"spec": given, "config": preset_config(http, horizon=4.0)})
-    assert r.status_code == 201 and r.json()["spec"]["window"] == {"t0": 0.5, "t1": 2.0}
+    assert r.status_code == 201 and r.json()["spec"]["window"] == {"t0": 0.5, "t1": 2.0, "band": 1e-3}
     _finished(http, r.json()["id"])
 
 

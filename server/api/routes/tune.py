@@ -7,11 +7,11 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.requests import HTTPConnection
 
+from omr_core.config import ConfigError
 from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
-from omr_core.tuning.evaluate import DEFAULT_METRICS
+from omr_core.tuning.evaluate import DEFAULT_METRICS, METRIC_UNITS
 from omr_core.tuning.space import tunable_parameters
-from omr_core.config import ConfigError
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, with_window
 
 from ..deps import Control, ManagerDep, SettingsDep
@@ -41,13 +41,14 @@ JobDep = Annotated[TuneJob, Depends(get_job)]
 
 @router.get("/options")
 def options() -> dict:
-    """What a job may name: metrics, tunable parameters (bounds, units), default draws, limits, noise σ schema.
+    """What a job may name: metrics and their units, tunable parameters (bounds, units), draws, limits, noise σ.
 
     ``noise_sigma`` is the ``Noise`` model's JSON schema (σ bounds, units, defaults) that a robustness job's
     ``noise.sigma`` follows; the Tune view builds its σ fields from it.
     """
     return {
         "metrics": list(METRICS),
+        "metric_units": METRIC_UNITS,
         "default_metrics": DEFAULT_METRICS,
         "parameters": tunable_parameters(),
         "default_draws": [d.model_dump() for d in DEFAULT_DRAWS],
