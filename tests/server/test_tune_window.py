@@ -38,3 +38,24 @@ def test_a_window_past_the_horizon_is_refused_with_what_is_allowed(http):
     assert r.status_code == 422, r.text
     body = r.json()
     assert body["field"] == "spec.window" and "t0 < 2 s" in str(body["allowed"])
+
+
+def test_importance_of_a_finished_sweep_and_what_it_refuses(http):
+    """A 4 × 3 sweep of k1 × k2: every varied parameter gets a fraction, summing to 1; an unknown metric or a
+    one-point job is refused with what is allowed."""
+    axes = [
+        {"name": "lane.k1", "low": 2.0, "high": 6.0, "steps": 4},
+        {"name": "lane.k2", "low": 1, "high": 4, "steps": 3},
+    ]
+    r = http.post("/api/tune/jobs", json={"spec": {**SWEEP, "axes": axes}, "config": preset_config(http, horizon=0.5)})
+    job = _finished(http, r.json()["id"])
+    out = http.get(f"/api/tune/jobs/{job['id']}/importance", params={"metric": "rms_e_p"}).json()
+    assert out["trials"] == 12 and out["lane"] == "SOFNN-SMC" and set(out["importances"]) == {"lane.k1", "lane.k2"}
+    assert abs(sum(out["importances"].values()) - 1) < 1e-9
+    bad = http.get(f"/api/tune/jobs/{job['id']}/importance", params={"metric": "nope"})
+    assert bad.status_code == 422 and "rms_e_p" in bad.json()["allowed"]["choices"]
+    one = _finished(
+        http, http.post("/api/tune/jobs", json={"spec": SWEEP, "config": preset_config(http, horizon=0.5)}).json()["id"]
+    )
+    refused = http.get(f"/api/tune/jobs/{one['id']}/importance")
+    assert refused.status_code == 422 and "at least 10" in str(refused.json()["allowed"])

@@ -11,8 +11,9 @@ from omr_core.config import ConfigError
 from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
 from omr_core.tuning.evaluate import DEFAULT_METRICS, METRIC_UNITS
+from omr_core.tuning.importance import param_importances
 from omr_core.tuning.space import tunable_parameters
-from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, with_window
+from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpec, with_window
 
 from ..deps import Control, ManagerDep, SettingsDep
 from ..errors import ApiError, declared
@@ -124,6 +125,27 @@ def result_json(job: JobDep) -> Response:
 def result_csv(job: JobDep) -> Response:
     """The result's rows as CSV."""
     return _download(job, to_csv(_result(job)), "text/csv", "csv")
+
+
+@router.get("/jobs/{job_id}/importance", responses=declared(404))
+def job_importance(
+    job: JobDep,
+    metric: Annotated[str, Query(max_length=64)] = "rms_e_p",
+    lane: Annotated[str | None, Query(max_length=64)] = None,
+) -> dict:
+    """Parameter importance for ``metric`` over the job's finished rows so far (Optuna's PED-ANOVA evaluator).
+
+    422 ``invalid_value`` for an unknown metric, fewer than two finished rows or no parameter that varies.
+    """
+    if metric not in METRICS:
+        raise ApiError("invalid_value", f"unknown metric {metric!r}", "metric", {"choices": list(METRICS)})
+    spec = job.spec
+    ranges = spec.axes if isinstance(spec, SweepSpec) else spec.params if isinstance(spec, StudySpec) else []
+    log = frozenset(r.name for r in ranges if r.scale == "log")
+    try:
+        return param_importances(job.rows_since(0), metric, lane, log)
+    except ConfigError as exc:
+        raise ApiError(exc.code, exc.message, exc.field, exc.allowed) from None
 
 
 @router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
