@@ -237,11 +237,12 @@ class _Report(HTMLParser):
 
     def __init__(self) -> None:
         super().__init__()
-        self.run, self.refs, self.scripts, self._in = None, [], 0, False
+        self.run, self.refs, self.scripts, self.svgs, self._in = None, [], 0, 0, False
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
         self.refs += [v for k, v in attrs if k in ("src", "href")]
+        self.svgs += tag == "svg"
         if tag == "script":
             self.scripts += 1
             self._in = a.get("id") == "omr-run" and a.get("type") == "application/json"
@@ -255,7 +256,7 @@ class _Report(HTMLParser):
 
 
 def test_report_is_self_contained_and_replays(page, live_server):
-    """One HTML file: charts as PNG data URLs, metrics, events, config and the run JSON (escaped: a hostile
+    """One HTML file: charts drawn as inline SVG, metrics, events, config and the run JSON (escaped: a hostile
     lane name cannot close the script); it opens offline without running script, and imports and replays."""
     page.goto(f"{live_server}/?preset=fig15_line_preview")
     wait_dashboard(page)
@@ -277,9 +278,8 @@ def test_report_is_self_contained_and_replays(page, live_server):
     assert rep.scripts == 1, "only the data block, no executable script"
     assert rep.run == get_json(f"{live_server}/api/sessions/{sid}/export.json", 30)
     assert rep.run["lanes"][0]["name"] == hostile, "the hostile name is in the embedded run, intact"
-    imgs = [r for r in rep.refs if r.startswith("data:image/png;base64,")]
-    assert len(imgs) >= 4 and len(imgs) == len(rep.refs), "every reference is an embedded image"
-    assert "Content-Security-Policy" in html and "rms_e_p" in html
+    assert rep.svgs >= 4 and rep.refs == [], "every chart is drawn inline; nothing is referenced"
+    assert "Content-Security-Policy" in html and "RMS e_p [" in html
     # open it offline: no request leaves the file, nothing runs
     report_page = page.context.new_page()
     dialogs, requests = [], []
@@ -287,7 +287,7 @@ def test_report_is_self_contained_and_replays(page, live_server):
     report_page.on("request", lambda r: requests.append(r.url) if not r.url.startswith(("file:", "data:")) else None)
     report_page.goto(path.as_uri())
     assert report_page.locator("h1").inner_text().startswith("Run report")
-    assert report_page.locator("img").count() == len(imgs) and dialogs == [] and requests == []
+    assert report_page.locator("svg").count() == rep.svgs and dialogs == [] and requests == []
     report_page.screenshot(path=str(ARTIFACTS / "teach_report_1366x768.png"))
     report_page.close()
     # the lecturer imports it: replayed, digest compared
@@ -301,8 +301,9 @@ def test_report_is_self_contained_and_replays(page, live_server):
 
 
 def test_compare_a_saved_run(page, live_server):
-    """A saved run's metrics beside the live ones: the saved column is the run file's metrics, the ratio is
-    live / saved, and the saved path is overlaid on the charts."""
+    """A saved run's metrics beside the live ones over the same window, with units: the finished run compared
+    with its own saved copy reads the same number on both sides (ratio 1×) for every lane and metric, and the
+    saved path is overlaid on the charts."""
     sid = open_finished(page, live_server, "fig15_line_preview")
     send_json(page, "POST", "/api/runs", {"session": sid, "name": "me"})
     page.click("#sidebar [data-tab='runs']")  # opening the tab reloads the list of saved runs
@@ -312,15 +313,15 @@ def test_compare_a_saved_run(page, live_server):
     run_id = page.eval_on_selector("#cmp-run", "s => s.value")
     page.click("#btn-compare")
     page.wait_for_selector("#cmp-table tbody tr", timeout=60_000)
+    note = page.inner_text("#cmp-table .teach-note")
+    assert note.startswith("Both over t ∈ [0, ") and "the same span of “me”" in note, note
     saved = get_json(f"{live_server}/api/runs/{run_id}", 30)["lanes"]
-    num = lambda x: float(x.replace("−", "-"))  # noqa: E731
     rows = [r.split("\t") for r in page.locator("#cmp-table tbody tr").all_inner_texts()]
     assert len(rows) >= 10
     names = [lane["name"] for lane in saved]
-    for lane, key, live, ref, ratio in rows:
-        assert num(ref) == pytest.approx(saved[names.index(lane)]["metrics"][key], rel=1e-3)
-        if ratio != "–":
-            assert num(ratio) == pytest.approx(num(live) / num(ref), rel=2e-3, abs=1e-3)
+    for lane, metric, live, ref, ratio in rows:
+        assert lane in names and live == ref and ratio == "1×", (lane, metric, live, ref, ratio)
+    assert any(re.fullmatch(r"RMS e_p \[(m|mm|µm)\]", r[1]) for r in rows), "units in the metric column"
     record = get_json(f"{live_server}/api/runs/{run_id}", 30)
     # the saved path is on the XY chart: one series per saved lane, shown, holding the run file's points, and
     # on screen (the chart's ranges cover them)

@@ -45,7 +45,12 @@ def test_sweep_heatmap_marks_diverged_points_and_opens_a_point(dashboard):
     ARTIFACTS.mkdir(exist_ok=True)
     dashboard.locator("#tune-plot").screenshot(path=str(ARTIFACTS / "tune_heatmap.png"))
     box = dashboard.locator("#tune-plot").bounding_box()
-    dashboard.mouse.click(box["x"] + box["width"] - 30, box["y"] + box["height"] - 60)  # k1 = 6, h = 20
+    # the cells span x ∈ [58, width − 158] (the colour bar is right of them), y ∈ [12, height − 40]
+    x = box["x"] + 58 + (box["width"] - 158) * 5 / 6
+    y = box["y"] + 12 + (box["height"] - 52) * 3 / 4
+    dashboard.mouse.click(x, y)  # k1 = 6, h = 20
+    assert "restarts the run" in dashboard.inner_text("#confirm-text")
+    dashboard.click("#confirm-ok")
     dashboard.wait_for_function("() => document.querySelectorAll('#metrics thead th').length === 4", timeout=20_000)
     assert "SOFNN-SMC #4" in dashboard.inner_text("#metrics thead")
     assert dashboard.omr_log.console_errors == []

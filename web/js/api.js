@@ -76,6 +76,7 @@ export function createApi(token = null) {
     tuneResult: (id, ext) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/result.${ext}`, undefined, { raw: true }),
     openTuneResult: (text) => request("POST", "/tune/results", text),
     openTuneRow: (id, index, sid) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/rows/${index}/open`, { session: sid }),
+    tuneImportance: (id, metric) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/importance?metric=${encodeURIComponent(metric)}`),
     lessons: () => request("GET", "/lessons"),
     dynamics: (sid) => request("GET", `/sessions/${sid}/dynamics`),
   };

@@ -100,7 +100,10 @@ const lessons = createLessonPanel($("lessons"), {
   showChart: (name) => (explain.views.includes(name) ? (tabs.showChart("explain"), explain.open(name)) : tabs.showChart(name)),
   set: (c) => send("set", c.scope === "lane" ? { scope: "lane", lane: c.lane, path: c.path, value: c.value } : { scope: "scenario", path: c.path, value: c.value }),
 });
-const reportPanel = createReportPanel($("share"), { api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl });
+const reportPanel = createReportPanel($("share"), {
+  api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl,
+  ring: () => S.ring, window: () => presetWindows.get(S.session?.preset) ?? null, now: () => S.t,
+});
 addExportButtons(document.querySelector("#xy-card .card-head"), () => $("xy-card"), () => "XY paths");
 addExportButtons(document.querySelector("#charts-card .card-head"), () => $("charts"), () => document.querySelector('[data-tabs="charts"] [aria-selected="true"]')?.textContent.trim() || "charts");
 
@@ -112,7 +115,7 @@ const lanePanel = createLanePanel($("lanes"), {
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
   restart: (j) => send("restart_lane", { lane: j }),
 });
-const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes });
+const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes, window: () => presetWindows.get(S.session?.preset) ?? null });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
 
 function setOverlay(o) {

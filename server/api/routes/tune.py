@@ -11,7 +11,7 @@ from omr_core.config import ConfigError
 from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
 from omr_core.tuning.evaluate import DEFAULT_METRICS, METRIC_UNITS
-from omr_core.tuning.importance import param_importances
+from omr_core.tuning.importance import MIN_TRIALS, param_importances
 from omr_core.tuning.space import tunable_parameters
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpec, with_window
 
@@ -54,6 +54,7 @@ def options() -> dict:
         "parameters": tunable_parameters(),
         "default_draws": [d.model_dump() for d in DEFAULT_DRAWS],
         "max_points": MAX_POINTS,
+        "importance_min_rows": MIN_TRIALS,
         "noise_sigma": Noise.model_json_schema(),
     }
 

@@ -2,6 +2,7 @@
 // the form, the grid of a sweep's rows, colour scales, the Pareto front of a study's trials.
 
 import { modelFields } from "../disturbs.js";
+import { rowUnit } from "../metricrows.js";
 
 /** The range of the factor on the chosen sensor-noise σ that a robustness job with noise draws from. */
 export const NOISE_FACTOR = [0.5, 2];
@@ -20,29 +21,42 @@ function range({ name, low, high, log }) {
   return { name, low: Number(low), high: Number(high), scale: log ? "log" : "linear" };
 }
 
+/** The form's metrics window: t0 [s], t1 [s] ("" or null: the horizon), band [m] of the settling time. */
+function windowOf(w) {
+  const t1 = w?.t1 === "" || w?.t1 === null || w?.t1 === undefined ? null : Number(w.t1);
+  return { t0: Number(w?.t0 ?? 0), t1, band: Number(w?.band ?? 1e-3) };
+}
+
 /**
  * The spec of a job from the form's values.
- * @param {{kind:string, lane:number, params:object[], metric:string, metric2?:string|null, limit?:number|null,
- *          trials?:number, samples?:number, seed?:number, noise?:Record<string, number>|null, metrics:string[]}} f
- *   noise (robustness): sensor noise in every sample, these σ (pose [m], heading [rad], omega [rad/s]) times a
- *   factor drawn from U(NOISE_FACTOR), with a noise seed per sample drawn from the seed; null: exact sensors
+ * @param {{kind:string, lane:number, params:object[], metric:string, metric2?:string|null,
+ *          requirements?:{metric:string, limit:number|string}[], window:{t0:number|string, t1?:number|string|null,
+ *          band?:number|string}, trials?:number, samples?:number, seed?:number, noise?:Record<string, number>|null,
+ *          metrics:string[]}} f
+ *   window: the metrics window every point is scored over (the job records it); requirements (studies): signal
+ *   requirements metric ≤ limit (overshoot, settling time, max |e_p| after t0, peak τ), rows without a limit
+ *   left out; noise (robustness): sensor noise in every sample, these σ (pose [m], heading [rad], omega
+ *   [rad/s]) times a factor drawn from U(NOISE_FACTOR), with a noise seed per sample drawn from the seed;
+ *   null: exact sensors
  */
 export function specFromForm(f) {
-  const metrics = [...new Set([f.metric, ...(f.metric2 ? [f.metric2] : []), ...f.metrics])];
+  const reqs = (f.requirements || []).filter((r) => r.metric && r.limit !== "" && r.limit !== null && r.limit !== undefined);
+  const metrics = [...new Set([f.metric, ...(f.metric2 ? [f.metric2] : []), ...reqs.map((r) => r.metric), ...f.metrics])];
   const params = f.params.filter((p) => p.name);
+  const window = windowOf(f.window);
   if (f.kind === "sweep") {
-    return { kind: "sweep", lane: f.lane, metrics, axes: params.map((p) => ({ ...range(p), steps: Math.round(Number(p.steps)) })) };
+    return { kind: "sweep", lane: f.lane, metrics, window, axes: params.map((p) => ({ ...range(p), steps: Math.round(Number(p.steps)) })) };
   }
   if (f.kind === "study") {
     const objectives = [{ metric: f.metric }, ...(f.metric2 ? [{ metric: f.metric2 }] : [])];
-    const constraints = f.limit === null || f.limit === undefined || f.limit === "" ? [] : [{ metric: "peak_tau", limit: Number(f.limit) }];
+    const constraints = reqs.map((r) => ({ metric: r.metric, limit: Number(r.limit) }));
     return {
-      kind: "study", lane: f.lane, metrics, params: params.map(range), objectives, pareto: objectives.length > 1,
+      kind: "study", lane: f.lane, metrics, window, params: params.map(range), objectives, pareto: objectives.length > 1,
       constraints, n_trials: Math.round(Number(f.trials)), seed: Math.round(Number(f.seed ?? 0)),
     };
   }
   const noise = f.noise ? { noise: { sigma: { ...f.noise }, low: NOISE_FACTOR[0], high: NOISE_FACTOR[1] } } : {};
-  return { kind: "robust", metrics, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)), ...noise };
+  return { kind: "robust", metrics, window, samples: Math.round(Number(f.samples)), seed: Math.round(Number(f.seed ?? 0)), ...noise };
 }
 
 /** Number of points (trials, samples) a spec asks for. */
@@ -117,21 +131,25 @@ export function paretoFront(points) {
 }
 
 /**
- * What the Tune plot draws for a job's rows: a heatmap (2-D sweep), a line (1-D sweep), the Pareto front
- * (a study with two objectives, front in red), or the objective or metric against trial or sample (best in red;
- * robustness samples in their lane's colour).
+ * What the Tune plot draws for a job's rows: a heatmap (2-D sweep, with its colour bar in `unit`), a line
+ * (1-D sweep), the Pareto front (a study with two objectives, front in red), or the objective or metric
+ * against trial or sample (best in red, a study's best-so-far line; robustness samples in their lane's
+ * colour). Plotted metric values are in `unit` (its label on the axis).
  * @param {object} spec the job's specification
  * @param {object[]} rows rows so far
  * @param {string} m the metric shown
  * @param {Map<string, string>} colours lane name → colour
+ * @param {{label:string, factor:number}} [unit] the unit the metric is shown in (value / factor)
  */
-export function plotView(spec, rows, m, colours = new Map()) {
+export function plotView(spec, rows, m, colours = new Map(), unit = { label: "", factor: 1 }) {
+  const named = (name) => (unit.label ? `${name} [${unit.label}]` : name);
+  const inUnit = (v) => (v === null || v === undefined ? NaN : v / unit.factor);
   if (spec.kind === "sweep" && spec.axes.length === 2) {
-    return { type: "heatmap", grid: sweepGrid(spec, rows, m), xName: spec.axes[0].name, yName: spec.axes[1].name };
+    return { type: "heatmap", grid: sweepGrid(spec, rows, m), xName: spec.axes[0].name, yName: spec.axes[1].name, unit };
   }
   if (spec.kind === "sweep") {
-    const pts = rows.map((r) => ({ x: r.params[spec.axes[0].name], y: r.metrics[m] ?? NaN, index: r.index, status: r.status }));
-    return { type: "line", points: pts, xName: spec.axes[0].name, yName: m, logX: spec.axes[0].scale === "log" };
+    const pts = rows.map((r) => ({ x: r.params[spec.axes[0].name], y: inUnit(r.metrics[m]), index: r.index, status: r.status }));
+    return { type: "line", points: pts, xName: spec.axes[0].name, yName: named(m), logX: spec.axes[0].scale === "log" };
   }
   if (spec.kind === "study" && spec.pareto) {
     const front = new Set(paretoFront(rows));
@@ -140,15 +158,87 @@ export function plotView(spec, rows, m, colours = new Map()) {
   }
   const study = spec.kind === "study";
   const best = study ? bestOf(rows) : null;
+  // a study's objective is the metric itself (in its unit) when it is one metric of weight 1
+  const plain = study && spec.objectives.length === 1 && (spec.objectives[0].weight ?? 1) === 1;
   const pts = rows.map((r) => ({
-    x: r.index, y: study ? (r.values ? r.values[0] : NaN) : r.metrics[m] ?? NaN, index: r.index, status: r.status,
+    x: r.index, y: study ? (r.values ? (plain ? inUnit(r.values[0]) : r.values[0]) : NaN) : inUnit(r.metrics[m]), index: r.index, status: r.status,
     highlight: r.index === best, colour: study ? undefined : colours.get(r.lane),
   }));
-  return { type: "scatter", points: pts, xName: study ? "trial" : "sample", yName: study ? "objective" : m };
+  const yName = study ? (plain ? named(spec.objectives[0].metric) : "objective") : named(m);
+  return { type: "scatter", points: pts, xName: study ? "trial" : "sample", yName, best: study };
 }
 
 function bestOf(rows) {
   let best = null;
   for (const r of rows) if (r.values && (best === null || r.values[0] < best.values[0])) best = r;
   return best ? best.index : null;
+}
+
+/** Parameter names of a job's spec, in its order (a sweep's axes, a study's ranges, a robustness job's draws). */
+export function paramNames(spec) {
+  if (spec.kind === "sweep") return spec.axes.map((a) => a.name);
+  if (spec.kind === "study") return spec.params.map((p) => p.name);
+  return (spec.draws || []).map((d) => d.name);
+}
+
+/** Parameters searched on a log scale. */
+export function logParams(spec) {
+  const ranges = spec.kind === "sweep" ? spec.axes : spec.kind === "study" ? spec.params : [];
+  return new Set(ranges.filter((r) => r.scale === "log").map((r) => r.name));
+}
+
+/** The running best (smallest y) of points in x order, as a step line [{x, y}] (non-finite y skipped). */
+export function bestSoFar(points) {
+  const out = [];
+  let best = Infinity;
+  for (const p of [...points].sort((a, b) => a.x - b.x)) {
+    if (Number.isFinite(p.y) && p.y < best) best = p.y;
+    if (Number.isFinite(best)) out.push({ x: p.x, y: best });
+  }
+  return out;
+}
+
+/**
+ * The trial table: one column per parameter and metric (and a study's objective), rows sorted by a column
+ * (missing numbers last whichever the direction).
+ * @param {object} spec the job's specification
+ * @param {object[]} rows rows so far
+ * @param {{key:string, dir:number}} sort column key and 1 (ascending) or -1
+ * @returns {{columns:{key:string, label:string, metric?:string}[], rows:object[], value:(row:object, key:string)=>number|string}}
+ */
+export function trialTable(spec, rows, sort = { key: "index", dir: 1 }) {
+  const metrics = spec.metrics || [];
+  const columns = [
+    { key: "index", label: spec.kind === "study" ? "trial" : spec.kind === "robust" ? "sample" : "point" },
+    ...(spec.kind === "robust" ? [{ key: "lane", label: "lane" }] : []),
+    { key: "status", label: "status" },
+    ...paramNames(spec).map((n) => ({ key: `p:${n}`, label: n })),
+    ...(spec.kind === "study" ? [{ key: "value", label: "objective" }] : []),
+    ...metrics.map((m) => ({ key: `m:${m}`, label: m, metric: m })),
+  ];
+  const value = (r, key) => {
+    if (key === "index" || key === "lane" || key === "status") return r[key];
+    if (key === "value") return r.values ? r.values[0] : NaN;
+    const v = key.startsWith("p:") ? r.params[key.slice(2)] : r.metrics[key.slice(2)];
+    return v === null || v === undefined ? NaN : v;
+  };
+  const missing = (v) => typeof v === "number" && !Number.isFinite(v);
+  const sorted = [...rows].sort((a, b) => {
+    const x = value(a, sort.key);
+    const y = value(b, sort.key);
+    if (missing(x) || missing(y)) return missing(x) - missing(y);
+    return x < y ? -sort.dir : x > y ? sort.dir : a.index - b.index; // ties in index order
+  });
+  return { columns, rows: sorted, value };
+}
+
+/**
+ * The unit a metric's values are shown in: prefixed from the largest (metricrows.js rowUnit: "m" → "mm" for
+ * 0.06 mm), a ratio ("1") in per cent.
+ * @param {number[]} values the values shown together (one colour bar, axis or column)
+ * @param {string} base the metric's unit (GET /api/tune/options metric_units)
+ */
+export function unitFor(values, base = "") {
+  if (base === "1") return { label: "%", factor: 0.01 };
+  return rowUnit(values, base);
 }

@@ -1,10 +1,14 @@
 // One canvas for the Tune view: a sweep's heatmap (diverged cells hatched, refused ones crossed, never
-// coloured as numbers), a 1-D sweep's line, a study's trials or its Pareto front. `hit(x, y)` gives the
-// row index under the pointer, so a click can open that point.
+// coloured as numbers) with its colour bar, a 1-D sweep's line, a study's trials with the best-so-far line,
+// or its Pareto front. `hit(x, y)` gives the row index under the pointer, so a hover reads it out and a
+// click opens that point. Canvas text is 14 px.
 
-import { colourScale, extent } from "./model.js";
+import { bestSoFar, colourScale, extent } from "./model.js";
+import { niceTicks } from "../teach/svg.js";
 
-const PAD = { l: 52, r: 12, t: 10, b: 34 };
+const FONT = 14;
+const PAD = { l: 58, r: 14, t: 12, b: 40 };
+const BAR = { gap: 10, w: 14, label: 62 }; // the heatmap's colour bar: gap, width, room for its tick labels
 const MARK = { diverged: "#b3261e", invalid: "#5b6270", pending: "#eef0f3" };
 
 function fmt(v) {
@@ -13,23 +17,35 @@ function fmt(v) {
   return a !== 0 && (a < 1e-2 || a >= 1e4) ? v.toExponential(1) : String(+v.toPrecision(3));
 }
 
+/** Powers of ten (and 2×, 5× when there are few) within [lo, hi], for a log colour bar. */
+function logTicks(lo, hi) {
+  const out = [];
+  for (let e = Math.floor(Math.log10(lo)); e <= Math.ceil(Math.log10(hi)); e++) {
+    for (const m of hi / lo < 100 ? [1, 2, 5] : [1]) {
+      const v = m * 10 ** e;
+      if (v >= lo * (1 - 1e-9) && v <= hi * (1 + 1e-9)) out.push(v);
+    }
+  }
+  return out;
+}
+
 /** @param {HTMLCanvasElement} canvas */
 export function createTunePlot(canvas) {
   const ctx = canvas.getContext("2d");
   let hits = []; // [{x0, y0, x1, y1, index}] in CSS pixels
   let size = { w: 0, h: 0 };
 
-  function frame() {
+  function frame(extra = 0) {
     const dpr = window.devicePixelRatio || 1;
     size = { w: canvas.clientWidth || 340, h: canvas.clientHeight || 260 };
     canvas.width = Math.round(size.w * dpr);
     canvas.height = Math.round(size.h * dpr);
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
     ctx.clearRect(0, 0, size.w, size.h);
-    ctx.font = "11px system-ui, sans-serif";
+    ctx.font = `${FONT}px system-ui, sans-serif`;
     ctx.fillStyle = "#16181d";
     hits = [];
-    return { x0: PAD.l, y0: PAD.t, w: size.w - PAD.l - PAD.r, h: size.h - PAD.t - PAD.b };
+    return { x0: PAD.l, y0: PAD.t, w: size.w - PAD.l - PAD.r - extra, h: size.h - PAD.t - PAD.b };
   }
 
   function labels(box, xName, yName, xr, yr) {
@@ -37,23 +53,47 @@ export function createTunePlot(canvas) {
     ctx.textAlign = "center";
     ctx.fillText(xName, box.x0 + box.w / 2, size.h - 4);
     if (xr) {
-      ctx.fillText(fmt(xr[0]), box.x0, box.y0 + box.h + 13);
-      ctx.fillText(fmt(xr[1]), box.x0 + box.w, box.y0 + box.h + 13);
+      ctx.fillText(fmt(xr[0]), box.x0, box.y0 + box.h + 16);
+      ctx.fillText(fmt(xr[1]), box.x0 + box.w, box.y0 + box.h + 16);
     }
     ctx.save();
-    ctx.translate(11, box.y0 + box.h / 2);
+    ctx.translate(14, box.y0 + box.h / 2);
     ctx.rotate(-Math.PI / 2);
     ctx.fillText(yName, 0, 0);
     ctx.restore();
     if (yr) {
       ctx.textAlign = "right";
-      ctx.fillText(fmt(yr[1]), box.x0 - 4, box.y0 + 9);
+      ctx.fillText(fmt(yr[1]), box.x0 - 4, box.y0 + 11);
       ctx.fillText(fmt(yr[0]), box.x0 - 4, box.y0 + box.h);
     }
   }
 
+  /** The colour bar right of the heatmap: the scale's colours bottom (low) to top (high), ticks in `unit`. */
+  function colourBar(box, range, scale, unit) {
+    const x = box.x0 + box.w + BAR.gap;
+    const f = (u) => (scale.log ? range[0] * (range[1] / range[0]) ** u : range[0] + u * (range[1] - range[0]));
+    for (let k = 0; k < box.h; k++) {
+      ctx.fillStyle = scale.colour(f(1 - (k + 0.5) / box.h));
+      ctx.fillRect(x, box.y0 + k, BAR.w, 1.5);
+    }
+    ctx.strokeStyle = "#5b6270";
+    ctx.strokeRect(x, box.y0, BAR.w, box.h);
+    const lo = range[0] / unit.factor;
+    const hi = range[1] / unit.factor;
+    const ticks = scale.log ? logTicks(lo, hi) : niceTicks(lo, hi, 4);
+    const at = (v) => (scale.log ? Math.log(v / lo) / Math.log(hi / lo) : (v - lo) / (hi - lo || 1));
+    ctx.fillStyle = "#16181d";
+    ctx.textAlign = "left";
+    for (const t of ticks) {
+      const y = box.y0 + box.h - at(t) * box.h;
+      ctx.fillRect(x + BAR.w, y - 0.5, 4, 1);
+      ctx.fillText(fmt(t), x + BAR.w + 6, y + 5);
+    }
+    if (unit.label) ctx.fillText(unit.label, x + BAR.w + 6, box.y0 + box.h + 16);
+  }
+
   function heatmap(v) {
-    const box = frame();
+    const box = frame(BAR.gap + BAR.w + BAR.label);
     const g = v.grid;
     const range = extent(g.value);
     const scale = range ? colourScale(range[0], range[1]) : null;
@@ -73,6 +113,7 @@ export function createTunePlot(canvas) {
       }
     }
     labels(box, v.xName, v.yName, extent(g.x), extent(g.y));
+    if (range) colourBar(box, range, scale, v.unit || { label: "", factor: 1 });
     return range ? { range, log: scale.log } : null;
   }
 
@@ -99,6 +140,21 @@ export function createTunePlot(canvas) {
     ctx.strokeStyle = "#d5d9e0";
     ctx.strokeRect(box.x0, box.y0, box.w, box.h);
     const pts = [...v.points].sort((a, b) => a.x - b.x);
+    if (v.best) {
+      // the best so far: a step line through the running minimum
+      ctx.strokeStyle = "#b3261e";
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      bestSoFar(pts).forEach((p, k, all) => {
+        if (k === 0) ctx.moveTo(sx(p.x), sy(p.y));
+        else {
+          ctx.lineTo(sx(p.x), sy(all[k - 1].y));
+          ctx.lineTo(sx(p.x), sy(p.y));
+        }
+      });
+      ctx.stroke();
+      ctx.lineWidth = 1;
+    }
     if (v.type === "line") {
       ctx.strokeStyle = "#0b5cad";
       ctx.beginPath();

@@ -51,7 +51,44 @@ function specOf(u, title) {
     y: { min: f(u.scales.y.min), max: f(u.scales.y.max), label: logY ? `log10 ${yl}` : yl } };
 }
 
-function toDom(node) {
+/**
+ * One uPlot chart drawn anew as SVG at `size` (not a copy of its screen canvas): a time chart over [t0, its
+ * last sample] with the y range fitted to the data there, an XY chart over its current scales.
+ * @param {object} u the uPlot chart
+ * @param {string} title
+ * @param {{width:number, height:number}} size
+ * @param {number} t0 start of the shown time [s]
+ * @param {string} id unique within the document (its clip path's id)
+ */
+export function redrawnSvg(u, title, size, t0, id) {
+  const spec = { ...specOf(u, title), ...size };
+  if (u.mode !== 2) {
+    const xs = u.data[0];
+    let x0 = Infinity;
+    let x1 = -Infinity;
+    for (const x of xs) if (Number.isFinite(x) && x >= t0) (x0 = Math.min(x0, x)), (x1 = Math.max(x1, x));
+    if (x1 > x0) {
+      let lo = Infinity;
+      let hi = -Infinity;
+      for (const srs of spec.series) {
+        for (let k = 0; k < xs.length; k++) {
+          const y = srs.ys[k];
+          if (xs[k] >= x0 && xs[k] <= x1 && Number.isFinite(y)) (lo = Math.min(lo, y)), (hi = Math.max(hi, y));
+        }
+      }
+      const pad = hi > lo ? 0.05 * (hi - lo) : Math.abs(hi) * 0.05 || 1;
+      spec.x = { ...spec.x, min: x0, max: x1 };
+      if (hi >= lo) spec.y = { ...spec.y, min: lo - pad, max: hi + pad };
+    }
+  }
+  const e = toDom(chartSvg(spec));
+  for (const n of e.querySelectorAll("clipPath")) n.setAttribute("id", id);
+  for (const n of e.querySelectorAll("[clip-path]")) n.setAttribute("clip-path", `url(#${id})`);
+  return { svg: e, series: spec.series.map((srs) => ({ label: srs.label, stroke: srs.stroke })) };
+}
+
+/** DOM nodes (SVG namespace) of an element tree {tag, attrs, text?, children?}: text through textContent. */
+export function toDom(node) {
   const e = document.createElementNS(SVGNS, node.tag);
   for (const [k, v] of Object.entries(node.attrs || {})) if (k !== "xmlns") e.setAttribute(k, String(v));
   if (node.text !== undefined) e.textContent = node.text;

@@ -1,36 +1,60 @@
-// Hand it out, part 2: a one-click report (one self-contained HTML file: charts as PNG data URLs, metrics,
-// configuration, events, and the run JSON embedded so it can be imported and replayed), importing such a
-// report, and comparing a saved run's metrics with the live ones.
+// Hand it out, part 2: a one-click report (one self-contained HTML file that leads with the headline: the
+// metrics over the preset's window with units and the ratio against the first lane, then every chart drawn
+// anew as SVG at a readable size, the whole run's metrics, configuration, events, and the run JSON embedded so
+// it can be imported and replayed), importing such a report, and comparing a saved run with the live one over
+// the same window.
 
 import { h, saveBlob } from "./dom.js";
-import { chartsCanvas } from "./export.js";
-import { scriptJson, compareRows, COMPARE_KEYS } from "../teach/report.js";
+import { drawnCharts, redrawnSvg } from "./export.js";
+import { scriptJson, compareRows, metricsTable, windowText } from "../teach/report.js";
 import { overlayFromRecord } from "./runs.js";
 import { notify, errorText } from "./toast.js";
 import { fmtNum } from "../format.js";
 import { disturbanceText } from "../disturbs.js";
+import { fmtIn, fmtRatio } from "../metricrows.js";
+import { windowMetrics } from "../winmetrics.js";
+import { createRing } from "../ring.js";
+
+/** Sizes of the charts drawn for the report [px]: time charts wide and short, the XY paths near square. */
+export const REPORT_SIZE = { time: { width: 900, height: 300 }, xy: { width: 640, height: 480 } };
 
 const CSS = "body{font:15px system-ui,sans-serif;margin:24px;color:#16181d;max-width:1200px}"
   + "table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccd;padding:3px 8px;font-size:14px;text-align:right}"
   + "th:first-child,td:first-child{text-align:left}pre{background:#f4f5f7;padding:8px;font-size:14px;overflow:auto;max-height:480px}"
-  + "img{max-width:100%;border:1px solid #ccd;margin:6px 0}";
+  + "svg{max-width:100%;height:auto;border:1px solid #ccd;margin:6px 0;display:block}.legend span{margin-right:14px;font-weight:600}"
+  + ".note{color:#4a4f59;font-size:14px}";
 const nextFrame = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
 
-/** Every chart pane (and the XY card) as {name, canvas}, drawing all panes at once while it reads them. */
-async function captureCharts() {
+/**
+ * Every chart (the XY card's and each pane's) drawn anew for the report, time charts from `t0` on:
+ * [{name, svg, series}], drawing all panes at once over the whole run while it reads their data.
+ */
+async function reportCharts(t0) {
   const charts = document.getElementById("charts");
   const grid = charts.classList.contains("grid");
   if (!grid) document.getElementById("btn-grid").click();
+  const span = document.getElementById("window"); // the time charts' window: "all" while the report reads them
+  const keep = span.value;
+  const setSpan = (v) => ((span.value = v), span.dispatchEvent(new Event("change", { bubbles: true })));
+  setSpan("0");
   await nextFrame();
   await new Promise((r) => setTimeout(r, 250)); // one chart batch (≥ 60-100 ms apart) after the resize
-  const out = [{ name: "XY paths", canvas: chartsCanvas(document.getElementById("xy-card"), "XY paths") }];
+  const panes = [{ name: "XY paths", el: document.getElementById("xy-card") }];
   for (const pane of charts.querySelectorAll(".chart-pane")) {
     const tab = document.querySelector(`[data-tabs="charts"] [data-tab="${pane.dataset.pane}"]`);
-    const name = tab?.textContent.trim() || pane.dataset.pane;
-    out.push({ name, canvas: chartsCanvas(pane, name) });
+    panes.push({ name: tab?.textContent.trim() || pane.dataset.pane, el: pane });
   }
+  const out = [];
+  for (const { name, el } of panes) {
+    drawnCharts(el).forEach((u, k) => {
+      const size = u.mode === 2 ? REPORT_SIZE.xy : REPORT_SIZE.time;
+      const title = `${name}${u.axes[1]?.label ? `: ${u.axes[1].label}` : ""}`;
+      out.push({ name, ...redrawnSvg(u, title, size, u.mode === 2 ? -Infinity : t0, `plot${out.length}-${k}`) });
+    });
+  }
+  setSpan(keep);
   if (!grid) document.getElementById("btn-grid").click();
-  return out.filter((c) => c.canvas);
+  return out;
 }
 
 function table(head, rows) {
@@ -38,8 +62,14 @@ function table(head, rows) {
     h("tbody", {}, ...rows.map((r) => h("tr", {}, ...r.map((x) => h("td", { textContent: String(x) }))))));
 }
 
-/** The report document's HTML text, built with DOM nodes; `run` is the exported run record. */
-export function reportHtml(run, charts, when = new Date()) {
+/**
+ * The report document's HTML text, built with DOM nodes.
+ * @param {object} run the exported run record
+ * @param {{name:string, svg:SVGElement, series:{label:string, stroke:string}[]}[]} charts drawn for the report
+ * @param {{text:string, lanes:{name:string, metrics:object}[]}} headline the metrics over the headline
+ *   window (its text, e.g. "t ∈ [3, 25.13] s, the preset's window after the start transient")
+ */
+export function reportHtml(run, charts, headline, when = new Date()) {
   const doc = document.implementation.createHTMLDocument(`Run report: ${run.config?.preset || "custom"}`);
   const meta = doc.createElement("meta");
   meta.setAttribute("http-equiv", "Content-Security-Policy");
@@ -51,14 +81,27 @@ export function reportHtml(run, charts, when = new Date()) {
   const events = run.events || [];
   const disturbances = run.disturbances || [];
   const laneName = (j) => lanes[j]?.name ?? `lane ${j}`;
+  const head = metricsTable(headline.lanes);
+  const whole = metricsTable(lanes.map((l) => ({ name: l.name, metrics: l.metrics })));
+  const T = (run.steps ?? 0) * (run.config?.scenario?.dt ?? 0);
   const body = [
     h("h1", { textContent: `Run report: ${run.config?.preset || "custom configuration"}` }),
     h("p", { textContent: `Made ${when.toISOString()} · ${run.steps} steps of dt = ${run.config?.scenario?.dt} s · digest ${String(run.digest).slice(0, 16)}… · lanes: ${lanes.map((l) => `${l.name} (${l.controller}, ${l.status})`).join(", ")}` }),
-    h("p", { textContent: "Replay: in the dashboard, Runs → “Import a report” re-simulates the run embedded in this file and checks its digest." }),
+    h("h2", { id: "headline", textContent: `Headline: metrics over ${headline.text}` }),
+    table(head.head, head.rows),
+    h("p", { className: "note", textContent: `From the recorded samples, as on the dashboard's metrics card; the ratio columns divide by ${lanes[0]?.name ?? "the first lane"} (“1/50”: 50 times smaller).` }),
     h("h2", { textContent: "Charts" }),
-    ...charts.flatMap((c) => [h("h3", { textContent: c.name }), h("img", { src: c.canvas.toDataURL("image/png"), alt: c.name })]),
-    h("h2", { textContent: "Metrics (whole run)" }),
-    table(["metric", ...lanes.map((l) => l.name)], COMPARE_KEYS.map((k) => [k, ...lanes.map((l) => fmtNum(l.metrics?.[k], 4))])),
+    ...charts.flatMap((c) => [
+      h("h3", { textContent: c.name }), c.svg,
+      h("p", { className: "legend" }, ...c.series.map((srs) => {
+        const span = h("span", { textContent: `— ${srs.label}` });
+        span.style.color = srs.stroke;
+        return span;
+      })),
+    ]),
+    h("h2", { textContent: `Metrics over the whole run, ${windowText(0, T)}` }),
+    table(whole.head, whole.rows),
+    h("p", { className: "note", textContent: "The server's figures, exact at the full rate; the start transient dominates them." }),
     h("h2", { textContent: `Events (${events.length})` }),
     table(["step", "scope", "path", "old", "new", "note"], events.map((e) => [e.step, e.scope, e.path, JSON.stringify(e.old), JSON.stringify(e.new), e.kind === "restart" ? "lane restarted" : e.drag ? "during a drag" : ""])),
     h("h2", { textContent: `Disturbances (${disturbances.length})` }),
@@ -67,6 +110,7 @@ export function reportHtml(run, charts, when = new Date()) {
     ])),
     h("h2", { textContent: "Configuration" }),
     h("pre", { textContent: JSON.stringify(run.config, null, 1) }),
+    h("p", { textContent: "Replay: in the dashboard, Runs → “Import a report” re-simulates the run embedded in this file and checks its digest." }),
   ];
   doc.body.append(...body.map((n) => doc.importNode(n, true)));
   const data = doc.createElement("script");
@@ -90,18 +134,48 @@ export function runFromReport(text) {
   return text.slice(open + RUN_TAG.length, close);
 }
 
+/** A ring (ring.js) over a saved run record's samples, so the page's window metrics read it like the live one. */
+function ringOf(record) {
+  const cols = record.samples || {};
+  const names = Object.keys(cols);
+  const ring = createRing(names.length ? names : ["t"], Math.max(1, cols.t?.length ?? 0));
+  ring.push(cols, "t");
+  return ring;
+}
+
 /**
  * @param {HTMLElement} el the share panel
  * @param {{api:object, sid:()=>string, lanes:()=>object[], setOverlay:(o:object|null)=>void,
- *          join:(sid:string, replay:object)=>void, maxBytes:()=>number, canControl:()=>boolean}} io
+ *          join:(sid:string, replay:object)=>void, maxBytes:()=>number, canControl:()=>boolean,
+ *          ring:()=>object|null, window:()=>({t0:number, label:string}|null), now:()=>number}} io
+ *   ring: the live samples; window: the preset's metrics window after the start transient (null: none); now:
+ *   the run's time [s]
  */
 export function createReportPanel(el, io) {
+  /** The headline window [t0, now]: the preset's once the run is past its start, else the run so far. */
+  function headlineWindow() {
+    const w = io.window();
+    const now = io.now();
+    if (w && now > w.t0) return { t0: w.t0, t1: now, why: `the preset's window ${w.label}` };
+    return { t0: 0, t1: now, why: w ? `the run so far (it has not reached the preset's window t ≥ ${w.t0} s)` : "the run so far" };
+  }
+
+  /** Each lane's metrics over [t0, t1] from a ring, as the metrics card computes them. */
+  function windowed(ring, lanes, t0, t1) {
+    return lanes.map((l, j) => {
+      const stop = l.status === "diverged" && Number.isFinite(l.diverged_at) ? Math.min(t1, l.diverged_at) : t1;
+      return { name: l.name, metrics: ring ? windowMetrics(ring, l.index ?? j, t0, stop, l.down || []) : {} };
+    });
+  }
+
   const make = h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" });
   make.onclick = async () => {
     make.disabled = true;
     try {
       const run = await (await io.api.exportJson(io.sid())).json();
-      const html = reportHtml(run, await captureCharts());
+      const w = headlineWindow();
+      const headline = { text: `${windowText(w.t0, w.t1)}, ${w.why}`, lanes: windowed(io.ring(), io.lanes(), w.t0, w.t1) };
+      const html = reportHtml(run, await reportCharts(w.t0), headline);
       saveBlob(new Blob([html], { type: "text/html" }), `report-${run.config?.preset || "run"}-${io.sid().slice(0, 6)}.html`);
     } catch (e) {
       notify("error", `Report failed: ${errorText(e)}`);
@@ -147,18 +221,24 @@ export function createReportPanel(el, io) {
     try {
       const rec = await io.api.run(runSel.value);
       const name = runSel.selectedOptions[0].textContent;
-      saved = { name, lanes: rec.lanes.map((l) => ({ name: l.name, metrics: l.metrics })) };
+      saved = { name, ring: ringOf(rec), lanes: rec.lanes.map((l, j) => ({ ...l, index: j })) };
       io.setOverlay(overlayFromRecord(rec, name));
       renderCompare();
     } catch (e) {
       notify("error", `Compare failed: ${errorText(e)}`);
     }
   };
+  /** Live and saved over the same window: the headline window up to the live run's time. */
   function renderCompare() {
     if (!saved) return out.replaceChildren();
-    const rows = compareRows(io.lanes().map((l) => ({ name: l.name, metrics: l.metrics })), saved.lanes);
-    out.replaceChildren(h("p", { className: "teach-note", textContent: `Live: the run so far; “${saved.name}”: its whole run. Ratio = live / saved. Its path is overlaid in grey.` }),
-      table(["lane", "metric", "live", "saved", "ratio"], rows.map((r) => [r.lane, r.key, fmtNum(r.live, 4), fmtNum(r.ref, 4), Number.isFinite(r.ratio) ? r.ratio.toFixed(3) : "–"])));
+    const w = headlineWindow();
+    const tSaved = saved.ring.length ? saved.ring.view("t")[saved.ring.length - 1] : 0;
+    const live = windowed(io.ring(), io.lanes(), w.t0, w.t1);
+    const ref = windowed(saved.ring, saved.lanes, w.t0, w.t1);
+    const rows = compareRows(live, ref);
+    const short = tSaved < w.t1 ? ` “${saved.name}” ends at ${fmtNum(tSaved, 4)} s, so its side stops there.` : "";
+    out.replaceChildren(h("p", { className: "teach-note", textContent: `Both over ${windowText(w.t0, w.t1)} (${w.why}): the live run so far and the same span of “${saved.name}”.${short} Ratio = live / saved. Its path is overlaid in grey.` }),
+      table(["lane", "metric", "live", "saved", "live / saved"], rows.map((r) => [r.lane, r.unit.label ? `${r.label} [${r.unit.label}]` : r.label, fmtIn(r.live, r.unit), fmtIn(r.ref, r.unit), fmtRatio(r.live, r.ref)])));
   }
   setInterval(() => saved && el.offsetParent !== null && renderCompare(), 1000);
   reload.onclick = refreshRuns;
