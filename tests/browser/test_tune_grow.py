@@ -88,3 +88,45 @@ def test_signal_requirements_become_the_studys_constraints(dashboard, live_serve
     assert job["spec"]["window"] == {"t0": 3.0, "t1": None, "band": 0.0005}
     assert dashboard.locator("#tune-trials thead th").all_inner_texts()[3] == "objective"
     assert dashboard.omr_log.console_errors == []
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1093, 614), (1920, 1080)], ids=["1366", "125%", "1920"])
+def test_screenshots_of_the_grown_tune_view(browser, live_server, tmp_path, size):
+    """A 4 × 3 sweep result opened in the Tune tab at 1366×768, 125 % zoom and 1920×1080 (artifacts/): the
+    plot, its colour bar, the table, importance and parallel coordinates fit the panel's width; text ≥ 14 px."""
+    from omr_core.scenarios import get_preset
+    from omr_core.tuning import Axis, SweepSpec, run_sweep, save
+
+    from .conftest import recorded_page, wait_dashboard
+
+    base = get_preset("fig8_figure_eight")
+    base = base.model_copy(update={"scenario": base.scenario.model_copy(update={"horizon": 4.0})})
+    axes = [Axis(name="lane.k1", low=1, high=10, steps=4), Axis(name="lane.H", low=5, high=80, steps=3, scale="log")]
+    path, _ = save(run_sweep(base, SweepSpec(lane=1, axes=axes, window={"t0": 3.0})), tmp_path / "r.json")
+    ctx, page = recorded_page(browser, live_server, *size)
+    try:
+        page.goto(live_server + "/")
+        wait_dashboard(page)
+        _open_tab(page)
+        page.set_input_files("#tune-file", str(path))
+        assert _wait_done(page).startswith("complete: 12/12")
+        page.wait_for_selector("#tune-importance meter", timeout=30_000)
+        panel = page.locator("#tune").bounding_box()
+        for part in ("plot", "trials", "importance", "parallel"):
+            box = page.locator(f"#tune-{part}").bounding_box()
+            assert box["x"] >= panel["x"] - 1 and box["x"] + box["width"] <= panel["x"] + panel["width"] + 1, part
+        small = page.evaluate(
+            """() => [...document.querySelectorAll('#tune-trials *, #tune-importance *, #tune-hover, #tune-info')]
+              .filter(e => e.offsetParent !== null
+                && [...e.childNodes].some(n => n.nodeType === 3 && n.textContent.trim()))
+              .map(e => [e.tagName, parseFloat(getComputedStyle(e).fontSize)]).filter(x => x[1] < 14)"""
+        )
+        assert small == []
+        ARTIFACTS.mkdir(exist_ok=True)
+        page.locator("#tune-plot").scroll_into_view_if_needed()
+        page.screenshot(path=str(ARTIFACTS / f"tune_view_{size[0]}x{size[1]}.png"))
+        page.locator("#tune-parallel").scroll_into_view_if_needed()
+        page.screenshot(path=str(ARTIFACTS / f"tune_view_lower_{size[0]}x{size[1]}.png"))
+        assert page.omr_log.console_errors == []
+    finally:
+        ctx.close()

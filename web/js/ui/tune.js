@@ -48,6 +48,8 @@ function paramRow(params, optional) {
   };
   name.onchange = fill;
   for (const el of [low, high, steps]) el.addEventListener("keydown", (e) => e.stopPropagation());
+  const which = optional ? "second parameter" : "parameter";
+  for (const [el, what] of [[name, which], [low, `${which}: low end`], [high, `${which}: high end`], [steps, `${which}: steps`]]) el.setAttribute("aria-label", what);
   const el = h("div", { className: "tune-param" }, name, low, high, steps, h("label", { className: "inline", title: "log steps" }, log, "log"));
   return { el, steps, low, high, log, fill, name, read: () => ({ name: name.value, low: low.value, high: high.value, steps: steps.value, log: log.checked }) };
 }
