@@ -20,7 +20,7 @@ from optuna.importance import PedAnovaImportanceEvaluator, get_param_importances
 from ..config import ConfigError
 from .results import Row
 
-MAX_TRIALS = 5000  # rows scored at most (the first ones in row order)
+MAX_TRIALS = 2000  # rows scored at most (the first in row order): ~2.8 s at 8 parameters, mostly add_trials
 MIN_TRIALS = 10  # fewer: the best 10 % would be one trial, and PED-ANOVA compares the best with the rest
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from omr_core.tuning import load
+from server.api.routes.tune import _importance
 from tests.server.util import preset_config
 
 SWEEP = {"kind": "sweep", "lane": 1, "axes": [{"name": "lane.k1", "low": 2.0, "high": 2.0, "steps": 1}]}
@@ -52,6 +53,9 @@ def test_importance_of_a_finished_sweep_and_what_it_refuses(http):
     out = http.get(f"/api/tune/jobs/{job['id']}/importance", params={"metric": "rms_e_p"}).json()
     assert out["trials"] == 12 and out["lane"] == "SOFNN-SMC" and set(out["importances"]) == {"lane.k1", "lane.k2"}
     assert abs(sum(out["importances"].values()) - 1) < 1e-9
+    hits = _importance.cache_info().hits
+    again = http.get(f"/api/tune/jobs/{job['id']}/importance", params={"metric": "rms_e_p"}).json()
+    assert again == out and _importance.cache_info().hits == hits + 1, "the same rows are not scored twice"
     bad = http.get(f"/api/tune/jobs/{job['id']}/importance", params={"metric": "nope"})
     assert bad.status_code == 422 and "rms_e_p" in bad.json()["allowed"]["choices"]
     one = _finished(

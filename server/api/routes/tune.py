@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Query, Request, Response
@@ -136,17 +137,26 @@ def job_importance(
 ) -> dict:
     """Parameter importance for ``metric`` over the job's finished rows so far (Optuna's PED-ANOVA evaluator).
 
+    At most ``MAX_TRIALS`` rows count (about 2.8 s for 2000 rows of 8 parameters); the answer is kept for the
+    job's rows so far, so asking again costs nothing until more rows arrive.
+
     422 ``invalid_value`` for an unknown metric, fewer than two finished rows or no parameter that varies.
     """
     if metric not in METRICS:
         raise ApiError("invalid_value", f"unknown metric {metric!r}", "metric", {"choices": list(METRICS)})
+    try:
+        return _importance(job, len(job.rows_since(0)), metric, lane)
+    except ConfigError as exc:
+        raise ApiError(exc.code, exc.message, exc.field, exc.allowed) from None
+
+
+@functools.lru_cache(maxsize=32)
+def _importance(job: TuneJob, n_rows: int, metric: str, lane: str | None) -> dict:
+    """The importances over a job's first ``n_rows`` rows (rows only grow: a finished job computes once)."""
     spec = job.spec
     ranges = spec.axes if isinstance(spec, SweepSpec) else spec.params if isinstance(spec, StudySpec) else []
     log = frozenset(r.name for r in ranges if r.scale == "log")
-    try:
-        return param_importances(job.rows_since(0), metric, lane, log)
-    except ConfigError as exc:
-        raise ApiError(exc.code, exc.message, exc.field, exc.allowed) from None
+    return param_importances(job.rows_since(0)[:n_rows], metric, lane, log)
 
 
 @router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
