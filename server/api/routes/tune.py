@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import functools
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.requests import HTTPConnection
 
+from omr_core.config import ConfigError
 from omr_core.disturbances import Noise
 from omr_core.tuning import METRICS, TuneResult, dumps, to_csv
-from omr_core.tuning.evaluate import DEFAULT_METRICS
+from omr_core.tuning.evaluate import DEFAULT_METRICS, METRIC_UNITS
+from omr_core.tuning.importance import MIN_TRIALS, param_importances
 from omr_core.tuning.space import tunable_parameters
-from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
+from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpec, with_window
 
 from ..deps import Control, ManagerDep, SettingsDep
 from ..errors import ApiError, declared
@@ -40,30 +43,40 @@ JobDep = Annotated[TuneJob, Depends(get_job)]
 
 @router.get("/options")
 def options() -> dict:
-    """What a job may name: metrics, tunable parameters (bounds, units), default draws, limits, noise σ schema.
+    """What a job may name: metrics and their units, tunable parameters (bounds, units), draws, limits, noise σ.
 
     ``noise_sigma`` is the ``Noise`` model's JSON schema (σ bounds, units, defaults) that a robustness job's
     ``noise.sigma`` follows; the Tune view builds its σ fields from it.
     """
     return {
         "metrics": list(METRICS),
+        "metric_units": METRIC_UNITS,
         "default_metrics": DEFAULT_METRICS,
         "parameters": tunable_parameters(),
         "default_draws": [d.model_dump() for d in DEFAULT_DRAWS],
         "max_points": MAX_POINTS,
+        "importance_min_rows": MIN_TRIALS,
         "noise_sigma": Noise.model_json_schema(),
     }
 
 
 @router.post("/jobs", status_code=201, responses=declared(404, 409, 503))
 async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> TuneJobPublic:
-    """Start a job on a preset, a config or a live session's current config."""
+    """Start a job on a preset, a config or a live session's current config.
+
+    A spec without a ``window`` scores the preset's window after its start transient (the page's metrics
+    card's default), else the whole run; the job's spec, and so its result file, records the window used.
+    """
     if body.session is not None:
         base = manager.get(body.session).sim.config
     else:
         base = manager.config_from(body.preset, body.config)
+    try:
+        spec = with_window(body.spec, base)
+    except ConfigError as exc:
+        raise ApiError(exc.code, exc.message, "spec.window", exc.allowed) from None
     await manager.wait_ready()
-    return jobs.start(base, body.spec).public()
+    return jobs.start(base, spec).public()
 
 
 @router.get("/jobs")
@@ -114,6 +127,36 @@ def result_json(job: JobDep) -> Response:
 def result_csv(job: JobDep) -> Response:
     """The result's rows as CSV."""
     return _download(job, to_csv(_result(job)), "text/csv", "csv")
+
+
+@router.get("/jobs/{job_id}/importance", responses=declared(404))
+def job_importance(
+    job: JobDep,
+    metric: Annotated[str, Query(max_length=64)] = "rms_e_p",
+    lane: Annotated[str | None, Query(max_length=64)] = None,
+) -> dict:
+    """Parameter importance for ``metric`` over the job's finished rows so far (Optuna's PED-ANOVA evaluator).
+
+    At most ``MAX_TRIALS`` rows count (about 2.8 s for 2000 rows of 8 parameters); the answer is kept for the
+    job's rows so far, so asking again costs nothing until more rows arrive.
+
+    422 ``invalid_value`` for an unknown metric, fewer than two finished rows or no parameter that varies.
+    """
+    if metric not in METRICS:
+        raise ApiError("invalid_value", f"unknown metric {metric!r}", "metric", {"choices": list(METRICS)})
+    try:
+        return _importance(job, len(job.rows_since(0)), metric, lane)
+    except ConfigError as exc:
+        raise ApiError(exc.code, exc.message, exc.field, exc.allowed) from None
+
+
+@functools.lru_cache(maxsize=32)
+def _importance(job: TuneJob, n_rows: int, metric: str, lane: str | None) -> dict:
+    """The importances over a job's first ``n_rows`` rows (rows only grow: a finished job computes once)."""
+    spec = job.spec
+    ranges = spec.axes if isinstance(spec, SweepSpec) else spec.params if isinstance(spec, StudySpec) else []
+    log = frozenset(r.name for r in ranges if r.scale == "log")
+    return param_importances(job.rows_since(0)[:n_rows], metric, lane, log)
 
 
 @router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
