@@ -49,7 +49,12 @@ def citations() -> list[tuple[Path, str, str | None]]:
 
 
 def test_no_reference_leaves_the_repository():
-    bad = [str(p.relative_to(ROOT)) for p in tracked_texts() if OUTSIDE.search(p.read_text(errors="replace"))]
+    here = Path(__file__).resolve()
+    bad = [
+        str(p.relative_to(ROOT))
+        for p in tracked_texts()
+        if p.resolve() != here and OUTSIDE.search(p.read_text(errors="replace"))
+    ]
     assert not bad, f"these files point outside the repository: {bad}"
 
 
