@@ -4,7 +4,10 @@ A record holds everything needed to re-simulate a run bit for bit (the initial c
 events, the number of steps) and what it showed (decimated samples, plans, final rule bases, metrics), plus
 the SHA-256 digest of the full-rate (q, ω) of every lane. Replay re-simulates and compares the digest and every
 recorded section with the re-simulation; a mismatch is a result ("does not reproduce", naming the sections that
-differ and the likely cause), not an import error. Import bounds its cost before doing the work: the file's
+differ and the likely cause), not an import error. The format is versioned: a file of an earlier version is
+migrated step by step (:data:`MIGRATIONS`, docs/internals.md "The run file's versions") before it is validated,
+and replay compares what both the file and this version define (a metric only one side has is named, not a
+difference). Import bounds its cost before doing the work: the file's
 and each section's size, the nesting depth, the number of events, and (in :func:`replay`) a budget of
 lane-steps.
 """
@@ -20,16 +23,18 @@ import platform
 import re
 import sys
 import threading
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from functools import cache
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args, get_origin
 
 import msgspec
 import numba
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic_core import to_jsonable_python
 
 from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
@@ -39,7 +44,7 @@ from .errors import Allowed, as_allowed
 from .margin import TERMS
 
 FORMAT = "omr-run"
-VERSION = 1
+VERSION = 2  # the version this tool writes; it reads every version of MIGRATIONS too
 EXPORT_MAX_ROWS = 16384  # samples in a file at most; longer records are thinned uniformly (the digest is full rate)
 MAX_BYTES = 256 * 1024 * 1024  # the import limit: above export_size_bound() for any valid configuration
 MAX_EVENTS = 10_000  # events in a run at most (a session refuses more changes; see server.sessions.changes)
@@ -127,11 +132,11 @@ class LaneRecord(BaseModel):
 
 
 class RunRecord(BaseModel):
-    """The run file, format ``omr-run`` version 1."""
+    """The run file, format ``omr-run`` version 2 (an earlier version is migrated first, :func:`migrate`)."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)  # "steps": true is no count
     format: Literal["omr-run"]
-    version: Literal[1]
+    version: Literal[2]
     software: dict[str, str]
     config: RunConfig
     events: list[EventRecord] = Field(max_length=MAX_EVENTS)
@@ -145,7 +150,10 @@ class RunRecord(BaseModel):
 
 @dataclass(frozen=True)
 class ReplayResult:
-    """The outcome of a replay: whether every section matched, the verdict, and the match of each section."""
+    """The outcome of a replay: whether every section matched, the verdict, and the match of each section.
+
+    ``unchecked``: what only one side defines, e.g. ``{"not recorded": [...], "no longer computed": [...]}``.
+    """
 
     matches: bool
     digest: str
@@ -153,6 +161,7 @@ class ReplayResult:
     reason: str
     sections: dict[str, bool]
     simulation: Simulation
+    unchecked: dict[str, list[str]] = field(default_factory=dict)
 
 
 def software_versions() -> dict[str, str]:
@@ -196,17 +205,81 @@ def cpu_class() -> str:
     return f"{name}; {' '.join(f for f in SIMD_CLASS if features.get(f))}"
 
 
+def canonical(value: Any) -> Any:
+    """``value`` as JSON with every model field that equals its default left out (a union's tag kept).
+
+    The canonical form of the inputs digest (format version 2): a field added later with a default leaves
+    the form of every older input unchanged. A tag (a field whose only value is one literal, e.g. a
+    disturbance's ``kind``) is always kept, so two members of a union never share a form.
+    """
+    if isinstance(value, BaseModel):
+        out = {}
+        for name, info in type(value).model_fields.items():
+            v = getattr(value, name)
+            tag = get_origin(info.annotation) is Literal and len(get_args(info.annotation)) == 1
+            if tag or info.is_required() or v != info.get_default(call_default_factory=True):
+                out[name] = canonical(v)
+        return out
+    if isinstance(value, list | tuple):
+        return [canonical(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): canonical(v) for k, v in value.items()}
+    return to_jsonable_python(value)
+
+
 def inputs_digest(
-    config: RunConfig, events: list[dict[str, Any]], steps: int, disturbances: list[dict[str, Any]] | None = None
+    config: RunConfig, events: list[EventRecord], steps: int, disturbances: list[DisturbanceRecord]
 ) -> str:
     """SHA-256 of what determines a run (configuration, events, steps, disturbances), to tell edits from drift.
 
-    A run without disturbances hashes as before they existed (a file from then keeps its digest).
+    Format version 2: the JSON (sorted keys) of ``[config, events, steps, disturbances]`` in their
+    :func:`canonical` form, every field at its default left out. So a parameter added with a default (or an
+    event or disturbance field) leaves the digest of every older input unchanged; changing an existing
+    default is a format version step (docs/internals.md "The run file's versions").
     """
-    cfg = config.model_dump(mode="json", exclude=None if config.disturbances else {"disturbances"})
-    inputs = [cfg, events, steps] + ([disturbances] if disturbances else [])
+    inputs = [canonical(config), canonical(events), steps, canonical(disturbances)]
     text = json.dumps(inputs, sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _inputs_digest_v1(doc: dict[str, Any]) -> str:
+    """A version 1 file's inputs digest, from its sections as written.
+
+    Version 1 hashed the configuration (its disturbances only when there were some), the events, the steps,
+    and the disturbances when there were some.
+    """
+    config = dict(doc["config"])
+    if not config.get("disturbances"):
+        config.pop("disturbances", None)
+    inputs = [config, doc["events"], doc["steps"]] + ([doc["disturbances"]] if doc.get("disturbances") else [])
+    return hashlib.sha256(json.dumps(inputs, sort_keys=True, allow_nan=False).encode()).hexdigest()
+
+
+def _from_v1(doc: dict[str, Any]) -> dict[str, Any]:
+    """Version 1 → 2: the same sections; only the inputs digest's definition changed (all fields → canonical).
+
+    A digest that holds under version 1's definition is rewritten in version 2's; one that does not is kept as
+    it is, so the edit is still found at replay. A file that does not validate is left for validation to name.
+    """
+    out = {**doc, "version": 2}
+    try:
+        holds = _inputs_digest_v1(doc) == doc.get("inputs_digest")
+        if holds:
+            record = RunRecord.model_validate({**out, "samples": {}})
+            out["inputs_digest"] = inputs_digest(record.config, record.events, record.steps, record.disturbances)
+    except (ValidationError, TypeError, KeyError, AttributeError, ValueError):
+        pass
+    return out
+
+
+MIGRATIONS: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {1: _from_v1}  # version → its step to the next
+
+
+def migrate(doc: dict[str, Any]) -> dict[str, Any]:
+    """A parsed run file (but its samples) brought to :data:`VERSION`, one step of :data:`MIGRATIONS` at a time."""
+    while doc.get("version") in MIGRATIONS:
+        doc = MIGRATIONS[doc["version"]](doc)
+    return doc
 
 
 def export_size_bound(n_lanes: int, rule_capacity: int, n_events: int = MAX_EVENTS) -> int:
@@ -308,6 +381,12 @@ def export_run(sim: Simulation) -> dict[str, Any]:
     """The run record of a simulation as a JSON-ready dict (no NaN or Infinity anywhere)."""
     events = [e.to_dict() for e in sim.events]
     disturbances = [d.to_dict() for d in sim.disturbances]
+    digest = inputs_digest(
+        sim.initial_config,
+        [EventRecord.model_validate(e) for e in events],
+        sim.step_index,
+        [DisturbanceRecord.model_validate(d) for d in disturbances],
+    )
     lanes = [{**_lane_record(sim, j), "margin": _export_margin(sim, j)} for j in range(len(sim.lanes))]
     return {
         "format": FORMAT,
@@ -317,7 +396,7 @@ def export_run(sim: Simulation) -> dict[str, Any]:
         "events": events,
         "disturbances": disturbances,
         "steps": sim.step_index,
-        "inputs_digest": inputs_digest(sim.initial_config, events, sim.step_index, disturbances),
+        "inputs_digest": digest,
         "lanes": lanes,
         "samples": {k: v.tolist() for k, v in _thinned_samples(sim).items()},
         "digest": sim.digest(),
@@ -390,7 +469,7 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
             )
     head = {name: _decode(raw, Any, name) for name, raw in parts.items() if name != "samples"}
     _check_depth(head)
-    record = _validate_head(head)
+    record = _validate_head(migrate(head))
     if "samples" not in parts:
         raise RunError("samples", "Field required")
     return record.model_copy(update={"samples": _load_samples(parts["samples"], record)})
@@ -443,11 +522,12 @@ def _check_format(doc: dict[str, Any]) -> None:
     """The format name and version this tool reads."""
     if doc.get("format") != FORMAT:
         raise RunError("format", f"got {doc.get('format')!r}", f"'{FORMAT}'", kind="unsupported_version")
-    if doc.get("version") != VERSION:
+    versions = [*MIGRATIONS, VERSION]
+    if type(doc.get("version")) is not int or doc["version"] not in versions:
         raise RunError(
             "version",
-            f"got {doc.get('version')!r}: this tool reads version {VERSION}",
-            Allowed(versions=[VERSION]),
+            f"got {doc.get('version')!r}: this tool reads versions {', '.join(map(str, versions))}",
+            Allowed(versions=versions),
             kind="unsupported_version",
         )
 
@@ -615,15 +695,16 @@ def replay(
         except ConfigError as exc:
             raise RunError(f"events[{i}].new", f"{event.path}: {exc.message}", exc.allowed) from None
     _advance_to(sim, record.steps, cancel)
-    differences = compare(record, sim)
+    differences, only = compare(record, sim), unchecked(record, sim)
     matches = not any(differences.values())
     return ReplayResult(
         matches,
         sim.digest(),
         record.digest,
-        verdict(record, differences),
+        verdict(record, differences, only),
         {name: diff is None for name, diff in differences.items()},
         sim,
+        only,
     )
 
 
@@ -658,11 +739,9 @@ def _first_difference(name: str, got: Any, want: Any) -> str | None:
 
 
 def _samples_difference(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -> str | None:
-    """The first sample that differs, compared exactly (the file holds every float64 bit)."""
-    if list(got) != list(want):
-        missing = [k for k in want if k not in got]
-        return f"columns {missing[:3]} are missing" if missing else "the columns differ"
-    for name, expected in want.items():
+    """The first sample that differs in a column both sides have, compared exactly (the file holds every bit)."""
+    for name in [k for k in want if k in got]:
+        expected = want[name]
         if len(got[name]) != len(expected):
             return f"{name}: {len(got[name])} rows in the file, {len(expected)} in the re-simulation"
         bad = np.flatnonzero(got[name] != expected)
@@ -678,8 +757,8 @@ def _largest_relative(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -
     """The largest relative difference of any sample, |a − b| / max(|a|, |b|), and where: rounding or not."""
     worst, where = 0.0, ""
     for name, b in want.items():
-        a = got[name]
-        if len(a) != len(b):
+        a = got.get(name)
+        if a is None or len(a) != len(b):
             continue
         scale = np.maximum(np.abs(a), np.abs(b))
         rel = np.abs(a - b) / np.where(scale > 0, scale, 1.0)
@@ -688,12 +767,26 @@ def _largest_relative(got: dict[str, np.ndarray], want: dict[str, np.ndarray]) -
     return f"largest relative difference of any sample {worst:.2g}{where}"
 
 
+def unchecked(record: RunRecord, sim: Simulation) -> dict[str, list[str]]:
+    """What only one side defines, so replay cannot compare it.
+
+    ``not recorded``: metrics and sample columns of this version that the file does not hold; ``no longer
+    computed``: metrics of the file that this version does not compute.
+    """
+    ours = {k for j in range(len(sim.lanes)) for k in sim.metrics(j)} - set(TIMING_METRICS)
+    theirs = {k for lane in record.lanes for k in lane.metrics} - set(TIMING_METRICS)
+    columns = [k for k in _thinned_samples(sim) if k not in record.samples]
+    out = {"not recorded": sorted(ours - theirs) + columns, "no longer computed": sorted(theirs - ours)}
+    return {kind: names for kind, names in out.items() if names}
+
+
 def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
     """Compare every recorded section with a re-simulation: section → None if equal, else the first difference.
 
-    Sections: ``digest``, ``samples`` (exactly, as thinned for export), ``metrics`` (all but the machine's
-    ``time_per_step_us``), ``rule bases``, ``plans``, ``lane status`` (name, controller, status, reason)
-    and ``events`` (step, scope, path, old and new value).
+    Sections: ``digest``, ``samples`` (exactly, as thinned for export, in the columns both sides have),
+    ``metrics`` (those both sides define, but the machine's ``time_per_step_us``; see :func:`unchecked`),
+    ``rule bases``, ``plans``, ``lane status`` (name, controller, status, reason) and ``events`` (step, scope,
+    path, old and new value).
     """
     export = _plain_json(
         {
@@ -711,8 +804,9 @@ def compare(record: RunRecord, sim: Simulation) -> dict[str, str | None]:
                 return diff
         return None
 
-    for lane in [*lanes, *export["lanes"]]:
-        lane["metrics"] = {k: v for k, v in lane["metrics"].items() if k not in TIMING_METRICS}
+    for got, want in zip(lanes, export["lanes"], strict=True):
+        both = [k for k in got["metrics"] if k in want["metrics"] and k not in TIMING_METRICS]
+        got["metrics"], want["metrics"] = {k: got["metrics"][k] for k in both}, {k: want["metrics"][k] for k in both}
     digest = sim.digest()
     return {
         "digest": None if digest == record.digest else f"file {record.digest[:16]}…, re-simulation {digest[:16]}…",
@@ -732,32 +826,39 @@ def _listing(names: list[str]) -> str:
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
 
 
-def verdict(record: RunRecord, differences: dict[str, str | None]) -> str:
-    """The replay verdict: which sections were compared, which match, the first difference and its likely cause."""
+def verdict(
+    record: RunRecord, differences: dict[str, str | None], unchecked: dict[str, list[str]] | None = None
+) -> str:
+    """The replay verdict: what was compared and matches, the first difference and its likely cause.
+
+    What only one side defines (:func:`unchecked`) is named after the sections.
+    """
     same = [name for name, diff in differences.items() if diff is None]
     differ = [name for name, diff in differences.items() if diff is not None]
     note = " (metrics without the machine's time per step)"
+    aside = "".join(f"; {kind}: {', '.join(names)}" for kind, names in (unchecked or {}).items())
     if not differ:
-        return f"reproduces: {_listing(same)} all match the re-simulation{note}"
+        return f"reproduces: {_listing(same)} all match the re-simulation{note}{aside}"
     details = "; ".join(f"{name}: {differences[name]}" for name in differ)
     text = f"does not reproduce: {_listing(differ)} differ from the re-simulation ({details})"
     if same:
         text += f"; {_listing(same)} match{note if 'metrics' in same else ''}"
-    return f"{text}. Likely cause: {_likely_cause(record, differences['digest'] is None)}"
+    return f"{text}{aside}. Likely cause: {_likely_cause(record, differences['digest'] is None)}"
+
+
+def _software_changes(record: RunRecord) -> list[str]:
+    """The software (versions, platform, CPU class) that differs from the file's, e.g. ``numba 0.1 → 0.68.1``."""
+    here, there = software_versions(), record.software
+    return [f"{k} {there.get(k, 'not recorded')} → {v}" for k, v in here.items() if there.get(k) != v]
 
 
 def _likely_cause(record: RunRecord, digest_matches: bool) -> str:
-    """Why a replay differs."""
-    events = [e.to_dict() for e in record.events]
-    disturbances = [d.model_dump() for d in record.disturbances]
-    if inputs_digest(record.config, events, record.steps, disturbances) != record.inputs_digest:
+    """Why a replay differs: edited inputs, other software, or (same inputs and software) edited results."""
+    if inputs_digest(record.config, record.events, record.steps, record.disturbances) != record.inputs_digest:
         return "the configuration, events or disturbances were edited after export"
+    changed = _software_changes(record)
+    if changed:
+        return "recorded with other software versions, platform or CPU class (" + "; ".join(changed) + ")"
     if digest_matches:
         return "the same inputs give the recorded digest, so the differing sections were edited after export"
-    here = software_versions()
-    changed = [
-        f"{k} {record.software.get(k, 'not recorded')} → {v}" for k, v in here.items() if record.software.get(k) != v
-    ]
-    if changed:
-        return "recorded with other versions or platform (" + "; ".join(changed) + ")"
     return "same inputs, versions and CPU class, yet the re-simulation differs: the digest was edited after export"

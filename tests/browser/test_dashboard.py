@@ -213,7 +213,7 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     path = tmp_path / "run.json"
     dl.value.save_as(path)
     rec = json.loads(path.read_text())
-    assert rec["format"] == "omr-run" and rec["version"] == 1 and rec["digest"]
+    assert rec["format"] == "omr-run" and rec["version"] == 2 and rec["digest"]
     assert any(e["path"] == "k1" and e["new"] == 6 for e in rec["events"])
     with dashboard.expect_download() as dl2:
         dashboard.click("#btn-export-csv")

@@ -71,7 +71,9 @@ def test_other_versions_named_as_cause(recorded):
 @pytest.mark.parametrize(
     ("edit", "field"),
     [
-        (lambda d: d.update(version=2), "version"),
+        (lambda d: d.update(version=99), "version"),
+        (lambda d: d.update(version=True), "version"),
+        (lambda d: d.update(version=1.0), "version"),
         (lambda d: d.update(format="other"), "format"),
         (lambda d: d.pop("config"), "config"),
         (lambda d: d["config"]["lanes"][0].update(Mt1=0.9), "config"),
@@ -182,7 +184,7 @@ def test_replay_on_another_cpu_class_names_the_machine_and_the_rounding(recorded
     assert f"cpu Intel Xeon; AVX512F AVX2 FMA3 → {cpu_class()}" in result.reason
     assert "edited" not in result.reason.split("Likely cause:")[1]
     old = replay(load_run(json.dumps(_as_if_from(json.loads(recorded[1]), None))))
-    assert f"other versions or platform (cpu not recorded → {cpu_class()})" in old.reason
+    assert f"other software versions, platform or CPU class (cpu not recorded → {cpu_class()})" in old.reason
 
 
 def test_replay_with_the_same_machine_class_calls_a_changed_digest_an_edit(recorded):
