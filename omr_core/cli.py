@@ -19,6 +19,7 @@ from pathlib import Path
 from pydantic import ValidationError
 from tqdm import tqdm
 
+from . import metrics
 from .config import ConfigError, RunConfig, config_error_from
 from .engine import Simulation, warm
 from .runs import RunError, dumps, export_run, load_run, replay, samples_csv
@@ -93,38 +94,26 @@ def _run(sim: Simulation, quiet: bool) -> None:
             bar.update(sim.advance(PROGRESS_STEPS))
 
 
+def _cell(value: object) -> str:
+    """A metric as the table writes it: ``3.142e-04``; a per-wheel list ``2/3/3/2``."""
+    return "/".join(map(str, value)) if isinstance(value, list) else f"{value:.3e}"
+
+
 def _metrics_table(sim: Simulation, t0: float | None, t1: float | None) -> str:
-    cols = (
-        "lane",
-        "controller",
-        "status",
-        "RMS e_p [m]",
-        "max e_p [m]",
-        "RMS e_θ [rad]",
-        "effort",
-        "rules R_i",
-        "peak FR_i",
-        "µs/step",
-    )
-    rows = [cols]
-    for j, lane in enumerate(sim.lanes):
-        m = sim.metrics(j, t0, t1)
-        rows.append(
-            (
-                lane.config.name,
-                lane.config.controller,
-                lane.status,
-                f"{m['rms_e_p']:.3e}",
-                f"{m['max_e_p']:.3e}",
-                f"{m['rms_e_theta']:.3e}",
-                f"{m['effort']:.3e}",
-                "/".join(map(str, m["rules"])),
-                "/".join(map(str, m["firing_peak"])),
-                f"{m['time_per_step_us']:.2f}",
-            )
-        )
-    widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    """Every metric of the catalogue (a row each, with its unit) for every lane (a column each) over the window."""
+    per_lane = [sim.metrics(j, t0, t1) for j in range(len(sim.lanes))]
+    m = per_lane[0]
+    head = [
+        ("lane", *(lane.config.name for lane in sim.lanes)),
+        ("controller", *(lane.config.controller for lane in sim.lanes)),
+        ("status", *(lane.status for lane in sim.lanes)),
+    ]
+    rows = head + [
+        (f"{metric.label} [{metric.unit}]" if metric.unit else metric.label, *(_cell(x[metric.name]) for x in per_lane))
+        for metric in metrics.CATALOGUE
+    ]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     window = f"window [{m['t0']:.3f}, {m['t1']:.3f}] s"
     reasons = [f"  {lane.config.name}: {lane.reason}" for lane in sim.lanes if lane.reason]
     hits = [

@@ -1,4 +1,10 @@
-"""Tracking metrics per lane over a window, from accumulators kept at full rate.
+"""Tracking metrics per lane over a window, from accumulators kept at full rate: the metric catalogue.
+
+:data:`CATALOGUE` is the one list of metrics: each :class:`Metric` has its name, label, unit, window rule and
+the signal it applies to, and :func:`window_metrics` is its one implementation on the server. Everything else
+reads the catalogue: the run file's and the frames' metrics (``Simulation.metrics``), the CLI's table, the
+tuner's objectives (``tuning.evaluate.METRICS``), and the page (``GET /api/schema`` sends it as ``metrics``;
+web/js/winmetrics.js applies the same rules to the page's samples for its windows).
 
 The kernel integrates every step (rectangle rule, dt): ISE = Σ e² dt, IAE = Σ |e| dt, ITAE = Σ t |e| dt for
 e ∈ {e_x, e_y, e_θ, e_p} (body-frame errors against the reference the lane tracks, e_p = √(e_x² + e_y²)), the
@@ -6,22 +12,125 @@ control effort Σ_i Σ τ_i² dt, the chattering Σ_i Σ |τ_i[k] − τ_i[k−1
 of |e| and FR_i since the previous recorded sample. Each sample row carries the accumulators as they stood
 before its step, so a window [t0, t1] is the difference of two rows: exact at full rate, with the window
 ends on sample times. RMS = √(ISE / duration). The peak torque max_i |τ_i| is read from the recorded samples
-(:func:`peak_torque`), so it is exact at the recording rate only: the kernel keeps no full-rate torque maximum.
+(:func:`peak_torque`), and so is the error to the original reference e_pd = |Pd − P| (``rms_e_pd``, ``max_e_pd``):
+both are exact at the recording rate only (the kernel keeps no full-rate torque maximum nor e_pd integral).
 A simulation made with ``record=False`` keeps no rows: its metrics are over the whole run, straight from the
 accumulators (whose maxima were never reset).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from . import _kernel as K
 
 ERRORS = ("e_x", "e_y", "e_theta", "e_p")
+
+Rule = Literal["rms", "iae", "ise", "itae", "max", "variation", "last", "machine"]
+Signal = Literal["e_x", "e_y", "e_theta", "e_p", "e_pd", "tau", "R", "FR", "kernel"]
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric of the catalogue: what it is called and shown as, and its window rule.
+
+    Attributes
+    ----------
+    name : str
+        The key in every metrics dict (the run file, the frames, the tuner's objectives, the CLI).
+    label, unit : str
+        How a table heads it (the unit without prefix: the page picks mm, µrad, ...).
+    rule, signal : str
+        The window rule applied to the signal over [t0, t1], the one definition both evaluators follow:
+        ``rms`` √(∫x² dt / T), ``ise`` ∫x² dt (for τ: Σ_i ∫τ_i² dt), ``iae`` ∫|x| dt, ``itae`` ∫t|x| dt, ``max``
+        max |x| (per wheel for FR; over the wheels for τ), ``variation`` Σ_i Σ_k |τ_i[k] − τ_i[k−1]|, ``last`` the
+        value at t1 (per wheel), ``machine`` the kernel's time per step (not a property of the run). Signals: the
+        body-frame errors e_x, e_y, e_θ, e_p = √(e_x² + e_y²) against the reference the lane tracks; e_pd = |Pd − P|
+        against the original reference; the wheel torques τ; the rule counts R and firing counts FR; the kernel.
+    doc : str
+        One sentence for tooltips and docs.
+    objective : str or None
+        The tuner's name for it (a per-wheel metric is scored by its largest wheel); None: not an objective.
+    page : int or None
+        Its row in the page's metrics table, 1 first (None: not shown).
+    """
+
+    name: str
+    label: str
+    unit: str
+    rule: Rule
+    signal: Signal
+    doc: str
+    objective: str | None = None
+    page: int | None = None
+
+    @property
+    def sampled(self) -> bool:
+        """Whether it is read from the recorded rows (exact at the recording rate only; 0 without recording)."""
+        return self.signal == "e_pd" or (self.rule, self.signal) == ("max", "tau")
+
+    def wire(self) -> dict[str, Any]:
+        """As ``GET /api/schema`` sends it (``metrics``): every attribute."""
+        return dataclasses.asdict(self)
+
+
+_ERROR_TEXT = {
+    "e_x": ("e_x", "m", "body-x error to the reference the lane tracks"),
+    "e_y": ("e_y", "m", "body-y error to the reference the lane tracks"),
+    "e_theta": ("e_θ", "rad", "heading error to the reference the lane tracks"),
+    "e_p": ("e_p", "m", "position error √(e_x² + e_y²) to the reference the lane tracks (P_ref)"),
+}
+_ERROR_RULES = {
+    "rms": ("RMS", "", "root mean square of the"),
+    "iae": ("IAE", "·s", "integral of the absolute"),
+    "ise": ("ISE", "²·s", "integral of the squared"),
+    "itae": ("ITAE", "·s²", "time-weighted integral of the absolute"),
+    "max": ("max", "", "largest"),
+}
+_PD_TEXT = (
+    "{} error to the original reference Pd(t) at the same time, |Pd − P|: includes the phase shift a preview plan "
+    "introduces (at the recorded samples)"
+)
+_PAGE_ERRORS = {  # (rule, error) → its row on the page
+    ("rms", "e_p"): 1,
+    ("rms", "e_x"): 3,
+    ("rms", "e_y"): 4,
+    ("rms", "e_theta"): 5,
+    ("iae", "e_p"): 6,
+    ("max", "e_p"): 7,
+}
+
+CATALOGUE: tuple[Metric, ...] = (
+    *(
+        Metric(
+            f"{rule}_{e}",
+            f"{short} {_ERROR_TEXT[e][0]}",
+            _ERROR_TEXT[e][1] + suffix,
+            rule,
+            e,
+            f"{what} {_ERROR_TEXT[e][2]}",
+            objective=f"{rule}_{e}",
+            page=_PAGE_ERRORS.get((rule, e)),
+        )
+        for e in ERRORS
+        for rule, (short, suffix, what) in _ERROR_RULES.items()
+    ),
+    Metric("effort", "effort ∫Στ²", "N²·m²·s", "ise", "tau", "control effort Σ_i ∫τ_i² dt", "effort", page=9),
+    Metric("chattering", "chattering Σ|Δτ|", "N·m", "variation", "tau", "total variation of τ", "chattering", page=10),
+    Metric("rules", "rules R₁…R₄", "", "last", "R", "rule count R_i of each wheel at t1", "rules_max", page=11),
+    Metric("firing_peak", "firing peak FR₁…FR₄", "", "max", "FR", "most rules firing at once", "firing_peak", page=12),
+    Metric("rms_e_pd", "RMS e_p to Pd", "m", "rms", "e_pd", _PD_TEXT.format("RMS"), "rms_e_pd", page=2),
+    Metric("max_e_pd", "max e_p to Pd", "m", "max", "e_pd", _PD_TEXT.format("largest"), "max_e_pd", page=8),
+    Metric("peak_tau", "peak |τ|", "N·m", "max", "tau", "largest wheel torque max_i |τ_i|", "peak_tau"),
+    Metric("time_per_step_us", "time / step", "µs", "machine", "kernel", "kernel time per step", page=13),
+)
+MACHINE = tuple(m.name for m in CATALOGUE if m.rule == "machine")  # what measures the machine, not the run
+_ACCUMULATED = {"iae": K.A_IAE, "ise": K.A_ISE, "itae": K.A_ITAE}  # the kernel's full-rate integrals of the errors
 
 
 def lane_columns(rows: np.ndarray, lane: int) -> tuple[np.ndarray, np.ndarray]:
@@ -89,9 +198,10 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
     Returns
     -------
     dict
-        ``rms_*``, ``iae_*``, ``ise_*``, ``itae_*``, ``max_*`` for e_x, e_y, e_theta [rad], e_p [m];
-        ``effort`` [N²·m²·s], ``chattering`` [N·m], ``rules`` (R_i at t1), ``firing_peak`` (max FR_i),
-        ``time_per_step_us`` and the window actually used (``t0``, ``t1``).
+        The window actually used (``t0``, ``t1``) and every metric of :data:`CATALOGUE` by name: ``rms_*``,
+        ``iae_*``, ``ise_*``, ``itae_*``, ``max_*`` for e_x, e_y, e_theta [rad], e_p [m]; ``effort`` [N²·m²·s],
+        ``chattering`` [N·m], ``rules`` (R_i at t1), ``firing_peak`` (max FR_i), ``rms_e_pd``, ``max_e_pd``
+        [m], ``peak_tau`` [N·m] (at the recorded samples) and ``time_per_step_us``.
 
     Raises
     ------
@@ -110,7 +220,7 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
         if now <= 0.0:
             return _empty(0.0, now)
         rules = [int(lane.n_rules[i]) for i in range(4)]
-        return _summary(acc, acc, 0.0, now, rules, lane.step_us)
+        return _summary(_Window(acc, acc, 0.0, now, rules, lane.step_us, lane.times, lane.cols))
     times, cols = lane.times, lane.cols
     if len(times) == 0 or t1 <= t0:
         return _empty(t0, t1)
@@ -129,27 +239,78 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
         maxima = np.maximum(maxima, acc)
     last = cols[min(b, len(times) - 1)]
     rules = [int(lane.n_rules[i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
-    return _summary(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us)
+    return _summary(_Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, times, cols))
 
 
-def _summary(
-    diff: np.ndarray, maxima: np.ndarray, t0: float, t1: float, rules: list[int], step_us: float
-) -> dict[str, Any]:
-    """The metrics dict from accumulator differences and maxima over a window [t0, t1] of positive length."""
-    duration = t1 - t0
-    out: dict[str, Any] = {"t0": t0, "t1": t1}
-    for j, name in enumerate(ERRORS):
-        out[f"rms_{name}"] = math.sqrt(max(diff[K.A_ISE + j], 0.0) / duration)
-        out[f"iae_{name}"] = float(diff[K.A_IAE + j])
-        out[f"ise_{name}"] = float(diff[K.A_ISE + j])
-        out[f"itae_{name}"] = float(diff[K.A_ITAE + j])
-        out[f"max_{name}"] = float(maxima[K.A_MAX_E + j])
-    out["effort"] = float(diff[K.A_EFFORT])
-    out["chattering"] = float(diff[K.A_CHATTER])
-    out["rules"] = rules
-    out["firing_peak"] = [int(maxima[K.A_MAX_FR + i]) for i in range(4)]
-    out["time_per_step_us"] = step_us
-    return out
+@dataclass(frozen=True)
+class _Window:
+    """What a window [t0, t1] holds: accumulator differences and maxima at full rate, and its recorded rows."""
+
+    diff: np.ndarray
+    maxima: np.ndarray
+    t0: float
+    t1: float
+    rules: list[int]
+    step_us: float
+    times: np.ndarray
+    cols: np.ndarray
+
+
+def _evaluate(m: Metric, w: _Window) -> Any:
+    """One metric over a window of positive length (its rule applied to its signal).
+
+    From the full-rate accumulators where the kernel keeps the signal's integral or maximum (the errors, τ's
+    effort and variation, FR), else from the recorded rows (e_pd, τ's peak: exact at the recording rate only; 0
+    without rows).
+
+    Raises
+    ------
+    ValueError
+        For a rule and signal that have no evaluator here (a catalogue entry needs one: docs/architecture.md §4).
+    """
+    duration = w.t1 - w.t0
+    if m.signal in ERRORS:
+        j = ERRORS.index(m.signal)
+        if m.rule == "rms":
+            return math.sqrt(max(w.diff[K.A_ISE + j], 0.0) / duration)
+        return float(w.maxima[K.A_MAX_E + j] if m.rule == "max" else w.diff[_ACCUMULATED[m.rule] + j])
+    rule = (m.rule, m.signal)
+    if rule == ("ise", "tau"):
+        return float(w.diff[K.A_EFFORT])
+    if rule == ("variation", "tau"):
+        return float(w.diff[K.A_CHATTER])
+    if rule == ("last", "R"):
+        return w.rules
+    if rule == ("max", "FR"):
+        return [int(w.maxima[K.A_MAX_FR + i]) for i in range(4)]
+    if rule == ("machine", "kernel"):
+        return w.step_us
+    if rule == ("max", "tau"):
+        return peak_torque(w.times, w.cols, w.t0, w.t1)
+    if m.signal == "e_pd" and m.rule in ("rms", "max"):
+        return _sampled_pd(m.rule, w)
+    raise ValueError(f"metric {m.name!r}: no evaluator of rule {m.rule!r} on signal {m.signal!r}")
+
+
+def _sampled_pd(rule: str, w: _Window) -> float:
+    """RMS or max of e_pd = |Pd − P| over the recorded rows of the window.
+
+    The rectangle rule at the sample interval, each row weighting the interval before it (as the page does).
+    """
+    inside = (w.times >= w.t0 - 1e-12) & (w.times <= w.t1 + 1e-12)
+    t, c = w.times[inside], w.cols[inside]
+    if len(t) < 2:
+        return 0.0
+    pd = np.hypot(c[1:, K.C_XD] - c[1:, K.C_X], c[1:, K.C_YD] - c[1:, K.C_Y])
+    if rule == "max":
+        return float(pd.max())
+    dt = np.diff(t)
+    return math.sqrt(float(np.sum(pd * pd * dt)) / float(np.sum(dt)))
+
+
+def _summary(w: _Window) -> dict[str, Any]:
+    """The metrics dict of a window of positive length: ``t0``, ``t1``, then every metric of the catalogue."""
+    return {"t0": w.t0, "t1": w.t1, **{m.name: _evaluate(m, w) for m in CATALOGUE}}
 
 
 def time_per_step_us(lane: Any) -> float:
@@ -164,13 +325,9 @@ def time_per_step_us(lane: Any) -> float:
 
 
 def _empty(t0: float, t1: float) -> dict[str, Any]:
-    """Metrics of an empty window."""
-    out: dict[str, Any] = {"t0": float(t0), "t1": float(t1)}
-    for name in ERRORS:
-        for kind in ("rms", "iae", "ise", "itae", "max"):
-            out[f"{kind}_{name}"] = 0.0
-    out.update(effort=0.0, chattering=0.0, rules=[0, 0, 0, 0], firing_peak=[0, 0, 0, 0], time_per_step_us=0.0)
-    return out
+    """Metrics of an empty window: 0 each (per wheel: four 0)."""
+    zero = {m.name: [0, 0, 0, 0] if m.signal in ("R", "FR") else 0.0 for m in CATALOGUE}
+    return {"t0": float(t0), "t1": float(t1), **zero}
 
 
 def peak_torque(times: np.ndarray, cols: np.ndarray, t0: float, t1: float) -> float:

@@ -42,6 +42,7 @@ from .disturbances import MAX_DISTURBANCES, Disturbance, Lanes
 from .engine import RESTART, SIGNAL_NAMES, Simulation
 from .errors import Allowed, as_allowed
 from .margin import TERMS
+from .metrics import MACHINE
 
 FORMAT = "omr-run"
 VERSION = 2  # the version this tool writes; it reads every version of MIGRATIONS too
@@ -50,7 +51,7 @@ MAX_BYTES = 256 * 1024 * 1024  # the import limit: above export_size_bound() for
 MAX_EVENTS = 10_000  # events in a run at most (a session refuses more changes; see server.sessions.changes)
 MAX_DEPTH = 32  # nesting levels of a run file at most (an export has 5)
 REPLAY_CHUNK = 100_000  # steps between two checks of a replay's cancel flag
-TIMING_METRICS = ("time_per_step_us",)  # metrics that measure the machine, not the run (not compared)
+TIMING_METRICS = MACHINE  # metrics that measure the machine, not the run (not compared)
 _BYTES_PER_NUMBER = 25  # the longest float64 repr (24 characters) and its separator
 _PLAN_BYTES = 512  # one preview plan: 13 numbers and their keys
 _EVENT_BYTES = 1000  # one event, at most

@@ -1,6 +1,7 @@
 """Write the page tests' fixtures from the code (``npm test`` runs this first, so they cannot drift).
 
-``schema.json`` is :func:`omr_core.config.config_schema`; ``rule_cases.json`` holds, for every cross-field
+``schema.json`` is :func:`omr_core.config.config_schema`; ``metrics.json`` the metric catalogue as
+``GET /api/schema`` sends it (``metrics``); ``rule_cases.json`` holds, for every cross-field
 rule of :data:`omr_core.params.RULES` and each of its fields, values that pass and values that break it with
 the range omr_core.params allows (web/test/rules.test.js checks that web/js/checks.js agrees).
 
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from omr_core.config import PARAMETERS, config_schema
+from omr_core.metrics import CATALOGUE
 from omr_core.params import RULES
 
 
@@ -48,11 +50,12 @@ def rule_cases(n: int = 40, seed: int = 7) -> list[dict[str, Any]]:
 
 
 def main(out: str) -> None:
-    """Write both fixtures into ``out``."""
+    """Write the fixtures into ``out``."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     (d / "schema.json").write_text(json.dumps(config_schema(), indent=1))
     (d / "rule_cases.json").write_text(json.dumps(rule_cases(), indent=1))
+    (d / "metrics.json").write_text(json.dumps([m.wire() for m in CATALOGUE], indent=1))
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """One point of a sweep, a study or a Monte Carlo sample: simulate a config to its horizon and score it.
 
-The metrics are those of :mod:`omr_core.metrics` over a window, flattened to numbers: RMS/IAE/ISE/ITAE and
-maximum of e_x, e_y, e_θ [rad] and e_p [m], effort, chattering, the peak torque (at the recorded samples),
-the largest rule count and firing count of the four wheels. A lane that diverged has no metrics (``None``
-each, JSON ``null``): its numbers up to the divergence say nothing about the gains.
+The metrics are the catalogue's (:data:`omr_core.metrics.CATALOGUE`) over a window, flattened to numbers, each
+under its ``objective`` name: RMS/IAE/ISE/ITAE and maximum of e_x, e_y, e_θ [rad] and e_p [m], effort,
+chattering, the error to the original reference, the peak torque (at the recorded samples), the largest rule
+count and firing count of the four wheels (a per-wheel metric scores its largest wheel). A lane that diverged
+has no metrics (``None`` each, JSON ``null``): its numbers up to the divergence say nothing about the gains.
 
 Symbols
 -------
@@ -24,13 +25,17 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from .. import metrics as catalogue
 from ..config import ConfigError, RunConfig
 from ..engine import Simulation
-from ..metrics import ERRORS
 
-_KINDS = ("rms", "iae", "ise", "itae", "max")
-_WINDOW_METRICS = (*(f"{kind}_{e}" for kind in _KINDS for e in ERRORS), "effort", "chattering")
-METRICS: tuple[str, ...] = (*_WINDOW_METRICS, "peak_tau", "rules_max", "firing_peak")
+
+def objectives() -> dict[str, str]:
+    """The tuner's metric names → the catalogue's (:data:`omr_core.metrics.CATALOGUE`), in catalogue order."""
+    return {m.objective: m.name for m in catalogue.CATALOGUE if m.objective}
+
+
+METRICS: tuple[str, ...] = tuple(objectives())
 DEFAULT_METRICS = ["rms_e_p", "max_e_p", "itae_e_p", "effort", "chattering", "peak_tau", "rules_max"]
 Status = Literal["finished", "rule capacity reached", "diverged", "invalid", "interrupted"]
 
@@ -68,8 +73,8 @@ def check_metrics(names: list[str]) -> list[str]:
         Naming the first unknown metric and the known ones.
     """
     for name in names:
-        if name not in METRICS:
-            raise ConfigError("metrics", f"unknown metric {name!r}", ", ".join(METRICS))
+        if name not in (known := objectives()):
+            raise ConfigError("metrics", f"unknown metric {name!r}", ", ".join(known))
     return names
 
 
@@ -101,11 +106,7 @@ def lane_metrics(sim: Simulation, lane: int, window: Window) -> dict[str, float]
         ``{name: value}`` for all of :data:`METRICS`.
     """
     m = sim.metrics(lane, window.t0, window.t1)
-    out = {name: float(m[name]) for name in _WINDOW_METRICS}
-    out["peak_tau"] = sim.peak_torque(lane, m["t0"], m["t1"])
-    out["rules_max"] = float(max(m["rules"]))
-    out["firing_peak"] = float(max(m["firing_peak"]))
-    return out
+    return {name: float(max(v) if isinstance(v := m[key], list) else v) for name, key in objectives().items()}
 
 
 def evaluate(config: RunConfig, window: Window, metrics: list[str]) -> list[Outcome]:

@@ -11,6 +11,7 @@ from omr_core import _kernel as K
 from omr_core.checks import wheel_columns as wheel
 from omr_core.config import ConfigError
 from omr_core.engine import Simulation
+from omr_core.metrics import CATALOGUE
 from omr_core.recorder import Recorder
 
 from .helpers import preset, run
@@ -234,7 +235,8 @@ def test_wildly_unstable_settings_stay_finite_and_exportable():
 
 
 def test_without_recording_same_run_and_whole_run_metrics():
-    """record=False: same digest and end state, no samples, and whole-run metrics equal to the recorded ones."""
+    """record=False: same digest and end state, no samples, and whole-run metrics equal to the recorded ones (those
+    read from the samples are 0: there are none)."""
     cfg = short("fig12_large_figure_eight", horizon=2.1)  # crosses a chunk boundary
     a = run(cfg)
     b = Simulation(cfg, record=False)
@@ -248,6 +250,8 @@ def test_without_recording_same_run_and_whole_run_metrics():
     for j in range(len(a.lanes)):
         ma, mb = a.metrics(j), b.metrics(j)
         ma.pop("time_per_step_us"), mb.pop("time_per_step_us")
+        sampled = [m.name for m in CATALOGUE if m.sampled]
+        assert all(mb.pop(name) == 0.0 and ma.pop(name) > 0 for name in sampled)
         assert mb == ma
     with pytest.raises(ValueError, match="only the whole run"):
         b.metrics(0, t0=1.0)

@@ -132,9 +132,14 @@ def test_a_file_without_drag_or_kind_keys_loads_and_reproduces():
 def test_the_drag_flag_is_an_input_of_the_run():
     """The flag does not change the numbers, but it is part of the inputs digest (an edit of it is seen)."""
     doc = export_run(dragged())
-    assert inputs_digest(load_run(dumps(doc)).config, doc["events"], doc["steps"]) == doc["inputs_digest"]
+
+    def digest() -> str:
+        r = load_run(dumps(doc))
+        return inputs_digest(r.config, r.events, r.steps, r.disturbances)
+
+    assert digest() == doc["inputs_digest"]
     del doc["events"][0]["drag"]
-    assert inputs_digest(load_run(dumps(doc)).config, doc["events"], doc["steps"]) != doc["inputs_digest"]
+    assert digest() != doc["inputs_digest"]
 
 
 def diverged_then_restarted(restart_at: int = 4000) -> Simulation:

@@ -14,10 +14,11 @@ from typing import Any
 import pytest
 from pydantic.fields import FieldInfo
 
-from omr_core import engine, runs
+from omr_core import metrics, runs
 from omr_core.config import LaneConfig, RunConfig, ScenarioConfig
 from omr_core.disturbances import Kick, MassStep
 from omr_core.engine import Simulation
+from omr_core.metrics import Metric
 from omr_core.runs import (
     MIGRATIONS,
     VERSION,
@@ -111,15 +112,10 @@ def later_version():
         model.model_rebuild(force=True)
 
 
-def _with_metrics(monkeypatch: pytest.MonkeyPatch, add: dict[str, float], drop: tuple[str, ...] = ()) -> None:
-    """This version computing other metrics: ``add`` more, ``drop`` some."""
-    computed = engine.Simulation.metrics
-
-    def metrics(self: Simulation, lane: int, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
-        out = {**computed(self, lane, t0, t1), **add}
-        return {k: v for k, v in out.items() if k not in drop}
-
-    monkeypatch.setattr(engine.Simulation, "metrics", metrics)
+def _with_metrics(monkeypatch: pytest.MonkeyPatch, add: tuple[Metric, ...], drop: tuple[str, ...] = ()) -> None:
+    """This version's catalogue with metrics added and some dropped (as a later version's could be)."""
+    kept = tuple(m for m in metrics.CATALOGUE if m.name not in drop)
+    monkeypatch.setattr(metrics, "CATALOGUE", kept + add)
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.stem)
@@ -128,13 +124,16 @@ def test_held_out_a_new_parameter_and_metric_leave_old_files_reproducing(path, m
     metric; every earlier file still replays as reproduced (or names the software), never as edited; the new
     metric is "not recorded", the dropped one "no longer computed"."""
     doc = json.loads(_text(path))
-    _with_metrics(monkeypatch, {"settling_time": 1.0}, drop=("itae_e_x",))
+    settling = Metric("settling_e_p", "settling e_p", "m", "max", "e_p", "a metric added later")
+    _with_metrics(monkeypatch, (settling,), drop=("itae_e_x",))
     record = load_run(_text(path))
     assert record.config.lanes[0].torque_limit == 1e9
     result = replay(record)
     assert_reproduces(result, doc)
-    assert result.unchecked == {"not recorded": ["settling_time"], "no longer computed": ["itae_e_x"]}
-    assert "not recorded: settling_time" in result.reason and "no longer computed: itae_e_x" in result.reason
+    missing = sorted({m.name for m in metrics.CATALOGUE} - set(doc["lanes"][0]["metrics"]) - set(metrics.MACHINE))
+    assert "settling_e_p" in missing and "itae_e_x" not in missing
+    assert result.unchecked == {"not recorded": missing, "no longer computed": ["itae_e_x"]}
+    assert f"not recorded: {', '.join(missing)}" in result.reason and "no longer computed: itae_e_x" in result.reason
 
 
 def test_held_out_a_new_parameter_at_its_default_keeps_the_inputs_digest(request):

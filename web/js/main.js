@@ -333,6 +333,7 @@ async function boot() {
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   for (const p of presets) presetWindows.set(p.name, p.metrics_window);
+  metrics.setCatalogue(schema.metrics);
   performance.mark("omr-schema");
   const controls = controlsFromSchema(schema);
   for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);

@@ -11,24 +11,25 @@ const PREFIXES = {
 };
 
 /**
- * The metrics table's rows. `get(m, lane)` reads a number (or a list for per-wheel counts) from a lane's
- * metrics `m`; `pd` rows exist only when a lane previews (its own reference differs from Pd).
+ * The metrics table's rows, from the metric catalogue (GET /api/schema `metrics`): the entries with a `page`
+ * position, in that order. `pd` rows (the error to the original reference Pd) exist only when a lane previews
+ * (its own reference differs from Pd), and then the e_p rows say that theirs is to P_ref; `list` rows are per
+ * wheel; `net` rows are the network's (n/a for SMC).
+ * @param {object[]} catalogue
+ * @returns {{key:string, label:string, unit:string, note:string, pd:boolean, tag:string|null, list:boolean, net:boolean}[]}
  */
-export const ROWS = [
-  { key: "rms_e_p", label: "RMS e_p", unit: "m", tag: "to P_ref", note: "Error to the reference the lane tracks: P_ref, its own Bezier re-plan when preview is on" },
-  { key: "rms_e_pd", label: "RMS e_p", unit: "m", pd: true, tag: "to Pd", note: "Error to the original reference Pd(t) at the same time, |Pd − P|: includes the phase shift a preview plan introduces" },
-  { key: "rms_e_x", label: "RMS e_x", unit: "m" },
-  { key: "rms_e_y", label: "RMS e_y", unit: "m" },
-  { key: "rms_e_theta", label: "RMS e_θ", unit: "rad" },
-  { key: "iae_e_p", label: "IAE e_p", unit: "m·s" },
-  { key: "max_e_p", label: "max e_p", unit: "m", tag: "to P_ref", note: "Largest error to the reference the lane tracks (P_ref)" },
-  { key: "max_e_pd", label: "max e_p", unit: "m", pd: true, tag: "to Pd", note: "Largest error to the original reference Pd(t)" },
-  { key: "effort", label: "effort ∫Στ²", unit: "N²·m²·s" },
-  { key: "chattering", label: "chattering Σ|Δτ|", unit: "N·m" },
-  { key: "rules", label: "rules R₁…R₄", unit: "", list: true, net: true },
-  { key: "firing_peak", label: "firing peak FR₁…FR₄", unit: "", list: true, net: true },
-  { key: "time_per_step_us", label: "time / step", unit: "µs" },
-];
+export function metricRows(catalogue) {
+  return catalogue
+    .filter((m) => Number.isInteger(m.page))
+    .sort((a, b) => a.page - b.page)
+    .map((m) => {
+      const wheels = m.signal === "R" || m.signal === "FR";
+      return {
+        key: m.name, label: m.label, unit: m.unit, note: m.doc, pd: m.signal === "e_pd",
+        tag: m.signal === "e_p" ? "to P_ref" : null, list: wheels, net: wheels,
+      };
+    });
+}
 
 const MINUS = "\u2212";
 

@@ -1,68 +1,106 @@
 // Tracking metrics of one lane over a time window, from the decimated samples in the ring (rectangle rule
-// at the sample interval). Pure module: never touches `document`. The server's metrics are exact at full
-// rate but cover the run so far; these follow the window the page chose.
+// at the sample interval, each sample weighting the interval before it). Pure module: never touches
+// `document`. The metrics and their definitions are the server's catalogue (GET /api/schema `metrics`,
+// omr_core/metrics.py): this module applies each entry's window `rule` to its `signal` and knows no metric by
+// name. The server's figures are exact at full rate but cover the run so far; these follow the window the
+// page chose.
 //
 // Two position errors: e_p against the reference the lane tracks (P_ref: its own Bezier re-plan when preview
-// is on, method.md §7.5), and e_p,d against the original reference Pd(t) at the same time, |Pd − P| from the
+// is on, method.md §7.5), and e_pd against the original reference Pd(t) at the same time, |Pd − P| from the
 // X, Y, Xd, Yd samples. Without preview both are the same; with preview the second includes the phase shift
 // the plan introduced.
 
 import { isDown } from "./chartview.js";
 
+const WHEELS = [1, 2, 3, 4];
+
 /**
+ * The signals at sample k: a number, or four (one per wheel). Every signal of omr_core.metrics.Signal but the
+ * kernel's (`machine` rule: the server's figure stands).
+ * @param {(name: string) => ArrayLike<number>} col a lane's column by name
+ */
+function signals(col) {
+  const [ex, ey, eth, X, Y, Xd, Yd] = ["e_x", "e_y", "e_theta", "X", "Y", "Xd", "Yd"].map(col);
+  const wheels = (name) => WHEELS.map((i) => col(`${name}${i}`));
+  const [tau, R, FR] = ["tau", "R", "FR"].map(wheels);
+  return {
+    e_x: (k) => ex[k],
+    e_y: (k) => ey[k],
+    e_theta: (k) => eth[k],
+    e_p: (k) => Math.hypot(ex[k], ey[k]),
+    e_pd: (k) => Math.hypot(Xd[k] - X[k], Yd[k] - Y[k]),
+    tau: (k) => tau.map((c) => c[k]),
+    R: (k) => R.map((c) => c[k]),
+    FR: (k) => FR.map((c) => c[k]),
+  };
+}
+
+const sum = (xs, f) => xs.reduce((a, x) => (Number.isFinite(x) ? a + f(x) : a), 0);
+
+/**
+ * Window rules (omr_core.metrics.Rule): `add(state, x, dt, t, prev)` folds one sample in, `end(state)` gives
+ * the value. A per-wheel signal folds to one number (ise, variation, max of τ) or stays per wheel (max of FR,
+ * last of R) as the server's does.
+ */
+const RULES = {
+  rms: { add: (s, x, dt) => { s.a += x * x * dt; s.d += dt; }, end: (s) => Math.sqrt(s.a / s.d) },
+  ise: { add: (s, x, dt) => { s.a += (Array.isArray(x) ? sum(x, (v) => v * v) : x * x) * dt; }, end: (s) => s.a },
+  iae: { add: (s, x, dt) => { s.a += Math.abs(x) * dt; }, end: (s) => s.a },
+  itae: { add: (s, x, dt, t) => { s.a += t * Math.abs(x) * dt; }, end: (s) => s.a },
+  variation: {
+    add: (s, x, dt, t, prev) => { s.a += sum(x.map((v, i) => v - prev[i]), Math.abs); },
+    end: (s) => s.a,
+  },
+  max: {
+    add: (s, x) => {
+      if (!Array.isArray(x)) s.a = Math.max(s.a, Math.abs(x));
+      else if (s.perWheel) s.w = s.w.map((m, i) => (x[i] > m ? x[i] : m));
+      else s.a = Math.max(s.a, ...x.filter(Number.isFinite).map(Math.abs));
+    },
+    end: (s) => (s.perWheel ? s.w : s.a),
+  },
+  last: { add: (s, x) => { s.v = x; }, end: (s) => s.v },
+};
+
+/** Whether a rule keeps one value per wheel (the rule counts, the firing counts). */
+const perWheel = (m) => m.signal === "R" || m.signal === "FR";
+
+/** The entries of the catalogue this module evaluates (all but what measures the machine). */
+export const evaluated = (catalogue) => catalogue.filter((m) => RULES[m.rule]);
+
+/**
+ * @param {object[]} catalogue the metric catalogue (GET /api/schema `metrics`)
  * @param {object} ring columnar ring (ring.js) with t and L{j}.* columns
  * @param {number} j lane index
  * @param {number} tMin window start [s] (samples with t >= tMin)
  * @param {number} [tMax] window end [s] (samples with t <= tMax; a diverged lane stops at its divergence)
  * @param {number[][]} [down] spans (a, b) the lane was down (chartview.js downSpans): their samples repeat a
  *   diverged state and are left out
- * @returns {object} rms_e_x, rms_e_y, rms_e_theta, rms_e_p, iae_e_p, max_e_p, rms_e_pd, max_e_pd, effort,
- *   firing_peak, rules, t0, t1
+ * @returns {object} t0, t1 and every evaluated metric by name (NaN for a signal without finite samples)
  */
-export function windowMetrics(ring, j, tMin, tMax = Infinity, down = []) {
+export function windowMetrics(catalogue, ring, j, tMin, tMax = Infinity, down = []) {
   const i0 = ring.windowStart(tMin);
   const t = ring.view("t");
   const out = { t0: NaN, t1: NaN };
   if (t.length - i0 < 2) return out;
-  const col = (name) => ring.view(`L${j}.${name}`);
-  const [ex, ey, eth, X, Y, Xd, Yd] = ["e_x", "e_y", "e_theta", "X", "Y", "Xd", "Yd"].map(col);
-  const tau = [1, 2, 3, 4].map((i) => col(`tau${i}`));
-  const FR = [1, 2, 3, 4].map((i) => col(`FR${i}`));
-  const R = [1, 2, 3, 4].map((i) => col(`R${i}`));
-  let sx = 0, sy = 0, sth = 0, iae = 0, mx = 0, eff = 0, dur = 0, sd = 0, mxd = 0, durd = 0;
+  const sig = signals((name) => ring.view(`L${j}.${name}`));
+  const acc = evaluated(catalogue).map((m) => ({ m, s: { a: 0, d: 0, v: undefined, perWheel: perWheel(m), w: [0, 0, 0, 0] }, n: 0 }));
   let last = i0;
-  const peak = [0, 0, 0, 0];
   for (let k = i0 + 1; k < t.length && t[k] <= tMax; k++) {
     const dt = t[k] - t[k - 1];
     if (!(dt > 0) || (down.length && isDown(t[k], down))) continue;
     last = k;
-    const a = ex[k], b = ey[k], c = eth[k];
-    const pd = Math.hypot(Xd[k] - X[k], Yd[k] - Y[k]);
-    if (Number.isFinite(pd)) {
-      sd += pd * pd * dt;
-      if (pd > mxd) mxd = pd;
-      durd += dt;
+    for (const a of acc) {
+      const x = sig[a.m.signal](k);
+      const finite = Array.isArray(x) ? x.some(Number.isFinite) : Number.isFinite(x);
+      if (!finite) continue;
+      RULES[a.m.rule].add(a.s, x, dt, t[k], a.m.rule === "variation" ? sig[a.m.signal](k - 1) : undefined);
+      a.n++;
     }
-    if (!Number.isFinite(a) || !Number.isFinite(b) || !Number.isFinite(c)) continue;
-    const p = Math.hypot(a, b);
-    sx += a * a * dt;
-    sy += b * b * dt;
-    sth += c * c * dt;
-    iae += p * dt;
-    if (p > mx) mx = p;
-    for (let i = 0; i < 4; i++) {
-      const ti = tau[i][k];
-      if (Number.isFinite(ti)) eff += ti * ti * dt;
-      if (FR[i][k] > peak[i]) peak[i] = FR[i][k];
-    }
-    dur += dt;
   }
-  if (!(dur > 0)) return out;
-  return {
-    t0: t[i0], t1: t[last],
-    rms_e_x: Math.sqrt(sx / dur), rms_e_y: Math.sqrt(sy / dur), rms_e_theta: Math.sqrt(sth / dur),
-    rms_e_p: Math.sqrt((sx + sy) / dur), iae_e_p: iae, max_e_p: mx, effort: eff,
-    rms_e_pd: durd > 0 ? Math.sqrt(sd / durd) : NaN, max_e_pd: durd > 0 ? mxd : NaN,
-    firing_peak: peak, rules: R.map((r) => r[last]),
-  };
+  if (last === i0) return out;
+  out.t0 = t[i0];
+  out.t1 = t[last];
+  for (const a of acc) out[a.m.name] = a.n ? RULES[a.m.rule].end(a.s) : NaN;
+  return out;
 }

@@ -4,6 +4,9 @@ import { extentFrom, paddedRange, maskDown, downSpans, measureText, LOG_LINTHRES
 import { createRing } from "../js/ring.js";
 import { laneColumns } from "../js/state.js";
 import { windowMetrics } from "../js/winmetrics.js";
+import { readFileSync } from "node:fs";
+
+const catalogue = JSON.parse(readFileSync(new URL("./fixtures/metrics.json", import.meta.url)));
 
 test("autoscale can leave the start transient out", () => {
   const t = [0, 1, 2, 3, 4];
@@ -43,10 +46,10 @@ test("window metrics: error to Pd beside the error to P_ref, and a window ending
   const c = (v) => Array(n).fill(v);
   // the lane tracks its re-plan exactly (e = 0) while sitting 0.3 m beside Pd(t)
   ring.push({ t, "L0.e_x": c(0), "L0.e_y": c(0), "L0.e_theta": c(0), "L0.X": c(1), "L0.Y": c(0), "L0.Xd": c(1), "L0.Yd": c(0.3) });
-  const m = windowMetrics(ring, 0, 0);
+  const m = windowMetrics(catalogue, ring, 0, 0);
   assert.equal(m.rms_e_p, 0);
   assert.ok(Math.abs(m.rms_e_pd - 0.3) < 1e-12 && Math.abs(m.max_e_pd - 0.3) < 1e-12);
-  const cut = windowMetrics(ring, 0, 0, 0.5);
+  const cut = windowMetrics(catalogue, ring, 0, 0, 0.5);
   assert.ok(Math.abs(cut.t1 - 0.5) < 1e-12);
 });
 

@@ -1,6 +1,9 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { fmtCompact, rowUnit, fmtIn, fmtRatio, fmtList, modeWindow, ROWS } from "../js/metricrows.js";
+import { readFileSync } from "node:fs";
+import { fmtCompact, rowUnit, fmtIn, fmtRatio, fmtList, modeWindow, metricRows } from "../js/metricrows.js";
+
+const catalogue = JSON.parse(readFileSync(new URL("./fixtures/metrics.json", import.meta.url)));
 
 test("compact numbers: 3 significant digits, exponent beyond [1e-3, 1e4), unicode minus", () => {
   assert.equal(fmtCompact(0.24701), "0.247");
@@ -43,6 +46,16 @@ test("counts are integers; windows of each mode", () => {
   assert.deepEqual(modeWindow("window", 12, { window: 10 }), { tMin: 2 });
   assert.deepEqual(modeWindow("run", 12), { tMin: 0 });
   // the Pd rows say what they measure
-  const pd = ROWS.filter((r) => r.pd);
-  assert.ok(pd.length === 2 && pd.every((r) => r.tag === "to Pd"));
+  const rows = metricRows(catalogue);
+  const pd = rows.filter((r) => r.pd);
+  assert.ok(pd.length === 2 && pd.every((r) => r.label.endsWith("to Pd")));
+});
+
+test("the table's rows are the catalogue's page entries, in their order, headline first", () => {
+  const rows = metricRows(catalogue);
+  const shown = catalogue.filter((m) => m.page !== null).sort((a, b) => a.page - b.page);
+  assert.deepEqual(rows.map((r) => r.key), shown.map((m) => m.name));
+  assert.equal(rows[0].key, "rms_e_p");
+  assert.deepEqual(rows.filter((r) => r.list).map((r) => r.key), ["rules", "firing_peak"]);
+  assert.ok(rows.every((r) => typeof r.unit === "string" && r.label && r.note));
 });

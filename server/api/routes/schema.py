@@ -8,6 +8,7 @@ from typing import Any
 from fastapi import APIRouter
 
 from omr_core.config import config_schema
+from omr_core.metrics import CATALOGUE
 from omr_core.params import SCHEMA_VERSION
 
 router = APIRouter(prefix="/api", tags=["schema"])
@@ -27,10 +28,11 @@ def _payload() -> dict[str, Any]:
         "schema": schema,
         "live": {"scenario": by["scenario", True], "lane": by["lane", True]},
         "resetting": {"scenario": by["scenario", False], "lane": by["lane", False]},
+        "metrics": [m.wire() for m in CATALOGUE],
     }
 
 
 @router.get("/schema")
 def get_schema() -> dict[str, Any]:
-    """JSON schema of RunConfig with x-group, x-scope, x-live, x-unit, x-scale and ``x-parameters``."""
+    """JSON schema of RunConfig with x-group, x-scope, x-live, x-unit, x-scale and ``x-parameters``; the metrics."""
     return _payload()

@@ -5,7 +5,7 @@
 
 import { fmtNum } from "../format.js";
 import { windowMetrics } from "../winmetrics.js";
-import { ROWS, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
+import { metricRows, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
 
 const REFRESH_MS = 250;
 
@@ -39,6 +39,16 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   let win = null;
   let transient = null; // {t0, label} of the preset
   let lastTMin = NaN; // start of the window last used [s]
+  let catalogue = null; // the metric catalogue (GET /api/schema `metrics`); nothing is drawn before it
+  let rows = [];
+
+  /** The metric catalogue the rows and the window metrics follow. */
+  function setCatalogue(list) {
+    catalogue = list;
+    rows = metricRows(list);
+    layout = "";
+    win = null;
+  }
 
   /** The preset's window after the start transient: offered in the selector, and the default. */
   function setTransient(w) {
@@ -60,18 +70,17 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     const mode = modeEl.value;
     const { tMin } = modeWindow(mode, v.t, { window: v.window, transient: transient?.t0 ?? 0 });
     lastTMin = tMin;
-    const ringFrom0 = v.ring && v.ring.length && v.ring.view("t")[0] < 0.01;
     win = lanes.map((l) => {
       const tMax = l.status === "diverged" && Number.isFinite(l.diverged_at) ? l.diverged_at : Infinity;
       const server = l.metrics || {};
       if (!v.ring) return server;
-      const w = windowMetrics(v.ring, l.index, tMin, tMax, l.down || []);
+      const w = windowMetrics(catalogue, v.ring, l.index, tMin, tMax, l.down || []);
       // A diverged lane: only what the samples say up to its divergence (the server's run-so-far figures
       // keep averaging its frozen state); "–" when the window starts after it.
       if (tMax < Infinity) return w;
-      if (mode !== "run") return { ...server, ...w };
-      // Run so far: the server's full-rate metrics; the Pd error only when the ring reaches back to t = 0.
-      return { ...server, rms_e_pd: ringFrom0 ? w.rms_e_pd : NaN, max_e_pd: ringFrom0 ? w.max_e_pd : NaN };
+      // Run so far: the server's figures (full rate; the Pd error at the recorded samples), every other mode
+      // the window's, every row alike (the kernel's time per step is always the server's)
+      return mode === "run" ? server : { ...server, ...w };
     });
     return win;
   }
@@ -109,18 +118,16 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     const thead = h("thead");
     thead.append(head);
     const body = h("tbody");
-    const rows = new Map();
-    for (const row of ROWS) {
+    const cellRows = new Map();
+    for (const row of rows) {
       if (row.pd && !showPd) continue;
       const tr = h("tr", { "data-row": row.key });
       const th = h("th", { scope: "row" });
       const name = h("span", { class: "mname" }, row.label);
       const unit = h("span", { class: "munit" });
       th.append(name);
-      if (row.tag && showPd) {
-        th.append(" ", h("span", { class: "mtag" }, row.tag));
-        th.title = row.note;
-      }
+      if (row.tag && showPd) th.append(" ", h("span", { class: "mtag" }, row.tag));
+      if (showPd && (row.tag || row.pd)) th.title = row.note;
       th.append(unit);
       tr.append(th);
       const tds = [];
@@ -131,7 +138,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
         (c.ratio ? ratios : tds).push({ td, k: c.k });
       }
       body.append(tr);
-      rows.set(row.key, { row, unit, tds, ratios });
+      cellRows.set(row.key, { row, unit, tds, ratios });
     }
     const st = h("tr", { class: "status-row" });
     st.append(h("th", { scope: "row" }, "status"));
@@ -144,7 +151,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     body.append(st);
     t.append(thead, body);
     el.replaceChildren(t);
-    cells = { rows, status };
+    cells = { rows: cellRows, status };
   }
 
   function setText(td, text) {
@@ -177,6 +184,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   }
 
   function update(allLanes, v) {
+    if (!catalogue) return;
     const lanes = allLanes.map((l) => (l.status === "running" && v.status !== "running" ? { ...l, status: v.status } : l));
     const cfgLanes = v.config?.lanes || [];
     const showPd = lanes.some((l) => cfgLanes[l.index]?.preview);
@@ -207,5 +215,5 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     win = null;
     io.redraw?.();
   });
-  return { update, setTransient, tMin: () => lastTMin };
+  return { update, setTransient, setCatalogue, tMin: () => lastTMin };
 }
