@@ -159,11 +159,23 @@ class RobotConfig(_Model):
 
 
 class TrajectoryConfig(_Model):
-    """Harmonic reference family of trajectories.py; the default is eq. (28).
+    """The reference Pd(t): a family of trajectories.py's registry and its fields; the default is eq. (28).
 
-    The ten numbers are the whole reference: a figure-eight, a circle or a line with a sine is a choice of
-    them (:mod:`omr_core.scenarios` ``figure_eight``, ``circle``, ``line_sine``), not a separate field.
+    ``family`` picks the family (``trajectories.FAMILIES``); each reads its own fields and ignores the others'.
+    The harmonic family's ten numbers make a figure-eight, a circle or a line with a sine (:mod:`omr_core.scenarios`
+    ``figure_eight``, ``circle``, ``line_sine``); the rounded square reads the centre, ``side``,
+    ``corner_radius``, ``speed``, ``heading`` and ``turn``.
     """
+
+    family: Literal["harmonic", "rounded_square"] = param(
+        "harmonic",
+        "Trajectory family",
+        "harmonic: sines on x and y, eqs. (28), (30)-(32); rounded_square: a square with rounded corners at "
+        "constant speed, the heading turning while it translates (trajectories.py).",
+        group="trajectory",
+        scope="scenario",
+        live=False,
+    )
 
     centre_x: float = _traj(0.0, "cx centre x", "Offset of x_d.", unit="m", ge=-20.0, le=20.0)
     speed_x: float = _traj(
@@ -183,7 +195,30 @@ class TrajectoryConfig(_Model):
         ge=-2 * PI,
         le=2 * PI,
     )
-    heading: float = _traj(0.0, "θd desired heading", "Constant desired heading.", unit="rad", ge=-PI, le=PI)
+    heading: float = _traj(
+        0.0, "θd desired heading", "Desired heading (the rounded square's mean heading).", unit="rad", ge=-PI, le=PI
+    )
+    side: float = _traj(
+        2.0, "L side", "Rounded square: side of the square.", unit="m", ge=0.1, le=20.0, span=(0.1, 5.0)
+    )
+    corner_radius: float = _traj(
+        0.4,
+        "r corner radius",
+        "Rounded square: radius of the corners (at most L/2: a circle).",
+        unit="m",
+        gt=0.0,
+        le=10.0,
+        span=(0.01, 2.5),
+    )
+    speed: float = _traj(0.3, "v speed", "Rounded square: speed along the path.", unit="m/s", gt=0.0, le=5.0)
+    turn: float = _traj(
+        0.0,
+        "aθ heading swing",
+        "Rounded square: θd = θ0 + aθ sin(2π t / T), the robot turning while it translates.",
+        unit="rad",
+        ge=-PI,
+        le=PI,
+    )
 
 
 class UncertaintyConfig(_Model):

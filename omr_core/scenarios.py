@@ -12,6 +12,7 @@ fig16_circle_preview       16          eq. (32), SOFNN-SMC with and without PS, 
 fig16_entry_sweep          16 (P4)     eq. (32), four PS lanes, (κ, D_min) from (1, 0.1) to (6, 0.6)
 fig8_kick                  8 + kick    eq. (28), SMC vs SOFNN-SMC, a 20 N·s sideways kick at t = 10 s
 fig8_payload               8 + load    eq. (28), SMC vs SOFNN-SMC, the plant's mass doubles at t = 12 s
+rounded_square_turn        –           a rounded square (not harmonic), SMC vs SOFNN-SMC, heading swinging
 =========================  ==========  ==============================================
 
 Symbols
@@ -35,15 +36,15 @@ import numpy as np
 
 from .config import ConfigError, LaneConfig, PoseConfig, RunConfig, ScenarioConfig, TrajectoryConfig
 from .disturbances import Kick, MassStep, ScheduledDisturbance
-from .trajectories import trajectory_params
+from .trajectories import FAMILIES, period, trajectory_params
 
 # Okabe-Ito, colour-blind safe, in the order lanes take them.
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
 
 
 def _family(**params: float) -> TrajectoryConfig:
-    """A member of the harmonic family: the given numbers, every other one 0."""
-    return TrajectoryConfig(**({name: 0.0 for name in TrajectoryConfig.model_fields} | params))
+    """A member of the harmonic family: the given numbers, every other of its fields 0."""
+    return TrajectoryConfig(**({name: 0.0 for name in FAMILIES["harmonic"].fields} | params))
 
 
 def figure_eight(ax: float, ay: float, w: float, *, cx: float = 0.0, cy: float = 0.0) -> TrajectoryConfig:
@@ -123,7 +124,7 @@ def trajectory_array(cfg: TrajectoryConfig) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (10,)
+    ndarray, shape (N_TRAJ,)
         See :func:`omr_core.trajectories.trajectory_params`.
     """
     return trajectory_params(**cfg.model_dump())
@@ -178,6 +179,28 @@ def _preview_pair(name: str, traj: TrajectoryConfig, horizon: float, pose: tuple
 
 
 _SWEEP = ((1.0, 0.1), (2.0, 0.2), (4.0, 0.4), (6.0, 0.6))
+
+
+def rounded_square(side: float, r: float, v: float, turn: float = 0.0, heading: float = 0.0) -> TrajectoryConfig:
+    """A rounded square centred at the origin (trajectories.py, family rounded_square).
+
+    Parameters
+    ----------
+    side, r : float
+        Side of the square and radius of its corners [m].
+    v : float
+        Speed along the path [m/s].
+    turn, heading : float
+        The heading swings by ``turn`` about ``heading`` once per lap [rad].
+
+    Returns
+    -------
+    TrajectoryConfig
+    """
+    return TrajectoryConfig(family="rounded_square", side=side, corner_radius=r, speed=v, turn=turn, heading=heading)
+
+
+SQUARE = rounded_square(2.0, 0.4, 0.3, turn=0.5)
 
 
 def _disturbed(name: str, at: float, disturbance: object) -> RunConfig:
@@ -277,6 +300,21 @@ PRESETS: dict[str, Preset] = {
             "and the stiff inner loop (H = 20) absorbs it; compare with the kick preset.",
             _disturbed("fig8_payload", 12.0, MassStep(m=20.0)),
             transient=3.0,
+        ),
+        Preset(
+            "rounded_square_turn",
+            "Rounded square, turning while it translates",
+            "beyond the paper",
+            "A path that no sine makes: straights joined by quarter circles, where the acceleration jumps to v²/r, "
+            "while the heading swings ±0.5 rad once per 24.4 s lap; watch e_x, e_y spike at each of the eight joints "
+            "and SOFNN-SMC's rules grow to cover the turning wheel speeds.",
+            _run(
+                "rounded_square_turn",
+                SQUARE,
+                period(trajectory_array(SQUARE)),  # one lap
+                [_lane(0, "SMC", "smc"), _lane(1, "SOFNN-SMC")],
+                (-0.6, -1.0, 0.0),
+            ),
         ),
     )
 }

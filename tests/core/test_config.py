@@ -455,7 +455,7 @@ def test_every_trajectory_parameter_changes_the_reference(p):
 
     base = RunConfig()
     e = p["span"]
-    new = e[0] + 0.37 * (e[1] - e[0])
+    new = next(v for v in p["enum"] if v != p["default"]) if p["enum"] else e[0] + 0.37 * (e[1] - e[0])
     changed = _change("scenario", p["path"], new, base)
     assert not np.array_equal(
         trajectory_array(changed.scenario.trajectory), trajectory_array(base.scenario.trajectory)

@@ -19,7 +19,7 @@ from omr_core.scenarios import (
     line_sine,
     trajectory_array,
 )
-from omr_core.trajectories import period, sample, trajectory_params
+from omr_core.trajectories import RADIUS, SIDE, SPEED, period, sample, trajectory_params
 
 NAMES = [
     "fig8_figure_eight",
@@ -32,6 +32,7 @@ NAMES = [
     "fig8_kick",
     "fig8_payload",
 ]
+BEYOND = ["rounded_square_turn"]  # presets of no paper figure (a trajectory family the paper does not use)
 OKABE_ITO = {"#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"}
 T = np.linspace(0.0, 30.0, 3001)
 
@@ -56,12 +57,12 @@ EXPECTED = {  # name: (equation, horizon, initial pose, controllers, preview fla
 
 
 def test_preset_names():
-    """Exactly the figure presets of method.md §13."""
-    assert list(PRESETS) == NAMES
+    """Exactly the figure presets of method.md §13, then the others."""
+    assert list(PRESETS) == NAMES + BEYOND
     assert all(isinstance(p, Preset) and p.name == name for name, p in PRESETS.items())
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES + BEYOND)
 def test_preset_validates(name):
     """Every preset is a valid RunConfig that survives a JSON round trip and names itself."""
     config = get_preset(name)
@@ -86,7 +87,7 @@ def test_preset_matches_its_equation(name):
     assert [lane.preview for lane in config.lanes] == previews
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES + BEYOND)
 def test_preset_uses_section_10_defaults(name):
     """Presets change only what their figure needs: reading A, dt = 1e-4, default gains and thresholds."""
     config = get_preset(name)
@@ -100,11 +101,11 @@ def test_preset_uses_section_10_defaults(name):
         assert r["inner"] < r["inner_warn"] and r["adaptation"] < r["adaptation_warn"]
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES + BEYOND)
 def test_preset_presentation(name):
     """Titles, figure labels, a one- or two-sentence 'what to watch', distinct Okabe-Ito colours."""
     preset = PRESETS[name]
-    assert preset.title and preset.figure.startswith("Fig")
+    assert preset.title and (preset.figure.startswith("Fig") or name in BEYOND)
     sentences = [s for s in preset.what_to_watch.replace("e.g.", "eg").split(". ") if s.strip()]
     assert 1 <= len(sentences) <= 2 and preset.what_to_watch.endswith(".")
     colours = [lane.colour for lane in preset.config.lanes]
@@ -168,7 +169,7 @@ def test_line_sine_helper():
 
 
 def test_trajectory_array_is_trajectory_params():
-    """trajectory_array packs the ten fields in trajectories.py's order."""
+    """trajectory_array packs every field at its slot of trajectories.SLOTS (the harmonic family: index 0)."""
     cfg = TrajectoryConfig(
         centre_x=1,
         speed_x=2,
@@ -181,5 +182,8 @@ def test_trajectory_array_is_trajectory_params():
         phase_y=0.9,
         heading=1.0,
     )
-    expected = trajectory_params(1, 2, 3, 4, 0.5, 6, 7, 8, 0.9, 1.0)
+    expected = trajectory_params(
+        centre_x=1, speed_x=2, amp_x=3, freq_x=4, phase_x=0.5, centre_y=6, amp_y=7, freq_y=8, phase_y=0.9, heading=1.0
+    )
+    expected[[SIDE, RADIUS, SPEED]] = 2.0, 0.4, 0.3  # the rounded square's fields at their defaults
     np.testing.assert_array_equal(trajectory_array(cfg), expected)
