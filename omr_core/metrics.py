@@ -21,6 +21,7 @@ accumulators (whose maxima were never reset).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -220,7 +221,7 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
         if now <= 0.0:
             return _empty(0.0, now)
         rules = [int(lane.n_rules[i]) for i in range(4)]
-        return _summary(_Window(acc, acc, 0.0, now, rules, lane.step_us, lane.times, lane.cols))
+        return _summary(_Window(acc, acc, 0.0, now, rules, lane.step_us, lane.times[:0], lane.cols[:0]))
     times, cols = lane.times, lane.cols
     if len(times) == 0 or t1 <= t0:
         return _empty(t0, t1)
@@ -239,12 +240,18 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
         maxima = np.maximum(maxima, acc)
     last = cols[min(b, len(times) - 1)]
     rules = [int(lane.n_rules[i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
-    return _summary(_Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, times, cols))
+    rows = slice(a, b + 1)  # the window's recorded rows, its start row first
+    return _summary(
+        _Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, times[rows], cols[rows])
+    )
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Window:
-    """What a window [t0, t1] holds: accumulator differences and maxima at full rate, and its recorded rows."""
+    """What a window [t0, t1] holds: accumulator differences and maxima at full rate, and its recorded rows.
+
+    ``times``, ``cols``: the rows from t0 to t1, t0's first.
+    """
 
     diff: np.ndarray
     maxima: np.ndarray
@@ -254,6 +261,12 @@ class _Window:
     step_us: float
     times: np.ndarray
     cols: np.ndarray
+
+    @functools.cached_property
+    def e_pd(self) -> np.ndarray:
+        """|Pd − P| at every row but the first (each row weights the interval before it)."""
+        c = self.cols[1:]
+        return np.hypot(c[:, K.C_XD] - c[:, K.C_X], c[:, K.C_YD] - c[:, K.C_Y])
 
 
 def _evaluate(m: Metric, w: _Window) -> Any:
@@ -286,7 +299,7 @@ def _evaluate(m: Metric, w: _Window) -> Any:
     if rule == ("machine", "kernel"):
         return w.step_us
     if rule == ("max", "tau"):
-        return peak_torque(w.times, w.cols, w.t0, w.t1)
+        return _peak(w.cols)
     if m.signal == "e_pd" and m.rule in ("rms", "max"):
         return _sampled_pd(m.rule, w)
     raise ValueError(f"metric {m.name!r}: no evaluator of rule {m.rule!r} on signal {m.signal!r}")
@@ -297,14 +310,12 @@ def _sampled_pd(rule: str, w: _Window) -> float:
 
     The rectangle rule at the sample interval, each row weighting the interval before it (as the page does).
     """
-    inside = (w.times >= w.t0 - 1e-12) & (w.times <= w.t1 + 1e-12)
-    t, c = w.times[inside], w.cols[inside]
-    if len(t) < 2:
+    if len(w.times) < 2:
         return 0.0
-    pd = np.hypot(c[1:, K.C_XD] - c[1:, K.C_X], c[1:, K.C_YD] - c[1:, K.C_Y])
+    pd = w.e_pd
     if rule == "max":
         return float(pd.max())
-    dt = np.diff(t)
+    dt = np.diff(w.times)
     return math.sqrt(float(np.sum(pd * pd * dt)) / float(np.sum(dt)))
 
 
@@ -347,5 +358,10 @@ def peak_torque(times: np.ndarray, cols: np.ndarray, t0: float, t1: float) -> fl
         samples are not seen (the recording rate, default 200 Hz, bounds what this sees).
     """
     inside = (times >= t0 - 1e-12) & (times <= t1 + 1e-12)
-    tau = cols[inside, K.C_TAU : K.C_TAU + 4]
+    return _peak(cols[inside])
+
+
+def _peak(cols: np.ndarray) -> float:
+    """max_i |τ_i| over the rows ``cols`` of one lane (0 for no rows)."""
+    tau = cols[:, K.C_TAU : K.C_TAU + 4]
     return float(np.abs(tau).max()) if tau.size else 0.0

@@ -305,9 +305,9 @@ PRESETS: dict[str, Preset] = {
             "rounded_square_turn",
             "Rounded square, turning while it translates",
             "beyond the paper",
-            "A path that no sine makes: straights joined by quarter circles, where the acceleration jumps to v²/r, "
-            "while the heading swings ±0.5 rad once per 24.4 s lap; watch e_x, e_y spike at each of the eight joints "
-            "and SOFNN-SMC's rules grow to cover the turning wheel speeds.",
+            "A path no sine makes, straights joined by quarter circles, while the heading swings ±0.5 rad once per "
+            "24.4 s lap: the omnidirectional robot turns as it translates. SOFNN-SMC's error stays about 100× below "
+            "SMC's (RMS e_p over the second half-lap 0.08 mm against 8.5 mm) with 4 rules per wheel.",
             _run(
                 "rounded_square_turn",
                 SQUARE,
