@@ -1,12 +1,13 @@
 """One point of a sweep, a study or a Monte Carlo sample: simulate a config to its horizon and score it.
 
-The metrics are those of :mod:`omr_core.metrics` over a window, flattened to numbers: RMS/IAE/ISE/ITAE and
-maximum of e_x, e_y, e_θ [rad] and e_p [m], effort, chattering, the peak torque (at the recorded samples),
-the largest rule count and firing count of the four wheels, and the signal requirements of a tuner (at the
-recorded samples): the overshoot of e_x, e_y, e_θ (:func:`~omr_core.metrics.overshoot`) and the settling time
-of e_p into the window's band (:func:`~omr_core.metrics.settling_time`); max |e_p| after t0 is ``max_e_p``.
-A lane that diverged has no metrics (``None`` each, JSON ``null``): its numbers up to the divergence say
-nothing about the gains.
+The metrics are the catalogue's (:data:`omr_core.metrics.CATALOGUE`) over a window, flattened to numbers, each
+under its ``objective`` name: RMS/IAE/ISE/ITAE and maximum of e_x, e_y, e_θ [rad] and e_p [m], effort,
+chattering, the error to the original reference, the peak torque (at the recorded samples), the largest rule
+count and firing count of the four wheels (a per-wheel metric scores its largest wheel); and the signal
+requirements of a tuner (at the recorded samples): the overshoot of e_x, e_y, e_θ
+(:func:`~omr_core.metrics.overshoot`) and the settling time of e_p into the window's band
+(:func:`~omr_core.metrics.settling_time`); max |e_p| after t0 is ``max_e_p``. A lane that diverged has no
+metrics (``None`` each, JSON ``null``): its numbers up to the divergence say nothing about the gains.
 
 Symbols
 -------
@@ -31,25 +32,23 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from .. import _kernel as K
+from .. import metrics as catalogue
 from ..config import ConfigError, RunConfig
 from ..engine import Simulation
-from ..metrics import ERRORS, lane_columns, overshoot, settling_time
+from ..metrics import lane_columns, overshoot, settling_time
 
-_KINDS = ("rms", "iae", "ise", "itae", "max")
-_WINDOW_METRICS = (*(f"{kind}_{e}" for kind in _KINDS for e in ERRORS), "effort", "chattering")
+
+def objectives() -> dict[str, str]:
+    """The tuner's metric names → the catalogue's (:data:`omr_core.metrics.CATALOGUE`), in catalogue order."""
+    return {m.objective: m.name for m in catalogue.CATALOGUE if m.objective}
+
+
 _OVERSHOOT = {"overshoot_e_x": K.C_EX, "overshoot_e_y": K.C_EY, "overshoot_e_theta": K.C_ETH}
-METRICS: tuple[str, ...] = (*_WINDOW_METRICS, "peak_tau", "rules_max", "firing_peak", *_OVERSHOOT, "settling_e_p")
-_UNIT = {"e_x": "m", "e_y": "m", "e_p": "m", "e_theta": "rad"}
-_KIND_UNIT = {"rms": "", "max": "", "iae": "·s", "ise": "²·s", "itae": "·s²"}
+_REQUIREMENTS = {**dict.fromkeys(_OVERSHOOT, "1"), "settling_e_p": "s"}  # the tuner's signal requirements: units
+METRICS: tuple[str, ...] = (*objectives(), *_REQUIREMENTS)
 METRIC_UNITS: dict[str, str] = {
-    **{f"{k}_{e}": f"{_UNIT[e]}{_KIND_UNIT[k]}" for k in _KINDS for e in ERRORS},
-    "effort": "N²·m²·s",
-    "chattering": "N·m",
-    "peak_tau": "N·m",
-    "rules_max": "rules",
-    "firing_peak": "firings",
-    **dict.fromkeys(_OVERSHOOT, "1"),
-    "settling_e_p": "s",
+    **{m.objective: m.unit for m in catalogue.CATALOGUE if m.objective},
+    **_REQUIREMENTS,
 }  # the unit of each metric, for the page's axes, table heads and the colour bar
 DEFAULT_METRICS = ["rms_e_p", "max_e_p", "itae_e_p", "effort", "chattering", "peak_tau", "rules_max"]
 Status = Literal["finished", "rule capacity reached", "diverged", "invalid", "interrupted"]
@@ -89,8 +88,8 @@ def check_metrics(names: list[str]) -> list[str]:
         Naming the first unknown metric and the known ones.
     """
     for name in names:
-        if name not in METRICS:
-            raise ConfigError("metrics", f"unknown metric {name!r}", ", ".join(METRICS))
+        if name not in (known := objectives()):
+            raise ConfigError("metrics", f"unknown metric {name!r}", ", ".join(known))
     return names
 
 
@@ -122,10 +121,7 @@ def lane_metrics(sim: Simulation, lane: int, window: Window) -> dict[str, float]
         ``{name: value}`` for all of :data:`METRICS`.
     """
     m = sim.metrics(lane, window.t0, window.t1)
-    out = {name: float(m[name]) for name in _WINDOW_METRICS}
-    out["peak_tau"] = sim.peak_torque(lane, m["t0"], m["t1"])
-    out["rules_max"] = float(max(m["rules"]))
-    out["firing_peak"] = float(max(m["firing_peak"]))
+    out = {name: float(max(v) if isinstance(v := m[key], list) else v) for name, key in objectives().items()}
     times, cols = lane_columns(sim.recorder.rows, lane)
     for name, col in _OVERSHOOT.items():
         out[name] = overshoot(times, cols[:, col], m["t0"], m["t1"])
