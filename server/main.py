@@ -7,6 +7,7 @@ import asyncio
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from importlib import metadata
 from pathlib import Path
 from urllib.parse import quote
 
@@ -62,7 +63,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app = FastAPI(
         title="omr-tuner dashboard",
-        version="0.1.0",
+        version=metadata.version("omr-tuner"),
         lifespan=lifespan,
         docs_url=None,  # served by pages.api_docs from the local swagger-ui-dist package
         redoc_url=None,

@@ -45,7 +45,14 @@ def objectives() -> dict[str, str]:
 
 _OVERSHOOT = {"overshoot_e_x": K.C_EX, "overshoot_e_y": K.C_EY, "overshoot_e_theta": K.C_ETH}
 _REQUIREMENTS = {**dict.fromkeys(_OVERSHOOT, "1"), "settling_e_p": "s"}  # the tuner's signal requirements: units
-METRICS: tuple[str, ...] = (*objectives(), *_REQUIREMENTS)
+
+
+def tuner_metrics() -> tuple[str, ...]:
+    """Every metric a job can score: the catalogue's objectives, then the signal requirements."""
+    return (*objectives(), *_REQUIREMENTS)
+
+
+METRICS: tuple[str, ...] = tuner_metrics()
 METRIC_UNITS: dict[str, str] = {
     **{m.objective: m.unit for m in catalogue.CATALOGUE if m.objective},
     **_REQUIREMENTS,
@@ -88,7 +95,7 @@ def check_metrics(names: list[str]) -> list[str]:
         Naming the first unknown metric and the known ones.
     """
     for name in names:
-        if name not in (known := objectives()):
+        if name not in (known := tuner_metrics()):
             raise ConfigError("metrics", f"unknown metric {name!r}", ", ".join(known))
     return names
 

@@ -17,7 +17,7 @@ from omr_core.cli import _metrics_table
 from omr_core.engine import Simulation
 from omr_core.metrics import CATALOGUE, MACHINE, Metric, lane_columns
 from omr_core.runs import dumps, export_run
-from omr_core.tuning.evaluate import METRICS, Window, check_metrics, lane_metrics
+from omr_core.tuning.evaluate import _REQUIREMENTS, METRICS, Window, check_metrics, lane_metrics
 from server.api.routes.schema import _payload
 
 from .helpers import preset
@@ -72,8 +72,9 @@ def test_an_entry_without_an_evaluator_is_refused(sim, monkeypatch):
 
 
 def test_tuner_names_are_the_catalogue_objectives():
-    """The tuner's metric list is the catalogue's objectives, in order; a per-wheel metric scores its largest wheel."""
-    assert list(METRICS) == [m.objective for m in CATALOGUE if m.objective]
+    """The tuner's metric list is the catalogue's objectives, in order, then its signal requirements (overshoot,
+    settling: they need the window's band); a per-wheel metric scores its largest wheel."""
+    assert list(METRICS) == [m.objective for m in CATALOGUE if m.objective] + list(_REQUIREMENTS)
     assert {"rules_max", "firing_peak", "peak_tau", "rms_e_p"} <= set(METRICS)
 
 
