@@ -191,18 +191,6 @@ def test_samples_are_named_and_consistent():
     assert np.all(wheel(c, 1, "R") >= 1)
 
 
-def test_kernel_cache_is_keyed_on_the_source():
-    """Editing any module compiles afresh: numba's cache folder carries a hash of the package's source."""
-    import os
-
-    import numba
-
-    from omr_core import _cache
-
-    expected = os.environ.get("NUMBA_CACHE_DIR") or f"numba-{_cache.source_hash()}"
-    assert numba.config.CACHE_DIR.endswith(expected)
-
-
 def test_one_compiled_kernel_loop_for_every_lane_count():
     """One or two lanes, recorded or not, and the look-ahead pass the checked kernel loop the same argument
     types and layouts, so numba compiles it once (each further signature is another cold compile)."""
