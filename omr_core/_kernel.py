@@ -173,6 +173,17 @@ def _finite(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @njit(cache=True, nogil=True)
+def _copy(src: np.ndarray, dst: np.ndarray) -> None:
+    """``dst[:] = src`` for two arrays of one length, as a loop.
+
+    A slice assignment would compile numba's shape-mismatch error, string formatting and all (1.5 s of the
+    first compile, issue 18).
+    """
+    for i in range(src.size):
+        dst[i] = src[i]
+
+
+@njit(cache=True, nogil=True)
 def advance_lane(
     k0,
     n,
@@ -318,14 +329,14 @@ def advance_lane(
             )
             n_samp += 1
         _accumulate(t, dt, e_t, tau, tau_prev, k == 0, acc_n, acc)
-        saved[:] = state
+        _copy(state, saved)
         wheel_step(omega, tau, F, D_plant, M_inv, dt)  # step 7: eq. (4), the plant's Dω and M⁻¹
         pose_step(q, v, dt)
         if not _is_sane(state):
-            state[:] = saved
+            _copy(saved, state)
             return j, n_samp, status | ST_DIVERGED
         if sofnn:  # step 8: eq. (12)
             for i in range(4):
                 adapt(i, s[i], lp[LP_GAMMA_DT], theta, acc_idx, acc_zeta, acc_n)
-        qw_out[j, :] = state
+        _copy(state, qw_out[j])
     return n, n_samp, status

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -31,7 +32,19 @@ from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix, stability_ratios
 from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
-from .margin import ADVICE, RATE_LIMIT, Margin, MarginSeries, advance_checked, margin_at
+from .margin import (
+    ADVICE,
+    RATE_LIMIT,
+    Margin,
+    MarginSeries,
+    advance_checked,
+    check_due,
+    jacobian_terms,
+    margin_at,
+    margin_check,
+    segment,
+    spectral_margin,
+)
 from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
 from .preview import PL_SHIFT, Plan, no_plan_array, plan_entry, reference_point
 from .recorder import Recorder
@@ -46,6 +59,33 @@ NO_RECOVERY = (
 )
 REPLAN_PATHS = {"preview", "kappa", "D_min", "eps_lag", "tf_floor"}
 RESTART = "restart"  # the kind of an event that restarts a lane (:meth:`Simulation.restart_lane`)
+
+
+class _CheckedLoop:
+    """Whether runs step through the compiled checked loop or defer their checks while it compiles.
+
+    Compiling ``margin.advance_checked`` (the kernel with the live margin check between its segments) costs
+    several times what the plain kernel costs. The server compiles the plain kernel first (:func:`warm_kernel`)
+    and the checked loop after it (:func:`warm_checks`), and calls :func:`defer_checks` before both: until the
+    checked loop is compiled, runs step the plain kernel in the same segments and keep the inputs of each check
+    they pass; they compute those checks, in step order, once it is (:meth:`Simulation._settle_checks`). The run
+    is the same bit for bit, and so are its checks; they only arrive later.
+    """
+
+    def __init__(self) -> None:
+        self.deferring = False
+        self.compiled = threading.Event()
+
+
+_LOOP = _CheckedLoop()
+
+
+@dataclass(frozen=True)
+class DeferredCheck:
+    """A live check passed while the checked loop compiled: its step and ``margin_check``'s arrays (copies)."""
+
+    step: int
+    arrays: tuple[np.ndarray, ...]  # traj, plan, scen, M_inv, J_plus, lp, state, centres, widths, theta, n_rules
 
 
 @dataclass(frozen=True)
@@ -101,6 +141,7 @@ class Lane:
     scen: np.ndarray | None = None  # the plant's kernel scalars (the scenario's, disturbed)
     M_inv: np.ndarray | None = None  # the plant's M⁻¹ (the controller keeps the nominal M)
     down: list[tuple[float, float]] = field(default_factory=list)  # (diverged at, restarted at) [s]
+    deferred: list[DeferredCheck] = field(default_factory=list)  # checks to compute once the loop is compiled
 
 
 def lane_parameters(lane: LaneConfig, dt: float) -> np.ndarray:
@@ -145,6 +186,7 @@ class Simulation(Disturbed):
         self.initial_config = config
         self.config = config
         self.record = record
+        self._defer: bool | None = None  # defer the checks: None follows :func:`defer_checks`
         sc = config.scenario
         self.dt = sc.dt
         self.total_steps = int(round(sc.horizon / sc.dt))
@@ -254,6 +296,8 @@ class Simulation(Disturbed):
             qw[:] = lane.state
             rows[:expected] = lane.last_row
             return expected
+        self._settle_checks(lane, wait=False)
+        checked = not self._deferring()
         steps, n_samp, bits = 0, 0, 0
         every = self.margin_every
         kernel = (
@@ -272,9 +316,15 @@ class Simulation(Disturbed):
             m = n - steps if lane.kernel_steps or steps else 1  # the lane's first call is step 0 alone
             t0 = time.perf_counter()
             noise = self._dist_noise(lane, k, m)
-            done, samp, b, n_checks, pending = advance_checked(
-                k, m, every, not pending, self.dt, kernel, margin, noise, checks, qw[steps:], rows[n_samp:]
-            )
+            if checked:
+                done, samp, b, n_checks, pending = advance_checked(
+                    k, m, every, not pending, self.dt, kernel, margin, noise, checks, qw[steps:], rows[n_samp:]
+                )
+            else:
+                done, samp, b = _advance_deferring(
+                    lane.deferred, k, m, every, self.dt, kernel, margin, noise, qw[steps:], rows[n_samp:]
+                )
+                n_checks = 0
             elapsed = time.perf_counter() - t0
             if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
                 lane.first_call_seconds, lane.first_call_steps = elapsed, done
@@ -351,6 +401,28 @@ class Simulation(Disturbed):
             lane.rules,
         )
 
+    def _deferring(self) -> bool:
+        """Whether this run defers its checks now (:class:`_CheckedLoop`; ``_defer`` overrides it)."""
+        return _LOOP.deferring if self._defer is None else self._defer
+
+    def _settle_checks(self, lane: Lane, wait: bool = True) -> None:
+        """Compute a lane's deferred checks (:class:`_CheckedLoop`), in step order, into its margin series.
+
+        While the checked loop still compiles, ``wait`` waits for it; otherwise the checks stay deferred.
+        """
+        if not lane.deferred or (not wait and self._deferring()):
+            return
+        if _LOOP.deferring:
+            _LOOP.compiled.wait()
+        for check in lane.deferred:
+            t = check.step * self.dt
+            rho, rho_fast, rho_bar, term, ok = margin_check(t, self.dt, *check.arrays)
+            if not ok and math.isnan(rho_bar):  # as advance_checked's caller does: the full margin by LAPACK
+                m = spectral_margin(*jacobian_terms(t, self.dt, *check.arrays))
+                rho, rho_fast, rho_bar, term = m.rho, m.rho_fast, m.rho, m.term_index
+            lane.margin.append(check.step, rho, rho_fast, rho_bar, term)
+        lane.deferred.clear()
+
     def _check_margin(self, lane: Lane, step: int) -> None:
         """Record the full margin (LAPACK fallback, no envelope) before step ``step`` in the lane's series."""
         m = self._lane_margin(lane, step)
@@ -358,6 +430,7 @@ class Simulation(Disturbed):
 
     def _divergence_reason(self, lane: Lane, step: int) -> str:
         """Why a lane diverged: the ratio over its limit, if one is, and what the one-step margin saw."""
+        self._settle_checks(lane)
         ratios = self._ratios(lane.config)
         at = f"diverged at t = {step * self.dt:.4f} s"
         if ratios["inner"] >= ratios["inner_limit"]:
@@ -638,10 +711,12 @@ class Simulation(Disturbed):
 
     def margins(self, lane: int) -> dict[str, np.ndarray]:
         """A lane's recorded margin checks: ``t`` [s], ``rho``, ``rho_fast``, ``rho_bar``, ``term`` (into ``TERMS``)."""
+        self._settle_checks(self.lanes[lane])
         return self.lanes[lane].margin.arrays()
 
     def margin_summary(self, lane: int) -> dict[str, Any]:
         """A lane's maximum ρ (time, term), first ρ > 1, largest growth rate of ρ̄ and first alarm (None: never)."""
+        self._settle_checks(self.lanes[lane])
         return self.lanes[lane].margin.summary()
 
 
@@ -650,7 +725,41 @@ def _shadow(lane: Lane, dt: float) -> Lane:
     arrays = {name: getattr(lane, name).copy() for name in ("state", "lp", "plan", "omega_d_prev", "tau_prev", "acc")}
     rules = {name: a.copy() for name, a in lane.rules.items()}
     last = None if lane.last_row is None else lane.last_row.copy()
-    return replace(lane, **arrays, rules=rules, plans=list(lane.plans), last_row=last, margin=MarginSeries(dt))
+    return replace(
+        lane, **arrays, rules=rules, plans=list(lane.plans), last_row=last, margin=MarginSeries(dt), deferred=[]
+    )
+
+
+def _advance_deferring(
+    deferred: list[DeferredCheck],
+    k0: int,
+    n: int,
+    every: int,
+    dt: float,
+    kernel: tuple,
+    margin: tuple,
+    noise: np.ndarray,
+    qw_out: np.ndarray,
+    samp_out: np.ndarray,
+) -> tuple[int, int, int]:
+    """``margin.advance_checked`` with its checks deferred (:class:`_CheckedLoop`).
+
+    The plain kernel runs in the same segments, and a copy of each check's inputs is appended to ``deferred``
+    (the rule arrays cut to the rules in use). Returns ``(steps, samples, bits)``. A check due at k0 is always
+    kept: a deferring run has no LAPACK fallback that did it already.
+    """
+    steps, n_samp, bits = 0, 0, 0
+    while steps < n and not bits & K.ST_DIVERGED:
+        k = k0 + steps
+        if check_due(k, every):
+            used = max(1, int(margin[-1].max()))
+            arrays = tuple(a.copy(order="K") for a in margin[:7]) + tuple(a[:, :used].copy() for a in margin[7:10])
+            deferred.append(DeferredCheck(k, (*arrays, margin[10].copy())))  # order K: the same layouts, types
+        done, samp, b = K.advance_lane(
+            k, segment(k, n - steps, every), *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:]
+        )
+        steps, n_samp, bits = steps + done, n_samp + samp, bits | b
+    return steps, n_samp, bits
 
 
 def _replans(path: str) -> bool:
@@ -668,12 +777,39 @@ def _plain(value: Any) -> Any:
 
 
 def warm() -> None:
-    """Compile (or load from the cache) every kernel by running a tiny simulation of each controller.
+    """Compile (or load from the cache) every kernel: :func:`warm_kernel`, then :func:`warm_checks`.
 
     One run serves every lane count: the kernel's arrays have the same types and layouts whatever the number of
     lanes (the lane-major buffers of ``Simulation._buffers``), so numba compiles it once.
     """
+    warm_kernel()
+    warm_checks()
+
+
+def defer_checks() -> None:
+    """From now until :func:`warm_checks` returns, runs defer their live checks (:class:`_CheckedLoop`)."""
+    _LOOP.deferring = True
+
+
+def warm_kernel() -> None:
+    """Compile (or load) what a run's first steps need: the plain kernel (checks deferred) and the preview."""
+    _tiny_run(defer=True)
+
+
+def warm_checks() -> None:
+    """Compile (or load) the checked loop; from then on runs use it and compute the checks they deferred."""
+    try:
+        _tiny_run(defer=False)
+    finally:
+        _LOOP.deferring = False
+        _LOOP.compiled.set()
+
+
+def _tiny_run(defer: bool) -> None:
+    """A 0.01 s run of the Fig. 15 preset (both controllers, a preview plan), its checks deferred or not."""
     from .scenarios import get_preset
 
     cfg = get_preset("fig15_line_preview")
-    Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})).run_to_end()
+    sim = Simulation(cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})}))
+    sim._defer = defer
+    sim.run_to_end()

@@ -836,6 +836,20 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
 
 
 @njit(cache=True, nogil=True)
+def check_due(k, every):
+    """Whether the live check runs before step k: k = 1 + m·``every`` (m = 0, 1, ...; ``every`` = 0: never)."""
+    return every > 0 and k > 0 and (k - 1) % every == 0
+
+
+@njit(cache=True, nogil=True)
+def segment(k, left, every):
+    """Steps of the kernel segment from step k: up to the next check step, at most ``left``."""
+    if every <= 0:
+        return left
+    return min(left, every - (k - 1) % every if k > 0 else 1)
+
+
+@njit(cache=True, nogil=True)
 def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks, qw_out, samp_out):
     """``_kernel.advance_lane`` for n steps from k0 with the live check before every step 1 + m·``every``.
 
@@ -878,16 +892,14 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     scen, M_inv, state = margin[2], margin[3], margin[6]
     while steps < n and not bits & ST_DIVERGED:
         k = k0 + steps
-        if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
+        if check_due(k, every) and (check_first or steps > 0):
             terms, keep = jacobian_terms(k * dt, dt, *margin)
             rho, rho_fast, rho_bar, term, ok = envelope_numbers(terms, keep, k * dt, dt, M_inv, scen, state[3:7])
             if not ok and math.isnan(rho_bar):
                 return steps, n_samp, bits, m, True
             checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
             m += 1
-        seg = n - steps
-        if every > 0:
-            seg = min(seg, every - (k - 1) % every if k > 0 else 1)
+        seg = segment(k, n - steps, every)
         done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
     return steps, n_samp, bits, m, False

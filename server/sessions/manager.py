@@ -16,6 +16,7 @@ from pydantic import ValidationError
 from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.scenarios import PRESETS, get_preset
+from omr_core.warmup import Warmup
 
 from ..api.errors import ApiError
 from ..api.library import RunLibrary
@@ -41,6 +42,7 @@ class SessionManager:
         self.sessions: dict[str, Session] = {}
         self.library = RunLibrary(settings.data_dir, settings.max_library_bytes)
         self.ready = threading.Event()
+        self.warmup = Warmup()
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
         self._importing = False
@@ -59,10 +61,7 @@ class SessionManager:
         self._reaper = asyncio.create_task(self._reap_forever())
 
     def _warm(self) -> None:
-        from omr_core.engine import warm
-
-        warm()
-        self.ready.set()
+        self.warmup.run(self.ready.set)  # ready after the kernel; the margin check compiles on in this thread
 
     async def wait_ready(self, timeout: float = 300.0) -> None:
         """Wait until the kernels are compiled."""

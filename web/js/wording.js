@@ -42,3 +42,27 @@ export function seekPrompt(events, t, label) {
   const n = later.length === 1 ? "1 change was" : `${later.length} changes were`;
   return `Seeking to ${t.toFixed(2)} s: ${n} recorded after it (${named}${more}). Kept, they are re-applied at their times when you play; dropped, the run goes on without them (a new change made after the seek drops them too).`;
 }
+
+/**
+ * What the page says while the server compiles its kernels, from /api/health's `warmup` (measured by the
+ * server: the stage, its compiled functions and source lines done, the seconds so far and the time left
+ * estimated from them). `waited` is how long this page has waited [s].
+ * @param {{stage?:string, what?:string, step?:number, steps?:number, functions_done?:number, functions?:number,
+ *   fraction?:number, elapsed_s?:number, remaining_s?:number|null}|undefined} w
+ * @param {number} waited
+ * @returns {{pill:string, text:string}}
+ */
+export function compileWait(w, waited) {
+  if (!w || typeof w.fraction !== "number" || !Number.isFinite(w.fraction)) {
+    return { pill: `starting… ${waited} s`, text: `The server is starting (${waited} s so far); the dashboard opens when it is ready.` };
+  }
+  const pct = Math.round(100 * Math.min(1, Math.max(0, w.fraction)));
+  const left = Number.isFinite(w.remaining_s) ? `about ${Math.max(1, Math.round(w.remaining_s))} s left (estimated from the part done)` : "time left not known yet";
+  const stage = w.steps > 1 ? ` (step ${w.step} of ${w.steps})` : "";
+  return {
+    pill: `compiling kernels ${pct} % · ${waited} s`,
+    text: `The server is ${w.what || "compiling its simulation kernels"}${stage}, once after an install: `
+      + `${w.functions_done} of ${w.functions} functions, ${pct} % of their code, ${Math.round(w.elapsed_s ?? waited)} s so far, ${left}. `
+      + "Play starts when it is ready.",
+  };
+}

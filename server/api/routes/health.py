@@ -25,6 +25,7 @@ def health(manager: ManagerDep, settings: SettingsDep) -> dict[str, Any]:
         "status": "ready" if ready else "starting",
         "version": version,
         "kernels_warm": ready,
+        "warmup": manager.warmup.status(),
         "sessions": len(manager.sessions),
         "limits": {
             "max_sessions": settings.max_sessions,

@@ -2,6 +2,7 @@
 // waiting for the server to be ready, and the embedded viser scene.
 
 import { notify, clearKey } from "./toast.js";
+import { compileWait } from "../wording.js";
 
 const $ = (id) => document.getElementById(id);
 const presetInfo = new Map();
@@ -92,22 +93,30 @@ export function showWatch(name) {
   box.hidden = false;
 }
 
-/** Poll /api/health until the kernels are compiled (``kernels_warm``), saying so in the status pill. */
+/** Poll /api/health until the kernels are compiled (``kernels_warm``): the status pill and one toast say what
+ * the server compiles and how far it is (compileWait); the transport stays disabled, with that reason, until then. */
 export async function waitReady(api) {
   const pill = document.getElementById("status");
+  const buttons = ["btn-play", "btn-step", "btn-end"].map((id) => document.getElementById(id));
+  const titles = buttons.map((b) => b.title);
+  const hold = (why) => buttons.forEach((b) => Object.assign(b, { disabled: true, title: why }));
+  hold("Waiting for the server to start");
   const t0 = performance.now();
   for (let k = 0; ; k++) {
     try {
       const h = await api.health();
       if (h.status === "ready") {
         clearKey("starting");
+        buttons.forEach((b, i) => { b.title = titles[i]; }); // enabled again when the session's state arrives
+        if (h.warmup?.stage === "checks") notify("info", `The server is ${h.warmup.what}.`, { key: "warmup" });
         return h;
       }
-      const waited = Math.round((performance.now() - t0) / 1000);
-      Object.assign(pill, { textContent: `compiling kernels… ${waited} s`, title: "The server compiles its simulation kernels once after an install (about 15 s); the dashboard starts when they are warm." });
-      notify("info", `The server is compiling its simulation kernels (once after an install, about 15 s; ${waited} s so far); the dashboard starts when they are ready…`, { key: "starting", timeout: 0 });
+      const { pill: short, text } = compileWait(h.warmup, Math.round((performance.now() - t0) / 1000));
+      Object.assign(pill, { textContent: short, title: text });
+      hold(`Play is disabled until the kernels are compiled: ${short}`);
+      notify("info", text, { key: "starting", timeout: 0, update: true });
     } catch (e) {
-      if (e.code !== "starting" && k > 2) notify("warn", `Waiting for the server: ${e.message}`, { key: "starting", timeout: 0 });
+      if (e.code !== "starting" && k > 2) notify("warn", `Waiting for the server: ${e.message}`, { key: "starting", timeout: 0, update: true });
     }
     await new Promise((r) => setTimeout(r, Math.min(2000, 250 * (k + 1))));
   }

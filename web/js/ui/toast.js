@@ -16,9 +16,10 @@ function part(tag, cls, text) {
 
 /**
  * Show a message. kind: "error" | "warn" | "ok" | "info". One toast per key (default: kind and text): a
- * repeat updates it and counts ("×3"). Every toast closes by itself after a while (errors 12 s), except
- * those given `timeout: 0` (an error that needs an answer); hovering holds the timer.
- * @param {{allowed?:object, unit?:string, key?:string, timeout?:number}} opts
+ * repeat updates it and counts ("×3"), or with `update: true` only replaces its text (a progress report).
+ * Every toast closes by itself after a while (errors 12 s), except those given `timeout: 0` (an error that
+ * needs an answer); hovering holds the timer.
+ * @param {{allowed?:object, unit?:string, key?:string, timeout?:number, update?:boolean}} opts
  */
 export function notify(kind, text, opts = {}) {
   const key = opts.key || `${kind}|${text}`;
@@ -26,12 +27,12 @@ export function notify(kind, text, opts = {}) {
   const timeout = opts.timeout ?? TIMEOUT[kind] ?? 5000;
   const old = live.get(key);
   if (old && old.kind === kind) {
-    old.count += 1;
+    if (!opts.update) old.count += 1;
     old.msg.textContent = text;
     old.allowed.textContent = allowed;
     old.allowed.hidden = !allowed;
     old.badge.textContent = `×${old.count}`;
-    old.badge.hidden = false;
+    old.badge.hidden = old.count < 2;
     old.arm(timeout);
     return { dismiss: old.dismiss, el: old.el };
   }
