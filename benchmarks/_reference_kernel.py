@@ -4,17 +4,23 @@ It takes the arguments of :func:`omr_core._kernel.advance_lane` and computes the
 operation order (so the same digest, which ``core_speed.py`` checks), the same recording and the same
 full-rate (q, ω) buffer, but with every equation written inline on local scalars and a few 4-vectors
 allocated once per call: no helper calls, no views, no tuples. It is what the composed kernel is measured
-against (issue 12, "How fast: the kernel"); it is not part of the package and only the benchmark uses it.
+against (issue 12, "How fast: the kernel"); it is not part of the package and only the benchmarks use it
+(:func:`kernel_rate` times it, or the package's kernel, alone inside the engine).
 """
 
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
+from unittest import mock
 
 import numpy as np
 from numba import njit
 
 from omr_core import _kernel as K
+from omr_core.config import RunConfig
+from omr_core.engine import Simulation
 from omr_core.preview import PL_ACTIVE, PL_SHIFT, PL_T0, PL_TF, PL_X0, PL_XE, PL_XV, PL_Y0, PL_YE, PL_YV
 from omr_core.trajectories import AX, AY, CX, CY, PHX, PHY, TH0, VX, WX, WY
 
@@ -298,3 +304,24 @@ def reference_advance_lane(
     for i in range(4):
         state[3 + i] = w[i]
     return n, n_samp, status
+
+
+def kernel_rate(cfg: RunConfig, kernel: Callable) -> tuple[float, str]:
+    """One run with ``kernel`` in place of the package's: CPU seconds per step spent in the kernel, and the digest.
+
+    The run defers its live checks (the engine then calls ``_kernel.advance_lane`` from Python between check
+    steps, which is what lets ``kernel`` stand in for it), so only the kernel's own CPU is counted.
+    """
+    cpu = [0.0]
+
+    def timed(*args):
+        t0 = time.thread_time()
+        out = kernel(*args)
+        cpu[0] += time.thread_time() - t0
+        return out
+
+    with mock.patch.object(K, "advance_lane", timed):
+        sim = Simulation(cfg)
+        sim._defer = True  # the plain kernel between checks (engine._CheckedLoop), called through K.advance_lane
+        sim.run_to_end()
+    return cpu[0] / sim.lanes[0].kernel_steps, sim.digest()

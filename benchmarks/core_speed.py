@@ -1,14 +1,16 @@
 """Core speed figures (design.md §6), as medians over several runs.
 
-Prints, for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4: closed-loop steps per CPU-second of
-the package's kernel (``omr_core._kernel.advance_lane``, composed from the paper modules) and of the hand-written
-flat kernel of ``_reference_kernel.py``, run interleaved through the same ``Simulation`` (recording and digest
-on), and their ratio (issue 12: package ≥ reference / 1.5, i.e. ≥ 2.6 M steps/s for SOFNN-SMC where the
-reference ran 3.9 M). Then the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two
-lanes, recording and digest (bar ≤ 1 s); one sweep point with and without recording; and at 10, 100 and 1000
-rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup; and the cost of
-sensor noise (issue 13: noise rows generated per chunk, the controller's errors computed twice) against the same
-lane without it. CPU time (of this thread) is what a shared machine disturbs least.
+Prints, for one SOFNN-SMC lane and one SMC lane on eq. (30) at dt = 1e-4, CPU time per step of three things run
+in turn, round after round: the engine as users call it (``Simulation(cfg).run_to_end()`` and its digest:
+recording, the live margin checks and the digest all on), the hand-written flat kernel of
+``_reference_kernel.py`` and the package's kernel (``omr_core._kernel.advance_lane``), both of these timed alone
+inside the same engine (checks deferred, so that the engine calls the kernel through ``_kernel.advance_lane``).
+Their ratios to the reference: the public API's (issue 18 bar ≤ 1.2) and the kernel's alone. Then the SHA-256
+digest's own cost per step; the wall time of eq. (28) for T = 8π with two lanes, recording and digest (bar ≤ 1 s);
+one sweep point with and without recording; the cost of sensor noise (issue 13: noise rows generated per chunk,
+the controller's errors computed twice) against the same lane without it; and at 10, 100 and 1000 rules the
+membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. CPU time (of this thread)
+is what a shared machine disturbs least.
 Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
@@ -19,11 +21,9 @@ import hashlib
 import math
 import statistics
 import time
-from collections.abc import Callable
-from unittest import mock
 
 import numpy as np
-from _reference_kernel import reference_advance_lane
+from _reference_kernel import kernel_rate, reference_advance_lane
 from numba import njit
 
 from omr_core import _kernel as K
@@ -40,37 +40,23 @@ def one_lane(preset: str, controller: str) -> RunConfig:
     return cfg.model_copy(update={"lanes": [lane]})
 
 
-def lane_rates(cfg: RunConfig, kernel: Callable) -> tuple[float, float, float, str]:
-    """One run with ``kernel`` in place of the package's.
-
-    Returns steps per CPU-second spent in the kernel, steps per CPU-second of the whole run (recording and
-    digest included), steps per wall-second in the kernel (the engine's own figure), and the run's digest.
-    CPU time (this thread's) is what a shared machine disturbs least.
-    """
-    cpu = [0.0]
-
-    def timed(*args):
-        t0 = time.thread_time()
-        out = kernel(*args)
-        cpu[0] += time.thread_time() - t0
-        return out
-
-    with mock.patch.object(K, "advance_lane", timed):
-        sim = Simulation(cfg)
-        t0 = time.thread_time()
-        sim.run_to_end()
-        digest = sim.digest()
-        run_cpu = time.thread_time() - t0
-    steps = sim.lanes[0].kernel_steps
-    return steps / cpu[0], steps / run_cpu, steps / sim.lanes[0].kernel_seconds, digest
+def public_rate(cfg: RunConfig) -> tuple[float, str]:
+    """A run as users make it: ``Simulation(cfg).run_to_end()`` and its digest (recording, live margin checks and
+    digest on); CPU seconds per step of the whole, and the digest."""
+    t0 = time.thread_time()
+    sim = Simulation(cfg)
+    sim.run_to_end()
+    digest = sim.digest()
+    return (time.thread_time() - t0) / sim.total_steps, digest
 
 
-def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, float, float, str]]]:
-    """Package and reference kernel on the same configuration, interleaved run by run."""
-    runs: dict[str, list[tuple[float, float, float, str]]] = {"package": [], "reference": []}
+def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, str]]]:
+    """The public API, the reference kernel and the package's kernel on the same configuration, in turn."""
+    runs: dict[str, list[tuple[float, str]]] = {"public": [], "reference": [], "kernel": []}
     for _ in range(repeats):
-        runs["package"].append(lane_rates(cfg, K.advance_lane))
-        runs["reference"].append(lane_rates(cfg, reference_advance_lane))
+        runs["public"].append(public_rate(cfg))
+        runs["reference"].append(kernel_rate(cfg, reference_advance_lane))
+        runs["kernel"].append(kernel_rate(cfg, K.advance_lane))
     return runs
 
 
@@ -151,24 +137,25 @@ def main() -> None:
     for controller in ("sofnn_smc", "smc"):
         cfg = one_lane("fig12_large_figure_eight", controller)
         tiny = cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"horizon": 0.01})})
-        for kernel in (K.advance_lane, reference_advance_lane):  # compile or load this layout first
-            lane_rates(tiny, kernel)
+        kernel_rate(tiny, reference_advance_lane)  # compile or load this layout first
         runs = kernel_race(cfg, args.repeats)
-        med = {name: [statistics.median(r[c] for r in rs) for c in (0, 1, 2)] for name, rs in runs.items()}
-        pairs = [ref[0] / pkg[0] for pkg, ref in zip(runs["package"], runs["reference"], strict=True)]
-        same = len({r[3] for rs in runs.values() for r in rs}) == 1
-        for name, rs in runs.items():
-            print(
-                f"eq. (30), one {controller} lane, dt = 1e-4, {name} kernel: median {med[name][0] / 1e6:.2f} M "
-                f"steps per CPU-second in the kernel (runs: {', '.join(f'{r[0] / 1e6:.2f}' for r in rs)}), "
-                f"{med[name][1] / 1e6:.2f} M with recording and digest; wall clock in the kernel "
-                f"{med[name][2] / 1e6:.2f} M steps/s"
-            )
-        bar = " (bar ≤ 1.5, issue 12)" if controller == "sofnn_smc" else ""
+        med = {name: statistics.median(r[0] for r in rs) for name, rs in runs.items()}
+        pairs = {
+            name: statistics.median(a[0] / b[0] for a, b in zip(runs[name], runs["reference"], strict=True))
+            for name in ("public", "kernel")
+        }
+        same = len({r[1] for rs in runs.values() for r in rs}) == 1
         print(
-            f"  reference / package: {med['reference'][0] / med['package'][0]:.2f} in the kernel{bar}, median of "
-            f"the run-by-run ratios {statistics.median(pairs):.2f}; {med['reference'][1] / med['package'][1]:.2f} "
-            f"with recording and digest; same digest in every run: {'yes' if same else 'NO'}"
+            f"eq. (30), one {controller} lane, dt = 1e-4, median of {args.repeats} rounds (public API, reference "
+            f"kernel, package kernel in turn), CPU per step: public API {med['public'] * 1e9:.0f} ns (recording, "
+            f"live margin checks, digest), reference kernel {med['reference'] * 1e9:.0f} ns, package kernel "
+            f"{med['kernel'] * 1e9:.0f} ns"
+        )
+        print(
+            f"  public API / reference kernel: {med['public'] / med['reference']:.3f} (bar ≤ 1.2; median of the "
+            f"round-by-round ratios {pairs['public']:.3f}); package kernel / reference kernel "
+            f"{med['kernel'] / med['reference']:.3f} (round by round {pairs['kernel']:.3f}); same digest in every "
+            f"run: {'yes' if same else 'NO'}"
         )
     print(f"SHA-256 digest of the full-rate (q, ω): {digest_ns_per_step():.0f} ns per step and lane")
     walls = [race_wall(get_preset("fig8_figure_eight")) for _ in range(args.repeats)]
@@ -186,15 +173,13 @@ def main() -> None:
     )
     quiet = one_lane("fig12_large_figure_eight", "sofnn_smc")
     noisy = quiet.model_copy(update={"disturbances": [ScheduledDisturbance(disturbance=Noise(seed=1))]})
-    lane_rates(
-        noisy.model_copy(update={"scenario": noisy.scenario.model_copy(update={"horizon": 0.01})}), K.advance_lane
-    )
-    pairs = [(lane_rates(quiet, K.advance_lane)[1], lane_rates(noisy, K.advance_lane)[1]) for _ in range(args.repeats)]
+    public_rate(noisy.model_copy(update={"scenario": noisy.scenario.model_copy(update={"horizon": 0.01})}))
+    pairs = [(public_rate(quiet)[0], public_rate(noisy)[0]) for _ in range(args.repeats)]
     print(
-        f"eq. (30), one sofnn_smc lane with sensor noise on (σ 1 mm, 2 mrad, 0.05 rad/s): median "
-        f"{statistics.median(p[1] for p in pairs) / 1e6:.2f} M steps per CPU-second with recording and digest, "
-        f"{statistics.median(p[0] for p in pairs) / 1e6:.2f} M without noise (median ratio "
-        f"{statistics.median(p[0] / p[1] for p in pairs):.2f})"
+        f"eq. (30), one sofnn_smc lane with sensor noise on (σ 1 mm, 2 mrad, 0.05 rad/s), public API: median "
+        f"{1e-6 / statistics.median(p[1] for p in pairs):.2f} M steps per CPU-second, "
+        f"{1e-6 / statistics.median(p[0] for p in pairs):.2f} M without noise (median ratio "
+        f"{statistics.median(p[1] / p[0] for p in pairs):.2f})"
     )
     for n in (10, 100, 1000):
         per, bound, fr, seconds = lookup_figures(n)

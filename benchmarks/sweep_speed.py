@@ -13,7 +13,12 @@ Prints:
   thread's (what the GIL and the shared process cost, whatever the machine's load);
 - the same sweep on a 2-worker ``dask.distributed.LocalCluster`` (processes), its wall time, its ratio to the
   threads, and whether its rows equal the threads' rows point for point.
-- as a reference for a shared machine, one point's kernel steps/s on one thread, measured in the same run.
+- one sweep point's CPU per step against the hand-written kernel of ``_reference_kernel.py`` on the same point
+  (bar ≤ 1.2x), ``--repeats`` rounds alternating the two in this run, the median of the round-by-round ratios:
+  the point as a sweep evaluates it (``tuning.evaluate``: build, run, metrics over the window), the reference
+  as the kernel's own CPU (``_reference_kernel.kernel_rate``);
+- the load average at the start and the end (ratios measured in the same run are what a shared machine leaves
+  comparable).
 
 Run: ``python benchmarks/sweep_speed.py [--points 400] [--repeats 3] [--speedup-points 16] [--no-dask]``.
 """
@@ -26,10 +31,13 @@ import os
 import statistics
 import time
 
+from _reference_kernel import kernel_rate, reference_advance_lane
+
 from omr_core.config import RunConfig
-from omr_core.engine import Simulation, warm
+from omr_core.engine import warm
 from omr_core.scenarios import get_preset
 from omr_core.tuning import Axis, DaskRunner, SweepSpec, ThreadRunner, TuneResult, run_sweep
+from omr_core.tuning.evaluate import DEFAULT_METRICS, Window, evaluate
 
 
 def fig8_sofnn() -> RunConfig:
@@ -61,10 +69,23 @@ def timed_cpu(base: RunConfig, s: SweepSpec, runner) -> tuple[float, float, Tune
     return time.perf_counter() - t0, time.process_time() - c0, result
 
 
-def reference_steps_per_second(base: RunConfig) -> float:
-    sim = Simulation(base)
-    sim.run_to_end()
-    return sim.lanes[0].kernel_steps / sim.lanes[0].kernel_seconds
+def point_cpu_per_step(base: RunConfig, window: Window) -> float:
+    """One sweep point as ``tuning`` evaluates it (build, run, metrics): CPU seconds (this thread) per step."""
+    t0 = time.thread_time()
+    evaluate(base, window, DEFAULT_METRICS)
+    return (time.thread_time() - t0) / round(base.scenario.horizon / base.scenario.dt)
+
+
+def point_race(base: RunConfig, repeats: int) -> tuple[list[float], list[float]]:
+    """Per round, a sweep point's and the reference kernel's CPU per step on the same point, in turn."""
+    window = Window()
+    point_cpu_per_step(base, window)
+    kernel_rate(base, reference_advance_lane)  # compiled or loaded before the rounds
+    points, refs = [], []
+    for _ in range(repeats):
+        points.append(point_cpu_per_step(base, window))
+        refs.append(kernel_rate(base, reference_advance_lane)[0])
+    return points, refs
 
 
 def speedup(base: RunConfig, points: int, repeats: int) -> tuple[list[float], list[float], list[float]]:
@@ -109,8 +130,17 @@ def main() -> None:
     cores = os.cpu_count() or 1
     load = os.getloadavg()[0]
     print(f"machine: {cores} cores, load average {load:.2f} at start (shared machine: read the ratios)")
-    ref = statistics.median(reference_steps_per_second(base) for _ in range(3))
-    print(f"reference: one point on one thread runs the kernel at {ref / 1e6:.2f} M steps/s (median of 3)")
+    points, refs = point_race(base, args.repeats)
+    ratios = [p / r for p, r in zip(points, refs, strict=True)]
+    ref = 1.0 / statistics.median(refs)
+    print(
+        f"one sweep point (eq. (28), T = 8π, one SOFNN-SMC lane, metrics over the whole run), CPU per step: "
+        f"median {statistics.median(points) * 1e9:.0f} ns, hand-written kernel {statistics.median(refs) * 1e9:.0f} ns"
+    )
+    print(
+        f"  sweep point / hand kernel: median of {args.repeats} round-by-round ratios "
+        f"{statistics.median(ratios):.3f} (bar ≤ 1.2; rounds {', '.join(f'{r:.3f}' for r in ratios)})"
+    )
 
     s = spec(args.points)
     steps = round(base.scenario.horizon / base.scenario.dt)

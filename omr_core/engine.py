@@ -180,12 +180,16 @@ class Simulation(Disturbed):
         Keep the decimated samples (default). ``False`` (a sweep point) records none: the kernel writes no rows,
         :meth:`samples` is empty and :meth:`metrics` covers the whole run from the full-rate accumulators. The
         digest is the same either way.
+    digest : bool
+        Keep the SHA-256 digest of the run (default). ``False`` (a sweep point, whose rows carry no digest)
+        skips hashing the full-rate (q, ω), about a tenth of a run's CPU; :meth:`digest` then refuses.
     """
 
-    def __init__(self, config: RunConfig, record: bool = True) -> None:
+    def __init__(self, config: RunConfig, record: bool = True, digest: bool = True) -> None:
         self.initial_config = config
         self.config = config
         self.record = record
+        self.keeps_digest = digest
         self._defer: bool | None = None  # defer the checks: None follows :func:`defer_checks`
         sc = config.scenario
         self.dt = sc.dt
@@ -274,7 +278,8 @@ class Simulation(Disturbed):
         counts = []
         for j, lane in enumerate(self.lanes):
             counts.append(self._advance_lane(lane, k0, n, qw[j], rows[j]))
-        self._hash.update(np.ascontiguousarray(qw.transpose(1, 0, 2), dtype="<f8"))  # step order, lane by lane
+        if self.keeps_digest:
+            self._hash.update(np.ascontiguousarray(qw.transpose(1, 0, 2), dtype="<f8"))  # step order, lane by lane
         if self.record:
             self._append_samples(k0, counts[0], rows)
         self.step_index += n
@@ -696,6 +701,8 @@ class Simulation(Disturbed):
 
     def digest(self) -> str:
         """SHA-256 (hex) over the full-rate (q, ω) of every lane, float64 little-endian, step order."""
+        if not self.keeps_digest:
+            raise RuntimeError("this run keeps no digest: Simulation(config, digest=False)")
         return self._hash.copy().hexdigest()
 
     def stability(self, lane: int) -> dict[str, float]:

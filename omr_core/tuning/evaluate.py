@@ -125,7 +125,7 @@ def evaluate(config: RunConfig, window: Window, metrics: list[str]) -> list[Outc
     list of Outcome
         One per lane, in lane order; a diverged lane has ``None`` metrics and the engine's reason.
     """
-    sim = Simulation(config)
+    sim = Simulation(config, digest=False)  # a point's rows carry no digest: hashing would cost ~10 % of its CPU
     sim.run_to_end()
     out = []
     for j, lane in enumerate(sim.lanes):

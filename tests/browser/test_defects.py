@@ -102,21 +102,34 @@ def test_a_cloned_lane_is_unchanged_against_its_own_start(dashboard, live_server
 
 
 def test_first_load_says_it_waits_for_the_kernels(page, live_server):
-    """While /api/health says the kernels are cold, the page says that it waits for their compilation."""
-    cold = {"n": 0}
+    """While /api/health says the kernels are cold, the page says what the server compiles and how far it is,
+    from the server's own figures, in one toast that updates (no poll counter), with Play disabled and why."""
+    polls = {"n": 0, "release": False}
+    warmup = {"stage": "kernel", "what": "compiling the simulation kernel", "step": 1, "steps": 2, "functions": 27}
 
     def health(route):
-        if cold["n"] < 3:  # the first answers of a server still compiling
-            cold["n"] += 1
-            return route.fulfill(json={"status": "starting", "kernels_warm": False, "limits": {}})
-        return route.continue_()
+        if polls["release"]:
+            return route.continue_()
+        polls["n"] += 1
+        k = min(polls["n"], 3)  # three answers of a server compiling on, then the same one until released
+        state = {**warmup, "functions_done": 3 * k, "fraction": 0.2 * k, "elapsed_s": 2.0 * k, "remaining_s": 8 / k}
+        return route.fulfill(json={"status": "starting", "kernels_warm": False, "warmup": state, "limits": {}})
 
     page.route("**/api/health", health)
     page.goto(live_server + "/")
-    page.wait_for_function("() => document.getElementById('status').textContent.startsWith('compiling kernels')")
-    assert "compiling its simulation kernels" in page.inner_text(".toast")
+    page.wait_for_function("() => document.getElementById('status').textContent.startsWith('compiling kernels 60 %')")
+    while polls["n"] < 6:  # a few more polls of the same state: the toast is updated, not counted
+        page.wait_for_timeout(100)
+    toast = page.inner_text("#toasts")
+    assert "compiling the simulation kernel (step 1 of 2)" in toast and "9 of 27 functions, 60 % of their code" in toast
+    assert "about 3 s left" in toast and "about 15 s" not in toast
+    assert page.locator("#toasts .toast").count() == 1 and not page.locator("#toasts .times").is_visible()
+    title = page.get_attribute("#btn-play", "title")
+    assert page.is_disabled("#btn-play") and "until the kernels are compiled" in title
+    polls["release"] = True
     wait_dashboard(page)
-    assert not page.inner_text("#status").startswith("compiling") and cold["n"] == 3
+    assert not page.inner_text("#status").startswith("compiling") and not page.locator("#toasts .times").is_visible()
+    assert not page.is_disabled("#btn-play") and page.get_attribute("#btn-play", "title").startswith("Play")
 
 
 def test_a_restarted_server_is_said_and_the_session_can_be_reopened(browser, tmp_path):

@@ -262,3 +262,34 @@ def test_time_per_step_leaves_out_the_first_kernel_call():
     # the margin checks split a chunk (step 0 alone first, then up to each check): the first call is that one
     assert first.first_call_steps == 1 and 0 < first.first_call_seconds < first.kernel_seconds
     assert first.kernel_steps == 200
+
+
+def test_a_sweep_point_does_not_hash_its_run(monkeypatch):
+    """A sweep point's rows carry no digest, so its run skips the SHA-256 of (q, ω); the run is the same."""
+    import hashlib
+    from types import SimpleNamespace
+
+    from omr_core import engine
+    from omr_core.tuning.evaluate import Window, evaluate
+
+    cfg = preset("fig8_figure_eight", horizon=0.2)
+    updates, sha256 = [], hashlib.sha256
+
+    class Counting:
+        def __init__(self) -> None:
+            self.h = sha256()
+
+        def update(self, data) -> None:
+            updates.append(len(data))
+            self.h.update(data)
+
+        def copy(self):
+            return self.h.copy()
+
+    monkeypatch.setattr(engine, "hashlib", SimpleNamespace(sha256=Counting))  # the engine's hashing only
+    point = evaluate(cfg, Window(t0=0.1), ["rms_e_p"])
+    assert not updates
+    direct = run(cfg)
+    assert updates and [o.metrics["rms_e_p"] for o in point] == [direct.metrics(j, 0.1)["rms_e_p"] for j in (0, 1)]
+    with pytest.raises(RuntimeError, match="no digest"):
+        Simulation(cfg, digest=False).digest()
