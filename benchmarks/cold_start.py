@@ -142,16 +142,20 @@ async def _first_moving_frame(server: ServerProcess) -> tuple[float, float]:
                     return server.cpu_seconds(), time.perf_counter()
 
 
-def dashboard() -> dict[str, float]:
-    """The dashboard from a fresh cache to its first moving frame, and on until the margin check is compiled."""
+def dashboard(root: Path = ROOT) -> dict[str, float]:
+    """The dashboard of checkout ``root`` from a fresh cache to its first moving frame, and on until the margin
+    check is compiled (a server without a staged warm-up compiled it before it was ready)."""
     with tempfile.TemporaryDirectory(prefix="omr-numba-cold-") as cache:
         t0 = time.perf_counter()
-        server = ServerProcess(ROOT, NUMBA_CACHE_DIR=cache)
+        server = ServerProcess(root, NUMBA_CACHE_DIR=cache)
         try:
             server.wait_ready(timeout=600)
             ready_cpu, ready_wall = server.cpu_seconds(), time.perf_counter() - t0
             frame_cpu, frame_at = asyncio.run(_first_moving_frame(server))
-            while httpx.get(f"{server.base}/api/health", timeout=5).json()["warmup"]["stage"] != "done":
+            while httpx.get(f"{server.base}/api/health", timeout=5).json().get("warmup", {}).get("stage") not in (
+                "done",
+                None,
+            ):
                 time.sleep(0.2)
             return {
                 "ready_cpu": ready_cpu, "ready_wall": ready_wall, "frame_cpu": frame_cpu, "frame_wall": frame_at - t0,
@@ -181,11 +185,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", default="dashboard,stages,library", help="comma-separated: dashboard, stages, library")
+    ap.add_argument(
+        "--reference",
+        type=Path,
+        help="another checkout (e.g. `git archive <rev> | tar -x -C DIR`, with web/node_modules): its dashboard "
+        "is measured the same way before this one's in each repeat",
+    )
     args = ap.parse_args()
     only = set(args.only.split(","))
     print(f"machine: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at start")
-    runs: dict[str, list[dict]] = {"dashboard": [], "stages": [], "library": []}
+    runs: dict[str, list[dict]] = {"reference": [], "dashboard": [], "stages": [], "library": []}
     for k in range(args.repeats):
+        if "dashboard" in only and args.reference:
+            runs["reference"].append(dashboard(args.reference.resolve()))
         if "dashboard" in only:
             runs["dashboard"].append(dashboard())
         if "stages" in only:
@@ -194,10 +206,13 @@ def main() -> None:
             runs["library"].append(child(LIBRARY))
         print(f"  repeat {k + 1} done, load average {os.getloadavg()[0]:.2f}")
     n = args.repeats
-    if runs["dashboard"]:
-        d = runs["dashboard"]
+    for label in ("reference", "dashboard"):
+        if not runs[label]:
+            continue
+        d = runs[label]
         each = ", ".join(f"{r['frame_cpu']:.1f}" for r in d)
-        print(f"dashboard (server.main, empty NUMBA_CACHE_DIR), median of {n}; server process CPU (user + system):")
+        tree = args.reference if label == "reference" else ROOT
+        print(f"dashboard of {tree} (empty NUMBA_CACHE_DIR), median of {n}; server process CPU (user + system):")
         print(f"  ready:               {_median(d, 'ready_cpu'):5.1f} s CPU, {_median(d, 'ready_wall'):5.1f} s wall")
         print(
             f"  first moving frame:  {_median(d, 'frame_cpu'):5.1f} s CPU, {_median(d, 'frame_wall'):5.1f} s wall "

@@ -216,10 +216,12 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
         for r in range(3):
             col_in[r] = dvc[r, j]
         wheel_speeds(col_in, R, L, col_out)
-        dwd[:, j] = col_out
+        for r in range(4):  # element loops, not slice assignments: those compile numba's shape error (issue 18)
+            dwd[r, j] = col_out[r]
     ds = np.zeros((4, N_X))  # ∂s/∂x, s = ω_d − ω
-    ds[:, X_Q : X_Q + 3] = dwd
     for i in range(4):
+        for j in range(3):
+            ds[i, X_Q + j] = dwd[i, j]
         ds[i, X_OMEGA + i] = -1.0
     # outer loop: pose kinematics (§2), ω_d and ω̇_d through q, the previous ω_d
     v = np.empty(3)
@@ -232,9 +234,10 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
         to[1, X_OMEGA + j] = dt * (s * J_plus[0, j] + c * J_plus[1, j])
         to[2, X_OMEGA + j] = dt * J_plus[2, j]
     for i in range(4):
-        to[X_OMEGA + i, X_Q : X_Q + 3] = dwd[i]
+        for j in range(3):
+            to[X_OMEGA + i, X_Q + j] = dwd[i, j]
+            to[X_PREV + i, X_Q + j] = dwd[i, j]
         to[X_OMEGA + i, X_PREV + i] = -1.0
-        to[X_PREV + i, X_Q : X_Q + 3] = dwd[i]
         to[X_PREV + i, X_PREV + i] = -1.0  # ω_d,k replaces ω_d,k−1: J_pp = 0
     # inner gain, F slope, F̂ slope: rows of ω through dt M⁻¹ (eq. (13) in eq. (4))
     H = lp[LP_H1 : LP_H1 + 4]
@@ -246,7 +249,9 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, J_plus, lp, state, centres, w
     if scen[SC_GYRO] != 0.0:
         dG = np.empty((4, 4))
         _gyro_slope(omega, R, L, scen[SC_MASS], J_plus, dG)
-        dFm += dG
+        for i in range(4):
+            for j in range(4):
+                dFm[i, j] += dG[i, j]
     sofnn = lp[LP_SOFNN] != 0.0
     dFhat = np.zeros(4)
     s2 = np.zeros(4)
@@ -560,7 +565,9 @@ def eigenvalues(J):
     """
     n = J.shape[0]
     a = np.zeros((n + 1, n + 1))
-    a[1:, 1:] = J
+    for i in range(n):
+        for j in range(n):
+            a[i + 1, j + 1] = J[i, j]
     _balance(a, n)
     _hessenberg(a, n)
     wr = np.zeros(n + 1)
