@@ -1,6 +1,6 @@
 """omr_core: the SOFNN-SMC + preview tracking method of Qin, Zhao & Zhang (Entropy 2023) as a library."""
 
-from . import _cache  # noqa: F401  (first: keys numba's cache on the source)
+from . import _cache  # noqa: F401  (first: stamps numba's cache per module, before any function is compiled)
 from .config import ConfigError as ConfigError
 from .config import LaneConfig as LaneConfig
 from .config import RunConfig as RunConfig
