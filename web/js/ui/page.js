@@ -97,7 +97,7 @@ export function showWatch(name) {
  * the server compiles and how far it is (compileWait); the transport stays disabled, with that reason, until then. */
 export async function waitReady(api) {
   const pill = document.getElementById("status");
-  const buttons = ["btn-play", "btn-step", "btn-end"].map((id) => document.getElementById(id));
+  const buttons = ["btn-play", "btn-step", "btn-reset", "btn-end"].map((id) => document.getElementById(id));
   const titles = buttons.map((b) => b.title);
   const hold = (why) => buttons.forEach((b) => Object.assign(b, { disabled: true, title: why }));
   hold("Waiting for the server to start");
