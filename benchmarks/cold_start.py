@@ -149,7 +149,7 @@ def dashboard(root: Path = ROOT) -> dict[str, float]:
         t0 = time.perf_counter()
         server = ServerProcess(root, NUMBA_CACHE_DIR=cache)
         try:
-            server.wait_ready(timeout=600)
+            server.wait_ready(timeout=1800)  # a first compile on a machine under heavy load
             ready_cpu, ready_wall = server.cpu_seconds(), time.perf_counter() - t0
             frame_cpu, frame_at = asyncio.run(_first_moving_frame(server))
             while httpx.get(f"{server.base}/api/health", timeout=5).json().get("warmup", {}).get("stage") not in (
