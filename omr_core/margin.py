@@ -100,7 +100,7 @@ STEP_LIMIT = 0.03  # [-] the alarm at coarse dt: ln ρ̄ > 0.03 per step (3 % gr
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
 # :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
-MA_SCEN, MA_MINV, MA_LP, MA_STATE = 2, 3, 7, 8
+MA_SCEN, MA_MINV, MA_LP, MA_STATE, MA_RULES = 2, 3, 7, 8, 9  # MA_RULES: centres, widths, theta, n_rules
 POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
 BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
@@ -243,10 +243,12 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
         for r in range(3):
             col_in[r] = dvc[r, j]
         wheel_speeds(col_in, R, L, col_out)
-        dwd[:, j] = col_out
+        for r in range(4):  # element loops, not slice assignments: those compile numba's shape error (issue 18)
+            dwd[r, j] = col_out[r]
     ds = np.zeros((4, N_X))  # ∂s/∂x, s = ω_d − ω
-    ds[:, X_Q : X_Q + 3] = dwd
     for i in range(4):
+        for j in range(3):
+            ds[i, X_Q + j] = dwd[i, j]
         ds[i, X_OMEGA + i] = -1.0
     # outer loop: pose kinematics (§2), ω_d and ω̇_d through q, the previous ω_d
     v = np.empty(3)
@@ -259,9 +261,10 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
         to[1, X_OMEGA + j] = dt * (s * J_plus[0, j] + c * J_plus[1, j])
         to[2, X_OMEGA + j] = dt * J_plus[2, j]
     for i in range(4):
-        to[X_OMEGA + i, X_Q : X_Q + 3] = dwd[i]
+        for j in range(3):
+            to[X_OMEGA + i, X_Q + j] = dwd[i, j]
+            to[X_PREV + i, X_Q + j] = dwd[i, j]
         to[X_OMEGA + i, X_PREV + i] = -1.0
-        to[X_PREV + i, X_Q : X_Q + 3] = dwd[i]
         to[X_PREV + i, X_PREV + i] = -1.0  # ω_d,k replaces ω_d,k−1: J_pp = 0
     # plant change: ω' = ω + M_p⁻¹M (ω_d − ω_d,k−1) + dt M_p⁻¹ (Dω − Dω,p) ω + ..., eqs. (4) and (13) with the plant's
     # M_p and Dω,p; zero while the plant is the controller's model
@@ -285,7 +288,9 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
     if scen[SC_GYRO] != 0.0:
         dG = np.empty((4, 4))
         _gyro_slope(omega, R, L, scen[SC_MASS], J_plus, dG)
-        dFm += dG
+        for i in range(4):
+            for j in range(4):
+                dFm[i, j] += dG[i, j]
     sofnn = lp[LP_SOFNN] != 0.0
     dFhat = np.zeros(4)
     s2 = np.zeros(4)
@@ -626,7 +631,9 @@ def eigenvalues(J):
     """
     n = J.shape[0]
     a = np.zeros((n + 1, n + 1))
-    a[1:, 1:] = J
+    for i in range(n):
+        for j in range(n):
+            a[i + 1, j + 1] = J[i, j]
     _balance(a, n)
     _hessenberg(a, n)
     wr = np.zeros(n + 1)
@@ -942,6 +949,20 @@ def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, b
 
 
 @njit(cache=True, nogil=True)
+def check_due(k, every):
+    """Whether the live check runs before step k: k = 1 + m·``every`` (m = 0, 1, ...; ``every`` = 0: never)."""
+    return every > 0 and k > 0 and (k - 1) % every == 0
+
+
+@njit(cache=True, nogil=True)
+def segment(k, left, every):
+    """Steps of the kernel segment from step k: up to the next check step, at most ``left``."""
+    if every <= 0:
+        return left
+    return min(left, every - (k - 1) % every if k > 0 else 1)
+
+
+@njit(cache=True, nogil=True)
 def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks, qw_out, samp_out):
     """``_kernel.advance_lane`` for n steps from k0 with the live check before every step 1 + m·``every``.
 
@@ -985,14 +1006,11 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     steps, n_samp, bits, m = 0, 0, 0, 0
     scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
     pose = _pose_counts(dt, margin[MA_LP])
-    look = int(scen[SC_READING]) == READING_C  # where F steepens with ω, a birth's jump of F̂ can start an escape
     while steps < n and not bits & ST_DIVERGED:
-        if (
-            every > 0 and m + 2 > checks.shape[0]
-        ):  # no room for a check and a birth check: the caller drains and calls again
+        if every > 0 and m + 2 > checks.shape[0]:  # no room for a check and a birth check: drain, call again
             return steps, n_samp, bits, m, False
         k = k0 + steps
-        if every > 0 and k > 0 and (k - 1) % every == 0 and (check_first or steps > 0):
+        if check_due(k, every) and (check_first or steps > 0):
             terms, keep = jacobian_terms(k * dt, dt, *margin)
             rho, rho_fast, rho_bar, term, ok = envelope_numbers(
                 terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, True
@@ -1001,24 +1019,54 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
                 return steps, n_samp, bits, m, True
             checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
             m += 1
-        seg = n - steps
-        if every > 0:
-            seg = min(seg, every - (k - 1) % every if k > 0 else 1)
+        seg = segment(k, n - steps, every)
         done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
         if every > 0 and b & ST_BORN and not b & ST_DIVERGED:
             k = k0 + steps  # the step after the birth: the network as Alg. 1 just changed it
-            terms, keep = jacobian_terms(k * dt, dt, *margin)
-            rho, rho_fast, rho_bar, term, ok = envelope_numbers(
-                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, False
-            )
-            escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel) if look else (False, T_INNER)
-            if escapes:
-                rho_bar, term = math.inf, esc_term
-            if ok or escapes:
+            rho, rho_fast, rho_bar, term, ok = birth_numbers(k, dt, kernel, margin, pose)
+            if ok:
                 checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
                 m += 1
     return steps, n_samp, bits, m, False
+
+
+@njit(cache=True, nogil=True)
+def birth_numbers(k, dt, kernel, margin, pose):
+    """The check right after a step that grew a rule, where the network changed.
+
+    ρ at the current phase (no envelope: ρ̄ = ρ), and under reading C the look-ahead :func:`escape_ahead` (ρ̄ = ∞
+    and the term of the copy's last sane state if the copy escapes).
+
+    Parameters
+    ----------
+    k : int
+        The step after the birth.
+    dt : float
+        Time step [s].
+    kernel, margin : tuple
+        ``advance_lane``'s arguments from ``dt`` to ``acc_n`` and :func:`jacobian_terms`'s after (t, dt), as
+        :func:`advance_checked` has them.
+    pose : bool
+        Whether the check takes the pose (:func:`pose_counts`).
+
+    Returns
+    -------
+    rho, rho_fast, rho_bar : float
+    term : int
+    ok : bool
+        False if the numbers could not be computed and nothing escaped (no row to record).
+    """
+    scen = margin[MA_SCEN]
+    terms, keep = jacobian_terms(k * dt, dt, *margin)
+    rho, rho_fast, rho_bar, term, ok = envelope_numbers(
+        terms, keep, k * dt, dt, margin[MA_MINV], scen, margin[MA_STATE][3:7], pose, False
+    )
+    if int(scen[SC_READING]) == READING_C:  # where F steepens with ω, a birth's jump of F̂ can start an escape
+        escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel)
+        if escapes:
+            return rho, rho_fast, math.inf, esc_term, True
+    return rho, rho_fast, rho_bar, term, ok
 
 
 @njit(cache=True, nogil=True)
