@@ -20,6 +20,7 @@ from pydantic import ValidationError
 from tqdm import tqdm
 
 from .config import ConfigError, RunConfig, config_error_from
+from .cost import MIB, Budget, check_run
 from .engine import Simulation, warm
 from .runs import RunError, dumps, export_run, load_run, replay, samples_csv
 from .scenarios import PRESETS, get_preset
@@ -136,7 +137,9 @@ def _metrics_table(sim: Simulation, t0: float | None, t1: float | None) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a preset or config and report."""
-    sim = Simulation(_with_disturbances(_load_config(args), args.disturb))
+    config = _with_disturbances(_load_config(args), args.disturb)
+    check_run(config, Budget.local(args.max_memory_mb))  # before any work, as the server does
+    sim = Simulation(config)
     _run(sim, args.quiet)
     t0, t1 = args.window if args.window else (sim.config.scenario.horizon / 2, None)
     print(_metrics_table(sim, t0, t1))
@@ -193,6 +196,13 @@ def _config_arguments(p: argparse.ArgumentParser) -> None:
     """The preset name or ``--config`` file a command starts from."""
     p.add_argument("preset", nargs="?", default="fig8_figure_eight", help="preset name (see 'omr-sim presets')")
     p.add_argument("--config", help="a RunConfig JSON file instead of a preset")
+    p.add_argument(
+        "--max-memory-mb",
+        type=float,
+        default=Budget().session_bytes / MIB,
+        help="most recorded samples of the run, or of a job's points in flight [MiB] (default: the server's "
+        "per-session budget); a larger configuration is refused before any work",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

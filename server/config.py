@@ -12,6 +12,7 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from omr_core import runs
 from omr_core.config import MAX_HORIZON
+from omr_core.cost import MIB, Budget
 
 from .api.boundary import host_name
 
@@ -81,7 +82,23 @@ class Settings(BaseSettings):
     tune_dask: str | None = Field(None, description="Dask scheduler address for tuning jobs, e.g. tcp://host:8786.")
     max_tune_jobs: int = Field(2, ge=1, le=64, description="Tuning jobs running at once.")
     tune_keep: int = Field(32, ge=1, le=1000, description="Tuning jobs kept in memory (oldest finished dropped).")
-    max_tune_steps: float = Field(2e9, gt=0, description="Simulated steps per tuning job at most (points × steps).")
+    max_tune_steps: float = Field(
+        Budget().job_steps, gt=0, description="Lane-steps per tuning job at most (points × lanes × steps)."
+    )
+    max_session_mb: float = Field(
+        Budget().session_bytes / MIB,
+        ge=1,
+        description="Recorded samples of one session, an imported run or one tuning point at most [MiB] "
+        "(docs/protocol.md §7.1).",
+    )
+    max_frame_mb: float = Field(
+        Budget().frame_bytes / MIB, ge=1, description="One frame at the fastest playback at most [MiB]."
+    )
+    max_tune_mb: float = Field(
+        Budget().job_bytes / MIB,
+        ge=1,
+        description="Recorded samples of the points in flight of every running tuning job together [MiB].",
+    )
 
     @field_validator("allowed_hosts", mode="before")
     @classmethod
@@ -111,6 +128,19 @@ class Settings(BaseSettings):
     def max_upload_bytes(self) -> int:
         """Upload limit in bytes."""
         return int(self.max_upload_mb * 1024 * 1024)
+
+    @property
+    def budget(self) -> Budget:
+        """The cost model's limits (omr_core.cost) from these settings."""
+        return Budget(
+            max_lanes=self.max_lanes,
+            max_horizon=self.max_horizon,
+            session_bytes=int(self.max_session_mb * MIB),
+            frame_bytes=int(self.max_frame_mb * MIB),
+            frame_rate=self.frame_rate,
+            job_steps=self.max_tune_steps,
+            job_bytes=int(self.max_tune_mb * MIB),
+        )
 
     @property
     def max_library_bytes(self) -> int:

@@ -22,13 +22,15 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..config import ConfigError, RunConfig
+from ..cost import Budget
 from ..disturbances import Noise
 from .evaluate import Window
+from .jobcost import check_job
 from .results import Row, TuneResult, load, rerun_row, save
 from .robust import run_robust
 from .runner import DaskRunner, make_runner
 from .space import with_values
-from .specs import DEFAULT_DRAWS, Constraint, Draw, NoiseDraw, Objective, Range, RobustSpec, StudySpec, SweepSpec
+from .specs import DEFAULT_DRAWS, Constraint, Draw, NoiseDraw, Objective, Range, RobustSpec, Spec, StudySpec, SweepSpec
 from .study import run_study
 from .sweep import run_sweep
 
@@ -118,19 +120,19 @@ def _out_path(args: argparse.Namespace, kind: str) -> Path:
     return Path(args.data_dir) / "tune" / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}.json"
 
 
-def _execute(args: argparse.Namespace, total: int, job: Callable[..., TuneResult]) -> TuneResult:
-    """Run ``job(runner=..., on_rows=...)`` on the chosen runner with a progress bar."""
+def _execute(args: argparse.Namespace, base: RunConfig, spec: Spec, job: Callable[..., TuneResult]) -> TuneResult:
+    """Check the job's cost (omr_core.tuning.jobcost), then run ``job(runner=..., on_rows=...)`` with a progress bar."""
     runner = make_runner(args.dask, args.workers)
-    bar = tqdm(total=total, unit="pt", disable=args.quiet or None, file=sys.stderr)
-
-    def progress(done: int, _: int, rows: list[Row]) -> None:
-        bar.update(done - bar.n)
-        bar.set_postfix_str(rows[0].status if rows else "", refresh=False)
-
     try:
-        return job(runner=runner, on_rows=progress)
+        total = check_job(base, spec, Budget.local(args.max_memory_mb), runner.workers).points
+        with tqdm(total=total, unit="pt", disable=args.quiet or None, file=sys.stderr) as bar:
+
+            def progress(done: int, _: int, rows: list[Row]) -> None:
+                bar.update(done - bar.n)
+                bar.set_postfix_str(rows[0].status if rows else "", refresh=False)
+
+            return job(runner=runner, on_rows=progress)
     finally:
-        bar.close()
         if isinstance(runner, DaskRunner):
             runner.close()
 
@@ -156,10 +158,7 @@ def cmd_sweep(args: argparse.Namespace, load_config: Callable[[argparse.Namespac
     """Run a sweep and write its result."""
     base = _base(args, load_config)
     spec = SweepSpec(lane=args.lane, axes=[parse_axis(a) for a in args.axis], **_common_spec(args))
-    total = 1
-    for a in spec.axes:
-        total *= a.steps
-    result = _execute(args, total, functools.partial(run_sweep, base, spec))
+    result = _execute(args, base, spec, functools.partial(run_sweep, base, spec))
     _report(result, _out_path(args, "sweep"))
     print(f"best by {spec.metrics[0]}:")
     _best_rows(result, spec.metrics[0])
@@ -182,7 +181,7 @@ def cmd_tune(args: argparse.Namespace, load_config: Callable[[argparse.Namespace
         **_common_spec(args),
     )
     journal = Path(args.journal or Path(args.data_dir) / "tune" / f"{args.name}.journal")
-    result = _execute(args, spec.n_trials, functools.partial(run_study, base, spec, journal, args.name))
+    result = _execute(args, base, spec, functools.partial(run_study, base, spec, journal, args.name))
     _report(result, _out_path(args, f"study-{args.name}"))
     print(f"journal {journal}")
     s = result.summary
@@ -203,7 +202,7 @@ def cmd_robust(args: argparse.Namespace, load_config: Callable[[argparse.Namespa
     draws = {"draws": [parse_draw(d) for d in args.draw]} if args.draw else {}
     noise = {"noise": _noise_draw(args.noise, args.noise_factor)} if args.noise else {}
     spec = RobustSpec(lanes=lanes, samples=args.samples, seed=args.seed, **draws, **noise, **_common_spec(args))
-    result = _execute(args, spec.samples, functools.partial(run_robust, base, spec))
+    result = _execute(args, base, spec, functools.partial(run_robust, base, spec))
     _report(result, _out_path(args, "robust"))
     metric = spec.metrics[0]
     for lane, s in result.summary.items():

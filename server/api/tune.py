@@ -4,8 +4,8 @@ A job runs :mod:`omr_core.tuning` on its own thread with its own runner: local w
 (``OMR_TUNE_WORKERS``, default one, so live sessions keep their cores) or a Dask cluster (``OMR_TUNE_DASK``).
 Its rows are kept in the order they finish, so a client polls ``rows?since=n`` for the new ones. A finished
 job's result is written to ``<data_dir>/tune/<id>.json`` (plus CSV); a result file can be opened again.
-Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit), the horizon
-and the total simulated steps.
+Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit) and the cost
+model of every point (omr_core.tuning.jobcost: horizon, lane-steps, memory of the points in flight of all jobs).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from omr_core.config import ConfigError, RunConfig
 from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_study, run_sweep, save
+from omr_core.tuning.jobcost import JobCost, check_job, points_of
 from omr_core.tuning.results import MAX_BYTES as RESULT_MAX_BYTES
 from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
 
@@ -76,22 +77,14 @@ class TuneOpen(BaseModel):
     session: str = Field(max_length=64)
 
 
-def _total(spec: SweepSpec | StudySpec | RobustSpec) -> int:
-    if isinstance(spec, SweepSpec):
-        n = 1
-        for a in spec.axes:
-            n *= a.steps
-        return n
-    return spec.n_trials if isinstance(spec, StudySpec) else spec.samples
-
-
 class TuneJob:
     """One job: its thread, progress, rows so far, cancel flag and result."""
 
     def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
         self.id = secrets.token_urlsafe(12)
         self.base, self.spec = base, spec
-        self.total = _total(spec)
+        self.total = points_of(spec)
+        self.peak_bytes = 0  # memory of its points in flight while it runs (omr_core.tuning.jobcost)
         self.created = time.time()
         self.status: JobStatus = "running"
         self.error: str | None = None
@@ -157,32 +150,25 @@ class TuneJobs:
             raise ApiError("not_found", "no such tuning job (the server may have restarted)", "job")
         return job
 
-    def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
+    def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> JobCost:
+        """The job's cost (omr_core.tuning.jobcost), refused above the budget with the running jobs' memory."""
         s = self.settings
-        running = sum(j.status == "running" for j in self.jobs.values())
-        if running >= s.max_tune_jobs:
+        running = [j for j in self.jobs.values() if j.status == "running"]
+        if len(running) >= s.max_tune_jobs:
             raise ApiError("limit", f"at most {s.max_tune_jobs} tuning jobs at once; cancel one", "spec")
-        if base.scenario.horizon > s.max_horizon:
-            raise ApiError("limit", f"horizon at most {s.max_horizon:g} s on this server", "config.scenario.horizon")
-        steps = _total(spec) * round(base.scenario.horizon / base.scenario.dt)
-        if steps > s.max_tune_steps:
-            raise ApiError(
-                "limit",
-                f"the job would simulate {steps:.3g} steps; this server allows {s.max_tune_steps:.3g} per job "
-                "(fewer points or a shorter horizon)",
-                "spec",
-                {"max_steps": s.max_tune_steps},
-            )
         try:
             spec.point_config(base, {})
+            return check_job(base, spec, s.budget, s.tune_workers, sum(j.peak_bytes for j in running))
         except ConfigError as exc:
-            raise ApiError("invalid_value", str(exc), f"spec.{exc.field}") from None
+            field = exc.field if exc.field.startswith("spec") else f"spec.{exc.field}"
+            raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
 
     def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> TuneJob:
         """Check the limits and start a job on its own thread."""
-        self._check(base, spec)
+        cost = self._check(base, spec)
         self._forget_old()
         job = TuneJob(base, spec)
+        job.peak_bytes = cost.peak_bytes
         self.jobs[job.id] = job
         job.thread = threading.Thread(target=self._run, args=(job,), name=f"tune-{job.id[:6]}", daemon=True)
         job.thread.start()

@@ -14,6 +14,7 @@ from typing import Any
 from pydantic import ValidationError
 
 from omr_core.config import SPEED_RANGE, ConfigError, RunConfig, apply_change, config_error_from, is_live
+from omr_core.cost import check_run
 from omr_core.engine import Simulation
 from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
@@ -32,6 +33,15 @@ def config_api_error(exc: ConfigError, scope: str, lane: int | None) -> ApiError
     prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
     field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
     return ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed)
+
+
+def check_cost(config: RunConfig, settings: Any, prefix: str = "") -> None:
+    """Refuse a session's configuration above the server's budget (omr_core.cost), its field under ``prefix``."""
+    try:
+        check_run(config, settings.budget)
+    except ConfigError as exc:
+        field = prefix + exc.field
+        raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
 
 
 def validation_api_error(exc: ValidationError) -> ApiError:
@@ -129,13 +139,6 @@ class ChangeMixin:
             config = apply_change(self.sim.config, scope, idx, path, value)
         except ConfigError as exc:
             raise config_api_error(exc, scope, idx) from None
-        if scope == "scenario" and path == "horizon" and config.scenario.horizon > self.settings.max_horizon:
-            raise ApiError(
-                "limit",
-                f"scenario.horizon: at most {self.settings.max_horizon:g} s on this server",
-                "scenario.horizon",
-                {"min": 0, "max": self.settings.max_horizon},
-            )
         old = self.sim.config
         self._reset(config)
         body = messages.SetEventBody(
@@ -153,6 +156,7 @@ class ChangeMixin:
         return msg
 
     def _reset(self, config: RunConfig, hidden: list[bool] | None = None) -> None:
+        check_cost(config, self.settings)  # before any work: the session stays as it was
         self.sim = Simulation(config)
         self._announced = len(self.sim.disturbances)
         self.scheduled.clear()

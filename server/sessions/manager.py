@@ -21,7 +21,7 @@ from ..api.errors import ApiError
 from ..api.library import RunLibrary
 from ..config import Settings
 from ..scene.scene import SessionScene
-from .changes import validation_api_error
+from .changes import check_cost, validation_api_error
 from .session import Session
 
 DEFAULT_PRESET = "fig8_figure_eight"
@@ -124,7 +124,7 @@ class SessionManager:
         return config
 
     def check_limits(self, config: RunConfig) -> None:
-        """Refuse what exceeds this server's limits."""
+        """Refuse what exceeds this server's limits: sessions, then the cost model (lanes, horizon, memory, frames)."""
         s = self.settings
         if len(self.sessions) >= s.max_sessions:
             raise ApiError(
@@ -133,15 +133,7 @@ class SessionManager:
                 "sessions",
                 {"max": s.max_sessions},
             )
-        if len(config.lanes) > s.max_lanes:
-            raise ApiError("limit", f"at most {s.max_lanes} lanes per session", "config.lanes", {"max": s.max_lanes})
-        if config.scenario.horizon > s.max_horizon:
-            raise ApiError(
-                "limit",
-                f"config.scenario.horizon: at most {s.max_horizon:g} s on this server",
-                "config.scenario.horizon",
-                {"min": 0, "max": s.max_horizon},
-            )
+        check_cost(config, s, "config.")
 
     async def create(
         self, config: RunConfig, scheduled: list[Any] | None = None, replay: dict[str, Any] | None = None
@@ -278,7 +270,7 @@ class SessionManager:
                 record,
                 budget=self.settings.max_replay_steps,
                 cancel=cancel,
-                max_memory=self.settings.max_upload_bytes,  # a replay may hold as much as the largest file
+                max_memory=self.settings.budget.session_bytes,  # as the session it opens (omr_core.cost)
             )
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None

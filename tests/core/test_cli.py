@@ -79,3 +79,26 @@ def test_console_script_installed():
     """The console script is installed and lists the presets."""
     res = subprocess.run([sys.executable, "-m", "omr_core.cli", "presets"], capture_output=True, text=True, check=True)
     assert "fig16_entry_sweep" in res.stdout
+
+
+def test_run_above_the_memory_budget_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    """omr-sim run refuses what the cost model refuses (issue 19), before building the simulation."""
+    import omr_core.cli as cli
+
+    from .helpers import preset
+
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(preset("fig8_figure_eight", horizon=3600.0, record_rate=1e4, sample_cap=2**20).model_dump_json())
+    monkeypatch.setattr(cli, "Simulation", None)  # building one would fail the test
+    assert main(["run", "--config", str(cfg), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "scenario.sample_cap" in err and "512 MiB" in err and "sample_cap ≤ " in err
+    with pytest.raises(TypeError, match="NoneType"):  # a larger budget gets past the check to the simulation
+        main(["run", "--config", str(cfg), "--quiet", "--max-memory-mb", "2000"])
+
+
+def test_a_sweep_above_the_memory_budget_is_refused_by_the_cli(capsys):
+    """omr-sim sweep whose sample_cap axis reaches above the memory budget is refused (exit 2) before any point."""
+    argv = ["sweep", "--axis", "scenario.sample_cap:1e6:1048576:3", "--axis", "lane.k1:1:9:2", "--quiet"]
+    assert main([*argv, "--set", "scenario.horizon=200", "--set", "scenario.record_rate=10000"]) == 2
+    assert "spec.scenario.sample_cap" in capsys.readouterr().err

@@ -67,9 +67,10 @@ def test_all_32_equations_placed():
         "params",
         "scenarios",
         "recorder",
+        "cost",
         *(
             f"tuning.{m}"
-            for m in ("space", "evaluate", "specs", "runner", "results", "sweep", "study", "robust", "cli")
+            for m in ("space", "evaluate", "specs", "runner", "results", "sweep", "study", "robust", "cli", "jobcost")
         ),
     ],
 )

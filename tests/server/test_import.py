@@ -128,8 +128,8 @@ def test_replay_memory_is_refused_before_replaying(live, http, replays):
     doc["config"]["scenario"].update(record_rate=10_000.0, sample_cap=1_048_576)
     r = http.post("/api/runs/import", json=doc)
     assert r.status_code == 409 and r.json()["field"] == "config.scenario.sample_cap", r.text
-    assert r.json()["allowed"]["max_bytes"] == live.settings.max_upload_bytes
-    assert "fills 2654" in r.json()["message"]  # 600 001 rows × 553 columns × 8 bytes
+    assert r.json()["allowed"]["max_bytes"] == live.settings.budget.session_bytes  # a session's budget (omr_core.cost)
+    assert "8 lane(s) recording 600000 rows would hold 2541 MiB" in r.json()["message"]  # × (553 columns × 8 + 16) B
 
 
 def test_limits_are_checked_before_replaying(tmp_path_factory):
