@@ -83,7 +83,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         Boundary,
         allowed=allowed_hosts(settings.host, settings.allowed_hosts),
         max_body=settings.max_message_bytes,
-        streamed=[app.url_path_for("import_run")],
+        streamed=[app.url_path_for("import_run"), app.url_path_for("open_result")],  # bounded by their routes
     )
     app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)

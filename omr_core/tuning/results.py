@@ -20,9 +20,11 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import ConfigError, RunConfig
+from ..errors import Allowed
 from ..runs import software_versions
 from .evaluate import Outcome, Status, evaluate
-from .specs import RobustSpec, StudySpec, SweepSpec
+from .space import check_bounds
+from .specs import NOISE_FACTOR, NOISE_SEED, RobustSpec, StudySpec, SweepSpec
 
 FORMAT = "omr-tune"
 VERSION = 1
@@ -171,11 +173,69 @@ def load(text: str | bytes, max_bytes: int = MAX_BYTES) -> TuneResult:
     if len(text) > max_bytes:
         raise ConfigError("file", f"{len(text)} bytes is more than a result file may hold", f"≤ {max_bytes} bytes")
     try:
-        return TuneResult.model_validate_json(text)
+        result = TuneResult.model_validate_json(text)
     except ValidationError as exc:
         err = exc.errors()[0]
         where = ".".join(str(p) for p in err["loc"]) or "file"
         raise ConfigError(where, err["msg"], f"an {FORMAT} version {VERSION} file") from None
+    check_rows(result)
+    return result
+
+
+def check_rows(result: TuneResult) -> None:
+    """Refuse a result whose rows its own job could not have written: checked against the parameter table and the base.
+
+    The job's lane(s) must exist in the base; every row names only the job's parameters (a sweep's axes, a
+    study's ranges, a robustness run's draws and noise), each within its schema bounds (a study's within its
+    range), and a lane the point simulates. A row's values together may still be refused by a cross-field
+    rule; opening or re-running that row says so.
+
+    Parameters
+    ----------
+    result : TuneResult
+        A parsed result.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``spec.<field>`` or ``rows.<i>.params.<name>`` / ``rows.<i>.lane``, with what is allowed.
+    """
+    spec, base = result.spec, result.base
+    try:
+        lanes = [lane.name for lane in spec.point_config(base, {}).lanes]
+    except ConfigError as exc:
+        raise ConfigError(f"spec.{exc.field}", exc.message, exc.allowed, exc.code) from None
+    bounds = _job_bounds(spec)
+    for i, row in enumerate(result.rows):
+        for name, value in row.params.items():
+            where = f"rows.{i}.params.{name}"
+            if name not in bounds:
+                raise ConfigError(where, "not a parameter of this job", Allowed(choices=sorted(bounds)))
+            lo, hi = bounds[name]
+            if lo is None or hi is None:
+                try:
+                    check_bounds(name, value, value, "linear")
+                except ConfigError as exc:
+                    raise ConfigError(where, exc.message, exc.allowed, "out_of_range") from None
+            elif not lo <= value <= hi:
+                raise ConfigError(
+                    where, f"{value:g} is outside the job's range", Allowed.interval(lo, hi), "out_of_range"
+                )
+        if row.lane not in lanes:
+            raise ConfigError(f"rows.{i}.lane", f"no lane {row.lane!r} in this job", Allowed(choices=lanes))
+
+
+def _job_bounds(spec: SweepSpec | StudySpec | RobustSpec) -> dict[str, tuple[float | None, float | None]]:
+    """The parameters a job's rows may hold: ``(low, high)`` of a study range or the noise, else ``(None, None)``."""
+    if isinstance(spec, SweepSpec):
+        return {a.name: (None, None) for a in spec.axes}
+    if isinstance(spec, StudySpec):
+        return {r.name: (r.low, r.high) for r in spec.params}
+    out: dict[str, tuple[float | None, float | None]] = {d.name: (None, None) for d in spec.draws}
+    if spec.noise is not None:
+        out[NOISE_FACTOR] = (spec.noise.low, spec.noise.high)
+        out[NOISE_SEED] = (0.0, 2.0**32 - 1)
+    return out
 
 
 def rerun_row(result: TuneResult, row: int) -> Row:

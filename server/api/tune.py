@@ -193,15 +193,19 @@ class TuneJobs:
             if hasattr(runner, "close"):
                 runner.close()
 
-    def open_file(self, raw: bytes) -> TuneJob:
-        """Open a result file again as a finished job."""
+    def read_file(self, raw: bytes) -> TuneResult:
+        """Parse and check a result file (every row against the job and its base); safe off the event loop."""
         limit = min(self.settings.max_upload_bytes, RESULT_MAX_BYTES)
         if len(raw) > limit:
             raise ApiError("too_large", f"the file has {len(raw)} bytes", "body", {"max_bytes": limit})
         try:
-            result = load(raw)
+            result = load(raw, limit)
         except ConfigError as exc:
-            raise ApiError("invalid_run", str(exc), exc.field) from None
+            raise ApiError("invalid_run", str(exc), exc.field, exc.allowed) from None
+        return result
+
+    def adopt(self, result: TuneResult) -> TuneJob:
+        """Keep a read result as a finished job (on the event loop, which alone changes the job table)."""
         self._forget_old()
         job = TuneJob(result.base, result.spec)
         job.on_rows(0, 0, result.rows)
@@ -234,7 +238,10 @@ class TuneJobs:
         scenario = [name for name in row.params if name.startswith("scenario.")]
         if scenario:
             raise ApiError("wrong_state", f"this point also varies the scenario ({', '.join(scenario)})", "row")
-        lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
+        try:
+            lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
+        except ConfigError as exc:  # values within their bounds that a cross-field rule refuses together
+            raise ApiError("invalid_value", f"this row cannot be opened: {exc}", "row", exc.allowed) from None
         lane["name"] = f"{lane['name'][:30]} #{index}"
         del lane["colour"]  # the session picks a colour no lane uses
         return lane

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Query, Request, Response
@@ -127,8 +128,10 @@ async def open_row(index: int, body: TuneOpen, job: JobDep, jobs: JobsDep, manag
 @router.post(
     "/results",
     status_code=201,
+    responses=declared(413, 422),
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
 )
 async def open_result(request: Request, jobs: JobsDep, settings: SettingsDep) -> TuneJobPublic:
-    """Open a result file again (as a finished job)."""
-    return jobs.open_file(await read_limited(request, settings.max_upload_bytes)).public()
+    """Open a result file again (as a finished job): ≤ ``max_upload_bytes``, parsed off the event loop."""
+    raw = await read_limited(request, settings.max_upload_bytes)
+    return jobs.adopt(await asyncio.to_thread(jobs.read_file, bytes(raw))).public()
