@@ -41,6 +41,7 @@ STATUS = {
     "unsupported_media_type": 415,
     "host_not_allowed": 421,
     "library_full": 507,
+    "disk_full": 507,
     "cancelled": 499,
     "starting": 503,
     "internal": 500,
@@ -266,6 +267,7 @@ MEANING = {
     421: "A Host header that is not in the allowlist: DNS rebinding guard (host_not_allowed).",
     422: "JSON of the wrong shape, type or range; a path parameter of the wrong type (docs/protocol.md §1).",
     503: "The simulation kernels are still compiling (starting).",
+    507: "No room to store it: the run library is full, or the server's disk (library_full, disk_full).",
 }
 _ERROR_REF = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}
 

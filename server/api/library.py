@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -15,6 +16,7 @@ from typing import Any
 from .errors import ApiError
 
 _ID = re.compile(r"^r_[A-Za-z0-9_-]{6,64}$")
+DISK_FULL = frozenset({errno.ENOSPC, errno.EDQUOT})  # a write refused for want of space (507 disk_full)
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -111,8 +113,19 @@ class RunLibrary:
                     "library",
                     {"max_bytes": self.max_bytes},
                 )
-            atomic_write(self._path(run_id), data)
-            atomic_write(self._path(run_id, ".summary.json"), json.dumps(summary, allow_nan=False).encode())
+            try:
+                atomic_write(self._path(run_id), data)
+                atomic_write(self._path(run_id, ".summary.json"), json.dumps(summary, allow_nan=False).encode())
+            except OSError as exc:
+                if exc.errno not in DISK_FULL:
+                    raise
+                self._path(run_id).unlink(missing_ok=True)  # no run without its summary; the others are untouched
+                raise ApiError(
+                    "disk_full",
+                    f"the server's disk is full, so the run was not saved ({len(data)} bytes); the session and the "
+                    "saved runs are as they were: free space on the server or delete saved runs, then save again",
+                    "library",
+                ) from None
         return summary
 
     def list(self) -> list[dict[str, Any]]:

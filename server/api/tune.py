@@ -185,8 +185,11 @@ class TuneJobs:
                 result = run_study(job.base, job.spec, self.folder / f"{job.id}.journal", **args)
             else:
                 result = run_robust(job.base, job.spec, **args)
-            save(result, self.folder / f"{job.id}.json")
-            job.finish(result)
+            job.finish(result)  # kept in memory first: a full disk loses the file, not the result
+            try:
+                save(result, self.folder / f"{job.id}.json")
+            except OSError as exc:
+                job.error = f"the result file could not be written ({exc.strerror}); download it as result.json"
         except Exception as exc:  # a job's failure is its status, not the server's
             job.error, job.status = f"{type(exc).__name__}: {exc}", "failed"
         finally:

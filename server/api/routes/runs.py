@@ -54,7 +54,7 @@ def list_runs(manager: ManagerDep) -> list[RunSummary]:
     return [RunSummary(**s) for s in manager.library.list()]
 
 
-@router.post("", status_code=201, dependencies=[Control], responses=declared(404))
+@router.post("", status_code=201, dependencies=[Control], responses=declared(404, 507))
 async def save_run(body: RunSave, manager: ManagerDep) -> RunSummary:
     """Save a session's current run in the library."""
     record = await manager.get(body.session).call("export")
