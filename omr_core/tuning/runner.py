@@ -15,6 +15,7 @@ import math
 import multiprocessing
 import os
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -104,7 +105,7 @@ class ProcessRunner:
         """Simulate every config in the worker processes, at most ``workers`` at a time; see :class:`Runner`."""
         ctx = multiprocessing.get_context("spawn")
         window = work.window.model_dump_json()
-        start = {"initializer": _worker_start, "initargs": (self.nice,)}
+        start = {"initializer": _worker_start, "initargs": (self.nice, os.getpid())}
         with ProcessPoolExecutor(self.workers, mp_context=ctx, **start) as pool:
 
             def submit(config: RunConfig) -> Future:
@@ -114,11 +115,26 @@ class ProcessRunner:
                 on_done(i, [Outcome.model_validate(o) for o in batch[0][1]])
 
 
-def _worker_start(nice: int) -> None:
-    """A tuning worker process: lower its priority, load the kernels."""
+PARENT_POLL = 0.5  # seconds between a worker's checks that the process that started it is alive
+
+
+def _worker_start(nice: int, parent: int) -> None:
+    """A tuning worker process: exit when ``parent`` dies (even by SIGKILL), lower its priority, load the kernels."""
+    threading.Thread(target=_exit_with_parent, args=(parent,), name="omr-parent-watch", daemon=True).start()
     if nice and hasattr(os, "nice"):
         os.nice(nice)
     warm()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Poll the parent process id; once the worker is re-parented (its parent died), exit at once.
+
+    A worker blocked on the pool's call queue never sees the parent go (it holds the queue's write end
+    itself), so it would outlive a killed server, and with it multiprocessing's resource tracker.
+    """
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL)
+    os._exit(1)
 
 
 def _bounded(
