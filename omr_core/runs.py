@@ -374,11 +374,8 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
             Allowed(max_bytes=max_bytes, text=f"at most {max_bytes} bytes"),
             kind="too_large",
         )
-    parts = _decode(data, dict[str, msgspec.Raw], "file")
+    parts = _members(data, _SECTIONS, "file")
     _check_format({name: _decode(parts[name], Any, name) for name in ("format", "version") if name in parts})
-    unknown = sorted(set(parts) - set(RunRecord.model_fields))
-    if unknown:
-        raise RunError(unknown[0], "unknown field", ", ".join(RunRecord.model_fields))
     for name, raw in parts.items():
         limit = SECTION_BYTES.get(name, SECTION_BYTES["default"])
         if len(raw) > limit:
@@ -388,12 +385,121 @@ def load_run(text: str | bytes | bytearray | memoryview, max_bytes: int = MAX_BY
                 Allowed(max_bytes=limit, text=f"at most {limit} bytes"),
                 kind="too_large",
             )
-    head = {name: _decode(raw, Any, name) for name, raw in parts.items() if name != "samples"}
+    head: dict[str, Any] = {}
+    for name in sorted(set(parts) - {"samples"}, key=lambda n: n == "lanes"):  # lanes last: bounded by the others
+        check_keys(name, parts[name], key_bound(name, head))
+        head[name] = _decode(parts[name], Any, name)
     _check_depth(head)
     record = _validate_head(head)
     if "samples" not in parts:
         raise RunError("samples", "Field required")
     return record.model_copy(update={"samples": _load_samples(parts["samples"], record)})
+
+
+# --- bounding the parse: no dict of a hostile file's keys is ever built, no section decoded past its keys ---------
+
+
+def sample_columns(n_lanes: int) -> list[str]:
+    """The sample columns of a run of ``n_lanes`` lanes: ``t`` and ``L{j}.{signal}``."""
+    return ["t", *(f"L{j}.{name}" for j in range(n_lanes) for name in SIGNAL_NAMES)]
+
+
+def _struct(name: str, keys: list[str]) -> type:
+    """A msgspec Struct of raw members named ``keys``, refusing any other key as soon as it is read."""
+    fields = [(f"f{i}", msgspec.Raw, msgspec.Raw()) for i in range(len(keys))]
+    rename = {f"f{i}": key for i, key in enumerate(keys)}
+    return msgspec.defstruct(name, fields, rename=rename, forbid_unknown_fields=True)
+
+
+_SECTIONS = _struct("RunSections", list(RunRecord.model_fields))
+
+
+@cache
+def _columns_struct(n_lanes: int) -> type:
+    return _struct(f"Samples{n_lanes}", sample_columns(n_lanes))
+
+
+def _members(raw: Any, struct: type, field: str) -> dict[str, msgspec.Raw]:
+    """The members of a JSON object as raw JSON, by key; its first unknown key is refused before the next is read.
+
+    A ``dict`` of raw members would hold every key of a hostile file (1.5 M tiny keys: seconds with the GIL held
+    and gigabytes at 256 MiB); the Struct stops at the first key it does not know.
+    """
+    try:
+        obj = msgspec.json.decode(raw, type=struct)
+    except msgspec.ValidationError as exc:  # a DecodeError too, so caught first
+        unknown = re.search(r"unknown field `(.*)`", str(exc))
+        if unknown is None:
+            return _decode(raw, dict[str, msgspec.Raw], field)  # not an object: the usual message
+        if field == "file":
+            raise RunError(unknown.group(1), "unknown field", ", ".join(RunRecord.model_fields)) from None
+        raise RunError(
+            f"{field}.{unknown.group(1)}", "not a signal column of this configuration", "t and L{j}.{signal}"
+        ) from None
+    except (msgspec.DecodeError, RecursionError):
+        return _decode(raw, struct, field)  # malformed or too deep: raises its RunError
+    pairs = zip(struct.__struct_fields__, struct.__struct_encode_fields__, strict=True)
+    return {key: v for f, key in pairs if len(v := getattr(obj, f))}
+
+
+MAX_SECTION_KEYS = {  # colons a section may hold before it is decoded (each key has one; strings may add some)
+    "software": 64,
+    "config": 10_000,
+    "events": 12 * MAX_EVENTS,
+    "disturbances": 40 * MAX_DISTURBANCES,
+    "default": 64,
+}
+LANE_KEYS, PLAN_KEYS = 1_000, 12  # a lane record's keys besides its plans (rule bases, metrics, margin); one plan's
+
+
+def key_bound(name: str, head: dict[str, Any]) -> int:
+    """The most colons section ``name`` may hold; ``lanes`` is bounded by the lanes and events already decoded.
+
+    Parameters
+    ----------
+    name : str
+        The section.
+    head : dict
+        The sections decoded so far (``config`` and ``events`` before ``lanes``).
+
+    Returns
+    -------
+    int
+        Colons at most: a lane record holds at most one plan per event plus the first.
+    """
+    if name != "lanes":
+        return MAX_SECTION_KEYS.get(name, MAX_SECTION_KEYS["default"])
+    config, events = head.get("config"), head.get("events")
+    n_lanes = min(MAX_LANES, len(config.get("lanes") or [])) if isinstance(config, dict) else MAX_LANES
+    n_events = min(MAX_EVENTS, len(events)) if isinstance(events, list) else MAX_EVENTS
+    return max(1, n_lanes) * (LANE_KEYS + PLAN_KEYS * (n_events + 1))
+
+
+def check_keys(name: str, raw: Any, bound: int) -> None:
+    """Refuse a section with more colons than ``bound`` (a scan of its bytes, no decoding).
+
+    Parameters
+    ----------
+    name : str
+        The section (the error's field).
+    raw : msgspec.Raw
+        Its JSON text.
+    bound : int
+        Colons at most (:func:`key_bound`).
+
+    Raises
+    ------
+    RunError
+        ``too_large``, naming the section, with the bound.
+    """
+    n = bytes(raw).count(b":")
+    if n > bound:
+        raise RunError(
+            name,
+            f"the section holds {n} keys (or colons), more than a run of this configuration and events can",
+            Allowed(max=bound, text=f"at most {bound} keys"),
+            kind="too_large",
+        )
 
 
 def _decode(raw: Any, kind: Any, field: str) -> Any:
@@ -517,11 +623,8 @@ def _check_disturbances(record: RunRecord) -> None:
 
 def _load_samples(raw: msgspec.Raw, record: RunRecord) -> dict[str, np.ndarray]:
     """Decode the samples one column at a time into float64 arrays (known columns, equal lengths)."""
-    columns = _decode(raw, dict[str, msgspec.Raw], "samples")
-    known = ["t", *(f"L{j}.{name}" for j in range(len(record.config.lanes)) for name in SIGNAL_NAMES)]
-    unknown = sorted(set(columns) - set(known))
-    if unknown:
-        raise RunError(f"samples.{unknown[0]}", "not a signal column of this configuration", "t and L{j}.{signal}")
+    known = sample_columns(len(record.config.lanes))
+    columns = _members(raw, _columns_struct(len(record.config.lanes)), "samples")
     out: dict[str, np.ndarray] = {}
     for name in [k for k in known if k in columns]:
         values = np.array(_decode(columns.pop(name), list[float], f"samples.{name}"), dtype=np.float64)
