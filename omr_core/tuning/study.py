@@ -118,6 +118,38 @@ def open_study(journal: str | Path, name: str, base: RunConfig, spec: StudySpec)
     return study
 
 
+def stored_problem(journal: str | Path, name: str = "study") -> tuple[RunConfig, StudySpec]:
+    """The base and specification a journal's study was opened with (its ``n_trials`` is the default's).
+
+    Parameters
+    ----------
+    journal : str or Path
+        An existing journal file.
+    name : str, optional
+        Study name inside the journal.
+
+    Returns
+    -------
+    (RunConfig, StudySpec)
+        Validated again, as the journal stores them (plain JSON).
+
+    Raises
+    ------
+    KeyError
+        No such study, or one not opened by :func:`open_study`.
+    pydantic.ValidationError
+        A stored problem these models refuse.
+    """
+    optuna = _optuna()
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    storage = JournalStorage(JournalFileBackend(str(journal)))
+    study = optuna.load_study(study_name=name, storage=storage)
+    problem = study.user_attrs[_SPEC]
+    return RunConfig.model_validate(problem["base"]), StudySpec.model_validate(problem["spec"])
+
+
 def _suggest(trial: Any, spec: StudySpec) -> dict[str, float]:
     out = {}
     for r in spec.params:

@@ -10,6 +10,7 @@ model of every point (omr_core.tuning.jobcost: horizon, lane-steps, memory of th
 
 from __future__ import annotations
 
+import re
 import secrets
 import threading
 import time
@@ -22,7 +23,8 @@ from omr_core.config import ConfigError, RunConfig
 from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_study, run_sweep, save
 from omr_core.tuning.jobcost import JobCost, check_job, points_of
 from omr_core.tuning.results import MAX_BYTES as RESULT_MAX_BYTES
-from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
+from omr_core.tuning.specs import MAX_POINTS, RobustSpec, StudySpec, SweepSpec
+from omr_core.tuning.study import stored_problem
 
 from ..config import Settings
 from .errors import ApiError
@@ -77,11 +79,21 @@ class TuneOpen(BaseModel):
     session: str = Field(max_length=64)
 
 
+class TuneResume(BaseModel):
+    """Resume a study from its journal, up to ``n_trials`` finished trials."""
+
+    model_config = ConfigDict(extra="forbid")
+    n_trials: int = Field(ge=1, le=MAX_POINTS, description="Total trials (those in the journal count).")
+
+
+JOB_ID = re.compile(r"^[A-Za-z0-9_-]{16}$")  # secrets.token_urlsafe(12)
+
+
 class TuneJob:
     """One job: its thread, progress, rows so far, cancel flag and result."""
 
-    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
-        self.id = secrets.token_urlsafe(12)
+    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> None:
+        self.id = job_id or secrets.token_urlsafe(12)
         self.base, self.spec = base, spec
         self.total = points_of(spec)
         self.peak_bytes = 0  # memory of its points in flight while it runs (omr_core.tuning.jobcost)
@@ -163,11 +175,11 @@ class TuneJobs:
             field = exc.field if exc.field.startswith("spec") else f"spec.{exc.field}"
             raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
 
-    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> TuneJob:
-        """Check the limits and start a job on its own thread."""
+    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> TuneJob:
+        """Check the limits and start a job on its own thread (``job_id``: a resumed study's)."""
         cost = self._check(base, spec)
         self._forget_old()
-        job = TuneJob(base, spec)
+        job = TuneJob(base, spec, job_id)
         job.peak_bytes = cost.peak_bytes
         self.jobs[job.id] = job
         job.thread = threading.Thread(target=self._run, args=(job,), name=f"tune-{job.id[:6]}", daemon=True)
@@ -195,6 +207,27 @@ class TuneJobs:
         finally:
             if hasattr(runner, "close"):
                 runner.close()
+
+    def resume(self, job_id: str, n_trials: int) -> TuneJob:
+        """Run a study again from its journal ``<data_dir>/tune/<job_id>.journal`` (e.g. after a crash).
+
+        The journal holds the study's base and specification; its trials left RUNNING by the dead process are
+        told failed (``interrupted`` rows) and the study runs on to ``n_trials`` finished trials.
+        """
+        journal = self.folder / f"{job_id}.journal"
+        if not JOB_ID.match(job_id) or not journal.is_file():
+            raise ApiError("not_found", f"no study journal for job {job_id!r}", "job")
+        if job_id in self.jobs and self.jobs[job_id].status == "running":
+            raise ApiError(
+                "wrong_state", "this study is running", "job", {"states": ["complete", "cancelled", "failed"]}
+            )
+        try:
+            base, spec = stored_problem(journal)
+            spec = spec.model_copy(update={"n_trials": n_trials})
+        except (ConfigError, ValueError, KeyError) as exc:
+            raise ApiError("invalid_run", f"the journal holds no study this server can resume: {exc}", "job") from None
+        self.jobs.pop(job_id, None)
+        return self.start(base, spec, job_id)
 
     def read_file(self, raw: bytes) -> TuneResult:
         """Parse and check a result file (every row against the job and its base); safe off the event loop."""

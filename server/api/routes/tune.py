@@ -17,7 +17,7 @@ from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS
 from ..deps import Control, ManagerDep, SettingsDep
 from ..errors import ApiError, declared
 from ..models import SessionPublic
-from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
+from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneResume, TuneRows
 from .runs import read_limited
 
 router = APIRouter(prefix="/api/tune", tags=["tune"], dependencies=[Control])
@@ -90,6 +90,12 @@ def cancel_job(job: JobDep) -> TuneJobPublic:
     """Stop a running job after the points in flight."""
     job.cancel.set()
     return job.public()
+
+
+@router.post("/jobs/{job_id}/resume", status_code=201, responses=declared(404, 409, 422))
+async def resume_job(job_id: str, body: TuneResume, jobs: JobsDep) -> TuneJobPublic:
+    """Resume a study from its journal (after a crash or a cancel): interrupted trials are told failed."""
+    return jobs.resume(job_id, body.n_trials).public()
 
 
 def _result(job: TuneJob) -> TuneResult:
