@@ -4,12 +4,13 @@ A job runs :mod:`omr_core.tuning` on its own thread with its own runner: local w
 (``OMR_TUNE_WORKERS``, default one, so live sessions keep their cores) or a Dask cluster (``OMR_TUNE_DASK``).
 Its rows are kept in the order they finish, so a client polls ``rows?since=n`` for the new ones. A finished
 job's result is written to ``<data_dir>/tune/<id>.json`` (plus CSV); a result file can be opened again.
-Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit), the horizon
-and the total simulated steps.
+Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit) and the cost
+model of every point (omr_core.tuning.jobcost: horizon, lane-steps, memory of the points in flight of all jobs).
 """
 
 from __future__ import annotations
 
+import re
 import secrets
 import threading
 import time
@@ -20,8 +21,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from omr_core.config import ConfigError, RunConfig
 from omr_core.tuning import Row, TuneResult, load, make_runner, run_robust, run_study, run_sweep, save
+from omr_core.tuning.jobcost import JobCost, check_job, points_of
 from omr_core.tuning.results import MAX_BYTES as RESULT_MAX_BYTES
-from omr_core.tuning.specs import RobustSpec, StudySpec, SweepSpec
+from omr_core.tuning.specs import MAX_POINTS, RobustSpec, StudySpec, SweepSpec
+from omr_core.tuning.study import stored_problem
 
 from ..config import Settings
 from .errors import ApiError
@@ -76,22 +79,24 @@ class TuneOpen(BaseModel):
     session: str = Field(max_length=64)
 
 
-def _total(spec: SweepSpec | StudySpec | RobustSpec) -> int:
-    if isinstance(spec, SweepSpec):
-        n = 1
-        for a in spec.axes:
-            n *= a.steps
-        return n
-    return spec.n_trials if isinstance(spec, StudySpec) else spec.samples
+class TuneResume(BaseModel):
+    """Resume a study from its journal, up to ``n_trials`` finished trials."""
+
+    model_config = ConfigDict(extra="forbid")
+    n_trials: int = Field(ge=1, le=MAX_POINTS, description="Total trials (those in the journal count).")
+
+
+JOB_ID = re.compile(r"^[A-Za-z0-9_-]{16}$")  # secrets.token_urlsafe(12)
 
 
 class TuneJob:
     """One job: its thread, progress, rows so far, cancel flag and result."""
 
-    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
-        self.id = secrets.token_urlsafe(12)
+    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> None:
+        self.id = job_id or secrets.token_urlsafe(12)
         self.base, self.spec = base, spec
-        self.total = _total(spec)
+        self.total = points_of(spec)
+        self.peak_bytes = 0  # memory of its points in flight while it runs (omr_core.tuning.jobcost)
         self.created = time.time()
         self.status: JobStatus = "running"
         self.error: str | None = None
@@ -157,32 +162,25 @@ class TuneJobs:
             raise ApiError("not_found", "no such tuning job (the server may have restarted)", "job")
         return job
 
-    def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> None:
+    def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> JobCost:
+        """The job's cost (omr_core.tuning.jobcost), refused above the budget with the running jobs' memory."""
         s = self.settings
-        running = sum(j.status == "running" for j in self.jobs.values())
-        if running >= s.max_tune_jobs:
+        running = [j for j in self.jobs.values() if j.status == "running"]
+        if len(running) >= s.max_tune_jobs:
             raise ApiError("limit", f"at most {s.max_tune_jobs} tuning jobs at once; cancel one", "spec")
-        if base.scenario.horizon > s.max_horizon:
-            raise ApiError("limit", f"horizon at most {s.max_horizon:g} s on this server", "config.scenario.horizon")
-        steps = _total(spec) * round(base.scenario.horizon / base.scenario.dt)
-        if steps > s.max_tune_steps:
-            raise ApiError(
-                "limit",
-                f"the job would simulate {steps:.3g} steps; this server allows {s.max_tune_steps:.3g} per job "
-                "(fewer points or a shorter horizon)",
-                "spec",
-                {"max_steps": s.max_tune_steps},
-            )
         try:
             spec.point_config(base, {})
+            return check_job(base, spec, s.budget, s.tune_workers, sum(j.peak_bytes for j in running))
         except ConfigError as exc:
-            raise ApiError("invalid_value", str(exc), f"spec.{exc.field}") from None
+            field = exc.field if exc.field.startswith("spec") else f"spec.{exc.field}"
+            raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
 
-    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> TuneJob:
-        """Check the limits and start a job on its own thread."""
-        self._check(base, spec)
+    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> TuneJob:
+        """Check the limits and start a job on its own thread (``job_id``: a resumed study's)."""
+        cost = self._check(base, spec)
         self._forget_old()
-        job = TuneJob(base, spec)
+        job = TuneJob(base, spec, job_id)
+        job.peak_bytes = cost.peak_bytes
         self.jobs[job.id] = job
         job.thread = threading.Thread(target=self._run, args=(job,), name=f"tune-{job.id[:6]}", daemon=True)
         job.thread.start()
@@ -199,23 +197,51 @@ class TuneJobs:
                 result = run_study(job.base, job.spec, self.folder / f"{job.id}.journal", **args)
             else:
                 result = run_robust(job.base, job.spec, **args)
-            save(result, self.folder / f"{job.id}.json")
-            job.finish(result)
+            job.finish(result)  # kept in memory first: a full disk loses the file, not the result
+            try:
+                save(result, self.folder / f"{job.id}.json")
+            except OSError as exc:
+                job.error = f"the result file could not be written ({exc.strerror}); download it as result.json"
         except Exception as exc:  # a job's failure is its status, not the server's
             job.error, job.status = f"{type(exc).__name__}: {exc}", "failed"
         finally:
             if hasattr(runner, "close"):
                 runner.close()
 
-    def open_file(self, raw: bytes) -> TuneJob:
-        """Open a result file again as a finished job."""
+    def resume(self, job_id: str, n_trials: int) -> TuneJob:
+        """Run a study again from its journal ``<data_dir>/tune/<job_id>.journal`` (e.g. after a crash).
+
+        The journal holds the study's base and specification; its trials left RUNNING by the dead process are
+        told failed (``interrupted`` rows) and the study runs on to ``n_trials`` finished trials.
+        """
+        journal = self.folder / f"{job_id}.journal"
+        if not JOB_ID.match(job_id) or not journal.is_file():
+            raise ApiError("not_found", f"no study journal for job {job_id!r}", "job")
+        if job_id in self.jobs and self.jobs[job_id].status == "running":
+            raise ApiError(
+                "wrong_state", "this study is running", "job", {"states": ["complete", "cancelled", "failed"]}
+            )
+        try:
+            base, spec = stored_problem(journal)
+            spec = spec.model_copy(update={"n_trials": n_trials})
+        except (ConfigError, ValueError, KeyError) as exc:
+            raise ApiError("invalid_run", f"the journal holds no study this server can resume: {exc}", "job") from None
+        self.jobs.pop(job_id, None)
+        return self.start(base, spec, job_id)
+
+    def read_file(self, raw: bytes) -> TuneResult:
+        """Parse and check a result file (every row against the job and its base); safe off the event loop."""
         limit = min(self.settings.max_upload_bytes, RESULT_MAX_BYTES)
         if len(raw) > limit:
             raise ApiError("too_large", f"the file has {len(raw)} bytes", "body", {"max_bytes": limit})
         try:
-            result = load(raw)
+            result = load(raw, limit)
         except ConfigError as exc:
-            raise ApiError("invalid_run", str(exc), exc.field) from None
+            raise ApiError("invalid_run", str(exc), exc.field, exc.allowed) from None
+        return result
+
+    def adopt(self, result: TuneResult) -> TuneJob:
+        """Keep a read result as a finished job (on the event loop, which alone changes the job table)."""
         self._forget_old()
         job = TuneJob(result.base, result.spec)
         job.on_rows(0, 0, result.rows)
@@ -248,7 +274,10 @@ class TuneJobs:
         scenario = [name for name in row.params if name.startswith("scenario.")]
         if scenario:
             raise ApiError("wrong_state", f"this point also varies the scenario ({', '.join(scenario)})", "row")
-        lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
+        try:
+            lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
+        except ConfigError as exc:  # values within their bounds that a cross-field rule refuses together
+            raise ApiError("invalid_value", f"this row cannot be opened: {exc}", "row", exc.allowed) from None
         lane["name"] = f"{lane['name'][:30]} #{index}"
         del lane["colour"]  # the session picks a colour no lane uses
         return lane

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import functools
 from typing import Annotated
 
@@ -19,7 +20,7 @@ from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpe
 from ..deps import Control, ManagerDep, SettingsDep
 from ..errors import ApiError, declared
 from ..models import SessionPublic
-from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneRows
+from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneResume, TuneRows
 from .runs import read_limited
 
 router = APIRouter(prefix="/api/tune", tags=["tune"], dependencies=[Control])
@@ -104,6 +105,12 @@ def cancel_job(job: JobDep) -> TuneJobPublic:
     return job.public()
 
 
+@router.post("/jobs/{job_id}/resume", status_code=201, responses=declared(404, 409, 422))
+async def resume_job(job_id: str, body: TuneResume, jobs: JobsDep) -> TuneJobPublic:
+    """Resume a study from its journal (after a crash or a cancel): interrupted trials are told failed."""
+    return jobs.resume(job_id, body.n_trials).public()
+
+
 def _result(job: TuneJob) -> TuneResult:
     if job.result is None:
         raise ApiError("wrong_state", f"the job is {job.status}: no result yet", "job")
@@ -170,8 +177,10 @@ async def open_row(index: int, body: TuneOpen, job: JobDep, jobs: JobsDep, manag
 @router.post(
     "/results",
     status_code=201,
+    responses=declared(413, 422),
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
 )
 async def open_result(request: Request, jobs: JobsDep, settings: SettingsDep) -> TuneJobPublic:
-    """Open a result file again (as a finished job)."""
-    return jobs.open_file(await read_limited(request, settings.max_upload_bytes)).public()
+    """Open a result file again (as a finished job): ≤ ``max_upload_bytes``, parsed off the event loop."""
+    raw = await read_limited(request, settings.max_upload_bytes)
+    return jobs.adopt(await asyncio.to_thread(jobs.read_file, bytes(raw))).public()
