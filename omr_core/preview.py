@@ -38,6 +38,7 @@ DT_SEARCH = 1e-3  # grid step of the mapping-point search and of the arc length 
 _T_SEARCH_MIN = 1e-2  # smallest search window of an open curve [s]
 _CHUNK = 65536  # grid points per vectorised chunk (bounds memory on long horizons)
 _T_ARC_MAX = 1e5  # give up the arc-length search this far past t_map [s]
+_CANDIDATES = 4  # local minima of the samples refined by mapping_point, the best first
 _TIE = 1e-12  # relative tolerance on |Pd - P_r|² under which two samples tie
 _GL = ((-math.sqrt(0.6), 5.0 / 9.0), (0.0, 8.0 / 9.0), (math.sqrt(0.6), 5.0 / 9.0))  # Gauss-Legendre
 
@@ -274,8 +275,12 @@ def _golden(f, a: float, b: float, iters: int = 60) -> float:
 def mapping_point(traj: np.ndarray, robot_xy, phase_now: float, T_search: float) -> tuple[float, float]:
     """Closest trajectory point to the robot, §7 step 2.
 
-    Dense sampling at ``DT_SEARCH`` over [phase_now, phase_now + T_search] (ties, within a relative 1e-12
-    of |Pd - P_r|², go to the smallest t), then golden-section refinement around the best sample.
+    Dense sampling at ``DT_SEARCH`` over [phase_now, phase_now + T_search], then golden-section refinement around
+    the best samples: the best one and every other local minimum of the samples (the window's ends included)
+    within a factor 4 of its squared distance, at most ``_CANDIDATES`` of them. Two basins can sample almost
+    alike (a closed path whose nearest point lies at the window's seam: the samples' best at one end, the true
+    minimum just past the other), so the one with the smallest refined distance wins; ties, within a relative
+    1e-12 of |Pd - P_r|², go to the smallest t.
 
     Parameters
     ----------
@@ -298,18 +303,32 @@ def mapping_point(traj: np.ndarray, robot_xy, phase_now: float, T_search: float)
         x, y, _, _ = _pd(traj, t)
         return (x - robot_xy[0]) ** 2 + (y - robot_xy[1]) ** 2
 
-    best_d2, k = math.inf, -1
+    best_d2, best = math.inf, -1  # the best sample; ties go to the smallest t
+    minima: list[tuple[float, int]] = []  # (d2, index) of the samples' other local minima
     for k0 in range(0, n + 1, _CHUNK):
-        d2 = dist2(phase_now + h * np.arange(k0, min(k0 + _CHUNK, n + 1)))
-        m = float(d2.min())
-        if k < 0 or m < best_d2 * (1.0 - _TIE):
-            best_d2, k = m, k0 + int(np.argmax(d2 <= m * (1.0 + _TIE)))
-    lo, hi = phase_now + h * max(k - 2, 0), phase_now + h * min(k + 2, n)
-    t_ref = _golden(lambda t: float(dist2(t)[0]), lo, hi)
-    d2_ref = float(dist2(t_ref)[0])
-    # keep the (earliest) sample unless the refinement is better by more than a tie
-    t_map, d2 = (t_ref, d2_ref) if d2_ref < best_d2 * (1.0 - _TIE) else (phase_now + h * k, best_d2)
-    return float(t_map), math.sqrt(d2)
+        k1 = min(k0 + _CHUNK, n + 1)  # this chunk's samples k0..k1-1, with one neighbour each side
+        a, b = max(k0 - 1, 0), min(k1 + 1, n + 1)
+        d2 = dist2(phase_now + h * np.arange(a, b))
+        padded = np.concatenate([[np.inf] * (a == k0), d2, [np.inf] * (b == k1)])
+        core = padded[1:-1]
+        m = float(core.min())
+        if best < 0 or m < best_d2 * (1.0 - _TIE):
+            best_d2, best = m, k0 + int(np.argmax(core <= m * (1.0 + _TIE)))
+        local = np.flatnonzero((core <= padded[:-2]) & (core <= padded[2:]))
+        for i in local[np.argsort(core[local], kind="stable")][:_CANDIDATES]:
+            minima.append((float(core[i]), k0 + int(i)))
+    minima.sort()
+    others = [(d2_k, k) for d2_k, k in minima if k != best and d2_k <= 4.0 * best_d2][: _CANDIDATES - 1]
+    t_map, d2_map = math.inf, math.inf
+    for d2_k, k in [(best_d2, best), *others]:
+        lo, hi = phase_now + h * max(k - 2, 0), phase_now + h * min(k + 2, n)
+        t_ref = _golden(lambda t: float(dist2(t)[0]), lo, hi)
+        d2_ref = float(dist2(t_ref)[0])
+        # keep the (earliest) sample unless the refinement is better by more than a tie
+        t_k, d2 = (t_ref, d2_ref) if d2_ref < d2_k * (1.0 - _TIE) else (phase_now + h * k, d2_k)
+        if d2 < d2_map * (1.0 - _TIE):  # another basin wins only by more than a tie: the best sample's first
+            t_map, d2_map = t_k, d2
+    return float(t_map), math.sqrt(d2_map)
 
 
 def _arc(traj: np.ndarray, a, b) -> np.ndarray:

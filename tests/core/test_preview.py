@@ -217,6 +217,19 @@ def test_mapping_point_is_global_minimum(robot):
     assert d_map == pytest.approx(np.hypot(*(pd(FIG8, t_map)[:2] - robot)), abs=1e-15)
 
 
+def test_mapping_point_across_the_windows_seam():
+    """§7 step 2 on a closed path whose nearest point lies at the window's seam: the samples' best sits at the
+    window's end, the true minimum just past its start; both basins are refined and the closer one wins (found by
+    hypothesis in test_replan: d_map was 2.8e-7 m above the brute-force minimum)."""
+    robot, phase = (-0.26421479330612996, -0.39319806854423617), 3.3571487199592305
+    T = period(CIRCLE)
+    t_map, d_map = pv.mapping_point(CIRCLE, robot, phase, T)
+    t = phase + np.linspace(0.0, T, int(T / 1e-5) + 1)
+    x, y, _, _ = sample(CIRCLE, t)
+    assert phase <= t_map <= phase + T
+    assert d_map <= np.hypot(x - robot[0], y - robot[1]).min() + 1e-12
+
+
 def test_mapping_point_ties_to_smallest_t():
     """§7 step 2: from the circle's centre every point ties, so t_map is the window start."""
     assert pv.mapping_point(CIRCLE, (-0.2, -0.1), 0.7, period(CIRCLE)) == pytest.approx((0.7, 0.3), abs=1e-12)
