@@ -2,6 +2,8 @@
 # The whole test suite as a new machine runs it: Debian's Chromium, a fresh .venv from the dev lock
 # (requirements/dev.txt), the page's npm packages and the JS unit tests (node --test), then pytest (core, server,
 # browser) with that venv's Python over two workers (pytest-xdist; arguments go to pytest, e.g. `-n 0` or a path).
+# --dist loadscope keeps a module's tests on one worker, so a module's fixtures (a live server, a Dask cluster, a
+# cached simulation) are made once, not once per worker.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v chromium >/dev/null 2>&1; then
@@ -10,4 +12,4 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 bash scripts/venv.sh requirements/dev.txt --fresh
 (cd web && npm ci --no-audit --no-fund --loglevel=error && npm test)
-"${OMR_VENV:-.venv}/bin/python" -m pytest -n 2 "$@"
+"${OMR_VENV:-.venv}/bin/python" -m pytest -n 2 --dist loadscope "$@"
