@@ -62,12 +62,21 @@ class LiveServer:
             if time.monotonic() > deadline or not self.thread.is_alive():
                 raise RuntimeError("server did not start")
             time.sleep(0.02)
-        with httpx.Client(base_url=self.base) as c:
-            while c.get("/api/health").json()["status"] != "ready":
+        with httpx.Client(base_url=self.base, timeout=30) as c:
+            while not self._ready(c):
                 if time.monotonic() > deadline:
                     raise RuntimeError("kernels did not warm")
                 time.sleep(0.05)
         return self
+
+    @staticmethod
+    def _ready(c: httpx.Client) -> bool:
+        """Whether /api/health says ready; a slow answer while the kernels compile (load average 35: over 5 s) is a
+        "not yet", not a failure."""
+        try:
+            return c.get("/api/health").json()["status"] == "ready"
+        except httpx.TimeoutException:
+            return False
 
     def stop(self) -> None:
         self.server.should_exit = True
