@@ -11,5 +11,8 @@ if ! command -v chromium >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi
 fi
 bash scripts/venv.sh requirements/dev.txt --fresh
+venv=${OMR_VENV:-.venv}
+case $venv in /*) ;; *) venv=$PWD/$venv ;; esac
+export PATH="$venv/bin:$PATH"  # `python` is the venv's from here on (npm test's fixtures are written with it)
 (cd web && npm ci --no-audit --no-fund --loglevel=error && npm test)
-"${OMR_VENV:-.venv}/bin/python" -m pytest -n 2 --dist loadscope "$@"
+python -m pytest -n 2 --dist loadscope "$@"
