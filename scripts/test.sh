@@ -2,6 +2,8 @@
 # The whole test suite as a new machine runs it: Debian's Chromium, a fresh .venv from the dev lock
 # (requirements/dev.txt), the page's npm packages and the JS unit tests (node --test), then pytest (core, server,
 # browser) with that venv's Python over two workers (pytest-xdist; arguments go to pytest, e.g. `-n 0` or a path).
+# --dist loadscope keeps a module's tests on one worker, so a module's fixtures (a live server, a Dask cluster, a
+# cached simulation) are made once, not once per worker.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 if ! command -v chromium >/dev/null 2>&1; then
@@ -9,5 +11,8 @@ if ! command -v chromium >/dev/null 2>&1; then
   if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi
 fi
 bash scripts/venv.sh requirements/dev.txt --fresh
+venv=${OMR_VENV:-.venv}
+case $venv in /*) ;; *) venv=$PWD/$venv ;; esac
+export PATH="$venv/bin:$PATH"  # `python` is the venv's from here on (npm test's fixtures are written with it)
 (cd web && npm ci --no-audit --no-fund --loglevel=error && npm test)
-"${OMR_VENV:-.venv}/bin/python" -m pytest -n 2 "$@"
+python -m pytest -n 2 --dist loadscope "$@"
