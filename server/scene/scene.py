@@ -45,6 +45,7 @@ import contextlib
 import io
 import math
 import threading
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -52,6 +53,7 @@ import numpy as np
 
 from omr_core.disturbances import Kick
 
+from ..refs import weak_callback
 from .camera import bounds, fit_view, follow_view
 from .kick import LANE_ONLY, drag_kick
 
@@ -210,7 +212,7 @@ class SessionScene:
         self._poses: list[tuple[float, float]] = []
         self._followed: tuple[float, float] | None = None
         self.kick_sink: Callable[[Kick, list[int] | None], None] | None = None  # where a drag's kick goes
-        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_connect(weak_callback(self._on_connect))  # viser's server must not hold the scene
 
     # --- structure ---------------------------------------------------------------------------------------
 
@@ -405,12 +407,13 @@ class SessionScene:
         """
         self._aim(client)
         shape = {"aspect": _aspect(client)}
+        aim = weak_callback(self._aim)  # the client (viser's) must not hold the scene
 
         def on_camera(_camera) -> None:  # noqa: ANN001 - a viser CameraHandle
             aspect = _aspect(client)
             if aspect is not None and (shape["aspect"] is None or abs(aspect / shape["aspect"] - 1.0) > RESHAPE):
                 shape["aspect"] = aspect
-                self._aim(client)
+                aim(client)
 
         client.camera.on_update(on_camera)
 
@@ -473,9 +476,10 @@ class SessionScene:
 
     def _draggable(self, j: int, nodes: dict[str, object]) -> None:
         """Let lane ``j``'s chassis and tyres be dragged: a drag's end is a kick (:mod:`server.scene.kick`)."""
+        scene = weakref.ref(self)  # the nodes (viser's) must not hold the scene: no cycle outlives a session
 
         async def on_drag(event) -> None:  # noqa: ANN001 - a viser SceneNodeDragEvent; runs on viser's loop
-            sink = self.kick_sink
+            sink = getattr(scene(), "kick_sink", None)
             if event.phase != "end" or sink is None:
                 return
             kick = drag_kick(event.start_position, event.end_position)

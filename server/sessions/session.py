@@ -27,6 +27,7 @@ from omr_core.engine import Simulation
 from ..api import messages
 from ..api.errors import ApiError
 from ..config import Settings
+from ..refs import weak_callback
 from ..scene.feed import SceneFeed
 from ..scene.scene import SessionScene
 from .breaks import BreakMixin
@@ -69,11 +70,11 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.loop = loop
         self.created = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         self.replay = replay
-        self.hub = Hub(self._request_resync, settings.client_timeout)
+        self.hub = Hub(weak_callback(self._request_resync), settings.client_timeout)
         self.outbox = Outbox(loop)
         self.feed = SceneFeed(scene, settings.scene_rate)
         if scene is not None:
-            scene.kick_sink = self._kick_from_scene
+            scene.kick_sink = weak_callback(self._kick_from_scene)
         self.sim = Simulation(config)
         self._announced = len(self.sim.disturbances)
         self.hidden = [False] * len(config.lanes)
