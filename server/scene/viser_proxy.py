@@ -20,6 +20,15 @@ own, which replays the scene's state; once two consecutive batches on it equal t
 relay received (same messages, ignoring viser's timestamp), the viewer has exactly the relay's state: it is
 handed the relay's later batches and its own connection is closed. A viewer that cannot keep up with the
 relay (``RELAY_QUEUE`` batches waiting) is disconnected; viser's page reconnects and replays the state.
+
+Hostile viewers (issue 19): a viewer message is bounded before it is decoded. One larger than
+``MAX_VIEWER_BYTES`` closes the viewer with 1009, one nested deeper than ``MAX_VIEWER_DEPTH`` (checked by
+:func:`depth_within` without decoding) with 1007, each with the reason. A viewer's messages beyond
+``VIEWER_BYTES_PER_S`` (a token bucket, :class:`Bucket`) are dropped, which bounds what its messages cost the
+event loop. Every message is then checked as viser itself reads it (:func:`viser_reads`): one viser cannot
+read would close viser's connection (the shared relay's, and with it every viewer of the session), so it is
+dropped, and logged once per viewer with the count of those that followed. A viewer's kicks (drag ends that
+moved) beyond ``KICKS_PER_S`` end at their grab point instead, so they kick nothing.
 """
 
 from __future__ import annotations
@@ -27,11 +36,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import hashlib
+import logging
 import pathlib
+import time
 from collections import deque
 from functools import cache, lru_cache
 
 import msgspec
+import viser.infra._messages as viser_messages
 import websockets
 import zstandard
 from fastapi import APIRouter, Response, WebSocket, WebSocketDisconnect, WebSocketException, status
@@ -57,8 +69,66 @@ _REPLAY_DONE = msgspec.msgpack.encode("ReplayDoneMessage")  # viser's marker aft
 _TIMESTAMP = msgspec.msgpack.encode("timestampSec") + b"\xcb"  # the map key, then a float64
 
 
+MAX_VIEWER_BYTES = 16384  # largest viewer message (a camera or drag message is about 300 bytes)
+MAX_VIEWER_DEPTH = 32  # deepest nesting of a viewer message (viser's need 3)
+VIEWER_BYTES_PER_S = 65536  # a viewer's sustained message bytes per second (a moving camera sends ~20 kB/s)
+KICKS_PER_S, KICK_BURST = 4.0, 8  # a viewer's sustained kicks per second, and its burst
+TOO_BIG, TOO_DEEP = 1009, 1007  # close codes: message too big, invalid payload
+log = logging.getLogger(__name__)
+
+# msgpack lead bytes (the spec's "formats"): bytes that follow a fixed-size one; (length width, ext type byte)
+# of a sized one (str, bin, ext); (count width, items per count) of an array or a map
+_FIXED = {0xC0: 0, 0xC2: 0, 0xC3: 0, 0xCA: 4, 0xCB: 8, 0xCC: 1, 0xCD: 2, 0xCE: 4, 0xCF: 8, 0xD0: 1, 0xD1: 2}
+_FIXED |= {0xD2: 4, 0xD3: 8, 0xD4: 2, 0xD5: 3, 0xD6: 5, 0xD7: 9, 0xD8: 17}
+_SIZED = {0xC4: (1, 0), 0xC5: (2, 0), 0xC6: (4, 0), 0xC7: (1, 1), 0xC8: (2, 1), 0xC9: (4, 1)}
+_SIZED |= {0xD9: (1, 0), 0xDA: (2, 0), 0xDB: (4, 0)}
+_COUNTED = {0xDC: (2, 1), 0xDD: (4, 1), 0xDE: (2, 2), 0xDF: (4, 2)}
+_CONTAINERS = bytes([*range(0x80, 0xA0), *_COUNTED])  # lead bytes of maps and arrays
+
+
+def depth_within(data: bytes, limit: int) -> bool:
+    """Whether the msgpack value ``data`` nests at most ``limit`` maps and arrays deep, read without decoding.
+
+    A value with at most ``limit`` container lead bytes (counted in C) cannot nest deeper; otherwise its
+    tokens are walked once, keeping per open container the items still to read. Malformed input is left to
+    the decoder (True), except that it never nests deeper than ``limit`` here.
+    """
+    if len(data) - len(data.translate(None, _CONTAINERS)) <= limit:
+        return True
+    pending, i, n = [1], 0, len(data)  # items still to read at each open level (the top value first)
+    while pending and i < n:
+        pending[-1] -= 1
+        b, items, container = data[i], 0, False
+        i += 1
+        if 0x80 <= b <= 0x9F:
+            items, container = (2 if b < 0x90 else 1) * (b & 0x0F), True
+        elif 0xA0 <= b <= 0xBF:
+            i += b & 0x1F
+        elif b in _FIXED:
+            i += _FIXED[b]
+        elif b in _SIZED:
+            width, ext = _SIZED[b]
+            i += width + ext + int.from_bytes(data[i : i + width], "big")
+        elif b in _COUNTED:
+            width, per = _COUNTED[b]
+            items, container = per * int.from_bytes(data[i : i + width], "big"), True
+            i += width
+        if container and len(pending) > limit:
+            return False
+        if items:
+            pending.append(items)
+        else:
+            while pending and pending[-1] == 0:
+                pending.pop()
+    return True
+
+
 def upstream_message(data: bytes | str | None) -> dict | None:
-    """A viewer message as a map with a string ``type``, or None if it is not a well-formed msgpack one."""
+    """A viewer message as a map with a string ``type``, or None if it is not a well-formed msgpack one.
+
+    Call it on a message of at most ``MAX_VIEWER_BYTES`` that :func:`depth_within` passed (the decoder
+    recurses once per level).
+    """
     if not isinstance(data, bytes):
         return None
     try:
@@ -66,6 +136,41 @@ def upstream_message(data: bytes | str | None) -> dict | None:
     except msgspec.DecodeError:
         return None
     return msg if isinstance(msg, dict) and isinstance(msg.get("type"), str) else None
+
+
+def viser_reads(data: bytes) -> str | None:
+    """None if viser can read the viewer message ``data`` (as its server does, ``Message.deserialize``), else why.
+
+    Viser closes a connection on a message it cannot read; on the shared relay that closes every viewer.
+    """
+    try:
+        viser_messages.Message.deserialize(data)
+    except Exception as exc:  # noqa: BLE001 - whatever viser would raise on it
+        return f"{type(exc).__name__}: {str(exc)[:120]}"
+    return None
+
+
+class Bucket:
+    """A token bucket: ``rate`` tokens per second, at most ``burst`` saved (it starts full)."""
+
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst = rate, burst
+        self.tokens, self._at = float(burst), time.monotonic()
+
+    def take(self, n: float = 1.0) -> bool:
+        """Spend ``n`` tokens if there are that many."""
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self._at) * self.rate)
+        self._at = now
+        if self.tokens < n:
+            return False
+        self.tokens -= n
+        return True
+
+
+def is_kick(msg: dict) -> bool:
+    """Whether a decoded drag message ends a drag away from its grab point (what kicks the robot)."""
+    return msg.get("phase") == "end" and msg.get("end_position") != msg.get("start_position")
 
 
 def permitted(msg: dict | None, role: str) -> bool:
@@ -136,6 +241,14 @@ def passive_frame(frame: bytes) -> bytes:
     return len(out).to_bytes(8, "little") + len(packed).to_bytes(8, "little") + packed + pad + buffers
 
 
+class Refused(Exception):
+    """A viewer message that closes its viewer: the close code and the reason."""
+
+    def __init__(self, code: int, reason: str) -> None:
+        super().__init__(reason)
+        self.code, self.reason = code, reason
+
+
 class Viewer:
     """One viewer socket: frames from the relay wait in a bounded queue drained by its own task."""
 
@@ -148,6 +261,45 @@ class Viewer:
         self.closed = False
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
         self.drag: dict | None = None  # its drag under way (the last message): no hand-over until it ends
+        self.budget = Bucket(VIEWER_BYTES_PER_S, VIEWER_BYTES_PER_S)  # message bytes
+        self.kicks = Bucket(KICKS_PER_S, KICK_BURST)
+        self.dropped: dict[str, int] = {}  # why → how many of its messages were dropped (logged once each)
+
+    def screen(self, data: bytes | str | None) -> tuple[dict, bytes] | None:
+        """A message of this viewer, decoded and as it goes to viser, if it may reach viser; None to drop it.
+
+        Raises :class:`Refused` (the viewer is closed) for a message too large or nested too deep to decode.
+        """
+        size = len(data or b"")
+        if size > MAX_VIEWER_BYTES:
+            raise Refused(TOO_BIG, f"a viewer message may hold at most {MAX_VIEWER_BYTES} bytes (got {size})")
+        if isinstance(data, bytes) and not depth_within(data, MAX_VIEWER_DEPTH):
+            raise Refused(TOO_DEEP, f"a viewer message may nest at most {MAX_VIEWER_DEPTH} levels deep")
+        if not self.budget.take(size):
+            return self._drop(f"over {VIEWER_BYTES_PER_S} bytes per second")
+        decoded = upstream_message(data)
+        if not permitted(decoded, self.role):
+            return None
+        why = viser_reads(data)
+        if why is not None:
+            return self._drop(f"viser cannot read it ({why})")
+        if decoded["type"] == DRAG and is_kick(decoded) and not self.kicks.take():
+            self._drop(f"over {KICKS_PER_S:g} kicks per second: ended at its grab point")
+            zero = cancel_drag(decoded)
+            return msgspec.msgpack.decode(zero), zero
+        return decoded, data
+
+    def _drop(self, why: str) -> None:
+        """Count a dropped message; the first of each reason is logged."""
+        if why not in self.dropped:
+            log.warning("viewer message dropped: %s", why)
+        self.dropped[why] = self.dropped.get(why, 0) + 1
+
+    def log_dropped(self) -> None:
+        """Log how many messages were dropped after the first of each reason (when the viewer leaves)."""
+        for why, n in self.dropped.items():
+            if n > 1:
+                log.warning("viewer left; %d more of its messages were dropped: %s", n - 1, why)
 
     def shown(self, frame: bytes) -> bytes:
         """The batch as this viewer receives it (a watcher's: :func:`passive_frame`)."""
@@ -398,9 +550,14 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
                 if msg["type"] == "websocket.disconnect":
                     return
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
-                decoded = upstream_message(data)
-                if not permitted(decoded, role):
+                try:
+                    screened = viewer.screen(data)
+                except Refused as refused:
+                    await _close(ws, refused.code, refused.reason)
+                    return
+                if screened is None:
                     continue
+                decoded, data = screened
                 if decoded["type"] == "ViewerCameraMessage":
                     relay.register(data)
                     if viewer.attached:  # the camera is the page's own: viser needs none of it now
@@ -416,6 +573,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
         await tasks[1]  # the viewer leaves (or is closed as too slow / the scene stopped)
     finally:
         viewer.closed = True
+        viewer.log_dropped()
         relay.viewers.discard(viewer)
         relay.joining.discard(viewer)
         for t in tasks:

@@ -15,6 +15,7 @@ from omr_core.disturbances import MAX_DISTURBANCES, Applied
 
 from ..api import messages
 from ..api.errors import ApiError
+from . import frames
 
 
 def disturbance_event(d: Any, dt: float) -> messages.DisturbEventBody:
@@ -70,18 +71,27 @@ class DisturbMixin:
             self._flush_frame()
         return msg
 
+    _kick_refused: str | None = None  # the last refusal of a scene kick told to the clients (None: kicks land)
+
     def _kick_from_scene(self, kick: Any, lanes: list[int] | None) -> None:
         """Apply a kick dragged in the 3D view (any thread: :attr:`SessionScene.kick_sink`), as ``disturb``.
 
-        The event reaches every page like a panel kick's; a refusal (e.g. a finished run) goes to every
-        client as an ``error`` without ``cid`` (the drag had no request id).
+        The event reaches every page like a panel kick's. A refusal (e.g. a finished run, or the
+        disturbance cap) goes to every editor as an ``error`` without ``cid`` (the drag had no request id),
+        once: the same refusal again is not repeated until a scene kick lands (a flood of drags must not
+        become a flood of errors on every page).
         """
         self.submit("disturb", disturbance=kick, lanes=lanes).add_done_callback(self._scene_kick_done)
 
     def _scene_kick_done(self, fut: Any) -> None:
+        """Runs in the worker (the future is set there), so ``_kick_refused`` has one writer."""
         exc = fut.exception()
-        if isinstance(exc, ApiError):
-            self._broadcast({"type": "error", "cid": None, **exc.to_dict()})
+        if not isinstance(exc, ApiError):
+            self._kick_refused = None
+            return
+        if exc.message != self._kick_refused:
+            self._kick_refused = exc.message
+            self._post(self.hub.to_role, "control", frames.dumps({"type": "error", "cid": None, **exc.to_dict()}))
 
     def _announce_disturbances(self) -> None:
         """Send an event for each disturbance the engine applied since the last call (a schedule's)."""

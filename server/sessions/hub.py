@@ -152,6 +152,12 @@ class Hub:
             if client.stuck_since is not None and now - client.stuck_since > self._timeout:
                 self._drop(client)
 
+    def to_role(self, role: str, text: str) -> None:
+        """Queue a message for the clients of one role (``control``: the editors)."""
+        for client in list(self.clients.values()):
+            if client.role == role:
+                client.put(text)
+
     def event(self, text_all: str, origin: int | None, text_origin: str | None) -> None:
         """Queue an event; the client that asked gets the copy with its ``cid``."""
         for client in list(self.clients.values()):
