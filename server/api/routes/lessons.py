@@ -7,11 +7,11 @@ from pydantic import BaseModel, Field
 
 from omr_core.dynamics import inertia_matrix
 
-from ..deps import SessionDep, SettingsDep
+from ..deps import SessionDep, SettingsDep, Watcher
 from ..errors import declared
 from ..lessons import LessonsPublic, load_lessons
 
-router = APIRouter(prefix="/api", tags=["teach"])
+router = APIRouter(prefix="/api", tags=["teach"], dependencies=[Watcher])
 
 
 class DynamicsPublic(BaseModel):
