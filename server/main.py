@@ -33,6 +33,17 @@ class NoCacheFiles(StaticFiles):
         return response
 
 
+class App(FastAPI):
+    """The FastAPI app with :class:`SecurityHeaders` outside Starlette's error middleware.
+
+    Starlette answers an unhandled exception (500) from its outermost middleware, outside every middleware
+    added with ``add_middleware``; wrapping the whole stack gives that answer the headers too.
+    """
+
+    def build_middleware_stack(self):  # noqa: ANN201, D102 - Starlette's ASGI app type
+        return SecurityHeaders(super().build_middleware_stack())
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """Build the FastAPI app: REST, websockets, the viewer proxy and the page.
 
@@ -60,7 +71,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await asyncio.get_running_loop().run_in_executor(None, app.state.tune.shutdown)
             await manager.shutdown()
 
-    app = FastAPI(
+    app = App(
         title="omr-tuner dashboard",
         version="0.1.0",
         lifespan=lifespan,
@@ -85,7 +96,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         max_body=settings.max_message_bytes,
         streamed=[app.url_path_for("import_run")],
     )
-    app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)
     return app
 

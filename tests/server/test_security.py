@@ -73,3 +73,19 @@ def test_docs_policy_pins_swagger_start_script(http):
     hashes = [sha256_source(t) for _, t in inline_scripts(body)]
     assert hashes and all(h in directives(docs_csp())["script-src"] for h in hashes)
     assert not re.search(r"<script[^>]+src=\"https?://", body)  # nothing from a CDN
+
+
+def test_a_500_carries_the_headers_and_the_error_shape(live, http, monkeypatch):
+    """An unhandled exception in a route (forced here) answers 500 ``internal`` with the three headers too."""
+    from server.api.routes import presets
+
+    class Broken(dict):
+        def values(self):
+            raise RuntimeError("forced for the test")
+
+    monkeypatch.setattr(presets, "PRESETS", Broken())
+    r = http.get("/api/presets")
+    assert r.status_code == 500 and r.json()["code"] == "internal" and "forced" in r.json()["message"]
+    assert r.headers["content-security-policy"] == PAGE_CSP
+    assert r.headers["x-content-type-options"] == "nosniff"
+    assert r.headers["referrer-policy"] == "no-referrer"
