@@ -11,9 +11,8 @@ from pathlib import Path
 from urllib.parse import quote
 
 from fastapi import FastAPI
-from fastapi.staticfiles import StaticFiles
 
-from .api import ws
+from .api import static, ws
 from .api.boundary import Boundary, allowed_hosts
 from .api.errors import declare_errors, install_handlers
 from .api.routes import disturbances, health, lanes, lessons, pages, presets, runs, schema, sessions, tune
@@ -22,15 +21,6 @@ from .api.tune import TuneJobs
 from .config import Settings, get_settings
 from .scene import viser_proxy
 from .sessions.manager import SessionManager
-
-
-class NoCacheFiles(StaticFiles):
-    """Static files served with ``Cache-Control: no-cache`` (development: edits show on reload)."""
-
-    def file_response(self, *args, **kwargs):  # noqa: D102
-        response = super().file_response(*args, **kwargs)
-        response.headers["Cache-Control"] = "no-cache"
-        return response
 
 
 class App(FastAPI):
@@ -87,9 +77,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(viser_proxy.router)
     app.include_router(pages.router)
     web = Path(settings.web_dir)
-    for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
-        app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
-    app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
+    index = web / "index.html"
+    page_html = [index.read_text("utf-8") if index.is_file() else "", bytes(pages.api_docs().body).decode()]
+    for path, files in static.mounts(web, page_html):  # only the files the page and /docs load
+        app.mount(path, files, name=path.rsplit("/", 1)[-1] or "web")
     app.add_middleware(
         Boundary,
         allowed=allowed_hosts(settings.host, settings.allowed_hosts),
