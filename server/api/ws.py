@@ -103,17 +103,10 @@ def handle(session: Session, client: Client, text: str) -> None:
                 "type",
             )
         if msg.type == "subscribe":
-            columns = len(session.sim.signal_columns())
-            most = session.settings.max_history_values // columns
-            if msg.max_points > most:
-                raise ApiError(
-                    "out_of_range",
-                    f"max_points: {msg.max_points} rows × {columns} columns exceed the "
-                    f"{session.settings.max_history_values} values a history may hold; at most {most} rows here",
-                    "max_points",
-                    {"min": 10, "max": most},
-                )
-            client.window, client.max_points = msg.window, msg.max_points
+            # the cost is rows × columns, bounded by max_history_values: more rows than this session's columns
+            # allow are granted as the most it allows (the ack says how many), not refused
+            most = max(10, session.settings.max_history_values // len(session.sim.signal_columns()))
+            client.window, client.max_points = msg.window, min(msg.max_points, most)
             session.hub.set_decimation(client, msg.decimation)
             ack = SubscribeEvent(
                 type="event",
@@ -123,7 +116,7 @@ def handle(session: Session, client: Client, text: str) -> None:
                 t=session.sim.time,
                 decimation=msg.decimation,
                 window=msg.window,
-                max_points=msg.max_points,
+                max_points=client.max_points,
             )
             client.put(dumps(ack.model_dump()))
             return

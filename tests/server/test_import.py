@@ -239,7 +239,8 @@ def test_step_is_capped(live, http):
 
 
 def test_subscribe_history_is_capped(tmp_path_factory):
-    """A subscribe asking for more history than max_history_values is refused; lanes added later are clamped."""
+    """A subscribe asking for more history than max_history_values is granted the most it allows (the ack says
+    how many); lanes added later are clamped."""
     server = make_server(tmp_path_factory, scene=False, max_history_values=10_000)
     try:
         with server.client() as http:
@@ -249,11 +250,7 @@ def test_subscribe_history_is_capped(tmp_path_factory):
                 hello = c.until(of_type("hello"))
                 columns = len(hello["columns"])
                 c.send(type="subscribe", max_points=100_000, window=3600, cid="big")
-                err = c.until(of_type("error", cid="big"))
-                assert err["code"] == "out_of_range" and err["field"] == "max_points"
-                assert err["allowed"]["max"] == 10_000 // columns
-                c.send(type="subscribe", max_points=10_000 // columns, window=3600, cid="ok")
-                c.until(of_type("event", cid="ok"))
+                assert c.until(of_type("event", cid="big"))["max_points"] == 10_000 // columns
                 http.post(f"/api/sessions/{sid}/lanes", json={"clone": 0}).raise_for_status()
                 hello = c.until(of_type("hello"))
                 rows = len(hello["history"]["t"])
