@@ -23,9 +23,10 @@ relay (``RELAY_QUEUE`` batches waiting) is disconnected; viser's page reconnects
 
 Hostile viewers (issue 19): a viewer message is bounded before it is decoded. One larger than
 ``MAX_VIEWER_BYTES`` closes the viewer with 1009, one nested deeper than ``MAX_VIEWER_DEPTH`` (checked by
-:func:`depth_within` without decoding) with 1007, each with the reason. A viewer's messages beyond
-``VIEWER_BYTES_PER_S`` (a token bucket, :class:`Bucket`) are dropped, which bounds what its messages cost the
-event loop. Every message is then checked as viser itself reads it (:func:`viser_reads`): one viser cannot
+:func:`depth_within` without decoding) with 1007, and a viewer sending more than ``VIEWER_BYTES_PER_S`` (a
+token bucket, :class:`Bucket`; a camera message is about 270 bytes, one per frame at most) with 1008, each
+with the reason: every message received costs the event loop, dropped or not, so a flood is closed rather
+than read. Every message is then checked as viser itself reads it (:func:`viser_reads`): one viser cannot
 read would close viser's connection (the shared relay's, and with it every viewer of the session), so it is
 dropped, and logged once per viewer with the count of those that followed. A viewer's kicks (drag ends that
 moved) beyond ``KICKS_PER_S`` end at their grab point instead, so they kick nothing.
@@ -71,9 +72,9 @@ _TIMESTAMP = msgspec.msgpack.encode("timestampSec") + b"\xcb"  # the map key, th
 
 MAX_VIEWER_BYTES = 16384  # largest viewer message (a camera or drag message is about 300 bytes)
 MAX_VIEWER_DEPTH = 32  # deepest nesting of a viewer message (viser's need 3)
-VIEWER_BYTES_PER_S = 65536  # a viewer's sustained message bytes per second (a moving camera sends ~20 kB/s)
+VIEWER_BYTES_PER_S = 65536  # a viewer's message bytes per second (its camera at 60 Hz: about 16 kB/s)
 KICKS_PER_S, KICK_BURST = 4.0, 8  # a viewer's sustained kicks per second, and its burst
-TOO_BIG, TOO_DEEP = 1009, 1007  # close codes: message too big, invalid payload
+TOO_BIG, TOO_DEEP, TOO_FAST = 1009, 1007, 1008  # close codes: message too big, invalid payload, policy
 log = logging.getLogger(__name__)
 
 # msgpack lead bytes (the spec's "formats"): bytes that follow a fixed-size one; (length width, ext type byte)
@@ -276,7 +277,7 @@ class Viewer:
         if isinstance(data, bytes) and not depth_within(data, MAX_VIEWER_DEPTH):
             raise Refused(TOO_DEEP, f"a viewer message may nest at most {MAX_VIEWER_DEPTH} levels deep")
         if not self.budget.take(size):
-            return self._drop(f"over {VIEWER_BYTES_PER_S} bytes per second")
+            raise Refused(TOO_FAST, f"a viewer may send at most {VIEWER_BYTES_PER_S} bytes per second")
         decoded = upstream_message(data)
         if not permitted(decoded, self.role):
             return None

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import msgspec
@@ -154,8 +155,8 @@ def _flood(ws, n: int) -> None:
 
 
 def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
-    """300 drags sent at once from one editor's viewer kick at most the burst plus the rate over the time
-    taken; the rest end at their grab point (kick nothing); no page gets an error."""
+    """60 drags sent at once from one editor's viewer (within its byte rate) kick at most the burst plus the
+    rate over the time taken; the rest end at their grab point (kick nothing); no page gets an error."""
     sid = new_session(http, horizon=60.0)["id"]
     session = live.manager.sessions[sid]
     with WsClient(f"{live.ws_base}/ws/{sid}") as page:
@@ -163,8 +164,8 @@ def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
         a = _viewer(live, sid)
         try:
             t0 = time.monotonic()
-            _flood(a, 300)
-            wait(lambda: screened["messages"] == 1 + 900)  # its camera, then the drags
+            _flood(a, 60)
+            wait(lambda: screened["messages"] == 1 + 180)  # its camera, then the drags
             took = time.monotonic() - t0
             page.send(type="set", cid="fence", scope="lane", lane=0, path="k1", value=3.5)
             page.until(of_type("event", cid="fence"))
@@ -174,6 +175,23 @@ def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
         assert 1 <= kicks <= viser_proxy.KICK_BURST + viser_proxy.KICKS_PER_S * took + 1
         assert not [m for m in page.log if m["type"] == "error"]
     http.delete(f"/api/sessions/{sid}")
+
+
+def test_a_viewer_over_its_byte_rate_is_closed(live, http):
+    """A flood of drags beyond VIEWER_BYTES_PER_S closes that viewer with 1008 and the reason (reading a flood
+    costs the event loop even if every message were dropped); the session's other viewer keeps going."""
+    sid = new_session(http, horizon=60.0)["id"]
+    a, b = _viewer(live, sid), _viewer(live, sid)
+    try:
+        _attached(live, http, sid, 2)
+        with contextlib.suppress(ConnectionClosed):  # closed while sending, or after
+            _flood(a, 1000)  # about 330 kB
+        assert _closed_code(a) == viser_proxy.TOO_FAST and "bytes per second" in a.close_reason
+        for _ in range(5):
+            assert isinstance(b.recv(timeout=5), bytes)
+    finally:
+        a.close(), b.close()
+        http.delete(f"/api/sessions/{sid}")
 
 
 def test_a_refused_scene_kick_is_told_once_to_the_editors(live, http, screened, monkeypatch):
