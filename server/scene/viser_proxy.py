@@ -29,7 +29,9 @@ with the reason: every message received costs the event loop, dropped or not, so
 than read. Every message is then checked as viser itself reads it (:func:`viser_reads`): one viser cannot
 read would close viser's connection (the shared relay's, and with it every viewer of the session), so it is
 dropped, and logged once per viewer with the count of those that followed. A viewer's kicks (drag ends that
-moved) beyond ``KICKS_PER_S`` end at their grab point instead, so they kick nothing.
+moved) beyond ``KICKS_PER_S`` end at their grab point instead, so they kick nothing. A viewer closed for what
+it sent benches its address: no new viewer of that session from it for ``BENCH_S`` seconds (each new viewer
+costs a replay of the scene; a flood that reconnects at once would pay it again and again).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import asyncio
 import contextlib
 import hashlib
 import logging
+import math
 import pathlib
 import time
 from collections import deque
@@ -75,6 +78,8 @@ MAX_VIEWER_DEPTH = 32  # deepest nesting of a viewer message (viser's need 3)
 VIEWER_BYTES_PER_S = 65536  # a viewer's message bytes per second (its camera at 60 Hz: about 16 kB/s)
 KICKS_PER_S, KICK_BURST = 4.0, 8  # a viewer's sustained kicks per second, and its burst
 TOO_BIG, TOO_DEEP, TOO_FAST = 1009, 1007, 1008  # close codes: message too big, invalid payload, policy
+BENCH_S = 5.0  # after a viewer is closed so, its address may not open another viewer of that scene for this long
+BENCH_MAX = 4096  # most addresses kept on the bench at once (expired ones are dropped first)
 log = logging.getLogger(__name__)
 
 # msgpack lead bytes (the spec's "formats"): bytes that follow a fixed-size one; (length width, ext type byte)
@@ -494,19 +499,43 @@ async def viser_socket(ws: WebSocket, sid: str, manager: ManagerDep, settings: S
         await ws.accept(subprotocol=protos[0])
         await ws.close(code=UNAUTHORIZED, reason=err.message)
         return
-    refused = manager.admit(sid, "viser")
+    host = ws.client.host if ws.client else ""
+    refused = benched(sid, host) or manager.admit(sid, "viser")
     if refused:
         await ws.accept(subprotocol=protos[0])
         await ws.close(code=status.WS_1008_POLICY_VIOLATION, reason=refused)
         return
     try:
-        await _proxy(ws, port, protos[0], role)
+        await _proxy(ws, port, protos[0], role, (sid, host))
     finally:
         manager.release(sid, "viser")
 
 
-async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
-    """The viewer's own connection to viser on ``port`` first, then the shared relay."""
+_bench: dict[tuple[str, str], float] = {}  # (session, client host) → when its viewers may connect again
+
+
+def bench(sid: str, host: str) -> None:
+    """Refuse new viewers of session ``sid`` from ``host`` for ``BENCH_S`` s (one of its viewers was closed)."""
+    now = time.monotonic()
+    for key in [k for k, until in _bench.items() if until <= now]:
+        del _bench[key]
+    if len(_bench) < BENCH_MAX:
+        _bench[(sid, host)] = now + BENCH_S
+
+
+def benched(sid: str, host: str) -> str | None:
+    """Why a new viewer of session ``sid`` from ``host`` is refused (None: it is not)."""
+    left = _bench.get((sid, host), 0.0) - time.monotonic()
+    if left <= 0:
+        return None
+    return f"a viewer from this address was closed for what it sent; retry in {math.ceil(left)} s"
+
+
+async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[str, str]) -> None:
+    """The viewer's own connection to viser on ``port`` first, then the shared relay.
+
+    ``whence`` is (session, client host), benched (:func:`bench`) when the viewer is closed for what it sent.
+    """
     try:
         up = await _connect(port, proto)
     except (OSError, websockets.InvalidHandshake, TimeoutError):
@@ -554,6 +583,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str) -> None:
                 try:
                     screened = viewer.screen(data)
                 except Refused as refused:
+                    bench(*whence)  # its reconnects would cost a scene replay each
                     await _close(ws, refused.code, refused.reason)
                     return
                 if screened is None:

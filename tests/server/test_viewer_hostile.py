@@ -222,3 +222,27 @@ def test_a_refused_scene_kick_is_told_once_to_the_editors(live, http, screened, 
     assert len(session.sim.disturbances) == 2
     assert len(errors) == 1 and errors[0]["code"] == "limit" and errors[0]["allowed"]["max"] == 2
     http.delete(f"/api/sessions/{sid}")
+
+
+def test_a_closed_viewers_address_is_benched_for_that_session_only(live, http, monkeypatch):
+    """After a bomb closed its viewer, a new viewer of that session from the same address is closed at once
+    (1008, with when to retry) until BENCH_S has passed; another session's viewers are not affected."""
+    monkeypatch.setattr(viser_proxy, "BENCH_S", 1.5)
+    sid, other = new_session(http, horizon=60.0)["id"], new_session(http, horizon=60.0)["id"]
+    try:
+        a = _viewer(live, sid)
+        a.send(b"\x91" * 100 + b"\xc0")
+        assert _closed_code(a) == viser_proxy.TOO_DEEP
+        benched_at = time.monotonic()
+        again = connect(f"{live.ws_base}/viser-ws/{sid}", subprotocols=[PROTOCOL], open_timeout=10)
+        assert _closed_code(again) == 1008 and "retry in" in again.close_reason
+        elsewhere = _viewer(live, other)
+        assert isinstance(elsewhere.recv(timeout=10), bytes)
+        elsewhere.close()
+        wait(lambda: time.monotonic() > benched_at + 1.6)
+        back = _viewer(live, sid)
+        assert isinstance(back.recv(timeout=10), bytes)
+        back.close()
+    finally:
+        http.delete(f"/api/sessions/{sid}")
+        http.delete(f"/api/sessions/{other}")
