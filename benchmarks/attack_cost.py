@@ -100,6 +100,12 @@ async def drain(ws: websockets.ClientConnection, stop: asyncio.Event) -> None:
         pass
 
 
+def count(closes: dict[str, int], closed: websockets.ConnectionClosed) -> None:
+    """Count a close by its code and reason."""
+    key = f"{closed.rcvd.code} {closed.rcvd.reason}" if closed.rcvd else "no close frame"
+    closes[key] = closes.get(key, 0) + 1
+
+
 async def attack_none(ctx: dict, seconds: float) -> str:
     await asyncio.sleep(seconds)
     return ""
@@ -111,7 +117,12 @@ async def attack_kicks(ctx: dict, seconds: float) -> str:
     before = len((await http.get(f"/api/sessions/{sid}/export.json")).json()["disturbances"])
     sent, closes, t0 = 0, {}, time.perf_counter()
     while time.perf_counter() < t0 + seconds:  # a closed viewer reconnects at once, as an attacker would
-        ws = await viewer(base, sid)
+        try:
+            ws = await viewer(base, sid)
+        except websockets.ConnectionClosed as closed:  # refused at once (benched): try again soon
+            count(closes, closed)
+            await asyncio.sleep(0.02)
+            continue
         stop = asyncio.Event()
         reader = asyncio.create_task(drain(ws, stop))
         try:
@@ -123,8 +134,7 @@ async def attack_kicks(ctx: dict, seconds: float) -> str:
                     sent += 1
                 await asyncio.sleep(0.005)
         except websockets.ConnectionClosed as closed:
-            key = f"{closed.rcvd.code} {closed.rcvd.reason}" if closed.rcvd else "no close frame"
-            closes[key] = closes.get(key, 0) + 1
+            count(closes, closed)
         finally:
             stop.set()
             await ws.close()
@@ -143,16 +153,16 @@ async def attack_bombs(ctx: dict, seconds: float) -> str:
     codes: dict[str, int] = {}
     t0 = time.perf_counter()
     while time.perf_counter() < t0 + seconds:
-        ws = await viewer(base, sid)
-        for _ in range(20):
-            await ws.send(bad)
-        await ws.send(b"\x91" * 10_000 + b"\xc0")
         try:
+            ws = await viewer(base, sid)
+            for _ in range(20):
+                await ws.send(bad)
+            await ws.send(b"\x91" * 10_000 + b"\xc0")
             while True:
                 await asyncio.wait_for(ws.recv(), 5)
         except websockets.ConnectionClosed as closed:
-            key = f"{closed.rcvd.code if closed.rcvd else None} {closed.rcvd.reason if closed.rcvd else ''}".strip()
-            codes[key] = codes.get(key, 0) + 1
+            count(codes, closed)
+            await asyncio.sleep(0.02)
         except TimeoutError:
             codes["not closed after 5 s"] = codes.get("not closed after 5 s", 0) + 1
             await ws.close()
@@ -266,10 +276,13 @@ async def run(args: argparse.Namespace) -> None:
     )
     for name, t0, t1, (cpu, own), note in windows:
         h, v = gaps_in(stats[0].frame_times, t0, t1), gaps_in(stats[1].frame_times, t0, t1)
+        w0, w1 = t0 - time.perf_counter() + time.time(), t1 - time.perf_counter() + time.time()
+        emitted = gaps_in(stats[0].emit, w0, w1)  # the server's own stamps: a slow server, not a slow client
         ok = "ok" if percentile(h, 99) <= BAR_GAP else "MISS"
         print(
             f"{name:<16} {percentile(h, 99):>9.1f} ms {max(h, default=float('nan')):>9.1f} ms "
-            f"{percentile(v, 99):>8.1f} ms {cpu:>9.0f} % {own:>11.0f} %  {ok:<5} {note}"
+            f"{percentile(v, 99):>8.1f} ms {cpu:>9.0f} % {own:>11.0f} %  {ok:<5} {note}; "
+            f"the server emitted the healthy frames with gap p99 {percentile(emitted, 99):.0f} ms"
         )
     print(
         f"errors received over the whole run: victim's page {len(stats[1].errors)}, healthy page {len(stats[0].errors)}"

@@ -23,15 +23,18 @@ relay (``RELAY_QUEUE`` batches waiting) is disconnected; viser's page reconnects
 
 Hostile viewers (issue 19): a viewer message is bounded before it is decoded. One larger than
 ``MAX_VIEWER_BYTES`` closes the viewer with 1009, one nested deeper than ``MAX_VIEWER_DEPTH`` (checked by
-:func:`depth_within` without decoding) with 1007, and a viewer sending more than ``VIEWER_BYTES_PER_S`` (a
-token bucket, :class:`Bucket`; a camera message is about 270 bytes, one per frame at most) with 1008, each
-with the reason: every message received costs the event loop, dropped or not, so a flood is closed rather
-than read. Every message is then checked as viser itself reads it (:func:`viser_reads`): one viser cannot
-read would close viser's connection (the shared relay's, and with it every viewer of the session), so it is
-dropped, and logged once per viewer with the count of those that followed. A viewer's kicks (drag ends that
-moved) beyond ``KICKS_PER_S`` end at their grab point instead, so they kick nothing. A viewer closed for what
-it sent benches its address: no new viewer of that session from it for ``BENCH_S`` seconds (each new viewer
-costs a replay of the scene; a flood that reconnects at once would pay it again and again).
+:func:`depth_within` without decoding) with 1007, each with the reason. A viewer's messages are read at most
+``VIEWER_BYTES_PER_S`` (a token bucket, :class:`Bucket`; a camera message is about 270 bytes, one per frame at
+most): beyond it the next one is read once the bucket has refilled, and meanwhile uvicorn does not read its
+socket (it reads ahead only what one receive brought), so a flood costs the event loop no more than that
+rate and TCP slows its sender. Closing it would not do: uvicorn keeps reading a closed socket, parsing every
+frame, until the peer answers the close or ten seconds pass. Every message is then checked as viser itself
+reads it (:func:`viser_reads`): one viser cannot read would close viser's connection (the shared relay's, and
+with it every viewer of the session), so it is dropped, and logged once per viewer with the count of those
+that followed. A viewer's kicks (drag ends that moved) beyond ``KICKS_PER_S`` end at their grab point
+instead, so they kick nothing. A viewer closed for what it sent benches its address: no new viewer of that
+session from it for ``BENCH_S`` seconds (each new viewer costs a replay of the scene; a sender that
+reconnected at once would pay it again and again).
 """
 
 from __future__ import annotations
@@ -77,7 +80,7 @@ MAX_VIEWER_BYTES = 16384  # largest viewer message (a camera or drag message is 
 MAX_VIEWER_DEPTH = 32  # deepest nesting of a viewer message (viser's need 3)
 VIEWER_BYTES_PER_S = 65536  # a viewer's message bytes per second (its camera at 60 Hz: about 16 kB/s)
 KICKS_PER_S, KICK_BURST = 4.0, 8  # a viewer's sustained kicks per second, and its burst
-TOO_BIG, TOO_DEEP, TOO_FAST = 1009, 1007, 1008  # close codes: message too big, invalid payload, policy
+TOO_BIG, TOO_DEEP = 1009, 1007  # close codes: message too big, invalid payload
 BENCH_S = 5.0  # after a viewer is closed so, its address may not open another viewer of that scene for this long
 BENCH_MAX = 4096  # most addresses kept on the bench at once (expired ones are dropped first)
 log = logging.getLogger(__name__)
@@ -165,13 +168,25 @@ class Bucket:
 
     def take(self, n: float = 1.0) -> bool:
         """Spend ``n`` tokens if there are that many."""
-        now = time.monotonic()
-        self.tokens = min(self.burst, self.tokens + (now - self._at) * self.rate)
-        self._at = now
+        self._refill()
         if self.tokens < n:
             return False
         self.tokens -= n
         return True
+
+    async def spend(self, n: float) -> None:
+        """Spend ``n`` tokens (at most ``burst``), first waiting until there are that many."""
+        self._refill()
+        n = min(n, self.burst)
+        if self.tokens < n:
+            await asyncio.sleep((n - self.tokens) / self.rate)
+            self._refill()
+        self.tokens -= n
+
+    def _refill(self) -> None:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self._at) * self.rate)
+        self._at = now
 
 
 def is_kick(msg: dict) -> bool:
@@ -281,11 +296,11 @@ class Viewer:
             raise Refused(TOO_BIG, f"a viewer message may hold at most {MAX_VIEWER_BYTES} bytes (got {size})")
         if isinstance(data, bytes) and not depth_within(data, MAX_VIEWER_DEPTH):
             raise Refused(TOO_DEEP, f"a viewer message may nest at most {MAX_VIEWER_DEPTH} levels deep")
-        if not self.budget.take(size):
-            raise Refused(TOO_FAST, f"a viewer may send at most {VIEWER_BYTES_PER_S} bytes per second")
         decoded = upstream_message(data)
         if not permitted(decoded, self.role):
             return None
+        if decoded["type"] == "ViewerCameraMessage" and self.attached:
+            return decoded, data  # goes nowhere (see _proxy): not worth checking as viser would
         why = viser_reads(data)
         if why is not None:
             return self._drop(f"viser cannot read it ({why})")
@@ -580,6 +595,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
                 if msg["type"] == "websocket.disconnect":
                     return
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
+                await viewer.budget.spend(len(data or b""))  # a flood waits here, its socket unread meanwhile
                 try:
                     screened = viewer.screen(data)
                 except Refused as refused:
@@ -590,9 +606,9 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
                     continue
                 decoded, data = screened
                 if decoded["type"] == "ViewerCameraMessage":
-                    relay.register(data)
                     if viewer.attached:  # the camera is the page's own: viser needs none of it now
                         continue
+                    relay.register(data)  # the first camera of a viewer still on its own connection
                 elif decoded["type"] == DRAG:
                     viewer.drag = None if decoded.get("phase") == "end" else decoded
                 target = relay.up if viewer.attached else up

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import time
 
 import msgspec
@@ -177,18 +176,23 @@ def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
     http.delete(f"/api/sessions/{sid}")
 
 
-def test_a_viewer_over_its_byte_rate_is_closed(live, http):
-    """A flood of drags beyond VIEWER_BYTES_PER_S closes that viewer with 1008 and the reason (reading a flood
-    costs the event loop even if every message were dropped); the session's other viewer keeps going."""
+def test_a_viewer_flood_is_read_at_its_byte_rate(live, http, screened):
+    """1000 drags (about 330 kB) sent at once are read no faster than VIEWER_BYTES_PER_S after the bucket's
+    burst (the socket waits unread meanwhile); the viewer is not closed and the session's other viewer keeps
+    receiving batches all along."""
     sid = new_session(http, horizon=60.0)["id"]
     a, b = _viewer(live, sid), _viewer(live, sid)
     try:
         _attached(live, http, sid, 2)
-        with contextlib.suppress(ConnectionClosed):  # closed while sending, or after
-            _flood(a, 1000)  # about 330 kB
-        assert _closed_code(a) == viser_proxy.TOO_FAST and "bytes per second" in a.close_reason
-        for _ in range(5):
+        sent = sum(len(m) for k in range(1000) for m in drag("/lane0/robot/chassis", (0.0, 0.0, 0.05), (k, 0.0, 0.05)))
+        t0, start = time.monotonic(), screened["messages"]
+        _flood(a, 1000)
+        while screened["messages"] < start + 3000:
             assert isinstance(b.recv(timeout=5), bytes)
+        took = time.monotonic() - t0
+        assert took >= (sent - viser_proxy.VIEWER_BYTES_PER_S) / viser_proxy.VIEWER_BYTES_PER_S * 0.95
+        a.send(camera_message())  # still open
+        assert isinstance(a.recv(timeout=5), bytes)
     finally:
         a.close(), b.close()
         http.delete(f"/api/sessions/{sid}")
