@@ -31,10 +31,12 @@ rate and TCP slows its sender. Closing it would not do: uvicorn keeps reading a 
 frame, until the peer answers the close or ten seconds pass. Every message is then checked as viser itself
 reads it (:func:`viser_reads`): one viser cannot read would close viser's connection (the shared relay's, and
 with it every viewer of the session), so it is dropped, and logged once per viewer with the count of those
-that followed. A viewer's kicks (drag ends that moved) beyond ``KICKS_PER_S`` end at their grab point
-instead, so they kick nothing. A viewer closed for what it sent benches its address: no new viewer of that
-session from it for ``BENCH_S`` seconds (each new viewer costs a replay of the scene; a sender that
-reconnected at once would pay it again and again).
+that followed. Of a drag, only its end reaches viser, and only if it kicks (moved from its grab point) and
+the viewer has not kicked ``KICKS_PER_S`` times per second already (a token bucket): a start or an update
+would cost viser's loop for nothing, and a drag viser never saw start is one it cannot end by itself (at
+the last pointer position, when a viewer leaves mid-drag) with a kick nobody made. A viewer closed for what
+it sent benches its address: no new viewer of that session from it for ``BENCH_S`` seconds (each new viewer
+costs a replay of the scene; a sender that reconnected at once would pay it again and again).
 """
 
 from __future__ import annotations
@@ -206,15 +208,6 @@ def allowed_upstream(data: bytes | str | None, role: str = "control") -> bool:
     return permitted(upstream_message(data), role)
 
 
-def cancel_drag(drag: dict) -> bytes:
-    """The end of a drag at its grab point (a zero drag: no kick), for a viewer that leaves mid-drag.
-
-    Without it viser ends the drag itself when the connection closes, at the last pointer position, and the
-    scene would kick; on the shared relay that would happen whenever its last viewer leaves.
-    """
-    return msgspec.msgpack.encode({**drag, "phase": "end", "end_position": drag.get("start_position")})
-
-
 def _inner(frame: bytes) -> tuple[int, bytes]:
     """A batch's compressed size and its msgpack map, decompressed (the layout: :func:`batch_key`)."""
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
@@ -281,7 +274,6 @@ class Viewer:
         self.attached = False
         self.closed = False
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
-        self.drag: dict | None = None  # its drag under way (the last message): no hand-over until it ends
         self.budget = Bucket(VIEWER_BYTES_PER_S, VIEWER_BYTES_PER_S)  # message bytes
         self.kicks = Bucket(KICKS_PER_S, KICK_BURST)
         self.dropped: dict[str, int] = {}  # why → how many of its messages were dropped (logged once each)
@@ -299,15 +291,15 @@ class Viewer:
         decoded = upstream_message(data)
         if not permitted(decoded, self.role):
             return None
+        if decoded["type"] == DRAG and not is_kick(decoded):  # viser needs only the end that kicks
+            return None
         if decoded["type"] == "ViewerCameraMessage" and self.attached:
             return decoded, data  # goes nowhere (see _proxy): not worth checking as viser would
         why = viser_reads(data)
         if why is not None:
             return self._drop(f"viser cannot read it ({why})")
-        if decoded["type"] == DRAG and is_kick(decoded) and not self.kicks.take():
-            self._drop(f"over {KICKS_PER_S:g} kicks per second: ended at its grab point")
-            zero = cancel_drag(decoded)
-            return msgspec.msgpack.decode(zero), zero
+        if decoded["type"] == DRAG and not self.kicks.take():
+            return self._drop(f"over {KICKS_PER_S:g} kicks per second")
         return decoded, data
 
     def _drop(self, why: str) -> None:
@@ -405,7 +397,7 @@ class Relay:
 
         Tried when the viewer's own connection or the relay receives a batch, whichever comes second.
         """
-        if viewer.attached or viewer.drag is not None or len(viewer.keys) < 2 or viewer.closed:
+        if viewer.attached or len(viewer.keys) < 2 or viewer.closed:
             return False
         if self.task is None or self.task.done():
             return False
@@ -609,8 +601,6 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
                     if viewer.attached:  # the camera is the page's own: viser needs none of it now
                         continue
                     relay.register(data)  # the first camera of a viewer still on its own connection
-                elif decoded["type"] == DRAG:
-                    viewer.drag = None if decoded.get("phase") == "end" else decoded
                 target = relay.up if viewer.attached else up
                 if target is not None:
                     await _send(target, data)
@@ -628,8 +618,6 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
         for t in tasks:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await t
-        if viewer.drag is not None:  # left mid-drag: viser would end the drag at the pointer, i.e. kick
-            await _send(relay.up if viewer.attached and relay.up is not None else up, cancel_drag(viewer.drag))
         await up.close()
         await relay.release()
         await _close(ws, 1000, "")

@@ -137,9 +137,13 @@ def test_a_watchers_drag_does_nothing_an_editors_kicks(token_live, monkeypatch):
     ]
 
 
-def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live):
-    """A drag started and left (the tab closed before the release) ends at its grab point: once viser has
-    dropped the connection nothing was kicked; the next editor's drag is the run's only disturbance."""
+def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live, monkeypatch):
+    """A drag started and left (the tab closed before the release) kicks nothing: viser never saw it start
+    (the proxy passes only a drag's end that kicks), so it has no drag to end when the connection drops; the
+    next editor's drag is the run's only disturbance."""
+    screened = []
+    screen = viser_proxy.Viewer.screen
+    monkeypatch.setattr(viser_proxy.Viewer, "screen", lambda self, data: screened.append(data) or screen(self, data))
     with token_live.client(headers={"Authorization": f"Bearer {CONTROL}"}) as http:
         sid = new_session(http, horizon=30.0)["id"]
         session = token_live.manager.sessions[sid]
@@ -151,8 +155,9 @@ def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live):
             start, update, _ = drag("/lane0/robot/chassis", (0.0, 0.0, 0.05), (3.0, 0.0, 0.05))
             leaver.send(start)
             leaver.send(update)
-            wait(lambda: session.feed.scene.server.scene._active_drag_handles)  # viser holds the drag
-        wait(lambda: not clients())  # viser dropped the connection (and ended the drag)
+            wait(lambda: len(screened) >= 3)  # the proxy has read the start and the update
+            assert not session.feed.scene.server.scene._active_drag_handles  # and viser holds no drag
+        wait(lambda: not clients())  # viser dropped the connection
         with connect(url, subprotocols=[PROTOCOL]) as editor:
             editor.send(camera_message())
             for m in drag("/lane0/robot/chassis", (0.0, 0.0, 0.05), (0.0, 0.1, 0.05)):
