@@ -139,8 +139,12 @@ async def attack_kicks(ctx: dict, seconds: float) -> str:
             stop.set()
             await ws.close()
             await reader
+    took = time.perf_counter() - t0  # longer than the window: a throttled socket is read to its close frame
     landed = len((await http.get(f"/api/sessions/{sid}/export.json")).json()["disturbances"]) - before
-    return f"{sent / seconds:.0f} drag ends/s sent, {landed} kicks landed ({landed / seconds:.1f}/s); closes {closes}"
+    return (
+        f"{sent / seconds:.0f} drag ends/s sent for {seconds:g} s; {landed} kicks landed in {took:.1f} s "
+        f"({landed / took:.1f}/s); closes {closes}"
+    )
 
 
 async def attack_bombs(ctx: dict, seconds: float) -> str:

@@ -134,13 +134,14 @@ def test_a_bomb_closes_only_its_viewer_with_a_clear_code(live, http, message, co
 
 @pytest.fixture
 def screened(monkeypatch):
-    """How many viewer messages the proxy has screened (passed, changed or dropped)."""
-    count = {"messages": 0}
+    """How many viewer messages the proxy has screened (passed or dropped), and how many kicks it passed."""
+    count = {"messages": 0, "kicks": 0}
     screen = viser_proxy.Viewer.screen
 
     def spy(self, data):
         got = screen(self, data)
         count["messages"] += 1
+        count["kicks"] += got is not None and got[0]["type"] == viser_proxy.DRAG
         return got
 
     monkeypatch.setattr(viser_proxy.Viewer, "screen", spy)
@@ -153,9 +154,18 @@ def _flood(ws, n: int) -> None:
             ws.send(m)
 
 
-def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
-    """60 drags sent at once from one editor's viewer (within its byte rate) kick at most the burst plus the
-    rate over the time taken; the rest end at their grab point (kick nothing); no page gets an error."""
+def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened, monkeypatch):
+    """60 drags sent at once from one editor's viewer (within its byte rate): the proxy passes viser at most the
+    burst plus the rate over the time taken, each of them lands as one kick, the rest kick nothing; no page
+    gets an error."""
+    sunk = {"n": 0}
+    sink = Session._kick_from_scene
+
+    def counted(self, kick, lanes):
+        sink(self, kick, lanes)
+        sunk["n"] += 1
+
+    monkeypatch.setattr(Session, "_kick_from_scene", counted)
     sid = new_session(http, horizon=60.0)["id"]
     session = live.manager.sessions[sid]
     with WsClient(f"{live.ws_base}/ws/{sid}") as page:
@@ -166,12 +176,14 @@ def test_a_kick_flood_is_rate_limited_per_viewer(live, http, screened):
             _flood(a, 60)
             wait(lambda: screened["messages"] == 1 + 180)  # its camera, then the drags
             took = time.monotonic() - t0
+            passed = screened["kicks"]
+            wait(lambda: sunk["n"] == passed)  # every kick passed has reached the session
             page.send(type="set", cid="fence", scope="lane", lane=0, path="k1", value=3.5)
-            page.until(of_type("event", cid="fence"))
+            page.until(of_type("event", cid="fence"))  # and its worker has applied them
         finally:
             a.close()
-        kicks = len(session.sim.disturbances)
-        assert 1 <= kicks <= viser_proxy.KICK_BURST + viser_proxy.KICKS_PER_S * took + 1
+        assert viser_proxy.KICK_BURST <= passed <= viser_proxy.KICK_BURST + viser_proxy.KICKS_PER_S * took + 1
+        assert len(session.sim.disturbances) == passed
         assert not [m for m in page.log if m["type"] == "error"]
     http.delete(f"/api/sessions/{sid}")
 
