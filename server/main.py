@@ -12,9 +12,8 @@ from pathlib import Path
 from urllib.parse import quote
 
 from fastapi import FastAPI
-from fastapi.staticfiles import StaticFiles
 
-from .api import ws
+from .api import static, ws
 from .api.boundary import Boundary, allowed_hosts
 from .api.errors import declare_errors, install_handlers
 from .api.routes import disturbances, health, lanes, lessons, pages, presets, runs, schema, sessions, tune
@@ -25,13 +24,15 @@ from .scene import viser_proxy
 from .sessions.manager import SessionManager
 
 
-class NoCacheFiles(StaticFiles):
-    """Static files served with ``Cache-Control: no-cache`` (development: edits show on reload)."""
+class App(FastAPI):
+    """The FastAPI app with :class:`SecurityHeaders` outside Starlette's error middleware.
 
-    def file_response(self, *args, **kwargs):  # noqa: D102
-        response = super().file_response(*args, **kwargs)
-        response.headers["Cache-Control"] = "no-cache"
-        return response
+    Starlette answers an unhandled exception (500) from its outermost middleware, outside every middleware
+    added with ``add_middleware``; wrapping the whole stack gives that answer the headers too.
+    """
+
+    def build_middleware_stack(self):  # noqa: ANN201, D102 - Starlette's ASGI app type
+        return SecurityHeaders(super().build_middleware_stack())
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -61,7 +62,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await asyncio.get_running_loop().run_in_executor(None, app.state.tune.shutdown)
             await manager.shutdown()
 
-    app = FastAPI(
+    app = App(
         title="omr-tuner dashboard",
         version=metadata.version("omr-tuner"),
         lifespan=lifespan,
@@ -77,16 +78,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(viser_proxy.router)
     app.include_router(pages.router)
     web = Path(settings.web_dir)
-    for name, folder in (("uplot", "uplot/dist"), ("swagger-ui", "swagger-ui-dist")):
-        app.mount(f"/vendor/{name}", NoCacheFiles(directory=web / "node_modules" / folder, check_dir=False), name=name)
-    app.mount("/", NoCacheFiles(directory=web, check_dir=False), name="web")
+    index = web / "index.html"
+    page_html = [index.read_text("utf-8") if index.is_file() else "", bytes(pages.api_docs().body).decode()]
+    for path, files in static.mounts(web, page_html):  # only the files the page and /docs load
+        app.mount(path, files, name=path.rsplit("/", 1)[-1] or "web")
     app.add_middleware(
         Boundary,
         allowed=allowed_hosts(settings.host, settings.allowed_hosts),
         max_body=settings.max_message_bytes,
         streamed=[app.url_path_for("import_run"), app.url_path_for("open_result")],  # bounded by their routes
     )
-    app.add_middleware(SecurityHeaders)  # outermost: the boundary's refusals carry the headers too
     declare_errors(app)
     return app
 
