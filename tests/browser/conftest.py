@@ -48,7 +48,8 @@ def start_server(
     """Start uvicorn with the app factory (on a free port by default, ``env`` added to its environment, e.g.
     ``OMR_TOKEN``); return (process, base URL) when ready."""
     port = port or free_port()
-    env = dict(os.environ, OMR_DATA_DIR=str(data_dir), OMR_MAX_SESSIONS="1000", PYTHONUNBUFFERED="1", **(env or {}))
+    base_env = {"OMR_DATA_DIR": str(data_dir), "OMR_MAX_SESSIONS": "1000", "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, **base_env, **(env or {})}  # `env` may override the defaults (OMR_MAX_SESSIONS)
     log = open(log_path, "wb")  # noqa: SIM115 (closed by stop_server)
     proc = subprocess.Popen(
         [

@@ -16,9 +16,9 @@ import { disturbanceText } from "./disturbs.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
-import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
+import { setupTabs, fillPresets, showWatch, waitReady, presetChart, pageMessage } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
-import { createRoleView } from "./ui/role.js";
+import { createRoleView, lockForWatcher } from "./ui/role.js";
 import { createViewTools } from "./ui/view.js";
 import { createStabilityPanel } from "./ui/stability.js";
 import { createExplain } from "./ui/explain.js";
@@ -43,6 +43,7 @@ let replay = null;
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
+const TAB_SESSION = "omr.tab-session";
 const presetWindows = new Map(); // preset name → its default metrics window (after the start transient)
 
 const canControl = () => S.role !== "watch";
@@ -112,7 +113,7 @@ const lanePanel = createLanePanel($("lanes"), {
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
   restart: (j) => send("restart_lane", { lane: j }),
 });
-const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes });
+const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes, mayDiscard });
 const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
 
 function setOverlay(o) {
@@ -143,8 +144,13 @@ const refreshSession = guard("Could not refresh the session", async () => {
 
 const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
 
+let locked = false;
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
+  if (!canControl() && !locked) {
+    locked = true; // the role comes with the link's token: a watcher's page stays one
+    lockForWatcher([$("sidebar"), $("error-gain")]);
+  }
   $("preset").disabled = !canControl();
   $("preset").title = canControl() ? "" : "Watch link: only the teacher loads presets";
   role.show(S.role, sid);
@@ -289,6 +295,7 @@ async function join(id, r = null) {
   socket?.close();
   if (sid && sid !== id) leave(sid);
   sid = id;
+  sessionStorage.setItem(TAB_SESSION, id); // this tab's session: opening "/" again in the tab comes back to it
   replay = r;
   layoutKey = "";
   history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
@@ -297,19 +304,52 @@ async function join(id, r = null) {
 
 const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
 
-/** Create a session (body: {preset} or {config} or {}) and join it. */
+/** The server is full (409 limit on create): say so at the top of the page, with what to do. */
+function full(e, body) {
+  const max = e.allowed?.max ?? limits.max_sessions;
+  Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
+  $("scene-msg").textContent = "no session";
+  pageMessage(`The server is full: it runs at most ${max} sessions at once and all are in use, so this page has none. Close dashboard tabs you no longer use (an idle session also closes by itself after a while), ask the teacher for a watch link, or try again in a minute.`,
+    async () => !!(await openSession(body)));
+}
+
+/** Create a session (body: {preset} or {config} or {}) and join it; true when joined. */
 const openSession = guard("Could not create a session", async (body) => {
   let s;
   try {
     s = await api.createSession(body);
   } catch (e) {
     if (e.code === "unauthorized") return denied(e);
+    if (e.code === "limit" && e.field === "sessions") return full(e, body);
     if (e.code !== "forbidden") throw e;
     notify("warn", "This is a watch link: only the teacher starts sessions. Open the session link you were given (/s/…?token=…) to watch.", { timeout: 0 });
     return;
   }
   performance.mark("omr-session-created");
   await join(s.id);
+  return true;
+});
+
+/** This tab's session (sessionStorage) if the server still has it: reopening "/" in a tab uses no new one. */
+async function tabSession() {
+  const id = sessionStorage.getItem(TAB_SESSION);
+  if (!id) return null;
+  try {
+    return (await api.session(id)).id;
+  } catch {
+    sessionStorage.removeItem(TAB_SESSION);
+    return null;
+  }
+}
+
+/** Resolve once the tab is shown: a tab opened in the background makes its session when first looked at. */
+const shown = () => new Promise((done) => {
+  if (document.visibilityState === "visible") return done();
+  document.addEventListener("visibilitychange", function seen() {
+    if (document.visibilityState !== "visible") return;
+    document.removeEventListener("visibilitychange", seen);
+    done();
+  });
 });
 
 /** A share link (?share=…): the preset's config with the link's difference, as a new session. */
@@ -366,7 +406,11 @@ async function boot() {
       notify("warn", `Session ${m[1].slice(0, 8)}… is not available (${errorText(e)}); starting a new one.`);
     }
   }
-  await newSession(new URLSearchParams(location.search).get("preset") || undefined);
+  const preset = new URLSearchParams(location.search).get("preset") || undefined;
+  const mine = !preset && (await tabSession());
+  if (mine) return join(mine);
+  await shown();
+  await newSession(preset);
 }
 
 for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));

@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { ratioLevel, marginAdvice, growthRate, TERM_HELP, divergedLine, dominantTerm } from "../js/ui/stability.js";
+import { ratioLevel, marginAdvice, growthRate, TERM_HELP, divergedLine, dominantTerm, blamedTerm } from "../js/ui/stability.js";
 import { createState, MARGIN_CAP } from "../js/state.js";
 
 test("ratio levels against the server's warn and limit", () => {
@@ -55,4 +55,15 @@ test("a diverged lane's line: when, and the margin's dominant term (its first wa
   assert.equal(dominantTerm({ alarm_term: null, term: [], max_term: "outer loop" }, undefined), "outer loop");
   assert.equal(dominantTerm({ alarm_term: null, term: [] }, "inner gain"), "inner gain");
   assert.equal(dominantTerm(undefined), null);
+});
+
+test("a diverged lane blames the term the server's reason blames: a ratio over its limit before the margin's", () => {
+  const margin = { alarm_term: "adaptation", term: ["adaptation"] };
+  const ratios = { inner: 8, inner_limit: 2, adaptation: 0.1, adaptation_limit: 1 };
+  assert.equal(blamedTerm(ratios, margin, "adaptation"), "inner gain"); // H = 400: the inner ratio is 8
+  assert.equal(blamedTerm({ ...ratios, inner: 2 }, margin), "inner gain"); // at the limit counts (>=)
+  assert.equal(blamedTerm({ ...ratios, inner: 1, adaptation: 1.5 }, { alarm_term: "F slope" }), "adaptation");
+  assert.equal(blamedTerm({ ...ratios, inner: 1 }, margin), "adaptation"); // both below: the margin's term
+  assert.equal(blamedTerm({ ...ratios, inner: 1 }, { alarm_term: null, term: [] }, "F slope"), "F slope");
+  assert.equal(blamedTerm(undefined, undefined, undefined), null);
 });

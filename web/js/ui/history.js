@@ -6,6 +6,7 @@ import { createHistory } from "../teach/undo.js";
 import { snapshotOf, changesTo, parseSnapshots, addSnapshot } from "../teach/snapshots.js";
 import { shareOf, encodeShare } from "../teach/share.js";
 import { notify } from "./toast.js";
+import { watchOk } from "./role.js";
 
 const SNAP_KEY = "omr.snapshots";
 
@@ -64,7 +65,9 @@ export function createHandout(els, io) {
   const list = h("div", { id: "snap-list", className: "snap-list" });
   const load = () => parseSnapshots(localStorage.getItem(SNAP_KEY));
   function renderSnaps() {
+    const was = laneSel.value; // the lane chosen stays chosen (a snapshot is applied to the lane shown)
     laneSel.replaceChildren(...io.lanes().map((l) => new Option(l.name, l.index)));
+    if ([...laneSel.options].some((o) => o.value === was)) laneSel.value = was;
     const snaps = load();
     list.replaceChildren(...(snaps.length ? snaps.map((s) => {
       const apply = h("button", { className: "small", textContent: "apply to lane", disabled: !io.canControl() });
@@ -74,7 +77,7 @@ export function createHandout(els, io) {
         for (const c of todo) io.send("set", { scope: "lane", lane: j, path: c.path, value: c.value });
         notify("info", todo.length ? `“${s.name}”: ${todo.length} change(s) sent to ${io.lanes()[j]?.name}.` : `${io.lanes()[j]?.name} already has “${s.name}”.`);
       };
-      const del = h("button", { className: "small", textContent: "delete" });
+      const del = watchOk(h("button", { className: "small", textContent: "delete" })); // this browser's own list
       del.onclick = () => {
         localStorage.setItem(SNAP_KEY, JSON.stringify(load().filter((x) => x.name !== s.name)));
         renderSnaps();
@@ -112,10 +115,10 @@ export function createHandout(els, io) {
 
   els.panel.append(
     h("section", { className: "teach-section" }, h("h3", { textContent: "Snapshots of a lane" }),
-      h("div", { className: "teach-row" }, labelled("lane", laneSel), name, save), list),
+      watchOk(h("div", { className: "teach-row" }, labelled("lane", laneSel), name, save)), list),
     h("section", { className: "teach-section" }, h("h3", { textContent: "Share link" }),
       h("p", { className: "teach-note", textContent: "The scenario and every lane's parameters, as their difference from the preset, in the link itself: no server state is needed to open it." }),
-      h("div", { className: "teach-row" }, share), out),
+      watchOk(h("div", { className: "teach-row" }, share)), watchOk(out)),
   );
   sync();
   return { onMessage, render: () => (renderSnaps(), sync()) };

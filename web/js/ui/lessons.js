@@ -4,6 +4,7 @@
 import { h } from "./dom.js";
 import { parseLessonText } from "../teach/markdown.js";
 import { notify, errorText, confirmReset } from "./toast.js";
+import { watchOk } from "./role.js";
 
 const KEY = "omr.lesson";
 
@@ -26,7 +27,7 @@ export function createLessonPanel(el, io) {
   const prev = h("button", { className: "small", textContent: "◀ previous", id: "lesson-prev" });
   const next = h("button", { className: "small", textContent: "next ▶", id: "lesson-next" });
   const problems = h("div", { className: "lesson-problems", id: "lesson-problems" });
-  el.append(h("div", { className: "lesson-nav" }, prev, pick, next), body, problems);
+  el.append(watchOk(h("div", { className: "lesson-nav" }, prev, pick, next)), body, problems); // reading is for everyone
 
   async function load() {
     try {

@@ -92,6 +92,20 @@ export function showWatch(name) {
   box.hidden = false;
 }
 
+/** A problem that leaves the page without a session, said at the top of the page (what happened and what
+ *  to do, as text); `retry` (if given) runs on "Try again" and the message goes when it succeeds. */
+export function pageMessage(text, retry = null) {
+  $("page-msg-text").textContent = text;
+  $("page-msg").hidden = false;
+  const again = $("page-msg-retry");
+  again.hidden = !retry;
+  again.onclick = async () => {
+    again.disabled = true;
+    $("page-msg").hidden = !!(await retry?.().catch(() => false));
+    again.disabled = false;
+  };
+}
+
 /** Poll /api/health until the kernels are compiled (``kernels_warm``), saying so in the status pill. */
 export async function waitReady(api) {
   const pill = document.getElementById("status");

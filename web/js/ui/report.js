@@ -7,6 +7,7 @@ import { chartsCanvas } from "./export.js";
 import { scriptJson, compareRows, COMPARE_KEYS } from "../teach/report.js";
 import { overlayFromRecord } from "./runs.js";
 import { notify, errorText } from "./toast.js";
+import { watchOk } from "./role.js";
 import { fmtNum } from "../format.js";
 import { disturbanceText } from "../disturbs.js";
 
@@ -96,7 +97,7 @@ export function runFromReport(text) {
  *          join:(sid:string, replay:object)=>void, maxBytes:()=>number, canControl:()=>boolean}} io
  */
 export function createReportPanel(el, io) {
-  const make = h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" });
+  const make = watchOk(h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" })); // an export
   make.onclick = async () => {
     make.disabled = true;
     try {

@@ -3,6 +3,47 @@
 
 import { notify, errorText } from "./toast.js";
 
+/** Why a watcher's control is greyed out (its title, first line). */
+export const WATCH_REASON = "Watch link: only the teacher's control link changes the run.";
+const CONTROLS = "input, select, textarea, button";
+
+/** Disable `c` for a watcher and put the reason first in its title, unless it (or a parent) is marked
+ *  data-watch-ok: a view-only control (tabs, export, lesson navigation). */
+function lock(c) {
+  if (c.closest("[data-watch-ok]")) return;
+  if (!c.disabled) c.disabled = true;
+  if (!c.title.startsWith(WATCH_REASON)) c.title = c.title ? `${WATCH_REASON}\n${c.title}` : WATCH_REASON;
+}
+
+/** Mark `el` (and the controls in it) as usable by a watcher: it changes nothing on the server. */
+export function watchOk(el) {
+  el.dataset.watchOk = "";
+  return el;
+}
+
+/**
+ * A watcher's page (its role comes from the link's token and holds for the page's life): every control in
+ * `roots` is disabled with the reason on hover, now and whenever a panel renders or re-enables one.
+ * @param {HTMLElement[]} roots
+ */
+export function lockForWatcher(roots) {
+  const lockIn = (node) => {
+    if (!(node instanceof Element)) return;
+    if (node.matches(CONTROLS)) lock(node);
+    for (const c of node.querySelectorAll(CONTROLS)) lock(c);
+  };
+  const seen = new MutationObserver((records) => {
+    for (const r of records) {
+      if (r.type === "attributes") lockIn(r.target);
+      else r.addedNodes.forEach(lockIn);
+    }
+  });
+  for (const root of roots) {
+    lockIn(root);
+    seen.observe(root, { subtree: true, childList: true, attributes: true, attributeFilter: ["disabled"] });
+  }
+}
+
 const TITLE = {
   control: "You control this session (with a server token: you opened the control link).",
   watch: "Watch link: you see the run live and can export it; only the teacher's control link changes it.",

@@ -4,6 +4,7 @@
 import { notify, errorText } from "./toast.js";
 import { fmtNum } from "../format.js";
 import { replayVerdict } from "../wording.js";
+import { watchOk } from "./role.js";
 
 function h(tag, props = {}, ...kids) {
   const e = Object.assign(document.createElement(tag), props);
@@ -133,7 +134,7 @@ export function createRunsPanel(el, io) {
   }
 
   el.append(
-    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), h("div", { className: "run-export" }, exportJson, exportCsv), replayBox),
+    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), watchOk(h("div", { className: "run-export" }, exportJson, exportCsv)), replayBox),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Import a run file" }), file,
       h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and compares the digest and every recorded section." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),

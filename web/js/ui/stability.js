@@ -60,6 +60,19 @@ export function dominantTerm(m, lastTerm = m?.term?.at(-1)) {
 }
 
 /**
+ * The term a divergence reason blames, by the server's rule (omr_core/engine.py, Engine._divergence_reason): an
+ * explicit-Euler ratio at or over its limit first (the inner loop's, then the adaptation's), else the margin's.
+ * @param {object|undefined} s the lane's stability ratios (inner, inner_limit, adaptation, adaptation_limit)
+ * @param {object|undefined} m the lane's margin summary
+ * @param {string|undefined} lastTerm the dominant term of its latest check
+ */
+export function blamedTerm(s, m, lastTerm) {
+  if (s?.inner >= s?.inner_limit) return "inner gain";
+  if (s?.adaptation >= s?.adaptation_limit) return "adaptation";
+  return dominantTerm(m, lastTerm);
+}
+
+/**
  * The one line shown on a diverged lane: when, and the stability margin's dominant term; the server's full
  * reason goes under it, on demand.
  * @param {number|null|undefined} at the lane's diverged_at [s]
@@ -153,7 +166,7 @@ export function createStabilityPanel(root) {
       r.advice.textContent = marginAdvice(n ? { ...m, level, term: [lastTerm] } : null);
       r.advice.hidden = diverged; // "it may diverge soon": the reason below says what happened and what to do
       r.reason.hidden = !diverged;
-      r.line.textContent = diverged ? divergedLine(l.diverged_at, dominantTerm(m, lastTerm)) : "";
+      r.line.textContent = diverged ? divergedLine(l.diverged_at, blamedTerm(s, m, lastTerm)) : "";
       r.full.textContent = l.reason || "";
     }
   }

@@ -9,6 +9,19 @@ const $ = (id) => document.getElementById(id);
 export const gainFromSlider = (p) => Math.round(10 ** +p);
 export const sliderFromGain = (g) => Math.log10(Math.max(1, g));
 
+const NOT_TYPED = new Set(["checkbox", "radio", "button", "submit", "reset", "file", "color"]);
+
+/** Whether a key pressed in `el` belongs to it (typing in a field or a select, moving a slider with the
+ *  arrows): then the transport leaves it alone. Buttons, checkboxes and the page itself do not keep it. */
+export function typing(el, key) {
+  if (!el || el.isContentEditable) return !!el;
+  const tag = el.tagName;
+  if (tag === "TEXTAREA" || tag === "SELECT") return true;
+  if (tag !== "INPUT") return false;
+  if (el.type === "range") return key !== " ";
+  return !NOT_TYPED.has(el.type);
+}
+
 /**
  * @param {{send:(type:string, fields?:object)=>string, state:()=>object, canControl:()=>boolean,
  *   mayDiscard:(action:string, ok:string)=>Promise<boolean>, dropLater:(t:number)=>Promise<boolean>}} io
@@ -60,14 +73,13 @@ export function createTransport(io) {
     gainTimer = setTimeout(() => io.send("view", { error_gain: g }), 80);
   });
 
+  const isSpace = (e) => e.key === " " || e.code === "Space";
   document.addEventListener("keydown", (e) => {
-    const tag = e.target?.tagName;
-    if (e.ctrlKey || e.metaKey || e.altKey || ["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.target?.isContentEditable) return;
-    if (tag === "BUTTON" && (e.key === " " || e.key === "Enter")) return; // the focused button's own click
+    if (e.ctrlKey || e.metaKey || e.altKey || typing(e.target, e.key)) return;
+    if (isSpace(e)) e.preventDefault(); // whatever has focus: a focused button is not clicked again by Space
     if (!io.canControl()) return;
-    if (e.key === " " || e.code === "Space") {
-      e.preventDefault();
-      toggle();
+    if (isSpace(e)) {
+      if (!e.repeat) toggle();
     } else if (e.key === "r" || e.key === "R") {
       e.preventDefault();
       reset();
@@ -75,6 +87,11 @@ export function createTransport(io) {
       e.preventDefault();
       step();
     }
+  });
+
+  // A button activates on Space's keyup: the keydown's preventDefault above stops it, this is the second lock.
+  document.addEventListener("keyup", (e) => {
+    if (isSpace(e) && !typing(e.target, e.key) && e.target?.tagName === "BUTTON") e.preventDefault();
   });
 
   /** Refresh the readouts from the state (called once per animation frame at most). */

@@ -46,7 +46,8 @@ function paramRow(params, optional) {
 
 /**
  * @param {HTMLElement} el
- * @param {{api:object, sid:()=>string, lanes:()=>object[]}} io
+ * @param {{api:object, sid:()=>string, lanes:()=>object[], mayDiscard:(action:string, ok:string)=>Promise<boolean>}} io
+ *   mayDiscard: the page's rule before a reset (opening a point as a lane restarts the session at t = 0)
  */
 export function createTunePanel(el, io) {
   let options = null;
@@ -227,6 +228,7 @@ export function createTunePanel(el, io) {
     const r = canvas.getBoundingClientRect();
     const index = plot.hit(e.clientX - r.left, e.clientY - r.top);
     if (index === null || !rows.some((row) => row.index === index)) return;
+    if (!(await io.mayDiscard(`Add point ${index} as a lane`, "Add the lane"))) return;
     await io.api.openTuneRow(job.id, index, io.sid());
     notify("ok", `Point ${index} added as a lane (the session restarted).`);
   }));
