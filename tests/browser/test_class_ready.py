@@ -129,11 +129,16 @@ def test_space_pauses_after_a_lesson_button_was_clicked(dashboard, live_server):
 
 
 def test_a_diverged_lane_blames_the_servers_term(dashboard, live_server):
-    """H = 400 on SOFNN-SMC (inner ratio 8 over its limit 2): the server's reason blames the inner loop's ratio,
-    and so does the lane's one line (it read "dominant: adaptation", the margin's term)."""
+    """H = 400 on SOFNN-SMC in the middle of a run (inner ratio 8 over its limit 2): the server's reason blames
+    the inner loop's ratio, and so does the lane's one line (it read "dominant: adaptation", the term of the
+    margin's last check before the change)."""
     sid = sid_of(dashboard)
+    dashboard.click("#btn-play")
+    dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 1.5", timeout=30_000)
+    dashboard.click("#btn-play")  # pause: the margin has checked the lane a few times by now
+    dashboard.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
     call(live_server, "PATCH", f"/api/sessions/{sid}/params", {"scope": "lane", "lane": 1, "path": "H", "value": 400})
-    call(live_server, "POST", f"/api/sessions/{sid}/transport", {"command": "run_to_end"})
+    dashboard.click("#btn-play")
     line = dashboard.locator("#stability .margin-row[data-lane='1'] .diverged-line")
     line.wait_for(state="visible", timeout=60_000)
     reason = call(live_server, "GET", f"/api/sessions/{sid}")["lanes"][1]["reason"]
