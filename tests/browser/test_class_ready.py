@@ -3,6 +3,8 @@ the transport keys, and the term a diverged lane blames."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from .conftest import (
@@ -17,6 +19,7 @@ from .conftest import (
     wait_dashboard,
 )
 from .test_dashboard import call, open_with
+from .test_lecture import run_until
 
 pytestmark = pytest.mark.browser
 
@@ -144,3 +147,100 @@ def test_a_diverged_lane_blames_the_servers_term(dashboard, live_server):
     reason = call(live_server, "GET", f"/api/sessions/{sid}")["lanes"][1]["reason"]
     assert "the inner-loop ratio" in reason and "lower H or dt" in reason, reason
     assert line.inner_text().endswith("dominant: inner gain"), line.inner_text()
+
+
+CHART_VIEWS = [(tab, None) for tab in ("errors", "rules", "forces", "torques", "membership", "margin")] + [
+    ("explain", view) for view in ("lyapunov", "phase", "preview", "alg1")
+]
+# The plot boxes (uPlot's .u-over) of the chart shown, [width, height] each, unless the chart area is folded.
+SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
+  requestAnimationFrame(() => done(document.body.dataset.folded === '1' ? 'folded'
+    : [...document.querySelectorAll('#charts .chart-pane.active .u-over')].filter((e) => e.offsetParent !== null)
+        .map((e) => { const r = e.getBoundingClientRect(); return [Math.round(r.width), Math.round(r.height)]; }))))))"""
+
+
+def show(pg, tab: str, view: str | None) -> None:
+    pg.click(f"#charts-card [data-tab='{tab}']")
+    if view:
+        pg.click(f".explain-views [data-view='{view}']")
+
+
+@pytest.mark.parametrize("size", [(1366, 768, 1), (1093, 614, 1.25)], ids=["1366", "125%"])
+def test_every_chart_is_readable_or_folds_into_presenter_mode(browser, live_server, size):
+    """Every chart tab (and every Explain view) draws each plot at least 120 px high, or says on the chart that it
+    is too small and offers presenter mode, where it is drawn at least 120 px high (at 125 % zoom the e_x plots
+    were 28×75 px, the Lyapunov plot 326×5; at 1366 the top Lyapunov plot 519×6)."""
+    w, h, dpr = size
+    ctx, pg = recorded_page(browser, live_server, w, h, device_scale_factor=dpr)
+    try:
+        pg.goto(live_server + "/?preset=fig15_line_preview")  # a plan: the Preview steps view has one to draw
+        wait_dashboard(pg)
+        run_until(pg, 2)
+        seen = {}
+        for tab, view in CHART_VIEWS:
+            show(pg, tab, view)
+            plots = pg.evaluate(SHOWN_PLOTS)
+            seen[view or tab] = plots
+            if plots == "folded":
+                assert pg.locator("#chart-fold").is_visible()
+                assert "too small to read" in pg.inner_text("#chart-fold").lower()
+            else:
+                assert plots and all(ph >= 120 for _, ph in plots), (view or tab, plots)
+        ARTIFACTS.mkdir(exist_ok=True)
+        show(pg, "errors", None)
+        pg.screenshot(path=str(ARTIFACTS / f"class-ready-charts-{w}.png"))
+        folded = [(tab, view) for tab, view in CHART_VIEWS if seen[view or tab] == "folded"]
+        if folded:
+            show(pg, *folded[0])
+            pg.click("#chart-fold button")  # into presenter mode: every chart unfolds, readable
+            pg.wait_for_function("() => document.body.classList.contains('presenter')")
+            for tab, view in CHART_VIEWS:
+                show(pg, tab, view)
+                plots = pg.evaluate(SHOWN_PLOTS)
+                assert plots != "folded" and all(ph >= 120 for _, ph in plots), (view or tab, plots)
+            show(pg, "errors", None)
+            pg.screenshot(path=str(ARTIFACTS / f"class-ready-charts-presenter-{w}.png"))
+        assert pg.omr_log.console_errors == []
+    finally:
+        ctx.close()
+
+
+def test_esc_clears_a_measurement_before_it_leaves_presenter_mode(dashboard):
+    """One Esc, one thing: the first clears the measurement between two clicks, the second leaves presenter mode."""
+    run_until(dashboard, 1)
+    dashboard.click("#btn-presenter")
+    dashboard.wait_for_function("() => document.body.classList.contains('presenter')")
+    dashboard.wait_for_function("() => document.body.dataset.folded !== '1'")
+    box = dashboard.locator("#chart-errors .u-over").first.bounding_box()
+    y = box["y"] + box["height"] / 2
+    dashboard.mouse.click(box["x"] + box["width"] * 0.2, y)
+    dashboard.mouse.click(box["x"] + box["width"] * 0.7, y)
+    measured = "() => !!document.querySelector('#chart-errors .uplot').dataset.measure"
+    dashboard.wait_for_function(measured)
+    dashboard.keyboard.press("Escape")
+    dashboard.wait_for_function(f"() => !({measured[6:]})")
+    assert dashboard.evaluate("document.body.classList.contains('presenter')")
+    dashboard.keyboard.press("Escape")
+    dashboard.wait_for_function("() => !document.body.classList.contains('presenter')")
+
+
+AXE = Path(__file__).resolve().parents[2] / "web" / "node_modules" / "axe-core" / "axe.min.js"
+# The critical and serious violations axe-core finds on the page as shown: [rule, impact, first targets].
+AXE_RUN = """() => axe.run(document, { resultTypes: ['violations'] }).then((r) => r.violations
+  .filter((v) => v.impact === 'critical' || v.impact === 'serious')
+  .map((v) => [v.id, v.impact, v.nodes.slice(0, 3).map((n) => n.target.join(' '))]))"""
+
+
+def test_axe_finds_no_critical_or_serious_violation(dashboard):
+    """axe-core 4.14.1 (web/node_modules, from npm) on the home page and on every side-panel tab: no critical and
+    no serious violation (there were tablist children, #D55E00 text at 3.86:1, an unfocusable scrolling metrics
+    area, and on Tune unlabelled inputs and unnamed selects)."""
+    assert AXE.exists(), "axe-core is missing: run `npm ci` in web/"
+    dashboard.evaluate(AXE.read_text())  # evaluated by the driver: the page's CSP does not apply
+    assert dashboard.evaluate("axe.version") == "4.14.1"
+    dashboard.wait_for_selector("#tune-start", state="attached")
+    found = {}
+    for tab in ("params", "lanes", "disturb", "runs", "tune", "log", "lessons"):
+        dashboard.click(f"#sidebar [data-tab='{tab}']")
+        found[tab] = dashboard.evaluate(AXE_RUN)
+    assert found == {tab: [] for tab in found}, found

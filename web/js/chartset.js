@@ -184,9 +184,9 @@ export function createChartSet(ctx, view) {
     for (const l of lanes.filter((x) => !x.hidden)) {
       const s = document.createElement("span");
       s.className = "lg-lane";
-      s.style.color = l.colour;
+      s.style.setProperty("--lane", l.colour); // a swatch (app.css): the name stays in the ink colour, readable
       s.title = l.name; // a long name is cut with an ellipsis: every lane keeps a place in the legend
-      s.textContent = `━ ${l.name}`;
+      s.textContent = l.name;
       el.append(s);
     }
     const pd = document.createElement("span");

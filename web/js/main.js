@@ -19,6 +19,7 @@ import { createConnectionStatus, createMessageFeedback } from "./ui/connection.j
 import { setupTabs, fillPresets, showWatch, waitReady, presetChart, pageMessage } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
 import { createRoleView, lockForWatcher } from "./ui/role.js";
+import { createFold } from "./ui/fold.js";
 import { createViewTools } from "./ui/view.js";
 import { createStabilityPanel } from "./ui/stability.js";
 import { createExplain } from "./ui/explain.js";
@@ -65,7 +66,8 @@ async function mayDiscard(action, ok) {
 }
 
 let explain = null;
-const tabs = setupTabs(() => (charts.resize(), explain?.resize()), (name) => (charts.invalidate(name), explain?.shown()));
+const fold = createFold($("charts"), $("chart-fold"), { present: () => $("btn-presenter").click() });
+const tabs = setupTabs(() => (charts.resize(), explain?.resize(), fold.schedule(true)), (name) => (charts.invalidate(name), explain?.shown(), fold.schedule(true)));
 const viewOpts = {};
 const ctx = { ...chartContext(S, () => overlay, viewOpts), label: (e) => paramLabel(e) }; // markers: the panel's labels
 const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
@@ -160,6 +162,7 @@ function onLayout() {
     const sel = $("mf-lane");
     sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
     charts.build(S.lanes);
+    fold.schedule(true);
     params?.build();
     explain.build();
     handout?.render();

@@ -10,6 +10,19 @@ import { measureText } from "../chartview.js";
 
 const CLICK_PX = 4;
 
+// Esc clears the measurements shown, wherever the focus is (a click on a plot does not focus it), and does only
+// that: presenter mode (view.js, a later listener) is left by the next Esc. Capture: before any other listener.
+const measured = new Map(); // uPlot → its view, while it shows a measurement
+document.addEventListener("keydown", (e) => {
+  if (e.key !== "Escape" || !measured.size) return;
+  e.preventDefault();
+  for (const [u, view] of measured) {
+    view.pts = [];
+    u.redraw(false);
+  }
+  measured.clear();
+}, true);
+
 /**
  * @param {object} ctx chart context: zoom {x}, zoomChanged(), theme()
  * @param {{y:(number[]|null), pts:object[]}} view this chart's y zoom and measured points
@@ -64,7 +77,11 @@ export function interactPlugin(ctx, view, what) {
 
   function draw(u) {
     u.root.dataset.xRange = `${u.scales.x.min},${u.scales.x.max}`; // read by the browser tests
-    if (!view.pts.length) return;
+    if (!view.pts.length) {
+      u.root.dataset.measure = "";
+      measured.delete(u);
+      return;
+    }
     const c = u.ctx;
     const th = ctx.theme();
     const r = dpr();
@@ -101,6 +118,7 @@ export function interactPlugin(ctx, view, what) {
     }
     c.restore();
     u.root.dataset.measure = xy.length === 2 ? measureText(view.pts[0], view.pts[1], what.name, what.unit) : "";
+    measured.set(u, view);
   }
 
   function init(u) {
@@ -130,14 +148,7 @@ export function interactPlugin(ctx, view, what) {
       measure(u, e);
     });
     over.addEventListener("dblclick", () => ctx.resetZoom());
-    over.tabIndex = -1;
-    over.addEventListener("keydown", (e) => {
-      if (e.key === "Escape") {
-        view.pts = [];
-        u.redraw(false);
-      }
-    });
   }
 
-  return { hooks: { init: [init], setSelect: [(u) => zoomTo(u, u.select)], draw: [draw] } };
+  return { hooks: { init: [init], setSelect: [(u) => zoomTo(u, u.select)], draw: [draw], destroy: [(u) => measured.delete(u)] } };
 }

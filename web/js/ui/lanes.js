@@ -70,7 +70,7 @@ export function createLanePanel(el, io) {
       const colour = h("select", { disabled: !ctl, title: "Lane colour (colour-blind-safe palette)" },
         ...PALETTE.map((c, k) => h("option", { value: c, textContent: `■ ${NAMES[k]}`, selected: c.toLowerCase() === String(l.colour).toLowerCase() })));
       if (!PALETTE.some((c) => c.toLowerCase() === String(l.colour).toLowerCase())) colour.prepend(h("option", { value: l.colour, textContent: `■ ${l.colour}`, selected: true }));
-      colour.style.color = l.colour;
+      colour.style.borderLeft = `8px solid ${l.colour}`; // the text stays in the ink colour, readable
       colour.setAttribute("aria-label", `Colour of ${l.name}`);
       colour.onchange = () => io.patch(l.index, { colour: colour.value });
       const kind = h("select", { disabled: !ctl, title: "Controller of this lane (changes live)" },

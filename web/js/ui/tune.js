@@ -40,6 +40,8 @@ function paramRow(params, optional) {
   };
   name.onchange = fill;
   for (const el of [low, high, steps]) el.addEventListener("keydown", (e) => e.stopPropagation());
+  const axis = optional ? "2nd parameter" : "parameter";
+  for (const [input, what] of [[name, axis], [low, `${axis}: low`], [high, `${axis}: high`], [steps, `${axis}: steps`]]) input.setAttribute("aria-label", what);
   const el = h("div", { className: "tune-param" }, name, low, high, steps, h("label", { className: "inline", title: "log steps" }, log, "log"));
   return { el, steps, low, high, log, fill, name, read: () => ({ name: name.value, low: low.value, high: high.value, steps: steps.value, log: log.checked }) };
 }

@@ -8,6 +8,8 @@ const live = new Set();
 export default function Tracked(opts, data, target) {
   const u = new uPlot(opts, data, target);
   live.add(u);
+  const legend = u.root.querySelector(".u-legend"); // it scrolls with many lanes: reachable by keyboard
+  if (legend) Object.assign(legend, { tabIndex: 0, title: "Legend (scrolls with many lanes)" });
   const destroy = u.destroy;
   u.destroy = () => {
     live.delete(u);

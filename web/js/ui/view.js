@@ -33,7 +33,7 @@ export function createViewTools(io) {
   presenter.addEventListener("click", () => setPresenter(!document.body.classList.contains("presenter")));
   document.addEventListener("keydown", (e) => {
     const tag = e.target?.tagName;
-    if (e.ctrlKey || e.metaKey || e.altKey || ["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.target?.isContentEditable) return;
+    if (e.defaultPrevented || e.ctrlKey || e.metaKey || e.altKey || ["INPUT", "SELECT", "TEXTAREA"].includes(tag) || e.target?.isContentEditable) return;
     if (e.key === "p" || e.key === "P") setPresenter(!document.body.classList.contains("presenter"));
     else if (e.key === "Escape" && document.body.classList.contains("presenter")) setPresenter(false);
   });
