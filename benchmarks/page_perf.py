@@ -10,8 +10,13 @@ Prints:
   ``setData`` calls, the ``chart-batch`` measures of ``web/js/chartset.js``), bar ≤ 8 ms; the scene's
   frame rate (``requestAnimationFrame`` inside the viser iframe), bar ≥ 15 fps.
 
-Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15]``. Without ``--url``
-a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
+With ``--lag``, instead: the lag of the displayed time (the page's ``body[data-t]`` against the server's ``t``,
+read right after each other every 0.25 s) while 2 lanes play at 4x on a busy machine (``--hogs`` CPU-bound
+processes beside it, each ended after the run), with the 3D viewer and with its iframe blocked; bar: median and
+95th percentile <= 0.5 s with the viewer. The page's and the viewer's frame rates go beside it.
+
+Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15] [--lag [--hogs 2]]``.
+Without ``--url`` a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
+import sys
 import time
 import urllib.request
 
@@ -64,12 +71,86 @@ def first_frame_ms(page, url: str) -> float:
     return page.evaluate("performance.getEntriesByName('first-frame-drawn')[0].startTime")
 
 
+PAGE_FPS = """() => new Promise((done) => { const t0 = performance.now(); let n = 0;
+  const tick = () => { n += 1; if (performance.now() - t0 < 2000) requestAnimationFrame(tick);
+    else done((n * 1000) / (performance.now() - t0)); }; requestAnimationFrame(tick); })"""
+
+
+def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool) -> dict:
+    """Play ``preset`` (its horizon long enough to play through) at 4x in a fresh page and sample server t −
+    displayed t for ``seconds`` (after 4 s)."""
+    config = request(f"{base}/api/presets/{preset}")["config"]
+    config["scenario"]["horizon"] = 4 * (seconds + 15)
+    sid = request(f"{base}/api/sessions", {"config": config})["id"]
+    ctx = browser.new_context(viewport={"width": 1366, "height": 768})
+    ctx.add_init_script(INIT)
+    page = ctx.new_page()
+    if not viewer:
+        page.route("**/viewer/**", lambda route: route.abort())
+    page.goto(f"{base}/s/{sid}")
+    page.wait_for_selector("#conn[data-level='ok']", timeout=60_000)
+    if viewer:
+        page.wait_for_function(
+            "() => { const f = document.getElementById('scene').contentWindow;"
+            " return f && f.__viserMutable && Object.keys(f.__viserMutable.nodeRefFromName || {}).length > 3; }",
+            timeout=60_000,
+        )
+    request(f"{base}/api/sessions/{sid}/transport", {"command": "speed", "speed": 4.0})
+    request(f"{base}/api/sessions/{sid}/transport", {"command": "play"})
+    page.wait_for_timeout(4000)  # the viewer adapts its render scale, the charts fill
+    lags, fps = [], []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        t_server = request(f"{base}/api/sessions/{sid}")["t"]
+        lags.append(t_server - float(page.evaluate("Number(document.body.dataset.t || 0)")))
+        if len(lags) % 8 == 0:
+            fps.append(page.evaluate(PAGE_FPS))
+        time.sleep(0.25)
+    scene = next((f for f in page.frames if "/viewer/" in f.url), None) if viewer else None
+    rafs = scene.evaluate("window.__perf.rafs.slice(-200)") if scene else []
+    scene_fps = (len(rafs) - 1) / ((rafs[-1] - rafs[0]) / 1000) if len(rafs) > 1 else float("nan")
+    request(f"{base}/api/sessions/{sid}", method="DELETE")
+    ctx.close()
+    return {"lags": lags, "page_fps": statistics.median(fps) if fps else float("nan"), "scene_fps": scene_fps}
+
+
+def lag_main(base: str, args) -> None:
+    """The --lag figures: two runs each with the viewer and with it blocked, alternating, hogs running."""
+    from playwright.sync_api import sync_playwright
+
+    hog = "import time\nend = time.time() + {s}\nwhile time.time() < end: pass".format(s=8 * (args.seconds + 20))
+    hogs = [subprocess.Popen([sys.executable, "-c", hog]) for _ in range(args.hogs)]
+    runs = {True: [], False: []}
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            for viewer in (True, False, True, False):
+                runs[viewer].append(display_lag(browser, base, args.preset, args.seconds, viewer))
+            browser.close()
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    print(f"displayed-time lag at 4x (headless Chromium, software WebGL, 1366x768, {args.hogs} CPU hogs beside it)")
+    for viewer, label in ((True, "with the 3D viewer"), (False, "viewer blocked    ")):
+        for r in runs[viewer]:
+            lags = r["lags"]
+            print(
+                f"  {label}: lag median {statistics.median(lags):.3f} s, p95 {percentile(lags, 95):.3f} s,"
+                f" max {max(lags):.3f} s over {len(lags)} samples; page {r['page_fps']:.0f} fps,"
+                f" viewer {r['scene_fps']:.1f} fps   (bar: median and p95 <= 0.5 s)"
+            )
+    print(f"  machine load average (1 min) at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--url", default=None, help="use a running server instead of starting one")
     ap.add_argument("--seconds", type=float, default=15.0, help="measurement window while streaming")
     ap.add_argument("--preset", default="fig8_figure_eight", help="a preset with 2 lanes")
     ap.add_argument("--scene-rate", type=float, default=None, help="OMR_SCENE_RATE of the started server [Hz]")
+    ap.add_argument("--lag", action="store_true", help="measure the displayed-time lag at 4x instead")
+    ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside --lag")
     args = ap.parse_args()
     server = None
     base = args.url
@@ -77,6 +158,13 @@ def main() -> None:
         server = ServerProcess(**({"OMR_SCENE_RATE": str(args.scene_rate)} if args.scene_rate else {}))
         server.wait_ready()
         base = server.base
+    if args.lag:
+        try:
+            lag_main(base, args)
+        finally:
+            if server is not None:
+                server.stop()
+        return
     from playwright.sync_api import sync_playwright
 
     try:

@@ -244,3 +244,73 @@ def test_axe_finds_no_critical_or_serious_violation(dashboard):
         dashboard.click(f"#sidebar [data-tab='{tab}']")
         found[tab] = dashboard.evaluate(AXE_RUN)
     assert found == {tab: [] for tab in found}, found
+
+
+def test_lanes_tab_shows_no_null_and_takes_forty_emoji(dashboard, live_server):
+    """A healthy lane's row has no literal "null"; a lane name of 40 emoji (the schema's 40 characters) is kept
+    whole (the field's maxLength counted UTF-16 units and cut it at 39)."""
+    dashboard.click("#sidebar [data-tab='lanes']")
+    dashboard.wait_for_selector("#lanes .lane-row")
+    assert "null" not in dashboard.inner_text("#lanes")
+    box = dashboard.locator("#lanes .lane-row[data-lane='1'] input[type=text]")
+    box.fill("🤖" * 41)
+    assert len(box.input_value()) == 40
+    box.press("Enter")
+    dashboard.wait_for_function(
+        "() => [...document.querySelector(\"#lanes .lane-row[data-lane='1'] input\").value].length === 40"
+        " && document.activeElement.tagName !== 'INPUT'"
+    )
+    name = ""
+    for _ in range(100):  # the rename is a REST call: wait on the server's state
+        name = call(live_server, "GET", f"/api/sessions/{sid_of(dashboard)}")["lanes"][1]["name"]
+        if name == "🤖" * 40:
+            break
+        dashboard.wait_for_timeout(100)
+    assert name == "🤖" * 40
+
+
+def test_the_snapshot_lane_stays_chosen(dashboard):
+    """Saving a snapshot of lane 1 keeps lane 1 chosen (it went back to lane 0, so a SOFNN-SMC snapshot was
+    applied to SMC)."""
+    dashboard.click("#sidebar [data-tab='runs']")
+    dashboard.select_option("#snap-lane", "1")
+    dashboard.fill("#snap-name", "mine")
+    dashboard.click("#snap-save")
+    dashboard.wait_for_selector("#snap-list .snap-item")
+    assert dashboard.input_value("#snap-lane") == "1"
+
+
+def test_a_viewer_that_fails_to_load_says_so_once(page, live_server):
+    """With the viewer's page refused, the scene says it could not be loaded and the page logs no error (it threw
+    a requestAnimationFrame error every 3 s)."""
+    page.route("**/viewer/**", lambda route: route.abort())
+    page.goto(live_server + "/")
+    wait_dashboard(page)
+    page.wait_for_function("() => document.getElementById('scene-msg').textContent.includes('could not be loaded')")
+    page.wait_for_timeout(7000)  # an absence: two of the render-scale probe's 3 s rounds
+    assert page.omr_log.console_errors == []
+
+
+def test_the_3d_scene_is_dark_in_the_dark_theme(browser, live_server):
+    """In the system's dark theme the viewer is asked for viser's dark mode: the scene is dark, not white."""
+    import io
+
+    from PIL import Image, ImageStat
+
+    ctx, pg = recorded_page(browser, live_server, color_scheme="dark")
+    try:
+        pg.goto(live_server + "/")
+        wait_dashboard(pg)
+        pg.wait_for_function(
+            """() => { const w = document.getElementById('scene').contentWindow;
+              return w && w.__viserMutable && Object.keys(w.__viserMutable.nodeRefFromName || {}).length > 3; }""",
+            timeout=90_000,
+        )
+        assert "darkMode" in pg.get_attribute("#scene", "src")
+        pg.wait_for_timeout(1000)  # a frame drawn in the scheme (the viewer renders on demand)
+        shot = Image.open(io.BytesIO(pg.locator("#scene").screenshot())).convert("L")
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / "class-ready-dark-1366.png"))
+        assert ImageStat.Stat(shot).median[0] < 100, ImageStat.Stat(shot).median
+    finally:
+        ctx.close()

@@ -84,3 +84,26 @@ export function measureText(a, b, name, unit) {
   const u = unit ? ` ${unit}` : "";
   return `Δt = ${fmtCompact(b.t - a.t, 4)} s · Δ${name} = ${fmtCompact(b.v - a.v)}${u}`;
 }
+
+const MIN_TICK_PX = 18; // [CSS px] the least gap between two labelled y ticks: a label's height
+
+/** uPlot axis filter: ticks closer than MIN_TICK_PX to the last one kept are left out (symmetric-log splits
+ *  bunch up around the linear band, where their labels piled on each other). */
+export function spreadTicks(u, splits, axisIdx) {
+  let last = -Infinity;
+  return splits.map((v) => {
+    const p = u.valToPos(v, u.axes[axisIdx].scale ?? "y");
+    if (Math.abs(p - last) < MIN_TICK_PX) return null;
+    last = p;
+    return v;
+  });
+}
+
+/** Where marker labels go: each on the first of ROWS rows with room for it, else none (the line still shows). */
+export const ROWS = 3;
+export function labelRow(rows, x, w, gap) {
+  let r = rows.findIndex((right) => right + gap <= x);
+  if (r < 0 && rows.length < ROWS) r = rows.push(-Infinity) - 1;
+  if (r >= 0) rows[r] = x + w;
+  return r;
+}

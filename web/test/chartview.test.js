@@ -59,3 +59,21 @@ test("a restarted lane's line stops where it diverged and starts again where it 
   assert.deepEqual(downSpans({ status: "diverged", diverged_at: 4.5, down: [[1, 4]] }), [[1, 4], [4.5, Infinity]]);
   assert.deepEqual(downSpans({ status: "running" }), []);
 });
+
+test("marker labels take the first row with room, up to three rows, else none", async () => {
+  const { labelRow, ROWS } = await import("../js/chartview.js");
+  const rows = [];
+  assert.equal(labelRow(rows, 0, 50, 6), 0);
+  assert.equal(labelRow(rows, 20, 50, 6), 1); // overlaps the first: the next row
+  assert.equal(labelRow(rows, 30, 50, 6), 2);
+  assert.equal(labelRow(rows, 40, 50, 6), -1); // no room on any of the ROWS rows: no label
+  assert.equal(rows.length, ROWS);
+  assert.equal(labelRow(rows, 56, 10, 6), 0); // past the first label and its gap: row 0 again
+});
+
+test("symmetric-log ticks closer than a label's height are left unlabelled", async () => {
+  const { spreadTicks } = await import("../js/chartview.js");
+  const pos = { 1e-3: 10, 1e-4: 20, 1e-6: 50, 0: 60, [-1e-6]: 70, [-1e-3]: 110 };
+  const u = { axes: [{}, { scale: "y" }], valToPos: (v) => pos[v] };
+  assert.deepEqual(spreadTicks(u, [1e-3, 1e-4, 1e-6, 0, -1e-6, -1e-3], 1), [1e-3, null, 1e-6, null, -1e-6, -1e-3]); // 70 is 20 px past the last kept, 50
+});

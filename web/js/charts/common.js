@@ -3,7 +3,7 @@
 // overlay alignment.
 
 import { interactPlugin } from "./interact.js";
-import { extentFrom, paddedRange, LOG_LINTHRESH } from "../chartview.js";
+import { extentFrom, paddedRange, LOG_LINTHRESH, spreadTicks, labelRow } from "../chartview.js";
 
 export const SYNC_KEY = "t";
 export const FONT = '14px system-ui, "DejaVu Sans", sans-serif';
@@ -57,6 +57,7 @@ export function markersPlugin(ctx) {
           c.setLineDash([5 * devicePixelRatio, 4 * devicePixelRatio]);
           c.font = `${14 * devicePixelRatio}px system-ui, sans-serif`;
           c.textBaseline = "top";
+          const rows = []; // the right end of the last label on each row [canvas px]
           for (const e of events) {
             if (!(e.t >= x0 && e.t <= x1)) continue;
             const x = Math.round(u.valToPos(e.t, "x", true));
@@ -70,7 +71,11 @@ export function markersPlugin(ctx) {
             c.stroke();
             c.fillStyle = col;
             const label = ctx.label?.(e) ?? e.path;
-            c.fillText(label, Math.min(x + 3, left + width - 40 * devicePixelRatio), top + 2);
+            const w = c.measureText(label).width;
+            const lx = Math.max(left, Math.min(x + 3, left + width - w));
+            const row = labelRow(rows, lx, w, 6 * devicePixelRatio);
+            if (row < 0) continue; // no room: the line alone (its change is in the log)
+            c.fillText(label, lx, top + 2 + row * 17 * devicePixelRatio);
             drawn.push(label);
           }
           c.restore();
@@ -142,7 +147,7 @@ export function newView() {
 export function timeOpts({ title, unit, name, width, height, series, ctx, view = newView(), yRange = null, legend = true, log = false, intY = false, xAxis = true }) {
   const y = { range: yRangeOf(ctx, view, { log, fixed: yRange }) };
   if (log) Object.assign(y, { distr: 4, log: 10, asinh: LOG_LINTHRESH });
-  const yAxis = axis({ size: 72, space: 30, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick) });
+  const yAxis = axis({ size: 72, space: 30, label: unit, labelSize: 18, values: (u, v) => v.map(fmtTick), ...(log ? { filter: spreadTicks } : {}) });
   if (intY) Object.assign(yAxis, { incrs: [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000], values: (u, v) => v.map((x) => String(Math.round(x))) });
   return {
     title,

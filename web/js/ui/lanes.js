@@ -3,7 +3,7 @@
 // Adding, cloning and removing reset the session: the page says so and asks first.
 
 import { confirmReset } from "./toast.js";
-import { divergedLine, dominantTerm } from "./stability.js";
+import { divergedLine, blamedTerm } from "./stability.js";
 
 export const PALETTE = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000"];
 const NAMES = ["blue", "vermillion", "green", "purple", "orange", "sky blue", "yellow", "black"];
@@ -21,6 +21,18 @@ function h(tag, props = {}, ...kids) {
  *          patch:(j:number, body:object)=>Promise, add:(body:object)=>Promise, remove:(j:number)=>Promise,
  *          set:(j:number, path:string, value:any)=>void, restart:(j:number)=>void}} io
  */
+const NAME_MAX = 40; // LaneConfig.name's max_length, in characters (code points, as the server counts them)
+
+/** A name field that holds NAME_MAX characters: maxLength counts UTF-16 units, so it cut "🤖…" names at 39. */
+function nameField(props) {
+  const input = h("input", { type: "text", ...props });
+  input.addEventListener("input", () => {
+    const chars = [...input.value];
+    if (chars.length > NAME_MAX) input.value = chars.slice(0, NAME_MAX).join("");
+  });
+  return input;
+}
+
 export function createLanePanel(el, io) {
   let statusKey = "";
 
@@ -55,7 +67,7 @@ export function createLanePanel(el, io) {
       const row = h("div", { className: `lane-row${l.hidden ? " hidden-lane" : ""}` });
       row.style.setProperty("--lane", l.colour);
       row.dataset.lane = l.index;
-      const name = h("input", { type: "text", value: l.name, maxLength: 40, disabled: !ctl, title: "Rename (Enter)" });
+      const name = nameField({ value: l.name, disabled: !ctl, title: "Rename (Enter)" });
       name.setAttribute("aria-label", `Name of lane ${l.index + 1}`);
       const rename = () => {
         const v = name.value.trim();
@@ -92,16 +104,16 @@ export function createLanePanel(el, io) {
       const status = l.status && l.status !== "ready" ? ` · ${l.status}` : "";
       const diverged = l.status === "diverged" && l.reason;
       const meta = h("div", { className: `meta${l.status === "diverged" ? " bad" : ""}`, textContent: `${lc.preview ? "preview on" : "preview off"}${diverged ? "" : status}${l.reason && !diverged ? ` — ${l.reason}` : ""}` });
-      if (diverged) meta.append(h("details", { className: "reason" }, h("summary", { className: "diverged-line", textContent: divergedLine(l.diverged_at, dominantTerm(l.margin)) }), h("p", { className: "reason-text", textContent: l.reason })));
+      if (diverged) meta.append(h("details", { className: "reason" }, h("summary", { className: "diverged-line", textContent: divergedLine(l.diverged_at, blamedTerm(l.stability, l.margin)) }), h("p", { className: "reason-text", textContent: l.reason })));
       const again = l.status === "diverged" ? h("button", { className: "small restart-lane", textContent: "restart", disabled: !ctl, title: `Restart ${l.name} from its start state at the current time, with its current settings (the other lanes go on)` }) : null;
       if (again) again.onclick = () => io.restart(l.index);
-      row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, again, meta);
+      row.append(h("span", { className: "swatch" }), name, kind, colour, hide, clone, rm, ...(again ? [again] : []), meta); // no "null"
       el.append(row);
     }
     const ctrl = h("select", {}, h("option", { value: "sofnn_smc", textContent: "SOFNN-SMC" }), h("option", { value: "smc", textContent: "SMC" }));
     ctrl.setAttribute("aria-label", "Controller of the new lane");
     const prev = h("input", { type: "checkbox" });
-    const nm = h("input", { type: "text", placeholder: "name", maxLength: 40 });
+    const nm = nameField({ placeholder: "name" });
     nm.setAttribute("aria-label", "Name of the new lane");
     nm.addEventListener("keydown", (e) => e.stopPropagation());
     const add = h("button", { className: "primary", textContent: "Add lane", disabled: !ctl || lanes.length >= io.maxLanes() });

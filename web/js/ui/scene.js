@@ -8,6 +8,62 @@ const $ = (id) => document.getElementById(id);
 export const SCALES = [1, 1.25, 1.5, 2, 2.5];
 const LOW_FPS = 18;
 const HIGH_FPS = 40;
+// The viewer yields to the page it shares a main thread with: it draws at most VIEW_FPS frames a second, and at
+// most YIELD_FPS from when the page's own frames come slower than BEHIND_MS apart until they are twice as fast
+// again (the charts and the time readout fell 10-25 s behind the server at 4× on a busy machine, issue 23).
+export const VIEW_FPS = 20;
+export const YIELD_FPS = 4;
+export const BEHIND_MS = 50;
+
+/** Whether the viewer yields, for the page's recent frame interval [ms] and whether it yielded so far (pure). */
+export function yields(pageFrameMs, yielding) {
+  return pageFrameMs > BEHIND_MS || (yielding && pageFrameMs > BEHIND_MS / 2);
+}
+
+/**
+ * Cap the frame rate of window `w` (the same-origin viewer): its requestAnimationFrame callbacks run no sooner
+ * than gap() ms after the last frame it drew (three.js and react-three-fiber look the function up on each
+ * frame, so replacing it after load takes effect). Returns the window's own requestAnimationFrame.
+ */
+function capFrames(w, gap) {
+  const raf = w.requestAnimationFrame.bind(w);
+  const caf = w.cancelAnimationFrame.bind(w);
+  const pending = new Map(); // id → [raf id] or [null, timer]
+  let next = 0;
+  let seq = 0;
+  w.requestAnimationFrame = (cb) => {
+    const id = ++seq;
+    const frame = () => pending.set(id, [raf((ts) => {
+      pending.delete(id);
+      next = Math.max(next, ts + gap() - 2); // 2 ms: a frame due at the next vsync is not pushed one further
+      cb(ts);
+    })]);
+    const wait = next - w.performance.now();
+    if (wait > 1) pending.set(id, [null, w.setTimeout(frame, wait)]);
+    else frame();
+    return id;
+  };
+  w.cancelAnimationFrame = (id) => {
+    const p = pending.get(id);
+    pending.delete(id);
+    if (p?.[0] !== undefined && p[0] !== null) caf(p[0]);
+    else if (p) w.clearTimeout(p[1]);
+  };
+  return raf;
+}
+
+/** The page's frame interval, smoothed over a few frames [ms]; measured while `on()` holds. */
+function pageFrames(on) {
+  let ms = 1000 / 60;
+  let last = null;
+  const tick = (ts) => {
+    if (last !== null) ms += (Math.min(ts - last, 1000) - ms) * 0.2;
+    last = ts;
+    if (on()) requestAnimationFrame(tick);
+    else last = null;
+  };
+  return { start: () => last === null && requestAnimationFrame(tick), get ms() { return ms; } };
+}
 
 /**
  * Next render scale for a measured frame rate (pure; exported for the tests). Rendering cost goes with the
@@ -143,6 +199,8 @@ export function createSceneView(io = null) {
   const quality = $("scene-quality");
   let scale = 1;
   let timer = null;
+  const frames = pageFrames(() => !!viewer());
+  let rawFrame = null; // the viewer's own requestAnimationFrame: the render scale follows what it can draw
 
   function apply(s) {
     scale = s;
@@ -151,25 +209,36 @@ export function createSceneView(io = null) {
     quality.title = `3D render scale: ${Math.round(100 / s)} % of the pixels per axis`;
   }
 
+  /** The viewer's window, if the iframe holds it (same origin); null when it failed to load (an error page). */
+  function viewer() {
+    try {
+      const w = f.contentWindow;
+      return w && w.location.pathname.startsWith("/viewer/") ? w : null;
+    } catch {
+      return null;
+    }
+  }
+
   /** Count the iframe's animation frames for 1.5 s, every 3 s, and adapt (quality "auto" only). */
   function monitor() {
     clearTimeout(timer);
     const again = () => (timer = setTimeout(probe, 3000));
     const probe = () => {
       if (quality.value !== "auto") return again();
-      const w = f.contentWindow;
-      if (!w || document.hidden) return again();
+      const w = viewer();
+      if (!w) return; // gone (another session loads, or it failed): onload starts again
+      if (document.hidden) return again();
       let n = 0;
       const t0 = performance.now();
       const tick = () => {
         n += 1;
-        if (performance.now() - t0 < 1500) w.requestAnimationFrame(tick);
+        if (performance.now() - t0 < 1500) rawFrame(tick);
         else {
           apply(nextScale(scale, (n * 1000) / (performance.now() - t0)));
           again();
         }
       };
-      w.requestAnimationFrame(tick);
+      rawFrame(tick);
     };
     timer = setTimeout(probe, 1500);
   }
@@ -202,12 +271,29 @@ export function createSceneView(io = null) {
     $("scene-msg").hidden = false;
     $("scene-msg").textContent = "connecting to the 3D scene…";
     f.onload = () => {
+      const w = viewer();
+      if (!w) {
+        clearTimeout(timer);
+        Object.assign($("scene-msg"), { hidden: false, textContent: "The 3D scene could not be loaded (the charts work without it): reload the page to try again." });
+        return;
+      }
       $("scene-msg").hidden = true;
       quiet();
+      let yielding = false;
+      rawFrame = capFrames(w, () => 1000 / ((yielding = yields(frames.ms, yielding)) ? YIELD_FPS : VIEW_FPS));
+      frames.start();
       monitor();
     };
-    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo`;
+    // viser's ?darkMode: its canvas and panels dark like the page (it stayed white in the dark theme)
+    const dark = window.matchMedia?.("(prefers-color-scheme: dark)").matches ? "&darkMode" : "";
+    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo${dark}`;
   }
+  window.matchMedia?.("(prefers-color-scheme: dark)").addEventListener("change", () => {
+    const sid = f.dataset.sid;
+    if (!sid) return;
+    f.dataset.sid = ""; // the viewer reloads in the new scheme
+    show(sid);
+  });
 
   /**
    * The viser client is heavy to start and shares this page's main thread: load it once the charts have
