@@ -314,3 +314,29 @@ def test_the_3d_scene_is_dark_in_the_dark_theme(browser, live_server):
         assert ImageStat.Stat(shot).median[0] < 100, ImageStat.Stat(shot).median
     finally:
         ctx.close()
+
+
+def test_a_heatmap_click_asks_before_its_reset(dashboard):
+    """With a run in progress, a click on a Tune point (which adds a lane and restarts at t = 0) asks first, by the
+    page's reset rule: cancelled, nothing changes; confirmed, the lane is added."""
+    from .test_tune_view import _axis, _open_tab, _wait_done
+
+    _open_tab(dashboard)
+    dashboard.select_option("#tune-lane", "1")
+    _axis(dashboard, 0, "lane.k1", 2, 6, 2, False)
+    _axis(dashboard, 1, "lane.H", 20, 40, 1, False)
+    dashboard.click("#tune-start")
+    assert _wait_done(dashboard).startswith("complete: 2/2")
+    run_until(dashboard, 0.3)
+    box = dashboard.locator("#tune-plot").bounding_box()
+    point = (box["x"] + box["width"] - 30, box["y"] + box["height"] / 2)  # k1 = 6
+    dashboard.mouse.click(*point)
+    dashboard.wait_for_selector("dialog[open]")
+    assert dashboard.inner_text("#confirm-text").startswith("Add point")
+    dashboard.click("dialog button[value=cancel]")
+    dashboard.wait_for_selector("dialog[open]", state="detached")
+    assert dashboard.locator("#stability .margin-row").count() == 2  # no lane added
+    dashboard.mouse.click(*point)
+    dashboard.wait_for_selector("dialog[open]")
+    dashboard.click("#confirm-ok")
+    dashboard.wait_for_function("() => document.querySelectorAll('#stability .margin-row').length === 3", timeout=30_000)
