@@ -118,7 +118,7 @@ def lag_main(base: str, args) -> None:
     """The --lag figures: two runs each with the viewer and with it blocked, alternating, hogs running."""
     from playwright.sync_api import sync_playwright
 
-    hog = "import time\nend = time.time() + {s}\nwhile time.time() < end: pass".format(s=8 * (args.seconds + 20))
+    hog = f"import time\nend = time.time() + {8 * (args.seconds + 20)}\nwhile time.time() < end: pass"
     hogs = [subprocess.Popen([sys.executable, "-c", hog]) for _ in range(args.hogs)]
     runs = {True: [], False: []}
     try:

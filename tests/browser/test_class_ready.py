@@ -34,7 +34,8 @@ USABLE_CONTROLS = """() => {
 }"""
 
 # The disabled controls of the visible side pane whose title does not start with the reason.
-UNEXPLAINED = """(reason) => [...document.querySelectorAll('#sidebar .tabpane:not([hidden]) :is(input, select, textarea, button)')]
+UNEXPLAINED = """(reason) => [...document.querySelectorAll(
+    '#sidebar .tabpane:not([hidden]) :is(input, select, textarea, button)')]
   .filter((c) => c.matches(':disabled') && !c.closest('[data-watch-ok]') && !c.title.startsWith(reason))
   .map((c) => `${c.tagName} ${c.id || c.textContent.trim() || c.getAttribute('aria-label')}`)"""
 
@@ -49,7 +50,8 @@ def test_a_watchers_controls_are_disabled_with_the_reason(browser, token_server)
         assert watcher.inner_text("#role") == "watching"
         inputs = watcher.locator("#params input, #params select")
         assert inputs.count() >= 100
-        assert watcher.evaluate("[...document.querySelectorAll('#params input, #params select')].every((c) => c.disabled)")
+        every = "[...document.querySelectorAll('#params input, #params select')].every((c) => c.disabled)"
+        assert watcher.evaluate(every)
         assert watcher.locator("#error-gain").is_disabled()
         assert watcher.get_attribute("#error-gain", "title").startswith(WATCH_REASON)
         for tab in ("params", "lanes", "disturb", "runs", "tune", "log", "lessons"):
@@ -156,7 +158,8 @@ CHART_VIEWS = [(tab, None) for tab in ("errors", "rules", "forces", "torques", "
 SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
   requestAnimationFrame(() => done(document.body.dataset.folded === '1' ? 'folded'
     : [...document.querySelectorAll('#charts .chart-pane.active .u-over')].filter((e) => e.offsetParent !== null)
-        .map((e) => { const r = e.getBoundingClientRect(); return [Math.round(r.width), Math.round(r.height)]; }))))))"""
+        .map((e) => { const r = e.getBoundingClientRect();
+          return [Math.round(r.width), Math.round(r.height)]; }))))))"""
 
 
 def show(pg, tab: str, view: str | None) -> None:
@@ -339,4 +342,5 @@ def test_a_heatmap_click_asks_before_its_reset(dashboard):
     dashboard.mouse.click(*point)
     dashboard.wait_for_selector("dialog[open]")
     dashboard.click("#confirm-ok")
-    dashboard.wait_for_function("() => document.querySelectorAll('#stability .margin-row').length === 3", timeout=30_000)
+    three = "() => document.querySelectorAll('#stability .margin-row').length === 3"
+    dashboard.wait_for_function(three, timeout=30_000)
