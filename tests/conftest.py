@@ -9,9 +9,9 @@ green run means the same tests pass, and a new counter-example is found by a loc
 in .hypothesis/) and then kept as an explicit test, as test_preview's seam case was.
 """
 
-import os
-
 from __future__ import annotations
+
+import os
 
 from hypothesis import settings
 

@@ -16,9 +16,10 @@ import { disturbanceText } from "./disturbs.js";
 import { createTransport } from "./ui/transport.js";
 import { notify, errorText, guard, confirmReset } from "./ui/toast.js";
 import { createConnectionStatus, createMessageFeedback } from "./ui/connection.js";
-import { setupTabs, fillPresets, showWatch, waitReady, presetChart } from "./ui/page.js";
+import { setupTabs, fillPresets, showWatch, waitReady, presetChart, pageMessage } from "./ui/page.js";
 import { createSceneView } from "./ui/scene.js";
-import { createRoleView } from "./ui/role.js";
+import { createRoleView, lockForWatcher } from "./ui/role.js";
+import { createFold } from "./ui/fold.js";
 import { createViewTools } from "./ui/view.js";
 import { createStabilityPanel } from "./ui/stability.js";
 import { createExplain } from "./ui/explain.js";
@@ -43,7 +44,9 @@ let replay = null;
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
+const TAB_SESSION = "omr.tab-session";
 const presetWindows = new Map(); // preset name → its default metrics window (after the start transient)
+let catalogue = []; // the metric catalogue (GET /api/schema `metrics`), for the report's tables
 
 const canControl = () => S.role !== "watch";
 const lanes = () => S.lanes;
@@ -64,7 +67,8 @@ async function mayDiscard(action, ok) {
 }
 
 let explain = null;
-const tabs = setupTabs(() => (charts.resize(), explain?.resize()), (name) => (charts.invalidate(name), explain?.shown()));
+const fold = createFold($("charts"), $("chart-fold"), { present: () => $("btn-presenter").click() });
+const tabs = setupTabs(() => (charts.resize(), explain?.resize(), fold.schedule(true)), (name) => (charts.invalidate(name), explain?.shown(), fold.schedule(true)));
 const viewOpts = {};
 const ctx = { ...chartContext(S, () => overlay, viewOpts), label: (e) => paramLabel(e) }; // markers: the panel's labels
 const charts = createChartSet(ctx, { visible: tabs.chartVisible, onZoom: (z) => viewOpts.onZoom?.(z) });
@@ -103,6 +107,7 @@ const lessons = createLessonPanel($("lessons"), {
 const reportPanel = createReportPanel($("share"), {
   api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl,
   ring: () => S.ring, window: () => presetWindows.get(S.session?.preset) ?? null, now: () => S.t,
+  catalogue: () => catalogue,
 });
 addExportButtons(document.querySelector("#xy-card .card-head"), () => $("xy-card"), () => "XY paths");
 addExportButtons(document.querySelector("#charts-card .card-head"), () => $("charts"), () => document.querySelector('[data-tabs="charts"] [aria-selected="true"]')?.textContent.trim() || "charts");
@@ -146,8 +151,13 @@ const refreshSession = guard("Could not refresh the session", async () => {
 
 const laneKey = () => S.lanes.map((l) => `${l.index}|${l.name}|${l.colour}|${l.hidden}|${l.controller}`).join(";");
 
+let locked = false;
 function onLayout() {
   document.body.classList.toggle("watch-only", !canControl());
+  if (!canControl() && !locked) {
+    locked = true; // the role comes with the link's token: a watcher's page stays one
+    lockForWatcher([$("sidebar"), $("error-gain")]);
+  }
   $("preset").disabled = !canControl();
   $("preset").title = canControl() ? "" : "Watch link: only the teacher loads presets";
   role.show(S.role, sid);
@@ -157,6 +167,7 @@ function onLayout() {
     const sel = $("mf-lane");
     sel.replaceChildren(...S.lanes.filter((l) => l.controller !== "smc").map((l) => new Option(l.name, l.index)));
     charts.build(S.lanes);
+    fold.schedule(true);
     params?.build();
     explain.build();
     handout?.render();
@@ -295,6 +306,7 @@ async function join(id, r = null) {
     scene.detach().then(() => leave(old)); // the viewer lets go of the old session before it may be deleted
   }
   sid = id;
+  sessionStorage.setItem(TAB_SESSION, id); // this tab's session: opening "/" again in the tab comes back to it
   replay = r;
   layoutKey = "";
   history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
@@ -303,19 +315,52 @@ async function join(id, r = null) {
 
 const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
 
-/** Create a session (body: {preset} or {config} or {}) and join it. */
+/** The server is full (409 limit on create): say so at the top of the page, with what to do. */
+function full(e, body) {
+  const max = e.allowed?.max ?? limits.max_sessions;
+  Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
+  $("scene-msg").textContent = "no session";
+  pageMessage(`The server is full: it runs at most ${max} sessions at once and all are in use, so this page has none. Close dashboard tabs you no longer use (an idle session also closes by itself after a while), ask the teacher for a watch link, or try again in a minute.`,
+    async () => !!(await openSession(body)));
+}
+
+/** Create a session (body: {preset} or {config} or {}) and join it; true when joined. */
 const openSession = guard("Could not create a session", async (body) => {
   let s;
   try {
     s = await api.createSession(body);
   } catch (e) {
     if (e.code === "unauthorized") return denied(e);
+    if (e.code === "limit" && e.field === "sessions") return full(e, body);
     if (e.code !== "forbidden") throw e;
     notify("warn", "This is a watch link: only the teacher starts sessions. Open the session link you were given (/s/…?token=…) to watch.", { timeout: 0 });
     return;
   }
   performance.mark("omr-session-created");
   await join(s.id);
+  return true;
+});
+
+/** This tab's session (sessionStorage) if the server still has it: reopening "/" in a tab uses no new one. */
+async function tabSession() {
+  const id = sessionStorage.getItem(TAB_SESSION);
+  if (!id) return null;
+  try {
+    return (await api.session(id)).id;
+  } catch {
+    sessionStorage.removeItem(TAB_SESSION);
+    return null;
+  }
+}
+
+/** Resolve once the tab is shown: a tab opened in the background makes its session when first looked at. */
+const shown = () => new Promise((done) => {
+  if (document.visibilityState === "visible") return done();
+  document.addEventListener("visibilitychange", function seen() {
+    if (document.visibilityState !== "visible") return;
+    document.removeEventListener("visibilitychange", seen);
+    done();
+  });
 });
 
 /** A share link (?share=…): the preset's config with the link's difference, as a new session. */
@@ -339,7 +384,8 @@ async function boot() {
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
   for (const p of presets) presetWindows.set(p.name, p.metrics_window);
-  metrics.setCatalogue(schema.metrics);
+  catalogue = schema.metrics;
+  metrics.setCatalogue(catalogue);
   performance.mark("omr-schema");
   const controls = controlsFromSchema(schema);
   for (const c of controls) labels.set(`${c.scope}:${c.path}`, c.label);
@@ -373,7 +419,11 @@ async function boot() {
       notify("warn", `Session ${m[1].slice(0, 8)}… is not available (${errorText(e)}); starting a new one.`);
     }
   }
-  await newSession(new URLSearchParams(location.search).get("preset") || undefined);
+  const preset = new URLSearchParams(location.search).get("preset") || undefined;
+  const mine = !preset && (await tabSession());
+  if (mine) return join(mine);
+  await shown();
+  await newSession(preset);
 }
 
 for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));

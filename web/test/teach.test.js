@@ -8,6 +8,9 @@ import { diffObject, mergeObject, shareOf, configOf, encodeShare, decodeShare, M
 import { snapshotOf, changesTo, parseSnapshots, addSnapshot } from "../js/teach/snapshots.js";
 import { niceTicks, segments, chartSvg } from "../js/teach/svg.js";
 import { scriptJson, compareRows } from "../js/teach/report.js";
+import { readFileSync as readCatalogue } from "node:fs";
+
+const catalogue = JSON.parse(readCatalogue(new URL("./fixtures/metrics.json", import.meta.url)));
 
 const M = [[2, 0.5, 0, 0.1], [0.5, 3, 0.2, 0], [0, 0.2, 1, 0], [0.1, 0, 0, 4]];
 
@@ -128,7 +131,7 @@ test("report: embedded JSON cannot close its script tag and parses back to the s
 });
 
 test("compare: ratio live / saved per lane and metric", () => {
-  const rows = compareRows([{ name: "A", metrics: { rms_e_p: 2, effort: 1 } }], [{ name: "A0", metrics: { rms_e_p: 4, effort: 0 } }], ["rms_e_p", "effort"]);
+  const rows = compareRows([{ name: "A", metrics: { rms_e_p: 2, effort: 1 } }], [{ name: "A0", metrics: { rms_e_p: 4, effort: 0 } }], catalogue, ["rms_e_p", "effort"]);
   assert.equal(rows[0].ratio, 0.5);
   assert.ok(Number.isNaN(rows[1].ratio));
 });

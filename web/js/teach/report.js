@@ -2,16 +2,18 @@
 // row, ratios against a reference lane) and the comparison of a saved run's metrics with the live ones over
 // the same window. Pure module: never touches `document`.
 
-import { ROWS, fmtIn, fmtRatio, rowUnit } from "../metricrows.js";
+import { metricRows, fmtIn, fmtRatio, rowUnit } from "../metricrows.js";
 
 /** JSON text that cannot close its <script> element nor start a comment: < > & U+2028 U+2029 escaped. */
 export function scriptJson(value) {
   return JSON.stringify(value).replace(/[<>&\u2028\u2029]/g, (c) => `\\u${c.charCodeAt(0).toString(16).padStart(4, "0")}`);
 }
 
-/** The metrics a report and a comparison show: the metrics card's numeric rows (label, base unit). */
-export const REPORT_ROWS = ROWS.filter((r) => !r.list && !r.pd && r.key !== "time_per_step_us");
-export const COMPARE_KEYS = REPORT_ROWS.map((r) => r.key);
+/** The metrics a report and a comparison show: the metrics card's numeric rows (label, base unit), from the
+ * metric catalogue (GET /api/schema `metrics`). */
+export function reportRows(catalogue) {
+  return metricRows(catalogue).filter((r) => !r.list && !r.pd && r.key !== "time_per_step_us");
+}
 
 /** "t ∈ [3, 25.13] s" for a window (ends to 4 significant digits). */
 export function windowText(t0, t1) {
@@ -23,14 +25,15 @@ export function windowText(t0, t1) {
  * A report's metrics table: one row per metric with a value (its unit in the first cell, chosen from the
  * row's values), a column per lane, then "lane / reference" ratio columns (fmtRatio: "1/52" when 52× smaller).
  * @param {{name:string, metrics:object}[]} lanes
+ * @param {object[]} catalogue the metric catalogue
  * @param {number} ref index of the reference lane (the first, e.g. SMC)
  * @returns {{head:string[], rows:string[][]}}
  */
-export function metricsTable(lanes, ref = 0) {
+export function metricsTable(lanes, catalogue, ref = 0) {
   const others = lanes.map((_, j) => j).filter((j) => j !== ref);
   const head = ["metric", ...lanes.map((l) => l.name), ...others.map((j) => `${lanes[j].name} / ${lanes[ref].name}`)];
   const rows = [];
-  for (const r of REPORT_ROWS) {
+  for (const r of reportRows(catalogue)) {
     const vals = lanes.map((l) => l.metrics?.[r.key]);
     if (!vals.some(Number.isFinite)) continue;
     const u = rowUnit(vals, r.unit);
@@ -44,9 +47,12 @@ export function metricsTable(lanes, ref = 0) {
  * both are read in. Both sides must cover the same window (the caller's).
  * @param {{name:string, metrics:object}[]} live
  * @param {{name:string, metrics:object}[]} saved
+ * @param {object[]} catalogue the metric catalogue (labels and units)
+ * @param {string[]} [keys] the metrics compared (default: the report's)
  * @returns {{lane:string, saved:string, key:string, label:string, unit:{label:string, factor:number}, live:number, ref:number, ratio:number}[]}
  */
-export function compareRows(live, saved, keys = COMPARE_KEYS) {
+export function compareRows(live, saved, catalogue, keys = reportRows(catalogue).map((r) => r.key)) {
+  const known = reportRows(catalogue);
   const rows = [];
   live.forEach((l, j) => {
     const s = saved[j];
@@ -55,7 +61,7 @@ export function compareRows(live, saved, keys = COMPARE_KEYS) {
       const a = l.metrics?.[key];
       const b = s.metrics?.[key];
       if (typeof a !== "number" || typeof b !== "number" || !Number.isFinite(a) || !Number.isFinite(b)) continue;
-      const row = REPORT_ROWS.find((r) => r.key === key);
+      const row = known.find((r) => r.key === key);
       const unit = rowUnit([a, b], row?.unit ?? "");
       rows.push({ lane: l.name, saved: s.name, key, label: row?.label ?? key, unit, live: a, ref: b, ratio: b !== 0 ? a / b : NaN });
     }

@@ -93,6 +93,20 @@ export function showWatch(name) {
   box.hidden = false;
 }
 
+/** A problem that leaves the page without a session, said at the top of the page (what happened and what
+ *  to do, as text); `retry` (if given) runs on "Try again" and the message goes when it succeeds. */
+export function pageMessage(text, retry = null) {
+  $("page-msg-text").textContent = text;
+  $("page-msg").hidden = false;
+  const again = $("page-msg-retry");
+  again.hidden = !retry;
+  again.onclick = async () => {
+    again.disabled = true;
+    $("page-msg").hidden = !!(await retry?.().catch(() => false));
+    again.disabled = false;
+  };
+}
+
 /** Poll /api/health until the kernels are compiled (``kernels_warm``): the status pill and one toast say what
  * the server compiles and how far it is (compileWait); the transport stays disabled, with that reason, until then. */
 export async function waitReady(api) {

@@ -9,6 +9,7 @@ import { drawnCharts, redrawnSvg } from "./export.js";
 import { scriptJson, compareRows, metricsTable, windowText } from "../teach/report.js";
 import { overlayFromRecord } from "./runs.js";
 import { notify, errorText } from "./toast.js";
+import { watchOk } from "./role.js";
 import { fmtNum } from "../format.js";
 import { disturbanceText } from "../disturbs.js";
 import { fmtIn, fmtRatio } from "../metricrows.js";
@@ -68,8 +69,9 @@ function table(head, rows) {
  * @param {{name:string, svg:SVGElement, series:{label:string, stroke:string}[]}[]} charts drawn for the report
  * @param {{text:string, lanes:{name:string, metrics:object}[]}} headline the metrics over the headline
  *   window (its text, e.g. "t ∈ [3, 25.13] s, the preset's window after the start transient")
+ * @param {object[]} catalogue the metric catalogue (GET /api/schema `metrics`): the tables' rows and units
  */
-export function reportHtml(run, charts, headline, when = new Date()) {
+export function reportHtml(run, charts, headline, catalogue, when = new Date()) {
   const doc = document.implementation.createHTMLDocument(`Run report: ${run.config?.preset || "custom"}`);
   const meta = doc.createElement("meta");
   meta.setAttribute("http-equiv", "Content-Security-Policy");
@@ -81,8 +83,8 @@ export function reportHtml(run, charts, headline, when = new Date()) {
   const events = run.events || [];
   const disturbances = run.disturbances || [];
   const laneName = (j) => lanes[j]?.name ?? `lane ${j}`;
-  const head = metricsTable(headline.lanes);
-  const whole = metricsTable(lanes.map((l) => ({ name: l.name, metrics: l.metrics })));
+  const head = metricsTable(headline.lanes, catalogue);
+  const whole = metricsTable(lanes.map((l) => ({ name: l.name, metrics: l.metrics })), catalogue);
   const T = (run.steps ?? 0) * (run.config?.scenario?.dt ?? 0);
   const body = [
     h("h1", { textContent: `Run report: ${run.config?.preset || "custom configuration"}` }),
@@ -164,18 +166,18 @@ export function createReportPanel(el, io) {
   function windowed(ring, lanes, t0, t1) {
     return lanes.map((l, j) => {
       const stop = l.status === "diverged" && Number.isFinite(l.diverged_at) ? Math.min(t1, l.diverged_at) : t1;
-      return { name: l.name, metrics: ring ? windowMetrics(ring, l.index ?? j, t0, stop, l.down || []) : {} };
+      return { name: l.name, metrics: ring ? windowMetrics(io.catalogue(), ring, l.index ?? j, t0, stop, l.down || []) : {} };
     });
   }
 
-  const make = h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" });
+  const make = watchOk(h("button", { className: "primary", id: "btn-report", textContent: "make report (HTML)" })); // an export
   make.onclick = async () => {
     make.disabled = true;
     try {
       const run = await (await io.api.exportJson(io.sid())).json();
       const w = headlineWindow();
       const headline = { text: `${windowText(w.t0, w.t1)}, ${w.why}`, lanes: windowed(io.ring(), io.lanes(), w.t0, w.t1) };
-      const html = reportHtml(run, await reportCharts(w.t0), headline);
+      const html = reportHtml(run, await reportCharts(w.t0), headline, io.catalogue());
       saveBlob(new Blob([html], { type: "text/html" }), `report-${run.config?.preset || "run"}-${io.sid().slice(0, 6)}.html`);
     } catch (e) {
       notify("error", `Report failed: ${errorText(e)}`);
@@ -235,7 +237,7 @@ export function createReportPanel(el, io) {
     const tSaved = saved.ring.length ? saved.ring.view("t")[saved.ring.length - 1] : 0;
     const live = windowed(io.ring(), io.lanes(), w.t0, w.t1);
     const ref = windowed(saved.ring, saved.lanes, w.t0, w.t1);
-    const rows = compareRows(live, ref);
+    const rows = compareRows(live, ref, io.catalogue());
     const short = tSaved < w.t1 ? ` “${saved.name}” ends at ${fmtNum(tSaved, 4)} s, so its side stops there.` : "";
     out.replaceChildren(h("p", { className: "teach-note", textContent: `Both over ${windowText(w.t0, w.t1)} (${w.why}): the live run so far and the same span of “${saved.name}”.${short} Ratio = live / saved. Its path is overlaid in grey.` }),
       table(["lane", "metric", "live", "saved", "live / saved"], rows.map((r) => [r.lane, r.unit.label ? `${r.label} [${r.unit.label}]` : r.label, fmtIn(r.live, r.unit), fmtIn(r.ref, r.unit), fmtRatio(r.live, r.ref)])));

@@ -306,7 +306,7 @@ export function createTunePanel(el, io) {
   /** Open a sweep or study point as a lane: it resets the run, so ask first. */
   const openPoint = guard("Could not open the point", async (index) => {
     if (!job || job.kind === "robust" || !rows.some((row) => row.index === index)) return;
-    const question = `Open point ${index} as a lane? Adding a lane restarts the run at t = 0 for all lanes; the recorded changes are lost.`;
+    const question = `Add point ${index} as a lane? Adding a lane restarts the run at t = 0 for all lanes; the recorded changes are lost.`;
     if (!(await confirmReset(question, "Add the lane and reset"))) return;
     await io.api.openTuneRow(job.id, index, io.sid());
     notify("ok", `Point ${index} added as a lane (the session restarted).`);
