@@ -15,4 +15,10 @@ venv=${OMR_VENV:-.venv}
 case $venv in /*) ;; *) venv=$PWD/$venv ;; esac
 export PATH="$venv/bin:$PATH"  # `python` is the venv's from here on (npm test's fixtures are written with it)
 (cd web && npm ci --no-audit --no-fund --loglevel=error && npm test)
-python -m pytest -n 2 --dist loadscope "$@"
+if [ $# -gt 0 ]; then exec python -m pytest -n 2 --dist loadscope "$@"; fi
+# Two runs: the browser tests' session-long Playwright loop is the running event loop of every test after them in
+# the same worker (asyncio.run() then fails in tests/server), so the browser tests run on their own.
+status=0
+python -m pytest -n 2 --dist loadscope tests/core tests/server || status=$?
+python -m pytest -n 2 --dist loadscope tests/browser || status=$?
+exit $status
