@@ -332,7 +332,8 @@ def test_a_heatmap_click_asks_before_its_reset(dashboard):
     assert _wait_done(dashboard).startswith("complete: 2/2")
     run_until(dashboard, 0.3)
     box = dashboard.locator("#tune-plot").bounding_box()
-    point = (box["x"] + box["width"] - 30, box["y"] + box["height"] / 2)  # k1 = 6
+    # the cells span x ∈ [58, width − 158] (the colour bar is right of them), y ∈ [12, height − 40]
+    point = (box["x"] + 58 + (box["width"] - 158) * 3 / 4, box["y"] + 12 + (box["height"] - 52) / 2)  # k1 = 6
     dashboard.mouse.click(*point)
     dashboard.wait_for_selector("dialog[open]")
     assert dashboard.inner_text("#confirm-text").startswith("Add point")
