@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from server.api.errors import MAX_DEPTH, nesting_depth
 from server.config import Settings
-from tests.server.conftest import make_server
+from tests.server.conftest import START_TIMEOUT_S, make_server
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 from tests.server.viser_wire import PROTOCOL
@@ -185,7 +185,9 @@ def test_non_json_body_refused(live, http, headers):
 def _record(http) -> dict:
     sid = new_session(http, config=preset_config(http, horizon=0.05))["id"]
     http.post(f"/api/sessions/{sid}/transport", json={"command": "run_to_end"})
-    record = http.get(f"/api/sessions/{sid}/export.json").json()
+    # The export waits for the deferred margin checks: on a cold numba cache the checked loop still compiles after
+    # "ready" (issue 18's two-stage warm-up), for longer than the client's 20 s.
+    record = http.get(f"/api/sessions/{sid}/export.json", timeout=START_TIMEOUT_S).json()
     http.delete(f"/api/sessions/{sid}")
     return record
 
