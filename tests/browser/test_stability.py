@@ -37,6 +37,8 @@ def test_margin_at_the_defaults_is_below_one(dashboard):
     dashboard.click("#btn-play")
     dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 1.5", timeout=30_000)
     dashboard.click("#btn-play")  # pause
+    # the page's frames may lag the server's: read ρ and ρ̄ once the pause has arrived, from one (the last) check
+    dashboard.wait_for_function("() => document.getElementById('status').textContent.startsWith('paused')")
     for lane in (0, 1):
         row = margin_row(dashboard, lane)
         assert 0.5 < rho_of(dashboard, lane) <= bar_of(dashboard, lane) < 1.0
