@@ -8,7 +8,7 @@ import pytest
 from .conftest import ARTIFACTS, get_json, sid_of, wait_dashboard
 from .test_breaks import PLAN_PICKED, PREVIEW_OPEN, arm, paused_on, wait_session
 from .test_dashboard import call, lane_cell, open_group
-from .test_teach import SMALL_TEXT, show_explain
+from .test_teach import SMALL_TEXT, show_explain, unfold
 
 pytestmark = pytest.mark.browser
 PD_RATIOS = """() => [...document.querySelectorAll('#metrics tr')]
@@ -34,6 +34,7 @@ def test_d_min_at_start_replans_and_the_page_follows(page, live_server, size):
     page.wait_for_function(PREVIEW_OPEN, timeout=30_000)
     page.wait_for_function(PLAN_PICKED, arg="#2 at t = 0.00 s", timeout=30_000)
     assert page.locator("#pv-plan option").count() == 2
+    presenting = unfold(page)  # at 1366x768 the Preview steps fold (page: plots under 120 px): read them full size
     page.click("#pv-next")
     page.wait_for_function("() => document.getElementById('pv-count').textContent === '2 / 4'")
     text = page.inner_text("#preview-text")
@@ -43,6 +44,9 @@ def test_d_min_at_start_replans_and_the_page_follows(page, live_server, size):
     )
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / f"replan_d_min_{size[0]}x{size[1]}.png"))
+    if presenting:  # back to the dashboard: the side panel's cells
+        page.click("#btn-presenter")
+        page.wait_for_function("() => !document.body.classList.contains('presenter')")
     lane_cell(page, "preview", 0).locator("input[type=checkbox]").uncheck()  # PS off: a plan message with null
     wait_session(page, live_server, lambda s: not s["config"]["lanes"][0]["preview"], "preview off")
     page.click("#btn-step")  # the frame of that step comes after the plan message

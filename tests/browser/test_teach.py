@@ -70,6 +70,22 @@ def show_explain(page, view: str) -> None:
     page.click(f".explain-views [data-view='{view}']")
 
 
+# The chart area's fold (fold.js) settled: it measures two frames after a tab or view is shown.
+FOLD_SETTLED = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
+  requestAnimationFrame(() => done(document.body.dataset.folded === '1')))))"""
+
+
+def unfold(page) -> bool:
+    """Where the chart shown folds (its plots under 120 px, e.g. Preview steps at 1366x768), its plots and step
+    text are hidden under the fold's message: take its offer, presenter mode, to read them (True if it did)."""
+    if not page.evaluate(FOLD_SETTLED):
+        return False
+    page.click("#chart-fold button")
+    page.wait_for_function("() => document.body.classList.contains('presenter')")
+    page.wait_for_function(FOLD_SETTLED.replace("=== '1'", "!== '1'"))
+    return True
+
+
 def wait_config(page, sid: str, js_test: str) -> None:
     wait_async(page, f"() => fetch('/api/sessions/{sid}').then(r => r.json()).then(s => {js_test})", timeout=40_000)
 
@@ -108,6 +124,7 @@ def test_preview_steps_show_the_plan(page, live_server):
     sid = open_finished(page, live_server, "fig15_line_preview")
     plan = get_json(f"{live_server}/api/sessions/{sid}/export.json", 30)["lanes"][0]["plans"][0]
     show_explain(page, "preview")
+    unfold(page)
     page.wait_for_selector("#preview-text h3")
     titles, texts = [], []
     for _ in range(4):
