@@ -23,8 +23,8 @@ WITH_1920 = {"argvalues": [*SIZES, (1920, 1080)], "ids": [*SIZE_IDS, "1920"]}  #
 # right]. The strip is the nav; its tabs sit in a role=tablist div (display: contents, so it has no box of its own)
 # and the collapse button beside it, outside the tablist.
 TABS_JS = """() => { const nav = document.querySelector('#sidebar nav.side-tabs'), n = nav.getBoundingClientRect();
-  return { nav: [n.left, n.right], tabs: [...nav.querySelectorAll('[role=tablist] > [role=tab], .collapse')].map((b) => {
-    const r = b.getBoundingClientRect();
+  const boxes = nav.querySelectorAll('[role=tablist] > [role=tab], .collapse');
+  return { nav: [n.left, n.right], tabs: [...boxes].map((b) => { const r = b.getBoundingClientRect();
     return [Math.round(r.top), r.left, r.right, b.getAttribute('aria-label') || b.textContent.trim()]; }) }; }"""
 # Every element of the side panel that scrolls sideways or is scrolled sideways (a clipped label excepted).
 SIDEWAYS_JS = """() => [...document.querySelectorAll('#sidebar, #sidebar *')].filter((e) => {
