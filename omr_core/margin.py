@@ -783,13 +783,9 @@ def _fast_block(terms, keep):
     return _restrict(terms, idx, n)
 
 
-def pose_counts(dt: float, lp: np.ndarray) -> bool:
-    """Whether the live check takes the pose too: dt·max(k1, k2, k3) ≥ ``POSE_KDT`` (:func:`envelope_numbers`)."""
-    return dt * float(np.max(lp[LP_K1 : LP_K1 + 3])) >= POSE_KDT
-
-
 @njit(cache=True, nogil=True)
-def _pose_counts(dt, lp):
+def pose_counts(dt, lp):
+    """Whether the live check takes the pose too: dt·max(k1, k2, k3) ≥ ``POSE_KDT`` (:func:`envelope_numbers`)."""
     return dt * max(lp[LP_K1], lp[LP_K1 + 1], lp[LP_K1 + 2]) >= POSE_KDT
 
 
@@ -1005,7 +1001,7 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
     """
     steps, n_samp, bits, m = 0, 0, 0, 0
     scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
-    pose = _pose_counts(dt, margin[MA_LP])
+    pose = pose_counts(dt, margin[MA_LP])
     while steps < n and not bits & ST_DIVERGED:
         if every > 0 and m + 2 > checks.shape[0]:  # no room for a check and a birth check: drain, call again
             return steps, n_samp, bits, m, False
