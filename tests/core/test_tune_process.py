@@ -45,6 +45,6 @@ def test_workers_lower_their_priority():
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(1, initializer=_worker_start, initargs=(7,)) as pool:
+    with ctx.Pool(1, initializer=_worker_start, initargs=(7, os.getpid())) as pool:
         child = pool.apply(os.nice, (0,))
     assert child == os.nice(0) + 7
