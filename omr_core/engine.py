@@ -191,9 +191,9 @@ class Simulation(Disturbed):
     config : RunConfig
         The validated run configuration (scenario and lanes).
     record : bool
-        Keep the decimated samples (default). ``False`` (a sweep point) records none: the kernel writes no rows,
-        :meth:`samples` is empty and :meth:`metrics` covers the whole run from the full-rate accumulators. The
-        digest is the same either way.
+        Keep the decimated samples (default; sweep points keep them too). ``False`` records none: the kernel
+        writes no rows, :meth:`samples` is empty and :meth:`metrics` covers the whole run from the full-rate
+        accumulators. The digest is the same either way.
     digest : bool
         Keep the SHA-256 digest of the run (default). ``False`` (a sweep point, whose rows carry no digest)
         skips hashing the full-rate (q, ω), about a tenth of a run's CPU; :meth:`digest` then refuses.
