@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, fiel
 from pydantic_core import PydanticCustomError
 
 from .disturbances import MAX_SCHEDULED, ScheduledDisturbance
-from .errors import CODES, Allowed, ConfigError
+from .errors import CODES, Allowed, ConfigError, field_path
 from .params import RULE_BY_NAME, SCOPES, allowed_of, check_rules, param, schema, table, walk
 
 MAX_LANES = 8
@@ -499,7 +499,7 @@ class RunConfig(_Model):
                     "{message}",
                     {
                         "rule": "unique_names",
-                        "field": f"lanes.{j}.name",
+                        "field": field_path(("lanes", j, "name")),
                         "allowed": {"text": "a name no other lane uses"},
                         "message": f"lane names must be unique: lanes {seen[lane.name]} and {j} are both "
                         f"named {lane.name!r}",
@@ -549,8 +549,8 @@ def config_error_from(exc: ValidationError) -> ConfigError:
     err = exc.errors()[0]
     loc, ctx = tuple(err["loc"]), err.get("ctx") or {}
     if "rule" in ctx:
-        return ConfigError(".".join(str(p) for p in (*loc, ctx["field"])), ctx["message"], ctx["allowed"])
-    field = ".".join(str(p) for p in loc) or "config"
+        return ConfigError(field_path((*loc, ctx["field"])), ctx["message"], ctx["allowed"])
+    field = field_path(loc) or "config"
     msg = err["msg"]
     if err["type"] == "extra_forbidden":
         msg = f"unknown field {str(loc[-1])!r}"
@@ -675,7 +675,7 @@ def apply_change(config: RunConfig, scope: str, lane: int | None, path: str, val
         rule = RULE_BY_NAME.get(ctx.get("rule"))
         if rule is not None and path in rule.fields:
             err = rule.hit(target, PARAMETERS[scope], subject=path) or err
-        prefix = "scenario." if scope == "scenario" else f"lanes.{lane}."
+        prefix = "scenario." if scope == "scenario" else f"{field_path(('lanes', lane))}."
         if err.field.startswith(prefix):
             err = ConfigError(err.field[len(prefix) :], err.message, err.allowed, err.code)
         raise err from None

@@ -8,6 +8,7 @@ it, and the page renders it (web/js/format.js ``fmtAllowed``). A bound is writte
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -57,6 +58,24 @@ class Allowed(BaseModel):
         if self.text is not None:
             return self.text
         return ", ".join(f"{k} {v}" for k, v in self.wire().items() if not k.startswith("exclusive"))
+
+
+def field_path(loc: Iterable[str | int], prefix: str | None = None) -> str | None:
+    """The protocol's spelling of a location (docs/protocol.md §1): names joined by dots, list indices in brackets.
+
+    ``("lanes", 0, "k1")`` is ``lanes[0].k1``; ``prefix`` (a location in the same spelling) is put in front. A
+    pydantic location's leading ``body``, ``query`` or ``path`` (FastAPI's request parts) is dropped. None for an
+    empty location without a prefix.
+    """
+    out = prefix or ""
+    for i, part in enumerate(loc):
+        if i == 0 and part in ("body", "query", "path"):
+            continue
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part != "":
+            out += f".{part}" if out else str(part)
+    return out or None
 
 
 def as_allowed(value: Allowed | dict[str, Any] | str | None) -> Allowed | None:

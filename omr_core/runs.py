@@ -40,7 +40,7 @@ from ._kernel import N_COL
 from .config import MAX_LANES, ConfigError, LaneConfig, RunConfig, is_live
 from .disturbances import MAX_DISTURBANCES, Disturbance, Lanes
 from .engine import RESTART, SIGNAL_NAMES, Simulation
-from .errors import Allowed, as_allowed
+from .errors import Allowed, as_allowed, field_path
 from .margin import TERMS
 from .metrics import MACHINE
 
@@ -645,7 +645,7 @@ def _validate_head(doc: dict[str, Any]) -> RunRecord:
         record = RunRecord.model_validate({**doc, "samples": {}})
     except ValidationError as exc:
         err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"]) or "file"
+        where = field_path(err["loc"]) or "file"
         kind = "not_finite" if err["type"] == "finite_number" else "invalid_run"
         raise RunError(where, err["msg"], kind=kind) from None
     _check_structure(record)

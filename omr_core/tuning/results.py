@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import ConfigError, RunConfig
-from ..errors import Allowed
+from ..errors import Allowed, field_path
 from ..runs import software_versions
 from .evaluate import Outcome, Status, evaluate
 from .space import check_bounds
@@ -176,7 +176,7 @@ def load(text: str | bytes, max_bytes: int = MAX_BYTES) -> TuneResult:
         result = TuneResult.model_validate_json(text)
     except ValidationError as exc:
         err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"]) or "file"
+        where = field_path(err["loc"]) or "file"
         raise ConfigError(where, err["msg"], f"an {FORMAT} version {VERSION} file") from None
     check_rows(result)
     return result

@@ -1,4 +1,10 @@
-"""One error shape for REST and websocket: ``{code, field, message, allowed}`` (docs/protocol.md §1)."""
+"""One error shape for REST and websocket: ``{code, field, message, allowed}`` (docs/protocol.md §1).
+
+:func:`api_error` is the one mapping from a refusal to that shape: the core's ``ConfigError`` (a refused
+value) and ``RunError`` (a refused run file), a pydantic ``ValidationError`` (of a configuration or of a
+message) and anything else all become an :class:`ApiError` there, their field spelled by
+``omr_core.errors.field_path`` (``lanes[0].k1``).
+"""
 
 from __future__ import annotations
 
@@ -16,7 +22,9 @@ from pydantic import ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import compile_path
 
-from omr_core.errors import CODES, Allowed, as_allowed
+from omr_core.config import RunConfig, config_error_from
+from omr_core.errors import CODES, Allowed, ConfigError, as_allowed, field_path
+from omr_core.runs import RunError
 
 from .models import ErrorBody
 
@@ -81,21 +89,6 @@ def _plain(value: Any) -> Any:
     return str(value)
 
 
-def _loc_to_field(loc: tuple | list, prefix: str | None = None) -> str | None:
-    parts: list[str] = []
-    for item in loc:
-        if item in ("body", "query", "path") and not parts:
-            continue
-        if isinstance(item, int):
-            parts.append(f"[{item}]")
-        elif item:
-            parts.append(("." if parts else "") + str(item))
-    field = "".join(parts) or None
-    if prefix:
-        return prefix if field is None else f"{prefix}.{field}"
-    return field
-
-
 def _bounds(ctx: dict[str, Any]) -> Allowed | None:
     """The bound of a pydantic ``greater_than``/``less_than`` error's context (``gt``, ``ge``, ``lt``, ``le``)."""
     allowed: dict[str, Any] = {}
@@ -111,8 +104,8 @@ def from_pydantic_errors(errors: list[dict[str, Any]], prefix: str | None = None
         return ApiError("invalid_message", "invalid input", prefix)
     first = errors[0]
     kind, ctx = first.get("type", ""), first.get("ctx") or {}
-    field = _loc_to_field(first.get("loc", ()), prefix)
-    text = "; ".join(f"{_loc_to_field(e.get('loc', ()), prefix) or 'body'}: {e.get('msg')}" for e in errors[:5])
+    field = field_path(first.get("loc", ()), prefix)
+    text = "; ".join(f"{field_path(e.get('loc', ()), prefix) or 'body'}: {e.get('msg')}" for e in errors[:5])
     if CODES.get(kind) == "unknown_field":
         return ApiError("unknown_field", f"unknown field {field!r}", field)
     if kind in ("json_invalid",):
@@ -134,6 +127,64 @@ def from_validation_error(exc: ValidationError, prefix: str | None = None, tag: 
     if tag is not None:
         errors = [{**e, "loc": e["loc"][1:]} if e["loc"][:1] == (tag,) else e for e in errors]
     return from_pydantic_errors(errors, prefix)
+
+
+def _under(prefix: str | None, field: str | None) -> str | None:
+    """``field`` placed under ``prefix`` (both in :func:`field_path`'s spelling); None: ``prefix`` alone."""
+    if not prefix:
+        return field
+    if field is None:
+        return prefix
+    return f"{prefix}{field}" if field.startswith("[") else f"{prefix}.{field}"
+
+
+def api_error(
+    exc: BaseException,
+    prefix: str | None = None,
+    *,
+    code: str | None = None,
+    field: str | None = None,
+    allowed: Allowed | dict[str, Any] | None = None,
+) -> ApiError:
+    """The protocol error of a refusal: the one mapping of every error the server answers with.
+
+    Parameters
+    ----------
+    exc : BaseException
+        An :class:`ApiError` (returned as it is); a ``ConfigError`` or ``RunError`` (its code, field, message
+        and ``allowed``); a pydantic ``ValidationError``, of a ``RunConfig`` (read as the config's
+        ``ConfigError``: the parameter table's range) or of a message or body (:func:`from_validation_error`);
+        anything else is ``internal``.
+    prefix : str, optional
+        Where the error's field lies in what the client sent (``"lanes[0]"``, ``"config"``, ``"spec"``): put
+        in front of the field, unless the field already starts there.
+    code : str, optional
+        The protocol code instead of the error's own (``invalid_run`` for a file's content).
+    field : str, optional
+        The field instead of the error's own (a command's argument, e.g. ``"row"``).
+    allowed : Allowed or dict, optional
+        What is allowed instead of the error's own (a limit of this server's settings).
+
+    Returns
+    -------
+    ApiError
+        With the message led by its field (``"lanes[0].k1: ..."``).
+    """
+    if isinstance(exc, ApiError):
+        return exc
+    if isinstance(exc, ValidationError):
+        if exc.title != RunConfig.__name__:
+            return from_validation_error(exc, prefix)
+        exc = config_error_from(exc)
+    if isinstance(exc, ConfigError | RunError):
+        own = exc.field if field is None else field
+        if prefix and own is not None and (own == prefix or own.startswith((f"{prefix}.", f"{prefix}["))):
+            prefix = None
+        where = _under(prefix, own)
+        message = f"{where}: {exc.message}" if where else exc.message
+        own_code = exc.code if isinstance(exc, ConfigError) else exc.kind
+        return ApiError(code or own_code, message, where, exc.allowed if allowed is None else allowed)
+    return ApiError("internal", f"the server failed: {exc!r}", None)
 
 
 _STRING = re.compile(rb'"(?:[^"\\]++|\\.)*+"', re.DOTALL)
@@ -216,7 +267,7 @@ def install_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(Exception)
     async def _internal(request: Request, exc: Exception) -> JSONResponse:
-        err = ApiError("internal", f"the server failed: {exc!r}", None)
+        err = api_error(exc)
         return JSONResponse(err.to_dict(), status_code=500)
 
     @app.exception_handler(StarletteHTTPException)

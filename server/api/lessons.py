@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, computed_fie
 from omr_core.checks import turning
 from omr_core.config import ConfigError, LaneIndex, RunConfig, apply_change
 from omr_core.engine import Simulation
+from omr_core.errors import field_path
 from omr_core.scenarios import PRESETS
 
 MAX_FILES = 100
@@ -216,7 +217,7 @@ def load_lessons(folder: Path) -> LessonsPublic:
             lessons.append(_read(path))
         except ValidationError as exc:
             e = exc.errors()[0]
-            where = ".".join(str(x) for x in e["loc"])
+            where = field_path(e["loc"])
             problems.append(LessonProblem(file=path.name, message=f"{where}: {e['msg']}"[:400]))
         except (ValueError, OSError) as exc:
             problems.append(LessonProblem(file=path.name, message=str(exc)[:400]))

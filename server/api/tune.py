@@ -27,7 +27,7 @@ from omr_core.tuning.specs import MAX_POINTS, RobustSpec, StudySpec, SweepSpec
 from omr_core.tuning.study import stored_problem
 
 from ..config import Settings
-from .errors import ApiError
+from .errors import ApiError, api_error
 
 JobStatus = Literal["running", "complete", "cancelled", "failed"]
 SpecIn = Annotated[SweepSpec | StudySpec | RobustSpec, Field(discriminator="kind")]
@@ -172,8 +172,7 @@ class TuneJobs:
             spec.point_config(base, {})
             return check_job(base, spec, s.budget, s.tune_workers, sum(j.peak_bytes for j in running))
         except ConfigError as exc:
-            field = exc.field if exc.field.startswith("spec") else f"spec.{exc.field}"
-            raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
+            raise api_error(exc, "spec") from None
 
     def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> TuneJob:
         """Check the limits and start a job on its own thread (``job_id``: a resumed study's)."""
@@ -224,7 +223,9 @@ class TuneJobs:
         try:
             base, spec = stored_problem(journal)
             spec = spec.model_copy(update={"n_trials": n_trials})
-        except (ConfigError, ValueError, KeyError) as exc:
+        except ConfigError as exc:
+            raise api_error(exc, code="invalid_run", field="job") from None
+        except (ValueError, KeyError) as exc:
             raise ApiError("invalid_run", f"the journal holds no study this server can resume: {exc}", "job") from None
         self.jobs.pop(job_id, None)
         return self.start(base, spec, job_id)
@@ -237,7 +238,7 @@ class TuneJobs:
         try:
             result = load(raw, limit)
         except ConfigError as exc:
-            raise ApiError("invalid_run", str(exc), exc.field, exc.allowed) from None
+            raise api_error(exc, code="invalid_run") from None
         return result
 
     def adopt(self, result: TuneResult) -> TuneJob:
@@ -277,7 +278,7 @@ class TuneJobs:
         try:
             lane = job.spec.point_config(job.base, row.params).lanes[0].model_dump(mode="json")
         except ConfigError as exc:  # values within their bounds that a cross-field rule refuses together
-            raise ApiError("invalid_value", f"this row cannot be opened: {exc}", "row", exc.allowed) from None
+            raise api_error(exc, code="invalid_value", field="row") from None
         lane["name"] = f"{lane['name'][:30]} #{index}"
         del lane["colour"]  # the session picks a colour no lane uses
         return lane

@@ -13,7 +13,7 @@ from ..sessions.frames import dumps
 from ..sessions.hub import Client
 from ..sessions.session import Session
 from .deps import ManagerDep, SettingsDep, role_of
-from .errors import ApiError, from_validation_error, non_finite, parse_json
+from .errors import ApiError, api_error, from_validation_error, non_finite, parse_json
 from .messages import SubscribeEvent
 from .models import CLIENT_MESSAGE, TRANSPORT_TYPES
 
@@ -158,7 +158,7 @@ def _report(session: Session, client: Client, fut: Any, cid: Any) -> None:
     exc = fut.exception()
     if exc is None:
         return
-    err = exc if isinstance(exc, ApiError) else ApiError("internal", f"command failed: {exc!r}", None)
+    err = api_error(exc)  # a refusal the command did not map is mapped here; anything else is internal
     text = dumps({"type": "error", "cid": cid, **err.to_dict()})
     with contextlib.suppress(RuntimeError):
         session.loop.call_soon_threadsafe(client.put, text)

@@ -13,41 +13,34 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from omr_core.config import SPEED_RANGE, ConfigError, RunConfig, apply_change, config_error_from, is_live
+from omr_core.config import SPEED_RANGE, ConfigError, RunConfig, apply_change, is_live
 from omr_core.cost import check_run
 from omr_core.engine import Simulation
 from omr_core.errors import Allowed
 from omr_core.runs import MAX_EVENTS
 
 from ..api import messages
-from ..api.errors import ApiError
+from ..api.errors import ApiError, api_error
 from . import frames
 
 PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000")
 
 
 def config_api_error(exc: ConfigError, scope: str, lane: int | None) -> ApiError:
-    """The protocol error of a refused change: its field named from the session's root (``lanes[0].k1``)."""
-    if exc.field in ("lane", "scope"):
-        return ApiError(exc.code, exc.message, exc.field, exc.allowed)
-    prefix = "scenario." if scope == "scenario" else f"lanes[{lane}]."
-    field = exc.field if exc.field.startswith(("scenario", "lanes")) else prefix + exc.field
-    return ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed)
+    """The protocol error of a refused change: its field named from the session's root (``lanes[0].k1``).
+
+    A command's own argument (``lane``, ``scope``) and a field already named from the root stay as they are.
+    """
+    rooted = exc.field in ("lane", "scope") or exc.field.startswith(("scenario", "lanes"))
+    return api_error(exc, None if rooted else "scenario" if scope == "scenario" else f"lanes[{lane}]")
 
 
-def check_cost(config: RunConfig, settings: Any, prefix: str = "") -> None:
+def check_cost(config: RunConfig, settings: Any, prefix: str | None = None) -> None:
     """Refuse a session's configuration above the server's budget (omr_core.cost), its field under ``prefix``."""
     try:
         check_run(config, settings.budget)
     except ConfigError as exc:
-        field = prefix + exc.field
-        raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
-
-
-def validation_api_error(exc: ValidationError) -> ApiError:
-    """The protocol error of a refused RunConfig."""
-    err = config_error_from(exc)
-    return ApiError(err.code, f"{err.field}: {err.message}", err.field, err.allowed)
+        raise api_error(exc, prefix) from None
 
 
 class ChangeMixin:
@@ -109,7 +102,7 @@ class ChangeMixin:
         try:
             event = self.sim.restart_lane(lane)
         except ConfigError as exc:
-            raise ApiError("wrong_state", f"cannot restart lane {lane}: {exc.message}", "lane") from None
+            raise api_error(exc, code="wrong_state") from None
         self.scheduled.clear()  # as any change made after seeking back
         return self._announce_set(event, cid, origin)
 
@@ -324,7 +317,7 @@ class ChangeMixin:
         try:
             config = RunConfig.model_validate(data)
         except ValidationError as exc:
-            raise validation_api_error(exc) from None
+            raise api_error(exc) from None
         if action == "remove":
             del self.lane_start[j]
         else:  # an added lane's "changed" baseline: its own start, not a preset lane or the schema's default

@@ -14,7 +14,7 @@ from omr_core.config import ConfigError
 from omr_core.disturbances import MAX_DISTURBANCES, Applied
 
 from ..api import messages
-from ..api.errors import ApiError
+from ..api.errors import ApiError, api_error
 from . import frames
 
 
@@ -61,7 +61,7 @@ class DisturbMixin:
         try:
             applied = sim.disturb(disturbance, lanes)
         except ConfigError as exc:
-            raise ApiError("invalid_value", f"{exc.field}: {exc.message}", exc.field, exc.allowed) from None
+            raise api_error(exc, code="invalid_value") from None
         self.scheduled.clear()  # as a set: a change made after seeking back drops the later events
         self._announced = len(sim.disturbances)
         msg = self._event(disturbance_event(applied, sim.dt), cid, origin)

@@ -18,11 +18,11 @@ from omr_core.config import RunConfig
 from omr_core.scenarios import PRESETS, get_preset
 from omr_core.warmup import Warmup
 
-from ..api.errors import ApiError
+from ..api.errors import ApiError, api_error
 from ..api.library import RunLibrary
 from ..config import Settings
 from ..scene.scene import SessionScene
-from .changes import check_cost, validation_api_error
+from .changes import check_cost
 from .session import Session
 
 DEFAULT_PRESET = "fig8_figure_eight"
@@ -119,7 +119,7 @@ class SessionManager:
             try:
                 config = RunConfig.model_validate(config)
             except ValidationError as exc:
-                raise validation_api_error(exc) from None
+                raise api_error(exc) from None
         return config
 
     def check_limits(self, config: RunConfig) -> None:
@@ -132,7 +132,7 @@ class SessionManager:
                 "sessions",
                 {"max": s.max_sessions},
             )
-        check_cost(config, s, "config.")
+        check_cost(config, s, "config")
 
     async def create(
         self, config: RunConfig, scheduled: list[Any] | None = None, replay: dict[str, Any] | None = None
@@ -298,7 +298,6 @@ async def _until_done(job: asyncio.Future, disconnected: Callable[[], Awaitable[
 
 def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
     """The protocol error of a refused run file (``exc.kind`` is the code)."""
-    field = "body" if exc.field == "file" else exc.field
     allowed: dict[str, Any] = exc.allowed.wire() if exc.allowed else {}
     if exc.kind == "too_large" and exc.field == "file":
         allowed["max_bytes"] = settings.max_upload_bytes
@@ -306,4 +305,4 @@ def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
         allowed["max"] = settings.max_replay_steps
     elif exc.kind == "limit":
         allowed["max_bytes"] = settings.max_upload_bytes
-    return ApiError(exc.kind, f"{exc.field}: {exc.message}", field, allowed or None)
+    return api_error(exc, field="body" if exc.field == "file" else None, allowed=allowed or None)

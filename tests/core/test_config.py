@@ -99,7 +99,7 @@ def test_out_of_range_is_refused_naming_field_and_range(p, where):
     if p["type"] == "integer" and where in ("above", "below"):
         value = int(value)
     err = _refused(p["scope"], p["path"], value)
-    assert err.field == p["path"] or err.field.startswith(p["path"] + ".")
+    assert err.field == p["path"] or err.field.startswith((p["path"] + ".", p["path"] + "["))
     assert err.allowed is not None
     assert _bound_text(lo) in err.allowed.text and _bound_text(hi) in err.allowed.text
     assert err.message and isinstance(err, ValueError)
@@ -267,8 +267,8 @@ def test_H_scalar_is_broadcast():
     assert _change("lane", "H", np.float64(9.0)).lanes[0].H == [9.0] * 4
     assert _refused("lane", "H", [1.0, 2.0]).field == "H"
     err = _refused("lane", "H", [1.0, 2.0, 0.0, 4.0])
-    assert err.field == "H.2" and "(0, 100000]" in err.allowed.text
-    assert _refused("lane", "H", [1.0, 2.0, math.nan, 4.0]).field == "H.2"
+    assert err.field == "H[2]" and "(0, 100000]" in err.allowed.text
+    assert _refused("lane", "H", [1.0, 2.0, math.nan, 4.0]).field == "H[2]"
     assert _refused("lane", "H", [1.0, True, 3.0, 4.0]).field == "H"
 
 

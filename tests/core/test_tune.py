@@ -142,7 +142,7 @@ def test_hostile_result_files_are_refused(base, tmp_path):
     with pytest.raises(ConfigError, match="format"):
         load(json.dumps({**doc, "format": "omr-run"}))
     doc["rows"][0]["metrics"]["rms_e_p"] = float("nan")
-    with pytest.raises(ConfigError, match="rows.0.metrics"):
+    with pytest.raises(ConfigError, match=r"rows\[0\]\.metrics"):
         load(json.dumps(doc))
     with pytest.raises(ConfigError, match="bytes"):
         load(b" " * 100, max_bytes=99)

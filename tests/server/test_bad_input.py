@@ -215,3 +215,14 @@ def test_unknown_session_socket(live):
 
     with pytest.raises(InvalidStatus):
         WsClient(f"{live.ws_base}/ws/nope")
+
+
+def test_a_lane_error_is_spelled_as_a_parameter_error(http, sid):
+    """One spelling of ``field`` (docs/protocol.md §1): a duplicate lane name is ``lanes[j].name`` as a refused
+    gain is ``lanes[0].k1`` (the lane's own validation once answered ``lanes.2.name``)."""
+    names = [lane["name"] for lane in http.get(f"/api/sessions/{sid}").json()["lanes"]]
+    added = _err(http.post(f"/api/sessions/{sid}/lanes", json={"name": names[0]}), 422, "invalid_value")
+    assert added["field"] == f"lanes[{len(names)}].name" and added["message"].startswith(added["field"]), added
+    gain = http.patch(f"/api/sessions/{sid}/params", json={"scope": "lane", "lane": 0, "path": "k1", "value": -1})
+    assert _err(gain, 422, "out_of_range")["field"] == "lanes[0].k1"
+    assert [lane["name"] for lane in http.get(f"/api/sessions/{sid}").json()["lanes"]] == names

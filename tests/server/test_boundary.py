@@ -314,7 +314,7 @@ def test_strict_types_in_run_file(http):
     record = _record(http)
     _err(http.post("/api/runs/import", json={**record, "steps": True}), 422, "invalid_run", "steps")
     event = {"step": "0", "scope": "0", "path": "k1", "old": 3.0, "new": 4.0}
-    _err(http.post("/api/runs/import", json={**record, "events": [event]}), 422, "invalid_run", "events.0.step")
+    _err(http.post("/api/runs/import", json={**record, "events": [event]}), 422, "invalid_run", "events[0].step")
 
 
 # --- 405 -----------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ from omr_core.tuning.space import tunable_parameters
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpec, with_window
 
 from ..deps import Control, ManagerDep, SettingsDep
-from ..errors import ApiError, declared
+from ..errors import ApiError, api_error, declared
 from ..models import SessionPublic
 from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneResume, TuneRows
 from .runs import read_limited
@@ -75,7 +75,7 @@ async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> Tun
     try:
         spec = with_window(body.spec, base)
     except ConfigError as exc:
-        raise ApiError(exc.code, exc.message, "spec.window", exc.allowed) from None
+        raise api_error(exc, field="spec.window") from None
     await manager.wait_ready()
     return jobs.start(base, spec).public()
 
@@ -154,7 +154,7 @@ def job_importance(
     try:
         return _importance(job, len(job.rows_since(0)), metric, lane)
     except ConfigError as exc:
-        raise ApiError(exc.code, exc.message, exc.field, exc.allowed) from None
+        raise api_error(exc) from None
 
 
 @functools.lru_cache(maxsize=32)
