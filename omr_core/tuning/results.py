@@ -208,7 +208,7 @@ def check_rows(result: TuneResult) -> None:
     bounds = _job_bounds(spec)
     for i, row in enumerate(result.rows):
         for name, value in row.params.items():
-            where = f"rows.{i}.params.{name}"
+            where = f"rows[{i}].params.{name}"
             if name not in bounds:
                 raise ConfigError(where, "not a parameter of this job", Allowed(choices=sorted(bounds)))
             lo, hi = bounds[name]
@@ -222,7 +222,7 @@ def check_rows(result: TuneResult) -> None:
                     where, f"{value:g} is outside the job's range", Allowed.interval(lo, hi), "out_of_range"
                 )
         if row.lane not in lanes:
-            raise ConfigError(f"rows.{i}.lane", f"no lane {row.lane!r} in this job", Allowed(choices=lanes))
+            raise ConfigError(f"rows[{i}].lane", f"no lane {row.lane!r} in this job", Allowed(choices=lanes))
 
 
 def _job_bounds(spec: SweepSpec | StudySpec | RobustSpec) -> dict[str, tuple[float | None, float | None]]:

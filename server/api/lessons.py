@@ -123,7 +123,7 @@ class Lesson(BaseModel):
             except ConfigError as exc:
                 raise ValueError(f"change does not apply to {self.preset}: {exc}") from None
         for k, claim in enumerate(self.claims):
-            _check_claim(claim, preset.config, c, f"claims.{k}")
+            _check_claim(claim, preset.config, c, f"claims[{k}]")
         return self
 
 
@@ -218,7 +218,8 @@ def load_lessons(folder: Path) -> LessonsPublic:
         except ValidationError as exc:
             e = exc.errors()[0]
             where = field_path(e["loc"])
-            problems.append(LessonProblem(file=path.name, message=f"{where}: {e['msg']}"[:400]))
+            text = f"{where}: {e['msg']}" if where else e["msg"]
+            problems.append(LessonProblem(file=path.name, message=text[:400]))
         except (ValueError, OSError) as exc:
             problems.append(LessonProblem(file=path.name, message=str(exc)[:400]))
     return LessonsPublic(lessons=lessons, problems=problems)

@@ -34,10 +34,10 @@ def _post(http, doc: dict):
 @pytest.mark.parametrize(
     "params, field, code",
     [
-        ({"lane.__class__": 1.0}, "rows.0.params.lane.__class__", "not a parameter"),
-        ({"../../x": 1.0}, "rows.0.params.../../x", "not a parameter"),
-        ({"lane.k1": 1e300, "lane.rule_capacity": 16}, "rows.0.params.lane.k1", "bounds"),
-        ({"lane.k1": 2.0, "lane.rule_capacity": 1e12}, "rows.0.params.lane.rule_capacity", "bounds"),
+        ({"lane.__class__": 1.0}, "rows[0].params.lane.__class__", "not a parameter"),
+        ({"../../x": 1.0}, "rows[0].params.../../x", "not a parameter"),
+        ({"lane.k1": 1e300, "lane.rule_capacity": 16}, "rows[0].params.lane.k1", "bounds"),
+        ({"lane.k1": 2.0, "lane.rule_capacity": 1e12}, "rows[0].params.lane.rule_capacity", "bounds"),
     ],
 )
 def test_an_edited_row_is_refused_naming_it(http, params, field, code):
@@ -61,7 +61,7 @@ def test_a_row_for_another_lane_is_refused(http):
     doc = _file([K1], [{"lane.k1": 1.0}])
     doc["rows"][0]["lane"] = "SMC"
     r = _post(http, doc)
-    assert r.status_code == 422 and r.json()["field"] == "rows.0.lane", r.text
+    assert r.status_code == 422 and r.json()["field"] == "rows[0].lane", r.text
     assert r.json()["allowed"]["choices"] == ["SOFNN-SMC"]
 
 
