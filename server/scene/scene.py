@@ -48,6 +48,7 @@ import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -56,6 +57,17 @@ from omr_core.disturbances import Kick
 from ..refs import weak_callback
 from .camera import bounds, fit_view, follow_view
 from .kick import LANE_ONLY, drag_kick
+
+if TYPE_CHECKING:  # viser is imported when a scene starts (it is slow to import)
+    from viser import (
+        BoxHandle,
+        CylinderHandle,
+        FrameHandle,
+        IcosphereHandle,
+        LineSegmentsHandle,
+        PointCloudHandle,
+        SplineCubicBezierHandle,
+    )
 
 TRAIL_POINTS = 166  # 498 numbers: numpy (ours and viser's) keeps the GIL below 500 (a hand-off per operation above)
 REF_SEGMENTS = 400
@@ -105,6 +117,40 @@ class LaneStyle:
     name: str
     colour: str
     hidden: bool = False
+
+
+RGB = tuple[int, int, int]
+
+
+@dataclass
+class RobotNodes:
+    """The viser handles of one lane's robot, rebuilt when the display scale changes (``/lane{j}/robot``)."""
+
+    robot: FrameHandle
+    chassis: BoxHandle
+    outline: LineSegmentsHandle
+    wheels: list[FrameHandle]  # wheel frames 1..4 (FL, FR, RR, RL), spun
+    tyres: list[CylinderHandle]  # their tyres, coloured by speed
+
+
+@dataclass
+class LaneNodes:
+    """The viser handles of one lane (``/lane{j}``) and what was last sent to them."""
+
+    root: FrameHandle
+    body: RobotNodes
+    rgb: RGB
+    trail: PointCloudHandle
+    error: LineSegmentsHandle
+    plan: FrameHandle
+    curve: SplineCubicBezierHandle
+    poly: LineSegmentsHandle
+    mapping: IcosphereHandle
+    has_plan: bool = False
+    plan_key: tuple[tuple[float, float], ...] | None = None  # the plan last drawn
+    colours: list[RGB] = field(default_factory=lambda: [speed_colour(0.0)] * 4)  # tyre colours last sent
+    spin: list[float] = field(default_factory=lambda: [0.0] * 4)  # display spin angle of each wheel [rad]
+    shown: list[float] = field(default_factory=lambda: [0.0] * 4)  # the angle last sent
 
 
 def _rgb(colour: str) -> tuple[int, int, int]:
@@ -196,13 +242,11 @@ class SessionScene:
         self._lock = threading.Lock()
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}
-        self._lanes: list[dict[str, object]] = []
-        self._spin: list[list[float]] = []
-        self._shown: list[list[float]] = []
+        self._lanes: list[LaneNodes] = []
         self._stopped = False
         self._first = True
         self.server.scene.add_grid("/grid", width=10.0, height=10.0, cell_size=0.5)
-        self._ref = None
+        self._ref: LineSegmentsHandle | None = None
         self._ref_xy = np.zeros((0, 2))
         self.look = "translucent"
         self.scale = 1.0
@@ -243,7 +287,7 @@ class SessionScene:
             for j in range(len(styles), len(self._lanes)):
                 s.remove_by_name(f"/lane{j}")
             self._robot = dict(robot)
-            self._lanes, self._spin, self._shown = [], [], []
+            self._lanes = []
             for j, st in enumerate(styles):
                 rgb, p = _rgb(st.colour), f"/lane{j}"
                 root = s.add_frame(p, show_axes=False, visible=not st.hidden)
@@ -277,24 +321,7 @@ class SessionScene:
                     thickness=0.004,
                 )
                 mapping = s.add_icosphere(f"{p}/plan/mapping", radius=0.02, color=(240, 160, 0))
-                self._lanes.append(
-                    {
-                        "root": root,
-                        **body,
-                        "rgb": rgb,
-                        "trail": trail,
-                        "error": error,
-                        "plan": plan,
-                        "curve": curve,
-                        "poly": poly,
-                        "mapping": mapping,
-                        "has_plan": False,
-                        "colours": [speed_colour(0.0)] * 4,
-                        "plan_key": None,
-                    }
-                )
-                self._spin.append([0.0, 0.0, 0.0, 0.0])
-                self._shown.append([0.0, 0.0, 0.0, 0.0])
+                self._lanes.append(LaneNodes(root, body, rgb, trail, error, plan, curve, poly, mapping))
             self._poses = [(0.0, 0.0)] * len(styles)
             self._first = True
             self._apply_display()
@@ -319,9 +346,9 @@ class SessionScene:
         """Rebuild every lane's robot at the current display scale (caller holds the lock)."""
         with self.server.atomic():
             for j, nodes in enumerate(self._lanes):
-                nodes.update(self._build_robot(f"/lane{j}", nodes["rgb"]))
-                self._draggable(j, nodes)
-                nodes["colours"] = [speed_colour(0.0)] * 4
+                nodes.body = self._build_robot(f"/lane{j}", nodes.rgb)
+                self._draggable(j, nodes.body)
+                nodes.colours = [speed_colour(0.0)] * 4
         self._first = True  # the new wheels get their spin angle and colour on the next update
 
     def _apply_display(self) -> None:
@@ -331,15 +358,16 @@ class SessionScene:
             if self._ref is not None:
                 self._ref.visible = self.layers["reference"]
             for nodes in self._lanes:
-                nodes["chassis"].visible = self.look != "outline"
-                nodes["chassis"].opacity = body
-                nodes["outline"].visible = self.look != "solid"
-                for w, tyre in zip(nodes["wheels"], nodes["tyres"], strict=True):
+                robot = nodes.body
+                robot.chassis.visible = self.look != "outline"
+                robot.chassis.opacity = body
+                robot.outline.visible = self.look != "solid"
+                for w, tyre in zip(robot.wheels, robot.tyres, strict=True):
                     w.visible = self.look != "outline"
                     tyre.opacity = body
-                nodes["trail"].visible = self.layers["trail"]
-                nodes["error"].visible = self.layers["error"]
-                nodes["plan"].visible = bool(nodes["has_plan"]) and self.layers["plan"]
+                nodes.trail.visible = self.layers["trail"]
+                nodes.error.visible = self.layers["error"]
+                nodes.plan.visible = nodes.has_plan and self.layers["plan"]
 
     def set_camera(self, mode: str, lane: int = 0) -> None:
         """Camera view for every viewer: ``fit``, ``plan``, ``top``, ``follow`` (``lane``) or ``free``."""
@@ -370,9 +398,9 @@ class SessionScene:
     def view_box(self, mode: str) -> np.ndarray | None:
         """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""
         with self._lock:
-            shown = [j for j, n in enumerate(self._lanes) if n["root"].visible]
+            shown = [j for j, n in enumerate(self._lanes) if n.root.visible]
             robots = np.array([self._poses[j] for j in shown]).reshape(-1, 2)
-            plans = [np.array(self._lanes[j]["plan_key"]).reshape(-1, 2) for j in shown if self._lanes[j]["has_plan"]]
+            plans = [np.array(self._lanes[j].plan_key).reshape(-1, 2) for j in shown if self._lanes[j].has_plan]
             ref = self._ref_xy
         if mode == "plan" and plans:
             return bounds(robots, *plans)
@@ -417,7 +445,7 @@ class SessionScene:
 
         client.camera.on_update(on_camera)
 
-    def _build_robot(self, p: str, rgb: tuple[int, int, int]) -> dict[str, object]:
+    def _build_robot(self, p: str, rgb: RGB) -> RobotNodes:
         """(Re)build lane ``p``'s robot at the display scale: chassis, outline, heading marker, four wheels.
 
         The sizes themselves are scaled (viser's client does not scale a frame's children), so a robot
@@ -472,9 +500,9 @@ class SessionScene:
                 dimensions=(0.25 * R, 0.62 * R, 0.2 * R),
                 position=(0.0, 0.0, 0.85 * R),
             )
-        return {"robot": robot, "chassis": chassis, "outline": outline, "wheels": wheels, "tyres": tyres}
+        return RobotNodes(robot, chassis, outline, wheels, tyres)
 
-    def _draggable(self, j: int, nodes: dict[str, object]) -> None:
+    def _draggable(self, j: int, robot: RobotNodes) -> None:
         """Let lane ``j``'s chassis and tyres be dragged: a drag's end is a kick (:mod:`server.scene.kick`)."""
         scene = weakref.ref(self)  # the nodes (viser's) must not hold the scene: no cycle outlives a session
 
@@ -486,7 +514,7 @@ class SessionScene:
             if kick is not None:
                 sink(kick, [j] if event.modifier == LANE_ONLY else None)
 
-        for node in (nodes["chassis"], *nodes["tyres"]):
+        for node in (robot.chassis, *robot.tyres):
             node.on_drag("left")(on_drag)
             node.on_drag("left", modifier=LANE_ONLY)(on_drag)
 
@@ -494,7 +522,7 @@ class SessionScene:
         """Hide or show one lane."""
         with self._lock:
             if 0 <= lane < len(self._lanes):
-                self._lanes[lane]["root"].visible = not hidden
+                self._lanes[lane].root.visible = not hidden
 
     # --- per-tick update -----------------------------------------------------------------------------------
 
@@ -516,7 +544,7 @@ class SessionScene:
             prepared = []
             for j, v in enumerate(views[: len(self._lanes)]):
                 omega = [w if math.isfinite(w) else 0.0 for w in v.omega]
-                spin, shown = self._spin[j], self._shown[j]
+                spin, shown = self._lanes[j].spin, self._lanes[j].shown
                 turns = []
                 for i in range(4):
                     step = wall_dt * SPIN_MAX * math.tanh(omega[i] / OMEGA_REF)
@@ -539,19 +567,19 @@ class SessionScene:
             with self.server.atomic():
                 for j, v, pos, q, err, pts, colours, turns in prepared:
                     nodes = self._lanes[j]
-                    nodes["robot"].position = pos
-                    nodes["robot"].wxyz = q
-                    last = nodes["colours"]
+                    robot = nodes.body
+                    robot.robot.position = pos
+                    robot.robot.wxyz = q
                     for i in range(4):
                         if turns[i]:
-                            nodes["wheels"][i].wxyz = _spin_wxyz(self._spin[j][i])
-                            self._shown[j][i] = self._spin[j][i]
-                        if colours[i] != last[i]:
-                            nodes["tyres"][i].color = colours[i]
-                            last[i] = colours[i]
-                    nodes["error"].points = err
+                            robot.wheels[i].wxyz = _spin_wxyz(nodes.spin[i])
+                            nodes.shown[i] = nodes.spin[i]
+                        if colours[i] != nodes.colours[i]:
+                            robot.tyres[i].color = colours[i]
+                            nodes.colours[i] = colours[i]
+                    nodes.error.points = err
                     if pts is not None:
-                        nodes["trail"].points = pts
+                        nodes.trail.points = pts
                     self._show_plan(nodes, v.plan, self.layers["plan"])
         self._follow()
 
@@ -567,25 +595,26 @@ class SessionScene:
             self._aim(client)
 
     @staticmethod
-    def _show_plan(nodes: dict[str, object], plan: PlanView | None, layer: bool) -> None:
+    def _show_plan(nodes: LaneNodes, plan: PlanView | None, layer: bool) -> None:
+        """Draw a lane's plan (curve, control polygon, mapping point) when it changed; hide it when gone."""
         if plan is None:
-            if nodes["has_plan"]:
-                nodes["plan"].visible = False
-                nodes["has_plan"] = False
+            if nodes.has_plan:
+                nodes.plan.visible = False
+                nodes.has_plan = False
             return
         key = (plan.p0, plan.p_vir, plan.p_ety, plan.mapping)
-        if key == nodes["plan_key"] and nodes["has_plan"]:
+        if key == nodes.plan_key and nodes.has_plan:
             return
-        nodes["plan_key"] = key
+        nodes.plan_key = key
         p0, pv, pe = (np.array([*p, 0.003]) for p in (plan.p0, plan.p_vir, plan.p_ety))
         c1, c2 = p0 + 2.0 / 3.0 * (pv - p0), pe + 2.0 / 3.0 * (pv - pe)  # quadratic → cubic control points
-        nodes["curve"].points = np.stack([p0, pe])
-        nodes["curve"].control_points = np.stack([c1, c2])
-        nodes["poly"].points = np.array([[p0, pv], [pv, pe]], dtype=np.float32)
-        nodes["mapping"].position = (plan.mapping[0], plan.mapping[1], 0.003)
-        if not nodes["has_plan"]:
-            nodes["plan"].visible = layer
-            nodes["has_plan"] = True
+        nodes.curve.points = np.stack([p0, pe])
+        nodes.curve.control_points = np.stack([c1, c2])
+        nodes.poly.points = np.array([[p0, pv], [pv, pe]], dtype=np.float32)
+        nodes.mapping.position = (plan.mapping[0], plan.mapping[1], 0.003)
+        if not nodes.has_plan:
+            nodes.plan.visible = layer
+            nodes.has_plan = True
 
     def stop(self) -> None:
         """Stop the viser server and free its port."""

@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import math
 import socket
+import typing
 
 import numpy as np
 import pytest
 from websockets.sync.client import connect
 
+from server.scene import scene as scene_module
 from server.scene.camera import fit_view
 from server.scene.scene import (
     TRAIL_POINTS,
+    LaneNodes,
     LaneStyle,
     LaneView,
     PlanView,
+    RobotNodes,
     SessionScene,
     auto_scale,
     speed_colour,
@@ -215,3 +219,32 @@ def test_camera_views_reach_a_client(scene):
         scene.set_camera("free")
         scene.update([view(1.5, 1.0, 0.1), view(0, 0, 0)], wall_dt=0.03)
         assert cameras(collect(ws, 0.4)) == ([], [])
+
+
+def _hinted(value, hint) -> bool:
+    """Whether ``value`` is of the annotation ``hint`` (a class, ``list[C]`` or a tuple/union type: not checked)."""
+    if typing.get_origin(hint) is list:
+        (item,) = typing.get_args(hint)
+        return isinstance(value, list) and all(_hinted(v, item) for v in value)
+    return not isinstance(hint, type) or isinstance(value, hint)
+
+
+def test_lane_nodes_are_typed_viser_handles(scene):
+    """Each lane's nodes are named attributes of viser's handle types (no dict of objects), and the handles are
+    the scene's nodes of the documented names, also after the robots are rebuilt at a new display scale."""
+    import viser
+
+    names = {**vars(scene_module), **{n: getattr(viser, n) for n in dir(viser) if n.endswith("Handle")}}
+    get = scene.server.scene.get_handle_by_name
+    for rescale in (False, True):
+        if rescale:
+            scene.set_display("solid", 0.5, {})
+        for j, nodes in enumerate(scene._lanes):
+            assert isinstance(nodes, LaneNodes) and isinstance(nodes.body, RobotNodes)
+            for obj in (nodes, nodes.body):
+                for name, hint in typing.get_type_hints(type(obj), names).items():
+                    assert _hinted(getattr(obj, name), hint), (j, name, hint, type(getattr(obj, name)))
+            p = f"/lane{j}"
+            assert nodes.root is get(p) and nodes.trail is get(f"{p}/trail") and nodes.curve is get(f"{p}/plan/curve")
+            assert nodes.body.robot is get(f"{p}/robot") and nodes.body.chassis is get(f"{p}/robot/chassis")
+            assert nodes.body.tyres == [get(f"{p}/robot/wheel{i}/tyre") for i in range(1, 5)]
