@@ -1,7 +1,10 @@
-// Wiring only: session join, socket → state → charts/panels, tabs and selectors.
+// The page's wiring: the panels and charts, built once at load, and the messages routed socket → state →
+// charts/panels. The session lifecycle (join, reconnect, another session, pagehide) is life.js's: `life.sid`
+// is the one joined session and `life.send` its one socket.
 
 import { createApi } from "./api.js";
 import { createSocket } from "./socket.js";
+import { createSessionLife } from "./life.js";
 import { createState } from "./state.js";
 import { controlsFromSchema } from "./controls.js";
 import { createChartSet, chartContext } from "./chartset.js";
@@ -35,12 +38,9 @@ const token = new URLSearchParams(location.search).get("token");
 const api = createApi(token);
 const store = createState();
 const S = store.state;
-let sid = null;
-let socket = null;
 let overlay = null;
 let baseline = null;
 let baselineFor = undefined;
-let replay = null;
 let limits = { max_lanes: 8 };
 let layoutKey = "";
 let uiQueued = false;
@@ -51,7 +51,18 @@ let catalogue = []; // the metric catalogue (GET /api/schema `metrics`), for the
 const canControl = () => S.role !== "watch";
 const lanes = () => S.lanes;
 const cfg = () => S.session?.config;
-const send = (type, fields) => (socket ? socket.send(type, fields) : null);
+const life = createSessionLife({
+  connect: (id, handlers) => createSocket(id, handlers, token),
+  onMessage: (m) => onMessage(m),
+  onState: (state, info) => onSocketState(state, info),
+  remember: (id) => {
+    sessionStorage.setItem(TAB_SESSION, id); // this tab's session: opening "/" again in the tab comes back to it
+    history.replaceState(null, "", `/s/${id}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
+  },
+  detach: () => scene.detach(), // the viewer lets go of the old session before it may be deleted
+  leave: (old) => leave(old),
+});
+const send = (type, fields) => life.send(type, fields);
 const laneName = (j) => S.lanes[j]?.name ?? `lane ${j}`;
 
 /** Where a seek happens: keep (default, Escape) or drop the changes recorded after its target. */
@@ -90,12 +101,12 @@ const labels = new Map(); // "scope:path" → the panel's label (controls.js, fr
 const paramLabel = (e) => (e.kind === "disturb" ? disturbanceText(e.disturbance) : e.kind === "restart" ? "restart" : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path);
 const log = createLog($("log"), $("log-count"), laneName, paramLabel);
 let loggedSid = null;
-const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(sid) });
+const role = createRoleView($("role"), $("btn-watch-link"), { watchLink: () => api.watchLink(life.sid) });
 let params = null;
 let handout = null;
 let disturb = null;
 explain = createExplain({
-  ctx, api, sid: () => sid, lanes, visible: tabs.chartVisible, send, canControl, laneName, state: () => S,
+  ctx, api, sid: () => life.sid, lanes, visible: tabs.chartVisible, send, canControl, laneName, state: () => S,
   showTab: () => tabs.showChart("explain"),
 });
 const lessons = createLessonPanel($("lessons"), {
@@ -105,7 +116,7 @@ const lessons = createLessonPanel($("lessons"), {
   set: (c) => send("set", c.scope === "lane" ? { scope: "lane", lane: c.lane, path: c.path, value: c.value } : { scope: "scenario", path: c.path, value: c.value }),
 });
 const reportPanel = createReportPanel($("share"), {
-  api, sid: () => sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl,
+  api, sid: () => life.sid, lanes, setOverlay, join: (id, r) => join(id, r), maxBytes: () => limits.max_upload_bytes ?? 268435456, canControl,
   ring: () => S.ring, window: () => presetWindows.get(S.session?.preset) ?? null, now: () => S.t,
   catalogue: () => catalogue,
 });
@@ -114,14 +125,14 @@ addExportButtons(document.querySelector("#charts-card .card-head"), () => $("cha
 
 const lanePanel = createLanePanel($("lanes"), {
   lanes, config: cfg, maxLanes: () => limits.max_lanes, canControl,
-  patch: guard("Lane change refused", (j, body) => api.patchLane(sid, j, body)),
-  add: guard("Could not add the lane", (body) => api.addLane(sid, body)),
-  remove: guard("Could not remove the lane", (j) => api.removeLane(sid, j)),
+  patch: guard("Lane change refused", (j, body) => api.patchLane(life.sid, j, body)),
+  add: guard("Could not add the lane", (body) => api.addLane(life.sid, body)),
+  remove: guard("Could not remove the lane", (j) => api.removeLane(life.sid, j)),
   set: (j, path, value) => send("set", { scope: "lane", lane: j, path, value }),
   restart: (j) => send("restart_lane", { lane: j }),
 });
-const tune = createTunePanel($("tune"), { api, sid: () => sid, lanes, window: () => presetWindows.get(S.session?.preset) ?? null });
-const runs = createRunsPanel($("runs"), { api, sid: () => sid, join: (id, r) => join(id, r), setOverlay, replay: () => replay, canControl });
+const tune = createTunePanel($("tune"), { api, sid: () => life.sid, lanes, window: () => presetWindows.get(S.session?.preset) ?? null });
+const runs = createRunsPanel($("runs"), { api, sid: () => life.sid, join: (id, r) => join(id, r), setOverlay, replay: () => life.replay, canControl });
 
 function setOverlay(o) {
   overlay = o;
@@ -145,7 +156,7 @@ function queueUi() {
 
 /** Re-read the session after a cosmetic lane change (rename, colour, hide) and redraw what shows lanes. */
 const refreshSession = guard("Could not refresh the session", async () => {
-  store.applySession(await api.session(sid));
+  store.applySession(await api.session(life.sid));
   onLayout();
 });
 
@@ -160,7 +171,7 @@ function onLayout() {
   }
   $("preset").disabled = !canControl();
   $("preset").title = canControl() ? "" : "Watch link: only the teacher loads presets";
-  role.show(S.role, sid);
+  role.show(S.role, life.sid);
   const key = laneKey();
   if (key !== layoutKey) {
     layoutKey = key;
@@ -181,8 +192,8 @@ function onLayout() {
 
 async function onHello() {
   performance.mark("omr-hello");
-  if (loggedSid !== sid) {
-    loggedSid = sid; // a reload or another session: its recorded changes; a reconnect keeps the log
+  if (loggedSid !== life.sid) {
+    loggedSid = life.sid; // a reload or another session: its recorded changes; a reconnect keeps the log
     log.fill(S.events);
   }
   if (S.session.preset !== baselineFor) {
@@ -193,8 +204,8 @@ async function onHello() {
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
-  scene.showSoon(sid, charts.afterFirstDraw);
-  if (S.session.replay) replay = S.session.replay;
+  scene.showSoon(life.sid, charts.afterFirstDraw);
+  if (S.session.replay) life.replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
   else runs.watchOnly();
   if (autoRun && S.status === "ready") {
@@ -256,12 +267,12 @@ const onSocketState = createConnectionStatus($("conn"), {
   opened: () => send("subscribe", { decimation: 1, window: 30, max_points: 6000 }),
   // After two failed reconnects ask whether the session still exists; a restarted server forgot it.
   stillThere: async () => {
-    const lost = sid;
+    const lost = life.sid;
     try {
       await api.session(lost);
       return true;
     } catch (e) {
-      return e.status !== 404 || lost !== sid;
+      return e.status !== 404 || lost !== life.sid;
     }
   },
   lost: () => {
@@ -300,17 +311,8 @@ function denied(e) {
 let autoRun = false;
 async function join(id, r = null) {
   autoRun = !!r; // an imported or loaded run: show it at once by running it to the end
-  socket?.close();
-  if (sid && sid !== id) {
-    const old = sid;
-    scene.detach().then(() => leave(old)); // the viewer lets go of the old session before it may be deleted
-  }
-  sid = id;
-  sessionStorage.setItem(TAB_SESSION, id); // this tab's session: opening "/" again in the tab comes back to it
-  replay = r;
   layoutKey = "";
-  history.replaceState(null, "", `/s/${sid}${token ? `?token=${encodeURIComponent(token)}` : ""}`);
-  socket = createSocket(sid, { onMessage, onState: onSocketState }, token);
+  life.join(id, r);
 }
 
 const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
@@ -395,7 +397,7 @@ async function boot() {
   });
   disturb = createDisturbPanel($("disturb"), { schema: schema.schema, send, lanes, events: () => S.events, canControl });
   handout = createHandout({ bar: $("history-bar"), panel: $("share") }, {
-    send, isMine: (cid) => !!socket?.isMine(cid), lanes, config: cfg, baseline: () => baseline, preset: () => S.session?.preset ?? null,
+    send, isMine: (cid) => life.isMine(cid), lanes, config: cfg, baseline: () => baseline, preset: () => S.session?.preset ?? null,
     livePaths: () => schema.live?.lane ?? [], canControl,
   });
   lessons.load();
@@ -429,4 +431,6 @@ async function boot() {
 for (const id of ["wheel", "window"]) $(id).addEventListener("change", () => charts.build(S.lanes));
 $("mf-lane").addEventListener("change", () => charts.invalidate("membership"));
 window.addEventListener("resize", () => charts.resize());
+window.addEventListener("pagehide", () => life.suspend()); // teardown: the socket closes, the session stays
+window.addEventListener("pageshow", (e) => e.persisted && life.resume()); // back from the back/forward cache
 boot().catch((e) => notify("error", `The dashboard could not start: ${errorText(e)}`, { timeout: 0 }));
