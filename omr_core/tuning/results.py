@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import ConfigError, RunConfig
-from ..errors import Allowed
+from ..errors import Allowed, field_path
 from ..runs import software_versions
 from .evaluate import Outcome, Status, evaluate
 from .space import check_bounds
@@ -176,7 +176,7 @@ def load(text: str | bytes, max_bytes: int = MAX_BYTES) -> TuneResult:
         result = TuneResult.model_validate_json(text)
     except ValidationError as exc:
         err = exc.errors()[0]
-        where = ".".join(str(p) for p in err["loc"]) or "file"
+        where = field_path(err["loc"]) or "file"
         raise ConfigError(where, err["msg"], f"an {FORMAT} version {VERSION} file") from None
     check_rows(result)
     return result
@@ -208,7 +208,7 @@ def check_rows(result: TuneResult) -> None:
     bounds = _job_bounds(spec)
     for i, row in enumerate(result.rows):
         for name, value in row.params.items():
-            where = f"rows.{i}.params.{name}"
+            where = f"rows[{i}].params.{name}"
             if name not in bounds:
                 raise ConfigError(where, "not a parameter of this job", Allowed(choices=sorted(bounds)))
             lo, hi = bounds[name]
@@ -222,7 +222,7 @@ def check_rows(result: TuneResult) -> None:
                     where, f"{value:g} is outside the job's range", Allowed.interval(lo, hi), "out_of_range"
                 )
         if row.lane not in lanes:
-            raise ConfigError(f"rows.{i}.lane", f"no lane {row.lane!r} in this job", Allowed(choices=lanes))
+            raise ConfigError(f"rows[{i}].lane", f"no lane {row.lane!r} in this job", Allowed(choices=lanes))
 
 
 def _job_bounds(spec: SweepSpec | StudySpec | RobustSpec) -> dict[str, tuple[float | None, float | None]]:

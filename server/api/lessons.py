@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, computed_fie
 from omr_core.checks import turning
 from omr_core.config import ConfigError, LaneIndex, RunConfig, apply_change
 from omr_core.engine import Simulation
+from omr_core.errors import field_path
 from omr_core.scenarios import PRESETS
 
 MAX_FILES = 100
@@ -122,7 +123,7 @@ class Lesson(BaseModel):
             except ConfigError as exc:
                 raise ValueError(f"change does not apply to {self.preset}: {exc}") from None
         for k, claim in enumerate(self.claims):
-            _check_claim(claim, preset.config, c, f"claims.{k}")
+            _check_claim(claim, preset.config, c, f"claims[{k}]")
         return self
 
 
@@ -216,8 +217,9 @@ def load_lessons(folder: Path) -> LessonsPublic:
             lessons.append(_read(path))
         except ValidationError as exc:
             e = exc.errors()[0]
-            where = ".".join(str(x) for x in e["loc"])
-            problems.append(LessonProblem(file=path.name, message=f"{where}: {e['msg']}"[:400]))
+            where = field_path(e["loc"])
+            text = f"{where}: {e['msg']}" if where else e["msg"]
+            problems.append(LessonProblem(file=path.name, message=text[:400]))
         except (ValueError, OSError) as exc:
             problems.append(LessonProblem(file=path.name, message=str(exc)[:400]))
     return LessonsPublic(lessons=lessons, problems=problems)
