@@ -4,7 +4,8 @@ Examples
 --------
 ``omr-sim presets`` · ``omr-sim run fig8_figure_eight --out run.json --csv samples.csv`` ·
 ``omr-sim run --config my.json --window 12.57 25.13`` · ``omr-sim replay run.json`` (re-simulate, compare every
-section) · ``omr-sim run fig8_figure_eight --disturb 10:kick:impulse=20,direction=90 --disturb 12:mass:m=20@1``
+section) · ``omr-sim export run.json --mcap out.mcap`` (for Foxglove, PlotJuggler: :mod:`omr_core.mcapfile`) ·
+``omr-sim run fig8_figure_eight --disturb 10:kick:impulse=20,direction=90 --disturb 12:mass:m=20@1``
 (scheduled disturbances: AT:KIND[:name=value,...][@LANE,...], omr_core.disturbances); tuning (sweeps, Optuna
 studies, robustness, re-running a result's point): :mod:`omr_core.tuning.cli`.
 """
@@ -23,6 +24,7 @@ from . import metrics
 from .config import ConfigError, RunConfig, config_error_from
 from .cost import MIB, Budget, check_run
 from .engine import Simulation, warm
+from .mcapfile import write_mcap
 from .runs import RunError, dumps, export_run, load_run, replay, samples_csv
 from .scenarios import PRESETS, get_preset
 from .tuning.cli import add_commands
@@ -152,6 +154,21 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0 if result.matches else 1
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """Convert a run file to MCAP (:mod:`omr_core.mcapfile`), written beside the target and renamed when whole."""
+    record = load_run(Path(args.run).read_bytes())
+    out = Path(args.mcap)
+    part = out.with_name(out.name + ".part")
+    try:
+        with part.open("wb") as f:
+            write_mcap(record, f)
+        part.replace(out)
+    finally:
+        part.unlink(missing_ok=True)
+    print(f"MCAP written to {out} ({out.stat().st_size} bytes, {len(record.samples['t'])} samples per channel)")
+    return 0
+
+
 def cmd_presets(_: argparse.Namespace) -> int:
     """List the presets."""
     for name, preset in PRESETS.items():
@@ -176,6 +193,10 @@ def parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("replay", help="re-simulate a run file and compare every recorded section")
     rep.add_argument("run", help="run JSON file")
     rep.set_defaults(func=cmd_replay)
+    exp = sub.add_parser("export", help="convert a run file to another format (MCAP for Foxglove, PlotJuggler)")
+    exp.add_argument("run", help="run JSON file")
+    exp.add_argument("--mcap", required=True, help="write the run as MCAP here")
+    exp.set_defaults(func=cmd_export)
     sub.add_parser("presets", help="list the presets").set_defaults(func=cmd_presets)
     add_commands(sub, _config_arguments, _load_config)
     return p
@@ -198,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``omr-sim``."""
     args = parser().parse_args(argv)
     try:
-        if args.command != "presets":
+        if args.command not in ("presets", "export"):
             warm()
         return args.func(args)
     except (ConfigError, RunError) as exc:

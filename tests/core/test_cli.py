@@ -102,3 +102,45 @@ def test_a_sweep_above_the_memory_budget_is_refused_by_the_cli(capsys):
     argv = ["sweep", "--axis", "scenario.sample_cap:1e6:1048576:3", "--axis", "lane.k1:1:9:2", "--quiet"]
     assert main([*argv, "--set", "scenario.horizon=200", "--set", "scenario.record_rate=10000"]) == 2
     assert "spec.scenario.sample_cap" in capsys.readouterr().err
+
+
+def test_export_writes_mcap_that_reads_back(tmp_path, capsys):
+    """omr-sim export run.json --mcap out.mcap: a file the mcap reader opens, each channel one message per sample."""
+    import io
+
+    from mcap.reader import make_reader
+
+    from .helpers import preset
+
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(preset("fig8_figure_eight", horizon=0.2).model_dump_json())
+    run, out = tmp_path / "run.json", tmp_path / "run.mcap"
+    assert main(["run", "--config", str(cfg), "--out", str(run), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["export", str(run), "--mcap", str(out)]) == 0
+    assert f"MCAP written to {out}" in capsys.readouterr().out
+    doc = json.loads(run.read_text())
+    reader = make_reader(io.BytesIO(out.read_bytes()))
+    counts = reader.get_summary().statistics.channel_message_counts
+    assert set(counts.values()) == {len(doc["samples"]["t"])} and len(counts) == 2 * 9
+    assert {m.name: m.metadata for m in reader.iter_metadata()}["run"]["digest"] == doc["digest"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.json", "run.json", "run.mcap"]
+
+
+def test_export_of_a_bad_run_file_leaves_no_file(tmp_path, capsys):
+    """A run file that does not load (here: a sample column longer than the configuration records) is an error
+    naming what is wrong; nothing is written."""
+    from .helpers import preset
+
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(preset("fig8_figure_eight", horizon=0.2).model_dump_json())
+    run, out = tmp_path / "run.json", tmp_path / "run.mcap"
+    assert main(["run", "--config", str(cfg), "--out", str(run), "--quiet"]) == 0
+    doc = json.loads(run.read_text())
+    doc["samples"] = {k: v * 2 for k, v in doc["samples"].items()}
+    run.write_text(json.dumps(doc))
+    capsys.readouterr()
+    assert main(["export", str(run), "--mcap", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "samples" in err and f"at most {len(doc['samples']['t']) // 2}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cfg.json", "run.json"]

@@ -128,6 +128,29 @@ async def export_json(session: SessionDep) -> Response:
     )
 
 
+MCAP_TYPE = "application/octet-stream"  # MCAP has no registered media type
+
+
+@router.get(
+    "/{sid}/export.mcap",
+    response_class=Response,
+    responses={
+        200: {
+            "description": "The run as MCAP (omr_core.mcapfile).",
+            "content": {MCAP_TYPE: {"schema": {"type": "string", "format": "binary"}}},
+        },
+        **declared(404),
+    },
+)
+async def export_mcap(session: SessionDep) -> Response:
+    """The run as MCAP, for Foxglove or PlotJuggler: poses, re-plans, every signal, the config, events, digest."""
+    from omr_core.mcapfile import mcap_bytes
+
+    record = await session.call("export")
+    data = await asyncio.to_thread(mcap_bytes, record)  # seconds for a large record: not on the event loop
+    return Response(data, media_type=MCAP_TYPE, headers=_attachment(session, "mcap"))
+
+
 @router.get("/{sid}/export.csv", responses=declared(404))
 async def export_csv(session: SessionDep) -> Response:
     """The retained samples as CSV."""

@@ -1,0 +1,43 @@
+"""GET /api/sessions/{sid}/export.mcap: the session's run as MCAP, every sample the JSON export's."""
+
+from __future__ import annotations
+
+import io
+import json
+
+from mcap.reader import make_reader
+
+from omr_core.mcapfile import CHANNELS
+
+from .util import new_session
+
+
+def test_the_mcap_export_holds_the_json_exports_samples(http):
+    """A finished session's MCAP download: named like the other exports, every JSON channel's every sample the
+    JSON export's, the same digest."""
+    sid = new_session(http, horizon=0.3)["id"]
+    assert http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 3000}).status_code == 200
+    record = http.get(f"/api/sessions/{sid}/export.json").json()
+    r = http.get(f"/api/sessions/{sid}/export.mcap")
+    assert r.status_code == 200 and r.headers["content-type"] == "application/octet-stream"
+    assert r.headers["content-disposition"].endswith(f'-{sid[:8]}.mcap"')
+    reader = make_reader(io.BytesIO(r.content))
+    assert {m.name: m.metadata for m in reader.iter_metadata()}["run"]["digest"] == record["digest"]
+    got: dict[str, list[dict]] = {}
+    for _, channel, message in reader.iter_messages():
+        got.setdefault(channel.topic, []).append(json.loads(message.data))
+    for j in range(2):
+        for topic, (_, signals, _) in CHANNELS.items():
+            rows = got[f"/lane{j}/{topic}"]
+            assert [m["t"] for m in rows] == record["samples"]["t"]
+            for s in signals:
+                assert [m[s] for m in rows] == record["samples"][f"L{j}.{s}"]
+    assert http.delete(f"/api/sessions/{sid}").status_code == 204
+
+
+def test_the_route_is_declared_with_its_binary_answer(http):
+    """The OpenAPI document names the download's media type and the unknown session's 404."""
+    op = http.get("/openapi.json").json()["paths"]["/api/sessions/{sid}/export.mcap"]["get"]
+    assert set(op["responses"]["200"]["content"]) == {"application/octet-stream"}
+    assert "404" in op["responses"]
+    assert http.get("/api/sessions/nope/export.mcap").json()["code"] == "not_found"
