@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 from collections.abc import Iterator
 from typing import IO, Any
 
@@ -168,13 +167,27 @@ def _lane_plans(record: RunRecord, j: int) -> list[Plan]:
 # --- writing -----------------------------------------------------------------------------------------------------
 
 
-def _pose(ns: int, x: float, y: float, theta: float) -> dict[str, Any]:
-    quat = {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2), "w": math.cos(theta / 2)}
-    return {
-        "timestamp": _time(ns),
-        "frame_id": FRAME,
-        "pose": {"position": {"x": x, "y": y, "z": 0.0}, "orientation": quat},
-    }
+_POSE_JSON = (
+    '{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"' + FRAME + '","pose":{"position":{"x":%r,"y":%r,"z":0.0},'
+    '"orientation":{"x":0.0,"y":0.0,"z":%r,"w":%r}}}'
+)  # a foxglove.PoseInFrame; %r of a finite float is its shortest repr, which JSON reads back to the same float
+
+
+def _streams(record: RunRecord, ids: dict[str, int]) -> list[tuple[int, str, Iterator[tuple]]]:
+    """Per sample channel: its id, its message's JSON template and the template's values, one tuple per sample."""
+    cols = {k: np.asarray(v, dtype=np.float64) for k, v in record.samples.items()}
+    sec, nsec = (a.tolist() for a in np.divmod(log_time(cols["t"]), 1_000_000_000))
+    out = []
+    for j in range(len(record.config.lanes)):
+        for topic, (x, y, th) in POSES.items():
+            half = cols[f"L{j}.{th}"] / 2  # the quaternion of a rotation θ about z
+            values = (sec, nsec, cols[f"L{j}.{x}"].tolist(), cols[f"L{j}.{y}"].tolist(), np.sin(half).tolist())
+            out.append((ids[f"/lane{j}/{topic}"], _POSE_JSON, zip(*values, np.cos(half).tolist(), strict=True)))
+        for topic, (_, signals, _) in CHANNELS.items():
+            template = '{"t":%r,' + ",".join(f'"{s}":%r' for s in signals) + "}"
+            values = [cols["t"].tolist(), *(cols[f"L{j}.{s}"].tolist() for s in signals)]
+            out.append((ids[f"/lane{j}/{topic}"], template, zip(*values, strict=True)))
+    return out
 
 
 def _colour(hex_rgb: str) -> dict[str, float]:
@@ -211,24 +224,20 @@ def plan_update(plan: Plan, colour: str) -> dict[str, Any]:
 
 def _messages(record: RunRecord, plans: list[list[Plan]], ids: dict[str, int]) -> Iterator[tuple[int, int, bytes]]:
     """(channel id, log time, data) of every message, in time order (a plan before the sample at its time)."""
-    cols = {k: np.asarray(v, dtype=np.float64) for k, v in record.samples.items()}
-    times, t = log_time(cols["t"]), cols["t"].tolist()
     queue = sorted((int(log_time(np.array([p.t_start]))[0]), j, p) for j, lane in enumerate(plans) for p in lane)
-    lists = {k: v.tolist() for k, v in cols.items()}
-    encode, q = msgspec.json.encode, 0
-    for i, ns in enumerate(times.tolist()):
+    streams, q = _streams(record, ids), 0
+    for ns in log_time(np.asarray(record.samples["t"], dtype=np.float64)).tolist():
         while q < len(queue) and queue[q][0] <= ns:
-            at, j, plan = queue[q]
-            yield ids[f"/lane{j}/plan"], at, encode(plan_update(plan, record.config.lanes[j].colour))
+            yield _plan_message(record, ids, *queue[q])
             q += 1
-        for j in range(len(record.config.lanes)):
-            for topic, (x, y, th) in POSES.items():
-                pose = _pose(ns, lists[f"L{j}.{x}"][i], lists[f"L{j}.{y}"][i], lists[f"L{j}.{th}"][i])
-                yield ids[f"/lane{j}/{topic}"], ns, encode(pose)
-            for topic, (_, signals, _) in CHANNELS.items():
-                yield ids[f"/lane{j}/{topic}"], ns, encode({"t": t[i], **{s: lists[f"L{j}.{s}"][i] for s in signals}})
-    for at, j, plan in queue[q:]:
-        yield ids[f"/lane{j}/plan"], at, encode(plan_update(plan, record.config.lanes[j].colour))
+        for channel, template, values in streams:
+            yield channel, ns, (template % next(values)).encode()
+    for item in queue[q:]:
+        yield _plan_message(record, ids, *item)
+
+
+def _plan_message(record: RunRecord, ids: dict[str, int], at: int, j: int, plan: Plan) -> tuple[int, int, bytes]:
+    return ids[f"/lane{j}/plan"], at, msgspec.json.encode(plan_update(plan, record.config.lanes[j].colour))
 
 
 def _register(writer: Writer, n_lanes: int) -> dict[str, int]:

@@ -45,7 +45,7 @@ class SessionManager:
         self.warmup = Warmup()
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
-        self._importing = False
+        self._busy: set[str] = set()  # the one-at-a-time slots held (import_slot, export_slot)
         self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
         self.replays_cancelled = 0
         self.connections: Counter[tuple[str, str]] = Counter()
@@ -201,20 +201,27 @@ class SessionManager:
     # --- runs --------------------------------------------------------------------------------------------
 
     @contextlib.contextmanager
-    def import_slot(self) -> Iterator[None]:
-        """Hold the server's one import slot (reading, parsing and replaying a run file), or refuse (409)."""
-        if self._importing:
-            raise ApiError(
-                "limit",
-                "another run file is being imported (one at a time on this server); retry when it is done",
-                "body",
-                {"max": 1},
-            )
-        self._importing = True
+    def _slot(self, name: str, field: str, busy: str) -> Iterator[None]:
+        """Hold the server's one slot ``name``, or refuse (409 ``limit``, with ``busy`` as the message)."""
+        if name in self._busy:
+            raise ApiError("limit", busy, field, {"max": 1})
+        self._busy.add(name)
         try:
             yield
         finally:
-            self._importing = False
+            self._busy.discard(name)
+
+    def import_slot(self) -> contextlib.AbstractContextManager[None]:
+        """Hold the server's one import slot (reading, parsing and replaying a run file), or refuse (409)."""
+        return self._slot(
+            "import", "body", "another run file is being imported (one at a time on this server); retry when it is done"
+        )
+
+    def export_slot(self) -> contextlib.AbstractContextManager[None]:
+        """Hold the server's one MCAP conversion slot (seconds of CPU per large run, omr_core.mcapfile), or refuse."""
+        return self._slot(
+            "mcap", "export.mcap", "another run is being converted to MCAP (one at a time on this server); retry soon"
+        )
 
     async def import_run(
         self, raw: bytes | bytearray, disconnected: Callable[[], Awaitable[bool]] | None = None

@@ -196,7 +196,8 @@ def test_diverging_lane_is_reported(dashboard):
 
 
 def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
-    """Export downloads a valid run file (with a live change in it); import replays it, the digest matches."""
+    """Export downloads a valid run file (with a live change in it), its CSV and MCAP; import replays it, the digest
+    matches."""
     dashboard.click("#btn-play")
     dashboard.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=20_000)
     box = lane_cell(dashboard, "k1", 1).locator("input[type=text]")
@@ -221,6 +222,12 @@ def test_export_then_import_replays_with_matching_digest(dashboard, tmp_path):
     csv_path = tmp_path / "run.csv"
     dl2.value.save_as(csv_path)
     assert csv_path.read_text().splitlines()[0].startswith("t,")
+    with dashboard.expect_download() as dl3:
+        dashboard.click("#btn-export-mcap")
+    assert dl3.value.suggested_filename.endswith(".mcap")
+    mcap_path = tmp_path / "run.mcap"
+    dl3.value.save_as(mcap_path)
+    assert mcap_path.read_bytes()[:8] == b"\x89MCAP0\r\n"  # the MCAP magic
     old = sid_of(dashboard)
     dashboard.set_input_files("#import-file", str(path))
     dashboard.wait_for_function(f"() => !location.pathname.includes('{old}')", timeout=60_000)

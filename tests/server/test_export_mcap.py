@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import time
 
 from mcap.reader import make_reader
 
@@ -41,3 +42,36 @@ def test_the_route_is_declared_with_its_binary_answer(http):
     assert set(op["responses"]["200"]["content"]) == {"application/octet-stream"}
     assert "404" in op["responses"]
     assert http.get("/api/sessions/nope/export.mcap").json()["code"] == "not_found"
+
+
+def test_one_conversion_at_a_time(live, http, monkeypatch):
+    """While one session's run is being converted, a second conversion answers 409 limit (max 1); then it works."""
+    import threading
+
+    import omr_core.mcapfile
+
+    release, real = threading.Event(), omr_core.mcapfile.mcap_bytes
+
+    def held(record):
+        release.wait(60)
+        return real(record)
+
+    monkeypatch.setattr(omr_core.mcapfile, "mcap_bytes", held)
+    sid = new_session(http, horizon=0.1)["id"]
+    first: list[int] = []
+    worker = threading.Thread(target=lambda: first.append(http.get(f"/api/sessions/{sid}/export.mcap").status_code))
+    worker.start()
+    try:
+        deadline = time.monotonic() + 60
+        while "mcap" not in live.manager._busy:  # a state wait: the first request holds the slot
+            assert time.monotonic() < deadline, "the first conversion never started"
+            time.sleep(0.01)
+        r = http.get(f"/api/sessions/{sid}/export.mcap")
+        assert r.status_code == 409
+        assert (r.json()["code"], r.json()["field"], r.json()["allowed"]["max"]) == ("limit", "export.mcap", 1)
+    finally:
+        release.set()
+        worker.join(60)
+    assert first == [200]
+    assert http.get(f"/api/sessions/{sid}/export.mcap").status_code == 200
+    assert http.delete(f"/api/sessions/{sid}").status_code == 204

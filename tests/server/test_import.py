@@ -167,8 +167,8 @@ def test_replay_is_cancelled_when_the_client_disconnects(tmp_path_factory):
         ).encode()
         with socket.create_connection(("127.0.0.1", server.port)) as sock:
             sock.sendall(head + body)
-            _wait(lambda: server.manager._importing)
-        _wait(lambda: server.manager.replays_cancelled == 1 and not server.manager._importing)
+            _wait(lambda: "import" in server.manager._busy)
+        _wait(lambda: server.manager.replays_cancelled == 1 and "import" not in server.manager._busy)
         assert server.manager.sessions == {}
     finally:
         server.stop()

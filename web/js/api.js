@@ -63,6 +63,7 @@ export function createApi(token = null) {
     removeLane: (sid, j) => request("DELETE", `/sessions/${sid}/lanes/${j}`),
     exportJson: (sid) => request("GET", `/sessions/${sid}/export.json`, undefined, { raw: true }),
     exportCsv: (sid) => request("GET", `/sessions/${sid}/export.csv`, undefined, { raw: true }),
+    exportMcap: (sid) => request("GET", `/sessions/${sid}/export.mcap`, undefined, { raw: true }),
     importRun: (text) => request("POST", "/runs/import", text),
     runs: () => request("GET", "/runs"),
     saveRun: (sid, name) => request("POST", "/runs", { session: sid, name }),

@@ -139,15 +139,16 @@ MCAP_TYPE = "application/octet-stream"  # MCAP has no registered media type
             "description": "The run as MCAP (omr_core.mcapfile).",
             "content": {MCAP_TYPE: {"schema": {"type": "string", "format": "binary"}}},
         },
-        **declared(404),
+        **declared(404, 409),
     },
 )
-async def export_mcap(session: SessionDep) -> Response:
+async def export_mcap(session: SessionDep, manager: ManagerDep) -> Response:
     """The run as MCAP, for Foxglove or PlotJuggler: poses, re-plans, every signal, the config, events, digest."""
     from omr_core.mcapfile import mcap_bytes
 
-    record = await session.call("export")
-    data = await asyncio.to_thread(mcap_bytes, record)  # seconds for a large record: not on the event loop
+    with manager.export_slot():  # one at a time: the largest run takes ~40 s of one core
+        record = await session.call("export")
+        data = await asyncio.to_thread(mcap_bytes, record)  # not on the event loop
     return Response(data, media_type=MCAP_TYPE, headers=_attachment(session, "mcap"))
 
 

@@ -1,4 +1,4 @@
-// Runs: export JSON / CSV (download), import a run file (replayed by the server, every section compared),
+// Runs: export JSON / CSV / MCAP (download), import a run file (replayed by the server, every section compared),
 // save to and load from the run library, overlay a saved run on the charts.
 
 import { notify, errorText } from "./toast.js";
@@ -53,6 +53,7 @@ export function createRunsPanel(el, io) {
 
   const exportJson = h("button", { textContent: "Export JSON", id: "btn-export-json", onclick: guard("Export failed", async () => download(await io.api.exportJson(io.sid()), `run-${io.sid()}.json`)) });
   const exportCsv = h("button", { textContent: "Export CSV", id: "btn-export-csv", onclick: guard("CSV export failed", async () => download(await io.api.exportCsv(io.sid()), `run-${io.sid()}.csv`)) });
+  const exportMcap = h("button", { textContent: "Export MCAP", id: "btn-export-mcap", title: "The run as MCAP, to open in Foxglove or PlotJuggler", onclick: guard("MCAP export failed", async () => download(await io.api.exportMcap(io.sid()), `run-${io.sid()}.mcap`)) });
   const file = h("input", { type: "file", accept: ".json,application/json", id: "import-file" });
   file.setAttribute("aria-label", "Import a run file");
   file.onchange = guard("Import failed", async () => {
@@ -134,7 +135,7 @@ export function createRunsPanel(el, io) {
   }
 
   el.append(
-    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), watchOk(h("div", { className: "run-export" }, exportJson, exportCsv)), replayBox),
+    h("section", { className: "runs-section" }, h("h3", { textContent: "This run" }), watchOk(h("div", { className: "run-export" }, exportJson, exportCsv, exportMcap)), replayBox),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Import a run file" }), file,
       h("p", { className: "hint", textContent: "The server re-simulates it from its config and events and compares the digest and every recorded section." })),
     h("section", { className: "runs-section" }, h("h3", { textContent: "Run library" }), h("div", { className: "lane-add" }, name, save), overlayBox, list),
