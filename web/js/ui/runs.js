@@ -53,7 +53,16 @@ export function createRunsPanel(el, io) {
 
   const exportJson = h("button", { textContent: "Export JSON", id: "btn-export-json", onclick: guard("Export failed", async () => download(await io.api.exportJson(io.sid()), `run-${io.sid()}.json`)) });
   const exportCsv = h("button", { textContent: "Export CSV", id: "btn-export-csv", onclick: guard("CSV export failed", async () => download(await io.api.exportCsv(io.sid()), `run-${io.sid()}.csv`)) });
-  const exportMcap = h("button", { textContent: "Export MCAP", id: "btn-export-mcap", title: "The run as MCAP, to open in Foxglove or PlotJuggler", onclick: guard("MCAP export failed", async () => download(await io.api.exportMcap(io.sid()), `run-${io.sid()}.mcap`)) });
+  // the server converts the run first (seconds for a long one): the button says so and waits
+  const exportMcap = h("button", { textContent: "Export MCAP", id: "btn-export-mcap", title: "The run as MCAP, to open in Foxglove or PlotJuggler" });
+  exportMcap.onclick = guard("MCAP export failed", async () => {
+    Object.assign(exportMcap, { disabled: true, textContent: "Converting…" });
+    try {
+      await download(await io.api.exportMcap(io.sid()), `run-${io.sid()}.mcap`);
+    } finally {
+      Object.assign(exportMcap, { disabled: false, textContent: "Export MCAP" });
+    }
+  });
   const file = h("input", { type: "file", accept: ".json,application/json", id: "import-file" });
   file.setAttribute("aria-label", "Import a run file");
   file.onchange = guard("Import failed", async () => {
