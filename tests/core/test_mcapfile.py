@@ -22,7 +22,7 @@ from .helpers import preset
 
 
 @pytest.fixture(scope="module")
-def record() -> RunRecord:
+def exported() -> dict:
     """A preview run (lane 0 re-plans at its start and after a κ change) with a kick: plans, events, disturbances."""
     cfg = preset("fig15_line_preview", horizon=1.5)
     sim = Simulation(cfg)
@@ -30,7 +30,12 @@ def record() -> RunRecord:
     sim.set("0", "kappa", 0.5)
     sim.disturb(Kick(impulse=5.0, direction=45.0))
     sim.run_to_end()
-    return load_run(dumps(export_run(sim)))
+    return export_run(sim)
+
+
+@pytest.fixture(scope="module")
+def record(exported) -> RunRecord:
+    return load_run(dumps(exported))
 
 
 def _read(data: bytes):
@@ -131,13 +136,11 @@ def test_metadata_holds_the_config_events_and_digest(record, read_back):
     assert record.disturbances
 
 
-def test_an_export_dict_gives_the_same_file_as_its_loaded_record(record):
-    """The server's path (the export's dict) and the CLI's (a loaded file) write the same bytes."""
+def test_an_export_dict_gives_the_same_file_as_its_loaded_record(exported, record):
+    """The server's path (the simulation's export dict) and the CLI's (the file loaded) write the same bytes."""
     buf = io.BytesIO()
     write_mcap(record, buf)
-    as_dict = record.model_dump(mode="json", exclude={"samples"})
-    as_dict["samples"] = {k: v.tolist() for k, v in record.samples.items()}
-    assert mcap_bytes(as_dict) == buf.getvalue()
+    assert mcap_bytes(exported) == buf.getvalue()
 
 
 def _with_samples(record: RunRecord, rows: int, value: float = 0.0) -> RunRecord:
