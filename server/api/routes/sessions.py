@@ -146,7 +146,7 @@ async def export_mcap(session: SessionDep, manager: ManagerDep) -> Response:
     """The run as MCAP, for Foxglove or PlotJuggler: poses, re-plans, every signal, the config, events, digest."""
     from omr_core.mcapfile import mcap_bytes
 
-    with manager.export_slot():  # one at a time: the largest run takes ~40 s of one core
+    with manager.export_slot():  # one at a time: the largest run takes ~11 s of one core
         record = await session.call("export")
         data = await asyncio.to_thread(mcap_bytes, record)  # not on the event loop
     return Response(data, media_type=MCAP_TYPE, headers=_attachment(session, "mcap"))
