@@ -68,7 +68,6 @@ def test_all_32_equations_placed():
         "scenarios",
         "recorder",
         "cost",
-        "mcapfile",
         *(
             f"tuning.{m}"
             for m in ("space", "evaluate", "specs", "runner", "results", "sweep", "study", "robust", "cli", "jobcost")
