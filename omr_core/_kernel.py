@@ -77,7 +77,7 @@ OMEGA_BOUND = 1.0e5  # [rad/s]
 POSITION_BOUND = 1.0e4  # [m]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False, forceinline=True)
 def _accumulate(
     t: float,
     dt: float,
@@ -106,7 +106,7 @@ def _accumulate(
         tau_prev[i] = tau[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _record(
     row: np.ndarray,
     t: float,
@@ -149,7 +149,7 @@ def _record(
         acc[A_MAX_E + j] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _is_sane(state: np.ndarray) -> bool:
     """Whether the pose and wheel speeds are finite and within the sane bounds."""
     for j in range(2):
@@ -163,7 +163,7 @@ def _is_sane(state: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _finite(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether every entry of two 4-vectors (τ and F) is finite."""
     for i in range(4):
@@ -172,7 +172,7 @@ def _finite(a: np.ndarray, b: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _copy(src: np.ndarray, dst: np.ndarray) -> None:
     """``dst[:] = src`` for two arrays of one length, as a loop.
 
@@ -341,7 +341,8 @@ def advance_lane(
         if sofnn:  # step 8: eq. (12)
             for i in range(4):
                 adapt(i, s[i], lp[LP_GAMMA_DT], theta, acc_idx, acc_zeta, acc_n)
-        _copy(state, qw_out[j])
+        for c in range(7):  # a row view would cost a reference-count increment and decrement per step
+            qw_out[j, c] = state[c]
         if n_rules[0] + n_rules[1] + n_rules[2] + n_rules[3] != rules_before:
             return j + 1, n_samp, status | ST_BORN
     return n, n_samp, status

@@ -29,7 +29,7 @@ from numba import njit
 CONTROLLERS = {"smc": 0, "sofnn_smc": 1}
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray) -> None:
     r"""World and body-frame tracking errors, eqs. (14)-(15).
 
@@ -59,7 +59,7 @@ def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray
     e[2] = E[2]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def outer_loop(q: np.ndarray, ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c: np.ndarray) -> None:
     r"""Commanded body velocity of the feed-forward P loop, eq. (16).
 
@@ -92,7 +92,7 @@ def outer_loop(q: np.ndarray, ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c
     v_c[2] = ref[5] + k[2] * e[2]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def sliding_surface(omega_d: np.ndarray, omega: np.ndarray, s: np.ndarray) -> None:
     """Sliding variable s = ωd − ω, eq. (5)-(6).
 
@@ -113,7 +113,7 @@ def sliding_surface(omega_d: np.ndarray, omega: np.ndarray, s: np.ndarray) -> No
         s[i] = omega_d[i] - omega[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def smc_torque(
     M: np.ndarray,
     D_omega: np.ndarray,

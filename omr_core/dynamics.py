@@ -87,7 +87,7 @@ def inertia_matrix_closed_form(R: float, lx: float, ly: float, m: float, Iz: flo
     )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def uncertainty(omega: np.ndarray, t: float, reading: int, scale: float, out: np.ndarray) -> None:
     """Lumped uncertainty F(ω, t) of eq. (29), per wheel.
 
@@ -170,7 +170,7 @@ def uncertainty_slope(omega: np.ndarray, t: float, reading: int, scale: float, o
         out[i] *= scale
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def gyroscopic_torque(v: np.ndarray, m: float, J_plus: np.ndarray, out: np.ndarray) -> None:
     """Optional gyroscopic term J⁺ᵀ C(v) v projected into wheel space (method.md §3 caveat).
 
@@ -197,7 +197,7 @@ def gyroscopic_torque(v: np.ndarray, m: float, J_plus: np.ndarray, out: np.ndarr
         out[i] = J_plus[0, i] * cx + J_plus[1, i] * cy
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def wheel_step(
     omega: np.ndarray, tau: np.ndarray, F: np.ndarray, D_omega: np.ndarray, M_inv: np.ndarray, dt: float
 ) -> None:

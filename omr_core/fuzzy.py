@@ -65,7 +65,7 @@ RULE_ARRAYS = (
 )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def membership(x, c, sigma):
     r"""Gaussian membership of one rule, eq. (10).
 
@@ -89,7 +89,7 @@ def membership(x, c, sigma):
     return math.exp(-d * d)  # eq. (10)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def access_window(sigma_max, Mt1):
     r"""Half-width of the local-access window, Alg. 1, step 4.
 
@@ -117,7 +117,7 @@ def access_window(sigma_max, Mt1):
     return sigma_max * math.sqrt(-math.log(Mt1))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _lower_bound(row, n, v):
     """First position k < n with row[k] >= v (n if none), by bisection."""
     lo = 0
@@ -131,7 +131,7 @@ def _lower_bound(row, n, v):
     return lo
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, n_rules, sigma_max):
     """Add one rule by sorted insertion, Alg. 1, step 3.
 
@@ -186,7 +186,7 @@ def grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, 
     return p
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _insert_access(i, p, mu_new, Mt1, acc_idx, acc_zeta, m):
     """Renumber the access list after an insertion at position p; add the new rule if it fires."""
     fires = mu_new > Mt1
@@ -215,7 +215,8 @@ def _insert_access(i, p, mu_new, Mt1, acc_idx, acc_zeta, m):
 #   the public docstring of numba.extending.register_jitable and used by numba's own string kernels;
 #   if numba ever drops it, the first compile (warm(), or the first run) raises "Unrecognized
 #   options" rather than silently slowing down.
-#   Callees (grow_rule, membership, ...) inherit it when compiled for this function.
+#   Its callees (grow_rule, membership, ...) state it too: numba reuses a callee's first compilation
+#   for every caller, so one compiled elsewhere first would not inherit it (docs/internals.md §1).
 # - forceinline=True: LLVM inlines it into the step loop, which can then hoist the loop-invariant
 #   sqrt(-log(min(Mt, Mt1))) of access_window out of the loop (the same value, computed once).
 @njit(cache=True, nogil=True, _nrt=False, forceinline=True)
@@ -332,7 +333,7 @@ def sofnn_output(
     return F_hat, n_evals, status
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False, forceinline=True)
 def adapt(i, s_i, gamma_dt, theta, acc_idx, acc_zeta, acc_n):
     r"""Adapt the accessed consequents, eq. (12) discretised, Alg. 1, step 6.
 

@@ -71,7 +71,7 @@ def jacobian_pinv(R: float, lx: float, ly: float) -> np.ndarray:
     return _SIGNS.T * (R / 4.0) / np.array([[1.0], [1.0], [L]])
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def wheel_speeds(v: np.ndarray, R: float, L: float, out: np.ndarray) -> None:
     """Wheel speeds from body velocity, eq. (1).
 
@@ -97,7 +97,7 @@ def wheel_speeds(v: np.ndarray, R: float, L: float, out: np.ndarray) -> None:
     out[3] = a + b - c  # RL
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def body_velocity(omega: np.ndarray, R: float, L: float, out: np.ndarray) -> None:
     """Body velocity from wheel speeds, eq. (2).
 
@@ -122,7 +122,7 @@ def body_velocity(omega: np.ndarray, R: float, L: float, out: np.ndarray) -> Non
     out[2] = 0.25 * R / L * (-w1 + w2 + w3 - w4)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def pose_step(q: np.ndarray, v: np.ndarray, dt: float) -> None:
     r"""Advance the pose one explicit-Euler step in place (method.md §2, §11 step 7).
 

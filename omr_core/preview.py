@@ -114,7 +114,7 @@ def bezier_velocity(P: np.ndarray, u, tf: float) -> np.ndarray:
     return (n / tf) * bezier_point(np.diff(P, axis=0), u)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False, forceinline=True)
 def reference_point(t: float, traj: np.ndarray, plan: np.ndarray, out: np.ndarray) -> None:
     """Evaluate the lane's reference with its plan, eqs. (19)-(20).
 

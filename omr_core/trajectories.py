@@ -111,7 +111,7 @@ def trajectory_params(family: str = "harmonic", **fields: float) -> np.ndarray:
     return traj
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def reference(t: float, traj: np.ndarray, out: np.ndarray) -> None:
     """Desired pose Pd(t) and its velocity, eqs. (28), (30)-(32).
 
@@ -141,7 +141,7 @@ def reference(t: float, traj: np.ndarray, out: np.ndarray) -> None:
     out[RDTH] = 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _rounded_square(t: float, traj: np.ndarray, out: np.ndarray) -> None:
     """Pd(t) and its rates on the rounded square (module docstring): one quarter, rotated by k·90°.
 
