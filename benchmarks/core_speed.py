@@ -5,12 +5,14 @@ in turn, round after round: the engine as users call it (``Simulation(cfg).run_t
 recording, the live margin checks and the digest all on), the hand-written flat kernel of
 ``_reference_kernel.py`` and the package's kernel (``omr_core._kernel.advance_lane``), both of these timed alone
 inside the same engine (checks deferred, so that the engine calls the kernel through ``_kernel.advance_lane``).
-Their ratios to the reference: the public API's (issue 18 bar ≤ 1.2) and the kernel's alone. Then the SHA-256
-digest's own cost per step; the wall time of eq. (28) for T = 8π with two lanes, recording and digest (bar ≤ 1 s);
-one sweep point with and without recording; the cost of sensor noise (issue 13: noise rows generated per chunk,
-the controller's errors computed twice) against the same lane without it; and at 10, 100 and 1000 rules the
-membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and the time per lookup. CPU time (of this thread)
-is what a shared machine disturbs least.
+Their ratios to the reference: the public API's (issue 18 bar ≤ 1.2) and the kernel's alone, and the public
+API's cost over the kernel split into the digest, the live checks and the rest (the public API run without
+each). Then the SHA-256 digest's own cost per step; the wall time of eq. (28) for T = 8π with two lanes,
+recording and digest (bar ≤ 1 s); one sweep point with and without recording; the cost of sensor noise
+(issue 13: noise rows generated per chunk, the controller's errors computed twice) against the same lane
+without it; and at 10, 100 and 1000 rules the membership evaluations per lookup (bar ≤ FR + ⌈log₂N⌉ + 3) and
+the time per lookup. CPU time (of this thread) is what a shared machine disturbs least; the load average is
+printed at the start and the end.
 Run: ``python benchmarks/core_speed.py [--repeats 7]``.
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import math
+import os
 import statistics
 import time
 
@@ -40,23 +43,35 @@ def one_lane(preset: str, controller: str) -> RunConfig:
     return cfg.model_copy(update={"lanes": [lane]})
 
 
-def public_rate(cfg: RunConfig) -> tuple[float, str]:
+def public_rate(cfg: RunConfig, digest: bool = True) -> tuple[float, str]:
     """A run as users make it: ``Simulation(cfg).run_to_end()`` and its digest (recording, live margin checks and
-    digest on); CPU seconds per step of the whole, and the digest."""
+    digest on); CPU seconds per step of the whole, and the digest (``digest=False``: none kept, "")."""
     t0 = time.thread_time()
-    sim = Simulation(cfg)
+    sim = Simulation(cfg, digest=digest)
     sim.run_to_end()
-    digest = sim.digest()
-    return (time.thread_time() - t0) / sim.total_steps, digest
+    hexdigest = sim.digest() if digest else ""
+    return (time.thread_time() - t0) / sim.total_steps, hexdigest
+
+
+def without_checks(cfg: RunConfig) -> RunConfig:
+    """The same run with the live margin checks off (``margin_rate = 0``: the same steps, no checks)."""
+    return cfg.model_copy(update={"scenario": cfg.scenario.model_copy(update={"margin_rate": 0.0})})
 
 
 def kernel_race(cfg: RunConfig, repeats: int) -> dict[str, list[tuple[float, str]]]:
-    """The public API, the reference kernel and the package's kernel on the same configuration, in turn."""
-    runs: dict[str, list[tuple[float, str]]] = {"public": [], "reference": [], "kernel": []}
+    """The public API, the reference kernel and the package's kernel on the same configuration, in turn.
+
+    Also, for the split of the public API's cost, the public API without the digest and without the live checks.
+    """
+    runs: dict[str, list[tuple[float, str]]] = {
+        "public": [], "reference": [], "kernel": [], "no digest": [], "no checks": []
+    }  # fmt: skip
     for _ in range(repeats):
         runs["public"].append(public_rate(cfg))
         runs["reference"].append(kernel_rate(cfg, reference_advance_lane))
         runs["kernel"].append(kernel_rate(cfg, K.advance_lane))
+        runs["no digest"].append(public_rate(cfg, digest=False))
+        runs["no checks"].append(public_rate(without_checks(cfg)))
     return runs
 
 
@@ -133,6 +148,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--repeats", type=int, default=7)
     args = p.parse_args()
+    print(f"load average at the start {os.getloadavg()[0]:.2f} (2 cores shared: read the ratios)")
     warm()
     for controller in ("sofnn_smc", "smc"):
         cfg = one_lane("fig12_large_figure_eight", controller)
@@ -144,7 +160,7 @@ def main() -> None:
             name: statistics.median(a[0] / b[0] for a, b in zip(runs[name], runs["reference"], strict=True))
             for name in ("public", "kernel")
         }
-        same = len({r[1] for rs in runs.values() for r in rs}) == 1
+        same = len({r[1] for name, rs in runs.items() if name != "no digest" for r in rs}) == 1
         print(
             f"eq. (30), one {controller} lane, dt = 1e-4, median of {args.repeats} rounds (public API, reference "
             f"kernel, package kernel in turn), CPU per step: public API {med['public'] * 1e9:.0f} ns (recording, "
@@ -156,6 +172,14 @@ def main() -> None:
             f"round-by-round ratios {pairs['public']:.3f}); package kernel / reference kernel "
             f"{med['kernel'] / med['reference']:.3f} (round by round {pairs['kernel']:.3f}); same digest in every "
             f"run: {'yes' if same else 'NO'}"
+        )
+        digest, checks = (med["public"] - med[name] for name in ("no digest", "no checks"))
+        rest = med["public"] - med["kernel"] - digest - checks
+        print(
+            f"  the public API's CPU per step over the package kernel's: digest {digest * 1e9:.0f} ns, live margin "
+            f"checks {checks * 1e9:.0f} ns, the rest (recording, the engine's Python per call) {rest * 1e9:.0f} ns "
+            f"(as fractions of the reference kernel: {digest / med['reference']:.3f}, {checks / med['reference']:.3f}, "
+            f"{rest / med['reference']:.3f})"
         )
     print(f"SHA-256 digest of the full-rate (q, ω): {digest_ns_per_step():.0f} ns per step and lane")
     walls = [race_wall(get_preset("fig8_figure_eight")) for _ in range(args.repeats)]
@@ -187,6 +211,7 @@ def main() -> None:
             f"{n:5d} rules: {per:.2f} membership evaluations per lookup (mean FR {fr:.2f}; bound FR + ⌈log₂N⌉ + 3 "
             f"= {bound:.2f}), {seconds * 1e9:.0f} ns (CPU) per lookup"
         )
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
