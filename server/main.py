@@ -52,9 +52,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        manager = SessionManager(settings)
-        app.state.manager = manager
         app.state.tune = TuneJobs(settings)
+        manager = SessionManager(settings, on_delete=app.state.tune.cancel_of)  # a session's jobs end with it
+        app.state.manager = manager
         await manager.start()
         try:
             yield

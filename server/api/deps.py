@@ -1,10 +1,11 @@
-"""Dependencies: settings, the session manager, ``SessionDep`` (owns the 404) and roles.
+"""Dependencies: settings, the session manager, ``SessionDep`` (owns the 404), roles and the teacher.
 
 Host and Origin are checked for every request by :class:`server.api.boundary.Boundary`.
 """
 
 from __future__ import annotations
 
+import ipaddress
 import secrets
 from typing import Annotated
 
@@ -78,5 +79,23 @@ def require_control(conn: HTTPConnection, settings: SettingsDep) -> None:
         )
 
 
+def is_teacher(conn: HTTPConnection, settings: SettingsDep) -> bool:
+    """Whether the caller is the teacher, who may see and stop every session's tuning jobs (protocol.md §4.4).
+
+    With a server token: the holder of the control token (only the teacher's link controls). Without one, where
+    every client controls: a client on the server's own machine (a loopback address, as uvicorn reports it; it
+    takes ``X-Forwarded-For`` only from 127.0.0.1), so on a LAN server the teacher is whoever runs it.
+    """
+    if settings.token:
+        return role_of(conn, settings) == "control"
+    try:
+        ip = ipaddress.ip_address(conn.client.host if conn.client else "")
+    except ValueError:
+        return False
+    mapped = getattr(ip, "ipv4_mapped", None)  # ::ffff:127.0.0.1 on a dual-stack socket
+    return (mapped or ip).is_loopback
+
+
+TeacherDep = Annotated[bool, Depends(is_teacher)]
 Watcher = Depends(require_role)
 Control = Depends(require_control)

@@ -2,7 +2,9 @@
 
 A job runs :mod:`omr_core.tuning` on its own thread with its own runner: local worker threads
 (``OMR_TUNE_WORKERS``, default one, so live sessions keep their cores) or a Dask cluster (``OMR_TUNE_DASK``).
-Its rows are kept in the order they finish, so a client polls ``rows?since=n`` for the new ones. A finished
+Its rows are kept in the order they finish, so a client polls ``rows?since=n`` for the new ones. A job belongs
+to the session it was started from (or a result file opened for), else to the teacher: only its session and
+the teacher see it (:meth:`TuneJobs.get`), and deleting the session cancels it (:meth:`TuneJobs.cancel_of`). A finished
 job's result is written to ``<data_dir>/tune/<id>.json`` (plus CSV); a result file can be opened again.
 Cost is bounded before any work: jobs at once, jobs kept, points (the specification's own limit) and the cost
 model of every point (omr_core.tuning.jobcost: horizon, lane-steps, memory of the points in flight of all jobs).
@@ -62,6 +64,7 @@ class TuneJobPublic(BaseModel):
     spec: dict[str, Any]
     base: dict[str, Any]
     summary: dict[str, Any] | None = None
+    session: str | None = Field(None, description="The session the job belongs to (None: the teacher's).")
 
 
 class TuneRows(BaseModel):
@@ -90,11 +93,17 @@ JOB_ID = re.compile(r"^[A-Za-z0-9_-]{16}$")  # secrets.token_urlsafe(12)
 
 
 class TuneJob:
-    """One job: its thread, progress, rows so far, cancel flag and result."""
+    """One job: its owner (a session id, None: the teacher's), thread, progress, rows so far, cancel flag, result."""
 
-    def __init__(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> None:
+    def __init__(
+        self,
+        base: RunConfig,
+        spec: SweepSpec | StudySpec | RobustSpec,
+        job_id: str | None = None,
+        session: str | None = None,
+    ) -> None:
         self.id = job_id or secrets.token_urlsafe(12)
-        self.base, self.spec = base, spec
+        self.base, self.spec, self.session = base, spec, session
         self.total = points_of(spec)
         self.peak_bytes = 0  # memory of its points in flight while it runs (omr_core.tuning.jobcost)
         self.created = time.time()
@@ -106,6 +115,10 @@ class TuneJob:
         self.cancel = threading.Event()
         self._lock = threading.Lock()
         self.thread: threading.Thread | None = None
+
+    def seen_by(self, session: str | None, teacher: bool) -> bool:
+        """Whether the asking ``session`` (None: none named) or the ``teacher`` may see, stop or open this job."""
+        return teacher or (session is not None and self.session == session)
 
     def on_rows(self, done: int, _: int, rows: list[Row]) -> None:
         """Progress callback of the tuning functions."""
@@ -138,6 +151,7 @@ class TuneJob:
             spec=self.spec.model_dump(mode="json"),
             base=self.base.model_dump(mode="json"),
             summary=self.result.summary if self.result else None,
+            session=self.session,
         )
 
 
@@ -155,12 +169,25 @@ class TuneJobs:
         self.folder = Path(settings.data_dir) / "tune"
         self.jobs: dict[str, TuneJob] = {}
 
-    def get(self, job_id: str) -> TuneJob:
-        """The job ``job_id`` (404 if unknown)."""
+    def get(self, job_id: str, session: str | None, teacher: bool) -> TuneJob:
+        """The job ``job_id`` as the asking ``session`` (None: none named) or the ``teacher`` may see it.
+
+        Another session's job, or the teacher's, answers the same 404 as an unknown id, so ids cannot be probed.
+        """
         job = self.jobs.get(job_id)
-        if job is None:
+        if job is None or not job.seen_by(session, teacher):
             raise ApiError("not_found", "no such tuning job (the server may have restarted)", "job")
         return job
+
+    def of(self, session: str | None) -> list[TuneJob]:
+        """The jobs of ``session`` (None: every job), newest first."""
+        jobs = (j for j in self.jobs.values() if session is None or j.session == session)
+        return sorted(jobs, key=lambda j: -j.created)
+
+    def cancel_of(self, session: str) -> None:
+        """Cancel the running jobs of a session (it is being deleted); they stop after their points in flight."""
+        for job in self.of(session):
+            job.cancel.set()
 
     def _check(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec) -> JobCost:
         """The job's cost (omr_core.tuning.jobcost), refused above the budget with the running jobs' memory."""
@@ -175,11 +202,17 @@ class TuneJobs:
             field = exc.field if exc.field.startswith("spec") else f"spec.{exc.field}"
             raise ApiError(exc.code, f"{field}: {exc.message}", field, exc.allowed) from None
 
-    def start(self, base: RunConfig, spec: SweepSpec | StudySpec | RobustSpec, job_id: str | None = None) -> TuneJob:
-        """Check the limits and start a job on its own thread (``job_id``: a resumed study's)."""
+    def start(
+        self,
+        base: RunConfig,
+        spec: SweepSpec | StudySpec | RobustSpec,
+        session: str | None,
+        job_id: str | None = None,
+    ) -> TuneJob:
+        """Check the limits and start a job of ``session`` on its own thread (``job_id``: a resumed study's)."""
         cost = self._check(base, spec)
         self._forget_old()
-        job = TuneJob(base, spec, job_id)
+        job = TuneJob(base, spec, job_id, session)
         job.peak_bytes = cost.peak_bytes
         self.jobs[job.id] = job
         job.thread = threading.Thread(target=self._run, args=(job,), name=f"tune-{job.id[:6]}", daemon=True)
@@ -208,16 +241,20 @@ class TuneJobs:
             if hasattr(runner, "close"):
                 runner.close()
 
-    def resume(self, job_id: str, n_trials: int) -> TuneJob:
+    def resume(self, job_id: str, n_trials: int, session: str | None, teacher: bool) -> TuneJob:
         """Run a study again from its journal ``<data_dir>/tune/<job_id>.journal`` (e.g. after a crash).
 
         The journal holds the study's base and specification; its trials left RUNNING by the dead process are
-        told failed (``interrupted`` rows) and the study runs on to ``n_trials`` finished trials.
+        told failed (``interrupted`` rows) and the study runs on to ``n_trials`` finished trials. A job still
+        kept resumes for its session or the teacher and stays its session's; a journal alone (the server
+        restarted, and with it every session) resumes for the teacher only.
         """
         journal = self.folder / f"{job_id}.journal"
-        if not JOB_ID.match(job_id) or not journal.is_file():
+        kept = self.jobs.get(job_id)
+        mine = kept.seen_by(session, teacher) if kept else teacher
+        if not (JOB_ID.match(job_id) and journal.is_file() and mine):
             raise ApiError("not_found", f"no study journal for job {job_id!r}", "job")
-        if job_id in self.jobs and self.jobs[job_id].status == "running":
+        if kept is not None and kept.status == "running":
             raise ApiError(
                 "wrong_state", "this study is running", "job", {"states": ["complete", "cancelled", "failed"]}
             )
@@ -227,7 +264,7 @@ class TuneJobs:
         except (ConfigError, ValueError, KeyError) as exc:
             raise ApiError("invalid_run", f"the journal holds no study this server can resume: {exc}", "job") from None
         self.jobs.pop(job_id, None)
-        return self.start(base, spec, job_id)
+        return self.start(base, spec, kept.session if kept else None, job_id)
 
     def read_file(self, raw: bytes) -> TuneResult:
         """Parse and check a result file (every row against the job and its base); safe off the event loop."""
@@ -240,10 +277,10 @@ class TuneJobs:
             raise ApiError("invalid_run", str(exc), exc.field, exc.allowed) from None
         return result
 
-    def adopt(self, result: TuneResult) -> TuneJob:
-        """Keep a read result as a finished job (on the event loop, which alone changes the job table)."""
+    def adopt(self, result: TuneResult, session: str | None) -> TuneJob:
+        """Keep a read result as a finished job of ``session`` (on the event loop, which alone changes the table)."""
         self._forget_old()
-        job = TuneJob(result.base, result.spec)
+        job = TuneJob(result.base, result.spec, session=session)
         job.on_rows(0, 0, result.rows)
         job.finish(result)
         self.jobs[job.id] = job

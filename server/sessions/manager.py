@@ -35,10 +35,13 @@ class SessionManager:
     ----------
     settings : Settings
         Limits, rates and the data directory.
+    on_delete : callable, optional
+        Told the id of every session deleted (the tuning jobs cancel that session's jobs).
     """
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: Settings, on_delete: Callable[[str], None] | None = None) -> None:
         self.settings = settings
+        self.on_delete = on_delete
         self.sessions: dict[str, Session] = {}
         self.library = RunLibrary(settings.data_dir, settings.max_library_bytes)
         self.ready = threading.Event()
@@ -165,6 +168,8 @@ class SessionManager:
         """Stop and forget a session."""
         session = self.get(sid)
         self.sessions.pop(sid, None)
+        if self.on_delete is not None:
+            self.on_delete(sid)
         await session.hub.close_all()
         await asyncio.get_running_loop().run_in_executor(None, session.stop)
 

@@ -11,6 +11,9 @@ export class ApiError extends Error {
   }
 }
 
+const tuneJob = (id) => `/tune/jobs/${encodeURIComponent(id)}`;
+const asking = (sid) => `session=${encodeURIComponent(sid)}`;
+
 /** Create the client; `token` (from the page URL) is passed as a bearer token when present. */
 export function createApi(token = null) {
   async function request(method, path, body, { raw = false } = {}) {
@@ -71,12 +74,13 @@ export function createApi(token = null) {
     deleteRun: (id) => request("DELETE", `/runs/${encodeURIComponent(id)}`),
     tuneOptions: () => request("GET", "/tune/options"),
     startTune: (body) => request("POST", "/tune/jobs", body),
-    tuneRows: (id, since) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/rows?since=${since}`),
-    cancelTune: (id) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/cancel`),
-    tuneResult: (id, ext) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/result.${ext}`, undefined, { raw: true }),
-    openTuneResult: (text) => request("POST", "/tune/results", text),
-    openTuneRow: (id, index, sid) => request("POST", `/tune/jobs/${encodeURIComponent(id)}/rows/${index}/open`, { session: sid }),
-    tuneImportance: (id, metric) => request("GET", `/tune/jobs/${encodeURIComponent(id)}/importance?metric=${encodeURIComponent(metric)}`),
+    // A tuning job is its session's (protocol.md §4.4): every call names the asking session `sid`.
+    tuneRows: (id, since, sid) => request("GET", `${tuneJob(id)}/rows?since=${since}&${asking(sid)}`),
+    cancelTune: (id, sid) => request("POST", `${tuneJob(id)}/cancel?${asking(sid)}`),
+    tuneResult: (id, ext, sid) => request("GET", `${tuneJob(id)}/result.${ext}?${asking(sid)}`, undefined, { raw: true }),
+    openTuneResult: (text, sid) => request("POST", `/tune/results?${asking(sid)}`, text),
+    openTuneRow: (id, index, sid) => request("POST", `${tuneJob(id)}/rows/${index}/open`, { session: sid }),
+    tuneImportance: (id, metric, sid) => request("GET", `${tuneJob(id)}/importance?metric=${encodeURIComponent(metric)}&${asking(sid)}`),
     lessons: () => request("GET", "/lessons"),
     dynamics: (sid) => request("GET", `/sessions/${sid}/dynamics`),
   };

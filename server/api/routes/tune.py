@@ -1,10 +1,14 @@
-"""Tuning jobs: start a sweep, study or robustness run; progress and rows; cancel; result files; open a point."""
+"""Tuning jobs: start a sweep, study or robustness run; progress and rows; cancel; result files; open a point.
+
+Every job belongs to a session or to the teacher (:func:`server.api.deps.is_teacher`): a route names the asking
+session (``?session=``, or the body's ``session``) and sees only that session's jobs, the teacher every job.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import functools
-from typing import Annotated
+from typing import Annotated, NamedTuple
 
 from fastapi import APIRouter, Depends, Query, Request, Response
 from starlette.requests import HTTPConnection
@@ -17,7 +21,7 @@ from omr_core.tuning.importance import MIN_TRIALS, param_importances
 from omr_core.tuning.space import tunable_parameters
 from omr_core.tuning.specs import DEFAULT_DRAWS, MAX_POINTS, StudySpec, SweepSpec, with_window
 
-from ..deps import Control, ManagerDep, SettingsDep
+from ..deps import Control, ManagerDep, SettingsDep, TeacherDep
 from ..errors import ApiError, declared
 from ..models import SessionPublic
 from ..tune import TuneCreate, TuneJob, TuneJobPublic, TuneJobs, TuneOpen, TuneResume, TuneRows
@@ -34,9 +38,33 @@ def get_jobs(conn: HTTPConnection) -> TuneJobs:
 JobsDep = Annotated[TuneJobs, Depends(get_jobs)]
 
 
-def get_job(job_id: str, jobs: JobsDep) -> TuneJob:
-    """The job of the path's ``job_id``; 404 ``not_found`` if there is none."""
-    return jobs.get(job_id)
+class Asker(NamedTuple):
+    """Who asks: the session named (None: none) and whether the caller is the teacher."""
+
+    session: str | None
+    teacher: bool
+
+    def for_session(self, what: str) -> None:
+        """Refuse (403 ``forbidden``) ``what`` to a caller who is not the teacher and names no session."""
+        if self.session is None and not self.teacher:
+            raise ApiError("forbidden", f"only the teacher {what}: name your session (session)", "session")
+
+
+def get_asker(
+    manager: ManagerDep, teacher: TeacherDep, session: Annotated[str | None, Query(max_length=64)] = None
+) -> Asker:
+    """The asking session of ``?session=`` (404 ``not_found`` if it is not live) and the teacher flag."""
+    if session is not None:
+        manager.get(session)
+    return Asker(session, teacher)
+
+
+AskerDep = Annotated[Asker, Depends(get_asker)]
+
+
+def get_job(job_id: str, jobs: JobsDep, asker: AskerDep) -> TuneJob:
+    """The job of the path's ``job_id`` if the asker may see it; 404 ``not_found`` otherwise, as for no job."""
+    return jobs.get(job_id, *asker)
 
 
 JobDep = Annotated[TuneJob, Depends(get_job)]
@@ -61,9 +89,9 @@ def options() -> dict:
     }
 
 
-@router.post("/jobs", status_code=201, responses=declared(404, 409, 503))
-async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> TuneJobPublic:
-    """Start a job on a preset, a config or a live session's current config.
+@router.post("/jobs", status_code=201, responses=declared(403, 404, 409, 503))
+async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep, teacher: TeacherDep) -> TuneJobPublic:
+    """Start a job on a live session's current config (the session's job), or the teacher's on a preset or config.
 
     A spec without a ``window`` scores the preset's window after its start transient (the page's metrics
     card's default), else the whole run; the job's spec, and so its result file, records the window used.
@@ -71,19 +99,21 @@ async def start_job(body: TuneCreate, jobs: JobsDep, manager: ManagerDep) -> Tun
     if body.session is not None:
         base = manager.get(body.session).sim.config
     else:
+        Asker(None, teacher).for_session("starts a job on a preset or a config")
         base = manager.config_from(body.preset, body.config)
     try:
         spec = with_window(body.spec, base)
     except ConfigError as exc:
         raise ApiError(exc.code, exc.message, "spec.window", exc.allowed) from None
     await manager.wait_ready()
-    return jobs.start(base, spec).public()
+    return jobs.start(base, spec, body.session).public()
 
 
-@router.get("/jobs")
-def list_jobs(jobs: JobsDep) -> list[TuneJobPublic]:
-    """Every job kept, newest first."""
-    return [j.public() for j in sorted(jobs.jobs.values(), key=lambda j: -j.created)]
+@router.get("/jobs", responses=declared(403, 404))
+def list_jobs(jobs: JobsDep, asker: AskerDep) -> list[TuneJobPublic]:
+    """The asking session's jobs, newest first; without ``session``, the teacher's list of every job."""
+    asker.for_session("lists every session's jobs")
+    return [j.public() for j in jobs.of(asker.session)]
 
 
 @router.get("/jobs/{job_id}", responses=declared(404))
@@ -106,9 +136,9 @@ def cancel_job(job: JobDep) -> TuneJobPublic:
 
 
 @router.post("/jobs/{job_id}/resume", status_code=201, responses=declared(404, 409, 422))
-async def resume_job(job_id: str, body: TuneResume, jobs: JobsDep) -> TuneJobPublic:
+async def resume_job(job_id: str, body: TuneResume, jobs: JobsDep, asker: AskerDep) -> TuneJobPublic:
     """Resume a study from its journal (after a crash or a cancel): interrupted trials are told failed."""
-    return jobs.resume(job_id, body.n_trials).public()
+    return jobs.resume(job_id, body.n_trials, *asker).public()
 
 
 def _result(job: TuneJob) -> TuneResult:
@@ -167,20 +197,23 @@ def _importance(job: TuneJob, n_rows: int, metric: str, lane: str | None) -> dic
 
 
 @router.post("/jobs/{job_id}/rows/{index}/open", responses=declared(404, 409))
-async def open_row(index: int, body: TuneOpen, job: JobDep, jobs: JobsDep, manager: ManagerDep) -> SessionPublic:
-    """Add a sweep or study point to a live session as a new lane with its parameters (resets the session)."""
+async def open_row(
+    job_id: str, index: int, body: TuneOpen, jobs: JobsDep, manager: ManagerDep, teacher: TeacherDep
+) -> SessionPublic:
+    """Add a sweep or study point to a live session, the asking one, as a new lane (resets the session)."""
     session = manager.get(body.session)
-    lane = jobs.lane_of(job, index)
+    lane = jobs.lane_of(jobs.get(job_id, body.session, teacher), index)
     return SessionPublic(**await session.call("lane_add", config=lane, clone=None, name=None))
 
 
 @router.post(
     "/results",
     status_code=201,
-    responses=declared(413, 422),
+    responses=declared(403, 404, 413, 422),
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": {"type": "object"}}}}},
 )
-async def open_result(request: Request, jobs: JobsDep, settings: SettingsDep) -> TuneJobPublic:
-    """Open a result file again (as a finished job): ≤ ``max_upload_bytes``, parsed off the event loop."""
+async def open_result(request: Request, jobs: JobsDep, settings: SettingsDep, asker: AskerDep) -> TuneJobPublic:
+    """Open a result file again as a finished job of ``session`` (≤ ``max_upload_bytes``, parsed off the loop)."""
+    asker.for_session("opens a result file for no session")
     raw = await read_limited(request, settings.max_upload_bytes)
-    return jobs.adopt(await asyncio.to_thread(jobs.read_file, bytes(raw))).public()
+    return jobs.adopt(await asyncio.to_thread(jobs.read_file, bytes(raw)), asker.session).public()

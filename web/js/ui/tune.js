@@ -288,7 +288,7 @@ export function createTunePanel(el, io) {
       return;
     }
     try {
-      const res = await io.api.tuneImportance(job.id, metric.value);
+      const res = await io.api.tuneImportance(job.id, metric.value, asker());
       importance.replaceChildren(
         h("h4", { textContent: `Parameter importance for ${res.metric} (${res.lane}, ${res.trials} rows)` }),
         h("p", { className: "hint", textContent: "Optuna's PED-ANOVA: how much each parameter matters for reaching the best 10 %." }),
@@ -335,8 +335,11 @@ export function createTunePanel(el, io) {
     }
   }
 
+  /** The session the shown job belongs to (it may have been started before the page changed session). */
+  const asker = () => job?.session ?? io.sid();
+
   async function poll() {
-    const res = await io.api.tuneRows(job.id, rows.length);
+    const res = await io.api.tuneRows(job.id, rows.length, asker());
     rows = rows.concat(res.rows);
     job = res.job;
     progress.max = job.total;
@@ -370,9 +373,9 @@ export function createTunePanel(el, io) {
     importance.replaceChildren();
     await poll();
   });
-  cancel.onclick = guard("Could not cancel", async () => io.api.cancelTune(job.id));
-  saveJson.onclick = guard("Download failed", async () => download(await io.api.tuneResult(job.id, "json"), `tune-${job.id}.json`));
-  saveCsv.onclick = guard("Download failed", async () => download(await io.api.tuneResult(job.id, "csv"), `tune-${job.id}.csv`));
+  cancel.onclick = guard("Could not cancel", async () => io.api.cancelTune(job.id, asker()));
+  saveJson.onclick = guard("Download failed", async () => download(await io.api.tuneResult(job.id, "json", asker()), `tune-${job.id}.json`));
+  saveCsv.onclick = guard("Download failed", async () => download(await io.api.tuneResult(job.id, "csv", asker()), `tune-${job.id}.csv`));
   applyBest.onclick = guard("Could not apply", async () => {
     const j = Number(lane.value || 0);
     for (const [name, value] of Object.entries(job.summary.best.params)) {
@@ -413,7 +416,7 @@ export function createTunePanel(el, io) {
     const text = await f.text();
     file.value = "";
     clearTimeout(timer);
-    job = await io.api.openTuneResult(text);
+    job = await io.api.openTuneResult(text, io.sid());
     rows = [];
     importance.replaceChildren();
     await poll();
