@@ -201,7 +201,7 @@ def test_undo_redo_and_snapshots(dashboard, live_server):
 
 def test_share_link_opens_the_same_config(dashboard, live_server, browser):
     """The link holds the scenario and lanes (difference from the preset); a fresh browser opens it as a new
-    session with the same config; hostile links are refused with a message and a default session opens."""
+    session with the same config (hostile links: test_share_fail.py)."""
     sid = sid_of(dashboard)
     set_k1(dashboard, 1, "6")
     wait_config(dashboard, sid, "s.config.lanes[1].k1 === 6")
@@ -222,12 +222,6 @@ def test_share_link_opens_the_same_config(dashboard, live_server, browser):
         new = get_json(f"{live_server}/api/sessions/{sid_of(pg)}")
         old = get_json(f"{live_server}/api/sessions/{sid}")
         assert new["id"] != sid and new["config"] == old["config"]
-        bad_dt = base64.urlsafe_b64encode(b'{"v":1,"p":null,"s":{"dt":5},"l":[{}]}').decode().rstrip("=")
-        for bad, needle in [("%%%", "base64url"), ("A" * 9000, "8192"), (bad_dt, "dt")]:
-            pg.goto(f"{live_server}/?share={bad}")
-            toast = f"() => document.getElementById('toasts').textContent.includes({json.dumps(needle)})"
-            pg.wait_for_function(toast, timeout=40_000)
-            wait_dashboard(pg, 60_000)
         assert errors == []
     finally:
         ctx.close()

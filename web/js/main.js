@@ -315,12 +315,17 @@ async function join(id, r = null) {
 
 const newSession = (preset) => openSession(preset && preset !== "custom" ? { preset } : {});
 
+/** The page has no session: say why at the top of the page, with what to do (retry: "Try again"). */
+function noSession(text, retry = null) {
+  Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
+  $("scene-msg").textContent = "no session";
+  pageMessage(text, retry);
+}
+
 /** The server is full (409 limit on create): say so at the top of the page, with what to do. */
 function full(e, body) {
   const max = e.allowed?.max ?? limits.max_sessions;
-  Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
-  $("scene-msg").textContent = "no session";
-  pageMessage(`The server is full: it runs at most ${max} sessions at once and all are in use, so this page has none. Close dashboard tabs you no longer use (an idle session also closes by itself after a while), ask the teacher for a watch link, or try again in a minute.`,
+  noSession(`The server is full: it runs at most ${max} sessions at once and all are in use, so this page has none. Close dashboard tabs you no longer use (an idle session also closes by itself after a while), ask the teacher for a watch link, or try again in a minute.`,
     async () => !!(await openSession(body)));
 }
 
@@ -363,7 +368,8 @@ const shown = () => new Promise((done) => {
   });
 });
 
-/** A share link (?share=…): the preset's config with the link's difference, as a new session. */
+/** A share link (?share=…): the preset's config with the link's difference, as a new session; true when joined.
+ * A link that fails makes no session (reloading it must not fill the server): the page says what failed. */
 async function openShared(text) {
   try {
     const share = decodeShare(text);
@@ -373,7 +379,10 @@ async function openShared(text) {
     notify("ok", "Opened the shared configuration as a new session.");
     return true;
   } catch (e) {
-    notify("error", `The share link cannot be opened: ${errorText(e)}`, { allowed: e.allowed, timeout: 0 });
+    if (e.code === "unauthorized") return denied(e);
+    const passing = ["network", "starting"].includes(e.code) || (e.code === "limit" && e.field === "sessions");
+    noSession(`This share link cannot be opened: ${errorText(e)}. No session was started. ${passing ? "Try again in a minute, or" : "Ask whoever shared it for the link again (it may have been cut short), or"} open ${location.origin}/ for a new session.`,
+      passing ? () => openShared(text) : null);
     return false;
   }
 }
@@ -408,7 +417,7 @@ async function boot() {
     await newSession(name);
   });
   const shared = new URLSearchParams(location.search).get("share");
-  if (shared !== null && (await openShared(shared))) return;
+  if (shared !== null) return openShared(shared);
   const m = /^\/s\/([\w-]+)/.exec(location.pathname);
   if (m) {
     try {
