@@ -68,6 +68,10 @@ class RunError(ValueError):
         self.field, self.message, self.allowed, self.kind = field, message, as_allowed(allowed), kind
         super().__init__(f"{field}: {message}" + (f" (allowed: {self.allowed})" if self.allowed else ""))
 
+    def __reduce__(self) -> tuple[type, tuple[Any, ...]]:
+        """Pickled with its fields (a run file is parsed in another process: server.sessions.manager)."""
+        return RunError, (self.field, self.message, self.allowed, self.kind)
+
 
 class ReplayCancelled(Exception):
     """A replay stopped by its cancel flag (its client went away)."""

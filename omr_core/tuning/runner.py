@@ -118,9 +118,14 @@ class ProcessRunner:
 PARENT_POLL = 0.5  # seconds between a worker's checks that the process that started it is alive
 
 
+def watch_parent(parent: int) -> None:
+    """In a worker process: exit once ``parent`` dies, even by SIGKILL (a pool's initializer)."""
+    threading.Thread(target=_exit_with_parent, args=(parent,), name="omr-parent-watch", daemon=True).start()
+
+
 def _worker_start(nice: int, parent: int) -> None:
     """A tuning worker process: exit when ``parent`` dies (even by SIGKILL), lower its priority, load the kernels."""
-    threading.Thread(target=_exit_with_parent, args=(parent,), name="omr-parent-watch", daemon=True).start()
+    watch_parent(parent)
     if nice and hasattr(os, "nice"):
         os.nice(nice)
     warm()

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import multiprocessing
+import os
 import threading
 import time
 from collections import Counter
 from collections.abc import Awaitable, Callable, Iterator
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from pydantic import ValidationError
@@ -16,6 +19,7 @@ from pydantic import ValidationError
 from omr_core import runs
 from omr_core.config import RunConfig
 from omr_core.scenarios import PRESETS, get_preset
+from omr_core.tuning.runner import watch_parent
 from omr_core.warmup import Warmup
 
 from ..api.errors import ApiError
@@ -49,7 +53,8 @@ class SessionManager:
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
         self._importing = False
-        self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
+        self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports replay here
+        self._parser = _parser_pool()  # and are parsed here
         self.replays_cancelled = 0
         self.connections: Counter[tuple[str, str]] = Counter()
 
@@ -82,6 +87,7 @@ class SessionManager:
         for sid in list(self.sessions):
             await self.delete(sid)
         self._replayer.shutdown(wait=False, cancel_futures=True)
+        self._parser.shutdown(wait=False, cancel_futures=True)
 
     async def _reap_forever(self) -> None:
         period = min(30.0, self.settings.idle_timeout / 4)
@@ -240,7 +246,7 @@ class SessionManager:
         """
         await self.wait_ready()
         loop = asyncio.get_running_loop()
-        record = await loop.run_in_executor(self._replayer, self._load, raw)
+        record = await self._parse(raw)
         del raw  # the caller passes the only reference: the file's bytes are freed before the replay
         self.check_limits(record.config)
         config = record.config
@@ -261,11 +267,16 @@ class SessionManager:
         session = await self.create(config, scheduled=events, replay=replay)
         return session, replay
 
-    def _load(self, raw: bytes | bytearray) -> runs.RunRecord:
+    async def _parse(self, raw: bytes | bytearray) -> runs.RunRecord:
+        """The run file parsed in the parser process (:func:`_parser_pool`); one that died is replaced."""
+        limit = self.settings.max_upload_bytes
         try:
-            return runs.load_run(raw, max_bytes=self.settings.max_upload_bytes)
+            return await asyncio.get_running_loop().run_in_executor(self._parser, runs.load_run, raw, limit)
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None
+        except BrokenProcessPool:
+            self._parser = _parser_pool()
+            raise ApiError("invalid_run", PARSER_DIED, "body", {"max_bytes": limit}) from None
 
     def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> dict[str, Any]:
         """The replay verdict (``ReplayPublic`` fields; the re-simulation itself is not kept)."""
@@ -299,6 +310,20 @@ async def _until_done(job: asyncio.Future, disconnected: Callable[[], Awaitable[
             return job.result()
         if disconnected is not None and await disconnected():
             raise _Disconnected
+
+
+PARSER_DIED = "the run file's parser stopped before it finished (out of memory?); nothing was imported"
+
+
+def _parser_pool() -> ProcessPoolExecutor:
+    """One process (started at the first import) that parses run files, and exits with the server.
+
+    msgspec holds the GIL while it parses, and a large file takes tens of milliseconds of CPU (20 MiB of tiny
+    keys: about 40 ms) that a loaded machine stretches to hundreds: in a thread of the server the live
+    sessions' frames waited that long (benchmarks/attack_cost.py, many-key import); here they do not.
+    """
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the server's threads
+    return ProcessPoolExecutor(1, mp_context=ctx, initializer=watch_parent, initargs=(os.getpid(),))
 
 
 def _run_error(exc: runs.RunError, settings: Settings) -> ApiError:
