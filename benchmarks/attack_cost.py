@@ -16,7 +16,10 @@ watched by a fake viser browser too. Then, for ``--seconds`` each, one attack at
   keys, again and again; reported: the answers and how long each took;
 - ``huge recording``: a session of four lanes with ``record_rate`` 1e4, ``sample_cap`` 2^20 and a 3600 s
   horizon, run to its end; reported: whether it was refused before any work (and how), else the server's
-  RSS growth (the attack is stopped early once the server grows by ``--max-growth`` MiB).
+  RSS growth (the attack is stopped early once the server grows by ``--max-growth`` MiB);
+- ``export flood``: a session of eight lanes on the Fig. 8 preset, run to its end, then its MCAP and JSON
+  exports downloaded again and again (a watcher may do this); reported: the run's time, the downloads and
+  their answers (a second MCAP conversion at once is refused with 409).
 
 The machine's own floor is measured first, with no server running (``load_server.floor``: a bare 30 Hz
 sleep loop and the gaps an ideal zero-work server would see during machine-wide freezes). Bar (issue 19):
@@ -35,6 +38,7 @@ import argparse
 import asyncio
 import json
 import time
+from collections import Counter
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -218,12 +222,42 @@ async def attack_recording(ctx: dict, seconds: float) -> str:
     return f"accepted: the server grew by {grown:.0f} MiB in {ran:.1f} s (then deleted)"
 
 
+async def attack_exports(ctx: dict, seconds: float) -> str:
+    """Eight lanes of the Fig. 8 run, exported as MCAP and JSON again and again."""
+    http = ctx["http"]
+    config = (await http.get("/api/presets/fig8_figure_eight")).json()["config"]
+    config["lanes"] = [dict(config["lanes"][j % len(config["lanes"])], name=f"L{j}") for j in range(8)]
+    r = await http.post("/api/sessions", json={"config": config})
+    if r.status_code != 201:
+        await asyncio.sleep(seconds)
+        return f"refused: {r.status_code} {r.json().get('code')}"
+    sid, t0 = r.json()["id"], time.perf_counter()
+    await http.post(f"/api/sessions/{sid}/transport", json={"command": "run_to_end"})
+    while (await http.get(f"/api/sessions/{sid}")).json()["status"] != "finished":
+        await asyncio.sleep(0.2)
+    ran = time.perf_counter() - t0
+    answers: Counter[str] = Counter()
+    mib = 0.0
+
+    async def download(kind: str) -> None:
+        nonlocal mib
+        while time.perf_counter() < t0 + seconds:
+            r = await http.get(f"/api/sessions/{sid}/export.{kind}")
+            answers[f"{kind} {r.status_code}"] += 1
+            mib += len(r.content) / 2**20
+
+    await asyncio.gather(download("mcap"), download("mcap"), download("json"))
+    await http.delete(f"/api/sessions/{sid}")
+    return f"run to its end in {ran:.1f} s, then {dict(answers)} ({mib:.0f} MiB)"
+
+
 ATTACKS: list[tuple[str, Callable[[dict, float], Awaitable[str]]]] = [
     ("none", attack_none),
     ("kick flood", attack_kicks),
     ("viewer bombs", attack_bombs),
     ("many-key import", attack_import),
     ("huge recording", attack_recording),
+    ("export flood", attack_exports),
 ]
 
 

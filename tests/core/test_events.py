@@ -216,7 +216,7 @@ def test_a_restart_replays_bit_for_bit():
         ({"scope": "scenario"}, "events[2]"),
         ({"path": "k1"}, "events[2]"),
         ({"new": 3.0}, "events[2]"),
-        ({"kind": "jump"}, "events.2.kind"),
+        ({"kind": "jump"}, "events[2].kind"),
     ],
 )
 def test_malformed_restarts_are_refused(edit, field):
