@@ -66,6 +66,7 @@ class Outcome:
     s_t: np.ndarray  # recorded sample times [s] (200 Hz)
     s_norm: np.ndarray  # ‖s‖ at those samples [rad/s]
     label: str = ""  # what the held-out draw was (its family and parameters)
+    every: int = 0  # steps between the regular checks (the others follow a rule birth)
 
     @property
     def t_blow(self) -> float | None:
@@ -126,6 +127,7 @@ def run_config(cfg: RunConfig, eq: str, label: str) -> Outcome:
         cols["t"][:n],
         s_norm,
         label,
+        sim.margin_every,
     )
 
 
@@ -265,8 +267,9 @@ def growth(o: Outcome, rho: np.ndarray) -> np.ndarray:
 
 
 def page_alarm(o: Outcome) -> np.ndarray:
-    """The page's alarm at each check (``omr_core.margin.alarms``)."""
-    return mg.alarms(o.rho, o.rho_bar, o.dt)
+    """The page's alarm at each check (``omr_core.margin.alarms``; the regular checks are those at 1 + m·every)."""
+    steps = np.round(o.t / o.dt).astype(np.int64)
+    return mg.alarms(o.rho, o.rho_bar, o.dt, (steps - 1) % max(o.every, 1) == 0)
 
 
 INDICATORS = {

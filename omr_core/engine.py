@@ -239,7 +239,7 @@ class Simulation(Disturbed):
         p = self.config.scenario.initial_pose
         state = np.array([p.X, p.Y, p.theta, 0.0, 0.0, 0.0, 0.0])
         lane = Lane(cfg, state, lane_parameters(cfg, self.dt), no_plan_array(0.0), empty_rule_bases(cfg.rule_capacity))
-        lane.margin = MarginSeries(self.dt)
+        lane.margin = MarginSeries(self.dt, self.margin_every)
         return lane
 
     @property
@@ -766,7 +766,13 @@ def _shadow(lane: Lane, dt: float) -> Lane:
     rules = {name: a.copy() for name, a in lane.rules.items()}
     last = None if lane.last_row is None else lane.last_row.copy()
     return replace(
-        lane, **arrays, rules=rules, plans=list(lane.plans), last_row=last, margin=MarginSeries(dt), deferred=[]
+        lane,
+        **arrays,
+        rules=rules,
+        plans=list(lane.plans),
+        last_row=last,
+        margin=MarginSeries(dt, lane.margin.every),
+        deferred=[],
     )
 
 

@@ -47,8 +47,9 @@ plant is the lane's as it is now: after a disturbance its M⁻¹ and friction ar
 the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
 over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
 (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The page warns
-(level ``unstable``) when ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step, or 300 s⁻¹ below
-dt = 1e-4; benchmarks/stability_skill.py measures how well that predicts).
+(level ``unstable``, :func:`alarm_at`) when ln ρ or ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step,
+or 300 s⁻¹ below dt = 1e-4) at two regular checks in a row, or far exceeds it (benchmarks/stability_skill.py
+measures how well that predicts).
 
 References
 ----------
@@ -102,7 +103,7 @@ FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a conti
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
 MA_SCEN, MA_MINV, MA_LP, MA_STATE, MA_RULES = 2, 3, 7, 8, 9  # MA_RULES: centres, widths, theta, n_rules
 POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
-BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
+BAR_IMMEDIATE = 3.0  # [-] ρ or ρ̄ alarms at once when its ln exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
@@ -379,27 +380,41 @@ def _within(rho: float, dt: float) -> bool:
     return rho > 0.0 and math.isfinite(rho) and math.log(rho) <= step_limit(dt)
 
 
-def alarm_at(rho: float, rho_bar: float, bar_over_before: bool, dt: float) -> bool:
-    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous check.
+def alarm_at(rho: float, rho_bar: float, before: tuple[bool, bool], dt: float) -> bool:
+    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous regular check.
 
-    ρ itself over :func:`step_limit`, ρ̄ more than ``BAR_IMMEDIATE`` times over it, or ρ̄ not finite (a rule
-    birth's look-ahead that escaped, or a state that is no longer finite) alarms at once. ρ̄ a little over the
-    limit with ρ below it means that only F's worst phase grows, mildly: a brief phase usually passes (F scale 3,
-    a step or a ramp to ×3 keep tracking), so it alarms when the previous check was over the limit too
-    (``bar_over_before``), i.e. when the worst phase has held for a check period.
+    Far over :func:`step_limit` (ln ρ or ln ρ̄ more than ``BAR_IMMEDIATE`` times the limit), or not finite (a rule
+    birth's look-ahead that escaped, or a state that is no longer finite), alarms at once. A little over it, ρ and
+    ρ̄ are one phase of F's sweep each, the current one and the worst one, and a phase that grows mildly usually
+    passes (F scale 3, a step or a ramp to ×3 keep tracking): each alarms when the previous regular check
+    (``before`` = (ρ over the limit, ρ̄ over the limit) there) was over the limit too, i.e. when it has held for a
+    check period. A birth check's state does not count as "before" (births come milliseconds apart).
     """
-    if not _within(rho, dt) or not math.isfinite(rho_bar) or math.log(rho_bar) > BAR_IMMEDIATE * step_limit(dt):
+    if not (_finite(rho) and _finite(rho_bar)):
         return True
-    return not _within(rho_bar, dt) and bar_over_before
+    if max(math.log(rho), math.log(rho_bar)) > BAR_IMMEDIATE * step_limit(dt):
+        return True
+    return (not _within(rho, dt) and before[0]) or (not _within(rho_bar, dt) and before[1])
 
 
-def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float) -> np.ndarray:
-    """:func:`alarm_at` at every check of a series (booleans)."""
+def _finite(rho: float) -> bool:
+    """Whether ρ is a positive finite number."""
+    return rho > 0.0 and math.isfinite(rho)
+
+
+def over(rho: float, rho_bar: float, dt: float) -> tuple[bool, bool]:
+    """(ρ over :func:`step_limit`, ρ̄ over it): what a regular check passes on to the next (:func:`alarm_at`)."""
+    return not _within(rho, dt), not _within(rho_bar, dt)
+
+
+def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float, regular: np.ndarray | None = None) -> np.ndarray:
+    """:func:`alarm_at` at every check of a series (booleans); ``regular`` marks the regular checks (default all)."""
     out = np.zeros(rho.size, dtype=bool)
-    before = False
+    before = (False, False)
     for i in range(rho.size):
         out[i] = alarm_at(float(rho[i]), float(rho_bar[i]), before, dt)
-        before = not _within(float(rho_bar[i]), dt)
+        if regular is None or regular[i]:
+            before = over(float(rho[i]), float(rho_bar[i]), dt)
     return out
 
 
@@ -1141,12 +1156,16 @@ class MarginSeries:
     ----------
     dt : float
         Time step [s], to turn steps into times and ρ̄ into a growth rate.
+    every : int
+        Steps between the regular checks (``Simulation.margin_every``; 0: every check counts as regular). The
+        others follow a rule birth (:func:`alarm_at` passes only a regular check's state on).
     """
 
     COLUMNS = ("_step", "_rho", "_fast", "_bar", "_term")
 
-    def __init__(self, dt: float) -> None:
+    def __init__(self, dt: float, every: int = 0) -> None:
         self.dt = dt
+        self.every = every
         self.n = 0
         self._step = np.empty(64, dtype=np.int64)
         self._rho = np.empty(64, dtype=np.float32)
@@ -1161,7 +1180,7 @@ class MarginSeries:
         self.first_alarm_step = -1
         self.alarm_term = ""
         self.alarm_escape = False  # the first alarm was a rule birth's look-ahead escaping (ρ̄ = ∞, ρ finite)
-        self._bar_over = False  # the previous check's ρ̄ was over the limit
+        self._before = (False, False)  # the previous regular check's (ρ over the limit, ρ̄ over it)
         self._level = "ok"
 
     def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
@@ -1179,8 +1198,9 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        alarm = alarm_at(rho, rho_bar, self._bar_over, self.dt)
-        self._bar_over = not _within(rho_bar, self.dt)
+        alarm = alarm_at(rho, rho_bar, self._before, self.dt)
+        if self.every <= 0 or check_due(step, self.every):
+            self._before = over(rho, rho_bar, self.dt)
         if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
             self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)

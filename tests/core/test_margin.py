@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from omr_core import _kernel as K
 from omr_core import margin as mg
+from omr_core.config import RunConfig
 from omr_core.disturbances import FrictionChange, InertiaStep, MassStep
 from omr_core.dynamics import inertia_matrix
 from omr_core.engine import Simulation
@@ -279,23 +280,32 @@ def test_checks_sit_at_fixed_steps_whatever_the_chunking():
 
 
 def test_alarm_thresholds_per_step():
-    """The alarm: ρ over the per-step limit, or ρ̄ not finite, at once; ρ̄ alone over it only on a second check in a
-    row (F's worst phase held); the limit is ln ρ̄ ≤ min(0.03, 300·dt) per step."""
+    """The alarm: ρ or ρ̄ far over the per-step limit, or not finite, at once; a little over it, each only when the
+    previous regular check was over it too (that phase held for a check period; the old alarm fired on ρ at once);
+    the limit is ln ρ̄ ≤ min(0.03, 300·dt) per step."""
     for dt in (5e-5, 1e-4, 2.5e-3):
         lim = mg.alarm_rho(dt)
+        mild = lim * (1 + 1e-9)
         assert math.log(lim) == pytest.approx(min(0.03, 300.0 * dt))
-        assert not mg.alarm_at(lim * (1 - 1e-9), lim * (1 - 1e-9), True, dt)
-        assert mg.alarm_at(lim * (1 + 1e-9), lim * (1 + 1e-9), False, dt)  # the current phase grows: at once
-        assert not mg.alarm_at(0.99, lim * (1 + 1e-9), False, dt)  # only the worst phase, first check: not yet
-        assert mg.alarm_at(0.99, lim * (1 + 1e-9), True, dt)  # ... held for a second check: alarm
-        assert mg.alarm_at(0.99, math.inf, False, dt) and mg.alarm_at(math.nan, 0.99, False, dt)
-        big = math.exp(3.01 * math.log(lim))  # ρ̄ far over the limit: at once
-        assert mg.alarm_at(0.99, big, False, dt) and not mg.alarm_at(0.99, math.exp(2.9 * math.log(lim)), False, dt)
+        assert not mg.alarm_at(lim * (1 - 1e-9), lim * (1 - 1e-9), (True, True), dt)
+        assert not mg.alarm_at(mild, mild, (False, False), dt)  # the current phase grows mildly, first check: not yet
+        assert mg.alarm_at(mild, 0.99, (True, False), dt)  # ... held for a second check: alarm
+        assert not mg.alarm_at(mild, 0.99, (False, True), dt)  # ρ̄ held, ρ not: ρ̄ is within now
+        assert not mg.alarm_at(0.99, mild, (False, False), dt)  # only the worst phase, first check: not yet
+        assert mg.alarm_at(0.99, mild, (False, True), dt)  # ... held for a second check: alarm
+        assert mg.alarm_at(0.99, math.inf, (False, False), dt) and mg.alarm_at(math.nan, 0.99, (False, False), dt)
+        big = math.exp(3.01 * math.log(lim))  # far over the limit: at once
+        assert mg.alarm_at(0.99, big, (False, False), dt) and mg.alarm_at(big, big, (False, False), dt)
+        assert not mg.alarm_at(math.exp(2.9 * math.log(lim)), 0.99, (False, False), dt)
     # at dt = 2.5e-3 a fixed 300/s would have needed ρ̄ > 2.1 per step; per step it is 3 %
     assert mg.alarm_rho(2.5e-3) == pytest.approx(math.exp(0.03))
-    np.testing.assert_array_equal(
-        mg.alarms(np.array([0.9, 0.9, 0.9, 1.2]), np.array([1.05, 1.05, 0.9, 1.2]), 1e-4), [False, True, False, True]
-    )
+    rho, bar = np.array([0.9, 0.9, 0.9, 1.04, 1.04, 1.04]), np.array([1.05, 1.05, 0.9, 1.04, 1.04, 1.04])
+    np.testing.assert_array_equal(mg.alarms(rho, bar, 1e-4), [False, True, False, False, True, True])
+    # a birth check (not regular) does not pass its state on: births over the limit milliseconds apart stay quiet,
+    # until two regular checks in a row are over it
+    r = np.array([0.9, 1.04, 1.04, 1.04, 1.04])
+    regular = np.array([True, False, False, True, True])
+    np.testing.assert_array_equal(mg.alarms(r, r, 1e-4, regular), [False, False, False, False, True])
     assert mg.growth_rate(math.exp(0.02), 1e-4) == pytest.approx(200.0)
 
 
@@ -454,3 +464,25 @@ def test_a_rule_birth_that_starts_an_escape_is_warned_before_the_divergence():
     # the regular checks alone (no birth checks: the series without the rows after births) saw no alarm before it
     regular = np.isin(np.round(m["t"] / sim.dt).astype(int), list(range(1, sim.total_steps, sim.margin_every)))
     assert not mg.alarms(m["rho"][regular], m["rho_bar"][regular], sim.dt)[m["t"][regular] < t_div].any()
+
+
+def test_a_phase_of_f_that_grows_for_a_while_does_not_warn():
+    """The circle preset with F ramped to ×1.9 (a held-out lane of benchmarks/stability_skill.py, seed 7): at
+    single checks ρ at the current phase of F grows more than 3 % per step (the old alarm fired there at once, at
+    8.0 s), yet the lane keeps tracking; no regular check confirms it at the next, and the page stays quiet."""
+    cfg = get_preset("fig16_circle_preview")
+    lane = next(ln for ln in cfg.lanes if ln.controller == "sofnn_smc").model_copy(
+        update={"H": [11.2] * 4, "Gamma_r": 7.6e-4}
+    )
+    data = {
+        **cfg.model_dump(),
+        "scenario": cfg.scenario.model_copy(update={"dt": 3.4e-4}).model_dump(),
+        "lanes": [lane.model_dump()],
+        "disturbances": [{"at": 5.3, "disturbance": {"kind": "scale", "factor": 1.9, "ramp": 2.0}}],
+    }
+    sim = run(RunConfig.model_validate(data))
+    T = sim.config.scenario.horizon
+    assert sim.lanes[0].status == "finished" and sim.metrics(0, T / 2, T)["rms_e_p"] < 0.005
+    m = sim.margins(0)
+    assert (np.log(m["rho"]) > mg.step_limit(sim.dt)).any()  # the current phase grew past the limit at a check
+    assert sim.lanes[0].margin.first_alarm is None and sim.lanes[0].margin.level != "unstable"
