@@ -345,7 +345,7 @@ class Simulation(Disturbed):
             if not lane.kernel_steps and not steps:  # the lane's first kernel call: dispatch, maybe compilation
                 lane.first_call_seconds, lane.first_call_steps = elapsed, done
             lane.kernel_seconds += elapsed
-            for step, rho, rho_fast, rho_bar, term in checks[:n_checks]:
+            for step, rho, rho_fast, rho_bar, term in checks[:n_checks].tolist():
                 lane.margin.append(int(step), float(rho), float(rho_fast), float(rho_bar), int(term))
             steps, n_samp, bits = steps + done, n_samp + samp, bits | b
             if pending:  # the compiled eigenvalues failed at this check: the full margin by LAPACK

@@ -37,7 +37,7 @@ the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
 The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
-the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥ ``POSE_KDT`` = 0.01: taken
+the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥ ``POSE_KDT`` = 0.005: taken
 alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d they leave the unit circle
 once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples to the ω and α block at
 O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py checks on generated states
@@ -102,7 +102,7 @@ FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a conti
 # :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
 MA_SCEN, MA_MINV, MA_LP, MA_STATE, MA_RULES = 2, 3, 7, 8, 9  # MA_RULES: centres, widths, theta, n_rules
-POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
+POSE_KDT = 0.005  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.005 on (0.01 left 1.04e-3)
 BAR_IMMEDIATE = 3.0  # [-] ρ or ρ̄ alarms at once when its ln exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
@@ -375,9 +375,9 @@ def alarm_rho(dt: float) -> float:
     return math.exp(step_limit(dt))
 
 
-def _within(rho: float, dt: float) -> bool:
-    """Whether ln ρ is within :func:`step_limit` (False for a ρ that is not finite)."""
-    return rho > 0.0 and math.isfinite(rho) and math.log(rho) <= step_limit(dt)
+def _log(rho: float) -> float:
+    """The natural log of ρ, ∞ for a ρ that is not a positive finite number."""
+    return math.log(rho) if rho > 0.0 and math.isfinite(rho) else math.inf
 
 
 def alarm_at(rho: float, rho_bar: float, before: tuple[bool, bool], dt: float) -> bool:
@@ -387,24 +387,23 @@ def alarm_at(rho: float, rho_bar: float, before: tuple[bool, bool], dt: float) -
     birth's look-ahead that escaped, or a state that is no longer finite), alarms at once. A little over it, ρ and
     ρ̄ are one phase of F's sweep each, the current one and the worst one, and a phase that grows mildly usually
     passes (F scale 3, a step or a ramp to ×3 keep tracking): each alarms when the previous regular check
-    (``before`` = (ρ over the limit, ρ̄ over the limit) there) was over the limit too, i.e. when it has held for a
-    check period. A birth check's state does not count as "before" (births come milliseconds apart).
+    (``before`` = (ρ over the limit, ρ̄ over the limit) there, :func:`over`) was over the limit too, i.e. when it
+    has held for a check period. A birth check's state does not count as "before" (births come milliseconds apart).
     """
-    if not (_finite(rho) and _finite(rho_bar)):
-        return True
-    if max(math.log(rho), math.log(rho_bar)) > BAR_IMMEDIATE * step_limit(dt):
-        return True
-    return (not _within(rho, dt) and before[0]) or (not _within(rho_bar, dt) and before[1])
+    return _alarm(_log(rho), _log(rho_bar), before, step_limit(dt))
 
 
-def _finite(rho: float) -> bool:
-    """Whether ρ is a positive finite number."""
-    return rho > 0.0 and math.isfinite(rho)
+def _alarm(log_rho: float, log_bar: float, before: tuple[bool, bool], limit: float) -> bool:
+    """:func:`alarm_at` from ln ρ, ln ρ̄ (∞ if not finite) and the per-step limit."""
+    if max(log_rho, log_bar) > BAR_IMMEDIATE * limit:
+        return True
+    return (log_rho > limit and before[0]) or (log_bar > limit and before[1])
 
 
 def over(rho: float, rho_bar: float, dt: float) -> tuple[bool, bool]:
     """(ρ over :func:`step_limit`, ρ̄ over it): what a regular check passes on to the next (:func:`alarm_at`)."""
-    return not _within(rho, dt), not _within(rho_bar, dt)
+    limit = step_limit(dt)
+    return _log(rho) > limit, _log(rho_bar) > limit
 
 
 def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float, regular: np.ndarray | None = None) -> np.ndarray:
@@ -1166,6 +1165,7 @@ class MarginSeries:
     def __init__(self, dt: float, every: int = 0) -> None:
         self.dt = dt
         self.every = every
+        self._limit = step_limit(dt)
         self.n = 0
         self._step = np.empty(64, dtype=np.int64)
         self._rho = np.empty(64, dtype=np.float32)
@@ -1198,9 +1198,10 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        alarm = alarm_at(rho, rho_bar, self._before, self.dt)
-        if self.every <= 0 or check_due(step, self.every):
-            self._before = over(rho, rho_bar, self.dt)
+        log_rho, log_bar = _log(rho), _log(rho_bar)
+        alarm = _alarm(log_rho, log_bar, self._before, self._limit)
+        if self.every <= 0 or check_due(step, self.every):  # a regular check, not a birth's
+            self._before = (log_rho > self._limit, log_bar > self._limit)
         if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
             self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)

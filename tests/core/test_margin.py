@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from omr_core import _kernel as K
@@ -405,6 +405,7 @@ def test_the_engine_records_the_live_check_of_the_state_it_reached():
     lane=st.integers(0, 1),
     k=st.sampled_from([0.0, 3.0, 30.0, 99.0, 100.0, 300.0]),
 )
+@example(t=0.4375, H=10.0, Gamma_r=2e-5, scale=0.5, lane=1, k=99.0)  # dt·k = 0.0099: 1.04e-3 with POSE_KDT = 0.01
 def test_envelope_properties(t, H, Gamma_r, scale, lane, k):
     """ρ̄ ≥ ρ; ρ̄ = ρ without the sinusoids (scale 0); ρ is that of the whole reduced state where the pose counts
     (dt·k ≥ POSE_KDT), and below that the whole state's exceeds max(1, the ω, α block's) by less than 1e-3."""
