@@ -36,13 +36,13 @@ of the reduced map is therefore (q, ω, ω_d,k−1, α): 11 entries for SMC, up 
 the dominant eigenvalue λ furthest: with right and left eigenvectors v, w of λ, λ = 1 + Σ_t c_t exactly,
 c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
-The engine's live check (:func:`margin_check`, run between kernel segments by :func:`advance_checked`) takes
-the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥ ``POSE_KDT`` = 0.005: taken
-alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d they leave the unit circle
-once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples to the ω and α block at
-O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py checks on generated states
-that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every step that grew a
-rule (:func:`advance_checked`), where the network changes. The
+The engine's live check (compiled in :func:`advance_checked` between kernel segments; :func:`margin_check`
+from Python) takes the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥
+``POSE_KDT`` = 0.005: taken alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d
+they leave the unit circle once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples
+to the ω and α block at O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py
+checks on generated states that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every
+step that grew a rule (:func:`advance_checked`), where the network changes. The
 plant is the lane's as it is now: after a disturbance its M⁻¹ and friction are the plant's and the difference from
 the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
 over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
