@@ -38,7 +38,7 @@ c_t = wᴴ ΔJ_t v / wᴴ v, and the term with the largest |c_t| is named.
 
 The engine's live check (compiled in :func:`advance_checked` between kernel segments; :func:`margin_check`
 from Python) takes the eigenvalues of the whole reduced state, the pose included, wherever dt·max k ≥
-``POSE_KDT`` = 0.01: taken alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d
+``POSE_KDT`` = 0.005: taken alone the outer loop's modes are 1 − dt·k, but coupled to the inner loop through ω_d
 they leave the unit circle once k·dt nears 1 (k = 500 at dt = 2e-3 gives ρ ≈ 1.4). Below that the pose couples
 to the ω and α block at O(dt·k) and the check takes that block alone (half the cost; tests/core/test_margin.py
 checks on generated states that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every
@@ -47,8 +47,9 @@ plant is the lane's as it is now: after a disturbance its M⁻¹ and friction ar
 the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
 over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
 (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The page warns
-(level ``unstable``) when ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step, or 300 s⁻¹ below
-dt = 1e-4; benchmarks/stability_skill.py measures how well that predicts).
+(level ``unstable``, :func:`alarm_at`) when ln ρ or ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step,
+or 300 s⁻¹ below dt = 1e-4) at two regular checks in a row, or far exceeds it (benchmarks/stability_skill.py
+measures how well that predicts).
 
 References
 ----------
@@ -101,8 +102,8 @@ FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a conti
 # :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
 # the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
 MA_SCEN, MA_MINV, MA_LP, MA_STATE, MA_RULES = 2, 3, 7, 8, 9  # MA_RULES: centres, widths, theta, n_rules
-POSE_KDT = 0.01  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.01 on
-BAR_IMMEDIATE = 3.0  # [-] ρ̄ alone alarms at once when ln ρ̄ exceeds this many times the per-step limit
+POSE_KDT = 0.005  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.005 on (0.01 left 1.04e-3)
+BAR_IMMEDIATE = 3.0  # [-] ρ or ρ̄ alarms at once when its ln exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 
@@ -374,32 +375,45 @@ def alarm_rho(dt: float) -> float:
     return math.exp(step_limit(dt))
 
 
-def _within(rho: float, dt: float) -> bool:
-    """Whether ln ρ is within :func:`step_limit` (False for a ρ that is not finite)."""
-    return rho > 0.0 and math.isfinite(rho) and math.log(rho) <= step_limit(dt)
+def _log(rho: float) -> float:
+    """The natural log of ρ, ∞ for a ρ that is not a positive finite number."""
+    return math.log(rho) if rho > 0.0 and math.isfinite(rho) else math.inf
 
 
-def alarm_at(rho: float, rho_bar: float, bar_over_before: bool, dt: float) -> bool:
-    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous check.
+def alarm_at(rho: float, rho_bar: float, before: tuple[bool, bool], dt: float) -> bool:
+    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous regular check.
 
-    ρ itself over :func:`step_limit`, ρ̄ more than ``BAR_IMMEDIATE`` times over it, or ρ̄ not finite (a rule
-    birth's look-ahead that escaped, or a state that is no longer finite) alarms at once. ρ̄ a little over the
-    limit with ρ below it means that only F's worst phase grows, mildly: a brief phase usually passes (F scale 3,
-    a step or a ramp to ×3 keep tracking), so it alarms when the previous check was over the limit too
-    (``bar_over_before``), i.e. when the worst phase has held for a check period.
+    Far over :func:`step_limit` (ln ρ or ln ρ̄ more than ``BAR_IMMEDIATE`` times the limit), or not finite (a rule
+    birth's look-ahead that escaped, or a state that is no longer finite), alarms at once. A little over it, ρ and
+    ρ̄ are one phase of F's sweep each, the current one and the worst one, and a phase that grows mildly usually
+    passes (F scale 3, a step or a ramp to ×3 keep tracking): each alarms when the previous regular check
+    (``before`` = (ρ over the limit, ρ̄ over the limit) there, :func:`over`) was over the limit too, i.e. when it
+    has held for a check period. A birth check's state does not count as "before" (births come milliseconds apart).
     """
-    if not _within(rho, dt) or not math.isfinite(rho_bar) or math.log(rho_bar) > BAR_IMMEDIATE * step_limit(dt):
+    return _alarm(_log(rho), _log(rho_bar), before, step_limit(dt))
+
+
+def _alarm(log_rho: float, log_bar: float, before: tuple[bool, bool], limit: float) -> bool:
+    """:func:`alarm_at` from ln ρ, ln ρ̄ (∞ if not finite) and the per-step limit."""
+    if max(log_rho, log_bar) > BAR_IMMEDIATE * limit:
         return True
-    return not _within(rho_bar, dt) and bar_over_before
+    return (log_rho > limit and before[0]) or (log_bar > limit and before[1])
 
 
-def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float) -> np.ndarray:
-    """:func:`alarm_at` at every check of a series (booleans)."""
+def over(rho: float, rho_bar: float, dt: float) -> tuple[bool, bool]:
+    """(ρ over :func:`step_limit`, ρ̄ over it): what a regular check passes on to the next (:func:`alarm_at`)."""
+    limit = step_limit(dt)
+    return _log(rho) > limit, _log(rho_bar) > limit
+
+
+def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float, regular: np.ndarray | None = None) -> np.ndarray:
+    """:func:`alarm_at` at every check of a series (booleans); ``regular`` marks the regular checks (default all)."""
     out = np.zeros(rho.size, dtype=bool)
-    before = False
+    before = (False, False)
     for i in range(rho.size):
         out[i] = alarm_at(float(rho[i]), float(rho_bar[i]), before, dt)
-        before = not _within(float(rho_bar[i]), dt)
+        if regular is None or regular[i]:
+            before = over(float(rho[i]), float(rho_bar[i]), dt)
     return out
 
 
@@ -1141,12 +1155,17 @@ class MarginSeries:
     ----------
     dt : float
         Time step [s], to turn steps into times and ρ̄ into a growth rate.
+    every : int
+        Steps between the regular checks (``Simulation.margin_every``; 0: every check counts as regular). The
+        others follow a rule birth (:func:`alarm_at` passes only a regular check's state on).
     """
 
     COLUMNS = ("_step", "_rho", "_fast", "_bar", "_term")
 
-    def __init__(self, dt: float) -> None:
+    def __init__(self, dt: float, every: int = 0) -> None:
         self.dt = dt
+        self.every = every
+        self._limit = step_limit(dt)
         self.n = 0
         self._step = np.empty(64, dtype=np.int64)
         self._rho = np.empty(64, dtype=np.float32)
@@ -1161,7 +1180,7 @@ class MarginSeries:
         self.first_alarm_step = -1
         self.alarm_term = ""
         self.alarm_escape = False  # the first alarm was a rule birth's look-ahead escaping (ρ̄ = ∞, ρ finite)
-        self._bar_over = False  # the previous check's ρ̄ was over the limit
+        self._before = (False, False)  # the previous regular check's (ρ over the limit, ρ̄ over it)
         self._level = "ok"
 
     def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
@@ -1179,8 +1198,10 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        alarm = alarm_at(rho, rho_bar, self._bar_over, self.dt)
-        self._bar_over = not _within(rho_bar, self.dt)
+        log_rho, log_bar = _log(rho), _log(rho_bar)
+        alarm = _alarm(log_rho, log_bar, self._before, self._limit)
+        if self.every <= 0 or check_due(step, self.every):  # a regular check, not a birth's
+            self._before = (log_rho > self._limit, log_bar > self._limit)
         if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
             self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)
