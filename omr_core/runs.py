@@ -23,7 +23,7 @@ import platform
 import re
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import metadata
@@ -408,18 +408,59 @@ def export_run(sim: Simulation) -> dict[str, Any]:
     }
 
 
+CHUNK = 2048
+"""Numbers or rows serialised per call of the C encoder: a call holds the GIL, so a server's other threads (its
+live sessions) wait at most that long (json.dumps of a whole 8-lane Fig. 8 record held it for about 1 s;
+benchmarks/attack_cost.py, export flood)."""
+
+_encode = json.JSONEncoder(allow_nan=False, separators=(",", ":")).encode
+
+
 def dumps(record: dict[str, Any]) -> str:
-    """Serialise a record, refusing NaN and Infinity."""
-    return json.dumps(record, allow_nan=False, separators=(",", ":"))
+    """Serialise a record, refusing NaN and Infinity.
+
+    The text is that of ``json.dumps(record, allow_nan=False, separators=(",", ":"))``, made in pieces of at most
+    :data:`CHUNK` numbers (see there).
+    """
+    return "".join(_pieces(record))
+
+
+def _pieces(obj: Any) -> Iterator[str]:
+    """``obj``'s JSON text in pieces: dicts and lists of containers by member, long flat lists by slice."""
+    if isinstance(obj, dict) and all(isinstance(k, str) for k in obj):
+        yield "{"
+        for i, (key, value) in enumerate(obj.items()):
+            yield ("," if i else "") + _encode(key) + ":"
+            yield from _pieces(value)
+        yield "}"
+    elif isinstance(obj, list) and any(isinstance(v, dict | list) for v in obj):
+        yield "["
+        for i, value in enumerate(obj):
+            if i:
+                yield ","
+            yield from _pieces(value)
+        yield "]"
+    elif isinstance(obj, list) and len(obj) > CHUNK:
+        yield "["
+        for i in range(0, len(obj), CHUNK):
+            yield ("," if i else "") + _encode(obj[i : i + CHUNK])[1:-1]
+        yield "]"
+    else:
+        yield _encode(obj)
 
 
 def samples_csv(sim: Simulation) -> str:
-    """The decimated samples as CSV: a header of column names, one row per sample."""
+    """The decimated samples as CSV: a header of column names, one row per sample.
+
+    Written :data:`CHUNK` rows per call of the C writer, so that a long record does not hold the GIL throughout.
+    """
     cols = sim.samples()
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(cols.keys())
-    writer.writerows(np.column_stack(list(cols.values())).tolist())
+    rows = np.column_stack(list(cols.values()))
+    for i in range(0, len(rows), CHUNK):
+        writer.writerows(rows[i : i + CHUNK].tolist())
     return buf.getvalue()
 
 
