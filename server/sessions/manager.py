@@ -53,6 +53,9 @@ class SessionManager:
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
         self._busy: set[str] = set()  # the one-at-a-time slots held (import_slot, export_slot)
+        # Exports (JSON, CSV, MCAP) are serialised one at a time: each is a CPU-bound thread, and two at once
+        # starved the live sessions of the GIL (benchmarks/attack_cost.py, export flood).
+        self.exporting = asyncio.Lock()
         self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
         self._parser = _parser_pool()  # and are parsed here
         self.replays_cancelled = 0

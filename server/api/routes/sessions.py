@@ -116,16 +116,14 @@ def _attachment(session: SessionDep, ext: str) -> dict[str, str]:
 
 
 @router.get("/{sid}/export.json", responses=declared(404))
-async def export_json(session: SessionDep) -> Response:
-    """The run record (design.md §3) as a download."""
+async def export_json(session: SessionDep, manager: ManagerDep) -> Response:
+    """The run record (design.md §3) as a download (one export at a time on the server: others wait)."""
     from omr_core.runs import dumps
 
-    record = await session.call("export")
-    return Response(
-        await asyncio.to_thread(dumps, record),  # seconds for a large record: not on the event loop
-        media_type="application/json",
-        headers=_attachment(session, "json"),
-    )
+    async with manager.exporting:
+        record = await session.call("export")
+        text = await asyncio.to_thread(dumps, record)  # about a second for a large record: not on the event loop
+    return Response(text, media_type="application/json", headers=_attachment(session, "json"))
 
 
 MCAP_TYPE = "application/octet-stream"  # MCAP has no registered media type
@@ -147,13 +145,15 @@ async def export_mcap(session: SessionDep, manager: ManagerDep) -> Response:
     from omr_core.mcapfile import mcap_bytes
 
     with manager.export_slot():  # one at a time: the largest run takes ~11 s of one core
-        record = await session.call("export")
-        data = await asyncio.to_thread(mcap_bytes, record)  # not on the event loop
+        async with manager.exporting:
+            record = await session.call("export")
+            data = await asyncio.to_thread(mcap_bytes, record)  # not on the event loop
     return Response(data, media_type=MCAP_TYPE, headers=_attachment(session, "mcap"))
 
 
 @router.get("/{sid}/export.csv", responses=declared(404))
-async def export_csv(session: SessionDep) -> Response:
-    """The retained samples as CSV."""
-    text = await session.call("export_csv")
+async def export_csv(session: SessionDep, manager: ManagerDep) -> Response:
+    """The retained samples as CSV (one export at a time on the server: others wait)."""
+    async with manager.exporting:
+        text = await session.call("export_csv")
     return Response(text, media_type="text/csv", headers=_attachment(session, "csv"))
