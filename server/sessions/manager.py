@@ -12,7 +12,7 @@ from collections import Counter
 from collections.abc import Awaitable, Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import Any, TypeVar
 
 from pydantic import ValidationError
 
@@ -30,6 +30,9 @@ from .changes import check_cost
 from .session import Session
 
 DEFAULT_PRESET = "fig8_figure_eight"
+
+
+T = TypeVar("T")
 
 
 class SessionManager:
@@ -57,7 +60,8 @@ class SessionManager:
         # starved the live sessions of the GIL (benchmarks/attack_cost.py, export flood).
         self.exporting = asyncio.Lock()
         self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
-        self._parser = _parser_pool()  # and are parsed here
+        self._parser = _file_process()  # and are parsed here
+        self._exporter = _file_process()  # JSON and MCAP exports are written here
         self.replays_cancelled = 0
         self.connections: Counter[tuple[str, str]] = Counter()
 
@@ -91,6 +95,7 @@ class SessionManager:
             await self.delete(sid)
         self._replayer.shutdown(wait=False, cancel_futures=True)
         self._parser.shutdown(wait=False, cancel_futures=True)
+        self._exporter.shutdown(wait=False, cancel_futures=True)
 
     async def _reap_forever(self) -> None:
         period = min(30.0, self.settings.idle_timeout / 4)
@@ -285,8 +290,19 @@ class SessionManager:
         except runs.RunError as exc:
             raise _run_error(exc, self.settings) from None
         except BrokenProcessPool:
-            self._parser = _parser_pool()
+            self._parser = _file_process()
             raise ApiError("invalid_run", PARSER_DIED, "body", {"max_bytes": limit}) from None
+
+    async def write_export(self, write: Callable[[dict[str, Any]], T], record: dict[str, Any]) -> T:
+        """``write(record)`` (``runs.dumps``, ``mcapfile.mcap_bytes``) in the export process.
+
+        One that died is replaced, and this export is refused (409 ``limit``: retry).
+        """
+        try:
+            return await asyncio.get_running_loop().run_in_executor(self._exporter, write, record)
+        except BrokenProcessPool:
+            self._exporter = _file_process()
+            raise ApiError("limit", EXPORTER_DIED, "export", {"max": 1}) from None
 
     def _replay(self, record: runs.RunRecord, cancel: threading.Event) -> dict[str, Any]:
         """The replay verdict (``ReplayPublic`` fields; the re-simulation itself is not kept)."""
@@ -322,15 +338,18 @@ async def _until_done(job: asyncio.Future, disconnected: Callable[[], Awaitable[
             raise _Disconnected
 
 
+EXPORTER_DIED = "the export process stopped before it finished (out of memory?); retry, or export a shorter run"
 PARSER_DIED = "the run file's parser stopped before it finished (out of memory?); nothing was imported"
 
 
-def _parser_pool() -> ProcessPoolExecutor:
-    """One process (started at the first import) that parses run files, and exits with the server.
+def _file_process() -> ProcessPoolExecutor:
+    """One process (started at its first use) that parses run files or writes exports, and exits with the server.
 
     msgspec holds the GIL while it parses, and a large file takes tens of milliseconds of CPU (20 MiB of tiny
     keys: about 40 ms) that a loaded machine stretches to hundreds: in a thread of the server the live
-    sessions' frames waited that long (benchmarks/attack_cost.py, many-key import); here they do not.
+    sessions' frames waited that long (benchmarks/attack_cost.py, many-key import); here they do not. An
+    export's JSON text or MCAP file is seconds of CPU for a large run, and in a thread of the server two of
+    them at once starved the live sessions of the GIL (attack_cost.py, export flood).
     """
     ctx = multiprocessing.get_context("spawn")  # a fresh interpreter: no copy of the server's threads
     return ProcessPoolExecutor(1, mp_context=ctx, initializer=watch_parent, initargs=(os.getpid(),))

@@ -46,17 +46,16 @@ def test_the_route_is_declared_with_its_binary_answer(http):
 
 def test_one_conversion_at_a_time(live, http, monkeypatch):
     """While one session's run is being converted, a second conversion answers 409 limit (max 1); then it works."""
+    import asyncio
     import threading
 
-    import omr_core.mcapfile
+    release, real = threading.Event(), live.manager.write_export
 
-    release, real = threading.Event(), omr_core.mcapfile.mcap_bytes
+    async def held(write, record):  # the conversion (in the export process) waits for the test's release
+        await asyncio.to_thread(release.wait, 60)
+        return await real(write, record)
 
-    def held(record):
-        release.wait(60)
-        return real(record)
-
-    monkeypatch.setattr(omr_core.mcapfile, "mcap_bytes", held)
+    monkeypatch.setattr(live.manager, "write_export", held)
     sid = new_session(http, horizon=0.1)["id"]
     first: list[int] = []
     worker = threading.Thread(target=lambda: first.append(http.get(f"/api/sessions/{sid}/export.mcap").status_code))

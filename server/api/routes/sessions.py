@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import re
 from datetime import UTC, datetime
 from urllib.parse import quote
@@ -121,8 +120,7 @@ async def export_json(session: SessionDep, manager: ManagerDep) -> Response:
     from omr_core.runs import dumps
 
     async with manager.exporting:
-        record = await session.call("export")
-        text = await asyncio.to_thread(dumps, record)  # about a second for a large record: not on the event loop
+        text = await manager.write_export(dumps, await session.call("export"))  # a second of CPU for a large record
     return Response(text, media_type="application/json", headers=_attachment(session, "json"))
 
 
@@ -146,8 +144,7 @@ async def export_mcap(session: SessionDep, manager: ManagerDep) -> Response:
 
     with manager.export_slot():  # one at a time: the largest run takes ~11 s of one core
         async with manager.exporting:
-            record = await session.call("export")
-            data = await asyncio.to_thread(mcap_bytes, record)  # not on the event loop
+            data = await manager.write_export(mcap_bytes, await session.call("export"))
     return Response(data, media_type=MCAP_TYPE, headers=_attachment(session, "mcap"))
 
 
