@@ -13,6 +13,18 @@
 import { isDown } from "./chartview.js";
 
 const WHEELS = [1, 2, 3, 4];
+export const REFRESH_MS = 250;
+export const COST_SHARE = 0.05;
+
+/**
+ * The wait [ms] before the live table computes its window metrics again, after a computation that took
+ * `costMs`: every REFRESH_MS, and no more than COST_SHARE of the page's main thread (the window from t0 grows
+ * with the run, and a busy machine slows every pass: the table then refreshes less often rather than holding
+ * back the frames and charts, issue 23).
+ */
+export function refreshGap(costMs) {
+  return Math.max(REFRESH_MS, costMs / COST_SHARE);
+}
 
 /**
  * The signals at sample k: a number, or four (one per wheel). Every signal of omr_core.metrics.Signal but the

@@ -20,3 +20,16 @@ test("the viewer yields while the page's frames are slow, until they are twice a
   assert.equal(yields(BEHIND_MS / 2 - 1, true), false);
   assert.equal(yields(BEHIND_MS - 5, false), false);
 });
+
+test("a costly viewer frame waits until the viewer had at most VIEW_SHARE of the main thread", async () => {
+  const { viewerGap, VIEW_SHARE, VIEW_FPS } = await import("../js/ui/scene.js");
+  const cap = 1000 / VIEW_FPS;
+  assert.equal(viewerGap(cap, 0), cap);
+  assert.equal(viewerGap(cap, 2), cap); // a cheap frame: the cap holds
+  for (const cost of [10, 60, 300, 2000, 25000]) {
+    const gap = viewerGap(cap, cost);
+    assert.ok(gap >= cap);
+    assert.ok(cost / (cost + gap) <= VIEW_SHARE + 1e-12, `a ${cost} ms frame waits ${gap} ms`);
+    assert.ok(Math.abs(cost / (cost + gap) - VIEW_SHARE) < 1e-12 || gap === cap);
+  }
+});

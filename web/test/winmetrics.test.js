@@ -5,7 +5,7 @@ import assert from "node:assert/strict";
 import { readFileSync } from "node:fs";
 import { createRing } from "../js/ring.js";
 import { laneColumns } from "../js/state.js";
-import { windowMetrics, evaluated } from "../js/winmetrics.js";
+import { windowMetrics, evaluated, refreshGap, REFRESH_MS, COST_SHARE } from "../js/winmetrics.js";
 
 const catalogue = JSON.parse(readFileSync(new URL("./fixtures/metrics.json", import.meta.url)));
 
@@ -71,4 +71,15 @@ test("a restarted lane's time down is left out: the frozen samples of its diverg
   const m = windowMetrics(catalogue, ring, 0, 0, Infinity, [[0.2, 0.7]]);
   assert.ok(Math.abs(m.rms_e_x - 0.003) < 1e-12 && Math.abs(m.max_e_p - 0.003) < 1e-12, JSON.stringify(m));
   assert.ok(windowMetrics(catalogue, ring, 0, 0).max_e_p === 0.5); // without the span: the frozen state is counted
+});
+
+test("the live table's window metrics take at most COST_SHARE of the main thread, every REFRESH_MS when cheap", () => {
+  assert.equal(refreshGap(0), REFRESH_MS);
+  assert.equal(refreshGap(REFRESH_MS * COST_SHARE), REFRESH_MS);
+  for (const cost of [0.1, 3, 12.5, 40, 400, 4000]) {
+    const gap = refreshGap(cost);
+    assert.ok(gap >= REFRESH_MS);
+    assert.ok(cost / (cost + gap) <= COST_SHARE + 1e-12, `a ${cost} ms pass waits ${gap} ms`);
+  }
+  assert.ok(refreshGap(400) > refreshGap(40)); // a slower pass waits longer
 });

@@ -4,14 +4,12 @@
 // buttons that restart the lane or reset the run. Built with createElement/textContent only: lane names come from clients.
 
 import { fmtNum } from "../format.js";
-import { windowMetrics } from "../winmetrics.js";
+import { windowMetrics, refreshGap } from "../winmetrics.js";
 import { metricRows, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
 
 // The error to Pd of a preview lane is mostly the phase shift its plan introduces on purpose (method.md §7
 // step 4), so a ratio of it against another lane ("1/2120") would read as a tracking result: none is shown.
 const PD_NO_RATIO = "No ratio for the error to Pd: a preview lane runs phase-shifted along Pd by design, so its distance to Pd(t) is not a tracking error";
-
-const REFRESH_MS = 250;
 
 function h(tag, attrs = {}, text = null) {
   const e = document.createElement(tag);
@@ -40,6 +38,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   let refLane = null; // index into the shown lanes; -1: no ratios; null: not chosen yet
   let laneCount = 0;
   let winAt = 0;
+  let gap = refreshGap(0); // the wait before the window metrics are computed again [ms]
   let win = null;
   let transient = null; // {t0, label} of the preset
   let lastTMin = NaN; // start of the window last used [s]
@@ -69,7 +68,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   /** Metrics per lane for the chosen mode; a diverged lane's window stops where it diverged. */
   function compute(lanes, v) {
     const now = performance.now();
-    if (win && now - winAt < REFRESH_MS && v.status === "running" && win.length === lanes.length) return win;
+    if (win && now - winAt < gap && v.status === "running" && win.length === lanes.length) return win;
     winAt = now;
     const mode = modeEl.value;
     const { tMin } = modeWindow(mode, v.t, { window: v.window, transient: transient?.t0 ?? 0 });
@@ -86,6 +85,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       // the window's, every row alike (the kernel's time per step is always the server's)
       return mode === "run" ? server : { ...server, ...w };
     });
+    gap = refreshGap(performance.now() - now);
     return win;
   }
 
