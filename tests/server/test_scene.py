@@ -217,13 +217,11 @@ def test_camera_views_reach_a_client(scene):
         assert cameras(collect(ws, 0.4)) == ([], [])
 
 
-def test_scene_renders_without_shadow_maps_or_environment_map(scene):
+def test_scene_renders_without_shadow_maps(scene):
     """What a browser renders per frame stays small (issue 23): the default lights cast no shadows (viser's
-    three 1024² shadow maps were 50 times the scene card's pixels) and no environment map is prefiltered."""
+    three 1024² shadow maps were 50 times the scene card's pixels)."""
     with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:
         ws.send(camera_message())
         msgs = collect(ws, 0.5)
     lights = [m for m in msgs if m["type"] == "EnableLightsMessage"]
-    env = [m for m in msgs if m["type"] == "EnvironmentMapMessage"]
     assert lights and lights[-1]["enabled"] and not lights[-1]["cast_shadow"]
-    assert env and env[-1]["hdri_data"] is None

@@ -20,18 +20,3 @@ test("the viewer yields while the page's frames are slow, until they are twice a
   assert.equal(yields(BEHIND_MS / 2 - 1, true), false);
   assert.equal(yields(BEHIND_MS - 5, false), false);
 });
-
-test("a costly viewer frame waits until the viewer had at most its share of the main thread, at most MAX_GAP_MS", async () => {
-  const { viewerGap, VIEW_SHARE, YIELD_SHARE, VIEW_FPS, YIELD_FPS, MAX_GAP_MS } = await import("../js/ui/scene.js");
-  for (const [cap, share] of [[1000 / VIEW_FPS, VIEW_SHARE], [1000 / YIELD_FPS, YIELD_SHARE]]) {
-    assert.equal(viewerGap(cap, 0, share), cap);
-    assert.equal(viewerGap(cap, 2, share), cap); // a cheap frame: the cap holds
-    for (const cost of [10, 60, 150, 300, 2000, 25000]) {
-      const gap = viewerGap(cap, cost, share);
-      assert.ok(gap >= cap && gap <= MAX_GAP_MS);
-      if (gap < MAX_GAP_MS) assert.ok(cost / (cost + gap) <= share + 1e-12, `a ${cost} ms frame waits ${gap} ms`);
-    }
-  }
-  assert.ok(viewerGap(250, 150, YIELD_SHARE) > viewerGap(50, 150, VIEW_SHARE)); // yielding waits longer
-  assert.equal(viewerGap(250, 25000, YIELD_SHARE), MAX_GAP_MS); // the view still moves
-});

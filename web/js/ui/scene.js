@@ -11,16 +11,9 @@ const HIGH_FPS = 40;
 // The viewer yields to the page it shares a main thread with: it draws at most VIEW_FPS frames a second, and at
 // most YIELD_FPS from when the page's own frames come slower than BEHIND_MS apart until they are twice as fast
 // again (the charts and the time readout fell 10-25 s behind the server at 4× on a busy machine, issue 23).
-// A frame of the viewer also holds the main thread after its own code: in software WebGL the page's commit waits
-// for the viewer's canvas to be drawn and read back (Chromium trace, issue 23: 0.3-25 s per frame on a busy machine),
-// so each frame's whole cost is measured and the next waits until the viewer had at most VIEW_SHARE of the thread
-// (YIELD_SHARE while yielding), and never longer than MAX_GAP_MS (the view still moves).
 export const VIEW_FPS = 20;
 export const YIELD_FPS = 4;
 export const BEHIND_MS = 50;
-export const VIEW_SHARE = 0.5;
-export const YIELD_SHARE = 0.1;
-export const MAX_GAP_MS = 2000;
 
 /** Whether the viewer yields, for the page's recent frame interval [ms] and whether it yielded so far (pure). */
 export function yields(pageFrameMs, yielding) {
@@ -28,44 +21,21 @@ export function yields(pageFrameMs, yielding) {
 }
 
 /**
- * The wait between two viewer frames [ms] (pure): the cap `capMs`, and long enough that a frame costing `costMs`
- * of the main thread takes at most `share` of it, up to MAX_GAP_MS.
- */
-export function viewerGap(capMs, costMs, share) {
-  return Math.min(MAX_GAP_MS, Math.max(capMs, (costMs * (1 - share)) / share));
-}
-
-/**
  * Cap the frame rate of window `w` (the same-origin viewer): its requestAnimationFrame callbacks run no sooner
- * than viewerGap(cap, cost, share) ms after the last frame it drew, [cap, share] = limits() (three.js and
- * react-three-fiber look the function up on each frame, so replacing it after load takes effect). The cost of a
- * frame is measured from its first callback to the first task after it, which includes the commit of the drawn
- * canvas. Returns the window's own requestAnimationFrame.
+ * than gap() ms after the last frame it drew (three.js and react-three-fiber look the function up on each
+ * frame, so replacing it after load takes effect). Returns the window's own requestAnimationFrame.
  */
-function capFrames(w, limits) {
+function capFrames(w, gap) {
   const raf = w.requestAnimationFrame.bind(w);
   const caf = w.cancelAnimationFrame.bind(w);
   const pending = new Map(); // id → [raf id] or [null, timer]
-  const after = new MessageChannel(); // its message is the first task after the frame's
   let next = 0;
   let seq = 0;
-  let cost = 0; // the viewer's last frames, smoothed [ms]
-  let frameAt = null; // when the frame being measured started
-  after.port1.onmessage = () => {
-    if (frameAt === null) return;
-    cost += (w.performance.now() - frameAt - cost) * 0.5;
-    frameAt = null;
-  };
   w.requestAnimationFrame = (cb) => {
     const id = ++seq;
     const frame = () => pending.set(id, [raf((ts) => {
       pending.delete(id);
-      if (frameAt === null) {
-        frameAt = w.performance.now();
-        after.port2.postMessage(0);
-      }
-      const [cap, share] = limits();
-      next = Math.max(next, ts + viewerGap(cap, cost, share) - 2); // 2 ms: a frame due at the next vsync is not pushed one further
+      next = Math.max(next, ts + gap() - 2); // 2 ms: a frame due at the next vsync is not pushed one further
       cb(ts);
     })]);
     const wait = next - w.performance.now();
@@ -310,7 +280,7 @@ export function createSceneView(io = null) {
       $("scene-msg").hidden = true;
       quiet();
       let yielding = false;
-      rawFrame = capFrames(w, () => ((yielding = yields(frames.ms, yielding)) ? [1000 / YIELD_FPS, YIELD_SHARE] : [1000 / VIEW_FPS, VIEW_SHARE]));
+      rawFrame = capFrames(w, () => 1000 / ((yielding = yields(frames.ms, yielding)) ? YIELD_FPS : VIEW_FPS));
       frames.start();
       monitor();
     };
