@@ -193,10 +193,6 @@ class SessionScene:
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="omr-tuner", verbose=False)
         self.port: int = self.server.get_port()
         self.server.gui.configure_theme(show_share_button=False, dark_mode=False)
-        # No shadow maps: viser's three default lights each render a 1024² depth map every frame, 50 times the
-        # pixels of the scene card; in software WebGL the page waited seconds on them (issue 23). (The client's
-        # environment map stays: configure_environment_map(hdri=None) made it drop the server's first camera.)
-        self.server.scene.configure_default_lights(cast_shadow=False)
         self._lock = threading.Lock()
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}

@@ -215,13 +215,3 @@ def test_camera_views_reach_a_client(scene):
         scene.set_camera("free")
         scene.update([view(1.5, 1.0, 0.1), view(0, 0, 0)], wall_dt=0.03)
         assert cameras(collect(ws, 0.4)) == ([], [])
-
-
-def test_scene_renders_without_shadow_maps(scene):
-    """What a browser renders per frame stays small (issue 23): the default lights cast no shadows (viser's
-    three 1024² shadow maps were 50 times the scene card's pixels)."""
-    with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:
-        ws.send(camera_message())
-        msgs = collect(ws, 0.5)
-    lights = [m for m in msgs if m["type"] == "EnableLightsMessage"]
-    assert lights and lights[-1]["enabled"] and not lights[-1]["cast_shadow"]
