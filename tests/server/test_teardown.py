@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import time
 import weakref
 
 import pytest
@@ -29,7 +30,8 @@ def _live_simulations() -> int:
 
 def test_deleted_sessions_leave_no_simulation_behind_without_gc(live, http, no_gc):
     """Create, join, step, kick and delete sessions with the collector off: every session, its Simulation and its
-    scene are gone once DELETE answers (weak references die), and no Simulation object is left."""
+    scene are gone once DELETE has answered and the session's threads have ended (weak references die; with the
+    collector off, a reference cycle would keep them for ever), and no Simulation object is left."""
     before = _live_simulations()
     refs = []
     for _ in range(3):
@@ -46,6 +48,9 @@ def test_deleted_sessions_leave_no_simulation_behind_without_gc(live, http, no_g
             refs.append(weakref.ref(session.feed.scene))
         del session
         assert http.delete(f"/api/sessions/{sid}").status_code == 204
+    deadline = time.monotonic() + 30  # a state wait: a session's worker thread lets go of it as it ends
+    while any(r() is not None for r in refs) and time.monotonic() < deadline:
+        time.sleep(0.05)
     alive = [r() for r in refs if r() is not None]
     assert not alive, [type(o).__name__ for o in alive]
-    assert _live_simulations() == before
+    assert _live_simulations() <= before  # (an earlier test's Simulation may be freed meanwhile)

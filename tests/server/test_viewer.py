@@ -145,9 +145,9 @@ def test_viewers_share_one_upstream_and_keep_the_whole_scene(live, http):
     _wait(lambda: len(relay.viewers) == 3)
     _wait(lambda: len(session.feed.scene.server.get_clients()) == 1)  # viser serialises for the relay alone
     http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
-    _wait(lambda: not _receiving(viewers))
-    last = {v.frames[-1] for v in viewers}
-    assert len(last) == 1  # the same bytes, relayed
+    # the same bytes, relayed: every viewer ends on the relay's last batch (a state wait: a viewer may still be
+    # reading the batch the others already have when the stream goes quiet)
+    _wait(lambda: not _receiving(viewers) and len({v.frames[-1] for v in viewers}) == 1)
     scene = session.feed.scene.server.scene
     for v in viewers:
         msgs = v.close()
