@@ -82,7 +82,7 @@ def unfold(page) -> bool:
         return False
     page.click("#chart-fold button")
     page.wait_for_function("() => document.body.classList.contains('presenter')")
-    page.wait_for_function(FOLD_SETTLED.replace("=== '1'", "!== '1'"))
+    wait_async(page, FOLD_SETTLED.replace("=== '1'", "!== '1'"))  # FOLD_SETTLED returns a Promise
     return True
 
 
