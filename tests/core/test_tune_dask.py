@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gc
+import warnings
 from urllib.parse import urlparse
 
 import dask
@@ -26,6 +28,11 @@ def client():
         distributed.Client(cluster) as c,
     ):
         yield c
+    # distributed leaves the sockets of comms it closed to the collector; collected at an arbitrary later point,
+    # their "unclosed socket" ResourceWarning failed whichever test ran then (test_mcapfile in CI): collect here
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ResourceWarning)
+        gc.collect()
 
 
 @pytest.fixture(scope="module")
