@@ -327,7 +327,9 @@ def test_compare_a_saved_run(page, live_server):
     note = page.inner_text("#cmp-table .teach-note")
     assert note.startswith("Both over t ∈ [0, ") and "the same span of “me”" in note, note
     saved = get_json(f"{live_server}/api/runs/{run_id}", 30)["lanes"]
-    rows = [r.split("\t") for r in page.locator("#cmp-table tbody tr").all_inner_texts()]
+    # each cell's text from the DOM: a row's innerText has its tabs only while it is laid out, and the table is
+    # redrawn every second
+    rows = page.eval_on_selector_all("#cmp-table tbody tr", "rs => rs.map(r => [...r.cells].map(c => c.textContent))")
     assert len(rows) >= 10
     names = [lane["name"] for lane in saved]
     for lane, metric, live, ref, ratio in rows:
