@@ -144,6 +144,8 @@ def test_viewers_share_one_upstream_and_keep_the_whole_scene(live, http):
     viewers.append(_Viewer(url, origin))  # a late joiner: its own replay first, then the relay
     _wait(lambda: len(relay.viewers) == 3)
     _wait(lambda: len(session.feed.scene.server.get_clients()) == 1)  # viser serialises for the relay alone
+    # the late joiner is on the relay once it holds a batch the first viewer got too (after its own replay)
+    _wait(lambda: bool(set(viewers[2].frames) & set(viewers[0].frames)))
     http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
     # the same bytes, relayed: every viewer ends on the relay's last batch (a state wait: a viewer may still be
     # reading the batch the others already have when the stream goes quiet)
