@@ -56,8 +56,9 @@ class SessionManager:
         self._lock = asyncio.Lock()
         self._reaper: asyncio.Task | None = None
         self._busy: set[str] = set()  # the one-at-a-time slots held (import_slot, export_slot)
-        # Exports (JSON, CSV, MCAP) are serialised one at a time: each is a CPU-bound thread, and two at once
-        # starved the live sessions of the GIL (benchmarks/attack_cost.py, export flood).
+        # Exports (JSON, CSV, MCAP) run one at a time: building a record and the CSV are server-thread work, and
+        # two exports at once starved the live sessions of the GIL (benchmarks/attack_cost.py, export flood);
+        # the JSON text and the MCAP file are then written in the export process (write_export).
         self.exporting = asyncio.Lock()
         self._replayer = ThreadPoolExecutor(1, thread_name_prefix="replay")  # imports parse and replay here
         self._parser = _file_process()  # and are parsed here
