@@ -32,6 +32,8 @@ outline only (chassis and wheels hidden); the layers trail, reference, plan and 
 ``visible``. Camera views (:meth:`SessionScene.set_camera`, geometry in :mod:`server.scene.camera`) are set
 on every viser client, including the proxy's shared relay connection, whose batches reach every attached
 viewer (docs/protocol.md §6); a viewer that connects later gets the current view when viser registers it.
+Viser's initial camera is never set: its client resets the camera to the initial one once, in a React effect
+after the replay, which can land after the server's aim and undo it.
 
 Wheel spin is shown without aliasing: the stripe turns at ``SPIN_MAX·tanh(ω/OMEGA_REF)`` rad per wall
 second (at most half a turn per second, in steps of ``SPIN_SEND`` = 0.3 rad, far below the Nyquist limit
@@ -81,9 +83,7 @@ SOLID = 0.9  # body opacity of the solid robot
 AUTO_SHARE = 0.15  # auto scale: the robot spans this share of the path's smallest feature
 AUTO_MIN = 0.08  # smallest auto scale
 LAYERS = ("trail", "reference", "plan", "error")
-DEFAULT_ASPECT = 2.0  # initial camera before any viewer: the scene card's width / height, about
 RESHAPE = 0.01  # a viewer whose canvas aspect changes by more than this (relative) is re-framed
-DEFAULT_FOV = math.radians(75.0)  # viser's default vertical field of view
 
 
 @dataclass
@@ -373,27 +373,8 @@ class SessionScene:
         """Camera view for every viewer: ``fit``, ``plan``, ``top``, ``follow`` (``lane``) or ``free``."""
         with self._lock:
             self.camera, self.follow_lane, self._followed = mode, int(lane), None
-        clients = list(self.server.get_clients().values())
-        self._initial(clients)
-        for client in clients:
+        for client in list(self.server.get_clients().values()):
             self._aim(client)
-
-    def _initial(self, clients: list) -> None:
-        """Set viser's initial camera (replayed to every viewer that joins, also through the relay) = the view.
-
-        Per-client cameras set at a viewer's connect can be lost when the proxy hands it to the relay
-        before they were sent; the initial camera is part of the scene's state and cannot be. Sized for the
-        first client's aspect and field of view (before any: ``DEFAULT_ASPECT``, viser's 75°).
-        """
-        if self.camera not in ("fit", "plan", "top"):
-            return
-        box = self.view_box(self.camera)
-        if box is None:
-            return
-        aspect, fov = (clients[0].camera.aspect, clients[0].camera.fov) if clients else (DEFAULT_ASPECT, DEFAULT_FOV)
-        pos, look = fit_view(box, aspect, fov, top=self.camera == "top")
-        self.server.initial_camera.position = pos
-        self.server.initial_camera.look_at = look
 
     def view_box(self, mode: str) -> np.ndarray | None:
         """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""

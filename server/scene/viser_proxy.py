@@ -21,6 +21,13 @@ relay received (same messages, ignoring viser's timestamp), the viewer has exact
 handed the relay's later batches and its own connection is closed. A viewer that cannot keep up with the
 relay (``RELAY_QUEUE`` batches waiting) is disconnected; viser's page reconnects and replays the state.
 
+Cameras: viser counts a connection as a client after its first camera message, and the server aims each
+client's camera on that client's own connection. The relay is counted in with the first camera of any viewer
+(attached or not); a viewer handed over is sent the relay's camera (the last camera message of each kind the
+relay received), since its own aim may not have arrived. Every attached viewer then shows the relay's camera:
+an attached viewer's camera goes nowhere, except an editor's whose canvas changed shape (``RESHAPE``, at most
+``RESHAPES_PER_S``), which goes to the relay so the server re-frames the shared view for that shape.
+
 Hostile viewers (issue 19): a viewer message is bounded before it is decoded. One larger than
 ``MAX_VIEWER_BYTES`` closes the viewer with 1009, one nested deeper than ``MAX_VIEWER_DEPTH`` (checked by
 :func:`depth_within` without decoding) with 1007, each with the reason. A viewer's messages are read at most
@@ -61,13 +68,18 @@ from fastapi.responses import RedirectResponse
 from ..api.deps import ManagerDep, SessionDep, SettingsDep, role_of
 from ..api.errors import ApiError, declared
 from ..api.ws import UNAUTHORIZED
+from .scene import RESHAPE
 
 router = APIRouter(tags=["viewer"])
 # Viewer → viser messages that are dropped: a share URL would tunnel the scene to the internet.
 BLOCKED = frozenset({"ShareUrlRequest", "ShareUrlDisconnect"})
 # What a watcher's viewer may send: its camera (viser counts a client after its first one).
-PASSIVE = frozenset({"ViewerCameraMessage"})
+CAMERA = "ViewerCameraMessage"
+PASSIVE = frozenset({CAMERA})
 DRAG = "SceneNodeDragMessage"
+# Viser → viewer messages that set a viewer's camera (position, look-at, up, fov, near, far, orbit limits).
+_SET_CAMERA = b"SetCamera"
+RESHAPES_PER_S, RESHAPE_BURST = 2.0, 4  # an editor's canvas-shape changes passed to the relay per second, burst
 # Viser → viewer messages that make a node draggable or clickable: emptied for a watcher (see passive_frame).
 BINDINGS = frozenset({"SetSceneNodeDragBindingsMessage", "SetSceneNodeClickBindingsMessage"})
 _BINDINGS_MARKS = tuple(msgspec.msgpack.encode(name) for name in BINDINGS)
@@ -208,6 +220,25 @@ def allowed_upstream(data: bytes | str | None, role: str = "control") -> bool:
     return permitted(upstream_message(data), role)
 
 
+def batch_frame(messages: list[dict]) -> bytes:
+    """A viser batch holding ``messages`` (decoded, as viser sends them) and no binary buffers."""
+    batch = {"messages": messages, "timestampSec": time.perf_counter(), "binaryBufferLengths": []}
+    inner = msgspec.msgpack.encode(batch)
+    packed = zstandard.ZstdCompressor(level=1).compress(inner)
+    return len(inner).to_bytes(8, "little") + len(packed).to_bytes(8, "little") + packed
+
+
+def camera_messages(frame: bytes) -> list[dict]:
+    """The messages of a viser batch that set the camera, in order (none: one decompression, no decoding)."""
+    _, inner = _inner(frame)
+    if _SET_CAMERA not in inner:
+        return []
+    batch = msgspec.msgpack.decode(inner)
+    return [
+        m for m in batch.get("messages", ()) if isinstance(m, dict) and str(m.get("type", "")).startswith("SetCamera")
+    ]
+
+
 def _inner(frame: bytes) -> tuple[int, bytes]:
     """A batch's compressed size and its msgpack map, decompressed (the layout: :func:`batch_key`)."""
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
@@ -276,10 +307,16 @@ class Viewer:
         self.keys: deque[bytes] = deque(maxlen=2)  # keys of its own connection's last two batches after the replay
         self.budget = Bucket(VIEWER_BYTES_PER_S, VIEWER_BYTES_PER_S)  # message bytes
         self.kicks = Bucket(KICKS_PER_S, KICK_BURST)
+        self.reshapes = Bucket(RESHAPES_PER_S, RESHAPE_BURST)
+        self.aspect: float | None = None  # its canvas's width / height, from its last camera message
+        self.reframe = False  # its last camera message re-frames the shared view (see screen)
         self.dropped: dict[str, int] = {}  # why → how many of its messages were dropped (logged once each)
 
-    def screen(self, data: bytes | str | None) -> tuple[dict, bytes] | None:
+    def screen(self, data: bytes | str | None, relay_registered: bool = True) -> tuple[dict, bytes] | None:
         """A message of this viewer, decoded and as it goes to viser, if it may reach viser; None to drop it.
+
+        A camera of an attached viewer reaches viser only to count the relay in (``relay_registered`` false)
+        or when its editor's canvas changed shape (:meth:`reshaped`; then ``reframe`` is set).
 
         Raises :class:`Refused` (the viewer is closed) for a message too large or nested too deep to decode.
         """
@@ -293,14 +330,35 @@ class Viewer:
             return None
         if decoded["type"] == DRAG and not is_kick(decoded):  # viser needs only the end that kicks
             return None
-        if decoded["type"] == "ViewerCameraMessage" and self.attached:
-            return decoded, data  # goes nowhere (see _proxy): not worth checking as viser would
+        if decoded["type"] == CAMERA:
+            self.reframe = self.reshaped(decoded)
+            if self.attached and relay_registered and not self.reframe:
+                return decoded, data  # goes nowhere (see _proxy): not worth checking as viser would
         why = viser_reads(data)
         if why is not None:
             return self._drop(f"viser cannot read it ({why})")
         if decoded["type"] == DRAG and not self.kicks.take():
             return self._drop(f"over {KICKS_PER_S:g} kicks per second")
         return decoded, data
+
+    def reshaped(self, camera: dict) -> bool:
+        """Whether an editor's canvas changed shape (by more than ``RESHAPE``) since its last camera message.
+
+        Then its camera goes to the relay, so the server re-frames the shared view for the new shape (a fit is
+        sized for one aspect), at most ``RESHAPES_PER_S``. A watcher's shape never moves the shared view.
+        """
+        try:
+            aspect = float(camera["image_width"]) / float(camera["image_height"])
+        except (KeyError, TypeError, ValueError, ZeroDivisionError):
+            return False
+        if self.role != "control" or not math.isfinite(aspect) or aspect <= 0.0:
+            return False
+        if self.aspect is not None and abs(aspect / self.aspect - 1.0) <= RESHAPE:
+            return False
+        if not self.reshapes.take():
+            return False
+        self.aspect = aspect
+        return True
 
     def _drop(self, why: str) -> None:
         """Count a dropped message; the first of each reason is logged."""
@@ -358,6 +416,7 @@ class Relay:
         self.users = 0
         self.recent: deque[list] = deque(maxlen=RELAY_RECENT)  # [batch, key or None] after the relay's replay
         self.registered = False
+        self.camera: dict[str, dict] = {}  # the last camera message of each kind relayed (what its viewers see)
         self.task: asyncio.Task | None = None
 
     async def start(self) -> None:
@@ -366,11 +425,16 @@ class Relay:
             self.up = await _connect(self.port, self.protocol)
             self.task = asyncio.create_task(self._read())
 
-    def register(self, camera: bytes) -> None:
-        """Count the relay as a viser client (viser does so after a camera message; scenes update only then)."""
-        if self.up is not None and not self.registered:
-            self.registered = True
-            asyncio.ensure_future(_send(self.up, camera))
+    def register(self, camera: bytes) -> bool:
+        """Count the relay as a viser client with a viewer's first camera; whether this one was sent for that.
+
+        Viser counts a connection as a client after its first camera message, and scenes update only then.
+        """
+        if self.up is None or self.registered:
+            return False
+        self.registered = True
+        asyncio.ensure_future(_send(self.up, camera))
+        return True
 
     async def _read(self) -> None:
         assert self.up is not None
@@ -379,6 +443,9 @@ class Relay:
             async for frame in self.up:
                 if not isinstance(frame, bytes):
                     continue
+                for msg in camera_messages(frame):
+                    if not msg.get("initial"):  # initial ones are part of every viewer's replay
+                        self.camera[msg["type"]] = msg
                 if replayed:
                     self.recent.append([frame, None])  # keyed only when a viewer joins (see attach)
                     for viewer in list(self.viewers):
@@ -394,6 +461,10 @@ class Relay:
 
     def attach(self, viewer: Viewer) -> bool:
         """Hand ``viewer`` over if its last two batches equal two consecutive relayed ones; queue what followed.
+
+        It then gets the relay's camera too: the server sets each viser client's camera on its own connection,
+        and a viewer handed over before its own one was set (or before it sent the camera that makes viser count
+        it) would otherwise keep its first view until the relay's camera next moves.
 
         Tried when the viewer's own connection or the relay receives a batch, whichever comes second.
         """
@@ -413,6 +484,8 @@ class Relay:
             return False
         for frame, _ in list(self.recent)[p + 1 :]:
             viewer.put(frame)
+        if self.camera:  # the view sent to the relay, which its own connection may not have delivered yet
+            viewer.put(batch_frame(list(self.camera.values())))
         viewer.attached = True
         self.joining.discard(viewer)
         self.viewers.add(viewer)
@@ -589,7 +662,7 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
                 data = msg.get("bytes") if msg.get("bytes") is not None else msg.get("text")
                 await viewer.budget.spend(len(data or b""))  # a flood waits here, its socket unread meanwhile
                 try:
-                    screened = viewer.screen(data)
+                    screened = viewer.screen(data, relay.registered)
                 except Refused as refused:
                     bench(*whence)  # its reconnects would cost a scene replay each
                     await _close(ws, refused.code, refused.reason)
@@ -597,10 +670,11 @@ async def _proxy(ws: WebSocket, port: int, proto: str, role: str, whence: tuple[
                 if screened is None:
                     continue
                 decoded, data = screened
-                if decoded["type"] == "ViewerCameraMessage":
-                    if viewer.attached:  # the camera is the page's own: viser needs none of it now
+                if decoded["type"] == CAMERA:
+                    if relay.register(data) and viewer.attached:  # the first camera of any viewer counts the relay
                         continue
-                    relay.register(data)  # the first camera of a viewer still on its own connection
+                    if viewer.attached and not viewer.reframe:
+                        continue  # the camera is the page's own: viser needs none of it now
                 target = relay.up if viewer.attached else up
                 if target is not None:
                     await _send(target, data)

@@ -143,7 +143,9 @@ def test_a_viewer_that_leaves_mid_drag_kicks_nothing(token_live, monkeypatch):
     next editor's drag is the run's only disturbance."""
     screened = []
     screen = viser_proxy.Viewer.screen
-    monkeypatch.setattr(viser_proxy.Viewer, "screen", lambda self, data: screened.append(data) or screen(self, data))
+    monkeypatch.setattr(
+        viser_proxy.Viewer, "screen", lambda self, data, *a: screened.append(data) or screen(self, data, *a)
+    )
     with token_live.client(headers={"Authorization": f"Bearer {CONTROL}"}) as http:
         sid = new_session(http, horizon=30.0)["id"]
         session = token_live.manager.sessions[sid]

@@ -91,10 +91,11 @@ def test_share_requests_are_dropped():
 class _Viewer(threading.Thread):
     """A fake browser on the proxied viser socket that keeps every raw batch it receives."""
 
-    def __init__(self, url: str, origin: str) -> None:
+    def __init__(self, url: str, origin: str, camera: bool = True) -> None:
         super().__init__(daemon=True)
         self.ws = connect(url, subprotocols=[PROTOCOL], max_size=None, origin=origin)
-        self.ws.send(camera_message())
+        if camera:
+            self.ws.send(camera_message())
         self.frames: list[bytes] = []
         self.stop = threading.Event()
         self.start()
@@ -227,3 +228,87 @@ def test_camera_views_reach_viewers_through_the_relay(live, http):
     for v in viewers:
         v.close()
     http.delete(f"/api/sessions/{sid}")
+
+
+def _aims(v: _Viewer) -> list[dict]:
+    """The camera look-at points the server set on this viewer (not the initial camera of viser's replay)."""
+    return [
+        m["look_at"]
+        for f in list(v.frames)
+        for m in decode(f)
+        if m["type"] == "SetCameraLookAtMessage" and not m.get("initial")
+    ]
+
+
+def _poke(http, sid: str, n: int = 1) -> None:
+    """Scene changes that move no camera (a lane hidden and shown again), so batches flow while paused."""
+    for _ in range(n):
+        for hidden in (True, False):
+            http.patch(f"/api/sessions/{sid}/lanes/1", json={"hidden": hidden})
+
+
+def test_a_viewer_handed_over_before_its_aim_gets_the_shared_view(live, http):
+    """A viewer handed to the relay before the server aimed its own connection (here it sends no camera, so
+    viser never counts it and never aims it) is sent the relay's camera: the follow view set before it came."""
+    sid = new_session(http, horizon=30.0)["id"]
+    session = live.manager.sessions[sid]
+    url, origin = f"{live.ws_base}/viser-ws/{sid}", f"http://127.0.0.1:{live.port}"
+    first = _Viewer(url, origin)
+    relay = viser_proxy._relays[session.viser_port]
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "step", "n": 3000})
+    assert http.post(f"/api/sessions/{sid}/view", json={"camera": "follow", "follow_lane": 0}).status_code == 200
+    robot = session.feed.scene.server.scene.get_handle_by_name("/lane0/robot").position
+    _wait(lambda: any(np.allclose(a[:2], robot[:2], atol=1e-6) for a in _aims(first)))
+    late = _Viewer(url, origin, camera=False)
+    _wait(lambda: len(relay.viewers) == 2 or _poke(http, sid))
+    _wait(lambda: any(np.allclose(a[:2], robot[:2], atol=1e-6) for a in _aims(late)))
+    for v in (first, late):
+        v.close()
+    http.delete(f"/api/sessions/{sid}")
+
+
+def test_an_editors_reshaped_canvas_reframes_the_shared_view(live, http):
+    """An editor's viewer on the relay whose canvas changes shape (a narrowed window) re-frames the shared view
+    for the new shape (its camera goes to the relay)."""
+    from server.scene.camera import fit_view
+
+    sid = new_session(http, horizon=30.0)["id"]
+    session = live.manager.sessions[sid]
+    url, origin = f"{live.ws_base}/viser-ws/{sid}", f"http://127.0.0.1:{live.port}"
+    viewer = _Viewer(url, origin)
+    relay = viser_proxy._relays[session.viser_port]
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+    _wait(lambda: len(relay.viewers) == 1)
+    http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
+    box = session.feed.scene.view_box("fit")
+
+    def aimed_for(width: int, height: int) -> bool:
+        pos, _ = fit_view(box, width / height, 1.0)
+        return any(np.allclose(p, pos, atol=1e-6) for p in _positions(viewer))
+
+    assert not aimed_for(480, 960)
+    viewer.ws.send(camera_message(width=480, height=960))
+    _wait(lambda: aimed_for(480, 960))
+    viewer.close()
+    http.delete(f"/api/sessions/{sid}")
+
+
+def _positions(v: _Viewer) -> list[list[float]]:
+    """The camera positions the server set on this viewer (not the initial camera of viser's replay)."""
+    msgs = [m for f in list(v.frames) for m in decode(f)]
+    return [m["position"] for m in msgs if m["type"] == "SetCameraPositionMessage" and not m.get("initial")]
+
+
+def test_only_an_editors_changed_shape_reframes_and_at_a_bounded_rate():
+    """Viewer.reshaped: an editor's first camera and each change of aspect beyond RESHAPE (at most the burst
+    at once); never a watcher's, nor a malformed size."""
+
+    def cam(w: float, h: float) -> dict:
+        return {"type": "ViewerCameraMessage", "image_width": w, "image_height": h}
+
+    editor, watcher = viser_proxy.Viewer(None), viser_proxy.Viewer(None, "watch")
+    assert editor.reshaped(cam(640, 480)) and not editor.reshaped(cam(641, 480))  # 0.16 % < RESHAPE
+    assert not watcher.reshaped(cam(640, 480)) and not watcher.reshaped(cam(300, 900))
+    assert not editor.reshaped(cam(640, 0)) and not editor.reshaped(cam("x", 480)) and not editor.reshaped({})
+    changes = [editor.reshaped(cam(300 + 100 * k, 480)) for k in range(20)]
+    assert 1 <= sum(changes) <= viser_proxy.RESHAPE_BURST

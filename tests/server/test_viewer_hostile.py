@@ -138,8 +138,8 @@ def screened(monkeypatch):
     count = {"messages": 0, "kicks": 0}
     screen = viser_proxy.Viewer.screen
 
-    def spy(self, data):
-        got = screen(self, data)
+    def spy(self, data, relay_registered=True):
+        got = screen(self, data, relay_registered)
         count["messages"] += 1
         count["kicks"] += got is not None and got[0]["type"] == viser_proxy.DRAG
         return got

@@ -13,15 +13,16 @@ import zstandard
 PROTOCOL = f"viser-v{viser.__version__}"
 
 
-def camera_message() -> bytes:
+def camera_message(width: int = 640, height: int = 480) -> bytes:
+    """A viewer's camera report for a canvas of ``width`` × ``height`` pixels."""
     msg = vm.ViewerCameraMessage(
         wxyz=(1.0, 0.0, 0.0, 0.0),
         position=(3.0, 3.0, 3.0),
         fov=1.0,
         near=0.01,
         far=100.0,
-        image_height=480,
-        image_width=640,
+        image_height=height,
+        image_width=width,
         look_at=(0.0, 0.0, 0.0),
         up_direction=(0.0, 0.0, 1.0),
     )
