@@ -269,7 +269,7 @@ def growth(o: Outcome, rho: np.ndarray) -> np.ndarray:
 def page_alarm(o: Outcome) -> np.ndarray:
     """The page's alarm at each check (``omr_core.margin.alarms``; the regular checks are those at 1 + m·every)."""
     steps = np.round(o.t / o.dt).astype(np.int64)
-    return mg.alarms(o.rho, o.rho_bar, o.dt, (steps - 1) % max(o.every, 1) == 0)
+    return mg.alarms(o.rho_bar, o.dt, (steps - 1) % max(o.every, 1) == 0)
 
 
 INDICATORS = {
@@ -413,7 +413,7 @@ def run_held_out(n: int, seed: int, rate: float, threads: int, listing: bool) ->
     for fam in HELD_OUT_FAMILIES:
         bars([o for o in outcomes if o.label.startswith(fam)], fam)
     if listing:
-        for o in outcomes:
+        for (cfg, _, _), o in zip(draws, outcomes, strict=True):
             first = _first(o, page_alarm(o))
             missed = o.diverged and not (first is not None and first < o.t_div)
             raised = not o.diverged and not o.wild and first is not None

@@ -44,11 +44,12 @@ to the ω and α block at O(dt·k) and the check takes that block alone (half th
 checks on generated states that the full ρ then exceeds the block's by < 1e-3). A check also runs right after every
 step that grew a rule (:func:`advance_checked`), where the network changes. The
 plant is the lane's as it is now: after a disturbance its M⁻¹ and friction are the plant's and the difference from
-the controller's model is the ``plant change`` term. The check returns ρ and the **envelope** ρ̄: the largest ρ
-over the phase of the uncertainty's sinusoids (:func:`envelope_numbers`), because their slopes
+the controller's model is the ``plant change`` term. The check returns ρ and the warning's margin ρ̄
+(:func:`envelope_numbers`): ρ with the uncertainty's bounded sinusoids at a finite amplitude (their slopes times
+``SINE_GAIN`` = 2/π, the secant a perturbation of π/2 rad/s sees) and over their phase, because their slopes
 (``dynamics.uncertainty_slope``) sweep their range within a second while a check sees one phase. The page warns
-(level ``unstable``, :func:`alarm_at`) when ln ρ or ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step,
-or 300 s⁻¹ below dt = 1e-4) at two regular checks in a row, or far exceeds it (benchmarks/stability_skill.py
+(level ``unstable``, :func:`alarm_at`) when ln ρ̄ exceeds :func:`step_limit` per step (3 % growth per step, or
+300 s⁻¹ below dt = 1e-4) at two regular checks in a row, or far exceeds it (benchmarks/stability_skill.py
 measures how well that predicts).
 
 References
@@ -83,7 +84,7 @@ from ._kernel import (
     advance_lane,
 )
 from .control import outer_loop, tracking_errors
-from .dynamics import READING_A, READING_C, SINE_SLOPE, uncertainty_slope
+from .dynamics import READING_A, READING_B, READING_C, READING_NONE, SINE_SLOPE, uncertainty_slope
 from .fuzzy import membership
 from .kinematics import body_velocity, wheel_speeds
 from .preview import reference_point
@@ -106,6 +107,7 @@ POSE_KDT = 0.005  # [-] the live check takes the pose too from dt·max(k1, k2, k
 BAR_IMMEDIATE = 3.0  # [-] ρ or ρ̄ alarms at once when its ln exceeds this many times the per-step limit
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
+SINE_GAIN = 2.0 / math.pi  # [-] sin(A)/A at A = π/2: eq. (29)'s slope as ρ̄ takes it (:func:`envelope_numbers`)
 
 ADVICE = {
     "outer loop": "the outer P gains k1-k3 are too high for dt: lower k1-k3 or dt",
@@ -380,40 +382,36 @@ def _log(rho: float) -> float:
     return math.log(rho) if rho > 0.0 and math.isfinite(rho) else math.inf
 
 
-def alarm_at(rho: float, rho_bar: float, before: tuple[bool, bool], dt: float) -> bool:
-    """The page's alarm at one check, from ρ at the current phase of F, the envelope ρ̄ and the previous regular check.
+def alarm_at(rho_bar: float, before: bool, dt: float) -> bool:
+    """The page's alarm at one check, from ρ̄ (:func:`envelope_numbers`) and the previous regular check.
 
-    Far over :func:`step_limit` (ln ρ or ln ρ̄ more than ``BAR_IMMEDIATE`` times the limit), or not finite (a rule
-    birth's look-ahead that escaped, or a state that is no longer finite), alarms at once. A little over it, ρ and
-    ρ̄ are one phase of F's sweep each, the current one and the worst one, and a phase that grows mildly usually
-    passes (F scale 3, a step or a ramp to ×3 keep tracking): each alarms when the previous regular check
-    (``before`` = (ρ over the limit, ρ̄ over the limit) there, :func:`over`) was over the limit too, i.e. when it
-    has held for a check period. A birth check's state does not count as "before" (births come milliseconds apart).
+    ln ρ̄ far over :func:`step_limit` (more than ``BAR_IMMEDIATE`` times), or ρ̄ not finite (a rule birth's
+    look-ahead that escaped, or a state that is no longer finite), alarms at once. A little over it, ρ̄ is one
+    phase of F's sweep, and a phase that grows mildly usually passes: it alarms when the previous regular check
+    (``before``: ρ̄ over the limit there, :func:`over`) was over the limit too, i.e. when it has held for a check
+    period. A birth check's state does not count as "before" (births come milliseconds apart).
     """
-    return _alarm(_log(rho), _log(rho_bar), before, step_limit(dt))
+    return _alarm(_log(rho_bar), before, step_limit(dt))
 
 
-def _alarm(log_rho: float, log_bar: float, before: tuple[bool, bool], limit: float) -> bool:
-    """:func:`alarm_at` from ln ρ, ln ρ̄ (∞ if not finite) and the per-step limit."""
-    if max(log_rho, log_bar) > BAR_IMMEDIATE * limit:
-        return True
-    return (log_rho > limit and before[0]) or (log_bar > limit and before[1])
+def _alarm(log_bar: float, before: bool, limit: float) -> bool:
+    """:func:`alarm_at` from ln ρ̄ (∞ if not finite) and the per-step limit."""
+    return log_bar > BAR_IMMEDIATE * limit or (log_bar > limit and before)
 
 
-def over(rho: float, rho_bar: float, dt: float) -> tuple[bool, bool]:
-    """(ρ over :func:`step_limit`, ρ̄ over it): what a regular check passes on to the next (:func:`alarm_at`)."""
-    limit = step_limit(dt)
-    return _log(rho) > limit, _log(rho_bar) > limit
+def over(rho_bar: float, dt: float) -> bool:
+    """Whether ρ̄ is over :func:`step_limit`: what a regular check passes on to the next (:func:`alarm_at`)."""
+    return _log(rho_bar) > step_limit(dt)
 
 
-def alarms(rho: np.ndarray, rho_bar: np.ndarray, dt: float, regular: np.ndarray | None = None) -> np.ndarray:
+def alarms(rho_bar: np.ndarray, dt: float, regular: np.ndarray | None = None) -> np.ndarray:
     """:func:`alarm_at` at every check of a series (booleans); ``regular`` marks the regular checks (default all)."""
-    out = np.zeros(rho.size, dtype=bool)
-    before = (False, False)
-    for i in range(rho.size):
-        out[i] = alarm_at(float(rho[i]), float(rho_bar[i]), before, dt)
+    out = np.zeros(rho_bar.size, dtype=bool)
+    before = False
+    for i in range(rho_bar.size):
+        out[i] = alarm_at(float(rho_bar[i]), before, dt)
         if regular is None or regular[i]:
-            before = over(float(rho[i]), float(rho_bar[i]), dt)
+            before = over(float(rho_bar[i]), dt)
     return out
 
 
@@ -828,28 +826,41 @@ def _overshoot_radius(lam):
 
 @njit(cache=True, nogil=True)
 def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
-    r"""The live check on the whole reduced state: ρ, ρ_fast, the envelope margin ρ̄ and the term of ρ̄.
+    r"""The live check: ρ and ρ_fast of the Jacobian, the alarm's margin ρ̄ (:func:`alarm_at`) and the term of ρ̄.
 
-    The envelope's corners count only the eigenvalues with Re λ < 0, the explicit-Euler overshoot modes: a slope of
-    a bounded sinusoid that makes the effective gain H + ∂F/∂ω negative gives a real λ > 1 only while its phase
-    lasts, and the growth it drives moves ω and with it the phase (F stays bounded, eq. (27)), whereas the
-    overshoot of a too large effective gain grows whatever the phase. The current phase (ρ) counts every mode.
+    **F's sinusoids at a finite amplitude.** F_1 = 10 sin(ω_1 + 10t) and F_2 = 10 cos(ω_2 + 5t) of eq. (29) (times
+    the scale; reading B drops the t, reading C keeps it) are bounded, and a growth that needs their slope stops
+    within their half period in ω: an oscillation ω_i ± A (the explicit-Euler overshoot alternates its sign every
+    step), or a drift by A, sees the secant (F(ω + A) − F(ω − A)) / 2A = sin(A)/A · ∂F/∂ω, not the tangent. ρ̄ takes
+    their slopes at the gain g = ``SINE_GAIN`` = 2/π, that of A = π/2 rad/s, a quarter of their period. Why that A:
+    F's extremes are π apart in ω, so π/2 is the smallest amplitude whose two ends can span F's whole range; past
+    it the secant is at most 2·10·scale / 2A ≤ g·10·scale, i.e. F adds no more than its bound (φ̄ of eq. (27)), and a
+    growth that persists there is the loop's own, not the ripple of one steep phase. ρ̄ > 1 thus says that a
+    perturbation still grows once it is π/2 rad/s large. g follows from eq. (29)'s period alone; it was not fitted
+    to the benchmark's runs, and it is the same for SMC and SOFNN-SMC because F is the plant's (taking F out of
+    ρ̄ for SMC missed H = 99 on eq. (28), whose core grows 1 % per step, README "Stability margin"). ρ keeps the
+    slopes at their value (it is the Jacobian's radius, tests/core/test_margin.py).
+
+    **The phase.** The phases 10t and 5t (readings A and C) sweep the slopes of wheels 1 and 2 within a second
+    while a check sees one phase. ρ̄ is the largest of the current phase with the slopes at g·dF_1, g·dF_2 (every
+    mode counts; where ρ ≤ 1 the current phase's overshoot modes lie within the corners' and its other modes stay
+    within 1, so ρ stands in, saving an eigenvalue problem), and the two corners where both slopes are +g·a and
+    both −g·a,
+
+    .. math:: J_c = J + dt\,M^{-1}\,\mathrm{diag}(dF_1 - c\,g\,a,\ dF_2 - c\,g\,a,\ 0,\ 0), \quad c = \pm 1,
+
+    on the ω rows and columns (the F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω), with
+    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 for reading B, whose phase is the state, and without
+    uncertainty). Every wheel mode of the symmetric M⁻¹ weighs the four wheels alike, so the two mixed corners lie
+    between these two to first order. The corners count only the eigenvalues with Re λ < 0, the explicit-Euler
+    overshoot modes: a slope that makes the effective gain H + ∂F/∂ω negative gives a real λ > 1 only while its
+    phase lasts, and the growth it drives moves ω and with it the phase, whereas the overshoot of a too large
+    effective gain grows whatever the phase.
 
     The pose is included where it can matter, ``pose`` (:func:`pose_counts`: dt·max k ≥ ``POSE_KDT``; the outer
     loop's modes leave the unit circle once k·dt nears 1), else the block of ω and α (below that the pose couples
-    to it at O(dt·k) < 1 %, tests/core/test_margin.py); the plant is the
-    lane's as it is now (``scen`` and ``M_inv``, after every disturbance; the ``plant change`` term of
-    :func:`jacobian_terms`). ρ̄ is the largest spectral radius over the phase of the uncertainty's sinusoids
-    (readings A and C, whose phases 10t and 5t sweep the slopes of wheels 1 and 2 within a second; reading B's
-    slopes 10 cos ω_1 and −10 sin ω_2 are functions of the state, taken as they are): besides their current values
-    dF_1, dF_2, the slopes ∂F_1/∂ω_1 and ∂F_2/∂ω_2 of eq. (29) are set both to +a and both to −a,
-
-    .. math:: J_c = J + dt\,M^{-1}\,\mathrm{diag}(dF_1 - c a,\ dF_2 - c a,\ 0,\ 0), \quad c = \pm 1,
-
-    (every wheel mode of the symmetric M⁻¹ weighs the four wheels alike, so the two mixed corners lie between
-    these two to first order)
-    on the ω rows and columns (the F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω), with
-    a = ``SINE_SLOPE`` × the uncertainty scale (a = 0 for reading B and without uncertainty: ρ̄ = ρ).
+    to it at O(dt·k) < 1 %, tests/core/test_margin.py); the plant is the lane's as it is now (``scen`` and
+    ``M_inv``, after every disturbance; the ``plant change`` term of :func:`jacobian_terms`).
 
     Parameters
     ----------
@@ -866,7 +877,7 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
     pose : bool
         Take the whole reduced state (True) or the block of ω and α.
     corners : bool
-        Add the envelope's corners (False: ρ̄ = ρ, the check after a rule birth).
+        Add the envelope's corners (False: the current phase only, the check after a rule birth).
 
     Returns
     -------
@@ -883,6 +894,7 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
     reading = int(scen[SC_READING])
     dF = np.empty(4)
     uncertainty_slope(omega, t, reading, scen[SC_SCALE], dF)
+    sine = reading != READING_NONE and scen[SC_SCALE] != 0.0  # F_1, F_2 are sinusoids (eq. (29))
     amp = SINE_SLOPE * abs(scen[SC_SCALE]) if corners and reading in (READING_A, READING_C) else 0.0
     lam, ok = eigenvalues(J)
     if not ok:
@@ -893,15 +905,19 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
         if abs(lam[i] - 1.0) > FAST and abs(lam[i]) > rho_fast:
             rho_fast = abs(lam[i])
     rho_bar, J_bar, d_bar, lam_bar = rho, J, d, lam[j]
+    # the current phase with the sinusoids' slopes at SINE_GAIN; where ρ ≤ 1 its overshoot modes lie within the
+    # corners' (slopes ±SINE_GAIN·a) and its other modes cannot reach the alarm: ρ stands in
+    if sine and (reading == READING_B or rho > 1.0 + UNIT_TOL):
+        Jg, dg = _with_sine_slopes(J, d, w0, dt, M_inv, dF, SINE_GAIN * dF[0], SINE_GAIN * dF[1])
+        lam_g, ok_g = eigenvalues(Jg)
+        if not ok_g:
+            return rho, rho_fast, math.nan, T_INNER, False
+        rho_bar, j_g = _radius(lam_g)
+        J_bar, d_bar, lam_bar = Jg, dg, lam_g[j_g]
     if amp > 0.0:
         for c in (-1.0, 1.0):
-            Jc = J.copy()
-            dc = d.copy()
-            for w in range(2):
-                for r in range(4):
-                    inc = dt * M_inv[r, w] * (dF[w] - c * amp)
-                    Jc[w0 + r, w0 + w] += inc
-                    dc[T_F, w0 + r, w0 + w] += inc
+            slope = c * SINE_GAIN * amp
+            Jc, dc = _with_sine_slopes(J, d, w0, dt, M_inv, dF, slope, slope)
             lam_c, ok_c = eigenvalues(Jc)
             if not ok_c:
                 return rho, rho_fast, math.nan, T_INNER, False
@@ -910,6 +926,23 @@ def envelope_numbers(terms, keep, t, dt, M_inv, scen, omega, pose, corners):
                 rho_bar, J_bar, d_bar, lam_bar = r_c, Jc, dc, lam_c[j_c]
     c = _contributions(J_bar, d_bar, lam_bar)
     return rho, rho_fast, rho_bar, int(np.argmax(np.abs(c))), True
+
+
+@njit(cache=True, nogil=True)
+def _with_sine_slopes(J, d, w0, dt, M_inv, dF, slope_1, slope_2):
+    """J and the increments with ∂F_1/∂ω_1, ∂F_2/∂ω_2 set to ``slope_1``, ``slope_2`` instead of ``dF``'s.
+
+    The F-slope increment of :func:`jacobian_terms` is −dt M⁻¹ ∂F/∂ω on the ω rows and columns (from ``w0``).
+    """
+    Jc = J.copy()
+    dc = d.copy()
+    for w in range(2):
+        slope = slope_1 if w == 0 else slope_2
+        for r in range(4):
+            inc = dt * M_inv[r, w] * (dF[w] - slope)
+            Jc[w0 + r, w0 + w] += inc
+            dc[T_F, w0 + r, w0 + w] += inc
+    return Jc, dc
 
 
 def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
@@ -1180,7 +1213,7 @@ class MarginSeries:
         self.first_alarm_step = -1
         self.alarm_term = ""
         self.alarm_escape = False  # the first alarm was a rule birth's look-ahead escaping (ρ̄ = ∞, ρ finite)
-        self._before = (False, False)  # the previous regular check's (ρ over the limit, ρ̄ over it)
+        self._before = False  # the previous regular check's ρ̄ was over the limit
         self._level = "ok"
 
     def append(self, step: int, rho: float, rho_fast: float, rho_bar: float, term: int) -> None:
@@ -1198,10 +1231,10 @@ class MarginSeries:
             self.max_bar = rho_bar
         if self.first_above_step < 0 and not rho <= 1.0 + UNIT_TOL:
             self.first_above_step = step
-        log_rho, log_bar = _log(rho), _log(rho_bar)
-        alarm = _alarm(log_rho, log_bar, self._before, self._limit)
+        log_bar = _log(rho_bar)
+        alarm = _alarm(log_bar, self._before, self._limit)
         if self.every <= 0 or check_due(step, self.every):  # a regular check, not a birth's
-            self._before = (log_rho > self._limit, log_bar > self._limit)
+            self._before = log_bar > self._limit
         if self.first_alarm_step < 0 and alarm:
             self.first_alarm_step, self.alarm_term = step, TERMS[term]
             self.alarm_escape = math.isinf(rho_bar) and math.isfinite(rho)

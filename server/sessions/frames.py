@@ -177,7 +177,7 @@ def margin_dict(series: Any, checks: dict[str, list]) -> dict[str, Any]:
     """A lane's ``margin`` entry in a frame or snapshot: checks (columns), latest level, the alarm, the summary.
 
     ``level`` is that of the latest check (``MarginSeries.level``): ``unstable`` (the alarm,
-    ``omr_core.margin.alarm_at``: ρ or ρ̄ above ``alarm`` at two regular checks in a row or far above it, or a
+    ``omr_core.margin.alarm_at``: ρ̄ above ``alarm`` at two regular checks in a row or far above it, or a
     rule birth that starts an escape), ``warn`` (ρ̄ > 1) or ``ok``; ``null`` before the first check.
     """
     alarm = {"alarm": alarm_rho(series.dt), "rate_limit": step_limit(series.dt) / series.dt}
