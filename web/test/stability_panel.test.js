@@ -1,6 +1,6 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
-import { ratioLevel, marginAdvice, growthRate, TERM_HELP, divergedLine, dominantTerm, blamedTerm } from "../js/ui/stability.js";
+import { ratioLevel, marginAdvice, growthRate, alarmLimit, TERM_HELP, divergedLine, dominantTerm, blamedTerm } from "../js/ui/stability.js";
 import { createState, MARGIN_CAP } from "../js/state.js";
 
 test("ratio levels against the server's warn and limit", () => {
@@ -29,6 +29,17 @@ test("the growth rate ln ρ̄ / dt from ρ̄ and the server's alarm level e^(lim
   assert.ok(growthRate(0.99, alarm, 300) < 0);
   assert.equal(growthRate(null, alarm, 300), Infinity); // a non-finite ρ̄ arrives as null
   assert.ok(Number.isNaN(growthRate(1.1, undefined, 300)));
+});
+
+test("the help text's limit is the server's per-step one, not a fixed rate", () => {
+  // dt = 2.5e-3: 3 % per step (12/s); dt = 5e-5: 300/s, i.e. 1.5 % per step (omr_core.margin.step_limit)
+  const coarse = alarmLimit({ alarm: Math.exp(0.03), rate_limit: 12 });
+  assert.match(coarse, /3\.05 % per step/);
+  assert.match(coarse, /12\/s at this dt/);
+  assert.doesNotMatch(coarse, /300/);
+  assert.match(alarmLimit({ alarm: Math.exp(0.015), rate_limit: 300 }), /1\.51 % per step.*300\/s/);
+  assert.match(alarmLimit(null), /per-step limit/);
+  assert.match(alarmLimit({ alarm: undefined, rate_limit: 300 }), /per-step limit/);
 });
 
 test("margin checks: replaced by hello, extended by frames, capped", () => {

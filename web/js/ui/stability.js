@@ -1,6 +1,7 @@
 // The stability panel: per lane, the two explicit-Euler ratios and the stability margin (method.md §10) as the
-// server sends them in every frame (lanes[j].stability, lanes[j].margin): the one-step ρ, its envelope ρ̄ over
-// the phase of F and ρ̄'s growth rate; the warning is the server's level (ρ̄ growing faster than its limit),
+// server sends them in every frame (lanes[j].stability, lanes[j].margin): the one-step ρ, the warning's margin ρ̄
+// (F's sinusoids at a finite amplitude, over their phase) and ρ̄'s growth rate; the warning is the server's level
+// (ρ̄ over its per-step limit, which the help text reads from the same frame),
 // naming the term that dominates; one sentence per term on what makes it grow and which slider lowers it. A
 // diverged lane shows one line (when, the dominant term) and the server's full reason on demand (<details>).
 // DOM built once per lane layout with textContent only; frames only change text and data-level.
@@ -55,6 +56,12 @@ export function marginAdvice(m) {
   return `${what}, dominated by the ${term}. ${why}`;
 }
 
+/** The warning's limit as the server sends it per lane (alarm = e^(limit per step), rate_limit = limit / dt). */
+export function alarmLimit(m) {
+  if (!(m?.alarm > 1) || !Number.isFinite(m?.rate_limit)) return "ρ̄ grows a perturbation faster than its per-step limit (shown once a check has run)";
+  return `ρ̄ grows a perturbation more than ${fmtNum(100 * (m.alarm - 1), 3)} % per step (ρ̄ > ${fmtNum(m.alarm, 5)}, ${fmtNum(m.rate_limit, 3)}/s at this dt)`;
+}
+
 /** The stability margin's dominant term: of its first warning, else of its latest check, else of its largest ρ̄. */
 export function dominantTerm(m, lastTerm = m?.term?.at(-1)) {
   return m?.alarm_term ?? lastTerm ?? m?.max_term ?? null;
@@ -92,7 +99,14 @@ export function createStabilityPanel(root) {
   let key = "";
   const help = el("details", { className: "stab-help" }, el("summary", { textContent: "What makes ρ grow, and which slider lowers it" }));
   for (const [term, text] of Object.entries(TERM_HELP)) help.append(el("p", {}, el("b", { textContent: `${term}: ` }), text));
-  help.append(el("p", { className: "hint", textContent: "ρ is the spectral radius of the one-step map's Jacobian at the current state (checked a few times per simulated second by the server): below 1 a perturbation shrinks, above 1 it grows. ρ̄ is the largest ρ over the phase of the uncertainty's sinusoids, which sweep their full slope within a second; the warning fires when ρ̄ grows a perturbation faster than 300/s (how well that predicts a divergence is measured in the README, \"Stability margin\"). It cannot see a blow-up that starts between two checks, nor the slow drift of fast learning across passes." }));
+  const limit = el("span", { className: "alarm-limit", textContent: alarmLimit(null) });
+  help.append(el(
+    "p",
+    { className: "hint" },
+    "ρ is the spectral radius of the one-step map's Jacobian at the current state (checked a few times per simulated second by the server): below 1 a perturbation shrinks, above 1 it grows. ρ̄ is what the warning reads: ρ with the uncertainty's bounded sinusoids at a finite amplitude (2/π of their slope, what a perturbation π/2 rad/s large sees of them, for either controller) and at the worst of their phase, which sweeps their full slope within a second. The warning fires when ",
+    limit,
+    " at two regular checks in a row, or far over it at once (how well that predicts a divergence is measured in the README, \"Stability margin\"). It cannot see a blow-up that starts between two checks, nor the slow drift of fast learning across passes.",
+  ));
 
   function build(lanes) {
     rows = lanes.map((l) => {
@@ -121,6 +135,7 @@ export function createStabilityPanel(root) {
       return { index: l.index, row, inner, adapt, rho, bar, rate, state, advice, reason, line, full };
     });
     root.replaceChildren(...rows.map((r) => r.row), help);
+    limit.textContent = alarmLimit(null);
   }
 
   /**
@@ -169,6 +184,7 @@ export function createStabilityPanel(root) {
       r.reason.hidden = !diverged;
       r.line.textContent = diverged ? divergedLine(l.diverged_at, blamedTerm(s, m, lastTerm)) : "";
       r.full.textContent = l.reason || "";
+      if (r === rows[0]) limit.textContent = alarmLimit(m);
     }
   }
 
