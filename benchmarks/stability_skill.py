@@ -9,7 +9,8 @@ the lane ran (``Simulation.margins``); the page's alarm is ``omr_core.margin.ala
   (divergence time minus the first alarm); also the share warned before ‖s‖ first exceeded 100 rad/s in the
   recorded samples (a stricter reference: the engine's bound is reached seconds after the blow-up);
 - of the runs that do not diverge, the share with no alarm at any check (and of those still tracking);
-- the alarm's growth-rate limit fitted on one trajectory's runs and scored on the other's.
+- the alarm's growth-rate limit fitted on one trajectory's runs and scored on the other's;
+- with ``--list``, every miss and false alarm, and what each falsely alarmed lane does when run 3 horizons.
 
 Runs go in parallel threads (the kernel releases the GIL). Usage::
 
@@ -422,7 +423,16 @@ def run_held_out(n: int, seed: int, rate: float, threads: int, listing: bool) ->
                     f"    {'missed' if missed else 'raised'}: {o.eq} {o.label}: t_div={o.t_div}, first alarm {first}, "
                     f"max ρ {o.rho.max() if o.rho.size else math.nan:.4g}, "
                     f"max ln ρ̄ per step {np.log(o.rho_bar).max() if o.rho_bar.size else math.nan:.3g}"
+                    + (f"; {longer(cfg, o.eq)}" if raised else "")
                 )
+
+
+def longer(cfg: RunConfig, eq: str, factor: float = 3.0) -> str:
+    """What a lane does when run ``factor`` times its horizon: diverged, or RMS of e_p over the second half."""
+    sc = cfg.scenario.model_copy(update={"horizon": cfg.scenario.horizon * factor})
+    o = run_config(cfg.model_copy(update={"scenario": sc}), eq, "")
+    what = f"diverged at {o.t_div:.3g} s" if o.diverged else f"RMS e_p {o.rms_w * 1000:.3g} mm over its second half"
+    return f"run {factor:g} horizons: {what}"
 
 
 def main() -> None:
