@@ -252,17 +252,28 @@ def page(browser, live_server, request):
     assert log.csp_violations == [], "a Content-Security-Policy refusal in the console"
 
 
+def until(pg, probe, timeout: float = 30_000, what: str = "the state"):
+    """Poll ``probe()`` (the server's or the page's state) until its value is truthy; return that value.
+
+    Like every Playwright wait here, the bound is at least :data:`WAIT_FLOOR_MS` (``timeout`` in ms, as
+    Playwright's); between polls ``pg.wait_for_timeout`` lets Playwright deliver the page's events (websocket
+    frames, console messages) that a probe may read.
+    """
+    bound = max(timeout, WAIT_FLOOR_MS) / 1000
+    deadline = time.monotonic() + bound
+    while not (value := probe()):
+        assert time.monotonic() < deadline, f"still false after {bound:.0f} s: {what}"
+        pg.wait_for_timeout(100)
+    return value
+
+
 def wait_async(pg, fn: str, arg=None, timeout: float = 30_000):
     """Poll an async page function (one returning a Promise, e.g. a fetch) until its value is truthy.
 
     Playwright's ``wait_for_function`` takes a returned Promise for a truthy value and returns at once, so a
     predicate that has to await goes through ``page.evaluate`` (which awaits it), polled here on the state.
     """
-    deadline = time.monotonic() + max(timeout, WAIT_FLOOR_MS) / 1000
-    while not (value := pg.evaluate(fn, arg)):
-        assert time.monotonic() < deadline, f"still false after {timeout / 1000:.0f} s: {fn}"
-        pg.wait_for_timeout(100)
-    return value
+    return until(pg, lambda: pg.evaluate(fn, arg), timeout, fn)
 
 
 def wait_dashboard(pg, timeout: float = 60_000) -> None:

@@ -5,11 +5,10 @@ a watch link that sees but cannot set; screenshots at 1366×768 and 1920×1080."
 from __future__ import annotations
 
 import re
-import time
 
 import pytest
 
-from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, sid_of, wait_dashboard
+from .conftest import ARTIFACTS, CONTROL_TOKEN, WATCH_TOKEN, get_json, recorded_page, sid_of, until, wait_dashboard
 from .test_dashboard import call, lane_cell, open_group, open_with
 from .test_teach import SMALL_TEXT, session, show_explain
 
@@ -33,30 +32,21 @@ RED_NEAR_PEAK = """() => import('/js/ui/uplot-tracked.js').then(m => {
 })"""
 
 
-def until(probe, timeout: float = 60.0, what: str = "the state"):
-    """Poll ``probe()`` until it returns something truthy (Playwright's wait_for_function takes a returned
-    Promise for a truthy value and would not wait on a fetch)."""
-    deadline = time.monotonic() + timeout
-    while not (got := probe()):
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
-    return got
-
-
 def wait_drawn(page, birth: dict) -> dict:
     """Wait until the birth chart shows the new rule's dashed curve; its pixel count and x range."""
     page.evaluate("b => { window.__birth = b; }", birth)
-    return until(lambda: (r := page.evaluate(RED_NEAR_PEAK))["red"] > 20 and r, 15, "the new rule on the chart")
+    drawn = lambda: (r := page.evaluate(RED_NEAR_PEAK))["red"] > 20 and r  # noqa: E731
+    return until(page, drawn, 15_000, "the new rule on the chart")
 
 
-def wait_session(page, live_server, test, what: str, timeout: float = 60.0) -> dict:
+def wait_session(page, live_server, test, what: str, timeout: float = 60_000) -> dict:
     """Wait until the page's session (REST) passes ``test``; return it."""
 
     def probe() -> dict | None:
         s = session(page, live_server)
         return s if test(s) else None
 
-    return until(probe, timeout, what)
+    return until(page, probe, timeout, what)
 
 
 def shown(pattern: str, text: str) -> list[float]:
@@ -215,7 +205,7 @@ def test_pause_on_a_divergence_shows_the_lane_and_its_reason(page, live_server):
     page.wait_for_function(STATUS_HAS, arg="paused", timeout=20_000)
     assert page.is_enabled("#brk-continue")
     page.click("#brk-continue")  # the SMC lane goes on to the end; no second divergence to stop at
-    wait_session(page, live_server, lambda s: s["status"] == "finished", "the run finished", timeout=120)
+    wait_session(page, live_server, lambda s: s["status"] == "finished", "the run finished", timeout=120_000)
     assert page.omr_log.console_errors == []
     call(live_server, "DELETE", f"/api/sessions/{sid}")
 

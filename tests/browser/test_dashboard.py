@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 import urllib.request
 
 import pytest
@@ -19,6 +18,7 @@ from .conftest import (
     sid_of,
     start_server,
     stop_server,
+    until,
     wait_async,
     wait_dashboard,
 )
@@ -123,22 +123,13 @@ def test_slider_changes_parameter_live(dashboard, live_server):
     box = lane_cell(dashboard, "k1", 0).locator("input[type=text]")
     want = float(box.input_value())
     assert want != 3.0
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
-        k1 = get_json(f"{live_server}/api/sessions/{sid}")["config"]["lanes"][0]["k1"]
-        if abs(k1 - want) < 1e-9:
-            break
-        time.sleep(0.1)
-    assert k1 == pytest.approx(want)
+    k1 = lambda: get_json(f"{live_server}/api/sessions/{sid}")["config"]["lanes"][0]["k1"]  # noqa: E731
+    until(dashboard, lambda: abs(k1() - want) < 1e-9, 10_000, f"the server's k1 at {want}")
     # the server answered each set with an event, and the frames that follow say they were computed with it
     ids = {m["id"] for m in received if m.get("type") == "event" and m.get("kind") == "set" and m.get("path") == "k1"}
     assert ids
-    deadline = time.monotonic() + 30
-    applied: set = set()
-    while not ids & applied and time.monotonic() < deadline:  # poll until a frame computed with it arrives
-        dashboard.wait_for_timeout(50)  # a poll interval (Playwright delivers the recorded frames meanwhile)
-        applied = {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}
-    assert ids & applied
+    applied = lambda: {a["id"] for m in received if m.get("type") == "frame" for a in m.get("applied") or []}  # noqa: E731
+    until(dashboard, lambda: ids & applied(), 30_000, "a frame computed with the change")
     t_change = sim_time(dashboard)
     dashboard.wait_for_function(f"() => Number(document.body.dataset.t) > {t_change + 0.3}", timeout=10_000)
     dashboard.click("#sidebar [data-tab='log']")

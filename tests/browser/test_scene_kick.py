@@ -5,11 +5,10 @@ reaches nothing (the proxy passes a watcher's camera only)."""
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 
-from .conftest import CONTROL_TOKEN, WATCH_TOKEN, wait_dashboard
+from .conftest import CONTROL_TOKEN, WATCH_TOKEN, until, wait_dashboard
 from .test_dashboard import call, open_with
 
 pytestmark = pytest.mark.browser
@@ -31,21 +30,21 @@ SCREEN = """() => { const f = document.getElementById('scene'); const m = f.cont
 RECENT = "(n) => document.querySelectorAll('#disturb-recent li').length >= n"
 
 
-def settled(pg, timeout: float = 30.0) -> list[list[float]]:
+def settled(pg, timeout: float = 30_000) -> list[list[float]]:
     """SCREEN's chassis and +x points once the server has aimed the follow camera (lane 0's ground point at
     the view's centre: until then the page shows its own first view, which the server's aim then replaces) and
     the camera has stopped moving (two reads 0.2 s apart within half a pixel)."""
-    deadline = time.monotonic() + timeout
-    last = pg.evaluate(SCREEN)
-    while True:
+    reads = [pg.evaluate(SCREEN)]
+
+    def still() -> list[list[float]] | None:
         pg.wait_for_timeout(200)
-        now = pg.evaluate(SCREEN)
+        last, now = reads[-1], pg.evaluate(SCREEN)
+        reads.append(now)
         (gx, gy), (cx, cy) = now[2], now[3]
         moved = max(abs(a - b) for p, q in zip(now, last, strict=True) for a, b in zip(p, q, strict=True))
-        if moved < 0.5 and math.hypot(gx - cx, gy - cy) < 2.0:
-            return now[:2]
-        assert time.monotonic() < deadline, f"the follow camera never settled on lane 0: {last} → {now}"
-        last = now
+        return now[:2] if moved < 0.5 and math.hypot(gx - cx, gy - cy) < 2.0 else None
+
+    return until(pg, still, timeout, "the follow camera to settle on lane 0")
 
 
 def drag_from_robot(pg, pixels: float = 120.0) -> None:
