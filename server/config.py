@@ -15,6 +15,7 @@ from omr_core.config import MAX_HORIZON
 from omr_core.cost import MIB, Budget
 
 from .api.boundary import host_name
+from .sessions.ids import TAG
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,6 +35,12 @@ class Settings(BaseSettings):
     token: str | None = Field(None, description="Control token; without it everyone controls.")
     watch_token: str | None = Field(
         None, description="Watch token (needs `token`); drawn at random at start when not given."
+    )
+    node: str | None = Field(
+        None,
+        pattern=f"^{TAG}$",
+        description="Tag in front of this server's session ids (`TAG.`), 1-12 of a-z 0-9, for a proxy that routes "
+        "by it (docs/deploy.md); none: ids as without.",
     )
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")

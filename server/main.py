@@ -118,6 +118,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--data-dir", default=None, help="run library directory (default ./data)")
     parser.add_argument(
+        "--node",
+        default=None,
+        metavar="TAG",
+        help="tag in front of this server's session ids (TAG.), 1-12 of a-z 0-9, for a reverse proxy that routes "
+        "sessions by id to their host (docs/deploy.md)",
+    )
+    parser.add_argument(
         "--allowed-host",
         action="append",
         default=None,
@@ -132,6 +139,7 @@ def main(argv: list[str] | None = None) -> None:
         "token": args.token,
         "watch_token": args.watch_token,
         "data_dir": args.data_dir,
+        "node": args.node,
         "allowed_hosts": args.allowed_host,
     }
     overrides = {k: v for k, v in given.items() if v is not None}

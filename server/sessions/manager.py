@@ -26,6 +26,7 @@ from ..api.errors import ApiError, api_error
 from ..api.library import RunLibrary
 from ..config import Settings
 from ..scene.scene import SessionScene
+from . import ids
 from .changes import check_cost
 from .session import Session
 
@@ -119,7 +120,8 @@ class SessionManager:
     # --- sessions --------------------------------------------------------------------------------------
 
     def get(self, sid: str) -> Session:
-        """The session ``sid`` (404 if unknown)."""
+        """The session ``sid`` (404 if unknown; for an id no server makes, with the rule of ids)."""
+        ids.check(sid)
         session = self.sessions.get(sid)
         if session is None:
             raise ApiError("not_found", "no such session (it may have been closed or reaped)", "sid")

@@ -12,7 +12,6 @@ import asyncio
 import concurrent.futures
 import math
 import queue
-import secrets
 import threading
 import time
 from collections import deque
@@ -34,6 +33,7 @@ from .breaks import BreakMixin
 from .changes import ChangeMixin
 from .disturb import DisturbMixin
 from .hub import Hub, Outbox
+from .ids import new_id
 from .stream import StreamMixin
 
 
@@ -65,7 +65,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         scheduled: list[Any] | None = None,
         replay: dict[str, Any] | None = None,
     ) -> None:
-        self.id = secrets.token_urlsafe(16)
+        self.id = new_id(settings.node)
         self.settings = settings
         self.loop = loop
         self.created = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
