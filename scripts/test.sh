@@ -10,6 +10,12 @@ if ! command -v chromium >/dev/null 2>&1; then
   echo "installing Debian's chromium for the browser tests"
   if [ "$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq chromium; else sudo apt-get update -qq && sudo apt-get install -y -qq chromium; fi
 fi
+# HAProxy for tests/server/test_haproxy.py (docs/deploy.md): tried, never fatal; without it that test skips, saying so.
+if ! command -v haproxy >/dev/null 2>&1 && ! [ -x /usr/sbin/haproxy ]; then
+  echo "installing Debian's haproxy for the proxy test"
+  sudo_=""; [ "$(id -u)" = 0 ] || sudo_=sudo
+  ($sudo_ apt-get update -qq && $sudo_ apt-get install -y -qq haproxy) || echo "haproxy not installed: tests/server/test_haproxy.py will skip"
+fi
 bash scripts/venv.sh requirements/dev.txt --fresh
 venv=${OMR_VENV:-.venv}
 case $venv in /*) ;; *) venv=$PWD/$venv ;; esac

@@ -32,7 +32,7 @@ def tag_of(sid: str) -> str | None:
 
 
 def check(sid: str) -> None:
-    """Refuse (404 ``not_found``, the rule in ``allowed.text``) an id that no server makes: too long or odd characters."""
+    """Refuse (404 ``not_found``, the rule in ``allowed.text``) an id no server makes (too long, odd characters)."""
     if len(sid) > MAX_LENGTH or SID.fullmatch(sid) is None:
         shown = sid[:MAX_LENGTH] + ("…" if len(sid) > MAX_LENGTH else "")
         raise ApiError("not_found", f"{shown!r} is not a session id", "sid", {"text": RULE, "max_bytes": MAX_LENGTH})

@@ -77,7 +77,9 @@ def test_a_tagged_servers_sessions_carry_its_tag(tagged):
         assert c.delete(f"/api/sessions/{sid}").status_code == 204
 
 
-@pytest.mark.parametrize("bad", ["h7." + "a" * 23, "h7.<script>aaaaaaaaaaaaaaaa", "x" * 400, "H7.aaaaaaaaaaaaaaaaaaaaaa"])
+@pytest.mark.parametrize(
+    "bad", ["h7." + "a" * 23, "h7.<script>aaaaaaaaaaaaaaaa", "x" * 400, "H7.aaaaaaaaaaaaaaaaaaaaaa"]
+)
 def test_a_malformed_id_is_refused_with_the_rule(tagged, bad):
     with tagged.client() as c:
         answer = c.get(f"/api/sessions/{bad}")

@@ -1,0 +1,142 @@
+"""Three servers (``--node a``, ``b``, ``c``) behind the real HAProxy, configured by ``server.haproxy``
+(docs/deploy.md §2): a session opened through the proxy is reached on its own host by page, REST, dashboard
+websocket and viewer websocket; the run library is shared; a stopped host's sessions answer 503."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+from websockets.sync.client import connect
+
+from server import haproxy
+from server.config import Settings
+
+from .conftest import LiveServer, free_port
+from .helpers import WsClient, of_type
+from .viser_wire import camera_message, collect
+
+ROOT = Path(__file__).resolve().parents[2]
+HAPROXY = shutil.which("haproxy", path=os.pathsep.join([os.environ.get("PATH", ""), "/usr/sbin", "/sbin"]))
+PROTOCOL = "viser-v1.1.1"
+WAIT_S = 60  # a bound on the proxy's start and its health checks (1 s apart), not a sleep
+
+
+def test_the_repos_config_is_the_generators():
+    """deploy/haproxy.cfg is what its header's command prints (one source: server/haproxy.py)."""
+    text = (ROOT / "deploy" / "haproxy.cfg").read_text()
+    assert text == haproxy.config([("a", "10.0.0.11:8000"), ("b", "10.0.0.12:8000")], ":8000")
+
+
+@pytest.mark.parametrize(
+    "servers", [[], [("A", "h:1")], [("a", "h:1"), ("a", "h:2")], [("a", "h")], [("a", "h:1 x")], [("a.b", "h:1")]]
+)
+def test_bad_servers_are_refused(servers):
+    with pytest.raises(ValueError, match="TAG=HOST:PORT"):
+        haproxy.config(servers, ":8000")
+
+
+def _until(what, predicate, timeout: float = WAIT_S):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.1)
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    if HAPROXY is None:
+        pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
+    shared = tmp_path_factory.mktemp("library")
+    hosts = {tag: LiveServer(Settings(data_dir=shared, node=tag)).start() for tag in ("a", "b", "c")}
+    port = free_port()
+    cfg = tmp_path_factory.mktemp("haproxy") / "haproxy.cfg"
+    cfg.write_text(haproxy.config([(t, f"127.0.0.1:{s.port}") for t, s in hosts.items()], f"127.0.0.1:{port}"))
+    log = cfg.with_suffix(".log")
+    with log.open("wb") as out:
+        proc = subprocess.Popen([HAPROXY, "-W", "-db", "-f", str(cfg)], stdout=out, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        with httpx.Client(base_url=base, timeout=20) as c:
+
+            def up() -> bool:
+                assert proc.poll() is None, log.read_text()
+                try:
+                    return c.get("/api/health").status_code == 200
+                except httpx.TransportError:
+                    return False
+
+            _until("haproxy to answer", up)
+        yield base, hosts
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        for server in hosts.values():
+            server.stop()
+
+
+def test_sessions_are_reached_on_their_host_through_the_proxy(lab):
+    base, hosts = lab
+    ws_base = base.replace("http", "ws", 1)
+    with httpx.Client(base_url=base, timeout=30) as c:
+        made: dict[str, str] = {}
+
+        def both() -> bool:  # balanced creation: sessions on both hosts (health checks must see both up first)
+            sid = c.post("/api/sessions", json={"preset": "fig8_figure_eight"}).raise_for_status().json()["id"]
+            made.setdefault(sid.split(".")[0], sid)
+            return set(made) >= {"a", "b"}
+
+        _until("sessions on both hosts", both)
+        for tag, sid in made.items():  # c's too, while c is up
+            assert sid in hosts[tag].manager.sessions  # it lives on the host its tag names
+            page = c.get(f"/s/{sid}")
+            assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+            assert c.get(f"/api/sessions/{sid}").json()["id"] == sid
+            assert c.get(f"/api/sessions/{sid}/dynamics").status_code == 200
+            assert c.get(f"/viewer/{sid}/").status_code == 200
+            with WsClient(f"{ws_base}/ws/{sid}") as ws:
+                hello = ws.until(of_type("hello"))
+                assert hello["session"]["id"] == sid
+            with connect(f"{ws_base}/viser-ws/{sid}", subprotocols=[PROTOCOL], max_size=None, origin=base) as viser:
+                assert viser.subprotocol == PROTOCOL
+                viser.send(camera_message())
+                names = {m.get("name") for m in collect(viser, 1.0)}
+            assert "/lane0/robot" in names
+        # a request naming its session in ?session= (the page's save, tune and open-row calls) follows it too
+        saved = c.post("/api/runs", params={"session": made["b"]}, json={"session": made["b"], "name": "from b"})
+        assert saved.status_code == 201, saved.text
+        listed = c.get("/api/runs").json()  # from host a: the run library directory is shared
+        assert saved.json()["id"] in {r["id"] for r in listed}
+        unknown = c.get("/api/sessions/zz." + "a" * 22)
+        assert unknown.status_code == 404 and unknown.json()["code"] == "not_found"
+
+
+def test_a_stopped_hosts_sessions_answer_503_and_new_ones_open_elsewhere(lab):
+    """Host c stops (the other test needs only a and b)."""
+    base, hosts = lab
+    with httpx.Client(base_url=base, timeout=30) as c:
+
+        def on_c() -> str | None:
+            sid = c.post("/api/sessions", json={}).raise_for_status().json()["id"]
+            return sid if sid.startswith("c.") else None
+
+        sid = _until("a session on c", on_c)
+        hosts["c"].stop()
+        gone = _until(
+            "the proxy to see c stopped", lambda: (r := c.get(f"/api/sessions/{sid}")).status_code == 503 and r
+        )
+        body = gone.json()
+        assert body["code"] == "unavailable" and "sessions are lost" in body["message"]
+        assert c.get(f"/s/{sid}").status_code == 503
+        for _ in range(3):
+            new = c.post("/api/sessions", json={}).raise_for_status().json()["id"]
+            assert new.split(".")[0] in {"a", "b"}
