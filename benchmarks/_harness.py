@@ -49,7 +49,8 @@ class ServerProcess:
         self.base = f"http://127.0.0.1:{self.port}"
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.data = tempfile.mkdtemp(prefix="omr-bench-")
-        full_env = {**os.environ, "PYTHONPATH": str(root), **env}
+        # one process unless the caller asks for workers (OMR_WORKERS): the figures of every mode stay comparable
+        full_env = {**os.environ, "PYTHONPATH": str(root), "OMR_WORKERS": "1", **env}
         self.proc = subprocess.Popen(
             [
                 sys.executable,

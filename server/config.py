@@ -42,6 +42,13 @@ class Settings(BaseSettings):
         description="Tag in front of this server's session ids (`TAG.`), 1-12 of a-z 0-9, for a proxy that routes "
         "by it (docs/deploy.md); none: ids as without.",
     )
+    workers: int | None = Field(
+        None,
+        ge=1,
+        le=256,
+        description="Session worker processes behind HAProxy (`omr-dashboard` only, docs/deploy.md §3); none: "
+        "one per core; 1: sessions in this process.",
+    )
     data_dir: Path = Field(Path("data"), description="Directory of the run library.")
     web_dir: Path = Field(REPO_ROOT / "web", description="Directory of the page (index.html, js/, css/).")
     lessons_dir: Path = Field(REPO_ROOT / "lessons", description="Directory of the lesson files (*.json).")

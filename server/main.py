@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import sys
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -22,6 +23,7 @@ from .api.tune import TuneJobs
 from .config import Settings, get_settings
 from .scene import viser_proxy
 from .sessions.manager import SessionManager
+from .workers import Lab, haproxy_binary
 
 
 class App(FastAPI):
@@ -106,7 +108,7 @@ def start_banner(settings: Settings) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D] [--allowed-host N]``)."""
+    """Run the dashboard (``omr-dashboard [--host H] [--port P] [--token T] [--data-dir D] [--workers N] ...``)."""
     import uvicorn
 
     parser = argparse.ArgumentParser(prog="omr-dashboard", description="Mecanum SOFNN-SMC tuning dashboard.")
@@ -125,6 +127,14 @@ def main(argv: list[str] | None = None) -> None:
         "sessions by id to their host (docs/deploy.md)",
     )
     parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="session worker processes behind HAProxy (default: one per core; 1: one process, as for tests and "
+        "notebooks; docs/deploy.md)",
+    )
+    parser.add_argument(
         "--allowed-host",
         action="append",
         default=None,
@@ -140,10 +150,22 @@ def main(argv: list[str] | None = None) -> None:
         "watch_token": args.watch_token,
         "data_dir": args.data_dir,
         "node": args.node,
+        "workers": args.workers,
         "allowed_hosts": args.allowed_host,
     }
     overrides = {k: v for k, v in given.items() if v is not None}
     settings = Settings(**overrides)
+    workers = settings.workers or len(os.sched_getaffinity(0))
+    binary = haproxy_binary() if workers > 1 else None
+    if workers > 1 and binary is None:
+        if settings.workers:
+            parser.error(f"--workers {workers} needs HAProxy in front (apt-get install haproxy)")
+        print("omr-dashboard: one process (HAProxy is not installed: apt-get install haproxy for a worker per core)")
+    if binary is not None:
+        print(start_banner(settings), flush=True)
+        print(f"  {workers} session worker processes behind HAProxy (docs/deploy.md)", flush=True)
+        Lab(settings, workers, binary).run()
+        return
     # Session workers and the event loop share the GIL. Python's 5 ms default measured best on a busy
     # two-vCPU machine (0.5 ms: more forced switches, higher p99 frame gaps); OMR_SWITCH_INTERVAL tunes it.
     sys.setswitchinterval(settings.switch_interval)

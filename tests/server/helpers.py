@@ -8,6 +8,8 @@ from typing import Any
 
 from websockets.sync.client import connect
 
+VISER = "viser-v1.1.1"  # the viewer websocket's subprotocol
+
 
 class WsClient:
     """A synchronous protocol client with a message log."""
@@ -50,3 +52,25 @@ class WsClient:
 
 def of_type(msg_type: str, **fields: Any):
     return lambda m: m["type"] == msg_type and all(m.get(k) == v for k, v in fields.items())
+
+
+def reach(base: str, sid: str) -> None:
+    """Session ``sid`` answers at ``base`` (a proxy in front of its server): page, REST, dashboard websocket
+    (a ``hello`` of this session) and viewer page and websocket (viser's scene of this session)."""
+    import httpx
+
+    from .viser_wire import camera_message, collect
+
+    with httpx.Client(base_url=base, timeout=30) as c:
+        page = c.get(f"/s/{sid}")
+        assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+        assert c.get(f"/api/sessions/{sid}").json()["id"] == sid
+        assert c.get(f"/api/sessions/{sid}/dynamics").status_code == 200
+        assert c.get(f"/viewer/{sid}/").status_code == 200
+    ws_base = base.replace("http", "ws", 1)
+    with WsClient(f"{ws_base}/ws/{sid}") as ws:
+        assert ws.until(of_type("hello"))["session"]["id"] == sid
+    with connect(f"{ws_base}/viser-ws/{sid}", subprotocols=[VISER], max_size=None, origin=base) as viser:
+        assert viser.subprotocol == VISER
+        viser.send(camera_message())
+        assert "/lane0/robot" in {m.get("name") for m in collect(viser, 1.0)}

@@ -129,7 +129,7 @@ def test_allowed_hosts_from_cli_and_env(monkeypatch):
 
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(app=app))
-    m.main(["--allowed-host", "lab.example", "--allowed-host", "192.168.1.5"])
+    m.main(["--workers", "1", "--allowed-host", "lab.example", "--allowed-host", "192.168.1.5"])
     assert seen["app"].state.settings.allowed_hosts == ["lab.example", "192.168.1.5"]
     monkeypatch.setenv("OMR_ALLOWED_HOSTS", "a.example, b.example")
     assert Settings().allowed_hosts == ["a.example", "b.example"]

@@ -26,6 +26,8 @@ def test_cli_serves_and_stops_on_ctrl_c(tmp_path):
             sys.executable,
             "-c",
             "from server.main import main; main()",
+            "--workers",
+            "1",
             "--port",
             str(port),
             "--data-dir",
@@ -68,7 +70,7 @@ def test_main_parses_options(monkeypatch):
 
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, app=app))
-    m.main(["--host", "127.0.0.1", "--port", "8123", "--token", "t", "--data-dir", "/tmp/x"])
+    m.main(["--workers", "1", "--host", "127.0.0.1", "--port", "8123", "--token", "t", "--data-dir", "/tmp/x"])
     assert seen["host"] == "127.0.0.1" and seen["port"] == 8123
     settings = seen["app"].state.settings
     assert settings.token == "t" and str(settings.data_dir) == "/tmp/x"
@@ -82,15 +84,15 @@ def test_watch_token_flag_and_banner(monkeypatch, capsys):
 
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, app=app))
-    m.main(["--port", "8124", "--token", "t0", "--watch-token", "w0"])
+    m.main(["--workers", "1", "--port", "8124", "--token", "t0", "--watch-token", "w0"])
     assert seen["app"].state.settings.watch_token == "w0"
     out = capsys.readouterr().out
     assert "control link http://127.0.0.1:8124/?token=t0" in out and "watch token w0" in out
-    m.main(["--port", "8124", "--token", "t0"])
+    m.main(["--workers", "1", "--port", "8124", "--token", "t0"])
     drawn = seen["app"].state.settings.watch_token
     assert drawn and drawn != "t0" and len(drawn) >= 20
     assert f"watch token {drawn}" in capsys.readouterr().out
-    m.main(["--port", "8124"])
+    m.main(["--workers", "1", "--port", "8124"])
     assert "everyone controls" in capsys.readouterr().out
 
 

@@ -4,26 +4,23 @@ websocket and viewer websocket; the run library is shared; a stopped host's sess
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
 import time
 from pathlib import Path
 
 import httpx
 import pytest
-from websockets.sync.client import connect
 
 from server import haproxy
 from server.config import Settings
+from server.workers import haproxy_binary
 
 from .conftest import LiveServer, free_port
-from .helpers import WsClient, of_type
-from .viser_wire import camera_message, collect
+from .helpers import reach
 
 ROOT = Path(__file__).resolve().parents[2]
-HAPROXY = shutil.which("haproxy", path=os.pathsep.join([os.environ.get("PATH", ""), "/usr/sbin", "/sbin"]))
-PROTOCOL = "viser-v1.1.1"
+HAPROXY = haproxy_binary()
+NODES = {"a": "a", "b": "bw0", "c": "c"}  # the proxy's tag of each host → the --node of its server
 WAIT_S = 60  # a bound on the proxy's start and its health checks (1 s apart), not a sleep
 
 
@@ -34,7 +31,16 @@ def test_the_repos_config_is_the_generators():
 
 
 @pytest.mark.parametrize(
-    "servers", [[], [("A", "h:1")], [("a", "h:1"), ("a", "h:2")], [("a", "h")], [("a", "h:1 x")], [("a.b", "h:1")]]
+    "servers",
+    [
+        [],
+        [("A", "h:1")],
+        [("a", "h:1"), ("a", "h:2")],
+        [("a", "h:1"), ("aw3", "h:2")],  # aw3 is also the tag of host a's worker 3
+        [("a", "h")],
+        [("a", "h:1 x")],
+        [("a.b", "h:1")],
+    ],
 )
 def test_bad_servers_are_refused(servers):
     with pytest.raises(ValueError, match="TAG=HOST:PORT"):
@@ -57,7 +63,8 @@ def lab(tmp_path_factory):
     if HAPROXY is None:
         pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
     shared = tmp_path_factory.mktemp("library")
-    hosts = {tag: LiveServer(Settings(data_dir=shared, node=tag)).start() for tag in ("a", "b", "c")}
+    # host b stands for a host run with --workers: its ids are its worker's, bw0.…, routed by the proxy's tag b
+    hosts = {tag: LiveServer(Settings(data_dir=shared, node=NODES[tag])).start() for tag in NODES}
     port = free_port()
     cfg = tmp_path_factory.mktemp("haproxy") / "haproxy.cfg"
     cfg.write_text(haproxy.config([(t, f"127.0.0.1:{s.port}") for t, s in hosts.items()], f"127.0.0.1:{port}"))
@@ -86,31 +93,18 @@ def lab(tmp_path_factory):
 
 def test_sessions_are_reached_on_their_host_through_the_proxy(lab):
     base, hosts = lab
-    ws_base = base.replace("http", "ws", 1)
     with httpx.Client(base_url=base, timeout=30) as c:
         made: dict[str, str] = {}
 
         def both() -> bool:  # balanced creation: sessions on both hosts (health checks must see both up first)
             sid = c.post("/api/sessions", json={"preset": "fig8_figure_eight"}).raise_for_status().json()["id"]
-            made.setdefault(sid.split(".")[0], sid)
+            made.setdefault(next(t for t, n in NODES.items() if sid.startswith(f"{n}.")), sid)
             return set(made) >= {"a", "b"}
 
         _until("sessions on both hosts", both)
         for tag, sid in made.items():  # c's too, while c is up
             assert sid in hosts[tag].manager.sessions  # it lives on the host its tag names
-            page = c.get(f"/s/{sid}")
-            assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
-            assert c.get(f"/api/sessions/{sid}").json()["id"] == sid
-            assert c.get(f"/api/sessions/{sid}/dynamics").status_code == 200
-            assert c.get(f"/viewer/{sid}/").status_code == 200
-            with WsClient(f"{ws_base}/ws/{sid}") as ws:
-                hello = ws.until(of_type("hello"))
-                assert hello["session"]["id"] == sid
-            with connect(f"{ws_base}/viser-ws/{sid}", subprotocols=[PROTOCOL], max_size=None, origin=base) as viser:
-                assert viser.subprotocol == PROTOCOL
-                viser.send(camera_message())
-                names = {m.get("name") for m in collect(viser, 1.0)}
-            assert "/lane0/robot" in names
+            reach(base, sid)
         # a request naming its session in ?session= (the page's save, tune and open-row calls) follows it too
         saved = c.post("/api/runs", params={"session": made["b"]}, json={"session": made["b"], "name": "from b"})
         assert saved.status_code == 201, saved.text
@@ -139,4 +133,4 @@ def test_a_stopped_hosts_sessions_answer_503_and_new_ones_open_elsewhere(lab):
         assert c.get(f"/s/{sid}").status_code == 503
         for _ in range(3):
             new = c.post("/api/sessions", json={}).raise_for_status().json()["id"]
-            assert new.split(".")[0] in {"a", "b"}
+            assert new.split(".")[0] in {"a", "bw0"}

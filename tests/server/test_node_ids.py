@@ -56,7 +56,7 @@ def test_node_flag_reaches_the_settings(monkeypatch):
 
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(kw, app=app))
-    m.main(["--port", "8125", "--node", "lab2"])
+    m.main(["--workers", "1", "--port", "8125", "--node", "lab2"])
     assert seen["app"].state.settings.node == "lab2"
 
 

@@ -63,6 +63,8 @@ def test_tune_workers_exit_when_the_server_is_killed(tmp_path):
             sys.executable,
             "-c",
             "from server.main import main; main()",
+            "--workers",
+            "1",
             "--port",
             str(port),
             "--data-dir",

@@ -263,16 +263,19 @@ const { onEvent, onError } = createMessageFeedback({
 });
 
 let recovering = false;
+let goneWhy = null; // the proxy's sentence when the session's worker or host stopped
 const onSocketState = createConnectionStatus($("conn"), {
   opened: () => send("subscribe", { decimation: 1, window: 30, max_points: 6000 }),
-  // After two failed reconnects ask whether the session still exists; a restarted server forgot it.
+  // After two failed reconnects ask whether the session still exists; a restarted server forgot it (404), or
+  // the worker or host that held it stopped (410 from the proxy in front, docs/deploy.md: its message says so).
   stillThere: async () => {
     const lost = life.sid;
     try {
       await api.session(lost);
       return true;
     } catch (e) {
-      return e.status !== 404 || lost !== life.sid;
+      goneWhy = e.status === 410 ? e.message : null;
+      return (e.status !== 404 && e.status !== 410) || lost !== life.sid;
     }
   },
   lost: () => {
@@ -284,7 +287,7 @@ const onSocketState = createConnectionStatus($("conn"), {
     recovering = true;
     const old = S.session;
     const reopen = old && (await confirmReset(
-      `The server no longer knows session ${old.id.slice(0, 8)}… (it restarted or the session expired): links to it, watch links you shared included, no longer work. Reopen its settings (${old.lanes.length} lanes with their current parameters) in a new session starting at t = 0, or start fresh from ${old.preset ? `the preset “${old.preset}”` : "the defaults"}? Either way, share the new link again.`,
+      `The server no longer knows session ${old.id.slice(0, 8)}… (${goneWhy || "it restarted or the session expired"}): links to it, watch links you shared included, no longer work. Reopen its settings (${old.lanes.length} lanes with their current parameters) in a new session starting at t = 0, or start fresh from ${old.preset ? `the preset “${old.preset}”` : "the defaults"}? Either way, share the new link again.`,
       "Reopen its settings", "Start fresh"));
     await openSession(reopen ? { config: old.config } : old?.preset ? { preset: old.preset } : {});
     recovering = false;
