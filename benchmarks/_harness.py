@@ -77,15 +77,41 @@ class ServerProcess:
             time.sleep(0.1)
         raise RuntimeError("server did not become ready")
 
-    def cpu_seconds(self) -> float:
-        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
+    def pids(self, tree: bool = False) -> list[int]:
+        """The server's process, and with ``tree`` every live descendant (``--workers``: workers, HAProxy)."""
+        if not tree:
+            return [self.proc.pid]
+        parent: dict[int, int] = {}
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                try:
+                    parent[int(entry.name)] = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, ValueError):
+                    continue
+        found = [self.proc.pid]
+        for pid in found:
+            found += [c for c, p in parent.items() if p == pid]
+        return found
 
-    def rss_mb(self) -> float:
-        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-        return float("nan")
+    def cpu_seconds(self, tree: bool = False) -> float:
+        total = 0.0
+        for pid in self.pids(tree):
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            total += (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
+        return total
+
+    def rss_mb(self, tree: bool = False) -> float:
+        total = 0.0
+        for pid in self.pids(tree):
+            try:
+                lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+            except OSError:
+                continue
+            total += sum(int(line.split()[1]) / 1024 for line in lines if line.startswith("VmRSS:"))
+        return total
 
     def stop(self) -> None:
         self.proc.send_signal(2)  # Ctrl-C: clean shutdown

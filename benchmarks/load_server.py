@@ -14,6 +14,9 @@ Modes (``--mode``, both by default):
 
 - ``sessions``: ``--sessions`` (10) sessions, each with one dashboard client (sending a ``set`` every second)
   and one viser client;
+- ``lab``: the same with ``--sessions`` (30) sessions on ``omr-dashboard --workers`` (one per core) worker
+  processes behind HAProxy (docs/deploy.md §3), a lab where every student tunes a robot of their own; the
+  server's CPU is that of the command, its workers and HAProxy together, also per session;
 - ``classroom``: one session with ``--clients`` (40) dashboard clients and as many viser clients; ``--setters``
   (4) of the dashboard clients send a ``set`` every second (staggered), the others only watch.
 - ``watch``: the classroom on a server with ``--token`` and ``--watch-token``, as a lecture runs it: the setters
@@ -30,7 +33,7 @@ moments when every CPU stops at once with the frame gaps an ideal zero-work 30 H
 
 Bars (design.md §6), in both modes: real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
 
-    python benchmarks/load_server.py [--mode both|sessions|classroom|sweep] [--seconds 30]
+    python benchmarks/load_server.py [--mode both|sessions|classroom|sweep|lab] [--seconds 30] [--workers N]
 """
 
 from __future__ import annotations
@@ -72,6 +75,7 @@ class Mode:
     setters: int
     sweep: bool = False
     watch: bool = False  # tokens: setters control, everyone else (the viser clients too) on the watch link
+    workers: int = 1  # server worker processes (OMR_WORKERS; > 1: behind HAProxy, docs/deploy.md §3)
 
 
 @dataclass
@@ -85,6 +89,7 @@ class Result:
     set_p95: float
     n_sets: int
     cpu_pct: float
+    cpu_per_session: float
     rss_idle: float
     rss: float
     resyncs: int
@@ -119,12 +124,13 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     """Start a server, load it as ``mode`` says, measure, print the details and return the figures."""
     fl = floor()
     load0 = os.getloadavg()[0]
-    server = ServerProcess(root, **env, **(TOKENS if mode.watch else {}))
+    server = ServerProcess(root, **env, **(TOKENS if mode.watch else {}), OMR_WORKERS=str(mode.workers))
+    tree = mode.workers > 1  # CPU and memory of the command, its workers and HAProxy
     control, watch = (f"?token={TOKENS[k]}" if mode.watch else "" for k in ("OMR_TOKEN", "OMR_WATCH_TOKEN"))
     headers = {"Authorization": f"Bearer {TOKENS['OMR_TOKEN']}"} if mode.watch else {}
     try:
         server.wait_ready()
-        rss0 = server.rss_mb()
+        rss0 = server.rss_mb(tree)
         async with httpx.AsyncClient(base_url=server.base, timeout=30, headers=headers) as http:
             config = (await http.get("/api/presets/fig8_figure_eight")).json()["config"]
             config["scenario"]["horizon"] = seconds + warmup + 30
@@ -154,7 +160,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             dashboards.reset()  # measure from here
-            cpu0, wall0, epoch0 = server.cpu_seconds(), time.perf_counter(), time.time()
+            cpu0, wall0, epoch0 = server.cpu_seconds(tree), time.perf_counter(), time.time()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -163,8 +169,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 lag.append(time.perf_counter() - t0)
                 await asyncio.sleep(0.25)
             wall = time.perf_counter() - wall0
-            cpu = server.cpu_seconds() - cpu0
-            rss1 = server.rss_mb()
+            cpu = server.cpu_seconds(tree) - cpu0
+            rss1 = server.rss_mb(tree)
             load1 = os.getloadavg()[0]
             epoch1 = time.time()
             done = (await http.get(f"/api/tune/jobs/{job}")).json()["done"] if job else 0
@@ -177,7 +183,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
         server.stop()
 
     print(
-        f"\n{mode.name}: {mode.sessions} session(s) × 2 lanes at 1x, {mode.clients} dashboard + viser client(s) "
+        f"\n{mode.name}: {mode.sessions} session(s) × 2 lanes at 1x in {mode.workers} worker process(es), "
+        f"{mode.clients} dashboard + viser client(s) "
         f"each, {mode.setters} sending a set every second; {seconds:.0f} s measured after {warmup:.0f} s warm-up; "
         f"{os.cpu_count()} CPUs, load average {load0:.1f} before, {load1:.1f} at the end"
     )
@@ -224,6 +231,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
         set_p95=percentile(all_lat, 95) * 1e3,
         n_sets=len(all_lat),
         cpu_pct=100 * cpu / wall,
+        cpu_per_session=100 * cpu / wall / mode.sessions,
         rss_idle=rss0,
         rss=rss1,
         resyncs=sum(st.resyncs for st in stats),
@@ -263,6 +271,7 @@ def summary(results: dict[str, Result]) -> None:
         ("frame gap p99, median client", lambda r: f"{r.gap_p99_median:.1f} ms", ""),
         ("set → first frame p95", lambda r: f"{r.set_p95:.1f} ms ({r.n_sets})", f"≤ {BAR_SET:.0f} ms"),
         ("server CPU", lambda r: f"{r.cpu_pct:.0f} % of a core", ""),
+        ("server CPU per session", lambda r: f"{r.cpu_per_session:.1f} % of a core", ""),
         ("server RSS idle → loaded", lambda r: f"{r.rss_idle:.0f} → {r.rss:.0f} MB", ""),
         ("viser msg/s, slowest viewer", lambda r: f"{r.viser_rate:.0f}", ""),
         ("resyncs, errors", lambda r: f"{r.resyncs}, {r.errors}", ""),
@@ -279,8 +288,11 @@ def summary(results: dict[str, Result]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--mode", choices=("both", "sessions", "classroom", "watch", "sweep"), default="both")
-    parser.add_argument("--sessions", type=int, default=10, help="sessions of the 'sessions' mode")
+    parser.add_argument("--mode", choices=("both", "sessions", "classroom", "watch", "sweep", "lab"), default="both")
+    parser.add_argument("--sessions", type=int, default=None, help="sessions of 'sessions' (10) and 'lab' (30)")
+    parser.add_argument(
+        "--workers", type=int, default=len(os.sched_getaffinity(0)), help="worker processes of 'lab' (one per core)"
+    )
     parser.add_argument("--clients", type=int, default=40, help="clients of the classroom's session")
     parser.add_argument("--setters", type=int, default=4, help="classroom clients that send a set every second")
     parser.add_argument("--seconds", type=float, default=30.0)
@@ -296,7 +308,8 @@ def main() -> None:
     if args.no_scene:
         env["OMR_SCENE"] = "false"
     modes = {
-        "sessions": Mode(f"{args.sessions} sessions", args.sessions, 1, 1),
+        "sessions": Mode(f"{args.sessions or 10} sessions", args.sessions or 10, 1, 1),
+        "lab": Mode(f"lab of {args.sessions or 30}", args.sessions or 30, 1, 1, workers=args.workers),
         "classroom": Mode("classroom", 1, args.clients, min(args.setters, args.clients)),
         "watch": Mode("classroom on a watch link", 1, args.clients, min(args.setters, args.clients), watch=True),
         "sweep-off": Mode("sweep-off", 1, 1, 1),

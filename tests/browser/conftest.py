@@ -289,6 +289,6 @@ VIEWER_SHOWS = (
 
 def sid_of(page) -> str:
     """The session id in a dashboard page's URL (/s/<id>)."""
-    m = re.search(r"/s/([\w-]+)", page.url)
+    m = re.search(r"/s/([\w.-]+)", page.url)
     assert m, page.url
     return m.group(1)

@@ -5,100 +5,24 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import httpx
 import pytest
 
-from server.workers import haproxy_binary
-
-from .conftest import free_port
 from .helpers import reach
-
-ROOT = Path(__file__).resolve().parents[2]
-WAIT_S = 180  # bounds on start-up (kernels load in each worker) and on noticing a death, not sleeps
-
-
-def _until(what, predicate, timeout: float = WAIT_S):
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.1)
-    return value
-
-
-def _children(pid: int) -> list[int]:
-    """Direct children of ``pid`` (from /proc)."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(stat[1]) == pid and stat[0] not in "ZX":
-                out.append(int(entry.name))
-    return out
-
-
-def _worker_pid(lab: subprocess.Popen, tag: str) -> int:
-    """The worker process of ``tag`` (its environment holds OMR_NODE=tag)."""
-    for pid in _children(lab.pid):
-        try:
-            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        if f"OMR_NODE={tag}".encode() in environ:
-            return pid
-    raise AssertionError(f"no worker {tag} among {_children(lab.pid)}")
-
-
-def start_lab(folder: Path, workers: int = 2) -> tuple[str, subprocess.Popen]:
-    """``omr-dashboard --workers N`` in a subprocess on a free port; its address once it is ready."""
-    if haproxy_binary() is None:
-        pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
-    port = free_port()
-    command = [sys.executable, "-m", "server.main", "--workers", str(workers), "--port", str(port)]
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    with (folder / "lab.log").open("wb") as log:
-        proc = subprocess.Popen(
-            [*command, "--data-dir", str(folder / "data")], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT
-        )
-    base = f"http://127.0.0.1:{port}"
-
-    def ready() -> bool:
-        assert proc.poll() is None, (folder / "lab.log").read_text()
-        try:
-            return httpx.get(f"{base}/api/health", timeout=5).json()["status"] == "ready"
-        except (httpx.HTTPError, ValueError):
-            return False
-
-    try:
-        _until("the lab to start", ready)
-    except BaseException:
-        proc.kill()
-        proc.wait()
-        raise
-    return base, proc
-
-
-def _gone(pids: list[int]) -> bool:
-    return not any(Path(f"/proc/{p}").exists() for p in pids)
+from .lab import all_exited, children_of, start_lab, until, worker_pid
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
     base, proc = start_lab(tmp_path_factory.mktemp("lab"))
-    children = _children(proc.pid)
+    children = children_of(proc.pid)
     try:
         yield base, proc
     finally:
         proc.send_signal(signal.SIGINT)
         code = proc.wait(timeout=60)
-    assert code == 0 and _gone(children)  # Ctrl-C stops the workers and HAProxy, and exits 0
+    assert code == 0 and all_exited(children)  # Ctrl-C stops the workers and HAProxy, and exits 0
 
 
 def _new(base: str) -> str:
@@ -115,7 +39,7 @@ def _on_workers(base: str, count: int, avoid: frozenset[str] = frozenset()) -> d
             by_tag.setdefault(sid.split(".")[0], sid)
         return len(by_tag) >= count
 
-    _until(f"sessions on {count} workers", enough)
+    until(f"sessions on {count} workers", enough)
     return by_tag
 
 
@@ -123,14 +47,14 @@ def test_sessions_are_placed_on_both_workers_and_reached_there(lab):
     base, proc = lab
     for tag, sid in _on_workers(base, 2).items():
         assert tag.startswith("w") and tag[1:].isdigit()
-        _worker_pid(proc, tag)  # a process of its own
+        worker_pid(proc, tag)  # a process of its own
         reach(base, sid)
 
 
 def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
     base, proc = lab
     tag, sid = next(iter(_on_workers(base, 1).items()))
-    os.kill(_worker_pid(proc, tag), signal.SIGKILL)
+    os.kill(worker_pid(proc, tag), signal.SIGKILL)
     seen = []
 
     def gone() -> httpx.Response | None:
@@ -138,7 +62,7 @@ def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
         seen.append(r.status_code)
         return r if r.status_code == 410 else None
 
-    answer = _until("its sessions to answer 410", gone).json()
+    answer = until("its sessions to answer 410", gone).json()
     assert set(seen) <= {200, 410, 503}  # live until it was seen dead, then unavailable, then gone: never a 404
     assert (
         answer["code"] == "gone" and f"worker {tag} " in answer["message"] and "open a new session" in answer["message"]
@@ -147,19 +71,19 @@ def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
     fresh = _on_workers(base, 2, avoid=frozenset({tag}))  # the survivor and the replacement
     assert len(fresh) == 2 and tag not in fresh
     for new_tag, new_sid in fresh.items():
-        _worker_pid(proc, new_tag)
+        worker_pid(proc, new_tag)
         reach(base, new_sid)
 
 
 def test_a_killed_command_takes_its_workers_and_haproxy_with_it(tmp_path):
     """SIGKILL to ``omr-dashboard --workers 2`` (no clean-up runs): every child exits on its own."""
     _, proc = start_lab(tmp_path)
-    family = _children(proc.pid)
-    family += [g for c in family for g in _children(c)]  # HAProxy's worker, the workers' file processes
+    family = children_of(proc.pid)
+    family += [g for c in family for g in children_of(c)]  # HAProxy's worker, the workers' file processes
     assert len(family) >= 3
     proc.kill()
     proc.wait()
-    _until("every child to exit", lambda: _gone(family), timeout=30)
+    until("every child to exit", lambda: all_exited(family), timeout=30)
 
 
 class _Recorded:

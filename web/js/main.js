@@ -423,7 +423,7 @@ async function boot() {
   });
   const shared = new URLSearchParams(location.search).get("share");
   if (shared !== null) return openShared(shared);
-  const m = /^\/s\/([\w-]+)/.exec(location.pathname);
+  const m = /^\/s\/([\w.-]+)/.exec(location.pathname);  // [TAG.]TOKEN (docs/protocol.md §1)
   if (m) {
     try {
       await api.session(m[1]);
