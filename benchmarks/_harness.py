@@ -94,14 +94,20 @@ class ServerProcess:
         return found
 
     def cpu_seconds(self, tree: bool = False) -> float:
-        total = 0.0
+        return sum(self.cpu_by_part(tree).values())
+
+    def cpu_by_part(self, tree: bool = True) -> dict[str, float]:
+        """CPU seconds so far of the command, its HAProxy (the front of ``--workers``) and its other children."""
+        parts = {"command": 0.0, "HAProxy": 0.0, "workers": 0.0}
         for pid in self.pids(tree):
             try:
-                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                head, rest = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)
             except OSError:
                 continue
-            total += (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
-        return total
+            fields = rest.split()
+            part = "command" if pid == self.proc.pid else "HAProxy" if "haproxy" in head else "workers"
+            parts[part] += (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
+        return parts
 
     def rss_mb(self, tree: bool = False) -> float:
         total = 0.0

@@ -160,7 +160,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
             await asyncio.sleep(warmup)
             dashboards.reset()  # measure from here
-            cpu0, wall0, epoch0 = server.cpu_seconds(tree), time.perf_counter(), time.time()
+            parts0, wall0, epoch0 = server.cpu_by_part(tree), time.perf_counter(), time.time()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -169,7 +169,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 lag.append(time.perf_counter() - t0)
                 await asyncio.sleep(0.25)
             wall = time.perf_counter() - wall0
-            cpu = server.cpu_seconds(tree) - cpu0
+            parts = {k: v - parts0[k] for k, v in server.cpu_by_part(tree).items()}
+            cpu = sum(parts.values())
             rss1 = server.rss_mb(tree)
             load1 = os.getloadavg()[0]
             epoch1 = time.time()
@@ -220,6 +221,10 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
     )
     tf = [x for st in stats for x in st.to_frame]
     print(f"set sent → frame built: p50 {percentile(tf, 50) * 1e3:.1f} p95 {percentile(tf, 95) * 1e3:.1f} ms")
+    if tree:
+        print(
+            "server CPU by part: " + ", ".join(f"{k} {100 * v / wall:.1f} %" for k, v in parts.items()) + " of a core"
+        )
     print(f"health round trip p50 {percentile(lag, 50) * 1e3:.1f} ms, max {max(lag) * 1e3:.1f} ms")
     if mode.sweep:
         print(f"sweep job in the same server: {done} of 1600 points finished by the end of the measurement")

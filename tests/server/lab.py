@@ -53,8 +53,8 @@ def worker_pid(lab: subprocess.Popen, tag: str) -> int:
     raise AssertionError(f"no worker {tag} among {children_of(lab.pid)}")
 
 
-def start_lab(folder: Path, workers: int = 2) -> tuple[str, subprocess.Popen]:
-    """``omr-dashboard --workers N`` in a subprocess on a free port; its address once it is ready."""
+def start_lab(folder: Path, workers: int = 2, *args: str) -> tuple[str, subprocess.Popen]:
+    """``omr-dashboard --workers N [args]`` in a subprocess on a free port; its address once it is ready."""
     if haproxy_binary() is None:
         pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
     port = free_port()
@@ -62,7 +62,11 @@ def start_lab(folder: Path, workers: int = 2) -> tuple[str, subprocess.Popen]:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with (folder / "lab.log").open("wb") as log:
         proc = subprocess.Popen(
-            [*command, "--data-dir", str(folder / "data")], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT
+            [*command, "--data-dir", str(folder / "data"), *args],
+            cwd=ROOT,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
         )
     base = f"http://127.0.0.1:{port}"
 

@@ -9,7 +9,7 @@ import signal
 import httpx
 import pytest
 
-from .helpers import reach
+from .helpers import WsClient, of_type, reach
 from .lab import all_exited, children_of, start_lab, until, worker_pid
 
 
@@ -25,16 +25,18 @@ def lab(tmp_path_factory):
     assert code == 0 and all_exited(children)  # Ctrl-C stops the workers and HAProxy, and exits 0
 
 
-def _new(base: str) -> str:
-    return httpx.post(f"{base}/api/sessions", json={}, timeout=30).raise_for_status().json()["id"]
+def _new(base: str, headers: dict[str, str] | None = None) -> str:
+    return httpx.post(f"{base}/api/sessions", json={}, headers=headers, timeout=30).raise_for_status().json()["id"]
 
 
-def _on_workers(base: str, count: int, avoid: frozenset[str] = frozenset()) -> dict[str, str]:
+def _on_workers(
+    base: str, count: int, avoid: frozenset[str] = frozenset(), headers: dict[str, str] | None = None
+) -> dict[str, str]:
     """New sessions until ``count`` workers (tags outside ``avoid``) hold one: tag → a session id."""
     by_tag: dict[str, str] = {}
 
     def enough() -> bool:
-        sid = _new(base)
+        sid = _new(base, headers)
         if sid.split(".")[0] not in avoid:
             by_tag.setdefault(sid.split(".")[0], sid)
         return len(by_tag) >= count
@@ -59,11 +61,11 @@ def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
 
     def gone() -> httpx.Response | None:
         r = httpx.get(f"{base}/api/sessions/{sid}", timeout=10)
-        seen.append(r.status_code)
+        seen.append("live" if r.status_code == 200 else r.json()["code"])
         return r if r.status_code == 410 else None
 
     answer = until("its sessions to answer 410", gone).json()
-    assert set(seen) <= {200, 410, 503}  # live until it was seen dead, then unavailable, then gone: never a 404
+    assert set(seen) <= {"live", "unavailable", "gone"}  # HAProxy's answers (502/503) until the reload: never 404
     assert (
         answer["code"] == "gone" and f"worker {tag} " in answer["message"] and "open a new session" in answer["message"]
     )
@@ -73,6 +75,24 @@ def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
     for new_tag, new_sid in fresh.items():
         worker_pid(proc, new_tag)
         reach(base, new_sid)
+
+
+def test_one_token_pair_serves_every_worker(tmp_path):
+    """With --token, every worker has the same control and watch tokens: a watch link works on any worker."""
+    base, proc = start_lab(tmp_path, 2, "--token", "teach")
+    try:
+        teacher = {"Authorization": "Bearer teach"}
+        assert httpx.post(f"{base}/api/sessions", json={}, timeout=30).status_code == 401
+        links = set()
+        for sid in _on_workers(base, 2, headers=teacher).values():
+            link = httpx.get(f"{base}/api/sessions/{sid}/watch-link", headers=teacher, timeout=30).json()
+            links.add(link["path"].split("token=")[1])
+            with WsClient(f"{base.replace('http', 'ws', 1)}{link['path'].replace('/s/', '/ws/')}") as ws:
+                assert ws.until(of_type("hello"))["role"] == "watch"
+        assert len(links) == 1  # one watch token for the whole lab
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
 
 
 def test_a_killed_command_takes_its_workers_and_haproxy_with_it(tmp_path):
