@@ -90,6 +90,7 @@ class Result:
     n_sets: int
     cpu_pct: float
     cpu_per_session: float
+    cpu_per_session_1x: float
     rss_idle: float
     rss: float
     resyncs: int
@@ -237,6 +238,8 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
         n_sets=len(all_lat),
         cpu_pct=100 * cpu / wall,
         cpu_per_session=100 * cpu / wall / mode.sessions,
+        # normalised by the simulated time the sessions reached: what one session at 1x costs, starved or not
+        cpu_per_session_1x=100 * cpu / wall / max(1e-9, sum(rts) / mode.clients),
         rss_idle=rss0,
         rss=rss1,
         resyncs=sum(st.resyncs for st in stats),
@@ -277,6 +280,7 @@ def summary(results: dict[str, Result]) -> None:
         ("set → first frame p95", lambda r: f"{r.set_p95:.1f} ms ({r.n_sets})", f"≤ {BAR_SET:.0f} ms"),
         ("server CPU", lambda r: f"{r.cpu_pct:.0f} % of a core", ""),
         ("server CPU per session", lambda r: f"{r.cpu_per_session:.1f} % of a core", ""),
+        ("  … per session at 1x (by sim time)", lambda r: f"{r.cpu_per_session_1x:.1f} % of a core", ""),
         ("server RSS idle → loaded", lambda r: f"{r.rss_idle:.0f} → {r.rss:.0f} MB", ""),
         ("viser msg/s, slowest viewer", lambda r: f"{r.viser_rate:.0f}", ""),
         ("resyncs, errors", lambda r: f"{r.resyncs}, {r.errors}", ""),

@@ -23,7 +23,7 @@ from .api.tune import TuneJobs
 from .config import Settings, get_settings
 from .scene import viser_proxy
 from .sessions.manager import SessionManager
-from .workers import Lab, haproxy_binary
+from .workers import MAX_NODE_WITH_WORKERS, Lab, haproxy_binary
 
 
 class App(FastAPI):
@@ -162,6 +162,8 @@ def main(argv: list[str] | None = None) -> None:
             parser.error(f"--workers {workers} needs HAProxy in front (apt-get install haproxy)")
         print("omr-dashboard: one process (HAProxy is not installed: apt-get install haproxy for a worker per core)")
     if binary is not None:
+        if settings.node and len(settings.node) > MAX_NODE_WITH_WORKERS:
+            parser.error(f"--node with --workers takes at most {MAX_NODE_WITH_WORKERS} characters (+ wK per worker)")
         print(start_banner(settings), flush=True)
         print(f"  {workers} session worker processes behind HAProxy (docs/deploy.md)", flush=True)
         Lab(settings, workers, binary).run()

@@ -37,6 +37,7 @@ MAX_GONE = 64  # retired tags kept in the HAProxy configuration (older ones answ
 MAX_RESTARTS = 8  # replacements within RESTART_WINDOW_S at most; beyond, the command gives up
 RESTART_WINDOW_S = 60.0
 PR_SET_PDEATHSIG = 1
+MAX_NODE_WITH_WORKERS = 8  # --node, so that {node}w{k} stays a tag (12 characters) up to worker 999
 
 
 def haproxy_binary() -> str | None:
@@ -107,7 +108,8 @@ class Lab:
             names.append(s.host)  # the name clients use reaches the worker in the Host header
         env = {**os.environ, "OMR_HOST": "127.0.0.1", "OMR_PORT": str(port), "OMR_NODE": tag}
         env |= {"OMR_DATA_DIR": str(Path(s.data_dir).resolve()), "OMR_ALLOWED_HOSTS": ",".join(names)}
-        env.pop("OMR_TOKEN", None), env.pop("OMR_WATCH_TOKEN", None)
+        for name in ("OMR_TOKEN", "OMR_WATCH_TOKEN"):
+            env.pop(name, None)
         if s.token:
             env |= {"OMR_TOKEN": s.token, "OMR_WATCH_TOKEN": s.watch_token or ""}
         return env
@@ -180,9 +182,11 @@ class Lab:
                 self.check()
                 time.sleep(POLL_S)
         except KeyboardInterrupt:
-            pass
+            self.stopping = True
         finally:
             self.stop()
+        if not self.stopping:  # the loop ended because HAProxy exited on its own: nothing serves the port
+            raise SystemExit(f"omr-dashboard: HAProxy exited ({self.proxy.returncode}); the workers were stopped")
 
     def _stop_soon(self) -> None:
         self.stopping = True

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import signal
+from pathlib import Path
 
 import httpx
 import pytest
@@ -106,6 +107,17 @@ def test_a_killed_command_takes_its_workers_and_haproxy_with_it(tmp_path):
     until("every child to exit", lambda: all_exited(family), timeout=30)
 
 
+def test_haproxy_exiting_stops_the_command_and_says_so(tmp_path):
+    """HAProxy gone (killed here): nothing serves the port, so the command stops its workers and exits non-zero."""
+    _, proc = start_lab(tmp_path)
+    family = children_of(proc.pid)
+    (master,) = [p for p in family if Path(f"/proc/{p}/comm").read_text().strip() == "haproxy"]
+    os.kill(master, signal.SIGKILL)
+    assert proc.wait(timeout=60) != 0
+    assert "HAProxy exited (-9); the workers were stopped" in (tmp_path / "lab.log").read_text()
+    until("every worker to exit", lambda: all_exited(family), timeout=30)
+
+
 class _Recorded:
     """Stands for :class:`server.workers.Lab`: records what it was started with."""
 
@@ -157,3 +169,12 @@ def test_without_haproxy_the_default_is_one_process_and_says_so(cli, monkeypatch
     with pytest.raises(SystemExit):
         m.main(["--workers", "2"])  # asked for explicitly: refused, saying what is missing
     assert "--workers 2 needs HAProxy" in capsys.readouterr().err
+
+
+def test_a_node_too_long_for_its_workers_tags_is_refused(cli, capsys):
+    m, _ = cli
+    with pytest.raises(SystemExit):
+        m.main(["--node", "abcdefghi"])  # 9 + "w0": its workers' tags would pass 12 characters
+    assert "at most 8 characters" in capsys.readouterr().err
+    m.main(["--node", "abcdefgh"])
+    assert _Recorded.seen[-1][0].node == "abcdefgh"
