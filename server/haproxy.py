@@ -23,6 +23,7 @@ from .api.boundary import WILDCARDS
 from .sessions.ids import TAG
 
 BACKEND = "omr"
+CHECK_TIMEOUT_S = 10  # a health check's answer may take this long (by default HAProxy waits only its 1 s interval)
 _HOST = re.compile(r"^(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.-]+):(\d{1,5})$")
 CREATES = (  # the paths whose POST makes a session: balanced over the servers
     "path /api/sessions /api/runs/import",
@@ -80,6 +81,7 @@ def config(servers: list[tuple[str, str]], bind: str, gone: dict[str, str] | Non
         "    timeout server 300s",
         "    timeout tunnel 1h  # websockets: frames flow both ways, a watcher may stay an hour",
         "    timeout client-fin 5s",
+        f"    timeout check {CHECK_TIMEOUT_S}s  # a loaded server answers its health check late, yet it is up",
         "frontend lab",
         f"    bind {bind}",
         # before a health check sees a server stop: HAProxy's own answers, in the server's error shape

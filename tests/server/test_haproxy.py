@@ -5,7 +5,9 @@ websocket and viewer websocket; the run library is shared; a stopped host's sess
 from __future__ import annotations
 
 import subprocess
+import threading
 import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import httpx
@@ -134,3 +136,49 @@ def test_a_stopped_hosts_sessions_answer_503_and_new_ones_open_elsewhere(lab):
         for _ in range(3):
             new = c.post("/api/sessions", json={}).raise_for_status().json()["id"]
             assert new.split(".")[0] in {"a", "bw0"}
+
+
+class _SlowHealth(BaseHTTPRequestHandler):
+    """A server whose ``/api/health`` answers after ``delay`` s (a loaded event loop), everything else at once."""
+
+    delay = 2.5  # past HAProxy's 1 s check interval, within haproxy.CHECK_TIMEOUT_S
+    checks: list[float] = []
+
+    def do_GET(self) -> None:  # noqa: N802 - http.server's name
+        if self.path == "/api/health":
+            self.checks.append(time.monotonic())
+            time.sleep(self.delay)  # the stand-in for a busy server, not a wait in the test
+        body = b'{"status": "ready"}'
+        self.send_response(200)
+        self.send_header("content-type", "application/json")
+        self.send_header("content-length", str(len(body)))
+        self.end_headers()
+        try:
+            self.wfile.write(body)
+        except BrokenPipeError:  # a check still waiting when HAProxy stopped
+            pass
+
+    def log_message(self, *_: object) -> None:
+        pass
+
+
+def test_a_server_answering_its_health_check_late_stays_up(tmp_path):
+    """A slow health answer is no stop: its sessions are still proxied, never answered 503."""
+    if HAPROXY is None:
+        pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
+    stub = ThreadingHTTPServer(("127.0.0.1", 0), _SlowHealth)
+    stub.daemon_threads = False  # server_close() joins the check in flight
+    threading.Thread(target=stub.serve_forever, daemon=True).start()
+    port = free_port()
+    cfg = tmp_path / "haproxy.cfg"
+    cfg.write_text(haproxy.config([("a", f"127.0.0.1:{stub.server_port}")], f"127.0.0.1:{port}"))
+    proc = subprocess.Popen([HAPROXY, "-W", "-db", "-q", "-f", str(cfg)])
+    try:
+        _until("three health checks", lambda: len(_SlowHealth.checks) >= 3, timeout=WAIT_S)  # two answered late
+        r = httpx.get(f"http://127.0.0.1:{port}/api/sessions/a.{'x' * 22}", timeout=10)
+        assert r.status_code == 200, r.text
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+        stub.shutdown()
+        stub.server_close()
