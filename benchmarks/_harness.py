@@ -127,6 +127,12 @@ class ServerProcess:
             self.proc.kill()
 
 
+def machine_busy_seconds() -> float:
+    """CPU seconds the machine's cores have been busy so far, whoever ran (/proc/stat: all but idle, iowait)."""
+    user, nice, system, idle, iowait, irq, softirq, steal = map(int, Path("/proc/stat").read_text().split()[1:9])
+    return (user + nice + system + irq + softirq + steal) / CLK
+
+
 def machine_stalls(seconds: float = 10.0, period: float = 1 / 30) -> tuple[float, float]:
     """Baseline of the machine itself: p99 and max gap [ms] of a bare loop sleeping one frame period.
 

@@ -29,7 +29,9 @@ Modes (``--mode``, both by default):
   reference (``--mode sweep`` runs both).
 
 Before each mode the machine's own floor is measured with no server running: a bare 30 Hz sleep loop, and the
-moments when every CPU stops at once with the frame gaps an ideal zero-work 30 Hz server would have seen.
+moments when every CPU stops at once with the frame gaps an ideal zero-work 30 Hz server would have seen. During
+the measurement, the machine's busy CPU (/proc/stat, every process) is counted beside the server's: on a machine
+shared with other work, what was not the server tells a starved server from a slow one.
 
 Bars (design.md §6), in both modes: real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
 
@@ -55,6 +57,7 @@ from _harness import (
     ServerProcess,
     SessionStats,
     ViserClients,
+    machine_busy_seconds,
     machine_freezes,
     machine_stalls,
     percentile,
@@ -91,6 +94,7 @@ class Result:
     cpu_pct: float
     cpu_per_session: float
     cpu_per_session_1x: float
+    busy_pct: float
     rss_idle: float
     rss: float
     resyncs: int
@@ -158,10 +162,11 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 await asyncio.to_thread(viewers.wait_connected)
             job = await start_sweep(http, config) if mode.sweep else None
             for sid in sids:
-                await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
+                (await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})).raise_for_status()
             await asyncio.sleep(warmup)
             dashboards.reset()  # measure from here
             parts0, wall0, epoch0 = server.cpu_by_part(tree), time.perf_counter(), time.time()
+            busy0 = machine_busy_seconds()
             lag: list[float] = []
             t_end = time.perf_counter() + seconds
             while time.perf_counter() < t_end:
@@ -170,6 +175,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
                 lag.append(time.perf_counter() - t0)
                 await asyncio.sleep(0.25)
             wall = time.perf_counter() - wall0
+            busy = machine_busy_seconds() - busy0
             parts = {k: v - parts0[k] for k, v in server.cpu_by_part(tree).items()}
             cpu = sum(parts.values())
             rss1 = server.rss_mb(tree)
@@ -238,8 +244,10 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
         n_sets=len(all_lat),
         cpu_pct=100 * cpu / wall,
         cpu_per_session=100 * cpu / wall / mode.sessions,
-        # normalised by the simulated time the sessions reached: what one session at 1x costs, starved or not
+        # by the simulated time the sessions reached; a starved session ticks (frames, scene) less often than at
+        # 1x, so this is a lower bound of what a session at 1x costs
         cpu_per_session_1x=100 * cpu / wall / max(1e-9, sum(rts) / mode.clients),
+        busy_pct=100 * busy / wall,
         rss_idle=rss0,
         rss=rss1,
         resyncs=sum(st.resyncs for st in stats),
@@ -280,7 +288,9 @@ def summary(results: dict[str, Result]) -> None:
         ("set → first frame p95", lambda r: f"{r.set_p95:.1f} ms ({r.n_sets})", f"≤ {BAR_SET:.0f} ms"),
         ("server CPU", lambda r: f"{r.cpu_pct:.0f} % of a core", ""),
         ("server CPU per session", lambda r: f"{r.cpu_per_session:.1f} % of a core", ""),
-        ("  … per session at 1x (by sim time)", lambda r: f"{r.cpu_per_session_1x:.1f} % of a core", ""),
+        ("  … per simulated second (≤ at 1x)", lambda r: f"{r.cpu_per_session_1x:.1f} % of a core", ""),
+        ("machine busy, every process", lambda r: f"{r.busy_pct:.0f} % of a core (of {100 * os.cpu_count()})", ""),
+        ("  … not the server", lambda r: f"{r.busy_pct - r.cpu_pct:.0f} % of a core", ""),
         ("server RSS idle → loaded", lambda r: f"{r.rss_idle:.0f} → {r.rss:.0f} MB", ""),
         ("viser msg/s, slowest viewer", lambda r: f"{r.viser_rate:.0f}", ""),
         ("resyncs, errors", lambda r: f"{r.resyncs}, {r.errors}", ""),
