@@ -6,8 +6,10 @@ For every tick it records the worker thread's CPU time (``time.thread_time``) an
 run the ticks per second, the CPU and wall time per tick, and the process's CPU share, then the medians over
 the runs. The server's threads share one GIL: CPU time per tick counts the GIL hand-offs as well as the work,
 so it is the figure to compare between versions (``benchmarks/load_server.py`` measures what clients see).
+``--history S`` seeks every session to S s of simulated time first, as a session some minutes into a lab is
+(its recorded samples, which the live metrics read, up to the sample cap).
 
-    python benchmarks/tick_cost.py [--sessions 10] [--seconds 10] [--repeats 3]
+    python benchmarks/tick_cost.py [--sessions 10] [--seconds 10] [--repeats 3] [--history 0]
 """
 
 from __future__ import annotations
@@ -48,12 +50,15 @@ class TickClock:
         session._tick = timed  # the worker looks the method up on the instance at every tick
 
 
-def run(n: int, seconds: float) -> dict[str, float]:
-    """One run of ``n`` sessions for ``seconds`` after a 4 s warm-up."""
+def run(n: int, seconds: float, history: float = 0.0) -> dict[str, float]:
+    """One run of ``n`` sessions for ``seconds`` after a 4 s warm-up, from ``history`` s of simulated time."""
     loop = asyncio.new_event_loop()
     threading.Thread(target=loop.run_forever, daemon=True).start()
     clock = TickClock()
-    sessions = [Session(get_preset("fig8_figure_eight"), Settings(scene=False), loop) for _ in range(n)]
+    config = get_preset("fig8_figure_eight")
+    scenario = config.scenario.model_copy(update={"horizon": max(config.scenario.horizon, history + seconds + 30)})
+    config = config.model_copy(update={"scenario": scenario})
+    sessions = [Session(config, Settings(scene=False), loop) for _ in range(n)]
     for s in sessions:
         clock.wrap(s)
         loop.call_soon_threadsafe(s.hub.add, Client(None, "edit", 10**9), "{}")
@@ -69,6 +74,8 @@ def run(n: int, seconds: float) -> dict[str, float]:
 
     drainer = asyncio.run_coroutine_threadsafe(drain(), loop)
     for s in sessions:
+        if history:
+            s.submit("transport", command="seek", t=history).result(300)
         s.submit("transport", command="play").result(30)
     time.sleep(4.0)
     clock.recording.set()
@@ -97,14 +104,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sessions", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--history", type=float, default=0.0, help="simulated seconds before the ticks measured")
     args = parser.parse_args(argv)
     rows: list[dict[str, Any]] = []
     for i in range(args.repeats):
-        rows.append(run(args.sessions, args.seconds))
+        rows.append(run(args.sessions, args.seconds, args.history))
         print(f"run {i + 1}: " + "  ".join(f"{k} {v:.2f}" for k, v in rows[-1].items()), flush=True)
     med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
     figures = "  ".join(f"{k} {v:.2f}" for k, v in med.items())
-    print(f"{args.sessions} sessions, median of {args.repeats} runs: {figures}")
+    print(f"{args.sessions} sessions from {args.history:g} s, median of {args.repeats} runs: {figures}")
 
 
 if __name__ == "__main__":

@@ -234,8 +234,7 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
     duration = t_end - times[a]
     if duration <= 0:
         return _empty(times[a], t_end)
-    inner = cols[a + 1 : b + 1, K.N_SIG :]
-    maxima = inner.max(axis=0) if len(inner) else np.zeros(K.N_ACC)
+    maxima = _maxima(cols[a + 1 : b + 1, K.N_SIG :])
     if at_now:
         maxima = np.maximum(maxima, acc)
     last = cols[min(b, len(times) - 1)]
@@ -244,6 +243,19 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
     return _summary(
         _Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, times[rows], cols[rows])
     )
+
+
+def _maxima(acc_rows: np.ndarray) -> np.ndarray:
+    """The largest value of each accumulator that is a maximum (``A_MAX_E`` on) over rows; 0 for the others.
+
+    Column by column: over a strided view of many rows, a 1-D max per column is several times faster than
+    ``max(axis=0)``, and the live stream pays this five times a second per lane over up to ``sample_cap`` rows.
+    """
+    maxima = np.zeros(K.N_ACC)
+    if len(acc_rows):
+        for c in range(K.A_MAX_E, K.N_ACC):
+            maxima[c] = acc_rows[:, c].max()
+    return maxima
 
 
 @dataclass
