@@ -54,6 +54,24 @@ def test_sessions_are_placed_on_both_workers_and_reached_there(lab):
         reach(base, sid)
 
 
+def test_the_library_lessons_and_a_sessions_tune_job_work_through_the_lab(lab):
+    """As the page calls them (a call about a session names it in ?session=): on either worker, unchanged."""
+    base, _ = lab
+    sweep = {"kind": "sweep", "lane": 1, "axes": [{"name": "lane.k1", "low": 2.0, "high": 6.0, "steps": 2}]}
+    with httpx.Client(base_url=base, timeout=30) as c:
+        assert c.get("/api/lessons").json()["lessons"]
+        for sid in _on_workers(base, 2).values():
+            asking = {"session": sid}
+            saved = c.post("/api/runs", params=asking, json={"session": sid, "name": f"from {sid[:3]}"})
+            assert saved.status_code == 201, saved.text
+            assert saved.json()["id"] in {r["id"] for r in c.get("/api/runs").json()}  # one library for all
+            job = c.post("/api/tune/jobs", params=asking, json={"spec": sweep, "session": sid})
+            assert job.status_code == 201, job.text
+            path = f"/api/tune/jobs/{job.json()['id']}"
+            assert c.get(path, params=asking).json()["session"] == sid  # on the worker of its session
+            assert c.post(f"{path}/cancel", params=asking).status_code == 200
+
+
 def test_a_killed_workers_sessions_answer_gone_and_a_replacement_serves(lab):
     base, proc = lab
     tag, sid = next(iter(_on_workers(base, 1).items()))
