@@ -49,7 +49,8 @@ class ServerProcess:
         self.base = f"http://127.0.0.1:{self.port}"
         self.ws_base = f"ws://127.0.0.1:{self.port}"
         self.data = tempfile.mkdtemp(prefix="omr-bench-")
-        full_env = {**os.environ, "PYTHONPATH": str(root), **env}
+        # one process unless the caller asks for workers (OMR_WORKERS): the figures of every mode stay comparable
+        full_env = {**os.environ, "PYTHONPATH": str(root), "OMR_WORKERS": "1", **env}
         self.proc = subprocess.Popen(
             [
                 sys.executable,
@@ -76,15 +77,47 @@ class ServerProcess:
             time.sleep(0.1)
         raise RuntimeError("server did not become ready")
 
-    def cpu_seconds(self) -> float:
-        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
+    def pids(self, tree: bool = False) -> list[int]:
+        """The server's process, and with ``tree`` every live descendant (``--workers``: workers, HAProxy)."""
+        if not tree:
+            return [self.proc.pid]
+        parent: dict[int, int] = {}
+        for entry in Path("/proc").iterdir():
+            if entry.name.isdigit():
+                try:
+                    parent[int(entry.name)] = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+                except (OSError, ValueError):
+                    continue
+        found = [self.proc.pid]
+        for pid in found:
+            found += [c for c, p in parent.items() if p == pid]
+        return found
 
-    def rss_mb(self) -> float:
-        for line in Path(f"/proc/{self.proc.pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-        return float("nan")
+    def cpu_seconds(self, tree: bool = False) -> float:
+        return sum(self.cpu_by_part(tree).values())
+
+    def cpu_by_part(self, tree: bool = True) -> dict[str, float]:
+        """CPU seconds so far of the command, its HAProxy (the front of ``--workers``) and its other children."""
+        parts = {"command": 0.0, "HAProxy": 0.0, "workers": 0.0}
+        for pid in self.pids(tree):
+            try:
+                head, rest = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)
+            except OSError:
+                continue
+            fields = rest.split()
+            part = "command" if pid == self.proc.pid else "HAProxy" if "haproxy" in head else "workers"
+            parts[part] += (int(fields[11]) + int(fields[12])) / CLK  # utime + stime
+        return parts
+
+    def rss_mb(self, tree: bool = False) -> float:
+        total = 0.0
+        for pid in self.pids(tree):
+            try:
+                lines = Path(f"/proc/{pid}/status").read_text().splitlines()
+            except OSError:
+                continue
+            total += sum(int(line.split()[1]) / 1024 for line in lines if line.startswith("VmRSS:"))
+        return total
 
     def stop(self) -> None:
         self.proc.send_signal(2)  # Ctrl-C: clean shutdown
@@ -92,6 +125,12 @@ class ServerProcess:
             self.proc.wait(timeout=20)
         except subprocess.TimeoutExpired:
             self.proc.kill()
+
+
+def machine_busy_seconds() -> float:
+    """CPU seconds the machine's cores have been busy so far, whoever ran (/proc/stat: all but idle, iowait)."""
+    user, nice, system, idle, iowait, irq, softirq, steal = map(int, Path("/proc/stat").read_text().split()[1:9])
+    return (user + nice + system + irq + softirq + steal) / CLK
 
 
 def machine_stalls(seconds: float = 10.0, period: float = 1 / 30) -> tuple[float, float]:
