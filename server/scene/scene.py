@@ -238,7 +238,15 @@ class SessionScene:
         with _quiet():
             self.server = viser.ViserServer(host="127.0.0.1", port=0, label="omr-tuner", verbose=False)
         self.port: int = self.server.get_port()
-        self.server.gui.configure_theme(show_share_button=False, dark_mode=False)
+        # No viser logo: its "About Viser" link sat in the canvas's lower left corner, over the robots of a plan
+        # close-up (the page's ?hideViserLogo no longer hides it in viser 1.1).
+        self.server.gui.configure_theme(show_share_button=False, dark_mode=False, show_logo=False)
+        # What a browser draws per frame stays small (issue 23): viser's default key light casts shadows through
+        # three cascaded 1024² depth maps, redrawn every frame (about 50 times the scene card's pixels), and its
+        # environment map is prefiltered (PMREM) while the viewer starts; in software WebGL the page's main thread
+        # waits on both. The default lights stay (the robots are lit), without shadows or environment map.
+        self.server.scene.configure_default_lights(cast_shadow=False)
+        self.server.scene.configure_environment_map(hdri=None)
         self._lock = threading.Lock()
         self.error_gain = 100.0
         self._robot = robot or {"R": 0.05, "lx": 0.20, "ly": 0.15}

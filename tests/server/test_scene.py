@@ -248,3 +248,18 @@ def test_lane_nodes_are_typed_viser_handles(scene):
             assert nodes.root is get(p) and nodes.trail is get(f"{p}/trail") and nodes.curve is get(f"{p}/plan/curve")
             assert nodes.body.robot is get(f"{p}/robot") and nodes.body.chassis is get(f"{p}/robot/chassis")
             assert nodes.body.tyres == [get(f"{p}/robot/wheel{i}/tyre") for i in range(1, 5)]
+
+
+def test_scene_renders_without_shadow_maps_environment_map_or_logo(scene):
+    """What a browser draws per frame stays small (issue 23): the default lights cast no shadows (viser's three
+    cascaded 1024² shadow maps were 50 times the scene card's pixels) and no environment map is prefiltered;
+    and no viser logo sits in the canvas's corner (over the robots of a plan close-up)."""
+    with connect(f"ws://127.0.0.1:{scene.port}", subprotocols=[PROTOCOL], max_size=None) as ws:
+        ws.send(camera_message())
+        msgs = collect(ws, 0.5)
+    lights = [m for m in msgs if m["type"] == "EnableLightsMessage"]
+    env = [m for m in msgs if m["type"] == "EnvironmentMapMessage"]
+    theme = [m for m in msgs if m["type"] == "ThemeConfigurationMessage"]
+    assert lights and lights[-1]["enabled"] and not lights[-1]["cast_shadow"]
+    assert env and env[-1]["hdri_data"] is None
+    assert theme and not theme[-1]["show_logo"] and not theme[-1]["show_share_button"]

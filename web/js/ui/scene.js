@@ -286,7 +286,7 @@ export function createSceneView(io = null) {
     };
     // viser's ?darkMode: its canvas and panels dark like the page (it stayed white in the dark theme)
     const dark = window.matchMedia?.("(prefers-color-scheme: dark)").matches ? "&darkMode" : "";
-    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}&hideViserLogo${dark}`;
+    f.src = `/viewer/${sid}/?websocket=${encodeURIComponent(ws)}${dark}`;
   }
   window.matchMedia?.("(prefers-color-scheme: dark)").addEventListener("change", () => {
     const sid = f.dataset.sid;
