@@ -29,16 +29,20 @@ SCREEN = """() => { const f = document.getElementById('scene'); const m = f.cont
     return [box.left + (q.x + 1) / 2 * box.width, box.top + (1 - q.y) / 2 * box.height]; };
   return [px(c), px(along), px(ground), [box.left + box.width / 2, box.top + box.height / 2]]; }"""
 RECENT = "(n) => document.querySelectorAll('#disturb-recent li').length >= n"
+# resolves after the viewer's n-th animation frame from now (its requestAnimationFrame, capped by the page)
+FRAMES = """(n) => new Promise((done) => { const w = document.getElementById('scene').contentWindow; let k = 0;
+  const tick = () => (++k >= n ? done() : w.requestAnimationFrame(tick)); w.requestAnimationFrame(tick); })"""
 
 
 def settled(pg, timeout: float = 30.0) -> list[list[float]]:
     """SCREEN's chassis and +x points once the server has aimed the follow camera (lane 0's ground point at
     the view's centre: until then the page shows its own first view, which the server's aim then replaces) and
-    the camera has stopped moving (two reads 0.2 s apart within half a pixel)."""
+    the camera has stopped moving (two reads two of the viewer's frames apart within half a pixel: the camera
+    moves only when the viewer draws, a few times a second while it yields to a busy page)."""
     deadline = time.monotonic() + timeout
     last = pg.evaluate(SCREEN)
     while True:
-        pg.wait_for_timeout(200)
+        pg.evaluate(FRAMES, 2)
         now = pg.evaluate(SCREEN)
         (gx, gy), (cx, cy) = now[2], now[3]
         moved = max(abs(a - b) for p, q in zip(now, last, strict=True) for a, b in zip(p, q, strict=True))
