@@ -204,6 +204,7 @@ async function onHello() {
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
+  transport.hold(null); // the session's state is here: the transport follows it
   scene.showSoon(life.sid, charts.afterFirstDraw);
   if (S.session.replay) life.replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
@@ -303,7 +304,8 @@ function denied(e) {
   document.body.classList.add("watch-only");
   Object.assign($("conn"), { textContent: "refused" }).dataset.level = "bad";
   Object.assign($("status"), { textContent: "no session" }).dataset.level = "idle";
-  for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek", "preset"]) $(id).disabled = true;
+  transport.hold(e.message);
+  $("preset").disabled = true;
   Object.assign($("scene-msg"), { textContent: e.message, hidden: false });
   notify("error", e.message, { key: "conn", timeout: 0 });
 }
@@ -320,6 +322,7 @@ const newSession = (preset) => openSession(preset && preset !== "custom" ? { pre
 /** The page has no session: say why at the top of the page, with what to do (retry: "Try again"). */
 function noSession(text, retry = null) {
   Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
+  transport.hold("No session: the message at the top of the page says why and what to do");
   $("scene-msg").textContent = "no session";
   pageMessage(text, retry);
 }
@@ -390,7 +393,7 @@ async function openShared(text) {
 }
 
 async function boot() {
-  const health = await waitReady(api);
+  const health = await waitReady(api, transport.hold);
   performance.mark("omr-health");
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);

@@ -108,12 +108,10 @@ export function pageMessage(text, retry = null) {
 }
 
 /** Poll /api/health until the kernels are compiled (``kernels_warm``): the status pill and one toast say what
- * the server compiles and how far it is (compileWait); the transport stays disabled, with that reason, until then. */
-export async function waitReady(api) {
+ * the server compiles and how far it is (compileWait); the transport is held disabled, with that reason (`hold`,
+ * the transport's), until then, and stays held until the session's state arrives. */
+export async function waitReady(api, hold) {
   const pill = document.getElementById("status");
-  const buttons = ["btn-play", "btn-step", "btn-reset", "btn-end"].map((id) => document.getElementById(id));
-  const titles = buttons.map((b) => b.title);
-  const hold = (why) => buttons.forEach((b) => Object.assign(b, { disabled: true, title: why }));
   hold("Waiting for the server to start");
   const t0 = performance.now();
   for (let k = 0; ; k++) {
@@ -121,7 +119,7 @@ export async function waitReady(api) {
       const h = await api.health();
       if (h.status === "ready") {
         clearKey("starting");
-        buttons.forEach((b, i) => { b.title = titles[i]; }); // enabled again when the session's state arrives
+        hold("Opening the session…");
         if (h.warmup?.stage === "checks") notify("info", `The server is ${h.warmup.what}.`, { key: "warmup" });
         return h;
       }

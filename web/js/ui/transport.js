@@ -2,6 +2,7 @@
 // shortcuts (space: play/pause, r: reset, →: step), and the scene's error magnification.
 
 import { fmtTime, fmtNum } from "../format.js";
+import { WATCH_REASON } from "./role.js";
 
 const $ = (id) => document.getElementById(id);
 
@@ -37,6 +38,16 @@ export function createTransport(io) {
   const gainOut = $("error-gain-out");
   let seeking = false;
   let gainTimer = null;
+  const controls = [play, $("btn-step"), $("btn-reset"), $("btn-end"), speed, seek];
+  const titles = controls.map((c) => c.title);
+  let held = null; // why the page has no run to drive (null: a session's state has arrived)
+
+  /** Hold every transport control disabled, with `why` on hover (waiting for the server, no session); null: let
+   *  go, the next update() sets them from the session's state. */
+  function hold(why) {
+    held = why;
+    controls.forEach((c, i) => Object.assign(c, { disabled: why !== null || c.disabled, title: why ?? titles[i] }));
+  }
 
   const running = () => ["running"].includes(io.state().status);
   const toggle = () => io.send(running() ? "pause" : "play");
@@ -105,7 +116,6 @@ export function createTransport(io) {
       play.querySelector(".icon-pause").toggleAttribute("hidden", !isRun);
     }
     play.setAttribute("aria-label", isRun ? "Pause" : "Play");
-    play.title = isRun ? "Pause (space)" : "Play (space)";
     if (!seeking) {
       seek.value = H ? Math.round((1000 * s.t) / H) : 0;
       const rtf = isRun && Number.isFinite(s.rtf) ? ` · ${fmtNum(s.rtf, 2)}×` : "";
@@ -115,18 +125,21 @@ export function createTransport(io) {
       const opt = [...speed.options].find((o) => +o.value === +s.speed);
       if (opt) speed.value = opt.value;
     }
+    if (held !== null) return; // the status pill and the controls' titles say why (hold)
+    play.title = isRun ? "Pause (space)" : "Play (space)";
     const nDiv = s.lanes.filter((l) => l.status === "diverged").length;
     const diverged = nDiv > 0;
     status.textContent = s.status + (diverged ? ` · ${nDiv} diverged` : "");
     status.title = s.lanes.filter((l) => l.reason).map((l) => `${l.name}: ${l.reason}`).join("\n");
     status.dataset.level = diverged ? "bad" : isRun ? "ok" : s.status === "finished" ? "warn" : "idle";
     const ctl = io.canControl();
-    for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek"]) $(id).disabled = !ctl;
+    for (const c of controls) c.disabled = !ctl;
     const done = s.status === "finished";
     $("btn-step").disabled = !ctl || isRun || done;
     play.disabled = !ctl || done;
     $("btn-end").disabled = !ctl || done;
     if (done) play.title = "The run is finished: reset (r) or seek back to play again";
+    if (!ctl) controls.forEach((c, i) => { c.title = `${WATCH_REASON}\n${i === 0 ? play.title : titles[i]}`; });
   }
 
   function setGain(g) {
@@ -135,5 +148,5 @@ export function createTransport(io) {
     gainOut.textContent = String(Math.round(g));
   }
 
-  return { update, setGain };
+  return { update, setGain, hold };
 }

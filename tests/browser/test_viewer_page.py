@@ -1,0 +1,60 @@
+"""The page's last small defects of issue 23, in Debian's Chromium: Play on a page without a session, the 3D
+scene's corner in a plan close-up, and the layout at 1366×768 with four long lane names."""
+
+from __future__ import annotations
+
+import pytest
+
+from .conftest import wait_dashboard
+from .test_dashboard import call
+from .test_scene_views import READY
+
+pytestmark = pytest.mark.browser
+
+TRANSPORT = ("#btn-play", "#btn-step", "#btn-reset", "#btn-end", "#speed", "#seek")
+FULL = {"code": "limit", "field": "sessions", "message": "at most 16 sessions at once", "allowed": {"max": 16}}
+
+
+def test_play_is_disabled_with_the_reason_on_a_page_without_a_session(page, live_server):
+    """The server is full: the page says so at the top, and Play (and the rest of the transport) is disabled with
+    the reason on hover and looks it (not the enabled Play's blue); once a session opens, Play is back."""
+    full = {"on": True}
+
+    def create(route):
+        if full["on"] and route.request.method == "POST":
+            return route.fulfill(status=409, json=FULL)
+        return route.continue_()
+
+    page.route("**/api/sessions", create)
+    page.goto(live_server + "/")
+    page.wait_for_selector("#page-msg:not([hidden])")
+    assert page.inner_text("#status") == "no session"
+    for sel in TRANSPORT:
+        assert page.is_disabled(sel), sel
+        assert page.get_attribute(sel, "title").startswith("No session"), sel
+    background = "(sel) => getComputedStyle(document.querySelector(sel)).backgroundColor"
+    assert page.evaluate(background, "#btn-play") == page.evaluate(background, "#btn-step")  # grey like the rest
+    full["on"] = False
+    page.click("#page-msg-retry")
+    wait_dashboard(page)
+    page.wait_for_function("() => !document.getElementById('btn-play').disabled")
+    assert page.get_attribute("#btn-play", "title").startswith("Play")
+    assert page.get_attribute("#btn-step", "title").startswith("Step one sample")
+    assert [e for e in page.omr_log.console_errors if "409" not in e] == []
+
+
+def test_the_plan_close_up_shows_no_logo_over_the_robots(page, live_server):
+    """Viser's logo link ("About Viser", 2.5 em in the canvas's lower left corner, where a plan close-up puts
+    a robot) is not shown in the 3D scene."""
+    sid = call(live_server, "POST", "/api/sessions", {"preset": "fig15_line_preview"})["id"]
+    try:
+        page.goto(f"{live_server}/s/{sid}")
+        wait_dashboard(page)
+        page.wait_for_function(READY)
+        page.select_option("#scene-view", "plan")
+        scene = page.frame_locator("#scene")
+        scene.locator("canvas").first.wait_for()
+        assert scene.locator("a[title='About Viser']").count() == 0
+        assert page.omr_log.console_errors == []
+    finally:
+        call(live_server, "DELETE", f"/api/sessions/{sid}")
