@@ -13,9 +13,11 @@ Prints:
 With ``--lag``, instead: the lag of the displayed time (the page's ``body[data-t]`` against the server's ``t``,
 read right after each other every 0.25 s) while 2 lanes play at 4x on a busy machine (``--hogs`` CPU-bound
 processes beside it, each ended after the run), with the 3D viewer and with its iframe blocked; bar: median and
-95th percentile <= 0.5 s with the viewer. The page's and the viewer's frame rates go beside it.
+95th percentile <= 0.5 s with the viewer. The page's and the viewer's frame rates go beside it. The run plays as
+soon as the viewer has its nodes (a page opened on a playing run: the viewer's first frames, its shader compiles,
+fall in the run), or ``--warm`` seconds later (a page opened before the teacher plays).
 
-Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15] [--lag [--hogs 2]]``.
+Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15] [--lag [--hogs 2] [--warm 8]]``.
 Without ``--url`` a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
 """
 
@@ -76,9 +78,9 @@ PAGE_FPS = """() => new Promise((done) => { const t0 = performance.now(); let n 
     else done((n * 1000) / (performance.now() - t0)); }; requestAnimationFrame(tick); })"""
 
 
-def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool) -> dict:
-    """Play ``preset`` (its horizon long enough to play through) at 4x in a fresh page and sample server t −
-    displayed t for ``seconds`` (after 4 s)."""
+def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool, warm: float = 0.0) -> dict:
+    """Play ``preset`` (its horizon long enough to play through) at 4x in a fresh page, ``warm`` seconds after
+    its viewer has its nodes, and sample server t − displayed t for ``seconds`` (after 4 s)."""
     config = request(f"{base}/api/presets/{preset}")["config"]
     config["scenario"]["horizon"] = 4 * (seconds + 15)
     sid = request(f"{base}/api/sessions", {"config": config})["id"]
@@ -95,6 +97,7 @@ def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool) -
             " return f && f.__viserMutable && Object.keys(f.__viserMutable.nodeRefFromName || {}).length > 3; }",
             timeout=60_000,
         )
+    page.wait_for_timeout(warm * 1000)  # the viewer's first frames (shader compiles) before the run plays
     request(f"{base}/api/sessions/{sid}/transport", {"command": "speed", "speed": 4.0})
     request(f"{base}/api/sessions/{sid}/transport", {"command": "play"})
     page.wait_for_timeout(4000)  # the viewer adapts its render scale, the charts fill
@@ -125,13 +128,16 @@ def lag_main(base: str, args) -> None:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
             for viewer in (True, False, True, False):
-                runs[viewer].append(display_lag(browser, base, args.preset, args.seconds, viewer))
+                runs[viewer].append(display_lag(browser, base, args.preset, args.seconds, viewer, args.warm))
             browser.close()
     finally:
         for h in hogs:
             h.kill()
             h.wait()
-    print(f"displayed-time lag at 4x (headless Chromium, software WebGL, 1366x768, {args.hogs} CPU hogs beside it)")
+    print(
+        f"displayed-time lag at 4x (headless Chromium, software WebGL, 1366x768, {args.hogs} CPU hogs beside it;"
+        f" play {args.warm:g} s after the viewer has its nodes)"
+    )
     for viewer, label in ((True, "with the 3D viewer"), (False, "viewer blocked    ")):
         for r in runs[viewer]:
             lags = r["lags"]
@@ -151,6 +157,7 @@ def main() -> None:
     ap.add_argument("--scene-rate", type=float, default=None, help="OMR_SCENE_RATE of the started server [Hz]")
     ap.add_argument("--lag", action="store_true", help="measure the displayed-time lag at 4x instead")
     ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside --lag")
+    ap.add_argument("--warm", type=float, default=0.0, help="--lag: seconds the viewer draws before the run plays")
     args = ap.parse_args()
     server = None
     base = args.url

@@ -10,37 +10,74 @@ const LOW_FPS = 18;
 const HIGH_FPS = 40;
 // The viewer yields to the page it shares a main thread with: it draws at most VIEW_FPS frames a second, and at
 // most YIELD_FPS from when the page's own frames come slower than BEHIND_MS apart until they are twice as fast
-// again (the charts and the time readout fell 10-25 s behind the server at 4× on a busy machine, issue 23).
+// again; while the page processes the server's frames more than LATE_S after they were sent (it trails the run),
+// the viewer holds, drawing one frame every HOLD_MS so the view still moves, until the page has caught up (the
+// charts and the time readout fell 10-25 s behind the server at 4× on a busy machine, issue 23).
 export const VIEW_FPS = 20;
-export const YIELD_FPS = 4;
+export const YIELD_FPS = 2;
 export const BEHIND_MS = 50;
+export const LATE_S = 0.2;
+export const HOLD_MS = 2000;
 
 /** Whether the viewer yields, for the page's recent frame interval [ms] and whether it yielded so far (pure). */
 export function yields(pageFrameMs, yielding) {
   return pageFrameMs > BEHIND_MS || (yielding && pageFrameMs > BEHIND_MS / 2);
 }
 
+/** The viewer's least gap between frames [ms]: held while the page trails the run by more than LATE_S [s]
+ *  (`late`), else as {@link yields} says (pure). */
+export function frameGap(late, yielding) {
+  if (late > LATE_S) return HOLD_MS;
+  return 1000 / (yielding ? YIELD_FPS : VIEW_FPS);
+}
+
+/**
+ * How late the page handles the server's frames [s]: the age of the latest frame handled (now − its `wall`)
+ * beyond the least age seen, which is the clocks' offset plus the network's delay. While the run is not
+ * playing nothing is late. Pure but for the clock passed in.
+ */
+export function createLateness() {
+  let least = Infinity;
+  let wall = null;
+  return {
+    /** A frame stamped `w` (server seconds) was handled at `now` (page seconds). */
+    seen(w, now) {
+      if (!Number.isFinite(w)) return;
+      wall = w;
+      least = Math.min(least, now - w);
+    },
+    /** How late the page is at `now` while the run plays (0 when it does not). */
+    late(now, playing) {
+      return playing && wall !== null ? Math.max(0, now - wall - least) : 0;
+    },
+  };
+}
+
 /**
  * Cap the frame rate of window `w` (the same-origin viewer): its requestAnimationFrame callbacks run no sooner
- * than gap() ms after the last frame it drew (three.js and react-three-fiber look the function up on each
- * frame, so replacing it after load takes effect). Returns the window's own requestAnimationFrame.
+ * than gap() ms after the last frame it drew, gap() asked again at least every 250 ms while one waits (so a hold
+ * ends as soon as the page has caught up). three.js and react-three-fiber look the function up on each frame,
+ * so replacing it after load takes effect. Returns the window's own requestAnimationFrame.
  */
 function capFrames(w, gap) {
   const raf = w.requestAnimationFrame.bind(w);
   const caf = w.cancelAnimationFrame.bind(w);
   const pending = new Map(); // id → [raf id] or [null, timer]
-  let next = 0;
+  let last = -Infinity;
   let seq = 0;
   w.requestAnimationFrame = (cb) => {
     const id = ++seq;
     const frame = () => pending.set(id, [raf((ts) => {
       pending.delete(id);
-      next = Math.max(next, ts + gap() - 2); // 2 ms: a frame due at the next vsync is not pushed one further
+      last = Math.max(last, ts);
       cb(ts);
     })]);
-    const wait = next - w.performance.now();
-    if (wait > 1) pending.set(id, [null, w.setTimeout(frame, wait)]);
-    else frame();
+    const due = () => {
+      const wait = last + gap() - 2 - w.performance.now(); // 2 ms: a frame due at the next vsync is not pushed one further
+      if (wait > 1) pending.set(id, [null, w.setTimeout(due, Math.min(wait, 250))]);
+      else frame();
+    };
+    due();
     return id;
   };
   w.cancelAnimationFrame = (id) => {
@@ -201,6 +238,8 @@ export function createSceneView(io = null) {
   let timer = null;
   const frames = pageFrames(() => !!viewer());
   let rawFrame = null; // the viewer's own requestAnimationFrame: the render scale follows what it can draw
+  const lateness = createLateness();
+  const now = () => (performance.timeOrigin + performance.now()) / 1000;
 
   function apply(s) {
     scale = s;
@@ -280,7 +319,7 @@ export function createSceneView(io = null) {
       $("scene-msg").hidden = true;
       quiet();
       let yielding = false;
-      rawFrame = capFrames(w, () => 1000 / ((yielding = yields(frames.ms, yielding)) ? YIELD_FPS : VIEW_FPS));
+      rawFrame = capFrames(w, () => frameGap(lateness.late(now(), !!io?.playing()), (yielding = yields(frames.ms, yielding))));
       frames.start();
       monitor();
     };
@@ -334,5 +373,9 @@ export function createSceneView(io = null) {
   if (controls) wrap.before(controls.bar);
 
   apply(1);
-  return { show, showSoon, detach, setView: (v) => controls?.setView(v), get scale() { return scale; } };
+  return {
+    show, showSoon, detach, setView: (v) => controls?.setView(v), get scale() { return scale; },
+    /** The page handled a frame of the run stamped `wall` (the server's clock, docs/protocol.md §5.2). */
+    seen: (wall) => lateness.seen(wall, now()),
+  };
 }
