@@ -43,9 +43,17 @@ def test_play_is_disabled_with_the_reason_on_a_page_without_a_session(page, live
     assert [e for e in page.omr_log.console_errors if "409" not in e] == []
 
 
+# whether any object of viser's world axes (an axis triad at the origin, near a plan close-up's robots) is drawn
+WORLD_AXES = """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  const axes = m.nodeRefFromName['/WorldAxes']; if (!axes) return false;
+  let top = axes; while (top.parent) top = top.parent; let drawn = false;
+  top.traverseVisible((o) => { let q = o; while (q && q !== axes) q = q.parent; if (q === axes && (o.isMesh || o.isLine)) drawn = true; });
+  return drawn; }"""
+
+
 def test_the_plan_close_up_shows_no_logo_over_the_robots(page, live_server):
     """Viser's logo link ("About Viser", 2.5 em in the canvas's lower left corner, where a plan close-up puts
-    a robot) is not shown in the 3D scene."""
+    a robot) is not shown in the 3D scene, and no axis triad is drawn (viser's world axes stay hidden)."""
     sid = call(live_server, "POST", "/api/sessions", {"preset": "fig15_line_preview"})["id"]
     try:
         page.goto(f"{live_server}/s/{sid}")
@@ -55,6 +63,26 @@ def test_the_plan_close_up_shows_no_logo_over_the_robots(page, live_server):
         scene = page.frame_locator("#scene")
         scene.locator("canvas").first.wait_for()
         assert scene.locator("a[title='About Viser']").count() == 0
+        assert page.evaluate(WORLD_AXES) is False
         assert page.omr_log.console_errors == []
     finally:
         call(live_server, "DELETE", f"/api/sessions/{sid}")
+
+
+def test_the_pages_own_code_logs_no_warning(page, live_server):
+    """The page's own scripts log no console warning: with viser's viewer replaced by an empty page, a page that
+    plays and switches the camera view logs none. (With the real viewer, viser's bundle logs three.js's
+    "THREE.Clock: This module has been deprecated", from react-three-fiber's store inside viser's client build:
+    not the page's to change, and not filtered.)"""
+    warnings: list[str] = []
+    page.on("console", lambda m: m.type == "warning" and warnings.append(m.text))
+    page.route("**/viewer/**", lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html><title>stub</title>"))
+    page.goto(f"{live_server}/?preset=fig15_line_preview")
+    wait_dashboard(page)
+    page.wait_for_function("() => document.getElementById('scene').contentDocument?.title === 'stub'")
+    page.click("#btn-play")
+    page.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5", timeout=60_000)
+    page.click("#btn-play")
+    page.select_option("#scene-view", "plan")
+    assert warnings == []
+    assert page.omr_log.console_errors == []
