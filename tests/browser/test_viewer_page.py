@@ -86,3 +86,27 @@ def test_the_pages_own_code_logs_no_warning(page, live_server):
     page.select_option("#scene-view", "plan")
     assert warnings == []
     assert page.omr_log.console_errors == []
+
+
+# the metrics table's rows whose lower edge is below its scrolling container's (hidden, wholly or in part)
+BELOW = """() => { const el = document.getElementById('metrics'); const b = el.getBoundingClientRect().bottom;
+  return [...el.querySelectorAll('tbody tr')].filter((r) => r.getBoundingClientRect().bottom > b + 1).length; }"""
+
+
+def test_the_metrics_card_says_how_many_rows_are_below_the_fold(page, live_server):
+    """At 1366×768 the metrics card holds fewer rows than Fig. 8's table has: a line under the table says how
+    many are below, its button scrolls to them, and presenter mode shows the whole table (no line then)."""
+    page.route("**/viewer/**", lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html>"))
+    page.goto(f"{live_server}/?preset=fig8_figure_eight")
+    wait_dashboard(page)
+    page.wait_for_selector("#metrics tbody tr.status-row")
+    page.wait_for_function(f"() => ({BELOW})() > 0 && !document.getElementById('metrics-more').hidden")
+    n = page.evaluate(BELOW)
+    page.wait_for_function(f"() => document.getElementById('metrics-more').textContent.startsWith('{n} more row')")
+    page.click("#metrics-more button")
+    page.wait_for_function(f"() => ({BELOW})() === 0 && document.getElementById('metrics-more').hidden")
+    page.evaluate("() => { document.getElementById('metrics').scrollTop = 0; }")
+    page.wait_for_function("() => !document.getElementById('metrics-more').hidden")
+    page.click("#btn-presenter")
+    page.wait_for_function(f"() => ({BELOW})() === 0 && document.getElementById('metrics-more').hidden")
+    assert page.omr_log.console_errors == []

@@ -6,6 +6,7 @@
 import { fmtNum } from "../format.js";
 import { windowMetrics, refreshGap } from "../winmetrics.js";
 import { metricRows, rowUnit, fmtIn, fmtList, fmtRatio, fmtCompact, modeWindow } from "../metricrows.js";
+import { watchOk } from "./role.js";
 
 // The error to Pd of a preview lane is mostly the phase shift its plan introduces on purpose (method.md §7
 // step 4), so a ratio of it against another lane ("1/2120") would read as a tracking result: none is shown.
@@ -19,15 +20,46 @@ function h(tag, attrs = {}, text = null) {
 }
 
 /**
+ * The table's rows below the fold (a 1366×768 card holds about ten of its 12-14 rows): a line under the table
+ * says how many, with a button that scrolls to them; presenter mode gives the table the page's height.
+ * @param {HTMLElement} el the table's scrolling container
+ */
+function createRowsBelow(el) {
+  const text = h("span");
+  const show = h("button", { type: "button", class: "small", title: "Scroll the metrics table to its last rows" }, "show ▾");
+  const line = watchOk(h("p", { id: "metrics-more", class: "metrics-more hint", role: "status", title: "Presenter mode (p) shows the whole table" }));
+  line.hidden = true;
+  line.append(text, " ", show);
+  el.after(line);
+  show.addEventListener("click", () => el.scrollTo({ top: el.scrollHeight }));
+  let queued = false;
+  function check() {
+    queued = false;
+    const bottom = el.getBoundingClientRect().bottom;
+    const n = [...el.querySelectorAll("tbody tr")].filter((r) => r.getBoundingClientRect().bottom > bottom + 1).length;
+    line.hidden = n === 0;
+    text.textContent = `${n} more row${n === 1 ? "" : "s"} below`;
+  }
+  const schedule = () => {
+    if (!queued) requestAnimationFrame(check);
+    queued = true;
+  };
+  el.addEventListener("scroll", schedule, { passive: true });
+  new ResizeObserver(schedule).observe(el);
+  return { schedule };
+}
+
+/**
  * @param {HTMLElement} el table container
  * @param {HTMLElement} windowEl where the window actually used is written
  * @param {HTMLSelectElement} modeEl the metrics-window selector
  * @param {{reset:()=>void, restart:(j:number)=>void, canControl:()=>boolean}} io
  */
 export function createMetricsTable(el, windowEl, modeEl, io) {
-  // The reference lane of the ratio columns, picked in the table's header bar.
+  // The reference lane of the ratio columns, picked in the header bar beside the card's title (on a line of its
+  // own it hid one more of the table's rows at 1366×768).
   const refSel = h("select", { id: "metrics-ref", "aria-label": "Reference lane of the ratio columns", title: "Ratio columns: each lane's value divided by this lane's" });
-  windowEl.after(refSel);
+  modeEl.parentElement.querySelector("h2").after(refSel);
   refSel.addEventListener("change", () => {
     refLane = +refSel.value;
     layout = "";
@@ -44,6 +76,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
   let lastTMin = NaN; // start of the window last used [s]
   let catalogue = null; // the metric catalogue (GET /api/schema `metrics`); nothing is drawn before it
   let rows = [];
+  const fold = createRowsBelow(el);
 
   /** The metric catalogue the rows and the window metrics follow. */
   function setCatalogue(list) {
@@ -157,6 +190,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
     t.append(thead, body);
     el.replaceChildren(t);
     cells = { rows: cellRows, status };
+    fold.schedule();
   }
 
   function setText(td, text) {
