@@ -95,7 +95,7 @@ Object.assign(viewOpts, createViewTools({
   rebuild: (name) => (name ? charts.rebuild(name, S.lanes) : charts.build(S.lanes)),
   resize: () => charts.resize(), resetZoom: () => charts.resetZoom(), tMin: () => metrics.tMin(),
 }));
-const scene = createSceneView({ send, canControl, lanes, token });
+const scene = createSceneView({ send, canControl, lanes, token, playing: () => S.status === "running" });
 const stability = createStabilityPanel($("stability"));
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
 const paramLabel = (e) => (e.kind === "disturb" ? disturbanceText(e.disturbance) : e.kind === "restart" ? "restart" : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path);
@@ -204,6 +204,7 @@ async function onHello() {
     showWatch(baselineFor);
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
+  transport.hold(null); // the session's state is here: the transport follows it
   scene.showSoon(life.sid, charts.afterFirstDraw);
   if (S.session.replay) life.replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
@@ -244,6 +245,7 @@ function onMessage(m) {
   }
   if (type === "hello" || type === "resync") explain.setSession(S.session);
   if (type === "frame") {
+    scene.seen(m.wall);
     charts.push(m);
     queueUi();
   } else if (type === "hello") onHello();
@@ -306,7 +308,8 @@ function denied(e) {
   document.body.classList.add("watch-only");
   Object.assign($("conn"), { textContent: "refused" }).dataset.level = "bad";
   Object.assign($("status"), { textContent: "no session" }).dataset.level = "idle";
-  for (const id of ["btn-play", "btn-step", "btn-reset", "btn-end", "speed", "seek", "preset"]) $(id).disabled = true;
+  transport.hold(e.message);
+  $("preset").disabled = true;
   Object.assign($("scene-msg"), { textContent: e.message, hidden: false });
   notify("error", e.message, { key: "conn", timeout: 0 });
 }
@@ -323,6 +326,7 @@ const newSession = (preset) => openSession(preset && preset !== "custom" ? { pre
 /** The page has no session: say why at the top of the page, with what to do (retry: "Try again"). */
 function noSession(text, retry = null) {
   Object.assign($("status"), { textContent: "no session" }).dataset.level = "bad";
+  transport.hold("No session: the message at the top of the page says why and what to do");
   $("scene-msg").textContent = "no session";
   pageMessage(text, retry);
 }
@@ -393,7 +397,7 @@ async function openShared(text) {
 }
 
 async function boot() {
-  const health = await waitReady(api);
+  const health = await waitReady(api, transport.hold);
   performance.mark("omr-health");
   limits = { ...limits, ...(health.limits || {}) };
   const [schema, presets] = await Promise.all([api.schema(), api.presets()]);
