@@ -47,7 +47,8 @@ def test_play_is_disabled_with_the_reason_on_a_page_without_a_session(page, live
 WORLD_AXES = """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
   const axes = m.nodeRefFromName['/WorldAxes']; if (!axes) return false;
   let top = axes; while (top.parent) top = top.parent; let drawn = false;
-  top.traverseVisible((o) => { let q = o; while (q && q !== axes) q = q.parent; if (q === axes && (o.isMesh || o.isLine)) drawn = true; });
+  top.traverseVisible((o) => { let q = o; while (q && q !== axes) q = q.parent;
+    if (q === axes && (o.isMesh || o.isLine)) drawn = true; });
   return drawn; }"""
 
 
@@ -76,7 +77,10 @@ def test_the_pages_own_code_logs_no_warning(page, live_server):
     not the page's to change, and not filtered.)"""
     warnings: list[str] = []
     page.on("console", lambda m: m.type == "warning" and warnings.append(m.text))
-    page.route("**/viewer/**", lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html><title>stub</title>"))
+    page.route(
+        "**/viewer/**",
+        lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html><title>stub</title>"),
+    )
     page.goto(f"{live_server}/?preset=fig15_line_preview")
     wait_dashboard(page)
     page.wait_for_function("() => document.getElementById('scene').contentDocument?.title === 'stub'")
@@ -96,7 +100,9 @@ BELOW = """() => { const el = document.getElementById('metrics'); const b = el.g
 def test_the_metrics_card_says_how_many_rows_are_below_the_fold(page, live_server):
     """At 1366×768 the metrics card holds fewer rows than Fig. 8's table has: a line under the table says how
     many are below, its button scrolls to them, and presenter mode shows the whole table (no line then)."""
-    page.route("**/viewer/**", lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html>"))
+    page.route(
+        "**/viewer/**", lambda route: route.fulfill(status=200, content_type="text/html", body="<!doctype html>")
+    )
     page.goto(f"{live_server}/?preset=fig8_figure_eight")
     wait_dashboard(page)
     page.wait_for_selector("#metrics tbody tr.status-row")
