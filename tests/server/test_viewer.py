@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import socket
 import threading
 import time
@@ -240,11 +241,15 @@ def _aims(v: _Viewer) -> list[dict]:
     ]
 
 
-def _poke(http, sid: str, n: int = 1) -> None:
-    """Scene changes that move no camera (a lane hidden and shown again), so batches flow while paused."""
-    for _ in range(n):
-        for hidden in (True, False):
-            http.patch(f"/api/sessions/{sid}/lanes/1", json={"hidden": hidden})
+def _poke(http, sid: str, hidden: bool, gap: float = 0.2) -> None:
+    """One scene change that moves no camera (lane 1 hidden, or shown again), so batches flow while paused.
+
+    One change per call and ``gap`` seconds after it: a change then makes a batch of its own on every connection,
+    so a joining viewer's batches match the relay's (a flood of changes is windowed differently by each
+    connection, and after ``JOIN_TRIES`` unmatched batches the viewer stays on its own connection).
+    """
+    http.patch(f"/api/sessions/{sid}/lanes/1", json={"hidden": hidden})
+    time.sleep(gap)
 
 
 def test_a_viewer_handed_over_before_its_aim_gets_the_shared_view(live, http):
@@ -260,7 +265,8 @@ def test_a_viewer_handed_over_before_its_aim_gets_the_shared_view(live, http):
     robot = session.feed.scene.server.scene.get_handle_by_name("/lane0/robot").position
     _wait(lambda: any(np.allclose(a[:2], robot[:2], atol=1e-6) for a in _aims(first)))
     late = _Viewer(url, origin, camera=False)
-    _wait(lambda: len(relay.viewers) == 2 or _poke(http, sid))
+    toggles = itertools.cycle((True, False))
+    _wait(lambda: len(relay.viewers) == 2 or _poke(http, sid, next(toggles)))
     _wait(lambda: any(np.allclose(a[:2], robot[:2], atol=1e-6) for a in _aims(late)))
     for v in (first, late):
         v.close()
