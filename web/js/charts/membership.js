@@ -174,8 +174,11 @@ export function createMembershipChart(el, lanes, ctx) {
       dirty = true;
     },
     resize() {
-      u.setSize(sizeOf(chartEl, legendPx));
+      // the scale first: setSize draws at once, and the draw hook reads ctx live (a birth shown since the last
+      // redraw was drawn over the previous birth's range until the next frame)
       dirty = true;
+      redraw();
+      u.setSize(sizeOf(chartEl, legendPx));
     },
     destroy() {
       u.destroy();
