@@ -28,42 +28,14 @@ _SLACK = 1e-9  # fuzzy._WINDOW_SLACK
 
 
 @njit(cache=True, nogil=True)
-def reference_advance_lane(
-    k0,
-    n,
-    dt,
-    decim,
-    traj,
-    scen,
-    M,
-    M_inv,
-    D_omega,
-    J_plus,
-    lp,
-    plan,
-    state,
-    omega_d_prev,
-    tau_prev,
-    acc,
-    centres,
-    widths,
-    theta,
-    rule_id,
-    born,
-    n_rules,
-    sigma_max,
-    acc_idx,
-    acc_zeta,
-    acc_n,
-    noise,
-    qw_out,
-    samp_out,
-):
+def reference_advance_lane(k0, n, decim, lane, noise, qw_out, samp_out):
     """``advance_lane`` written flat (see the module docstring); same arguments and return value.
 
     Without disturbances only: exact measurements (``noise`` has no rows) and the plant's friction equal to the
-    nominal ``D_omega`` (what the benchmark runs).
+    nominal ``D_omega`` (what the benchmark runs). The lane (``K.LaneArgs``) is unpacked once, on entry.
     """
+    dt, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, state, omega_d_prev, tau_prev, acc, rules = lane
+    centres, widths, theta, rule_id, born, n_rules, sigma_max, acc_idx, acc_zeta, acc_n = rules
     R, L = scen[K.SC_R], scen[K.SC_L]
     reading = int(scen[K.SC_READING])
     scale, gyro_on, mass = scen[K.SC_SCALE], scen[K.SC_GYRO] != 0.0, scen[K.SC_MASS]

@@ -33,7 +33,7 @@ from omr_core import _kernel as K
 from omr_core.config import RunConfig
 from omr_core.disturbances import Noise, ScheduledDisturbance
 from omr_core.engine import CHUNK, Simulation, warm
-from omr_core.fuzzy import empty_rule_bases, grow_rule, rule_arrays, sofnn_output
+from omr_core.fuzzy import empty_rule_bases, grow_rule, rule_base, sofnn_output
 from omr_core.scenarios import get_preset
 
 
@@ -99,31 +99,13 @@ def race_wall(cfg: RunConfig, record: bool = True) -> tuple[float, float]:
 
 
 @njit(cache=True, nogil=True)
-def _lookups(xs, centres, widths, theta, rule_id, born, n_rules, sigma_max, acc_idx, acc_zeta, acc_n):
+def _lookups(xs, rules):
     evals = 0
     fired = 0
     for k in range(xs.size):
-        _, n_ev, _ = sofnn_output(
-            0,
-            xs[k],
-            0.5,
-            0.1,
-            0.5,
-            5.0,
-            k,
-            centres,
-            widths,
-            theta,
-            rule_id,
-            born,
-            n_rules,
-            sigma_max,
-            acc_idx,
-            acc_zeta,
-            acc_n,
-        )
+        _, n_ev, _ = sofnn_output(0, xs[k], 0.5, 0.1, 0.5, 5.0, k, rules)
         evals += n_ev
-        fired += acc_n[0]
+        fired += rules.acc_n[0]
     return evals, fired
 
 
@@ -131,13 +113,13 @@ def lookup_figures(n_rules: int, n_lookups: int = 200_000) -> tuple[float, float
     """Membership evaluations and time per lookup in a rule base of ``n_rules`` spaced 2σ√ln2 apart."""
     rb = empty_rule_bases(max(n_rules, 16))
     spacing = 5.0 * math.sqrt(math.log(2.0)) * 0.95  # adjacent rules overlap above Mt: no growth on lookups
+    rules = rule_base(rb)
     for j in range(n_rules):
-        grow_rule(0, j * spacing - 0.5, 0.5, 5.0, 0, *rule_arrays(rb, 7))
+        grow_rule(0, j * spacing - 0.5, 0.5, 5.0, 0, rules)
     xs = np.random.default_rng(1).uniform(0.0, (n_rules - 1) * spacing, n_lookups)
-    args = rule_arrays(rb)
-    _lookups(xs[:10], *args)
+    _lookups(xs[:10], rules)
     t0 = time.thread_time()
-    evals, fired = _lookups(xs, *args)
+    evals, fired = _lookups(xs, rules)
     elapsed = time.thread_time() - t0
     assert rb["n_rules"][0] == n_rules, "lookups must not grow the rule base"
     fr = fired / n_lookups

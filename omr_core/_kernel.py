@@ -17,13 +17,14 @@ Layouts (index constants; numba freezes them as compile-time constants):
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .control import outer_loop, sliding_surface, smc_torque, tracking_errors
 from .dynamics import gyroscopic_torque, uncertainty, wheel_step
-from .fuzzy import RULES_FULL, adapt, sofnn_output
+from .fuzzy import RULES_FULL, RuleBase, adapt, sofnn_output
 from .kinematics import body_velocity, pose_step, wheel_speeds
 from .preview import reference_point
 from .trajectories import reference
@@ -71,6 +72,31 @@ N_COL = N_SIG + N_ACC
 
 # Status bits returned by the kernel.
 ST_DIVERGED, ST_RULES_FULL, ST_BORN = 1, 2, 4  # ST_BORN: the call returned right after a rule birth
+
+
+class LaneArgs(NamedTuple):
+    """One lane as the compiled code takes it: :func:`advance_lane`, the margin's Jacobian and the checked loop.
+
+    The run's step, reference and nominal model, the lane's plant, parameters, plan, and the arrays the kernel
+    advances in place (from ``state`` on). Built by ``Simulation.lane_args`` from the engine's arrays (the
+    same arrays, not copies).
+    """
+
+    dt: float  # time step [s]
+    traj: np.ndarray  # the reference's parameters (trajectories.reference)
+    scen: np.ndarray  # (N_SC,) the lane's plant as it is now, after every disturbance (SC_*)
+    M: np.ndarray  # (4, 4) the controller's nominal inertia matrix of eq. (13)
+    M_inv: np.ndarray  # (4, 4) the plant's M⁻¹ of eq. (4) (disturbances may change it)
+    D_omega: np.ndarray  # (4,) the controller's nominal viscous friction Dω of eq. (13)
+    J_plus: np.ndarray  # (3, 4) the pseudo-inverse of eq. (2)
+    lp: np.ndarray  # (N_LP,) the lane's parameters (LP_*)
+    plan: np.ndarray  # the preview's Bezier plans (preview.PL_*)
+    state: np.ndarray  # (7,) X, Y, θ, ω1..ω4
+    omega_d_prev: np.ndarray  # (4,) ω_d of the step before (for ω̇_d)
+    tau_prev: np.ndarray  # (4,) τ of the step before (the chattering metric)
+    acc: np.ndarray  # (N_ACC,) the metric accumulators (A_*)
+    rules: RuleBase  # the four SOFNN rule bases (Alg. 1)
+
 
 # Sane bounds: beyond these a lane has diverged even if its numbers are still finite.
 OMEGA_BOUND = 1.0e5  # [rad/s]
@@ -184,37 +210,7 @@ def _copy(src: np.ndarray, dst: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def advance_lane(
-    k0,
-    n,
-    dt,
-    decim,
-    traj,
-    scen,
-    M,
-    M_inv,
-    D_omega,
-    J_plus,
-    lp,
-    plan,
-    state,
-    omega_d_prev,
-    tau_prev,
-    acc,
-    centres,
-    widths,
-    theta,
-    rule_id,
-    born,
-    n_rules,
-    sigma_max,
-    acc_idx,
-    acc_zeta,
-    acc_n,
-    noise,
-    qw_out,
-    samp_out,
-):
+def advance_lane(k0, n, decim, lane, noise, qw_out, samp_out):
     """Advance one lane ``n`` closed-loop steps from step ``k0`` (method.md §11).
 
     A sample row goes to ``samp_out`` at every step k with ``k % decim == 0``; ``decim = 0`` records none (the
@@ -224,11 +220,14 @@ def advance_lane(
     that the caller can check the margin where the network changed; the caller goes on from there, and the run
     is the same step for step.
 
-    ``scen`` and ``M_inv`` are the lane's plant (:mod:`~omr_core.disturbances`); ``M`` and ``D_omega`` are the
-    controller's nominal model. ``noise`` holds one row per step (X, Y, θ, ω1..ω4) added to the state the
-    controller measures; with no rows the controller measures the true state. The plant, the recorded pose,
-    wheel speeds and errors, and every metric use the true state.
+    ``lane`` is a :class:`LaneArgs`: its ``scen`` and ``M_inv`` are the lane's plant
+    (:mod:`~omr_core.disturbances`), ``M`` and ``D_omega`` the controller's nominal model. ``noise`` holds one row
+    per step (X, Y, θ, ω1..ω4) added to the state the controller measures; with no rows the controller measures
+    the true state. The plant, the recorded pose, wheel speeds and errors, and every metric use the true state.
     """
+    dt, traj, scen, lp, plan, state = lane.dt, lane.traj, lane.scen, lane.lp, lane.plan, lane.state
+    omega_d_prev, tau_prev, acc, rules = lane.omega_d_prev, lane.tau_prev, lane.acc, lane.rules
+    n_rules, acc_n = rules.n_rules, rules.acc_n
     ref = np.empty(6)
     pd = np.empty(6)
     E = np.empty(3)
@@ -279,32 +278,14 @@ def advance_lane(
         rules_before = n_rules[0] + n_rules[1] + n_rules[2] + n_rules[3]
         if sofnn:  # step 5: Algorithm 1 per wheel
             for i in range(4):
-                F_hat[i], _, full = sofnn_output(
-                    i,
-                    omega_m[i],
-                    Mt,
-                    Mt1,
-                    offset,
-                    width,
-                    k,
-                    centres,
-                    widths,
-                    theta,
-                    rule_id,
-                    born,
-                    n_rules,
-                    sigma_max,
-                    acc_idx,
-                    acc_zeta,
-                    acc_n,
-                )
+                F_hat[i], _, full = sofnn_output(i, omega_m[i], Mt, Mt1, offset, width, k, rules)
                 if full == RULES_FULL:
                     status |= ST_RULES_FULL
-        smc_torque(M, D_omega, omega_dot_d, omega_m, F_hat, H, s, tau)  # step 6: eq. (13)
+        smc_torque(lane.M, lane.D_omega, omega_dot_d, omega_m, F_hat, H, s, tau)  # step 6: eq. (13)
         uncertainty(omega, t, reading, scen[SC_SCALE], F)  # eq. (29)
         body_velocity(omega, R, L, v)  # eq. (2), at ω_k
         if scen[SC_GYRO] != 0.0:
-            gyroscopic_torque(v, scen[SC_MASS], J_plus, gyro)
+            gyroscopic_torque(v, scen[SC_MASS], lane.J_plus, gyro)
             for i in range(4):
                 F[i] += gyro[i]
         if not _finite(tau, F):  # diverged before step k: record nothing of it
@@ -333,14 +314,14 @@ def advance_lane(
             n_samp += 1
         _accumulate(t, dt, e_t, tau, tau_prev, k == 0, acc_n, acc)
         _copy(state, saved)
-        wheel_step(omega, tau, F, D_plant, M_inv, dt)  # step 7: eq. (4), the plant's Dω and M⁻¹
+        wheel_step(omega, tau, F, D_plant, lane.M_inv, dt)  # step 7: eq. (4), the plant's Dω and M⁻¹
         pose_step(q, v, dt)
         if not _is_sane(state):
             _copy(saved, state)
             return j, n_samp, status | ST_DIVERGED
         if sofnn:  # step 8: eq. (12)
             for i in range(4):
-                adapt(i, s[i], lp[LP_GAMMA_DT], theta, acc_idx, acc_zeta, acc_n)
+                adapt(i, s[i], lp[LP_GAMMA_DT], rules)
         for c in range(7):  # a row view would cost a reference-count increment and decrement per step
             qw_out[j, c] = state[c]
         if n_rules[0] + n_rules[1] + n_rules[2] + n_rules[3] != rules_before:

@@ -12,15 +12,10 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import (
-    N_COL,
-    SC_READING,
-    ST_BORN,
-    ST_DIVERGED,
-    advance_lane,
-)
+from ._kernel import N_COL, SC_READING, ST_BORN, ST_DIVERGED, LaneArgs, advance_lane
 from .dynamics import READING_C
-from .jacobian import MA_LP, MA_MINV, MA_SCEN, MA_STATE, T_INNER, envelope_numbers, jacobian_terms, pose_counts
+from .fuzzy import RuleBase
+from .jacobian import T_INNER, envelope_numbers, jacobian_terms, pose_counts
 
 LOOK_AHEAD = 0.02  # [s] how far the check at a rule birth runs a copy of the lane (:func:`escape_ahead`)
 
@@ -40,7 +35,7 @@ def segment(k, left, every):
 
 
 @njit(cache=True, nogil=True)
-def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks, qw_out, samp_out):
+def advance_checked(k0, n, every, check_first, decim, lane, noise, checks, qw_out, samp_out):
     """``_kernel.advance_lane`` for n steps from k0 with the live check before every step 1 + m·``every``.
 
     The checks run in compiled code between kernel segments (no return to Python per check): each writes
@@ -55,20 +50,11 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         Steps between checks (0: none).
     check_first : bool
         False skips a check due at k0 (the caller has just done it).
-    dt : float
-        Time step [s].
-    kernel : tuple
-        ``advance_lane``'s arguments from ``dt`` to ``acc_n``.
-    margin : tuple
-        :func:`jacobian_terms`'s arguments from ``traj`` to ``n_rules`` (the same arrays;
-        ``Simulation.margin_args``).
-    noise : ndarray, shape (n, 7) or (0, 7)
-        ``advance_lane``'s sensor noise rows of the n steps (none: exact measurements).
+    decim, lane, noise, qw_out, samp_out
+        As for ``advance_lane`` (``lane`` a :class:`~omr_core._kernel.LaneArgs`; the checks read the same arrays).
     checks : ndarray, shape (m, 5)
         Receives the checks, the regular ones and one after every step that grew a rule; when it is full the call
         returns early (``pending`` False) and the caller, having read the rows, calls again from ``k0 + steps``.
-    qw_out, samp_out : ndarray
-        As for ``advance_lane``.
 
     Returns
     -------
@@ -81,27 +67,27 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
         (LAPACK) and calls again from ``k0 + steps``.
     """
     steps, n_samp, bits, m = 0, 0, 0, 0
-    scen, M_inv, state = margin[MA_SCEN], margin[MA_MINV], margin[MA_STATE]
-    pose = pose_counts(dt, margin[MA_LP])
+    dt = lane.dt
+    pose = pose_counts(dt, lane.lp)
     while steps < n and not bits & ST_DIVERGED:
         if every > 0 and m + 2 > checks.shape[0]:  # no room for a check and a birth check: drain, call again
             return steps, n_samp, bits, m, False
         k = k0 + steps
         if check_due(k, every) and (check_first or steps > 0):
-            terms, keep = jacobian_terms(k * dt, dt, *margin)
+            terms, keep = jacobian_terms(k * dt, lane)
             rho, rho_fast, rho_bar, term, ok = envelope_numbers(
-                terms, keep, k * dt, dt, M_inv, scen, state[3:7], pose, True
+                terms, keep, k * dt, dt, lane.M_inv, lane.scen, lane.state[3:7], pose, True
             )
             if not ok and math.isnan(rho_bar):
                 return steps, n_samp, bits, m, True
             checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
             m += 1
         seg = segment(k, n - steps, every)
-        done, samp, b = advance_lane(k, seg, *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:])
+        done, samp, b = advance_lane(k, seg, decim, lane, noise[steps:], qw_out[steps:], samp_out[n_samp:])
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
         if every > 0 and b & ST_BORN and not b & ST_DIVERGED:
             k = k0 + steps  # the step after the birth: the network as Alg. 1 just changed it
-            rho, rho_fast, rho_bar, term, ok = birth_numbers(k, dt, kernel, margin, pose)
+            rho, rho_fast, rho_bar, term, ok = birth_numbers(k, lane, pose)
             if ok:
                 checks[m, 0], checks[m, 1], checks[m, 2], checks[m, 3], checks[m, 4] = k, rho, rho_fast, rho_bar, term
                 m += 1
@@ -109,7 +95,7 @@ def advance_checked(k0, n, every, check_first, dt, kernel, margin, noise, checks
 
 
 @njit(cache=True, nogil=True)
-def birth_numbers(k, dt, kernel, margin, pose):
+def birth_numbers(k, lane, pose):
     """The check right after a step that grew a rule, where the network changed.
 
     ρ at the current phase (no envelope: ρ̄ = ρ), and under reading C the look-ahead :func:`escape_ahead` (ρ̄ = ∞
@@ -119,11 +105,8 @@ def birth_numbers(k, dt, kernel, margin, pose):
     ----------
     k : int
         The step after the birth.
-    dt : float
-        Time step [s].
-    kernel, margin : tuple
-        ``advance_lane``'s arguments from ``dt`` to ``acc_n`` and :func:`jacobian_terms`'s after (t, dt), as
-        :func:`advance_checked` has them.
+    lane : LaneArgs
+        The lane after the birth (as :func:`advance_checked` has it; not modified).
     pose : bool
         Whether the check takes the pose (:func:`pose_counts`).
 
@@ -134,20 +117,20 @@ def birth_numbers(k, dt, kernel, margin, pose):
     ok : bool
         False if the numbers could not be computed and nothing escaped (no row to record).
     """
-    scen = margin[MA_SCEN]
-    terms, keep = jacobian_terms(k * dt, dt, *margin)
+    dt, scen = lane.dt, lane.scen
+    terms, keep = jacobian_terms(k * dt, lane)
     rho, rho_fast, rho_bar, term, ok = envelope_numbers(
-        terms, keep, k * dt, dt, margin[MA_MINV], scen, margin[MA_STATE][3:7], pose, False
+        terms, keep, k * dt, dt, lane.M_inv, scen, lane.state[3:7], pose, False
     )
     if int(scen[SC_READING]) == READING_C:  # where F steepens with ω, a birth's jump of F̂ can start an escape
-        escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), kernel)
+        escapes, esc_term = escape_ahead(k, int(round(LOOK_AHEAD / dt)), lane)
         if escapes:
             return rho, rho_fast, math.inf, esc_term, True
     return rho, rho_fast, rho_bar, term, ok
 
 
 @njit(cache=True, nogil=True)
-def escape_ahead(k, n, kernel):
+def escape_ahead(k, n, lane):
     """Whether the lane escapes within n steps of step k: a copy of it stepped by ``advance_lane`` (rules may grow).
 
     The check at a rule birth. A new rule takes part of the normalised weight (eq. (11)), so F̂ jumps in one step;
@@ -160,8 +143,8 @@ def escape_ahead(k, n, kernel):
     ----------
     k, n : int
         The step the copy starts from and how many steps it runs at most.
-    kernel : tuple
-        ``advance_lane``'s arguments from ``dt`` to ``acc_n``, as :func:`advance_checked` has them.
+    lane : LaneArgs
+        The lane, as :func:`advance_checked` has it.
 
     Returns
     -------
@@ -170,24 +153,33 @@ def escape_ahead(k, n, kernel):
     term : int
         Index in ``TERMS`` of the term that dominated the copy's last sane state (``T_INNER`` if not escaping).
     """
-    (dt, _, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, state, wd_prev, tau_prev, acc) = kernel[:14]
-    centres, widths, theta, rule_id, born, n_rules, sigma_max, acc_idx, acc_zeta, acc_n = kernel[14:]
-    st, wd, tp, ac = state.copy(), wd_prev.copy(), tau_prev.copy(), acc.copy()
-    c, w, th, rid, bo, nr = centres.copy(), widths.copy(), theta.copy(), rule_id.copy(), born.copy(), n_rules.copy()
-    sm, ai, az, an = sigma_max.copy(), acc_idx.copy(), acc_zeta.copy(), acc_n.copy()
+    copy = stepped_copy(lane)
     qw = np.empty((n, 7))
     no_rows = np.empty((0, N_COL))
     no_noise = np.empty((0, 7))
     done = 0
     while done < n:
-        d, _, b = advance_lane(
-            k + done, n - done, dt, 0, traj, scen, M, M_inv, D_omega, J_plus, lp, plan, st, wd, tp, ac,
-            c, w, th, rid, bo, nr, sm, ai, az, an, no_noise, qw[done:], no_rows,
-        )  # fmt: skip
+        d, _, b = advance_lane(k + done, n - done, 0, copy, no_noise, qw[done:], no_rows)
         done += d
         if b & ST_DIVERGED:
-            t = (k + done) * dt
-            terms, keep = jacobian_terms(t, dt, traj, plan, scen, M_inv, M, D_omega, J_plus, lp, st, c, w, th, nr)
-            _, _, _, term, _ = envelope_numbers(terms, keep, t, dt, M_inv, scen, st[3:7], True, False)
+            t = (k + done) * copy.dt
+            terms, keep = jacobian_terms(t, copy)
+            _, _, _, term, _ = envelope_numbers(
+                terms, keep, t, copy.dt, copy.M_inv, copy.scen, copy.state[3:7], True, False
+            )
             return True, term
     return False, T_INNER
+
+
+@njit(cache=True, nogil=True)
+def stepped_copy(lane):
+    """The lane with copies of the arrays ``advance_lane`` changes (state, ω_d,k−1, τ_k−1, accumulators, rules)."""
+    r = lane.rules
+    rules = RuleBase(
+        r.centres.copy(), r.widths.copy(), r.theta.copy(), r.rule_id.copy(), r.born.copy(), r.n_rules.copy(),
+        r.sigma_max.copy(), r.acc_idx.copy(), r.acc_zeta.copy(), r.acc_n.copy(),
+    )  # fmt: skip
+    return LaneArgs(
+        lane.dt, lane.traj, lane.scen, lane.M, lane.M_inv, lane.D_omega, lane.J_plus, lane.lp, lane.plan,
+        lane.state.copy(), lane.omega_d_prev.copy(), lane.tau_prev.copy(), lane.acc.copy(), rules,
+    )  # fmt: skip

@@ -30,13 +30,11 @@ from .config import (
 from .control import CONTROLLERS, outer_loop, tracking_errors
 from .disturbances import Disturbed, Plant
 from .dynamics import READINGS, inertia_matrix, stability_ratios
-from .fuzzy import empty_rule_bases, rule_arrays, rule_base_snapshot
+from .fuzzy import RuleBase, empty_rule_bases, rule_base, rule_base_snapshot
 from .kinematics import jacobian_pinv, wheel_speeds
 from .margin import (
     ADVICE,
     LOOK_AHEAD,
-    MA_LP,
-    MA_RULES,
     Margin,
     MarginSeries,
     advance_checked,
@@ -87,16 +85,15 @@ _LOOP = _CheckedLoop()
 
 @dataclass(frozen=True)
 class DeferredCheck:
-    """A live check passed while the checked loop compiled: its step and ``margin_check``'s arrays (copies).
+    """A live check passed while the checked loop compiled: its step and a copy of the lane (``K.LaneArgs``).
 
-    ``birth``: the check after a step that grew a rule (``margin.birth_numbers``), with ``kernel`` a copy of
-    ``advance_lane``'s arguments for its look-ahead (None for the regular checks).
+    ``birth``: the check after a step that grew a rule (``margin.birth_numbers``), whose look-ahead steps a copy of
+    the whole lane; a regular check's copy has its rule arrays cut to the rules in use (:func:`_lane_copy`).
     """
 
     step: int
-    arrays: tuple[np.ndarray, ...]  # Simulation._margin_args, the rule arrays cut to the rules in use
+    lane: K.LaneArgs
     birth: bool = False
-    kernel: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -319,12 +316,8 @@ class Simulation(Disturbed):
         checked = not self._deferring()
         steps, n_samp, bits = 0, 0, 0
         every = self.margin_every
-        kernel = (
-            self.dt, self.decim if self.record else 0, self.traj, lane.scen, self.M, lane.M_inv, self.D_omega,
-            self.J_plus, lane.lp, lane.plan, lane.state, lane.omega_d_prev, lane.tau_prev, lane.acc,
-            *rule_arrays(lane.rules),
-        )  # fmt: skip
-        margin = self._margin_args(lane)
+        decim = self.decim if self.record else 0
+        args = self.lane_args(lane)
         checks = np.empty((n // every + 2 if every else 1, 5))
         pending = False
         while steps < n and not bits & K.ST_DIVERGED:
@@ -334,11 +327,11 @@ class Simulation(Disturbed):
             noise = self._dist_noise(lane, k, m)
             if checked:
                 done, samp, b, n_checks, pending = advance_checked(
-                    k, m, every, not pending, self.dt, kernel, margin, noise, checks, qw[steps:], rows[n_samp:]
+                    k, m, every, not pending, decim, args, noise, checks, qw[steps:], rows[n_samp:]
                 )
             else:
                 done, samp, b = _advance_deferring(
-                    lane.deferred, k, m, every, self.dt, kernel, margin, noise, qw[steps:], rows[n_samp:]
+                    lane.deferred, k, m, every, decim, args, noise, qw[steps:], rows[n_samp:]
                 )
                 n_checks = 0
             elapsed = time.perf_counter() - t0
@@ -404,18 +397,17 @@ class Simulation(Disturbed):
 
     def _lane_margin(self, lane: Lane, step: int) -> Margin:
         """The one-step margin of a lane at its current state, before step ``step`` (method.md §10)."""
-        return margin_at(step * self.dt, self.dt, *self._margin_args(lane))
+        return margin_at(step * self.dt, self.lane_args(lane))
 
-    def _margin_args(self, lane: Lane) -> tuple[np.ndarray, ...]:
-        """``margin.jacobian_terms``'s arguments after (t, dt) for a lane (the engine's arrays).
+    def lane_args(self, lane: Lane) -> K.LaneArgs:
+        """A lane as the compiled code takes it (``_kernel.LaneArgs``): the engine's own arrays, not copies.
 
-        Its plant as it is now (after every disturbance), the controller's nominal M and Dω, its parameters, its
-        state and its rule base.
+        The run's step, reference and nominal M, Dω and J⁺; the lane's plant as it is now (after every
+        disturbance), its parameters, plan, state, accumulators and rule bases.
         """
-        r = lane.rules
-        return (
-            self.traj, lane.plan, lane.scen, lane.M_inv, self.M, self.D_omega, self.J_plus, lane.lp, lane.state,
-            r["centres"], r["widths"], r["theta"], r["n_rules"],
+        return K.LaneArgs(
+            self.dt, self.traj, lane.scen, self.M, lane.M_inv, self.D_omega, self.J_plus, lane.lp, lane.plan,
+            lane.state, lane.omega_d_prev, lane.tau_prev, lane.acc, rule_base(lane.rules),
         )  # fmt: skip
 
     def _deferring(self) -> bool:
@@ -434,15 +426,14 @@ class Simulation(Disturbed):
         for check in lane.deferred:
             t = check.step * self.dt
             if check.birth:
-                rho, rho_fast, rho_bar, term, ok = birth_numbers(
-                    check.step, self.dt, check.kernel, check.arrays, pose_counts(self.dt, check.arrays[MA_LP])
-                )
+                pose = pose_counts(self.dt, check.lane.lp)
+                rho, rho_fast, rho_bar, term, ok = birth_numbers(check.step, check.lane, pose)
                 if ok:
                     lane.margin.append(check.step, rho, rho_fast, rho_bar, term)
                 continue
-            rho, rho_fast, rho_bar, term, ok = margin_check(t, self.dt, *check.arrays)
+            rho, rho_fast, rho_bar, term, ok = margin_check(t, check.lane)
             if not ok and math.isnan(rho_bar):  # as advance_checked's caller does: the full margin by LAPACK
-                m = spectral_margin(*jacobian_terms(t, self.dt, *check.arrays))
+                m = spectral_margin(*jacobian_terms(t, check.lane))
                 rho, rho_fast, rho_bar, term = m.rho, m.rho_fast, m.rho, m.term_index
             lane.margin.append(check.step, rho, rho_fast, rho_bar, term)
         lane.deferred.clear()
@@ -781,43 +772,42 @@ def _advance_deferring(
     k0: int,
     n: int,
     every: int,
-    dt: float,
-    kernel: tuple,
-    margin: tuple,
+    decim: int,
+    lane: K.LaneArgs,
     noise: np.ndarray,
     qw_out: np.ndarray,
     samp_out: np.ndarray,
 ) -> tuple[int, int, int]:
     """``margin.advance_checked`` with its checks deferred (:class:`_CheckedLoop`).
 
-    The plain kernel runs in the same segments, and a copy of each check's inputs is appended to ``deferred``
-    (the rule arrays cut to the rules in use). Returns ``(steps, samples, bits)``. A check due at k0 is always
-    kept: a deferring run has no LAPACK fallback that did it already.
+    The plain kernel runs in the same segments, and a copy of the lane at each check is appended to ``deferred``
+    (:func:`_lane_copy`). Returns ``(steps, samples, bits)``. A check due at k0 is always kept: a deferring run
+    has no LAPACK fallback that did it already.
     """
     steps, n_samp, bits = 0, 0, 0
     while steps < n and not bits & K.ST_DIVERGED:
         k = k0 + steps
         if check_due(k, every):
-            deferred.append(DeferredCheck(k, _check_inputs(margin)))
+            deferred.append(DeferredCheck(k, _lane_copy(lane, cut=True)))
         done, samp, b = K.advance_lane(
-            k, segment(k, n - steps, every), *kernel, noise[steps:], qw_out[steps:], samp_out[n_samp:]
+            k, segment(k, n - steps, every), decim, lane, noise[steps:], qw_out[steps:], samp_out[n_samp:]
         )
         steps, n_samp, bits = steps + done, n_samp + samp, bits | b
         if every > 0 and b & K.ST_BORN and not b & K.ST_DIVERGED:  # as advance_checked: a check after the birth
-            copy = tuple(a.copy() if isinstance(a, np.ndarray) else a for a in kernel)  # for the look-ahead
-            deferred.append(DeferredCheck(k0 + steps, _check_inputs(margin), birth=True, kernel=copy))
+            deferred.append(DeferredCheck(k0 + steps, _lane_copy(lane, cut=False), birth=True))
     return steps, n_samp, bits
 
 
-def _check_inputs(margin: tuple) -> tuple[np.ndarray, ...]:
-    """Copies of a check's inputs (``Simulation._margin_args``), the rule arrays cut to the rules in use.
+def _lane_copy(lane: K.LaneArgs, cut: bool) -> K.LaneArgs:
+    """A copy of every array of a lane (``K.LaneArgs``), for a deferred check.
 
-    Order K keeps the layouts, so the compiled check sees the same types as the live one.
+    ``cut`` keeps of each (4, cap) rule array only the rules in use, which is all a regular check reads; a birth
+    check's look-ahead may grow rules, so it gets them whole. Order K keeps the layouts, so the compiled check
+    sees the same types as the live one.
     """
-    used = max(1, int(margin[-1].max()))
-    plain = tuple(a.copy(order="K") for a in margin[:MA_RULES])
-    rules = tuple(a[:, :used].copy() for a in margin[MA_RULES : MA_RULES + 3])
-    return (*plain, *rules, margin[-1].copy())
+    used = max(1, int(lane.rules.n_rules.max())) if cut else None
+    rules = RuleBase(*(a[:, :used].copy() if a.ndim == 2 else a.copy() for a in lane.rules))
+    return K.LaneArgs(*(a.copy(order="K") if isinstance(a, np.ndarray) else a for a in lane[:-1]), rules)
 
 
 def _replans(path: str) -> bool:

@@ -38,6 +38,7 @@ References
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -51,18 +52,27 @@ BAD_INPUT = 2  # x is not finite: no growth, nothing accessed, F_hat = 0
 # exceed Mt1 by an ulp, are still evaluated (the set stays exact: each candidate is tested by mu > Mt1).
 _WINDOW_SLACK = 1e-9
 
-RULE_ARRAYS = (
-    "centres",
-    "widths",
-    "theta",
-    "rule_id",
-    "born",
-    "n_rules",
-    "sigma_max",
-    "acc_idx",
-    "acc_zeta",
-    "acc_n",
-)
+
+class RuleBase(NamedTuple):
+    """One lane's four rule bases (one row per wheel) as the compiled code takes them: Alg. 1's arrays.
+
+    The module docstring's table gives each field's symbol, unit and shape. The kernel changes them in place;
+    the engine keeps them as a dict named by these fields (:func:`empty_rule_bases`, :func:`rule_base`).
+    """
+
+    centres: np.ndarray
+    widths: np.ndarray
+    theta: np.ndarray
+    rule_id: np.ndarray
+    born: np.ndarray
+    n_rules: np.ndarray
+    sigma_max: np.ndarray
+    acc_idx: np.ndarray
+    acc_zeta: np.ndarray
+    acc_n: np.ndarray
+
+
+RULE_ARRAYS = RuleBase._fields
 
 
 @njit(cache=True, nogil=True, _nrt=False)
@@ -132,7 +142,7 @@ def _lower_bound(row, n, v):
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, n_rules, sigma_max):
+def grow_rule(i, x, offset, width, step, rules):
     """Add one rule by sorted insertion, Alg. 1, step 3.
 
     The new rule is (c, sigma, theta) = (x1 + offset, width, 0) with id ``n_rules[i]`` (creation
@@ -150,21 +160,17 @@ def grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, 
         sigma_new > 0 [rad/s] (paper: 5).
     step : int
         Current step index, stored in ``born``.
-    centres, widths, theta : ndarray, shape (4, cap), float64
-        Rule centres c_k [rad/s], widths sigma_k [rad/s], consequents theta_k [N·m].
-    rule_id, born : ndarray, shape (4, cap), int64
-        Creation index and creation step of each rule.
-    n_rules : ndarray, shape (4,), int64
-        Rule counts R_i, incremented on success.
-    sigma_max : ndarray, shape (4,), float64
-        Widest width per wheel [rad/s], updated on success.
+    rules : RuleBase
+        The rule bases: wheel i's centres, widths, theta, rule_id and born get the new rule, its ``n_rules``
+        is incremented and its ``sigma_max`` updated.
 
     Returns
     -------
     int
         Position of the new rule, or -1 at capacity (nothing changed).
     """
-    n = n_rules[i]
+    centres, widths, theta, rule_id, born = rules.centres, rules.widths, rules.theta, rules.rule_id, rules.born
+    n = rules.n_rules[i]
     if n >= centres.shape[1]:
         return -1
     c = x + offset  # Alg. 1, step 3: c_new = x1 + 0.5
@@ -180,9 +186,9 @@ def grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, 
     theta[i, p] = 0.0  # theta_new = 0
     rule_id[i, p] = n
     born[i, p] = step
-    n_rules[i] = n + 1
-    if width > sigma_max[i]:
-        sigma_max[i] = width
+    rules.n_rules[i] = n + 1
+    if width > rules.sigma_max[i]:
+        rules.sigma_max[i] = width
     return p
 
 
@@ -205,7 +211,7 @@ def _insert_access(i, p, mu_new, Mt1, acc_idx, acc_zeta, m):
     return m + 1
 
 
-# Called four times per closed-loop step with ten arrays, so two compiler options (measured in
+# Called four times per closed-loop step with the ten arrays of a RuleBase, so two compiler options (measured in
 # benchmarks/core_speed.py against a hand-written kernel, issue 12):
 # - _nrt=False: compile without numba's reference counting. By default every array argument is
 #   incref'd on entry and decref'd on each exit (an atomic add each: 80 per step, half the step's
@@ -228,16 +234,7 @@ def sofnn_output(
     offset,
     width,
     step,
-    centres,
-    widths,
-    theta,
-    rule_id,
-    born,
-    n_rules,
-    sigma_max,
-    acc_idx,
-    acc_zeta,
-    acc_n,
+    rules,
 ):
     r"""Network output with rule growth and local access, Alg. 1, steps 1-5, eq. (11).
 
@@ -264,20 +261,10 @@ def sofnn_output(
         sigma_new of a grown rule, > 0 [rad/s].
     step : int
         Current step index (birth step of a grown rule).
-    centres, widths, theta : ndarray, shape (4, cap), float64
-        Rule centres c_k [rad/s] (sorted), widths sigma_k [rad/s], consequents theta_k [N·m].
-    rule_id, born : ndarray, shape (4, cap), int64
-        Creation index and creation step of each rule.
-    n_rules : ndarray, shape (4,), int64
-        Rule counts R_i.
-    sigma_max : ndarray, shape (4,), float64
-        Widest width per wheel [rad/s].
-    acc_idx : ndarray, shape (4, cap), int64
-        Receives the positions of R_tab1 (ascending) in its first ``acc_n[i]`` entries.
-    acc_zeta : ndarray, shape (4, cap), float64
-        Receives zeta_k of those rules [-].
-    acc_n : ndarray, shape (4,), int64
-        Receives FR_i = |R_tab1|.
+    rules : RuleBase
+        The rule bases (centres sorted). Wheel i's ``acc_idx`` receives the positions of R_tab1 (ascending) in
+        its first ``acc_n[i]`` entries, ``acc_zeta`` their zeta_k and ``acc_n`` FR_i = |R_tab1|; a grown rule
+        goes in by :func:`grow_rule`.
 
     Returns
     -------
@@ -288,13 +275,15 @@ def sofnn_output(
     status : int
         ``OK`` (0), ``RULES_FULL`` (1: growth needed but at capacity) or ``BAD_INPUT`` (2: x not finite).
     """
+    centres, widths, theta = rules.centres, rules.widths, rules.theta
+    acc_idx, acc_zeta, acc_n = rules.acc_idx, rules.acc_zeta, rules.acc_n
     acc_n[i] = 0
     if not math.isfinite(x):  # never insert a NaN centre: it would break the sorted order
         return 0.0, 0, BAD_INPUT
-    n = n_rules[i]
+    n = rules.n_rules[i]
     # Outside x1 ± W every rule has mu <= min(Mt, Mt1): it is not accessed (mu > Mt1 fails) and, as
     # Mt1 < Mt, it cannot lift M_max to Mt, so the growth decision over the window is exact.
-    W = access_window(sigma_max[i], min(Mt, Mt1))
+    W = access_window(rules.sigma_max[i], min(Mt, Mt1))
     W += _WINDOW_SLACK * (W + abs(x))
     k = _lower_bound(centres[i], n, x - W)
     hi = x + W
@@ -313,7 +302,7 @@ def sofnn_output(
         k += 1
     status = OK
     if M_max < Mt:  # Alg. 1, step 3: no rule matches well enough, grow one
-        p = grow_rule(i, x, offset, width, step, centres, widths, theta, rule_id, born, n_rules, sigma_max)
+        p = grow_rule(i, x, offset, width, step, rules)
         if p < 0:
             status = RULES_FULL
         else:
@@ -334,7 +323,7 @@ def sofnn_output(
 
 
 @njit(cache=True, nogil=True, _nrt=False, forceinline=True)
-def adapt(i, s_i, gamma_dt, theta, acc_idx, acc_zeta, acc_n):
+def adapt(i, s_i, gamma_dt, rules):
     r"""Adapt the accessed consequents, eq. (12) discretised, Alg. 1, step 6.
 
     .. math:: \hat\theta_k \leftarrow \hat\theta_k + \frac{dt}{\Gamma_r} s_i \zeta_k,
@@ -348,22 +337,17 @@ def adapt(i, s_i, gamma_dt, theta, acc_idx, acc_zeta, acc_n):
         Sliding variable s_i = omega_d,i - omega_i of this step [rad/s].
     gamma_dt : float
         dt / Gamma_r [N·m·s/rad].
-    theta : ndarray, shape (4, cap), float64
-        Consequents theta_k [N·m], updated in place.
-    acc_idx : ndarray, shape (4, cap), int64
-        Positions of R_tab1 from ``sofnn_output``.
-    acc_zeta : ndarray, shape (4, cap), float64
-        zeta_k of those rules [-].
-    acc_n : ndarray, shape (4,), int64
-        FR_i.
+    rules : RuleBase
+        The rule bases: wheel i's accessed rules (``acc_idx``, ``acc_zeta``, ``acc_n`` from ``sofnn_output``)
+        have their ``theta`` updated in place.
 
     Returns
     -------
     None
     """
     g = gamma_dt * s_i
-    for j in range(acc_n[i]):
-        theta[i, acc_idx[i, j]] += g * acc_zeta[i, j]  # eq. (12)
+    for j in range(rules.acc_n[i]):
+        rules.theta[i, rules.acc_idx[i, j]] += g * rules.acc_zeta[i, j]  # eq. (12)
 
 
 def empty_rule_bases(cap: int = 1024) -> dict[str, np.ndarray]:
@@ -390,21 +374,9 @@ def empty_rule_bases(cap: int = 1024) -> dict[str, np.ndarray]:
     return out
 
 
-def rule_arrays(arrays: dict[str, np.ndarray], n: int = len(RULE_ARRAYS)) -> tuple[np.ndarray, ...]:
-    """The rule-base arrays in kernel argument order (``RULE_ARRAYS``), for ``f(..., *rule_arrays(rb))``.
-
-    Parameters
-    ----------
-    arrays : dict of str to ndarray
-        A rule base from :func:`empty_rule_bases`.
-    n : int
-        How many leading arrays: all 10 for ``sofnn_output``, 7 for ``grow_rule``.
-
-    Returns
-    -------
-    tuple of ndarray
-    """
-    return tuple(arrays[name] for name in RULE_ARRAYS[:n])
+def rule_base(arrays: dict[str, np.ndarray]) -> RuleBase:
+    """A lane's rule arrays (:func:`empty_rule_bases`' dict) as the compiled code takes them (the same arrays)."""
+    return RuleBase(**arrays)
 
 
 def rule_base_snapshot(i: int, arrays: dict[str, np.ndarray]) -> dict[str, list]:

@@ -25,6 +25,7 @@ from ._kernel import (
     SC_R,
     SC_READING,
     SC_SCALE,
+    LaneArgs,
 )
 from .control import outer_loop, tracking_errors
 from .dynamics import READING_A, READING_B, READING_C, READING_NONE, SINE_SLOPE, uncertainty_slope
@@ -42,9 +43,6 @@ X_Q, X_OMEGA, X_PREV, X_ALPHA = 0, 3, 7, 11
 N_X = 15
 
 FAST = 0.1  # a mode is fast when |λ − 1| > FAST: further from 1 than a continuous-time rate of FAST/dt
-# :func:`jacobian_terms`'s arguments after (t, dt), as the engine passes them (``Simulation.margin_args``): where
-# the plant's scalars, its M⁻¹ and the lane's state sit in that tuple
-MA_SCEN, MA_MINV, MA_LP, MA_STATE, MA_RULES = 2, 3, 7, 8, 9  # MA_RULES: centres, widths, theta, n_rules
 POSE_KDT = 0.005  # [-] the live check takes the pose too from dt·max(k1, k2, k3) = 0.005 on (0.01 left 1.04e-3)
 UNIT_TOL = 1e-9  # ρ within this of 1 counts as 1 (a neutral mode, e.g. k3 = 0), not as growing
 SINE_GAIN = 2.0 / math.pi  # [-] sin(A)/A at A = π/2: eq. (29)'s slope as ρ̄ takes it (:func:`envelope_numbers`)
@@ -63,7 +61,7 @@ def _gyro_slope(omega, R, L, m, J_plus, out):
 
 
 @njit(cache=True, nogil=True)
-def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
+def network_slope(i, x, Mt1, rules):
     r"""The SOFNN of wheel i at x over the rules with μ > Mt1 (Alg. 1, step 4): F̂', Σζ², Σζζ'.
 
     With μ_k from eq. (10), g_k = −2(x − c_k)/σ_k² and ζ_k = μ_k/Σμ (eq. (11)),
@@ -79,10 +77,8 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
         Network input ω_i [rad/s].
     Mt1 : float
         Activation threshold [-].
-    centres, widths, theta : ndarray, shape (4, cap)
-        Rule base (internals.md §1.1).
-    n_rules : ndarray, shape (4,)
-        Rule counts.
+    rules : RuleBase
+        The lane's rule bases (its centres, widths, theta and n_rules are read).
 
     Returns
     -------
@@ -93,9 +89,10 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
     zz : float
         Σζ_kζ'_k [s/rad].
     """
+    centres, widths, theta, n = rules.centres, rules.widths, rules.theta, rules.n_rules[i]
     tot = 0.0
     tg = 0.0
-    for k in range(n_rules[i]):
+    for k in range(n):
         mu = membership(x, centres[i, k], widths[i, k])
         if mu > Mt1:
             tot += mu
@@ -106,7 +103,7 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
     slope = 0.0
     s2 = 0.0
     zz = 0.0
-    for k in range(n_rules[i]):
+    for k in range(n):
         mu = membership(x, centres[i, k], widths[i, k])
         if mu > Mt1:
             z = mu / tot
@@ -118,26 +115,20 @@ def network_slope(i, x, Mt1, centres, widths, theta, n_rules):
 
 
 @njit(cache=True, nogil=True)
-def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, state, centres, widths, theta, n_rules):
+def jacobian_terms(t, lane):
     """The increments ΔJ_t of the one-step Jacobian, J = I + Σ_t ΔJ_t, at the current state (module docstring).
 
     Parameters
     ----------
     t : float
         Time of the step about to run [s] (the reference is held there).
-    dt : float
-        Time step [s].
-    traj, plan, scen, M_inv, J_plus, lp : ndarray
-        As passed to ``_kernel.advance_lane``: ``scen`` and ``M_inv`` are the lane's plant as it is now, after every
-        disturbance (its M⁻¹, friction, F's reading and scale).
-    M_nom, D_nom : ndarray, shapes (4, 4) and (4,)
-        The controller's nominal M and Dω of eq. (13) (``advance_lane``'s ``M`` and ``D_omega``). Where the plant
-        differs, the ``plant change`` term holds the difference: the feed-forward M ω̇_d reaches ω through
-        M_p⁻¹M instead of the identity, and the friction through dt·M_p⁻¹(Dω − Dω,p).
-    state : ndarray, shape (7,)
-        Pose and wheel speeds. (The step is affine in ω_d,k−1, so its Jacobian does not depend on its value.)
-    centres, widths, theta, n_rules : ndarray
-        The lane's rule base.
+    lane : LaneArgs
+        The lane as ``_kernel.advance_lane`` takes it (nothing is modified). Its ``scen`` and ``M_inv`` are the
+        plant as it is now, after every disturbance (its M⁻¹, friction, F's reading and scale); ``M`` and
+        ``D_omega`` are the controller's nominal model of eq. (13). Where the plant differs, the ``plant change``
+        term holds the difference: the feed-forward M ω̇_d reaches ω through M_p⁻¹M instead of the identity, and
+        the friction through dt·M_p⁻¹(Dω − Dω,p). (The step is affine in ω_d,k−1, so its Jacobian does not
+        depend on ``omega_d_prev``.)
 
     Returns
     -------
@@ -146,6 +137,8 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
     keep : ndarray, shape (15,), bool
         Which state entries exist (α_i only for SOFNN-SMC and a wheel with a firing rule).
     """
+    dt, scen, M_inv, M_nom, D_nom, J_plus = lane.dt, lane.scen, lane.M_inv, lane.M, lane.D_omega, lane.J_plus
+    lp, state = lane.lp, lane.state
     terms = np.zeros((N_TERMS, N_X, N_X))
     keep = np.ones(N_X, dtype=np.bool_)
     R, L = scen[SC_R], scen[SC_L]
@@ -156,7 +149,7 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
     e = np.empty(3)
     v_c = np.empty(3)
     omega_d = np.empty(4)
-    reference_point(t, traj, plan, ref)
+    reference_point(t, lane.traj, lane.plan, ref)
     tracking_errors(q, ref, E, e)  # eqs. (14)-(15)
     k = lp[LP_K1 : LP_K1 + 3]
     outer_loop(q, ref, e, k, v_c)  # eq. (16)
@@ -228,7 +221,7 @@ def jacobian_terms(t, dt, traj, plan, scen, M_inv, M_nom, D_nom, J_plus, lp, sta
     zz = np.zeros(4)
     if sofnn:
         for i in range(4):
-            dFhat[i], s2[i], zz[i] = network_slope(i, omega[i], lp[LP_MT1], centres, widths, theta, n_rules)
+            dFhat[i], s2[i], zz[i] = network_slope(i, omega[i], lp[LP_MT1], lane.rules)
     for r in range(4):
         for i in range(4):
             a = dt * M_inv[r, i]
@@ -574,52 +567,49 @@ def spectral_margin(terms: np.ndarray, keep: np.ndarray) -> Margin:
     return Margin(float(rho), float(rho_fast), complex(lam), term, contributions)
 
 
-def margin_check(*args: np.ndarray | float) -> tuple[float, float, float, int, bool]:
+def margin_check(t: float, lane: LaneArgs) -> tuple[float, float, float, int, bool]:
     """The engine's live check at the current state: ρ, ρ_fast and ρ̄ of the fast block, and the term of ρ̄.
 
     Arguments as :func:`jacobian_terms`. Returns ``(rho, rho_fast, rho_bar, term_index, ok)``
     (:func:`envelope_numbers`); when ``ok`` is False the engine uses :func:`margin_at`, which falls back to LAPACK.
     (Two compiled calls: fused into one, LLVM made it slower.)
     """
-    t, dt, margin = args[0], args[1], args[2:]
-    terms, keep = jacobian_terms(*args)
-    pose = pose_counts(dt, margin[MA_LP])
-    return envelope_numbers(terms, keep, t, dt, margin[MA_MINV], margin[MA_SCEN], margin[MA_STATE][3:7], pose, True)
+    terms, keep = jacobian_terms(t, lane)
+    pose = pose_counts(lane.dt, lane.lp)
+    return envelope_numbers(terms, keep, t, lane.dt, lane.M_inv, lane.scen, lane.state[3:7], pose, True)
 
 
-def margin_at(t: float, dt: float, *margin: np.ndarray) -> Margin:
+def margin_at(t: float, lane: LaneArgs) -> Margin:
     """The margin of a lane at its current state (the arrays the engine holds; nothing is modified).
 
     Parameters
     ----------
     t : float
         Time of the step about to run [s].
-    dt : float
-        Time step [s].
-    *margin : ndarray
-        :func:`jacobian_terms`'s remaining arguments (``Simulation.margin_args``).
+    lane : LaneArgs
+        The lane (``Simulation.lane_args``).
 
     Returns
     -------
     Margin
     """
-    return spectral_margin(*jacobian_terms(t, dt, *margin))
+    return spectral_margin(*jacobian_terms(t, lane))
 
 
-def step_jacobian(t: float, dt: float, *args: np.ndarray) -> np.ndarray:
+def step_jacobian(t: float, lane: LaneArgs) -> np.ndarray:
     """The full reduced one-step Jacobian I + Σ_t ΔJ_t over the existing state entries (for tests and tools).
 
     Parameters
     ----------
-    t, dt : float
+    t : float
         As in :func:`jacobian_terms`.
-    *args : ndarray
-        The remaining arguments of :func:`jacobian_terms`.
+    lane : LaneArgs
+        The lane (``Simulation.lane_args``).
 
     Returns
     -------
     ndarray, shape (n, n)
     """
-    terms, keep = jacobian_terms(t, dt, *args)
+    terms, keep = jacobian_terms(t, lane)
     d = terms[:, keep][:, :, keep]
     return np.eye(d.shape[1]) + d.sum(axis=0)

@@ -85,11 +85,6 @@ from .checked import LOOK_AHEAD, advance_checked, birth_numbers, check_due, esca
 from .eigen import eigenvalues
 from .jacobian import (
     FAST,
-    MA_LP,
-    MA_MINV,
-    MA_RULES,
-    MA_SCEN,
-    MA_STATE,
     N_TERMS,
     N_X,
     POSE_KDT,
@@ -119,7 +114,7 @@ from .jacobian import (
 )
 
 __all__ = [
-    "ADVICE", "BAR_IMMEDIATE", "FAST", "LOOK_AHEAD", "MA_LP", "MA_MINV", "MA_RULES", "MA_SCEN", "MA_STATE",
+    "ADVICE", "BAR_IMMEDIATE", "FAST", "LOOK_AHEAD",
     "N_TERMS", "N_X", "POSE_KDT", "RATE_LIMIT", "SINE_GAIN", "STEP_LIMIT", "TERMS", "T_ADAPT", "T_F", "T_FHAT",
     "T_INNER", "T_OUTER", "T_PLANT", "UNIT_TOL", "X_ALPHA", "X_OMEGA", "X_PREV", "X_Q", "Margin", "MarginSeries",
     "advance_checked", "alarm_at", "alarm_rho", "alarms", "birth_numbers", "check_due", "eigenvalues",

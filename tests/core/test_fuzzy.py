@@ -23,7 +23,7 @@ from omr_core.fuzzy import (
     grow_rule,
     membership,
     offset_is_sane,
-    rule_arrays,
+    rule_base,
     rule_base_snapshot,
     sofnn_output,
 )
@@ -44,7 +44,7 @@ def call(rb, i, x, Mt=MT, Mt1=MT1, offset=OFFSET, width=WIDTH, step=0):
         offset,
         width,
         step,
-        *rule_arrays(rb),
+        rule_base(rb),
     )
 
 
@@ -184,12 +184,12 @@ def test_ids_stable_centres_sorted():
 def test_grow_rule_direct():
     """Alg. 1, step 3: grow_rule inserts sorted, returns its position, -1 at capacity."""
     rb = empty_rule_bases(2)
-    args = rule_arrays(rb, 7)
-    assert grow_rule(0, 1.0, 0.5, 2.0, 3, *args) == 0
-    assert grow_rule(0, -1.0, 0.5, 7.0, 4, *args) == 0
+    rules = rule_base(rb)
+    assert grow_rule(0, 1.0, 0.5, 2.0, 3, rules) == 0
+    assert grow_rule(0, -1.0, 0.5, 7.0, 4, rules) == 0
     assert rb["rule_id"][0, :2].tolist() == [1, 0] and rb["centres"][0, :2].tolist() == [-0.5, 1.5]
     assert rb["sigma_max"][0] == 7.0
-    assert grow_rule(0, 9.0, 0.5, 2.0, 5, *args) == -1 and rb["n_rules"][0] == 2
+    assert grow_rule(0, 9.0, 0.5, 2.0, 5, rules) == -1 and rb["n_rules"][0] == 2
 
 
 def test_access_positions_after_insertion():
@@ -243,7 +243,7 @@ def test_matches_naive_oracle(sc):
         assert F_hat == pytest.approx(F_ref, rel=1e-12, abs=1e-12)
         assert 1 <= rb["acc_n"][3] <= rb["n_rules"][3]
         assert n_evals <= rb["n_rules"][3]
-        adapt(3, s_i, 0.01, rb["theta"], rb["acc_idx"], rb["acc_zeta"], rb["acc_n"])
+        adapt(3, s_i, 0.01, rule_base(rb))
         ref.adapt(s_i, 0.01)
         snap = by_id(rule_base_snapshot(3, rb))
         want = by_id(ref.snapshot())
@@ -306,7 +306,7 @@ def test_adapt_only_accessed():
     """eq. (12): adapt changes only the accessed rules, by gamma_dt * s * zeta."""
     rb = empty_rule_bases(8)
     for k, c in enumerate([0.0, 3.0, 6.0, 9.0, 30.0]):
-        grow_rule(0, c, 0.0, 5.0, k, *rule_arrays(rb, 7))
+        grow_rule(0, c, 0.0, 5.0, k, rule_base(rb))
     theta0 = np.array([0.3, -1.0, 2.0, 0.7, 5.0])
     rb["theta"][0, :5] = theta0
     call(rb, 0, 4.0)
@@ -314,7 +314,7 @@ def test_adapt_only_accessed():
     pos = rb["acc_idx"][0, :n].copy()
     zeta = rb["acc_zeta"][0, :n].copy()
     assert pos.tolist() == [0, 1, 2, 3] and rb["n_rules"][0] == 5  # rule at 30 not accessed, no growth
-    adapt(0, -0.8, 2e-3, rb["theta"], rb["acc_idx"], rb["acc_zeta"], rb["acc_n"])
+    adapt(0, -0.8, 2e-3, rule_base(rb))
     want = theta0.copy()
     want[pos] += 2e-3 * -0.8 * zeta
     np.testing.assert_array_equal(rb["theta"][0, :5], want)

@@ -6,7 +6,7 @@ import numpy as np
 
 from omr_core.control import smc_torque
 from omr_core.dynamics import inertia_matrix, wheel_step
-from omr_core.fuzzy import adapt, empty_rule_bases, rule_arrays, sofnn_output
+from omr_core.fuzzy import adapt, empty_rule_bases, rule_base, sofnn_output
 
 
 def test_lyapunov_function_does_not_increase():
@@ -16,27 +16,19 @@ def test_lyapunov_function_does_not_increase():
     M_inv, D, H = np.linalg.inv(M), np.full(4, 0.05), np.full(4, 20.0)
     F, dt, Gamma_r = np.array([3.0, -2.0, 1.0, 0.5]), 1e-4, 2e-4
     rb = empty_rule_bases(16)
+    rules = rule_base(rb)
     omega, F_hat, tau, zero = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4)
     V = []
     for k in range(20_000):
         s = -omega.copy()  # eq. (5): s = ωd − ω with ωd = 0
         for i in range(4):
-            F_hat[i], _, _ = sofnn_output(
-                i,
-                omega[i],
-                0.5,
-                0.1,
-                0.5,
-                5.0,
-                k,
-                *rule_arrays(rb),
-            )
+            F_hat[i], _, _ = sofnn_output(i, omega[i], 0.5, 0.1, 0.5, 5.0, k, rules)
         theta_tilde = F - rb["theta"][:, 0]  # θ* = F for a single rule (ζ = 1)
         V.append(0.5 * s @ M @ s + 0.5 * Gamma_r * theta_tilde @ theta_tilde)  # eq. (22)
         smc_torque(M, D, zero, omega, F_hat, H, s, tau)  # eq. (13)
         wheel_step(omega, tau, F, D, M_inv, dt)  # eq. (4)
         for i in range(4):
-            adapt(i, s[i], dt / Gamma_r, rb["theta"], rb["acc_idx"], rb["acc_zeta"], rb["acc_n"])  # eq. (12)
+            adapt(i, s[i], dt / Gamma_r, rules)  # eq. (12)
     V = np.array(V)
     assert np.all(rb["n_rules"] == 1)
     assert np.all(np.diff(V) <= 0.01 * V[:-1])

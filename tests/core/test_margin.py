@@ -15,7 +15,7 @@ from omr_core.config import RunConfig
 from omr_core.disturbances import FrictionChange, InertiaStep, MassStep
 from omr_core.dynamics import inertia_matrix
 from omr_core.engine import Simulation
-from omr_core.fuzzy import membership, rule_arrays
+from omr_core.fuzzy import membership, rule_base
 from omr_core.scenarios import get_preset
 
 from .helpers import preset, run
@@ -27,8 +27,8 @@ def lanes_with(cfg, **update):
 
 
 def kernel_args(sim, lane):
-    """The first arguments of jacobian_terms for a lane at the simulation's current step."""
-    return (sim.time, sim.dt, *sim._margin_args(sim.lanes[lane]))
+    """jacobian_terms's arguments for a lane at the simulation's current step: (t, the lane's K.LaneArgs)."""
+    return sim.time, sim.lane_args(sim.lanes[lane])
 
 
 def accessed(sim, lane):
@@ -61,11 +61,11 @@ def one_step(sim, lane, x, acc):
     n_before = rules["n_rules"].copy()
     qw = np.empty((1, 7))
     rows = np.empty((2, K.N_COL))
-    done, _, bits = K.advance_lane(
-        sim.step_index, 1, sim.dt, 10**9, sim.traj, L.scen, sim.M, L.M_inv, sim.D_omega, sim.J_plus,
-        L.lp.copy(), L.plan.copy(), state, prev, L.tau_prev.copy(), L.acc.copy(), *rule_arrays(rules),
-        np.empty((0, 7)), qw, rows,
+    args = sim.lane_args(L)._replace(
+        lp=L.lp.copy(), plan=L.plan.copy(), state=state, omega_d_prev=prev, tau_prev=L.tau_prev.copy(),
+        acc=L.acc.copy(), rules=rule_base(rules),
     )  # fmt: skip
+    done, _, bits = K.advance_lane(sim.step_index, 1, 10**9, args, np.empty((0, 7)), qw, rows)
     assert done == 1 and bits == 0 and (rules["n_rules"] == n_before).all(), "the step grew a rule: pick another state"
     out = [state, prev] + [rules["theta"][i, pos] for i, (pos, _) in enumerate(acc)]
     return np.concatenate(out)

@@ -31,9 +31,9 @@ def _config(noise: bool = False):
     return cfg
 
 
-def _types(sim: Simulation, lane: engine.Lane) -> list:
-    """numba's types of the arrays the checked loop passes to the check (``Simulation._advance_lane``)."""
-    return [numba.typeof(a) for a in sim._margin_args(lane)]
+def _types(sim: Simulation, lane: engine.Lane) -> numba.types.Type:
+    """numba's type of the lane the checked loop passes to the check (``Simulation._advance_lane``)."""
+    return numba.typeof(sim.lane_args(lane))
 
 
 def _births(sim, lane):
@@ -56,7 +56,7 @@ def test_deferred_checks_are_the_live_checks(loop, noise):
     engine.warm_checks()
     assert loop.compiled.is_set() and not loop.deferring
     for lane in sim.lanes:  # the check compiled for the checked loop serves the deferred ones: no new signature
-        assert [numba.typeof(a) for a in lane.deferred[0].arrays] == _types(sim, lane)
+        assert numba.typeof(lane.deferred[0].lane) == _types(sim, lane)
     sim.run_to_end()  # computes the deferred checks first
     assert sim.digest() == checked.digest()
     assert np.array_equal(sim.recorder.rows, checked.recorder.rows)
