@@ -537,14 +537,25 @@ ACTIVE_POINTERDOWN = (
 )
 
 
+# The three.js inside viser's client build (viser 1.1.1) warns on every page that THREE.Clock is deprecated (three.js
+# now has THREE.Timer): react-three-fiber's store, bundled in that build, makes a Clock. Nothing served from here
+# can change the bundle, so, run before viser's app, this drops that one message; every other warning passes.
+QUIET_CLOCK = (
+    "<script>(() => { const warn = console.warn;"
+    " console.warn = function (...args) {"
+    " if (String(args[0]).startsWith('THREE.Clock: This module has been deprecated')) return;"
+    " return warn.apply(this, args); }; })();</script>"
+)
+
+
 @cache
 def viewer_html() -> bytes:
-    """Viser's bundled client page, with :data:`ACTIVE_POINTERDOWN` first in its head."""
+    """Viser's bundled client page, with :data:`ACTIVE_POINTERDOWN` and :data:`QUIET_CLOCK` first in its head."""
     import viser
 
     page = (pathlib.Path(viser.__file__).parent / "client" / "build" / "index.html").read_text("utf-8")
     head = page.index("<head>") + len("<head>")
-    return (page[:head] + ACTIVE_POINTERDOWN + page[head:]).encode("utf-8")
+    return (page[:head] + ACTIVE_POINTERDOWN + QUIET_CLOCK + page[head:]).encode("utf-8")
 
 
 @router.get("/viewer/{sid}", include_in_schema=False)

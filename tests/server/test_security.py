@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 
 from server.api.security import PAGE_CSP, docs_csp, inline_scripts, sha256_source, viewer_csp, viser_app_script
-from server.scene.viser_proxy import ACTIVE_POINTERDOWN, viewer_html
+from server.scene.viser_proxy import ACTIVE_POINTERDOWN, QUIET_CLOCK, viewer_html
 from tests.server.util import new_session
 
 
@@ -53,15 +53,16 @@ def test_page_policy_forbids_inline_script_and_framing():
 
 
 def test_viewer_policy_pins_visers_scripts():
-    """The viewer allows exactly its pointerdown shim, viser's loader and the app it inserts (by hash), never
-    'unsafe-inline' script."""
+    """The viewer allows exactly its two shims (pointerdown, THREE.Clock), viser's loader and the app it inserts (by
+    hash), never 'unsafe-inline' script."""
     html = viewer_html().decode()
-    [(_, shim), (attrs, loader)] = inline_scripts(html)
-    assert f"<script>{shim}</script>" == ACTIVE_POINTERDOWN
+    [(_, shim), (_, quiet), (attrs, loader)] = inline_scripts(html)
+    assert f"<script>{shim}</script>" == ACTIVE_POINTERDOWN and f"<script>{quiet}</script>" == QUIET_CLOCK
     app = viser_app_script(attrs)
     assert app and "viser" in app.lower() and len(app) > 100_000  # the decoded client, not noise
     d = directives(viewer_csp())
-    assert {sha256_source(shim), sha256_source(loader), sha256_source(app)} == set(d["script-src"][:3])
+    pinned = {sha256_source(shim), sha256_source(quiet), sha256_source(loader), sha256_source(app)}
+    assert pinned == set(d["script-src"][:4])
     assert "'unsafe-inline'" not in d["script-src"]
     assert d["connect-src"] == ["'self'", "data:", "blob:"]  # its websocket stays on this origin
     assert d["object-src"] == ["'none'"] and d["frame-ancestors"] == ["'self'"]
