@@ -25,7 +25,9 @@ def no_gc():
 
 
 def _live_simulations() -> int:
-    return sum(isinstance(o, Simulation) for o in gc.get_objects())
+    # type(), not isinstance(): isinstance reads a weak proxy's __class__, which raises ReferenceError once the proxy's
+    # object is gone (a dead proxy somewhere in the process failed this test once)
+    return sum(issubclass(type(o), Simulation) for o in gc.get_objects())
 
 
 def test_deleted_sessions_leave_no_simulation_behind_without_gc(live, http, no_gc):
