@@ -43,17 +43,26 @@ def _spread(pos: np.ndarray, look: np.ndarray, pts: np.ndarray, aspect: float, t
     return float(np.max(np.maximum(np.abs(d @ right) / (depth * t * aspect), np.abs(d @ up) / (depth * t))))
 
 
-def fit_view(box: np.ndarray, aspect: float, fov: float, top: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def fit_view(
+    box: np.ndarray, aspect: float, fov: float, top: bool = False, height: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Camera ``(position, look_at)`` that frames ``box`` in a view of ``aspect`` (w/h) and vertical ``fov``.
 
     The camera looks at the box centre from the south at ``ELEVATION`` (from above if ``top``); its
-    distance is found by bisection so that the box corners (half extents at least ``MIN_HALF``) reach
-    1/``MARGIN`` of the image's half size on the tighter axis (the projection grows monotonically as the
-    camera comes closer).
+    distance is found by bisection so that the corners of the box (half extents at least ``MIN_HALF``),
+    on the ground and raised by ``height`` (what stands on it: the robots), reach 1/``MARGIN`` of the
+    image's half size on the tighter axis (the projection grows monotonically as the camera comes closer).
     """
     centre = box.mean(axis=0)
     half = np.maximum((box[1] - box[0]) / 2.0, MIN_HALF)
-    corners = np.array([[centre[0] + sx * half[0], centre[1] + sy * half[1], 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+    corners = np.array(
+        [
+            [centre[0] + sx * half[0], centre[1] + sy * half[1], z]
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+            for z in (0.0, height)
+        ]
+    )
     t, aspect = math.tan(max(fov, 0.1) / 2.0), max(aspect, 0.2)
     look = np.array([centre[0], centre[1], 0.0])
     direction = np.array([0.0, -TOP_TILT, 1.0]) if top else np.array([0.0, -math.cos(ELEVATION), math.sin(ELEVATION)])

@@ -76,6 +76,11 @@ REF_SEGMENTS = 400
 SPIN_MAX = math.pi  # display spin rate at full speed [rad/s of wall time]
 OMEGA_REF = 40.0  # wheel speed shown at full colour [rad/s]
 CHASSIS_Z = 0.05
+CHASSIS_LONG = 1.1  # chassis half length / ly
+CHASSIS_WIDE = 0.7  # chassis half width / lx
+NOSE = 1.5  # the outline's heading stroke / the chassis half length
+TYRE_WIDTH = 0.6  # tyre width / R
+HEADING_Z = 0.012  # heading marker's thickness at scale 1 [m]
 SPIN_SEND = 0.3  # a stripe's new angle is sent once it moved this far [rad] (≤ 10 Hz at full spin)
 COLOUR_LEVELS = 8  # tyre colour steps per direction (a colour message only when the step changes)
 TRANSLUCENT = 0.35  # body opacity of the translucent robot
@@ -202,6 +207,17 @@ def auto_scale(ref_xy: np.ndarray, start: tuple[float, float], robot: dict[str, 
     if gap > 0.01:
         feature = min(feature, 2 * gap)
     return float(np.clip(AUTO_SHARE * feature / length, AUTO_MIN, 1.0))
+
+
+def robot_reach(robot: dict[str, float], scale: float) -> tuple[float, float]:
+    """Radius about its centre that holds a robot's footprint at any heading, and its height [m], at ``scale``.
+
+    The farthest points are the tyres' outer corners, (ly + R, lx + ``TYRE_WIDTH``·R/2) from the centre, or
+    the outline's heading stroke; the top is the tyres' (2R) or the heading marker's (R + chassis + marker).
+    """
+    R, lx, ly = robot["R"], robot["lx"], robot["ly"]
+    radius = max(math.hypot(ly + R, lx + TYRE_WIDTH * R / 2), NOSE * CHASSIS_LONG * ly)
+    return scale * radius, scale * max(2 * R, R + CHASSIS_Z + HEADING_Z)
 
 
 def grid_for(xy: np.ndarray) -> tuple[tuple[float, float], float, float]:
@@ -385,15 +401,32 @@ class SessionScene:
             self._aim(client)
 
     def view_box(self, mode: str) -> np.ndarray | None:
-        """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames."""
+        """Ground box a ``fit`` / ``top`` (reference, plans, robots) or ``plan`` (plans, robots) view frames.
+
+        A robot counts with its whole footprint (:func:`robot_reach`), not its centre alone.
+        """
+        reach, _ = robot_reach(self._robot, self.scale)
         with self._lock:
             shown = [j for j, n in enumerate(self._lanes) if n.root.visible]
-            robots = np.array([self._poses[j] for j in shown]).reshape(-1, 2)
+            centres = np.array([self._poses[j] for j in shown]).reshape(-1, 1, 2)
+            robots = (centres + reach * np.array([[-1.0, -1.0], [1.0, 1.0]])).reshape(-1, 2)
             plans = [np.array(self._lanes[j].plan_key).reshape(-1, 2) for j in shown if self._lanes[j].has_plan]
             ref = self._ref_xy
         if mode == "plan" and plans:
             return bounds(robots, *plans)
         return bounds(ref, robots, *plans)
+
+    def framed(self, mode: str, aspect: float, fov: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """Camera ``(position, look_at)`` of a ``fit`` / ``plan`` / ``top`` view, or None without anything to frame.
+
+        :func:`fit_view` of :meth:`view_box` for a canvas of ``aspect`` and vertical ``fov``, its corners raised
+        by the robots' height too (:func:`robot_reach`).
+        """
+        box = self.view_box(mode)
+        if box is None:
+            return None
+        _, height = robot_reach(self._robot, self.scale)
+        return fit_view(box, aspect, fov, top=mode == "top", height=height)
 
     def _aim(self, client) -> None:  # noqa: ANN001 - a viser ClientHandle
         """Set one client's camera to the current view (``free``: leave it)."""
@@ -406,10 +439,10 @@ class SessionScene:
                 return
             pos, look = follow_view(*self._poses[j], self.scale)
         else:
-            box = self.view_box(mode)
-            if box is None:
+            view = self.framed(mode, client.camera.aspect, client.camera.fov)
+            if view is None:
                 return
-            pos, look = fit_view(box, client.camera.aspect, client.camera.fov, top=mode == "top")
+            pos, look = view
         if client._websock_connection.get_message_buffer().done:  # left since get_clients() (viser 1.1, private)
             return
         with contextlib.suppress(ValueError, AssertionError):  # a client without a camera state yet
@@ -447,14 +480,14 @@ class SessionScene:
         chassis = s.add_box(
             f"{p}/robot/chassis",
             color=rgb,
-            dimensions=(2 * ly * 1.1, 2 * lx * 0.7, z_body),
+            dimensions=(2 * ly * CHASSIS_LONG, 2 * lx * CHASSIS_WIDE, z_body),
             position=(0.0, 0.0, z_body / 2),
             opacity=SOLID,
         )
-        hx, hy = ly * 1.1, lx * 0.7
+        hx, hy = ly * CHASSIS_LONG, lx * CHASSIS_WIDE
         corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
         ring = np.column_stack([corners, np.full(5, z_body * 1.05)])
-        nose = ([0.0, 0.0, ring[0, 2]], [hx * 1.5, 0.0, ring[0, 2]])
+        nose = ([0.0, 0.0, ring[0, 2]], [hx * NOSE, 0.0, ring[0, 2]])
         strokes = [*zip(ring[:-1], ring[1:], strict=True), nose]
         outline = s.add_line_segments(
             f"{p}/robot/outline",
@@ -467,8 +500,8 @@ class SessionScene:
         s.add_box(
             f"{p}/robot/heading",
             color=(250, 250, 250),
-            dimensions=(k * 0.06, k * 0.03, k * 0.012),
-            position=(hx, 0.0, z_body + k * 0.006),
+            dimensions=(k * 0.06, k * 0.03, k * HEADING_Z),
+            position=(hx, 0.0, z_body + k * HEADING_Z / 2),
         )
         wheels, tyres = [], []
         # wheels 1..4: FL, FR, RR, RL (x forward = ly, y left = lx)
@@ -478,7 +511,7 @@ class SessionScene:
                 s.add_cylinder(
                     f"{p}/robot/wheel{i}/tyre",
                     radius=R,
-                    height=0.6 * R,
+                    height=TYRE_WIDTH * R,
                     color=speed_colour(0.0),
                     wxyz=(0.7071068, 0.7071068, 0, 0),
                 )

@@ -17,7 +17,7 @@ from omr_core.engine import Simulation
 from omr_core.scenarios import get_preset
 from omr_core.trajectories import path_span, sample
 
-from .conftest import ARTIFACTS, WAIT_FLOOR_MS, get_json, wait_dashboard
+from .conftest import ARTIFACTS, WAIT_FLOOR_MS, get_json, recorded_page, until, wait_dashboard
 
 READY = """() => { const w = document.getElementById('scene').contentWindow;
   return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/outline']); }"""
@@ -203,5 +203,64 @@ def test_scene_view_screenshots(browser, live_server, size):
             pg.wait_for_timeout(1500)
             pg.screenshot(path=str(ARTIFACTS / f"scene-{preset}-outline-{w}.png"))
         assert errors == []
+    finally:
+        ctx.close()
+
+
+# every drawn vertex of lane j's robot (chassis, wheels, marks; a screen-space line's segment ends, not its unit
+# quad) → normalised device coordinates of the camera
+ROBOT_NDC = """(j) => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  m.camera.updateMatrixWorld(true); const V = m.camera.position.constructor; const out = [];
+  m.nodeRefFromName[`/lane${j}/robot`].traverseVisible((o) => {
+    const g = o.isMesh && o.geometry; if (!g) return;
+    const a = g.attributes; const ends = a.instanceStart ? [a.instanceStart, a.instanceEnd] : [a.position];
+    for (const p of ends) for (let i = 0; i < p.count; i++)
+      out.push(new V().fromBufferAttribute(p, i).applyMatrix4(o.matrixWorld).project(m.camera).toArray()); });
+  return out; }"""
+
+
+# the three.js camera stands where the orbit controls put it (they move it on the next rendered frame)
+RENDERED = """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  return m.cameraControl.getPosition(new m.camera.position.constructor()).distanceTo(m.camera.position) < 1e-6; }"""
+# every lane's robot centre (x, y) in world coordinates
+ROBOTS = """() => { const m = document.getElementById('scene').contentWindow.__viserMutable;
+  const inv = m.nodeRefFromName['/reference'].matrixWorld.clone().invert(); const V = m.camera.position.constructor;
+  return Object.keys(m.nodeRefFromName).filter((n) => /^\\/lane\\d+\\/robot$/.test(n)).sort()
+    .map((n) => m.nodeRefFromName[n].getWorldPosition(new V()).applyMatrix4(inv).toArray().slice(0, 2)); }"""
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)])
+@pytest.mark.parametrize("preset", ["fig15_line_preview", "fig16_circle_preview"])
+def test_the_plan_close_up_holds_the_robots_and_the_entry_at_t0(browser, live_server, preset, size):
+    """Fig. 15/16 at t = 0 in the plan close-up: every drawn vertex of every robot (its whole body, not its
+    centre) and the plan's control polygon (start, virtual point, entry: the Bezier curve lies in it) project
+    inside the viewer's image through the camera the server set (artifacts/scene-plan-*.png)."""
+    w, h = size
+    ctx, pg = recorded_page(browser, live_server, w, h)
+    try:
+        sid = open_preset(pg, live_server, preset)
+        plan = until(pg, lambda: plan_points(live_server, sid), what="the preview lane's plan at t = 0")
+        fit = np.array(pg.evaluate(CAMERA)["look"][:2])
+        pg.select_option("#scene-view", "plan")
+        robots = pg.evaluate(ROBOTS)
+        assert len(robots) == 2
+        near = np.array([p[:2] for p in plan] + robots)
+        lo, hi = near.min(axis=0) - 0.3, near.max(axis=0) + 0.3
+
+        def aimed() -> bool:  # the camera looks at the plan (not the fit's whole line / circle) and has rendered so
+            look = np.array(pg.evaluate(CAMERA)["look"][:2])
+            near_plan = np.all(look > lo) and np.all(look < hi) and np.linalg.norm(look - fit) > 1e-3
+            return bool(near_plan and pg.evaluate(RENDERED))
+
+        until(pg, aimed, what="the plan close-up's camera")
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / f"scene-plan-{preset}-{w}.png"))
+        for j in range(len(robots)):
+            ndc = np.array(pg.evaluate(ROBOT_NDC, j))
+            assert len(ndc), f"lane {j}'s robot has no drawn vertex"
+            worst = np.abs(ndc[:, :2]).max()
+            assert worst < 1.0, f"lane {j}'s robot reaches {worst:.2f} of the half image (1 = the edge)"
+        assert np.all(np.abs(in_view(pg, plan)) < 1.0), in_view(pg, plan).round(2).tolist()
+        assert pg.omr_log.console_errors == []
     finally:
         ctx.close()

@@ -21,6 +21,7 @@ from server.scene.scene import (
     RobotNodes,
     SessionScene,
     auto_scale,
+    robot_reach,
     speed_colour,
     yaw_wxyz,
 )
@@ -189,6 +190,31 @@ def test_fit_view_frames_the_box(box, aspect, top):
     ndc = np.array([_ndc(pos, look, fov, aspect, c) for c in corners])
     assert np.all(np.abs(ndc) < 1.0)
     assert np.max(np.abs(ndc)) > 0.6
+    assert np.allclose(look[:2], box.mean(axis=0))
+
+
+def test_fit_view_frames_what_stands_on_the_box():
+    """Raised by ``height``, the box's corners at that height land inside the image too (a far robot's top)."""
+    box, fov, aspect = np.array([[0.0, 0.0], [0.4, 0.2]]), math.radians(75), 3.3
+    pos, look = fit_view(box, aspect, fov, height=0.1)
+    corners = [np.array([x, y, z]) for x in box[:, 0] for y in box[:, 1] for z in (0.0, 0.1)]
+    ndc = np.array([_ndc(pos, look, fov, aspect, c) for c in corners])
+    assert np.all(np.abs(ndc) < 1.0)
+    flat, _ = fit_view(box, aspect, fov)
+    assert np.linalg.norm(flat - look) < np.linalg.norm(pos - look)  # the raised corners needed a step back
+
+
+def test_the_plan_view_frames_each_robots_whole_footprint(scene):
+    """A plan close-up's box holds every shown robot's footprint at any heading (centre ± its reach), not just
+    its centre: a robot at the box's edge stays whole in the image."""
+    plan = PlanView((0.0, 0.0), (0.5, 0.5), (1.0, 0.0), (1.2, 0.1))
+    scene.update([view(0.0, 0.0, 0.3, plan=plan), view(-1.0, 0.5, -1.0)], wall_dt=1 / 30)
+    reach, height = robot_reach(ROBOT, scene.scale)
+    k = scene.scale
+    assert reach >= math.hypot(ROBOT["ly"] + ROBOT["R"], ROBOT["lx"]) * k and height >= 2 * ROBOT["R"] * k
+    box = scene.view_box("plan")
+    assert np.allclose(box, [[-reach, -reach], [1.2, 0.5]])  # lane 1 is hidden; plan and mapping reach (1.2, 0.5)
+    pos, look = scene.framed("plan", 2.0, 1.0)
     assert np.allclose(look[:2], box.mean(axis=0))
 
 

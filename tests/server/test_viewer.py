@@ -276,8 +276,6 @@ def test_a_viewer_handed_over_before_its_aim_gets_the_shared_view(live, http):
 def test_an_editors_reshaped_canvas_reframes_the_shared_view(live, http):
     """An editor's viewer on the relay whose canvas changes shape (a narrowed window) re-frames the shared view
     for the new shape (its camera goes to the relay)."""
-    from server.scene.camera import fit_view
-
     sid = new_session(http, horizon=30.0)["id"]
     session = live.manager.sessions[sid]
     url, origin = f"{live.ws_base}/viser-ws/{sid}", f"http://127.0.0.1:{live.port}"
@@ -286,10 +284,10 @@ def test_an_editors_reshaped_canvas_reframes_the_shared_view(live, http):
     http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})
     _wait(lambda: len(relay.viewers) == 1)
     http.post(f"/api/sessions/{sid}/transport", json={"command": "pause"})
-    box = session.feed.scene.view_box("fit")
+    scene = session.feed.scene
 
     def aimed_for(width: int, height: int) -> bool:
-        pos, _ = fit_view(box, width / height, 1.0)
+        pos, _ = scene.framed("fit", width / height, 1.0)
         return any(np.allclose(p, pos, atol=1e-6) for p in _positions(viewer))
 
     assert not aimed_for(480, 960)
