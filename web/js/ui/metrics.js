@@ -20,8 +20,9 @@ function h(tag, attrs = {}, text = null) {
 }
 
 /**
- * The table's rows below the fold (a 1366×768 card holds about ten of its 12-14 rows): a line under the table
- * says how many, with a button that scrolls to them; presenter mode gives the table the page's height.
+ * The table's rows below the fold (at 1366×768 every row of a two-lane table shows; at 125 % zoom, or with four
+ * lanes, some may not): a line under the table says how many, with a button that scrolls to them; presenter mode
+ * gives the table the page's height.
  * @param {HTMLElement} el the table's scrolling container
  */
 function createRowsBelow(el) {
@@ -152,6 +153,7 @@ export function createMetricsTable(el, windowEl, modeEl, io) {
       }
     });
     t.style.setProperty("--cols", String(cols.length)); // the lane names share the card's width (app.css)
+    t.dataset.cols = String(cols.length); // few columns: the row labels keep to one line at 1366×768 (app.css)
     const thead = h("thead");
     thead.append(head);
     const body = h("tbody");
