@@ -45,3 +45,19 @@ test("lateness: a frame's age beyond the least age seen, only while the run play
   l.seen(Number.NaN, 0); // a frame without a stamp changes nothing
   assert.ok(Math.abs(l.late(1000.2 + offset + 0.71, true) - 0.7) < 1e-9);
 });
+
+test("a held viewer applies only the last of the queued poses and updates of each node", async () => {
+  const { dropSuperseded } = await import("../js/ui/scene.js");
+  const pos = (name, x) => ({ type: "SetPositionMessage", name, position: [x, 0, 0] });
+  const upd = (name, updates) => ({ type: "SceneNodeUpdateMessage", name, updates });
+  const queue = [pos("/a", 1), upd("/t", { points: 1 }), pos("/b", 1), pos("/a", 2), upd("/t", { points: 2 }),
+    upd("/t", { colors: 1 }), { type: "GetRenderRequestMessage" }, pos("/a", 3)];
+  assert.equal(dropSuperseded(queue), 2); // /a at 1 and /t's first points; /a at 2 is what a render capture shows
+  assert.deepEqual(queue, [pos("/b", 1), pos("/a", 2), upd("/t", { points: 2 }), upd("/t", { colors: 1 }),
+    { type: "GetRenderRequestMessage" }, pos("/a", 3)]);
+  // a node that is also added or removed in the queue keeps every message, in order
+  const added = [pos("/c", 1), { type: "RemoveSceneNodeMessage", name: "/c" }, pos("/c", 2)];
+  assert.equal(dropSuperseded(added), 0);
+  assert.equal(added.length, 3);
+  assert.equal(dropSuperseded(undefined), 0);
+});

@@ -53,6 +53,45 @@ export function createLateness() {
   };
 }
 
+// The viewer's messages that only set a node's pose or some of its properties: of several queued for the same node
+// (and the same properties), the last one decides what the frame shows.
+const SUPERSEDED = new Set(["SetPositionMessage", "SetOrientationMessage", "SceneNodeUpdateMessage"]);
+
+/** What a queued viewer message sets (node and properties), or null when it does more (adds, removes, …). */
+function setsKey(m) {
+  if (!SUPERSEDED.has(m?.type) || typeof m.name !== "string") return null;
+  return m.type === "SceneNodeUpdateMessage" ? `u|${m.name}|${Object.keys(m.updates || {}).sort().join(",")}` : `${m.type}|${m.name}`;
+}
+
+/**
+ * Drop from viser's message queue (in place) every pose or property message that a later one in the queue sets
+ * again for the same node before the next render capture, unless another message also touches that node (an add
+ * or a removal keeps its order).
+ * Viser applies the whole queue in its next frame: after the viewer held for 2 s at 4× it met about 40 scene
+ * updates there, each drawn over by the next. Returns how many were dropped (pure but for the queue).
+ */
+export function dropSuperseded(queue) {
+  if (!Array.isArray(queue) || queue.length < 2) return 0;
+  const pinned = new Set(queue.filter((m) => setsKey(m) === null && typeof m?.name === "string").map((m) => m.name));
+  const seen = new Set();
+  const kept = [];
+  for (let i = queue.length - 1; i >= 0; i--) {
+    const m = queue[i];
+    if (m?.type === "GetRenderRequestMessage") seen.clear(); // a render capture shows the scene as it is there
+    const key = setsKey(m);
+    if (key !== null && !pinned.has(m.name)) {
+      if (seen.has(key)) continue;
+      seen.add(key);
+    }
+    kept.push(m);
+  }
+  const dropped = queue.length - kept.length;
+  if (dropped === 0) return 0;
+  queue.length = 0;
+  for (let i = kept.length - 1; i >= 0; i--) queue.push(kept[i]);
+  return dropped;
+}
+
 /**
  * Cap the frame rate of window `w` (the same-origin viewer): its requestAnimationFrame callbacks run no sooner
  * than gap() ms after the last frame it drew, gap() asked again at least every 250 ms while one waits (so a hold
@@ -70,6 +109,7 @@ function capFrames(w, gap) {
     const frame = () => pending.set(id, [raf((ts) => {
       pending.delete(id);
       last = Math.max(last, ts);
+      dropSuperseded(w.__viserMutable?.messageQueue); // what a held frame would apply only to draw over it
       cb(ts);
     })]);
     const due = () => {
