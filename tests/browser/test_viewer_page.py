@@ -74,9 +74,7 @@ def test_the_plan_close_up_shows_no_logo_over_the_robots(page, live_server):
 
 def test_the_pages_own_code_logs_no_warning(page, live_server):
     """The page's own scripts log no console warning: with viser's viewer replaced by an empty page, a page that
-    plays and switches the camera view logs none. (With the real viewer, viser's bundle logs three.js's
-    "THREE.Clock: This module has been deprecated", from react-three-fiber's store inside viser's client build:
-    not the page's to change, and not filtered.)"""
+    plays and switches the camera view logs none. (The real viewer's console: test_viewer_console.py.)"""
     warnings: list[str] = []
     page.on("console", lambda m: m.type == "warning" and warnings.append(m.text))
     page.route(
