@@ -239,8 +239,13 @@ def camera_messages(frame: bytes) -> list[dict]:
     ]
 
 
+@lru_cache(maxsize=RELAY_RECENT)  # one decompression per batch: camera, key and watcher's copy all read it
 def _inner(frame: bytes) -> tuple[int, bytes]:
-    """A batch's compressed size and its msgpack map, decompressed (the layout: :func:`batch_key`)."""
+    """A batch's compressed size and its msgpack map, decompressed (the layout: :func:`batch_key`).
+
+    Cached, as :func:`passive_frame` is: the relay reads each batch's cameras (:func:`camera_messages`), a
+    watcher's copy and, when a viewer joins, its key, and a joining viewer's own batches are shown and keyed.
+    """
     n_in, n_c = int.from_bytes(frame[0:8], "little"), int.from_bytes(frame[8:16], "little")
     return n_c, zstandard.ZstdDecompressor().decompress(frame[16 : 16 + n_c], max_output_size=n_in)
 
