@@ -50,7 +50,7 @@ from .margin import (
     spectral_margin,
     step_limit,
 )
-from .metrics import LaneRecord, lane_columns, peak_torque, time_per_step_us, window_metrics
+from .metrics import LaneRecord, RowFold, lane_columns, peak_torque, time_per_step_us, window_metrics
 from .preview import Plan, lag_at, no_plan_array, phase_at, plan_entry, reference_point
 from .recorder import Recorder
 from .scenarios import trajectory_array
@@ -230,6 +230,7 @@ class Simulation(Disturbed):
             1 + j * (K.N_COL - 1) + K.N_SIG - 1 + a for j in range(len(self.lanes)) for a in range(K.A_MAX_E, K.N_ACC)
         ]
         self.recorder = Recorder(n_cols, sc.sample_cap if record else 8, max_cols)
+        self._folds = [RowFold()] * len(self.lanes)  # each lane's running fold of the recorded rows (metrics)
         self._dist_init()
         for lane in self.lanes:
             if lane.config.preview:
@@ -725,8 +726,31 @@ class Simulation(Disturbed):
         """Metrics of one lane over the window [t0, t1] (default: the whole run so far); see :mod:`metrics`."""
         times, cols = lane_columns(self.recorder.rows, lane)
         L = self.lanes[lane]
-        record = LaneRecord(times, cols, L.acc, L.rules["n_rules"], self.time, self.record, time_per_step_us(L))
+        record = LaneRecord(
+            times,
+            cols,
+            L.acc,
+            L.rules["n_rules"],
+            self.time,
+            self.record,
+            time_per_step_us(L),
+            lambda: self._fold(lane),
+        )
         return window_metrics(record, t0, t1)
+
+    def _fold(self, lane: int) -> RowFold:
+        """The running :class:`RowFold` of every recorded row of ``lane``, folded on over the rows appended since.
+
+        It folds again from the first row once the recorder has thinned its rows (which changes them). A new
+        fold replaces the old one whole: a read from another thread meanwhile folds the same rows again, never
+        twice into one fold.
+        """
+        rec, fold = self.recorder, self._folds[lane]
+        if fold.thinned != rec.thinned:
+            fold = RowFold(thinned=rec.thinned)
+        fold = fold.fold(*lane_columns(rec.rows[fold.rows :], lane))
+        self._folds[lane] = fold
+        return fold
 
     def peak_torque(self, lane: int, t0: float, t1: float) -> float:
         """Largest wheel torque max_i |τ_i| [N·m] of one lane over [t0, t1], at the recorded samples."""

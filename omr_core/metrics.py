@@ -14,6 +14,9 @@ before its step, so a window [t0, t1] is the difference of two rows: exact at fu
 ends on sample times. RMS = √(ISE / duration). The peak torque max_i |τ_i| is read from the recorded samples
 (:func:`peak_torque`), and so is the error to the original reference e_pd = |Pd − P| (``rms_e_pd``, ``max_e_pd``):
 both are exact at the recording rate only (the kernel keeps no full-rate torque maximum nor e_pd integral).
+What a window reads from its rows is a :class:`RowFold`; the whole run's is kept running by the simulation
+(``LaneRecord.whole``), folded on over the rows appended since it was last read, so the live stream's
+metrics do not read every recorded row five times a second.
 A simulation made with ``record=False`` keeps no rows: its metrics are over the whole run, straight from the
 accumulators (whose maxima were never reset).
 """
@@ -21,8 +24,8 @@ accumulators (whose maxima were never reset).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -173,6 +176,8 @@ class LaneRecord:
         Whether rows are kept (``Simulation(..., record=False)``: no, only the whole run has metrics).
     step_us : float
         Kernel time per step [µs] (:func:`time_per_step_us`).
+    whole : callable, optional
+        The :class:`RowFold` of every recorded row, kept running by its caller; None: folded here when asked.
     """
 
     times: np.ndarray
@@ -182,6 +187,69 @@ class LaneRecord:
     now: float
     recorded: bool
     step_us: float
+    whole: Callable[[], RowFold] | None = None
+
+
+@dataclass(frozen=True)
+class RowFold:
+    """What a window's metrics read from its recorded rows k = a, …, b: exact at the recording rate only.
+
+    e_pd,k = |Pd − P| at row k; each row k > a weights the interval before it, h_k = t_k − t_{k−1} (the
+    rectangle rule, as the page does). Folding on over rows appended later extends the window to them:
+    :meth:`over` of all rows equals any chain of :meth:`fold` over consecutive blocks of them.
+
+    Attributes
+    ----------
+    rows : int
+        Rows folded (b − a + 1).
+    t_last : float
+        Time of the last row folded, t_b [s].
+    pd2_h, h : float
+        Σ_{k>a} e_pd,k² h_k [m²·s] and Σ_{k>a} h_k = t_b − t_a [s].
+    pd_max : float
+        max_{k>a} e_pd,k [m].
+    tau_max : float
+        max_{a≤k≤b} max_i |τ_i,k| [N·m].
+    acc_max : ndarray, shape (N_ACC,)
+        max_{k>a} of each accumulator that is a maximum since the previous row (``A_MAX_E`` on); 0 for others.
+    thinned : int
+        How many times the recorder had thinned its rows when they were folded (a running fold starts again
+        when it differs: thinning changes the rows).
+    """
+
+    rows: int = 0
+    t_last: float = 0.0
+    pd2_h: float = 0.0
+    h: float = 0.0
+    pd_max: float = 0.0
+    tau_max: float = 0.0
+    acc_max: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(K.N_ACC))
+    thinned: int = 0
+
+    @classmethod
+    def over(cls, times: np.ndarray, cols: np.ndarray) -> RowFold:
+        """The fold of the rows ``times``, ``cols`` (one lane's, :func:`lane_columns`), the first being t_a."""
+        return cls().fold(times, cols)
+
+    def fold(self, times: np.ndarray, cols: np.ndarray) -> RowFold:
+        """The fold extended by the rows that follow its last one (``times``, ``cols``: one lane's)."""
+        if not len(times):
+            return self
+        first = 0 if self.rows else 1  # the window's first row weights no interval: only its τ counts
+        h = np.diff(times, prepend=self.t_last)[first:]
+        c = cols[first:]
+        pd = np.hypot(c[:, K.C_XD] - c[:, K.C_X], c[:, K.C_YD] - c[:, K.C_Y])
+        tau = cols[:, K.C_TAU : K.C_TAU + 4]
+        return dataclasses.replace(
+            self,
+            rows=self.rows + len(times),
+            t_last=float(times[-1]),
+            pd2_h=self.pd2_h + float(np.sum(pd * pd * h)),
+            h=self.h + float(np.sum(h)),
+            pd_max=float(np.maximum(self.pd_max, pd.max())) if len(pd) else self.pd_max,  # a NaN stays
+            tau_max=float(np.maximum(self.tau_max, np.abs(tau).max())),
+            acc_max=np.maximum(self.acc_max, _maxima(c[:, K.N_SIG :])),
+        )
 
 
 def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
@@ -221,7 +289,7 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
         if now <= 0.0:
             return _empty(0.0, now)
         rules = [int(lane.n_rules[i]) for i in range(4)]
-        return _summary(_Window(acc, acc, 0.0, now, rules, lane.step_us, lane.times[:0], lane.cols[:0]))
+        return _summary(_Window(acc, acc, 0.0, now, rules, lane.step_us, RowFold()))
     times, cols = lane.times, lane.cols
     if len(times) == 0 or t1 <= t0:
         return _empty(t0, t1)
@@ -234,22 +302,19 @@ def window_metrics(lane: LaneRecord, t0: float | None = None, t1: float | None =
     duration = t_end - times[a]
     if duration <= 0:
         return _empty(times[a], t_end)
-    maxima = _maxima(cols[a + 1 : b + 1, K.N_SIG :])
-    if at_now:
-        maxima = np.maximum(maxima, acc)
+    rows = slice(a, b + 1)  # the window's recorded rows, its start row first
+    fold = lane.whole() if a == 0 and at_now and lane.whole else RowFold.over(times[rows], cols[rows])
+    maxima = np.maximum(fold.acc_max, acc) if at_now else fold.acc_max
     last = cols[min(b, len(times) - 1)]
     rules = [int(lane.n_rules[i]) if at_now else int(last[K.C_R + i]) for i in range(4)]
-    rows = slice(a, b + 1)  # the window's recorded rows, its start row first
-    return _summary(
-        _Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, times[rows], cols[rows])
-    )
+    return _summary(_Window(end - start, maxima, float(times[a]), float(t_end), rules, lane.step_us, fold))
 
 
 def _maxima(acc_rows: np.ndarray) -> np.ndarray:
     """The largest value of each accumulator that is a maximum (``A_MAX_E`` on) over rows; 0 for the others.
 
     Column by column: over a strided view of many rows, a 1-D max per column is several times faster than
-    ``max(axis=0)``, and the live stream pays this five times a second per lane over up to ``sample_cap`` rows.
+    ``max(axis=0)`` (a window's rows, or the whole run's after the recorder thinned them: :class:`RowFold`).
     """
     maxima = np.zeros(K.N_ACC)
     if len(acc_rows):
@@ -260,10 +325,7 @@ def _maxima(acc_rows: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Window:
-    """What a window [t0, t1] holds: accumulator differences and maxima at full rate, and its recorded rows.
-
-    ``times``, ``cols``: the rows from t0 to t1, t0's first.
-    """
+    """What a window [t0, t1] holds: accumulator differences and maxima at full rate, and its rows' fold."""
 
     diff: np.ndarray
     maxima: np.ndarray
@@ -271,14 +333,7 @@ class _Window:
     t1: float
     rules: list[int]
     step_us: float
-    times: np.ndarray
-    cols: np.ndarray
-
-    @functools.cached_property
-    def e_pd(self) -> np.ndarray:
-        """|Pd − P| at every row but the first (each row weights the interval before it)."""
-        c = self.cols[1:]
-        return np.hypot(c[:, K.C_XD] - c[:, K.C_X], c[:, K.C_YD] - c[:, K.C_Y])
+    rows: RowFold
 
 
 def _evaluate(m: Metric, w: _Window) -> Any:
@@ -311,24 +366,19 @@ def _evaluate(m: Metric, w: _Window) -> Any:
     if rule == ("machine", "kernel"):
         return w.step_us
     if rule == ("max", "tau"):
-        return _peak(w.cols)
+        return w.rows.tau_max
     if m.signal == "e_pd" and m.rule in ("rms", "max"):
-        return _sampled_pd(m.rule, w)
+        return _sampled_pd(m.rule, w.rows)
     raise ValueError(f"metric {m.name!r}: no evaluator of rule {m.rule!r} on signal {m.signal!r}")
 
 
-def _sampled_pd(rule: str, w: _Window) -> float:
-    """RMS or max of e_pd = |Pd − P| over the recorded rows of the window.
-
-    The rectangle rule at the sample interval, each row weighting the interval before it (as the page does).
-    """
-    if len(w.times) < 2:
+def _sampled_pd(rule: str, rows: RowFold) -> float:
+    """RMS √(Σ e_pd² h / Σ h) or max of e_pd = |Pd − P| over the recorded rows of a window (:class:`RowFold`)."""
+    if rows.rows < 2:
         return 0.0
-    pd = w.e_pd
     if rule == "max":
-        return float(pd.max())
-    dt = np.diff(w.times)
-    return math.sqrt(float(np.sum(pd * pd * dt)) / float(np.sum(dt)))
+        return rows.pd_max
+    return math.sqrt(rows.pd2_h / rows.h)
 
 
 def _summary(w: _Window) -> dict[str, Any]:

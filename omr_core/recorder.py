@@ -32,6 +32,7 @@ class Recorder:
         self.seq = np.zeros(capacity, dtype=np.int64)
         self.n = 0
         self.appended = 0
+        self.thinned = 0  # times the oldest half was thinned (rows already read may have changed since)
         self._max_cols = np.asarray(max_cols, dtype=np.int64)
         self._count = np.arange(capacity, dtype=np.int64)  # 0, 1, 2, …, sliced per append (see append)
 
@@ -68,6 +69,7 @@ class Recorder:
         self.data[:m] = self.data[keep]
         self.seq[:m] = self.seq[keep]
         self.n = m
+        self.thinned += 1
 
     def since(self, seq: int) -> tuple[np.ndarray, int]:
         """Rows whose sequence number is ≥ ``seq`` and the next sequence number.
