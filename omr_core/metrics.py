@@ -196,7 +196,9 @@ class RowFold:
 
     e_pd,k = |Pd − P| at row k; each row k > a weights the interval before it, h_k = t_k − t_{k−1} (the
     rectangle rule, as the page does). Folding on over rows appended later extends the window to them:
-    :meth:`over` of all rows equals any chain of :meth:`fold` over consecutive blocks of them.
+    :meth:`over` of all rows equals any chain of :meth:`fold` over consecutive blocks of them, to the bit (the
+    maxima fold; the sums are taken anew over the terms kept, in row order, as one read of the rows would:
+    a run file's metrics then do not depend on when a live session's were read).
 
     Attributes
     ----------
@@ -204,8 +206,9 @@ class RowFold:
         Rows folded (b − a + 1).
     t_last : float
         Time of the last row folded, t_b [s].
-    pd2_h, h : float
-        Σ_{k>a} e_pd,k² h_k [m²·s] and Σ_{k>a} h_k = t_b − t_a [s].
+    terms : ndarray, shape (2, capacity)
+        e_pd,k² h_k and h_k of the rows k > a, in order (the first ``rows − 1`` columns; later folds append
+        in place, so an earlier fold's columns stay as they were).
     pd_max : float
         max_{k>a} e_pd,k [m].
     tau_max : float
@@ -219,12 +222,21 @@ class RowFold:
 
     rows: int = 0
     t_last: float = 0.0
-    pd2_h: float = 0.0
-    h: float = 0.0
+    terms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((2, 0)))
     pd_max: float = 0.0
     tau_max: float = 0.0
     acc_max: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(K.N_ACC))
     thinned: int = 0
+
+    @property
+    def pd2_h(self) -> float:
+        """Σ_{k>a} e_pd,k² h_k [m²·s]."""
+        return float(np.sum(self.terms[0, : max(self.rows - 1, 0)]))
+
+    @property
+    def h(self) -> float:
+        """Σ_{k>a} h_k = t_b − t_a [s] (summed as the terms are)."""
+        return float(np.sum(self.terms[1, : max(self.rows - 1, 0)]))
 
     @classmethod
     def over(cls, times: np.ndarray, cols: np.ndarray) -> RowFold:
@@ -240,12 +252,18 @@ class RowFold:
         c = cols[first:]
         pd = np.hypot(c[:, K.C_XD] - c[:, K.C_X], c[:, K.C_YD] - c[:, K.C_Y])
         tau = cols[:, K.C_TAU : K.C_TAU + 4]
+        n0 = max(self.rows - 1, 0)
+        terms = self.terms
+        if terms.shape[1] < n0 + len(h):  # room for twice as many: appends copy the terms O(log n) times
+            terms = np.zeros((2, 2 * (n0 + len(h))))
+            terms[:, :n0] = self.terms[:, :n0]
+        terms[0, n0 : n0 + len(h)] = pd * pd * h
+        terms[1, n0 : n0 + len(h)] = h
         return dataclasses.replace(
             self,
             rows=self.rows + len(times),
             t_last=float(times[-1]),
-            pd2_h=self.pd2_h + float(np.sum(pd * pd * h)),
-            h=self.h + float(np.sum(h)),
+            terms=terms,
             pd_max=float(np.maximum(self.pd_max, pd.max())) if len(pd) else self.pd_max,  # a NaN stays
             tau_max=float(np.maximum(self.tau_max, np.abs(tau).max())),
             acc_max=np.maximum(self.acc_max, _maxima(c[:, K.N_SIG :])),

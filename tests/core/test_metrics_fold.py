@@ -13,6 +13,7 @@ import pytest
 
 from omr_core import _kernel as K
 from omr_core.engine import Simulation
+from omr_core.metrics import LaneRecord, lane_columns, time_per_step_us, window_metrics
 
 from .helpers import preset
 
@@ -66,6 +67,15 @@ def check(sim: Simulation, rng: np.random.Generator) -> None:
             got, want = sim.metrics(j, t0, t1), oracle(sim, j, t0, t1)
             for name in SAMPLED:
                 assert got[name] == pytest.approx(want[name], rel=1e-12, abs=1e-15), (name, j, t0, t1, sim.time)
+        assert sim.metrics(j) == read_once(sim, j)  # to the bit: a run file's metrics replay exactly
+
+
+def read_once(sim: Simulation, j: int) -> dict[str, object]:
+    """The whole run's metrics of lane ``j`` from one read of every row (no running fold)."""
+    times, cols = lane_columns(sim.recorder.rows, j)
+    lane = sim.lanes[j]
+    record = LaneRecord(times, cols, lane.acc, lane.rules["n_rules"], sim.time, True, time_per_step_us(lane))
+    return window_metrics(record)
 
 
 @pytest.mark.parametrize("name, seed", [("fig8_figure_eight", 0), ("fig8_figure_eight", 1), ("fig15_line_preview", 2)])
