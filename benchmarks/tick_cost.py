@@ -3,9 +3,10 @@
 N sessions of the Fig. 8 preset (2 lanes, 1x, 30 Hz ticks, no scene) run in this process, each with one
 dashboard client whose queue is emptied on the event loop (no sockets: the client side is not measured).
 For every tick it records the worker thread's CPU time (``time.thread_time``) and its wall time; prints per
-run the ticks per second, the CPU and wall time per tick, and the process's CPU share, then the medians over
-the runs. The server's threads share one GIL: CPU time per tick counts the GIL hand-offs as well as the work,
-so it is the figure to compare between versions (``benchmarks/load_server.py`` measures what clients see).
+run the ticks per second, the CPU and wall time per tick, the process's CPU share and how often the worker
+threads woke the event loop (``call_soon_threadsafe``, a system call each), then the medians over the runs.
+The server's threads share one GIL: CPU time per tick counts the GIL hand-offs as well as the work, so it is
+the figure to compare between versions (``benchmarks/load_server.py`` measures what clients see).
 ``--history S`` seeks every session to S s of simulated time first, as a session some minutes into a lab is
 (its recorded samples, which the live metrics read, up to the sample cap).
 
@@ -53,6 +54,7 @@ class TickClock:
 def run(n: int, seconds: float, history: float = 0.0) -> dict[str, float]:
     """One run of ``n`` sessions for ``seconds`` after a 4 s warm-up, from ``history`` s of simulated time."""
     loop = asyncio.new_event_loop()
+    wakes = count_wakes(loop)
     threading.Thread(target=loop.run_forever, daemon=True).start()
     clock = TickClock()
     config = get_preset("fig8_figure_eight")
@@ -79,10 +81,11 @@ def run(n: int, seconds: float, history: float = 0.0) -> dict[str, float]:
         s.submit("transport", command="play").result(30)
     time.sleep(4.0)
     clock.recording.set()
-    c0, w0 = time.process_time(), time.perf_counter()
+    c0, w0, n0 = time.process_time(), time.perf_counter(), len(wakes)
     time.sleep(seconds)
     clock.recording.clear()
-    process = (time.process_time() - c0) / (time.perf_counter() - w0)
+    wall = time.perf_counter() - w0
+    process, woken = (time.process_time() - c0) / wall, (len(wakes) - n0) / wall
     for s in sessions:
         s.stop()
     stop.set()
@@ -96,7 +99,21 @@ def run(n: int, seconds: float, history: float = 0.0) -> dict[str, float]:
         "wall p50": 1e3 * float(np.median(wall)),
         "wall p99": 1e3 * float(np.percentile(wall, 99)),
         "process %": 100 * process,
+        "wakes/s": woken,
     }
+
+
+def count_wakes(loop: asyncio.AbstractEventLoop) -> list[None]:
+    """A list that grows by one at every ``loop.call_soon_threadsafe`` (a wake-up of the loop's thread)."""
+    wakes: list[None] = []
+    schedule = loop.call_soon_threadsafe
+
+    def counted(*args: Any, **kwargs: Any) -> Any:
+        wakes.append(None)
+        return schedule(*args, **kwargs)
+
+    loop.call_soon_threadsafe = counted  # type: ignore[method-assign]
+    return wakes
 
 
 def main(argv: list[str] | None = None) -> None:

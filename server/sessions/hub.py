@@ -1,7 +1,8 @@
 """Websocket clients of one session: bounded send queues, slow-client ``resync`` (docs/protocol.md §5.3).
 
 The hub lives on the event loop. The session's worker thread posts already serialised messages to it
-through an :class:`Outbox` (one wake-up of the loop for everything posted until the loop runs it); each
+through the loop's :class:`Outbox`, shared by every session on the loop (one wake-up of the loop for
+everything any of them posted until the loop runs it); each
 client has one sender task draining a deque of at most ``maxlen`` items. When a client's deque overflows
 it is cleared and the client is flagged; everything for it is then dropped until its socket drains, when it
 asks the session for one ``resync`` (built in the worker, so it is ordered with the frames that follow it).
@@ -13,6 +14,7 @@ import asyncio
 import contextlib
 import itertools
 import time
+import weakref
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -27,13 +29,22 @@ class Outbox:
 
     ``loop.call_soon_threadsafe`` wakes the loop's thread (a system call and a thread switch, made while
     holding the GIL) for every message; the outbox wakes it once per batch: a post finding a run already
-    scheduled only appends. Safe for one or more posting threads.
+    scheduled only appends. Safe for one or more posting threads: the sessions on one loop share its outbox
+    (:meth:`of`), so a wake-up carries what all of them posted meanwhile, each session's calls in its order.
     """
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self.loop = loop
         self._calls: deque[tuple[Callable[..., Any], tuple[Any, ...]]] = deque()
         self._scheduled = False
+
+    @classmethod
+    def of(cls, loop: asyncio.AbstractEventLoop) -> Outbox:
+        """The outbox of ``loop``, made at its first use (two made at once by a race only cost a wake-up more)."""
+        outbox = _outboxes.get(loop)
+        if outbox is None:
+            outbox = _outboxes[loop] = cls(loop)
+        return outbox
 
     def post(self, fn: Callable[..., Any], *args: Any) -> None:
         """Queue ``fn(*args)`` for the loop (dropped if the loop is closed: the server is shutting down)."""
@@ -53,6 +64,9 @@ class Outbox:
                 fn(*args)
             except Exception as exc:  # noqa: BLE001 - one failing call must not hold back the others
                 self.loop.call_exception_handler({"message": f"outbox call {fn!r} failed", "exception": exc})
+
+
+_outboxes: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Outbox] = weakref.WeakKeyDictionary()
 
 
 class Client:

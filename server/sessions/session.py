@@ -71,7 +71,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
         self.created = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         self.replay = replay
         self.hub = Hub(weak_callback(self._request_resync), settings.client_timeout)
-        self.outbox = Outbox(loop)
+        self.outbox = Outbox.of(loop)
         self.feed = SceneFeed(scene, settings.scene_rate)
         if scene is not None:
             scene.kick_sink = weak_callback(self._kick_from_scene)

@@ -8,7 +8,10 @@ import threading
 
 from websockets.sync.client import connect
 
+from omr_core import get_preset
+from server.config import Settings
 from server.sessions.hub import Outbox
+from server.sessions.session import Session
 from tests.server.util import new_session
 
 
@@ -50,6 +53,40 @@ def test_outbox_runs_calls_in_order_with_one_wakeup_per_batch():
     loop.close()
     outbox.post(ran.append, 102)  # a closed loop (shutting down): dropped, no error
     assert ran[-1] == 101
+
+
+def test_the_sessions_on_one_loop_share_its_outbox():
+    """What several sessions' workers post while the loop is busy runs after one wake-up of the loop, each
+    session's calls in the order it posted them."""
+    loop = asyncio.new_event_loop()
+    wakeups, ran = [], []
+    schedule = loop.call_soon_threadsafe
+
+    def counting(fn, *args):
+        wakeups.append(fn)
+        return schedule(fn, *args)
+
+    loop.call_soon_threadsafe = counting  # type: ignore[method-assign]
+    sessions = [Session(get_preset("fig8_figure_eight"), Settings(scene=False), loop) for _ in range(3)]
+    try:
+        assert sessions[0].outbox is sessions[1].outbox is sessions[2].outbox is Outbox.of(loop)
+        posters = [
+            threading.Thread(target=lambda s=s, i=i: [s._post(ran.append, (i, k)) for k in range(50)])
+            for i, s in enumerate(sessions)
+        ]
+        for t in posters:
+            t.start()
+        for t in posters:
+            t.join()
+        loop.call_soon(loop.stop)
+        loop.run_forever()
+    finally:
+        for s in sessions:
+            s.stop()
+    assert len(wakeups) == 1
+    for i in range(3):
+        assert [k for j, k in ran if j == i] == list(range(50))
+    loop.close()
 
 
 def test_every_client_of_a_session_gets_the_same_frames(live, http):
