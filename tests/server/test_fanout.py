@@ -15,10 +15,9 @@ from server.sessions.session import Session
 from tests.server.util import new_session
 
 
-def test_outbox_runs_calls_in_order_with_one_wakeup_per_batch():
-    """Calls posted from a thread while the loop is busy run in order, after one wake-up of the loop."""
-    loop = asyncio.new_event_loop()
-    wakeups, ran = [], []
+def counted_wakeups(loop: asyncio.AbstractEventLoop) -> list:
+    """The callbacks ``loop.call_soon_threadsafe`` is given from now on (each a wake-up of the loop)."""
+    wakeups = []
     schedule = loop.call_soon_threadsafe
 
     def counting(fn, *args):
@@ -26,6 +25,13 @@ def test_outbox_runs_calls_in_order_with_one_wakeup_per_batch():
         return schedule(fn, *args)
 
     loop.call_soon_threadsafe = counting  # type: ignore[method-assign]
+    return wakeups
+
+
+def test_outbox_runs_calls_in_order_with_one_wakeup_per_batch():
+    """Calls posted from a thread while the loop is busy run in order, after one wake-up of the loop."""
+    loop = asyncio.new_event_loop()
+    wakeups, ran = counted_wakeups(loop), []
     outbox = Outbox(loop)
 
     def worker() -> None:
@@ -59,14 +65,7 @@ def test_the_sessions_on_one_loop_share_its_outbox():
     """What several sessions' workers post while the loop is busy runs after one wake-up of the loop, each
     session's calls in the order it posted them."""
     loop = asyncio.new_event_loop()
-    wakeups, ran = [], []
-    schedule = loop.call_soon_threadsafe
-
-    def counting(fn, *args):
-        wakeups.append(fn)
-        return schedule(fn, *args)
-
-    loop.call_soon_threadsafe = counting  # type: ignore[method-assign]
+    wakeups, ran = counted_wakeups(loop), []
     sessions = [Session(get_preset("fig8_figure_eight"), Settings(scene=False), loop) for _ in range(3)]
     try:
         assert sessions[0].outbox is sessions[1].outbox is sessions[2].outbox is Outbox.of(loop)
