@@ -34,7 +34,7 @@ class Outbox:
     """
 
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
-        self.loop = loop
+        self._loop = weakref.ref(loop)  # weak: the loop's entry in ``_outboxes`` (a weak key) must not keep it alive
         self._calls: deque[tuple[Callable[..., Any], tuple[Any, ...]]] = deque()
         self._scheduled = False
 
@@ -51,8 +51,11 @@ class Outbox:
         self._calls.append((fn, args))  # appended before the flag is read: a run that clears it will see it
         if not self._scheduled:
             self._scheduled = True
+            loop = self._loop()
             try:
-                self.loop.call_soon_threadsafe(self._run)
+                if loop is None:
+                    raise RuntimeError("the event loop is gone")
+                loop.call_soon_threadsafe(self._run)
             except RuntimeError:
                 self._calls.clear()
 
@@ -63,7 +66,9 @@ class Outbox:
             try:
                 fn(*args)
             except Exception as exc:  # noqa: BLE001 - one failing call must not hold back the others
-                self.loop.call_exception_handler({"message": f"outbox call {fn!r} failed", "exception": exc})
+                loop = self._loop()
+                if loop is not None:
+                    loop.call_exception_handler({"message": f"outbox call {fn!r} failed", "exception": exc})
 
 
 _outboxes: weakref.WeakKeyDictionary[asyncio.AbstractEventLoop, Outbox] = weakref.WeakKeyDictionary()

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import threading
+import weakref
 
 from websockets.sync.client import connect
 
@@ -86,6 +88,20 @@ def test_the_sessions_on_one_loop_share_its_outbox():
     for i in range(3):
         assert [k for j, k in ran if j == i] == list(range(50))
     loop.close()
+
+
+def test_a_loops_outbox_does_not_keep_the_loop_alive():
+    """The loops' outboxes are kept by weak key: a closed loop that nothing else holds is freed with its outbox (an
+    outbox holding its loop strongly kept every test server's loop for the process's life), and a post to an
+    outbox whose loop is gone is dropped without an error."""
+    loop = asyncio.new_event_loop()
+    outbox = Outbox.of(loop)
+    gone = weakref.ref(loop)
+    loop.close()
+    del loop
+    gc.collect()
+    assert gone() is None
+    outbox.post(print, "never")
 
 
 def test_every_client_of_a_session_gets_the_same_frames(live, http):
