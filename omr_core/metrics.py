@@ -251,7 +251,6 @@ class RowFold:
         h = np.diff(times, prepend=self.t_last)[first:]
         c = cols[first:]
         pd = np.hypot(c[:, K.C_XD] - c[:, K.C_X], c[:, K.C_YD] - c[:, K.C_Y])
-        tau = cols[:, K.C_TAU : K.C_TAU + 4]
         n0 = max(self.rows - 1, 0)
         terms = self.terms
         if terms.shape[1] < n0 + len(h):  # room for twice as many: appends copy the terms O(log n) times
@@ -265,7 +264,7 @@ class RowFold:
             t_last=float(times[-1]),
             terms=terms,
             pd_max=float(np.maximum(self.pd_max, pd.max())) if len(pd) else self.pd_max,  # a NaN stays
-            tau_max=float(np.maximum(self.tau_max, np.abs(tau).max())),
+            tau_max=float(np.maximum(self.tau_max, _peak(cols))),
             acc_max=np.maximum(self.acc_max, _maxima(c[:, K.N_SIG :])),
         )
 
@@ -437,8 +436,7 @@ def peak_torque(times: np.ndarray, cols: np.ndarray, t0: float, t1: float) -> fl
         The peak [N·m] over the samples whose time lies in the window (0 when there is none); torques between
         samples are not seen (the recording rate, default 200 Hz, bounds what this sees).
     """
-    inside = (times >= t0 - 1e-12) & (times <= t1 + 1e-12)
-    return _peak(cols[inside])
+    return _peak(cols[_inside(times, t0, t1)])
 
 
 def _peak(cols: np.ndarray) -> float:
