@@ -95,7 +95,7 @@ Object.assign(viewOpts, createViewTools({
   rebuild: (name) => (name ? charts.rebuild(name, S.lanes) : charts.build(S.lanes)),
   resize: () => charts.resize(), resetZoom: () => charts.resetZoom(), tMin: () => metrics.tMin(),
 }));
-const scene = createSceneView({ send, canControl, lanes, token, playing: () => S.status === "running", speed: () => S.speed ?? 1 });
+const scene = createSceneView({ send, canControl, lanes, token, playing: () => S.status === "running" });
 const stability = createStabilityPanel($("stability"));
 const labels = new Map(); // "scope:path" → the panel's label (controls.js, from the schema)
 const paramLabel = (e) => (e.kind === "disturb" ? disturbanceText(e.disturbance) : e.kind === "restart" ? "restart" : labels.get(`${e.scope ?? (e.lane === null || e.lane === undefined ? "scenario" : "lane")}:${e.path}`) ?? e.path);

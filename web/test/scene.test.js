@@ -30,19 +30,6 @@ test("the viewer holds while the page trails the run, and draws at its cap or it
   assert.ok(HOLD_MS > 1000 / YIELD_FPS && YIELD_FPS < VIEW_FPS);
 });
 
-test("a viewer frame that would hold the playing run's charts back by more than the budget makes the viewer draw rarely", async () => {
-  const { frameGap, LAG_BUDGET_S, RARE_SHARE, VIEW_FPS, YIELD_FPS, HOLD_MS } = await import("../js/ui/scene.js");
-  const within = (LAG_BUDGET_S * 1000) / 4; // ms: the costliest frame within the budget at 4x
-  assert.equal(frameGap(0, false, within, 4), 1000 / VIEW_FPS);
-  assert.equal(frameGap(0, false, 130, 4), 130 / RARE_SHARE); // 130 ms (software WebGL beside two hogs) × 4 > 0.25 s
-  assert.ok(130 / RARE_SHARE > HOLD_MS && 130 / RARE_SHARE > 1000 / YIELD_FPS);
-  assert.equal(frameGap(0, false, 130, 1), 1000 / VIEW_FPS); // at 1x the same frame holds the charts back 0.13 s only
-  assert.equal(frameGap(0, false, 130, 0), 1000 / VIEW_FPS); // paused: nothing to hold back
-  assert.equal(frameGap(0, true, 130, 1), 1000 / YIELD_FPS);
-  assert.equal(frameGap(1, false, 10, 4), HOLD_MS);
-  assert.equal(frameGap(1, false, 200, 4), 200 / RARE_SHARE); // the longer of the hold and the rare gap
-});
-
 test("lateness: a frame's age beyond the least age seen, only while the run plays", async () => {
   const { createLateness } = await import("../js/ui/scene.js");
   const l = createLateness();

@@ -13,17 +13,11 @@ const HIGH_FPS = 40;
 // again; while the page processes the server's frames more than LATE_S after they were sent (it trails the run),
 // the viewer holds, drawing one frame every HOLD_MS so the view still moves, until the page has caught up (the
 // charts and the time readout fell 10-25 s behind the server at 4× on a busy machine, issue 23).
-// A viewer frame holds the page's main thread for its whole cost: in software WebGL the frame's commit waits until
-// the GPU process has drawn it and read it back (25 ms on a quiet 2-core machine, 60-130 ms beside two CPU hogs,
-// whatever the scene holds). While the run plays, a frame that would hold the charts back by more than
-// LAG_BUDGET_S of run time (cost × speed) makes the viewer draw rarely: at most RARE_SHARE of the main thread.
 export const VIEW_FPS = 20;
 export const YIELD_FPS = 2;
 export const BEHIND_MS = 50;
 export const LATE_S = 0.2;
 export const HOLD_MS = 2000;
-export const LAG_BUDGET_S = 0.25;
-export const RARE_SHARE = 0.05;
 
 /** Whether the viewer yields, for the page's recent frame interval [ms] and whether it yielded so far (pure). */
 export function yields(pageFrameMs, yielding) {
@@ -31,11 +25,10 @@ export function yields(pageFrameMs, yielding) {
 }
 
 /** The viewer's least gap between frames [ms]: held while the page trails the run by more than LATE_S [s]
- *  (`late`), else as {@link yields} says; while the run plays at `speed` (0 when it does not), no shorter than
- *  `costMs` / RARE_SHARE when a frame's cost [ms] would hold the charts back by more than LAG_BUDGET_S (pure). */
-export function frameGap(late, yielding, costMs = 0, speed = 0) {
-  const gap = late > LATE_S ? HOLD_MS : 1000 / (yielding ? YIELD_FPS : VIEW_FPS);
-  return (costMs / 1000) * speed > LAG_BUDGET_S ? Math.max(gap, costMs / RARE_SHARE) : gap;
+ *  (`late`), else as {@link yields} says (pure). */
+export function frameGap(late, yielding) {
+  if (late > LATE_S) return HOLD_MS;
+  return 1000 / (yielding ? YIELD_FPS : VIEW_FPS);
 }
 
 /**
@@ -105,7 +98,7 @@ export function dropSuperseded(queue) {
  * ends as soon as the page has caught up). three.js and react-three-fiber look the function up on each frame,
  * so replacing it after load takes effect. Returns the window's own requestAnimationFrame.
  */
-function capFrames(w, gap, cost) {
+function capFrames(w, gap) {
   const raf = w.requestAnimationFrame.bind(w);
   const caf = w.cancelAnimationFrame.bind(w);
   const pending = new Map(); // id → [raf id] or [null, timer]
@@ -117,7 +110,6 @@ function capFrames(w, gap, cost) {
       pending.delete(id);
       last = Math.max(last, ts);
       dropSuperseded(w.__viserMutable?.messageQueue); // what a held frame would apply only to draw over it
-      cost.start();
       cb(ts);
     })]);
     const due = () => {
@@ -135,30 +127,6 @@ function capFrames(w, gap, cost) {
     else if (p) w.clearTimeout(p[1]);
   };
   return raf;
-}
-
-/**
- * What the viewer's frames cost the main thread [ms]: from a frame's callback to the first task after that frame's
- * rendering (its commit, where software WebGL waits for the drawing), the latest frame's, or 0 before any.
- */
-function frameCost() {
-  const ch = new MessageChannel();
-  let t0 = null;
-  let ms = 0;
-  ch.port1.onmessage = () => {
-    if (t0 !== null) ms = performance.now() - t0;
-    t0 = null;
-  };
-  return {
-    start() {
-      if (t0 !== null) return;
-      t0 = performance.now();
-      ch.port2.postMessage(0); // a task: it runs once the frame this callback belongs to is committed
-    },
-    get ms() {
-      return ms;
-    },
-  };
 }
 
 /** The page's frame interval, smoothed over a few frames [ms]; measured while `on()` holds. */
@@ -391,13 +359,7 @@ export function createSceneView(io = null) {
       $("scene-msg").hidden = true;
       quiet();
       let yielding = false;
-      const cost = frameCost();
-      const gap = () => {
-        const playing = !!io?.playing();
-        yielding = yields(frames.ms, yielding);
-        return frameGap(lateness.late(now(), playing), yielding, cost.ms, playing ? (io.speed?.() ?? 1) : 0);
-      };
-      rawFrame = capFrames(w, gap, cost);
+      rawFrame = capFrames(w, () => frameGap(lateness.late(now(), !!io?.playing()), (yielding = yields(frames.ms, yielding))));
       frames.start();
       monitor();
     };
