@@ -40,6 +40,36 @@ def decode(frame: bytes) -> list[dict[str, Any]]:
     return list(decode_batch(frame)["messages"])
 
 
+def _buffers(data: bytes, lengths: list[int], start: int) -> list[bytes]:
+    """The binary buffers viser appends after offset ``start``, each aligned to 8 bytes."""
+    out, at = [], start
+    for n in lengths:
+        at += (8 - at % 8) % 8
+        out.append(data[at : at + n])
+        at += n
+    return out
+
+
+def resolve(value: Any, buffers: list[bytes]) -> Any:
+    """``value`` with viser's binary placeholders (``{"__binary_index": i, "dtype": …}``) replaced by (dtype, bytes)."""
+    if isinstance(value, dict):
+        if "__binary_index" in value:
+            return value["dtype"], buffers[value["__binary_index"]]
+        return {k: resolve(v, buffers) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [resolve(v, buffers) for v in value]
+    return value
+
+
+def decode_recording(data: bytes) -> list[dict[str, Any]]:
+    """The messages of a viser scene recording (``StateSerializer.serialize()``), their arrays resolved."""
+    inner = zstandard.ZstdDecompressor().decompress(data[8:], max_output_size=int.from_bytes(data[:8], "little"))
+    n = int.from_bytes(inner[:8], "little")
+    payload = msgspec.msgpack.decode(inner[8 : 8 + n])
+    buffers = _buffers(inner, payload["binaryBufferLengths"], 8 + n)
+    return [resolve(message, buffers) for _, message in payload["messages"]]
+
+
 def encode_batch(messages: list[dict[str, Any]], timestamp: float, buffers: list[bytes] = ()) -> bytes:
     """A frame as viser 1.1's message producer builds it (its own function aligns the binary buffers)."""
     from viser.infra._infra import _append_aligned_buffers
