@@ -68,6 +68,7 @@ if TYPE_CHECKING:  # viser is imported when a scene starts (it is slow to import
         IcosphereHandle,
         LineSegmentsHandle,
         PointCloudHandle,
+        SceneNodeHandle,
         SplineCubicBezierHandle,
     )
 
@@ -163,6 +164,11 @@ def _rgb(colour: str) -> tuple[int, int, int]:
     return int(c[0:2], 16), int(c[2:4], 16), int(c[4:6], 16)
 
 
+def _finite(a: float) -> float:
+    """``a``, or 0 when it is not finite (a diverged lane's pose)."""
+    return a if math.isfinite(a) else 0.0
+
+
 def yaw_wxyz(theta: float) -> tuple[float, float, float, float]:
     """Quaternion (w, x, y, z) of a rotation by ``theta`` about +z."""
     return (math.cos(theta / 2), 0.0, 0.0, math.sin(theta / 2))
@@ -183,13 +189,19 @@ def _trail_points(trail: np.ndarray) -> np.ndarray:
     return np.nan_to_num(pts, copy=False)
 
 
-def speed_colour(omega: float) -> tuple[int, int, int]:
-    """Tyre colour of a wheel speed: blue (backwards) through grey (still) to red (forwards)."""
-    a = round(max(-1.0, min(1.0, omega / OMEGA_REF)) * COLOUR_LEVELS) / COLOUR_LEVELS
-    grey = np.array([90.0, 90.0, 90.0])
-    end = np.array([220.0, 40.0, 40.0]) if a >= 0 else np.array([40.0, 90.0, 230.0])
-    c = grey + abs(a) * (end - grey)
-    return int(c[0]), int(c[1]), int(c[2])
+def _level_colour(a: float) -> RGB:
+    """The colour at ``a`` ∈ [−1, 1] of the way from grey to blue (a < 0) or red (a > 0)."""
+    end = (220.0, 40.0, 40.0) if a >= 0 else (40.0, 90.0, 230.0)
+    r, g, b = (int(90.0 + abs(a) * (e - 90.0)) for e in end)
+    return r, g, b
+
+
+SPEED_COLOURS = tuple(_level_colour(k / COLOUR_LEVELS) for k in range(-COLOUR_LEVELS, COLOUR_LEVELS + 1))
+
+
+def speed_colour(omega: float) -> RGB:
+    """Tyre colour of a wheel speed: blue (backwards) through grey (still) to red (forwards), in steps."""
+    return SPEED_COLOURS[round(max(-1.0, min(1.0, omega / OMEGA_REF)) * COLOUR_LEVELS) + COLOUR_LEVELS]
 
 
 def auto_scale(ref_xy: np.ndarray, start: tuple[float, float], robot: dict[str, float]) -> float:
@@ -232,6 +244,62 @@ def grid_for(xy: np.ndarray) -> tuple[tuple[float, float], float, float]:
     side = math.ceil(extent / cell + 8) * cell
     c = np.round((lo + hi) / 2 / cell) * cell
     return (float(c[0]), float(c[1])), side, cell
+
+
+def _close(value: tuple[float, ...], current: list[float]) -> bool:
+    """``np.allclose(value, current)`` of finite or NaN floats, in plain Python (rtol 1e-5, atol 1e-8)."""
+    for a, b in zip(value, current, strict=True):
+        if not abs(a - b) <= 1e-8 + 1e-5 * abs(b):  # not '>': NaN is close to nothing
+            return False
+    return True
+
+
+class _Writes:
+    """The writes of :meth:`SessionScene.update`: what viser's setters store and send, without their overhead.
+
+    Viser 1.1.1's ``position`` / ``wxyz`` setters cast the value, compare it with ``np.allclose`` and queue a
+    ``SetPositionMessage`` / ``SetOrientationMessage``; its prop setter casts an array, copies it twice and
+    compares it with ``np.array_equal`` before it queues a ``SceneNodeUpdateMessage``: 25-45 µs a write, most
+    of a scene update. These store the same value and queue the same message after the same check, done in
+    plain Python or one numpy comparison, for values already of the stored type (about 5 µs).
+
+    Private viser API (``handle._impl``, ``SceneApi._queue_scene_message``, ``viser._messages``), read against
+    viser 1.1.1 (pinned in requirements/): tests/server/test_scene_oracle.py fails if these send anything else
+    than the public setters would.
+    """
+
+    def __init__(self) -> None:
+        from viser import _messages
+
+        self._messages = {"position": _messages.SetPositionMessage, "wxyz": _messages.SetOrientationMessage}
+        self._update = _messages.SceneNodeUpdateMessage
+
+    @staticmethod
+    def _impl(handle: SceneNodeHandle):  # noqa: ANN205 - viser's private _SceneNodeHandleState
+        if handle._impl.removed:  # viser's setters refuse a removed node too (no ghost node on the client)
+            raise RuntimeError(f"Cannot assign to a removed node {handle.name!r}.")
+        return handle._impl
+
+    def vector(self, handle: SceneNodeHandle, name: str, value: tuple[float, ...]) -> None:
+        """``handle.position = value`` (``name`` "position") or ``handle.wxyz = value``, for finite floats."""
+        impl = self._impl(handle)
+        current = getattr(impl, name)
+        if _close(value, current.tolist()):
+            return
+        current[:] = value
+        impl.api._queue_scene_message(self._messages[name](impl.name, value))
+
+    def points(self, handle: SceneNodeHandle, value: np.ndarray) -> None:
+        """``handle.points = value``; ``value`` is not changed afterwards (the message holds it)."""
+        impl = self._impl(handle)
+        current = impl.props.points
+        if current.shape != value.shape or current.dtype != value.dtype:
+            handle.points = value  # viser casts or replaces the array
+            return
+        if (current == value).all():  # np.array_equal of two arrays of one shape (NaN differs from NaN)
+            return
+        current[:] = value
+        impl.api._queue_scene_message(self._update(impl.name, {"points": value}))
 
 
 def _quiet():
@@ -281,6 +349,7 @@ class SessionScene:
         self._followed: tuple[float, float] | None = None
         self.kick_sink: Callable[[Kick, list[int] | None], None] | None = None  # where a drag's kick goes
         self.server.on_client_connect(weak_callback(self._on_connect))  # viser's server must not hold the scene
+        self._writes = _Writes()
 
     # --- structure ---------------------------------------------------------------------------------------
 
@@ -556,54 +625,45 @@ class SessionScene:
     def update(self, views: list[LaneView], wall_dt: float, trail: bool = True) -> None:
         """Move every lane to its view; one atomic block (call at ≤ 30 Hz).
 
-        Only what changed is sent: tyre colours are quantised (``COLOUR_LEVELS``), and a wheel's stripe
-        only turns when it moved by more than a degree.
+        Only what changed is sent: tyre colours are quantised (``COLOUR_LEVELS``), a wheel's stripe only
+        turns once it moved by ``SPIN_SEND``, a plan is drawn when it changed, and the poses and points go
+        through :class:`_Writes` (what viser's setters would send, at a fraction of their cost).
         """
         with self._lock:
             if self._stopped:
                 return
-            z = self._robot["R"] * self.scale
-            prepared = []
-            for j, v in enumerate(views[: len(self._lanes)]):
-                omega = [w if math.isfinite(w) else 0.0 for w in v.omega]
-                spin, shown = self._lanes[j].spin, self._lanes[j].shown
-                turns = []
-                for i in range(4):
-                    step = wall_dt * SPIN_MAX * math.tanh(omega[i] / OMEGA_REF)
-                    spin[i] = (spin[i] + step) % (2 * math.pi)
-                    moved = abs((spin[i] - shown[i] + math.pi) % (2 * math.pi) - math.pi)
-                    turns.append(moved >= SPIN_SEND or self._first)
-                x, y, th = (a if math.isfinite(a) else 0.0 for a in (v.X, v.Y, v.theta))
-                ex, ey = v.Xref - v.X, v.Yref - v.Y
-                ex, ey = (ex if math.isfinite(ex) else 0.0), (ey if math.isfinite(ey) else 0.0)
-                g = self.error_gain
-                err = np.array([[[x, y, z], [x + g * ex, y + g * ey, z]]], dtype=np.float32)
-                pts = None
-                if trail and len(v.trail):
-                    pts = _trail_points(np.asarray(v.trail)[-TRAIL_POINTS:])
-                colours = [speed_colour(w) for w in omega]
-                prepared.append((j, v, (x, y, z), yaw_wxyz(th), err, pts, colours, turns))
-            self._first = False
-            for j, _v, pos, *_ in prepared:
-                self._poses[j] = (pos[0], pos[1])
+            z, g = self._robot["R"] * self.scale, self.error_gain
+            write = self._writes
             with self.server.atomic():
-                for j, v, pos, q, err, pts, colours, turns in prepared:
+                for j, v in enumerate(views[: len(self._lanes)]):
                     nodes = self._lanes[j]
-                    robot = nodes.body
-                    robot.robot.position = pos
-                    robot.robot.wxyz = q
-                    for i in range(4):
-                        if turns[i]:
-                            robot.wheels[i].wxyz = _spin_wxyz(nodes.spin[i])
-                            nodes.shown[i] = nodes.spin[i]
-                        if colours[i] != nodes.colours[i]:
-                            robot.tyres[i].color = colours[i]
-                            nodes.colours[i] = colours[i]
-                    nodes.error.points = err
-                    if pts is not None:
-                        nodes.trail.points = pts
+                    x, y, th = _finite(v.X), _finite(v.Y), _finite(v.theta)
+                    ex, ey = _finite(v.Xref - v.X), _finite(v.Yref - v.Y)
+                    self._poses[j] = (x, y)
+                    write.vector(nodes.body.robot, "position", (x, y, z))
+                    write.vector(nodes.body.robot, "wxyz", yaw_wxyz(th))
+                    self._turn_wheels(nodes, v.omega, wall_dt)
+                    write.points(nodes.error, np.array([[[x, y, z], [x + g * ex, y + g * ey, z]]], dtype=np.float32))
+                    if trail and len(v.trail):
+                        write.points(nodes.trail, _trail_points(np.asarray(v.trail)[-TRAIL_POINTS:]))
                     self._show_plan(nodes, v.plan, self.layers["plan"])
+            self._first = False
         self._follow()
+
+    def _turn_wheels(self, nodes: LaneNodes, omega: tuple[float, float, float, float], wall_dt: float) -> None:
+        """Spin each wheel's stripe at its display rate (sent once it moved ``SPIN_SEND``) and colour its tyre."""
+        robot = nodes.body
+        for i in range(4):
+            w = _finite(omega[i])
+            spin = (nodes.spin[i] + wall_dt * SPIN_MAX * math.tanh(w / OMEGA_REF)) % (2 * math.pi)
+            nodes.spin[i] = spin
+            if self._first or abs((spin - nodes.shown[i] + math.pi) % (2 * math.pi) - math.pi) >= SPIN_SEND:
+                self._writes.vector(robot.wheels[i], "wxyz", _spin_wxyz(spin))
+                nodes.shown[i] = spin
+            colour = speed_colour(w)
+            if colour != nodes.colours[i]:
+                robot.tyres[i].color = colour
+                nodes.colours[i] = colour
 
     def _follow(self) -> None:
         """Move every client's camera with the followed robot (once it moved by a millimetre)."""

@@ -157,8 +157,11 @@ def _views(rng: random.Random, step: int, lanes: list[list[float]], plans: list[
     """One update's views: lanes wander (lane 1 diverges to inf and NaN, then recovers), wheels spin."""
     views = []
     for j, pose in enumerate(lanes):
-        if rng.random() < 0.8:  # now and then a lane stands still
+        r = rng.random()
+        if r < 0.6:
             pose[:] = [pose[0] + rng.gauss(0, 0.01), pose[1] + rng.gauss(0, 0.01), pose[2] + rng.gauss(0, 0.05)]
+        elif r < 0.85:  # a move about viser's tolerance (np.allclose: atol 1e-8, rtol 1e-5), else it stands still
+            pose[rng.randrange(3)] += rng.choice((-1, 1)) * rng.choice((1e-9, 2e-8, 1e-6, 1e-5, 1e-4))
         x, y, th = pose
         if j == 1 and 120 <= step < 160:  # lane 1 diverges: its pose grows without bound, is inf, then NaN
             grow = 10.0 ** (step - 120)
