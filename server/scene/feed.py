@@ -124,26 +124,12 @@ class SceneFeed:
         recent = recent[::-1][:: max(1, math.ceil(len(recent) / TRAIL_POINTS))][::-1]  # newest kept
         views = []
         for j, lane in enumerate(sim.lanes):
-            st = lane.state
+            x, y, theta, *omega = lane.state[:7].tolist()  # Python floats in one call
             ix, iy, ixr, iyr = self._columns[j]
-            if len(recent):
-                xref, yref = recent[-1, ixr], recent[-1, iyr]
-                tr = np.zeros((len(recent) if trail else 0, 2))
-                tr[:, 0], tr[:, 1] = recent[: len(tr), ix], recent[: len(tr), iy]  # no fancy index: keeps the GIL
-            else:
-                xref, yref, tr = st[0], st[1], np.zeros((0, 2))
-            views.append(
-                LaneView(
-                    float(st[0]),
-                    float(st[1]),
-                    float(st[2]),
-                    tuple(float(w) for w in st[3:7]),
-                    float(xref),
-                    float(yref),
-                    tr,
-                    self._plan(sim, lane),
-                )
-            )
+            tr = np.zeros((len(recent) if trail else 0, 2))
+            tr[:, 0], tr[:, 1] = recent[: len(tr), ix], recent[: len(tr), iy]  # no fancy index: keeps the GIL
+            xref, yref = (recent[-1].item(ixr), recent[-1].item(iyr)) if len(recent) else (x, y)
+            views.append(LaneView(x, y, theta, tuple(omega), xref, yref, tr, self._plan(sim, lane)))
         wall_dt = min(now - self._last_wall, 0.2)
         self._last_wall = self._last = now
         self.scene.update(views, wall_dt, trail=trail)

@@ -186,7 +186,7 @@ def _trail_points(trail: np.ndarray) -> np.ndarray:
     pts[pad:, :2] = trail
     pts[:pad, :2] = trail[0]
     pts[:, 2] = 0.004
-    return np.nan_to_num(pts, copy=False)
+    return pts if np.isfinite(pts).all() else np.nan_to_num(pts, copy=False)
 
 
 def _level_colour(a: float) -> RGB:
