@@ -259,9 +259,9 @@ class _Writes:
 
     Viser 1.1.1's ``position`` / ``wxyz`` setters cast the value, compare it with ``np.allclose`` and queue a
     ``SetPositionMessage`` / ``SetOrientationMessage``; its prop setter casts an array, copies it twice and
-    compares it with ``np.array_equal`` before it queues a ``SceneNodeUpdateMessage``: 25-45 µs a write, most
-    of a scene update. These store the same value and queue the same message after the same check, done in
-    plain Python or one numpy comparison, for values already of the stored type (about 5 µs).
+    compares it with ``np.array_equal`` before it queues a ``SceneNodeUpdateMessage``: most of a scene update's
+    CPU (``benchmarks/scene_cost.py --profile``). These store the same value and queue the same message after
+    the same check, done in plain Python or one numpy comparison, for values already of the stored type.
 
     Private viser API (``handle._impl``, ``SceneApi._queue_scene_message``, ``viser._messages``), read against
     viser 1.1.1 (pinned in requirements/): tests/server/test_scene_oracle.py fails if these send anything else
@@ -281,7 +281,7 @@ class _Writes:
         return handle._impl
 
     def vector(self, handle: SceneNodeHandle, name: str, value: tuple[float, ...]) -> None:
-        """``handle.position = value`` (``name`` "position") or ``handle.wxyz = value``, for finite floats."""
+        """``handle.position = value`` (``name`` "position") or ``handle.wxyz = value``, a tuple of Python floats."""
         impl = self._impl(handle)
         current = getattr(impl, name)
         if _close(value, current.tolist()):
