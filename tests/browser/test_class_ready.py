@@ -10,12 +10,14 @@ import pytest
 from .conftest import (
     ARTIFACTS,
     CONTROL_TOKEN,
+    WAIT_FLOOR_MS,
     WATCH_TOKEN,
     get_json,
     recorded_page,
     sid_of,
     start_server,
     stop_server,
+    until,
     wait_dashboard,
 )
 from .test_dashboard import call, open_with
@@ -162,10 +164,24 @@ SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => request
           return [Math.round(r.width), Math.round(r.height)]; }))))))"""
 
 
+def shown_plots(pg):
+    """SHOWN_PLOTS once the page has settled: two reads agree and the page has decided whether it folds."""
+    last: list = [None]
+
+    def settled():
+        now = pg.evaluate(SHOWN_PLOTS)
+        same, last[0] = now == last[0], now
+        return same and pg.evaluate("() => document.body.dataset.foldSettled === '1'") and now
+
+    return until(pg, settled, what="the chart's plots settled")
+
+
 def show(pg, tab: str, view: str | None) -> None:
+    """Show a chart tab (and an Explain view) and wait until the page has decided whether it folds."""
     pg.click(f"#charts-card [data-tab='{tab}']")
     if view:
         pg.click(f".explain-views [data-view='{view}']")
+    pg.wait_for_function("() => document.body.dataset.foldSettled === '1'", timeout=WAIT_FLOOR_MS)
 
 
 @pytest.mark.parametrize("size", [(1366, 768, 1), (1093, 614, 1.25)], ids=["1366", "125%"])
@@ -182,7 +198,7 @@ def test_every_chart_is_readable_or_folds_into_presenter_mode(browser, live_serv
         seen = {}
         for tab, view in CHART_VIEWS:
             show(pg, tab, view)
-            plots = pg.evaluate(SHOWN_PLOTS)
+            plots = shown_plots(pg)
             seen[view or tab] = plots
             if plots == "folded":
                 assert pg.locator("#chart-fold").is_visible()
@@ -199,7 +215,7 @@ def test_every_chart_is_readable_or_folds_into_presenter_mode(browser, live_serv
             pg.wait_for_function("() => document.body.classList.contains('presenter')")
             for tab, view in CHART_VIEWS:
                 show(pg, tab, view)
-                plots = pg.evaluate(SHOWN_PLOTS)
+                plots = shown_plots(pg)
                 assert plots != "folded" and all(ph >= 120 for _, ph in plots), (view or tab, plots)
             show(pg, "errors", None)
             pg.screenshot(path=str(ARTIFACTS / f"class-ready-charts-presenter-{w}.png"))

@@ -20,19 +20,43 @@ export function createFold(area, notice, io) {
     notice.hidden = !size;
     document.body.dataset.folded = size ? "1" : "";
   }
+  let measured = ""; // the plot heights the latest check measured
+  const resized = new ResizeObserver(() => schedule());
+  let watched = []; // the plots observed
+  /** The fold decided: body[data-fold-settled] is "1" until the next check is scheduled (the tests wait on it). */
+  const settled = () => (document.body.dataset.foldSettled = "1");
   function check() {
     queued = false;
     const w = area.clientWidth;
     const h = area.clientHeight;
-    if (folded && w <= folded.w && h <= folded.h) return;
+    if (folded && w <= folded.w && h <= folded.h) return settled();
     set(null);
-    if (area.classList.contains("grid") || !w || !h) return;
-    const least = Math.min(...plots().map((e) => e.getBoundingClientRect().height));
-    if (least < MIN_PLOT) set({ w, h });
+    if (area.classList.contains("grid") || !w || !h) return settled();
+    const shown = plots();
+    // A plot resized later (a chart lays out a few frames after it is shown) is measured again. Observing calls
+    // back once at once: only a new set of plots is observed, so that the first callback is the only extra check.
+    if (shown.length !== watched.length || shown.some((e, k) => e !== watched[k])) {
+      resized.disconnect();
+      for (const e of shown) resized.observe(e);
+      watched = shown;
+    }
+    // Decide on sizes that two checks agree on: a plot caught in the middle of its chart's layout neither folds
+    // the area (which then unfolds only once it grows) nor keeps a plot that settles under MIN_PLOT drawn.
+    const heights = shown.map((e) => Math.round(e.getBoundingClientRect().height));
+    if (heights.join() !== measured) {
+      measured = heights.join();
+      return schedule();
+    }
+    if (Math.min(...heights) < MIN_PLOT) set({ w, h });
+    settled();
   }
   /** Measure again after the charts have been resized (their ResizeObserver draws in the next frame). */
   function schedule(again = false) {
-    if (again) set(null); // another tab or view: its own plots are measured
+    if (again) {
+      set(null); // another tab or view: its own plots are measured
+      measured = "";
+    }
+    document.body.dataset.foldSettled = "";
     if (queued) return;
     queued = true;
     requestAnimationFrame(() => requestAnimationFrame(check));
