@@ -32,6 +32,7 @@ from server.scene.scene import (
     LaneView,
     PlanView,
     SessionScene,
+    _finite,
     _spin_wxyz,
     _trail_points,
     yaw_wxyz,
@@ -49,10 +50,6 @@ def reference_colour(omega: float) -> tuple[int, int, int]:
     end = np.array([220.0, 40.0, 40.0]) if a >= 0 else np.array([40.0, 90.0, 230.0])
     c = grey + abs(a) * (end - grey)
     return int(c[0]), int(c[1]), int(c[2])
-
-
-def _finite(a: float) -> float:
-    return a if math.isfinite(a) else 0.0
 
 
 class ReferenceScene(SessionScene):
