@@ -7,7 +7,7 @@ import os
 import re
 import signal
 
-from tests.server.lab import start_lab, worker_pid
+from tests.server.lab import start_lab, stop_lab, worker_pid
 
 from .conftest import ARTIFACTS, ensure_uplot, recorded_page, wait_dashboard
 
@@ -43,5 +43,4 @@ def test_a_killed_workers_page_says_what_happened(browser, tmp_path):
         assert _sid(pg).split(".")[0] != tag
     finally:
         ctx.close()
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=60)
+        stop_lab(proc, tmp_path)

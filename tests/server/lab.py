@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -84,6 +85,20 @@ def start_lab(folder: Path, workers: int = 2, *args: str) -> tuple[str, subproce
         proc.wait()
         raise
     return base, proc
+
+
+def stop_lab(proc: subprocess.Popen, folder: Path) -> int:
+    """Ctrl-C the lab started in ``folder`` and its exit code, waiting at most ``WAIT_S`` (a loaded machine stops
+    its workers slowly: a 60 s bound ran out at a load average of 9-12 on 2 cores). A lab still running then is
+    killed, and the test fails with its log."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=WAIT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        log = (folder / "lab.log").read_text(errors="replace")[-3000:]
+        raise AssertionError(f"the lab did not exit within {WAIT_S} s of Ctrl-C; its log ends:\n{log}") from None
 
 
 def all_exited(pids: list[int]) -> bool:

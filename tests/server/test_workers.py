@@ -11,18 +11,18 @@ import httpx
 import pytest
 
 from .helpers import WsClient, of_type, reach
-from .lab import all_exited, children_of, start_lab, until, worker_pid
+from .lab import all_exited, children_of, start_lab, stop_lab, until, worker_pid
 
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    base, proc = start_lab(tmp_path_factory.mktemp("lab"))
+    folder = tmp_path_factory.mktemp("lab")
+    base, proc = start_lab(folder)
     children = children_of(proc.pid)
     try:
         yield base, proc
     finally:
-        proc.send_signal(signal.SIGINT)
-        code = proc.wait(timeout=60)
+        code = stop_lab(proc, folder)
     assert code == 0 and all_exited(children)  # Ctrl-C stops the workers and HAProxy, and exits 0
 
 
@@ -110,8 +110,7 @@ def test_one_token_pair_serves_every_worker(tmp_path):
                 assert ws.until(of_type("hello"))["role"] == "watch"
         assert len(links) == 1  # one watch token for the whole lab
     finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=60)
+        stop_lab(proc, tmp_path)
 
 
 def test_a_killed_command_takes_its_workers_and_haproxy_with_it(tmp_path):
