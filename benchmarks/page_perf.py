@@ -78,7 +78,9 @@ PAGE_FPS = """() => new Promise((done) => { const t0 = performance.now(); let n 
     else done((n * 1000) / (performance.now() - t0)); }; requestAnimationFrame(tick); })"""
 
 
-def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool, warm: float = 0.0) -> dict:
+def display_lag(
+    browser, base: str, preset: str, seconds: float, viewer: bool, warm: float = 0.0, quality: str = "auto"
+) -> dict:
     """Play ``preset`` (its horizon long enough to play through) at 4x in a fresh page, ``warm`` seconds after
     its viewer has its nodes, and sample server t − displayed t for ``seconds`` (after 4 s)."""
     config = request(f"{base}/api/presets/{preset}")["config"]
@@ -97,6 +99,7 @@ def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool, w
             " return f && f.__viserMutable && Object.keys(f.__viserMutable.nodeRefFromName || {}).length > 3; }",
             timeout=60_000,
         )
+    page.select_option("#scene-quality", quality)
     page.wait_for_timeout(warm * 1000)  # the viewer's first frames (shader compiles) before the run plays
     request(f"{base}/api/sessions/{sid}/transport", {"command": "speed", "speed": 4.0})
     request(f"{base}/api/sessions/{sid}/transport", {"command": "play"})
@@ -109,12 +112,14 @@ def display_lag(browser, base: str, preset: str, seconds: float, viewer: bool, w
         if len(lags) % 8 == 0:
             fps.append(page.evaluate(PAGE_FPS))
         time.sleep(0.25)
+    scale = page.evaluate("document.body.dataset.sceneScale")
     scene = next((f for f in page.frames if "/viewer/" in f.url), None) if viewer else None
     rafs = scene.evaluate("window.__perf.rafs.slice(-200)") if scene else []
     scene_fps = (len(rafs) - 1) / ((rafs[-1] - rafs[0]) / 1000) if len(rafs) > 1 else float("nan")
     request(f"{base}/api/sessions/{sid}", method="DELETE")
     ctx.close()
-    return {"lags": lags, "page_fps": statistics.median(fps) if fps else float("nan"), "scene_fps": scene_fps}
+    page_fps = statistics.median(fps) if fps else float("nan")
+    return {"lags": lags, "page_fps": page_fps, "scene_fps": scene_fps, "scale": scale}
 
 
 def lag_main(base: str, args) -> None:
@@ -128,7 +133,9 @@ def lag_main(base: str, args) -> None:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
             for viewer in (True, False, True, False):
-                runs[viewer].append(display_lag(browser, base, args.preset, args.seconds, viewer, args.warm))
+                runs[viewer].append(
+                    display_lag(browser, base, args.preset, args.seconds, viewer, args.warm, args.quality)
+                )
             browser.close()
     finally:
         for h in hogs:
@@ -144,7 +151,7 @@ def lag_main(base: str, args) -> None:
             print(
                 f"  {label}: lag median {statistics.median(lags):.3f} s, p95 {percentile(lags, 95):.3f} s,"
                 f" max {max(lags):.3f} s over {len(lags)} samples; page {r['page_fps']:.0f} fps,"
-                f" viewer {r['scene_fps']:.1f} fps   (bar: median and p95 <= 0.5 s)"
+                f" viewer {r['scene_fps']:.1f} fps at render scale 1/{r['scale']}   (bar: median and p95 <= 0.5 s)"
             )
     print(f"  machine load average (1 min) at the end: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
 
@@ -157,6 +164,7 @@ def main() -> None:
     ap.add_argument("--scene-rate", type=float, default=None, help="OMR_SCENE_RATE of the started server [Hz]")
     ap.add_argument("--lag", action="store_true", help="measure the displayed-time lag at 4x instead")
     ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside --lag")
+    ap.add_argument("--quality", default="auto", help="--lag: the 3D render quality (auto, 1, 1.5, 2)")
     ap.add_argument("--warm", type=float, default=0.0, help="--lag: seconds the viewer draws before the run plays")
     args = ap.parse_args()
     server = None
