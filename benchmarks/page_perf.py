@@ -17,7 +17,8 @@ processes beside it, each ended after the run), with the 3D viewer and with its 
 soon as the viewer has its nodes (a page opened on a playing run: the viewer's first frames, its shader compiles,
 fall in the run), or ``--warm`` seconds later (a page opened before the teacher plays).
 
-Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15] [--lag [--hogs 2] [--warm 8]]``.
+Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15]
+[--lag [--hogs 2] [--warm 8] [--quality 2]]``.
 Without ``--url`` a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
 """
 
