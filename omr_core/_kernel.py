@@ -268,8 +268,8 @@ def advance_lane(k0, n, decim, lane, noise, qw_out, samp_out):
             for c in range(7):
                 meas[c] = state[c] + noise[j, c]
         reference_point(t, traj, plan, ref)  # step 2
-        tracking_errors(q_m, ref, E, e)  # step 3: eqs. (14)-(15)
-        outer_loop(q_m, ref, e, k_gain, v_c)  # eq. (16)
+        rot = tracking_errors(q_m, ref, E, e)  # step 3: eqs. (14)-(15)
+        outer_loop(rot, ref, e, k_gain, v_c)  # eq. (16)
         wheel_speeds(v_c, R, L, omega_d)  # eq. (1)
         for i in range(4):
             omega_dot_d[i] = 0.0 if k == 0 else (omega_d[i] - omega_d_prev[i]) / dt
@@ -290,8 +290,9 @@ def advance_lane(k0, n, decim, lane, noise, qw_out, samp_out):
                 F[i] += gyro[i]
         if not _finite(tau, F):  # diverged before step k: record nothing of it
             return j, n_samp, status | ST_DIVERGED
+        rot_q = rot  # (cos θ, sin θ) of the true heading, for the pose step
         if noisy:
-            tracking_errors(q, ref, E_t, e_t)
+            rot_q = tracking_errors(q, ref, E_t, e_t)
         if decim > 0 and k % decim == 0:  # step 9 (the signals of step k, accumulators before it)
             _record(
                 samp_out[n_samp],
@@ -315,7 +316,7 @@ def advance_lane(k0, n, decim, lane, noise, qw_out, samp_out):
         _accumulate(t, dt, e_t, tau, tau_prev, k == 0, acc_n, acc)
         _copy(state, saved)
         wheel_step(omega, tau, F, D_plant, lane.M_inv, dt)  # step 7: eq. (4), the plant's Dω and M⁻¹
-        pose_step(q, v, dt)
+        pose_step(q, v, rot_q, dt)
         if not _is_sane(state):
             _copy(saved, state)
             return j, n_samp, status | ST_DIVERGED

@@ -30,7 +30,7 @@ CONTROLLERS = {"smc": 0, "sofnn_smc": 1}
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray) -> None:
+def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray) -> tuple[float, float]:
     r"""World and body-frame tracking errors, eqs. (14)-(15).
 
     .. math:: E = P_{ref} - q,\qquad e = \mathrm{Rot}(\theta)^\top E
@@ -48,7 +48,8 @@ def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray
 
     Returns
     -------
-    None
+    rot : tuple of float
+        (cos θ, sin θ), the rotation of eq. (15), for :func:`outer_loop` (one sine and cosine a step, not two).
     """
     E[0] = ref[0] - q[0]  # eq. (14)
     E[1] = ref[1] - q[1]
@@ -57,10 +58,11 @@ def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray
     e[0] = c * E[0] + s * E[1]  # eq. (15)
     e[1] = -s * E[0] + c * E[1]
     e[2] = E[2]
+    return c, s
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def outer_loop(q: np.ndarray, ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c: np.ndarray) -> None:
+def outer_loop(rot: tuple[float, float], ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c: np.ndarray) -> None:
     r"""Commanded body velocity of the feed-forward P loop, eq. (16).
 
     .. math:: V_{xc} = v_{rx} + k_1 e_x,\quad V_{yc} = v_{ry} + k_2 e_y,\quad \omega_c = \omega_r + k_3 e_\theta
@@ -69,8 +71,8 @@ def outer_loop(q: np.ndarray, ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c
 
     Parameters
     ----------
-    q : ndarray, shape (3,)
-        Robot pose [m, m, rad].
+    rot : tuple of float
+        (cos θ, sin θ) of the robot's heading, as :func:`tracking_errors` returns it.
     ref : ndarray, shape (6,)
         Reference pose and rates.
     e : ndarray, shape (3,)
@@ -84,7 +86,7 @@ def outer_loop(q: np.ndarray, ref: np.ndarray, e: np.ndarray, k: np.ndarray, v_c
     -------
     None
     """
-    c, s = math.cos(q[2]), math.sin(q[2])
+    c, s = rot
     v_rx = c * ref[3] + s * ref[4]
     v_ry = -s * ref[3] + c * ref[4]
     v_c[0] = v_rx + k[0] * e[0]  # eq. (16)

@@ -614,8 +614,8 @@ class Simulation(Disturbed):
         """The desired wheel speeds of the outer loop at the lane's state and the current step, eqs. (14)-(16), (1)."""
         ref, E, e, v_c, omega_d = np.empty(6), np.empty(3), np.empty(3), np.empty(3), np.empty(4)
         reference_point(self.time, self.traj, lane.plan, ref)
-        tracking_errors(lane.state[0:3], ref, E, e)
-        outer_loop(lane.state[0:3], ref, e, lane.lp[K.LP_K1 : K.LP_K3 + 1], v_c)
+        rot = tracking_errors(lane.state[0:3], ref, E, e)
+        outer_loop(rot, ref, e, lane.lp[K.LP_K1 : K.LP_K3 + 1], v_c)
         wheel_speeds(v_c, self.scen[K.SC_R], self.scen[K.SC_L], omega_d)
         return omega_d
 

@@ -150,11 +150,11 @@ def jacobian_terms(t, lane):
     v_c = np.empty(3)
     omega_d = np.empty(4)
     reference_point(t, lane.traj, lane.plan, ref)
-    tracking_errors(q, ref, E, e)  # eqs. (14)-(15)
+    rot = tracking_errors(q, ref, E, e)  # eqs. (14)-(15)
     k = lp[LP_K1 : LP_K1 + 3]
-    outer_loop(q, ref, e, k, v_c)  # eq. (16)
+    outer_loop(rot, ref, e, k, v_c)  # eq. (16)
     wheel_speeds(v_c, R, L, omega_d)  # eq. (1)
-    c, s = math.cos(q[2]), math.sin(q[2])
+    c, s = rot
     v_rx, v_ry = c * ref[3] + s * ref[4], -s * ref[3] + c * ref[4]
     dvc = np.zeros((3, 3))  # ∂v_c/∂q of eq. (16) with (15)
     dvc[0, 0], dvc[0, 1], dvc[0, 2] = -k[0] * c, -k[0] * s, v_ry + k[0] * e[1]

@@ -18,8 +18,6 @@ q          (X, Y, θ)                m, m, rad   (3,)
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
@@ -123,7 +121,7 @@ def body_velocity(omega: np.ndarray, R: float, L: float, out: np.ndarray) -> Non
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def pose_step(q: np.ndarray, v: np.ndarray, dt: float) -> None:
+def pose_step(q: np.ndarray, v: np.ndarray, rot: tuple[float, float], dt: float) -> None:
     r"""Advance the pose one explicit-Euler step in place (method.md §2, §11 step 7).
 
     .. math:: \dot X = \cos\theta V_x - \sin\theta V_y,\quad
@@ -135,6 +133,9 @@ def pose_step(q: np.ndarray, v: np.ndarray, dt: float) -> None:
         Pose (X, Y, θ) [m, m, rad], updated in place.
     v : ndarray, shape (3,)
         Body velocity at the start of the step [m/s, m/s, rad/s].
+    rot : tuple of float
+        (cos θ, sin θ) at the start of the step, as ``control.tracking_errors`` returns it for this pose (the
+        step loop's one sine and cosine of θ).
     dt : float
         Time step [s].
 
@@ -142,7 +143,7 @@ def pose_step(q: np.ndarray, v: np.ndarray, dt: float) -> None:
     -------
     None
     """
-    c, s = math.cos(q[2]), math.sin(q[2])
+    c, s = rot
     q[0] += dt * (c * v[0] - s * v[1])
     q[1] += dt * (s * v[0] + c * v[1])
     q[2] += dt * v[2]

@@ -28,8 +28,10 @@ class Recorder:
         if capacity < 8:
             raise ValueError(f"capacity must be at least 8 rows, got {capacity}")
         capacity += capacity % 2
-        self.data = np.zeros((capacity, n_cols))
-        self.seq = np.zeros(capacity, dtype=np.int64)
+        # empty, not zeros: only the first n rows are ever read, and zeroing the whole buffer (9 MB for one lane at
+        # the default cap) cost every run about 0.5 ms of CPU, 2 ns per step of eq. (30) (issue 18)
+        self.data = np.empty((capacity, n_cols))
+        self.seq = np.empty(capacity, dtype=np.int64)
         self.n = 0
         self.appended = 0
         self.thinned = 0  # times the oldest half was thinned (rows already read may have changed since)

@@ -26,7 +26,7 @@ def test_outer_loop_feedforward_in_body_frame():
     ref = np.array([0.0, 0.0, np.pi / 2, 1.0, 0.0, 0.2])
     e = np.array([0.1, -0.2, 0.05])
     v_c = np.empty(3)
-    outer_loop(q, ref, e, np.array([3.0, 4.0, 5.0]), v_c)
+    outer_loop((np.cos(q[2]), np.sin(q[2])), ref, e, np.array([3.0, 4.0, 5.0]), v_c)
     assert np.allclose(v_c, [0.0 + 0.3, -1.0 - 0.8, 0.2 + 0.25])
 
 

@@ -52,5 +52,5 @@ def test_kernels_match_matrices(vx, vy, vz):
 def test_pose_step_rotates_body_velocity():
     """method.md §2: at θ = 90° a forward body velocity moves the robot along +Y."""
     q = np.array([0.0, 0.0, np.pi / 2])
-    pose_step(q, np.array([1.0, 0.0, 0.5]), 0.1)
+    pose_step(q, np.array([1.0, 0.0, 0.5]), (np.cos(q[2]), np.sin(q[2])), 0.1)
     assert np.allclose(q, [0.0, 0.1, np.pi / 2 + 0.05], atol=1e-12)
