@@ -176,6 +176,10 @@ class Lab:
     def run(self) -> None:
         """Start, then supervise until SIGINT or SIGTERM (or HAProxy exits); stop everything."""
         signal.signal(signal.SIGTERM, lambda *_: self._stop_soon())
+        # Ctrl-C stops the lab even if it was started with SIGINT ignored, as a non-interactive shell starts a
+        # background job (`omr-dashboard --workers 2 &` in a script): Python then leaves SIGINT ignored, and the
+        # command would outlive every Ctrl-C (uvicorn, in each worker, sets its own handler too).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
             self.start()
             while not self.stopping and self.proxy.poll() is None:

@@ -54,8 +54,11 @@ def worker_pid(lab: subprocess.Popen, tag: str) -> int:
     raise AssertionError(f"no worker {tag} among {children_of(lab.pid)}")
 
 
-def start_lab(folder: Path, workers: int = 2, *args: str) -> tuple[str, subprocess.Popen]:
-    """``omr-dashboard --workers N [args]`` in a subprocess on a free port; its address once it is ready."""
+def start_lab(folder: Path, workers: int = 2, *args: str, sigint_ignored: bool = False) -> tuple[str, subprocess.Popen]:
+    """``omr-dashboard --workers N [args]`` in a subprocess on a free port; its address once it is ready.
+
+    ``sigint_ignored`` starts it with SIGINT ignored, as a non-interactive shell starts a background job.
+    """
     if haproxy_binary() is None:
         pytest.skip("the haproxy binary is not installed (apt-get install haproxy; scripts/test.sh tries to)")
     port = free_port()
@@ -68,6 +71,7 @@ def start_lab(folder: Path, workers: int = 2, *args: str) -> tuple[str, subproce
             env=env,
             stdout=log,
             stderr=subprocess.STDOUT,
+            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None,  # noqa: PLW1509
         )
     base = f"http://127.0.0.1:{port}"
 

@@ -17,7 +17,9 @@ from .lab import all_exited, children_of, start_lab, stop_lab, until, worker_pid
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
     folder = tmp_path_factory.mktemp("lab")
-    base, proc = start_lab(folder)
+    # started as a script's background job starts it, with SIGINT ignored: Ctrl-C must still stop it (it did not,
+    # and the lab outlived its test by an hour when the browser tests ran in the background)
+    base, proc = start_lab(folder, sigint_ignored=True)
     children = children_of(proc.pid)
     try:
         yield base, proc
