@@ -92,9 +92,9 @@ def start_lab(folder: Path, workers: int = 2, *args: str, sigint_ignored: bool =
 
 
 def stop_lab(proc: subprocess.Popen, folder: Path) -> int:
-    """Ctrl-C the lab started in ``folder`` and its exit code, waiting at most ``WAIT_S`` (a loaded machine stops
-    its workers slowly: a 60 s bound ran out at a load average of 9-12 on 2 cores). A lab still running then is
-    killed, and the test fails with its log."""
+    """Ctrl-C the lab started in ``folder`` and its exit code, waiting at most ``WAIT_S`` (the lab tests' bound,
+    not a sleep: quiet, a lab stops in 1.5-2.3 s). A lab still running then is killed, and the test fails with its
+    log (a lab that ignored Ctrl-C once outlived its test by an hour)."""
     proc.send_signal(signal.SIGINT)
     try:
         return proc.wait(timeout=WAIT_S)
