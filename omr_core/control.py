@@ -49,7 +49,8 @@ def tracking_errors(q: np.ndarray, ref: np.ndarray, E: np.ndarray, e: np.ndarray
     Returns
     -------
     rot : tuple of float
-        (cos θ, sin θ), the rotation of eq. (15), for :func:`outer_loop` (one sine and cosine a step, not two).
+        (cos θ, sin θ), the rotation of eq. (15), for :func:`outer_loop` and ``kinematics.pose_step`` (one sine
+        and cosine a step, not three).
     """
     E[0] = ref[0] - q[0]  # eq. (14)
     E[1] = ref[1] - q[1]
