@@ -267,6 +267,26 @@ def until(pg, probe, timeout: float = 30_000, what: str = "the state"):
     return value
 
 
+# The shown chart tab's plot sizes three frames on, or 'folded' where the chart area folded (web/js/ui/fold.js).
+SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
+  requestAnimationFrame(() => done(document.body.dataset.folded === '1' ? 'folded'
+    : [...document.querySelectorAll('#charts .chart-pane.active .u-over')].filter((e) => e.offsetParent !== null)
+        .map((e) => { const r = e.getBoundingClientRect();
+          return [Math.round(r.width), Math.round(r.height)]; }))))))"""
+
+
+def shown_plots(pg):
+    """SHOWN_PLOTS once the page has settled: two reads agree and the page has decided whether it folds."""
+    last: list = [None]
+
+    def settled():
+        now = pg.evaluate(SHOWN_PLOTS)
+        same, last[0] = now == last[0], now
+        return same and pg.evaluate("() => document.body.dataset.foldSettled === '1'") and now
+
+    return until(pg, settled, what="the chart's plots settled")
+
+
 def wait_async(pg, fn: str, arg=None, timeout: float = 30_000):
     """Poll an async page function (one returning a Promise, e.g. a fetch) until its value is truthy.
 

@@ -14,10 +14,10 @@ from .conftest import (
     WATCH_TOKEN,
     get_json,
     recorded_page,
+    shown_plots,
     sid_of,
     start_server,
     stop_server,
-    until,
     wait_dashboard,
 )
 from .test_dashboard import call, open_with
@@ -156,26 +156,9 @@ def test_a_diverged_lane_blames_the_servers_term(dashboard, live_server):
 CHART_VIEWS = [(tab, None) for tab in ("errors", "rules", "forces", "torques", "membership", "margin")] + [
     ("explain", view) for view in ("lyapunov", "phase", "preview", "alg1")
 ]
+
+
 # The plot boxes (uPlot's .u-over) of the chart shown, [width, height] each, unless the chart area is folded.
-SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
-  requestAnimationFrame(() => done(document.body.dataset.folded === '1' ? 'folded'
-    : [...document.querySelectorAll('#charts .chart-pane.active .u-over')].filter((e) => e.offsetParent !== null)
-        .map((e) => { const r = e.getBoundingClientRect();
-          return [Math.round(r.width), Math.round(r.height)]; }))))))"""
-
-
-def shown_plots(pg):
-    """SHOWN_PLOTS once the page has settled: two reads agree and the page has decided whether it folds."""
-    last: list = [None]
-
-    def settled():
-        now = pg.evaluate(SHOWN_PLOTS)
-        same, last[0] = now == last[0], now
-        return same and pg.evaluate("() => document.body.dataset.foldSettled === '1'") and now
-
-    return until(pg, settled, what="the chart's plots settled")
-
-
 def show(pg, tab: str, view: str | None) -> None:
     """Show a chart tab (and an Explain view) and wait until the page has decided whether it folds."""
     pg.click(f"#charts-card [data-tab='{tab}']")

@@ -15,7 +15,7 @@ import pytest
 
 from server.config import REPO_ROOT
 
-from .conftest import ARTIFACTS, get_json, sid_of, wait_async, wait_dashboard
+from .conftest import ARTIFACTS, get_json, shown_plots, sid_of, wait_async, wait_dashboard
 
 pytestmark = pytest.mark.browser
 CHARTS = "import('/js/ui/uplot-tracked.js').then(m => m.chartsIn(document.getElementById('{id}')))"
@@ -70,19 +70,16 @@ def show_explain(page, view: str) -> None:
     page.click(f".explain-views [data-view='{view}']")
 
 
-# The chart area's fold (fold.js) settled: it measures two frames after a tab or view is shown.
-FOLD_SETTLED = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
-  requestAnimationFrame(() => done(document.body.dataset.folded === '1')))))"""
-
-
 def unfold(page) -> bool:
     """Where the chart shown folds (its plots under 120 px, e.g. Preview steps at 1366x768), its plots and step
-    text are hidden under the fold's message: take its offer, presenter mode, to read them (True if it did)."""
-    if not page.evaluate(FOLD_SETTLED):
+    text are hidden under the fold's message: take its offer, presenter mode, to read them (True if it did).
+    The fold is read once the page has decided it (``shown_plots``), not a fixed number of frames on: it
+    measures twice, and a chart lays out a few frames after it is shown (CI of stop 27 read it too early)."""
+    if shown_plots(page) != "folded":
         return False
     page.click("#chart-fold button")
     page.wait_for_function("() => document.body.classList.contains('presenter')")
-    wait_async(page, FOLD_SETTLED.replace("=== '1'", "!== '1'"))  # FOLD_SETTLED returns a Promise
+    assert shown_plots(page) != "folded", "presenter mode still folds the chart"
     return True
 
 
