@@ -15,10 +15,14 @@ read right after each other every 0.25 s) while 2 lanes play at 4x on a busy mac
 processes beside it, each ended after the run), with the 3D viewer and with its iframe blocked; bar: median and
 95th percentile <= 0.5 s with the viewer. The page's and the viewer's frame rates go beside it. The run plays as
 soon as the viewer has its nodes (a page opened on a playing run: the viewer's first frames, its shader compiles,
-fall in the run), or ``--warm`` seconds later (a page opened before the teacher plays).
+fall in the run), or ``--warm`` seconds later (a page opened before the teacher plays). ``--compositing gpu``
+starts Chromium without ``--disable-gpu``: it then composites the page in its GPU process (SwiftShader here) as a
+browser with a graphics card does, so the viewer's canvas is drawn into the page there instead of being read back
+(``ReadPixels``) into the page's software compositor on every frame; the default, ``software``, is what the
+browser tests run.
 
 Usage: ``python benchmarks/page_perf.py [--url http://127.0.0.1:8000] [--seconds 15]
-[--lag [--hogs 2] [--warm 8] [--quality 2]]``.
+[--lag [--hogs 2] [--warm 8] [--quality 2] [--compositing gpu]]``.
 Without ``--url`` a server is started on a free port (``omr-dashboard``, as a user runs it) and stopped at the end.
 """
 
@@ -123,6 +127,11 @@ def display_lag(
     return {"lags": lags, "page_fps": page_fps, "scene_fps": scene_fps, "scale": scale}
 
 
+def chromium_args(args) -> list[str]:
+    """The browser tests' Chromium flags; ``--compositing gpu``: without ``--disable-gpu`` (GPU compositing)."""
+    return [a for a in CHROMIUM_ARGS if args.compositing == "software" or a != "--disable-gpu"]
+
+
 def lag_main(base: str, args) -> None:
     """The --lag figures: two runs each with the viewer and with it blocked, alternating, hogs running."""
     from playwright.sync_api import sync_playwright
@@ -132,7 +141,7 @@ def lag_main(base: str, args) -> None:
     runs = {True: [], False: []}
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=chromium_args(args))
             for viewer in (True, False, True, False):
                 runs[viewer].append(
                     display_lag(browser, base, args.preset, args.seconds, viewer, args.warm, args.quality)
@@ -143,7 +152,8 @@ def lag_main(base: str, args) -> None:
             h.kill()
             h.wait()
     print(
-        f"displayed-time lag at 4x (headless Chromium, software WebGL, 1366x768, {args.hogs} CPU hogs beside it;"
+        f"displayed-time lag at 4x (headless Chromium, software WebGL, {args.compositing} compositing, 1366x768,"
+        f" {args.hogs} CPU hogs beside it;"
         f" play {args.warm:g} s after the viewer has its nodes)"
     )
     for viewer, label in ((True, "with the 3D viewer"), (False, "viewer blocked    ")):
@@ -166,6 +176,7 @@ def main() -> None:
     ap.add_argument("--lag", action="store_true", help="measure the displayed-time lag at 4x instead")
     ap.add_argument("--hogs", type=int, default=2, help="CPU-bound processes beside --lag")
     ap.add_argument("--quality", default="auto", help="--lag: the 3D render quality (auto, 1, 1.5, 2)")
+    ap.add_argument("--compositing", choices=("software", "gpu"), default="software", help="Chromium's compositor")
     ap.add_argument("--warm", type=float, default=0.0, help="--lag: seconds the viewer draws before the run plays")
     args = ap.parse_args()
     server = None
@@ -185,7 +196,7 @@ def main() -> None:
 
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=chromium_args(args))
             ctx = browser.new_context(viewport={"width": 1366, "height": 768})
             ctx.add_init_script(INIT)
             page = ctx.new_page()
