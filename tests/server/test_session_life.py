@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import time
+from importlib import metadata
 
 from tests.server.helpers import WsClient, of_type
 from tests.server.util import new_session, preset_config
 
 
 def test_health_presets_schema(http):
-    """Health says ready; presets and the annotated schema are served."""
+    """Health says ready and the installed package's version; presets and the annotated schema are served."""
     h = http.get("/api/health").json()
     assert h["status"] == "ready" and h["kernels_warm"] is True
+    assert h["version"] == metadata.version("omr-tuner") == http.get("/openapi.json").json()["info"]["version"]
     presets = http.get("/api/presets").json()
     assert {p["name"] for p in presets} >= {"fig8_figure_eight", "fig15_line_preview"}
     windows = {p["name"]: p["metrics_window"] for p in presets}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Request
 
 from ..deps import ManagerDep, SettingsDep
 
@@ -12,18 +12,16 @@ router = APIRouter(prefix="/api", tags=["health"])
 
 
 @router.get("/health")
-def health(manager: ManagerDep, settings: SettingsDep) -> dict[str, Any]:
-    """Whether the server is ready, and its limits."""
-    from importlib import metadata
+def health(request: Request, manager: ManagerDep, settings: SettingsDep) -> dict[str, Any]:
+    """Whether the server is ready, and its limits.
 
-    try:
-        version = metadata.version("omr-tuner")
-    except metadata.PackageNotFoundError:
-        version = "unknown"
+    The version is the app's, read once when it was made: reading the package's metadata parses its METADATA
+    file, some milliseconds a call, and HAProxy asks every worker of a lab every second (docs/deploy.md §3).
+    """
     ready = manager.ready.is_set()
     return {
         "status": "ready" if ready else "starting",
-        "version": version,
+        "version": request.app.version,
         "kernels_warm": ready,
         "warmup": manager.warmup.status(),
         "sessions": len(manager.sessions),
