@@ -84,7 +84,7 @@ class Settings(BaseSettings):
     client_timeout: float = Field(60.0, gt=0, description="A client stuck this long is dropped [s].")
     switch_interval: float = Field(0.005, gt=0, le=0.1, description="GIL switch interval of the server [s].")
     warm_kernels: bool = Field(True, description="Compile or load the kernels at start-up.")
-    scene: bool = Field(True, description="Start one viser server per session.")
+    scene: bool = Field(True, description="Start one viser server per session, the 3D scene (--no-scene: none).")
     tune_workers: int = Field(1, ge=1, le=256, description="Worker processes of each tuning job (local runs).")
     tune_nice: int | None = Field(
         10,

@@ -135,6 +135,12 @@ def main(argv: list[str] | None = None) -> None:
         "notebooks; docs/deploy.md)",
     )
     parser.add_argument(
+        "--no-scene",
+        action="store_true",
+        help="no 3D scene: no viser server per session, the page shows its charts only (a lab of 30 on two cores "
+        "meets its latency bars then; docs/deploy.md)",
+    )
+    parser.add_argument(
         "--allowed-host",
         action="append",
         default=None,
@@ -152,6 +158,7 @@ def main(argv: list[str] | None = None) -> None:
         "node": args.node,
         "workers": args.workers,
         "allowed_hosts": args.allowed_host,
+        "scene": False if args.no_scene else None,
     }
     overrides = {k: v for k, v in given.items() if v is not None}
     settings = Settings(**overrides)

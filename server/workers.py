@@ -108,6 +108,7 @@ class Lab:
             names.append(s.host)  # the name clients use reaches the worker in the Host header
         env = {**os.environ, "OMR_HOST": "127.0.0.1", "OMR_PORT": str(port), "OMR_NODE": tag}
         env |= {"OMR_DATA_DIR": str(Path(s.data_dir).resolve()), "OMR_ALLOWED_HOSTS": ",".join(names)}
+        env["OMR_SCENE"] = "true" if s.scene else "false"
         for name in ("OMR_TOKEN", "OMR_WATCH_TOKEN"):
             env.pop(name, None)
         if s.token:

@@ -243,8 +243,8 @@ class SessionPublic(BaseModel):
     replay: ReplayPublic | None
     lanes: list[LanePublic]
     config: dict[str, Any]
-    viewer: str
-    viser_ws: str
+    viewer: str | None = Field(description="The 3D viewer's page; null on a server without the 3D scene (--no-scene).")
+    viser_ws: str | None = Field(description="The 3D viewer's websocket; null without the 3D scene.")
     ws: str
     clients: int
     breaks: BreaksPublic

@@ -563,6 +563,9 @@ def viewer_html() -> bytes:
     return (page[:head] + ACTIVE_POINTERDOWN + QUIET_CLOCK + page[head:]).encode("utf-8")
 
 
+NO_SCENE = "this server runs without the 3D scene (omr-dashboard --no-scene): its sessions have charts only"
+
+
 @router.get("/viewer/{sid}", include_in_schema=False)
 def viewer_redirect(sid: str, session: SessionDep) -> RedirectResponse:
     """Add the trailing slash."""
@@ -571,7 +574,9 @@ def viewer_redirect(sid: str, session: SessionDep) -> RedirectResponse:
 
 @router.get("/viewer/{sid}/", summary="viser client page of a session", responses=declared(404))
 def viewer(sid: str, session: SessionDep) -> Response:
-    """Viser's page; open it with ``?websocket=ws://HOST/viser-ws/{sid}``."""
+    """Viser's page; open it with ``?websocket=ws://HOST/viser-ws/{sid}`` (404 on a server without the scene)."""
+    if session.viser_port is None:
+        raise ApiError("not_found", NO_SCENE, "sid")
     return Response(viewer_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
 
 

@@ -17,7 +17,16 @@ from omr_core.engine import Simulation
 from omr_core.scenarios import get_preset
 from omr_core.trajectories import path_span, sample
 
-from .conftest import ARTIFACTS, WAIT_FLOOR_MS, get_json, recorded_page, until, wait_dashboard
+from .conftest import (
+    ARTIFACTS,
+    WAIT_FLOOR_MS,
+    get_json,
+    recorded_page,
+    start_server,
+    stop_server,
+    until,
+    wait_dashboard,
+)
 
 READY = """() => { const w = document.getElementById('scene').contentWindow;
   return !!(w && w.__viserMutable && w.__viserMutable.nodeRefFromName['/lane0/robot/outline']); }"""
@@ -264,3 +273,35 @@ def test_the_plan_close_up_holds_the_robots_and_the_entry_at_t0(browser, live_se
         assert pg.omr_log.console_errors == []
     finally:
         ctx.close()
+
+
+@pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)], ids=["1366", "1920"])
+def test_a_server_without_the_scene_says_so_in_its_place(browser, tmp_path, size):
+    """``omr-dashboard --no-scene``: the scene card says that this server runs without it (no viewer page or
+    socket is asked for), its controls are disabled with that reason on hover, and the charts play the run."""
+    proc, base = start_server(tmp_path / "data", tmp_path / "server.log", env={"OMR_SCENE": "false"})
+    ctx, pg = recorded_page(browser, base, *size)
+    asked: list[str] = []
+    pg.on("request", lambda r: asked.append(r.url))
+    pg.on("websocket", lambda ws: asked.append(ws.url))
+    try:
+        pg.goto(f"{base}/?preset=fig8_figure_eight")
+        wait_dashboard(pg)
+        no_scene = pg.evaluate("import('/js/ui/scene.js').then((m) => m.NO_SCENE)")
+        assert "--no-scene" in no_scene
+        pg.wait_for_function("(text) => document.getElementById('scene-msg').textContent === text", arg=no_scene)
+        assert pg.locator("#scene").is_hidden() and pg.locator("#scene-msg").is_visible()
+        controls = pg.locator("#scene-card select, #scene-card input, #scene-card button")
+        assert controls.count() >= 4
+        for k in range(controls.count()):
+            c = controls.nth(k)
+            assert c.is_disabled() and c.get_attribute("title") == no_scene, c.evaluate("e => e.outerHTML")
+        pg.click("#btn-play")
+        pg.wait_for_function("() => Number(document.body.dataset.t || 0) > 0.5")
+        ARTIFACTS.mkdir(exist_ok=True)
+        pg.screenshot(path=str(ARTIFACTS / f"scene-none-{size[0]}.png"))
+        assert any("/ws/" in u for u in asked) and not [u for u in asked if "/viewer/" in u or "/viser-ws/" in u]
+        assert pg.omr_log.console_errors == [] and pg.omr_log.foreign == []
+    finally:
+        ctx.close()
+        stop_server(proc)

@@ -6,9 +6,12 @@ from __future__ import annotations
 import os
 import signal
 from pathlib import Path
+from types import SimpleNamespace
 
 import httpx
 import pytest
+
+from server.workers import Lab
 
 from .helpers import WsClient, of_type, reach
 from .lab import all_exited, children_of, start_lab, stop_lab, until, worker_pid
@@ -197,3 +200,16 @@ def test_a_node_too_long_for_its_workers_tags_is_refused(cli, capsys):
     assert "at most 8 characters" in capsys.readouterr().err
     m.main(["--node", "abcdefgh"])
     assert _Recorded.seen[-1][0].node == "abcdefgh"
+
+
+def test_no_scene_reaches_the_settings_and_every_worker(cli):
+    """``--no-scene`` turns the 3D scene off in the command's settings, and a worker's environment carries it
+    (``OMR_SCENE``), whatever the command's own environment says."""
+    m, ran = cli
+    m.main(["--no-scene", "--port", "8130"])
+    settings = _Recorded.seen[-1][0]
+    assert settings.scene is False
+    assert Lab._env(SimpleNamespace(settings=settings), "w0", 1234)["OMR_SCENE"] == "false"
+    m.main(["--workers", "1", "--port", "8131"])
+    assert ran["app"].state.settings.scene is True
+    assert Lab._env(SimpleNamespace(settings=ran["app"].state.settings), "w0", 1234)["OMR_SCENE"] == "true"

@@ -205,7 +205,8 @@ async function onHello() {
     if (presetChart(baselineFor)) tabs.showChart(presetChart(baselineFor));
   }
   transport.hold(null); // the session's state is here: the transport follows it
-  scene.showSoon(life.sid, charts.afterFirstDraw);
+  if (S.session.viewer) scene.showSoon(life.sid, charts.afterFirstDraw);
+  else scene.none(); // a server without the 3D scene (--no-scene)
   if (S.session.replay) life.replay = S.session.replay;
   if (canControl()) runs.refresh(); // the run library is for controllers only
   else runs.watchOnly();

@@ -270,6 +270,10 @@ function createViewControls(io) {
   return { bar, setView };
 }
 
+/** What the scene card says on a server started with `omr-dashboard --no-scene`. */
+const NO_SCENE_CMD = "omr-dashboard --no-scene";
+export const NO_SCENE = `No 3D scene: this server runs without it (${NO_SCENE_CMD}). The charts show the run.`;
+
 export function createSceneView(io = null) {
   const f = $("scene");
   const wrap = f.parentElement;
@@ -412,9 +416,22 @@ export function createSceneView(io = null) {
   const controls = io ? createViewControls(io) : null;
   if (controls) wrap.before(controls.bar);
 
+  let off = false; // after none(): the view controls stay disabled whatever view the session reports
+  /** The server runs without the 3D scene (its sessions' `viewer` is null): say so in its place, nothing
+   *  loaded, and the scene's controls disabled with that reason on hover. */
+  function none() {
+    latest = null;
+    off = true;
+    const [before, after] = NO_SCENE.split(NO_SCENE_CMD); // the command on one line, as it is typed
+    $("scene-msg").replaceChildren(before, el("code", { className: "cmd", textContent: NO_SCENE_CMD }), after);
+    $("scene-msg").hidden = false;
+    f.hidden = true;
+    for (const c of f.closest(".card").querySelectorAll("input, select, button")) Object.assign(c, { disabled: true, title: NO_SCENE });
+  }
+
   apply(1);
   return {
-    show, showSoon, detach, setView: (v) => controls?.setView(v), get scale() { return scale; },
+    show, showSoon, detach, none, setView: (v) => off || controls?.setView(v), get scale() { return scale; },
     /** The page handled a frame of the run stamped `wall` (the server's clock, docs/protocol.md §5.2). */
     seen: (wall) => lateness.seen(wall, now()),
   };
