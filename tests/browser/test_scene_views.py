@@ -278,7 +278,8 @@ def test_the_plan_close_up_holds_the_robots_and_the_entry_at_t0(browser, live_se
 @pytest.mark.parametrize("size", [(1366, 768), (1920, 1080)], ids=["1366", "1920"])
 def test_a_server_without_the_scene_says_so_in_its_place(browser, tmp_path, size):
     """``omr-dashboard --no-scene``: the scene card says that this server runs without it (no viewer page or
-    socket is asked for), its controls are disabled with that reason on hover, and the charts play the run."""
+    socket is asked for), its view controls are hidden and its other controls disabled with that reason on
+    hover, and the charts play the run."""
     proc, base = start_server(tmp_path / "data", tmp_path / "server.log", env={"OMR_SCENE": "false"})
     ctx, pg = recorded_page(browser, base, *size)
     asked: list[str] = []
@@ -291,8 +292,9 @@ def test_a_server_without_the_scene_says_so_in_its_place(browser, tmp_path, size
         assert "--no-scene" in no_scene
         pg.wait_for_function("(text) => document.getElementById('scene-msg').textContent === text", arg=no_scene)
         assert pg.locator("#scene").is_hidden() and pg.locator("#scene-msg").is_visible()
+        assert pg.locator("#scene-tools").is_hidden()  # the camera and display controls have nothing to act on
         controls = pg.locator("#scene-card select, #scene-card input, #scene-card button")
-        assert controls.count() >= 4
+        assert pg.locator("#scene-card .card-head input, #scene-card .card-head select").count() == 2
         for k in range(controls.count()):
             c = controls.nth(k)
             assert c.is_disabled() and c.get_attribute("title") == no_scene, c.evaluate("e => e.outerHTML")

@@ -418,7 +418,7 @@ export function createSceneView(io = null) {
 
   let off = false; // after none(): the view controls stay disabled whatever view the session reports
   /** The server runs without the 3D scene (its sessions' `viewer` is null): say so in its place, nothing
-   *  loaded, and the scene's controls disabled with that reason on hover. */
+   *  loaded, the view controls hidden and the card's header controls disabled with that reason on hover. */
   function none() {
     latest = null;
     off = true;
@@ -426,6 +426,7 @@ export function createSceneView(io = null) {
     $("scene-msg").replaceChildren(before, el("code", { className: "cmd", textContent: NO_SCENE_CMD }), after);
     $("scene-msg").hidden = false;
     f.hidden = true;
+    if (controls) controls.bar.hidden = true;
     for (const c of f.closest(".card").querySelectorAll("input, select, button")) Object.assign(c, { disabled: true, title: NO_SCENE });
   }
 
