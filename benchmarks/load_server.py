@@ -33,9 +33,13 @@ moments when every CPU stops at once with the frame gaps an ideal zero-work 30 H
 the measurement, the machine's busy CPU (/proc/stat, every process) is counted beside the server's: on a machine
 shared with other work, what was not the server tells a starved server from a slow one.
 
+``--paused`` leaves the sessions paused, their clients connected: what the server costs at rest (with and
+without ``--no-scene``: its viser servers and their connections).
+
 Bars (design.md §6), in both modes: real time ≥ 0.98, p99 frame gap ≤ 100 ms, p95 set→frame ≤ 50 ms.
 
     python benchmarks/load_server.py [--mode both|sessions|classroom|sweep|lab] [--seconds 30] [--workers N]
+        [--no-scene] [--paused] [--scene-rate HZ] [--frame-rate HZ]
 """
 
 from __future__ import annotations
@@ -125,8 +129,11 @@ def gaps_of(st: SessionStats) -> list[float]:
     return [b - a for a, b in zip(st.frame_times, st.frame_times[1:], strict=False)]
 
 
-async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], scene: bool, root: Path) -> Result:
-    """Start a server, load it as ``mode`` says, measure, print the details and return the figures."""
+async def run(
+    mode: Mode, seconds: float, warmup: float, env: dict[str, str], scene: bool, root: Path, play: bool = True
+) -> Result:
+    """Start a server, load it as ``mode`` says, measure, print the details and return the figures
+    (``play=False``: the sessions stay paused, their clients connected)."""
     fl = floor()
     load0 = os.getloadavg()[0]
     server = ServerProcess(root, **env, **(TOKENS if mode.watch else {}), OMR_WORKERS=str(mode.workers))
@@ -161,7 +168,7 @@ async def run(mode: Mode, seconds: float, warmup: float, env: dict[str, str], sc
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
             job = await start_sweep(http, config) if mode.sweep else None
-            for sid in sids:
+            for sid in sids if play else []:
                 (await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})).raise_for_status()
             await asyncio.sleep(warmup)
             dashboards.reset()  # measure from here
@@ -320,6 +327,12 @@ def main() -> None:
     parser.add_argument("--scene-rate", type=float, default=None, help="server OMR_SCENE_RATE [Hz]")
     parser.add_argument("--no-scene", action="store_true", help="no viser servers and no viser clients")
     parser.add_argument(
+        "--paused",
+        action="store_true",
+        help="the sessions stay paused, their clients connected: the server's cost at rest (its viser servers "
+        "and connections; compare with --no-scene); the latency bars do not apply",
+    )
+    parser.add_argument(
         "--server-root", type=Path, default=ROOT, help="checkout whose server runs (compare two versions)"
     )
     args = parser.parse_args()
@@ -339,7 +352,7 @@ def main() -> None:
     for name in chosen:
         print(f"\n=== {modes[name].name} ===")
         results[modes[name].name] = asyncio.run(
-            run(modes[name], args.seconds, args.warmup, env, not args.no_scene, args.server_root)
+            run(modes[name], args.seconds, args.warmup, env, not args.no_scene, args.server_root, not args.paused)
         )
     summary(results)
     raise SystemExit(0 if all(r.ok() for r in results.values()) else 1)
