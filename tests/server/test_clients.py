@@ -94,8 +94,12 @@ def test_slow_client_is_resynced_and_memory_bounded(tmp_path_factory):
 
 
 def test_diverging_lane_stops_others_go_on(live, http):
-    """An unstable H makes one lane diverge with a reason naming the ratio; the other runs on."""
-    sid = new_session(http, horizon=3.0)["id"]
+    """An unstable H makes one lane diverge with a reason naming the ratio; the other runs on.
+
+    The horizon leaves room after the divergence at any load: at 10x a slow client's ``set`` can land seconds
+    into the run, and the test then waits for a frame 0.3 s after it (a 3 s horizon once ended first).
+    """
+    sid = new_session(http, horizon=30.0)["id"]
     with WsClient(f"{live.ws_base}/ws/{sid}") as ws:
         ws.recv()
         ws.send(type="speed", speed=10)
