@@ -270,8 +270,8 @@ function createViewControls(io) {
   return { bar, setView };
 }
 
-/** What the scene card says on a server started with `omr-dashboard --no-scene`. */
 const NO_SCENE_CMD = "omr-dashboard --no-scene";
+/** What the scene card says on a server started with `omr-dashboard --no-scene`. */
 export const NO_SCENE = `No 3D scene: this server runs without it (${NO_SCENE_CMD}). The charts show the run.`;
 
 export function createSceneView(io = null) {
@@ -416,7 +416,7 @@ export function createSceneView(io = null) {
   const controls = io ? createViewControls(io) : null;
   if (controls) wrap.before(controls.bar);
 
-  let off = false; // after none(): the view controls stay disabled whatever view the session reports
+  let off = false; // after none(): the session's view reports no longer reach the (hidden) view controls
   /** The server runs without the 3D scene (its sessions' `viewer` is null): say so in its place, nothing
    *  loaded, the view controls hidden and the card's header controls disabled with that reason on hover. */
   function none() {
