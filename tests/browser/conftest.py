@@ -267,7 +267,8 @@ def until(pg, probe, timeout: float = 30_000, what: str = "the state"):
     return value
 
 
-# The shown chart tab's plot sizes three frames on, or 'folded' where the chart area folded (web/js/ui/fold.js).
+# The plot boxes (uPlot's .u-over) of the chart shown, [width, height] each, three frames on, or 'folded'
+# where the chart area folded (web/js/ui/fold.js).
 SHOWN_PLOTS = """() => new Promise((done) => requestAnimationFrame(() => requestAnimationFrame(() =>
   requestAnimationFrame(() => done(document.body.dataset.folded === '1' ? 'folded'
     : [...document.querySelectorAll('#charts .chart-pane.active .u-over')].filter((e) => e.offsetParent !== null)

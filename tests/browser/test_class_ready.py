@@ -158,7 +158,6 @@ CHART_VIEWS = [(tab, None) for tab in ("errors", "rules", "forces", "torques", "
 ]
 
 
-# The plot boxes (uPlot's .u-over) of the chart shown, [width, height] each, unless the chart area is folded.
 def show(pg, tab: str, view: str | None) -> None:
     """Show a chart tab (and an Explain view) and wait until the page has decided whether it folds."""
     pg.click(f"#charts-card [data-tab='{tab}']")
