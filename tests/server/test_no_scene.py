@@ -23,7 +23,9 @@ def test_a_session_without_the_scene_has_no_viewer_and_says_why(bare):
     """The session's ``viewer`` and ``viser_ws`` are null, its viewer page answers 404 with the reason, and its
     viser socket is refused; the session itself (REST and its dashboard socket) works as on any server."""
     with bare.client() as http:
-        session = http.post("/api/sessions", json={"preset": "fig8_figure_eight"}).json()
+        r = http.post("/api/sessions", json={"preset": "fig8_figure_eight"})
+        assert r.status_code == 201, r.text
+        session = r.json()
         sid = session["id"]
         assert session["viewer"] is None and session["viser_ws"] is None
         assert http.get(f"/api/sessions/{sid}").json()["viewer"] is None

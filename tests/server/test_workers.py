@@ -202,14 +202,16 @@ def test_a_node_too_long_for_its_workers_tags_is_refused(cli, capsys):
     assert _Recorded.seen[-1][0].node == "abcdefgh"
 
 
-def test_no_scene_reaches_the_settings_and_every_worker(cli):
+def test_no_scene_reaches_the_settings_and_every_worker(cli, monkeypatch):
     """``--no-scene`` turns the 3D scene off in the command's settings, and a worker's environment carries it
     (``OMR_SCENE``), whatever the command's own environment says."""
     m, ran = cli
+    monkeypatch.setenv("OMR_SCENE", "true")  # the command's own environment: the flag wins, for every worker
     m.main(["--no-scene", "--port", "8130"])
     settings = _Recorded.seen[-1][0]
     assert settings.scene is False
     assert Lab._env(SimpleNamespace(settings=settings), "w0", 1234)["OMR_SCENE"] == "false"
+    monkeypatch.delenv("OMR_SCENE")
     m.main(["--workers", "1", "--port", "8131"])
     assert ran["app"].state.settings.scene is True
     assert Lab._env(SimpleNamespace(settings=ran["app"].state.settings), "w0", 1234)["OMR_SCENE"] == "true"
