@@ -168,8 +168,9 @@ async def run(
             if viewers is not None:
                 await asyncio.to_thread(viewers.wait_connected)
             job = await start_sweep(http, config) if mode.sweep else None
-            for sid in sids if play else []:
-                (await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})).raise_for_status()
+            if play:
+                for sid in sids:
+                    (await http.post(f"/api/sessions/{sid}/transport", json={"command": "play"})).raise_for_status()
             await asyncio.sleep(warmup)
             dashboards.reset()  # measure from here
             parts0, wall0, epoch0 = server.cpu_by_part(tree), time.perf_counter(), time.time()

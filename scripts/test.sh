@@ -24,7 +24,7 @@ export PATH="$venv/bin:$PATH"  # `python` is the venv's from here on (npm test's
 if [ $# -gt 0 ]; then exec python -m pytest -n 2 --dist loadscope "$@"; fi
 # Two runs: the browser tests' session-long Playwright loop is the running event loop of every test after them in
 # the same worker (asyncio.run() then fails in tests/server), so the browser tests run on their own. Each run
-# lists its 15 slowest tests (the suite's time bar, README "Tests").
+# lists its 15 slowest tests (where the suite's time goes; README "Set up").
 status=0
 python -m pytest -n 2 --dist loadscope --durations=15 tests/core tests/server || status=$?
 python -m pytest -n 2 --dist loadscope --durations=15 tests/browser || status=$?

@@ -147,6 +147,7 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
                     "down": [list(span) for span in lane.down],
                 }
             )
+        scene = self.viser_port is not None  # as the viewer's routes decide it
         return {
             "id": self.id,
             "status": status,
@@ -161,8 +162,8 @@ class Session(ChangeMixin, DisturbMixin, StreamMixin, BreakMixin):
             "replay": self.replay,
             "lanes": lanes,
             "config": sim.config.model_dump(mode="json"),
-            "viewer": f"/viewer/{self.id}/" if self.feed.scene is not None else None,
-            "viser_ws": f"/viser-ws/{self.id}" if self.feed.scene is not None else None,
+            "viewer": f"/viewer/{self.id}/" if scene else None,  # None: a server without the 3D scene
+            "viser_ws": f"/viser-ws/{self.id}" if scene else None,
             "ws": f"/ws/{self.id}",
             "clients": len(self.hub.clients),
             "breaks": dict(self.breaks),
