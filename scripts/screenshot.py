@@ -150,8 +150,13 @@ REASON = "#stability .margin-row details.reason:not([hidden])"  # a diverged lan
 
 
 def wait_scene(pg) -> None:
-    """Until the 3D viewer has loaded and drawn (viser fades its first frames in over about a second)."""
-    pg.wait_for_function("() => document.getElementById('scene-msg').hidden")
+    """Until the 3D viewer has loaded and drawn (viser fades its first frames in over about a second).
+
+    At once on a server without the scene (``OMR_SCENE=false``: the page hides the viewer's frame and says so).
+    """
+    pg.wait_for_function("() => document.getElementById('scene-msg').hidden || document.getElementById('scene').hidden")
+    if pg.locator("#scene").is_hidden():
+        return
     pg.frame_locator("#scene").locator("canvas").first.wait_for()
     time.sleep(2.0)  # a screenshot, not a test: let the fade-in end
 
